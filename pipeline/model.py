@@ -1,0 +1,181 @@
+"""The in-memory record passed between stages: samples, session facts and ingest diagnostics.
+
+Frames, units and time as in the package docstring (:mod:`pipeline`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Status bits of the unit (formats/unit-dump.md §1).
+STATUS_GYRO_VALID = (1 << 0, 1 << 1, 1 << 2)
+STATUS_ACCEL_VALID = (1 << 3, 1 << 4, 1 << 5)
+STATUS_ALL_VALID = 0b111111
+STATUS_BIT_FAILED = 1 << 8
+
+
+@dataclass
+class ImuRecord:
+    """Samples of one recording, as increments over each sample interval.
+
+    Attributes:
+        time_s: (N,) float64, end of each sample interval, seconds of unit time.
+        dtheta_rad: (N, 3) float64, gyro angle increments, body X, Y, Z [rad].
+        dv_mps: (N, 3) float64, velocity increments (specific force integrated), body [m/s].
+        period_s: nominal sample interval [s] (1 / rate_hz); every increment spans one period.
+        temperature_c: (N,) float64 sensor-block temperature [deg C], NaN where not recorded.
+        status: (N,) uint16 status word of the unit (bits in this module's constants).
+        sequence: (N,) int64 unit sequence counter, unwrapped past 2^32 (text forms: 0..N-1
+            adjusted for gaps in time).
+        extra: other columns of a text export, kept by name, each (N,).
+    """
+
+    time_s: np.ndarray
+    dtheta_rad: np.ndarray
+    dv_mps: np.ndarray
+    period_s: float
+    temperature_c: np.ndarray
+    status: np.ndarray
+    sequence: np.ndarray
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = len(self.time_s)
+        for name in ("dtheta_rad", "dv_mps"):
+            arr = getattr(self, name)
+            if arr.shape != (n, 3):
+                raise ValueError(f"ImuRecord.{name}: expected shape ({n}, 3), got {arr.shape}")
+        for name in ("temperature_c", "status", "sequence"):
+            arr = getattr(self, name)
+            if arr.shape != (n,):
+                raise ValueError(f"ImuRecord.{name}: expected shape ({n},), got {arr.shape}")
+
+    def __len__(self) -> int:
+        return len(self.time_s)
+
+    @property
+    def rate_hz(self) -> float:
+        return 1.0 / self.period_s
+
+    @property
+    def gyro_rate_radps(self) -> np.ndarray:
+        """(N, 3) mean angular rate over each interval, body [rad/s]."""
+        return self.dtheta_rad / self.period_s
+
+    @property
+    def specific_force_mps2(self) -> np.ndarray:
+        """(N, 3) mean specific force over each interval, body [m/s^2]."""
+        return self.dv_mps / self.period_s
+
+    @property
+    def record_time_s(self) -> np.ndarray:
+        """(N,) seconds of record time: 0 at the start of the first interval."""
+        if len(self.time_s) == 0:
+            return self.time_s.copy()
+        return self.time_s - (self.time_s[0] - self.period_s)
+
+    def slice(self, index: slice | np.ndarray) -> ImuRecord:
+        """A new record holding the samples selected by ``index`` (a slice or a mask)."""
+        return ImuRecord(
+            time_s=self.time_s[index],
+            dtheta_rad=self.dtheta_rad[index],
+            dv_mps=self.dv_mps[index],
+            period_s=self.period_s,
+            temperature_c=self.temperature_c[index],
+            status=self.status[index],
+            sequence=self.sequence[index],
+            extra={k: v[index] for k, v in self.extra.items()},
+        )
+
+
+@dataclass
+class Session:
+    """Facts about a recording that the samples do not carry (DESIGN.md `session` record).
+
+    Angles in degrees, height in metres; ``heading_ref_deg`` is the known heading of the body
+    Y axis, clockwise from true north, that the case was pointed to.
+    """
+
+    unit: str | None = None
+    serial: str | None = None
+    latitude_deg: float | None = None
+    longitude_deg: float | None = None
+    height_m: float | None = None
+    heading_ref_deg: float | None = None
+    rate_hz: float | None = None
+    start_utc: str | None = None
+    source_name: str | None = None
+    source_sha256: str | None = None
+    source_format: str | None = None
+
+    def to_metadata(self) -> dict[str, str]:
+        """The MCAP `session` metadata record: every known field as a string (repr for floats)."""
+        out: dict[str, str] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if value is None:
+                continue
+            out[f.name] = repr(float(value)) if isinstance(value, float) else str(value)
+        return out
+
+    @classmethod
+    def from_metadata(cls, data: dict[str, str]) -> Session:
+        """Inverse of :meth:`to_metadata`; unknown keys are ignored."""
+        kwargs: dict[str, object] = {}
+        for f in dataclasses.fields(cls):
+            if f.name not in data:
+                continue
+            raw = data[f.name]
+            kwargs[f.name] = float(raw) if "float" in str(f.type) else raw
+        return cls(**kwargs)
+
+    def merged(self, override: Session) -> Session:
+        """A copy where every field set in ``override`` replaces this one's."""
+        values = {
+            f.name: getattr(override, f.name)
+            if getattr(override, f.name) is not None
+            else getattr(self, f.name)
+            for f in dataclasses.fields(self)
+        }
+        return Session(**values)
+
+
+@dataclass
+class Fault:
+    """One ingest finding.
+
+    ``kind`` is one of: ``crc_error``, ``resync``, ``garbage``, ``truncated``, ``gap``,
+    ``duplicate``, ``time_jump``, ``invalid_status``, ``bit_failed``, ``bad_value``,
+    ``other_frame_type``, ``unknown_version``. ``offset`` is a byte offset into the dump (binary)
+    and ``line`` a 1-based line number (text); ``seq_first``..``seq_last`` the unit sequence
+    numbers concerned; ``count`` how many frames or samples.
+    """
+
+    kind: str
+    message: str
+    offset: int | None = None
+    line: int | None = None
+    seq_first: int | None = None
+    seq_last: int | None = None
+    count: int = 1
+
+
+@dataclass
+class Diagnostics:
+    """What ingest found in a dump: counters for the summary and every fault in order."""
+
+    frames_read: int = 0
+    frames_valid: int = 0
+    frames_corrupted: int = 0
+    resyncs: int = 0
+    gaps: int = 0
+    samples_missing: int = 0
+    duplicates_dropped: int = 0
+    faults: list[Fault] = field(default_factory=list)
+
+    def count(self, kind: str) -> int:
+        """Number of fault entries of one kind."""
+        return sum(1 for f in self.faults if f.kind == kind)
