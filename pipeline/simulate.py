@@ -1,0 +1,270 @@
+"""Synthetic dumps of a stationary strapdown unit with known truth (the project's test oracle).
+
+The unit is fixed to the Earth at (latitude, longitude, height) with attitude C = C_b^n from
+(heading, pitch, roll) (package conventions: ENU navigation frame, RFU body frame X right,
+Y forward, Z up). True body rate w^b = C^T w_ie^n, true specific force f^b = C^T (0, 0, g) with
+g the WGS-84 normal gravity. Both are constant in the body frame, so the increments are exact:
+
+    dtheta = w T                                        (constant rotation axis)
+    dv     = (I T + [w x] T^2/2 + [w x]^2 T^3/6) f^b    (body frame at the interval start)
+
+(the neglected next term, [w x]^3 T^4/24 f, is ~1e-25 m/s). Sensor model on each increment:
+
+    measured = (I + diag(scale) + misalignment) true + bias T + white noise (+ bias random walk T)
+
+White noise per sample: angle std = ARW[rad/sqrt(s)] sqrt(T), velocity std = VRW[m/s/sqrt(s)]
+sqrt(T). The truth dict carries every parameter and the effective biases a static method sees
+(METHOD.md §5): bias + (scale + misalignment) w_ie^b, body X, Y, Z.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import PipelineError
+from pipeline.model import STATUS_ALL_VALID, ImuRecord
+from pipeline.nav.earth import DPH_PER_RADPS, earth_rate_enu, gravity_mps2
+from pipeline.nav.rotations import dcm_from_euler, skew
+
+#: micro-g in m/s^2 (standard gravity convention for accelerometer biases).
+MPS2_PER_UG = 9.80665e-6
+#: deg/sqrt(h) -> rad/sqrt(s): deg -> rad, and sqrt(h) = 60 sqrt(s).
+RADPSS_PER_DPSH = math.pi / 180.0 / 60.0
+#: m/s/sqrt(h) -> m/s/sqrt(s).
+MPSS_PER_MPSH = 1.0 / 60.0
+
+Vec3 = tuple[float, float, float]
+Mat3 = tuple[Vec3, Vec3, Vec3]
+_ZERO3: Vec3 = (0.0, 0.0, 0.0)
+_ZERO33: Mat3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Everything that defines a simulated stationary record. Units are in the field names.
+
+    Vectors are body X (right), Y (forward), Z (up). ``gyro_misalign_rad`` and
+    ``accel_misalign_rad`` are 3x3 small-angle matrices with zero diagonal: row i, column j is
+    the sensitivity of axis i to the true input on axis j. Scale factors in ppm (1e-6).
+    ``*_bias_rw_*`` are bias random walks (bias std after time t = value * sqrt(t)).
+    Temperature: ``temp_start_c`` -> ``temp_end_c`` exponential warm-up with time constant
+    ``temp_tau_s`` plus white noise ``temp_noise_c`` (std per sample).
+    ``time_start_s`` is the unit time (since power-on) at the start of the first interval;
+    ``sequence_start`` the unit's sequence counter of the first sample (u32 on the wire).
+    """
+
+    duration_s: float = 900.0
+    rate_hz: float = 100.0
+    latitude_deg: float = 55.75
+    longitude_deg: float = 37.62
+    height_m: float = 156.0
+    heading_deg: float = 0.0
+    pitch_deg: float = 0.0
+    roll_deg: float = 0.0
+    gyro_bias_dph: Vec3 = (1.0, -0.8, 1.2)
+    accel_bias_ug: Vec3 = (50.0, -30.0, 80.0)
+    gyro_scale_ppm: Vec3 = _ZERO3
+    gyro_misalign_rad: Mat3 = _ZERO33
+    accel_scale_ppm: Vec3 = _ZERO3
+    accel_misalign_rad: Mat3 = _ZERO33
+    arw_dpsh: float = 0.01
+    vrw_mpsh: float = 0.03
+    gyro_bias_rw_dph_per_sqrt_h: float = 0.0
+    accel_bias_rw_ug_per_sqrt_h: float = 0.0
+    temp_start_c: float = 30.0
+    temp_end_c: float = 35.0
+    temp_tau_s: float = 600.0
+    temp_noise_c: float = 0.01
+    seed: int = 1
+    time_start_s: float = 12.345
+    sequence_start: int = 0
+    serial: str = "SIM-0001"
+    unit: str = "SIM-FOG"
+    start_utc: str = "2011-02-03T09:15:00Z"
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @property
+    def n_samples(self) -> int:
+        return int(round(self.duration_s * self.rate_hz))
+
+    def validate(self) -> None:
+        """Raise PipelineError naming the field for values the simulator cannot use."""
+        def bad(name: str, expected: str) -> PipelineError:
+            return PipelineError(f"simulate: {name}={getattr(self, name)!r}: expected {expected}")
+
+        if not (self.rate_hz > 0 and math.isfinite(self.rate_hz)):
+            raise bad("rate_hz", "a positive number of samples per second")
+        if not (self.duration_s > 0 and math.isfinite(self.duration_s)) or self.n_samples < 1:
+            raise bad("duration_s", "a positive duration holding at least one sample")
+        if not -90.0 <= self.latitude_deg <= 90.0:
+            raise bad("latitude_deg", "a latitude in [-90, 90] deg")
+        if not -90.0 < self.pitch_deg < 90.0:
+            raise bad("pitch_deg", "a pitch in (-90, 90) deg")
+        for name in ("arw_dpsh", "vrw_mpsh", "gyro_bias_rw_dph_per_sqrt_h",
+                     "accel_bias_rw_ug_per_sqrt_h", "temp_noise_c"):
+            if not getattr(self, name) >= 0:
+                raise bad(name, "a non-negative noise density")
+        if not 0 <= self.sequence_start < 2**32:
+            raise bad("sequence_start", "an unsigned 32-bit counter value in [0, 2^32)")
+        if not self.time_start_s >= 0:
+            raise bad("time_start_s", "a non-negative unit time in seconds")
+        if self.temp_tau_s <= 0:
+            raise bad("temp_tau_s", "a positive warm-up time constant in seconds")
+        for name in ("gyro_bias_dph", "accel_bias_ug", "gyro_scale_ppm", "accel_scale_ppm"):
+            if np.shape(getattr(self, name)) != (3,):
+                raise bad(name, "three numbers X, Y, Z")
+        for name in ("gyro_misalign_rad", "accel_misalign_rad"):
+            m = np.asarray(getattr(self, name), dtype=float)
+            if m.shape != (3, 3) or np.any(np.diag(m) != 0.0):
+                raise bad(name, "a 3x3 matrix with zero diagonal")
+        for name in ("temp_start_c", "temp_end_c", "temp_noise_c"):
+            value = getattr(self, name)
+            if not abs(value) < 300:
+                raise bad(name, "a temperature in deg C within the i16 range of the dump")
+
+    def to_dict(self) -> dict:
+        """JSON-able dict of every field (tuples as lists)."""
+        return json.loads(json.dumps(dataclasses.asdict(self)))
+
+
+#: Named configurations: "default" is the unit class of the paper (900 s), "paper" is the
+#: paper's 4250 s record.
+PRESETS: dict[str, SimConfig] = {
+    "default": SimConfig(),
+    "paper": SimConfig(duration_s=4250.0),
+}
+
+
+def sensor_matrix(scale_ppm: Vec3, misalign_rad: Mat3) -> np.ndarray:
+    """(3, 3) I + diag(scale) + misalignment: measured = M @ true (before bias and noise)."""
+    scale = np.diag(np.asarray(scale_ppm, float) * 1e-6)
+    return np.eye(3) + scale + np.asarray(misalign_rad, float)
+
+
+def true_kinematics(cfg: SimConfig) -> dict[str, np.ndarray | float]:
+    """The exact stationary kinematics of the unit.
+
+    Returns C_b_n (3, 3); gyro_rate_radps (3,) w_ie^b body [rad/s]; specific_force_mps2 (3,)
+    f^b body [m/s^2]; gravity_mps2; dtheta_rad (3,) and dv_mps (3,) exact increments over one
+    period, body frame at the interval start.
+    """
+    lat = math.radians(cfg.latitude_deg)
+    c_b_n = dcm_from_euler(
+        math.radians(cfg.heading_deg), math.radians(cfg.pitch_deg), math.radians(cfg.roll_deg)
+    )
+    g = float(gravity_mps2(lat, cfg.height_m))
+    w_b = c_b_n.T @ earth_rate_enu(lat)
+    f_b = c_b_n.T @ np.array([0.0, 0.0, g])
+    t = cfg.period_s
+    w_x = skew(w_b)
+    dv = (np.eye(3) * t + w_x * (t**2 / 2.0) + (w_x @ w_x) * (t**3 / 6.0)) @ f_b
+    return {
+        "C_b_n": c_b_n,
+        "gyro_rate_radps": w_b,
+        "specific_force_mps2": f_b,
+        "gravity_mps2": g,
+        "dtheta_rad": w_b * t,
+        "dv_mps": dv,
+    }
+
+
+def _temperature_c(cfg: SimConfig, record_t_s: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Warm-up curve start -> end with time constant tau, plus white noise [deg C]."""
+    rise = cfg.temp_start_c - cfg.temp_end_c
+    curve = cfg.temp_end_c + rise * np.exp(-record_t_s / cfg.temp_tau_s)
+    return curve + cfg.temp_noise_c * rng.standard_normal(len(record_t_s))
+
+
+def simulate_record(cfg: SimConfig) -> tuple[ImuRecord, dict]:
+    """Simulate a stationary record: float64 increments and its JSON-able truth dict.
+
+    ``time_s`` = time_start_s + k T (k = 1..N, end of each interval), ``sequence`` =
+    sequence_start + k - 1 (unwrapped int64), status all valid. Deterministic in ``cfg.seed``.
+    Truth keys: "config" (every parameter), "effective_gyro_bias_dph" and
+    "effective_accel_bias_ug" (body X, Y, Z; bias + (scale + misalignment) x true input),
+    the true kinematics (C_b_n, rates, specific force, gravity), and the record-mean of the
+    bias random walks (zero when off).
+    """
+    cfg.validate()
+    n = cfg.n_samples
+    t = cfg.period_s
+    rng = np.random.default_rng(cfg.seed)
+    kin = true_kinematics(cfg)
+    m_g = sensor_matrix(cfg.gyro_scale_ppm, cfg.gyro_misalign_rad)
+    m_a = sensor_matrix(cfg.accel_scale_ppm, cfg.accel_misalign_rad)
+    bias_g_radps = np.asarray(cfg.gyro_bias_dph, float) / DPH_PER_RADPS
+    bias_a_mps2 = np.asarray(cfg.accel_bias_ug, float) * MPS2_PER_UG
+
+    # Deterministic part, identical every sample.
+    dtheta0 = m_g @ kin["dtheta_rad"] + bias_g_radps * t
+    dv0 = m_a @ kin["dv_mps"] + bias_a_mps2 * t
+    # Fixed draw order (gyro noise, accel noise, temperature, gyro RW, accel RW) keeps a seed's
+    # record the same whichever options are zero.
+    noise_g = rng.standard_normal((n, 3))
+    noise_a = rng.standard_normal((n, 3))
+    k = np.arange(1, n + 1, dtype=np.int64)
+    record_t = k * t
+    temperature = _temperature_c(cfg, record_t, rng)
+    rw_g = rng.standard_normal((n, 3))
+    rw_a = rng.standard_normal((n, 3))
+
+    dtheta = np.empty((n, 3))
+    dtheta[:] = dtheta0
+    dtheta += noise_g * (cfg.arw_dpsh * RADPSS_PER_DPSH * math.sqrt(t))
+    dv = np.empty((n, 3))
+    dv[:] = dv0
+    dv += noise_a * (cfg.vrw_mpsh * MPSS_PER_MPSH * math.sqrt(t))
+
+    # Bias random walk: bias_k = sum of steps of std q sqrt(T); adds bias_k T to the increment.
+    q_g = cfg.gyro_bias_rw_dph_per_sqrt_h / DPH_PER_RADPS / 60.0  # rad/s per sqrt(s)
+    q_a = cfg.accel_bias_rw_ug_per_sqrt_h * MPS2_PER_UG / 60.0  # m/s^2 per sqrt(s)
+    rw_mean_g = np.zeros(3)
+    rw_mean_a = np.zeros(3)
+    if q_g > 0:
+        walk = np.cumsum(rw_g, axis=0) * (q_g * math.sqrt(t))
+        dtheta += walk * t
+        rw_mean_g = walk.mean(axis=0)
+    if q_a > 0:
+        walk = np.cumsum(rw_a, axis=0) * (q_a * math.sqrt(t))
+        dv += walk * t
+        rw_mean_a = walk.mean(axis=0)
+
+    record = ImuRecord(
+        time_s=cfg.time_start_s + record_t,
+        dtheta_rad=dtheta,
+        dv_mps=dv,
+        period_s=t,
+        temperature_c=temperature,
+        status=np.full(n, STATUS_ALL_VALID, dtype=np.uint16),
+        sequence=cfg.sequence_start + k - 1,
+    )
+
+    w_b = kin["gyro_rate_radps"]
+    f_b = kin["specific_force_mps2"]
+    eff_g = bias_g_radps + (m_g - np.eye(3)) @ w_b
+    eff_a = bias_a_mps2 + (m_a - np.eye(3)) @ f_b
+    truth = {
+        "config": cfg.to_dict(),
+        "n_samples": n,
+        "period_s": t,
+        "effective_gyro_bias_dph": (eff_g * DPH_PER_RADPS).tolist(),
+        "effective_accel_bias_ug": (eff_a / MPS2_PER_UG).tolist(),
+        "gyro_bias_dph": list(map(float, cfg.gyro_bias_dph)),
+        "accel_bias_ug": list(map(float, cfg.accel_bias_ug)),
+        "gyro_bias_rw_mean_dph": (rw_mean_g * DPH_PER_RADPS).tolist(),
+        "accel_bias_rw_mean_ug": (rw_mean_a / MPS2_PER_UG).tolist(),
+        "C_b_n": kin["C_b_n"].tolist(),
+        "earth_rate_body_radps": w_b.tolist(),
+        "specific_force_body_mps2": f_b.tolist(),
+        "gravity_mps2": kin["gravity_mps2"],
+        "frames": "ENU navigation; body X right, Y forward, Z up",
+    }
+    return record, truth
