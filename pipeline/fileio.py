@@ -12,7 +12,9 @@ from pathlib import Path
 from pipeline.errors import PipelineError
 
 
-def check_output_path(output: Path, *, inputs: tuple[Path, ...] = (), overwrite: bool = False) -> None:
+def check_output_path(
+    output: Path, *, inputs: tuple[Path, ...] = (), overwrite: bool = False
+) -> None:
     """Refuse an output that is one of the inputs, or that exists without ``overwrite``."""
     out = Path(output)
     for inp in inputs:

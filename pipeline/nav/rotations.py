@@ -135,7 +135,8 @@ def rotvec_from_quat(q: np.ndarray) -> np.ndarray:
     v = q[..., 1:]
     s = np.linalg.norm(v, axis=-1, keepdims=True)
     angle = 2.0 * np.arctan2(s, q[..., :1])
-    scale = np.where(s < 1e-12, 2.0 / np.maximum(q[..., :1], 1e-300), angle / np.where(s < 1e-12, 1.0, s))
+    tiny = s < 1e-12
+    scale = np.where(tiny, 2.0 / np.maximum(q[..., :1], 1e-300), angle / np.where(tiny, 1.0, s))
     return v * scale
 
 
