@@ -22,11 +22,24 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import zlib
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
+from pipeline.dumpformat import (
+    CRC_SPAN,
+    FRAME_DTYPE,
+    FRAME_SIZE,
+    FRAME_TYPE_INERTIAL,
+    PAYLOAD_VERSION,
+    SYNC,
+    TEMPERATURE_LSB_C,
+    TEXT_COLUMNS,
+)
 from pipeline.errors import PipelineError
+from pipeline.fileio import atomic_output
 from pipeline.model import STATUS_ALL_VALID, ImuRecord
 from pipeline.nav.earth import DPH_PER_RADPS, earth_rate_enu, gravity_mps2
 from pipeline.nav.rotations import dcm_from_euler, skew
@@ -268,3 +281,261 @@ def simulate_record(cfg: SimConfig) -> tuple[ImuRecord, dict]:
         "frames": "ENU navigation; body X right, Y forward, Z up",
     }
     return record, truth
+
+
+# --- dump writers -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """Faults to inject into a binary dump (all off by default); positions drawn from ``seed``.
+
+    Counts are numbers of events. ``drop``: gaps of 1..``drop_max_frames`` frames each (the unit
+    time jumps with the sequence). ``invalid_status``: spans of 1..``invalid_status_max_samples``
+    samples with one sensor-valid bit cleared. ``resync``: 1..``resync_max_bytes`` junk bytes
+    inserted between two frames. ``garbage_bytes``: junk before the first frame.
+    Junk bytes never contain 0xAA, so they cannot start a false sync.
+    """
+
+    corrupt: int = 0
+    drop: int = 0
+    drop_max_frames: int = 5
+    duplicate: int = 0
+    garbage_bytes: int = 0
+    truncate_last: bool = False
+    other_type: int = 0
+    invalid_status: int = 0
+    invalid_status_max_samples: int = 50
+    nan: int = 0
+    resync: int = 0
+    resync_max_bytes: int = 30
+    seed: int = 0
+
+    @property
+    def n_events(self) -> int:
+        return (self.corrupt + self.drop + self.duplicate + self.other_type
+                + self.invalid_status + self.nan + self.resync)
+
+
+def record_to_frames(record: ImuRecord) -> np.ndarray:
+    """(N,) FRAME_DTYPE array of a record: f32 increments, i16 0.01 deg C, u64 us, u32 sequence.
+
+    The CRC field is left 0 (see :func:`fill_crc`).
+    """
+    n = len(record)
+    frames = np.zeros(n, dtype=FRAME_DTYPE)
+    frames["sync"] = np.frombuffer(SYNC, dtype=np.uint8)
+    frames["frame_type"] = FRAME_TYPE_INERTIAL
+    frames["version"] = PAYLOAD_VERSION
+    seq = np.asarray(record.sequence, dtype=np.int64)
+    frames["sequence"] = (seq & 0xFFFFFFFF).astype(np.uint32)
+    frames["time_us"] = np.rint(np.asarray(record.time_s) * 1e6).astype(np.uint64)
+    frames["dtheta_rad"] = record.dtheta_rad.astype(np.float32)
+    frames["dv_mps"] = record.dv_mps.astype(np.float32)
+    temp = np.nan_to_num(np.asarray(record.temperature_c, float), nan=0.0)
+    frames["temperature_centi_c"] = np.clip(np.rint(temp / TEMPERATURE_LSB_C), -32768, 32767)
+    frames["status"] = record.status
+    return frames
+
+
+def fill_crc(frames: np.ndarray) -> None:
+    """Set each frame's CRC-32 (zlib.crc32 of bytes 0..47) in place."""
+    raw = memoryview(frames.tobytes())
+    frames["crc32"] = np.fromiter(
+        (zlib.crc32(raw[j:j + CRC_SPAN]) for j in range(0, len(frames) * FRAME_SIZE, FRAME_SIZE)),
+        dtype=np.uint32, count=len(frames),
+    )
+
+
+def _junk(rng: np.random.Generator, n: int) -> bytes:
+    """n random bytes without 0xAA (the first sync byte)."""
+    b = rng.integers(0, 255, size=n, dtype=np.uint8)
+    b[b >= 0xAA] += 1  # 0..254 -> 0..0xA9, 0xAB..0xFF
+    return b.tobytes()
+
+
+def _other_type_frame(rng: np.random.Generator) -> bytes:
+    """A CRC-valid 52-byte frame of type 0x02 with random payload."""
+    payload = rng.integers(0, 256, CRC_SPAN - 4, dtype=np.uint8).tobytes()
+    head = SYNC + bytes([0x02, PAYLOAD_VERSION]) + payload
+    return head + zlib.crc32(head).to_bytes(4, "little")
+
+
+def _place_events(spec: FaultSpec, n: int, rng: np.random.Generator) -> list[tuple[int, str, int]]:
+    """(frame index, kind, run length) of every event, in disjoint slots, sorted by index."""
+    kinds = (["crc_error"] * spec.corrupt + ["gap"] * spec.drop + ["duplicate"] * spec.duplicate
+             + ["other_frame_type"] * spec.other_type + ["invalid_status"] * spec.invalid_status
+             + ["bad_value"] * spec.nan + ["resync"] * spec.resync)
+    if not kinds:
+        return []
+    lo, hi = 10, n - 10  # keep the first and last frames clean (garbage, truncation)
+    longest = max(spec.drop_max_frames, spec.invalid_status_max_samples, 1)
+    width = (hi - lo) // len(kinds)
+    if width < longest + 6:
+        raise PipelineError(
+            f"simulate: {len(kinds)} fault events of up to {longest} frames do not fit, "
+            f"non-overlapping, in a record of {n} frames; expected fewer faults or a longer record"
+        )
+    rng.shuffle(kinds)
+    events = []
+    for slot, kind in enumerate(kinds):
+        run = 1
+        if kind == "gap":
+            run = int(rng.integers(1, spec.drop_max_frames + 1))
+        elif kind == "invalid_status":
+            run = int(rng.integers(1, spec.invalid_status_max_samples + 1))
+        start = lo + slot * width + 3
+        events.append((int(rng.integers(start, start + width - run - 5)), kind, run))
+    return sorted(events)
+
+
+def encode_bin(record: ImuRecord, faults: FaultSpec | None = None) -> tuple[bytes, list[dict]]:
+    """The bytes of a binary dump of ``record`` with ``faults`` injected, and the fault list.
+
+    Each fault is {kind, offset, seq_first, seq_last, count} with ``kind`` as in
+    :class:`pipeline.model.Fault`, ``offset`` the byte offset in the returned bytes and
+    ``seq_*`` unwrapped record sequence numbers (as in ImuRecord.sequence):
+
+    - garbage: junk at offset 0, count = bytes, no seq.
+    - crc_error: the frame at offset has one byte flipped (bytes 16..47); its sample is lost.
+    - gap: frames seq_first..seq_last (count) were dropped; offset is the next frame's.
+    - duplicate: the frame at offset repeats the previous frame exactly.
+    - other_frame_type: a CRC-valid type 0x02 frame at offset (52 bytes), no seq.
+    - invalid_status: count frames from offset with one valid bit cleared ("status" key).
+    - bad_value: the frame at offset has a NaN increment, valid CRC ("field" key).
+    - resync: count junk bytes at offset between two frames; seq_first is the next frame's.
+    - truncated: the last frame cut to count bytes at offset ("count" = bytes kept).
+    """
+    spec = faults or FaultSpec()
+    n = len(record)
+    rng = np.random.default_rng(spec.seed)
+    frames = record_to_frames(record)
+    seq = np.asarray(record.sequence, dtype=np.int64)
+    events = _place_events(spec, n, rng)
+    extra: dict[int, dict] = {}
+    for i, kind, run in events:
+        if kind == "invalid_status":
+            bit = int(rng.integers(0, 6))
+            frames["status"][i:i + run] &= np.uint16(~(1 << bit) & 0xFFFF)
+            extra[i] = {"status": int(frames["status"][i])}
+        elif kind == "bad_value":
+            col, axis = ("dtheta_rad", "dv_mps")[int(rng.integers(0, 2))], int(rng.integers(0, 3))
+            frames[col][i, axis] = np.float32("nan")
+            extra[i] = {"field": f"{col}[{axis}]"}
+    fill_crc(frames)
+    raw = bytearray(frames.tobytes())
+    for i, kind, _run in events:
+        if kind == "crc_error":
+            pos = i * FRAME_SIZE + int(rng.integers(16, CRC_SPAN))
+            raw[pos] ^= int(rng.integers(1, 256))
+
+    out = bytearray()
+    report: list[dict] = []
+
+    def add(kind: str, offset: int, first: int | None, last: int | None, count: int,
+            **more: object) -> None:
+        report.append({"kind": kind, "offset": offset, "seq_first": first, "seq_last": last,
+                       "count": count, **more})
+
+    if spec.garbage_bytes > 0:
+        add("garbage", 0, None, None, spec.garbage_bytes)
+        out += _junk(rng, spec.garbage_bytes)
+    last_full = n - 1 if spec.truncate_last and n > 0 else n
+    cursor = 0  # next frame index to copy
+    for i, kind, run in events:
+        if kind == "duplicate":
+            out += raw[cursor * FRAME_SIZE:(i + 1) * FRAME_SIZE]
+            add(kind, len(out), int(seq[i]), int(seq[i]), 1)
+            out += raw[i * FRAME_SIZE:(i + 1) * FRAME_SIZE]
+            cursor = i + 1
+            continue
+        out += raw[cursor * FRAME_SIZE:i * FRAME_SIZE]
+        cursor = i
+        if kind == "gap":
+            cursor = i + run
+            add(kind, len(out), int(seq[i]), int(seq[i + run - 1]), run)
+        elif kind == "other_frame_type":
+            add(kind, len(out), None, None, 1)
+            out += _other_type_frame(rng)
+        elif kind == "resync":
+            nbytes = int(rng.integers(1, spec.resync_max_bytes + 1))
+            add(kind, len(out), int(seq[i]), None, nbytes)
+            out += _junk(rng, nbytes)
+        else:  # crc_error, invalid_status, bad_value: the frames stay where they are
+            add(kind, len(out), int(seq[i]), int(seq[i + run - 1]), run, **extra.get(i, {}))
+    out += raw[cursor * FRAME_SIZE:last_full * FRAME_SIZE]
+    if last_full < n:
+        keep = int(rng.integers(8, FRAME_SIZE))
+        add("truncated", len(out), int(seq[-1]), int(seq[-1]), keep)
+        out += raw[last_full * FRAME_SIZE:last_full * FRAME_SIZE + keep]
+    return bytes(out), report
+
+
+def write_bin(record: ImuRecord, path: Path, faults: FaultSpec | None = None) -> list[dict]:
+    """Write ``record`` as a binary dump (formats/unit-dump.md §1) atomically; return the faults.
+
+    See :func:`encode_bin` for the fault entries.
+    """
+    data, report = encode_bin(record, faults)
+    with atomic_output(Path(path)) as tmp:
+        tmp.write_bytes(data)
+    return report
+
+
+#: Printed decimals of the text export. Rounding error std is q/sqrt(12) for a step q: gyro
+#: 1e-10 deg/s (1.7e-12 rad/s; ~2e-8 of the default 1.7e-3 deg/s per-sample noise), accel
+#: 1e-8 m/s^2 (~6e-7 of the default 5e-3 m/s^2 per-sample noise), time 1 us, temperature 1e-3
+#: deg C: all far below 1 % of the white noise, and a noise-free record keeps ~1e-12 rad/s.
+CSV_DECIMALS = {"time_s": 6, "gyro": 10, "acc": 8, "temp_c": 3}
+
+
+def csv_metadata(cfg: SimConfig) -> dict[str, object]:
+    """The `#` header of a text export for a simulated unit (formats/unit-dump.md §2)."""
+    return {
+        "unit": cfg.unit,
+        "serial": cfg.serial,
+        "rate_hz": f"{cfg.rate_hz:g}",
+        "latitude_deg": repr(float(cfg.latitude_deg)),
+        "longitude_deg": repr(float(cfg.longitude_deg)),
+        "height_m": repr(float(cfg.height_m)),
+        "heading_deg": repr(float(cfg.heading_deg)),
+        "start_utc": cfg.start_utc,
+    }
+
+
+def encode_csv(record: ImuRecord, metadata: dict[str, object], sep: str = ";",
+               decimal: str = ",") -> str:
+    """Text export of ``record``: `# key: value` lines, header row, one line of mean rates a sample.
+
+    Gyro deg/s, accel m/s^2 (specific force), temperature deg C, time_s end of interval;
+    decimals as in :data:`CSV_DECIMALS`. Extra columns of the record follow the standard ones.
+    """
+    if sep not in (";", ",") or decimal not in (".", ","):
+        raise PipelineError(f"text export: sep={sep!r} decimal={decimal!r}: expected sep ';' or "
+                            "',' and decimal '.' or ','")
+    if sep == decimal:
+        raise PipelineError(f"text export: sep and decimal are both {sep!r}: expected "
+                            "decimal '.' with sep ','")
+    d = CSV_DECIMALS
+    gyro_dps = np.degrees(record.gyro_rate_radps)
+    acc = record.specific_force_mps2
+    columns = [np.asarray(record.time_s, float), *gyro_dps.T, *acc.T,
+               np.asarray(record.temperature_c, float), *record.extra.values()]
+    fmts = ([f"%.{d['time_s']}f"] + [f"%.{d['gyro']}f"] * 3 + [f"%.{d['acc']}f"] * 3
+            + [f"%.{d['temp_c']}f"] + ["%.17g"] * len(record.extra))
+    fmt = sep.join(fmts)
+    table = np.column_stack(columns) if len(record) else np.empty((0, len(fmts)))
+    body = "\n".join(fmt % tuple(row) for row in table.tolist())
+    if decimal != ".":
+        body = body.replace(".", decimal)
+    lines = [f"# {k}: {v}" for k, v in metadata.items()]
+    lines.append(sep.join([*TEXT_COLUMNS, *record.extra.keys()]))
+    return "\n".join(lines) + "\n" + body + ("\n" if body else "")
+
+
+def write_csv(record: ImuRecord, path: Path, metadata: dict[str, object], sep: str = ";",
+              decimal: str = ",") -> None:
+    """Write the text export of ``record`` (see :func:`encode_csv`) atomically, UTF-8."""
+    text = encode_csv(record, metadata, sep=sep, decimal=decimal)
+    with atomic_output(Path(path)) as tmp:
+        tmp.write_text(text, encoding="utf-8")
