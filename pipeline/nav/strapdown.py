@@ -1,0 +1,384 @@
+"""Batched strapdown navigator of a stationary unit: free and controlled modes in one call.
+
+Mechanisation (METHOD.md §2, Savage's single-sample form), per sample k of period T:
+
+- body increments, bias-compensated: a_k = dtheta_k - b_g T, u_k = dv_k - b_a T;
+- attitude: rotation vector with previous-sample coning phi_k = a_k + a_{k-1} x a_k / 12,
+  C_k = exp(-[zeta_k x]) C_{k-1} exp([phi_k x]) with the nav-frame rotation
+  zeta_k = (w_ie(L) + w_en + w_c) T (ENU);
+- velocity (ENU, V_U held 0, h known): du_k = u_k + rot_k + (a_{k-1} x u_k + u_{k-1} x a_k)/12
+  (sculling), rot_k = a_k x u_k / 2 for sensor increments; then
+  V_k = V_{k-1} + (I - [zeta_k x]/2) C_{k-1} du_k + (-(2 w_ie + w_en) x V - K1 V) T,
+  horizontal components;
+- latitude and longitude by the trapezoid of V_N/(R_M+h), V_E/((R_N+h) cos L);
+- control (controlled mode, while ``control_s`` holds): w_c = (-K2 V_N, +K2 V_E,
+  -K3 (H_hat - H_ref)) and -K1 V (METHOD.md signs).
+
+Only the recursion is a loop, in one numba kernel (:func:`_kernel`); bias removal, coning and
+sculling terms and the outputs are vectorised numpy. The kernel's ``py_func`` is the per-sample
+plain-Python reference of the same code (benchmark and equivalence test).
+
+Velocity increments: a real integrating accelerometer reports ``sensor`` increments, the
+integral of the specific force in the instantaneous body frame, and the rotation term
+a x u / 2 turns them into the body frame at the interval start. The simulator
+(:mod:`pipeline.simulate`) already reports increments in the body frame at the interval start
+(its dv includes [w x] T^2/2 f); for those pass ``dv_frame="start"`` so the term is not
+counted twice. The difference is 0.5 T (w_ie x f) ~ 2e-6 m/s^2 at 100 Hz: negligible for any
+bias estimate (0.2 ug), but a 1.6e-3 m/s Schuler oscillation in a perfect-IMU rest test.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numba
+import numpy as np
+
+from pipeline.errors import PipelineError
+from pipeline.nav.earth import A_M, E2, RATE_RADPS
+from pipeline.nav.rotations import attitude_error
+
+
+@dataclass
+class NavResult:
+    """Outputs of :func:`navigate` at the end of every ``decimation``-th sample.
+
+    Attributes:
+        time_s: (M,) seconds since the start of sample 0: decimation T, 2 decimation T, ...
+        c_b_n: (B, M, 3, 3) computed attitude C_b^n.
+        velocity_enu_mps: (B, M, 2) computed V_E, V_N [m/s] (the error: truth is 0).
+        lat_rad, lon_rad: (B, M) computed latitude and longitude [rad].
+        control_rate_radps: (B, M, 3) mean over each output block of the control rate w_c
+            applied (ENU) [rad/s]; 0 outside control.
+        nav_rate_body_radps: (B, M, 3) mean over each output block of
+            C_hat^T (w_ie(L_hat) + w_en + w_c) [rad/s], body X, Y, Z, with C_hat the attitude at
+            the start of each sample (what the exact controlled estimator of METHOD.md §3
+            averages).
+        period_s: sample period T [s]; decimation: samples per output.
+    """
+
+    time_s: np.ndarray
+    c_b_n: np.ndarray
+    velocity_enu_mps: np.ndarray
+    lat_rad: np.ndarray
+    lon_rad: np.ndarray
+    control_rate_radps: np.ndarray
+    nav_rate_body_radps: np.ndarray
+    period_s: float
+    decimation: int
+
+    def attitude_error_rad(self, c_ref: np.ndarray) -> np.ndarray:
+        """(B, M, 3) Phi [rad] with C_hat = (I - [Phi x]) C_ref; C_ref (3, 3) or (B, 3, 3).
+
+        For a level unit the third component is the heading error H_hat - H_ref.
+        """
+        c_ref = np.asarray(c_ref, dtype=float)
+        if c_ref.ndim == 3:
+            c_ref = c_ref[:, None, :, :]
+        return attitude_error(self.c_b_n, c_ref)
+
+
+@numba.njit(cache=True)
+def _kernel(phi, du, src, c0, lat0, lon0, height_m, period_s, heading_ref_rad, gains,
+            ctrl_first, ctrl_end, decimation, c_out, v_out, lat_out, lon_out, wc_out, wnb_out):
+    """The recursion. phi, du (P, N, 3) compensated body increments, batch b uses set src[b];
+    c0 (B, 3, 3); gains (B, 3); control on for samples ctrl_first[b] <= k < ctrl_end[b].
+    Fills the (B, M, ...) outputs, M = N // decimation."""
+    n_batch = phi.shape[0]
+    n = phi.shape[1]
+    m = n // decimation
+    t = period_s
+    c = np.empty((3, 3))
+    tmp = np.empty((3, 3))
+    rot = np.empty((3, 3))
+    for b in range(n_batch):
+        for i in range(3):
+            for j in range(3):
+                c[i, j] = c0[b, i, j]
+        ve = 0.0
+        vn = 0.0
+        lat = lat0
+        lon = lon0
+        k1 = gains[b, 0]
+        k2 = gains[b, 1]
+        k3 = gains[b, 2]
+        p = src[b]
+        acc_wc0 = 0.0
+        acc_wc1 = 0.0
+        acc_wc2 = 0.0
+        acc_nb0 = 0.0
+        acc_nb1 = 0.0
+        acc_nb2 = 0.0
+        for k in range(m * decimation):
+            # Earth terms at the current computed latitude.
+            sl = math.sin(lat)
+            cl = math.cos(lat)
+            w = math.sqrt(1.0 - E2 * sl * sl)
+            rn = A_M / w + height_m
+            rm = A_M * (1.0 - E2) / (w * w * w) + height_m
+            wie_n = RATE_RADPS * cl
+            wie_u = RATE_RADPS * sl
+            wen_e = -vn / rm
+            wen_n = ve / rn
+            wen_u = ve * sl / (cl * rn)
+            # Control rates (ENU) while control is on.
+            on = ctrl_first[b] <= k < ctrl_end[b]
+            if on:
+                dh = math.atan2(c[0, 1], c[1, 1]) - heading_ref_rad
+                dh = dh - 2.0 * math.pi * math.floor((dh + math.pi) / (2.0 * math.pi))
+                wc_e = -k2 * vn
+                wc_n = k2 * ve
+                wc_u = -k3 * dh
+                kv = k1
+            else:
+                wc_e = 0.0
+                wc_n = 0.0
+                wc_u = 0.0
+                kv = 0.0
+            wn_e = wen_e + wc_e
+            wn_n = wie_n + wen_n + wc_n
+            wn_u = wie_u + wen_u + wc_u
+            acc_wc0 += wc_e
+            acc_wc1 += wc_n
+            acc_wc2 += wc_u
+            acc_nb0 += c[0, 0] * wn_e + c[1, 0] * wn_n + c[2, 0] * wn_u
+            acc_nb1 += c[0, 1] * wn_e + c[1, 1] * wn_n + c[2, 1] * wn_u
+            acc_nb2 += c[0, 2] * wn_e + c[1, 2] * wn_n + c[2, 2] * wn_u
+            ze = wn_e * t
+            zn = wn_n * t
+            zu = wn_u * t
+            # Velocity: specific force to n with the half-step nav-frame rotation, Coriolis,
+            # transport rate and the -K1 V damping; vertical channel held.
+            du0 = du[p, k, 0]
+            du1 = du[p, k, 1]
+            du2 = du[p, k, 2]
+            fe = c[0, 0] * du0 + c[0, 1] * du1 + c[0, 2] * du2
+            fn = c[1, 0] * du0 + c[1, 1] * du1 + c[1, 2] * du2
+            fu = c[2, 0] * du0 + c[2, 1] * du1 + c[2, 2] * du2
+            dve = fe - 0.5 * (zn * fu - zu * fn)
+            dvn = fn - 0.5 * (zu * fe - ze * fu)
+            cor_u = 2.0 * wie_u + wen_u
+            ve_new = ve + dve + (cor_u * vn - kv * ve) * t
+            vn_new = vn + dvn + (-cor_u * ve - kv * vn) * t
+            lat = lat + 0.5 * (vn + vn_new) / rm * t
+            lon = lon + 0.5 * (ve + ve_new) / (rn * cl) * t
+            ve = ve_new
+            vn = vn_new
+            # Attitude: C <- exp(-[zeta x]) C exp([phi x]).
+            for side in range(2):
+                if side == 0:
+                    x = phi[p, k, 0]
+                    y = phi[p, k, 1]
+                    z = phi[p, k, 2]
+                else:
+                    x = -ze
+                    y = -zn
+                    z = -zu
+                a2 = x * x + y * y + z * z
+                if a2 < 1e-6:
+                    s = 1.0 - a2 / 6.0 + a2 * a2 / 120.0
+                    q = 0.5 - a2 / 24.0 + a2 * a2 / 720.0
+                else:
+                    a = math.sqrt(a2)
+                    s = math.sin(a) / a
+                    q = (1.0 - math.cos(a)) / a2
+                # rot = I + s [v x] + q [v x]^2, [v x]^2 = v v^T - a2 I.
+                rot[0, 0] = 1.0 + q * (x * x - a2)
+                rot[1, 1] = 1.0 + q * (y * y - a2)
+                rot[2, 2] = 1.0 + q * (z * z - a2)
+                rot[0, 1] = -s * z + q * x * y
+                rot[1, 0] = s * z + q * x * y
+                rot[0, 2] = s * y + q * x * z
+                rot[2, 0] = -s * y + q * x * z
+                rot[1, 2] = -s * x + q * y * z
+                rot[2, 1] = s * x + q * y * z
+                for i in range(3):
+                    for j in range(3):
+                        if side == 0:
+                            tmp[i, j] = (c[i, 0] * rot[0, j] + c[i, 1] * rot[1, j]
+                                         + c[i, 2] * rot[2, j])
+                        else:
+                            tmp[i, j] = (rot[i, 0] * c[0, j] + rot[i, 1] * c[1, j]
+                                         + rot[i, 2] * c[2, j])
+                for i in range(3):
+                    for j in range(3):
+                        c[i, j] = tmp[i, j]
+            if (k + 1) % decimation == 0:
+                o = (k + 1) // decimation - 1
+                for i in range(3):
+                    for j in range(3):
+                        c_out[b, o, i, j] = c[i, j]
+                v_out[b, o, 0] = ve
+                v_out[b, o, 1] = vn
+                lat_out[b, o] = lat
+                lon_out[b, o] = lon
+                wc_out[b, o, 0] = acc_wc0 / decimation
+                wc_out[b, o, 1] = acc_wc1 / decimation
+                wc_out[b, o, 2] = acc_wc2 / decimation
+                wnb_out[b, o, 0] = acc_nb0 / decimation
+                wnb_out[b, o, 1] = acc_nb1 / decimation
+                wnb_out[b, o, 2] = acc_nb2 / decimation
+                acc_wc0 = 0.0
+                acc_wc1 = 0.0
+                acc_wc2 = 0.0
+                acc_nb0 = 0.0
+                acc_nb1 = 0.0
+                acc_nb2 = 0.0
+
+
+def compensated_increments(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float,
+                           gyro_bias_radps: np.ndarray | None = None,
+                           accel_bias_mps2: np.ndarray | None = None,
+                           dv_frame: Literal["sensor", "start"] = "sensor",
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """Bias-removed, coning- and sculling-compensated body increments, vectorised over time.
+
+    dtheta_rad, dv_mps: (N, 3) body increments [rad], [m/s]; biases (P, 3) [rad/s], [m/s^2]
+    or None. Returns phi (P, N, 3), the rotation vector of each sample's body rotation
+    (previous-sample coning a_{k-1} x a_k / 12), and du (P, N, 3), the velocity increment in the
+    body frame at the start of the sample (rotation a x u / 2 for ``dv_frame="sensor"``, plus
+    sculling (a_{k-1} x u_k + u_{k-1} x a_k) / 12). Sample 0 takes itself as its predecessor.
+    """
+    t = period_s
+    gb = np.zeros((1, 3)) if gyro_bias_radps is None else np.asarray(gyro_bias_radps, float)
+    ab = np.zeros((1, 3)) if accel_bias_mps2 is None else np.asarray(accel_bias_mps2, float)
+    a = dtheta_rad[None, :, :] - gb[:, None, :] * t
+    u = dv_mps[None, :, :] - ab[:, None, :] * t
+    if a.shape[0] != u.shape[0]:
+        a, u = np.broadcast_arrays(a, u)
+    a_prev = np.concatenate([a[:, :1], a[:, :-1]], axis=1)
+    u_prev = np.concatenate([u[:, :1], u[:, :-1]], axis=1)
+    phi = a + np.cross(a_prev, a) / 12.0
+    du = u + (np.cross(a_prev, u) + np.cross(u_prev, a)) / 12.0
+    if dv_frame == "sensor":
+        du += 0.5 * np.cross(a, u)
+    return np.ascontiguousarray(phi), np.ascontiguousarray(du)
+
+
+def _batch_rows(value: np.ndarray | None, name: str, n_batch: int,
+                width: int) -> np.ndarray | None:
+    """``value`` as (B, width) float rows (a single (width,) row is repeated), or None."""
+    if value is None:
+        return None
+    arr = np.asarray(value, dtype=float)
+    if arr.shape == (width,):
+        arr = np.broadcast_to(arr, (n_batch, width))
+    if arr.shape != (n_batch, width) or not np.all(np.isfinite(arr)):
+        raise PipelineError(
+            f"navigate: {name}: expected finite numbers of shape ({n_batch}, {width}), "
+            f"got shape {np.shape(value)}"
+        )
+    return np.ascontiguousarray(arr)
+
+
+def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_rad: float,
+             lon_rad: float, height_m: float, c_b_n0: np.ndarray, heading_ref_rad: float,
+             gains: np.ndarray, control_s: np.ndarray | None = None,
+             gyro_bias_radps: np.ndarray | None = None,
+             accel_bias_mps2: np.ndarray | None = None, decimation: int = 10,
+             dv_frame: Literal["sensor", "start"] = "sensor",
+             reference: bool = False) -> NavResult:
+    """Run B configurations of the strapdown navigator over one stationary record.
+
+    Args:
+        dtheta_rad, dv_mps: (N, 3) body increments [rad], [m/s]; navigation starts at the
+            start of sample 0 (the caller slices off the alignment span).
+        period_s: sample period T [s].
+        lat_rad, lon_rad, height_m: initial position [rad], [rad], and the known height [m].
+        c_b_n0: initial attitude C_b^n, (3, 3) for all or (B, 3, 3).
+        heading_ref_rad: the known heading H_ref [rad] the heading control drives to.
+        gains: (B, 3) rows [K1 1/s, K2 1/m, K3 1/s] (zeros = free); (3,) is one row.
+        control_s: (B, 2) start, end of control [s from the start of sample 0]; sample k
+            (spanning k T .. (k+1) T) is controlled when start <= k T < end. None: always.
+        gyro_bias_radps, accel_bias_mps2: (B, 3) body biases subtracted from the increments
+            before navigating [rad/s], [m/s^2]; None: none.
+        decimation: samples per output (10 gives 10 Hz outputs at 100 Hz).
+        dv_frame: "sensor" for increments of a real accelerometer (instantaneous body frame),
+            "start" for increments already in the body frame at the interval start (the
+            simulator's); see the module docstring.
+        reference: run the same kernel as plain Python (``_kernel.py_func``), the per-sample
+            reference of the benchmark and the equivalence test (about 1e3 times slower).
+
+    Returns:
+        NavResult with M = N // decimation outputs per configuration.
+    """
+    dtheta = np.asarray(dtheta_rad, dtype=float)
+    dv = np.asarray(dv_mps, dtype=float)
+    if dtheta.ndim != 2 or dtheta.shape[1] != 3 or dv.shape != dtheta.shape:
+        raise PipelineError(
+            f"navigate: dtheta_rad {dtheta.shape}, dv_mps {dv.shape}: expected two (N, 3) "
+            "arrays of the same length"
+        )
+    if not (np.all(np.isfinite(dtheta)) and np.all(np.isfinite(dv))):
+        raise PipelineError("navigate: dtheta_rad/dv_mps: expected finite increments")
+    if not (period_s > 0.0 and math.isfinite(period_s)):
+        raise PipelineError(f"navigate: period_s={period_s!r}: expected a positive period")
+    if not (isinstance(decimation, int | np.integer) and decimation >= 1):
+        raise PipelineError(f"navigate: decimation={decimation!r}: expected an integer >= 1")
+    if dv_frame not in ("sensor", "start"):
+        raise PipelineError(f"navigate: dv_frame={dv_frame!r}: expected 'sensor' or 'start'")
+    n = dtheta.shape[0]
+    if n < decimation:
+        raise PipelineError(
+            f"navigate: {n} samples: expected at least decimation={decimation} samples"
+        )
+    gain_rows = np.asarray(gains, dtype=float)
+    if gain_rows.ndim == 1:
+        gain_rows = gain_rows[None, :]
+    if gain_rows.ndim != 2 or gain_rows.shape[1] != 3 or not np.all(np.isfinite(gain_rows)):
+        raise PipelineError(
+            f"navigate: gains: expected finite (B, 3) rows [K1, K2, K3], got shape "
+            f"{np.shape(gains)}"
+        )
+    n_batch = gain_rows.shape[0]
+    c0 = np.asarray(c_b_n0, dtype=float)
+    if c0.shape == (3, 3):
+        c0 = np.broadcast_to(c0, (n_batch, 3, 3))
+    if c0.shape != (n_batch, 3, 3):
+        raise PipelineError(
+            f"navigate: c_b_n0: expected shape (3, 3) or ({n_batch}, 3, 3), got {c0.shape}"
+        )
+    ctrl = _batch_rows(control_s, "control_s", n_batch, 2)
+    if ctrl is None:
+        first = np.zeros(n_batch, dtype=np.int64)
+        end = np.full(n_batch, n, dtype=np.int64)
+    else:
+        if np.any(ctrl[:, 1] < ctrl[:, 0]):
+            raise PipelineError("navigate: control_s: expected start <= end in every row")
+        first = np.ceil(ctrl[:, 0] / period_s - 1e-9).astype(np.int64)
+        end = np.ceil(ctrl[:, 1] / period_s - 1e-9).astype(np.int64)
+    gb = _batch_rows(gyro_bias_radps, "gyro_bias_radps", n_batch, 3)
+    ab = _batch_rows(accel_bias_mps2, "accel_bias_mps2", n_batch, 3)
+    if gb is None and ab is None:
+        src = np.zeros(n_batch, dtype=np.int64)
+    else:
+        src = np.arange(n_batch, dtype=np.int64)
+        gb = np.zeros((n_batch, 3)) if gb is None else gb
+        ab = np.zeros((n_batch, 3)) if ab is None else ab
+    phi, du = compensated_increments(dtheta, dv, period_s, gb, ab, dv_frame)
+
+    m = n // decimation
+    c_out = np.empty((n_batch, m, 3, 3))
+    v_out = np.empty((n_batch, m, 2))
+    lat_out = np.empty((n_batch, m))
+    lon_out = np.empty((n_batch, m))
+    wc_out = np.empty((n_batch, m, 3))
+    wnb_out = np.empty((n_batch, m, 3))
+    kernel = _kernel.py_func if reference else _kernel
+    kernel(phi, du, src, np.ascontiguousarray(c0), float(lat_rad), float(lon_rad),
+            float(height_m), float(period_s), float(heading_ref_rad),
+            np.ascontiguousarray(gain_rows), first, end, int(decimation),
+            c_out, v_out, lat_out, lon_out, wc_out, wnb_out)
+    return NavResult(
+        time_s=np.arange(1, m + 1) * (decimation * period_s),
+        c_b_n=c_out,
+        velocity_enu_mps=v_out,
+        lat_rad=lat_out,
+        lon_rad=lon_out,
+        control_rate_radps=wc_out,
+        nav_rate_body_radps=wnb_out,
+        period_s=float(period_s),
+        decimation=int(decimation),
+    )
