@@ -63,13 +63,17 @@ class FrameScan:
         rows: (K, 52) uint8 their bytes.
         bad_offsets: (J,) int64 offsets of candidates with sync, type 1 and version 1 whose CRC
             fails and that do not lie inside an accepted frame.
-        size: length of the dump in bytes.
+        data: (n,) uint8 the dump.
     """
 
     offsets: np.ndarray
     rows: np.ndarray
     bad_offsets: np.ndarray
-    size: int
+    data: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return int(self.data.size)
 
 
 def scan_frames(data: np.ndarray) -> FrameScan:
@@ -77,7 +81,7 @@ def scan_frames(data: np.ndarray) -> FrameScan:
     n = data.size
     if n < FRAME_SIZE:
         empty = np.zeros(0, dtype=np.int64)
-        return FrameScan(empty, np.zeros((0, FRAME_SIZE), np.uint8), empty, n)
+        return FrameScan(empty, np.zeros((0, FRAME_SIZE), np.uint8), empty, data)
     last = n - FRAME_SIZE + 1  # candidates must hold a whole frame
     cand = np.flatnonzero((data[:last] == SYNC0) & (data[1 : last + 1] == SYNC1))
     cand = cand.astype(np.int64)
@@ -95,7 +99,7 @@ def scan_frames(data: np.ndarray) -> FrameScan:
         j = np.searchsorted(good, bad, side="right") - 1
         inside = (j >= 0) & (bad < good[np.maximum(j, 0)] + FRAME_SIZE)
         bad = bad[~inside]
-    return FrameScan(good, np.ascontiguousarray(good_rows), bad, n)
+    return FrameScan(good, np.ascontiguousarray(good_rows), bad, data)
 
 
 def _non_overlapping(pos: np.ndarray) -> np.ndarray:
@@ -127,7 +131,8 @@ def decode_binary(
 
     Returns:
         The record (body RFU increments in rad and m/s, float64 copies of the float32 values;
-        ``time_s`` unit time in s; ``sequence`` unwrapped) and the diagnostics.
+        ``time_s`` unit time in s; ``sequence`` unwrapped past 2^32) and the diagnostics, whose
+        faults are in byte order and carry unwrapped sequence numbers.
 
     Raises:
         DumpFormatError: empty dump, or no valid inertial frame in it.
@@ -139,38 +144,59 @@ def decode_binary(
     diag = Diagnostics()
     faults: list[tuple[int, Fault]] = []  # (sort key = byte offset, fault)
 
-    _report_spans(scan, name, faults)
-
     frames = scan.rows.view(FRAME_DTYPE).reshape(-1)
     ftype = frames["frame_type"]
     version = frames["version"]
     inertial = (ftype == FRAME_TYPE_INERTIAL) & (version == PAYLOAD_VERSION)
-    for mask, kind, what in (
-        (ftype != FRAME_TYPE_INERTIAL, "other_frame_type", "frame of type {t} skipped"),
-        ((ftype == FRAME_TYPE_INERTIAL) & (version != PAYLOAD_VERSION), "unknown_version",
-         "inertial frame with payload version {v} (expected 1) skipped"),
-    ):
-        for i in np.flatnonzero(mask).tolist():
-            off = int(scan.offsets[i])
-            msg = what.format(t=int(ftype[i]), v=int(version[i]))
-            faults.append((off, Fault(kind, f"byte {off}: {msg}", offset=off, count=1)))
-
     n_corrupt = int(scan.bad_offsets.size)
     diag.frames_corrupted = n_corrupt
     diag.frames_read = int(scan.offsets.size) + n_corrupt
     diag.frames_valid = int(np.count_nonzero(inertial))
-    diag.resyncs = sum(1 for _, f in faults if f.kind == "resync")
-
     if diag.frames_valid == 0:
         raise DumpFormatError(
             f"{name}: no valid frame in {len(raw)} bytes (expected sync AA 44, type 1, version 1"
             f" and a matching CRC-32 at bytes 48..51); {n_corrupt} frame(s) failed the CRC"
         )
 
+    for i in np.flatnonzero(ftype != FRAME_TYPE_INERTIAL).tolist():
+        off = int(scan.offsets[i])
+        faults.append((off, Fault("other_frame_type", f"byte {off}: CRC-valid frame of type "
+                                  f"{int(ftype[i])} skipped", offset=off)))
+
     offsets = scan.offsets[inertial]
     rows = scan.rows[inertial]
     fr = frames[inertial]
-    keep, period_us, seq = _check_sequence(fr, rows, offsets, time_tolerance, faults, diag)
+    keep, period_us, seq = _check_sequence(fr, rows, offsets, time_tolerance, faults)
+
+    # Frames that lost their sample without leaving a CRC-valid frame: corrupted candidates
+    # and CRC-valid inertial frames of an unknown payload version. Each claims the sequence
+    # number in its header when it falls in a hole of the kept sequence, so a lost frame is
+    # one fault (crc_error / unknown_version), not also a gap.
+    unknown = (ftype == FRAME_TYPE_INERTIAL) & (version != PAYLOAD_VERSION)
+    lost_off = np.concatenate([scan.bad_offsets, scan.offsets[unknown]])
+    lost_kind = ["crc_error"] * n_corrupt + ["unknown_version"] * int(unknown.sum())
+    lost_hdr = np.concatenate([
+        data[scan.bad_offsets[:, None] + np.arange(4, 8)].copy().view("<u4").reshape(-1),
+        frames["sequence"][unknown],
+    ]).astype(np.int64)
+    k_off = offsets[keep]
+    k_seq = seq[keep]
+    claimed = _claim_lost(lost_off, lost_hdr, k_off, k_seq)
+    for off, kind, s_claim, i_ver in zip(
+        lost_off.tolist(), lost_kind, claimed.tolist(), range(len(lost_kind)), strict=True
+    ):
+        sq = None if s_claim < 0 else int(s_claim)
+        where = f" (sequence {sq})" if sq is not None else ""
+        if kind == "crc_error":
+            msg = f"byte {off}: frame{where} failed the CRC-32 check; dropped"
+        else:
+            v = int(version[unknown][i_ver - n_corrupt])
+            msg = f"byte {off}: inertial frame{where} of payload version {v} (expected 1) skipped"
+        faults.append((off, Fault(kind, msg, offset=off, seq_first=sq, seq_last=sq)))
+
+    _report_gaps(k_off, k_seq, np.sort(claimed[claimed >= 0]), faults, diag)
+    _report_spans(scan, lost_off, offsets, seq, keep, faults, diag)
+
     keep &= _check_values(fr, offsets, seq, faults)
     _check_status(fr["status"][keep], offsets[keep], seq[keep], faults)
 
@@ -189,30 +215,121 @@ def decode_binary(
     return record, diag
 
 
-def _report_spans(scan: FrameScan, name: str, faults: list[tuple[int, Fault]]) -> None:
-    """Faults for the bytes no accepted frame covers, and the corrupted frames inside them."""
+def _claim_lost(
+    lost_off: np.ndarray, lost_hdr: np.ndarray, k_off: np.ndarray, k_seq: np.ndarray
+) -> np.ndarray:
+    """Unwrapped sequence number each lost frame held, or -1 when its header cannot say.
+
+    A lost frame between kept frames A and B (by byte offset) claims its header's sequence
+    number, unwrapped next to A's, when it lies strictly between A's and B's and no other lost
+    frame claimed it first.
+    """
+    out = np.full(lost_off.size, -1, dtype=np.int64)
+    if lost_off.size == 0 or k_off.size == 0:
+        return out
+    j = np.searchsorted(k_off, lost_off) - 1  # kept frame before
+    has_prev = j >= 0
+    prev = k_seq[np.maximum(j, 0)]
+    # after the last kept frame, a header may run at most half the counter ahead
+    nxt = np.where(j + 1 < k_seq.size, k_seq[np.minimum(j + 1, k_seq.size - 1)],
+                   prev + SEQ_MOD // 2)
+    cand = prev + ((lost_hdr - prev) % SEQ_MOD)
+    ok = has_prev & (cand > prev) & (cand < nxt)
+    out[ok] = cand[ok]
+    # one claim per sequence number (the first in byte order)
+    order = np.argsort(lost_off, kind="stable")
+    seen: set[int] = set()
+    for i in order[ok[order]].tolist():
+        if int(out[i]) in seen:
+            out[i] = -1
+        seen.add(int(out[i]))
+    return out
+
+
+def _report_gaps(
+    k_off: np.ndarray,
+    k_seq: np.ndarray,
+    claimed: np.ndarray,
+    faults: list[tuple[int, Fault]],
+    diag: Diagnostics,
+) -> None:
+    """A ``gap`` fault per run of sequence numbers that no kept or lost frame holds."""
+    ds = np.diff(k_seq)
+    for k in np.flatnonzero(ds > 1).tolist():
+        lo, hi = int(k_seq[k]) + 1, int(k_seq[k + 1]) - 1
+        held = claimed[(claimed >= lo) & (claimed <= hi)]
+        missing = np.setdiff1d(np.arange(lo, hi + 1), held)
+        off = int(k_off[k + 1])
+        for a, b in _runs_of_consecutive(missing):
+            count = b - a + 1
+            diag.gaps += 1
+            diag.samples_missing += count
+            faults.append((off, Fault(
+                "gap", f"byte {off}: sequence {a}..{b} missing ({count} sample(s)) before this "
+                       "frame", offset=off, seq_first=a, seq_last=b, count=count)))
+
+
+def _runs_of_consecutive(values: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) of the runs of consecutive integers in sorted ``values``."""
+    if values.size == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(values) != 1)
+    firsts = np.concatenate([[0], breaks + 1])
+    lasts = np.concatenate([breaks, [values.size - 1]])
+    return list(zip(values[firsts].tolist(), values[lasts].tolist(), strict=True))
+
+
+def _report_spans(
+    scan: FrameScan,
+    lost_off: np.ndarray,
+    offsets: np.ndarray,
+    seq: np.ndarray,
+    keep: np.ndarray,
+    faults: list[tuple[int, Fault]],
+    diag: Diagnostics,
+) -> None:
+    """Faults for bytes that neither an accepted frame nor a lost (corrupted) frame explains.
+
+    Before the first frame: ``garbage``; between frames: ``resync`` (seq_first = the sequence
+    of the frame the decoder resynchronised on); after the last: ``truncated`` when shorter
+    than a frame (seq from its header when the bytes hold it), else ``garbage``.
+    """
     starts = np.concatenate([[0], scan.offsets + FRAME_SIZE])
     ends = np.concatenate([scan.offsets, [scan.size]])
+    lost = np.sort(lost_off)
+    k_off, k_seq = offsets[keep], seq[keep]
     for k in np.flatnonzero(ends > starts).tolist():
         a, b = int(starts[k]), int(ends[k])
-        nbytes = b - a
+        covered = np.zeros(b - a, dtype=bool)
+        for c in lost[(lost >= a) & (lost < b)].tolist():
+            covered[c - a : min(c + FRAME_SIZE, b) - a] = True
+        free = np.flatnonzero(~covered)
+        if free.size == 0:
+            continue
+        nbytes = int(free.size)
+        at = a + int(free[0])
+        first = last = None
         if k == 0:
             kind, what = "garbage", f"{nbytes} byte(s) before the first valid frame skipped"
         elif k == len(starts) - 1:
-            if nbytes < FRAME_SIZE:
+            if b - a < FRAME_SIZE:
                 kind, what = "truncated", f"truncated last frame: {nbytes} byte(s) at the end"
+                chunk = scan.data[a:b].tobytes()
+                if len(chunk) >= 8 and chunk[:2] == bytes([SYNC0, SYNC1]) and k_seq.size:
+                    hdr = int.from_bytes(chunk[4:8], "little")
+                    prev = int(k_seq[-1])
+                    first = last = prev + ((hdr - prev) % SEQ_MOD)
             else:
                 kind, what = "garbage", f"{nbytes} byte(s) after the last valid frame skipped"
         else:
+            j = int(np.searchsorted(k_off, b))
+            first = int(k_seq[j]) if j < k_seq.size and int(k_off[j]) == b else None
             kind, what = "resync", f"{nbytes} byte(s) skipped, resynchronised at byte {b}"
-        faults.append((a, Fault(kind, f"byte {a}: {what}", offset=a, count=nbytes)))
-    if scan.bad_offsets.size:
-        # header sequence of a corrupted frame, for the message only (it may be corrupt too)
-        for off in scan.bad_offsets.tolist():
-            faults.append(
-                (off, Fault("crc_error", f"byte {off}: frame failed the CRC-32 check; dropped",
-                            offset=off, count=1))
-            )
+            if first is not None:
+                what += f" (sequence {first})"
+            diag.resyncs += 1
+        faults.append((at, Fault(kind, f"byte {at}: {what}", offset=at, seq_first=first,
+                                 seq_last=last, count=nbytes)))
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -231,9 +348,8 @@ def _check_sequence(
     offsets: np.ndarray,
     tol: float,
     faults: list[tuple[int, Fault]],
-    diag: Diagnostics,
 ) -> tuple[np.ndarray, int, np.ndarray]:
-    """Unwrap sequences, drop repeats and out-of-order frames, report gaps and time jumps.
+    """Unwrap sequences, drop repeats and out-of-order frames, report time jumps.
 
     Returns (keep mask, period in us, unwrapped sequence (int64) of every frame).
     """
@@ -258,11 +374,10 @@ def _check_sequence(
             j = int(first_idx[i])
             exact = bool(np.array_equal(rows[i], rows[j]))
             off = int(offsets[i])
-            s = int(seq[i]) % SEQ_MOD
+            s = int(seq[i])
             if exact:
                 msg = (f"byte {off}: exact duplicate of the frame at byte {int(offsets[j])} "
                        f"(sequence {s}); dropped")
-                diag.duplicates_dropped += 1
             else:
                 msg = (f"byte {off}: sequence {s} repeated with different content (first at byte "
                        f"{int(offsets[j])}); kept the first, dropped this one")
@@ -276,7 +391,7 @@ def _check_sequence(
     back = s_keep <= prev_max
     for i in idx[back].tolist():
         off = int(offsets[i])
-        s = int(seq[i]) % SEQ_MOD
+        s = int(seq[i])
         faults.append((off, Fault("time_jump", f"byte {off}: sequence {s} out of order; dropped",
                                   offset=off, seq_first=s, seq_last=s)))
     keep[idx[back]] = False
@@ -296,24 +411,11 @@ def _check_sequence(
     if period_us <= 0:
         raise DumpFormatError("unit time does not increase between frames (median step <= 0 us)")
 
-    for k in np.flatnonzero(ds > 1).tolist():
-        i = int(idx[k + 1])
-        off = int(offsets[i])
-        first = int(s_keep[k]) + 1
-        last = int(s_keep[k + 1]) - 1
-        count = last - first + 1
-        diag.gaps += 1
-        diag.samples_missing += count
-        faults.append((off, Fault(
-            "gap", f"byte {off}: sequence {first % SEQ_MOD}..{last % SEQ_MOD} missing "
-                   f"({count} sample(s)) before this frame",
-            offset=off, seq_first=first % SEQ_MOD, seq_last=last % SEQ_MOD, count=count)))
-
     mismatch = np.abs(dt - ds * period_us) > tol * period_us
     for k in np.flatnonzero(mismatch).tolist():
         i = int(idx[k + 1])
         off = int(offsets[i])
-        s0, s1 = int(s_keep[k]) % SEQ_MOD, int(s_keep[k + 1]) % SEQ_MOD
+        s0, s1 = int(s_keep[k]), int(s_keep[k + 1])
         faults.append((off, Fault(
             "time_jump", f"byte {off}: unit time stepped {int(dt[k])} us from sequence {s0} to "
                          f"{s1}, expected {int(ds[k]) * period_us} us",
@@ -328,7 +430,7 @@ def _check_values(
     finite = np.isfinite(fr["dtheta_rad"]).all(axis=1) & np.isfinite(fr["dv_mps"]).all(axis=1)
     for a, b in _runs(~finite):
         off = int(offsets[a])
-        s0, s1 = int(seq[a]) % SEQ_MOD, int(seq[b]) % SEQ_MOD
+        s0, s1 = int(seq[a]), int(seq[b])
         faults.append((off, Fault(
             "bad_value", f"byte {off}: NaN/inf increments in {b - a + 1} CRC-valid frame(s), "
                          f"sequence {s0}..{s1}; dropped",
@@ -353,7 +455,7 @@ def _check_status(
     ):
         for a, b in zip(starts[mask[starts]].tolist(), ends[mask[starts]].tolist(), strict=True):
             off = int(offsets[a])
-            s0, s1 = int(seq[a]) % SEQ_MOD, int(seq[b]) % SEQ_MOD
+            s0, s1 = int(seq[a]), int(seq[b])
             faults.append((off, Fault(
                 kind, f"byte {off}: {what} (status 0x{int(status[a]):04x}) in {b - a + 1} "
                       f"frame(s), sequence {s0}..{s1}",
