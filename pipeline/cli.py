@@ -39,6 +39,154 @@ def parse_triplet(text: str, option: str) -> tuple[float, float, float]:
 # (owned by the simulator; see pipeline/simulate.py)
 
 
+def _sim_opt(help_text: str, panel: str = "Unit and record") -> object:
+    return typer.Option(help=help_text, rich_help_panel=panel, show_default=False)
+
+
+_FAULT = "Faults (binary form only; positions drawn from --fault-seed, never overlapping)"
+_SENSOR = "Sensor errors (body X right, Y forward, Z up)"
+
+
+@app.command("simulate")
+def simulate_command(
+    out: Annotated[Path, typer.Argument(help="Dump to write (.bin or .csv); its truth goes to "
+                                             "OUT.truth.json.", show_default=False)],
+    format: Annotated[str | None, typer.Option(
+        "--format", help="Dump form: bin (52-byte frames) or csv (vendor text export). "
+                         "(default: from OUT's suffix, .csv/.txt -> csv, else bin)",
+        show_default=False)] = None,
+    preset: Annotated[str, typer.Option(
+        help="Base configuration: default (900 s, the paper's unit class) or paper (4250 s). "
+             "Options below override it.")] = "default",
+    duration_s: Annotated[float | None, _sim_opt("Record length (s).")] = None,
+    rate_hz: Annotated[float | None, _sim_opt("Output rate (Hz, default 100).")] = None,
+    latitude_deg: Annotated[float | None, _sim_opt(
+        "Geodetic latitude (deg, default 55.75).")] = None,
+    longitude_deg: Annotated[float | None, _sim_opt("Longitude (deg).")] = None,
+    height_m: Annotated[float | None, _sim_opt("Height above the ellipsoid (m).")] = None,
+    heading_deg: Annotated[float | None, _sim_opt(
+        "Heading of body Y, clockwise from true north (deg, default 0).")] = None,
+    pitch_deg: Annotated[float | None, _sim_opt("Pitch, nose up (deg, default 0).")] = None,
+    roll_deg: Annotated[float | None, _sim_opt("Roll, right side down (deg, default 0).")] = None,
+    gyro_bias_dph: Annotated[str | None, _sim_opt(
+        "Constant gyro biases X,Y,Z (deg/h, default 1.0,-0.8,1.2).", _SENSOR)] = None,
+    accel_bias_ug: Annotated[str | None, _sim_opt(
+        "Constant accelerometer biases X,Y,Z (micro-g, 1 ug = 9.80665e-6 m/s^2) "
+        "(default 50,-30,80).", _SENSOR)] = None,
+    gyro_scale_ppm: Annotated[str | None, _sim_opt(
+        "Gyro scale-factor errors X,Y,Z (ppm, default 0).", _SENSOR)] = None,
+    gyro_misalign_rad: Annotated[str | None, _sim_opt(
+        "Gyro misalignment, six off-diagonal terms XY,XZ,YX,YZ,ZX,ZY (rad) (row = sensor "
+        "axis, column = input axis; default 0).", _SENSOR)] = None,
+    accel_scale_ppm: Annotated[str | None, _sim_opt(
+        "Accelerometer scale-factor errors X,Y,Z (ppm, default 0).", _SENSOR)] = None,
+    accel_misalign_rad: Annotated[str | None, _sim_opt(
+        "Accelerometer misalignment XY,XZ,YX,YZ,ZX,ZY (rad, default 0).", _SENSOR)] = None,
+    arw_dpsh: Annotated[float | None, _sim_opt(
+        "Gyro angle random walk (deg/sqrt(h), default 0.01).", _SENSOR)] = None,
+    vrw_mpsh: Annotated[float | None, _sim_opt(
+        "Accelerometer velocity random walk (m/s/sqrt(h), default 0.03).", _SENSOR)] = None,
+    gyro_bias_rw_dph_per_sqrt_h: Annotated[float | None, _sim_opt(
+        "Gyro bias random walk (deg/h/sqrt(h), default 0).", _SENSOR)] = None,
+    accel_bias_rw_ug_per_sqrt_h: Annotated[float | None, _sim_opt(
+        "Accelerometer bias random walk (micro-g/sqrt(h), default 0).", _SENSOR)] = None,
+    temp_start_c: Annotated[float | None, _sim_opt(
+        "Temperature at power-on (deg C, default 30).")] = None,
+    temp_end_c: Annotated[float | None, _sim_opt(
+        "Warmed-up temperature (deg C, default 35).")] = None,
+    temp_tau_s: Annotated[float | None, _sim_opt("Warm-up time constant (s, default 600).")] = None,
+    temp_noise_c: Annotated[float | None, _sim_opt(
+        "Temperature noise std (deg C, default 0.01).")] = None,
+    seed: Annotated[int | None, _sim_opt(
+        "Seed of the noise (numpy default_rng; default 1).")] = None,
+    time_start_s: Annotated[float | None, _sim_opt(
+        "Unit time at the start of the first interval (s since power-on, default 12.345).")] = None,
+    sequence_start: Annotated[int | None, _sim_opt(
+        "Sequence counter of the first sample, 0..2^32-1 (wraps at 2^32; default 0).")] = None,
+    serial: Annotated[str | None, _sim_opt("Serial number written to the metadata.")] = None,
+    unit: Annotated[str | None, _sim_opt("Unit model name written to the metadata.")] = None,
+    start_utc: Annotated[str | None, _sim_opt("UTC of the record start (ISO 8601).")] = None,
+    corrupt: Annotated[int, typer.Option(help="Frames with a flipped byte (CRC fails) (count).",
+                                         rich_help_panel=_FAULT)] = 0,
+    drop: Annotated[int, typer.Option(help="Gaps of dropped frames (sequence and unit time jump) "
+                                           "(count).", rich_help_panel=_FAULT)] = 0,
+    drop_max_frames: Annotated[int, typer.Option(help="Longest gap (frames).",
+                                                 rich_help_panel=_FAULT)] = 5,
+    duplicate: Annotated[int, typer.Option(help="Exact repeats of a frame (count).",
+                                           rich_help_panel=_FAULT)] = 0,
+    garbage_bytes: Annotated[int, typer.Option(help="Junk before the first frame (bytes).",
+                                               rich_help_panel=_FAULT)] = 0,
+    truncate_last: Annotated[bool, typer.Option(help="Cut the last frame short.",
+                                                rich_help_panel=_FAULT)] = False,
+    other_type: Annotated[int, typer.Option(help="CRC-valid frames of type 0x02 to be skipped "
+                                                 "(count).", rich_help_panel=_FAULT)] = 0,
+    invalid_status: Annotated[int, typer.Option(help="Spans with one sensor-valid status bit "
+                                                     "cleared (count).",
+                                                rich_help_panel=_FAULT)] = 0,
+    invalid_status_max_samples: Annotated[int, typer.Option(help="Longest invalid span "
+                                                                 "(samples).",
+                                                            rich_help_panel=_FAULT)] = 50,
+    nan: Annotated[int, typer.Option(help="Frames with a NaN increment and a valid CRC (count).",
+                                     rich_help_panel=_FAULT)] = 0,
+    resync: Annotated[int, typer.Option(help="Junk inserted between two frames (count).",
+                                        rich_help_panel=_FAULT)] = 0,
+    resync_max_bytes: Annotated[int, typer.Option(help="Longest inserted junk (bytes).",
+                                                  rich_help_panel=_FAULT)] = 30,
+    fault_seed: Annotated[int | None, typer.Option(help="Seed of the fault positions "
+                                                        "(default: --seed).",
+                                                   rich_help_panel=_FAULT,
+                                                   show_default=False)] = None,
+    sep: Annotated[str, typer.Option(help="Text form: column separator ';' or ','.")] = ";",
+    decimal: Annotated[str | None, typer.Option(
+        help="Text form: decimal mark (default: ',' with sep ';', '.' with sep ',')",
+        show_default=False)] = None,
+    overwrite: Annotated[bool, typer.Option(
+        help="Replace OUT and its truth if they exist.")] = False,
+    quiet: Annotated[bool, typer.Option(help="Print nothing on success.")] = False,
+) -> None:
+    """Simulate a stationary unit and write a dump (bin or csv) plus OUT.truth.json."""
+    from pipeline import simulate as sim
+
+    def triplet(text: str | None, option: str) -> tuple[float, float, float] | None:
+        return None if text is None else parse_triplet(text, option)
+
+    def misalign(text: str | None, option: str) -> object:
+        return None if text is None else sim.parse_misalign(text, option)
+
+    cfg = sim.config_from_options(preset, {
+        "duration_s": duration_s, "rate_hz": rate_hz, "latitude_deg": latitude_deg,
+        "longitude_deg": longitude_deg, "height_m": height_m, "heading_deg": heading_deg,
+        "pitch_deg": pitch_deg, "roll_deg": roll_deg,
+        "gyro_bias_dph": triplet(gyro_bias_dph, "--gyro-bias-dph"),
+        "accel_bias_ug": triplet(accel_bias_ug, "--accel-bias-ug"),
+        "gyro_scale_ppm": triplet(gyro_scale_ppm, "--gyro-scale-ppm"),
+        "gyro_misalign_rad": misalign(gyro_misalign_rad, "--gyro-misalign-rad"),
+        "accel_scale_ppm": triplet(accel_scale_ppm, "--accel-scale-ppm"),
+        "accel_misalign_rad": misalign(accel_misalign_rad, "--accel-misalign-rad"),
+        "arw_dpsh": arw_dpsh, "vrw_mpsh": vrw_mpsh,
+        "gyro_bias_rw_dph_per_sqrt_h": gyro_bias_rw_dph_per_sqrt_h,
+        "accel_bias_rw_ug_per_sqrt_h": accel_bias_rw_ug_per_sqrt_h,
+        "temp_start_c": temp_start_c, "temp_end_c": temp_end_c, "temp_tau_s": temp_tau_s,
+        "temp_noise_c": temp_noise_c, "seed": seed, "time_start_s": time_start_s,
+        "sequence_start": sequence_start, "serial": serial, "unit": unit, "start_utc": start_utc,
+    })
+    faults = sim.FaultSpec(
+        corrupt=corrupt, drop=drop, drop_max_frames=drop_max_frames, duplicate=duplicate,
+        garbage_bytes=garbage_bytes, truncate_last=truncate_last, other_type=other_type,
+        invalid_status=invalid_status, invalid_status_max_samples=invalid_status_max_samples,
+        nan=nan, resync=resync, resync_max_bytes=resync_max_bytes,
+        seed=cfg.seed if fault_seed is None else fault_seed,
+    )
+    truth = sim.simulate_to_file(cfg, out, format, faults, sep=sep,
+                                 decimal=decimal or ("," if sep == ";" else "."),
+                                 overwrite=overwrite)
+    if not quiet:
+        eff = ", ".join(f"{b:+.4f}" for b in truth["effective_gyro_bias_dph"])
+        typer.echo(f"wrote {out} ({truth['dump']['format']}, {truth['n_samples']} samples, "
+                   f"{len(truth['injected_faults'])} faults) and {sim.truth_path_for(out)}; "
+                   f"effective gyro bias X,Y,Z = {eff} deg/h")
+
+
 # --- ingest / inspect -----------------------------------------------------------------------
 # (owned by the ingest stage; see pipeline/ingest/ and pipeline/archive/)
 

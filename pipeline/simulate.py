@@ -39,7 +39,7 @@ from pipeline.dumpformat import (
     TEXT_COLUMNS,
 )
 from pipeline.errors import PipelineError
-from pipeline.fileio import atomic_output
+from pipeline.fileio import atomic_output, check_output_path, sha256_file
 from pipeline.model import STATUS_ALL_VALID, ImuRecord
 from pipeline.nav.earth import DPH_PER_RADPS, earth_rate_enu, gravity_mps2
 from pipeline.nav.rotations import dcm_from_euler, skew
@@ -539,3 +539,87 @@ def write_csv(record: ImuRecord, path: Path, metadata: dict[str, object], sep: s
     text = encode_csv(record, metadata, sep=sep, decimal=decimal)
     with atomic_output(Path(path)) as tmp:
         tmp.write_text(text, encoding="utf-8")
+
+
+# --- files: dump + truth ----------------------------------------------------------------------
+
+#: Off-diagonal order of a misalignment given as six numbers.
+MISALIGN_ORDER = ("XY", "XZ", "YX", "YZ", "ZX", "ZY")
+
+
+def parse_misalign(text: str, option: str) -> Mat3:
+    """'XY,XZ,YX,YZ,ZX,ZY' [rad] (six off-diagonal terms, row = sensor axis) -> 3x3 tuple."""
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != 6:
+        raise PipelineError(f"{option}: expected six comma-separated numbers XY,XZ,YX,YZ,ZX,ZY "
+                            f"[rad], got {text!r}")
+    xy, xz, yx, yz, zx, zy = values
+    return ((0.0, xy, xz), (yx, 0.0, yz), (zx, zy, 0.0))
+
+
+def config_from_options(preset: str, overrides: dict[str, object]) -> SimConfig:
+    """The preset's SimConfig with every non-None override (field name -> value) applied."""
+    if preset not in PRESETS:
+        raise PipelineError(f"--preset: {preset!r}: expected one of {', '.join(PRESETS)}")
+    known = {f.name for f in dataclasses.fields(SimConfig)}
+    values = {k: v for k, v in overrides.items() if v is not None}
+    unknown = set(values) - known
+    if unknown:
+        raise PipelineError(f"simulate: unknown parameters {sorted(unknown)}")
+    cfg = dataclasses.replace(PRESETS[preset], **values)
+    cfg.validate()
+    return cfg
+
+
+def dump_format_for(path: Path, fmt: str | None) -> str:
+    """'bin' or 'csv': ``fmt`` if given, else from the suffix (.csv/.txt -> csv), else bin."""
+    if fmt is not None:
+        if fmt not in ("bin", "csv"):
+            raise PipelineError(f"--format: {fmt!r}: expected bin or csv")
+        return fmt
+    return "csv" if Path(path).suffix.lower() in (".csv", ".txt") else "bin"
+
+
+def truth_path_for(dump_path: Path) -> Path:
+    """DUMP.truth.json beside the dump (x.bin -> x.bin.truth.json)."""
+    dump_path = Path(dump_path)
+    return dump_path.with_name(dump_path.name + ".truth.json")
+
+
+def simulate_to_file(cfg: SimConfig, out: Path, fmt: str | None = None,
+                     faults: FaultSpec | None = None, *, sep: str = ";", decimal: str = ",",
+                     overwrite: bool = False) -> dict:
+    """Simulate ``cfg`` and write the dump ``out`` and ``out``.truth.json; return the truth.
+
+    The truth is :func:`simulate_record`'s dict plus "dump" (file name, format, sha256,
+    size) and "injected_faults" (the list :func:`encode_bin` returned; empty for text).
+    Faults exist only in the binary form; asking for them with csv is an error.
+    """
+    out = Path(out)
+    kind = dump_format_for(out, fmt)
+    truth_path = truth_path_for(out)
+    check_output_path(out, overwrite=overwrite)
+    check_output_path(truth_path, overwrite=overwrite)
+    spec = faults or FaultSpec()
+    if kind == "csv" and (spec.n_events or spec.garbage_bytes or spec.truncate_last):
+        raise PipelineError(f"{out}: faults are injected only into binary dumps; expected "
+                            "--format bin or no fault options")
+    record, truth = simulate_record(cfg)
+    if kind == "bin":
+        report = write_bin(record, out, spec)
+        truth["fault_spec"] = dataclasses.asdict(spec)
+        truth["dump"] = {"format": "bin"}
+    else:
+        report = []
+        write_csv(record, out, csv_metadata(cfg), sep=sep, decimal=decimal)
+        truth["dump"] = {"format": "csv", "sep": sep, "decimal": decimal,
+                         "decimals": dict(CSV_DECIMALS)}
+    truth["dump"].update(name=out.name, size_bytes=out.stat().st_size, sha256=sha256_file(out))
+    truth["injected_faults"] = report
+    with atomic_output(truth_path) as tmp:
+        tmp.write_text(json.dumps(truth, indent=2) + "\n", encoding="utf-8")
+    return truth
