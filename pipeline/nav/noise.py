@@ -1,0 +1,183 @@
+"""Noise analysis of a record: overlapping Allan deviation and the white-noise levels.
+
+Inputs are per-sample increments (angle [rad] or velocity [m/s], body axes, (N, 3)) at a fixed
+period; outputs are SI: Allan deviation of the rate [rad/s or m/s^2], angle random walk ARW
+[rad/sqrt(s)], velocity random walk VRW [m/s/sqrt(s)].
+
+The white level is fitted to the Allan variance over octave-spaced taus with the standard terms
+
+    AVAR(tau) = 3 Q^2 / tau^2  +  N^2 / tau  +  B^2  +  K^2 tau / 3
+
+(quantisation Q, white noise N, a flat bias-instability floor B, rate random walk K), weighted
+by the number of independent samples at each tau. A constant bias does not enter Allan
+variance at all; slow drift goes to B and K; coarse quantisation with cumulative rounding (the
+PSINS record: window sums exact, single samples coarse) goes to Q. So N is robust to all three.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import PipelineError
+
+
+def octave_taus(n_samples: int, period_s: float, max_fraction: float = 0.1) -> np.ndarray:
+    """Octave-spaced cluster sizes m = 1, 2, 4, ... with m <= max_fraction * N, as tau [s]."""
+    m_max = max(1, int(n_samples * max_fraction))
+    m = 2 ** np.arange(int(np.floor(np.log2(m_max))) + 1)
+    return m * period_s
+
+
+def allan_deviation(increments: np.ndarray, period_s: float,
+                    taus_s: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Overlapping Allan deviation of the rate whose per-sample increments are given.
+
+    Args:
+        increments: (N,) or (N, k) increments per sample (angle [rad] or velocity [m/s]).
+        period_s: sample period [s].
+        taus_s: averaging times [s] (multiples of the period); default octave-spaced.
+    Returns:
+        (taus_s (T,), adev (T,) or (T, k)) in increment units per second (rad/s or m/s^2).
+    """
+    x = np.asarray(increments, dtype=float)
+    squeeze = x.ndim == 1
+    if squeeze:
+        x = x[:, None]
+    n = x.shape[0]
+    if n < 3:
+        raise PipelineError(f"allan_deviation: expected at least 3 samples, got {n}")
+    if taus_s is None:
+        taus_s = octave_taus(n, period_s)
+    m_all = np.maximum(1, np.round(np.asarray(taus_s, float) / period_s).astype(np.int64))
+    m_all = m_all[2 * m_all < n]
+    # Integrated signal with a zero in front; subtract the mean increment first so a large
+    # constant (Earth rate, gravity) does not cost float precision in the cumulative sum.
+    theta = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(x - x.mean(axis=0), axis=0)])
+    adev = np.empty((len(m_all), x.shape[1]))
+    for i, m in enumerate(m_all):
+        d = theta[2 * m:] - 2.0 * theta[m:-m] + theta[: -2 * m]
+        tau = m * period_s
+        adev[i] = np.sqrt(np.mean(d * d, axis=0) / (2.0 * tau * tau))
+    taus = m_all * period_s
+    return taus, (adev[:, 0] if squeeze else adev)
+
+
+@dataclass
+class WhiteNoiseFit:
+    """Fitted Allan-variance terms per axis (see module docstring), SI units.
+
+    white: N per axis [unit/sqrt(s)] (ARW rad/sqrt(s) for gyros, VRW m/s/sqrt(s) for accels);
+    quantisation: Q per axis [unit] (angle or velocity); instability: B [unit/s];
+    rate_random_walk: K [unit/s^1.5]; taus_s, adev: the Allan deviation it was fitted to.
+    """
+
+    white: np.ndarray
+    quantisation: np.ndarray
+    instability: np.ndarray
+    rate_random_walk: np.ndarray
+    taus_s: np.ndarray
+    adev: np.ndarray
+
+
+def _nnls_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Non-negative least squares for a handful of columns by exhaustive active sets."""
+    k = a.shape[1]
+    best, best_cost = np.zeros(k), float(b @ b)
+    for mask in range(1, 2**k):
+        cols = [j for j in range(k) if mask >> j & 1]
+        sol, *_ = np.linalg.lstsq(a[:, cols], b, rcond=None)
+        if np.any(sol < 0):
+            continue
+        full = np.zeros(k)
+        full[cols] = sol
+        r = a @ full - b
+        cost = float(r @ r)
+        if cost < best_cost:
+            best, best_cost = full, cost
+    return best
+
+
+def _fit_terms(design: np.ndarray, avar: np.ndarray, rel_sd: np.ndarray) -> tuple[np.ndarray,
+                                                                                   float]:
+    """Weighted NNLS of one axis; returns (coefficients, chi^2 per point)."""
+    model = avar.copy()
+    c = np.zeros(design.shape[1])
+    for _ in range(3):
+        w = 1.0 / (np.maximum(model, 1e-300) * rel_sd)
+        c = _nnls_small(design * w[:, None], avar * w)
+        new_model = design @ c
+        if not np.all(new_model > 0):
+            break
+        model = new_model
+    chi2 = float(np.mean(((avar - model) / (model * rel_sd)) ** 2)) if np.all(model > 0) else np.inf
+    return c, chi2
+
+
+def fit_white_noise(increments: np.ndarray, period_s: float,
+                    max_fraction: float = 0.1, chi2_max: float = 4.0) -> WhiteNoiseFit:
+    """Fit the Allan-variance terms to octave taus and return the white level N per axis.
+
+    Relative standard error of an overlapping Allan variance at cluster size m over N samples is
+    about sqrt(4 m / (3 N)) (white noise, 1.5 N/m degrees of freedom); that weights the fit, and
+    two reweighting passes put the fitted model, not the noisy data, in the weights (no downward
+    bias). Quantisation with cumulative rounding of a slowly wandering residual is correlated
+    over (q/N)^2 samples and only follows 3Q^2/tau^2 above that, so the shortest taus are
+    dropped octave by octave until the model fits (chi^2 per point <= ``chi2_max``).
+    """
+    x = np.asarray(increments, dtype=float)
+    if x.ndim == 1:
+        x = x[:, None]
+    n = x.shape[0]
+    taus, adev = allan_deviation(x, period_s, octave_taus(n, period_s, max_fraction))
+    avar = adev**2
+    m = taus / period_s
+    rel_sd = np.sqrt(4.0 * m / (3.0 * n))
+    design = np.stack([3.0 / taus**2, 1.0 / taus, np.ones_like(taus), taus / 3.0], axis=1)
+    coef = np.zeros((x.shape[1], 4))
+    for j in range(x.shape[1]):
+        for start in range(max(1, len(taus) - 4)):
+            c, chi2 = _fit_terms(design[start:], avar[start:, j], rel_sd[start:])
+            if chi2 <= chi2_max:
+                break
+        coef[j] = c
+    return WhiteNoiseFit(
+        white=np.sqrt(coef[:, 1]),
+        quantisation=np.sqrt(coef[:, 0]),
+        instability=np.sqrt(coef[:, 2]),
+        rate_random_walk=np.sqrt(coef[:, 3]),
+        taus_s=taus,
+        adev=adev,
+    )
+
+
+@dataclass
+class NoiseLevels:
+    """White-noise levels of a record per body axis X, Y, Z.
+
+    arw_radpss: gyro angle random walk [rad/sqrt(s)]; vrw_mpss: accel velocity random walk
+    [m/s/sqrt(s)]; gyro_fit / accel_fit: the full Allan fits they came from.
+    """
+
+    arw_radpss: np.ndarray
+    vrw_mpss: np.ndarray
+    gyro_fit: WhiteNoiseFit
+    accel_fit: WhiteNoiseFit
+
+    @property
+    def arw_dpsh(self) -> np.ndarray:
+        """ARW [deg/sqrt(h)]."""
+        return self.arw_radpss * (180.0 / np.pi) * 60.0
+
+    @property
+    def vrw_mpsh(self) -> np.ndarray:
+        """VRW [m/s/sqrt(h)]."""
+        return self.vrw_mpss * 60.0
+
+
+def noise_levels(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float) -> NoiseLevels:
+    """Gyro ARW and accel VRW of a record from its own increments (body axes)."""
+    g = fit_white_noise(dtheta_rad, period_s)
+    a = fit_white_noise(dv_mps, period_s)
+    return NoiseLevels(arw_radpss=g.white, vrw_mpss=a.white, gyro_fit=g, accel_fit=a)

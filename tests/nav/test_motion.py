@@ -1,0 +1,55 @@
+"""Motion detection: injected motion in a simulated record, and the real PSINS record."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline.nav.motion import detect_motion
+from pipeline.simulate import SimConfig, simulate_record
+
+PSINS = Path("/work/shared/realdata/psins-lasergyro/lasergyro.imu")
+
+
+def load_psins(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Tiny PSINS loader: cumulative-rounded counts, gyro 0.1 arcsec, accel 125 ug*s, g 9.780327."""
+    rows = [ln for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("%")]
+    data = np.array([r.split() for r in rows[3:]], dtype=float)
+    return data[:, :3] * (0.1 / 206264.806), data[:, 3:] * (125e-6 * 9.780327)
+
+
+def test_injected_motion_is_found() -> None:
+    cfg = SimConfig(duration_s=120.0, seed=4)
+    rec, _ = simulate_record(cfg)
+    dth, dv = rec.dtheta_rad.copy(), rec.dv_mps.copy()
+    # A 3-s tilt step about X of 0.05 deg at 40-43 s (half-sine rate, peak 94 deg/h) ...
+    k = np.arange(4000, 4300)
+    rate = np.deg2rad(0.05) * np.pi / (2 * 3.0) * np.sin(np.pi * (k - 4000) / 300)
+    dth[k, 0] += rate * rec.period_s
+    # ... and a push: 0.1 m/s^2 along Y for 2 s at 90-92 s.
+    dv[9000:9200, 1] += 0.1 * rec.period_s
+    rep = detect_motion(dth, dv, rec.period_s)
+    bad = set(np.flatnonzero(~rep.quiet))
+    assert {40, 41, 42} <= bad and {90, 91} <= bad
+    # Nothing else: the noise (1-s rate norm ~1 deg/h) is far below 7.9 deg/h.
+    assert bad <= {39, 40, 41, 42, 43, 89, 90, 91, 92}
+    assert max(e - s for s, e in rep.spans_s) >= 46.0
+
+
+def test_quiet_record_is_all_quiet() -> None:
+    rec, _ = simulate_record(SimConfig(duration_s=60.0, seed=5, heading_deg=30.0, pitch_deg=2.0))
+    rep = detect_motion(rec.dtheta_rad, rec.dv_mps, rec.period_s)
+    assert not rep.moved and rep.spans_s == [(0.0, 60.0)]
+
+
+@pytest.mark.skipif(not PSINS.exists(), reason="PSINS real record not available")
+def test_psins_record_quiet_spans() -> None:
+    # SOURCE.md: 1-s blocks, 7.9 deg/h from the median: 73 % quiet, longest quiet runs
+    # 720-775 s and 1460-1512 s.
+    dth, dv = load_psins(PSINS)
+    rep = detect_motion(dth, dv, 0.01)
+    assert rep.quiet_fraction == pytest.approx(0.73, abs=0.02)
+    longest = sorted(rep.spans_s, key=lambda s: s[0] - s[1])[:2]
+    assert longest == [(720.0, 775.0), (1460.0, 1512.0)]

@@ -1,0 +1,51 @@
+"""Noise analysis against the simulator's white-noise levels and a closed-form Allan deviation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.nav.noise import allan_deviation, fit_white_noise, noise_levels
+from pipeline.simulate import SimConfig, simulate_record
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_noise_levels_recover_simulated_arw_vrw(seed: int) -> None:
+    # 600 s at 100 Hz: the white level is fitted over ~11 octaves; its statistical error is
+    # ~2 % (60,000 samples), so 10 % is > 4 sigma and still catches a factor-of-sqrt(2) slip.
+    cfg = SimConfig(duration_s=600.0, seed=seed, arw_dpsh=0.01, vrw_mpsh=0.03,
+                    gyro_bias_dph=(5.0, -3.0, 8.0))
+    rec, _ = simulate_record(cfg)
+    nl = noise_levels(rec.dtheta_rad, rec.dv_mps, rec.period_s)
+    np.testing.assert_allclose(nl.arw_dpsh, 0.01, rtol=0.10)
+    np.testing.assert_allclose(nl.vrw_mpsh, 0.03, rtol=0.10)
+
+
+def test_white_level_robust_to_cumulative_quantisation_and_drift() -> None:
+    # Cumulative rounding to 1 arcsec (10x the PSINS quantum) plus a slow drift: quantisation
+    # goes to the tau^-2 term and the drift to the tau^0/tau^1 terms, N stays within 10 %.
+    cfg = SimConfig(duration_s=900.0, seed=3, arw_dpsh=0.01)
+    rec, _ = simulate_record(cfg)
+    q_rad = 1.0 / 206264.806
+    t = np.arange(len(rec)) * rec.period_s
+    drift = (1e-7 * np.sin(2 * np.pi * t / 900.0))[:, None] * rec.period_s  # rad/s * s
+    cum = np.round(np.cumsum(rec.dtheta_rad + drift, axis=0) / q_rad)
+    inc = np.diff(np.concatenate([np.zeros((1, 3)), cum]), axis=0) * q_rad
+    fit = fit_white_noise(inc, rec.period_s)
+    arw_dpsh = fit.white * 180 / math.pi * 60
+    np.testing.assert_allclose(arw_dpsh, 0.01, rtol=0.10)
+    # The single-sample noise is dominated by the quantum (the raw ADEV at 10 ms is > 3x N).
+    assert fit.adev[0, 0] * math.sqrt(fit.taus_s[0]) > 3 * fit.white[0]
+
+
+def test_allan_deviation_of_white_noise_is_n_over_sqrt_tau() -> None:
+    # Closed form: ADEV(tau) = N / sqrt(tau) for white rate noise of density N.
+    rng = np.random.default_rng(7)
+    period_s, n_rt = 0.01, 2e-5
+    inc = rng.standard_normal(200_000) * n_rt * math.sqrt(period_s) + 3e-4 * period_s
+    taus, adev = allan_deviation(inc, period_s, np.array([0.01, 0.1, 1.0]))
+    # Relative error of the overlapping ADEV ~ sqrt(m/(3N)) (edf ~ 1.5 N/m): 1.3 % at tau = 1 s,
+    # so 5 % is ~4 sigma at the longest tau.
+    np.testing.assert_allclose(adev, n_rt / np.sqrt(taus), rtol=0.05)
