@@ -1,0 +1,57 @@
+"""Which dump form a file holds, decided from its content (the name is only a hint).
+
+Forms: ``bin`` (binary frames, formats/unit-dump.md §1), ``text`` (vendor text export, §2),
+``psins`` (PSINS compact text IMU file, realdata/README.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.errors import DumpFormatError
+
+FORMS = ("bin", "text", "psins")
+_SNIFF_BYTES = 1 << 16
+
+
+def _looks_like_text(head: bytes) -> bool:
+    """No NUL and almost only printable ASCII, whitespace or UTF-8 lead/continuation bytes."""
+    if not head or b"\x00" in head:
+        return False
+    b = np.frombuffer(head, dtype=np.uint8)
+    printable = ((b >= 0x20) & (b < 0x7F)) | (b == 0x09) | (b == 0x0A) | (b == 0x0D) | (b >= 0x80)
+    return bool(printable.mean() > 0.99)
+
+
+def detect_form(raw: bytes, *, name: str = "dump") -> str:
+    """'bin', 'text' or 'psins' for the dump bytes ``raw``.
+
+    Text forms are recognised by their first non-blank line: ``%`` (PSINS comments), ``#``
+    (vendor metadata) or a header row naming ``time_s`` (vendor export). Anything else that
+    holds the frame sync AA 44 is tried as binary frames (whose decoder then insists on a
+    CRC-valid frame).
+
+    Raises:
+        DumpFormatError: empty file, or content that is none of the forms.
+    """
+    if len(raw) == 0:
+        raise DumpFormatError(f"{name}: empty file (expected a binary frame dump, a vendor text "
+                              "export or a PSINS .imu file)")
+    head = raw[:_SNIFF_BYTES]
+    if _looks_like_text(head):
+        text = head.decode("utf-8", errors="replace").lstrip("\ufeff")
+        first = next((ln.strip() for ln in text.splitlines() if ln.strip()), "")
+        if first.startswith("%"):
+            return "psins"
+        if first.startswith("#") or "time_s" in first.split(";")[0].split(","):
+            return "text"
+        raise DumpFormatError(
+            f"{name}: line 1: text that is not a known dump (expected '#' metadata or a header "
+            f"row starting time_s for the vendor export, '%' comments for PSINS); got "
+            f"{first[:40]!r}"
+        )
+    if b"\xaa\x44" in raw:
+        return "bin"
+    raise DumpFormatError(
+        f"{name}: not a dump: no frame sync AA 44 in {len(raw)} bytes and not a text export"
+    )

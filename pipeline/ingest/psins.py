@@ -1,0 +1,130 @@
+"""Reader of the PSINS compact text IMU file (``*.imu``; realdata/README.md, SOURCE.md).
+
+Layout: ``%`` comment lines (and blank lines), then three header rows of six numbers,
+
+1. ``pitch0 roll0 yaw0 [deg]  VE0 VN0 VU0 [m/s]`` (initial attitude, "maybe inaccurate");
+2. ``lat0 lon0 [deg]  h0 [m]  t0 [s]  sampling interval [ms]  g [m/s^2]``;
+3. ``gf_x gf_y gf_z [arcsec]  af_x af_y af_z [ug*s]`` (scale factors of the counts);
+
+then one row per sample of six integer increments ``gx gy gz ax ay az`` (body X right,
+Y forward, Z up, as ours). Sample k (1-based) ends at t0 + k * interval. PSINS yaw is positive
+counter-clockwise from north, so the reference heading (clockwise) is ``-yaw0 mod 360``.
+Counts -> SI: gyro count * gf arcsec -> rad; accel count * af * 1e-6 * g -> m/s.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import polars as pl
+
+from pipeline.errors import DumpFormatError
+from pipeline.model import STATUS_ALL_VALID, Diagnostics, ImuRecord, Session
+
+RAD_PER_ARCSEC = math.pi / (180.0 * 3600.0)
+HEADER_ROWS = (
+    "pitch0 roll0 yaw0 VE0 VN0 VU0",
+    "lat0 lon0 h0 t0 interval_ms g",
+    "gf_x gf_y gf_z af_x af_y af_z",
+)
+DATA_COLUMNS = ("gx", "gy", "gz", "ax", "ay", "az")
+
+
+def _header_row(line: str, line_no: int, what: str, name: str) -> list[float]:
+    parts = line.split()
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != 6 or not all(math.isfinite(v) for v in values):
+        raise DumpFormatError(
+            f"{name}: line {line_no}: PSINS header row: expected six numbers [{what}], "
+            f"got {line.strip()!r}"
+        )
+    return values
+
+
+def decode_psins(raw: bytes, *, name: str = "dump") -> tuple[ImuRecord, Diagnostics, Session]:
+    """Decode a PSINS text IMU file into (ImuRecord, Diagnostics, Session from its header).
+
+    Raises:
+        DumpFormatError: missing header rows, a bad header value, a data row without six
+            integers (the message names the 1-based line and column).
+    """
+    try:
+        text = raw.decode("ascii")
+    except UnicodeDecodeError as exc:
+        raise DumpFormatError(
+            f"{name}: byte {exc.start}: not ASCII (expected a PSINS .imu file)"
+        ) from None
+    lines = text.split("\n")
+    i = 0
+    while i < len(lines) and (lines[i].lstrip().startswith("%") or not lines[i].strip()):
+        i += 1
+    if len(lines) - i < 3 or not any(ln.strip() for ln in lines[i + 3 :]):
+        raise DumpFormatError(
+            f"{name}: PSINS file: expected three header rows and data rows after the '%' "
+            f"comments (line {i + 1} onward)"
+        )
+    att, pos, scale = (
+        _header_row(lines[i + r], i + r + 1, HEADER_ROWS[r], name) for r in range(3)
+    )
+    lat_deg, lon_deg, height_m, t0_s, interval_ms, g_mps2 = pos
+    if not interval_ms > 0:
+        raise DumpFormatError(
+            f"{name}: line {i + 2}: sampling interval: expected > 0 ms, got {interval_ms!r}"
+        )
+    if not 9.7 < g_mps2 < 9.9:
+        raise DumpFormatError(f"{name}: line {i + 2}: g: expected about 9.78 m/s^2, got {g_mps2!r}")
+    period_s = interval_ms * 1e-3
+
+    first = i + 3
+    body = pl.Series("line", lines[first:], dtype=pl.String).str.strip_chars()
+    line_no = np.arange(first + 1, first + 1 + len(body))
+    nonblank = (body.str.len_chars() > 0).to_numpy()
+    body = body.filter(pl.Series(nonblank))
+    line_no = line_no[nonblank]
+    fields = body.str.replace_all(r"\s+", " ").str.split(" ")
+    n_fields = fields.list.len().to_numpy()
+    bad = np.flatnonzero(n_fields != 6)
+    if bad.size:
+        k = int(bad[0])
+        raise DumpFormatError(
+            f"{name}: line {int(line_no[k])}: expected six integers {' '.join(DATA_COLUMNS)}, "
+            f"got {int(n_fields[k])} field(s)"
+        )
+    counts = np.empty((len(body), 6), dtype=np.int64)
+    for j, col in enumerate(DATA_COLUMNS):
+        txt = fields.list.get(j)
+        vals = txt.cast(pl.Int64, strict=False)
+        failed = vals.is_null().to_numpy()
+        if failed.any():
+            k = int(np.flatnonzero(failed)[0])
+            raise DumpFormatError(
+                f"{name}: line {int(line_no[k])}: column {col}: expected an integer count, "
+                f"got {txt[k]!r}"
+            )
+        counts[:, j] = vals.to_numpy()
+
+    n = counts.shape[0]
+    gf = np.asarray(scale[:3]) * RAD_PER_ARCSEC
+    af = np.asarray(scale[3:]) * 1e-6 * g_mps2
+    record = ImuRecord(
+        time_s=t0_s + np.arange(1, n + 1) * period_s,
+        dtheta_rad=counts[:, :3] * gf,
+        dv_mps=counts[:, 3:] * af,
+        period_s=period_s,
+        temperature_c=np.full(n, np.nan),
+        status=np.full(n, STATUS_ALL_VALID, dtype=np.uint16),
+        sequence=np.arange(n, dtype=np.int64),
+    )
+    session = Session(
+        latitude_deg=lat_deg,
+        longitude_deg=lon_deg,
+        height_m=height_m,
+        heading_ref_deg=float((-att[2]) % 360.0),
+        rate_hz=1.0 / period_s,
+    )
+    diag = Diagnostics(frames_read=n, frames_valid=n)
+    return record, diag, session
