@@ -75,6 +75,9 @@ SPECS: dict[str, tuple[tuple[str, str, int], ...]] = {
     ),
 }
 
+#: Schemas whose strings vary from message to message: decoded one by one (few messages).
+VARIABLE = frozenset({sch.LOG})
+
 #: Log severity levels (rcl_interfaces/msg/Log constants).
 LOG_DEBUG, LOG_INFO, LOG_WARN, LOG_ERROR, LOG_FATAL = 10, 20, 30, 40, 50
 
@@ -211,9 +214,12 @@ def _sizes_from_first(schema_name: str, first: np.ndarray) -> tuple[int, ...]:
     return tuple(sizes)
 
 
-def decode(schema_name: str, buf: np.ndarray) -> dict[str, object]:
+def decode(
+    schema_name: str, buf: np.ndarray, columns: Sequence[str] | None = None
+) -> dict[str, object]:
     """Decode an ``(N, size)`` uint8 buffer of one fixed layout into columns.
 
+    ``columns`` limits the output to those fields (``stamp_ns`` is always there).
     The layout (string sizes) is read from the first message and every message must share it;
     ArchiveError otherwise, or if a message is not little-endian CDR.
     """
@@ -236,7 +242,7 @@ def decode(schema_name: str, buf: np.ndarray) -> dict[str, object]:
     rec = buf.reshape(-1).view(dtype)
     out: dict[str, object] = {"stamp_ns": join_stamp(rec["stamp_sec"], rec["stamp_nanosec"])}
     for name, kind, _count in _spec(schema_name):
-        if name in ("stamp_sec", "stamp_nanosec"):
+        if name in ("stamp_sec", "stamp_nanosec") or (columns is not None and name not in columns):
             continue
         if kind == "str":
             lens = rec[f"{name}__len"]

@@ -1,0 +1,344 @@
+"""MCAP archive reader: topics, metadata, attachments, columns decoded by the bulk codec, and a
+fast ``/imu/data`` loader (chunks found from the summary's chunk index, decompressed, fixed-size
+Message records sliced by numpy; no per-message Python).
+
+Every damaged or foreign file raises :class:`pipeline.errors.ArchiveError` naming the file and
+what is wrong (not MCAP, truncated, no summary, missing channel, wrong schema, unordered times).
+"""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+from typing import BinaryIO, NamedTuple
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Attachment, ChunkIndex
+from mcap.stream_reader import StreamReader
+from mcap.summary import Summary
+from mcap.writer import MCAP0_MAGIC
+
+from pipeline.archive import codec
+from pipeline.archive import records as rec
+from pipeline.archive import schemas as sch
+from pipeline.archive.timebase import unit_time_s
+from pipeline.errors import ArchiveError
+from pipeline.model import ImuRecord, Session
+
+IMU_TOPIC = "/imu/data"
+_CHUNK_HEAD = struct.Struct("<BQQQQII")  # opcode, length, start, end, size, crc, comp. length
+
+
+class TopicInfo(NamedTuple):
+    """One channel of an archive."""
+
+    schema_name: str
+    message_count: int
+
+
+class ArchiveReader:
+    """Read an MCAP archive written by :class:`pipeline.archive.writer.ArchiveWriter` (or any
+    indexed MCAP with a summary). Opening validates the magic, footer and summary."""
+
+    def __init__(self, path: Path | str) -> None:
+        self.path = Path(path)
+        try:
+            size = self.path.stat().st_size
+            with open(self.path, "rb") as fh:
+                head = fh.read(8)
+                if head != MCAP0_MAGIC:
+                    raise ArchiveError(f"{self.path}: not an MCAP file (no MCAP magic at byte 0)")
+                fh.seek(max(0, size - 8))
+                if size < 16 + 29 or fh.read(8) != MCAP0_MAGIC:
+                    raise ArchiveError(
+                        f"{self.path}: truncated MCAP file ({size} bytes, no footer magic at "
+                        "the end); the writer did not finish"
+                    )
+                fh.seek(0)
+                summary = make_reader(fh).get_summary()
+        except OSError as exc:
+            raise ArchiveError(f"{self.path}: cannot read: {exc.strerror or exc}") from None
+        except (McapError, ValueError, struct.error, EOFError) as exc:
+            raise ArchiveError(f"{self.path}: damaged MCAP summary or footer: {exc!r}") from None
+        if summary is None:
+            raise ArchiveError(f"{self.path}: MCAP file without a summary section (not indexed)")
+        self.summary: Summary = summary
+        self._size = size
+        self._topic_ids = {ch.topic: cid for cid, ch in summary.channels.items()}
+
+    # --- catalogue ----------------------------------------------------------------------------
+
+    def schema_name(self, topic: str) -> str:
+        """Schema name of ``topic``; ArchiveError if the archive has no such channel."""
+        cid = self._channel_id(topic)
+        schema = self.summary.schemas.get(self.summary.channels[cid].schema_id)
+        return schema.name if schema is not None else ""
+
+    def _channel_id(self, topic: str) -> int:
+        try:
+            return self._topic_ids[topic]
+        except KeyError:
+            have = ", ".join(sorted(self._topic_ids)) or "none"
+            raise ArchiveError(f"{self.path}: no channel {topic} (channels: {have})") from None
+
+    def topics(self) -> dict[str, TopicInfo]:
+        """topic -> (schema name, message count), in channel-id order."""
+        stats = self.summary.statistics
+        counts = stats.channel_message_counts if stats is not None else {}
+        out = {}
+        for cid in sorted(self.summary.channels):
+            ch = self.summary.channels[cid]
+            schema = self.summary.schemas.get(ch.schema_id)
+            out[ch.topic] = TopicInfo(schema.name if schema else "", int(counts.get(cid, 0)))
+        return out
+
+    def time_span_ns(self) -> tuple[int, int]:
+        """(first, last) message log time [ns]; (0, 0) without messages."""
+        stats = self.summary.statistics
+        if stats is None or stats.message_count == 0:
+            return (0, 0)
+        return (stats.message_start_time, stats.message_end_time)
+
+    def metadata_records(self) -> list[tuple[str, dict[str, str]]]:
+        """Every Metadata record as (name, string map), in file order."""
+        out = []
+        for index in self.summary.metadata_indexes:
+            record = self._record_at(index.offset)
+            out.append((record.name, dict(record.metadata)))
+        return out
+
+    def metadata(self) -> dict[str, dict[str, str]]:
+        """Metadata records by name (a later record of the same name wins)."""
+        return dict(self.metadata_records())
+
+    def attachments(self) -> list[Attachment]:
+        """Every Attachment record (name, media_type, data, log_time, create_time)."""
+        return [self._record_at(index.offset) for index in self.summary.attachment_indexes]
+
+    def _record_at(self, offset: int):
+        try:
+            with open(self.path, "rb") as fh:
+                fh.seek(offset)
+                return next(StreamReader(fh, skip_magic=True).records)
+        except (McapError, ValueError, struct.error, StopIteration, EOFError) as exc:
+            raise ArchiveError(f"{self.path}: damaged record at byte {offset}: {exc!r}") from None
+
+    # --- messages -----------------------------------------------------------------------------
+
+    def chunk_messages(
+        self, fh: BinaryIO, index: ChunkIndex, channel_id: int | None = None
+    ) -> rec.ChunkMessages:
+        """Message records of one chunk (optionally only one channel's) as columns."""
+        where = f"{self.path}: chunk at byte {index.chunk_start_offset}"
+        fh.seek(index.chunk_start_offset)
+        raw = fh.read(index.chunk_length)
+        if len(raw) != index.chunk_length:
+            raise ArchiveError(f"{where}: truncated ({len(raw)} of {index.chunk_length} bytes)")
+        op, _length, _start, _end, usize, _crc, clen = _CHUNK_HEAD.unpack_from(raw, 0)
+        if op != 0x06:
+            raise ArchiveError(f"{where}: expected a Chunk record, found opcode {op:#04x}")
+        pos = _CHUNK_HEAD.size
+        compression = raw[pos : pos + clen].decode()
+        pos += clen
+        (data_len,) = struct.unpack_from("<Q", raw, pos)
+        pos += 8
+        data = raw[pos : pos + data_len]
+        try:
+            records = rec.decompress(compression, data, usize)
+            return rec.parse_chunk(records, channel_id)
+        except Exception as exc:  # zstd/lz4 errors have no common base class
+            raise ArchiveError(f"{where}: cannot decode: {exc}") from None
+
+    def _chunks_of(self, cid: int) -> list[ChunkIndex]:
+        chunks = [
+            ci
+            for ci in self.summary.chunk_indexes
+            if cid in ci.message_index_offsets or not ci.message_index_offsets
+        ]
+        return sorted(chunks, key=lambda ci: (ci.message_start_time, ci.chunk_start_offset))
+
+    def read_raw(self, topic: str) -> rec.ChunkMessages:
+        """All messages of ``topic`` in chunk order: log/publish times, sequence, payloads
+        ((N, size) uint8 when every payload has one size, else a list of bytes)."""
+        cid = self._channel_id(topic)
+        parts = []
+        with open(self.path, "rb") as fh:
+            for ci in self._chunks_of(cid):
+                parts.append(self.chunk_messages(fh, ci, cid))
+        if not parts:
+            empty = np.zeros(0, dtype=np.int64)
+            return rec.ChunkMessages(
+                empty.astype(np.uint16), empty.astype(np.uint32), empty, empty, []
+            )
+        fixed = all(isinstance(p.data, np.ndarray) for p in parts)
+        if fixed and len({p.data.shape[1] for p in parts}) == 1:  # type: ignore[union-attr]
+            data: np.ndarray | list[bytes] = np.concatenate([p.data for p in parts])
+        else:
+            data = [bytes(row) for p in parts for row in p.data]
+        return rec.ChunkMessages(
+            np.concatenate([p.channel_id for p in parts]),
+            np.concatenate([p.sequence for p in parts]),
+            np.concatenate([p.log_time_ns for p in parts]),
+            np.concatenate([p.publish_time_ns for p in parts]),
+            data,
+        )
+
+    def read_topic(self, topic: str) -> dict[str, object]:
+        """Columns of ``topic``: ``log_time_ns``, ``publish_time_ns``, ``sequence`` (uint32),
+        then the decoded fields (:mod:`pipeline.archive.codec`), sorted by log time."""
+        schema_name = self.schema_name(topic)
+        if schema_name not in codec.SPECS:
+            raise ArchiveError(f"{self.path}: {topic}: no codec for schema {schema_name!r}")
+        raw = self.read_raw(topic)
+        order = np.argsort(raw.log_time_ns, kind="stable")
+        if (order != np.arange(order.size)).any():
+            raw = rec.ChunkMessages(
+                raw.channel_id[order],
+                raw.sequence[order],
+                raw.log_time_ns[order],
+                raw.publish_time_ns[order],
+                raw.data[order]
+                if isinstance(raw.data, np.ndarray)
+                else [raw.data[i] for i in order],
+            )
+        try:
+            if isinstance(raw.data, np.ndarray) and schema_name not in codec.VARIABLE:
+                fields = codec.decode(schema_name, raw.data)
+            else:
+                payloads = raw.data if isinstance(raw.data, list) else [bytes(r) for r in raw.data]
+                fields = codec.decode_many(schema_name, payloads)
+        except ArchiveError as exc:
+            raise ArchiveError(f"{self.path}: {topic}: {exc}") from None
+        return {
+            "log_time_ns": raw.log_time_ns,
+            "publish_time_ns": raw.publish_time_ns,
+            "sequence": raw.sequence,
+            **fields,
+        }
+
+    def read_imu(self) -> dict[str, np.ndarray]:
+        """``/imu/data`` as numpy columns, fast.
+
+        Returns ``log_time_ns`` (N,) int64, ``stamp_ns`` (N,) int64, ``sequence`` (N,) uint32
+        (the unit's counter), ``angular_velocity_radps`` and ``linear_acceleration_mps2`` (N, 3)
+        float64 mean rates over each sample, body X right, Y forward, Z up. ArchiveError if the
+        channel is missing, of another schema, or not strictly increasing in log time.
+        """
+        cid = self._channel_id(IMU_TOPIC)
+        if self.schema_name(IMU_TOPIC) != sch.IMU:
+            raise ArchiveError(
+                f"{self.path}: {IMU_TOPIC} has schema {self.schema_name(IMU_TOPIC)!r}, "
+                f"expected {sch.IMU}"
+            )
+        cols: dict[str, list[np.ndarray]] = {k: [] for k in _IMU_COLUMNS}
+        with open(self.path, "rb") as fh:
+            for ci in self._chunks_of(cid):
+                msgs = self.chunk_messages(fh, ci, cid)
+                if len(msgs.log_time_ns) == 0:
+                    continue
+                if not isinstance(msgs.data, np.ndarray):
+                    raise ArchiveError(
+                        f"{self.path}: {IMU_TOPIC}: messages of varying size in the chunk at "
+                        f"byte {ci.chunk_start_offset} (frame_id not constant)"
+                    )
+                try:
+                    fields = codec.decode(
+                        sch.IMU, msgs.data, ("angular_velocity", "linear_acceleration")
+                    )
+                except ArchiveError as exc:
+                    raise ArchiveError(f"{self.path}: {IMU_TOPIC}: {exc}") from None
+                cols["log_time_ns"].append(msgs.log_time_ns)
+                cols["sequence"].append(msgs.sequence)
+                cols["stamp_ns"].append(fields["stamp_ns"])
+                cols["angular_velocity_radps"].append(fields["angular_velocity"])
+                cols["linear_acceleration_mps2"].append(fields["linear_acceleration"])
+        if not cols["log_time_ns"]:
+            raise ArchiveError(f"{self.path}: {IMU_TOPIC} has no messages")
+        out = {k: np.concatenate(v) for k, v in cols.items()}
+        steps = np.diff(out["log_time_ns"])
+        if (steps <= 0).any():
+            i = int(np.flatnonzero(steps <= 0)[0])
+            raise ArchiveError(
+                f"{self.path}: {IMU_TOPIC}: log times not strictly increasing at message {i + 1} "
+                f"({out['log_time_ns'][i]} ns then {out['log_time_ns'][i + 1]} ns)"
+            )
+        return out
+
+    def session(self) -> Session:
+        """The ``session`` metadata record (empty Session when absent)."""
+        meta = self.metadata().get("session")
+        if meta is None:
+            return Session()
+        try:
+            return Session.from_metadata(meta)
+        except ValueError as exc:
+            raise ArchiveError(f"{self.path}: metadata 'session': {exc}") from None
+
+
+_IMU_COLUMNS = (
+    "log_time_ns",
+    "stamp_ns",
+    "sequence",
+    "angular_velocity_radps",
+    "linear_acceleration_mps2",
+)
+
+
+def unwrap_sequence(sequence_u32: np.ndarray) -> np.ndarray:
+    """int64 counter from a u32 one that wraps at 2^32 (each backward jump adds 2^32)."""
+    seq = np.asarray(sequence_u32, dtype=np.int64)
+    if seq.size == 0:
+        return seq
+    wraps = np.concatenate([[0], np.cumsum(np.diff(seq) < -(1 << 31))])
+    return seq + wraps * (1 << 32)
+
+
+def read_imu_record(path: Path | str) -> tuple[ImuRecord, Session]:
+    """The archive's ``/imu/data`` as an :class:`ImuRecord` and its ``session`` record.
+
+    Increments are mean rates * period; the period is 1 / the session's rate_hz, else the
+    median log-time step. ``time_s`` is unit time (log time minus the session's start_utc);
+    ``sequence`` the MCAP sequence unwrapped to int64. Temperature NaN and status all-valid
+    unless ``/imu/temperature`` and ``/imu/status`` say otherwise (status spans are expanded
+    by sequence number).
+    """
+    reader = ArchiveReader(path)
+    session = reader.session()
+    imu = reader.read_imu()
+    if session.rate_hz:
+        period_s = 1.0 / float(session.rate_hz)
+    else:
+        steps = np.diff(imu["log_time_ns"])
+        if steps.size == 0:
+            raise ArchiveError(f"{reader.path}: one IMU sample and no rate_hz in 'session'")
+        period_s = float(np.median(steps)) * 1e-9
+    time_s = unit_time_s(imu["log_time_ns"], session.start_utc)
+    sequence = unwrap_sequence(imu["sequence"])
+    n = len(time_s)
+    status = np.full(n, 0b111111, dtype=np.uint16)
+    temperature_c = np.full(n, np.nan)
+    topics = reader.topics()
+    if "/imu/status" in topics and topics["/imu/status"].schema_name == sch.IMU_STATUS:
+        spans = reader.read_topic("/imu/status")
+        # each sample takes the status of the last span starting at or before its sequence
+        first = unwrap_sequence(spans["sequence_first"])  # type: ignore[arg-type]
+        k = np.searchsorted(first, sequence, side="right") - 1
+        ok = k >= 0
+        status[ok] = np.asarray(spans["status"])[k[ok]]
+    if "/imu/temperature" in topics and topics["/imu/temperature"].schema_name == sch.TEMPERATURE:
+        temp = reader.read_topic("/imu/temperature")
+        t_s = unit_time_s(temp["log_time_ns"], session.start_utc)  # type: ignore[arg-type]
+        if len(t_s):
+            temperature_c = np.interp(time_s, t_s, np.asarray(temp["temperature"]))
+    record = ImuRecord(
+        time_s=time_s,
+        dtheta_rad=imu["angular_velocity_radps"] * period_s,
+        dv_mps=imu["linear_acceleration_mps2"] * period_s,
+        period_s=period_s,
+        temperature_c=temperature_c,
+        status=status,
+        sequence=sequence,
+    )
+    return record, session

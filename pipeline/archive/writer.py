@@ -1,0 +1,533 @@
+"""MCAP archive writer: ros2 profile, cdr channels, zstd chunks, full summary, atomic output.
+
+Why not the mcap library's ``Writer.add_message``: it costs ~10 us a message (4.3 s for the
+425,000 samples of a record, DESIGN.md) against an ingest budget of 3 s. Here the Message
+records of a chunk are built as one numpy structured array (fixed-size payloads, see
+:mod:`pipeline.archive.records`), compressed with zstandard and written with the mcap library's
+own record classes (Header, Schema, Channel, Metadata, Attachment, indexes, Statistics, Footer)
+so the file is a standard indexed MCAP. ``benchmarks/read_imu.py`` prints both timings.
+
+Layout: every ``write_messages`` call produces its own chunks (one channel each, messages in
+log-time order); chunks of different channels may overlap in time, which MCAP allows and indexed
+readers merge. Each chunk is followed by its MessageIndex record; the summary holds the schemas,
+channels, statistics, chunk, attachment and metadata indexes and the summary offsets.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import struct
+import zlib
+from collections.abc import Collection, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import BinaryIO
+
+import numpy as np
+import zstandard
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+from mcap.writer import MCAP0_MAGIC
+
+from pipeline import __version__
+from pipeline.archive import records as rec
+from pipeline.archive import schemas as sch
+from pipeline.errors import ArchiveError, PipelineError
+from pipeline.fileio import atomic_output, check_output_path
+
+LIBRARY = f"sins-calibration-pipeline/{__version__}"
+#: Uncompressed chunk size target [bytes] and zstd level: chosen by benchmarks/read_imu.py.
+CHUNK_SIZE = 4 << 20
+ZSTD_LEVEL = 3
+
+
+class ArchiveWriter:
+    """Write an MCAP archive; use as a context manager (the file appears only on success).
+
+    ``with ArchiveWriter(path) as w: w.write_messages(...)``. The output is written to a
+    temporary file beside ``path`` and renamed onto it when the block exits without error; an
+    existing ``path`` is refused unless ``overwrite``; ``inputs`` are paths the output must not be.
+    """
+
+    def __init__(
+        self,
+        path: Path | str,
+        overwrite: bool = False,
+        *,
+        inputs: Sequence[Path | str] = (),
+        chunk_size: int = CHUNK_SIZE,
+        zstd_level: int = ZSTD_LEVEL,
+    ) -> None:
+        self.path = Path(path)
+        self._overwrite = overwrite
+        self._inputs = tuple(Path(p) for p in inputs)
+        self._chunk_size = chunk_size
+        self._zstd = zstandard.ZstdCompressor(level=zstd_level)
+        self._stack = contextlib.ExitStack()
+        self._fh: BinaryIO | None = None
+        self._schemas: dict[int, Schema] = {}
+        self._channels: dict[int, Channel] = {}
+        self._topic_ids: dict[str, int] = {}
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._attachment_indexes: list[AttachmentIndex] = []
+        self._counts: dict[int, int] = {}
+        self._start_time: int | None = None
+        self._end_time = 0
+        self._finished = False
+
+    # --- context ------------------------------------------------------------------------------
+
+    def __enter__(self) -> ArchiveWriter:
+        check_output_path(self.path, inputs=self._inputs, overwrite=self._overwrite)
+        tmp = self._stack.enter_context(atomic_output(self.path))
+        self._fh = self._stack.enter_context(open(tmp, "wb"))
+        self._fh.write(MCAP0_MAGIC)
+        self._write_record(Header(profile=sch.PROFILE, library=LIBRARY))
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> bool | None:
+        if exc_type is None:
+            try:
+                self._finish()
+            except BaseException as err:  # close and remove the partial file, then re-raise
+                self._stack.__exit__(type(err), err, err.__traceback__)
+                raise
+        return self._stack.__exit__(exc_type, exc, tb)
+
+    @property
+    def _out(self) -> BinaryIO:
+        if self._fh is None or self._finished:
+            raise RuntimeError("ArchiveWriter used outside its with-block")
+        return self._fh
+
+    def _write_record(self, record: object) -> tuple[int, int]:
+        """Write one mcap record object; return (offset, length) in the file."""
+        builder = RecordBuilder()
+        record.write(builder)  # type: ignore[attr-defined]
+        data = builder.end()
+        offset = self._out.tell()
+        self._out.write(data)
+        return offset, len(data)
+
+    # --- channels -----------------------------------------------------------------------------
+
+    def channel(
+        self,
+        topic: str,
+        schema_name: str,
+        *,
+        schema_data: bytes | None = None,
+        schema_encoding: str = sch.SCHEMA_ENCODING,
+        message_encoding: str = sch.MESSAGE_ENCODING,
+        metadata: dict[str, str] | None = None,
+        channel_id: int | None = None,
+    ) -> int:
+        """The channel id of ``topic``, registering schema and channel on first use.
+
+        ``schema_data`` defaults to the project's ros2msg text of ``schema_name``.
+        """
+        if topic in self._topic_ids:
+            cid = self._topic_ids[topic]
+            have = self._schemas[self._channels[cid].schema_id].name
+            if have != schema_name:
+                raise ArchiveError(
+                    f"{self.path}: topic {topic} already has schema {have}, not {schema_name}"
+                )
+            return cid
+        data = schema_data if schema_data is not None else sch.schema_text(schema_name).encode()
+        schema_id = next(
+            (
+                s.id
+                for s in self._schemas.values()
+                if (s.name, s.encoding, s.data) == (schema_name, schema_encoding, data)
+            ),
+            None,
+        )
+        if schema_id is None:
+            schema_id = max(self._schemas, default=0) + 1
+            schema = Schema(id=schema_id, name=schema_name, encoding=schema_encoding, data=data)
+            self._schemas[schema_id] = schema
+            self._write_record(schema)
+        if channel_id is None or channel_id in self._channels:
+            channel_id = max(self._channels, default=0) + 1
+        channel = Channel(
+            id=channel_id,
+            topic=topic,
+            message_encoding=message_encoding,
+            schema_id=schema_id,
+            metadata=dict(metadata or {}),
+        )
+        self._channels[channel_id] = channel
+        self._topic_ids[topic] = channel_id
+        self._counts[channel_id] = 0
+        self._write_record(channel)
+        return channel_id
+
+    # --- messages -----------------------------------------------------------------------------
+
+    def write_messages(
+        self,
+        topic: str,
+        schema_name: str,
+        log_time_ns: np.ndarray,
+        payloads: np.ndarray | Sequence[bytes],
+        publish_time_ns: np.ndarray | None = None,
+        sequence: np.ndarray | None = None,
+    ) -> None:
+        """Append N messages to ``topic``.
+
+        ``log_time_ns`` (N,) int64 nanoseconds; ``payloads`` an (N, size) uint8 array of
+        encoded messages (see :mod:`pipeline.archive.codec`) or a list of bytes;
+        ``publish_time_ns`` defaults to ``log_time_ns``; ``sequence`` (N,) is stored as the
+        MCAP u32 sequence (taken modulo 2^32; 0 when None). Messages are stored in log-time
+        order (a stable sort if they are not given so).
+        """
+        cid = self.channel(topic, schema_name)
+        log = np.asarray(log_time_ns, dtype=np.int64).reshape(-1)
+        n = log.shape[0]
+        pub = log if publish_time_ns is None else np.asarray(publish_time_ns, dtype=np.int64)
+        if sequence is None:
+            seq = np.zeros(n, dtype=np.uint32)
+        else:
+            seq = (np.asarray(sequence, dtype=np.int64) % (1 << 32)).astype(np.uint32)
+        if pub.shape != (n,) or seq.shape != (n,):
+            raise ValueError(f"{topic}: publish_time_ns and sequence must be ({n},)")
+        if n and log.min() < 0:
+            raise ArchiveError(f"{self.path}: {topic}: negative log time {log.min()} ns")
+        if isinstance(payloads, np.ndarray):
+            data: np.ndarray | list[bytes] = payloads
+            if payloads.dtype != np.uint8 or payloads.ndim != 2 or payloads.shape[0] != n:
+                raise ValueError(f"{topic}: payloads must be an ({n}, size) uint8 array")
+        else:
+            data = list(payloads)
+            if len(data) != n:
+                raise ValueError(f"{topic}: {len(data)} payloads for {n} log times")
+            if n and len({len(p) for p in data}) == 1:
+                data = np.frombuffer(b"".join(data), dtype=np.uint8).reshape(n, -1)
+        if n == 0:
+            return
+        if (np.diff(log) < 0).any():
+            order = np.argsort(log, kind="stable")
+            log, pub, seq = log[order], pub[order], seq[order]
+            data = data[order] if isinstance(data, np.ndarray) else [data[i] for i in order]
+        if isinstance(data, np.ndarray):
+            per_chunk = max(1, self._chunk_size // (rec.MESSAGE_PREFIX + data.shape[1]))
+            for a in range(0, n, per_chunk):
+                b = min(n, a + per_chunk)
+                records = rec.build_message_records(cid, seq[a:b], log[a:b], pub[a:b], data[a:b])
+                offsets = np.arange(b - a, dtype=np.uint64) * np.uint64(records.dtype.itemsize)
+                self._write_chunk(memoryview(records).cast("B"), {cid: (log[a:b], offsets)})
+        else:
+            self._write_variable(cid, seq, log, pub, data)
+
+    def _write_variable(
+        self, cid: int, seq: np.ndarray, log: np.ndarray, pub: np.ndarray, data: list[bytes]
+    ) -> None:
+        head = struct.Struct("<BQHIQQ")
+        a = 0
+        while a < len(data):
+            parts: list[bytes] = []
+            offsets: list[int] = []
+            size = 0
+            b = a
+            while b < len(data) and (size < self._chunk_size or b == a):
+                payload = data[b]
+                offsets.append(size)
+                parts.append(
+                    head.pack(
+                        Opcode.MESSAGE,
+                        rec.MESSAGE_FIXED + len(payload),
+                        cid,
+                        int(seq[b]),
+                        int(log[b]),
+                        int(pub[b]),
+                    )
+                )
+                parts.append(payload)
+                size += rec.MESSAGE_PREFIX + len(payload)
+                b += 1
+            self._write_chunk(b"".join(parts), {cid: (log[a:b], np.array(offsets))})
+            a = b
+
+    def _write_chunk(
+        self, records: bytes | memoryview, index: dict[int, tuple[np.ndarray, np.ndarray]]
+    ) -> None:
+        """Compress and write one Chunk and its MessageIndex records; note its ChunkIndex."""
+        compressed = self._zstd.compress(records)
+        start = min(int(t[0]) for t, _ in index.values())
+        end = max(int(t[-1]) for t, _ in index.values())
+        chunk_offset = self._out.tell()
+        body_len = 8 + 8 + 8 + 4 + 4 + 4 + 8 + len(compressed)
+        self._out.write(
+            struct.pack(
+                "<BQQQQII4sQ",
+                Opcode.CHUNK,
+                body_len,
+                start,
+                end,
+                len(records),
+                zlib.crc32(records),
+                4,
+                b"zstd",
+                len(compressed),
+            )
+        )
+        self._out.write(compressed)
+        chunk_length = self._out.tell() - chunk_offset
+        mi_offsets: dict[int, int] = {}
+        mi_start = self._out.tell()
+        for cid, (log, offsets) in index.items():
+            mi_offsets[cid] = self._out.tell()
+            self._out.write(rec.message_index_record(cid, log, offsets))
+            self._counts[cid] = self._counts.get(cid, 0) + len(log)
+        self._note_chunk(
+            ChunkIndex(
+                message_start_time=start,
+                message_end_time=end,
+                chunk_start_offset=chunk_offset,
+                chunk_length=chunk_length,
+                message_index_offsets=mi_offsets,
+                message_index_length=self._out.tell() - mi_start,
+                compression="zstd",
+                compressed_size=len(compressed),
+                uncompressed_size=len(records),
+            )
+        )
+
+    def _note_chunk(self, index: ChunkIndex) -> None:
+        self._chunk_indexes.append(index)
+        if self._start_time is None or index.message_start_time < self._start_time:
+            self._start_time = index.message_start_time
+        self._end_time = max(self._end_time, index.message_end_time)
+
+    # --- metadata and attachments -----------------------------------------------------------
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """A Metadata record (string map), indexed in the summary."""
+        bad = [k for k, v in data.items() if not isinstance(k, str) or not isinstance(v, str)]
+        if bad:
+            raise PipelineError(f"metadata {name!r}: keys and values must be strings: {bad}")
+        offset, length = self._write_record(Metadata(name=name, metadata=dict(data)))
+        self._metadata_indexes.append(MetadataIndex(offset=offset, length=length, name=name))
+
+    def add_attachment(
+        self,
+        name: str,
+        data: bytes,
+        media_type: str = "application/octet-stream",
+        log_time_ns: int = 0,
+        create_time_ns: int = 0,
+    ) -> None:
+        """An Attachment record (bytes stored as given, CRC-32 checked), indexed in the summary."""
+        att = Attachment(
+            create_time=create_time_ns,
+            log_time=log_time_ns,
+            name=name,
+            media_type=media_type,
+            data=bytes(data),
+        )
+        offset, length = self._write_record(att)
+        self._attachment_indexes.append(
+            AttachmentIndex(
+                offset=offset,
+                length=length,
+                create_time=create_time_ns,
+                log_time=log_time_ns,
+                data_size=len(data),
+                name=name,
+                media_type=media_type,
+            )
+        )
+
+    # --- copy ---------------------------------------------------------------------------------
+
+    def copy_from(
+        self,
+        source: Path | str,
+        *,
+        topics: Collection[str] | None = None,
+        metadata: bool | Collection[str] = True,
+        attachments: bool | Collection[str] = True,
+    ) -> None:
+        """Copy channels (all, or ``topics``), metadata and attachments of another archive.
+
+        Chunks holding only copied channels whose ids are kept are copied as compressed bytes,
+        without decoding. ``metadata`` / ``attachments``: True (all), False (none) or the names
+        to copy. Call it first, so channel ids can be kept.
+        """
+        from pipeline.archive.reader import ArchiveReader
+
+        src = ArchiveReader(source)
+        summary = src.summary
+        chosen = {
+            cid: ch for cid, ch in summary.channels.items() if topics is None or ch.topic in topics
+        }
+        if topics is not None:
+            missing = set(topics) - {ch.topic for ch in chosen.values()}
+            if missing:
+                raise ArchiveError(f"{source}: no channel {sorted(missing)} to copy")
+        mapping: dict[int, int] = {}
+        for cid, ch in chosen.items():
+            if ch.topic in self._topic_ids:
+                raise ArchiveError(f"{self.path}: topic {ch.topic} exists; cannot copy it again")
+            schema = summary.schemas.get(ch.schema_id)
+            if schema is None:
+                raise ArchiveError(f"{source}: channel {ch.topic} has no schema")
+            mapping[cid] = self.channel(
+                ch.topic,
+                schema.name,
+                schema_data=schema.data,
+                schema_encoding=schema.encoding,
+                message_encoding=ch.message_encoding,
+                metadata=dict(ch.metadata),
+                channel_id=cid,
+            )
+        with open(src.path, "rb") as fh:
+            for ci in summary.chunk_indexes:
+                cids = set(ci.message_index_offsets)  # empty: unknown until decompressed
+                if cids and not cids & set(chosen):
+                    continue
+                if cids and cids <= set(chosen) and all(mapping[c] == c for c in cids):
+                    self._copy_chunk_verbatim(fh, ci)
+                else:
+                    self._copy_chunk_decoded(src, fh, ci, mapping)
+        if metadata:
+            for name, data in src.metadata_records():
+                if metadata is True or name in metadata:  # type: ignore[operator]
+                    self.add_metadata(name, data)
+        if attachments:
+            for att in src.attachments():
+                if attachments is True or att.name in attachments:  # type: ignore[operator]
+                    self.add_attachment(
+                        att.name, att.data, att.media_type, att.log_time, att.create_time
+                    )
+
+    def _copy_chunk_verbatim(self, fh: BinaryIO, ci: ChunkIndex) -> None:
+        fh.seek(ci.chunk_start_offset)
+        chunk = fh.read(ci.chunk_length + ci.message_index_length)
+        if len(chunk) != ci.chunk_length + ci.message_index_length:
+            raise ArchiveError(f"{fh.name}: chunk at offset {ci.chunk_start_offset} truncated")
+        new_start = self._out.tell()
+        self._out.write(chunk)
+        shift = new_start - ci.chunk_start_offset
+        mv = memoryview(chunk)
+        for cid, off in ci.message_index_offsets.items():
+            rel = off - ci.chunk_start_offset
+            (records_length,) = struct.unpack_from("<I", mv, rel + 11)
+            self._counts[cid] = self._counts.get(cid, 0) + records_length // 16
+        self._note_chunk(
+            ChunkIndex(
+                message_start_time=ci.message_start_time,
+                message_end_time=ci.message_end_time,
+                chunk_start_offset=new_start,
+                chunk_length=ci.chunk_length,
+                message_index_offsets={c: o + shift for c, o in ci.message_index_offsets.items()},
+                message_index_length=ci.message_index_length,
+                compression=ci.compression,
+                compressed_size=ci.compressed_size,
+                uncompressed_size=ci.uncompressed_size,
+            )
+        )
+
+    def _copy_chunk_decoded(
+        self, src: object, fh: BinaryIO, ci: ChunkIndex, mapping: dict[int, int]
+    ) -> None:
+        msgs = src.chunk_messages(fh, ci)  # type: ignore[attr-defined]
+        for old, new in mapping.items():
+            keep = np.flatnonzero(msgs.channel_id == old)
+            if keep.size == 0:
+                continue
+            ch = self._channels[new]
+            data = (
+                msgs.data[keep]
+                if isinstance(msgs.data, np.ndarray)
+                else [msgs.data[i] for i in keep]
+            )
+            self.write_messages(
+                ch.topic,
+                self._schemas[ch.schema_id].name,
+                msgs.log_time_ns[keep],
+                data,
+                msgs.publish_time_ns[keep],
+                msgs.sequence[keep],
+            )
+
+    # --- summary ------------------------------------------------------------------------------
+
+    def _finish(self) -> None:
+        out = self._out
+        self._write_record(DataEnd(data_section_crc=0))
+        summary_start = out.tell()
+        builder = RecordBuilder()
+        offsets: list[SummaryOffset] = []
+
+        def group(opcode: Opcode, items: Sequence[object]) -> None:
+            if not items:
+                return
+            start = builder.count
+            for item in items:
+                item.write(builder)  # type: ignore[attr-defined]
+            offsets.append(
+                SummaryOffset(
+                    group_opcode=opcode,
+                    group_start=summary_start + start,
+                    group_length=builder.count - start,
+                )
+            )
+
+        group(Opcode.SCHEMA, list(self._schemas.values()))
+        group(Opcode.CHANNEL, list(self._channels.values()))
+        stats = Statistics(
+            message_count=sum(self._counts.values()),
+            schema_count=len(self._schemas),
+            channel_count=len(self._channels),
+            attachment_count=len(self._attachment_indexes),
+            metadata_count=len(self._metadata_indexes),
+            chunk_count=len(self._chunk_indexes),
+            message_start_time=self._start_time or 0,
+            message_end_time=self._end_time,
+            channel_message_counts=dict(self._counts),
+        )
+        group(Opcode.STATISTICS, [stats])
+        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        group(Opcode.ATTACHMENT_INDEX, self._attachment_indexes)
+        group(Opcode.METADATA_INDEX, self._metadata_indexes)
+        summary_offset_start = summary_start + builder.count
+        for so in offsets:
+            so.write(builder)
+        summary = builder.end()
+        crc = zlib.crc32(summary)
+        crc = zlib.crc32(
+            struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc
+        )
+        out.write(summary)
+        self._write_record(
+            Footer(
+                summary_start=summary_start,
+                summary_offset_start=summary_offset_start,
+                summary_crc=crc,
+            )
+        )
+        out.write(MCAP0_MAGIC)
+        out.flush()
+        self._finished = True
