@@ -118,10 +118,30 @@ def _non_overlapping(pos: np.ndarray) -> np.ndarray:
     return keep
 
 
+@dataclass
+class BinaryDecode:
+    """A decoded binary dump: the record, its diagnostics and where each sample was.
+
+    ``sample_offset`` is (N,) int64, the byte offset of each kept sample's frame in the dump.
+    """
+
+    record: ImuRecord
+    diagnostics: Diagnostics
+    sample_offset: np.ndarray
+
+
 def decode_binary(
     raw: bytes, *, name: str = "dump", time_tolerance: float = 0.25
 ) -> tuple[ImuRecord, Diagnostics]:
-    """Decode a binary frame dump into (ImuRecord, Diagnostics).
+    """Decode a binary frame dump into (ImuRecord, Diagnostics); see :func:`decode_frames`."""
+    out = decode_frames(raw, name=name, time_tolerance=time_tolerance)
+    return out.record, out.diagnostics
+
+
+def decode_frames(
+    raw: bytes, *, name: str = "dump", time_tolerance: float = 0.25
+) -> BinaryDecode:
+    """Decode a binary frame dump into its record, diagnostics and sample byte offsets.
 
     Args:
         raw: the dump's bytes.
@@ -212,7 +232,7 @@ def decode_binary(
     )
     faults.sort(key=lambda kf: kf[0])
     diag.faults = [f for _, f in faults]
-    return record, diag
+    return BinaryDecode(record, diag, offsets[keep])
 
 
 def _claim_lost(

@@ -1,0 +1,125 @@
+"""Operator facts for ingest: the session TOML file, and the simulator truth as metadata strings.
+
+Session file (TOML, top level or a ``[session]`` table), keys as the Session fields::
+
+    unit = "BINS-TEK"
+    serial = "0173"
+    latitude_deg = 55.7558
+    longitude_deg = 37.6173
+    height_m = 156.0
+    heading_ref_deg = 0.0      # or heading_deg; body Y clockwise from true north [deg]
+    rate_hz = 100.0
+    start_utc = "2011-02-03T09:15:00Z"
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from pathlib import Path
+
+from pipeline.errors import PipelineError
+from pipeline.model import Session
+
+_FLOAT_KEYS = ("latitude_deg", "longitude_deg", "height_m", "heading_ref_deg", "rate_hz")
+_STR_KEYS = ("unit", "serial", "start_utc")
+_ALIASES = {"heading_deg": "heading_ref_deg"}
+
+
+def check_session(session: Session, where: str) -> None:
+    """PipelineError naming ``where`` and the field for values out of their range."""
+    checks = (
+        ("latitude_deg", lambda v: -90.0 <= v <= 90.0, "a latitude in [-90, 90] deg"),
+        ("longitude_deg", lambda v: -180.0 <= v <= 360.0, "a longitude in [-180, 360] deg"),
+        ("height_m", lambda v: -1000.0 <= v <= 20000.0, "a height in [-1000, 20000] m"),
+        ("heading_ref_deg", lambda v: -360.0 <= v <= 360.0, "a heading in [-360, 360] deg"),
+        ("rate_hz", lambda v: v > 0, "a positive rate in Hz"),
+    )
+    for name, ok, expected in checks:
+        value = getattr(session, name)
+        if value is not None and not (math.isfinite(value) and ok(value)):
+            raise PipelineError(f"{where}: {name}: expected {expected}, got {value!r}")
+
+
+def load_session_file(path: Path) -> Session:
+    """Read a session TOML file into a Session (unset fields None)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise PipelineError(f"{path}: session file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise PipelineError(f"{path}: cannot read the session file: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise PipelineError(f"{path}: not valid TOML: {exc}") from None
+    if isinstance(data.get("session"), dict):
+        data = data["session"]
+    values: dict[str, object] = {}
+    for key, value in data.items():
+        field = _ALIASES.get(key, key)
+        if field in _FLOAT_KEYS:
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise PipelineError(f"{path}: key {key}: expected a number, got {value!r}")
+            values[field] = float(value)
+        elif field in _STR_KEYS:
+            if isinstance(value, dict | list):
+                raise PipelineError(f"{path}: key {key}: expected a string, got {value!r}")
+            values[field] = str(value)
+        else:
+            known = ", ".join((*_STR_KEYS, *_FLOAT_KEYS, *_ALIASES))
+            raise PipelineError(f"{path}: unknown key {key!r} (expected one of {known})")
+    session = Session(**values)  # type: ignore[arg-type]
+    check_session(session, str(path))
+    return session
+
+
+def _scalar(value: object) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def flatten_truth(truth: dict, prefix: str = "") -> dict[str, str]:
+    """A truth dict as a string map: nested dicts as dotted keys, 3-vectors of numbers as
+    ``key.x``/``key.y``/``key.z`` (e.g. ``effective_gyro_bias_dph.x`` [deg/h], body X), other
+    lists as JSON text, numbers as repr."""
+    out: dict[str, str] = {}
+    for key, value in truth.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten_truth(value, f"{name}."))
+        elif (
+            isinstance(value, list)
+            and len(value) == 3
+            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+        ):
+            for axis, v in zip("xyz", value, strict=True):
+                out[f"{name}.{axis}"] = _scalar(float(v))
+        elif isinstance(value, list):
+            out[name] = json.dumps(value)
+        else:
+            out[name] = _scalar(value)
+    return out
+
+
+def load_truth(path: Path) -> dict:
+    """Read a simulator truth JSON file (an object)."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise PipelineError(f"{path}: truth file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise PipelineError(f"{path}: cannot read the truth file: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise PipelineError(
+            f"{path}: line {exc.lineno}: not valid JSON ({exc.msg}); expected a truth object"
+        ) from None
+    if not isinstance(data, dict):
+        raise PipelineError(f"{path}: expected a JSON object at the top level")
+    return data

@@ -1,0 +1,222 @@
+"""The ingest stage: one dump (binary frames, vendor text, PSINS) -> one MCAP archive.
+
+Archive content (DESIGN.md): /imu/data, /imu/temperature, /imu/status, /ingest/log; metadata
+records ``session``, ``truth`` (when a simulator truth file is given or lies beside the dump as
+DUMP.truth.json) and ``ingest`` (counters); the original dump attached byte for byte.
+MCAP log_time = unit time in ns plus ``start_utc`` as an epoch offset where known.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pipeline import __version__
+from pipeline.archive import schemas as sch
+from pipeline.archive.timebase import log_time_ns
+from pipeline.archive.writer import ArchiveWriter
+from pipeline.errors import PipelineError
+from pipeline.fileio import check_output_path
+from pipeline.ingest import channels
+from pipeline.ingest.binary import decode_frames
+from pipeline.ingest.detect import detect_form
+from pipeline.ingest.psins import decode_psins
+from pipeline.ingest.session import (
+    check_session,
+    flatten_truth,
+    load_session_file,
+    load_truth,
+)
+from pipeline.ingest.text import decode_text
+from pipeline.model import Diagnostics, ImuRecord, Session
+
+MEDIA_TYPES = {"bin": "application/octet-stream", "text": "text/csv", "psins": "text/plain"}
+
+
+@dataclass
+class IngestResult:
+    """What ingest wrote: the archive path, the merged session, diagnostics and counts."""
+
+    output: Path
+    session: Session
+    diagnostics: Diagnostics
+    source_format: str
+    samples: int
+    duration_s: float
+    messages: dict[str, int] = field(default_factory=dict)
+    truth_file: Path | None = None
+
+    def counters(self) -> dict[str, int]:
+        """The ``ingest`` metadata counters."""
+        d = self.diagnostics
+        return {
+            "samples": self.samples,
+            "frames_read": d.frames_read,
+            "frames_valid": d.frames_valid,
+            "frames_corrupted": d.frames_corrupted,
+            "resyncs": d.resyncs,
+            "gaps": d.gaps,
+            "samples_missing": d.samples_missing,
+            "duplicates_dropped": d.duplicates_dropped,
+            "faults": len(d.faults),
+            "status_problems": d.count("invalid_status") + d.count("bit_failed"),
+            "bad_values": d.count("bad_value"),
+        }
+
+    def to_json(self) -> dict:
+        """A JSON-able summary for ``--json``."""
+        return {
+            "output": str(self.output),
+            "source_format": self.source_format,
+            "duration_s": self.duration_s,
+            "counters": self.counters(),
+            "messages": dict(self.messages),
+            "session": self.session.to_metadata(),
+            "truth_file": str(self.truth_file) if self.truth_file else None,
+            "faults": [dataclasses.asdict(f) for f in self.diagnostics.faults],
+        }
+
+    def summary(self, max_faults: int = 8) -> str:
+        """The one-screen summary printed by ``pipeline ingest``."""
+        c = self.counters()
+        s = self.session
+        lines = [
+            f"ingest {s.source_name} ({self.source_format}) -> {self.output}",
+            f"  samples            {c['samples']} ({self.duration_s:.2f} s at "
+            f"{s.rate_hz:g} Hz)",
+            f"  frames read        {c['frames_read']}",
+            f"  frames valid       {c['frames_valid']}",
+            f"  frames corrupted   {c['frames_corrupted']}",
+            f"  resyncs            {c['resyncs']}",
+            f"  gaps               {c['gaps']} ({c['samples_missing']} samples missing)",
+            f"  duplicates dropped {c['duplicates_dropped']}",
+            f"  bad values dropped {c['bad_values']}",
+            f"  status problems    {c['status_problems']}",
+            f"  session            lat {s.latitude_deg} deg, lon {s.longitude_deg} deg, "
+            f"h {s.height_m} m, heading_ref {s.heading_ref_deg} deg, serial {s.serial}",
+        ]
+        faults = self.diagnostics.faults
+        if faults:
+            lines.append(f"  faults ({len(faults)}):")
+            lines += [f"    {f.kind:<16} {f.message}" for f in faults[:max_faults]]
+            if len(faults) > max_faults:
+                lines.append(f"    ... {len(faults) - max_faults} more in /ingest/log")
+        return "\n".join(lines)
+
+
+def default_truth_path(dump: Path) -> Path:
+    """DUMP.truth.json beside the dump."""
+    return dump.with_name(dump.name + ".truth.json")
+
+
+def decode_dump(
+    raw: bytes, name: str
+) -> tuple[str, ImuRecord, Diagnostics, Session, np.ndarray | None]:
+    """Detect the form and decode: (form, record, diagnostics, header session, byte offsets
+    of the samples (binary only))."""
+    form = detect_form(raw, name=name)
+    if form == "bin":
+        out = decode_frames(raw, name=name)
+        return form, out.record, out.diagnostics, Session(), out.sample_offset
+    if form == "text":
+        record, diag, header = decode_text(raw, name=name)
+    else:
+        record, diag, header = decode_psins(raw, name=name)
+    return form, record, diag, header, None
+
+
+def ingest(
+    dump: Path,
+    output: Path,
+    *,
+    session: Session | None = None,
+    session_file: Path | None = None,
+    truth: Path | None = None,
+    start_utc: str | None = None,
+    overwrite: bool = False,
+) -> IngestResult:
+    """Decode ``dump`` and write the archive ``output`` atomically.
+
+    Session facts, lowest priority first: the dump's header (text, PSINS), ``session_file``
+    (TOML), ``session`` (operator options), ``start_utc``. The rate is the dump's own.
+
+    Raises:
+        PipelineError: unreadable or bad dump, bad session or truth file, an output that is
+            the input or exists without ``overwrite``. No output is left behind on error.
+    """
+    dump = Path(dump)
+    output = Path(output)
+    if not dump.is_file():
+        raise PipelineError(f"{dump}: dump not found (expected a .bin, .csv/.txt or .imu file)")
+    check_output_path(output, inputs=(dump,), overwrite=overwrite)
+    try:
+        raw = dump.read_bytes()
+    except OSError as exc:
+        raise PipelineError(f"{dump}: cannot read: {exc.strerror}") from None
+
+    form, record, diag, header, sample_offset = decode_dump(raw, dump.name)
+
+    merged = header
+    if session_file is not None:
+        merged = merged.merged(load_session_file(session_file))
+    if session is not None:
+        check_session(session, "options")
+        merged = merged.merged(session)
+    if start_utc is not None:
+        merged = merged.merged(Session(start_utc=start_utc))
+    merged = merged.merged(Session(
+        rate_hz=float(record.rate_hz),
+        source_name=dump.name,
+        source_sha256=hashlib.sha256(raw).hexdigest(),
+        source_format=form,
+    ))
+
+    truth_path = Path(truth) if truth is not None else default_truth_path(dump)
+    truth_meta = None
+    if truth is not None or truth_path.is_file():
+        truth_meta = flatten_truth(load_truth(truth_path))
+    else:
+        truth_path = None
+
+    log_ns = log_time_ns(record.time_s, merged.start_utc)
+    if log_ns.size and log_ns[0] < 0:
+        raise PipelineError(f"{dump}: unit time before the epoch of start_utc")
+
+    result = IngestResult(
+        output=output,
+        session=merged,
+        diagnostics=diag,
+        source_format=form,
+        samples=len(record),
+        duration_s=float(len(record) * record.period_s),
+        truth_file=truth_path,
+    )
+    with ArchiveWriter(output, overwrite=overwrite, inputs=(dump,)) as w:
+        imu = channels.imu_messages(record, log_ns)
+        w.write_messages("/imu/data", sch.IMU, log_ns, imu, sequence=record.sequence)
+        t_ns, t_msgs = channels.temperature_messages(record, log_ns)
+        if t_ns.size:
+            w.write_messages("/imu/temperature", sch.TEMPERATURE, t_ns, t_msgs)
+        s_ns, s_msgs = channels.status_messages(record, log_ns)
+        w.write_messages("/imu/status", sch.IMU_STATUS, s_ns, s_msgs)
+        l_ns, l_msgs = channels.log_messages(diag, record, log_ns, dump.name, sample_offset)
+        if l_msgs:
+            w.write_messages("/ingest/log", sch.LOG, l_ns, l_msgs)
+        result.messages = {
+            "/imu/data": len(record),
+            "/imu/temperature": int(t_ns.size),
+            "/imu/status": int(s_ns.size),
+            "/ingest/log": len(l_msgs),
+        }
+        w.add_metadata("session", merged.to_metadata())
+        if truth_meta is not None:
+            w.add_metadata("truth", truth_meta)
+        counters = {k: str(v) for k, v in result.counters().items()}
+        counters["software_version"] = __version__
+        w.add_metadata("ingest", counters)
+        w.add_attachment(dump.name, raw, MEDIA_TYPES[form])
+    return result
