@@ -31,6 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from pipeline.dumpformat import (
     CRC_SPAN,
@@ -85,7 +86,7 @@ def scan_frames(data: np.ndarray) -> FrameScan:
     last = n - FRAME_SIZE + 1  # candidates must hold a whole frame
     cand = np.flatnonzero((data[:last] == SYNC0) & (data[1 : last + 1] == SYNC1))
     cand = cand.astype(np.int64)
-    rows = data[cand[:, None] + np.arange(FRAME_SIZE)]
+    rows = sliding_window_view(data, FRAME_SIZE)[cand]  # (M, 52) copy, row by row
     words = rows.view("<u4")
     ok = crc32_rows(words[:, : CRC_SPAN // 4]) == words[:, CRC_SPAN // 4]
     good = cand[ok]
@@ -196,7 +197,7 @@ def decode_frames(
     lost_off = np.concatenate([scan.bad_offsets, scan.offsets[unknown]])
     lost_kind = ["crc_error"] * n_corrupt + ["unknown_version"] * int(unknown.sum())
     lost_hdr = np.concatenate([
-        data[scan.bad_offsets[:, None] + np.arange(4, 8)].copy().view("<u4").reshape(-1),
+        sliding_window_view(data, 4)[scan.bad_offsets + 4].copy().view("<u4").reshape(-1),
         frames["sequence"][unknown],
     ]).astype(np.int64)
     k_off = offsets[keep]
