@@ -128,6 +128,9 @@ def simulate_command(
                                                             rich_help_panel=_FAULT)] = 50,
     nan: Annotated[int, typer.Option(help="Frames with a NaN increment and a valid CRC (count).",
                                      rich_help_panel=_FAULT)] = 0,
+    bit_failed: Annotated[int, typer.Option(help="Spans with status bit 8 (built-in test "
+                                                 "failed) set (count).",
+                                            rich_help_panel=_FAULT)] = 0,
     resync: Annotated[int, typer.Option(help="Junk inserted between two frames (count).",
                                         rich_help_panel=_FAULT)] = 0,
     resync_max_bytes: Annotated[int, typer.Option(help="Longest inserted junk (bytes).",
@@ -174,7 +177,7 @@ def simulate_command(
         corrupt=corrupt, drop=drop, drop_max_frames=drop_max_frames, duplicate=duplicate,
         garbage_bytes=garbage_bytes, truncate_last=truncate_last, other_type=other_type,
         invalid_status=invalid_status, invalid_status_max_samples=invalid_status_max_samples,
-        nan=nan, resync=resync, resync_max_bytes=resync_max_bytes,
+        nan=nan, bit_failed=bit_failed, resync=resync, resync_max_bytes=resync_max_bytes,
         seed=cfg.seed if fault_seed is None else fault_seed,
     )
     truth = sim.simulate_to_file(cfg, out, format, faults, sep=sep,
@@ -189,6 +192,94 @@ def simulate_command(
 
 # --- ingest / inspect -----------------------------------------------------------------------
 # (owned by the ingest stage; see pipeline/ingest/ and pipeline/archive/)
+
+_SESSION = "Session (override the dump's header)"
+
+
+@app.command("ingest")
+def ingest_command(
+    dump: Annotated[Path, typer.Argument(help="Unit dump: binary frames (.bin), vendor text "
+                                              "export (.csv/.txt) or PSINS .imu; the form is "
+                                              "detected from the content.", show_default=False)],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Archive to write (.mcap).",
+                                         show_default=False)],
+    serial: Annotated[str | None, typer.Option(help="Unit serial number.",
+                                               rich_help_panel=_SESSION)] = None,
+    latitude_deg: Annotated[float | None, typer.Option(help="Geodetic latitude (deg).",
+                                                       rich_help_panel=_SESSION)] = None,
+    longitude_deg: Annotated[float | None, typer.Option(help="Longitude (deg).",
+                                                        rich_help_panel=_SESSION)] = None,
+    height_m: Annotated[float | None, typer.Option(help="Height above the ellipsoid (m).",
+                                                   rich_help_panel=_SESSION)] = None,
+    heading_deg: Annotated[float | None, typer.Option(
+        help="Reference heading of body Y, clockwise from true north (deg).",
+        rich_help_panel=_SESSION)] = None,
+    session: Annotated[Path | None, typer.Option(
+        "--session", help="Session TOML file (keys as the session record).",
+        rich_help_panel=_SESSION, show_default=False)] = None,
+    truth: Annotated[Path | None, typer.Option(
+        help="Simulator truth JSON (default: DUMP.truth.json if it exists).",
+        show_default=False)] = None,
+    start_utc: Annotated[str | None, typer.Option(
+        help="UTC of unit time 0 (ISO 8601); MCAP log times are offset by it.",
+        rich_help_panel=_SESSION)] = None,
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing archive.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on success.")] = False,
+) -> None:
+    """Decode a unit dump into an MCAP archive, reporting every fault found."""
+    import json
+
+    from pipeline.ingest.stage import ingest
+    from pipeline.model import Session
+
+    result = ingest(
+        dump,
+        output,
+        session=Session(serial=serial, latitude_deg=latitude_deg, longitude_deg=longitude_deg,
+                        height_m=height_m, heading_ref_deg=heading_deg),
+        session_file=session,
+        truth=truth,
+        start_utc=start_utc,
+        overwrite=overwrite,
+    )
+    if json_out:
+        typer.echo(json.dumps(result.to_json(), indent=2))
+    elif not quiet:
+        typer.echo(result.summary())
+
+
+# --- view -----------------------------------------------------------------------------------
+# (owned by the viewer stage; see pipeline/view/)
+
+
+@app.command("view")
+def view_command(
+    archive: Annotated[Path, typer.Argument(help="Processed archive (.mcap).", show_default=False)],
+    save: Annotated[Path | None, typer.Option(
+        help="Write the recording to this .rrd (default: <stem>.rrd next to the archive, unless "
+             "--spawn or --serve is given).", show_default=False)] = None,
+    spawn: Annotated[bool, typer.Option(help="Open a native Rerun viewer.")] = False,
+    serve: Annotated[bool, typer.Option(
+        help="Host the web viewer on localhost, print its address, stop on Ctrl-C.")] = False,
+    raw_rate: Annotated[float, typer.Option(
+        "--raw-rate", help="Points per second of /imu/data to show, as block means (Hz).")] = 10.0,
+    magnify: Annotated[float, typer.Option(
+        help="Factor on the attitude error in the 3D view of the unit.")] = 1000.0,
+    web_port: Annotated[int, typer.Option(help="--serve: HTTP port of the web viewer.")] = 9090,
+    grpc_port: Annotated[int, typer.Option(help="--serve: gRPC port of the data server.")] = 9876,
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing .rrd.")] = False,
+    quiet: Annotated[bool, typer.Option(help="Print nothing on success.")] = False,
+) -> None:
+    """Show a processed archive on a Rerun timeline (.rrd file, native or web viewer)."""
+    from pipeline.view import view
+
+    def announce(line: str) -> None:
+        if not (quiet and line.startswith("wrote ")):  # the serve address prints even if quiet
+            typer.echo(line)
+
+    view(archive, save=save, spawn=spawn, serve=serve, raw_rate_hz=raw_rate, magnify=magnify,
+         overwrite=overwrite, web_port=web_port, grpc_port=grpc_port, announce=announce)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -40,7 +40,7 @@ from pipeline.dumpformat import (
 )
 from pipeline.errors import PipelineError
 from pipeline.fileio import atomic_output, check_output_path, sha256_file
-from pipeline.model import STATUS_ALL_VALID, ImuRecord
+from pipeline.model import STATUS_ALL_VALID, STATUS_BIT_FAILED, ImuRecord
 from pipeline.nav.earth import DPH_PER_RADPS, earth_rate_enu, gravity_mps2
 from pipeline.nav.rotations import dcm_from_euler, skew
 
@@ -292,7 +292,8 @@ class FaultSpec:
 
     Counts are numbers of events. ``drop``: gaps of 1..``drop_max_frames`` frames each (the unit
     time jumps with the sequence). ``invalid_status``: spans of 1..``invalid_status_max_samples``
-    samples with one sensor-valid bit cleared. ``resync``: 1..``resync_max_bytes`` junk bytes
+    samples with one sensor-valid bit cleared; ``bit_failed``: such spans with status bit 8
+    (built-in test failed) set. ``resync``: 1..``resync_max_bytes`` junk bytes
     inserted between two frames. ``garbage_bytes``: junk before the first frame.
     Junk bytes never contain 0xAA, so they cannot start a false sync.
     """
@@ -307,6 +308,7 @@ class FaultSpec:
     invalid_status: int = 0
     invalid_status_max_samples: int = 50
     nan: int = 0
+    bit_failed: int = 0
     resync: int = 0
     resync_max_bytes: int = 30
     seed: int = 0
@@ -314,7 +316,7 @@ class FaultSpec:
     @property
     def n_events(self) -> int:
         return (self.corrupt + self.drop + self.duplicate + self.other_type
-                + self.invalid_status + self.nan + self.resync)
+                + self.invalid_status + self.nan + self.bit_failed + self.resync)
 
 
 def record_to_frames(record: ImuRecord) -> np.ndarray:
@@ -365,7 +367,8 @@ def _place_events(spec: FaultSpec, n: int, rng: np.random.Generator) -> list[tup
     """(frame index, kind, run length) of every event, in disjoint slots, sorted by index."""
     kinds = (["crc_error"] * spec.corrupt + ["gap"] * spec.drop + ["duplicate"] * spec.duplicate
              + ["other_frame_type"] * spec.other_type + ["invalid_status"] * spec.invalid_status
-             + ["bad_value"] * spec.nan + ["resync"] * spec.resync)
+             + ["bad_value"] * spec.nan + ["bit_failed"] * spec.bit_failed
+             + ["resync"] * spec.resync)
     if not kinds:
         return []
     lo, hi = 10, n - 10  # keep the first and last frames clean (garbage, truncation)
@@ -382,7 +385,7 @@ def _place_events(spec: FaultSpec, n: int, rng: np.random.Generator) -> list[tup
         run = 1
         if kind == "gap":
             run = int(rng.integers(1, spec.drop_max_frames + 1))
-        elif kind == "invalid_status":
+        elif kind in ("invalid_status", "bit_failed"):
             run = int(rng.integers(1, spec.invalid_status_max_samples + 1))
         start = lo + slot * width + 3
         events.append((int(rng.integers(start, start + width - run - 5)), kind, run))
@@ -403,6 +406,7 @@ def encode_bin(record: ImuRecord, faults: FaultSpec | None = None) -> tuple[byte
     - other_frame_type: a CRC-valid type 0x02 frame at offset (52 bytes), no seq.
     - invalid_status: count frames from offset with one valid bit cleared ("status" key).
     - bad_value: the frame at offset has a NaN increment, valid CRC ("field" key).
+    - bit_failed: count frames from offset with status bit 8 (built-in test failed) set.
     - resync: count junk bytes at offset between two frames; seq_first is the next frame's.
     - truncated: the last frame cut to count bytes at offset ("count" = bytes kept).
     """
@@ -417,6 +421,9 @@ def encode_bin(record: ImuRecord, faults: FaultSpec | None = None) -> tuple[byte
         if kind == "invalid_status":
             bit = int(rng.integers(0, 6))
             frames["status"][i:i + run] &= np.uint16(~(1 << bit) & 0xFFFF)
+            extra[i] = {"status": int(frames["status"][i])}
+        elif kind == "bit_failed":
+            frames["status"][i:i + run] |= np.uint16(STATUS_BIT_FAILED)
             extra[i] = {"status": int(frames["status"][i])}
         elif kind == "bad_value":
             col, axis = ("dtheta_rad", "dv_mps")[int(rng.integers(0, 2))], int(rng.integers(0, 3))
@@ -461,7 +468,7 @@ def encode_bin(record: ImuRecord, faults: FaultSpec | None = None) -> tuple[byte
             nbytes = int(rng.integers(1, spec.resync_max_bytes + 1))
             add(kind, len(out), int(seq[i]), None, nbytes)
             out += _junk(rng, nbytes)
-        else:  # crc_error, invalid_status, bad_value: the frames stay where they are
+        else:  # crc_error, invalid_status, bit_failed, bad_value: the frames stay in place
             add(kind, len(out), int(seq[i]), int(seq[i + run - 1]), run, **extra.get(i, {}))
     out += raw[cursor * FRAME_SIZE:last_full * FRAME_SIZE]
     if last_full < n:

@@ -206,7 +206,8 @@ def _crc_ok(data: bytes, offset: int) -> bool:
 
 
 ALL_FAULTS = sim.FaultSpec(corrupt=2, drop=2, duplicate=2, garbage_bytes=11, truncate_last=True,
-                           other_type=2, invalid_status=2, nan=2, resync=2, seed=5)
+                           other_type=2, invalid_status=2, nan=2, bit_failed=1, resync=2,
+                           seed=5)
 
 
 def test_each_fault_is_at_its_reported_offset(tmp_path):
@@ -217,7 +218,7 @@ def test_each_fault_is_at_its_reported_offset(tmp_path):
     kinds = [f["kind"] for f in report]
     assert sorted(set(kinds)) == sorted(["garbage", "crc_error", "gap", "duplicate",
                                          "other_frame_type", "invalid_status", "bad_value",
-                                         "resync", "truncated"])
+                                         "resync", "truncated", "bit_failed"])
     assert kinds.count("crc_error") == 2 and kinds.count("gap") == 2
     seq0 = int(rec.sequence[0])
     lost = 0  # frames missing from the byte stream before each fault (gaps)
@@ -262,6 +263,11 @@ def test_each_fault_is_at_its_reported_offset(tmp_path):
                 assert _frame(data, off + 52 * j)[12] == f["status"] != 0b111111
             assert _frame(data, off + 52 * f["count"])[12] == 0b111111
             assert f["seq_last"] - first + 1 == f["count"]
+        elif kind == "bit_failed":
+            for j in range(f["count"]):
+                assert _crc_ok(data, off + 52 * j)
+                assert _frame(data, off + 52 * j)[12] == f["status"] == 0b1_0011_1111
+            assert _frame(data, off + 52 * f["count"])[12] == 0b111111
         elif kind == "bad_value":
             assert _crc_ok(data, off)
             col = 5 if f["field"].startswith("dtheta") else 8
