@@ -1,0 +1,484 @@
+"""The three gyro-bias estimators of METHOD.md §3 with their 1 sigma, and the loop error model.
+
+Body axes X right, Y forward, Z up; biases [rad/s] inside, deg/h (``_dph``) in
+:class:`BiasEstimate`. Times: ``nav`` seconds count from the start of navigation (the end of the
+alignment span); the estimates report record seconds (``nav_start_s`` added).
+
+Error model (linear, level, used for every sigma; METHOD.md §2 signs). State
+x = (V_E, V_N, Phi_E, Phi_N, Phi_U, E_E, E_N, E_U) with E the integral of the gyro noise (ENU):
+
+    V_E' = -g Phi_N - K1 V_E + 2 W sinL V_N + a_E
+    V_N' = +g Phi_E - K1 V_N - 2 W sinL V_E + a_N
+    Phi' = -w_ie x Phi + dw_in - eps,   dw_in = (-(K2 + 1/R_M) V_N, (K2 + 1/R_N) V_E,
+                                                 tanL V_E / R_N - K3 Phi_U)
+    E'   = eps
+
+eps (gyro) and a (accelerometer) are white in body axes with densities ARW and VRW, rotated to
+ENU by C_ref. The exact controlled estimate averages C_hat^T w_in_hat ~ C^T (w_ie + dw_in +
+Phi x w_ie) = C^T (w_ie + Phi' + eps), so its error over a window [t1, t2] is exactly
+C^T (z(t2) - z(t1)) / W with z = Phi + E: the gyro noise mean plus the attitude change. This
+is evaluated from the model's covariance (no fudge factor): the horizontal part is dominated by
+accelerometer noise through the K2 dV loop, VRW sqrt(omega0 / (2 zeta)) / (g W) (METHOD.md §5).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pipeline.errors import PipelineError
+from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, earth_rate_enu, gravity_mps2, radii_m
+from pipeline.nav.rotations import skew
+
+
+@dataclass
+class BiasEstimate:
+    """A gyro-bias estimate, body axes X right, Y forward, Z up.
+
+    method: "controlled" | "traditional" | "direct"; bias_dph, sigma_dph (3,) [deg/h];
+    window_start_s, window_end_s: the data used [record s]; running_time_s (K,) [record s, 1 Hz]
+    with running_bias_dph, running_sigma_dph (K, 3): the estimate as the window grows (NaN where
+    not yet defined); details: what was assumed (gains, passes, noise levels, eq. 14 form ...).
+    """
+
+    method: str
+    bias_dph: np.ndarray
+    sigma_dph: np.ndarray
+    window_start_s: float
+    window_end_s: float
+    running_time_s: np.ndarray
+    running_bias_dph: np.ndarray
+    running_sigma_dph: np.ndarray
+    details: dict[str, Any] = field(default_factory=dict)
+
+
+# --- the linear error model ---------------------------------------------------------------
+
+
+def _expm_taylor(a: np.ndarray, order: int = 12) -> np.ndarray:
+    """Matrix exponential by scaling and squaring of a Taylor series ((..., n, n))."""
+    norm = float(np.max(np.abs(a).sum(axis=-1)))
+    s = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0.5 else 0
+    x = a / (2.0**s)
+    out = np.broadcast_to(np.eye(a.shape[-1]), a.shape).copy()
+    term = out.copy()
+    for k in range(1, order + 1):
+        term = term @ x / k
+        out = out + term
+    for _ in range(s):
+        out = out @ out
+    return out
+
+
+class LoopErrorModel:
+    """The linear error model of the module docstring for one gain set, on a 1-s grid.
+
+    gains: (K1 [1/s], K2 [1/m], K3 [1/s]) (zeros: free mode); lat_rad, height_m: the site;
+    c_ref: C_b^n used to rotate the body noise densities arw_radpss, vrw_mpss (3,) to ENU;
+    step_s: the grid (1 s); tilt0_sigma_rad: 1 sigma of the initial level error (alignment).
+    """
+
+    N_STATE = 8
+
+    def __init__(self, gains: tuple[float, float, float] | np.ndarray, lat_rad: float,
+                 height_m: float, c_ref: np.ndarray, arw_radpss: np.ndarray,
+                 vrw_mpss: np.ndarray, step_s: float = 1.0, tilt0_sigma_rad: float = 0.0) -> None:
+        k1, k2, k3 = (float(v) for v in gains)
+        g = float(gravity_mps2(lat_rad, height_m))
+        r_m, r_n = (float(r) + height_m for r in radii_m(lat_rad))
+        w_ie = earth_rate_enu(lat_rad)
+        sl = math.sin(lat_rad)
+        f = np.zeros((8, 8))
+        f[0, 0], f[0, 1], f[0, 3] = -k1, 2 * RATE_RADPS * sl, -g
+        f[1, 1], f[1, 0], f[1, 2] = -k1, -2 * RATE_RADPS * sl, g
+        f[2:5, 2:5] = -skew(w_ie)
+        f[2, 1] += -(k2 + 1.0 / r_m)
+        f[3, 0] += k2 + 1.0 / r_n
+        f[4, 0] += math.tan(lat_rad) / r_n
+        f[4, 4] += -k3
+        gmat = np.zeros((8, 6))  # inputs: eps (3, ENU), a (2 horizontal of 3, ENU)
+        gmat[2:5, 0:3] = -np.eye(3)
+        gmat[5:8, 0:3] = np.eye(3)
+        gmat[0, 3], gmat[1, 4] = 1.0, 1.0
+        c = np.asarray(c_ref, float)
+        qc = np.zeros((6, 6))
+        qc[0:3, 0:3] = c @ np.diag(np.asarray(arw_radpss, float) ** 2) @ c.T
+        qc[3:6, 3:6] = c @ np.diag(np.asarray(vrw_mpss, float) ** 2) @ c.T
+        # Van Loan: exp([[-F, G Qc G^T], [0, F^T]] dt) gives the exact discrete transition
+        # and process-noise covariance of one step.
+        n = 8
+        vl = np.zeros((2 * n, 2 * n))
+        vl[:n, :n] = -f
+        vl[:n, n:] = gmat @ qc @ gmat.T
+        vl[n:, n:] = f.T
+        e = _expm_taylor(vl * step_s)
+        self.a = e[n:, n:].T
+        self.q = self.a @ e[:n, n:]
+        self.q = 0.5 * (self.q + self.q.T)
+        # Constant-input response: [[F, G], [0, 0]] for the deterministic transient.
+        aug = np.zeros((n + 6, n + 6))
+        aug[:n, :n], aug[:n, n:] = f, gmat
+        self.b = _expm_taylor(aug * step_s)[:n, n:]
+        self.f, self.step_s, self.c_ref = f, step_s, c
+        self.p0 = np.zeros((8, 8))
+        self.p0[2, 2] = self.p0[3, 3] = tilt0_sigma_rad**2
+
+    def covariance(self, n_steps: int) -> np.ndarray:
+        """(n_steps + 1, 8, 8) state covariance at t = 0, step, ... from P0 at t = 0."""
+        p = np.empty((n_steps + 1, 8, 8))
+        p[0] = self.p0
+        for k in range(n_steps):
+            p[k + 1] = self.a @ p[k] @ self.a.T + self.q
+        return p
+
+    def powers(self, n: int) -> np.ndarray:
+        """(n + 1, 8, 8) A^0 .. A^n."""
+        out = np.empty((n + 1, 8, 8))
+        out[0] = np.eye(8)
+        for k in range(n):
+            out[k + 1] = self.a @ out[k]
+        return out
+
+    def window_cov_body(self, p: np.ndarray, a_pow: np.ndarray, i1: np.ndarray,
+                        i2: np.ndarray) -> np.ndarray:
+        """(P, 3, 3) body covariance [(rad/s)^2] of the window-mean estimate error.
+
+        Windows [i1, i2] in grid steps; error = C^T H (x(i2) - x(i1)) / W, H picks Phi + E;
+        Cov = H (P2 + P1 - A^(i2-i1) P1 - P1 A^T^(i2-i1)) H^T / W^2.
+        """
+        h = np.zeros((3, 8))
+        h[:, 2:5] = np.eye(3)
+        h[:, 5:8] = np.eye(3)
+        i1, i2 = np.asarray(i1, int), np.asarray(i2, int)
+        p1, p2 = p[i1], p[i2]
+        cross = a_pow[i2 - i1] @ p1
+        d = p2 + p1 - cross - np.swapaxes(cross, -1, -2)
+        w = ((i2 - i1) * self.step_s)[:, None, None]
+        cov_enu = h @ d @ h.T / w**2
+        return self.c_ref.T @ cov_enu @ self.c_ref
+
+    def transient(self, eps_enu_radps: np.ndarray, n_steps: int) -> np.ndarray:
+        """(n_steps + 1, 8) state response from x = 0 to a constant gyro error eps (ENU)."""
+        u = np.concatenate([np.asarray(eps_enu_radps, float), np.zeros(3)])
+        x = np.zeros((n_steps + 1, 8))
+        bu = self.b @ u
+        for k in range(n_steps):
+            x[k + 1] = self.a @ x[k] + bu
+        return x
+
+    def window_bias_body(self, x_det: np.ndarray, i1: np.ndarray, i2: np.ndarray) -> np.ndarray:
+        """(P, 3) body error [rad/s] of the window mean due to the deterministic transient:
+        C^T (Phi(i2) - Phi(i1)) / W (the E part is the bias itself)."""
+        i1, i2 = np.asarray(i1, int), np.asarray(i2, int)
+        dphi = x_det[i2, 2:5] - x_det[i1, 2:5]
+        return dphi / ((i2 - i1) * self.step_s)[:, None] @ self.c_ref
+
+    def sample(self, n_steps: int, n_real: int, rng: np.random.Generator) -> np.ndarray:
+        """(n_real, n_steps + 1, 8) noise realisations of the state on the grid (x(0) ~ P0)."""
+        lq = np.linalg.cholesky(self.q + 1e-30 * np.eye(8))
+        l0 = np.linalg.cholesky(self.p0 + 1e-30 * np.eye(8))
+        x = np.empty((n_real, n_steps + 1, 8))
+        x[:, 0] = rng.standard_normal((n_real, 8)) @ l0.T
+        w = rng.standard_normal((n_steps, n_real, 8)) @ lq.T
+        for k in range(n_steps):
+            x[:, k + 1] = x[:, k] @ self.a.T + w[k]
+        return x
+
+
+# --- direct average ----------------------------------------------------------------------
+
+
+def _window_index(start_s: float, end_s: float, period_s: float, n: int, what: str
+                  ) -> tuple[int, int]:
+    i1 = int(round(start_s / period_s))
+    i2 = int(round(end_s / period_s))
+    if not (0 <= i1 < i2 <= n):
+        raise PipelineError(
+            f"{what}: window {start_s:g}..{end_s:g} s: expected a non-empty span inside the "
+            f"record of {n * period_s:g} s")
+    return i1, i2
+
+
+def direct_estimate(dtheta_rad: np.ndarray, period_s: float, c_ref: np.ndarray, lat_rad: float,
+                    window_s: tuple[float, float], arw_radpss: np.ndarray) -> BiasEstimate:
+    """Direct average: mean(gyro) - C_ref^T w_ie(L) over ``window_s`` (record s).
+
+    sigma = ARW / sqrt(W) per body axis (white gyro noise; ARW [rad/sqrt(s)]). The running
+    estimate at 1 Hz grows the window from its start.
+    """
+    dth = np.asarray(dtheta_rad, float)
+    i1, i2 = _window_index(window_s[0], window_s[1], period_s, len(dth), "direct estimate")
+    w_ref = np.asarray(c_ref, float).T @ earth_rate_enu(lat_rad)
+    seg = dth[i1:i2]
+    w_s = (i2 - i1) * period_s
+    bias = seg.sum(axis=0) / w_s - w_ref
+    per_s = int(round(1.0 / period_s))
+    cum = np.cumsum(seg, axis=0)
+    idx = np.arange(per_s, len(seg) + 1, per_s)
+    run_t = idx * period_s
+    run_b = cum[idx - 1] / run_t[:, None] - w_ref
+    arw = np.asarray(arw_radpss, float)
+    return BiasEstimate(
+        method="direct",
+        bias_dph=bias * DPH_PER_RADPS,
+        sigma_dph=arw / math.sqrt(w_s) * DPH_PER_RADPS,
+        window_start_s=i1 * period_s,
+        window_end_s=i2 * period_s,
+        running_time_s=i1 * period_s + run_t,
+        running_bias_dph=run_b * DPH_PER_RADPS,
+        running_sigma_dph=arw[None, :] / np.sqrt(run_t)[:, None] * DPH_PER_RADPS,
+        details={"arw_dpsh": (arw * DPH_PER_RADPS / 60.0).tolist(),
+                 "earth_rate_body_dph": (w_ref * DPH_PER_RADPS).tolist()},
+    )
+
+
+# --- controlled --------------------------------------------------------------------------
+
+
+@dataclass
+class ControlledPrediction:
+    """Predicted quality of the controlled estimate for a gain set and window (body, deg/h).
+
+    window_nav_s: (start, end) [nav s]; sigma_dph (3,) from noise; transient_dph (3,) the
+    residual of the loop's transient for the assumed bias; total_dph = RSS of both per axis.
+    """
+
+    window_nav_s: tuple[float, float]
+    sigma_dph: np.ndarray
+    transient_dph: np.ndarray
+
+    @property
+    def total_dph(self) -> np.ndarray:
+        return np.hypot(self.sigma_dph, self.transient_dph)
+
+
+def predict_controlled(model: LoopErrorModel, control_nav_s: tuple[float, float],
+                       bias_guess_radps: np.ndarray, min_window_s: float = 5.0,
+                       start_s: float | None = None) -> ControlledPrediction:
+    """Best window start (or the given ``start_s``) inside the control span [nav s].
+
+    The window ends at control end; its start minimises sum over axes of sigma^2 +
+    transient^2, where the transient is the loop's response to ``bias_guess_radps`` (body,
+    e.g. the direct estimate) from the aligned state and sigma comes from the record's noise.
+    """
+    c0, c1 = control_nav_s
+    i_end = int(math.floor((c1 - c0) / model.step_s + 1e-9))
+    if i_end < 2:
+        raise PipelineError(
+            f"controlled estimate: control span {c0:g}..{c1:g} s: expected at least 2 s")
+    p = model.covariance(i_end)
+    a_pow = model.powers(i_end)
+    x_det = model.transient(model.c_ref @ np.asarray(bias_guess_radps, float), i_end)
+    if start_s is None:
+        i1 = np.arange(0, max(1, i_end - int(math.ceil(min_window_s / model.step_s))) + 1)
+        i1 = i1[i1 < i_end]
+    else:
+        i1 = np.array([int(round((start_s - c0) / model.step_s))])
+        if not 0 <= i1[0] < i_end:
+            raise PipelineError(f"controlled estimate: window start {start_s:g} s: expected it "
+                                f"inside the control span {c0:g}..{c1:g} s")
+    i2 = np.full_like(i1, i_end)
+    cov = model.window_cov_body(p, a_pow, i1, i2)
+    sig = np.sqrt(np.maximum(np.diagonal(cov, axis1=-2, axis2=-1), 0.0))
+    tr = model.window_bias_body(x_det, i1, i2)
+    cost = np.sum(sig**2 + tr**2, axis=1)
+    j = int(np.argmin(cost))
+    return ControlledPrediction(
+        window_nav_s=(c0 + i1[j] * model.step_s, c0 + i_end * model.step_s),
+        sigma_dph=sig[j] * DPH_PER_RADPS,
+        transient_dph=np.abs(tr[j]) * DPH_PER_RADPS,
+    )
+
+
+def controlled_estimate(nav_time_s: np.ndarray, nav_rate_body_radps: np.ndarray,
+                        velocity_enu_mps: np.ndarray, heading_error_rad: np.ndarray,
+                        c_ref: np.ndarray, lat_rad: float, height_m: float,
+                        gains: tuple[float, float, float], window_nav_s: tuple[float, float],
+                        model: LoopErrorModel, nav_start_s: float) -> BiasEstimate:
+    """Controlled estimate, exact form of METHOD.md §3, from one controlled navigator run.
+
+    nav_time_s (M,): end of each output block [nav s]; nav_rate_body_radps (M, 3) block means of
+    C_hat^T (w_ie(L_hat) + w_en + w_c); velocity_enu_mps (M, 2); heading_error_rad (M,)
+    H_hat - H_ref. bias = mean over the window of nav_rate_body - C_ref^T w_ie(L); the eq. 14
+    form C_ref^T (-(K2 + 1/R) V_N, (K2 + 1/R) V_E, -K3 dH) is in details. sigma and the running
+    sigma come from ``model`` (the record's noise through the loop and the window).
+    """
+    t = np.asarray(nav_time_s, float)
+    dt = t[1] - t[0] if len(t) > 1 else t[0]
+    t_start = t - dt
+    sel = (t_start >= window_nav_s[0] - 1e-9) & (t <= window_nav_s[1] + 1e-9)
+    if not np.any(sel):
+        raise PipelineError(f"controlled estimate: window {window_nav_s}: no navigator output "
+                            "inside it")
+    w_ref = np.asarray(c_ref, float).T @ earth_rate_enu(lat_rad)
+    rate = np.asarray(nav_rate_body_radps, float)[sel]
+    bias = rate.mean(axis=0) - w_ref
+    k1, k2, k3 = gains
+    r_m, r_n = (float(r) + height_m for r in radii_m(lat_rad))
+    v = np.asarray(velocity_enu_mps, float)[sel]
+    dh = np.asarray(heading_error_rad, float)[sel]
+    eps14 = np.array([-(k2 + 1.0 / r_m) * v[:, 1].mean(), (k2 + 1.0 / r_n) * v[:, 0].mean(),
+                      -k3 * dh.mean()])
+    bias14 = np.asarray(c_ref, float).T @ eps14
+    # Running estimate at 1 Hz: cumulative means from the window start.
+    per_s = max(1, int(round(1.0 / dt)))
+    cum = np.cumsum(rate, axis=0)
+    idx = np.arange(per_s, len(rate) + 1, per_s)
+    run_b = cum[idx - 1] / idx[:, None] - w_ref
+    w_len = float(sel.sum() * dt)
+    # Sigma from the model: window [i1, i2] on its 1-s grid.
+    step = model.step_s
+    i1 = int(round(window_nav_s[0] / step))
+    n_run = len(idx)
+    i2 = i1 + np.maximum(1, np.round(idx * dt / step).astype(int))
+    i_full = i1 + max(1, int(round(w_len / step)))
+    n_grid = int(max(i2.max(), i_full))
+    p = model.covariance(n_grid)
+    a_pow = model.powers(n_grid)
+    cov = model.window_cov_body(p, a_pow, np.full(n_run + 1, i1),
+                                np.concatenate([i2, [i_full]]))
+    sig = np.sqrt(np.maximum(np.diagonal(cov, axis1=-2, axis2=-1), 0.0)) * DPH_PER_RADPS
+    win_rec = (nav_start_s + float(t_start[sel][0]), nav_start_s + float(t[sel][-1]))
+    return BiasEstimate(
+        method="controlled",
+        bias_dph=bias * DPH_PER_RADPS,
+        sigma_dph=sig[-1],
+        window_start_s=win_rec[0],
+        window_end_s=win_rec[1],
+        running_time_s=win_rec[0] + idx * dt,
+        running_bias_dph=run_b * DPH_PER_RADPS,
+        running_sigma_dph=sig[:-1],
+        details={
+            "gains": {"k1_per_s": k1, "k2_per_m": k2, "k3_per_s": k3},
+            "eq14_bias_dph": (bias14 * DPH_PER_RADPS).tolist(),
+            "form": "exact: mean(C_hat^T (w_ie(L_hat) + w_en + w_c)) - C_ref^T w_ie(L)",
+            "sigma_model": "linear loop error model, white ARW/VRW of the record, Van Loan",
+        },
+    )
+
+
+# --- traditional (free mode, full-model Gauss-Newton) ------------------------------------
+
+
+def _free_residuals(nav: Any, c_ref: np.ndarray, every: int) -> np.ndarray:
+    """(B, K, 3) observed free-mode errors (V_E, V_N, H_hat - H_ref) at every ``every``-th
+    navigator output."""
+    v = nav.velocity_enu_mps[:, every - 1::every]
+    dh = nav.attitude_error_rad(c_ref)[:, every - 1::every, 2]
+    return np.concatenate([v, dh[..., None]], axis=-1)
+
+
+def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float,
+                         lat_rad: float, lon_rad: float, height_m: float, c_ref: np.ndarray,
+                         heading_ref_rad: float, arw_radpss: np.ndarray, vrw_mpss: np.ndarray,
+                         nav_start_s: float, *, passes: int = 3, n_realisations: int = 200,
+                         seed: int = 0, dv_frame: str = "sensor", decimation: int = 10,
+                         ) -> BiasEstimate:
+    """Traditional estimate: fit the gyro biases to the free-mode errors of the whole record.
+
+    dtheta_rad, dv_mps (N, 3): the record after alignment (navigation starts at sample 0,
+    ``nav_start_s`` record seconds). The fit state p = (beta_X, beta_Y, beta_Z body [rad/s],
+    Phi_E0, Phi_N0 [rad]): the initial level error is fitted too (alignment leaves noise in the
+    tilt; its Schuler response, sin(nu t), would otherwise leak into the biases), the initial
+    heading is known (H_ref) and the accelerometer leakage is unobservable (METHOD.md §5), so it
+    is not in the state. Each Gauss-Newton pass runs ONE batched navigate(): the nominal run
+    with the current compensation and one perturbed run per parameter (finite-difference
+    Jacobian through the navigator itself), solves the weighted normal equations of the 1-Hz
+    residuals (V_E, V_N, heading error) and compensates; ``passes`` passes (3 converge at
+    1-10 deg/h).
+
+    Weights: 1 / (noise std of each channel and second), from noise realisations of the linear
+    free-mode error model driven by the record's ARW/VRW. sigma: the same ``n_realisations``
+    realisations (integrated, non-white noise) pushed through the same linearised weighted fit;
+    the std of the fitted biases over them (relative precision ~ 1/sqrt(2 n)). Running estimate
+    at 1 Hz: prefix sums of the final pass's normal equations (NaN for the first 60 s).
+    """
+    from pipeline.nav.strapdown import navigate
+
+    dth = np.asarray(dtheta_rad, float)
+    dvv = np.asarray(dv_mps, float)
+    c_ref = np.asarray(c_ref, float)
+    every = max(1, int(round(1.0 / (decimation * period_s))))
+    n_out = len(dth) // decimation // every
+    if n_out < 120:
+        raise PipelineError(f"traditional estimate: {len(dth) * period_s:g} s of navigation: "
+                            "expected at least 120 s")
+    model = LoopErrorModel((0.0, 0.0, 0.0), lat_rad, height_m, c_ref, arw_radpss, vrw_mpss,
+                           step_s=every * decimation * period_s)
+    rng = np.random.default_rng(seed)
+    real = model.sample(n_out, n_realisations, rng)[:, 1:]
+    r_noise = np.concatenate([real[..., 0:2], real[..., 4:5]], axis=-1)  # (R, K, 3)
+    std = r_noise.std(axis=0)
+    std = np.maximum(std, 1e-3 * std.max(axis=0))
+    wts = 1.0 / std  # (K, 3)
+
+    d_bias = 0.05 / DPH_PER_RADPS  # finite-difference steps: 0.05 deg/h, 5 urad of tilt
+    d_tilt = 5e-6
+    p = np.zeros(5)
+    steps: list[list[float]] = []
+    jac = y0 = None
+    gains = np.zeros((6, 3))
+    for _ in range(max(1, passes)):
+        gb = np.tile(p[:3], (6, 1))
+        gb[1:4] += np.eye(3) * d_bias
+        tilt = np.zeros((6, 3))
+        tilt[:, :2] = p[3:]
+        tilt[4, 0] += d_tilt
+        tilt[5, 1] += d_tilt
+        c0 = (np.eye(3)[None] - skew(tilt)) @ c_ref
+        nav = navigate(dth, dvv, period_s, lat_rad, lon_rad, height_m, c0, heading_ref_rad,
+                       gains, None, gb, None, decimation=decimation, dv_frame=dv_frame)
+        y = _free_residuals(nav, c_ref, every)[:, :n_out]
+        y0 = y[0]
+        jac = np.stack([(y[k + 1] - y0) / (d_bias if k < 3 else d_tilt) for k in range(5)],
+                       axis=-1)  # (K, 3, 5)
+        jw = jac * wts[..., None]
+        a_mat = np.einsum("kci,kcj->ij", jw, jw)
+        b_vec = np.einsum("kci,kc->i", jw, y0 * wts)
+        dp = -np.linalg.solve(a_mat, b_vec)
+        p = p + dp
+        steps.append((dp[:3] * DPH_PER_RADPS).tolist())
+    assert jac is not None and y0 is not None
+    # y0 is at the compensation before the last step; linearised residual at the final p:
+    y_fin = y0 + np.einsum("kci,i->kc", jac, dp)
+    jw = jac * wts[..., None]
+    a_k = np.cumsum(np.einsum("kci,kcj->kij", jw, jw), axis=0)
+    b_k = np.cumsum(np.einsum("kci,kc->ki", jw, y_fin * wts), axis=0)
+    bn_k = np.cumsum(np.einsum("kci,rkc->rki", jw, r_noise * wts), axis=1)  # (R, K, 5)
+    a_full = a_k[-1]
+    sol = np.linalg.solve(a_full, bn_k[:, -1].T).T  # (R, 5)
+    sigma = sol[:, :3].std(axis=0)
+    t_run = np.arange(1, n_out + 1) * model.step_s
+    ok = t_run >= 60.0
+    run_b = np.full((n_out, 3), np.nan)
+    run_s = np.full((n_out, 3), np.nan)
+    idx = np.flatnonzero(ok)
+    a_sel = a_k[idx]
+    run_b[idx] = (p[None, :] - np.linalg.solve(a_sel, b_k[idx][..., None])[..., 0])[:, :3]
+    noise_sol = np.linalg.solve(a_sel[None], bn_k[:, idx][..., None])[..., 0]  # (R, k, 5)
+    run_s[idx] = noise_sol[..., :3].std(axis=0)
+    end_s = nav_start_s + n_out * model.step_s
+    last = float(np.max(np.abs(np.asarray(steps[-1]))))
+    return BiasEstimate(
+        method="traditional",
+        bias_dph=p[:3] * DPH_PER_RADPS,
+        sigma_dph=sigma * DPH_PER_RADPS,
+        window_start_s=float(nav_start_s),
+        window_end_s=float(end_s),
+        running_time_s=nav_start_s + t_run,
+        running_bias_dph=run_b * DPH_PER_RADPS,
+        running_sigma_dph=run_s * DPH_PER_RADPS,
+        details={
+            "passes": len(steps),
+            "step_dph_per_pass": steps,
+            "converged": bool(last < 0.1 * float(np.min(sigma)) * DPH_PER_RADPS),
+            "initial_tilt_urad": (p[3:] * 1e6).tolist(),
+            "fit_state": "gyro bias X,Y,Z + initial level error Phi_E0, Phi_N0; heading known",
+            "sigma_model": f"{n_realisations} realisations of the linear free-mode error model "
+                           "(record ARW/VRW) through the same weighted linearised fit",
+            "residual_rms_weighted": float(np.sqrt(np.mean((y_fin * wts) ** 2))),
+        },
+    )
