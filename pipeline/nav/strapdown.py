@@ -86,7 +86,7 @@ def _kernel(phi, du, src, c0, lat0, lon0, height_m, period_s, heading_ref_rad, g
     """The recursion. phi, du (P, N, 3) compensated body increments, batch b uses set src[b];
     c0 (B, 3, 3); gains (B, 3); control on for samples ctrl_first[b] <= k < ctrl_end[b].
     Fills the (B, M, ...) outputs, M = N // decimation."""
-    n_batch = phi.shape[0]
+    n_batch = gains.shape[0]
     n = phi.shape[1]
     m = n // decimation
     t = period_s
