@@ -248,61 +248,6 @@ def ingest_command(
     elif not quiet:
         typer.echo(result.summary())
 
-_SESSION = "Session (override the dump's header)"
-
-
-@app.command("ingest")
-def ingest_command(
-    dump: Annotated[Path, typer.Argument(help="Unit dump: binary frames (.bin), vendor text "
-                                              "export (.csv/.txt) or PSINS .imu; the form is "
-                                              "detected from the content.", show_default=False)],
-    output: Annotated[Path, typer.Option("-o", "--output", help="Archive to write (.mcap).",
-                                         show_default=False)],
-    serial: Annotated[str | None, typer.Option(help="Unit serial number.",
-                                               rich_help_panel=_SESSION)] = None,
-    latitude_deg: Annotated[float | None, typer.Option(help="Geodetic latitude (deg).",
-                                                       rich_help_panel=_SESSION)] = None,
-    longitude_deg: Annotated[float | None, typer.Option(help="Longitude (deg).",
-                                                        rich_help_panel=_SESSION)] = None,
-    height_m: Annotated[float | None, typer.Option(help="Height above the ellipsoid (m).",
-                                                   rich_help_panel=_SESSION)] = None,
-    heading_deg: Annotated[float | None, typer.Option(
-        help="Reference heading of body Y, clockwise from true north (deg).",
-        rich_help_panel=_SESSION)] = None,
-    session: Annotated[Path | None, typer.Option(
-        "--session", help="Session TOML file (keys as the session record).",
-        rich_help_panel=_SESSION, show_default=False)] = None,
-    truth: Annotated[Path | None, typer.Option(
-        help="Simulator truth JSON (default: DUMP.truth.json if it exists).",
-        show_default=False)] = None,
-    start_utc: Annotated[str | None, typer.Option(
-        help="UTC of unit time 0 (ISO 8601); MCAP log times are offset by it.",
-        rich_help_panel=_SESSION)] = None,
-    overwrite: Annotated[bool, typer.Option(help="Replace an existing archive.")] = False,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on success.")] = False,
-) -> None:
-    """Decode a unit dump into an MCAP archive, reporting every fault found."""
-    import json
-
-    from pipeline.ingest.stage import ingest
-    from pipeline.model import Session
-
-    result = ingest(
-        dump,
-        output,
-        session=Session(serial=serial, latitude_deg=latitude_deg, longitude_deg=longitude_deg,
-                        height_m=height_m, heading_ref_deg=heading_deg),
-        session_file=session,
-        truth=truth,
-        start_utc=start_utc,
-        overwrite=overwrite,
-    )
-    if json_out:
-        typer.echo(json.dumps(result.to_json(), indent=2))
-    elif not quiet:
-        typer.echo(result.summary())
-
 
 # --- view -----------------------------------------------------------------------------------
 # (owned by the viewer stage; see pipeline/view/)
