@@ -279,6 +279,9 @@ def simulate_record(cfg: SimConfig) -> tuple[ImuRecord, dict]:
         "specific_force_body_mps2": f_b.tolist(),
         "gravity_mps2": kin["gravity_mps2"],
         "frames": "ENU navigation; body X right, Y forward, Z up",
+        # dv is expressed in the body frame at the start of each interval (the T^2/2 term);
+        # pipeline.nav.strapdown.navigate takes this as dv_frame="start".
+        "dv_frame": "start",
     }
     return record, truth
 
