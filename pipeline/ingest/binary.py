@@ -187,7 +187,7 @@ def decode_frames(
     offsets = scan.offsets[inertial]
     rows = scan.rows[inertial]
     fr = frames[inertial]
-    keep, period_us, seq = _check_sequence(fr, rows, offsets, time_tolerance, faults)
+    keep, period_us, seq = _check_sequence(fr, rows, offsets, time_tolerance, faults, diag)
 
     # Frames that lost their sample without leaving a CRC-valid frame: corrupted candidates
     # and CRC-valid inertial frames of an unknown payload version. Each claims the sequence
@@ -369,6 +369,7 @@ def _check_sequence(
     offsets: np.ndarray,
     tol: float,
     faults: list[tuple[int, Fault]],
+    diag: Diagnostics,
 ) -> tuple[np.ndarray, int, np.ndarray]:
     """Unwrap sequences, drop repeats and out-of-order frames, report time jumps.
 
@@ -399,6 +400,7 @@ def _check_sequence(
             if exact:
                 msg = (f"byte {off}: exact duplicate of the frame at byte {int(offsets[j])} "
                        f"(sequence {s}); dropped")
+                diag.duplicates_dropped += 1
             else:
                 msg = (f"byte {off}: sequence {s} repeated with different content (first at byte "
                        f"{int(offsets[j])}); kept the first, dropped this one")
