@@ -1,0 +1,199 @@
+"""The one call of the process stage: align, navigate both modes, three estimates, verify.
+
+Inputs are the record's body increments (N, 3) [rad], [m/s] at ``period_s``; the site in rad
+and m; the reference heading of the body Y axis [rad] (None: gyrocompass, with a warning that
+the east bias is then unobservable). Times in the result are record seconds (0 at the start of
+the first sample) unless named ``_nav_``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pipeline.errors import PipelineError
+from pipeline.nav.alignment import gyrocompass, heading_rad, level
+from pipeline.nav.autogains import choose_gains
+from pipeline.nav.earth import DPH_PER_RADPS, gravity_mps2
+from pipeline.nav.estimators import (
+    BiasEstimate,
+    ControlledPrediction,
+    LoopErrorModel,
+    controlled_estimate,
+    direct_estimate,
+    predict_controlled,
+    traditional_estimate,
+)
+from pipeline.nav.gains import LoopGains, loop_from_gains
+from pipeline.nav.noise import NoiseLevels, noise_levels
+from pipeline.nav.strapdown import NavResult, navigate
+from pipeline.nav.verify import Verification, verify
+
+
+@dataclass
+class Calibration:
+    """Everything :func:`calibrate` found.
+
+    c_ref: C_b^n of the alignment; heading_ref_rad: the heading used (reference or
+    gyrocompassed); nav: NavResult of [free, controlled] (batch 0 and 1) over the record after
+    alignment (nav time 0 = record ``nav_start_s``); estimates: {"controlled", "traditional",
+    "direct"} -> BiasEstimate (traditional None when the record is too short); noise: the
+    record's white-noise levels; gains and (omega0 [rad/s], zeta, tau [s]) of the loop, whether
+    chosen automatically, and the loop's predicted error; control_s_record: (start, end) of
+    control [record s]; earth_rate_dph |mean gyro| and latitude_from_gyro_deg asin(w.f/|w||f|):
+    the self-consistency check; verification: in-sample (and ``verification_other`` on an
+    independent record when given); warnings: what the user should know.
+    """
+
+    c_ref: np.ndarray
+    heading_ref_rad: float
+    nav_start_s: float
+    nav: NavResult
+    estimates: dict[str, BiasEstimate | None]
+    noise: NoiseLevels
+    gains: LoopGains
+    loop: tuple[float, float, float]
+    gains_auto: bool
+    prediction: ControlledPrediction
+    control_s_record: tuple[float, float]
+    earth_rate_dph: float
+    latitude_from_gyro_deg: float
+    gravity_from_accel_mps2: float
+    verification: Verification | None
+    verification_other: Verification | None = None
+    warnings: list[str] = field(default_factory=list)
+    details: dict[str, Any] = field(default_factory=dict)
+
+
+def earth_rate_check(dtheta_rad: np.ndarray, dv_mps: np.ndarray) -> tuple[float, float, float]:
+    """(|mean w| [deg/h], asin(w.f / (|w||f|)) [deg], |mean f| scaled by the period) from
+    increments (N, 3): the gyro-derived Earth rate and latitude (the vertical Earth-rate
+    component is Omega sin L). The third value is |sum dv| / |sum dtheta| * |w| [m/s^2]."""
+    w = np.asarray(dtheta_rad, float).sum(axis=0)
+    f = np.asarray(dv_mps, float).sum(axis=0)
+    n = len(dtheta_rad)
+    cosang = float(w @ f / (np.linalg.norm(w) * np.linalg.norm(f)))
+    return (float(np.linalg.norm(w)), math.degrees(math.asin(max(-1.0, min(1.0, cosang)))),
+            float(np.linalg.norm(f)) / n)
+
+
+def _align(dth: np.ndarray, dv: np.ndarray, heading_ref_rad: float | None, lat_rad: float,
+           warn: list[str]) -> tuple[np.ndarray, float]:
+    if heading_ref_rad is None:
+        msg = ("no heading reference: gyrocompass alignment; the east gyro bias is absorbed "
+               "into the heading (unobservable) and its estimate is meaningless")
+        warnings.warn(msg, UserWarning, stacklevel=3)
+        warn.append(msg)
+        c = gyrocompass(dth, dv, lat_rad, warn=False)
+        return c, heading_rad(c)
+    return level(dv, heading_ref_rad), float(heading_ref_rad)
+
+
+def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_rad: float,
+              lon_rad: float, height_m: float, heading_ref_rad: float | None, *,
+              align_s: float = 60.0, control_s: float | None = 60.0,
+              gains: LoopGains | None = None, traditional_passes: int = 3,
+              window_start_s: float | None = None, direct_window_s: tuple[float, float] |
+              None = None, dv_frame: str = "sensor",
+              other_record: tuple[np.ndarray, np.ndarray] | None = None,
+              n_realisations: int = 200) -> Calibration:
+    """Calibrate the gyro biases of a stationary record (module docstring for units).
+
+    align_s: levelling span at the start [s]; control_s: control duration after alignment [s]
+    (None: the whole record); gains: the loop (None: chosen by :func:`choose_gains` from the
+    record's noise); window_start_s: start of the controlled averaging window [record s] (None:
+    the predicted-error optimum); direct_window_s: [record s] (None: the control span);
+    dv_frame: "sensor" (real accelerometers) or "start" (the simulator); other_record:
+    (dtheta, dv) of an independent record of the same unit, aligned over its own first
+    ``align_s``, for out-of-sample verification.
+    """
+    dth = np.asarray(dtheta_rad, float)
+    dv = np.asarray(dv_mps, float)
+    n = len(dth)
+    na = int(round(align_s / period_s))
+    if na < 1 or na >= n:
+        raise PipelineError(f"calibrate: align_s={align_s:g}: expected a positive alignment "
+                            f"shorter than the record ({n * period_s:g} s)")
+    nav_start_s = na * period_s
+    nav_len_s = (n - na) * period_s
+    ctrl = nav_len_s if control_s is None else float(control_s)
+    if not 2.0 <= ctrl <= nav_len_s + 1e-9:
+        raise PipelineError(
+            f"calibrate: record of {n * period_s:g} s: expected at least align_s + control_s = "
+            f"{align_s:g} + {ctrl:g} s")
+    warn: list[str] = []
+    c_ref, h_ref = _align(dth[:na], dv[:na], heading_ref_rad, lat_rad, warn)
+    noise = noise_levels(dth, dv, period_s)
+    g = float(gravity_mps2(lat_rad, height_m))
+    tilt0 = float(np.mean(noise.vrw_mpss[:2])) / (g * math.sqrt(align_s))
+
+    dwin = direct_window_s or (nav_start_s, nav_start_s + ctrl)
+    direct = direct_estimate(dth, period_s, c_ref, lat_rad, dwin, noise.arw_radpss)
+    guess = direct.bias_dph / DPH_PER_RADPS
+    auto = gains is None
+    if gains is None:
+        ag = choose_gains(noise.arw_radpss, noise.vrw_mpss, lat_rad, height_m, c_ref, ctrl,
+                          guess, tilt0)
+        gains = ag.gains
+    model = LoopErrorModel(gains.as_array(), lat_rad, height_m, c_ref, noise.arw_radpss,
+                           noise.vrw_mpss, tilt0_sigma_rad=tilt0)
+    pred = predict_controlled(model, (0.0, ctrl), guess,
+                              start_s=None if window_start_s is None
+                              else window_start_s - nav_start_s)
+
+    nav = navigate(dth[na:], dv[na:], period_s, lat_rad, lon_rad, height_m, c_ref, h_ref,
+                   np.stack([np.zeros(3), gains.as_array()]),
+                   np.array([[0.0, 0.0], [0.0, ctrl]]), dv_frame=dv_frame)
+    att_err = nav.attitude_error_rad(c_ref)
+    ctl = controlled_estimate(nav.time_s, nav.nav_rate_body_radps[1], nav.velocity_enu_mps[1],
+                              att_err[1, :, 2], c_ref, lat_rad, height_m,
+                              tuple(gains.as_array()), pred.window_nav_s, model, nav_start_s)
+    ctl.details["predicted_sigma_dph"] = pred.sigma_dph.tolist()
+    ctl.details["predicted_transient_dph"] = pred.transient_dph.tolist()
+    ctl.details["gains_auto"] = auto
+
+    trad: BiasEstimate | None = None
+    if nav_len_s >= 120.0:
+        trad = traditional_estimate(dth[na:], dv[na:], period_s, lat_rad, lon_rad, height_m,
+                                    c_ref, h_ref, noise.arw_radpss, noise.vrw_mpss,
+                                    nav_start_s, passes=traditional_passes,
+                                    n_realisations=n_realisations, dv_frame=dv_frame)
+    else:
+        warn.append(f"traditional estimate skipped: {nav_len_s:g} s after alignment, "
+                    "expected at least 120 s")
+    ests: dict[str, BiasEstimate | None] = {"controlled": ctl, "traditional": trad,
+                                            "direct": direct}
+    comp = {k: v.bias_dph for k, v in ests.items() if v is not None}
+    ver = verify(dth[na:], dv[na:], period_s, lat_rad, lon_rad, height_m, c_ref, h_ref, comp,
+                 dv_frame=dv_frame)
+    ver_other = None
+    if other_record is not None:
+        o_dth, o_dv = (np.asarray(a, float) for a in other_record)
+        o_c, o_h = _align(o_dth[:na], o_dv[:na], heading_ref_rad, lat_rad, [])
+        ver_other = verify(o_dth[na:], o_dv[na:], period_s, lat_rad, lon_rad, height_m, o_c,
+                           o_h, comp, dv_frame=dv_frame)
+    w_dph, lat_g, f_norm = earth_rate_check(dth, dv)
+    return Calibration(
+        c_ref=c_ref,
+        heading_ref_rad=h_ref,
+        nav_start_s=nav_start_s,
+        nav=nav,
+        estimates=ests,
+        noise=noise,
+        gains=gains,
+        loop=loop_from_gains(gains, lat_rad, height_m),
+        gains_auto=auto,
+        prediction=pred,
+        control_s_record=(nav_start_s, nav_start_s + ctrl),
+        earth_rate_dph=w_dph * DPH_PER_RADPS / (n * period_s),
+        latitude_from_gyro_deg=lat_g,
+        gravity_from_accel_mps2=f_norm / period_s,
+        verification=ver,
+        verification_other=ver_other,
+        warnings=warn,
+        details={"tilt0_sigma_rad": tilt0, "dv_frame": dv_frame},
+    )

@@ -1,0 +1,72 @@
+"""Verification: compensate a record with bias estimates, re-run free mode, score the errors.
+
+The paper's check ("more than tenfold"): free-inertial errors of the record (or of an
+independent record of the same unit, better) before and after removing the estimated gyro
+biases. Speed error |V_EN| [m/s], heading error |H_hat - H_ref| [deg] and position error (the
+horizontal distance travelled by the computed position [m]), all maxima over the record.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.nav.earth import DPH_PER_RADPS, radii_m
+
+
+@dataclass
+class FreeErrors:
+    """Maxima over a free-mode run: speed [m/s], heading [deg], position [m]."""
+
+    max_speed_mps: float
+    max_heading_deg: float
+    max_position_m: float
+
+
+@dataclass
+class Verification:
+    """Free-mode errors before (no compensation) and after each estimate, and their ratios.
+
+    after and ratio are keyed by method; ratio = before / after per quantity (speed, heading,
+    position), > 1 means the estimate helped. duration_s: the free run's length [s].
+    """
+
+    before: FreeErrors
+    after: dict[str, FreeErrors]
+    ratio: dict[str, FreeErrors]
+    duration_s: float
+
+
+def verify(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_rad: float,
+           lon_rad: float, height_m: float, c_ref: np.ndarray, heading_ref_rad: float,
+           estimates_dph: dict[str, np.ndarray], *, dv_frame: str = "sensor") -> Verification:
+    """Run free mode over (dtheta_rad, dv_mps) (N, 3), the record after its alignment, from
+    c_ref, without and with each estimate (body deg/h) removed, in one batched navigate()."""
+    from pipeline.nav.strapdown import navigate
+
+    names = list(estimates_dph)
+    gb = np.zeros((1 + len(names), 3))
+    for i, name in enumerate(names):
+        gb[i + 1] = np.asarray(estimates_dph[name], float) / DPH_PER_RADPS
+    n_b = len(gb)
+    nav = navigate(dtheta_rad, dv_mps, period_s, lat_rad, lon_rad, height_m, c_ref,
+                   heading_ref_rad, np.zeros((n_b, 3)), None, gb, None, dv_frame=dv_frame)
+    speed = np.linalg.norm(nav.velocity_enu_mps, axis=-1).max(axis=1)
+    head = np.abs(nav.attitude_error_rad(c_ref)[..., 2]).max(axis=1) * 180.0 / np.pi
+    r_m, r_n = (float(r) + height_m for r in radii_m(lat_rad))
+    north = (nav.lat_rad - lat_rad) * r_m
+    east = (nav.lon_rad - lon_rad) * r_n * np.cos(lat_rad)
+    pos = np.hypot(north, east).max(axis=1)
+    errs = [FreeErrors(float(speed[i]), float(head[i]), float(pos[i])) for i in range(n_b)]
+    before = errs[0]
+    after = {name: errs[i + 1] for i, name in enumerate(names)}
+
+    def ratio(a: FreeErrors) -> FreeErrors:
+        return FreeErrors(before.max_speed_mps / max(a.max_speed_mps, 1e-300),
+                          before.max_heading_deg / max(a.max_heading_deg, 1e-300),
+                          before.max_position_m / max(a.max_position_m, 1e-300))
+
+    return Verification(before=before, after=after,
+                        ratio={k: ratio(v) for k, v in after.items()},
+                        duration_s=float(nav.time_s[-1]))
