@@ -1,0 +1,152 @@
+"""Read a processed archive into :class:`~pipeline.view.data.ViewData` (record time, SI, deg/h).
+
+Record time of a message: ``log_time - first /imu/data log_time + period`` [ns], so the first
+sample interval ends at one period, as in :attr:`pipeline.model.ImuRecord.record_time_s`.
+Channels other than ``/imu/data`` are optional (an ingest-only archive shows its raw data).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.errors import ArchiveError
+from pipeline.fileio import sha256_file
+from pipeline.view.data import (
+    AXES,
+    METHODS,
+    MODES,
+    BiasTrack,
+    FinalEstimate,
+    LogLines,
+    Series,
+    ViewData,
+)
+from pipeline.view.source import open_archive
+
+
+def _float(meta: dict[str, str], key: str, where: str) -> float:
+    try:
+        return float(meta[key])
+    except KeyError:
+        raise ArchiveError(f"{where}: metadata key {key!r} missing") from None
+    except ValueError:
+        raise ArchiveError(f"{where}: metadata key {key!r}: expected a number, "
+                           f"got {meta[key]!r}") from None
+
+
+def final_estimate(meta: dict[str, str], where: str) -> FinalEstimate:
+    """A ``gyro_bias.<method>`` metadata record (x_dph, ..., sigma_z_dph, window_*_s)."""
+    return FinalEstimate(
+        bias_dph=np.array([_float(meta, f"{a.lower()}_dph", where) for a in AXES]),
+        sigma_dph=np.array([_float(meta, f"sigma_{a.lower()}_dph", where) for a in AXES]),
+        window_start_s=_float(meta, "window_start_s", where),
+        window_end_s=_float(meta, "window_end_s", where),
+    )
+
+
+def truth_bias_dph(meta: dict[str, str]) -> np.ndarray | None:
+    """The true effective gyro bias X, Y, Z [deg/h] of a ``truth`` record, if it holds one.
+
+    Accepts per-axis keys (``effective_gyro_bias_x_dph`` ...) or one key holding a JSON list
+    (``effective_gyro_bias_dph``, the simulator's truth file), else the plain gyro bias.
+    """
+    for base in ("effective_gyro_bias", "gyro_bias"):
+        keys = [f"{base}_{a.lower()}_dph" for a in AXES]
+        if all(k in meta for k in keys):
+            try:
+                return np.array([float(meta[k]) for k in keys])
+            except ValueError:
+                return None
+        if f"{base}_dph" in meta:
+            try:
+                values = json.loads(meta[f"{base}_dph"])
+                arr = np.asarray(values, dtype=np.float64).reshape(3)
+            except (ValueError, TypeError):
+                return None
+            return arr
+    return None
+
+
+def load_view_data(path: Path) -> ViewData:
+    """Everything the viewer shows, from the processed archive at ``path``."""
+    path = Path(path)
+    with open_archive(path) as src:
+        meta = src.metadata()
+        session = dict(meta.get("session", {}))
+        imu = src.read_topic("/imu/data")
+        if imu is None or len(imu["log_time_ns"]) == 0:
+            raise ArchiveError(f"{path}: topic /imu/data: no messages; expected an archive of "
+                               "this pipeline (pipeline ingest / process)")
+        t_log = np.asarray(imu["log_time_ns"], dtype=np.int64)
+        period_s = _period_s(session, t_log, path)
+        t0 = int(t_log[0]) - int(round(period_s * 1e9))
+
+        def rt(cols: dict[str, object]) -> np.ndarray:
+            return np.asarray(cols["log_time_ns"], dtype=np.int64) - np.int64(t0)
+
+        def vector_series(topic: str, field: str) -> Series | None:
+            cols = src.read_topic(topic)
+            if cols is None:
+                return None
+            return Series(rt(cols), np.asarray(cols[field], dtype=np.float64))
+
+        data = ViewData(
+            recording_id=session.get("source_sha256") or sha256_file(path),
+            period_s=period_s,
+            imu_time_ns=rt(imu),
+            gyro_radps=np.asarray(imu["angular_velocity"], dtype=np.float64),
+            accel_mps2=np.asarray(imu["linear_acceleration"], dtype=np.float64),
+            session=session,
+        )
+        temp = src.read_topic("/imu/temperature")
+        if temp is not None:
+            data.temperature_c = Series(rt(temp), np.asarray(temp["temperature"], np.float64))
+        for mode in MODES:
+            for target, topic, field in (
+                (data.velocity_mps, f"/nav/{mode}/velocity", "vector"),
+                (data.attitude_error_rad, f"/nav/{mode}/attitude_error", "vector"),
+                (data.attitude_quat, f"/nav/{mode}/attitude", "quaternion"),
+            ):
+                series = vector_series(topic, field)
+                if series is not None:
+                    if field == "quaternion":  # ROS x, y, z, w -> scalar-first w, x, y, z
+                        series = Series(series.time_ns, series.values[:, [3, 0, 1, 2]])
+                    target[mode] = series
+        data.control_rate_radps = vector_series("/nav/controlled/control_rate", "vector")
+        for method in METHODS:
+            cols = src.read_topic(f"/estimate/{method}/gyro_bias")
+            if cols is not None:
+                data.bias[method] = BiasTrack(rt(cols), np.asarray(cols["bias_dph"], np.float64),
+                                              np.asarray(cols["sigma_dph"], np.float64))
+        for name, record in meta.items():
+            if name.startswith("gyro_bias."):
+                data.final[name.removeprefix("gyro_bias.")] = final_estimate(
+                    record, f"{path}: metadata {name}")
+        if "truth" in meta:
+            data.truth_dph = truth_bias_dph(meta["truth"])
+        log = src.read_topic("/ingest/log")
+        if log is not None:
+            data.log = LogLines(rt(log), np.asarray(log["level"], dtype=np.int64),
+                                list(log["name"]), list(log["msg"]))
+    return data
+
+
+def _period_s(session: dict[str, str], t_log: np.ndarray, path: Path) -> float:
+    rate = session.get("rate_hz")
+    if rate is not None:
+        try:
+            value = float(rate)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and value > 0):
+            raise ArchiveError(f"{path}: metadata session.rate_hz: expected a positive rate, "
+                               f"got {rate!r}")
+        return 1.0 / value
+    if len(t_log) < 2:
+        raise ArchiveError(f"{path}: /imu/data: one message and no session.rate_hz; "
+                           "cannot tell the sample period")
+    return float(np.median(np.diff(t_log))) * 1e-9

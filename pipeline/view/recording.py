@@ -1,0 +1,58 @@
+"""One Rerun recording from one :class:`ViewData`: ids, sinks, blueprint, every entity."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import rerun as rr
+
+from pipeline.view.blueprint import default_blueprint
+from pipeline.view.data import ViewData
+from pipeline.view.text import log_final_estimates, log_ingest_log
+from pipeline.view.timeseries import (
+    log_attitude_errors,
+    log_bias_estimates,
+    log_control_rates,
+    log_imu_rates,
+    log_velocity_errors,
+)
+from pipeline.view.unit3d import log_unit_scene
+
+APPLICATION_ID = "sins_calibration"
+
+
+def new_recording(data: ViewData) -> rr.RecordingStream:
+    """A recording stream of the product, its id the source dump's sha256."""
+    return rr.RecordingStream(APPLICATION_ID, recording_id=data.recording_id)
+
+
+def log_everything(rec: rr.RecordingStream, data: ViewData, raw_rate_hz: float,
+                   magnify: float) -> None:
+    """Send every entity of the recording (see the entity modules for paths and units)."""
+    rec.send_recording_name(data.session.get("source_name", data.recording_id[:12]))
+    log_velocity_errors(rec, data)
+    log_attitude_errors(rec, data)
+    log_control_rates(rec, data)
+    log_bias_estimates(rec, data)
+    log_imu_rates(rec, data, raw_rate_hz)
+    log_ingest_log(rec, data)
+    log_unit_scene(rec, data, magnify)
+    log_final_estimates(rec, data)
+
+
+def write_rrd(data: ViewData, path: Path, *, raw_rate_hz: float, magnify: float) -> None:
+    """Write the recording and its default blueprint to the ``.rrd`` file ``path``."""
+    rec = new_recording(data)
+    rec.set_sinks(rr.FileSink(str(path)), default_blueprint=default_blueprint(data, magnify))
+    log_everything(rec, data, raw_rate_hz, magnify)
+    rec.flush()
+    rec.disconnect()
+
+
+def stream_to_spawned_viewer(data: ViewData, *, raw_rate_hz: float, magnify: float) -> None:
+    """Start (or reuse) a native Rerun viewer and stream the recording to it."""
+    rec = new_recording(data)
+    rec.spawn(default_blueprint=default_blueprint(data, magnify))
+    log_everything(rec, data, raw_rate_hz, magnify)
+    rec.flush()
+    rec.disconnect()

@@ -1,0 +1,91 @@
+"""Where a written recording goes besides its file: the web viewer on localhost, served by the
+``rerun`` binary of the installed rerun-sdk (bound to 127.0.0.1 only)."""
+
+from __future__ import annotations
+
+import signal
+import socket
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from urllib.parse import quote
+
+from pipeline.errors import PipelineError
+
+LOOPBACK = "127.0.0.1"
+
+
+def rerun_binary() -> Path:
+    """The native ``rerun`` executable shipped in the rerun-sdk wheel (package ``rerun_cli``)."""
+    import rerun_cli
+
+    path = Path(rerun_cli.__file__).parent / "rerun"
+    if not path.exists():
+        raise PipelineError(f"{path}: rerun viewer binary not found; reinstall rerun-sdk")
+    return path
+
+
+def web_address(web_port: int, grpc_port: int) -> str:
+    """The URL to open: the web viewer, connected to the gRPC server that holds the recording."""
+    grpc_url = f"rerun+http://{LOOPBACK}:{grpc_port}/proxy"
+    return f"http://{LOOPBACK}:{web_port}/?url={quote(grpc_url, safe='')}"
+
+
+def _listening(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.settimeout(0.2)
+        return s.connect_ex((LOOPBACK, port)) == 0
+
+
+def serve_web(rrd: Path, *, web_port: int, grpc_port: int,
+              announce: Callable[[str], None] = print, startup_timeout_s: float = 20.0) -> None:
+    """Serve ``rrd`` in the web viewer on localhost until Ctrl-C (SIGINT), then stop cleanly.
+
+    Prints (through ``announce``) the address once both ports listen. A server that cannot
+    start (a port in use, ...) raises PipelineError with the server's last output line.
+    """
+    for name, port in (("--web-port", web_port), ("--grpc-port", grpc_port)):
+        if _listening(port):
+            raise PipelineError(f"{name} {port}: port already in use on {LOOPBACK}; choose another")
+    with tempfile.TemporaryFile("w+") as log:
+        child = subprocess.Popen(
+            [str(rerun_binary()), "--serve-web", "--bind", LOOPBACK, "--port", str(grpc_port),
+             "--web-viewer-port", str(web_port), str(rrd)],
+            stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+        )
+        try:
+            deadline = time.monotonic() + startup_timeout_s
+            while not (_listening(web_port) and _listening(grpc_port)):
+                if child.poll() is not None or time.monotonic() > deadline:
+                    log.seek(0)
+                    lines = [ln.strip() for ln in log.read().splitlines() if ln.strip()]
+                    raise PipelineError(f"{rrd}: web viewer did not start: "
+                                        f"{lines[-1] if lines else 'no output'}")
+                time.sleep(0.05)
+            announce(f"web viewer: {web_address(web_port, grpc_port)}  (Ctrl-C to stop)")
+            try:
+                child.wait()
+            except KeyboardInterrupt:
+                pass
+        finally:
+            _stop(child)
+    announce("web viewer stopped")
+
+
+def _stop(child: subprocess.Popen) -> None:
+    if child.poll() is None:
+        child.send_signal(signal.SIGINT)
+        try:
+            child.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()
+
+
+def spawn_viewer(rrd: Path) -> None:
+    """Open ``rrd`` in a native viewer window, detached from this process."""
+    subprocess.Popen([str(rerun_binary()), str(rrd)], stdin=subprocess.DEVNULL,
+                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                     start_new_session=True)

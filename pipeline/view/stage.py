@@ -1,0 +1,80 @@
+"""The viewer stage: a processed archive -> a Rerun recording (file, native viewer, web viewer)."""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+from pipeline.errors import PipelineError
+from pipeline.fileio import atomic_output, check_output_path
+from pipeline.view.load import load_view_data
+from pipeline.view.recording import stream_to_spawned_viewer, write_rrd
+from pipeline.view.sinks import serve_web, spawn_viewer
+
+DEFAULT_RAW_RATE_HZ = 10.0
+#: Attitude errors are shown this many times larger in the 3D view (10 arcsec -> 2.8 deg).
+DEFAULT_MAGNIFY = 1000.0
+DEFAULT_WEB_PORT = 9090
+DEFAULT_GRPC_PORT = 9876
+
+
+def default_rrd_path(archive: Path) -> Path:
+    """``<stem>.rrd`` next to the archive."""
+    archive = Path(archive)
+    return archive.with_name(f"{archive.stem}.rrd")
+
+
+def _check_options(raw_rate_hz: float, magnify: float) -> None:
+    if not (math.isfinite(raw_rate_hz) and raw_rate_hz > 0.0):
+        raise PipelineError(f"--raw-rate: expected a positive rate in Hz, got {raw_rate_hz!r}")
+    if not (math.isfinite(magnify) and magnify > 0.0):
+        raise PipelineError(f"--magnify: expected a positive factor, got {magnify!r}")
+
+
+def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bool = False,
+         raw_rate_hz: float = DEFAULT_RAW_RATE_HZ, magnify: float = DEFAULT_MAGNIFY, *,
+         overwrite: bool = False, web_port: int = DEFAULT_WEB_PORT,
+         grpc_port: int = DEFAULT_GRPC_PORT,
+         announce: Callable[[str], None] = print) -> Path | None:
+    """Show a processed archive in Rerun; return the ``.rrd`` written, or None if none was kept.
+
+    Without ``spawn`` or ``serve`` the recording goes to ``save`` (default ``<stem>.rrd`` next
+    to the archive, written atomically). ``spawn`` opens a native viewer (on the saved file if
+    ``save`` is given, else streaming to it); ``serve`` hosts the web viewer on localhost,
+    prints its address through ``announce`` and blocks until Ctrl-C (the file is kept only if
+    ``save`` is given). ``raw_rate_hz`` is how many points per second of ``/imu/data`` to show
+    (block means); ``magnify`` the factor on the attitude error in the 3D view.
+    """
+    archive = Path(archive)
+    _check_options(raw_rate_hz, magnify)
+    if not archive.is_file():
+        raise PipelineError(f"{archive}: no such archive file")
+    if save is not None:
+        out: Path | None = Path(save)
+    else:
+        out = None if spawn or serve else default_rrd_path(archive)
+    if out is not None:
+        if out.suffix != ".rrd":
+            raise PipelineError(f"{out}: --save expects a file name ending in .rrd")
+        check_output_path(out, inputs=(archive,), overwrite=overwrite)
+    data = load_view_data(archive)
+    if out is not None:
+        with atomic_output(out) as tmp:
+            write_rrd(data, tmp, raw_rate_hz=raw_rate_hz, magnify=magnify)
+        announce(f"wrote {out}")
+    if spawn:
+        if out is not None:
+            spawn_viewer(out)
+        else:
+            stream_to_spawned_viewer(data, raw_rate_hz=raw_rate_hz, magnify=magnify)
+    if serve:
+        if out is not None:
+            serve_web(out, web_port=web_port, grpc_port=grpc_port, announce=announce)
+        else:
+            with tempfile.TemporaryDirectory(prefix="pipeline-view-") as tmp_dir:
+                rrd = Path(tmp_dir) / default_rrd_path(archive).name
+                write_rrd(data, rrd, raw_rate_hz=raw_rate_hz, magnify=magnify)
+                serve_web(rrd, web_port=web_port, grpc_port=grpc_port, announce=announce)
+    return out

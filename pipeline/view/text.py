@@ -1,0 +1,66 @@
+"""Text entities: the ingest log (``/ingest/log``), the final estimates (``/estimates/final``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+
+from pipeline.view.data import METHODS, ViewData
+from pipeline.view.timeseries import time_column
+
+#: rcl_interfaces/msg/Log levels -> Rerun text-log levels.
+RCL_LEVELS = {10: "DEBUG", 20: "INFO", 30: "WARN", 40: "ERROR", 50: "CRITICAL"}
+
+
+def rerun_level(rcl_level: int) -> str:
+    """The Rerun level of an rcl log level (the nearest level at or below it)."""
+    known = [k for k in sorted(RCL_LEVELS) if k <= int(rcl_level)]
+    return RCL_LEVELS[known[-1]] if known else "TRACE"
+
+
+def log_ingest_log(rec: rr.RecordingStream, data: ViewData) -> None:
+    """Every ingest finding as a text-log line at its record time (``/ingest/log``)."""
+    log = data.log
+    rec.log("/ingest/log", rr.TextLog(f"{data.session.get('source_name', 'record')}: "
+                                      f"{0 if log is None else len(log.text)} ingest findings",
+                                      level="INFO"), static=True)
+    if log is None or len(log.text) == 0:
+        return
+    order = np.argsort(log.time_ns, kind="stable")
+    rec.send_columns("/ingest/log", indexes=[time_column(np.asarray(log.time_ns)[order])],
+                     columns=rr.TextLog.columns(text=[log.text[i] for i in order],
+                                                level=[rerun_level(log.level[i]) for i in order]))
+
+
+def final_estimates_markdown(data: ViewData) -> str:
+    """A markdown table of every method's final estimate +- 1 sigma [deg/h], and the truth."""
+    lines = ["# Gyro bias estimates", "",
+             "Body axes X right, Y forward, Z up; effective bias at this orientation, deg/h, "
+             "+- 1 sigma.", "",
+             "| method | X [deg/h] | Y [deg/h] | Z [deg/h] | window [s] |",
+             "|---|---:|---:|---:|---:|"]
+    for method in [m for m in METHODS if m in data.final] + sorted(set(data.final) - set(METHODS)):
+        est = data.final[method]
+        cells = [f"{est.bias_dph[i]:+.4f} ± {est.sigma_dph[i]:.4f}" for i in range(3)]
+        lines.append(f"| {method} | {' | '.join(cells)} | "
+                     f"{est.window_start_s:.1f}–{est.window_end_s:.1f} |")
+    if data.truth_dph is not None:
+        cells = [f"{v:+.4f}" for v in data.truth_dph]
+        lines.append(f"| truth (simulated) | {' | '.join(cells)} | |")
+    if not data.final:
+        lines.append("| (no estimates in this archive) | | | | |")
+    session = data.session
+    facts = [(k, session[k]) for k in ("unit", "serial", "latitude_deg", "heading_ref_deg",
+                                       "rate_hz", "source_name", "source_sha256") if k in session]
+    if facts:
+        lines += ["", "## Session", ""] + [f"- {k}: `{v}`" for k, v in facts]
+    return "\n".join(lines) + "\n"
+
+
+def log_final_estimates(rec: rr.RecordingStream, data: ViewData) -> None:
+    """The final estimates table as a markdown text document (``/estimates/final``)."""
+    rec.log("/estimates/final",
+            rr.TextDocument(final_estimates_markdown(data), media_type=rr.MediaType.MARKDOWN),
+            static=True)
+
+

@@ -1,0 +1,141 @@
+"""Time-series entities: one function per plotted thing, every column sent with send_columns.
+
+Entity paths (record time on the ``time`` timeline, see :mod:`pipeline.view.data`):
+
+- ``/nav/<mode>/velocity_error_mps``      (V_E, V_N) [m/s]
+- ``/nav/<mode>/attitude_error_arcsec``   (Phi_E, Phi_N, heading error) [arcsec]
+- ``/nav/controlled/control_rate_dph``    omega_c (E, N, U) [deg/h]
+- ``/estimate/<axis>/<method>``           (bias, bias + 1 sigma, bias - 1 sigma) [deg/h]
+- ``/estimate/<axis>/truth``              true effective bias [deg/h], a line over the record
+- ``/imu/gyro_rate_dph``                  block means of the gyro rates, body X, Y, Z [deg/h]
+- ``/imu/specific_force_mps2``            block means of the specific force, body [m/s^2]
+- ``/imu/temperature_c``                  sensor-block temperature [deg C]
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import rerun as rr
+
+from pipeline.view.data import AXES, METHODS, BiasTrack, Series, ViewData
+
+TIMELINE = "time"
+RAD_TO_ARCSEC = 180.0 * 3600.0 / math.pi
+RADPS_TO_DPH = 180.0 * 3600.0 / math.pi
+
+MODE_COLORS = {"free": (230, 120, 30), "controlled": (40, 120, 220)}
+METHOD_COLORS = {"controlled": (40, 120, 220), "traditional": (230, 120, 30),
+                 "direct": (60, 170, 80)}
+TRUTH_COLOR = (200, 200, 200)
+AXIS_COLORS = ((220, 60, 60), (60, 180, 60), (70, 110, 230))
+
+
+def time_column(time_ns: np.ndarray) -> rr.TimeColumn:
+    """The ``time`` timeline column from record time in integer nanoseconds (exact)."""
+    ns = np.asarray(time_ns, dtype=np.int64).astype("timedelta64[ns]")
+    return rr.TimeColumn(TIMELINE, duration=ns)
+
+
+def send_scalars(rec: rr.RecordingStream, path: str, time_ns: np.ndarray, values: np.ndarray,
+                 names: list[str], colors: list[tuple[int, int, int]],
+                 widths: list[float] | None = None) -> None:
+    """Send (N, k) ``values`` as k series on ``path`` with their static names and colours."""
+    values = np.ascontiguousarray(values, dtype=np.float64).reshape(len(time_ns), -1)
+    rec.log(path, rr.SeriesLines(names=names, colors=colors,
+                                 widths=widths if widths is not None else [1.5] * len(names)),
+            static=True)
+    if len(time_ns) == 0:
+        return
+    rec.send_columns(path, indexes=[time_column(time_ns)],
+                     columns=rr.Scalars.columns(scalars=values))
+
+
+def log_velocity_errors(rec: rr.RecordingStream, data: ViewData) -> None:
+    """ENU velocity error (V_E, V_N) of each mode [m/s] (the true velocity is zero)."""
+    for mode, series in data.velocity_mps.items():
+        send_scalars(rec, f"/nav/{mode}/velocity_error_mps", series.time_ns,
+                     series.values[:, :2], [f"V_E {mode} [m/s]", f"V_N {mode} [m/s]"],
+                     [AXIS_COLORS[0], AXIS_COLORS[1]])
+
+
+def log_attitude_errors(rec: rr.RecordingStream, data: ViewData) -> None:
+    """Attitude error (Phi_E, Phi_N, heading error) of each mode [arcsec]."""
+    for mode, series in data.attitude_error_rad.items():
+        send_scalars(rec, f"/nav/{mode}/attitude_error_arcsec", series.time_ns,
+                     series.values[:, :3] * RAD_TO_ARCSEC,
+                     [f"Phi_E {mode} [arcsec]", f"Phi_N {mode} [arcsec]",
+                      f"heading error {mode} [arcsec]"],
+                     list(AXIS_COLORS))
+
+
+def log_control_rates(rec: rr.RecordingStream, data: ViewData) -> None:
+    """Control rates omega_c (E, N, U) of the controlled mode [deg/h]."""
+    series = data.control_rate_radps
+    if series is None:
+        return
+    send_scalars(rec, "/nav/controlled/control_rate_dph", series.time_ns,
+                 series.values[:, :3] * RADPS_TO_DPH,
+                 ["omega_c E [deg/h]", "omega_c N [deg/h]", "omega_c U [deg/h]"],
+                 list(AXIS_COLORS))
+
+
+def band_columns(track: BiasTrack, axis: int) -> np.ndarray:
+    """(N, 3): bias, bias + 1 sigma, bias - 1 sigma of one body axis [deg/h]."""
+    b = track.bias_dph[:, axis]
+    s = track.sigma_dph[:, axis]
+    return np.stack([b, b + s, b - s], axis=1)
+
+
+def _lighter(color: tuple[int, int, int]) -> tuple[int, int, int]:
+    return tuple(int(c + (255 - c) * 0.45) for c in color)  # type: ignore[return-value]
+
+
+def log_bias_estimates(rec: rr.RecordingStream, data: ViewData) -> None:
+    """Running estimate of each method per body axis with its +-1 sigma band, and the truth."""
+    for method in [m for m in METHODS if m in data.bias] + sorted(set(data.bias) - set(METHODS)):
+        track = data.bias[method]
+        color = METHOD_COLORS.get(method, (160, 100, 200))
+        for i, axis in enumerate(AXES):
+            send_scalars(rec, f"/estimate/{axis}/{method}", track.time_ns, band_columns(track, i),
+                         [f"{method} {axis} [deg/h]", f"{method} {axis} +1 sigma",
+                          f"{method} {axis} -1 sigma"],
+                         [color, _lighter(color), _lighter(color)], [2.0, 0.75, 0.75])
+    if data.truth_dph is not None:
+        times = np.array([0, data.end_ns], dtype=np.int64)
+        for i, axis in enumerate(AXES):
+            send_scalars(rec, f"/estimate/{axis}/truth", times,
+                         np.full((2, 1), float(data.truth_dph[i])),
+                         [f"truth {axis} [deg/h]"], [TRUTH_COLOR], [1.0])
+
+
+def block_means(time_ns: np.ndarray, values: np.ndarray, block: int) -> Series:
+    """Means of ``values`` (N, k) over consecutive blocks of ``block`` samples.
+
+    Each mean is stamped with the record time of its block's last sample (the end of the
+    block's interval); an incomplete last block is dropped.
+    """
+    n = len(time_ns) // block
+    vals = np.asarray(values, dtype=np.float64)[: n * block]
+    means = vals.reshape(n, block, -1).mean(axis=1) if block > 1 else vals.copy()
+    return Series(time_ns[block - 1 : n * block : block], means)
+
+
+def raw_block(period_s: float, raw_rate_hz: float) -> int:
+    """Samples per shown point of ``/imu/data`` for a wanted display rate (at least 1)."""
+    return max(1, int(round(1.0 / (period_s * raw_rate_hz))))
+
+
+def log_imu_rates(rec: rr.RecordingStream, data: ViewData, raw_rate_hz: float) -> None:
+    """Gyro rates [deg/h] and specific force [m/s^2], body X, Y, Z, as block means."""
+    block = raw_block(data.period_s, raw_rate_hz)
+    gyro = block_means(data.imu_time_ns, data.gyro_radps, block)
+    accel = block_means(data.imu_time_ns, data.accel_mps2, block)
+    send_scalars(rec, "/imu/gyro_rate_dph", gyro.time_ns, gyro.values * RADPS_TO_DPH,
+                 [f"gyro {a} [deg/h]" for a in AXES], list(AXIS_COLORS))
+    send_scalars(rec, "/imu/specific_force_mps2", accel.time_ns, accel.values,
+                 [f"accel {a} [m/s^2]" for a in AXES], list(AXIS_COLORS))
+    if data.temperature_c is not None:
+        send_scalars(rec, "/imu/temperature_c", data.temperature_c.time_ns,
+                     data.temperature_c.values[:, :1], ["temperature [deg C]"], [(200, 80, 80)])

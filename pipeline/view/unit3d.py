@@ -1,0 +1,64 @@
+"""The 3D view: the unit's case (a box with its body axes) turned by the computed attitude.
+
+Scene frame ``/unit`` is ENU (x East, y North, z Up). Each mode's unit sits at its own place
+(``/unit/<mode>``, free to the west, controlled to the east) and turns at
+``/unit/<mode>/body`` by
+
+    C_shown = exp(-k [Phi x]) C,   C = exp([Phi x]) C_hat
+
+where C_hat is the computed C_b^n, Phi the attitude error (C_hat = exp(-[Phi x]) C) and k the
+magnification: the true attitude with the error magnified k times, so arc-seconds become
+visible (for a level unit the shown heading is H + k (H_hat - H)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+
+from pipeline.nav.rotations import dcm_from_quat, dcm_from_rotvec, quat_from_dcm
+from pipeline.view.data import ViewData
+from pipeline.view.timeseries import AXIS_COLORS, MODE_COLORS, time_column
+
+#: Half sizes of the drawn case, body X right, Y forward, Z up [m].
+CASE_HALF_SIZES_M = (0.15, 0.25, 0.08)
+MODE_OFFSET_M = {"free": (-0.6, 0.0, 0.0), "controlled": (0.6, 0.0, 0.0)}
+
+
+def magnified_attitude(quat_wxyz: np.ndarray, attitude_error_rad: np.ndarray,
+                       magnify: float) -> np.ndarray:
+    """(M, 4) scalar-first quaternions of exp(-k[Phi x]) C from computed C_hat and Phi."""
+    c_hat = dcm_from_quat(quat_wxyz)
+    c_true = dcm_from_rotvec(attitude_error_rad) @ c_hat
+    c_shown = dcm_from_rotvec(-magnify * np.asarray(attitude_error_rad)) @ c_true
+    return quat_from_dcm(c_shown)
+
+
+def log_unit_scene(rec: rr.RecordingStream, data: ViewData, magnify: float) -> None:
+    """The ENU axes, and per mode a case with its axes turned by the magnified attitude."""
+    rec.log("/unit", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log("/unit/enu", rr.Arrows3D(vectors=np.eye(3) * 0.4, colors=list(AXIS_COLORS),
+                                     labels=["E", "N", "U"]), static=True)
+    for mode, quat in data.attitude_quat.items():
+        err = data.attitude_error_rad.get(mode)
+        if err is not None and len(err) == len(quat) and np.array_equal(err.time_ns, quat.time_ns):
+            q = magnified_attitude(quat.values, err.values, magnify)
+            label = f"{mode} (attitude error x{magnify:g})"
+        else:
+            q = np.asarray(quat.values, dtype=np.float64)
+            label = f"{mode} (computed attitude)"
+        rec.log(f"/unit/{mode}", rr.Transform3D(translation=MODE_OFFSET_M.get(mode, (0, 0, 0))),
+                static=True)
+        body = f"/unit/{mode}/body"
+        case = rr.Boxes3D(half_sizes=[CASE_HALF_SIZES_M],
+                          colors=[MODE_COLORS.get(mode, (150, 150, 150))], labels=[label],
+                          fill_mode=rr.components.FillMode.TransparentFillMajorWireframe)
+        rec.log(f"{body}/case", case, static=True)
+        rec.log(f"{body}/axes", rr.Arrows3D(
+            vectors=np.diag([0.3, 0.4, 0.2]), colors=list(AXIS_COLORS),
+            labels=["X right", "Y forward", "Z up"]), static=True)
+        if len(quat) == 0:
+            continue
+        xyzw = np.ascontiguousarray(q[:, [1, 2, 3, 0]])
+        rec.send_columns(body, indexes=[time_column(quat.time_ns)],
+                         columns=rr.Transform3D.columns(quaternion=xyzw))
