@@ -10,7 +10,6 @@ import sys
 from pathlib import Path
 from typing import Annotated
 
-import click
 import typer
 
 from pipeline.errors import PipelineError
@@ -283,22 +282,19 @@ def view_command(
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of the console script and of ``python -m pipeline``."""
+    """Entry point of the console script and of ``python -m pipeline``.
+
+    typer (standalone) handles --help, usage errors and their exit code 2; a PipelineError
+    becomes one line on stderr and its exit code; Ctrl-C exits 130. No traceback for either.
+    """
     try:
-        rc = app(args=argv, standalone_mode=False)
+        app(args=argv, prog_name="pipeline")
     except PipelineError as exc:
         print(f"pipeline: error: {exc}", file=sys.stderr)
         sys.exit(exc.exit_code)
-    except click.exceptions.Abort:
-        print("pipeline: aborted", file=sys.stderr)
-        sys.exit(130)
     except KeyboardInterrupt:
         print("pipeline: interrupted", file=sys.stderr)
         sys.exit(130)
-    except click.ClickException as exc:
-        exc.show()
-        sys.exit(exc.exit_code)
-    sys.exit(rc if isinstance(rc, int) else 0)
 
 
 _ = (Path, Annotated)  # re-exported for the command sections below
