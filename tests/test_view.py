@@ -113,6 +113,8 @@ def _write_processed_archive(path: Path) -> None:
             conv = np.exp(-te / (5.0 + 10.0 * j))[:, None]
             b = np.asarray(bias) + (1.0 - np.asarray(bias)) * conv
             s = np.asarray(sigma) * np.sqrt(DURATION_S / te)[:, None]
+            if method == "direct":
+                s[0] = -1.0  # the process stage's mark of an unknown sigma
             w.write_messages(f"/estimate/{method}/gyro_bias", sch.GYRO_BIAS_ESTIMATE, est_ns,
                              codec.encode_gyro_bias_estimate(est_ns, b, s, method=method,
                                                              window_start_s=window[0],
@@ -133,7 +135,9 @@ def _write_processed_archive(path: Path) -> None:
                                    "heading_ref_deg": "0.0", "source_name": "unit.bin",
                                    "source_sha256": SHA,
                                    "start_utc": "2023-11-14T22:13:20Z"})
-        w.add_metadata("truth", {"effective_gyro_bias_dph": repr(TRUTH_DPH.tolist())})
+        # As ingest flattens the simulator's truth file (pipeline.ingest.session.flatten_truth).
+        w.add_metadata("truth", {f"effective_gyro_bias_dph.{a}": repr(float(v))
+                                 for a, v in zip("xyz", TRUTH_DPH, strict=True)})
 
 
 def _rrd_entities(path: Path) -> dict[str, dict[str, object]]:
@@ -261,8 +265,10 @@ def test_bias_estimates_with_sigma_band_and_truth(viewed, channels, method: str)
         np.testing.assert_array_equal(est["time_ns"], expect_t)
         got = _scalars(est)
         np.testing.assert_array_equal(got[:, 0], bias[:, i])
-        np.testing.assert_array_equal(got[:, 1], bias[:, i] + sigma[:, i])
-        np.testing.assert_array_equal(got[:, 2], bias[:, i] - sigma[:, i])
+        known = sigma[:, i] >= 0.0  # -1 = unknown: no band at that row (NaN)
+        np.testing.assert_array_equal(got[:, 1], np.where(known, bias[:, i] + sigma[:, i], np.nan))
+        np.testing.assert_array_equal(got[:, 2], np.where(known, bias[:, i] - sigma[:, i], np.nan))
+        assert known.sum() == len(known) - (method == "direct")
         # The estimate settles: the last row is the final value to exp(-120/25) = 0.8 %.
         assert got[-1, 0] == pytest.approx(FINAL[method][0][i], abs=0.01)
         truth = ent[f"/estimate/{axis}/truth"]

@@ -7,7 +7,6 @@ Channels other than ``/imu/data`` are optional (an ingest-only archive shows its
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -51,23 +50,17 @@ def final_estimate(meta: dict[str, str], where: str) -> FinalEstimate:
 def truth_bias_dph(meta: dict[str, str]) -> np.ndarray | None:
     """The true effective gyro bias X, Y, Z [deg/h] of a ``truth`` record, if it holds one.
 
-    Accepts per-axis keys (``effective_gyro_bias_x_dph`` ...) or one key holding a JSON list
-    (``effective_gyro_bias_dph``, the simulator's truth file), else the plain gyro bias.
+    Keys as ingest flattens the simulator's truth: ``effective_gyro_bias_dph.x`` (.y, .z);
+    the constant ``gyro_bias_dph.x`` ... if the effective one is absent.
     """
-    for base in ("effective_gyro_bias", "gyro_bias"):
-        keys = [f"{base}_{a.lower()}_dph" for a in AXES]
+    for base in ("effective_gyro_bias_dph", "gyro_bias_dph"):
+        keys = [f"{base}.{a.lower()}" for a in AXES]
         if all(k in meta for k in keys):
             try:
-                return np.array([float(meta[k]) for k in keys])
+                values = np.array([float(meta[k]) for k in keys])
             except ValueError:
                 return None
-        if f"{base}_dph" in meta:
-            try:
-                values = json.loads(meta[f"{base}_dph"])
-                arr = np.asarray(values, dtype=np.float64).reshape(3)
-            except (ValueError, TypeError):
-                return None
-            return arr
+            return values if np.isfinite(values).all() else None
     return None
 
 

@@ -82,9 +82,14 @@ def log_control_rates(rec: rr.RecordingStream, data: ViewData) -> None:
 
 
 def band_columns(track: BiasTrack, axis: int) -> np.ndarray:
-    """(N, 3): bias, bias + 1 sigma, bias - 1 sigma of one body axis [deg/h]."""
+    """(N, 3): bias, bias + 1 sigma, bias - 1 sigma of one body axis [deg/h].
+
+    A sigma the archive marks unknown (negative, the process stage writes -1, or NaN) leaves
+    the band out (NaN) at that row.
+    """
     b = track.bias_dph[:, axis]
     s = track.sigma_dph[:, axis]
+    s = np.where(np.isfinite(s) & (s >= 0.0), s, np.nan)
     return np.stack([b, b + s, b - s], axis=1)
 
 
