@@ -3,12 +3,14 @@
 The unit is fixed to the Earth at (latitude, longitude, height) with attitude C = C_b^n from
 (heading, pitch, roll) (package conventions: ENU navigation frame, RFU body frame X right,
 Y forward, Z up). True body rate w^b = C^T w_ie^n, true specific force f^b = C^T (0, 0, g) with
-g the WGS-84 normal gravity. Both are constant in the body frame, so the increments are exact:
+g the WGS-84 normal gravity. Both are constant in the body frame, so the increments a real unit
+reports (integrals over the interval along its own, moving, sensor axes) are exact:
 
-    dtheta = w T                                        (constant rotation axis)
-    dv     = (I T + [w x] T^2/2 + [w x]^2 T^3/6) f^b    (body frame at the interval start)
+    dtheta = w T        (constant rotation axis)
+    dv     = f^b T      (the integrating accelerometer's increment in the sensor frame)
 
-(the neglected next term, [w x]^3 T^4/24 f, is ~1e-25 m/s). Sensor model on each increment:
+The navigator turns dv into the body frame at the interval start with the rotation term
+dtheta x dv / 2, as it must for real data (pipeline.nav.strapdown). Sensor model on each increment:
 
     measured = (I + diag(scale) + misalignment) true + bias T + white noise (+ bias random walk T)
 
@@ -42,7 +44,7 @@ from pipeline.errors import PipelineError
 from pipeline.fileio import atomic_output, check_output_path, sha256_file
 from pipeline.model import STATUS_ALL_VALID, STATUS_BIT_FAILED, ImuRecord
 from pipeline.nav.earth import DPH_PER_RADPS, earth_rate_enu, gravity_mps2
-from pipeline.nav.rotations import dcm_from_euler, skew
+from pipeline.nav.rotations import dcm_from_euler
 
 #: micro-g in m/s^2 (standard gravity convention for accelerometer biases).
 MPS2_PER_UG = 9.80665e-6
@@ -167,7 +169,7 @@ def true_kinematics(cfg: SimConfig) -> dict[str, np.ndarray | float]:
 
     Returns C_b_n (3, 3); gyro_rate_radps (3,) w_ie^b body [rad/s]; specific_force_mps2 (3,)
     f^b body [m/s^2]; gravity_mps2; dtheta_rad (3,) and dv_mps (3,) exact increments over one
-    period, body frame at the interval start.
+    period as the sensors report them (along the moving sensor axes).
     """
     lat = math.radians(cfg.latitude_deg)
     c_b_n = dcm_from_euler(
@@ -177,8 +179,7 @@ def true_kinematics(cfg: SimConfig) -> dict[str, np.ndarray | float]:
     w_b = c_b_n.T @ earth_rate_enu(lat)
     f_b = c_b_n.T @ np.array([0.0, 0.0, g])
     t = cfg.period_s
-    w_x = skew(w_b)
-    dv = (np.eye(3) * t + w_x * (t**2 / 2.0) + (w_x @ w_x) * (t**3 / 6.0)) @ f_b
+    dv = f_b * t
     return {
         "C_b_n": c_b_n,
         "gyro_rate_radps": w_b,
@@ -279,9 +280,6 @@ def simulate_record(cfg: SimConfig) -> tuple[ImuRecord, dict]:
         "specific_force_body_mps2": f_b.tolist(),
         "gravity_mps2": kin["gravity_mps2"],
         "frames": "ENU navigation; body X right, Y forward, Z up",
-        # dv is expressed in the body frame at the start of each interval (the T^2/2 term);
-        # pipeline.nav.strapdown.navigate takes this as dv_frame="start".
-        "dv_frame": "start",
     }
     return record, truth
 

@@ -21,7 +21,7 @@ import pytest
 from pipeline import simulate as sim
 from pipeline.errors import PipelineError
 from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, gravity_mps2
-from pipeline.nav.rotations import dcm_from_euler, skew
+from pipeline.nav.rotations import dcm_from_euler
 
 REPO = Path(__file__).resolve().parents[1]
 FRAME_STRUCT = struct.Struct("<2sBBIQ3f3fhHII")
@@ -77,16 +77,11 @@ def test_mean_specific_force_is_normal_gravity(heading_deg, pitch_deg, roll_deg)
     rec, _ = sim.simulate_record(cfg)
     g = float(gravity_mps2(math.radians(55.75), 156.0))
     mean_f = rec.specific_force_mps2.mean(axis=0)
-    # |dv/T| = g (1 - (w_perp T)^2 / 24 + ...) exactly: w T = 7.3e-7 rad so the relative change is
-    # 2e-14 (2e-13 m/s^2); float64 rounding of 9.8 adds ~2e-15. 1e-12 m/s^2 covers both.
+    # The unit is fixed to the Earth, so f^b is constant along the sensor axes and dv/T = f^b
+    # exactly; float64 rounding of 9.8 m/s^2 is ~2e-15, so 1e-12 m/s^2 is generous.
     assert abs(np.linalg.norm(mean_f) - g) < 1e-12
-    # Direction: f^b = C^T (0, 0, g) plus the T^2/2 rotation term [w x] f T/2, |.| <= 3.6e-6 m/s^2.
     c = dcm_from_euler(*np.radians([heading_deg, pitch_deg, roll_deg]))
-    f_b = c.T @ np.array([0.0, 0.0, g])
-    w_b = earth_rate_body_closed_form(55.75, heading_deg, pitch_deg, roll_deg)
-    t = cfg.period_s
-    np.testing.assert_allclose(mean_f, f_b + skew(w_b) @ f_b * (t / 2), rtol=0, atol=1e-12)
-    assert np.linalg.norm(mean_f - f_b) > 1e-6  # the T^2/2 term is there (3e-8 m/s a sample)
+    np.testing.assert_allclose(mean_f, c.T @ np.array([0.0, 0.0, g]), rtol=0, atol=1e-12)
 
 
 def test_effective_bias_includes_scale_and_misalignment():
