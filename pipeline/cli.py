@@ -248,6 +248,21 @@ def ingest_command(
         typer.echo(result.summary())
 
 
+@app.command("inspect")
+def inspect_command(
+    archive: Annotated[Path, typer.Argument(help="Archive to describe (.mcap).",
+                                            show_default=False)],
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+) -> None:
+    """Channels with schema and counts, time span, session, fault summary, records, attachments."""
+    import json
+
+    from pipeline.archive.inspect import format_inspection, inspect_archive
+
+    info = inspect_archive(archive)
+    typer.echo(json.dumps(info, indent=2) if json_out else format_inspection(info))
+
+
 # --- view -----------------------------------------------------------------------------------
 # (owned by the viewer stage; see pipeline/view/)
 

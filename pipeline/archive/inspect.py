@@ -1,0 +1,69 @@
+"""What ``pipeline inspect`` shows of an archive: channels, time span, session, faults, records."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+from pipeline.archive.reader import ArchiveReader
+
+LOG_TOPIC = "/ingest/log"
+
+
+def inspect_archive(path: Path | str) -> dict[str, object]:
+    """A JSON-ready summary of an archive.
+
+    Keys: ``path``, ``channels`` (topic -> {schema, count}), ``time`` (first/last log time in
+    ns and the span in s), ``session`` (the metadata record), ``faults`` (kind -> count from
+    ``/ingest/log``, where ``function`` holds the kind), ``metadata`` (record names) and
+    ``attachments`` (name, media type, size in bytes).
+    """
+    reader = ArchiveReader(path)
+    topics = reader.topics()
+    first, last = reader.time_span_ns()
+    faults: Counter[str] = Counter()
+    if LOG_TOPIC in topics and topics[LOG_TOPIC].message_count:
+        log = reader.read_topic(LOG_TOPIC)
+        faults.update(log["function"])  # type: ignore[arg-type]
+    metadata = reader.metadata_records()
+    return {
+        "path": str(reader.path),
+        "channels": {
+            t: {"schema": i.schema_name, "count": i.message_count} for t, i in topics.items()
+        },
+        "time": {"first_ns": first, "last_ns": last, "span_s": (last - first) * 1e-9},
+        "session": dict(next((d for n, d in metadata if n == "session"), {})),
+        "faults": dict(sorted(faults.items())),
+        "metadata": [name for name, _ in metadata],
+        "attachments": [
+            {"name": a.name, "media_type": a.media_type, "size_bytes": len(a.data)}
+            for a in reader.attachments()
+        ],
+    }
+
+
+def format_inspection(info: dict[str, object]) -> str:
+    """The summary of :func:`inspect_archive` as a short text table."""
+    channels: dict[str, dict[str, object]] = info["channels"]  # type: ignore[assignment]
+    time: dict[str, float] = info["time"]  # type: ignore[assignment]
+    width = max((len(t) for t in channels), default=5)
+    lines = [f"archive  {info['path']}", "", f"{'topic':<{width}}  {'messages':>9}  schema"]
+    for topic, ch in channels.items():
+        lines.append(f"{topic:<{width}}  {ch['count']:>9}  {ch['schema']}")
+    lines += [
+        "",
+        f"time     {time['first_ns'] * 1e-9:.3f} .. {time['last_ns'] * 1e-9:.3f} s of log time "
+        f"({time['span_s']:.3f} s)",
+    ]
+    session: dict[str, str] = info["session"]  # type: ignore[assignment]
+    lines.append("session  " + (", ".join(f"{k}={v}" for k, v in session.items()) or "(none)"))
+    faults: dict[str, int] = info["faults"]  # type: ignore[assignment]
+    lines.append(
+        "faults   " + (", ".join(f"{k}: {v}" for k, v in faults.items()) or "none reported")
+    )
+    lines.append("metadata " + (", ".join(info["metadata"]) or "(none)"))  # type: ignore[arg-type]
+    atts = info["attachments"]
+    lines.append(
+        "attached " + (", ".join(f"{a['name']} ({a['size_bytes']} B)" for a in atts) or "(none)")  # type: ignore[union-attr]
+    )
+    return "\n".join(lines)
