@@ -1,0 +1,125 @@
+"""Benchmark of ``pipeline view`` on the processed 4250 s archive (target <= 1 s).
+
+Usage: ``.venv/bin/python benchmarks/view.py [PROCESSED.mcap]``. Without an argument the
+archive is made here: ``simulate --preset paper`` (4250 s at 100 Hz, 425,000 samples, a few
+faults) -> ingest -> process, in a temporary directory.
+
+Printed beside it, the baseline DESIGN.md names: the same time series logged row by row with
+``rr.log`` (one ``set_time`` + ``rr.log`` per sample and entity), timed on a slice of every
+entity and scaled to the full row count, in the same process.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from pipeline.view import view  # noqa: E402
+from pipeline.view.data import AXES, ViewData  # noqa: E402
+from pipeline.view.load import load_view_data  # noqa: E402
+from pipeline.view.timeseries import RAD_TO_ARCSEC, RADPS_TO_DPH, band_columns, block_means  # noqa: E402,E501
+
+SLICE_ROWS = 2000
+
+
+def make_processed_archive(workdir: Path) -> Path:
+    """simulate (paper preset) -> ingest -> process; the processed archive's path."""
+    from pipeline import simulate as sim
+    from pipeline.ingest.stage import ingest
+    from pipeline.model import Session
+    from pipeline.process import ProcessOptions, process
+
+    dump = workdir / "paper.bin"
+    cfg = sim.config_from_options("paper", {})
+    sim.simulate_to_file(cfg, dump, "bin", sim.FaultSpec(corrupt=3, drop=2, seed=1))
+    raw = workdir / "paper.mcap"
+    ingest(dump, raw, session=Session(latitude_deg=55.75, longitude_deg=37.62, height_m=150.0,
+                                      heading_ref_deg=0.0),
+           truth=sim.truth_path_for(dump))
+    out = workdir / "paper.processed.mcap"
+    process(raw, out, ProcessOptions())
+    return out
+
+
+def series_of(data: ViewData, raw_rate_hz: float) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """Every time series ``view`` sends: (entity, time_ns, (N, k) values)."""
+    out = []
+    for mode, s in data.velocity_mps.items():
+        out.append((f"/nav/{mode}/velocity_error_mps", s.time_ns, s.values[:, :2]))
+    for mode, s in data.attitude_error_rad.items():
+        out.append((f"/nav/{mode}/attitude_error_arcsec", s.time_ns, s.values * RAD_TO_ARCSEC))
+    if data.control_rate_radps is not None:
+        s = data.control_rate_radps
+        out.append(("/nav/controlled/control_rate_dph", s.time_ns, s.values * RADPS_TO_DPH))
+    for method, track in data.bias.items():
+        for i, axis in enumerate(AXES):
+            out.append((f"/estimate/{axis}/{method}", track.time_ns, band_columns(track, i)))
+    block = max(1, int(round(1.0 / (data.period_s * raw_rate_hz))))
+    g = block_means(data.imu_time_ns, data.gyro_radps, block)
+    a = block_means(data.imu_time_ns, data.accel_mps2, block)
+    out.append(("/imu/gyro_rate_dph", g.time_ns, g.values * RADPS_TO_DPH))
+    out.append(("/imu/specific_force_mps2", a.time_ns, a.values))
+    return out
+
+
+def per_row_baseline_s(data: ViewData, path: Path) -> tuple[float, int, int]:
+    """Seconds for per-row ``rr.log`` of every series, scaled from a slice; rows, slice rows."""
+    rec = rr.RecordingStream("sins_calibration_baseline", recording_id="baseline")
+    rec.set_sinks(rr.FileSink(str(path)))
+    total = sliced = 0
+    t0 = time.perf_counter()
+    for entity, t_ns, values in series_of(data, 10.0):
+        total += len(t_ns)
+        n = min(SLICE_ROWS, len(t_ns))
+        sliced += n
+        for i in range(n):
+            rec.set_time("time", duration=np.timedelta64(int(t_ns[i]), "ns"))
+            rec.log(entity, rr.Scalars(values[i]))
+    rec.flush()
+    elapsed = time.perf_counter() - t0
+    rec.disconnect()
+    return elapsed * total / sliced, total, sliced
+
+
+def main() -> None:
+    with tempfile.TemporaryDirectory(prefix="bench-view-") as tmp:
+        workdir = Path(tmp)
+        if len(sys.argv) > 1:
+            archive = Path(sys.argv[1])
+        else:
+            t = time.perf_counter()
+            archive = make_processed_archive(workdir)
+            print(f"made {archive.name} (simulate, ingest, process) in "
+                  f"{time.perf_counter() - t:.1f} s")
+        runs = []
+        for k in range(3):
+            out = workdir / f"view{k}.rrd"
+            t = time.perf_counter()
+            view(archive, save=out, announce=lambda _line: None)
+            runs.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        data = load_view_data(archive)
+        load_s = time.perf_counter() - t
+        base_s, rows, sliced = per_row_baseline_s(data, workdir / "baseline.rrd")
+        best = min(runs)
+        print(f"archive: {archive} ({archive.stat().st_size / 1e6:.1f} MB, "
+              f"{len(data.imu_time_ns)} IMU samples, {data.end_ns / 1e9:.0f} s)")
+        print(f"pipeline view (read + log + write .rrd), best of 3: {best:.3f} s "
+              f"(runs {', '.join(f'{r:.3f}' for r in runs)}); target <= 1 s: "
+              f"{'met' if best <= 1.0 else 'NOT met'}")
+        print(f"  of which reading the archive: {load_s:.3f} s; .rrd size "
+              f"{(workdir / 'view0.rrd').stat().st_size / 1e6:.1f} MB")
+        print(f"baseline per-row rr.log: {base_s:.2f} s for {rows} rows of time series "
+              f"(timed on {sliced} rows, scaled); send_columns view is {base_s / best:.0f}x "
+              "faster")
+
+
+if __name__ == "__main__":
+    main()
