@@ -1,0 +1,81 @@
+"""Monte Carlo accuracy of the three estimators (issue 4 targets), printed with PASS/FAIL.
+
+The paper's record: 4250 s at 100 Hz, level, heading north, latitude 55.75 deg, 1 deg/h-class
+biases, ARW 0.01 deg/sqrt(h), VRW 0.03 m/s/sqrt(h); >= 20 seeds. Per estimator and axis: mean
+error, RMS error and mean reported 1 sigma against the simulator's effective bias. Out of
+sample: estimate on record A, score the free-inertial speed error over 4250 s on record B of the
+same unit (same biases, another noise seed). Run: .venv/bin/python benchmarks/accuracy.py [N]
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+
+from pipeline.nav.calibration import calibrate
+from pipeline.nav.gains import DEFAULT_GAINS
+from pipeline.simulate import SimConfig, simulate_record
+
+TARGET_RMS = {"controlled": 0.16, "direct": 0.09, "traditional": 0.02}
+TARGET_RATIO = {"controlled": 7.0, "traditional": 30.0}
+
+
+def main(n_seeds: int = 20) -> int:
+    errs: dict[str, list[np.ndarray]] = {k: [] for k in TARGET_RMS}
+    sigs: dict[str, list[np.ndarray]] = {k: [] for k in TARGET_RMS}
+    ratios: dict[str, list[float]] = {k: [] for k in TARGET_RATIO}
+    t0 = time.perf_counter()
+    for seed in range(n_seeds):
+        rng = np.random.default_rng(1000 + seed)
+        bias = tuple(float(b) for b in rng.choice([-1.0, 1.0], 3) * rng.uniform(0.8, 1.2, 3))
+        cfg = SimConfig(duration_s=4250.0, seed=2 * seed + 1, gyro_bias_dph=bias)
+        rec, truth = simulate_record(cfg)
+        other, _ = simulate_record(SimConfig(duration_s=4250.0, seed=2 * seed + 2,
+                                             gyro_bias_dph=bias))
+        cal = calibrate(rec.dtheta_rad, rec.dv_mps, rec.period_s, math.radians(cfg.latitude_deg),
+                        math.radians(cfg.longitude_deg), cfg.height_m, 0.0, align_s=60.0,
+                        control_s=60.0, gains=DEFAULT_GAINS, dv_frame="start",
+                        other_record=(other.dtheta_rad, other.dv_mps))
+        true_b = np.asarray(truth["effective_gyro_bias_dph"])
+        for k in TARGET_RMS:
+            est = cal.estimates[k]
+            errs[k].append(est.bias_dph - true_b)
+            sigs[k].append(est.sigma_dph)
+        for k in TARGET_RATIO:
+            ratios[k].append(cal.verification_other.ratio[k].max_speed_mps)
+        print(f"seed {seed:2d} done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    ok_all = True
+    print(f"\n{n_seeds} seeds, 4250 s, ARW 0.01 deg/sqrt(h), VRW 0.03 m/s/sqrt(h), "
+          "controlled: 60 s of control, default gains; direct: the same 60 s")
+    print(f"{'estimator':12s} {'axis':4s} {'mean err':>9s} {'RMS err':>9s} {'mean 1sig':>9s}"
+          f" {'sig/RMS':>7s}  [deg/h]")
+    for k in TARGET_RMS:
+        e, s = np.array(errs[k]), np.array(sigs[k])
+        rms, mean_s = np.sqrt(np.mean(e**2, axis=0)), s.mean(axis=0)
+        for i, ax in enumerate("XYZ"):
+            print(f"{k:12s} {ax:4s} {e[:, i].mean():9.4f} {rms[i]:9.4f} {mean_s[i]:9.4f}"
+                  f" {mean_s[i] / rms[i]:7.2f}")
+        ok = bool(np.all(rms <= TARGET_RMS[k]))
+        ok_all &= ok
+        print(f"{'PASS' if ok else 'FAIL'}: {k} RMS <= {TARGET_RMS[k]} deg/h on every axis "
+              f"(max {rms.max():.4f})")
+        ok = bool(np.all(np.abs(mean_s / rms - 1.0) <= 0.30))
+        ok_all &= ok
+        print(f"{'PASS' if ok else 'FAIL'}: {k} reported 1 sigma within +-30 % of the RMS "
+              f"(ratios {np.round(mean_s / rms, 2).tolist()})")
+    for k, target in TARGET_RATIO.items():
+        r = np.array(ratios[k])
+        med = float(np.median(r))
+        ok = med >= target
+        ok_all &= ok
+        print(f"{'PASS' if ok else 'FAIL'}: out-of-sample speed-error ratio {k} >= {target}: "
+              f"median {med:.1f} (min {r.min():.1f}, max {r.max():.1f})")
+    print(f"total {time.perf_counter() - t0:.0f} s")
+    return 0 if ok_all else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main(int(sys.argv[1]) if len(sys.argv) > 1 else 20))

@@ -1,0 +1,147 @@
+"""The three estimators against the simulator's truth, closed forms and their own sigma."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.nav.alignment import level
+from pipeline.nav.earth import DPH_PER_RADPS, gravity_mps2
+from pipeline.nav.estimators import (
+    LoopErrorModel,
+    controlled_estimate,
+    direct_estimate,
+    predict_controlled,
+    traditional_estimate,
+)
+from pipeline.nav.gains import DEFAULT_GAINS
+from pipeline.nav.strapdown import navigate
+from pipeline.simulate import RADPSS_PER_DPSH, SimConfig, simulate_record
+
+LAT = math.radians(55.75)
+LON = math.radians(37.62)
+H_M = 156.0
+ARW = np.full(3, 0.01 * RADPSS_PER_DPSH)
+VRW = np.full(3, 0.03 / 60.0)
+NA = 6000  # 60 s of alignment at 100 Hz
+
+
+def _controlled(cfg: SimConfig, control_s: float = 60.0):
+    """Controlled and direct estimates, the noise model at the simulator's ARW/VRW."""
+    rec, truth = simulate_record(cfg)
+    heading = math.radians(cfg.heading_deg)
+    c_ref = level(rec.dv_mps[:NA], heading)
+    arw = np.full(3, cfg.arw_dpsh * RADPSS_PER_DPSH)
+    vrw = np.full(3, cfg.vrw_mpsh / 60.0)
+    model = LoopErrorModel(DEFAULT_GAINS.as_array(), LAT, H_M, c_ref, arw, vrw)
+    direct = direct_estimate(rec.dtheta_rad, rec.period_s, c_ref, LAT, (60.0, 60.0 + control_s),
+                             ARW)
+    pred = predict_controlled(model, (0.0, control_s), direct.bias_dph / DPH_PER_RADPS)
+    nav = navigate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], rec.period_s, LAT, LON, H_M, c_ref,
+                   heading, DEFAULT_GAINS.as_array(), np.array([[0.0, control_s]]),
+                   dv_frame="start")
+    est = controlled_estimate(nav.time_s, nav.nav_rate_body_radps[0], nav.velocity_enu_mps[0],
+                              nav.attitude_error_rad(c_ref)[0, :, 2], c_ref, LAT, H_M,
+                              tuple(DEFAULT_GAINS.as_array()), pred.window_nav_s, model, 60.0)
+    return est, direct, pred, np.asarray(truth["effective_gyro_bias_dph"])
+
+
+def test_controlled_steady_state_signs_method_s7() -> None:
+    # METHOD.md §7: biases (+0.1, -0.2, +0.3) deg/h, level north, no noise: steady
+    # (K2 V_E, K2 V_N, K3 dH) = (-0.200, -0.100, -0.300) deg/h, and both forms give the bias.
+    cfg = SimConfig(duration_s=360.0, gyro_bias_dph=(0.1, -0.2, 0.3), arw_dpsh=0.0,
+                    vrw_mpsh=0.0, accel_bias_ug=(0.0, 0.0, 0.0))
+    est, _, _, truth = _controlled(cfg, control_s=300.0)
+    # Noise-free: the window starts where the transient has died (the predicted residual is
+    # the whole cost); what is left is the eq. 14 form's neglect of tan/Coriolis terms
+    # (~1e-3 of 0.3 deg/h).
+    np.testing.assert_allclose(est.bias_dph, truth, atol=2e-3)
+    np.testing.assert_allclose(est.details["eq14_bias_dph"], truth, atol=2e-3)
+    k2 = DEFAULT_GAINS.k2_per_m
+    rec, _ = simulate_record(cfg)
+    c_ref = level(rec.dv_mps[:NA], 0.0)
+    nav = navigate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], rec.period_s, LAT, LON, H_M, c_ref,
+                   0.0, DEFAULT_GAINS.as_array(), dv_frame="start")
+    v = nav.velocity_enu_mps[0, -1]
+    dh = nav.attitude_error_rad(c_ref)[0, -1, 2]
+    steady = np.array([k2 * v[0], k2 * v[1], DEFAULT_GAINS.k3_per_s * dh]) * DPH_PER_RADPS
+    # 1/R beside K2 = 4.1e-3 is a 4e-5 relative effect; 2e-3 deg/h covers it.
+    np.testing.assert_allclose(steady, [-0.200, -0.100, -0.300], atol=2e-3)
+
+
+def test_direct_estimate_closed_form() -> None:
+    # No noise: mean(gyro) - C^T w_ie is the effective bias to float precision; sigma is
+    # ARW / sqrt(W) exactly.
+    cfg = SimConfig(duration_s=120.0, arw_dpsh=0.0, vrw_mpsh=0.0, heading_deg=30.0,
+                    pitch_deg=2.0, roll_deg=-3.0)
+    rec, truth = simulate_record(cfg)
+    c_true = np.asarray(truth["C_b_n"])
+    est = direct_estimate(rec.dtheta_rad, rec.period_s, c_true, LAT, (60.0, 120.0), ARW)
+    np.testing.assert_allclose(est.bias_dph, truth["effective_gyro_bias_dph"], atol=1e-9)
+    np.testing.assert_allclose(est.sigma_dph, 0.01 * 60 / math.sqrt(60.0), rtol=1e-12)
+    assert est.running_time_s[0] == pytest.approx(61.0) and len(est.running_time_s) == 60
+
+
+def test_loop_sigma_matches_closed_form_accel_term() -> None:
+    # Gyro noise off: the controlled window sigma of the horizontal axes is the K2 dV loop's
+    # accelerometer term VRW sqrt(omega0 / (2 zeta)) / (g W) for W >> the loop's memory
+    # (METHOD.md §5); the heading axis sees no accel noise.
+    model = LoopErrorModel(DEFAULT_GAINS.as_array(), LAT, H_M, np.eye(3), np.zeros(3), VRW)
+    pred = predict_controlled(model, (0.0, 300.0), np.zeros(3), start_s=60.0)
+    om, zeta = DEFAULT_GAINS.omega0_radps, DEFAULT_GAINS.zeta
+    closed = VRW[0] * math.sqrt(om / (2 * zeta)) / (float(gravity_mps2(LAT, H_M)) * 240.0)
+    # Differences: site g and R vs nominal in omega0 (< 0.5 %), Coriolis coupling (~1e-4).
+    np.testing.assert_allclose(pred.sigma_dph[:2], closed * DPH_PER_RADPS, rtol=0.02)
+    assert pred.sigma_dph[2] < 1e-3 * pred.sigma_dph[0]
+
+
+@pytest.mark.parametrize("heading_deg,pitch_deg,roll_deg", [(0.0, 0.0, 0.0), (30.0, 3.0, -2.0)])
+def test_controlled_and_direct_recover_truth(heading_deg: float, pitch_deg: float,
+                                             roll_deg: float) -> None:
+    # Within 4 of their own sigma (the controlled one plus its predicted transient residual).
+    cfg = SimConfig(duration_s=120.0, seed=11, heading_deg=heading_deg, pitch_deg=pitch_deg,
+                    roll_deg=roll_deg)
+    est, direct, pred, truth = _controlled(cfg)
+    tol = 4 * np.hypot(est.sigma_dph, pred.transient_dph)
+    assert np.all(np.abs(est.bias_dph - truth) < tol)
+    assert np.all(np.abs(direct.bias_dph - truth) < 4 * direct.sigma_dph)
+    # The sigma is the record's: 0.06-0.2 deg/h for 60 s of control at these noise levels.
+    assert np.all((est.sigma_dph > 0.06) & (est.sigma_dph < 0.2))
+
+
+def test_reported_sigma_agrees_with_scatter_over_seeds() -> None:
+    # 8 seeds: the sample RMS of 8 errors is within a factor (0.5, 1.6) of the true sigma with
+    # ~97 % probability per axis (chi^2 with 8 dof); pooling the 3 axes (24 values) tightens it
+    # to (0.65, 1.4).
+    errs_c, errs_d = [], []
+    for seed in range(8):
+        est, direct, pred, truth = _controlled(SimConfig(duration_s=120.0, seed=100 + seed))
+        errs_c.append((est.bias_dph - truth - 0.0) / np.hypot(est.sigma_dph, pred.transient_dph))
+        errs_d.append((direct.bias_dph - truth) / direct.sigma_dph)
+    for errs in (errs_c, errs_d):
+        rms = float(np.sqrt(np.mean(np.square(errs))))
+        assert 0.65 < rms < 1.4
+
+
+@pytest.mark.parametrize("bias_scale", [1.0, 10.0])
+def test_traditional_converges_and_recovers_truth(bias_scale: float) -> None:
+    # 600 s of free navigation; 3 Gauss-Newton passes. At 10 deg/h the first pass is off by
+    # ~1 % (nonlinear regime), the iterated fit converges (last step << sigma) and recovers
+    # the truth within 4 sigma.
+    b = (bias_scale, -0.8 * bias_scale, 1.2 * bias_scale)
+    cfg = SimConfig(duration_s=660.0, seed=5, gyro_bias_dph=b, heading_deg=30.0,
+                    pitch_deg=2.0, roll_deg=1.0)
+    rec, truth = simulate_record(cfg)
+    c_ref = level(rec.dv_mps[:NA], math.radians(30.0))
+    est = traditional_estimate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], rec.period_s, LAT, LON,
+                               H_M, c_ref, math.radians(30.0), ARW, VRW, 60.0,
+                               dv_frame="start", n_realisations=100)
+    true_b = np.asarray(truth["effective_gyro_bias_dph"])
+    assert est.details["converged"]
+    assert np.all(np.abs(est.bias_dph - true_b) < 4 * est.sigma_dph)
+    # Free-inertial 600 s: ~0.03 deg/h, above the ARW limit 0.01/sqrt(600/3600) = 0.024.
+    assert np.all((est.sigma_dph > 0.02) & (est.sigma_dph < 0.05))
+    # Running estimate ends at the final estimate (same normal equations).
+    np.testing.assert_allclose(est.running_bias_dph[-1], est.bias_dph, atol=1e-6)
