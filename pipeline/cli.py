@@ -6,6 +6,7 @@ exit code, never a traceback.
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -294,6 +295,165 @@ def view_command(
 
     view(archive, save=save, spawn=spawn, serve=serve, raw_rate_hz=raw_rate, magnify=magnify,
          overwrite=overwrite, web_port=web_port, grpc_port=grpc_port, announce=announce)
+
+
+# --- process --------------------------------------------------------------------------------
+# (the process stage; see pipeline/process.py)
+
+_METHOD = "Method"
+_PASSPORT = "Passport"
+
+
+def parse_process_options(
+    *,
+    align_s: float,
+    control_s: str,
+    gains: str | None,
+    loop: str | None,
+    passport: Path | None,
+    passport_out: Path | None,
+    passport_method: str,
+    verify: Path | None,
+    allow_motion: bool,
+    gaps: str,
+    overwrite: bool,
+    session: object,
+) -> object:
+    """ProcessOptions from the CLI's strings (``--control-s all``, ``--gains auto|K1,K2,K3``,
+    ``--loop OMEGA0,ZETA,TAU``); shared by ``process`` and ``run``."""
+    from pipeline.nav.gains import DEFAULT_GAINS, LoopGains, gains_from_loop
+    from pipeline.process import ProcessOptions
+
+    if control_s.strip().lower() == "all":
+        control = None
+    else:
+        try:
+            control = float(control_s)
+        except ValueError:
+            raise PipelineError(
+                f"--control-s: expected seconds or 'all', got {control_s!r}"
+            ) from None
+        if not control > 0:
+            raise PipelineError(f"--control-s: expected a positive duration, got {control_s!r}")
+    if not align_s > 0:
+        raise PipelineError(f"--align-s: expected a positive duration, got {align_s!r}")
+    if gains is not None and loop is not None:
+        raise PipelineError("--gains and --loop both given; use one")
+    chosen: LoopGains | None = DEFAULT_GAINS
+    if gains is not None and gains.strip().lower() == "auto":
+        chosen = None
+    elif gains is not None:
+        k1, k2, k3 = parse_triplet(gains, "--gains")
+        if min(k1, k2, k3) <= 0:
+            raise PipelineError(f"--gains: expected three positive gains K1,K2,K3, got {gains!r}")
+        chosen = LoopGains(k1, k2, k3)
+    elif loop is not None:
+        omega0, zeta, tau = parse_triplet(loop, "--loop")
+        lat = getattr(session, "latitude_deg", None)
+        chosen = gains_from_loop(
+            omega0, zeta, tau, math.radians(lat if lat is not None else 45.0),
+            getattr(session, "height_m", None) or 0.0,
+        )
+    return ProcessOptions(
+        align_s=align_s,
+        control_s=control,
+        gains=chosen,
+        passport_in=passport,
+        passport_out=passport_out,
+        passport_method=passport_method,
+        verify=verify,
+        session=session,  # type: ignore[arg-type]
+        allow_motion=allow_motion,
+        gaps=gaps,
+        overwrite=overwrite,
+    )
+
+
+AlignOpt = Annotated[float, typer.Option(
+    "--align-s", help="Levelling span at the start of the record (s).", rich_help_panel=_METHOD)]
+ControlOpt = Annotated[str, typer.Option(
+    "--control-s", help="Duration of control after alignment (s), or 'all'.",
+    rich_help_panel=_METHOD)]
+GainsOpt = Annotated[str | None, typer.Option(
+    "--gains", help="Control gains K1,K2,K3 (1/s, 1/m, 1/s), or 'auto' (chosen from the "
+    "record's noise). Default 0.40,4.1e-3,0.20.", rich_help_panel=_METHOD, show_default=False)]
+LoopOpt = Annotated[str | None, typer.Option(
+    "--loop", help="Loop as OMEGA0,ZETA,TAU (rad/s, -, s); the gains follow from it.",
+    rich_help_panel=_METHOD, show_default=False)]
+GapsOpt = Annotated[str, typer.Option(
+    "--gaps", help="Lost samples: 'fill' short gaps (<= 1 s) with the local mean and use the "
+    "longest span without longer ones, 'span' use the longest gap-free span, 'refuse'.",
+    rich_help_panel=_METHOD)]
+MotionOpt = Annotated[bool, typer.Option(
+    "--allow-motion", help="Go on even when the unit moved during the record.",
+    rich_help_panel=_METHOD)]
+PassportOpt = Annotated[Path | None, typer.Option(
+    "--passport", help="The unit's current passport (TOML); default: a blank one.",
+    rich_help_panel=_PASSPORT, show_default=False)]
+PassportMethodOpt = Annotated[str, typer.Option(
+    "--passport-method", help="Estimate folded into the passport: auto (smallest 1 sigma), "
+    "controlled, traditional or direct.", rich_help_panel=_PASSPORT)]
+VerifyOpt = Annotated[Path | None, typer.Option(
+    "--verify", help="An independent archive of the same unit to score the estimates on.",
+    rich_help_panel=_METHOD, show_default=False)]
+SerialOpt = Annotated[str | None, typer.Option(help="Unit serial number.",
+                                               rich_help_panel=_SESSION)]
+LatOpt = Annotated[float | None, typer.Option(help="Geodetic latitude (deg).",
+                                              rich_help_panel=_SESSION)]
+LonOpt = Annotated[float | None, typer.Option(help="Longitude (deg).", rich_help_panel=_SESSION)]
+HeightOpt = Annotated[float | None, typer.Option(help="Height above the ellipsoid (m).",
+                                                 rich_help_panel=_SESSION)]
+HeadingOpt = Annotated[float | None, typer.Option(
+    help="Reference heading of body Y, clockwise from true north (deg).",
+    rich_help_panel=_SESSION)]
+
+
+@app.command("process")
+def process_command(
+    archive: Annotated[Path, typer.Argument(help="Archive written by ingest (.mcap).",
+                                            show_default=False)],
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", help="Processed archive (default: ARCHIVE stem + .processed.mcap).",
+        show_default=False)] = None,
+    align_s: AlignOpt = 60.0,
+    control_s: ControlOpt = "60",
+    gains: GainsOpt = None,
+    loop: LoopOpt = None,
+    passport: PassportOpt = None,
+    passport_out: Annotated[Path | None, typer.Option(
+        "--passport-out", help="Write the new passport (TOML) here.",
+        rich_help_panel=_PASSPORT, show_default=False)] = None,
+    passport_method: PassportMethodOpt = "auto",
+    verify: VerifyOpt = None,
+    allow_motion: MotionOpt = False,
+    gaps: GapsOpt = "fill",
+    serial: SerialOpt = None,
+    latitude_deg: LatOpt = None,
+    longitude_deg: LonOpt = None,
+    height_m: HeightOpt = None,
+    heading_deg: HeadingOpt = None,
+    overwrite: Annotated[bool, typer.Option(help="Replace existing outputs.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on success.")] = False,
+) -> None:
+    """Run both modes and the three estimators; write the processed archive and passport."""
+    import json
+
+    from pipeline.model import Session
+    from pipeline.process import default_processed_path, process
+
+    opts = parse_process_options(
+        align_s=align_s, control_s=control_s, gains=gains, loop=loop, passport=passport,
+        passport_out=passport_out, passport_method=passport_method, verify=verify,
+        allow_motion=allow_motion, gaps=gaps, overwrite=overwrite,
+        session=Session(serial=serial, latitude_deg=latitude_deg, longitude_deg=longitude_deg,
+                        height_m=height_m, heading_ref_deg=heading_deg),
+    )
+    result = process(archive, output or default_processed_path(archive), opts)  # type: ignore[arg-type]
+    if json_out:
+        typer.echo(json.dumps(result.to_json(), indent=2))
+    elif not quiet:
+        typer.echo(result.summary())
 
 
 def main(argv: list[str] | None = None) -> None:
