@@ -188,10 +188,11 @@ def encode(
 
 
 def _check_buffer(schema_name: str, buf: np.ndarray) -> np.ndarray:
+    """An (N, size) uint8 array whose rows are contiguous (rows may be strided: no copy)."""
     buf = np.asarray(buf)
     if buf.dtype != np.uint8 or buf.ndim != 2:
         raise ValueError("expected an (N, size) uint8 buffer")
-    return np.ascontiguousarray(buf)
+    return buf if buf.strides[1] == 1 else np.ascontiguousarray(buf)
 
 
 def _sizes_from_first(schema_name: str, first: np.ndarray) -> tuple[int, ...]:
@@ -239,7 +240,7 @@ def decode(
         raise ArchiveError(
             f"{schema_name}: messages of {size} bytes, expected {dtype.itemsize} for this layout"
         )
-    rec = buf.reshape(-1).view(dtype)
+    rec = buf.view(dtype)[:, 0]  # rows stay where they are (e.g. inside MCAP Message records)
     out: dict[str, object] = {"stamp_ns": join_stamp(rec["stamp_sec"], rec["stamp_nanosec"])}
     for name, kind, _count in _spec(schema_name):
         if name in ("stamp_sec", "stamp_nanosec") or (columns is not None and name not in columns):

@@ -113,7 +113,9 @@ def parse_chunk(records: bytes, channel_id: int | None = None) -> ChunkMessages:
             rec = buf.view(message_dtype(length - MESSAGE_FIXED))
             if (rec["opcode"] == Opcode.MESSAGE).all() and (rec["length"] == length).all():
                 if channel_id is not None:
-                    rec = rec[rec["channel_id"] == channel_id]
+                    keep = rec["channel_id"] == channel_id
+                    if not keep.all():  # one-channel chunks (ours) stay a view, no copy
+                        rec = rec[keep]
                 return ChunkMessages(
                     rec["channel_id"].astype(np.uint16),
                     rec["sequence"].astype(np.uint32),

@@ -50,9 +50,11 @@ from pipeline.errors import ArchiveError, PipelineError
 from pipeline.fileio import atomic_output, check_output_path
 
 LIBRARY = f"sins-calibration-pipeline/{__version__}"
-#: Uncompressed chunk size target [bytes] and zstd level: chosen by benchmarks/read_imu.py.
+#: Uncompressed chunk size target [bytes] and zstd level, measured with benchmarks/read_imu.py:
+#: level 1 writes ~1.6x faster than 3 for the same file size (IMU records compress ~6x either
+#: way); 1-16 MiB chunks made no difference beyond noise on the shared 2-core machine.
 CHUNK_SIZE = 4 << 20
-ZSTD_LEVEL = 3
+ZSTD_LEVEL = 1
 
 
 class ArchiveWriter:
