@@ -14,7 +14,8 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/pipeline run sample_logs/static-900s-faults.bin -o demo_out --overwrite
+	$(BIN)/pipeline run sample_logs/static-900s-faults.bin -o demo_out \
+		--session sample_logs/test-stand.session.toml --overwrite
 
 test: $(STAMP)
 	$(BIN)/ruff check pipeline tests benchmarks

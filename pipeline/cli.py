@@ -456,6 +456,135 @@ def process_command(
         typer.echo(result.summary())
 
 
+# --- run / batch ----------------------------------------------------------------------------
+# (the whole pipeline; see pipeline/run.py and pipeline/batch.py)
+
+
+def _progress_enabled(quiet: bool, json_out: bool) -> bool:
+    """Progress bars on a terminal only, and never with --quiet or --json."""
+    return not quiet and not json_out and sys.stderr.isatty()
+
+
+@app.command("run")
+def run_command(
+    dump: Annotated[Path, typer.Argument(help="Unit dump (.bin, .csv/.txt, .imu) or a raw "
+                                              "archive (.mcap).", show_default=False)],
+    outdir: Annotated[Path, typer.Option("-o", "--outdir", help="Directory for the outputs.")]
+    = Path("."),
+    session: Annotated[Path | None, typer.Option(
+        "--session", help="Session TOML file (keys as the session record).",
+        rich_help_panel=_SESSION, show_default=False)] = None,
+    truth: Annotated[Path | None, typer.Option(
+        help="Simulator truth JSON (default: DUMP.truth.json if it exists).",
+        show_default=False)] = None,
+    start_utc: Annotated[str | None, typer.Option(
+        help="UTC of unit time 0 (ISO 8601).", rich_help_panel=_SESSION)] = None,
+    align_s: AlignOpt = 60.0,
+    control_s: ControlOpt = "60",
+    gains: GainsOpt = None,
+    loop: LoopOpt = None,
+    passport: PassportOpt = None,
+    passport_method: PassportMethodOpt = "auto",
+    verify: VerifyOpt = None,
+    allow_motion: MotionOpt = False,
+    gaps: GapsOpt = "fill",
+    raw_rate: Annotated[float, typer.Option(
+        "--raw-rate", help="Points per second of /imu/data in the Rerun recording (Hz).")] = 10.0,
+    serial: SerialOpt = None,
+    latitude_deg: LatOpt = None,
+    longitude_deg: LonOpt = None,
+    height_m: HeightOpt = None,
+    heading_deg: HeadingOpt = None,
+    overwrite: Annotated[bool, typer.Option(help="Replace existing outputs.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on success.")] = False,
+) -> None:
+    """Ingest, process and view one dump: archive, processed archive, .rrd and passport."""
+    import json
+
+    from pipeline.model import Session
+    from pipeline.run import run
+
+    operator = Session(serial=serial, latitude_deg=latitude_deg, longitude_deg=longitude_deg,
+                       height_m=height_m, heading_ref_deg=heading_deg)
+    opts = parse_process_options(
+        align_s=align_s, control_s=control_s, gains=gains, loop=loop, passport=passport,
+        passport_out=None, passport_method=passport_method, verify=verify,
+        allow_motion=allow_motion, gaps=gaps, overwrite=overwrite, session=operator,
+    )
+    kwargs = dict(session=operator, session_file=session, truth=truth, start_utc=start_utc,
+                  process_options=opts, raw_rate_hz=raw_rate, overwrite=overwrite)
+    if _progress_enabled(quiet, json_out):
+        from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                      transient=True) as bar:
+            task = bar.add_task("starting", total=None)
+            result = run(dump, outdir, progress=lambda stage: bar.update(task, description=stage),
+                         **kwargs)  # type: ignore[arg-type]
+    else:
+        result = run(dump, outdir, **kwargs)  # type: ignore[arg-type]
+    if json_out:
+        typer.echo(json.dumps(result.to_json(), indent=2))
+    elif not quiet:
+        typer.echo(result.summary())
+
+
+@app.command("batch")
+def batch_command(
+    inputs: Annotated[str, typer.Argument(help="A directory of dumps/archives, or a glob "
+                                               "(quote it).", show_default=False)],
+    outdir: Annotated[Path, typer.Option("-o", "--outdir", help="Directory for the outputs "
+                                         "and the fleet table.", show_default=False)],
+    jobs: Annotated[int | None, typer.Option(
+        "--jobs", "-j", help="Parallel processes (default: one per core).",
+        show_default=False)] = None,
+    session: Annotated[Path | None, typer.Option(
+        "--session", help="Session TOML file applied to every dump.",
+        rich_help_panel=_SESSION, show_default=False)] = None,
+    align_s: AlignOpt = 60.0,
+    control_s: ControlOpt = "60",
+    gains: GainsOpt = None,
+    loop: LoopOpt = None,
+    allow_motion: MotionOpt = False,
+    gaps: GapsOpt = "fill",
+    overwrite: Annotated[bool, typer.Option(help="Replace existing outputs.")] = False,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the fleet table as JSON.")]
+    = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on success.")] = False,
+) -> None:
+    """Run many dumps in parallel; write the fleet table (fleet.csv, fleet.parquet)."""
+    import json
+
+    from pipeline.batch import batch
+    from pipeline.model import Session
+
+    if jobs is not None and jobs < 1:
+        raise PipelineError(f"--jobs: expected at least 1, got {jobs}")
+    opts = parse_process_options(
+        align_s=align_s, control_s=control_s, gains=gains, loop=loop, passport=None,
+        passport_out=None, passport_method="auto", verify=None, allow_motion=allow_motion,
+        gaps=gaps, overwrite=overwrite, session=Session(),
+    )
+
+    def report(done: int, total: int, row: dict) -> None:
+        if not quiet and not json_out:
+            state = "ok" if row["status"] == "ok" else f"error: {row['error']}"
+            typer.echo(f"[{done}/{total}] {row['input']}: {state}", err=True)
+
+    table = batch(inputs, outdir, jobs=jobs, process_options=opts, session_file=session,
+                  overwrite=overwrite, progress=report)
+    if json_out:
+        typer.echo(json.dumps(table.to_dicts(), indent=2))
+    elif not quiet:
+        from pipeline.batch import fleet_text
+
+        typer.echo(fleet_text(table))
+        typer.echo(f"fleet table: {outdir / 'fleet.csv'}, {outdir / 'fleet.parquet'}")
+    if (table["status"] != "ok").all():
+        raise PipelineError("every input failed; see the fleet table", exit_code=1)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the console script and of ``python -m pipeline``.
 

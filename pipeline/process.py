@@ -375,7 +375,7 @@ def process(
     notes += span.notes
     needed_s = opts.align_s + (opts.control_s or 0.0)
     have_s = len(record) * record.period_s
-    if have_s < needed_s + 10.0 * record.period_s:
+    if have_s < needed_s - 0.5 * record.period_s:
         raise PipelineError(
             f"{archive}: record (span used) is {have_s:.1f} s; alignment {opts.align_s:g} s + "
             f"control {opts.control_s or 0:g} s need {needed_s:g} s (--align-s, --control-s)"

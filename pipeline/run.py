@@ -1,0 +1,208 @@
+"""``pipeline run``: ingest, process and view one dump (or archive) with the stages' defaults.
+
+Outputs in OUTDIR, named by the input's stem: ``<stem>.mcap`` (raw archive; not written when
+the input already is an MCAP archive), ``<stem>.processed.mcap``, ``<stem>.rrd`` and
+``<stem>.passport.toml``. Every output is checked before any work starts, so a run refuses
+early (without ``overwrite``) instead of failing half way; each file is written atomically.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mcap.writer import MCAP0_MAGIC
+
+from pipeline.archive.reader import ArchiveReader
+from pipeline.errors import PipelineError
+from pipeline.fileio import check_output_path
+from pipeline.ingest.stage import IngestResult, ingest
+from pipeline.model import Session
+from pipeline.process import ProcessOptions, ProcessResult, estimates_table, process
+from pipeline.process import verification_lines as _verification_lines
+from pipeline.view.stage import DEFAULT_RAW_RATE_HZ, view
+
+#: Counters of the ``ingest`` metadata record that the fleet table reports.
+FAULT_COUNTERS = (
+    "frames_corrupted",
+    "resyncs",
+    "gaps",
+    "samples_missing",
+    "duplicates_dropped",
+    "status_problems",
+    "bad_values",
+)
+
+
+@dataclass
+class RunPaths:
+    """The files of one run."""
+
+    archive: Path
+    processed: Path
+    rrd: Path
+    passport: Path
+
+    def to_json(self) -> dict[str, str]:
+        return {k: str(v) for k, v in dataclasses.asdict(self).items()}
+
+
+@dataclass
+class RunResult:
+    """What one run did: paths, the ingest result (None for an archive input), processing."""
+
+    source: Path
+    paths: RunPaths
+    ingest: IngestResult | None
+    processed: ProcessResult
+    ingest_counters: dict[str, int]
+
+    def summary(self) -> str:
+        """The estimates table, the verification and the paths written."""
+        cal = self.processed.calibration
+        lines = [f"pipeline run {self.source}"]
+        if self.ingest is not None:
+            c = self.ingest_counters
+            lines.append(
+                f"  ingest: {c.get('samples', 0)} samples, {c.get('frames_corrupted', 0)} "
+                f"corrupted, {c.get('gaps', 0)} gaps ({c.get('samples_missing', 0)} samples "
+                f"missing), {c.get('duplicates_dropped', 0)} duplicates dropped, "
+                f"{c.get('resyncs', 0)} resyncs"
+            )
+        lines += [f"  note: {n}" for n in self.processed.notes]
+        lines += ["", estimates_table(cal)]
+        ver = _verification_lines(cal)
+        if ver:
+            lines += ["", *ver]
+        lines += ["", f"passport ({self.processed.passport_method} estimate folded in)", ""]
+        lines.append("wrote:")
+        if self.ingest is not None:
+            lines.append(f"  raw archive        {self.paths.archive}")
+        lines += [
+            f"  processed archive  {self.paths.processed}",
+            f"  Rerun recording    {self.paths.rrd}",
+            f"  passport           {self.paths.passport}",
+        ]
+        return "\n".join(lines)
+
+    def to_json(self) -> dict[str, Any]:
+        """One JSON object: estimates with 1 sigma per method, ratios, checks, paths."""
+        out = self.processed.to_json()
+        paths = self.paths.to_json()
+        if self.ingest is None:
+            paths["archive"] = str(self.source)
+        return {
+            "source": str(self.source),
+            "session": self.processed.session.to_metadata(),
+            "ingest": self.ingest_counters,
+            "estimates": out["estimates"],
+            "gains": out["gains"],
+            "verification": out["verification"],
+            "checks": out["checks"],
+            "notes": out["notes"],
+            "passport_method": out["passport_method"],
+            "paths": paths,
+        }
+
+
+def is_archive(path: Path) -> bool:
+    """True when the file starts with the MCAP magic."""
+    with open(path, "rb") as fh:
+        return fh.read(len(MCAP0_MAGIC)) == MCAP0_MAGIC
+
+
+def run_paths(source: Path, outdir: Path, stem: str | None = None) -> RunPaths:
+    """The output files of ``source`` in ``outdir``."""
+    stem = stem or Path(source).stem
+    outdir = Path(outdir)
+    return RunPaths(
+        archive=outdir / f"{stem}.mcap",
+        processed=outdir / f"{stem}.processed.mcap",
+        rrd=outdir / f"{stem}.rrd",
+        passport=outdir / f"{stem}.passport.toml",
+    )
+
+
+def run(
+    source: Path,
+    outdir: Path,
+    *,
+    session: Session | None = None,
+    session_file: Path | None = None,
+    truth: Path | None = None,
+    start_utc: str | None = None,
+    process_options: ProcessOptions | None = None,
+    raw_rate_hz: float = DEFAULT_RAW_RATE_HZ,
+    overwrite: bool = False,
+    stem: str | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> RunResult:
+    """Ingest (unless ``source`` is an archive), process and view ``source`` into ``outdir``.
+
+    ``process_options`` gives the process stage's options; its passport_out and overwrite
+    are set here. Raises PipelineError for a bad input or an existing output without
+    ``overwrite``; outputs of the stages that finished stay (each one complete).
+    """
+    source = Path(source)
+    say = progress or (lambda _msg: None)
+    if not source.is_file():
+        raise PipelineError(f"{source}: no such file")
+    paths = run_paths(source, outdir, stem)
+    archive_input = is_archive(source)
+    outputs = [paths.processed, paths.rrd, paths.passport]
+    if not archive_input:
+        outputs.insert(0, paths.archive)
+    for out in outputs:
+        check_output_path(out, inputs=(source,), overwrite=overwrite)
+    Path(outdir).mkdir(parents=True, exist_ok=True)
+
+    ingested: IngestResult | None = None
+    if archive_input:
+        archive = source
+        counters = _archive_counters(source)
+    else:
+        say("ingest")
+        ingested = ingest(
+            source,
+            paths.archive,
+            session=session,
+            session_file=session_file,
+            truth=truth,
+            start_utc=start_utc,
+            overwrite=overwrite,
+        )
+        archive = paths.archive
+        counters = ingested.counters()
+
+    say("process")
+    opts = dataclasses.replace(
+        process_options or ProcessOptions(),
+        passport_out=paths.passport,
+        overwrite=overwrite,
+    )
+    if archive_input and session is not None:
+        opts = dataclasses.replace(opts, session=opts.session.merged(session))
+    processed = process(archive, paths.processed, opts)
+
+    say("view")
+    view(paths.processed, save=paths.rrd, raw_rate_hz=raw_rate_hz, overwrite=overwrite,
+         announce=lambda _msg: None)
+    return RunResult(
+        source=source, paths=paths, ingest=ingested, processed=processed,
+        ingest_counters=counters,
+    )
+
+
+def _archive_counters(archive: Path) -> dict[str, int]:
+    """The ``ingest`` metadata counters of an archive (empty if it has none)."""
+    meta = ArchiveReader(archive).metadata().get("ingest", {})
+    out: dict[str, int] = {}
+    for key, value in meta.items():
+        try:
+            out[key] = int(value)
+        except ValueError:
+            continue
+    return out
