@@ -18,13 +18,13 @@ Only the recursion is a loop, in one numba kernel (:func:`_kernel`); bias remova
 sculling terms and the outputs are vectorised numpy. The kernel's ``py_func`` is the per-sample
 plain-Python reference of the same code (benchmark and equivalence test).
 
-Velocity increments: a real integrating accelerometer reports ``sensor`` increments, the
-integral of the specific force in the instantaneous body frame, and the rotation term
-a x u / 2 turns them into the body frame at the interval start. The simulator
-(:mod:`pipeline.simulate`) already reports increments in the body frame at the interval start
-(its dv includes [w x] T^2/2 f); for those pass ``dv_frame="start"`` so the term is not
-counted twice. The difference is 0.5 T (w_ie x f) ~ 2e-6 m/s^2 at 100 Hz: negligible for any
-bias estimate (0.2 ug), but a 1.6e-3 m/s Schuler oscillation in a perfect-IMU rest test.
+Velocity increments: a real integrating accelerometer (and the simulator,
+:mod:`pipeline.simulate`) reports ``sensor`` increments, the integral of the specific force
+along its own moving axes; the rotation term a x u / 2 turns them into the body frame at the
+interval start. Some units report increments already in that frame: pass ``dv_frame="start"``
+for those so the term is not counted twice. Getting this wrong costs 0.5 T (w_ie x f)
+~ 2e-6 m/s^2 at 100 Hz: negligible for any bias estimate (0.2 ug), but a 1.6e-3 m/s Schuler
+oscillation in a perfect-IMU rest test.
 """
 
 from __future__ import annotations
@@ -83,11 +83,11 @@ class NavResult:
 @numba.njit(cache=True)
 def _kernel(phi, du, src, c0, lat0, lon0, height_m, period_s, heading_ref_rad, gains,
             ctrl_first, ctrl_end, decimation, c_out, v_out, lat_out, lon_out, wc_out, wnb_out):
-    """The recursion. phi, du (P, N, 3) compensated body increments, batch b uses set src[b];
+    """The recursion. phi, du (P, 3, N) compensated body increments, batch b uses set src[b];
     c0 (B, 3, 3); gains (B, 3); control on for samples ctrl_first[b] <= k < ctrl_end[b].
     Fills the (B, M, ...) outputs, M = N // decimation."""
     n_batch = gains.shape[0]
-    n = phi.shape[1]
+    n = phi.shape[2]
     m = n // decimation
     t = period_s
     c = np.empty((3, 3))
@@ -151,9 +151,9 @@ def _kernel(phi, du, src, c0, lat0, lon0, height_m, period_s, heading_ref_rad, g
             zu = wn_u * t
             # Velocity: specific force to n with the half-step nav-frame rotation, Coriolis,
             # transport rate and the -K1 V damping; vertical channel held.
-            du0 = du[p, k, 0]
-            du1 = du[p, k, 1]
-            du2 = du[p, k, 2]
+            du0 = du[p, 0, k]
+            du1 = du[p, 1, k]
+            du2 = du[p, 2, k]
             fe = c[0, 0] * du0 + c[0, 1] * du1 + c[0, 2] * du2
             fn = c[1, 0] * du0 + c[1, 1] * du1 + c[1, 2] * du2
             fu = c[2, 0] * du0 + c[2, 1] * du1 + c[2, 2] * du2
@@ -169,9 +169,9 @@ def _kernel(phi, du, src, c0, lat0, lon0, height_m, period_s, heading_ref_rad, g
             # Attitude: C <- exp(-[zeta x]) C exp([phi x]).
             for side in range(2):
                 if side == 0:
-                    x = phi[p, k, 0]
-                    y = phi[p, k, 1]
-                    z = phi[p, k, 2]
+                    x = phi[p, 0, k]
+                    y = phi[p, 1, k]
+                    z = phi[p, 2, k]
                 else:
                     x = -ze
                     y = -zn
@@ -228,6 +228,18 @@ def _kernel(phi, du, src, c0, lat0, lon0, height_m, period_s, heading_ref_rad, g
                 acc_nb2 = 0.0
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of component-major (P, 3, N) arrays (8x faster than np.cross here)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    np.multiply(a[:, 1], b[:, 2], out=out[:, 0])
+    out[:, 0] -= a[:, 2] * b[:, 1]
+    np.multiply(a[:, 2], b[:, 0], out=out[:, 1])
+    out[:, 1] -= a[:, 0] * b[:, 2]
+    np.multiply(a[:, 0], b[:, 1], out=out[:, 2])
+    out[:, 2] -= a[:, 1] * b[:, 0]
+    return out
+
+
 def compensated_increments(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float,
                            gyro_bias_radps: np.ndarray | None = None,
                            accel_bias_mps2: np.ndarray | None = None,
@@ -236,25 +248,33 @@ def compensated_increments(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s:
     """Bias-removed, coning- and sculling-compensated body increments, vectorised over time.
 
     dtheta_rad, dv_mps: (N, 3) body increments [rad], [m/s]; biases (P, 3) [rad/s], [m/s^2]
-    or None. Returns phi (P, N, 3), the rotation vector of each sample's body rotation
-    (previous-sample coning a_{k-1} x a_k / 12), and du (P, N, 3), the velocity increment in the
-    body frame at the start of the sample (rotation a x u / 2 for ``dv_frame="sensor"``, plus
-    sculling (a_{k-1} x u_k + u_{k-1} x a_k) / 12). Sample 0 takes itself as its predecessor.
+    or None (P = 1). Returns, COMPONENT-MAJOR (P, 3, N) for the kernel: phi, the rotation
+    vector of each sample's body rotation (previous-sample coning a_{k-1} x a_k / 12), and du,
+    the velocity increment in the body frame at the start of the sample (rotation a x u / 2 for
+    ``dv_frame="sensor"``, plus sculling (a_{k-1} x u_k + u_{k-1} x a_k) / 12). Sample 0 takes
+    itself as its predecessor (no coning or sculling term).
     """
     t = period_s
     gb = np.zeros((1, 3)) if gyro_bias_radps is None else np.asarray(gyro_bias_radps, float)
     ab = np.zeros((1, 3)) if accel_bias_mps2 is None else np.asarray(accel_bias_mps2, float)
-    a = dtheta_rad[None, :, :] - gb[:, None, :] * t
-    u = dv_mps[None, :, :] - ab[:, None, :] * t
+    a = np.ascontiguousarray(np.asarray(dtheta_rad, float).T)[None] - (gb * t)[:, :, None]
+    u = np.ascontiguousarray(np.asarray(dv_mps, float).T)[None] - (ab * t)[:, :, None]
     if a.shape[0] != u.shape[0]:
-        a, u = np.broadcast_arrays(a, u)
-    a_prev = np.concatenate([a[:, :1], a[:, :-1]], axis=1)
-    u_prev = np.concatenate([u[:, :1], u[:, :-1]], axis=1)
-    phi = a + np.cross(a_prev, a) / 12.0
-    du = u + (np.cross(a_prev, u) + np.cross(u_prev, a)) / 12.0
+        a, u = (np.ascontiguousarray(x) for x in np.broadcast_arrays(a, u))
+    a_prev = np.concatenate([a[:, :, :1], a[:, :, :-1]], axis=2)
+    u_prev = np.concatenate([u[:, :, :1], u[:, :, :-1]], axis=2)
+    phi = _cross(a_prev, a)
+    phi *= 1.0 / 12.0
+    phi += a
+    du = _cross(a_prev, u)
+    du += _cross(u_prev, a)
+    du *= 1.0 / 12.0
+    du += u
     if dv_frame == "sensor":
-        du += 0.5 * np.cross(a, u)
-    return np.ascontiguousarray(phi), np.ascontiguousarray(du)
+        rot = _cross(a, u)
+        rot *= 0.5
+        du += rot
+    return phi, du
 
 
 def _batch_rows(value: np.ndarray | None, name: str, n_batch: int,
@@ -295,9 +315,9 @@ def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_ra
         gyro_bias_radps, accel_bias_mps2: (B, 3) body biases subtracted from the increments
             before navigating [rad/s], [m/s^2]; None: none.
         decimation: samples per output (10 gives 10 Hz outputs at 100 Hz).
-        dv_frame: "sensor" for increments of a real accelerometer (instantaneous body frame),
-            "start" for increments already in the body frame at the interval start (the
-            simulator's); see the module docstring.
+        dv_frame: "sensor" for increments of a real accelerometer (and of the simulator)
+            along its moving axes, "start" for increments already in the body frame at the
+            interval start; see the module docstring.
         reference: run the same kernel as plain Python (``_kernel.py_func``), the per-sample
             reference of the benchmark and the equivalence test (about 1e3 times slower).
 

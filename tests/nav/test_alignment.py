@@ -39,7 +39,7 @@ def sim(duration_s=60.0, heading_deg=0.0, pitch_deg=0.0, roll_deg=0.0, bias_dph=
 
 
 def sensor_dv(truth: dict, n: int, accel_ug=(0.0, 0.0, 0.0)) -> np.ndarray:
-    """Physical accelerometer increments at rest: (f^b + bias) T every sample (exact)."""
+    """Accelerometer increments at rest built from the truth: (f^b + bias) T every sample."""
     f_b = np.array(truth["specific_force_body_mps2"]) + np.array(accel_ug) * MPS2_PER_UG
     return np.tile(f_b * T_S, (n, 1))
 
@@ -84,8 +84,7 @@ def test_levelled_accelerometer_biases_leave_only_the_earth_rate_leakage():
         c_lev = level(rec.dv_mps[:6000], 0.0)
         nav = rec.slice(slice(6000, None))
         res = navigate(nav.dtheta_rad, nav.dv_mps, T_S, LAT, LON, H_M,
-                       np.stack([c_lev, c_true]), 0.0, np.stack([FREE.as_array()] * 2),
-                       dv_frame="start")
+                       np.stack([c_lev, c_true]), 0.0, np.stack([FREE.as_array()] * 2))
         velocities.append(res.velocity_enu_mps)
     v_a, v_b = velocities
     assert np.abs(v_a[0]).max() > 1e-2
@@ -112,8 +111,8 @@ def test_level_noise_matches_vrw():
 def test_gyrocompass_heading_error_is_the_east_bias_over_earth_rate():
     # Mean measured rate in ENU = w_ie + eps; the computed north is its horizontal projection,
     # turned towards east by atan2(eps_E, Omega cos L + eps_N): H_hat - H is minus that
-    # (-3.1 deg for 1 deg/h-class biases here). The simulator's frame-start dv tilts the
-    # computed up by 2e-7 rad (Omega cos L T/2), moving the east axis by < 1e-6 rad.
+    # (-3.1 deg for 1 deg/h-class biases here). The construction is exact for noise-free
+    # increments: 1e-12 rad covers rounding.
     bias_dph = np.array([1.0, -0.8, 1.2])
     rec, _, c_true = sim(60.0, heading_deg=30.0, pitch_deg=3.0, roll_deg=-2.0,
                          bias_dph=tuple(bias_dph))
@@ -121,12 +120,12 @@ def test_gyrocompass_heading_error_is_the_east_bias_over_earth_rate():
         c = gyrocompass(rec.dtheta_rad, rec.dv_mps, LAT)
     eps = c_true @ (bias_dph / DPH_PER_RADPS)
     expected = -math.atan2(eps[0], RATE_RADPS * math.cos(LAT) + eps[1])
-    assert heading_rad(c) - math.radians(30.0) == pytest.approx(expected, abs=1e-6)
-    # The result is a rotation, and its tilt is the levelled tilt (within the same 1e-6 rad).
+    assert heading_rad(c) - math.radians(30.0) == pytest.approx(expected, abs=1e-12)
+    # The result is a rotation, and its tilt is the true tilt (perfect accelerometers).
     np.testing.assert_allclose(c @ c.T, np.eye(3), atol=1e-14)
     _, p, r = euler_from_dcm(c)
-    assert p == pytest.approx(math.radians(3.0), abs=1e-6)
-    assert r == pytest.approx(math.radians(-2.0), abs=1e-6)
+    assert p == pytest.approx(math.radians(3.0), abs=1e-12)
+    assert r == pytest.approx(math.radians(-2.0), abs=1e-12)
 
 
 def test_gyrocompass_heading_noise_matches_its_sigma():

@@ -99,8 +99,7 @@ def test_navigator_loop_has_the_designed_dynamics(omega0, zeta):
     rec, truth = simulate_record(cfg)
     gains = gains_from_loop(omega0, zeta, 5.0, LAT, H_M)
     res = navigate(rec.dtheta_rad, rec.dv_mps, rec.period_s, LAT, LON, H_M,
-                   np.array(truth["C_b_n"]), 0.0, gains.as_array(), decimation=1,
-                   dv_frame="start")
+                   np.array(truth["C_b_n"]), 0.0, gains.as_array(), decimation=1)
     ve = res.velocity_enu_mps[0, :, 0]
     r_m, r_n = radii_m(LAT)
     steady = (1.0 / DPH_PER_RADPS) / (gains.k2_per_m + 1.0 / (math.sqrt(r_m * r_n) + H_M))

@@ -14,7 +14,7 @@ import pytest
 from pipeline.errors import PipelineError
 from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, earth_rate_enu, radii_m
 from pipeline.nav.gains import DEFAULT_GAINS, FREE
-from pipeline.nav.rotations import attitude_error, dcm_from_quat, dcm_from_rotvec
+from pipeline.nav.rotations import attitude_error, dcm_from_quat, dcm_from_rotvec, skew
 from pipeline.nav.strapdown import NavResult, navigate
 from pipeline.simulate import SimConfig, simulate_record
 
@@ -37,9 +37,9 @@ def sim(duration_s: float, bias_dph=(0.0, 0.0, 0.0), heading_deg=0.0, pitch_deg=
 
 
 def run(rec, c0, gains, heading_ref_rad=0.0, **kw) -> NavResult:
-    """navigate() on a simulator record (its dv is in the body frame at the interval start)."""
+    """navigate() on a simulator record (sensor increments, the default dv_frame)."""
     return navigate(rec.dtheta_rad, rec.dv_mps, rec.period_s, LAT, LON, H_M, c0,
-                    heading_ref_rad, gains, dv_frame="start", **kw)
+                    heading_ref_rad, gains, **kw)
 
 
 def r_mean_m() -> float:
@@ -49,8 +49,9 @@ def r_mean_m() -> float:
 
 @pytest.mark.parametrize("attitude", [(0.0, 0.0, 0.0), (30.0, 3.0, -2.0)])
 def test_perfect_imu_stays_at_rest_for_an_hour(attitude):
-    # METHOD.md §7: zero-error IMU, exact initial state. The increments are exact (simulator)
-    # and the update is consistent with them to O((w T)^2 g T), ~1e-12 m/s^2; rounding
+    # METHOD.md §7: zero-error IMU, exact initial state. The simulator's sensor increments
+    # f T are exact; the rotation term a x u / 2 and the half-step nav-frame rotation cancel
+    # to O((w T)^2 g), ~1e-12 m/s^2; rounding
     # accumulates to ~1e-9 m/s over 360,000 steps. 1e-6 m/s is the stated criterion.
     rec, _, c0 = sim(3600.0, heading_deg=attitude[0], pitch_deg=attitude[1],
                      roll_deg=attitude[2])
@@ -65,21 +66,23 @@ def test_perfect_imu_stays_at_rest_for_an_hour(attitude):
     assert np.abs(res.lon_rad - LON).max() < 6e-10 / math.cos(LAT)
 
 
-def test_sensor_increments_with_rotation_compensation_stay_at_rest():
-    # A real accelerometer at rest reports f^b T (the specific force is constant in the body
-    # frame); the navigator's rotation term a x u / 2 plus the half-step nav-frame rotation
-    # must reproduce C f T exactly to second order. Same 1e-6 m/s criterion, 20 min suffice
-    # to see a Schuler quarter-period (an inconsistent term of 0.5 T w x f gives 1.6e-3 m/s).
+def test_frame_start_increments_stay_at_rest():
+    # Increments already in the body frame at the interval start, exact for the constant rate
+    # w and specific force f: (I T + [w x] T^2/2 + [w x]^2 T^3/6) f (next term ~1e-25 m/s).
+    # With dv_frame="start" the navigator adds no rotation term: same 1e-6 m/s criterion over
+    # 20 min (a Schuler quarter-period). Read as sensor increments they count the term twice:
+    # an acceleration error 0.5 T w_ie x f, ~1.6e-3 m/s of Schuler oscillation.
     rec, truth, c0 = sim(1200.0, heading_deg=30.0, pitch_deg=3.0, roll_deg=-2.0)
+    w_x = skew(np.array(truth["earth_rate_body_radps"]))
+    t = rec.period_s
     f_b = np.array(truth["specific_force_body_mps2"])
-    dv_sensor = np.broadcast_to(f_b * rec.period_s, rec.dv_mps.shape)
-    res = navigate(rec.dtheta_rad, dv_sensor, rec.period_s, LAT, LON, H_M, c0,
-                   math.radians(30.0), np.zeros(3), dv_frame="sensor")
+    dv_start = (np.eye(3) * t + w_x * t**2 / 2 + w_x @ w_x * t**3 / 6) @ f_b
+    dv = np.broadcast_to(dv_start, rec.dv_mps.shape)
+    res = navigate(rec.dtheta_rad, dv, t, LAT, LON, H_M, c0, math.radians(30.0), np.zeros(3),
+                   dv_frame="start")
     assert np.abs(res.velocity_enu_mps).max() < 1e-6
-    # The simulator's frame-start increments read as sensor increments double-count the term:
-    # the documented 0.5 T (w_ie x f) error shows, far above the criterion.
-    wrong = navigate(rec.dtheta_rad, rec.dv_mps, rec.period_s, LAT, LON, H_M, c0,
-                     math.radians(30.0), np.zeros(3), dv_frame="sensor")
+    wrong = navigate(rec.dtheta_rad, dv, t, LAT, LON, H_M, c0, math.radians(30.0),
+                     np.zeros(3), dv_frame="sensor")
     assert np.abs(wrong.velocity_enu_mps).max() > 1e-4
 
 
