@@ -79,8 +79,13 @@ def main() -> None:
 
     sl = slice(0, REF_SLICE)
     t0 = time.perf_counter()
-    run(rec.dtheta_rad[sl], rec.dv_mps[sl], reference=True)
+    ref = run(rec.dtheta_rad[sl], rec.dv_mps[sl], reference=True)
     ref_slice_s = time.perf_counter() - t0
+    fast = run(rec.dtheta_rad[sl], rec.dv_mps[sl])
+    d_att = np.abs(fast.attitude_error_rad(ref.c_b_n)).max()
+    d_vel = np.abs(fast.velocity_enu_mps - ref.velocity_enu_mps).max()
+    print(f"compiled vs plain-Python kernel on the slice: max attitude difference "
+          f"{d_att:.1e} rad, max velocity difference {d_vel:.1e} m/s")
     ref_full_s = ref_slice_s * n / REF_SLICE
     print(f"per-sample reference (same kernel, plain Python): {ref_slice_s:.2f} s for "
           f"{REF_SLICE} samples, SCALED x{n / REF_SLICE:g} to {ref_full_s:.1f} s for {n}")
