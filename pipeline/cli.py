@@ -279,8 +279,9 @@ def view_command(
         help="Host the web viewer on localhost, print its address, stop on Ctrl-C.")] = False,
     raw_rate: Annotated[float, typer.Option(
         "--raw-rate", help="Points per second of /imu/data to show, as block means (Hz).")] = 10.0,
-    magnify: Annotated[float, typer.Option(
-        help="Factor on the attitude error in the 3D view of the unit.")] = 1000.0,
+    magnify: Annotated[float | None, typer.Option(
+        help="Factor on the attitude error in the 3D view of the unit (default: automatic, "
+             "the largest error shown as ~20 deg).", show_default=False)] = None,
     web_port: Annotated[int, typer.Option(help="--serve: HTTP port of the web viewer.")] = 9090,
     grpc_port: Annotated[int, typer.Option(help="--serve: gRPC port of the data server.")] = 9876,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing .rrd.")] = False,

@@ -417,3 +417,24 @@ def test_serve_prints_address_listens_on_loopback_and_stops_on_sigint(archive: P
     assert _listen_addresses(web) == set() and _listen_addresses(grpc) == set()
     # No --save: the recording lived in a temporary file only.
     assert not archive.with_name("unit.processed.rrd.part").exists()
+
+
+def test_automatic_magnification_shows_the_largest_error_as_about_20_deg(archive, tmp_path):
+    """The fixture's largest error is the free heading error at 120 s, eps_U t = 0.3 deg/h *
+    120 s = 1.745e-4 rad (tilts add ~1e-10 rad). The factor is the largest 1-2-5 number that
+    keeps it within 20 deg: the next step up must exceed 20 deg."""
+    from pipeline.view.load import load_view_data
+    from pipeline.view.unit3d import auto_magnify
+
+    data = load_view_data(archive)
+    largest = max(float(np.max(np.linalg.norm(s.values, axis=1)))
+                  for s in data.attitude_error_rad.values())
+    assert largest == pytest.approx(TRUTH_DPH[2] * DPH * 120.0, rel=1e-4)
+    factor = auto_magnify(data)
+    mantissa, decade = factor / 10 ** math.floor(math.log10(factor)), math.floor(math.log10(factor))
+    assert mantissa in (1.0, 2.0, 5.0)
+    next_up = {1.0: 2.0, 2.0: 5.0, 5.0: 10.0}[mantissa] * 10**decade
+    assert factor * largest <= math.radians(20.0) < next_up * largest
+    out = view(archive, save=tmp_path / "auto.rrd", announce=lambda _l: None)
+    label = _rrd_entities(out)["/unit/free/body/case"]["static:Boxes3D:labels"][0]
+    assert label == f"free, error x{factor:g}"

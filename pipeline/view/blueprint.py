@@ -1,14 +1,16 @@
 """The default layout: the two modes side by side, where the estimates settle, then the rest.
 
 Top row: free mode (velocity and attitude errors) beside controlled mode (the same, plus its
-control rates). Middle row: the running estimate of every method per body axis, the y range
-zoomed on where they settle. Bottom row: the unit in 3D, the final estimates table, and tabs
-with the ingest log and the raw gyro and accelerometer rates.
+control rates), zoomed on the control period (a second tab: the whole record). Middle row: the
+running estimate of every method per body axis over the record, the y range zoomed on where
+they settle. Bottom row: the unit in 3D, the final estimates table, and tabs with the ingest
+log and the raw gyro and accelerometer rates.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import rerun as rr
 import rerun.blueprint as rrb
 
 from pipeline.view.data import AXES, ViewData
@@ -36,32 +38,60 @@ def settled_range_dph(data: ViewData, axis: int) -> tuple[float, float] | None:
     return centre - half, centre + half
 
 
-def _series(origin: str, name: str, contents: str | None = None,
+def zoom_end_s(data: ViewData) -> float:
+    """End [s] of the "control period" views: 2.5 x the end of control, at least 300 s (the
+    controlled loop settles in ~50 s; after control the mode runs free), at most the record."""
+    end_s = data.end_ns * 1e-9
+    control_end = data.control_end_s()
+    if control_end is None:
+        return end_s
+    return min(end_s, max(300.0, 2.5 * control_end))
+
+
+def _time_axis(start_s: float, end_s: float) -> rrb.TimeAxis:
+    return rrb.TimeAxis(view_range=rr.TimeRange(
+        start=rr.TimeRangeBoundary.absolute(seconds=start_s),
+        end=rr.TimeRangeBoundary.absolute(seconds=end_s)), zoom_lock=False)
+
+
+def _series(origin: str, name: str, x_range_s: tuple[float, float],
             y_range: tuple[float, float] | None = None) -> rrb.TimeSeriesView:
     axis_y = rrb.ScalarAxis(range=y_range, zoom_lock=False) if y_range is not None else None
-    return rrb.TimeSeriesView(origin=origin, contents=contents or "$origin/**", name=name,
+    return rrb.TimeSeriesView(origin=origin, name=name, axis_x=_time_axis(*x_range_s),
                               axis_y=axis_y, plot_legend=rrb.PlotLegend(visible=True))
+
+
+def _modes_side_by_side(data: ViewData, x_range_s: tuple[float, float],
+                        title: str) -> rrb.Horizontal:
+    """Free mode (left) beside controlled mode (right): velocity and attitude errors."""
+    columns = []
+    for mode in ("free", "controlled"):
+        views = [
+            _series(f"/nav/{mode}/velocity_error_mps",
+                    f"{mode}: velocity error V_E, V_N [m/s]", x_range_s),
+            _series(f"/nav/{mode}/attitude_error_arcsec",
+                    f"{mode}: attitude error Phi_E, Phi_N, heading [arcsec]", x_range_s),
+        ]
+        if mode == "controlled" and data.control_rate_radps is not None:
+            views.append(_series("/nav/controlled/control_rate_dph",
+                                 "controlled: control rates omega_c E, N, U [deg/h]", x_range_s))
+        columns.append(rrb.Vertical(*views, name=f"{mode} mode"))
+    return rrb.Horizontal(*columns, name=title)
 
 
 def default_blueprint(data: ViewData, magnify: float) -> rrb.Blueprint:
     """The layout an engineer sees first (see the module docstring)."""
-    free = rrb.Vertical(
-        _series("/nav/free/velocity_error_mps", "free: velocity error V_E, V_N [m/s]"),
-        _series("/nav/free/attitude_error_arcsec", "free: attitude error [arcsec]"),
-        name="free mode",
+    end_s = data.end_ns * 1e-9
+    zoom_s = zoom_end_s(data)
+    modes = rrb.Tabs(
+        _modes_side_by_side(data, (0.0, zoom_s), f"modes, first {zoom_s:.0f} s (control)"),
+        _modes_side_by_side(data, (0.0, end_s), "modes, whole record"),
+        active_tab=0,
     )
-    controlled_views = [
-        _series("/nav/controlled/velocity_error_mps", "controlled: velocity error V_E, V_N [m/s]"),
-        _series("/nav/controlled/attitude_error_arcsec", "controlled: attitude error [arcsec]"),
-    ]
-    if data.control_rate_radps is not None:
-        controlled_views.append(
-            _series("/nav/controlled/control_rate_dph",
-                    "controlled: control rates omega_c [deg/h]"))
-    controlled = rrb.Vertical(*controlled_views, name="controlled mode")
     estimates = rrb.Horizontal(
         *[_series(f"/estimate/{axis}", f"gyro bias {axis} [deg/h]: estimates +-1 sigma, truth",
-                  y_range=settled_range_dph(data, i)) for i, axis in enumerate(AXES)],
+                  (0.0, end_s), y_range=settled_range_dph(data, i))
+          for i, axis in enumerate(AXES)],
         name="running estimates",
     )
     bottom = rrb.Horizontal(
@@ -69,16 +99,15 @@ def default_blueprint(data: ViewData, magnify: float) -> rrb.Blueprint:
         rrb.TextDocumentView(origin="/estimates/final", name="final estimates"),
         rrb.Tabs(
             rrb.TextLogView(origin="/ingest/log", name="ingest log"),
-            _series("/imu/gyro_rate_dph", "gyro rates [deg/h]"),
-            _series("/imu/specific_force_mps2", "specific force [m/s^2]"),
-            _series("/imu/temperature_c", "temperature [deg C]"),
+            _series("/imu/gyro_rate_dph", "gyro rates [deg/h]", (0.0, end_s)),
+            _series("/imu/specific_force_mps2", "specific force [m/s^2]", (0.0, end_s)),
+            _series("/imu/temperature_c", "temperature [deg C]", (0.0, end_s)),
             name="raw data",
         ),
         column_shares=[1.0, 1.2, 1.3],
     )
     return rrb.Blueprint(
-        rrb.Vertical(rrb.Horizontal(free, controlled), estimates, bottom,
-                     row_shares=[3.0, 2.0, 2.0]),
+        rrb.Vertical(modes, estimates, bottom, row_shares=[3.0, 2.0, 2.0]),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(state="collapsed", timeline=TIMELINE, play_state="following"),

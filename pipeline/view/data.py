@@ -83,6 +83,7 @@ class ViewData:
         truth_dph: (3,) true effective gyro bias X, Y, Z [deg/h] of a simulated record.
         log: the ingest log.
         session: the archive's ``session`` metadata record.
+        processing: the archive's ``processing`` metadata record (align_s, control_s, ...).
     """
 
     recording_id: str
@@ -100,8 +101,18 @@ class ViewData:
     truth_dph: np.ndarray | None = None
     log: LogLines | None = None
     session: dict[str, str] = field(default_factory=dict)
+    processing: dict[str, str] = field(default_factory=dict)
 
     @property
     def end_ns(self) -> int:
         """Record time of the end of the last sample [ns] (0 for an empty record)."""
         return int(self.imu_time_ns[-1]) if len(self.imu_time_ns) else 0
+
+    def control_end_s(self) -> float | None:
+        """Record time where control ends (align_s + control_s of ``processing``), if known."""
+        try:
+            align = float(self.processing["align_s"])
+            control = float(self.processing["control_s"])
+        except (KeyError, ValueError):
+            return None
+        return align + control

@@ -94,6 +94,7 @@ def load_view_data(path: Path) -> ViewData:
             gyro_radps=np.asarray(imu["angular_velocity"], dtype=np.float64),
             accel_mps2=np.asarray(imu["linear_acceleration"], dtype=np.float64),
             session=session,
+            processing=dict(meta.get("processing", {})),
         )
         temp = src.read_topic("/imu/temperature")
         if temp is not None:

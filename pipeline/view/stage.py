@@ -12,10 +12,11 @@ from pipeline.fileio import atomic_output, check_output_path
 from pipeline.view.load import load_view_data
 from pipeline.view.recording import stream_to_spawned_viewer, write_rrd
 from pipeline.view.sinks import serve_web, spawn_viewer
+from pipeline.view.unit3d import auto_magnify
 
 DEFAULT_RAW_RATE_HZ = 10.0
-#: Attitude errors are shown this many times larger in the 3D view (10 arcsec -> 2.8 deg).
-DEFAULT_MAGNIFY = 1000.0
+#: None: the 3D view magnifies attitude errors automatically (largest error -> ~20 deg).
+DEFAULT_MAGNIFY = None
 DEFAULT_WEB_PORT = 9090
 DEFAULT_GRPC_PORT = 9876
 
@@ -26,15 +27,15 @@ def default_rrd_path(archive: Path) -> Path:
     return archive.with_name(f"{archive.stem}.rrd")
 
 
-def _check_options(raw_rate_hz: float, magnify: float) -> None:
+def _check_options(raw_rate_hz: float, magnify: float | None) -> None:
     if not (math.isfinite(raw_rate_hz) and raw_rate_hz > 0.0):
         raise PipelineError(f"--raw-rate: expected a positive rate in Hz, got {raw_rate_hz!r}")
-    if not (math.isfinite(magnify) and magnify > 0.0):
+    if magnify is not None and not (math.isfinite(magnify) and magnify > 0.0):
         raise PipelineError(f"--magnify: expected a positive factor, got {magnify!r}")
 
 
 def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bool = False,
-         raw_rate_hz: float = DEFAULT_RAW_RATE_HZ, magnify: float = DEFAULT_MAGNIFY, *,
+         raw_rate_hz: float = DEFAULT_RAW_RATE_HZ, magnify: float | None = DEFAULT_MAGNIFY, *,
          overwrite: bool = False, web_port: int = DEFAULT_WEB_PORT,
          grpc_port: int = DEFAULT_GRPC_PORT,
          announce: Callable[[str], None] = print) -> Path | None:
@@ -45,7 +46,8 @@ def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bo
     ``save`` is given, else streaming to it); ``serve`` hosts the web viewer on localhost,
     prints its address through ``announce`` and blocks until Ctrl-C (the file is kept only if
     ``save`` is given). ``raw_rate_hz`` is how many points per second of ``/imu/data`` to show
-    (block means); ``magnify`` the factor on the attitude error in the 3D view.
+    (block means); ``magnify`` the factor on the attitude error in the 3D view (None: the
+    largest error of the record shown as about 20 deg, a 1-2-5 factor, stated in the view).
     """
     archive = Path(archive)
     _check_options(raw_rate_hz, magnify)
@@ -60,6 +62,8 @@ def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bo
             raise PipelineError(f"{out}: --save expects a file name ending in .rrd")
         check_output_path(out, inputs=(archive,), overwrite=overwrite)
     data = load_view_data(archive)
+    if magnify is None:
+        magnify = auto_magnify(data)
     if out is not None:
         with atomic_output(out) as tmp:
             write_rrd(data, tmp, raw_rate_hz=raw_rate_hz, magnify=magnify)

@@ -22,7 +22,24 @@ from pipeline.view.timeseries import AXIS_COLORS, MODE_COLORS, time_column
 
 #: Half sizes of the drawn case, body X right, Y forward, Z up [m].
 CASE_HALF_SIZES_M = (0.15, 0.25, 0.08)
-MODE_OFFSET_M = {"free": (-0.6, 0.0, 0.0), "controlled": (0.6, 0.0, 0.0)}
+MODE_OFFSET_M = {"free": (-0.7, 0.0, 0.0), "controlled": (0.7, 0.0, 0.0)}
+#: The automatic factor turns the largest attitude error of the record into about this [rad].
+AUTO_SHOWN_RAD = np.radians(20.0)
+
+
+def auto_magnify(data: ViewData) -> float:
+    """A 1-2-5 factor that shows the record's largest attitude error as about 20 deg.
+
+    One factor for both modes, so their units stay comparable; 1000 when no error is known.
+    Clipped to 1..1e5.
+    """
+    largest = max((float(np.max(np.linalg.norm(s.values[:, :3], axis=1)))
+                   for s in data.attitude_error_rad.values() if len(s)), default=0.0)
+    if not np.isfinite(largest) or largest <= 0.0:
+        return 1000.0
+    raw = float(np.clip(AUTO_SHOWN_RAD / largest, 1.0, 1e5))
+    decade = 10.0 ** np.floor(np.log10(raw))
+    return float(max(m * decade for m in (1.0, 2.0, 5.0) if m * decade <= raw * (1 + 1e-12)))
 
 
 def magnified_attitude(quat_wxyz: np.ndarray, attitude_error_rad: np.ndarray,
@@ -43,10 +60,10 @@ def log_unit_scene(rec: rr.RecordingStream, data: ViewData, magnify: float) -> N
         err = data.attitude_error_rad.get(mode)
         if err is not None and len(err) == len(quat) and np.array_equal(err.time_ns, quat.time_ns):
             q = magnified_attitude(quat.values, err.values, magnify)
-            label = f"{mode} (attitude error x{magnify:g})"
+            label = f"{mode}, error x{magnify:g}"
         else:
             q = np.asarray(quat.values, dtype=np.float64)
-            label = f"{mode} (computed attitude)"
+            label = f"{mode}, computed"
         rec.log(f"/unit/{mode}", rr.Transform3D(translation=MODE_OFFSET_M.get(mode, (0, 0, 0))),
                 static=True)
         body = f"/unit/{mode}/body"
@@ -56,7 +73,7 @@ def log_unit_scene(rec: rr.RecordingStream, data: ViewData, magnify: float) -> N
         rec.log(f"{body}/case", case, static=True)
         rec.log(f"{body}/axes", rr.Arrows3D(
             vectors=np.diag([0.3, 0.4, 0.2]), colors=list(AXIS_COLORS),
-            labels=["X right", "Y forward", "Z up"]), static=True)
+            labels=["X", "Y", "Z"]), static=True)
         if len(quat) == 0:
             continue
         xyzw = np.ascontiguousarray(q[:, [1, 2, 3, 0]])
