@@ -298,6 +298,20 @@ def assess_motion(record: ImuRecord) -> tuple[MotionReport, str | None]:
     return report, None
 
 
+def quietest_start(motion: MotionReport, align_s: float, control_s: float | None) -> int:
+    """Block index where alignment + control should start: 0 when those first seconds are
+    quiet, else the earliest start of the quietest window of that length (control over the
+    whole record: 0)."""
+    if control_s is None:
+        return 0
+    need = int(math.ceil((align_s + control_s) / motion.block_s))
+    quiet = motion.quiet.astype(float)
+    if need >= len(quiet) or quiet[:need].all():
+        return 0
+    share = np.convolve(quiet, np.ones(need), mode="valid")
+    return int(np.argmax(share))
+
+
 # --- session ---------------------------------------------------------------------------------
 
 
@@ -393,6 +407,22 @@ def process(
             f"({100 * (1 - motion.quiet_fraction):.1f} % of the record); the estimators use the "
             "quiet ones"
         )
+
+    start_block = quietest_start(motion, opts.align_s, opts.control_s)
+    if start_block > 0:
+        per_block = int(round(motion.block_s / record.period_s))
+        need = int(math.ceil(needed_s / motion.block_s))
+        share = float(motion.quiet[start_block : start_block + need].mean())
+        notes.append(
+            f"calibration starts at {start_block * motion.block_s:.0f} s of the span: the "
+            f"quietest {needed_s:g} s for alignment + control ({100 * share:.0f} % quiet "
+            "seconds); the samples before it are not used"
+        )
+        record = record.slice(slice(start_block * per_block, None))
+        span = SpanChoice(
+            span.first + start_block * per_block, span.end, span.filled_samples, span.notes
+        )
+        motion = detect_motion(record.dtheta_rad, record.dv_mps, record.period_s)
 
     say("navigating (free and controlled) and estimating")
     verify_record = None

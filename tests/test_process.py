@@ -1,0 +1,248 @@
+"""The process stage end to end: a simulated dump is ingested, processed, and the processed
+archive is read back with the mcap library alone, mcap-ros2-support and Rerun's checker."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from pipeline.archive import schemas as sch
+from pipeline.archive.writer import ArchiveWriter
+from pipeline.errors import PipelineError
+from pipeline.ingest.stage import ingest
+from pipeline.model import Session
+from pipeline.passport import blank_passport, dumps_passport
+from pipeline.process import ProcessOptions, choose_span, process
+from pipeline.simulate import FaultSpec, SimConfig, simulate_record, simulate_to_file, write_bin
+
+RERUN = Path(sys.executable).with_name("rerun")
+SESSION = Session(latitude_deg=55.75, longitude_deg=37.62, height_m=156.0, heading_ref_deg=0.0,
+                  serial="SN-17")
+#: 600 s: alignment 60 s, control 60 s, and a free run long enough for the traditional fit.
+CFG = SimConfig(duration_s=600.0, gyro_bias_dph=(1.0, -0.8, 1.2), seed=11)
+FAULTS = FaultSpec(corrupt=1, drop=1, duplicate=1, seed=5)
+KEYS = {"x_dph", "y_dph", "z_dph", "sigma_x_dph", "sigma_y_dph", "sigma_z_dph",
+        "window_start_s", "window_end_s"}
+
+
+def _ingest(tmp: Path, cfg: SimConfig, faults: FaultSpec | None = None,
+            session: Session = SESSION, name: str = "unit.bin") -> Path:
+    dump = tmp / name
+    simulate_to_file(cfg, dump, faults=faults)
+    out = tmp / (dump.stem + ".mcap")
+    ingest(dump, out, session=session)
+    return out
+
+
+@pytest.fixture(scope="module")
+def processed(tmp_path_factory) -> tuple[Path, Path, dict, dict, object]:
+    tmp = tmp_path_factory.mktemp("process")
+    archive = _ingest(tmp, CFG, FAULTS)
+    before = blank_passport("SN-17", "SIM-FOG")
+    before["gyro"]["bias_dph"] = [10.0, -20.0, 30.0]
+    before["gyro"]["scale_factor_ppm"] = [1.5, 2.5, -3.5]
+    before["vendor"] = {"lot": "A-113"}
+    passport_in = tmp / "in.toml"
+    passport_in.write_text(dumps_passport(before))
+    out = tmp / "unit.processed.mcap"
+    passport_out = tmp / "out.toml"
+    result = process(archive, out, ProcessOptions(passport_in=passport_in,
+                                                  passport_out=passport_out))
+    return archive, out, before, tomllib.loads(passport_out.read_text()), result
+
+
+def _metadata(path: Path) -> dict[str, dict[str, str]]:
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        return {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+
+
+def test_estimates_hold_the_truth_within_4_sigma(processed) -> None:
+    _, out, _, _, _ = processed
+    meta = _metadata(out)
+    truth = np.array([float(meta["truth"][f"effective_gyro_bias_dph.{a}"]) for a in "xyz"])
+    for method in ("controlled", "traditional", "direct"):
+        rec = meta[f"gyro_bias.{method}"]
+        assert set(rec) == KEYS
+        est = np.array([float(rec[f"{a}_dph"]) for a in "xyz"])
+        sigma = np.array([float(rec[f"sigma_{a}_dph"]) for a in "xyz"])
+        # 4 sigma: a false alarm rate of 6e-5 per axis, for an honest sigma.
+        assert np.all(np.abs(est - truth) < 4 * sigma), (method, est, sigma)
+        # sigma is physical: between 0.005 and 0.5 deg/h for ARW 0.01 deg/sqrt(h) and 60-540 s.
+        assert np.all((sigma > 0.005) & (sigma < 0.5)), (method, sigma)
+        assert 0 <= float(rec["window_start_s"]) < float(rec["window_end_s"]) <= 600.0
+    processing = meta["processing"]
+    assert float(processing["k1_per_s"]) == pytest.approx(0.40)
+    assert float(processing["k2_per_m"]) == pytest.approx(4.1e-3)
+    assert float(processing["k3_per_s"]) == pytest.approx(0.20)
+    # The gyro-derived Earth rate of a level unit is Omega (15.041 deg/h) plus the biases'
+    # projections: within 2 deg/h here; the latitude within a degree.
+    assert abs(float(processing["check.earth_rate_dph"]) - 15.041) < 2.0
+    assert abs(float(processing["check.latitude_from_gyro_deg"]) - 55.75) < 5.0
+
+
+def test_processed_archive_is_self_contained_and_decodes_with_mcap_ros2(processed) -> None:
+    archive, out, _, _, result = processed
+    with open(out, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        topics = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+        counts = {summary.channels[cid].topic: n
+                  for cid, n in summary.statistics.channel_message_counts.items()}
+        attachments = {a.name for a in reader.iter_attachments()}
+        velocity = [(m.log_time, ros.vector) for _, ch, m, ros in
+                    reader.iter_decoded_messages(topics=["/nav/controlled/velocity"])]
+        estimates = [ros for _, _, _, ros in
+                     reader.iter_decoded_messages(topics=["/estimate/direct/gyro_bias"])]
+    expected = {"/imu/data": sch.IMU, "/imu/temperature": sch.TEMPERATURE,
+                "/imu/status": sch.IMU_STATUS, "/ingest/log": sch.LOG}
+    for mode in ("free", "controlled"):
+        expected[f"/nav/{mode}/attitude"] = sch.QUATERNION_STAMPED
+        expected[f"/nav/{mode}/velocity"] = sch.VECTOR3_STAMPED
+        expected[f"/nav/{mode}/attitude_error"] = sch.VECTOR3_STAMPED
+    expected["/nav/controlled/control_rate"] = sch.VECTOR3_STAMPED
+    for method in ("controlled", "traditional", "direct"):
+        expected[f"/estimate/{method}/gyro_bias"] = sch.GYRO_BIAS_ESTIMATE
+    assert topics == expected
+    with open(archive, "rb") as fh:
+        raw_counts = make_reader(fh).get_summary().statistics.channel_message_counts
+    assert counts["/imu/data"] == max(raw_counts.values())
+    assert {"passport_before.toml", "passport_after.toml", "unit.bin"} <= attachments
+    # 10 Hz navigator outputs over the 540 s after alignment.
+    assert counts["/nav/free/velocity"] == 5400
+    # mcap-ros2-support's decoding equals the navigator's own output, to float64 exactness.
+    cal = result.calibration
+    v = np.array([[vec.x, vec.y, vec.z] for _, vec in velocity])
+    np.testing.assert_array_equal(v[:, :2], cal.nav.velocity_enu_mps[1])
+    np.testing.assert_array_equal(v[:, 2], 0.0)
+    assert estimates[-1].method == "direct"
+    np.testing.assert_allclose(list(estimates[-1].bias_dph),
+                               cal.estimates["direct"].running_bias_dph[-1], rtol=0, atol=0)
+
+
+def test_rerun_mcap_check_passes(processed) -> None:
+    _, out, _, _, _ = processed
+    proc = subprocess.run([str(RERUN), "mcap", "check", str(out)], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_passport_out_is_passport_in_plus_estimate(processed) -> None:
+    _, out, before, after, result = processed
+    method = result.passport_method
+    est = result.calibration.estimates[method].bias_dph
+    np.testing.assert_allclose(after["gyro"]["bias_dph"],
+                               np.array(before["gyro"]["bias_dph"]) + est, rtol=0, atol=1e-12)
+    assert after["gyro"]["scale_factor_ppm"] == before["gyro"]["scale_factor_ppm"]
+    assert after["accelerometer"] == before["accelerometer"]
+    assert after["vendor"] == before["vendor"] and after["unit"] == before["unit"]
+    with open(out, "rb") as fh:
+        atts = {a.name: a.data for a in make_reader(fh).iter_attachments()}
+    assert tomllib.loads(atts["passport_after.toml"].decode()) == after
+    assert tomllib.loads(atts["passport_before.toml"].decode()) == before
+
+
+def test_auto_passport_method_is_the_smallest_sigma(processed) -> None:
+    _, _, _, _, result = processed
+    ests = result.calibration.estimates
+    best = min((m for m in ests if ests[m] is not None),
+               key=lambda m: float(np.mean(ests[m].sigma_dph)))
+    assert result.passport_method == best == "traditional"
+
+
+def test_gap_fill_replaces_lost_samples_by_the_local_mean() -> None:
+    rec, _ = simulate_record(SimConfig(duration_s=10.0, seed=3))
+    keep = np.ones(len(rec), bool)
+    keep[[300, 301, 302, 700]] = False
+    filled, span = choose_span(rec.slice(keep), "fill", 1.0)
+    assert span.filled_samples == 4 and len(filled) == len(rec)
+    np.testing.assert_array_equal(filled.sequence, rec.sequence)
+    np.testing.assert_allclose(filled.time_s, rec.time_s, rtol=0, atol=1e-9)
+    # A filled increment is a one-second mean: within a few per-sample noise sigmas of the
+    # true one (ARW 0.01 deg/sqrt(h) at 100 Hz: 2.9e-7 rad per sample).
+    assert np.abs(filled.dtheta_rad[300] - rec.dtheta_rad[300]).max() < 5 * 2.9e-7
+    clean, span = choose_span(rec.slice(keep), "span", 1.0)
+    assert (span.first, span.end) == (303 - 3, 700 - 3) and span.filled_samples == 0
+    with pytest.raises(PipelineError, match="gap"):
+        choose_span(rec.slice(keep), "refuse", 1.0)
+
+
+# --- bad inputs: one clear error, nothing written ----------------------------------------------
+
+
+def _run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def _assert_clean_failure(proc: subprocess.CompletedProcess, pattern: str, tmp: Path,
+                          before: set[str]) -> None:
+    assert proc.returncode != 0
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("pipeline: error:"), proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert pattern in lines[0], lines[0]
+    assert {p.name for p in tmp.iterdir()} == before, "a failed run left a file behind"
+
+
+@pytest.fixture(scope="module")
+def short_archives(tmp_path_factory) -> dict[str, Path]:
+    tmp = tmp_path_factory.mktemp("bad")
+    out = {}
+    cfg = SimConfig(duration_s=150.0, seed=2)
+    out["no_latitude"] = _ingest(tmp, cfg, session=Session(heading_ref_deg=0.0), name="nl.bin")
+    out["no_heading"] = _ingest(tmp, cfg, session=Session(latitude_deg=55.75), name="nh.bin")
+    out["short"] = _ingest(tmp, SimConfig(duration_s=100.0, seed=2), name="short.bin")
+    out["gaps"] = _ingest(tmp, cfg, faults=FaultSpec(drop=1, drop_max_frames=1, seed=1),
+                          name="gaps.bin")
+    # A unit turned by 10 deg about its vertical axis half way (1 deg/s for 10 s).
+    rec, _ = simulate_record(cfg)
+    k = np.arange(len(rec))
+    turning = (k >= 7000) & (k < 8000)
+    rec.dtheta_rad[turning, 2] += math.radians(1.0) * rec.period_s
+    write_bin(rec, tmp / "moved.bin")
+    out["moved"] = tmp / "moved.mcap"
+    ingest(tmp / "moved.bin", out["moved"], session=SESSION)
+    # An archive of ours without /imu/data.
+    out["no_imu"] = tmp / "no_imu.mcap"
+    with ArchiveWriter(out["no_imu"]) as w:
+        w.add_metadata("session", SESSION.to_metadata())
+    return out
+
+
+@pytest.mark.parametrize("case, extra, pattern", [
+    ("no_latitude", [], "--latitude-deg"),
+    ("no_heading", [], "--heading-deg"),
+    ("short", [], "need 120 s"),
+    ("gaps", ["--gaps", "refuse"], "gap"),
+    ("moved", [], "the unit moved"),
+    ("no_imu", [], "/imu/data"),
+])
+def test_bad_input_is_one_clear_error_and_leaves_no_file(short_archives, tmp_path, case, extra,
+                                                        pattern) -> None:
+    before = {p.name for p in tmp_path.iterdir()}
+    proc = _run_cli("process", str(short_archives[case]), "-o", str(tmp_path / "out.mcap"),
+                    "--passport-out", str(tmp_path / "out.toml"), *extra)
+    _assert_clean_failure(proc, pattern, tmp_path, before)
+
+
+def test_moved_unit_goes_on_with_allow_motion(short_archives, tmp_path) -> None:
+    out = tmp_path / "out.mcap"
+    result = process(short_archives["moved"], out, ProcessOptions(allow_motion=True))
+    assert out.is_file() and any("moved" in n for n in result.notes)
+
+
+def test_output_equal_to_input_is_refused(short_archives) -> None:
+    archive = short_archives["short"]
+    size = archive.stat().st_size
+    with pytest.raises(PipelineError, match="input"):
+        process(archive, archive, ProcessOptions(overwrite=True))
+    assert archive.stat().st_size == size
