@@ -32,6 +32,7 @@ from pipeline.errors import PipelineError
 from pipeline.fileio import atomic_output, check_output_path
 from pipeline.model import ImuRecord, Session
 from pipeline.nav.calibration import Calibration, calibrate
+from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, gravity_mps2
 from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.gains import DEFAULT_GAINS, LoopGains
 from pipeline.nav.motion import MotionReport, detect_motion
@@ -115,6 +116,7 @@ class ProcessResult:
             f"({(self.span.end - self.span.first) / (self.session.rate_hz or 100.0):.1f} s)",
         ]
         lines += [f"  note: {n}" for n in self.notes]
+        lines.append(checks_line(self.calibration, self.session))
         lines.append("")
         lines.append(estimates_table(self.calibration))
         ver = verification_lines(self.calibration)
@@ -663,6 +665,19 @@ def checks(cal: Calibration) -> dict[str, float]:
         out[f"arw_{axis}_dpsh"] = float(cal.noise.arw_dpsh[i])
         out[f"vrw_{axis}_mpsh"] = float(cal.noise.vrw_mpsh[i])
     return out
+
+
+def checks_line(cal: Calibration, session: Session) -> str:
+    """The record's self-consistency in one line: Earth rate, latitude and gravity as the
+    sensors see them, beside what the site says."""
+    lat = float(session.latitude_deg)
+    g = float(gravity_mps2(math.radians(lat), float(session.height_m or 0.0)))
+    return (
+        f"  checks: gyro-derived Earth rate {cal.earth_rate_dph:.3f} deg/h "
+        f"(Earth {RATE_RADPS * DPH_PER_RADPS:.3f}), latitude {cal.latitude_from_gyro_deg:.2f} deg "
+        f"(session {lat:.2f}), |f| {cal.gravity_from_accel_mps2:.5f} m/s^2 "
+        f"(normal gravity {g:.5f})"
+    )
 
 
 def verification_summary(cal: Calibration) -> dict[str, float]:

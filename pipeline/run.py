@@ -21,7 +21,13 @@ from pipeline.errors import PipelineError
 from pipeline.fileio import check_output_path
 from pipeline.ingest.stage import IngestResult, ingest
 from pipeline.model import Session
-from pipeline.process import ProcessOptions, ProcessResult, estimates_table, process
+from pipeline.process import (
+    ProcessOptions,
+    ProcessResult,
+    checks_line,
+    estimates_table,
+    process,
+)
 from pipeline.process import verification_lines as _verification_lines
 from pipeline.view.stage import DEFAULT_RAW_RATE_HZ, view
 
@@ -73,6 +79,7 @@ class RunResult:
                 f"{c.get('resyncs', 0)} resyncs"
             )
         lines += [f"  note: {n}" for n in self.processed.notes]
+        lines.append(checks_line(cal, self.processed.session))
         lines += ["", estimates_table(cal)]
         ver = _verification_lines(cal)
         if ver:
