@@ -334,9 +334,12 @@ def test_unit_3d_turned_by_magnified_attitude(viewed, channels, mode: str) -> No
 def test_ingest_log_and_final_estimates_document(viewed, channels) -> None:
     _, ent = viewed
     log = ent["/ingest/log"]
-    np.testing.assert_array_equal(log["time_ns"], _record_time_ns(channels, "/ingest/log"))
-    assert log["TextLog:text"] == [[m] for m in channels["/ingest/log"]["msg"]]
-    assert log["TextLog:level"] == [["WARN"], ["ERROR"]]
+    # A summary line at time 0, then every /ingest/log message at its record time.
+    np.testing.assert_array_equal(log["time_ns"],
+                                  np.r_[0, _record_time_ns(channels, "/ingest/log")])
+    assert log["TextLog:text"] == [["unit.bin: 2 ingest finding(s)"]] + [
+        [m] for m in channels["/ingest/log"]["msg"]]
+    assert log["TextLog:level"] == [["WARN"], ["WARN"], ["ERROR"]]
     doc = ent["/estimates/final"]["static:TextDocument:text"][0]
     assert "| controlled | +0.1120 ± 0.0440 | -0.1950 ± 0.0300 | +0.2910 ± 0.0270 |" in doc
     assert "| truth (simulated) | +0.1000 | -0.2000 | +0.3000 |" in doc

@@ -2,8 +2,8 @@
 
 Top row: free mode (velocity and attitude errors) beside controlled mode (the same, plus its
 control rates), zoomed on the control period (a second tab: the whole record). Middle row: the
-running estimate of every method per body axis over the record, the y range zoomed on where
-they settle. Bottom row: the unit in 3D, the final estimates table, and tabs with the ingest
+running estimate of every method per body axis, the y range zoomed on where they settle (the
+same two tabs). Bottom row: the unit in 3D, the final estimates table, and tabs with the ingest
 log and the raw gyro and accelerometer rates.
 """
 
@@ -55,10 +55,22 @@ def _time_axis(start_s: float, end_s: float) -> rrb.TimeAxis:
 
 
 def _series(origin: str, name: str, x_range_s: tuple[float, float],
-            y_range: tuple[float, float] | None = None) -> rrb.TimeSeriesView:
+            y_range: tuple[float, float] | None = None,
+            legend_corner: str = "LeftBottom") -> rrb.TimeSeriesView:
     axis_y = rrb.ScalarAxis(range=y_range, zoom_lock=False) if y_range is not None else None
     return rrb.TimeSeriesView(origin=origin, name=name, axis_x=_time_axis(*x_range_s),
-                              axis_y=axis_y, plot_legend=rrb.PlotLegend(visible=True))
+                              axis_y=axis_y,
+                              plot_legend=rrb.PlotLegend(corner=legend_corner, visible=True))
+
+
+def _estimates(data: ViewData, x_range_s: tuple[float, float], title: str) -> rrb.Horizontal:
+    """One plot per body axis: every method's running estimate +-1 sigma, and the truth."""
+    return rrb.Horizontal(
+        *[_series(f"/estimate/{axis}", f"gyro bias {axis} [deg/h]: estimates +-1 sigma, truth",
+                  x_range_s, y_range=settled_range_dph(data, i), legend_corner="RightTop")
+          for i, axis in enumerate(AXES)],
+        name=title,
+    )
 
 
 def _modes_side_by_side(data: ViewData, x_range_s: tuple[float, float],
@@ -88,11 +100,10 @@ def default_blueprint(data: ViewData, magnify: float) -> rrb.Blueprint:
         _modes_side_by_side(data, (0.0, end_s), "modes, whole record"),
         active_tab=0,
     )
-    estimates = rrb.Horizontal(
-        *[_series(f"/estimate/{axis}", f"gyro bias {axis} [deg/h]: estimates +-1 sigma, truth",
-                  (0.0, end_s), y_range=settled_range_dph(data, i))
-          for i, axis in enumerate(AXES)],
-        name="running estimates",
+    estimates = rrb.Tabs(
+        _estimates(data, (0.0, zoom_s), f"estimates, first {zoom_s:.0f} s"),
+        _estimates(data, (0.0, end_s), "estimates, whole record"),
+        active_tab=0,
     )
     bottom = rrb.Horizontal(
         rrb.Spatial3DView(origin="/unit", name=f"unit attitude, error magnified x{magnify:g}"),

@@ -3,12 +3,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import socket
 import subprocess
 import tempfile
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from urllib.parse import quote
 
@@ -65,18 +67,38 @@ def serve_web(rrd: Path, *, web_port: int, grpc_port: int,
                                         f"{lines[-1] if lines else 'no output'}")
                 time.sleep(0.05)
             announce(f"web viewer: {web_address(web_port, grpc_port)}  (Ctrl-C to stop)")
-            try:
-                child.wait()
-            except KeyboardInterrupt:
-                pass
+            with _stop_signals():
+                try:
+                    child.wait()
+                except KeyboardInterrupt:
+                    pass
         finally:
             _stop(child)
     announce("web viewer stopped")
 
 
+def _interrupt(_signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _stop_signals() -> Iterator[None]:
+    """SIGINT and SIGTERM raise KeyboardInterrupt while serving, even where the parent shell
+    started us with SIGINT ignored (background jobs); the previous handlers come back after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {s: signal.signal(s, _interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
 def _stop(child: subprocess.Popen) -> None:
     if child.poll() is None:
-        child.send_signal(signal.SIGINT)
+        child.terminate()  # SIGTERM: the server may have inherited SIGINT ignored
         try:
             child.wait(timeout=5.0)
         except subprocess.TimeoutExpired:

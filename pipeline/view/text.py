@@ -19,17 +19,21 @@ def rerun_level(rcl_level: int) -> str:
 
 
 def log_ingest_log(rec: rr.RecordingStream, data: ViewData) -> None:
-    """Every ingest finding as a text-log line at its record time (``/ingest/log``)."""
+    """Every ingest finding as a text-log line at its record time (``/ingest/log``), after a
+    summary line at time 0. (Temporal rows only: static rows would shadow them in Rerun.)"""
     log = data.log
-    rec.log("/ingest/log", rr.TextLog(f"{data.session.get('source_name', 'record')}: "
-                                      f"{0 if log is None else len(log.text)} ingest findings",
-                                      level="INFO"), static=True)
-    if log is None or len(log.text) == 0:
-        return
-    order = np.argsort(log.time_ns, kind="stable")
-    rec.send_columns("/ingest/log", indexes=[time_column(np.asarray(log.time_ns)[order])],
-                     columns=rr.TextLog.columns(text=[log.text[i] for i in order],
-                                                level=[rerun_level(log.level[i]) for i in order]))
+    count = 0 if log is None else len(log.text)
+    source = data.session.get("source_name", "record")
+    times = [0]
+    texts = [f"{source}: {count} ingest finding(s)"]
+    levels = ["INFO" if count == 0 else "WARN"]
+    if log is not None and count:
+        order = np.argsort(log.time_ns, kind="stable")
+        times += [int(log.time_ns[i]) for i in order]
+        texts += [log.text[i] for i in order]
+        levels += [rerun_level(int(log.level[i])) for i in order]
+    rec.send_columns("/ingest/log", indexes=[time_column(np.asarray(times, dtype=np.int64))],
+                     columns=rr.TextLog.columns(text=texts, level=levels))
 
 
 def final_estimates_markdown(data: ViewData) -> str:

@@ -104,8 +104,8 @@ def log_bias_estimates(rec: rr.RecordingStream, data: ViewData) -> None:
         color = METHOD_COLORS.get(method, (160, 100, 200))
         for i, axis in enumerate(AXES):
             send_scalars(rec, f"/estimate/{axis}/{method}", track.time_ns, band_columns(track, i),
-                         [f"{method} {axis} [deg/h]", f"{method} {axis} +1 sigma",
-                          f"{method} {axis} -1 sigma"],
+                         [f"{method} {axis} [deg/h]", f"{method} +1 sigma",
+                          f"{method} -1 sigma"],
                          [color, _lighter(color), _lighter(color)], [2.0, 0.75, 0.75])
     if data.truth_dph is not None:
         times = np.array([0, data.end_ns], dtype=np.int64)
