@@ -37,7 +37,7 @@ def main(n_seeds: int = 20) -> int:
                                              gyro_bias_dph=bias))
         cal = calibrate(rec.dtheta_rad, rec.dv_mps, rec.period_s, math.radians(cfg.latitude_deg),
                         math.radians(cfg.longitude_deg), cfg.height_m, 0.0, align_s=60.0,
-                        control_s=60.0, gains=DEFAULT_GAINS, dv_frame="start",
+                        control_s=60.0, gains=DEFAULT_GAINS,
                         other_record=(other.dtheta_rad, other.dv_mps))
         true_b = np.asarray(truth["effective_gyro_bias_dph"])
         for k in TARGET_RMS:

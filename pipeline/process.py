@@ -449,6 +449,8 @@ def process(
         other_record=None
         if verify_record is None
         else (verify_record.dtheta_rad, verify_record.dv_mps),
+        quiet_blocks=motion.quiet,
+        block_s=motion.block_s,
     )
     notes += list(cal.warnings)
 

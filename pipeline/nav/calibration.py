@@ -81,6 +81,26 @@ def earth_rate_check(dtheta_rad: np.ndarray, dv_mps: np.ndarray) -> tuple[float,
             float(np.linalg.norm(f)) / n)
 
 
+def _quiet_samples(quiet_blocks: np.ndarray | None, block_s: float, period_s: float,
+                   n: int) -> np.ndarray:
+    """(n,) bool per sample from per-block flags; samples past the last block take its flag."""
+    if quiet_blocks is None:
+        return np.ones(n, bool)
+    blocks = np.asarray(quiet_blocks, bool)
+    per = max(1, int(round(block_s / period_s)))
+    out = np.repeat(blocks, per)[:n]
+    if len(out) < n:
+        tail = bool(blocks[-1]) if len(blocks) else True
+        out = np.concatenate([out, np.full(n - len(out), tail)])
+    return out
+
+
+def _all_quiet(quiet: np.ndarray, per: int) -> np.ndarray:
+    """(len // per,) bool: True where every sample of a group of ``per`` is quiet."""
+    k = len(quiet) // per
+    return quiet[: k * per].reshape(k, per).all(axis=1)
+
+
 def _align(dth: np.ndarray, dv: np.ndarray, heading_ref_rad: float | None, lat_rad: float,
            warn: list[str]) -> tuple[np.ndarray, float]:
     if heading_ref_rad is None:
@@ -98,18 +118,21 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
               align_s: float = 60.0, control_s: float | None = 60.0,
               gains: LoopGains | None = None, traditional_passes: int = 3,
               window_start_s: float | None = None, direct_window_s: tuple[float, float] |
-              None = None, dv_frame: str = "sensor",
+              None = None,
               other_record: tuple[np.ndarray, np.ndarray] | None = None,
-              n_realisations: int = 200) -> Calibration:
+              n_realisations: int = 200, quiet_blocks: np.ndarray | None = None,
+              block_s: float = 1.0) -> Calibration:
     """Calibrate the gyro biases of a stationary record (module docstring for units).
 
     align_s: levelling span at the start [s]; control_s: control duration after alignment [s]
     (None: the whole record); gains: the loop (None: chosen by :func:`choose_gains` from the
     record's noise); window_start_s: start of the controlled averaging window [record s] (None:
     the predicted-error optimum); direct_window_s: [record s] (None: the control span);
-    dv_frame: "sensor" (real accelerometers) or "start" (the simulator); other_record:
-    (dtheta, dv) of an independent record of the same unit, aligned over its own first
-    ``align_s``, for out-of-sample verification.
+    other_record: (dtheta, dv) of an independent record of the same unit, aligned over its own
+    first ``align_s``, for out-of-sample verification. quiet_blocks: (K,) bool per ``block_s``
+    of the record (:func:`pipeline.nav.motion.detect_motion`): only quiet samples enter the
+    levelling, the noise levels, the direct and controlled averages, the traditional fit's
+    residuals and the Earth-rate check (None: all samples are quiet).
     """
     dth = np.asarray(dtheta_rad, float)
     dv = np.asarray(dv_mps, float)
@@ -126,13 +149,17 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
             f"calibrate: record of {n * period_s:g} s: expected at least align_s + control_s = "
             f"{align_s:g} + {ctrl:g} s")
     warn: list[str] = []
-    c_ref, h_ref = _align(dth[:na], dv[:na], heading_ref_rad, lat_rad, warn)
-    noise = noise_levels(dth, dv, period_s)
+    quiet = _quiet_samples(quiet_blocks, block_s, period_s, n)
+    if not quiet[:na].any():
+        raise PipelineError(f"calibrate: no quiet second in the {align_s:g} s of alignment")
+    c_ref, h_ref = _align(dth[:na][quiet[:na]], dv[:na][quiet[:na]], heading_ref_rad, lat_rad,
+                          warn)
+    noise = noise_levels(dth[quiet], dv[quiet], period_s)
     g = float(gravity_mps2(lat_rad, height_m))
     tilt0 = float(np.mean(noise.vrw_mpss[:2])) / (g * math.sqrt(align_s))
 
     dwin = direct_window_s or (nav_start_s, nav_start_s + ctrl)
-    direct = direct_estimate(dth, period_s, c_ref, lat_rad, dwin, noise.arw_radpss)
+    direct = direct_estimate(dth, period_s, c_ref, lat_rad, dwin, noise.arw_radpss, quiet)
     guess = direct.bias_dph / DPH_PER_RADPS
     auto = gains is None
     if gains is None:
@@ -147,11 +174,12 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
 
     nav = navigate(dth[na:], dv[na:], period_s, lat_rad, lon_rad, height_m, c_ref, h_ref,
                    np.stack([np.zeros(3), gains.as_array()]),
-                   np.array([[0.0, 0.0], [0.0, ctrl]]), dv_frame=dv_frame)
+                   np.array([[0.0, 0.0], [0.0, ctrl]]))
     att_err = nav.attitude_error_rad(c_ref)
     ctl = controlled_estimate(nav.time_s, nav.nav_rate_body_radps[1], nav.velocity_enu_mps[1],
                               att_err[1, :, 2], c_ref, lat_rad, height_m,
-                              tuple(gains.as_array()), pred.window_nav_s, model, nav_start_s)
+                              tuple(gains.as_array()), pred.window_nav_s, model, nav_start_s,
+                              quiet_out=_all_quiet(quiet[na:], nav.decimation))
     ctl.details["predicted_sigma_dph"] = pred.sigma_dph.tolist()
     ctl.details["predicted_transient_dph"] = pred.transient_dph.tolist()
     ctl.details["gains_auto"] = auto
@@ -161,7 +189,8 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
         trad = traditional_estimate(dth[na:], dv[na:], period_s, lat_rad, lon_rad, height_m,
                                     c_ref, h_ref, noise.arw_radpss, noise.vrw_mpss,
                                     nav_start_s, passes=traditional_passes,
-                                    n_realisations=n_realisations, dv_frame=dv_frame)
+                                    n_realisations=n_realisations,
+                                    quiet_s=_all_quiet(quiet[na:], int(round(1.0 / period_s))))
     else:
         warn.append(f"traditional estimate skipped: {nav_len_s:g} s after alignment, "
                     "expected at least 120 s")
@@ -169,14 +198,15 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
                                             "direct": direct}
     comp = {k: v.bias_dph for k, v in ests.items() if v is not None}
     ver = verify(dth[na:], dv[na:], period_s, lat_rad, lon_rad, height_m, c_ref, h_ref, comp,
-                 dv_frame=dv_frame)
+                 )
     ver_other = None
     if other_record is not None:
         o_dth, o_dv = (np.asarray(a, float) for a in other_record)
         o_c, o_h = _align(o_dth[:na], o_dv[:na], heading_ref_rad, lat_rad, [])
         ver_other = verify(o_dth[na:], o_dv[na:], period_s, lat_rad, lon_rad, height_m, o_c,
-                           o_h, comp, dv_frame=dv_frame)
-    w_dph, lat_g, f_norm = earth_rate_check(dth, dv)
+                           o_h, comp)
+    w_dph, lat_g, f_norm = earth_rate_check(dth[quiet], dv[quiet])
+    n_quiet = int(quiet.sum())
     return Calibration(
         c_ref=c_ref,
         heading_ref_rad=h_ref,
@@ -189,11 +219,11 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
         gains_auto=auto,
         prediction=pred,
         control_s_record=(nav_start_s, nav_start_s + ctrl),
-        earth_rate_dph=w_dph * DPH_PER_RADPS / (n * period_s),
+        earth_rate_dph=w_dph * DPH_PER_RADPS / (n_quiet * period_s),
         latitude_from_gyro_deg=lat_g,
         gravity_from_accel_mps2=f_norm / period_s,
         verification=ver,
         verification_other=ver_other,
         warnings=warn,
-        details={"tilt0_sigma_rad": tilt0, "dv_frame": dv_frame},
+        details={"tilt0_sigma_rad": tilt0, "quiet_fraction": n_quiet / n},
     )

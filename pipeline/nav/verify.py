@@ -40,7 +40,7 @@ class Verification:
 
 def verify(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_rad: float,
            lon_rad: float, height_m: float, c_ref: np.ndarray, heading_ref_rad: float,
-           estimates_dph: dict[str, np.ndarray], *, dv_frame: str = "sensor") -> Verification:
+           estimates_dph: dict[str, np.ndarray]) -> Verification:
     """Run free mode over (dtheta_rad, dv_mps) (N, 3), the record after its alignment, from
     c_ref, without and with each estimate (body deg/h) removed, in one batched navigate()."""
     from pipeline.nav.strapdown import navigate
@@ -51,7 +51,7 @@ def verify(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_rad:
         gb[i + 1] = np.asarray(estimates_dph[name], float) / DPH_PER_RADPS
     n_b = len(gb)
     nav = navigate(dtheta_rad, dv_mps, period_s, lat_rad, lon_rad, height_m, c_ref,
-                   heading_ref_rad, np.zeros((n_b, 3)), None, gb, None, dv_frame=dv_frame)
+                   heading_ref_rad, np.zeros((n_b, 3)), None, gb, None)
     speed = np.linalg.norm(nav.velocity_enu_mps, axis=-1).max(axis=1)
     head = np.abs(nav.attitude_error_rad(c_ref)[..., 2]).max(axis=1) * 180.0 / np.pi
     r_m, r_n = (float(r) + height_m for r in radii_m(lat_rad))

@@ -23,7 +23,8 @@ from pipeline.model import STATUS_ALL_VALID, Session
 from pipeline.simulate import FaultSpec, SimConfig, simulate_to_file
 
 ROOT = Path(__file__).resolve().parents[2]
-PSINS = Path("/work/shared/realdata/psins-lasergyro/lasergyro.imu")
+# ../shared beside the checkout, as on every developer machine and in CI.
+PSINS = Path(__file__).resolve().parents[2].parent / "shared/realdata/psins-lasergyro/lasergyro.imu"
 START_UTC = "2011-02-03T09:15:00Z"
 START_NS = 1296724500 * 10**9  # 2011-02-03T09:15:00Z in ns since the Unix epoch
 CFG = SimConfig(duration_s=30.0, sequence_start=2**32 - 1500, seed=9)

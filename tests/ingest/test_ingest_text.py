@@ -15,7 +15,8 @@ from pipeline.ingest.text import decode_text
 from pipeline.simulate import SimConfig, csv_metadata, encode_bin, encode_csv, simulate_record
 
 CFG = SimConfig(duration_s=20.0, latitude_deg=48.5, heading_deg=33.0, seed=4)
-PSINS = Path("/work/shared/realdata/psins-lasergyro/lasergyro.imu")
+# ../shared beside the checkout, as on every developer machine and in CI.
+PSINS = Path(__file__).resolve().parents[2].parent / "shared/realdata/psins-lasergyro/lasergyro.imu"
 
 
 @pytest.fixture(scope="module")

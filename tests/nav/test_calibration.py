@@ -18,7 +18,7 @@ def _run(cfg: SimConfig, **kw):
     rec, truth = simulate_record(cfg)
     heading = kw.pop("heading", math.radians(cfg.heading_deg))
     cal = calibrate(rec.dtheta_rad, rec.dv_mps, rec.period_s, math.radians(cfg.latitude_deg),
-                    math.radians(cfg.longitude_deg), cfg.height_m, heading, dv_frame="start",
+                    math.radians(cfg.longitude_deg), cfg.height_m, heading,
                     n_realisations=100, **kw)
     return cal, np.asarray(truth["effective_gyro_bias_dph"])
 

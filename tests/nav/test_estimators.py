@@ -40,8 +40,7 @@ def _controlled(cfg: SimConfig, control_s: float = 60.0):
                              ARW)
     pred = predict_controlled(model, (0.0, control_s), direct.bias_dph / DPH_PER_RADPS)
     nav = navigate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], rec.period_s, LAT, LON, H_M, c_ref,
-                   heading, DEFAULT_GAINS.as_array(), np.array([[0.0, control_s]]),
-                   dv_frame="start")
+                   heading, DEFAULT_GAINS.as_array(), np.array([[0.0, control_s]]))
     est = controlled_estimate(nav.time_s, nav.nav_rate_body_radps[0], nav.velocity_enu_mps[0],
                               nav.attitude_error_rad(c_ref)[0, :, 2], c_ref, LAT, H_M,
                               tuple(DEFAULT_GAINS.as_array()), pred.window_nav_s, model, 60.0)
@@ -63,7 +62,7 @@ def test_controlled_steady_state_signs_method_s7() -> None:
     rec, _ = simulate_record(cfg)
     c_ref = level(rec.dv_mps[:NA], 0.0)
     nav = navigate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], rec.period_s, LAT, LON, H_M, c_ref,
-                   0.0, DEFAULT_GAINS.as_array(), dv_frame="start")
+                   0.0, DEFAULT_GAINS.as_array())
     v = nav.velocity_enu_mps[0, -1]
     dh = nav.attitude_error_rad(c_ref)[0, -1, 2]
     steady = np.array([k2 * v[0], k2 * v[1], DEFAULT_GAINS.k3_per_s * dh]) * DPH_PER_RADPS
@@ -136,8 +135,7 @@ def test_traditional_converges_and_recovers_truth(bias_scale: float) -> None:
     rec, truth = simulate_record(cfg)
     c_ref = level(rec.dv_mps[:NA], math.radians(30.0))
     est = traditional_estimate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], rec.period_s, LAT, LON,
-                               H_M, c_ref, math.radians(30.0), ARW, VRW, 60.0,
-                               dv_frame="start", n_realisations=100)
+                               H_M, c_ref, math.radians(30.0), ARW, VRW, 60.0, n_realisations=100)
     true_b = np.asarray(truth["effective_gyro_bias_dph"])
     assert est.details["converged"]
     assert np.all(np.abs(est.bias_dph - true_b) < 4 * est.sigma_dph)

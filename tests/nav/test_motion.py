@@ -10,7 +10,8 @@ import pytest
 from pipeline.nav.motion import detect_motion
 from pipeline.simulate import SimConfig, simulate_record
 
-PSINS = Path("/work/shared/realdata/psins-lasergyro/lasergyro.imu")
+# ../shared beside the checkout, as on every developer machine and in CI.
+PSINS = Path(__file__).resolve().parents[2].parent / "shared/realdata/psins-lasergyro/lasergyro.imu"
 
 
 def load_psins(path: Path) -> tuple[np.ndarray, np.ndarray]:
