@@ -14,9 +14,14 @@ Mechanisation (METHOD.md §2, Savage's single-sample form), per sample k of peri
 - control (controlled mode, while ``control_s`` holds): w_c = (-K2 V_N, +K2 V_E,
   -K3 (H_hat - H_ref)) and -K1 V (METHOD.md signs).
 
-Only the recursion is a loop, in one numba kernel (:func:`_kernel`); bias removal, coning and
-sculling terms and the outputs are vectorised numpy. The kernel's ``py_func`` is the per-sample
-plain-Python reference of the same code (benchmark and equivalence test).
+Only the recursion is a loop, in one numba kernel (:func:`_kernel`). Bias removal and the
+coning and sculling terms are computed per sample inside it, from the raw (N, 3) increments and
+each configuration's bias row: materialising them as (B, 3, N) arrays (as
+:func:`compensated_increments` does, the vectorised statement of the same expressions, kept for
+inspection) cost more than the recursion itself for the B = 6 Gauss-Newton batches (measured:
+navigate B = 6 over 425,000 samples 0.44 s CPU -> 0.31 s; outputs equal bit for bit). The
+outputs are vectorised numpy. The kernel's ``py_func`` is the per-sample plain-Python reference
+of the same code (benchmark and equivalence test).
 
 Velocity increments: a real integrating accelerometer (and the simulator,
 :mod:`pipeline.simulate`) reports ``sensor`` increments, the integral of the specific force
@@ -81,14 +86,19 @@ class NavResult:
 
 
 @numba.njit(cache=True)
-def _kernel(phi, du, src, c0, lat0, lon0, height_m, period_s, heading_ref_rad, gains,
-            ctrl_first, ctrl_end, decimation, c_out, v_out, lat_out, lon_out, wc_out, wnb_out):
-    """The recursion. phi, du (P, 3, N) compensated body increments, batch b uses set src[b];
+def _kernel(dth, dv, gbt, abt, sensor, src, c0, lat0, lon0, height_m, period_s,
+            heading_ref_rad, gains, ctrl_first, ctrl_end, decimation, c_out, v_out, lat_out,
+            lon_out, wc_out, wnb_out):
+    """The recursion. dth, dv (N, 3) raw body increments; batch b removes the bias increments
+    gbt[src[b]], abt[src[b]] (P, 3) [rad], [m/s] and applies the coning/sculling terms of
+    :func:`compensated_increments` per sample (the same expressions in the same order, so the
+    same numbers, without the (P, 3, N) arrays); sensor: add the rotation term a x u / 2.
     c0 (B, 3, 3); gains (B, 3); control on for samples ctrl_first[b] <= k < ctrl_end[b].
     Fills the (B, M, ...) outputs, M = N // decimation."""
     n_batch = gains.shape[0]
-    n = phi.shape[2]
+    n = dth.shape[0]
     m = n // decimation
+    inv12 = 1.0 / 12.0
     t = period_s
     c = np.empty((3, 3))
     tmp = np.empty((3, 3))
@@ -105,6 +115,12 @@ def _kernel(phi, du, src, c0, lat0, lon0, height_m, period_s, heading_ref_rad, g
         k2 = gains[b, 1]
         k3 = gains[b, 2]
         p = src[b]
+        gb0 = gbt[p, 0]
+        gb1 = gbt[p, 1]
+        gb2 = gbt[p, 2]
+        ab0 = abt[p, 0]
+        ab1 = abt[p, 1]
+        ab2 = abt[p, 2]
         acc_wc0 = 0.0
         acc_wc1 = 0.0
         acc_wc2 = 0.0
@@ -112,6 +128,31 @@ def _kernel(phi, du, src, c0, lat0, lon0, height_m, period_s, heading_ref_rad, g
         acc_nb1 = 0.0
         acc_nb2 = 0.0
         for k in range(m * decimation):
+            # Compensated increments (compensated_increments(), one sample): bias removed,
+            # previous-sample coning and sculling; sample 0 is its own predecessor.
+            kp = k - 1 if k > 0 else 0
+            a0 = dth[k, 0] - gb0
+            a1 = dth[k, 1] - gb1
+            a2_ = dth[k, 2] - gb2
+            u0 = dv[k, 0] - ab0
+            u1 = dv[k, 1] - ab1
+            u2 = dv[k, 2] - ab2
+            ap0 = dth[kp, 0] - gb0
+            ap1 = dth[kp, 1] - gb1
+            ap2 = dth[kp, 2] - gb2
+            up0 = dv[kp, 0] - ab0
+            up1 = dv[kp, 1] - ab1
+            up2 = dv[kp, 2] - ab2
+            phi0 = (ap1 * a2_ - ap2 * a1) * inv12 + a0
+            phi1 = (ap2 * a0 - ap0 * a2_) * inv12 + a1
+            phi2 = (ap0 * a1 - ap1 * a0) * inv12 + a2_
+            du0 = ((ap1 * u2 - ap2 * u1) + (up1 * a2_ - up2 * a1)) * inv12 + u0
+            du1 = ((ap2 * u0 - ap0 * u2) + (up2 * a0 - up0 * a2_)) * inv12 + u1
+            du2 = ((ap0 * u1 - ap1 * u0) + (up0 * a1 - up1 * a0)) * inv12 + u2
+            if sensor:
+                du0 = du0 + (a1 * u2 - a2_ * u1) * 0.5
+                du1 = du1 + (a2_ * u0 - a0 * u2) * 0.5
+                du2 = du2 + (a0 * u1 - a1 * u0) * 0.5
             # Earth terms at the current computed latitude.
             sl = math.sin(lat)
             cl = math.cos(lat)
@@ -151,9 +192,6 @@ def _kernel(phi, du, src, c0, lat0, lon0, height_m, period_s, heading_ref_rad, g
             zu = wn_u * t
             # Velocity: specific force to n with the half-step nav-frame rotation, Coriolis,
             # transport rate and the -K1 V damping; vertical channel held.
-            du0 = du[p, 0, k]
-            du1 = du[p, 1, k]
-            du2 = du[p, 2, k]
             fe = c[0, 0] * du0 + c[0, 1] * du1 + c[0, 2] * du2
             fn = c[1, 0] * du0 + c[1, 1] * du1 + c[1, 2] * du2
             fu = c[2, 0] * du0 + c[2, 1] * du1 + c[2, 2] * du2
@@ -169,9 +207,9 @@ def _kernel(phi, du, src, c0, lat0, lon0, height_m, period_s, heading_ref_rad, g
             # Attitude: C <- exp(-[zeta x]) C exp([phi x]).
             for side in range(2):
                 if side == 0:
-                    x = phi[p, 0, k]
-                    y = phi[p, 1, k]
-                    z = phi[p, 2, k]
+                    x = phi0
+                    y = phi1
+                    z = phi2
                 else:
                     x = -ze
                     y = -zn
@@ -246,6 +284,10 @@ def compensated_increments(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s:
                            dv_frame: Literal["sensor", "start"] = "sensor",
                            ) -> tuple[np.ndarray, np.ndarray]:
     """Bias-removed, coning- and sculling-compensated body increments, vectorised over time.
+
+    The same expressions, in the same order, as :func:`_kernel` evaluates per sample (so the
+    same numbers); navigate() does not call this, it is the vectorised statement kept for
+    inspection and tests.
 
     dtheta_rad, dv_mps: (N, 3) body increments [rad], [m/s]; biases (P, 3) [rad/s], [m/s^2]
     or None (P = 1). Returns, COMPONENT-MAJOR (P, 3, N) for the kernel: phi, the rotation
@@ -377,7 +419,9 @@ def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_ra
         src = np.arange(n_batch, dtype=np.int64)
         gb = np.zeros((n_batch, 3)) if gb is None else gb
         ab = np.zeros((n_batch, 3)) if ab is None else ab
-    phi, du = compensated_increments(dtheta, dv, period_s, gb, ab, dv_frame)
+    # Bias increments per set, as compensated_increments() forms them ((P, 3) b T).
+    gbt = np.zeros((1, 3)) * period_s if gb is None else gb * period_s
+    abt = np.zeros((1, 3)) * period_s if ab is None else ab * period_s
 
     m = n // decimation
     c_out = np.empty((n_batch, m, 3, 3))
@@ -387,7 +431,8 @@ def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_ra
     wc_out = np.empty((n_batch, m, 3))
     wnb_out = np.empty((n_batch, m, 3))
     kernel = _kernel.py_func if reference else _kernel
-    kernel(phi, du, src, np.ascontiguousarray(c0), float(lat_rad), float(lon_rad),
+    kernel(np.ascontiguousarray(dtheta), np.ascontiguousarray(dv), gbt, abt,
+           dv_frame == "sensor", src, np.ascontiguousarray(c0), float(lat_rad), float(lon_rad),
             float(height_m), float(period_s), float(heading_ref_rad),
             np.ascontiguousarray(gain_rows), first, end, int(decimation),
             c_out, v_out, lat_out, lon_out, wc_out, wnb_out)
