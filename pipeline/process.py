@@ -424,7 +424,9 @@ def process(
         span = SpanChoice(
             span.first + start_block * per_block, span.end, span.filled_samples, span.notes
         )
-        motion = detect_motion(record.dtheta_rad, record.dv_mps, record.period_s)
+        quiet_blocks = motion.quiet[start_block:]
+    else:
+        quiet_blocks = motion.quiet
 
     say("navigating (free and controlled) and estimating")
     verify_record = None
@@ -449,10 +451,17 @@ def process(
         other_record=None
         if verify_record is None
         else (verify_record.dtheta_rad, verify_record.dv_mps),
-        quiet_blocks=motion.quiet,
+        quiet_blocks=quiet_blocks,
         block_s=motion.block_s,
     )
     notes += list(cal.warnings)
+    # Estimate windows in record seconds of the archive (0 at the start of its first sample),
+    # whichever span the calibration used.
+    offset_s = float(record.time_s[0] - full_record.time_s[0])
+    for est in available_estimates(cal).values():
+        est.window_start_s += offset_s
+        est.window_end_s += offset_s
+        est.running_time_s = est.running_time_s + offset_s
 
     method = _passport_method(cal, opts.passport_method)
     before = passport_before or blank_passport(session.serial, session.unit)
@@ -467,10 +476,11 @@ def process(
     say("writing the processed archive")
     with ArchiveWriter(output, overwrite=opts.overwrite, inputs=inputs) as w:
         _copy_inputs(w, archive)
-        t0_unit_s = float(record.time_s[0] - record.period_s)
-        _write_nav(w, cal, t0_unit_s, session.start_utc)
-        _write_estimates(w, cal, t0_unit_s, session.start_utc)
-        w.add_metadata("processing", processing_record(cal, opts, span, motion, session, notes))
+        _write_nav(w, cal, float(record.time_s[0] - record.period_s), session.start_utc)
+        _write_estimates(w, cal, float(full_record.time_s[0] - record.period_s),
+                         session.start_utc)
+        w.add_metadata("processing", processing_record(
+            cal, opts, span, motion, session, notes, start_block * motion.block_s))
         for m, est in available_estimates(cal).items():
             w.add_metadata(f"gyro_bias.{m}", estimate_record(est))
         w.add_attachment(PASSPORT_BEFORE, dumps_passport(before).encode(), "application/toml")
@@ -621,6 +631,7 @@ def processing_record(
     motion: MotionReport,
     session: Session,
     notes: list[str],
+    cal_start_s: float = 0.0,
 ) -> dict[str, str]:
     """The ``processing`` metadata record: software, gains, windows, passes, span, checks."""
     g = cal.gains
@@ -641,6 +652,7 @@ def processing_record(
         "span_end_sample": str(span.end),
         "filled_samples": str(span.filled_samples),
         "quiet_fraction": repr(motion.quiet_fraction),
+        "calibration_start_s": repr(float(cal_start_s)),
         "disturbed_blocks": str(int((~motion.quiet).sum())),
         "latitude_deg": repr(float(session.latitude_deg)),
         "heading_ref_deg": repr(float(session.heading_ref_deg)),

@@ -1,0 +1,92 @@
+"""A real recording nobody here wrote: the PSINS laser-gyro unit on a parked vehicle.
+
+../shared/realdata/psins-lasergyro (SOURCE.md): about 31 min at 100 Hz, latitude 34.246 deg,
+heading about 90.6 deg (Y axis pointing east), gusts and people rocking the vehicle. Nobody
+knows its true biases, so the checks are self-consistency: the disturbed seconds are found and
+left out, the methods agree on the vertical axis, the gyros and accelerometers give back the
+Earth rate, the latitude and gravity, and the east-pointing heading is handled.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from pipeline.ingest.stage import ingest
+from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, gravity_mps2
+
+PSINS = Path(__file__).resolve().parents[1].parent / "shared/realdata/psins-lasergyro/lasergyro.imu"
+METHODS = ("controlled", "traditional", "direct")
+
+
+@pytest.fixture(scope="module")
+def processed(tmp_path_factory) -> tuple[subprocess.CompletedProcess, dict[str, dict[str, str]]]:
+    tmp = tmp_path_factory.mktemp("realdata")
+    archive = tmp / "lasergyro.mcap"
+    ingest(PSINS, archive)
+    out = tmp / "lasergyro.processed.mcap"
+    proc = subprocess.run([sys.executable, "-m", "pipeline", "process", str(archive), "-o",
+                           str(out)], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    with open(out, "rb") as fh:
+        meta = {m.name: dict(m.metadata) for m in make_reader(fh).iter_metadata()}
+    return proc, meta
+
+
+def _estimate(meta: dict, method: str, axis: str) -> tuple[float, float]:
+    rec = meta[f"gyro_bias.{method}"]
+    return float(rec[f"{axis}_dph"]), float(rec[f"sigma_{axis}_dph"])
+
+
+def test_disturbed_seconds_are_found_and_left_out(processed) -> None:
+    proc, meta = processed
+    p = meta["processing"]
+    # SOURCE.md: 73 % of the 1-s blocks are quiet at the 7.9 deg/h threshold.
+    assert 0.65 < float(p["quiet_fraction"]) < 0.80
+    assert int(p["disturbed_blocks"]) > 300
+    # The first 300 s are the most disturbed; alignment + control start in a quiet window.
+    assert int(p["span_first_sample"]) >= 300 * 100
+    assert "the estimators use the quiet ones" in proc.stdout
+    assert "quietest 120 s" in proc.stdout
+
+
+def test_methods_agree_on_the_vertical_axis(processed) -> None:
+    _, meta = processed
+    z = {m: _estimate(meta, m, "z") for m in METHODS}
+    for a in METHODS:
+        for b in METHODS:
+            if a < b:
+                (za, sa), (zb, sb) = z[a], z[b]
+                assert abs(za - zb) < math.hypot(sa, sb), (a, z[a], b, z[b])
+
+
+def test_heading_east_and_small_rlg_biases(processed) -> None:
+    # A laser-gyro unit of this class has biases of a few 0.01 deg/h. Had the PSINS yaw
+    # (counter-clockwise) been taken as our heading, the X and Y estimates would carry the
+    # horizontal Earth rate, 12.4 deg/h; a 1 deg heading error would put 0.2 deg/h into Y.
+    _, meta = processed
+    for method in ("controlled", "traditional"):
+        for axis in "xyz":
+            bias, sigma = _estimate(meta, method, axis)
+            assert abs(bias) < max(0.5, 3 * sigma), (method, axis, bias, sigma)
+    assert float(meta["session"]["heading_ref_deg"]) == pytest.approx(90.6)
+
+
+def test_earth_rate_latitude_and_gravity_come_back(processed) -> None:
+    proc, meta = processed
+    p = meta["processing"]
+    earth_dph = RATE_RADPS * DPH_PER_RADPS
+    # |mean w| over the quiet seconds: biases of ~0.1 deg/h and the 0.1 deg tilts of the
+    # vehicle allow ~1 %; SOURCE.md's own 5-min windows give 14.97-14.99.
+    assert float(p["check.earth_rate_dph"]) == pytest.approx(earth_dph, abs=0.2)
+    # asin(w.f / |w||f|): 0.1 deg/h of vertical-axis error moves it by 0.5 deg.
+    assert float(p["check.latitude_from_gyro_deg"]) == pytest.approx(34.246, abs=0.5)
+    g = float(gravity_mps2(math.radians(34.246048), 380.0))
+    # Accelerometer biases of ~100 ug (0.001 m/s^2) at most for this class.
+    assert float(p["check.gravity_from_accel_mps2"]) == pytest.approx(g, abs=2e-3)
+    assert "Earth rate" in proc.stdout and "latitude" in proc.stdout
