@@ -21,7 +21,10 @@ each configuration's bias row: materialising them as (B, 3, N) arrays (as
 inspection) cost more than the recursion itself for the B = 6 Gauss-Newton batches (measured:
 navigate B = 6 over 425,000 samples 0.44 s CPU -> 0.31 s; outputs equal bit for bit). The
 outputs are vectorised numpy. The kernel's ``py_func`` is the per-sample plain-Python reference
-of the same code (benchmark and equivalence test).
+of the same code (benchmark and equivalence test). Configurations are independent, so the
+kernel runs them in parallel threads (``numba.prange`` over the batch axis: up to 2x on the
+2-core target machine, same numbers); the attitude lives in nine scalars, not a (3, 3) scratch
+array (B = 6: 0.28 -> 0.23 s CPU).
 
 Velocity increments: a real integrating accelerometer (and the simulator,
 :mod:`pipeline.simulate`) reports ``sensor`` increments, the integral of the specific force
@@ -85,7 +88,7 @@ class NavResult:
         return attitude_error(self.c_b_n, c_ref)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def _kernel(dth, dv, gbt, abt, sensor, src, c0, lat0, lon0, height_m, period_s,
             heading_ref_rad, gains, ctrl_first, ctrl_end, decimation, c_out, v_out, lat_out,
             lon_out, wc_out, wnb_out):
@@ -100,13 +103,17 @@ def _kernel(dth, dv, gbt, abt, sensor, src, c0, lat0, lon0, height_m, period_s,
     m = n // decimation
     inv12 = 1.0 / 12.0
     t = period_s
-    c = np.empty((3, 3))
-    tmp = np.empty((3, 3))
-    rot = np.empty((3, 3))
-    for b in range(n_batch):
-        for i in range(3):
-            for j in range(3):
-                c[i, j] = c0[b, i, j]
+    for b in numba.prange(n_batch):
+        # The attitude C as nine scalars cij (row i, column j): kept in registers.
+        c00 = c0[b, 0, 0]
+        c01 = c0[b, 0, 1]
+        c02 = c0[b, 0, 2]
+        c10 = c0[b, 1, 0]
+        c11 = c0[b, 1, 1]
+        c12 = c0[b, 1, 2]
+        c20 = c0[b, 2, 0]
+        c21 = c0[b, 2, 1]
+        c22 = c0[b, 2, 2]
         ve = 0.0
         vn = 0.0
         lat = lat0
@@ -167,7 +174,7 @@ def _kernel(dth, dv, gbt, abt, sensor, src, c0, lat0, lon0, height_m, period_s,
             # Control rates (ENU) while control is on.
             on = ctrl_first[b] <= k < ctrl_end[b]
             if on:
-                dh = math.atan2(c[0, 1], c[1, 1]) - heading_ref_rad
+                dh = math.atan2(c01, c11) - heading_ref_rad
                 dh = dh - 2.0 * math.pi * math.floor((dh + math.pi) / (2.0 * math.pi))
                 wc_e = -k2 * vn
                 wc_n = k2 * ve
@@ -184,17 +191,17 @@ def _kernel(dth, dv, gbt, abt, sensor, src, c0, lat0, lon0, height_m, period_s,
             acc_wc0 += wc_e
             acc_wc1 += wc_n
             acc_wc2 += wc_u
-            acc_nb0 += c[0, 0] * wn_e + c[1, 0] * wn_n + c[2, 0] * wn_u
-            acc_nb1 += c[0, 1] * wn_e + c[1, 1] * wn_n + c[2, 1] * wn_u
-            acc_nb2 += c[0, 2] * wn_e + c[1, 2] * wn_n + c[2, 2] * wn_u
+            acc_nb0 += c00 * wn_e + c10 * wn_n + c20 * wn_u
+            acc_nb1 += c01 * wn_e + c11 * wn_n + c21 * wn_u
+            acc_nb2 += c02 * wn_e + c12 * wn_n + c22 * wn_u
             ze = wn_e * t
             zn = wn_n * t
             zu = wn_u * t
             # Velocity: specific force to n with the half-step nav-frame rotation, Coriolis,
             # transport rate and the -K1 V damping; vertical channel held.
-            fe = c[0, 0] * du0 + c[0, 1] * du1 + c[0, 2] * du2
-            fn = c[1, 0] * du0 + c[1, 1] * du1 + c[1, 2] * du2
-            fu = c[2, 0] * du0 + c[2, 1] * du1 + c[2, 2] * du2
+            fe = c00 * du0 + c01 * du1 + c02 * du2
+            fn = c10 * du0 + c11 * du1 + c12 * du2
+            fu = c20 * du0 + c21 * du1 + c22 * du2
             dve = fe - 0.5 * (zn * fu - zu * fn)
             dvn = fn - 0.5 * (zu * fe - ze * fu)
             cor_u = 2.0 * wie_u + wen_u
@@ -223,31 +230,55 @@ def _kernel(dth, dv, gbt, abt, sensor, src, c0, lat0, lon0, height_m, period_s,
                     s = math.sin(a) / a
                     q = (1.0 - math.cos(a)) / a2
                 # rot = I + s [v x] + q [v x]^2, [v x]^2 = v v^T - a2 I.
-                rot[0, 0] = 1.0 + q * (x * x - a2)
-                rot[1, 1] = 1.0 + q * (y * y - a2)
-                rot[2, 2] = 1.0 + q * (z * z - a2)
-                rot[0, 1] = -s * z + q * x * y
-                rot[1, 0] = s * z + q * x * y
-                rot[0, 2] = s * y + q * x * z
-                rot[2, 0] = -s * y + q * x * z
-                rot[1, 2] = -s * x + q * y * z
-                rot[2, 1] = s * x + q * y * z
-                for i in range(3):
-                    for j in range(3):
-                        if side == 0:
-                            tmp[i, j] = (c[i, 0] * rot[0, j] + c[i, 1] * rot[1, j]
-                                         + c[i, 2] * rot[2, j])
-                        else:
-                            tmp[i, j] = (rot[i, 0] * c[0, j] + rot[i, 1] * c[1, j]
-                                         + rot[i, 2] * c[2, j])
-                for i in range(3):
-                    for j in range(3):
-                        c[i, j] = tmp[i, j]
+                r00 = 1.0 + q * (x * x - a2)
+                r11 = 1.0 + q * (y * y - a2)
+                r22 = 1.0 + q * (z * z - a2)
+                r01 = -s * z + q * x * y
+                r10 = s * z + q * x * y
+                r02 = s * y + q * x * z
+                r20 = -s * y + q * x * z
+                r12 = -s * x + q * y * z
+                r21 = s * x + q * y * z
+                if side == 0:  # C <- C rot
+                    n00 = c00 * r00 + c01 * r10 + c02 * r20
+                    n01 = c00 * r01 + c01 * r11 + c02 * r21
+                    n02 = c00 * r02 + c01 * r12 + c02 * r22
+                    n10 = c10 * r00 + c11 * r10 + c12 * r20
+                    n11 = c10 * r01 + c11 * r11 + c12 * r21
+                    n12 = c10 * r02 + c11 * r12 + c12 * r22
+                    n20 = c20 * r00 + c21 * r10 + c22 * r20
+                    n21 = c20 * r01 + c21 * r11 + c22 * r21
+                    n22 = c20 * r02 + c21 * r12 + c22 * r22
+                else:  # C <- rot C
+                    n00 = r00 * c00 + r01 * c10 + r02 * c20
+                    n01 = r00 * c01 + r01 * c11 + r02 * c21
+                    n02 = r00 * c02 + r01 * c12 + r02 * c22
+                    n10 = r10 * c00 + r11 * c10 + r12 * c20
+                    n11 = r10 * c01 + r11 * c11 + r12 * c21
+                    n12 = r10 * c02 + r11 * c12 + r12 * c22
+                    n20 = r20 * c00 + r21 * c10 + r22 * c20
+                    n21 = r20 * c01 + r21 * c11 + r22 * c21
+                    n22 = r20 * c02 + r21 * c12 + r22 * c22
+                c00 = n00
+                c01 = n01
+                c02 = n02
+                c10 = n10
+                c11 = n11
+                c12 = n12
+                c20 = n20
+                c21 = n21
+                c22 = n22
             if (k + 1) % decimation == 0:
                 o = (k + 1) // decimation - 1
-                for i in range(3):
-                    for j in range(3):
-                        c_out[b, o, i, j] = c[i, j]
+                c_out[b, o, 0, 0] = c00
+                c_out[b, o, 0, 1] = c01
+                c_out[b, o, 0, 2] = c02
+                c_out[b, o, 1, 0] = c10
+                c_out[b, o, 1, 1] = c11
+                c_out[b, o, 1, 2] = c12
+                c_out[b, o, 2, 0] = c20
+                c_out[b, o, 2, 1] = c21
+                c_out[b, o, 2, 2] = c22
                 v_out[b, o, 0] = ve
                 v_out[b, o, 1] = vn
                 lat_out[b, o] = lat
