@@ -94,8 +94,10 @@ def decode_text(raw: bytes, *, name: str = "dump") -> tuple[ImuRecord, Diagnosti
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
         raise DumpFormatError(
-            f"{name}: byte {exc.start}: not UTF-8 text (expected the vendor text export)"
+            f"{name}: line {line}: byte {exc.start}: not UTF-8 text (expected the vendor text "
+            "export)"
         ) from None
     lines = text.split("\n")
     session, h = read_header(lines, name)
