@@ -1,0 +1,154 @@
+"""Shared helpers of the end-to-end benchmarks (process.py, run.py): inputs and baselines.
+
+Why a module: the read and write baselines of benchmarks/read_imu.py are closures inside its
+``main()`` and cannot be imported, so their straightforward forms live here (same calls: mcap
+``iter_decoded_messages`` + mcap-ros2-support decode; mcap ``Writer.add_message`` with zstd on
+payloads already encoded). The ingest and view baselines are imported from benchmarks/ingest.py
+and benchmarks/view.py where they are module-level functions.
+
+Every baseline here is timed on a slice and scaled per item (per message, per sample-run) to
+the full count; the callers print that they scaled.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SESSION_TOML = ROOT / "sample_logs" / "test-stand.session.toml"
+
+
+def best_of(repeat: int, fn: Callable[[], Any]) -> tuple[float, list[float], Any]:
+    """(best wall time [s], every run's time [s], the best run's return value) of ``fn()``."""
+    times: list[float] = []
+    best_out = None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+        if times[-1] == min(times):
+            best_out = out
+    return min(times), times, best_out
+
+
+def pipeline_cli(*args: str | Path) -> None:
+    """Run ``python -m pipeline ARGS`` from the repo root (the real CLI, a subprocess)."""
+    cmd = [sys.executable, "-m", "pipeline", *map(str, args)]
+    subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+
+
+def make_paper_dump(workdir: Path) -> Path:
+    """``pipeline simulate --preset paper`` (4250 s, 100 Hz, binary) into ``workdir``."""
+    dump = Path(workdir) / "paper.bin"
+    pipeline_cli("simulate", dump, "--preset", "paper")
+    return dump
+
+
+def make_paper_archive(workdir: Path) -> tuple[Path, Path]:
+    """The paper dump and its archive (``pipeline ingest --session test-stand``): (dump, mcap)."""
+    dump = make_paper_dump(workdir)
+    archive = Path(workdir) / "paper.mcap"
+    pipeline_cli("ingest", dump, "-o", archive, "--session", SESSION_TOML, "--quiet")
+    return dump, archive
+
+
+def machine_note() -> str:
+    """Cores and load average at the time of the run (the machine is shared)."""
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    return f"{os.cpu_count()} cores, load average {load} (1, 5, 15 min)"
+
+
+def message_count(archive: Path, topic: str | None = None) -> int:
+    """Messages in an archive (of one topic, or all), from its summary statistics."""
+    from mcap.reader import make_reader
+
+    with open(archive, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None and summary.statistics is not None
+    stats = summary.statistics
+    if topic is None:
+        return int(stats.message_count)
+    ids = [c.id for c in summary.channels.values() if c.topic == topic]
+    return int(sum(stats.channel_message_counts.get(i, 0) for i in ids))
+
+
+def read_baseline_s(archive: Path, n_slice: int) -> tuple[float, int, int]:
+    """mcap ``iter_decoded_messages`` + mcap-ros2-support decode of ``/imu/data`` into numpy,
+    timed on the first ``n_slice`` messages; (seconds scaled to all, all, timed)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    total = message_count(archive, "/imu/data")
+    nb = min(n_slice, total)
+    t0 = time.perf_counter()
+    out = np.empty((nb, 6))
+    with open(archive, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        for i, (_s, _c, _m, d) in enumerate(reader.iter_decoded_messages(topics=["/imu/data"])):
+            if i == nb:
+                break
+            w, a = d.angular_velocity, d.linear_acceleration
+            out[i] = (w.x, w.y, w.z, a.x, a.y, a.z)
+    elapsed = time.perf_counter() - t0
+    return elapsed * total / nb, total, nb
+
+
+def write_baseline_s(archive: Path, n_slice: int, workdir: Path) -> tuple[float, int, int]:
+    """mcap ``Writer.add_message`` (zstd chunks) of the first ``n_slice`` messages of
+    ``archive`` in log-time order, payloads already encoded, channels as in the archive; timed
+    and scaled to every message of ``archive``: (seconds scaled, all, timed)."""
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType
+    from mcap.writer import Writer as McapWriter
+
+    total = message_count(archive)
+    rows = []
+    with open(archive, "rb") as fh:
+        for schema, channel, msg in make_reader(fh).iter_messages(log_time_order=True):
+            if len(rows) == n_slice:
+                break
+            rows.append((schema, channel, msg.log_time, msg.publish_time, msg.sequence,
+                         msg.data))
+    out = Path(workdir) / "write-baseline.mcap"
+    t0 = time.perf_counter()
+    with open(out, "wb") as fh:
+        w = McapWriter(fh, compression=CompressionType.ZSTD)
+        w.start(profile="ros2", library="baseline")
+        ids: dict[int, int] = {}
+        for schema, channel, log_t, pub_t, seq, data in rows:
+            if channel.id not in ids:
+                sid = w.register_schema(schema.name, schema.encoding, schema.data)
+                ids[channel.id] = w.register_channel(channel.topic, channel.message_encoding,
+                                                     sid)
+            w.add_message(ids[channel.id], log_t, data, pub_t, seq)
+        w.finish()
+    elapsed = time.perf_counter() - t0
+    out.unlink()
+    return elapsed * total / len(rows), total, len(rows)
+
+
+def nav_reference_s_per_sample_run(dtheta_rad: np.ndarray, dv_mps: np.ndarray,
+                                   period_s: float, n_slice: int) -> float:
+    """Seconds per sample and configuration of the per-sample plain-Python kernel
+    (``navigate(..., reference=True)``, the same kernel's ``py_func``), timed with B = 2 (free
+    + controlled, control on throughout) on the first ``n_slice`` samples."""
+    import math
+
+    from pipeline.nav.alignment import level
+    from pipeline.nav.gains import DEFAULT_GAINS, FREE
+    from pipeline.nav.strapdown import navigate
+
+    c0 = level(dv_mps[:6000], 0.0)
+    gains = np.stack([FREE.as_array(), DEFAULT_GAINS.as_array()])
+    t0 = time.perf_counter()
+    navigate(dtheta_rad[:n_slice], dv_mps[:n_slice], period_s, math.radians(55.75),
+             math.radians(37.62), 156.0, c0, 0.0, gains, reference=True)
+    return (time.perf_counter() - t0) / (2 * n_slice)
