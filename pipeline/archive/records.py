@@ -150,10 +150,15 @@ def _walk_chunk(records: bytes, channel_id: int | None) -> ChunkMessages:
                 pub.append(pt)
                 data.append(bytes(mv[start + MESSAGE_FIXED : stop]))
         pos = stop
+    payloads: np.ndarray | list[bytes] = data
+    if data and len({len(d) for d in data}) == 1:
+        # one payload size, as in the fast path: (N, size) uint8, whatever other records (a
+        # Schema or Channel the mcap library's Writer repeats inside chunks) sat between them
+        payloads = np.frombuffer(b"".join(data), dtype=np.uint8).reshape(len(data), -1)
     return ChunkMessages(
         np.array(ch, dtype=np.uint16),
         np.array(seq, dtype=np.uint32),
         np.array(log, dtype=np.int64),
         np.array(pub, dtype=np.int64),
-        data,
+        payloads,
     )
