@@ -232,6 +232,15 @@ class ArchiveReader:
                 f"{self.path}: {IMU_TOPIC} has schema {self.schema_name(IMU_TOPIC)!r}, "
                 f"expected {sch.IMU}"
             )
+        channel = self.summary.channels[cid]
+        schema = self.summary.schemas.get(channel.schema_id)
+        encodings = (channel.message_encoding, schema.encoding if schema else "")
+        if encodings != (sch.MESSAGE_ENCODING, sch.SCHEMA_ENCODING):
+            raise ArchiveError(
+                f"{self.path}: {IMU_TOPIC} has message encoding {encodings[0]!r} and schema "
+                f"encoding {encodings[1]!r}, expected {sch.MESSAGE_ENCODING!r} and "
+                f"{sch.SCHEMA_ENCODING!r}"
+            )
         cols: dict[str, list[np.ndarray]] = {k: [] for k in _IMU_COLUMNS}
         with open(self.path, "rb") as fh:
             for ci in self._chunks_of(cid):
