@@ -11,7 +11,7 @@ LOG_TOPIC = "/ingest/log"
 
 
 def inspect_archive(path: Path | str) -> dict[str, object]:
-    """A JSON-ready summary of an archive.
+    """A JSON-ready summary of an archive of ours (ArchiveError for a damaged or foreign one).
 
     Keys: ``path``, ``channels`` (topic -> {schema, count}), ``time`` (first/last log time in
     ns and the span in s), ``session`` (the metadata record), ``faults`` (kind -> count from
@@ -19,6 +19,10 @@ def inspect_archive(path: Path | str) -> dict[str, object]:
     ``attachments`` (name, media type, size in bytes).
     """
     reader = ArchiveReader(path)
+    # Only our archives are described: /imu/data must be there, of our type and encoding, in
+    # time order (ArchiveError otherwise, one line from the CLI). Reading it costs ~0.5 s for a
+    # 4250 s record.
+    reader.read_imu()
     topics = reader.topics()
     first, last = reader.time_span_ns()
     faults: Counter[str] = Counter()
