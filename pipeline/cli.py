@@ -6,7 +6,6 @@ exit code, never a traceback.
 
 from __future__ import annotations
 
-import math
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -322,7 +321,7 @@ def parse_process_options(
 ) -> object:
     """ProcessOptions from the CLI's strings (``--control-s all``, ``--gains auto|K1,K2,K3``,
     ``--loop OMEGA0,ZETA,TAU``); shared by ``process`` and ``run``."""
-    from pipeline.nav.gains import DEFAULT_GAINS, LoopGains, gains_from_loop
+    from pipeline.nav.gains import DEFAULT_GAINS, LoopGains
     from pipeline.process import ProcessOptions
 
     if control_s.strip().lower() == "all":
@@ -348,14 +347,14 @@ def parse_process_options(
         if min(k1, k2, k3) <= 0:
             raise PipelineError(f"--gains: expected three positive gains K1,K2,K3, got {gains!r}")
         chosen = LoopGains(k1, k2, k3)
-    elif loop is not None:
-        omega0, zeta, tau = parse_triplet(loop, "--loop")
-        lat = getattr(session, "latitude_deg", None)
-        chosen = gains_from_loop(
-            omega0, zeta, tau, math.radians(lat if lat is not None else 45.0),
-            getattr(session, "height_m", None) or 0.0,
-        )
+    loop_triplet = None
+    if loop is not None:
+        loop_triplet = parse_triplet(loop, "--loop")
+        omega0, zeta, tau = loop_triplet
+        if not (omega0 > 0 and zeta > 0 and tau > 0):
+            raise PipelineError(f"--loop: expected positive OMEGA0,ZETA,TAU, got {loop!r}")
     return ProcessOptions(
+        loop=loop_triplet,
         align_s=align_s,
         control_s=control,
         gains=chosen,

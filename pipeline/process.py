@@ -34,7 +34,7 @@ from pipeline.model import ImuRecord, Session
 from pipeline.nav.calibration import Calibration, calibrate
 from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, gravity_mps2
 from pipeline.nav.estimators import BiasEstimate
-from pipeline.nav.gains import DEFAULT_GAINS, LoopGains
+from pipeline.nav.gains import DEFAULT_GAINS, LoopGains, gains_from_loop
 from pipeline.nav.motion import MotionReport, detect_motion
 from pipeline.nav.rotations import quat_from_dcm
 from pipeline.passport import blank_passport, dumps_passport, fold_gyro_bias, load_passport
@@ -58,8 +58,9 @@ class ProcessOptions:
     """Options of the process stage (the CLI's, with units in the names).
 
     control_s None means control over the whole record after alignment; gains None means
-    automatic gains (:mod:`pipeline.nav.autogains`). gaps: "fill" replaces short runs of lost
-    samples (each at most ``max_fill_s``) by the mean increment of the surrounding second and
+    automatic gains (:mod:`pipeline.nav.autogains`); loop (omega0 [rad/s], zeta, tau [s]), when
+    given, sets the gains at the record's latitude and height instead. gaps: "fill" replaces
+    short runs of lost samples (each at most ``max_fill_s``) by the mean increment of the surrounding second and
     uses the longest span without longer gaps; "span" uses the longest span without any gap;
     "refuse" stops at the first gap. passport_method: the estimate folded into the passport
     ("auto": the one with the smallest mean 1 sigma).
@@ -68,6 +69,7 @@ class ProcessOptions:
     align_s: float = 60.0
     control_s: float | None = 60.0
     gains: LoopGains | None = DEFAULT_GAINS
+    loop: tuple[float, float, float] | None = None
     passport_in: Path | None = None
     passport_out: Path | None = None
     passport_method: str = "auto"
@@ -436,6 +438,9 @@ def process(
         notes += [f"verification record {opts.verify.name}: {n}" for n in vspan.notes]
     lat = math.radians(session.latitude_deg)
     lon = math.radians(session.longitude_deg or 0.0)
+    gains = opts.gains
+    if opts.loop is not None:
+        gains = gains_from_loop(*opts.loop, lat, float(session.height_m))
     cal = calibrate(
         record.dtheta_rad,
         record.dv_mps,
@@ -446,7 +451,7 @@ def process(
         math.radians(session.heading_ref_deg),
         align_s=opts.align_s,
         control_s=opts.control_s,
-        gains=opts.gains,
+        gains=gains,
         traditional_passes=opts.traditional_passes,
         other_record=None
         if verify_record is None
@@ -643,7 +648,7 @@ def processing_record(
         "omega0_radps": repr(g.omega0_radps),
         "zeta": repr(g.zeta),
         "tau_s": repr(g.tau_s),
-        "gains_source": "auto" if opts.gains is None else "given",
+        "gains_source": "loop" if opts.loop else ("auto" if opts.gains is None else "given"),
         "align_s": repr(float(opts.align_s)),
         "control_s": "all" if opts.control_s is None else repr(float(opts.control_s)),
         "traditional_passes": str(opts.traditional_passes),

@@ -14,20 +14,13 @@ from __future__ import annotations
 import numpy as np
 import polars as pl
 
+from pipeline.dumpformat import TEXT_COLUMNS
 from pipeline.errors import DumpFormatError
 from pipeline.model import STATUS_ALL_VALID, Diagnostics, Fault, ImuRecord, Session
 
 #: Columns a text export must have; ``temp_c`` is optional (NaN when absent).
-REQUIRED_COLUMNS = (
-    "time_s",
-    "gyro_x_dps",
-    "gyro_y_dps",
-    "gyro_z_dps",
-    "acc_x_mps2",
-    "acc_y_mps2",
-    "acc_z_mps2",
-)
-OPTIONAL_COLUMNS = ("temp_c",)
+REQUIRED_COLUMNS = TEXT_COLUMNS[:7]
+OPTIONAL_COLUMNS = TEXT_COLUMNS[7:]
 
 #: Header keys -> (Session field, parser).
 _META_FLOAT = {
