@@ -58,12 +58,12 @@ class ProcessOptions:
     """Options of the process stage (the CLI's, with units in the names).
 
     control_s None means control over the whole record after alignment; gains None means
-    automatic gains (:mod:`pipeline.nav.autogains`); loop (omega0 [rad/s], zeta, tau [s]), when
-    given, sets the gains at the record's latitude and height instead. gaps: "fill" replaces
-    short runs of lost samples (each at most ``max_fill_s``) by the mean increment of the surrounding second and
-    uses the longest span without longer gaps; "span" uses the longest span without any gap;
-    "refuse" stops at the first gap. passport_method: the estimate folded into the passport
-    ("auto": the one with the smallest mean 1 sigma).
+    automatic gains (:mod:`pipeline.nav.autogains`); loop (omega0 [rad/s], zeta, tau [s]),
+    when given, sets the gains at the record's latitude and height instead. gaps: "fill"
+    replaces short runs of lost samples (each at most ``max_fill_s``) by the mean increment of
+    the surrounding second and uses the longest span without longer gaps; "span" uses the
+    longest span without any gap; "refuse" stops at the first gap. passport_method: the
+    estimate folded into the passport ("auto": the one with the smallest mean 1 sigma).
     """
 
     align_s: float = 60.0
