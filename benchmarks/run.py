@@ -1,0 +1,134 @@
+"""`pipeline run` end to end on the paper's 4250 s binary dump: wall time and peak memory.
+
+    .venv/bin/python benchmarks/run.py [--repeat 2] [--no-baseline]
+
+Setup, once, in a temporary directory: ``pipeline simulate --preset paper`` (22 MB dump, no
+faults). Ours: ``python -m pipeline run DUMP -o DIR --session
+sample_logs/test-stand.session.toml --quiet`` in a subprocess, as a user runs it (interpreter
+start, imports, numba cache load, ingest, process, view, every file written); one warm-up run
+(fills the numba cache), then best of --repeat. Peak memory: the largest resident set of any
+run, from ``/usr/bin/time -v`` when it exists, else ``getrusage(RUSAGE_CHILDREN).ru_maxrss``.
+
+Baseline beside it: the sum of the stages' baselines, each as the stage's benchmark times it,
+in this process, on a slice and scaled per item (printed as such):
+- ingest: benchmarks/ingest.py ``baseline`` (per-frame ``struct.unpack`` + CRC + mcap-ros2
+  ``Writer``), per frame;
+- process: benchmarks/process.py's baseline of its parts (mcap read + decode, plain-Python
+  kernel per sample-run, mcap ``Writer.add_message``, the rest at our time);
+- view: benchmarks/view.py ``per_row_baseline_s`` (per-row ``rr.log``), per row.
+Targets (DESIGN.md): <= 7 s and <= 1 GB. PASS/FAIL is informational; the exit code is 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._baselines import ROOT, SESSION_TOML, machine_note, make_paper_dump  # noqa: E402
+
+TARGET_S = 7.0
+TARGET_RSS_MB = 1000.0
+TIME_V = Path("/usr/bin/time")
+
+
+def run_once(dump: Path, outdir: Path) -> tuple[float, float]:
+    """One ``pipeline run`` subprocess: (wall time [s], peak resident set [MB])."""
+    if outdir.exists():
+        shutil.rmtree(outdir)
+    cmd = [sys.executable, "-m", "pipeline", "run", str(dump), "-o", str(outdir), "--session",
+           str(SESSION_TOML), "--quiet"]
+    if TIME_V.exists():
+        cmd = [str(TIME_V), "-v", *cmd]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        sys.exit(f"pipeline run failed ({proc.returncode}):\n{proc.stderr}")
+    found = re.search(r"Maximum resident set size \(kbytes\): (\d+)", proc.stderr)
+    if found:
+        rss_kb = int(found.group(1))
+    else:  # Linux: kilobytes, the largest of the waited-for children so far
+        rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return wall, rss_kb / 1024.0
+
+
+def baselines(dump: Path, outdir: Path, workdir: Path) -> list[tuple[str, float, str]]:
+    """(stage, scaled baseline seconds, how) for ingest, process and view of this run."""
+    from benchmarks.ingest import baseline as ingest_baseline
+    from benchmarks.process import process_baseline, timed_process
+    from benchmarks.view import per_row_baseline_s
+    from pipeline.view.load import load_view_data
+
+    archive, processed = outdir / "paper.mcap", outdir / "paper.processed.mcap"
+    raw = dump.read_bytes()
+    n_frames = len(raw) // 52
+    n_ingest = 20_000
+    t0 = time.perf_counter()
+    written = ingest_baseline(raw, workdir / "ingest-baseline.mcap", n_ingest)
+    ingest_s = (time.perf_counter() - t0) * n_frames / written
+
+    _, watch = timed_process(archive, workdir / "again.processed.mcap")
+    base = process_baseline(archive, processed, watch, workdir, 20_000, 2_000, 20_000)
+    parts = ("read", "navigator", "write")
+    process_s = sum(base[p] for p in parts) + sum(
+        v for k, v in watch.times.items() if k not in parts)
+
+    view_s, rows, sliced = per_row_baseline_s(load_view_data(processed),
+                                              workdir / "view-baseline.rrd")
+    return [
+        ("ingest", ingest_s, f"struct.unpack + mcap-ros2 Writer, timed on {written} of "
+                             f"{n_frames} frames, SCALED"),
+        ("process", process_s, f"read {base['read']:.1f} + navigator {base['navigator']:.1f} "
+                               f"+ write {base['write']:.1f} s SCALED (see benchmarks/process.py)"
+                               " + the rest at our time"),
+        ("view", view_s, f"per-row rr.log, timed on {sliced} of {rows} rows, SCALED"),
+    ]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--no-baseline", action="store_true", help="time `pipeline run` only")
+    args = ap.parse_args()
+
+    print(f"machine: {machine_note()}")
+    print(f"peak memory from: {'/usr/bin/time -v' if TIME_V.exists() else 'getrusage'}")
+    with tempfile.TemporaryDirectory(prefix="bench-run-") as tmp:
+        workdir = Path(tmp)
+        dump = make_paper_dump(workdir)
+        dump_mb = dump.stat().st_size / 1e6
+        outdir = workdir / "out"
+        warm_s, warm_mb = run_once(dump, outdir)
+        runs = [run_once(dump, outdir) for _ in range(args.repeat)]
+        best_s = min(r[0] for r in runs)
+        peak_mb = max(warm_mb, *(r[1] for r in runs))
+        sizes = {p.name: p.stat().st_size / 1e6 for p in sorted(outdir.iterdir())}
+        base = [] if args.no_baseline else baselines(dump, outdir, workdir)
+
+    print(f"pipeline run of {dump.name} ({dump_mb:.1f} MB) -> "
+          f"{', '.join(f'{k} {v:.1f} MB' for k, v in sizes.items())}")
+    print(f"  warm-up {warm_s:.2f} s; best of {args.repeat}: {best_s:.2f} s "
+          f"(runs {', '.join(f'{r[0]:.2f}' for r in runs)})")
+    print(f"  peak resident memory {peak_mb:.0f} MB (largest of all runs)")
+    if base:
+        total = sum(b for _, b, _ in base)
+        for stage, b, how in base:
+            print(f"  baseline {stage:<8} {b:8.1f} s  {how}")
+        print(f"  baseline total   {total:8.1f} s; ratio baseline / ours {total / best_s:.0f}x")
+    print(f"target wall <= {TARGET_S:g} s: {'PASS' if best_s <= TARGET_S else 'FAIL'} "
+          f"({best_s:.2f} s)")
+    print(f"target peak memory <= {TARGET_RSS_MB:g} MB: "
+          f"{'PASS' if peak_mb <= TARGET_RSS_MB else 'FAIL'} ({peak_mb:.0f} MB)")
+
+
+if __name__ == "__main__":
+    main()
