@@ -246,3 +246,20 @@ def test_output_equal_to_input_is_refused(short_archives) -> None:
     with pytest.raises(PipelineError, match="input"):
         process(archive, archive, ProcessOptions(overwrite=True))
     assert archive.stat().st_size == size
+
+
+def test_verify_scores_the_estimates_on_an_independent_record(processed, tmp_path) -> None:
+    # The same unit (same biases), another noise seed: removing the estimates must shrink the
+    # free-inertial speed error of that record. At 1 deg/h biases over 540 s the traditional
+    # estimate (sigma ~0.03 deg/h) leaves ~3 % of the bias: the ratio is well above 5.
+    archive, _, _, _, _ = processed
+    other = _ingest(tmp_path, SimConfig(duration_s=600.0, gyro_bias_dph=CFG.gyro_bias_dph,
+                                        seed=99), name="other.bin")
+    result = process(archive, tmp_path / "v.mcap", ProcessOptions(verify=other))
+    ver = result.calibration.verification_other
+    assert ver is not None and ver.duration_s == pytest.approx(540.0)
+    assert ver.ratio["traditional"].max_speed_mps > 5.0
+    assert ver.ratio["direct"].max_speed_mps > 1.0
+    summary = result.to_json()["verification"]
+    assert summary["other.traditional.speed_ratio"] == ver.ratio["traditional"].max_speed_mps
+    assert "independent record" in result.summary()
