@@ -119,6 +119,7 @@ class ProcessResult:
         ]
         lines += [f"  note: {n}" for n in self.notes]
         lines.append(checks_line(self.calibration, self.session))
+        lines.append(gains_line(self.calibration))
         lines.append("")
         lines.append(estimates_table(self.calibration))
         ver = verification_lines(self.calibration)
@@ -664,6 +665,8 @@ def processing_record(
         "height_m": repr(float(session.height_m)),
         "notes": json.dumps(notes),
     }
+    for i, axis in enumerate("xyz"):
+        rec[f"predicted_sigma_{axis}_dph"] = repr(float(cal.prediction.total_dph[i]))
     for m, est in available_estimates(cal).items():
         rec[f"window.{m}"] = f"{est.window_start_s:.2f}..{est.window_end_s:.2f}"
     for key, value in checks(cal).items():
@@ -684,6 +687,19 @@ def checks(cal: Calibration) -> dict[str, float]:
         out[f"arw_{axis}_dpsh"] = float(cal.noise.arw_dpsh[i])
         out[f"vrw_{axis}_mpsh"] = float(cal.noise.vrw_mpsh[i])
     return out
+
+
+def gains_line(cal: Calibration) -> str:
+    """The loop used and the controlled estimate's predicted 1 sigma for this record's noise."""
+    g = cal.gains
+    omega0, zeta, tau = cal.loop
+    pred = ", ".join(f"{v:.3f}" for v in cal.prediction.total_dph)
+    return (
+        f"  gains: K1 {g.k1_per_s:.3g} 1/s, K2 {g.k2_per_m:.3g} 1/m, K3 {g.k3_per_s:.3g} 1/s "
+        f"(omega0 {omega0:.3f} rad/s, zeta {zeta:.2f}, tau {tau:.1f} s; "
+        f"{'chosen automatically' if cal.gains_auto else 'as given'}); predicted controlled "
+        f"1 sigma X, Y, Z = {pred} deg/h"
+    )
 
 
 def checks_line(cal: Calibration, session: Session) -> str:

@@ -26,6 +26,7 @@ from pipeline.process import (
     ProcessResult,
     checks_line,
     estimates_table,
+    gains_line,
     process,
 )
 from pipeline.process import verification_lines as _verification_lines
@@ -80,6 +81,7 @@ class RunResult:
             )
         lines += [f"  note: {n}" for n in self.processed.notes]
         lines.append(checks_line(cal, self.processed.session))
+        lines.append(gains_line(cal))
         lines += ["", estimates_table(cal)]
         ver = _verification_lines(cal)
         if ver:
