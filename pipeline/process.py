@@ -13,6 +13,7 @@ Z up, deg/h at this edge.
 
 from __future__ import annotations
 
+import datetime as dt
 import json
 import math
 from collections.abc import Callable
@@ -477,6 +478,7 @@ def process(
         method=f"{method} (static, {_method_text(method)})",
         source_sha256=session.source_sha256,
         record=session.source_name,
+        date=record_date(session),
     )
 
     say("writing the processed archive")
@@ -506,6 +508,17 @@ def process(
         passport_after=after,
         notes=notes,
     )
+
+
+def record_date(session: Session) -> dt.date | None:
+    """The calibration date: the record's own (start_utc), so that processing the same record
+    again gives the same archive; None (today) when the record has no start time."""
+    if not session.start_utc:
+        return None
+    try:
+        return dt.date.fromisoformat(session.start_utc.strip()[:10])
+    except ValueError:
+        return None
 
 
 def available_estimates(cal: Calibration) -> dict[str, BiasEstimate]:
