@@ -1,10 +1,13 @@
 """Monte Carlo accuracy of the three estimators (issue 4 targets), printed with PASS/FAIL.
 
 The paper's record: 4250 s at 100 Hz, level, heading north, latitude 55.75 deg, 1 deg/h-class
-biases, ARW 0.01 deg/sqrt(h), VRW 0.03 m/s/sqrt(h); >= 20 seeds. Per estimator and axis: mean
-error, RMS error and mean reported 1 sigma against the simulator's effective bias. Out of
-sample: estimate on record A, score the free-inertial speed error over 4250 s on record B of the
-same unit (same biases, another noise seed). Run: .venv/bin/python benchmarks/accuracy.py [N]
+biases, ARW 0.01 deg/sqrt(h), VRW 0.03 m/s/sqrt(h); >= 20 seeds, 40 by default: the RMS of
+N seeds is itself uncertain by 1/sqrt(2N) (16 % at 20, 11 % at 40), so the +-30 % check of the
+reported 1 sigma fails by chance on one of the nine axes in about half the runs at 20 seeds and
+one in six at 40, with an honest sigma. Per estimator and axis: mean error, RMS error and mean
+reported 1 sigma against the simulator's effective bias. Out of sample: estimate on record A,
+score the free-inertial speed error over 4250 s on record B of the same unit (same biases,
+another noise seed). Run: .venv/bin/python benchmarks/accuracy.py [N]
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ TARGET_RMS = {"controlled": 0.16, "direct": 0.09, "traditional": 0.02}
 TARGET_RATIO = {"controlled": 7.0, "traditional": 30.0}
 
 
-def main(n_seeds: int = 20) -> int:
+def main(n_seeds: int = 40) -> int:
     errs: dict[str, list[np.ndarray]] = {k: [] for k in TARGET_RMS}
     sigs: dict[str, list[np.ndarray]] = {k: [] for k in TARGET_RMS}
     ratios: dict[str, list[float]] = {k: [] for k in TARGET_RATIO}
@@ -81,4 +84,4 @@ def main(n_seeds: int = 20) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(int(sys.argv[1]) if len(sys.argv) > 1 else 20))
+    sys.exit(main(int(sys.argv[1]) if len(sys.argv) > 1 else 40))
