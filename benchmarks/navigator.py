@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pipeline.nav import strapdown  # noqa: E402
 from pipeline.nav.gains import DEFAULT_GAINS, FREE  # noqa: E402
-from pipeline.nav.strapdown import compensated_increments, navigate  # noqa: E402
+from pipeline.nav.strapdown import navigate  # noqa: E402
 from pipeline.simulate import PRESETS, simulate_record  # noqa: E402
 
 REF_SLICE = 5000  # samples for the plain-Python reference (scaled to the full record)
@@ -71,11 +71,8 @@ def main() -> None:
 
     n = len(rec)
     best, median = best_of(lambda: run(rec.dtheta_rad, rec.dv_mps), repeat=5)
-    t_comp, _ = best_of(lambda: compensated_increments(rec.dtheta_rad, rec.dv_mps,
-                                                       rec.period_s), 3)
     print(f"navigate, free + controlled (B=2), {n} samples: best {best:.3f} s, "
-          f"median {median:.3f} s (target <= 0.3 s); of which vectorised coning/sculling "
-          f"{t_comp:.3f} s")
+          f"median {median:.3f} s (target <= 0.3 s)")
 
     sl = slice(0, REF_SLICE)
     t0 = time.perf_counter()

@@ -94,6 +94,13 @@ def _row(source: Path, result: Any | None, error: str | None) -> dict[str, Any]:
     return row
 
 
+def _init_worker() -> None:
+    """One numba thread per worker process: the workers already fill the cores."""
+    import numba
+
+    numba.set_num_threads(1)
+
+
 def _run_one(job: tuple[Path, Path, str, dict[str, Any]]) -> dict[str, Any]:
     """Worker: one input -> one fleet row; user errors and crashes alike become a row."""
     from pipeline.run import run
@@ -134,7 +141,9 @@ def batch(
     workers = max(1, min(jobs or os.cpu_count() or 1, len(jobs_list)))
     rows: dict[int, dict[str, Any]] = {}
     ctx = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                                  initializer=_init_worker)
+    with pool:
         futures = {pool.submit(_run_one, job): i for i, job in enumerate(jobs_list)}
         for done, fut in enumerate(cf.as_completed(futures), start=1):
             i = futures[fut]

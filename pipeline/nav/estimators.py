@@ -31,7 +31,7 @@ import numpy as np
 
 from pipeline.errors import PipelineError
 from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, earth_rate_enu, gravity_mps2, radii_m
-from pipeline.nav.rotations import skew
+from pipeline.nav.rotations import attitude_error, skew
 
 
 @dataclass
@@ -382,7 +382,7 @@ def _free_residuals(nav: Any, c_ref: np.ndarray, every: int) -> np.ndarray:
     """(B, K, 3) observed free-mode errors (V_E, V_N, H_hat - H_ref) at every ``every``-th
     navigator output."""
     v = nav.velocity_enu_mps[:, every - 1::every]
-    dh = nav.attitude_error_rad(c_ref)[:, every - 1::every, 2]
+    dh = attitude_error(nav.c_b_n[:, every - 1::every], c_ref)[..., 2]
     return np.concatenate([v, dh[..., None]], axis=-1)
 
 

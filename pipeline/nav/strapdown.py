@@ -7,7 +7,7 @@ Mechanisation (METHOD.md §2, Savage's single-sample form), per sample k of peri
   C_k = exp(-[zeta_k x]) C_{k-1} exp([phi_k x]) with the nav-frame rotation
   zeta_k = (w_ie(L) + w_en + w_c) T (ENU);
 - velocity (ENU, V_U held 0, h known): du_k = u_k + rot_k + (a_{k-1} x u_k + u_{k-1} x a_k)/12
-  (sculling), rot_k = a_k x u_k / 2 for sensor increments; then
+  (sculling), rot_k = a_k x u_k / 2 (the sensor increments are along moving axes); then
   V_k = V_{k-1} + (I - [zeta_k x]/2) C_{k-1} du_k + (-(2 w_ie + w_en) x V - K1 V) T,
   horizontal components;
 - latitude and longitude by the trapezoid of V_N/(R_M+h), V_E/((R_N+h) cos L);
@@ -16,30 +16,26 @@ Mechanisation (METHOD.md §2, Savage's single-sample form), per sample k of peri
 
 Only the recursion is a loop, in one numba kernel (:func:`_kernel`). Bias removal and the
 coning and sculling terms are computed per sample inside it, from the raw (N, 3) increments and
-each configuration's bias row: materialising them as (B, 3, N) arrays (as
-:func:`compensated_increments` does, the vectorised statement of the same expressions, kept for
-inspection) cost more than the recursion itself for the B = 6 Gauss-Newton batches (measured:
-navigate B = 6 over 425,000 samples 0.44 s CPU -> 0.31 s; outputs equal bit for bit). The
-outputs are vectorised numpy. The kernel's ``py_func`` is the per-sample plain-Python reference
-of the same code (benchmark and equivalence test). Configurations are independent, so the
-kernel runs them in parallel threads (``numba.prange`` over the batch axis: up to 2x on the
-2-core target machine, same numbers); the attitude lives in nine scalars, not a (3, 3) scratch
-array (B = 6: 0.28 -> 0.23 s CPU).
+each configuration's bias row: materialising them as (B, 3, N) numpy arrays first (DESIGN.md's
+first plan) cost more than the recursion itself for the B = 6 Gauss-Newton batches (measured:
+navigate B = 6 over 425,000 samples 0.44 s CPU -> 0.31 s, 850 -> 500 MB peak for `pipeline
+run`; outputs equal bit for bit). The outputs are vectorised numpy. The kernel's ``py_func`` is
+the per-sample plain-Python reference of the same code (benchmark and equivalence test).
+Configurations are independent, so the kernel runs them in parallel threads (``numba.prange``
+over the batch axis: up to 2x on the 2-core target machine, same numbers); the attitude lives
+in nine scalars, not a (3, 3) scratch array (B = 6: 0.28 -> 0.23 s CPU).
 
 Velocity increments: a real integrating accelerometer (and the simulator,
-:mod:`pipeline.simulate`) reports ``sensor`` increments, the integral of the specific force
-along its own moving axes; the rotation term a x u / 2 turns them into the body frame at the
-interval start. Some units report increments already in that frame: pass ``dv_frame="start"``
-for those so the term is not counted twice. Getting this wrong costs 0.5 T (w_ie x f)
-~ 2e-6 m/s^2 at 100 Hz: negligible for any bias estimate (0.2 ug), but a 1.6e-3 m/s Schuler
-oscillation in a perfect-IMU rest test.
+:mod:`pipeline.simulate`) reports the integral of the specific force along its own moving axes;
+the rotation term a x u / 2 turns it into the body frame at the interval start. Without it a
+unit at rest sees 0.5 T (w_ie x f) ~ 2e-6 m/s^2 at 100 Hz: negligible for any bias estimate
+(0.2 ug), but a 1.6e-3 m/s Schuler oscillation in the perfect-IMU rest test.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
 
 import numba
 import numpy as np
@@ -89,13 +85,12 @@ class NavResult:
 
 
 @numba.njit(cache=True, parallel=True)
-def _kernel(dth, dv, gbt, abt, sensor, src, c0, lat0, lon0, height_m, period_s,
+def _kernel(dth, dv, gbt, abt, src, c0, lat0, lon0, height_m, period_s,
             heading_ref_rad, gains, ctrl_first, ctrl_end, decimation, c_out, v_out, lat_out,
             lon_out, wc_out, wnb_out):
     """The recursion. dth, dv (N, 3) raw body increments; batch b removes the bias increments
-    gbt[src[b]], abt[src[b]] (P, 3) [rad], [m/s] and applies the coning/sculling terms of
-    :func:`compensated_increments` per sample (the same expressions in the same order, so the
-    same numbers, without the (P, 3, N) arrays); sensor: add the rotation term a x u / 2.
+    gbt[src[b]], abt[src[b]] (P, 3) [rad], [m/s] and applies, per sample, the previous-sample
+    coning and sculling terms and the rotation term a x u / 2 (module docstring).
     c0 (B, 3, 3); gains (B, 3); control on for samples ctrl_first[b] <= k < ctrl_end[b].
     Fills the (B, M, ...) outputs, M = N // decimation."""
     n_batch = gains.shape[0]
@@ -135,8 +130,8 @@ def _kernel(dth, dv, gbt, abt, sensor, src, c0, lat0, lon0, height_m, period_s,
         acc_nb1 = 0.0
         acc_nb2 = 0.0
         for k in range(m * decimation):
-            # Compensated increments (compensated_increments(), one sample): bias removed,
-            # previous-sample coning and sculling; sample 0 is its own predecessor.
+            # Compensated increments: bias removed, previous-sample coning and sculling, the
+            # rotation term; sample 0 is its own predecessor.
             kp = k - 1 if k > 0 else 0
             a0 = dth[k, 0] - gb0
             a1 = dth[k, 1] - gb1
@@ -156,10 +151,9 @@ def _kernel(dth, dv, gbt, abt, sensor, src, c0, lat0, lon0, height_m, period_s,
             du0 = ((ap1 * u2 - ap2 * u1) + (up1 * a2_ - up2 * a1)) * inv12 + u0
             du1 = ((ap2 * u0 - ap0 * u2) + (up2 * a0 - up0 * a2_)) * inv12 + u1
             du2 = ((ap0 * u1 - ap1 * u0) + (up0 * a1 - up1 * a0)) * inv12 + u2
-            if sensor:
-                du0 = du0 + (a1 * u2 - a2_ * u1) * 0.5
-                du1 = du1 + (a2_ * u0 - a0 * u2) * 0.5
-                du2 = du2 + (a0 * u1 - a1 * u0) * 0.5
+            du0 = du0 + (a1 * u2 - a2_ * u1) * 0.5
+            du1 = du1 + (a2_ * u0 - a0 * u2) * 0.5
+            du2 = du2 + (a0 * u1 - a1 * u0) * 0.5
             # Earth terms at the current computed latitude.
             sl = math.sin(lat)
             cl = math.cos(lat)
@@ -297,59 +291,6 @@ def _kernel(dth, dv, gbt, abt, sensor, src, c0, lat0, lon0, height_m, period_s,
                 acc_nb2 = 0.0
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of component-major (P, 3, N) arrays (8x faster than np.cross here)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    np.multiply(a[:, 1], b[:, 2], out=out[:, 0])
-    out[:, 0] -= a[:, 2] * b[:, 1]
-    np.multiply(a[:, 2], b[:, 0], out=out[:, 1])
-    out[:, 1] -= a[:, 0] * b[:, 2]
-    np.multiply(a[:, 0], b[:, 1], out=out[:, 2])
-    out[:, 2] -= a[:, 1] * b[:, 0]
-    return out
-
-
-def compensated_increments(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float,
-                           gyro_bias_radps: np.ndarray | None = None,
-                           accel_bias_mps2: np.ndarray | None = None,
-                           dv_frame: Literal["sensor", "start"] = "sensor",
-                           ) -> tuple[np.ndarray, np.ndarray]:
-    """Bias-removed, coning- and sculling-compensated body increments, vectorised over time.
-
-    The same expressions, in the same order, as :func:`_kernel` evaluates per sample (so the
-    same numbers); navigate() does not call this, it is the vectorised statement kept for
-    inspection and tests.
-
-    dtheta_rad, dv_mps: (N, 3) body increments [rad], [m/s]; biases (P, 3) [rad/s], [m/s^2]
-    or None (P = 1). Returns, COMPONENT-MAJOR (P, 3, N) for the kernel: phi, the rotation
-    vector of each sample's body rotation (previous-sample coning a_{k-1} x a_k / 12), and du,
-    the velocity increment in the body frame at the start of the sample (rotation a x u / 2 for
-    ``dv_frame="sensor"``, plus sculling (a_{k-1} x u_k + u_{k-1} x a_k) / 12). Sample 0 takes
-    itself as its predecessor (no coning or sculling term).
-    """
-    t = period_s
-    gb = np.zeros((1, 3)) if gyro_bias_radps is None else np.asarray(gyro_bias_radps, float)
-    ab = np.zeros((1, 3)) if accel_bias_mps2 is None else np.asarray(accel_bias_mps2, float)
-    a = np.ascontiguousarray(np.asarray(dtheta_rad, float).T)[None] - (gb * t)[:, :, None]
-    u = np.ascontiguousarray(np.asarray(dv_mps, float).T)[None] - (ab * t)[:, :, None]
-    if a.shape[0] != u.shape[0]:
-        a, u = (np.ascontiguousarray(x) for x in np.broadcast_arrays(a, u))
-    a_prev = np.concatenate([a[:, :, :1], a[:, :, :-1]], axis=2)
-    u_prev = np.concatenate([u[:, :, :1], u[:, :, :-1]], axis=2)
-    phi = _cross(a_prev, a)
-    phi *= 1.0 / 12.0
-    phi += a
-    du = _cross(a_prev, u)
-    du += _cross(u_prev, a)
-    du *= 1.0 / 12.0
-    du += u
-    if dv_frame == "sensor":
-        rot = _cross(a, u)
-        rot *= 0.5
-        du += rot
-    return phi, du
-
-
 def _batch_rows(value: np.ndarray | None, name: str, n_batch: int,
                 width: int) -> np.ndarray | None:
     """``value`` as (B, width) float rows (a single (width,) row is repeated), or None."""
@@ -371,7 +312,6 @@ def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_ra
              gains: np.ndarray, control_s: np.ndarray | None = None,
              gyro_bias_radps: np.ndarray | None = None,
              accel_bias_mps2: np.ndarray | None = None, decimation: int = 10,
-             dv_frame: Literal["sensor", "start"] = "sensor",
              reference: bool = False) -> NavResult:
     """Run B configurations of the strapdown navigator over one stationary record.
 
@@ -388,9 +328,6 @@ def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_ra
         gyro_bias_radps, accel_bias_mps2: (B, 3) body biases subtracted from the increments
             before navigating [rad/s], [m/s^2]; None: none.
         decimation: samples per output (10 gives 10 Hz outputs at 100 Hz).
-        dv_frame: "sensor" for increments of a real accelerometer (and of the simulator)
-            along its moving axes, "start" for increments already in the body frame at the
-            interval start; see the module docstring.
         reference: run the same kernel as plain Python (``_kernel.py_func``), the per-sample
             reference of the benchmark and the equivalence test (about 1e3 times slower).
 
@@ -410,8 +347,6 @@ def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_ra
         raise PipelineError(f"navigate: period_s={period_s!r}: expected a positive period")
     if not (isinstance(decimation, int | np.integer) and decimation >= 1):
         raise PipelineError(f"navigate: decimation={decimation!r}: expected an integer >= 1")
-    if dv_frame not in ("sensor", "start"):
-        raise PipelineError(f"navigate: dv_frame={dv_frame!r}: expected 'sensor' or 'start'")
     n = dtheta.shape[0]
     if n < decimation:
         raise PipelineError(
@@ -450,7 +385,7 @@ def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_ra
         src = np.arange(n_batch, dtype=np.int64)
         gb = np.zeros((n_batch, 3)) if gb is None else gb
         ab = np.zeros((n_batch, 3)) if ab is None else ab
-    # Bias increments per set, as compensated_increments() forms them ((P, 3) b T).
+    # Bias increments per set, (P, 3) b T.
     gbt = np.zeros((1, 3)) * period_s if gb is None else gb * period_s
     abt = np.zeros((1, 3)) * period_s if ab is None else ab * period_s
 
@@ -463,7 +398,7 @@ def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_ra
     wnb_out = np.empty((n_batch, m, 3))
     kernel = _kernel.py_func if reference else _kernel
     kernel(np.ascontiguousarray(dtheta), np.ascontiguousarray(dv), gbt, abt,
-           dv_frame == "sensor", src, np.ascontiguousarray(c0), float(lat_rad), float(lon_rad),
+           src, np.ascontiguousarray(c0), float(lat_rad), float(lon_rad),
             float(height_m), float(period_s), float(heading_ref_rad),
             np.ascontiguousarray(gain_rows), first, end, int(decimation),
             c_out, v_out, lat_out, lon_out, wc_out, wnb_out)

@@ -6,6 +6,7 @@ compiled kernel; the per-sample reference is the same kernel as plain Python.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -14,7 +15,7 @@ import pytest
 from pipeline.errors import PipelineError
 from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, earth_rate_enu, radii_m
 from pipeline.nav.gains import DEFAULT_GAINS, FREE
-from pipeline.nav.rotations import attitude_error, dcm_from_quat, dcm_from_rotvec, skew
+from pipeline.nav.rotations import attitude_error, dcm_from_quat, dcm_from_rotvec
 from pipeline.nav.strapdown import NavResult, navigate
 from pipeline.simulate import SimConfig, simulate_record
 
@@ -66,24 +67,22 @@ def test_perfect_imu_stays_at_rest_for_an_hour(attitude):
     assert np.abs(res.lon_rad - LON).max() < 6e-10 / math.cos(LAT)
 
 
-def test_frame_start_increments_stay_at_rest():
-    # Increments already in the body frame at the interval start, exact for the constant rate
-    # w and specific force f: (I T + [w x] T^2/2 + [w x]^2 T^3/6) f (next term ~1e-25 m/s).
-    # With dv_frame="start" the navigator adds no rotation term: same 1e-6 m/s criterion over
-    # 20 min (a Schuler quarter-period). Read as sensor increments they count the term twice:
-    # an acceleration error 0.5 T w_ie x f, ~1.6e-3 m/s of Schuler oscillation.
-    rec, truth, c0 = sim(1200.0, heading_deg=30.0, pitch_deg=3.0, roll_deg=-2.0)
-    w_x = skew(np.array(truth["earth_rate_body_radps"]))
+def test_bias_rows_equal_pre_compensated_increments_bit_for_bit():
+    # The kernel removes each configuration's bias from the raw increments itself; that must be
+    # the same arithmetic as subtracting b T beforehand (same operations, same order).
+    rec, _, c0 = sim(120.0)
     t = rec.period_s
-    f_b = np.array(truth["specific_force_body_mps2"])
-    dv_start = (np.eye(3) * t + w_x * t**2 / 2 + w_x @ w_x * t**3 / 6) @ f_b
-    dv = np.broadcast_to(dv_start, rec.dv_mps.shape)
-    res = navigate(rec.dtheta_rad, dv, t, LAT, LON, H_M, c0, math.radians(30.0), np.zeros(3),
-                   dv_frame="start")
-    assert np.abs(res.velocity_enu_mps).max() < 1e-6
-    wrong = navigate(rec.dtheta_rad, dv, t, LAT, LON, H_M, c0, math.radians(30.0),
-                     np.zeros(3), dv_frame="sensor")
-    assert np.abs(wrong.velocity_enu_mps).max() > 1e-4
+    gb = np.array([[2e-6, -3e-6, 4e-6], [0.0, 0.0, 0.0]])
+    ab = np.array([[1e-3, -2e-3, 5e-4], [0.0, 0.0, 0.0]])
+    inside = run(rec, c0, np.zeros((2, 3)), gyro_bias_radps=gb, accel_bias_mps2=ab)
+    before = run(_shifted(rec, gb[0] * t, ab[0] * t), c0, np.zeros((1, 3)))
+    np.testing.assert_array_equal(inside.c_b_n[0], before.c_b_n[0])
+    np.testing.assert_array_equal(inside.velocity_enu_mps[0], before.velocity_enu_mps[0])
+
+
+def _shifted(rec, dtheta_shift, dv_shift):
+    return dataclasses.replace(rec, dtheta_rad=rec.dtheta_rad - dtheta_shift,
+                               dv_mps=rec.dv_mps - dv_shift)
 
 
 def test_bias_compensation_restores_rest():
@@ -272,7 +271,6 @@ def test_coning_compensation_residual_matches_closed_form():
         (dict(control_s=np.array([[5.0, 1.0]])), "control_s"),
         (dict(decimation=0), "decimation"),
         (dict(gyro_bias_radps=np.zeros((3, 3))), "gyro_bias_radps"),
-        (dict(dv_frame="body"), "dv_frame"),
     ],
 )
 def test_bad_input_names_the_field(kwargs, field):
