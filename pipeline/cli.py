@@ -490,6 +490,16 @@ def run_command(
     gaps: GapsOpt = "fill",
     raw_rate: Annotated[float, typer.Option(
         "--raw-rate", help="Points per second of /imu/data in the Rerun recording (Hz).")] = 10.0,
+    magnify: Annotated[float | None, typer.Option(
+        help="Factor on the attitude error in the 3D view (default: automatic).",
+        show_default=False)] = None,
+    spawn: Annotated[bool, typer.Option(help="Then open the recording in a native viewer.")]
+    = False,
+    serve: Annotated[bool, typer.Option(
+        help="Then host the web viewer on localhost, print its address, stop on Ctrl-C.")]
+    = False,
+    web_port: Annotated[int, typer.Option(help="--serve: HTTP port of the web viewer.")] = 9090,
+    grpc_port: Annotated[int, typer.Option(help="--serve: gRPC port of the data server.")] = 9876,
     serial: SerialOpt = None,
     latitude_deg: LatOpt = None,
     longitude_deg: LonOpt = None,
@@ -513,7 +523,8 @@ def run_command(
         allow_motion=allow_motion, gaps=gaps, overwrite=overwrite, session=operator,
     )
     kwargs = dict(session=operator, session_file=session, truth=truth, start_utc=start_utc,
-                  process_options=opts, raw_rate_hz=raw_rate, overwrite=overwrite)
+                  process_options=opts, raw_rate_hz=raw_rate, magnify=magnify,
+                  overwrite=overwrite)
     if _progress_enabled(quiet, json_out):
         from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
@@ -528,6 +539,14 @@ def run_command(
         typer.echo(json.dumps(result.to_json(), indent=2))
     elif not quiet:
         typer.echo(result.summary())
+    if spawn or serve:
+        from pipeline.view.sinks import serve_web, spawn_viewer
+
+        if spawn:
+            spawn_viewer(result.paths.rrd)
+        if serve:
+            serve_web(result.paths.rrd, web_port=web_port, grpc_port=grpc_port,
+                      announce=typer.echo)
 
 
 @app.command("batch")

@@ -145,6 +145,7 @@ def run(
     start_utc: str | None = None,
     process_options: ProcessOptions | None = None,
     raw_rate_hz: float = DEFAULT_RAW_RATE_HZ,
+    magnify: float | None = None,
     overwrite: bool = False,
     stem: str | None = None,
     progress: Callable[[str], None] | None = None,
@@ -197,8 +198,8 @@ def run(
     processed = process(archive, paths.processed, opts)
 
     say("view")
-    view(paths.processed, save=paths.rrd, raw_rate_hz=raw_rate_hz, overwrite=overwrite,
-         announce=lambda _msg: None)
+    view(paths.processed, save=paths.rrd, raw_rate_hz=raw_rate_hz, magnify=magnify,
+         overwrite=overwrite, announce=lambda _msg: None)
     return RunResult(
         source=source, paths=paths, ingest=ingested, processed=processed,
         ingest_counters=counters,
