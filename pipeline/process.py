@@ -410,8 +410,9 @@ def process(
     if motion.moved:
         notes.append(
             f"{int((~motion.quiet).sum())} disturbed 1-s block(s) "
-            f"({100 * (1 - motion.quiet_fraction):.1f} % of the record); the estimators use the "
-            "quiet ones"
+            f"({100 * (1 - motion.quiet_fraction):.1f} % of the record): the estimators use the "
+            "quiet ones (levelling, noise levels, the traditional fit); the direct and controlled "
+            "means keep their whole window, as a motion that comes back integrates to nothing"
         )
 
     start_block = quietest_start(motion, opts.align_s, opts.control_s)

@@ -131,8 +131,9 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
     other_record: (dtheta, dv) of an independent record of the same unit, aligned over its own
     first ``align_s``, for out-of-sample verification. quiet_blocks: (K,) bool per ``block_s``
     of the record (:func:`pipeline.nav.motion.detect_motion`): only quiet samples enter the
-    levelling, the noise levels, the direct and controlled averages, the traditional fit's
-    residuals and the Earth-rate check (None: all samples are quiet).
+    levelling, the noise levels, the traditional fit's residuals and the Earth-rate check
+    (None: all samples are quiet). The direct and controlled averages keep every sample of
+    their window (see :func:`pipeline.nav.estimators.direct_estimate`).
     """
     dth = np.asarray(dtheta_rad, float)
     dv = np.asarray(dv_mps, float)
@@ -159,7 +160,7 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
     tilt0 = float(np.mean(noise.vrw_mpss[:2])) / (g * math.sqrt(align_s))
 
     dwin = direct_window_s or (nav_start_s, nav_start_s + ctrl)
-    direct = direct_estimate(dth, period_s, c_ref, lat_rad, dwin, noise.arw_radpss, quiet)
+    direct = direct_estimate(dth, period_s, c_ref, lat_rad, dwin, noise.arw_radpss)
     guess = direct.bias_dph / DPH_PER_RADPS
     auto = gains is None
     if gains is None:
@@ -178,8 +179,7 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
     att_err = nav.attitude_error_rad(c_ref)
     ctl = controlled_estimate(nav.time_s, nav.nav_rate_body_radps[1], nav.velocity_enu_mps[1],
                               att_err[1, :, 2], c_ref, lat_rad, height_m,
-                              tuple(gains.as_array()), pred.window_nav_s, model, nav_start_s,
-                              quiet_out=_all_quiet(quiet[na:], nav.decimation))
+                              tuple(gains.as_array()), pred.window_nav_s, model, nav_start_s)
     ctl.details["predicted_sigma_dph"] = pred.sigma_dph.tolist()
     ctl.details["predicted_transient_dph"] = pred.transient_dph.tolist()
     ctl.details["gains_auto"] = auto

@@ -203,28 +203,24 @@ def _window_index(start_s: float, end_s: float, period_s: float, n: int, what: s
 
 
 def direct_estimate(dtheta_rad: np.ndarray, period_s: float, c_ref: np.ndarray, lat_rad: float,
-                    window_s: tuple[float, float], arw_radpss: np.ndarray,
-                    quiet: np.ndarray | None = None) -> BiasEstimate:
+                    window_s: tuple[float, float], arw_radpss: np.ndarray) -> BiasEstimate:
     """Direct average: mean(gyro) - C_ref^T w_ie(L) over ``window_s`` (record s).
 
     sigma = ARW / sqrt(W) per body axis (white gyro noise; ARW [rad/sqrt(s)]). The running
-    estimate at 1 Hz grows the window from its start. ``quiet`` (N,) bool: only those samples
-    are averaged (a disturbed unit's moving seconds are left out), W is their total length.
+    estimate at 1 Hz grows the window from its start. Every sample of the window counts, the
+    disturbed ones too: a motion that comes back integrates to nothing, while leaving its
+    seconds out would keep only the slow part of it (on the PSINS record, 0.3 deg/h).
     """
     dth = np.asarray(dtheta_rad, float)
     i1, i2 = _window_index(window_s[0], window_s[1], period_s, len(dth), "direct estimate")
     w_ref = np.asarray(c_ref, float).T @ earth_rate_enu(lat_rad)
-    use = np.ones(i2 - i1) if quiet is None else np.asarray(quiet[i1:i2], float)
-    if not use.any():
-        raise PipelineError(f"direct estimate: window {window_s[0]:g}..{window_s[1]:g} s holds "
-                            "no quiet sample")
-    seg = dth[i1:i2] * use[:, None]
-    w_s = use.sum() * period_s
+    seg = dth[i1:i2]
+    w_s = (i2 - i1) * period_s
     bias = seg.sum(axis=0) / w_s - w_ref
     per_s = int(round(1.0 / period_s))
     cum = np.cumsum(seg, axis=0)
     idx = np.arange(per_s, len(seg) + 1, per_s)
-    run_t = np.maximum(np.cumsum(use)[idx - 1], 1.0) * period_s
+    run_t = idx * period_s
     run_b = cum[idx - 1] / run_t[:, None] - w_ref
     arw = np.asarray(arw_radpss, float)
     return BiasEstimate(
@@ -233,7 +229,7 @@ def direct_estimate(dtheta_rad: np.ndarray, period_s: float, c_ref: np.ndarray, 
         sigma_dph=arw / math.sqrt(w_s) * DPH_PER_RADPS,
         window_start_s=i1 * period_s,
         window_end_s=i2 * period_s,
-        running_time_s=i1 * period_s + idx * period_s,
+        running_time_s=i1 * period_s + run_t,
         running_bias_dph=run_b * DPH_PER_RADPS,
         running_sigma_dph=arw[None, :] / np.sqrt(run_t)[:, None] * DPH_PER_RADPS,
         details={"arw_dpsh": (arw * DPH_PER_RADPS / 60.0).tolist(),
@@ -303,8 +299,7 @@ def controlled_estimate(nav_time_s: np.ndarray, nav_rate_body_radps: np.ndarray,
                         velocity_enu_mps: np.ndarray, heading_error_rad: np.ndarray,
                         c_ref: np.ndarray, lat_rad: float, height_m: float,
                         gains: tuple[float, float, float], window_nav_s: tuple[float, float],
-                        model: LoopErrorModel, nav_start_s: float,
-                        quiet_out: np.ndarray | None = None) -> BiasEstimate:
+                        model: LoopErrorModel, nav_start_s: float) -> BiasEstimate:
     """Controlled estimate, exact form of METHOD.md §3, from one controlled navigator run.
 
     nav_time_s (M,): end of each output block [nav s]; nav_rate_body_radps (M, 3) block means of
@@ -312,8 +307,6 @@ def controlled_estimate(nav_time_s: np.ndarray, nav_rate_body_radps: np.ndarray,
     H_hat - H_ref. bias = mean over the window of nav_rate_body - C_ref^T w_ie(L); the eq. 14
     form C_ref^T (-(K2 + 1/R) V_N, (K2 + 1/R) V_E, -K3 dH) is in details. sigma and the running
     sigma come from ``model`` (the record's noise through the loop and the window).
-    ``quiet_out`` (M,) bool: only those output blocks are averaged (disturbed seconds left
-    out); sigma is then scaled by sqrt(window / quiet part of it), the white-noise share.
     """
     t = np.asarray(nav_time_s, float)
     dt = t[1] - t[0] if len(t) > 1 else t[0]
@@ -323,11 +316,8 @@ def controlled_estimate(nav_time_s: np.ndarray, nav_rate_body_radps: np.ndarray,
         raise PipelineError(f"controlled estimate: window {window_nav_s}: no navigator output "
                             "inside it")
     w_ref = np.asarray(c_ref, float).T @ earth_rate_enu(lat_rad)
-    use = np.ones(int(sel.sum())) if quiet_out is None else np.asarray(quiet_out, float)[sel]
-    if not use.any():
-        raise PipelineError(f"controlled estimate: window {window_nav_s}: no quiet output")
     rate = np.asarray(nav_rate_body_radps, float)[sel]
-    bias = (rate * use[:, None]).sum(axis=0) / use.sum() - w_ref
+    bias = rate.mean(axis=0) - w_ref
     k1, k2, k3 = gains
     r_m, r_n = (float(r) + height_m for r in radii_m(lat_rad))
     v = np.asarray(velocity_enu_mps, float)[sel]
@@ -337,10 +327,9 @@ def controlled_estimate(nav_time_s: np.ndarray, nav_rate_body_radps: np.ndarray,
     bias14 = np.asarray(c_ref, float).T @ eps14
     # Running estimate at 1 Hz: cumulative means from the window start.
     per_s = max(1, int(round(1.0 / dt)))
-    cum = np.cumsum(rate * use[:, None], axis=0)
+    cum = np.cumsum(rate, axis=0)
     idx = np.arange(per_s, len(rate) + 1, per_s)
-    n_used = np.maximum(np.cumsum(use)[idx - 1], 1.0)
-    run_b = cum[idx - 1] / n_used[:, None] - w_ref
+    run_b = cum[idx - 1] / idx[:, None] - w_ref
     w_len = float(sel.sum() * dt)
     # Sigma from the model: window [i1, i2] on its 1-s grid.
     step = model.step_s
@@ -354,8 +343,6 @@ def controlled_estimate(nav_time_s: np.ndarray, nav_rate_body_radps: np.ndarray,
     cov = model.window_cov_body(p, a_pow, np.full(n_run + 1, i1),
                                 np.concatenate([i2, [i_full]]))
     sig = np.sqrt(np.maximum(np.diagonal(cov, axis1=-2, axis2=-1), 0.0)) * DPH_PER_RADPS
-    share = np.concatenate([n_used / idx, [use.sum() / len(use)]])
-    sig = sig / np.sqrt(share)[:, None]
     win_rec = (nav_start_s + float(t_start[sel][0]), nav_start_s + float(t[sel][-1]))
     return BiasEstimate(
         method="controlled",
