@@ -65,6 +65,20 @@ def test_methods_agree_on_the_vertical_axis(processed) -> None:
                 assert abs(za - zb) < math.hypot(sa, sb), (a, z[a], b, z[b])
 
 
+def test_methods_agree_on_the_horizontal_axes_too(processed) -> None:
+    # The disturbances are motions that come back: leaving their seconds out of a 60 s mean
+    # keeps only the slow return and biased the direct X estimate by 0.3 deg/h (2.5 sigma);
+    # with whole-window means all three methods agree within 2 combined sigma on X and Y.
+    _, meta = processed
+    for axis in "xy":
+        est = {m: _estimate(meta, m, axis) for m in METHODS}
+        for a in METHODS:
+            for b in METHODS:
+                if a < b:
+                    (ea, sa), (eb, sb) = est[a], est[b]
+                    assert abs(ea - eb) < 2 * math.hypot(sa, sb), (axis, a, est[a], b, est[b])
+
+
 def test_heading_east_and_small_rlg_biases(processed) -> None:
     # A laser-gyro unit of this class has biases of a few 0.01 deg/h. Had the PSINS yaw
     # (counter-clockwise) been taken as our heading, the X and Y estimates would carry the
