@@ -67,8 +67,11 @@ def test_methods_agree_on_the_vertical_axis(processed) -> None:
 
 def test_methods_agree_on_the_horizontal_axes_too(processed) -> None:
     # The disturbances are motions that come back: leaving their seconds out of a 60 s mean
-    # keeps only the slow return and biased the direct X estimate by 0.3 deg/h (2.5 sigma);
-    # with whole-window means all three methods agree within 2 combined sigma on X and Y.
+    # keeps only the slow return and biased the direct X estimate by 0.3 deg/h (1.9 combined
+    # sigma from the controlled one). With whole-window means the methods agree within their
+    # combined 1 sigma, as the vertical axis must (the criterion): the direct and
+    # controlled estimates share their window's gyro noise, so their difference is much
+    # smaller than that.
     _, meta = processed
     for axis in "xy":
         est = {m: _estimate(meta, m, axis) for m in METHODS}
@@ -76,7 +79,7 @@ def test_methods_agree_on_the_horizontal_axes_too(processed) -> None:
             for b in METHODS:
                 if a < b:
                     (ea, sa), (eb, sb) = est[a], est[b]
-                    assert abs(ea - eb) < 2 * math.hypot(sa, sb), (axis, a, est[a], b, est[b])
+                    assert abs(ea - eb) < math.hypot(sa, sb), (axis, a, est[a], b, est[b])
 
 
 def test_heading_east_and_small_rlg_biases(processed) -> None:
