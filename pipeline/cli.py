@@ -194,6 +194,35 @@ def simulate_command(
 
 _SESSION = "Session (override the dump's header)"
 
+# Options shared by several commands, written once.
+SerialOpt = Annotated[str | None, typer.Option(help="Unit serial number.",
+                                               rich_help_panel=_SESSION)]
+LatOpt = Annotated[float | None, typer.Option(help="Geodetic latitude (deg).",
+                                              rich_help_panel=_SESSION)]
+LonOpt = Annotated[float | None, typer.Option(help="Longitude (deg).", rich_help_panel=_SESSION)]
+HeightOpt = Annotated[float | None, typer.Option(help="Height above the ellipsoid (m).",
+                                                 rich_help_panel=_SESSION)]
+HeadingOpt = Annotated[float | None, typer.Option(
+    help="Reference heading of body Y, clockwise from true north (deg).",
+    rich_help_panel=_SESSION)]
+SessionFileOpt = Annotated[Path | None, typer.Option(
+    "--session", help="Session TOML file (keys as the session record).",
+    rich_help_panel=_SESSION, show_default=False)]
+TruthOpt = Annotated[Path | None, typer.Option(
+    help="Simulator truth JSON (default: DUMP.truth.json if it exists).", show_default=False)]
+StartUtcOpt = Annotated[str | None, typer.Option(
+    help="UTC of unit time 0 (ISO 8601); MCAP log times are offset by it.",
+    rich_help_panel=_SESSION)]
+RawRateOpt = Annotated[float, typer.Option(
+    "--raw-rate", help="Points per second of /imu/data to show, as block means (Hz).")]
+MagnifyOpt = Annotated[float | None, typer.Option(
+    help="Factor on the attitude error in the 3D view of the unit (default: automatic, "
+         "the largest error shown as ~20 deg).", show_default=False)]
+WebPortOpt = Annotated[int, typer.Option(help="--serve: HTTP port of the web viewer.")]
+GrpcPortOpt = Annotated[int, typer.Option(help="--serve: gRPC port of the data server.")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print the result as JSON.")]
+QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on success.")]
+
 
 @app.command("ingest")
 def ingest_command(
@@ -202,29 +231,17 @@ def ingest_command(
                                               "detected from the content.", show_default=False)],
     output: Annotated[Path, typer.Option("-o", "--output", help="Archive to write (.mcap).",
                                          show_default=False)],
-    serial: Annotated[str | None, typer.Option(help="Unit serial number.",
-                                               rich_help_panel=_SESSION)] = None,
-    latitude_deg: Annotated[float | None, typer.Option(help="Geodetic latitude (deg).",
-                                                       rich_help_panel=_SESSION)] = None,
-    longitude_deg: Annotated[float | None, typer.Option(help="Longitude (deg).",
-                                                        rich_help_panel=_SESSION)] = None,
-    height_m: Annotated[float | None, typer.Option(help="Height above the ellipsoid (m).",
-                                                   rich_help_panel=_SESSION)] = None,
-    heading_deg: Annotated[float | None, typer.Option(
-        help="Reference heading of body Y, clockwise from true north (deg).",
-        rich_help_panel=_SESSION)] = None,
-    session: Annotated[Path | None, typer.Option(
-        "--session", help="Session TOML file (keys as the session record).",
-        rich_help_panel=_SESSION, show_default=False)] = None,
-    truth: Annotated[Path | None, typer.Option(
-        help="Simulator truth JSON (default: DUMP.truth.json if it exists).",
-        show_default=False)] = None,
-    start_utc: Annotated[str | None, typer.Option(
-        help="UTC of unit time 0 (ISO 8601); MCAP log times are offset by it.",
-        rich_help_panel=_SESSION)] = None,
+    serial: SerialOpt = None,
+    latitude_deg: LatOpt = None,
+    longitude_deg: LonOpt = None,
+    height_m: HeightOpt = None,
+    heading_deg: HeadingOpt = None,
+    session: SessionFileOpt = None,
+    truth: TruthOpt = None,
+    start_utc: StartUtcOpt = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing archive.")] = False,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on success.")] = False,
+    json_out: JsonOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Decode a unit dump into an MCAP archive, reporting every fault found."""
     import json
@@ -252,7 +269,7 @@ def ingest_command(
 def inspect_command(
     archive: Annotated[Path, typer.Argument(help="Archive to describe (.mcap).",
                                             show_default=False)],
-    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    json_out: JsonOpt = False,
 ) -> None:
     """Channels with schema and counts, time span, session, fault summary, records, attachments."""
     import json
@@ -276,15 +293,12 @@ def view_command(
     spawn: Annotated[bool, typer.Option(help="Open a native Rerun viewer.")] = False,
     serve: Annotated[bool, typer.Option(
         help="Host the web viewer on localhost, print its address, stop on Ctrl-C.")] = False,
-    raw_rate: Annotated[float, typer.Option(
-        "--raw-rate", help="Points per second of /imu/data to show, as block means (Hz).")] = 10.0,
-    magnify: Annotated[float | None, typer.Option(
-        help="Factor on the attitude error in the 3D view of the unit (default: automatic, "
-             "the largest error shown as ~20 deg).", show_default=False)] = None,
-    web_port: Annotated[int, typer.Option(help="--serve: HTTP port of the web viewer.")] = 9090,
-    grpc_port: Annotated[int, typer.Option(help="--serve: gRPC port of the data server.")] = 9876,
+    raw_rate: RawRateOpt = 10.0,
+    magnify: MagnifyOpt = None,
+    web_port: WebPortOpt = 9090,
+    grpc_port: GrpcPortOpt = 9876,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing .rrd.")] = False,
-    quiet: Annotated[bool, typer.Option(help="Print nothing on success.")] = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Show a processed archive on a Rerun timeline (.rrd file, native or web viewer)."""
     from pipeline.view import view
@@ -396,16 +410,6 @@ PassportMethodOpt = Annotated[str, typer.Option(
 VerifyOpt = Annotated[Path | None, typer.Option(
     "--verify", help="An independent archive of the same unit to score the estimates on.",
     rich_help_panel=_METHOD, show_default=False)]
-SerialOpt = Annotated[str | None, typer.Option(help="Unit serial number.",
-                                               rich_help_panel=_SESSION)]
-LatOpt = Annotated[float | None, typer.Option(help="Geodetic latitude (deg).",
-                                              rich_help_panel=_SESSION)]
-LonOpt = Annotated[float | None, typer.Option(help="Longitude (deg).", rich_help_panel=_SESSION)]
-HeightOpt = Annotated[float | None, typer.Option(help="Height above the ellipsoid (m).",
-                                                 rich_help_panel=_SESSION)]
-HeadingOpt = Annotated[float | None, typer.Option(
-    help="Reference heading of body Y, clockwise from true north (deg).",
-    rich_help_panel=_SESSION)]
 
 
 @app.command("process")
@@ -433,8 +437,8 @@ def process_command(
     height_m: HeightOpt = None,
     heading_deg: HeadingOpt = None,
     overwrite: Annotated[bool, typer.Option(help="Replace existing outputs.")] = False,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on success.")] = False,
+    json_out: JsonOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Run both modes and the three estimators; write the processed archive and passport."""
     import json
@@ -471,14 +475,9 @@ def run_command(
                                               "archive (.mcap).", show_default=False)],
     outdir: Annotated[Path, typer.Option("-o", "--outdir", help="Directory for the outputs.")]
     = Path("."),
-    session: Annotated[Path | None, typer.Option(
-        "--session", help="Session TOML file (keys as the session record).",
-        rich_help_panel=_SESSION, show_default=False)] = None,
-    truth: Annotated[Path | None, typer.Option(
-        help="Simulator truth JSON (default: DUMP.truth.json if it exists).",
-        show_default=False)] = None,
-    start_utc: Annotated[str | None, typer.Option(
-        help="UTC of unit time 0 (ISO 8601).", rich_help_panel=_SESSION)] = None,
+    session: SessionFileOpt = None,
+    truth: TruthOpt = None,
+    start_utc: StartUtcOpt = None,
     align_s: AlignOpt = 60.0,
     control_s: ControlOpt = "60",
     gains: GainsOpt = None,
@@ -488,26 +487,23 @@ def run_command(
     verify: VerifyOpt = None,
     allow_motion: MotionOpt = False,
     gaps: GapsOpt = "fill",
-    raw_rate: Annotated[float, typer.Option(
-        "--raw-rate", help="Points per second of /imu/data in the Rerun recording (Hz).")] = 10.0,
-    magnify: Annotated[float | None, typer.Option(
-        help="Factor on the attitude error in the 3D view (default: automatic).",
-        show_default=False)] = None,
+    raw_rate: RawRateOpt = 10.0,
+    magnify: MagnifyOpt = None,
     spawn: Annotated[bool, typer.Option(help="Then open the recording in a native viewer.")]
     = False,
     serve: Annotated[bool, typer.Option(
         help="Then host the web viewer on localhost, print its address, stop on Ctrl-C.")]
     = False,
-    web_port: Annotated[int, typer.Option(help="--serve: HTTP port of the web viewer.")] = 9090,
-    grpc_port: Annotated[int, typer.Option(help="--serve: gRPC port of the data server.")] = 9876,
+    web_port: WebPortOpt = 9090,
+    grpc_port: GrpcPortOpt = 9876,
     serial: SerialOpt = None,
     latitude_deg: LatOpt = None,
     longitude_deg: LonOpt = None,
     height_m: HeightOpt = None,
     heading_deg: HeadingOpt = None,
     overwrite: Annotated[bool, typer.Option(help="Replace existing outputs.")] = False,
-    json_out: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on success.")] = False,
+    json_out: JsonOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Ingest, process and view one dump: archive, processed archive, .rrd and passport."""
     import json
@@ -558,9 +554,7 @@ def batch_command(
     jobs: Annotated[int | None, typer.Option(
         "--jobs", "-j", help="Parallel processes (default: one per core).",
         show_default=False)] = None,
-    session: Annotated[Path | None, typer.Option(
-        "--session", help="Session TOML file applied to every dump.",
-        rich_help_panel=_SESSION, show_default=False)] = None,
+    session: SessionFileOpt = None,
     align_s: AlignOpt = 60.0,
     control_s: ControlOpt = "60",
     gains: GainsOpt = None,
@@ -568,9 +562,8 @@ def batch_command(
     allow_motion: MotionOpt = False,
     gaps: GapsOpt = "fill",
     overwrite: Annotated[bool, typer.Option(help="Replace existing outputs.")] = False,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the fleet table as JSON.")]
-    = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on success.")] = False,
+    json_out: JsonOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Run many dumps in parallel; write the fleet table (fleet.csv, fleet.parquet)."""
     import json
@@ -619,5 +612,3 @@ def main(argv: list[str] | None = None) -> None:
         print("pipeline: interrupted", file=sys.stderr)
         sys.exit(130)
 
-
-_ = (Path, Annotated)  # re-exported for the command sections below
