@@ -3,7 +3,8 @@
 Layout (body axes X right, Y forward, Z up; see :mod:`pipeline` for conventions)::
 
     [unit]          serial, model
-    [calibration]   date, method, software, source_sha256, record, note
+    [calibration]   date, method, software, source_sha256, record, previous_gyro_bias_dph,
+                    gyro_bias_estimate_dph, gyro_bias_sigma_dph
     [gyro]          bias_dph = [x, y, z], scale_factor_ppm = [x, y, z],
                     misalignment_rad = [[3 x 3]]
     [accelerometer] bias_ug = [x, y, z], scale_factor_ppm = [x, y, z],
@@ -78,11 +79,13 @@ def fold_gyro_bias(
     estimate_dph: np.ndarray,
     *,
     method: str,
+    sigma_dph: np.ndarray | None = None,
     source_sha256: str | None = None,
     record: str | None = None,
     date: dt.date | None = None,
 ) -> dict[str, Any]:
-    """A new passport: ``gyro.bias_dph`` = old + estimate [deg/h]; calibration section updated.
+    """A new passport: ``gyro.bias_dph`` = old + estimate [deg/h]; calibration section updated
+    (with the estimate and, when given, its 1 sigma [deg/h], body X, Y, Z).
 
     Every other field is copied unchanged.
     """
@@ -99,6 +102,9 @@ def fold_gyro_bias(
     if record:
         cal["record"] = record
     cal["previous_gyro_bias_dph"] = [float(v) for v in old]
+    cal["gyro_bias_estimate_dph"] = [float(v) for v in np.asarray(estimate_dph, dtype=float)]
+    if sigma_dph is not None:
+        cal["gyro_bias_sigma_dph"] = [float(v) for v in np.asarray(sigma_dph, dtype=float)]
     out["calibration"] = cal
     return out
 

@@ -477,6 +477,7 @@ def process(
         before,
         available_estimates(cal)[method].bias_dph,
         method=f"{method} (static, {_method_text(method)})",
+        sigma_dph=available_estimates(cal)[method].sigma_dph,
         source_sha256=session.source_sha256,
         record=session.source_name,
         date=record_date(session),

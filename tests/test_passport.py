@@ -25,8 +25,11 @@ def test_fold_adds_estimate_and_keeps_every_other_field(tmp_path):
     loaded = load_passport(path)
     assert loaded == passport
     new = fold_gyro_bias(
-        loaded, np.array([0.1, -0.2, 0.3]), method="controlled", date=dt.date(2026, 12, 14)
+        loaded, np.array([0.1, -0.2, 0.3]), method="controlled", date=dt.date(2026, 12, 14),
+        sigma_dph=np.array([0.01, 0.02, 0.03]),
     )
+    assert new["calibration"]["gyro_bias_estimate_dph"] == [0.1, -0.2, 0.3]
+    assert new["calibration"]["gyro_bias_sigma_dph"] == [0.01, 0.02, 0.03]
     # The dump is compensated by the old passport: the new bias is the old plus the estimate.
     np.testing.assert_allclose(new["gyro"]["bias_dph"], [1.6, -0.45, 3.3], rtol=0, atol=1e-12)
     assert new["calibration"]["previous_gyro_bias_dph"] == [1.5, -0.25, 3.0]
