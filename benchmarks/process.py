@@ -83,13 +83,14 @@ def instrumented(watch: Stopwatch) -> Iterator[None]:
     import pipeline.nav.calibration as cal
     import pipeline.nav.strapdown as sd
     import pipeline.process as proc
+    import pipeline.spans as spans
     from pipeline.archive.writer import ArchiveWriter
 
     targets = [
         (proc, "read_imu_record", "read"),
         (proc, "choose_span", "span/motion"),
         (proc, "assess_motion", "span/motion"),
-        (proc, "detect_motion", "span/motion"),
+        (spans, "detect_motion", "span/motion"),
         (proc, "quietest_start", "span/motion"),
         (proc, "calibrate", "calibrate rest"),
         (cal, "navigate", "navigator"),

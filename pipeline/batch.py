@@ -20,7 +20,8 @@ import polars as pl
 
 from pipeline.errors import PipelineError
 from pipeline.fileio import atomic_output, check_output_path
-from pipeline.process import METHODS, ProcessOptions
+from pipeline.process import ProcessOptions
+from pipeline.report import METHODS
 from pipeline.run import FAULT_COUNTERS
 
 #: File names a directory scan picks up as inputs (dumps and raw archives).

@@ -31,27 +31,31 @@ from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.errors import PipelineError
 from pipeline.fileio import atomic_output, check_output_path
-from pipeline.model import ImuRecord, Session
+from pipeline.model import Session
 from pipeline.nav.calibration import Calibration, calibrate
-from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, gravity_mps2
 from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.gains import DEFAULT_GAINS, LoopGains, gains_from_loop
-from pipeline.nav.motion import MotionReport, detect_motion
+from pipeline.nav.motion import MotionReport
 from pipeline.nav.rotations import quat_from_dcm
 from pipeline.passport import blank_passport, dumps_passport, fold_gyro_bias, load_passport
+from pipeline.report import (
+    METHODS,
+    available_estimates,
+    checks,
+    checks_line,
+    estimate_record,
+    estimates_table,
+    gains_line,
+    verification_lines,
+    verification_summary,
+)
+from pipeline.spans import SpanChoice, assess_motion, choose_span, quietest_start
 
 MODES = ("free", "controlled")
-METHODS = ("controlled", "traditional", "direct")
 #: Topics a processed archive adds; they are not copied when an archive is processed again.
 DERIVED_PREFIXES = ("/nav/", "/estimate/")
 PASSPORT_BEFORE = "passport_before.toml"
 PASSPORT_AFTER = "passport_after.toml"
-#: A disturbed record counts as "moved" (refused without --allow-motion) when fewer than this
-#: share of its 1-s blocks are quiet, or its attitude differs between quiet spans by more than
-#: MOVED_TILT_DEG (tilt) or its net rotation exceeds MOVED_ROTATION_DEG.
-MOVED_QUIET_FRACTION = 0.5
-MOVED_TILT_DEG = 0.5
-MOVED_ROTATION_DEG = 1.0
 
 
 @dataclass
@@ -81,16 +85,6 @@ class ProcessOptions:
     max_fill_s: float = 1.0
     overwrite: bool = False
     traditional_passes: int = 3
-
-
-@dataclass
-class SpanChoice:
-    """Which samples of the archive were used: [first, end) indices, filled samples, notes."""
-
-    first: int
-    end: int
-    filled_samples: int
-    notes: list[str]
 
 
 @dataclass
@@ -168,154 +162,6 @@ def default_processed_path(archive: Path) -> Path:
     """ARCHIVE.mcap -> ARCHIVE.processed.mcap beside it."""
     archive = Path(archive)
     return archive.with_name(archive.stem + ".processed.mcap")
-
-
-# --- the span of the record to use -----------------------------------------------------------
-
-
-def choose_span(record: ImuRecord, gaps: str, max_fill_s: float) -> tuple[ImuRecord, SpanChoice]:
-    """The record to calibrate on: gaps filled, bridged or refused as ``gaps`` says.
-
-    A gap is a jump of the unit's sequence counter by more than one. "fill" replaces each run of
-    at most ``max_fill_s`` of lost samples by the mean increment of the second of samples
-    around it (a stationary unit: the error is about one sample of white noise per lost sample)
-    and then, like "span", keeps the longest run without remaining gaps; "refuse" raises.
-    """
-    if gaps not in ("fill", "span", "refuse"):
-        raise PipelineError(f"--gaps {gaps!r}: expected fill, span or refuse")
-    n = len(record)
-    if n == 0:
-        raise PipelineError("/imu/data has no samples")
-    jumps = np.diff(record.sequence)
-    bad = np.flatnonzero(jumps != 1)
-    notes: list[str] = []
-    if bad.size == 0:
-        return record, SpanChoice(0, n, 0, notes)
-    missing = jumps[bad] - 1
-    if np.any(jumps[bad] < 1):
-        i = int(bad[np.argmax(jumps[bad] < 1)])
-        raise PipelineError(
-            f"/imu/data: sequence not increasing at sample {i + 1} "
-            f"({record.sequence[i]} then {record.sequence[i + 1]}); re-ingest the dump"
-        )
-    if gaps == "refuse":
-        i = int(bad[0])
-        raise PipelineError(
-            f"/imu/data: {len(bad)} gap(s), first after sequence {record.sequence[i]} "
-            f"({int(missing[0])} samples lost at {record.record_time_s[i]:.2f} s); "
-            "use --gaps span or --gaps fill to go on"
-        )
-    max_fill = int(math.floor(max_fill_s * record.rate_hz + 1e-9))
-    fillable = (missing <= max_fill) if gaps == "fill" else np.zeros(len(bad), bool)
-    if np.any(fillable):
-        record = _fill_gaps(record, bad[fillable], missing[fillable])
-        filled = int(missing[fillable].sum())
-        notes.append(
-            f"filled {filled} lost sample(s) in {int(fillable.sum())} gap(s) of at most "
-            f"{max_fill_s:g} s with the mean increment of the surrounding second"
-        )
-    else:
-        filled = 0
-    jumps = np.diff(record.sequence)
-    cuts = np.flatnonzero(jumps != 1)
-    if cuts.size == 0:
-        return record, SpanChoice(0, len(record), filled, notes)
-    starts = np.concatenate([[0], cuts + 1])
-    ends = np.concatenate([cuts + 1, [len(record)]])
-    k = int(np.argmax(ends - starts))
-    first, end = int(starts[k]), int(ends[k])
-    t = record.record_time_s
-    notes.append(
-        f"{cuts.size} gap(s) not filled; using the longest clean span, samples {first}..{end} "
-        f"({t[first] - record.period_s:.2f}..{t[end - 1]:.2f} s of record time)"
-    )
-    return record.slice(slice(first, end)), SpanChoice(first, end, filled, notes)
-
-
-def _fill_gaps(record: ImuRecord, after: np.ndarray, missing: np.ndarray) -> ImuRecord:
-    """Insert ``missing[i]`` samples after index ``after[i]``: mean increments of one second."""
-    per_s = max(1, int(round(record.rate_hz)))
-    n = len(record)
-    count = np.ones(n, dtype=np.int64)
-    count[after] += missing
-    src = np.repeat(np.arange(n), count)  # the index each output row comes from
-    new_pos = np.cumsum(count) - count  # output index of each original sample
-    is_new = np.ones(len(src), bool)
-    is_new[new_pos] = False
-    seq = np.repeat(record.sequence, count) + (np.arange(len(src)) - new_pos[src])
-    time = np.repeat(record.time_s, count) + (np.arange(len(src)) - new_pos[src]) * record.period_s
-    dth = record.dtheta_rad[src].copy()
-    dv = record.dv_mps[src].copy()
-    for i in np.flatnonzero(is_new):
-        j = src[i]
-        lo, hi = max(0, j - per_s // 2 + 1), min(n, j + per_s // 2 + 1)
-        dth[i] = record.dtheta_rad[lo:hi].mean(axis=0)
-        dv[i] = record.dv_mps[lo:hi].mean(axis=0)
-    return ImuRecord(
-        time_s=time,
-        dtheta_rad=dth,
-        dv_mps=dv,
-        period_s=record.period_s,
-        temperature_c=record.temperature_c[src],
-        status=record.status[src],
-        sequence=seq,
-        extra={k: v[src] for k, v in record.extra.items()},
-    )
-
-
-# --- motion ----------------------------------------------------------------------------------
-
-
-def assess_motion(record: ImuRecord) -> tuple[MotionReport, str | None]:
-    """Detect disturbed seconds; return the report and, if the unit *moved*, why.
-
-    Disturbed-but-stationary (short bursts, the attitude comes back) is not "moved": the
-    estimators then use the quiet spans. Moved means: under half of the seconds quiet, a tilt
-    difference of more than MOVED_TILT_DEG between quiet spans, or a net rotation of more than
-    MOVED_ROTATION_DEG beyond Earth rate and bias over the record.
-    """
-    report = detect_motion(record.dtheta_rad, record.dv_mps, record.period_s)
-    if report.quiet_fraction < MOVED_QUIET_FRACTION:
-        return report, (
-            f"only {100 * report.quiet_fraction:.0f} % of the 1-s blocks are quiet "
-            f"(rate within {report.rate_threshold_dph:g} deg/h and specific force within "
-            f"{report.force_threshold_ug:g} ug of the record's medians)"
-        )
-    per = int(round(report.block_s / record.period_s))
-    k = len(report.quiet)
-    force = record.dv_mps[: k * per].reshape(k, per, 3).sum(axis=1)
-    quiet_force = force[report.quiet]
-    ref = np.median(quiet_force, axis=0)
-    cosang = quiet_force @ ref / (np.linalg.norm(quiet_force, axis=1) * np.linalg.norm(ref))
-    tilt_deg = float(np.degrees(np.arccos(np.clip(cosang.min(), -1.0, 1.0))))
-    if tilt_deg > MOVED_TILT_DEG:
-        return report, (
-            f"the specific force direction changed by {tilt_deg:.2f} deg between quiet "
-            f"seconds (more than {MOVED_TILT_DEG} deg): the unit was tilted or moved"
-        )
-    rate = record.dtheta_rad[: k * per].reshape(k, per, 3).sum(axis=1)
-    net = (rate - np.median(rate[report.quiet], axis=0)).sum(axis=0)
-    rot_deg = float(np.degrees(np.linalg.norm(net)))
-    if rot_deg > MOVED_ROTATION_DEG:
-        return report, (
-            f"the unit turned by {rot_deg:.2f} deg net over the record (more than "
-            f"{MOVED_ROTATION_DEG} deg beyond Earth rate)"
-        )
-    return report, None
-
-
-def quietest_start(motion: MotionReport, align_s: float, control_s: float | None) -> int:
-    """Block index where alignment + control should start: 0 when those first seconds are
-    quiet, else the earliest start of the quietest window of that length (control over the
-    whole record: 0)."""
-    if control_s is None:
-        return 0
-    need = int(math.ceil((align_s + control_s) / motion.block_s))
-    quiet = motion.quiet.astype(float)
-    if need >= len(quiet) or quiet[:need].all():
-        return 0
-    share = np.convolve(quiet, np.ones(need), mode="valid")
-    return int(np.argmax(share))
 
 
 # --- session ---------------------------------------------------------------------------------
@@ -523,11 +369,6 @@ def record_date(session: Session) -> dt.date | None:
         return None
 
 
-def available_estimates(cal: Calibration) -> dict[str, BiasEstimate]:
-    """The estimates calibrate() could make (traditional needs a long enough record)."""
-    return {m: e for m, e in cal.estimates.items() if e is not None}
-
-
 def _passport_method(cal: Calibration, wanted: str) -> str:
     ests = available_estimates(cal)
     if wanted == "auto":
@@ -627,24 +468,6 @@ def _write_estimates(
         )
 
 
-# --- records and tables ----------------------------------------------------------------------
-
-
-def estimate_record(est: Any) -> dict[str, str]:
-    """The ``gyro_bias.<method>`` metadata record: exactly the keys of DESIGN.md."""
-    b, s = est.bias_dph, est.sigma_dph
-    return {
-        "x_dph": repr(float(b[0])),
-        "y_dph": repr(float(b[1])),
-        "z_dph": repr(float(b[2])),
-        "sigma_x_dph": repr(float(s[0])),
-        "sigma_y_dph": repr(float(s[1])),
-        "sigma_z_dph": repr(float(s[2])),
-        "window_start_s": repr(float(est.window_start_s)),
-        "window_end_s": repr(float(est.window_end_s)),
-    }
-
-
 def processing_record(
     cal: Calibration,
     opts: ProcessOptions,
@@ -689,114 +512,3 @@ def processing_record(
     for key, value in verification_summary(cal).items():
         rec[f"verify.{key}"] = repr(float(value))
     return rec
-
-
-def checks(cal: Calibration) -> dict[str, float]:
-    """Self-consistency of the record: gyro-derived Earth rate and latitude, |f|, noise."""
-    out = {
-        "earth_rate_dph": float(cal.earth_rate_dph),
-        "latitude_from_gyro_deg": float(cal.latitude_from_gyro_deg),
-        "gravity_from_accel_mps2": float(cal.gravity_from_accel_mps2),
-    }
-    for i, axis in enumerate("xyz"):
-        out[f"arw_{axis}_dpsh"] = float(cal.noise.arw_dpsh[i])
-        out[f"vrw_{axis}_mpsh"] = float(cal.noise.vrw_mpsh[i])
-    return out
-
-
-def gains_line(cal: Calibration) -> str:
-    """The loop used and the controlled estimate's predicted 1 sigma for this record's noise."""
-    g = cal.gains
-    omega0, zeta, tau = cal.loop
-    pred = ", ".join(f"{v:.3f}" for v in cal.prediction.total_dph)
-    return (
-        f"  gains: K1 {g.k1_per_s:.3g} 1/s, K2 {g.k2_per_m:.3g} 1/m, K3 {g.k3_per_s:.3g} 1/s "
-        f"(omega0 {omega0:.3f} rad/s, zeta {zeta:.2f}, tau {tau:.1f} s; "
-        f"{'chosen automatically' if cal.gains_auto else 'as given'}); predicted controlled "
-        f"1 sigma X, Y, Z = {pred} deg/h"
-    )
-
-
-def checks_line(cal: Calibration, session: Session) -> str:
-    """The record's self-consistency in one line: Earth rate, latitude and gravity as the
-    sensors see them, beside what the site says."""
-    lat = float(session.latitude_deg)
-    g = float(gravity_mps2(math.radians(lat), float(session.height_m or 0.0)))
-    return (
-        f"  checks: gyro-derived Earth rate {cal.earth_rate_dph:.3f} deg/h "
-        f"(Earth {RATE_RADPS * DPH_PER_RADPS:.3f}), latitude {cal.latitude_from_gyro_deg:.2f} deg "
-        f"(session {lat:.2f}), |f| {cal.gravity_from_accel_mps2:.5f} m/s^2 "
-        f"(normal gravity {g:.5f})"
-    )
-
-
-def verification_summary(cal: Calibration) -> dict[str, float]:
-    """Free-mode maxima before/after each estimate and their ratios, flat keys.
-
-    ``in_sample.*`` on the processed record itself, ``other.*`` on the --verify record.
-    """
-    out: dict[str, float] = {}
-    for prefix, ver in (("in_sample", cal.verification), ("other", cal.verification_other)):
-        if ver is None:
-            continue
-        out[f"{prefix}.duration_s"] = ver.duration_s
-        out[f"{prefix}.before.max_speed_mps"] = ver.before.max_speed_mps
-        out[f"{prefix}.before.max_heading_deg"] = ver.before.max_heading_deg
-        out[f"{prefix}.before.max_position_m"] = ver.before.max_position_m
-        for m, after in ver.after.items():
-            ratio = ver.ratio[m]
-            out[f"{prefix}.{m}.max_speed_mps"] = after.max_speed_mps
-            out[f"{prefix}.{m}.max_heading_deg"] = after.max_heading_deg
-            out[f"{prefix}.{m}.max_position_m"] = after.max_position_m
-            out[f"{prefix}.{m}.speed_ratio"] = ratio.max_speed_mps
-            out[f"{prefix}.{m}.heading_ratio"] = ratio.max_heading_deg
-            out[f"{prefix}.{m}.position_ratio"] = ratio.max_position_m
-    return out
-
-
-def estimates_table(cal: Calibration) -> str:
-    """Method, X, Y, Z [deg/h] with +-1 sigma, window [s]."""
-    head = f"{'method':<12} {'X [deg/h]':>18} {'Y [deg/h]':>18} {'Z [deg/h]':>18}  window [s]"
-    rows = [head, "-" * len(head)]
-    ests = available_estimates(cal)
-    for m in METHODS:
-        e = ests.get(m)
-        if e is None:
-            continue
-        cells = [f"{e.bias_dph[i]:+8.4f} ± {e.sigma_dph[i]:.4f}" for i in range(3)]
-        rows.append(
-            f"{m:<12} {cells[0]:>18} {cells[1]:>18} {cells[2]:>18}  "
-            f"{e.window_start_s:.0f}..{e.window_end_s:.0f}"
-        )
-    return "\n".join(rows)
-
-
-def verification_lines(cal: Calibration) -> list[str]:
-    """Before/after table of the free-mode verification: maxima and before/after ratios."""
-    lines: list[str] = []
-    for title, ver in (
-        ("verification on this record (in sample)", cal.verification),
-        ("verification on the independent record", cal.verification_other),
-    ):
-        if ver is None:
-            continue
-        lines.append(f"{title}, free mode over {ver.duration_s:.0f} s:")
-        lines.append(
-            f"  {'compensation':<12} {'speed [m/s]':>12} {'heading [deg]':>14} "
-            f"{'position [m]':>13}   ratios speed/heading/position"
-        )
-        b = ver.before
-        lines.append(
-            f"  {'none':<12} {b.max_speed_mps:12.3f} {b.max_heading_deg:14.4f} "
-            f"{b.max_position_m:13.0f}"
-        )
-        for m in METHODS:
-            if m not in ver.after:
-                continue
-            a, r = ver.after[m], ver.ratio[m]
-            lines.append(
-                f"  {m:<12} {a.max_speed_mps:12.3f} {a.max_heading_deg:14.4f} "
-                f"{a.max_position_m:13.0f}   {r.max_speed_mps:.1f}x / {r.max_heading_deg:.1f}x"
-                f" / {r.max_position_m:.1f}x"
-            )
-    return lines

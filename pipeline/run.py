@@ -21,15 +21,8 @@ from pipeline.errors import PipelineError
 from pipeline.fileio import check_output_path
 from pipeline.ingest.stage import IngestResult, ingest
 from pipeline.model import Session
-from pipeline.process import (
-    ProcessOptions,
-    ProcessResult,
-    checks_line,
-    estimates_table,
-    gains_line,
-    process,
-)
-from pipeline.process import verification_lines as _verification_lines
+from pipeline.process import ProcessOptions, ProcessResult, process
+from pipeline.report import checks_line, estimates_table, gains_line, verification_lines
 from pipeline.view.stage import DEFAULT_RAW_RATE_HZ, view
 
 #: Counters of the ``ingest`` metadata record that the fleet table reports.
@@ -83,7 +76,7 @@ class RunResult:
         lines.append(checks_line(cal, self.processed.session))
         lines.append(gains_line(cal))
         lines += ["", estimates_table(cal)]
-        ver = _verification_lines(cal)
+        ver = verification_lines(cal)
         if ver:
             lines += ["", *ver]
         lines += ["", f"passport ({self.processed.passport_method} estimate folded in)", ""]

@@ -20,8 +20,9 @@ from pipeline.errors import PipelineError
 from pipeline.ingest.stage import ingest
 from pipeline.model import Session
 from pipeline.passport import blank_passport, dumps_passport
-from pipeline.process import ProcessOptions, choose_span, process
+from pipeline.process import ProcessOptions, process
 from pipeline.simulate import FaultSpec, SimConfig, simulate_record, simulate_to_file, write_bin
+from pipeline.spans import choose_span
 
 RERUN = Path(sys.executable).with_name("rerun")
 SESSION = Session(latitude_deg=55.75, longitude_deg=37.62, height_m=156.0, heading_ref_deg=0.0,
