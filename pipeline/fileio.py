@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import glob
 import hashlib
 import os
 import tempfile
@@ -27,16 +28,48 @@ def check_output_path(
         raise PipelineError(f"{out}: exists; pass --overwrite to replace it")
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale_parts(path: Path) -> list[Path]:
+    """Remove the temporary files of ``path`` left by writers that were killed.
+
+    Temporary files are ``.<name>.<pid>.<random>.part``; one whose process no longer exists
+    can never be completed. Returns the files removed.
+    """
+    path = Path(path)
+    prefix = f".{path.name}."
+    removed = []
+    for part in path.parent.glob(f"{glob.escape(prefix)}*.part"):
+        pid = part.name[len(prefix):].split(".", 1)[0]
+        if pid.isdigit() and not _pid_alive(int(pid)):
+            with contextlib.suppress(OSError):
+                part.unlink()
+                removed.append(part)
+    return removed
+
+
 @contextlib.contextmanager
 def atomic_output(path: Path) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` only on success.
 
     An interrupted or failed write leaves ``path`` as it was (absent or the old complete file)
-    and removes the temporary file.
+    and removes the temporary file. A writer killed outright (SIGKILL) cannot remove it: the
+    next write of the same ``path`` does (:func:`remove_stale_parts`).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    remove_stale_parts(path)
+    fd, tmp_name = tempfile.mkstemp(
+        prefix=f".{path.name}.{os.getpid()}.", suffix=".part", dir=path.parent
+    )
     os.close(fd)
     tmp = Path(tmp_name)
     try:

@@ -2,11 +2,11 @@
 writes; the destination is then absent or complete and valid, never partial.
 
 How outputs are written (pipeline/fileio.py ``atomic_output``): into a temporary file made by
-``tempfile.mkstemp`` in the destination's directory, named ``.<name>.<random>.part`` (hidden,
-and ending in ``.part``, never ``.mcap``), fsync'ed and renamed onto the destination with
-``os.replace`` only when complete. SIGKILL skips the cleanup, so such a ``.part`` file may be
-left behind; these tests check every leftover has that name, and that a later run is not
-disturbed by it.
+``tempfile.mkstemp`` in the destination's directory, named ``.<name>.<pid>.<random>.part``
+(hidden, and ending in ``.part``, never ``.mcap``), fsync'ed and renamed onto the destination
+with ``os.replace`` only when complete. SIGKILL skips the cleanup, so such a ``.part`` file may
+be left behind; these tests check every leftover has that name, and that a later run is not
+disturbed by it and removes it (its writer's process is gone).
 
 The input is the 4250 s "paper" preset (425,000 frames, 22 MB), big enough that the write
 takes a while; each kill waits for the temporary file to appear (the write has begun), then a
@@ -109,6 +109,8 @@ def test_ingest_killed_mid_write_leaves_no_partial_archive(paper: dict[str, Path
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     assert _check_destination(d / "out.mcap", N_PAPER) == "complete"
+    # ... and clears the temporary file the killed writer left (its process is gone)
+    assert not list(d.glob("*.part"))
 
 
 def test_process_killed_mid_write_leaves_no_partial_archive(paper: dict[str, Path],
