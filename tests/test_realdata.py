@@ -107,3 +107,14 @@ def test_earth_rate_latitude_and_gravity_come_back(processed) -> None:
     # Accelerometer biases of ~100 ug (0.001 m/s^2) at most for this class.
     assert float(p["check.gravity_from_accel_mps2"]) == pytest.approx(g, abs=2e-3)
     assert "Earth rate" in proc.stdout and "latitude" in proc.stdout
+
+
+def test_vibrating_accelerometers_get_a_safe_noise_level(processed) -> None:
+    # The parked vehicle's horizontal vibration leaves no white part in the X and Y
+    # accelerometers' Allan deviation; their VRW must not come out as 0 (which would drop the
+    # accelerometer term from the controlled sigma) but as its upper bound, and be said.
+    proc, meta = processed
+    p = meta["processing"]
+    assert "accelerometer X, Y: no white noise found" in proc.stdout
+    for axis in "xy":
+        assert float(p[f"check.vrw_{axis}_mpsh"]) > 0.03

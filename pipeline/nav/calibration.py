@@ -156,6 +156,16 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
     c_ref, h_ref = _align(dth[:na][quiet[:na]], dv[:na][quiet[:na]], heading_ref_rad, lat_rad,
                           warn)
     noise = noise_levels(dth[quiet], dv[quiet], period_s)
+    for name, bounded, levels, unit in (
+        ("gyro", noise.arw_bounded, noise.arw_dpsh, "deg/sqrt(h)"),
+        ("accelerometer", noise.vrw_bounded, noise.vrw_mpsh, "m/s/sqrt(h)"),
+    ):
+        if bounded.any():
+            axes = ", ".join(a for a, b in zip("XYZ", bounded, strict=True) if b)
+            values = ", ".join(f"{v:.3g}" for v, b in zip(levels, bounded, strict=True) if b)
+            warn.append(f"{name} {axes}: no white noise found in the Allan deviation (vibration "
+                        f"or quantisation); its upper bound {values} {unit} is used, so the "
+                        "sigmas err on the safe side")
     g = float(gravity_mps2(lat_rad, height_m))
     tilt0 = float(np.mean(noise.vrw_mpss[:2])) / (g * math.sqrt(align_s))
 

@@ -157,13 +157,17 @@ class NoiseLevels:
     """White-noise levels of a record per body axis X, Y, Z.
 
     arw_radpss: gyro angle random walk [rad/sqrt(s)]; vrw_mpss: accel velocity random walk
-    [m/s/sqrt(s)]; gyro_fit / accel_fit: the full Allan fits they came from.
+    [m/s/sqrt(s)]; gyro_fit / accel_fit: the full Allan fits they came from; arw_bounded,
+    vrw_bounded (3,) bool: axes where the fit found no white part (a vibrating base, coarse
+    quantisation) and the level is its upper bound instead (:func:`white_upper_bound`).
     """
 
     arw_radpss: np.ndarray
     vrw_mpss: np.ndarray
     gyro_fit: WhiteNoiseFit
     accel_fit: WhiteNoiseFit
+    arw_bounded: np.ndarray
+    vrw_bounded: np.ndarray
 
     @property
     def arw_dpsh(self) -> np.ndarray:
@@ -176,8 +180,26 @@ class NoiseLevels:
         return self.vrw_mpss * 60.0
 
 
+def white_upper_bound(fit: WhiteNoiseFit) -> np.ndarray:
+    """min over tau of adev(tau) sqrt(tau) per axis: white noise alone gives N / sqrt(tau), and
+    every other term only adds to the Allan variance, so this bounds N from above."""
+    return np.min(fit.adev * np.sqrt(fit.taus_s)[:, None], axis=0)
+
+
+def _white_or_bound(fit: WhiteNoiseFit) -> tuple[np.ndarray, np.ndarray]:
+    bounded = ~(fit.white > 0.0)
+    return np.where(bounded, white_upper_bound(fit), fit.white), bounded
+
+
 def noise_levels(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float) -> NoiseLevels:
-    """Gyro ARW and accel VRW of a record from its own increments (body axes)."""
+    """Gyro ARW and accel VRW of a record from its own increments (body axes).
+
+    Where an axis shows no white part, its level is the upper bound of
+    :func:`white_upper_bound` (so a sigma built on it errs on the safe side) and flagged.
+    """
     g = fit_white_noise(dtheta_rad, period_s)
     a = fit_white_noise(dv_mps, period_s)
-    return NoiseLevels(arw_radpss=g.white, vrw_mpss=a.white, gyro_fit=g, accel_fit=a)
+    arw, arw_bounded = _white_or_bound(g)
+    vrw, vrw_bounded = _white_or_bound(a)
+    return NoiseLevels(arw_radpss=arw, vrw_mpss=vrw, gyro_fit=g, accel_fit=a,
+                       arw_bounded=arw_bounded, vrw_bounded=vrw_bounded)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.nav.noise import allan_deviation, fit_white_noise, noise_levels
+from pipeline.nav.noise import allan_deviation, fit_white_noise, noise_levels, white_upper_bound
 from pipeline.simulate import SimConfig, simulate_record
 
 
@@ -49,3 +49,16 @@ def test_allan_deviation_of_white_noise_is_n_over_sqrt_tau() -> None:
     # Relative error of the overlapping ADEV ~ sqrt(m/(3N)) (edf ~ 1.5 N/m): 1.3 % at tau = 1 s,
     # so 5 % is ~4 sigma at the longest tau.
     np.testing.assert_allclose(adev, n_rt / np.sqrt(taus), rtol=0.05)
+
+
+def test_white_upper_bound_sits_at_the_white_level_and_not_below() -> None:
+    # For white noise adev(tau) sqrt(tau) = N at every tau, so min over tau of it lands at N
+    # less the Allan estimator's scatter at the longest taus (few clusters: ~10 % low at worst
+    # over 600 s); every other noise term only raises it. It is what noise_levels falls back to
+    # where the fit finds no white part (the PSINS record's horizontal accelerometers).
+    cfg = SimConfig(duration_s=600.0, seed=4, arw_dpsh=0.01, vrw_mpsh=0.03)
+    rec, _ = simulate_record(cfg)
+    nl = noise_levels(rec.dtheta_rad, rec.dv_mps, rec.period_s)
+    assert not nl.arw_bounded.any() and not nl.vrw_bounded.any()
+    bound = white_upper_bound(nl.accel_fit) * 60.0
+    assert np.all((bound > 0.03 * 0.85) & (bound < 0.03 * 1.10)), bound
