@@ -194,6 +194,16 @@ def simulate_command(
 
 _SESSION = "Session (override the dump's header)"
 
+def operator_session(serial: str | None, latitude_deg: float | None,
+                     longitude_deg: float | None, height_m: float | None,
+                     heading_deg: float | None) -> object:
+    """The session facts given on the command line (unset ones None)."""
+    from pipeline.model import Session
+
+    return Session(serial=serial, latitude_deg=latitude_deg, longitude_deg=longitude_deg,
+                   height_m=height_m, heading_ref_deg=heading_deg)
+
+
 # Options shared by several commands, written once.
 SerialOpt = Annotated[str | None, typer.Option(help="Unit serial number.",
                                                rich_help_panel=_SESSION)]
@@ -247,13 +257,11 @@ def ingest_command(
     import json
 
     from pipeline.ingest.stage import ingest
-    from pipeline.model import Session
 
     result = ingest(
         dump,
         output,
-        session=Session(serial=serial, latitude_deg=latitude_deg, longitude_deg=longitude_deg,
-                        height_m=height_m, heading_ref_deg=heading_deg),
+        session=operator_session(serial, latitude_deg, longitude_deg, height_m, heading_deg),
         session_file=session,
         truth=truth,
         start_utc=start_utc,
@@ -443,15 +451,13 @@ def process_command(
     """Run both modes and the three estimators; write the processed archive and passport."""
     import json
 
-    from pipeline.model import Session
     from pipeline.process import default_processed_path, process
 
     opts = parse_process_options(
         align_s=align_s, control_s=control_s, gains=gains, loop=loop, passport=passport,
         passport_out=passport_out, passport_method=passport_method, verify=verify,
         allow_motion=allow_motion, gaps=gaps, overwrite=overwrite,
-        session=Session(serial=serial, latitude_deg=latitude_deg, longitude_deg=longitude_deg,
-                        height_m=height_m, heading_ref_deg=heading_deg),
+        session=operator_session(serial, latitude_deg, longitude_deg, height_m, heading_deg),
     )
     result = process(archive, output or default_processed_path(archive), opts)  # type: ignore[arg-type]
     if json_out:
@@ -508,11 +514,9 @@ def run_command(
     """Ingest, process and view one dump: archive, processed archive, .rrd and passport."""
     import json
 
-    from pipeline.model import Session
     from pipeline.run import run
 
-    operator = Session(serial=serial, latitude_deg=latitude_deg, longitude_deg=longitude_deg,
-                       height_m=height_m, heading_ref_deg=heading_deg)
+    operator = operator_session(serial, latitude_deg, longitude_deg, height_m, heading_deg)
     opts = parse_process_options(
         align_s=align_s, control_s=control_s, gains=gains, loop=loop, passport=passport,
         passport_out=None, passport_method=passport_method, verify=verify,
