@@ -27,6 +27,7 @@ from pipeline import __version__
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
 from pipeline.archive.reader import ArchiveReader, read_imu_record
+from pipeline.archive.schemas import MODES
 from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.errors import PipelineError
@@ -51,7 +52,6 @@ from pipeline.report import (
 )
 from pipeline.spans import SpanChoice, assess_motion, choose_span, quietest_start
 
-MODES = ("free", "controlled")
 #: Topics a processed archive adds; they are not copied when an archive is processed again.
 DERIVED_PREFIXES = ("/nav/", "/estimate/")
 PASSPORT_BEFORE = "passport_before.toml"

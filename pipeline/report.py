@@ -11,12 +11,11 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from pipeline.archive.schemas import METHODS
 from pipeline.model import Session
 from pipeline.nav.calibration import Calibration
 from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, gravity_mps2
 from pipeline.nav.estimators import BiasEstimate
-
-METHODS = ("controlled", "traditional", "direct")
 
 
 def available_estimates(cal: Calibration) -> dict[str, BiasEstimate]:

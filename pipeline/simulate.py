@@ -43,11 +43,9 @@ from pipeline.dumpformat import (
 from pipeline.errors import PipelineError
 from pipeline.fileio import atomic_output, check_output_path, sha256_file
 from pipeline.model import STATUS_ALL_VALID, STATUS_BIT_FAILED, ImuRecord
-from pipeline.nav.earth import DPH_PER_RADPS, earth_rate_enu, gravity_mps2
+from pipeline.nav.earth import DPH_PER_RADPS, MPS2_PER_UG, earth_rate_enu, gravity_mps2
 from pipeline.nav.rotations import dcm_from_euler
 
-#: micro-g in m/s^2 (standard gravity convention for accelerometer biases).
-MPS2_PER_UG = 9.80665e-6
 #: deg/sqrt(h) -> rad/sqrt(s): deg -> rad, and sqrt(h) = 60 sqrt(s).
 RADPSS_PER_DPSH = math.pi / 180.0 / 60.0
 #: m/s/sqrt(h) -> m/s/sqrt(s).

@@ -27,9 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.errors import PipelineError
-from pipeline.nav.earth import DPH_PER_RADPS
-
-MPS2_PER_UG = 9.80665e-6
+from pipeline.nav.earth import DPH_PER_RADPS, MPS2_PER_UG
 
 
 @dataclass

@@ -12,9 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: The navigator's modes and the estimator methods, in display order.
-MODES = ("free", "controlled")
-METHODS = ("controlled", "traditional", "direct")
+from pipeline.archive.schemas import METHODS, MODES  # noqa: F401 - the channel table's names
+
 AXES = ("X", "Y", "Z")
 
 
