@@ -22,6 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks._baselines import best_of as shared_best_of  # noqa: E402
 from pipeline.nav import strapdown  # noqa: E402
 from pipeline.nav.gains import DEFAULT_GAINS, FREE  # noqa: E402
 from pipeline.nav.strapdown import navigate  # noqa: E402
@@ -32,12 +33,8 @@ REF_SLICE = 5000  # samples for the plain-Python reference (scaled to the full r
 
 def best_of(fn, repeat: int) -> tuple[float, float]:
     """(best, median) wall time [s] of ``fn()`` over ``repeat`` runs."""
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), statistics.median(times)
+    best, times, _ = shared_best_of(repeat, fn)
+    return best, statistics.median(times)
 
 
 def main() -> None:

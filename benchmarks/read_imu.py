@@ -17,7 +17,6 @@ import argparse
 import os
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +28,7 @@ from mcap.writer import CompressionType  # noqa: E402
 from mcap.writer import Writer as McapWriter  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 
+from benchmarks._baselines import best_of as shared_best_of  # noqa: E402
 from pipeline.archive import codec  # noqa: E402
 from pipeline.archive import schemas as sch  # noqa: E402
 from pipeline.archive.reader import ArchiveReader, read_imu_record  # noqa: E402
@@ -36,12 +36,9 @@ from pipeline.archive.writer import ArchiveWriter  # noqa: E402
 
 
 def best_of(repeat: int, fn):  # noqa: ANN001, ANN201
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
+    """(best wall time [s], the best run's return value)."""
+    best, _times, out = shared_best_of(repeat, fn)
+    return best, out
 
 
 def main() -> None:
