@@ -185,7 +185,8 @@ def simulate_command(
     if not quiet:
         eff = ", ".join(f"{b:+.4f}" for b in truth["effective_gyro_bias_dph"])
         typer.echo(f"wrote {out} ({truth['dump']['format']}, {truth['n_samples']} samples, "
-                   f"{len(truth['injected_faults'])} faults) and {sim.truth_path_for(out)}; "
+                   f"{len(truth['injected_faults'])} faults), {sim.truth_path_for(out)} and "
+                   f"{sim.session_path_for(out)}; "
                    f"effective gyro bias X,Y,Z = {eff} deg/h")
 
 

@@ -32,6 +32,7 @@ from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.errors import PipelineError
 from pipeline.fileio import atomic_output, check_output_path
+from pipeline.ingest.session import OPTION_OF_FIELD, SESSION_SOURCE_RECORD
 from pipeline.model import Session
 from pipeline.nav.calibration import Calibration, calibrate
 from pipeline.nav.estimators import BiasEstimate
@@ -188,6 +189,24 @@ def required_session(session: Session, archive: Path) -> Session:
     return session
 
 
+#: The session facts the calibration uses; the processing record says where each came from.
+USED_FIELDS = ("latitude_deg", "longitude_deg", "height_m", "heading_ref_deg")
+
+
+def session_sources(archive: Path, stored: Session, options: Session) -> dict[str, str]:
+    """Where each used session fact came from: the archive's ``session_source`` record (dump
+    header, session file, an ingest option), else "archive session record"; an option given
+    to process wins ("option --latitude-deg")."""
+    recorded = ArchiveReader(archive).metadata().get(SESSION_SOURCE_RECORD, {})
+    out: dict[str, str] = {}
+    for name in USED_FIELDS:
+        if getattr(options, name) is not None:
+            out[name] = f"option {OPTION_OF_FIELD[name]}"
+        elif getattr(stored, name) is not None:
+            out[name] = recorded.get(name, "archive session record")
+    return out
+
+
 # --- the stage -------------------------------------------------------------------------------
 
 
@@ -225,10 +244,14 @@ def process(
     say("reading /imu/data")
     full_record, stored_session = read_imu_record(archive)
     session = required_session(stored_session.merged(opts.session), archive)
+    sources = session_sources(archive, stored_session, opts.session)
     notes: list[str] = []
     if session.height_m is None:
         session = session.merged(Session(height_m=0.0))
+        sources["height_m"] = "assumed 0 m (none given)"
         notes.append("no height in the session; assumed 0 m (--height-m sets it)")
+    if session.longitude_deg is None:
+        sources["longitude_deg"] = "assumed 0 deg (none given)"
     finite = np.isfinite(full_record.dtheta_rad) & np.isfinite(full_record.dv_mps)
     bad = ~finite.all(axis=1)
     if bad.any():
@@ -336,7 +359,7 @@ def process(
         _write_estimates(w, cal, float(full_record.time_s[0] - record.period_s),
                          session.start_utc)
         w.add_metadata("processing", processing_record(
-            cal, opts, span, motion, session, notes, start_block * motion.block_s))
+            cal, opts, span, motion, session, notes, start_block * motion.block_s, sources))
         for m, est in available_estimates(cal).items():
             w.add_metadata(f"gyro_bias.{m}", estimate_record(est))
         w.add_attachment(PASSPORT_BEFORE, dumps_passport(before).encode(), "application/toml")
@@ -476,8 +499,11 @@ def processing_record(
     session: Session,
     notes: list[str],
     cal_start_s: float = 0.0,
+    sources: dict[str, str] | None = None,
 ) -> dict[str, str]:
-    """The ``processing`` metadata record: software, gains, windows, passes, span, checks."""
+    """The ``processing`` metadata record: software, gains, windows, passes, span, checks, the
+    session facts used (``latitude_deg``, ...) and where each came from (``source.latitude_deg``:
+    "dump header", "session file NAME", "option --latitude-deg", ...)."""
     g = cal.gains
     rec: dict[str, str] = {
         "software": f"pipeline {__version__}",
@@ -501,8 +527,11 @@ def processing_record(
         "latitude_deg": repr(float(session.latitude_deg)),
         "heading_ref_deg": repr(float(session.heading_ref_deg)),
         "height_m": repr(float(session.height_m)),
+        "longitude_deg": repr(float(session.longitude_deg or 0.0)),
         "notes": json.dumps(notes),
     }
+    for name, where in (sources or {}).items():
+        rec[f"source.{name}"] = where
     for i, axis in enumerate("xyz"):
         rec[f"predicted_sigma_{axis}_dph"] = repr(float(cal.prediction.total_dph[i]))
     for m, est in available_estimates(cal).items():

@@ -42,7 +42,8 @@ from pipeline.dumpformat import (
 )
 from pipeline.errors import PipelineError
 from pipeline.fileio import atomic_output, check_output_path, sha256_file
-from pipeline.model import STATUS_ALL_VALID, STATUS_BIT_FAILED, ImuRecord
+from pipeline.ingest.session import default_session_path, dumps_session
+from pipeline.model import STATUS_ALL_VALID, STATUS_BIT_FAILED, ImuRecord, Session
 from pipeline.nav.earth import DPH_PER_RADPS, MPS2_PER_UG, earth_rate_enu, gravity_mps2
 from pipeline.nav.rotations import dcm_from_euler
 
@@ -596,10 +597,24 @@ def truth_path_for(dump_path: Path) -> Path:
     return dump_path.with_name(dump_path.name + ".truth.json")
 
 
+def simulated_session(cfg: SimConfig) -> Session:
+    """The operator's facts of the simulated record: unit, serial, the stand's position, the
+    reference heading (= the simulated heading of body Y) and the start time."""
+    return Session(unit=cfg.unit, serial=cfg.serial, latitude_deg=float(cfg.latitude_deg),
+                   longitude_deg=float(cfg.longitude_deg), height_m=float(cfg.height_m),
+                   heading_ref_deg=float(cfg.heading_deg), start_utc=cfg.start_utc)
+
+
+def session_path_for(dump_path: Path) -> Path:
+    """DUMP.session.toml beside the dump (x.bin -> x.bin.session.toml), which ingest reads."""
+    return default_session_path(dump_path)
+
+
 def simulate_to_file(cfg: SimConfig, out: Path, fmt: str | None = None,
                      faults: FaultSpec | None = None, *, sep: str = ";", decimal: str = ",",
                      overwrite: bool = False) -> dict:
-    """Simulate ``cfg`` and write the dump ``out`` and ``out``.truth.json; return the truth.
+    """Simulate ``cfg`` and write the dump ``out``, ``out``.truth.json and
+    ``out``.session.toml (the session simulated, which ingest picks up); return the truth.
 
     The truth is :func:`simulate_record`'s dict plus "dump" (file name, format, sha256,
     size) and "injected_faults" (the list :func:`encode_bin` returned; empty for text).
@@ -608,8 +623,9 @@ def simulate_to_file(cfg: SimConfig, out: Path, fmt: str | None = None,
     out = Path(out)
     kind = dump_format_for(out, fmt)
     truth_path = truth_path_for(out)
-    check_output_path(out, overwrite=overwrite)
-    check_output_path(truth_path, overwrite=overwrite)
+    session_path = session_path_for(out)
+    for path in (out, truth_path, session_path):
+        check_output_path(path, overwrite=overwrite)
     spec = faults or FaultSpec()
     if kind == "csv" and (spec.n_events or spec.garbage_bytes or spec.truncate_last):
         raise PipelineError(f"{out}: faults are injected only into binary dumps; expected "
@@ -628,4 +644,9 @@ def simulate_to_file(cfg: SimConfig, out: Path, fmt: str | None = None,
     truth["injected_faults"] = report
     with atomic_output(truth_path) as tmp:
         tmp.write_text(json.dumps(truth, indent=2) + "\n", encoding="utf-8")
+    with atomic_output(session_path) as tmp:
+        tmp.write_text(dumps_session(simulated_session(cfg), comment=(
+            f"The session of the simulated record {out.name} (pipeline simulate).\n"
+            "pipeline ingest reads it from beside the dump; --session and the options win.")),
+            encoding="utf-8")
     return truth

@@ -38,6 +38,9 @@ def _ingest(tmp: Path, cfg: SimConfig, faults: FaultSpec | None = None,
             session: Session = SESSION, name: str = "unit.bin") -> Path:
     dump = tmp / name
     simulate_to_file(cfg, dump, faults=faults)
+    # The session the simulator wrote beside the dump would fill in what these archives must
+    # lack (latitude, heading); the test gives the session itself.
+    dump.with_name(dump.name + ".session.toml").unlink()
     out = tmp / (dump.stem + ".mcap")
     ingest(dump, out, session=session)
     return out

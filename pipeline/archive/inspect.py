@@ -8,6 +8,9 @@ from pathlib import Path
 from pipeline.archive.reader import ArchiveReader
 
 LOG_TOPIC = "/ingest/log"
+#: Session facts the processing uses, as (processing record key, label, unit).
+USED_FACTS = (("latitude_deg", "latitude", "deg"), ("heading_ref_deg", "heading_ref", "deg"),
+              ("height_m", "height", "m"), ("longitude_deg", "longitude", "deg"))
 
 
 def inspect_archive(path: Path | str) -> dict[str, object]:
@@ -15,7 +18,9 @@ def inspect_archive(path: Path | str) -> dict[str, object]:
 
     Keys: ``path``, ``channels`` (topic -> {schema, count}), ``time`` (first/last log time in
     ns and the span in s), ``session`` (the metadata record), ``faults`` (kind -> count from
-    ``/ingest/log``, where ``function`` holds the kind), ``metadata`` (record names) and
+    ``/ingest/log``, where ``function`` holds the kind), ``session_source`` (field -> where
+    ingest took it from), ``used`` (processed archives: the latitude, heading, height and
+    longitude the processing used, each {value, source}), ``metadata`` (record names) and
     ``attachments`` (name, media type, size in bytes).
     """
     reader = ArchiveReader(path)
@@ -30,6 +35,12 @@ def inspect_archive(path: Path | str) -> dict[str, object]:
         log = reader.read_topic(LOG_TOPIC)
         faults.update(log["function"])  # type: ignore[arg-type]
     metadata = reader.metadata_records()
+    by_name = dict(metadata)
+    processing = by_name.get("processing", {})
+    used = {
+        key: {"value": processing[key], "source": processing.get(f"source.{key}", "not recorded")}
+        for key, _, _ in USED_FACTS if key in processing
+    }
     return {
         "path": str(reader.path),
         "channels": {
@@ -37,6 +48,8 @@ def inspect_archive(path: Path | str) -> dict[str, object]:
         },
         "time": {"first_ns": first, "last_ns": last, "span_s": (last - first) * 1e-9},
         "session": dict(next((d for n, d in metadata if n == "session"), {})),
+        "session_source": dict(by_name.get("session_source", {})),
+        "used": used,
         "faults": dict(sorted(faults.items())),
         "metadata": [name for name, _ in metadata],
         "attachments": [
@@ -61,6 +74,18 @@ def format_inspection(info: dict[str, object]) -> str:
     ]
     session: dict[str, str] = info["session"]  # type: ignore[assignment]
     lines.append("session  " + (", ".join(f"{k}={v}" for k, v in session.items()) or "(none)"))
+    sources: dict[str, str] = info.get("session_source", {})  # type: ignore[assignment]
+    if sources:
+        by_source: dict[str, list[str]] = {}
+        for name, where in sources.items():
+            by_source.setdefault(where, []).append(name)
+        lines.append("         from " + "; ".join(
+            f"{where}: {', '.join(names)}" for where, names in by_source.items()))
+    used: dict[str, dict[str, str]] = info.get("used", {})  # type: ignore[assignment]
+    if used:
+        lines.append("used     " + ", ".join(
+            f"{label} {used[key]['value']} {unit} ({used[key]['source']})"
+            for key, label, unit in USED_FACTS if key in used))
     faults: dict[str, int] = info["faults"]  # type: ignore[assignment]
     lines.append(
         "faults   " + (", ".join(f"{k}: {v}" for k, v in faults.items()) or "none reported")

@@ -10,6 +10,10 @@ Session file (TOML, top level or a ``[session]`` table), keys as the Session fie
     heading_ref_deg = 0.0      # or heading_deg; body Y clockwise from true north [deg]
     rate_hz = 100.0
     start_utc = "2011-02-03T09:15:00Z"
+
+A session file beside a dump, ``DUMP.session.toml`` (``u.bin`` -> ``u.bin.session.toml``, the
+rule of ``DUMP.truth.json``), is read by ingest without being asked; ``pipeline simulate``
+writes one for the unit it simulated.
 """
 
 from __future__ import annotations
@@ -42,15 +46,56 @@ def check_session(session: Session, where: str) -> None:
             raise PipelineError(f"{where}: {name}: expected {expected}, got {value!r}")
 
 
+#: Metadata record naming where each field of the ``session`` record came from.
+SESSION_SOURCE_RECORD = "session_source"
+#: The command-line option that sets each session field (for messages and provenance).
+OPTION_OF_FIELD = {
+    "serial": "--serial",
+    "latitude_deg": "--latitude-deg",
+    "longitude_deg": "--longitude-deg",
+    "height_m": "--height-m",
+    "heading_ref_deg": "--heading-deg",
+    "start_utc": "--start-utc",
+}
+#: The session fields written to a session file (what an operator knows about a record).
+SESSION_FILE_FIELDS = ("unit", "serial", "latitude_deg", "longitude_deg", "height_m",
+                       "heading_ref_deg", "start_utc")
+
+
+def default_session_path(dump: Path) -> Path:
+    """DUMP.session.toml beside the dump (``u.bin`` -> ``u.bin.session.toml``)."""
+    dump = Path(dump)
+    return dump.with_name(dump.name + ".session.toml")
+
+
+def dumps_session(session: Session, comment: str = "") -> str:
+    """A session file's TOML text (a ``[session]`` table) holding the set fields of
+    :data:`SESSION_FILE_FIELDS`; ``comment`` becomes a leading ``#`` line."""
+    lines = [f"# {line}" for line in comment.splitlines()]
+    lines.append("[session]")
+    for name in SESSION_FILE_FIELDS:
+        value = getattr(session, name)
+        if value is None:
+            continue
+        # JSON string escapes are valid TOML basic-string escapes; floats as repr.
+        lines.append(f"{name} = {repr(float(value)) if isinstance(value, float) else json.dumps(value)}")
+    return "\n".join(lines) + "\n"
+
+
 def load_session_file(path: Path) -> Session:
     """Read a session TOML file into a Session (unset fields None)."""
     path = Path(path)
+    if path.is_dir():
+        raise PipelineError(f"{path}: is a directory; expected a session TOML file")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise PipelineError(f"{path}: session file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise PipelineError(f"{path}: cannot read the session file: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise PipelineError(f"{path}: byte {exc.start}: not UTF-8 text; expected a session "
+                            "TOML file") from None
+    except OSError as exc:
+        raise PipelineError(f"{path}: cannot read the session file: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise PipelineError(f"{path}: not valid TOML: {exc}") from None
     if isinstance(data.get("session"), dict):
@@ -110,12 +155,17 @@ def flatten_truth(truth: dict, prefix: str = "") -> dict[str, str]:
 def load_truth(path: Path) -> dict:
     """Read a simulator truth JSON file (an object)."""
     path = Path(path)
+    if path.is_dir():
+        raise PipelineError(f"{path}: is a directory; expected a truth JSON file")
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise PipelineError(f"{path}: truth file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise PipelineError(f"{path}: cannot read the truth file: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise PipelineError(f"{path}: byte {exc.start}: not UTF-8 text; expected a truth "
+                            "JSON file") from None
+    except OSError as exc:
+        raise PipelineError(f"{path}: cannot read the truth file: {exc.strerror}") from None
     except json.JSONDecodeError as exc:
         raise PipelineError(
             f"{path}: line {exc.lineno}: not valid JSON ({exc.msg}); expected a truth object"

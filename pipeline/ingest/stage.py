@@ -26,7 +26,10 @@ from pipeline.ingest.binary import decode_frames
 from pipeline.ingest.detect import detect_form
 from pipeline.ingest.psins import decode_psins
 from pipeline.ingest.session import (
+    OPTION_OF_FIELD,
+    SESSION_SOURCE_RECORD,
     check_session,
+    default_session_path,
     flatten_truth,
     load_session_file,
     load_truth,
@@ -49,6 +52,9 @@ class IngestResult:
     duration_s: float
     messages: dict[str, int] = field(default_factory=dict)
     truth_file: Path | None = None
+    session_file: Path | None = None
+    session_file_found: bool = False
+    session_source: dict[str, str] = field(default_factory=dict)
 
     def counters(self) -> dict[str, int]:
         """The ``ingest`` metadata counters."""
@@ -77,6 +83,9 @@ class IngestResult:
             "messages": dict(self.messages),
             "session": self.session.to_metadata(),
             "truth_file": str(self.truth_file) if self.truth_file else None,
+            "session_file": str(self.session_file) if self.session_file else None,
+            "session_file_found_beside_dump": self.session_file_found,
+            "session_source": dict(self.session_source),
             "faults": [dataclasses.asdict(f) for f in self.diagnostics.faults],
         }
 
@@ -99,6 +108,17 @@ class IngestResult:
             f"  session            lat {s.latitude_deg} deg, lon {s.longitude_deg} deg, "
             f"h {s.height_m} m, heading_ref {s.heading_ref_deg} deg, serial {s.serial}",
         ]
+        if self.session_file is not None:
+            how = ("found beside the dump; --session FILE or the options override it"
+                   if self.session_file_found else "--session")
+            lines.append(f"  session file       {self.session_file} ({how})")
+        by_source: dict[str, list[str]] = {}
+        for name, where in self.session_source.items():
+            if name in OPTION_OF_FIELD:
+                by_source.setdefault(where, []).append(name)
+        if by_source:
+            lines.append("  session from       " + "; ".join(
+                f"{where}: {', '.join(names)}" for where, names in by_source.items()))
         faults = self.diagnostics.faults
         if faults:
             lines.append(f"  faults ({len(faults)}):")
@@ -142,7 +162,10 @@ def ingest(
     """Decode ``dump`` and write the archive ``output`` atomically.
 
     Session facts, lowest priority first: the dump's header (text, PSINS), ``session_file``
-    (TOML), ``session`` (operator options), ``start_utc``. The rate is the dump's own.
+    (TOML; when None, DUMP.session.toml beside the dump if there is one), ``session``
+    (operator options), ``start_utc``. The rate is the dump's own. Where each field came from
+    goes to the ``session_source`` metadata record (field -> "dump header", "session file
+    NAME", "option --latitude-deg", ...).
 
     Raises:
         PipelineError: unreadable or bad dump, bad session or truth file, an output that is
@@ -160,14 +183,24 @@ def ingest(
 
     form, record, diag, header, sample_offset = decode_dump(raw, dump.name)
 
-    merged = header
+    found = False
+    if session_file is None and default_session_path(dump).exists():
+        session_file, found = default_session_path(dump), True
+    layers: list[tuple[Session, str | None]] = [(header, "dump header")]
     if session_file is not None:
-        merged = merged.merged(load_session_file(session_file))
+        layers.append((load_session_file(session_file),
+                       f"session file {Path(session_file).name}"))
     if session is not None:
         check_session(session, "options")
-        merged = merged.merged(session)
+        layers.append((session, None))
     if start_utc is not None:
-        merged = merged.merged(Session(start_utc=start_utc))
+        layers.append((Session(start_utc=start_utc), None))
+    merged = Session()
+    sources: dict[str, str] = {}
+    for layer, where in layers:
+        merged = merged.merged(layer)
+        for name, value in layer.to_metadata().items():
+            sources[name] = where or f"option {OPTION_OF_FIELD.get(name, name)}"
     merged = merged.merged(Session(
         rate_hz=float(record.rate_hz),
         source_name=dump.name,
@@ -194,6 +227,9 @@ def ingest(
         samples=len(record),
         duration_s=float(len(record) * record.period_s),
         truth_file=truth_path,
+        session_file=Path(session_file) if session_file is not None else None,
+        session_file_found=found,
+        session_source=sources,
     )
     with ArchiveWriter(output, overwrite=overwrite, inputs=(dump,)) as w:
         imu = channels.imu_messages(record, log_ns)
@@ -213,6 +249,8 @@ def ingest(
             "/ingest/log": len(l_msgs),
         }
         w.add_metadata("session", merged.to_metadata())
+        if sources:
+            w.add_metadata(SESSION_SOURCE_RECORD, sources)
         if truth_meta is not None:
             w.add_metadata("truth", truth_meta)
         counters = {k: str(v) for k, v in result.counters().items()}
