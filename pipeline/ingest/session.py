@@ -78,7 +78,8 @@ def dumps_session(session: Session, comment: str = "") -> str:
         if value is None:
             continue
         # JSON string escapes are valid TOML basic-string escapes; floats as repr.
-        lines.append(f"{name} = {repr(float(value)) if isinstance(value, float) else json.dumps(value)}")
+        text = repr(float(value)) if isinstance(value, float) else json.dumps(value)
+        lines.append(f"{name} = {text}")
     return "\n".join(lines) + "\n"
 
 

@@ -199,7 +199,7 @@ def ingest(
     sources: dict[str, str] = {}
     for layer, where in layers:
         merged = merged.merged(layer)
-        for name, value in layer.to_metadata().items():
+        for name in layer.to_metadata():
             sources[name] = where or f"option {OPTION_OF_FIELD.get(name, name)}"
     merged = merged.merged(Session(
         rate_hz=float(record.rate_hz),
