@@ -467,6 +467,65 @@ def process_command(
         typer.echo(result.summary())
 
 
+# --- report ---------------------------------------------------------------------------------
+# (the calibration certificate; see pipeline/certificate/)
+
+_REPORT = "Report"
+SpecOpt = Annotated[Path | None, typer.Option(
+    "--spec", help="Unit specification (TOML, keys in docs/spec.md): each limit checked, "
+    "exit code 3 when one fails or cannot be checked.", rich_help_panel=_REPORT,
+    show_default=False)]
+PdfOpt = Annotated[Path | None, typer.Option(
+    "--pdf", help="Also write the certificate as PDF here.", rich_help_panel=_REPORT,
+    show_default=False)]
+TargetSigmaOpt = Annotated[float | None, typer.Option(
+    "--target-sigma-dph", help="Target 1 sigma (deg/h): the record length each method needs "
+    "to reach it.", rich_help_panel=_REPORT, show_default=False)]
+
+
+def spec_failed(result: object) -> None:
+    """Exit with the spec's exit code when a spec was checked and did not pass."""
+    from pipeline.certificate.spec import SPEC_FAILED_EXIT_CODE
+
+    spec = getattr(result, "spec", None)
+    if spec is not None and not spec.passed:
+        bad = sum(1 for r in spec.rows if r.verdict != "pass")
+        raise PipelineError(
+            f"{spec.spec_name or 'spec'}: {spec.verdict} ({bad} of {len(spec.rows)} limits "
+            "fail or cannot be checked; see the report)", exit_code=SPEC_FAILED_EXIT_CODE)
+
+
+@app.command("report")
+def report_command(
+    archive: Annotated[Path, typer.Argument(help="Processed archive (.mcap).",
+                                            show_default=False)],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Certificate to write (.html).",
+                                         show_default=False)],
+    pdf: PdfOpt = None,
+    spec: SpecOpt = None,
+    target_sigma_dph: TargetSigmaOpt = None,
+    overwrite: Annotated[bool, typer.Option(help="Replace existing outputs.")] = False,
+    json_out: JsonOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """The unit's calibration certificate (HTML, optional PDF) from a processed archive.
+
+    Exit code 0, 2 for a user error, 3 when --spec is given and a limit fails or cannot be
+    checked.
+    """
+    import json
+
+    from pipeline.certificate.stage import report
+
+    result = report(archive, output, pdf=pdf, spec=spec, target_sigma_dph=target_sigma_dph,
+                    overwrite=overwrite)
+    if json_out:
+        typer.echo(json.dumps(result.to_json(), indent=2))
+    elif not quiet:
+        typer.echo(result.summary())
+    spec_failed(result)
+
+
 # --- run / batch ----------------------------------------------------------------------------
 # (the whole pipeline; see pipeline/run.py and pipeline/batch.py)
 

@@ -1,0 +1,508 @@
+"""What a processed archive says about its unit, gathered into one plain dataclass per section.
+
+Sources (DESIGN.md "The archive"): the metadata records ``session``, ``ingest``, ``processing``,
+``gyro_bias.<method>``, ``truth`` (simulated records) and ``noise`` (IEEE 952 terms, when the
+processing wrote them), the attachments ``passport_before.toml`` / ``passport_after.toml``, and
+the channels ``/imu/data`` (Allan deviation), ``/imu/temperature``, ``/nav/*`` and
+``/estimate/*``. A quantity the archive does not hold is ``None`` here, and the report says
+"not available in this archive"; nothing is made up and no NaN leaves this module.
+
+Units at this edge as in the names (deg/h, deg, s, degC); body axes X right, Y forward, Z up;
+times in record seconds (0 at the start of the first sample interval, :mod:`pipeline`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.archive.reader import ArchiveReader
+from pipeline.archive.schemas import METHODS, MODES
+from pipeline.errors import ArchiveError
+from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, gravity_mps2
+from pipeline.nav.noise import allan_deviation
+
+AXES = ("x", "y", "z")
+#: The IEEE Std 952 terms of the ``noise`` record: (sensor, term key, label, unit).
+NOISE_TERMS: tuple[tuple[str, str, str, str], ...] = (
+    ("gyro", "quantization", "quantization Q", "urad"),
+    ("gyro", "arw", "angle random walk N", "dpsh"),
+    ("gyro", "bias_instability", "bias instability B", "dph"),
+    ("gyro", "rrw", "rate random walk K", "dphpsh"),
+    ("gyro", "rate_ramp", "rate ramp R", "dphph"),
+    ("accel", "quantization", "quantization Q", "mps"),
+    ("accel", "vrw", "velocity random walk N", "mpsph"),
+    ("accel", "bias_instability", "bias instability B", "ug"),
+    ("accel", "rrw", "rate random walk K", "ugpsh"),
+    ("accel", "rate_ramp", "rate ramp R", "ugph"),
+)
+#: How each unit suffix of the noise keys reads in the report.
+UNIT_TEXT = {"urad": "urad", "dpsh": "deg/sqrt(h)", "dph": "deg/h", "dphpsh": "deg/h/sqrt(h)",
+             "dphph": "deg/h/h", "mps": "m/s", "mpsph": "m/s/sqrt(h)", "ug": "ug",
+             "ugpsh": "ug/sqrt(h)", "ugph": "ug/h"}
+
+
+def _float(meta: dict[str, str], key: str) -> float | None:
+    """A finite float from a string map, else None."""
+    try:
+        value = float(meta[key])
+    except (KeyError, ValueError, TypeError):
+        return None
+    return value if math.isfinite(value) else None
+
+
+# --- sections -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Identification:
+    """Who and what was tested."""
+
+    unit: str | None
+    serial: str | None
+    record_file: str | None
+    record_sha256: str | None
+    software: str | None
+    procedure: str | None
+    procedure_revision: str | None
+    operator: str | None
+    record_date: str | None
+    archive_name: str
+
+
+@dataclass(frozen=True)
+class TemperatureStats:
+    """The sensor-block temperature over the record [degC]; drift is the linear trend [degC/h]."""
+
+    min_c: float
+    max_c: float
+    mean_c: float
+    drift_c_per_h: float
+    swing_c: float
+
+
+@dataclass(frozen=True)
+class Conditions:
+    """Under which conditions: site, Earth there, record, faults, temperature, windows."""
+
+    latitude_deg: float | None
+    longitude_deg: float | None
+    height_m: float | None
+    gravity_mps2: float | None
+    earth_rate_horizontal_dph: float | None
+    earth_rate_vertical_dph: float | None
+    heading_ref_deg: float | None
+    heading_ref_sigma_deg: float | None
+    record_s: float
+    rate_hz: float | None
+    samples: int
+    faults: dict[str, int]
+    disturbed_s: float | None
+    temperature: TemperatureStats | None
+    warmup_s: float | None
+    windows: dict[str, tuple[float, float]]
+    notes: list[str]
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One method's final gyro-bias estimate [deg/h] with 1 sigma and its window [s]."""
+
+    method: str
+    bias_dph: tuple[float, float, float]
+    sigma_dph: tuple[float, float, float]
+    window_s: tuple[float, float] | None
+    dominant_term: tuple[str, str, str] | None = None
+
+
+@dataclass(frozen=True)
+class Biases:
+    """Gyro biases: the estimates, passports, verification and the self-checks."""
+
+    estimates: list[Estimate]
+    truth_dph: tuple[float, float, float] | None
+    passport_before_dph: tuple[float, float, float] | None
+    passport_after_dph: tuple[float, float, float] | None
+    passport_method: str | None
+    verification: list[tuple[str, float | None, float | None, float | None]]
+    verification_s: float | None
+    earth_rate_dph: float | None
+    latitude_from_gyro_deg: float | None
+    gravity_from_accel_mps2: float | None
+
+
+@dataclass(frozen=True)
+class NoiseTerm:
+    """One IEEE 952 term of one axis: value with its 68 % interval; resolved False means the
+    value is an upper bound (its slope never dominates within the record's taus)."""
+
+    sensor: str
+    term: str
+    label: str
+    unit: str
+    axis: str
+    value: float
+    lo: float | None
+    hi: float | None
+    resolved: bool
+
+
+@dataclass(frozen=True)
+class Noise:
+    """The noise record's terms (empty when the archive has none) and the white levels the
+    processing fitted (``check.arw_*``, ``check.vrw_*`` of ``processing``)."""
+
+    terms: list[NoiseTerm]
+    max_tau_s: float | None
+    arw_dpsh: tuple[float, float, float] | None
+    vrw_mpsh: tuple[float, float, float] | None
+
+
+@dataclass(frozen=True)
+class TempSensitivity:
+    """Per-axis gyro-bias temperature sensitivity [deg/h/degC], None where not resolvable."""
+
+    dph_per_c: tuple[float | None, float | None, float | None] | None
+    swing_c: float | None
+    note: str | None
+
+
+@dataclass(frozen=True)
+class Sufficiency:
+    """Record length each method needs to reach ``target_sigma_dph`` [s] and whether it did."""
+
+    target_sigma_dph: float | None
+    rows: list[tuple[str, float | None, bool | None]]
+    model: str
+
+
+@dataclass
+class Series:
+    """Time series for the plots (record seconds; deg/h, m/s, deg, degC)."""
+
+    allan_taus_s: np.ndarray | None = None
+    allan_gyro_dph: np.ndarray | None = None  # (T, 3)
+    allan_accel_ug: np.ndarray | None = None  # (T, 3)
+    allan_clusters: np.ndarray | None = None  # (T,) samples per tau, for the band
+    allan_samples: int = 0
+    velocity: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)  # mode
+    heading_deg: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    control_rate_dph: tuple[np.ndarray, np.ndarray] | None = None
+    running: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
+    temperature: tuple[np.ndarray, np.ndarray] | None = None
+
+
+@dataclass
+class CertificateData:
+    """Everything the certificate shows, section by section."""
+
+    identification: Identification
+    conditions: Conditions
+    biases: Biases
+    noise: Noise
+    temperature: TempSensitivity
+    sufficiency: Sufficiency
+    series: Series
+    noise_record: dict[str, str]
+
+
+# --- loading ------------------------------------------------------------------------------
+
+
+def load_certificate_data(archive: Path, *, target_sigma_dph: float | None = None
+                          ) -> CertificateData:
+    """Gather a processed archive's certificate data; ArchiveError if it is not processed."""
+    reader = ArchiveReader(archive)
+    meta = reader.metadata()
+    if "processing" not in meta:
+        raise ArchiveError(f"{reader.path}: no 'processing' record: not a processed archive "
+                           "(run `pipeline process` on it first)")
+    session = meta.get("session", {})
+    processing = meta["processing"]
+    imu = reader.read_imu()
+    rate_hz = _float(session, "rate_hz")
+    if rate_hz:
+        period_s = 1.0 / rate_hz
+    else:
+        period_s = float(np.median(np.diff(imu["log_time_ns"]))) * 1e-9 if len(
+            imu["log_time_ns"]) > 1 else 0.01
+    t0_ns = int(imu["log_time_ns"][0]) - int(round(period_s * 1e9))
+    series = Series()
+    temperature = _temperature(reader, t0_ns, series)
+    estimates = _estimates(meta, processing)
+    atts = {a.name: a.data for a in reader.attachments()}
+    ident = _identification(session, processing, meta.get("ingest", {}), reader.path.name)
+    cond = _conditions(session, processing, meta.get("ingest", {}), meta.get("noise", {}),
+                       len(imu["log_time_ns"]), period_s, temperature, estimates)
+    biases = _biases(meta, processing, estimates, atts)
+    noise = _noise(meta.get("noise", {}), processing)
+    _allan(imu, period_s, series)
+    _channels(reader, t0_ns, series)
+    return CertificateData(
+        identification=ident,
+        conditions=cond,
+        biases=biases,
+        noise=noise,
+        temperature=_temp_sensitivity(meta.get("noise", {}), temperature),
+        sufficiency=_sufficiency(estimates, processing, target_sigma_dph),
+        series=series,
+        noise_record=dict(meta.get("noise", {})),
+    )
+
+
+def _identification(session: dict[str, str], processing: dict[str, str],
+                    ingest: dict[str, str], archive_name: str) -> Identification:
+    start = session.get("start_utc")
+    return Identification(
+        unit=session.get("unit"),
+        serial=session.get("serial"),
+        record_file=session.get("source_name"),
+        record_sha256=session.get("source_sha256"),
+        software=processing.get("software"),
+        procedure=session.get("procedure"),
+        procedure_revision=session.get("procedure_revision") or session.get("revision"),
+        operator=session.get("operator"),
+        record_date=start,
+        archive_name=archive_name,
+    )
+
+
+def _conditions(session: dict[str, str], processing: dict[str, str], ingest: dict[str, str],
+                noise: dict[str, str], samples: int, period_s: float,
+                temperature: TemperatureStats | None, estimates: list[Estimate]) -> Conditions:
+    lat = _float(processing, "latitude_deg") or _float(session, "latitude_deg")
+    height = _float(processing, "height_m")
+    if height is None:
+        height = _float(session, "height_m")
+    g = earth_h = earth_v = None
+    if lat is not None:
+        lat_rad = math.radians(lat)
+        g = float(gravity_mps2(lat_rad, height or 0.0))
+        earth_h = RATE_RADPS * math.cos(lat_rad) * DPH_PER_RADPS
+        earth_v = RATE_RADPS * math.sin(lat_rad) * DPH_PER_RADPS
+    faults = {}
+    for key in ("frames_corrupted", "resyncs", "gaps", "samples_missing", "duplicates_dropped",
+                "status_problems", "bad_values", "faults"):
+        if key in ingest:
+            try:
+                faults[key] = int(ingest[key])
+            except ValueError:
+                continue
+    blocks = _float(processing, "disturbed_blocks")
+    try:
+        notes = [str(n) for n in json.loads(processing.get("notes", "[]"))]
+    except (ValueError, TypeError):
+        notes = []
+    heading = _float(processing, "heading_ref_deg")
+    return Conditions(
+        latitude_deg=lat,
+        longitude_deg=_float(session, "longitude_deg"),
+        height_m=height,
+        gravity_mps2=g,
+        earth_rate_horizontal_dph=earth_h,
+        earth_rate_vertical_dph=earth_v,
+        heading_ref_deg=heading if heading is not None else _float(session, "heading_ref_deg"),
+        heading_ref_sigma_deg=_float(session, "heading_ref_sigma_deg")
+        or _float(processing, "heading_ref_sigma_deg"),
+        record_s=samples * period_s,
+        rate_hz=1.0 / period_s if period_s > 0 else None,
+        samples=samples,
+        faults=faults,
+        disturbed_s=None if blocks is None else blocks * 1.0,  # motion blocks are 1 s
+        temperature=temperature,
+        warmup_s=_float(noise, "warmup_s") or _float(processing, "warmup_s"),
+        windows={e.method: e.window_s for e in estimates if e.window_s is not None},
+        notes=notes,
+    )
+
+
+def _estimates(meta: dict[str, dict[str, str]], processing: dict[str, str]) -> list[Estimate]:
+    out = []
+    for m in METHODS:
+        rec = meta.get(f"gyro_bias.{m}")
+        if rec is None:
+            continue
+        b = [_float(rec, f"{a}_dph") for a in AXES]
+        s = [_float(rec, f"sigma_{a}_dph") for a in AXES]
+        if any(v is None for v in (*b, *s)):
+            continue
+        w0, w1 = _float(rec, "window_start_s"), _float(rec, "window_end_s")
+        dom = tuple(processing.get(f"dominant.{m}.{a}") or rec.get(f"dominant_{a}", "")
+                    for a in AXES)
+        out.append(Estimate(
+            method=m,
+            bias_dph=(b[0], b[1], b[2]),  # type: ignore[arg-type]
+            sigma_dph=(s[0], s[1], s[2]),  # type: ignore[arg-type]
+            window_s=None if w0 is None or w1 is None else (w0, w1),
+            dominant_term=dom if all(dom) else None,  # type: ignore[arg-type]
+        ))
+    return out
+
+
+def _vec3(values: object) -> tuple[float, float, float] | None:
+    if isinstance(values, list) and len(values) == 3 and all(
+        isinstance(v, int | float) and math.isfinite(v) for v in values
+    ):
+        return (float(values[0]), float(values[1]), float(values[2]))
+    return None
+
+
+def _biases(meta: dict[str, dict[str, str]], processing: dict[str, str],
+            estimates: list[Estimate], atts: dict[str, bytes]) -> Biases:
+    truth = meta.get("truth", {})
+    t = [_float(truth, f"effective_gyro_bias_dph.{a}") for a in AXES]
+    passports: dict[str, dict] = {}
+    for name in ("passport_before.toml", "passport_after.toml"):
+        if name in atts:
+            try:
+                passports[name] = tomllib.loads(atts[name].decode("utf-8"))
+            except (tomllib.TOMLDecodeError, UnicodeDecodeError):
+                passports[name] = {}
+    before = _vec3(passports.get("passport_before.toml", {}).get("gyro", {}).get("bias_dph"))
+    after_pp = passports.get("passport_after.toml", {})
+    after = _vec3(after_pp.get("gyro", {}).get("bias_dph"))
+    method_text = str(after_pp.get("calibration", {}).get("method", "")) or None
+    passport_method = method_text.split(" ", 1)[0] if method_text else None
+    ver = []
+    for m in ("before", *METHODS):
+        key = f"verify.in_sample.{m}."
+        row = (m, _float(processing, key + "max_speed_mps"),
+               _float(processing, key + "max_heading_deg"),
+               _float(processing, key + "max_position_m"))
+        if any(v is not None for v in row[1:]):
+            ver.append(row)
+    return Biases(
+        estimates=estimates,
+        truth_dph=None if any(v is None for v in t) else (t[0], t[1], t[2]),  # type: ignore[arg-type]
+        passport_before_dph=before,
+        passport_after_dph=after,
+        passport_method=passport_method,
+        verification=ver,
+        verification_s=_float(processing, "verify.in_sample.duration_s"),
+        earth_rate_dph=_float(processing, "check.earth_rate_dph"),
+        latitude_from_gyro_deg=_float(processing, "check.latitude_from_gyro_deg"),
+        gravity_from_accel_mps2=_float(processing, "check.gravity_from_accel_mps2"),
+    )
+
+
+def _noise(noise: dict[str, str], processing: dict[str, str]) -> Noise:
+    terms = []
+    for sensor, term, label, unit in NOISE_TERMS:
+        for a in AXES:
+            key = f"{sensor}_{term}_{a}_{unit}"
+            value = _float(noise, key)
+            if value is None:
+                continue
+            terms.append(NoiseTerm(
+                sensor=sensor, term=term, label=label, unit=unit, axis=a, value=value,
+                lo=_float(noise, key + "_lo"), hi=_float(noise, key + "_hi"),
+                resolved=noise.get(key + "_resolved", "true").strip().lower() == "true",
+            ))
+    arw = [_float(processing, f"check.arw_{a}_dpsh") for a in AXES]
+    vrw = [_float(processing, f"check.vrw_{a}_mpsh") for a in AXES]
+    return Noise(
+        terms=terms,
+        max_tau_s=_float(noise, "max_tau_s"),
+        arw_dpsh=None if None in arw else (arw[0], arw[1], arw[2]),  # type: ignore[arg-type]
+        vrw_mpsh=None if None in vrw else (vrw[0], vrw[1], vrw[2]),  # type: ignore[arg-type]
+    )
+
+
+def _temperature(reader: ArchiveReader, t0_ns: int, series: Series) -> TemperatureStats | None:
+    if "/imu/temperature" not in reader.topics():
+        return None
+    try:
+        cols = reader.read_topic("/imu/temperature")
+    except ArchiveError:
+        return None
+    temp = np.asarray(cols["temperature"], dtype=float)
+    t_s = (np.asarray(cols["log_time_ns"], dtype=np.int64) - t0_ns) * 1e-9
+    ok = np.isfinite(temp)
+    if ok.sum() < 2:
+        return None
+    temp, t_s = temp[ok], t_s[ok]
+    series.temperature = (t_s, temp)
+    slope_c_per_s = float(np.polyfit(t_s, temp, 1)[0])
+    return TemperatureStats(
+        min_c=float(temp.min()), max_c=float(temp.max()), mean_c=float(temp.mean()),
+        drift_c_per_h=slope_c_per_s * 3600.0, swing_c=float(temp.max() - temp.min()),
+    )
+
+
+def _temp_sensitivity(noise: dict[str, str], temperature: TemperatureStats | None
+                      ) -> TempSensitivity:
+    values = [_float(noise, f"gyro_temp_sensitivity_{a}_dph_per_c") for a in AXES]
+    swing = temperature.swing_c if temperature else None
+    if all(v is None for v in values):
+        note = noise.get("temp_sensitivity_note") or None
+        return TempSensitivity(None, swing, note)
+    return TempSensitivity((values[0], values[1], values[2]), swing,
+                           noise.get("temp_sensitivity_note") or None)
+
+
+def _sufficiency(estimates: list[Estimate], processing: dict[str, str],
+                 target_sigma_dph: float | None) -> Sufficiency:
+    """White-noise scaling of each method's 1 sigma to the window length that reaches the
+    target: sigma ~ 1/sqrt(window), so window_needed = window * (sigma_max / target)^2. It
+    ignores coloured noise (bias instability, rate random walk), which makes long windows
+    gain less; the noise record's own figures replace it when the archive holds them."""
+    if target_sigma_dph is None:
+        return Sufficiency(None, [], "")
+    rows: list[tuple[str, float | None, bool | None]] = []
+    for e in estimates:
+        sigma = max(e.sigma_dph)
+        reached = sigma <= target_sigma_dph
+        need = _float(processing, f"sufficiency.{e.method}_s")
+        if need is None and e.window_s is not None:
+            length = e.window_s[1] - e.window_s[0]
+            need = length * (sigma / target_sigma_dph) ** 2 if length > 0 else None
+        rows.append((e.method, need, reached))
+    return Sufficiency(target_sigma_dph, rows,
+                       "white-noise scaling of each window: 1 sigma ~ 1/sqrt(window length); "
+                       "coloured noise (bias instability, rate random walk) is not in it")
+
+
+def _allan(imu: dict[str, np.ndarray], period_s: float, series: Series) -> None:
+    n = len(imu["log_time_ns"])
+    if n < 8:
+        return
+    increments = np.concatenate(
+        [imu["angular_velocity_radps"], imu["linear_acceleration_mps2"]], axis=1) * period_s
+    taus, adev = allan_deviation(increments, period_s)
+    series.allan_taus_s = taus
+    series.allan_gyro_dph = adev[:, :3] * DPH_PER_RADPS
+    series.allan_accel_ug = adev[:, 3:] / 9.80665e-6
+    series.allan_clusters = np.round(taus / period_s)
+    series.allan_samples = n
+
+
+def _channels(reader: ArchiveReader, t0_ns: int, series: Series) -> None:
+    topics = reader.topics()
+
+    def times(cols: dict[str, object]) -> np.ndarray:
+        return (np.asarray(cols["log_time_ns"], dtype=np.int64) - t0_ns) * 1e-9
+
+    for mode in MODES:
+        vt = f"/nav/{mode}/velocity"
+        if vt in topics:
+            cols = reader.read_topic(vt)
+            series.velocity[mode] = (times(cols), np.asarray(cols["vector"])[:, :2])
+        at = f"/nav/{mode}/attitude_error"
+        if at in topics:
+            cols = reader.read_topic(at)
+            series.heading_deg[mode] = (times(cols), np.degrees(np.asarray(cols["vector"])[:, 2]))
+    if "/nav/controlled/control_rate" in topics:
+        cols = reader.read_topic("/nav/controlled/control_rate")
+        series.control_rate_dph = (times(cols), np.asarray(cols["vector"]) * DPH_PER_RADPS)
+    for m in METHODS:
+        et = f"/estimate/{m}/gyro_bias"
+        if et in topics:
+            cols = reader.read_topic(et)
+            sigma = np.asarray(cols["sigma_dph"], dtype=float)
+            sigma = np.where(sigma < 0, np.nan, sigma)
+            series.running[m] = (times(cols), np.asarray(cols["bias_dph"]), sigma)

@@ -1,0 +1,226 @@
+"""The certificate's figures, drawn in the shared style (:mod:`pipeline.htmlreport.style`).
+
+Each function takes plain arrays from :class:`pipeline.certificate.data.Series` and returns PNG
+bytes, or None when the archive has nothing to draw. Long series are thinned to at most
+:data:`MAX_POINTS` points per line by min/max envelopes of equal blocks, so a peak is never
+lost and a 4250 s record draws as fast as a short one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pipeline.certificate.data import CertificateData, NoiseTerm
+from pipeline.htmlreport.style import (
+    AXIS_COLORS,
+    SERIES_COLORS,
+    new_figure,
+    png_bytes,
+    styled,
+)
+from pipeline.nav.earth import DPH_PER_RADPS
+
+MAX_POINTS = 2000
+_SQRT_S_PER_SQRT_H = 60.0
+_MPS2_PER_UG = 9.80665e-6
+
+
+def thin(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS
+         ) -> tuple[np.ndarray, np.ndarray]:
+    """Min/max envelope of ``y`` (N,) or (N, k) over equal blocks of ``t``: at most
+    ``max_points`` points, each block's minimum and maximum kept in time order."""
+    n = len(t)
+    if n <= max_points:
+        return t, y
+    per = int(math.ceil(2 * n / max_points))
+    m = n // per
+    tb = t[: m * per].reshape(m, per)
+    yb = y[: m * per].reshape(m, per, *y.shape[1:])
+    t_out = np.repeat(tb[:, [0, -1]].mean(axis=1), 2)
+    lo, hi = yb.min(axis=1), yb.max(axis=1)
+    y_out = np.stack([lo, hi], axis=1).reshape(2 * m, *y.shape[1:])
+    return t_out, y_out
+
+
+def _term_lines(terms: list[NoiseTerm], sensor: str, axis: str, taus: np.ndarray
+                ) -> list[tuple[str, np.ndarray, bool]]:
+    """Allan-deviation lines of the fitted IEEE 952 terms (deg/h for gyros, ug for accels):
+    Q sqrt(3)/tau, N/sqrt(tau), 0.664 B, K sqrt(tau/3), R tau/sqrt(2) (IEEE 952 Annex C)."""
+    out = []
+    for term in terms:
+        if term.sensor != sensor or term.axis != axis or term.value <= 0:
+            continue
+        v = term.value
+        if sensor == "gyro":
+            if term.term == "quantization":  # urad -> deg/h * s
+                line = math.sqrt(3) * v * 1e-6 * DPH_PER_RADPS / taus
+            elif term.term == "arw":  # deg/sqrt(h) -> deg/h * sqrt(s)
+                line = v * 3600.0 / _SQRT_S_PER_SQRT_H / np.sqrt(taus)
+            elif term.term == "bias_instability":
+                line = np.full_like(taus, math.sqrt(2 * math.log(2) / math.pi) * v)
+            elif term.term == "rrw":  # deg/h/sqrt(h) -> deg/h/sqrt(s)
+                line = v / _SQRT_S_PER_SQRT_H * np.sqrt(taus / 3.0)
+            elif term.term == "rate_ramp":  # deg/h/h -> deg/h/s
+                line = v / 3600.0 * taus / math.sqrt(2)
+            else:
+                continue
+        else:
+            if term.term == "quantization":  # m/s -> ug * s
+                line = math.sqrt(3) * v / _MPS2_PER_UG / taus
+            elif term.term == "vrw":  # m/s/sqrt(h) -> ug * sqrt(s)
+                line = v / _SQRT_S_PER_SQRT_H / _MPS2_PER_UG / np.sqrt(taus)
+            elif term.term == "bias_instability":
+                line = np.full_like(taus, math.sqrt(2 * math.log(2) / math.pi) * v)
+            elif term.term == "rrw":  # ug/sqrt(h) -> ug/sqrt(s)
+                line = v / _SQRT_S_PER_SQRT_H * np.sqrt(taus / 3.0)
+            elif term.term == "rate_ramp":  # ug/h -> ug/s
+                line = v / 3600.0 * taus / math.sqrt(2)
+            else:
+                continue
+        out.append((term.label.split()[-1], line, term.resolved))
+    return out
+
+
+@styled
+def allan_figure(data: CertificateData) -> bytes | None:
+    """Allan deviation of every gyro and accelerometer axis, log-log, with its 68 % band
+    and the fitted terms as dashed lines (dotted: an upper bound)."""
+    s = data.series
+    if s.allan_taus_s is None or s.allan_gyro_dph is None or s.allan_accel_ug is None:
+        return None
+    taus = s.allan_taus_s
+    # 68 % band of the overlapping Allan deviation, IEEE 952 Annex C.2: the relative error
+    # of ADEV at cluster size m over N samples is about 1/sqrt(2 (N/m - 1)).
+    rel = 1.0 / np.sqrt(np.maximum(2.0 * (s.allan_samples / s.allan_clusters - 1.0), 1.0))
+    fig, axes = new_figure(1, 2, height_in=3.6)
+    white = {"gyro": data.noise.arw_dpsh, "accel": data.noise.vrw_mpsh}
+    for ax, sensor, adev, unit in ((axes[0, 0], "gyro", s.allan_gyro_dph, "deg/h"),
+                                   (axes[0, 1], "accel", s.allan_accel_ug, "ug")):
+        for i, axis in enumerate("xyz"):
+            color = AXIS_COLORS[i]
+            ax.fill_between(taus, adev[:, i] * (1 - rel), adev[:, i] * (1 + rel), color=color,
+                            alpha=0.18, linewidth=0)
+            ax.loglog(taus, adev[:, i], color=color, label=axis.upper(), marker="o",
+                      markersize=2.5)
+            lines = _term_lines(data.noise.terms, sensor, axis, taus)
+            if not lines and white[sensor] is not None:  # the processing's white level only
+                n = white[sensor][i]
+                if sensor == "gyro":
+                    lines = [("N", n * 3600.0 / _SQRT_S_PER_SQRT_H / np.sqrt(taus), True)]
+                else:
+                    lines = [("N", n / _SQRT_S_PER_SQRT_H / _MPS2_PER_UG / np.sqrt(taus), True)]
+            for _name, line, resolved in lines:
+                ax.loglog(taus, line, color=color, linewidth=0.8,
+                          linestyle="--" if resolved else ":")
+        ax.set_xlabel("averaging time tau [s]")
+        ax.set_ylabel(f"Allan deviation [{unit}]")
+        ax.set_title(f"{'gyros' if sensor == 'gyro' else 'accelerometers'}")
+        ax.legend(loc="upper right", ncols=3)
+        ax.grid(True, which="both", linewidth=0.4)
+    return png_bytes(fig)
+
+
+@styled
+def navigation_figure(data: CertificateData) -> bytes | None:
+    """Velocity errors (E, N) and heading error, free and controlled modes."""
+    s = data.series
+    if not s.velocity:
+        return None
+    fig, axes = new_figure(2, 2, height_in=2.5, sharex=True)
+    for col, mode in enumerate(("free", "controlled")):
+        if mode in s.velocity:
+            t, v = s.velocity[mode]
+            tt, vv = thin(t, v)
+            for i, name in enumerate(("V_E", "V_N")):
+                axes[0, col].plot(tt, vv[:, i], color=AXIS_COLORS[i], label=name)
+            axes[0, col].legend(loc="upper left", ncols=2)
+        axes[0, col].set_title(f"{mode} mode: velocity error")
+        axes[0, col].set_ylabel("m/s")
+        if mode in s.heading_deg:
+            t, h = s.heading_deg[mode]
+            tt, hh = thin(t, h)
+            axes[1, col].plot(tt, hh * 60.0, color=SERIES_COLORS[col])
+        axes[1, col].set_title(f"{mode} mode: heading error")
+        axes[1, col].set_ylabel("arcmin")
+        axes[1, col].set_xlabel("record time [s]")
+    return png_bytes(fig)
+
+
+@styled
+def control_figure(data: CertificateData) -> bytes | None:
+    """The control angular rates of the controlled mode (ENU, deg/h)."""
+    s = data.series
+    if s.control_rate_dph is None:
+        return None
+    t, w = s.control_rate_dph
+    tt, ww = thin(t, w)
+    fig, axes = new_figure(1, 1, height_in=2.6)
+    ax = axes[0, 0]
+    for i, name in enumerate(("omega_E", "omega_N", "omega_U")):
+        ax.plot(tt, ww[:, i], color=AXIS_COLORS[i], label=name)
+    ax.set_xlabel("record time [s]")
+    ax.set_ylabel("deg/h")
+    ax.set_title("control angular rates")
+    ax.legend(loc="upper right", ncols=3)
+    return png_bytes(fig)
+
+
+@styled
+def running_figure(data: CertificateData) -> bytes | None:
+    """Each method's running estimate per axis with its 1 sigma band (and the truth)."""
+    s = data.series
+    if not s.running:
+        return None
+    fig, axes = new_figure(1, 3, height_in=3.0)
+    truth = data.biases.truth_dph
+    for i, axis in enumerate("XYZ"):
+        ax = axes[0, i]
+        for k, (method, (t, b, sig)) in enumerate(s.running.items()):
+            color = SERIES_COLORS[k]
+            tt, bb = thin(t, b[:, i])
+            ax.plot(tt, bb, color=color, label=method)
+            ok = np.isfinite(sig[:, i])
+            if ok.any():
+                ts, lo = thin(t[ok], b[ok, i] - sig[ok, i])
+                _, hi = thin(t[ok], b[ok, i] + sig[ok, i])
+                ax.fill_between(ts, lo, hi, color=color, alpha=0.15, linewidth=0)
+        if truth is not None:
+            ax.axhline(truth[i], color="#333333", linestyle="--", linewidth=0.8, label="truth")
+        # Keep the early transients from flattening the picture: limits from the final values.
+        finals = [e.bias_dph[i] for e in data.biases.estimates]
+        sigmas = [e.sigma_dph[i] for e in data.biases.estimates]
+        if finals:
+            span = max(4.0 * max(sigmas), 0.1)
+            ax.set_ylim(min(finals) - span, max(finals) + span)
+        ax.set_title(f"gyro bias {axis}")
+        ax.set_xlabel("record time [s]")
+        if i == 0:
+            ax.set_ylabel("deg/h")
+            ax.legend(loc="lower right")
+    return png_bytes(fig)
+
+
+@styled
+def temperature_figure(data: CertificateData) -> bytes | None:
+    """Sensor temperature over the record, with the warm-up end and the estimate windows."""
+    s = data.series
+    if s.temperature is None:
+        return None
+    t, c = s.temperature
+    fig, axes = new_figure(1, 1, height_in=2.4)
+    ax = axes[0, 0]
+    ax.plot(t, c, color=SERIES_COLORS[1])
+    warm = data.conditions.warmup_s
+    if warm is not None:
+        ax.axvline(warm, color="#333333", linestyle="--", linewidth=0.8)
+        ax.text(warm, ax.get_ylim()[1], " warm-up end", va="top", fontsize=7.5)
+    for k, (method, (w0, w1)) in enumerate(data.conditions.windows.items()):
+        ax.axvspan(w0, w1, ymin=0.02 + 0.06 * k, ymax=0.07 + 0.06 * k,
+                   color=SERIES_COLORS[k], alpha=0.8, label=f"{method} window")
+    ax.set_xlabel("record time [s]")
+    ax.set_ylabel("degC")
+    ax.set_title("sensor temperature")
+    ax.legend(loc="lower right", ncols=3)
+    return png_bytes(fig)

@@ -1,0 +1,84 @@
+"""The one plot style of the project's reports (matplotlib, Agg backend, no display needed).
+
+``new_figure`` gives a figure in the house style, ``png_bytes`` renders it to PNG bytes that are
+the same for the same data (no timestamp in the file), ``AXIS_COLORS`` colours body X, Y, Z (and
+``SERIES_COLORS`` other series) the same way on every page.
+"""
+
+from __future__ import annotations
+
+import io
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
+from matplotlib.figure import Figure  # noqa: E402
+
+#: Body axes X, Y, Z (and E, N, U in the navigation frame) in this order.
+AXIS_COLORS = ("#c0392b", "#27ae60", "#2c6fbb")
+#: Other series (methods, modes, units), in order.
+SERIES_COLORS = ("#2c6fbb", "#e67e22", "#8e44ad", "#16a085", "#7f8c8d", "#c0392b")
+#: Colours of the verdicts, shared with the HTML/PDF stylesheets.
+PASS_COLOR = "#1e8449"
+FAIL_COLOR = "#b03a2e"
+INK = "#222222"
+GRID = "#d5d8dc"
+
+RC: dict[str, Any] = {
+    "font.family": "DejaVu Sans",
+    "font.size": 9.0,
+    "axes.titlesize": 10.0,
+    "axes.titleweight": "bold",
+    "axes.labelsize": 9.0,
+    "axes.edgecolor": "#555555",
+    "axes.linewidth": 0.8,
+    "axes.grid": True,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "grid.color": GRID,
+    "grid.linewidth": 0.6,
+    "legend.fontsize": 8.0,
+    "legend.frameon": False,
+    "lines.linewidth": 1.2,
+    "xtick.labelsize": 8.0,
+    "ytick.labelsize": 8.0,
+    "text.color": INK,
+    "axes.labelcolor": INK,
+    "savefig.dpi": 100,
+    "savefig.facecolor": "white",
+}
+
+#: Figure width [inch] at savefig.dpi: 9 in = 900 px, the width of the page's content column.
+WIDTH_IN = 9.0
+
+
+def new_figure(rows: int = 1, cols: int = 1, height_in: float = 3.0,
+               **kw: Any) -> tuple[Figure, Any]:
+    """A figure of ``rows`` x ``cols`` axes in the house style (height per row, inches)."""
+    with plt.rc_context(RC):
+        fig = Figure(figsize=(WIDTH_IN, height_in * rows), layout="constrained")
+        axes = fig.subplots(rows, cols, squeeze=False, **kw)
+    return fig, axes
+
+
+def styled(fn: Any) -> Any:
+    """Decorator: run a plotting function under the house rc parameters."""
+
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        with plt.rc_context(RC):
+            return fn(*args, **kwargs)
+
+    wrapper.__name__ = fn.__name__
+    wrapper.__doc__ = fn.__doc__
+    return wrapper
+
+
+def png_bytes(fig: Figure) -> bytes:
+    """The figure as PNG bytes, reproducible (no Software/date metadata)."""
+    buf = io.BytesIO()
+    with plt.rc_context(RC):
+        fig.savefig(buf, format="png", metadata={"Software": None})
+    return buf.getvalue()

@@ -1,0 +1,32 @@
+"""A short simulated unit, ingested and processed once for the certificate tests."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from pipeline.ingest.stage import ingest
+from pipeline.model import Session
+from pipeline.process import ProcessOptions, process
+from pipeline.simulate import FaultSpec, SimConfig, simulate_to_file
+
+#: The simulated unit's gyro biases [deg/h] (the truth the report shows beside the estimates).
+TRUE_BIAS_DPH = (0.6, -1.1, 0.9)
+
+
+@pytest.fixture(scope="session")
+def processed(tmp_path_factory) -> Path:
+    """A 300 s processed archive with two injected line faults (CRC, duplicate)."""
+    tmp = tmp_path_factory.mktemp("certificate")
+    dump = tmp / "unit-7.bin"
+    simulate_to_file(SimConfig(duration_s=300.0, seed=7, gyro_bias_dph=TRUE_BIAS_DPH,
+                               serial="SN-0007", unit="FOG-T", start_utc="2026-03-04T05:06:07Z"),
+                     dump, faults=FaultSpec(corrupt=1, duplicate=1, seed=3))
+    raw = tmp / "unit-7.mcap"
+    ingest(dump, raw, session=Session(unit="FOG-T", serial="SN-0007", latitude_deg=55.75,
+                                      longitude_deg=37.62, height_m=156.0, heading_ref_deg=0.0),
+           start_utc="2026-03-04T05:06:07Z")
+    out = tmp / "unit-7.processed.mcap"
+    process(raw, out, ProcessOptions())
+    return out

@@ -1,0 +1,183 @@
+"""`pipeline report` end to end: the page rendered by headless Chromium, the PDF read back with
+pypdf, spec pass and fail with the exit code, JSON. The values asserted are the archive's own
+metadata (what the page must show), the simulated truth, and the site's closed forms."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, gravity_mps2
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def _metadata(path: Path) -> dict[str, dict[str, str]]:
+    with open(path, "rb") as fh:
+        return {m.name: dict(m.metadata) for m in make_reader(fh).iter_metadata()}
+
+
+class _Text(HTMLParser):
+    """Visible text of a DOM, and the <img> sources."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.parts: list[str] = []
+        self.images: list[str] = []
+        self._skip = 0
+
+    def handle_starttag(self, tag, attrs):
+        if tag in ("style", "script"):
+            self._skip += 1
+        if tag == "img":
+            self.images.append(dict(attrs).get("src", ""))
+
+    def handle_endtag(self, tag):
+        if tag in ("style", "script"):
+            self._skip -= 1
+
+    def handle_data(self, data):
+        if not self._skip:
+            self.parts.append(data)
+
+    @property
+    def text(self) -> str:
+        return re.sub(r"\s+", " ", " ".join(self.parts))
+
+
+def _chromium_dom(html: Path) -> str:
+    if CHROMIUM is None:
+        if os.environ.get("CI"):
+            pytest.fail("chromium is not installed on CI (.ci/run installs it)")
+        pytest.skip("chromium not installed")
+    proc = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
+                           "--disable-dev-shm-usage", "--dump-dom", html.resolve().as_uri()],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout
+
+
+@pytest.fixture(scope="module")
+def page(processed, tmp_path_factory) -> tuple[Path, Path, str]:
+    out = tmp_path_factory.mktemp("page")
+    html, pdf = out / "unit.html", out / "unit.pdf"
+    proc = _cli("report", str(processed), "-o", str(html), "--pdf", str(pdf),
+                "--target-sigma-dph", "0.05")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    return html, pdf, _chromium_dom(html)
+
+
+def test_chromium_renders_the_certificate_with_the_archive_numbers(page, processed) -> None:
+    _html, _pdf, dom = page
+    parsed = _Text()
+    parsed.feed(dom)
+    text = parsed.text
+    meta = _metadata(processed)
+    assert "Calibration certificate: FOG-T s/n SN-0007" in text
+    assert meta["session"]["source_sha256"] in text
+    assert "2026-03-04T05:06:07Z" in text
+    # every estimate as the archive holds it, to the 4 decimals the page prints
+    for method in ("controlled", "traditional", "direct"):
+        rec = meta[f"gyro_bias.{method}"]
+        for axis in "xyz":
+            b, s = float(rec[f"{axis}_dph"]), float(rec[f"sigma_{axis}_dph"])
+            assert f"{b:+.4f} ± {s:.4f}" in text, (method, axis)
+    # the site's closed forms: WGS-84 normal gravity and the Earth rate's split at 55.75 deg
+    lat = math.radians(55.75)
+    assert f"{float(gravity_mps2(lat, 156.0)):.5f} m/s^2" in text
+    assert f"{RATE_RADPS * math.cos(lat) * DPH_PER_RADPS:.4f}" in text
+    # the ingest faults the simulator injected: one CRC error, one duplicate
+    assert "frames corrupted 1" in text and "duplicates dropped 1" in text
+    # what the archive lacks is said, never a NaN
+    assert "not available in this archive" in text
+    assert not re.search(r"\bnan\b", text, re.IGNORECASE)
+    # five figures, embedded (no network, no file beside the page)
+    assert len(parsed.images) == 5
+    assert all(src.startswith("data:image/png;base64,") for src in parsed.images)
+    assert "http://" not in dom.replace("http://www.w3.org", "")
+
+
+def test_pdf_reads_back_with_the_same_content(page, processed) -> None:
+    from pypdf import PdfReader
+
+    _html, pdf, _dom = page
+    reader = PdfReader(pdf)
+    assert len(reader.pages) >= 2
+    text = re.sub(r"\s+", " ", " ".join(p.extract_text() for p in reader.pages))
+    assert "Calibration certificate: FOG-T s/n SN-0007" in text
+    rec = _metadata(processed)["gyro_bias.traditional"]
+    assert f"{float(rec['x_dph']):+.4f}" in text
+    assert "Data sufficiency" in text and "Pass / fail" in text
+
+
+def _spec(tmp_path: Path, limits: dict[str, float]) -> Path:
+    body = "\n".join(f"{k} = {v!r}" for k, v in limits.items())
+    path = tmp_path / "spec.toml"
+    path.write_text(f'[spec]\nname = "test"\nmethod = "traditional"\n[limits]\n{body}\n')
+    return path
+
+
+def test_spec_pass_and_fail_with_exit_code(processed, tmp_path) -> None:
+    rec = _metadata(processed)["gyro_bias.traditional"]
+    bias = np.array([float(rec[f"{a}_dph"]) for a in "xyz"])
+    sigma = np.array([float(rec[f"sigma_{a}_dph"]) for a in "xyz"])
+    # limits just above the archive's values pass ...
+    ok = _spec(tmp_path, {"gyro_bias_abs_dph": float(np.abs(bias).max()) + 0.01,
+                          "gyro_bias_sigma_dph": float(sigma.max()) * 1.01})
+    proc = _cli("report", str(processed), "-o", str(tmp_path / "ok.html"), "--spec", str(ok),
+                "--json")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert result["spec"]["verdict"] == "PASS"
+    margins = {(r["key"], r["axis"]): r["margin"] for r in result["spec"]["rows"]}
+    assert margins["gyro_bias_abs_dph", "x"] == pytest.approx(
+        float(np.abs(bias).max()) + 0.01 - abs(bias[0]))
+    # ... one just under the largest |bias| fails on that axis only, exit code 3
+    worst = int(np.argmax(np.abs(bias)))
+    bad = _spec(tmp_path, {"gyro_bias_abs_dph": float(np.abs(bias).max()) - 0.01})
+    proc = _cli("report", str(processed), "-o", str(tmp_path / "bad.html"), "--spec", str(bad),
+                "--json")
+    assert proc.returncode == 3, proc.stderr
+    assert proc.stderr.count("\n") == 1 and "FAIL" in proc.stderr
+    rows = json.loads(proc.stdout)["spec"]["rows"]
+    assert [r["axis"] for r in rows if r["verdict"] == "fail"] == ["xyz"[worst]]
+    assert "FAIL against test" in (tmp_path / "bad.html").read_text()
+
+
+def test_report_refuses_a_raw_archive_and_bad_options(processed, tmp_path) -> None:
+    raw = processed.with_name("unit-7.mcap")
+    proc = _cli("report", str(raw), "-o", str(tmp_path / "r.html"))
+    assert proc.returncode == 2 and "not a processed archive" in proc.stderr
+    assert proc.stderr.count("\n") == 1
+    proc = _cli("report", str(processed), "-o", str(tmp_path / "r.html"),
+                "--target-sigma-dph", "-1")
+    assert proc.returncode == 2 and "--target-sigma-dph" in proc.stderr
+    assert not (tmp_path / "r.html").exists()
+
+
+def test_thin_keeps_every_peak() -> None:
+    from pipeline.certificate.plots import thin
+
+    t = np.arange(100_000) * 0.1
+    y = np.sin(t / 50.0)
+    y[12_345] = 7.0  # one spike among 100,000 samples
+    tt, yy = thin(t, y, 1000)
+    assert len(tt) <= 1000
+    assert yy.max() == 7.0 and yy.min() == pytest.approx(y.min(), abs=1e-12)
