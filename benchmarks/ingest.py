@@ -8,7 +8,7 @@ straightforward way, a per-frame loop of ``struct.unpack`` + ``zlib.crc32`` and 
 ``Writer.write_message`` (pure-Python CDR encoding, mcap chunking, zstd), plus the same
 attachment. The baseline costs ~100 us a frame, so by default it runs on the first
 --baseline-n frames and is scaled per frame to N (printed as such); --full-baseline runs all.
-Target (DESIGN.md): ingest <= 3 s.
+Target (docs/design.md §6): ingest <= 3 s.
 """
 
 from __future__ import annotations

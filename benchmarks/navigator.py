@@ -4,7 +4,7 @@ Prints the time of :func:`pipeline.nav.strapdown.navigate` (both modes, B = 2, 4
 samples at 100 Hz) beside the per-sample reference, the SAME kernel run as plain Python
 (``_kernel.py_func``, timed on a slice and scaled), and python-ins's ``Integrator`` where it is
 installed. Also the numba compile time (fresh, uncached) and the cached first-call load.
-Ratios only; no asserts on time (DESIGN.md target: <= 0.3 s).
+Ratios only; no asserts on time (docs/design.md §6 target: <= 0.3 s).
 
     .venv/bin/python benchmarks/navigator.py
 """

@@ -18,7 +18,8 @@ and scaled per item (printed as such):
   configuration of every navigate() call the stage makes (sample-runs counted in the run);
 - write: mcap ``Writer.add_message`` for every message of the processed archive;
 - span/motion, estimators, noise, verification, rest: numpy with no slower form named in
-  DESIGN.md; counted at our own time. Target (DESIGN.md): <= 3 s. No asserts on time.
+  docs/design.md §6; counted at our own time. Target (docs/design.md §6): <= 3 s.
+  No asserts on time.
 """
 
 from __future__ import annotations

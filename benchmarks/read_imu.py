@@ -8,7 +8,7 @@ Baselines, in the same process on the same payloads: the mcap library's Writer.a
 message (payloads already encoded), and mcap iter_decoded_messages + mcap-ros2-support decoding.
 The read baseline costs ~20-80 us a message, so by default it runs on the first --baseline-n
 messages and is scaled per message to N (printed as such); --full-baseline runs it on all.
-Targets (DESIGN.md): read <= 0.5 s; ingest <= 3 s in total, of which this write is a part.
+Targets (docs/design.md §6): read <= 0.5 s; ingest <= 3 s in total, of which this write is a part.
 """
 
 from __future__ import annotations

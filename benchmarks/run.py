@@ -16,7 +16,7 @@ in this process, on a slice and scaled per item (printed as such):
 - process: benchmarks/process.py's baseline of its parts (mcap read + decode, plain-Python
   kernel per sample-run, mcap ``Writer.add_message``, the rest at our time);
 - view: benchmarks/view.py ``per_row_baseline_s`` (per-row ``rr.log``), per row.
-Targets (DESIGN.md): <= 7 s and <= 1 GB. PASS/FAIL is informational; the exit code is 0.
+Targets (docs/design.md §6): <= 7 s and <= 1 GB. PASS/FAIL is informational; the exit code is 0.
 """
 
 from __future__ import annotations

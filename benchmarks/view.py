@@ -4,7 +4,7 @@ Usage: ``.venv/bin/python benchmarks/view.py [PROCESSED.mcap]``. Without an argu
 archive is made here: ``simulate --preset paper`` (4250 s at 100 Hz, 425,000 samples, a few
 faults) -> ingest -> process, in a temporary directory.
 
-Printed beside it, the baseline DESIGN.md names: the same time series logged row by row with
+Printed beside it, the baseline docs/design.md §6 names: the same time series logged row by row with
 ``rr.log`` (one ``set_time`` + ``rr.log`` per sample and entity), timed on a slice of every
 entity and scaled to the full row count, in the same process.
 """

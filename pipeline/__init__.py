@@ -7,7 +7,7 @@ Frames
     b   body frame of the unit's case, RFU: X right, Y forward (longitudinal axis), Z up.
     ``C`` / ``C_b_n`` is the direction-cosine matrix C_b^n with v^n = C v^b,
     ``C = R3(-H) R1(pitch) R2(roll)``: heading H clockwise from true north, pitch nose up,
-    roll right side down (METHOD.md §1; the paper's eq. 6 prints its transpose).
+    roll right side down (docs/method.md §1; the paper's eq. 6 prints its transpose).
     Users with NED/FRD map with x_FRD = Y, y_FRD = X, z_FRD = -Z.
 
 Errors

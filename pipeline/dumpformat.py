@@ -1,4 +1,4 @@
-"""The unit's binary frame layout (formats/unit-dump.md §1), shared by the simulator and ingest.
+"""The unit's binary frame layout (docs/formats.md §1), shared by the simulator and ingest.
 
 52-byte little-endian frames, no file header; CRC-32 (zlib.crc32) over bytes 0..47.
 """
@@ -32,7 +32,7 @@ FRAME_DTYPE = np.dtype(
 )
 assert FRAME_DTYPE.itemsize == FRAME_SIZE
 
-#: Text export column names (formats/unit-dump.md §2).
+#: Text export column names (docs/formats.md §2).
 TEXT_COLUMNS = (
     "time_s",
     "gyro_x_dps",

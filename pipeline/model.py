@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: Status bits of the unit (formats/unit-dump.md §1).
+#: Status bits of the unit (docs/formats.md §1).
 STATUS_GYRO_VALID = (1 << 0, 1 << 1, 1 << 2)
 STATUS_ACCEL_VALID = (1 << 3, 1 << 4, 1 << 5)
 STATUS_ALL_VALID = 0b111111
@@ -93,7 +93,7 @@ class ImuRecord:
 
 @dataclass
 class Session:
-    """Facts about a recording that the samples do not carry (DESIGN.md `session` record).
+    """Facts about a recording that the samples do not carry (docs/design.md §3.2 `session` record).
 
     Angles in degrees, height in metres; ``heading_ref_deg`` is the known heading of the body
     Y axis, clockwise from true north, that the case was pointed to.

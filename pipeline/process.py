@@ -5,7 +5,7 @@ calibration of :mod:`pipeline.nav.calibration` (free and controlled modes in one
 the three estimators, the verification), and writes a self-contained processed archive: the
 input channels, metadata and attachments, plus the navigator outputs, the running estimates,
 the ``processing`` record, one ``gyro_bias.<method>`` record per estimator and the passports
-before and after as attachments (DESIGN.md "The archive"). Nothing is written on failure.
+before and after as attachments (docs/design.md §3). Nothing is written on failure.
 
 Conventions: package docstring (:mod:`pipeline`); biases in body axes X right, Y forward,
 Z up, deg/h at this edge.
@@ -406,7 +406,7 @@ def _passport_method(cal: Calibration, wanted: str) -> str:
 
 def _method_text(method: str) -> str:
     return {
-        "controlled": "control angular rates, METHOD.md §3 exact form",
+        "controlled": "control angular rates, docs/method.md §3 exact form",
         "traditional": "free-inertial full-model fit",
         "direct": "mean gyro minus Earth rate",
     }[method]

@@ -2,7 +2,7 @@
 
 The estimates table (method, X, Y, Z [deg/h] with 1 sigma, window), the verification table,
 the one-line checks and gains, and the flat string maps of the ``gyro_bias.<method>`` metadata
-record and of the checks and verification in ``processing`` (DESIGN.md "The archive").
+record and of the checks and verification in ``processing`` (docs/design.md §3).
 Body axes X right, Y forward, Z up; deg/h at this edge (:mod:`pipeline`).
 """
 
@@ -23,7 +23,7 @@ def available_estimates(cal: Calibration) -> dict[str, BiasEstimate]:
     return {m: e for m, e in cal.estimates.items() if e is not None}
 
 def estimate_record(est: Any) -> dict[str, str]:
-    """The ``gyro_bias.<method>`` metadata record: exactly the keys of DESIGN.md."""
+    """The ``gyro_bias.<method>`` metadata record: exactly the keys of docs/design.md §3.2."""
     b, s = est.bias_dph, est.sigma_dph
     return {
         "x_dph": repr(float(b[0])),

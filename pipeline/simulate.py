@@ -16,7 +16,7 @@ dtheta x dv / 2, as it must for real data (pipeline.nav.strapdown). Sensor model
 
 White noise per sample: angle std = ARW[rad/sqrt(s)] sqrt(T), velocity std = VRW[m/s/sqrt(s)]
 sqrt(T). The truth dict carries every parameter and the effective biases a static method sees
-(METHOD.md §5): bias + (scale + misalignment) w_ie^b, body X, Y, Z.
+(docs/method.md §5): bias + (scale + misalignment) w_ie^b, body X, Y, Z.
 """
 
 from __future__ import annotations
@@ -479,7 +479,7 @@ def encode_bin(record: ImuRecord, faults: FaultSpec | None = None) -> tuple[byte
 
 
 def write_bin(record: ImuRecord, path: Path, faults: FaultSpec | None = None) -> list[dict]:
-    """Write ``record`` as a binary dump (formats/unit-dump.md §1) atomically; return the faults.
+    """Write ``record`` as a binary dump (docs/formats.md §1) atomically; return the faults.
 
     See :func:`encode_bin` for the fault entries.
     """
@@ -497,7 +497,7 @@ CSV_DECIMALS = {"time_s": 6, "gyro": 10, "acc": 8, "temp_c": 3}
 
 
 def csv_metadata(cfg: SimConfig) -> dict[str, object]:
-    """The `#` header of a text export for a simulated unit (formats/unit-dump.md §2)."""
+    """The `#` header of a text export for a simulated unit (docs/formats.md §2)."""
     return {
         "unit": cfg.unit,
         "serial": cfg.serial,

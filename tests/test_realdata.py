@@ -1,10 +1,10 @@
 """A real recording nobody here wrote: the PSINS laser-gyro unit on a parked vehicle.
 
-../shared/realdata/psins-lasergyro (SOURCE.md): about 31 min at 100 Hz, latitude 34.246 deg,
-heading about 90.6 deg (Y axis pointing east), gusts and people rocking the vehicle. Nobody
-knows its true biases, so the checks are self-consistency: the disturbed seconds are found and
-left out, the methods agree on the vertical axis, the gyros and accelerometers give back the
-Earth rate, the latitude and gravity, and the east-pointing heading is handled.
+sample_logs/psins-lasergyro (its README and SOURCE.md): about 31 min at 100 Hz, latitude
+34.246 deg, heading about 90.6 deg (Y axis pointing east), gusts and people rocking the vehicle.
+Nobody knows its true biases, so the checks are self-consistency: the disturbed seconds are
+found and left out, the methods agree on the vertical axis, the gyros and accelerometers give
+back the Earth rate, the latitude and gravity, and the east-pointing heading is handled.
 """
 
 from __future__ import annotations
@@ -12,15 +12,14 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
+from sample_data import PSINS_IMU as PSINS
 
 from pipeline.ingest.stage import ingest
 from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, gravity_mps2
 
-PSINS = Path(__file__).resolve().parents[1].parent / "shared/realdata/psins-lasergyro/lasergyro.imu"
 METHODS = ("controlled", "traditional", "direct")
 
 

@@ -61,7 +61,7 @@ def test_mean_gyro_rate_is_earth_rate_plus_bias(heading_deg, pitch_deg, roll_deg
 
 def test_level_north_earth_rate_components():
     # Level, heading north: X (right) = East sees nothing, Y = North sees Omega cos L,
-    # Z = Up sees Omega sin L (METHOD.md §1).
+    # Z = Up sees Omega sin L (docs/method.md §1).
     cfg = sim.SimConfig(duration_s=5, gyro_bias_dph=(0, 0, 0), **QUIET)
     rec, _ = sim.simulate_record(cfg)
     lat = math.radians(55.75)
@@ -95,7 +95,7 @@ def test_effective_bias_includes_scale_and_misalignment():
                       + (np.diag(np.array(scale) * 1e-6) + np.array(mis)) @ w_b)
     np.testing.assert_allclose(np.array(truth["effective_gyro_bias_dph"]) / DPH_PER_RADPS,
                                expected_radps, rtol=0, atol=1e-15)
-    # What a static direct average sees: mean gyro - w_ie^b (METHOD.md §3, direct average).
+    # What a static direct average sees: mean gyro - w_ie^b (docs/method.md §3, direct average).
     np.testing.assert_allclose(rec.gyro_rate_radps.mean(axis=0) - w_b, expected_radps,
                                rtol=0, atol=1e-12)
     # Accel: Z scale -50 ppm of g = -0.49 mg on top of the 80 ug bias.

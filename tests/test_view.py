@@ -1,8 +1,8 @@
 """The viewer stage: a processed archive -> .rrd, read back with Rerun's own reader.
 
 The fixture archive is written with the archive layer's real writer and codec and holds the
-channels of a processed archive (DESIGN.md channel table) built from closed forms of a level,
-north-pointing unit (METHOD.md section 3): free-mode Schuler velocity errors, a heading error
+channels of a processed archive (docs/design.md §3.1 channel table) built from closed forms of
+a level, north-pointing unit (docs/method.md §3): free-mode Schuler velocity errors, a heading error
 growing at -eps_U, controlled-mode errors decaying to their steady state, running estimates
 converging to the truth. The test reads the archive back independently (ArchiveReader) and
 compares the .rrd entity by entity.
@@ -243,7 +243,7 @@ def test_free_mode_values_are_the_schuler_closed_form(viewed) -> None:
 
 
 def test_control_rates_in_deg_per_hour_balance_the_biases(viewed, channels) -> None:
-    """Steady state (METHOD.md section 7): omega_c = (-K2 V_N, K2 V_E, -K3 dH) = -eps... here
+    """Steady state (docs/method.md §7): omega_c = (-K2 V_N, K2 V_E, -K3 dH) = -eps... here
     the fixture's loop settles to omega_c = (eps_E, eps_N, eps_U) = truth in deg/h; at 120 s
     (12 time constants of 10 s) it is within exp(-12) = 6e-6 relative of it."""
     _, ent = viewed

@@ -7,7 +7,7 @@ write it: the message's own ``.msg`` text, then every dependency after a line of
 verbatim from ``schemas/sins_calib/msg/*.msg`` (a test keeps the two identical), so the package
 works without the source tree.
 
-Channel table: DESIGN.md "The archive" and ``schemas/README.md``.
+Channel table: docs/design.md §3 and ``schemas/README.md``.
 """
 
 from __future__ import annotations
@@ -187,7 +187,7 @@ IMU_STATUS_MSG = """\
 # One message per span; the stamp is the end of the first sample interval of the span
 # (unit time, plus the session's start_utc where known).
 #
-# status bits (formats/unit-dump.md): 0-2 gyro X/Y/Z valid, 3-5 accelerometer X/Y/Z valid,
+# status bits (docs/formats.md §1): 0-2 gyro X/Y/Z valid, 3-5 accelerometer X/Y/Z valid,
 # 8 built-in test failed; the other bits are 0. Axes are the body frame of the case:
 # X right, Y forward (longitudinal), Z up.
 
@@ -227,7 +227,7 @@ float64[3] sigma_dph
 float64 window_start_s
 float64 window_end_s
 
-# Gains of the controlled loop (METHOD.md section 2): K1 [1/s] velocity damping,
+# Gains of the controlled loop (docs/method.md §2): K1 [1/s] velocity damping,
 # K2 [1/m] (rad/s per m/s) level control, K3 [1/s] heading control. 0 where not used.
 float64 k1_per_s
 float64 k2_per_m
@@ -317,7 +317,7 @@ SCHEMAS = (
 MODES = ("free", "controlled")
 METHODS = ("controlled", "traditional", "direct")
 
-#: topic -> schema name (DESIGN.md channel table, with <mode> and <method> expanded).
+#: topic -> schema name (docs/design.md §3.1 channel table, with <mode> and <method> expanded).
 TOPICS: dict[str, str] = {
     "/imu/data": IMU,
     "/imu/temperature": TEMPERATURE,

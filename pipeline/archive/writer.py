@@ -1,7 +1,7 @@
 """MCAP archive writer: ros2 profile, cdr channels, zstd chunks, full summary, atomic output.
 
 Why not the mcap library's ``Writer.add_message``: it costs ~10 us a message (4.3 s for the
-425,000 samples of a record, DESIGN.md) against an ingest budget of 3 s. Here the Message
+425,000 samples of a record, docs/design.md §3) against an ingest budget of 3 s. Here the Message
 records of a chunk are built as one numpy structured array (fixed-size payloads, see
 :mod:`pipeline.archive.records`), compressed with zstandard and written with the mcap library's
 own record classes (Header, Schema, Channel, Metadata, Attachment, indexes, Statistics, Footer)

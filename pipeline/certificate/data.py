@@ -1,6 +1,6 @@
 """What a processed archive says about its unit, gathered into one plain dataclass per section.
 
-Sources (DESIGN.md "The archive"): the metadata records ``session``, ``ingest``, ``processing``,
+Sources (docs/design.md §3): the metadata records ``session``, ``ingest``, ``processing``,
 ``gyro_bias.<method>``, ``truth`` (simulated records) and ``noise`` (IEEE 952 terms, when the
 processing wrote them), the attachments ``passport_before.toml`` / ``passport_after.toml``, and
 the channels ``/imu/data`` (Allan deviation), ``/imu/temperature``, ``/nav/*`` and

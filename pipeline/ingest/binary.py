@@ -1,4 +1,4 @@
-"""Decoder of the unit's binary frame stream (formats/unit-dump.md §1) into an ImuRecord.
+"""Decoder of the unit's binary frame stream (docs/formats.md §1) into an ImuRecord.
 
 Everything is vectorised over the dump: candidate sync positions are found with numpy, the
 type, version and CRC-32 of every candidate are checked in bulk (:mod:`pipeline.ingest.crc`),

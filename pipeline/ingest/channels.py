@@ -1,7 +1,7 @@
 """The input channels of an archive, built from an ImuRecord and its ingest diagnostics.
 
 Pure functions from model types to (log_time_ns, payloads, sequence) ready for
-``ArchiveWriter.write_messages``; topics and types as in the DESIGN.md channel table.
+``ArchiveWriter.write_messages``; topics and types as in the docs/design.md §3.1 channel table.
 """
 
 from __future__ import annotations

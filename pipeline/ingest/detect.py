@@ -1,7 +1,7 @@
 """Which dump form a file holds, decided from its content (the name is only a hint).
 
-Forms: ``bin`` (binary frames, formats/unit-dump.md §1), ``text`` (vendor text export, §2),
-``psins`` (PSINS compact text IMU file, realdata/README.md).
+Forms: ``bin`` (binary frames, docs/formats.md §1), ``text`` (vendor text export, §2),
+``psins`` (PSINS compact text IMU file, docs/formats.md §3).
 """
 
 from __future__ import annotations

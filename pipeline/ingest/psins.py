@@ -1,4 +1,4 @@
-"""Reader of the PSINS compact text IMU file (``*.imu``; realdata/README.md, SOURCE.md).
+"""Reader of the PSINS compact text IMU file (``*.imu``; docs/formats.md §3).
 
 Layout: ``%`` comment lines (and blank lines), then three header rows of six numbers,
 

@@ -1,6 +1,6 @@
 """The ingest stage: one dump (binary frames, vendor text, PSINS) -> one MCAP archive.
 
-Archive content (DESIGN.md): /imu/data, /imu/temperature, /imu/status, /ingest/log; metadata
+Archive content (docs/design.md §3): /imu/data, /imu/temperature, /imu/status, /ingest/log; metadata
 records ``session``, ``truth`` (when a simulator truth file is given or lies beside the dump as
 DUMP.truth.json) and ``ingest`` (counters); the original dump attached byte for byte.
 MCAP log_time = unit time in ns plus ``start_utc`` as an epoch offset where known.

@@ -1,4 +1,4 @@
-"""Reader of the vendor software's text export (formats/unit-dump.md §2) with polars.
+"""Reader of the vendor software's text export (docs/formats.md §2) with polars.
 
 Layout: leading ``# key: value`` metadata lines, one header row (always present), then one line
 per sample. The separator is ``;`` or ``,`` (one per file, taken from the header row); with

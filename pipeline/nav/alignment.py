@@ -50,7 +50,7 @@ def level_angles(dv_mps: np.ndarray) -> tuple[float, float]:
 def level(dv_mps: np.ndarray, heading_ref_rad: float) -> np.ndarray:
     """C_b^n (3, 3) with roll and pitch from the mean specific force, heading = heading_ref.
 
-    METHOD.md §2 step 1: levelling with the accelerometers puts the horizontal accelerometer
+    docs/method.md §2 step 1: levelling with the accelerometers puts the horizontal accelerometer
     biases into the initial tilt, where they cancel. dv_mps (N, 3) body [m/s]; heading [rad].
     """
     pitch, roll = level_angles(dv_mps)

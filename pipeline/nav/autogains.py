@@ -2,7 +2,7 @@
 
 For the record's own white-noise levels (ARW, VRW), the control duration asked for, and a
 guess of the bias (the direct average), every loop on a grid over the usable range of
-METHOD.md §4 (omega0 0.1-0.5 rad/s, zeta 0.7-1.0, heading tau 2-20 s) is scored by the linear
+docs/method.md §4 (omega0 0.1-0.5 rad/s, zeta 0.7-1.0, heading tau 2-20 s) is scored by the linear
 loop error model (:class:`pipeline.nav.estimators.LoopErrorModel`): its best window start and
 the predicted 1 sigma from noise plus the residual transient. The loop with the smallest sum
 over axes of sigma^2 + transient^2 wins; the prediction is reported beside it.

@@ -1,10 +1,10 @@
-"""The three gyro-bias estimators of METHOD.md §3 with their 1 sigma, and the loop error model.
+"""The three gyro-bias estimators of docs/method.md §3 with their 1 sigma, and the loop error model.
 
 Body axes X right, Y forward, Z up; biases [rad/s] inside, deg/h (``_dph``) in
 :class:`BiasEstimate`. Times: ``nav`` seconds count from the start of navigation (the end of the
 alignment span); the estimates report record seconds (``nav_start_s`` added).
 
-Error model (linear, level, used for every sigma; METHOD.md §2 signs). State
+Error model (linear, level, used for every sigma; docs/method.md §2 signs). State
 x = (V_E, V_N, Phi_E, Phi_N, Phi_U, E_E, E_N, E_U) with E the integral of the gyro noise (ENU):
 
     V_E' = -g Phi_N - K1 V_E + 2 W sinL V_N + a_E
@@ -18,7 +18,7 @@ ENU by C_ref. The exact controlled estimate averages C_hat^T w_in_hat ~ C^T (w_i
 Phi x w_ie) = C^T (w_ie + Phi' + eps), so its error over a window [t1, t2] is exactly
 C^T (z(t2) - z(t1)) / W with z = Phi + E: the gyro noise mean plus the attitude change. This
 is evaluated from the model's covariance (no fudge factor): the horizontal part is dominated by
-accelerometer noise through the K2 dV loop, VRW sqrt(omega0 / (2 zeta)) / (g W) (METHOD.md §5).
+accelerometer noise through the K2 dV loop, VRW sqrt(omega0 / (2 zeta)) / (g W) (docs/method.md §5).
 """
 
 from __future__ import annotations
@@ -300,7 +300,7 @@ def controlled_estimate(nav_time_s: np.ndarray, nav_rate_body_radps: np.ndarray,
                         c_ref: np.ndarray, lat_rad: float, height_m: float,
                         gains: tuple[float, float, float], window_nav_s: tuple[float, float],
                         model: LoopErrorModel, nav_start_s: float) -> BiasEstimate:
-    """Controlled estimate, exact form of METHOD.md §3, from one controlled navigator run.
+    """Controlled estimate, exact form of docs/method.md §3, from one controlled navigator run.
 
     nav_time_s (M,): end of each output block [nav s]; nav_rate_body_radps (M, 3) block means of
     C_hat^T (w_ie(L_hat) + w_en + w_c); velocity_enu_mps (M, 2); heading_error_rad (M,)
@@ -385,8 +385,8 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: f
     ``nav_start_s`` record seconds). The fit state p = (beta_X, beta_Y, beta_Z body [rad/s],
     Phi_E0, Phi_N0 [rad]): the initial level error is fitted too (alignment leaves noise in the
     tilt; its Schuler response, sin(nu t), would otherwise leak into the biases), the initial
-    heading is known (H_ref) and the accelerometer leakage is unobservable (METHOD.md §5), so it
-    is not in the state. Each Gauss-Newton pass runs ONE batched navigate(): the nominal run
+    heading is known (H_ref) and the accelerometer leakage is unobservable (docs/method.md §5),
+    so it is not in the state. Each Gauss-Newton pass runs ONE batched navigate(): the nominal run
     with the current compensation and one perturbed run per parameter (finite-difference
     Jacobian through the navigator itself), solves the weighted normal equations of the 1-Hz
     residuals (V_E, V_N, heading error) and compensates; ``passes`` passes (3 converge at

@@ -1,4 +1,4 @@
-"""Gains of the controlled (balanced) mode and the loop they make (METHOD.md §2 step 4, §4).
+"""Gains of the controlled (balanced) mode and the loop they make (docs/method.md §2 step 4, §4).
 
 Control law (ENU): w_c = (-K2 V_N, +K2 V_E, -K3 (H_hat - H_ref)) added to the navigation-frame
 rate, and -K1 V added to the horizontal velocity derivative. The horizontal error dynamics are
@@ -25,7 +25,7 @@ from pipeline.nav.earth import gravity_mps2, radii_m
 #: :class:`LoopGains` (the exact values at a site come from :func:`loop_from_gains`).
 NOMINAL_G_MPS2 = 9.80665
 NOMINAL_R_M = 6371000.0
-#: Settled means the slowest mode has decayed by this factor (METHOD.md §3: ln(1e4)).
+#: Settled means the slowest mode has decayed by this factor (docs/method.md §3: ln(1e4)).
 SETTLE_FACTOR = 1e4
 
 
@@ -76,7 +76,7 @@ class LoopGains:
         return np.array([self.k1_per_s, self.k2_per_m, self.k3_per_s])
 
 
-#: METHOD.md §4 defaults: omega0 0.20 rad/s (31 s period), zeta 1.0, tau 5 s, settled in 46 s.
+#: docs/method.md §4 defaults: omega0 0.20 rad/s (31 s period), zeta 1.0, tau 5 s, settled in 46 s.
 DEFAULT_GAINS = LoopGains(0.40, 4.1e-3, 0.20)
 #: Free-inertial mode.
 FREE = LoopGains(0.0, 0.0, 0.0)
@@ -102,7 +102,7 @@ def gains_from_loop(omega0_radps: float, zeta: float, tau_s: float, lat_rad: flo
                     height_m: float) -> LoopGains:
     """Gains from the loop's natural frequency [rad/s], damping [-] and heading tau [s].
 
-    K2 = omega0^2/g - 1/R, K1 = 2 zeta omega0, K3 = 1/tau (METHOD.md §4), with g and R at the
+    K2 = omega0^2/g - 1/R, K1 = 2 zeta omega0, K3 = 1/tau (docs/method.md §4), with g and R at the
     site (latitude [rad], height [m]). Raises PipelineError for a loop slower than Schuler
     (K2 would be negative), a negative damping or a non-positive tau.
     """

@@ -1,6 +1,6 @@
 """Batched strapdown navigator of a stationary unit: free and controlled modes in one call.
 
-Mechanisation (METHOD.md §2, Savage's single-sample form), per sample k of period T:
+Mechanisation (docs/method.md §2, Savage's single-sample form), per sample k of period T:
 
 - body increments, bias-compensated: a_k = dtheta_k - b_g T, u_k = dv_k - b_a T;
 - attitude: rotation vector with previous-sample coning phi_k = a_k + a_{k-1} x a_k / 12,
@@ -12,12 +12,13 @@ Mechanisation (METHOD.md §2, Savage's single-sample form), per sample k of peri
   horizontal components;
 - latitude and longitude by the trapezoid of V_N/(R_M+h), V_E/((R_N+h) cos L);
 - control (controlled mode, while ``control_s`` holds): w_c = (-K2 V_N, +K2 V_E,
-  -K3 (H_hat - H_ref)) and -K1 V (METHOD.md signs).
+  -K3 (H_hat - H_ref)) and -K1 V (docs/method.md §2 signs).
 
 Only the recursion is a loop, in one numba kernel (:func:`_kernel`). Bias removal and the
 coning and sculling terms are computed per sample inside it, from the raw (N, 3) increments and
-each configuration's bias row: materialising them as (B, 3, N) numpy arrays first (DESIGN.md's
-first plan) cost more than the recursion itself for the B = 6 Gauss-Newton batches (measured:
+each configuration's bias row: materialising them as (B, 3, N) numpy arrays first (the first
+plan, docs/design.md §2) cost more than the recursion itself for the B = 6 Gauss-Newton batches
+(measured:
 navigate B = 6 over 425,000 samples 0.44 s CPU -> 0.31 s, 850 -> 500 MB peak for `pipeline
 run`; outputs equal bit for bit). The outputs are vectorised numpy. The kernel's ``py_func`` is
 the per-sample plain-Python reference of the same code (benchmark and equivalence test).
@@ -58,7 +59,7 @@ class NavResult:
             applied (ENU) [rad/s]; 0 outside control.
         nav_rate_body_radps: (B, M, 3) mean over each output block of
             C_hat^T (w_ie(L_hat) + w_en + w_c) [rad/s], body X, Y, Z, with C_hat the attitude at
-            the start of each sample (what the exact controlled estimator of METHOD.md §3
+            the start of each sample (what the exact controlled estimator of docs/method.md §3
             averages).
         period_s: sample period T [s]; decimation: samples per output.
     """

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from sample_data import PSINS_IMU as PSINS
 
 from pipeline.archive.reader import read_imu_record
 from pipeline.errors import PipelineError
@@ -23,8 +24,6 @@ from pipeline.model import STATUS_ALL_VALID, Session
 from pipeline.simulate import FaultSpec, SimConfig, simulate_to_file
 
 ROOT = Path(__file__).resolve().parents[2]
-# ../shared beside the checkout, as on every developer machine and in CI.
-PSINS = Path(__file__).resolve().parents[2].parent / "shared/realdata/psins-lasergyro/lasergyro.imu"
 START_UTC = "2011-02-03T09:15:00Z"
 START_NS = 1296724500 * 10**9  # 2011-02-03T09:15:00Z in ns since the Unix epoch
 CFG = SimConfig(duration_s=30.0, sequence_start=2**32 - 1500, seed=9)

@@ -1,12 +1,12 @@
-"""Vendor text export, PSINS file and form detection."""
+"""Vendor text export, PSINS file and form detection (SOURCE.md: sample_logs/psins-lasergyro/)."""
 
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from sample_data import PSINS_IMU as PSINS
 
 from pipeline.errors import DumpFormatError
 from pipeline.ingest.detect import detect_form
@@ -15,8 +15,6 @@ from pipeline.ingest.text import decode_text
 from pipeline.simulate import SimConfig, csv_metadata, encode_bin, encode_csv, simulate_record
 
 CFG = SimConfig(duration_s=20.0, latitude_deg=48.5, heading_deg=33.0, seed=4)
-# ../shared beside the checkout, as on every developer machine and in CI.
-PSINS = Path(__file__).resolve().parents[2].parent / "shared/realdata/psins-lasergyro/lasergyro.imu"
 
 
 @pytest.fixture(scope="module")

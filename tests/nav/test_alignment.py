@@ -66,7 +66,7 @@ def test_level_puts_accelerometer_bias_into_tilt():
 
 
 def test_levelled_accelerometer_biases_leave_only_the_earth_rate_leakage():
-    # METHOD.md §2 step 1 and §5: levelling puts the horizontal accelerometer biases into the
+    # docs/method.md §2 step 1 and §5: levelling puts the horizontal accelerometer biases into the
     # initial tilt, where their specific-force effect cancels; what remains is the leakage
     # through the Earth rate, an ENU gyro error (-Omega sinL da_E/g, -Omega sinL da_N/g,
     # +Omega cosL da_N/g). So a levelled record with accelerometer biases navigates like a

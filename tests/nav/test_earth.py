@@ -53,7 +53,7 @@ def test_radii_of_curvature():
 
 
 def test_earth_rate_and_schuler_period():
-    # w_ie^n = (0, Omega cos L, Omega sin L); Schuler period 84.4 min (METHOD.md §1).
+    # w_ie^n = (0, Omega cos L, Omega sin L); Schuler period 84.4 min (docs/method.md §1).
     lat = math.radians(55.75)
     np.testing.assert_allclose(
         earth_rate_enu(lat), [0.0, RATE_RADPS * math.cos(lat), RATE_RADPS * math.sin(lat)],

@@ -48,7 +48,7 @@ def _controlled(cfg: SimConfig, control_s: float = 60.0):
 
 
 def test_controlled_steady_state_signs_method_s7() -> None:
-    # METHOD.md §7: biases (+0.1, -0.2, +0.3) deg/h, level north, no noise: steady
+    # docs/method.md §7: biases (+0.1, -0.2, +0.3) deg/h, level north, no noise: steady
     # (K2 V_E, K2 V_N, K3 dH) = (-0.200, -0.100, -0.300) deg/h, and both forms give the bias.
     cfg = SimConfig(duration_s=360.0, gyro_bias_dph=(0.1, -0.2, 0.3), arw_dpsh=0.0,
                     vrw_mpsh=0.0, accel_bias_ug=(0.0, 0.0, 0.0))
@@ -86,7 +86,7 @@ def test_direct_estimate_closed_form() -> None:
 def test_loop_sigma_matches_closed_form_accel_term() -> None:
     # Gyro noise off: the controlled window sigma of the horizontal axes is the K2 dV loop's
     # accelerometer term VRW sqrt(omega0 / (2 zeta)) / (g W) for W >> the loop's memory
-    # (METHOD.md §5); the heading axis sees no accel noise.
+    # (docs/method.md §5); the heading axis sees no accel noise.
     model = LoopErrorModel(DEFAULT_GAINS.as_array(), LAT, H_M, np.eye(3), np.zeros(3), VRW)
     pred = predict_controlled(model, (0.0, 300.0), np.zeros(3), start_s=60.0)
     om, zeta = DEFAULT_GAINS.omega0_radps, DEFAULT_GAINS.zeta

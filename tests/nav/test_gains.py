@@ -1,4 +1,5 @@
-"""Loop gains <-> (omega0, zeta, tau), METHOD.md §4 defaults, and the loop the navigator makes."""
+"""Loop gains <-> (omega0, zeta, tau), docs/method.md §4 defaults, and the loop the navigator
+makes."""
 
 from __future__ import annotations
 
@@ -66,7 +67,7 @@ def test_gains_loop_round_trip(omega0, zeta, tau):
 
 
 def test_method_loop_gives_the_default_gains():
-    # (0.20 rad/s, 1.0, 5 s) at 55.75 deg: K2 = 0.04 / 9.8156 = 4.075e-3, which METHOD.md
+    # (0.20 rad/s, 1.0, 5 s) at 55.75 deg: K2 = 0.04 / 9.8156 = 4.075e-3, which docs/method.md §4
     # rounds to 4.1e-3 (0.6 %); K1 and K3 are exact.
     gains = gains_from_loop(0.20, 1.0, 5.0, LAT, H_M)
     assert gains.k1_per_s == pytest.approx(0.40, rel=1e-12)

@@ -1,4 +1,5 @@
-"""Motion detection: injected motion in a simulated record, and the real PSINS record."""
+"""Motion detection: injected motion in a simulated record, and the real PSINS record
+(sample_logs/psins-lasergyro/, SOURCE.md there)."""
 
 from __future__ import annotations
 
@@ -6,12 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sample_data import PSINS_IMU as PSINS
 
 from pipeline.nav.motion import detect_motion
 from pipeline.simulate import SimConfig, simulate_record
-
-# ../shared beside the checkout, as on every developer machine and in CI.
-PSINS = Path(__file__).resolve().parents[2].parent / "shared/realdata/psins-lasergyro/lasergyro.imu"
 
 
 def load_psins(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -45,7 +44,6 @@ def test_quiet_record_is_all_quiet() -> None:
     assert not rep.moved and rep.spans_s == [(0.0, 60.0)]
 
 
-@pytest.mark.skipif(not PSINS.exists(), reason="PSINS real record not available")
 def test_psins_record_quiet_spans() -> None:
     # SOURCE.md: 1-s blocks, 7.9 deg/h from the median: 73 % quiet, longest quiet runs
     # 720-775 s and 1460-1512 s.

@@ -1,4 +1,5 @@
-"""Rotations: METHOD.md's C = R3(-H) R1(pitch) R2(roll), round trips, and the Phi convention."""
+"""Rotations: C = R3(-H) R1(pitch) R2(roll) (docs/method.md §1), round trips, and the Phi
+convention."""
 
 from __future__ import annotations
 
@@ -43,7 +44,7 @@ def random_angles(n):
 
 
 def test_dcm_is_r3_r1_r2_and_body_axes_point_as_stated():
-    # METHOD.md §1: C = R3(-H) R1(pitch) R2(roll) (active elementary rotations), so body Y in
+    # docs/method.md §1: C = R3(-H) R1(pitch) R2(roll) (active elementary rotations), so body Y in
     # ENU is (cos p sin H, cos p cos H, sin p); exact to rounding.
     h, p, r = random_angles(20)
     c = dcm_from_euler(h, p, r)

@@ -1,4 +1,5 @@
-"""The batched strapdown navigator against closed forms and the simulator's truth (METHOD.md §7).
+"""The batched strapdown navigator against closed forms and the simulator's truth
+(docs/method.md §7).
 
 Records come from the real simulator (noise-free unless stated) and run through the real
 compiled kernel; the per-sample reference is the same kernel as plain Python.
@@ -50,7 +51,7 @@ def r_mean_m() -> float:
 
 @pytest.mark.parametrize("attitude", [(0.0, 0.0, 0.0), (30.0, 3.0, -2.0)])
 def test_perfect_imu_stays_at_rest_for_an_hour(attitude):
-    # METHOD.md §7: zero-error IMU, exact initial state. The simulator's sensor increments
+    # docs/method.md §7: zero-error IMU, exact initial state. The simulator's sensor increments
     # f T are exact; the rotation term a x u / 2 and the half-step nav-frame rotation cancel
     # to O((w T)^2 g), ~1e-12 m/s^2; rounding
     # accumulates to ~1e-9 m/s over 360,000 steps. 1e-6 m/s is the stated criterion.
@@ -104,7 +105,7 @@ def test_free_north_gyro_bias_schuler_response():
     # +0.1 deg/h on Y, level north: dV_E = R eps_N (1 - cos nu t) -> 2 R eps_N = 6.18 m/s at
     # half a Schuler period. The full navigator also turns the oscillation plane clockwise at
     # the Foucault rate Omega sin L, so (V_E, V_N) = 2 R eps_N (cos a, -sin a), a = Omega sinL t:
-    # V_E ~ +6.11 m/s (METHOD.md §7's 6.1). Remaining neglected couplings (heading error via
+    # V_E ~ +6.11 m/s (docs/method.md §7's 6.1). Remaining neglected couplings (heading error via
     # Omega cos L, ~1e-3 relative) justify 1 % on the magnitude and 0.01 rad on the angle.
     r = r_mean_m()
     g = 9.8156  # normal gravity at the site to 1e-4 relative (ratio only enters nu)
@@ -141,7 +142,7 @@ def steady(res: NavResult, last_s: float = 10.0) -> slice:
 def test_controlled_steady_state_level_north():
     # Biases (+0.1, -0.2, +0.3) deg/h on X, Y, Z, level north, default gains (settle 46 s):
     # after 150 s the transient is below e^{-0.2 * 140} ~ 1e-12 of the step. Steady state
-    # (METHOD.md §3/§7, errata 2): beta_Y = +K2 V_E, beta_X = -K2 V_N, beta_Z = -K3 dH, so
+    # (docs/method.md §3/§7, errata 2): beta_Y = +K2 V_E, beta_X = -K2 V_N, beta_Z = -K3 dH, so
     # (K2 V_E, K2 V_N, K3 dH) = (-0.200, -0.100, -0.300) deg/h. Neglected
     # couplings: 1/(R K2) = 4e-5 relative, Earth rate x steady tilt K1 V/g ~1e-5 rad gives
     # 1.5e-4 deg/h: tolerance 1e-3 deg/h.
@@ -157,7 +158,7 @@ def test_controlled_steady_state_level_north():
     # The control-rate output is exactly these rates (ENU): w_c = (-K2 V_N, K2 V_E, -K3 dH).
     wc = res.control_rate_radps[1, w].mean(axis=0) * DPH_PER_RADPS
     np.testing.assert_allclose(wc, [-got[1], got[0], -got[2]], atol=1e-6)
-    # Exact form (METHOD.md §3): mean C_hat^T (w_ie + w_en + w_c) - C_ref^T w_ie(L) = beta.
+    # Exact form (docs/method.md §3): mean C_hat^T (w_ie + w_en + w_c) - C_ref^T w_ie(L) = beta.
     # In steady state C_hat is constant, so the nav-frame rate in body axes equals the
     # measured rate exactly; the residual is the decayed transient: 1e-5 deg/h.
     exact = res.nav_rate_body_radps[1, w].mean(axis=0) - c0.T @ earth_rate_enu(LAT)

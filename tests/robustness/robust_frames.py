@@ -1,6 +1,6 @@
 """Helpers of the robustness tests: hand-built binary frames with known content.
 
-Frames follow formats/unit-dump.md §1 (52 bytes, little-endian, CRC-32 of bytes 0..47). They
+Frames follow docs/formats.md §1 (52 bytes, little-endian, CRC-32 of bytes 0..47). They
 are built here from the spec's dtype, independently of the simulator, so the decoder is checked
 against the format rather than against another part of the product.
 """

@@ -121,7 +121,7 @@ def test_estimate_within_4_sigma_at_every_latitude_and_heading(sweep, lat, hdg, 
 def test_estimates_do_not_depend_on_the_geometry(sweep, method) -> None:
     """Every case draws the same body-frame noise (seed 1), so a correct product gives the same
     body-axis estimate everywhere, up to what does change with the geometry: the accelerometer
-    biases' levelling leakage (METHOD.md §5, (Omega sinL da/g) ~ 0.0012 deg/h per 100 ug, here
+    biases' levelling leakage (docs/method.md §5, (Omega sinL da/g) ~ 0.0012 deg/h per 100 ug, here
     < 0.001 deg/h) and the float32 rounding of the Earth-rate increments (~1e-6 deg/h). Any
     error in an Earth-rate or heading term would show as a fraction of Omega = 15 deg/h; 0.01
     deg/h is ~1/8 sigma of the 60 s estimates."""

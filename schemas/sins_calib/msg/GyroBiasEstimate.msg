@@ -20,7 +20,7 @@ float64[3] sigma_dph
 float64 window_start_s
 float64 window_end_s
 
-# Gains of the controlled loop (METHOD.md section 2): K1 [1/s] velocity damping,
+# Gains of the controlled loop (docs/method.md §2): K1 [1/s] velocity damping,
 # K2 [1/m] (rad/s per m/s) level control, K3 [1/s] heading control. 0 where not used.
 float64 k1_per_s
 float64 k2_per_m

@@ -2,7 +2,7 @@
 # One message per span; the stamp is the end of the first sample interval of the span
 # (unit time, plus the session's start_utc where known).
 #
-# status bits (formats/unit-dump.md): 0-2 gyro X/Y/Z valid, 3-5 accelerometer X/Y/Z valid,
+# status bits (docs/formats.md §1): 0-2 gyro X/Y/Z valid, 3-5 accelerometer X/Y/Z valid,
 # 8 built-in test failed; the other bits are 0. Axes are the body frame of the case:
 # X right, Y forward (longitudinal), Z up.
 
