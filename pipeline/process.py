@@ -39,6 +39,7 @@ from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.gains import DEFAULT_GAINS, LoopGains, gains_from_loop
 from pipeline.nav.motion import MotionReport
 from pipeline.nav.rotations import quat_from_dcm
+from pipeline.noise_report import noise_record, noise_values
 from pipeline.passport import blank_passport, dumps_passport, fold_gyro_bias, load_passport
 from pipeline.report import (
     METHODS,
@@ -156,6 +157,8 @@ class ProcessResult:
             },
             "verification": verification_summary(self.calibration),
             "checks": checks(self.calibration),
+            "noise": (noise_values(self.calibration.noise_terms)
+                      if self.calibration.noise_terms is not None else {}),
         }
 
 
@@ -362,6 +365,8 @@ def process(
             cal, opts, span, motion, session, notes, start_block * motion.block_s, sources))
         for m, est in available_estimates(cal).items():
             w.add_metadata(f"gyro_bias.{m}", estimate_record(est))
+        if cal.noise_terms is not None:
+            w.add_metadata("noise", noise_record(cal.noise_terms))
         w.add_attachment(PASSPORT_BEFORE, dumps_passport(before).encode(), "application/toml")
         w.add_attachment(PASSPORT_AFTER, dumps_passport(after).encode(), "application/toml")
     if opts.passport_out is not None:
@@ -419,7 +424,7 @@ def _copy_inputs(w: ArchiveWriter, archive: Path) -> None:
     meta = [
         name
         for name, _ in reader.metadata_records()
-        if name != "processing" and not name.startswith("gyro_bias.")
+        if name not in ("processing", "noise") and not name.startswith("gyro_bias.")
     ]
     atts = [
         a.name for a in reader.attachments() if a.name not in (PASSPORT_BEFORE, PASSPORT_AFTER)

@@ -267,3 +267,17 @@ def test_verify_scores_the_estimates_on_an_independent_record(processed, tmp_pat
     summary = result.to_json()["verification"]
     assert summary["other.traditional.speed_ratio"] == ver.ratio["traditional"].max_speed_mps
     assert "independent record" in result.summary()
+
+
+def test_noise_record_is_in_the_processed_archive(processed) -> None:
+    # The record process writes is the one noise_record makes of the calibration's analysis,
+    # and it says what the simulator put in: ARW 0.01 deg/sqrt(h) within 5 % on every axis.
+    _, out, _, _, result = processed
+    from pipeline.noise_report import noise_record
+
+    meta = _metadata(out)
+    assert meta["noise"] == noise_record(result.calibration.noise_terms)
+    for a in "xyz":
+        assert meta["noise"][f"gyro_arw_{a}_dpsh_resolved"] == "true"
+        assert float(meta["noise"][f"gyro_arw_{a}_dpsh"]) == pytest.approx(0.01, rel=0.05)
+    assert set(result.to_json()["noise"]) == set(meta["noise"])

@@ -29,7 +29,7 @@ from pipeline.nav.estimators import (
     traditional_estimate,
 )
 from pipeline.nav.gains import LoopGains, loop_from_gains
-from pipeline.nav.noise import NoiseLevels, noise_levels
+from pipeline.nav.noise import NoiseAnalysis, NoiseLevels, analyse_noise, noise_levels
 from pipeline.nav.strapdown import NavResult, navigate
 from pipeline.nav.verify import Verification, verify
 
@@ -46,7 +46,8 @@ class Calibration:
     chosen automatically, and the loop's predicted error; control_s_record: (start, end) of
     control [record s]; earth_rate_dph |mean gyro| and latitude_from_gyro_deg asin(w.f/|w||f|):
     the self-consistency check; verification: in-sample (and ``verification_other`` on an
-    independent record when given); warnings: what the user should know.
+    independent record when given); warnings: what the user should know; noise_terms: the
+    IEEE Std 952 terms of the quiet samples (:func:`pipeline.nav.noise.analyse_noise`).
     """
 
     c_ref: np.ndarray
@@ -67,6 +68,7 @@ class Calibration:
     verification_other: Verification | None = None
     warnings: list[str] = field(default_factory=list)
     details: dict[str, Any] = field(default_factory=dict)
+    noise_terms: NoiseAnalysis | None = None
 
 
 def earth_rate_check(dtheta_rad: np.ndarray, dv_mps: np.ndarray) -> tuple[float, float, float]:
@@ -156,6 +158,7 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
     c_ref, h_ref = _align(dth[:na][quiet[:na]], dv[:na][quiet[:na]], heading_ref_rad, lat_rad,
                           warn)
     noise = noise_levels(dth[quiet], dv[quiet], period_s)
+    terms = analyse_noise(dth[quiet], dv[quiet], period_s)
     for name, bounded, levels, unit in (
         ("gyro", noise.arw_bounded, noise.arw_dpsh, "deg/sqrt(h)"),
         ("accelerometer", noise.vrw_bounded, noise.vrw_mpsh, "m/s/sqrt(h)"),
@@ -236,4 +239,5 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
         verification_other=ver_other,
         warnings=warn,
         details={"tilt0_sigma_rad": tilt0, "quiet_fraction": n_quiet / n},
+        noise_terms=terms,
     )

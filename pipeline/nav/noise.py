@@ -1,4 +1,9 @@
-"""Noise analysis of a record: overlapping Allan deviation and the white-noise levels.
+"""Noise analysis of a record: the IEEE Std 952 terms of all six axes, and the white levels.
+
+:func:`analyse_noise` / :class:`NoiseAccumulator` (chunk by chunk) give a
+:class:`NoiseAnalysis`: the overlapping Allan variance (:mod:`pipeline.nav.allan`) and the
+fitted terms with 68 % intervals (:mod:`pipeline.nav.noise_terms`). The rest of this module is
+the white-level fit the estimators' sigmas have used so far (:func:`noise_levels`).
 
 Inputs are per-sample increments (angle [rad] or velocity [m/s], body axes, (N, 3)) at a fixed
 period; outputs are SI: Allan deviation of the rate [rad/s or m/s^2], angle random walk ARW
@@ -21,6 +26,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.errors import PipelineError
+from pipeline.nav.allan import (
+    DEFAULT_OVERLAP,
+    AllanAccumulator,
+    AllanVariance,
+    octave_max_m,
+)
+from pipeline.nav.noise_terms import AxisNoise, edf_table, fit_axis
 
 
 def octave_taus(n_samples: int, period_s: float, max_fraction: float = 0.1) -> np.ndarray:
@@ -203,3 +215,84 @@ def noise_levels(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float) ->
     vrw, vrw_bounded = _white_or_bound(a)
     return NoiseLevels(arw_radpss=arw, vrw_mpss=vrw, gyro_fit=g, accel_fit=a,
                        arw_bounded=arw_bounded, vrw_bounded=vrw_bounded)
+
+
+# --- IEEE Std 952 terms of every axis (the ``noise`` record, the certificate) ------------------
+
+#: Sensors of a :class:`NoiseAnalysis`, in column order: gyro X, Y, Z then accelerometer X, Y, Z.
+SENSORS = ("gyro", "accel")
+
+
+@dataclass(frozen=True)
+class NoiseAnalysis:
+    """IEEE Std 952 noise terms of the six body axes (X right, Y forward, Z up) of a record.
+
+    allan: the overlapping Allan variance, columns gyro X, Y, Z [rad^2/s^2] then accelerometer
+    X, Y, Z [m^2/s^4]; gyro, accel: one :class:`pipeline.nav.noise_terms.AxisNoise` per axis
+    (SI: gyro terms in rad, rad/sqrt(s), rad/s, rad/s/sqrt(s), rad/s^2; accelerometer terms in
+    m/s, m/s/sqrt(s), m/s^2, m/s^2/sqrt(s), m/s^3); max_tau_s: the longest tau the record
+    supports (the largest octave with one Allan difference: 2 tau <= record length), 0 when the
+    record is shorter than two samples.
+    """
+
+    allan: AllanVariance
+    gyro: tuple[AxisNoise, AxisNoise, AxisNoise]
+    accel: tuple[AxisNoise, AxisNoise, AxisNoise]
+    max_tau_s: float
+
+    def axes(self, sensor: str) -> tuple[AxisNoise, AxisNoise, AxisNoise]:
+        """The three axes of "gyro" or "accel"."""
+        return self.gyro if sensor == "gyro" else self.accel
+
+    def adev_band(self, sensor: str, axis: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(adev, lo, hi) (T,) of one column: the Allan deviation and its 68 % interval."""
+        col = SENSORS.index(sensor) * 3 + axis
+        ax = self.axes(sensor)[axis]
+        return (np.sqrt(self.allan.avar[:, col]), np.sqrt(ax.avar_lo), np.sqrt(ax.avar_hi))
+
+
+def analysis_from_allan(allan: AllanVariance) -> NoiseAnalysis:
+    """Fit the terms of all six columns of ``allan`` (gyro X, Y, Z, accel X, Y, Z)."""
+    if allan.avar.shape[1] != 6:
+        raise PipelineError(f"noise analysis: {allan.avar.shape[1]} columns: expected 6 "
+                            "(gyro X, Y, Z, accelerometer X, Y, Z)")
+    edf = edf_table(allan.m, allan.stride, allan.n_samples)
+    fits = [fit_axis(allan.taus_s, allan.m, allan.stride, allan.avar[:, j], allan.n_samples,
+                     edf) for j in range(6)]
+    max_tau = float(allan.taus_s[-1]) if len(allan.taus_s) else 0.0
+    return NoiseAnalysis(allan=allan, gyro=(fits[0], fits[1], fits[2]),
+                         accel=(fits[3], fits[4], fits[5]), max_tau_s=max_tau)
+
+
+class NoiseAccumulator:
+    """Chunk-by-chunk noise analysis: feed (dtheta_rad, dv_mps) chunks (n, 3) in record order,
+    then :meth:`result`. ``expected_samples`` sets the longest tau accumulated (the record's
+    length, e.g. from the archive's message count); see :class:`AllanAccumulator`."""
+
+    def __init__(self, period_s: float, expected_samples: int,
+                 overlap: int | None = DEFAULT_OVERLAP) -> None:
+        self._acc = AllanAccumulator(6, period_s, octave_max_m(expected_samples), overlap)
+
+    def update(self, dtheta_rad: np.ndarray, dv_mps: np.ndarray) -> None:
+        """Add the next chunk of increments (n, 3) [rad], [m/s]."""
+        self._acc.update(dtheta_rad, dv_mps)
+
+    def result(self) -> NoiseAnalysis:
+        """The analysis of everything fed so far."""
+        return analysis_from_allan(self._acc.result())
+
+
+def analyse_noise(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float,
+                  overlap: int | None = DEFAULT_OVERLAP) -> NoiseAnalysis:
+    """Whole-record noise analysis (one :class:`NoiseAccumulator` fed once).
+
+    dtheta_rad, dv_mps: (N, 3) body increments at ``period_s``; N >= 3 (the shortest record
+    with an Allan variance at the first tau).
+    """
+    n = int(np.shape(dtheta_rad)[0])
+    if n < 3 or np.shape(dv_mps)[0] != n:
+        raise PipelineError(f"noise analysis: {n} gyro and {np.shape(dv_mps)[0]} accelerometer "
+                            "samples: expected the same number, at least 3")
+    acc = NoiseAccumulator(period_s, n, overlap)
+    acc.update(dtheta_rad, dv_mps)
+    return acc.result()

@@ -1,0 +1,191 @@
+"""IEEE Std 952 noise terms of one axis fitted to its Allan variance, with 68 % intervals.
+
+Model of the Allan variance of the rate (IEEE Std 952-1997 Annex C; SI, per axis):
+
+    AVAR(tau) = 3 Q^2 / tau^2 + N^2 / tau + (2 ln 2 / pi) B^2 + K^2 tau / 3 + R^2 tau^2 / 2
+
+quantization Q [rad | m/s], angle / velocity random walk N [rad/sqrt(s) | m/s/sqrt(s)], bias
+instability B [rad/s | m/s^2] (the flicker floor: min ADEV = 0.664 B), rate random walk K
+[rad/s/sqrt(s) | m/s^2/sqrt(s)], rate ramp R [rad/s^2 | m/s^3]. The model is linear in the
+coefficients c = (Q^2, N^2, B^2, K^2, R^2) >= 0.
+
+Fit: non-negative weighted least squares over the octave taus, each Allan variance weighted by
+its standard error AVAR_model sqrt(2 / EDF), with the equivalent degrees of freedom of the
+overlapping estimator for the term that dominates the model at that tau (Greenhall,
+:func:`pipeline.nav.allan.edf_oadev`); four reweighting passes put the fitted model, not the
+noisy data, in the weights (no downward bias).
+
+68 % interval of a coefficient: its estimate is a weighted sum of the per-tau Allan variances,
+each chi-square with its EDF; its own distribution is taken as a scaled chi-square with the
+Satterthwaite degrees of freedom nu = 2 c^2 / var(c) (var(c) from the weighted normal
+equations), and the interval is nu c / chi2_{0.841}(nu) .. nu c / chi2_{0.159}(nu), square-rooted
+for the term. Neighbouring octaves are correlated; ``benchmarks/noise.py`` measures the
+coverage this gives by Monte Carlo.
+
+A term is *resolved* when it is in the fit, dominates the fitted model at one tau at least,
+and its coefficient is at least twice its standard error (nu >= 8). Otherwise it is reported
+as an upper bound: every term only adds to the Allan variance, so at each tau c_j g_j(tau) is
+below the 84 % chi-square upper bound of the measured AVAR; the bound is the smallest of
+these over the taus (value = hi = bound, lo = 0). Nothing here returns NaN: a record with a
+single tau gives bounds, a noise-free record gives zeros.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import nnls
+from scipy.stats import chi2
+
+from pipeline.nav.allan import ALPHA, edf_oadev
+
+#: Term names in the order of the coefficient vector.
+TERMS = ("quantization", "white", "bias_instability", "rate_random_walk", "rate_ramp")
+#: AVAR of flicker rate noise of coefficient B: (2 ln 2 / pi) B^2 (min ADEV = 0.664 B).
+FLICKER_FLOOR = 2.0 * math.log(2.0) / math.pi
+#: One-sided tails of the 68.27 % (1 sigma) interval.
+TAIL_LO = 0.5 * (1.0 - math.erf(1.0 / math.sqrt(2.0)))
+TAIL_HI = 1.0 - TAIL_LO
+#: Satterthwaite degrees of freedom at which a term counts as resolved (c >= 2 sd(c)).
+RESOLVED_NU = 8.0
+
+
+def design(taus_s: np.ndarray) -> np.ndarray:
+    """(T, 5) columns g_j(tau) of the model: AVAR = sum_j c_j g_j, c = squares of TERMS."""
+    t = np.asarray(taus_s, float)
+    return np.stack([3.0 / t**2, 1.0 / t, np.full_like(t, FLICKER_FLOOR), t / 3.0,
+                     t**2 / 2.0], axis=1)
+
+
+def chi2_bounds(var: np.ndarray, edf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """68 % interval (lo, hi) of a variance estimated with ``edf`` degrees of freedom
+    (NIST SP 1065 eq. 45, as allantools' ``confidence_interval``)."""
+    v = np.asarray(var, float)
+    e = np.maximum(np.asarray(edf, float), 1e-3)
+    return e * v / chi2.ppf(TAIL_HI, e), e * v / chi2.ppf(TAIL_LO, e)
+
+
+@dataclass(frozen=True)
+class NoiseTerm:
+    """One IEEE 952 coefficient (SI, see the module docstring).
+
+    value: the estimate, or the upper bound when not resolved; lo, hi: its 68 % interval
+    (0 .. bound when not resolved); resolved: measured rather than bounded; nu: Satterthwaite
+    degrees of freedom of its squared coefficient (0 when not in the fit).
+    """
+
+    value: float
+    lo: float
+    hi: float
+    resolved: bool
+    nu: float
+
+
+@dataclass(frozen=True)
+class AxisNoise:
+    """The five terms of one axis, the fitted coefficients and the per-tau statistics.
+
+    coefficients (5,): c = (Q^2, N^2, B^2, K^2, R^2) of the fit (0 for terms left out);
+    bias_instability_tau_s: tau of the fitted ADEV minimum [s]; edf (T,): degrees of freedom
+    used per tau; dominant (T,): index into TERMS of the term dominating the fit per tau;
+    avar_lo, avar_hi (T,): 68 % chi-square interval of the measured AVAR per tau.
+    """
+
+    quantization: NoiseTerm
+    white: NoiseTerm
+    bias_instability: NoiseTerm
+    rate_random_walk: NoiseTerm
+    rate_ramp: NoiseTerm
+    bias_instability_tau_s: float
+    coefficients: np.ndarray
+    edf: np.ndarray
+    dominant: np.ndarray
+    avar_lo: np.ndarray
+    avar_hi: np.ndarray
+
+    def term(self, name: str) -> NoiseTerm:
+        """The term by its name in TERMS."""
+        return getattr(self, name)
+
+    def model_avar(self, taus_s: np.ndarray) -> np.ndarray:
+        """Fitted AVAR at ``taus_s`` [unit^2/s^2]."""
+        return design(np.asarray(taus_s, float)) @ self.coefficients
+
+
+def _zero_axis(n_tau: int) -> AxisNoise:
+    z = NoiseTerm(0.0, 0.0, 0.0, False, 0.0)
+    return AxisNoise(z, z, z, z, z, 0.0, np.zeros(5), np.ones(n_tau),
+                     np.zeros(n_tau, dtype=np.int64), np.zeros(n_tau), np.zeros(n_tau))
+
+
+def _weighted_nnls(a: np.ndarray, y: np.ndarray, w: np.ndarray) -> np.ndarray:
+    aw = a * w[:, None]
+    scale = np.linalg.norm(aw, axis=0)
+    scale[scale == 0] = 1.0
+    c, _ = nnls(aw / scale, y * w, maxiter=200)
+    return c / scale
+
+
+def edf_table(m: np.ndarray, stride: np.ndarray, n_samples: int) -> dict[int, np.ndarray]:
+    """EDF per tau for every noise exponent of :data:`pipeline.nav.allan.ALPHA` (shared by
+    the axes of one record)."""
+    return {al: edf_oadev(al, m, stride, n_samples) for al in sorted(set(ALPHA.values()))}
+
+
+def fit_axis(taus_s: np.ndarray, m: np.ndarray, stride: np.ndarray, avar: np.ndarray,
+             n_samples: int, edf_by_alpha: dict[int, np.ndarray] | None = None) -> AxisNoise:
+    """Fit the five terms of one axis to its Allan variance (T,) at taus_s with cluster sizes
+    m and strides (for the EDF) over ``n_samples`` increments; see the module docstring.
+    ``edf_by_alpha``: :func:`edf_table` of these taus (computed when not given)."""
+    taus = np.asarray(taus_s, float)
+    y = np.asarray(avar, float)
+    n_tau = len(taus)
+    if n_tau == 0 or not np.any(y > 0):
+        return _zero_axis(n_tau)
+    a = design(taus)
+    if edf_by_alpha is None:
+        edf_by_alpha = edf_table(m, stride, n_samples)
+    alpha_of = np.array([ALPHA[t] for t in TERMS])
+    edf = edf_by_alpha[0].copy()
+    model = np.maximum(y, 1e-3 * y.max())
+    c = np.zeros(5)
+    dominant = np.ones(n_tau, dtype=np.int64)
+    for _ in range(4):
+        w = 1.0 / (model * np.sqrt(2.0 / edf))
+        c = _weighted_nnls(a, y, w)
+        parts = a * c
+        fitted = parts.sum(axis=1)
+        if not np.all(fitted > 0):
+            break
+        model = fitted
+        dominant = np.argmax(parts, axis=1)
+        edf = np.array([edf_by_alpha[alpha_of[d]][i] for i, d in enumerate(dominant)])
+    w = 1.0 / (model * np.sqrt(2.0 / edf))
+    active = np.flatnonzero(c > 0)
+    var_c = np.full(5, np.inf)
+    if active.size:
+        aw = a[:, active] * w[:, None]
+        scale = np.linalg.norm(aw, axis=0)
+        cov = np.linalg.pinv((aw / scale).T @ (aw / scale)) / np.outer(scale, scale)
+        var_c[active] = np.maximum(np.diag(cov), 1e-300 * c[active] ** 2)
+    lo_y, hi_y = chi2_bounds(y, edf)
+    terms = []
+    for j in range(5):
+        dominates = bool(np.any(dominant == j)) and c[j] > 0
+        nu = 2.0 * c[j] ** 2 / var_c[j] if c[j] > 0 and math.isfinite(var_c[j]) else 0.0
+        if dominates and nu >= RESOLVED_NU:
+            c_lo = nu * c[j] / float(chi2.ppf(TAIL_HI, nu))
+            c_hi = nu * c[j] / float(chi2.ppf(TAIL_LO, nu))
+            terms.append(NoiseTerm(math.sqrt(c[j]), math.sqrt(c_lo), math.sqrt(c_hi), True,
+                                   float(nu)))
+        else:
+            bound = math.sqrt(float(np.min(hi_y / a[:, j])))
+            terms.append(NoiseTerm(bound, 0.0, bound, False, float(nu)))
+    grid = np.geomspace(taus[0], taus[-1], 256) if n_tau > 1 else taus
+    model_grid = design(grid) @ c
+    tau_min = float(grid[int(np.argmin(model_grid))]) if np.any(model_grid > 0) else float(
+        taus[int(np.argmin(y))])
+    return AxisNoise(*terms, bias_instability_tau_s=tau_min, coefficients=c, edf=edf,
+                     dominant=dominant, avar_lo=lo_y, avar_hi=hi_y)

@@ -1,0 +1,85 @@
+"""The Allan accumulator against allantools (the independent implementation) and its EDF."""
+
+from __future__ import annotations
+
+import allantools
+import numpy as np
+import pytest
+from allantools import ci
+
+from pipeline.nav.allan import AllanAccumulator, allan_variance, edf_oadev, octave_max_m
+
+PERIOD_S = 0.01
+
+
+def _data(n: int = 20_001) -> np.ndarray:
+    """White rate noise plus a random walk and a large constant (Earth rate, gravity)."""
+    rng = np.random.default_rng(1)
+    x = rng.standard_normal((n, 2)) * 1e-3 + np.array([5e-2, -3e-2])
+    x[:, 1] += np.cumsum(rng.standard_normal(n)) * 1e-5
+    return x
+
+
+def test_fully_overlapping_equals_allantools_oadev() -> None:
+    # allantools takes the rate (increment / period) as "freq" data; 1e-10 relative is the
+    # float error of its own cumulative sum of 20,000 samples with a constant part (~1e-11
+    # observed), far below any statistical effect (the EDF at the longest tau is ~1).
+    x = _data()
+    av = allan_variance(x, period_s=PERIOD_S, overlap=None)
+    assert len(av.taus_s) == 14  # m = 1 .. 8192 <= N/2
+    for j in range(2):
+        taus, ad, _, ns = allantools.oadev(x[:, j] / PERIOD_S, rate=1 / PERIOD_S,
+                                           data_type="freq", taus=av.taus_s)
+        np.testing.assert_allclose(taus, av.taus_s, rtol=1e-12)
+        np.testing.assert_allclose(av.adev[:, j], ad, rtol=1e-10)
+        np.testing.assert_array_equal(ns, av.count)
+
+
+@pytest.mark.parametrize("overlap", [64, 4])
+def test_strided_taus_equal_allantools_at_the_same_stride(overlap: int) -> None:
+    # Above m = overlap the estimator strides by m / overlap; allantools' calc_adev_phase takes
+    # the stride as an argument, so each tau is checked exactly, count of positions included.
+    x = _data()
+    av = allan_variance(x, period_s=PERIOD_S, overlap=overlap)
+    assert np.all(av.stride[av.m > overlap] == av.m[av.m > overlap] // overlap)
+    for j in range(2):
+        phase = np.concatenate([[0.0], np.cumsum(x[:, j])])  # angle: rate x time
+        for i, (m, s) in enumerate(zip(av.m, av.stride, strict=True)):
+            dev, _, count = allantools.allantools.calc_adev_phase(phase, 1 / PERIOD_S, int(m),
+                                                                  int(s))
+            assert count == av.count[i]
+            assert av.adev[i, j] == pytest.approx(dev, rel=1e-10)
+
+
+def test_chunk_by_chunk_equals_the_whole_array() -> None:
+    # Chunks of 777 samples in two column blocks, against one call: the same sums in another
+    # order (1e-12 relative: float reassociation only).
+    x = _data()
+    acc = AllanAccumulator(2, PERIOD_S, octave_max_m(len(x)))
+    for i in range(0, len(x), 777):
+        acc.update(x[i:i + 777, :1], x[i:i + 777, 1])
+    whole = allan_variance(x, period_s=PERIOD_S)
+    part = acc.result()
+    np.testing.assert_array_equal(part.count, whole.count)
+    np.testing.assert_allclose(part.avar, whole.avar, rtol=1e-12)
+
+
+@pytest.mark.parametrize("alpha", [2, 0, -1, -2])
+def test_edf_equals_allantools_edf_greenhall(alpha: int) -> None:
+    # Stride 1 (fully overlapping): the same formulas (Greenhall 2004) as allantools.
+    n = 20_000
+    m = np.array([1, 2, 4, 8, 32, 64, 256, 1024, 4096])
+    ours = edf_oadev(alpha, m, np.ones_like(m), n)
+    ref = [ci.edf_greenhall(alpha, 2, int(mi), n + 1, overlapping=True) for mi in m]
+    np.testing.assert_allclose(ours, ref, rtol=1e-12)
+
+
+def test_striding_at_64_positions_keeps_the_edf_of_the_coloured_terms() -> None:
+    # Why the default overlap of 64 costs nothing where the coloured terms live: their EDF is
+    # within 1 % of the fully overlapping estimator's (Greenhall with S = 64 vs S = m).
+    n = 1_000_000
+    m = np.array([128, 1024, 16384, 131072])
+    for alpha in (0, -1, -2):
+        full = edf_oadev(alpha, m, np.ones_like(m), n)
+        strided = edf_oadev(alpha, m, m // 64, n)
+        np.testing.assert_allclose(strided, full, rtol=0.01)
