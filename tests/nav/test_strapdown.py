@@ -142,7 +142,7 @@ def steady(res: NavResult, last_s: float = 10.0) -> slice:
 def test_controlled_steady_state_level_north():
     # Biases (+0.1, -0.2, +0.3) deg/h on X, Y, Z, level north, default gains (settle 46 s):
     # after 150 s the transient is below e^{-0.2 * 140} ~ 1e-12 of the step. Steady state
-    # (docs/method.md §3/§7, errata 2): beta_Y = +K2 V_E, beta_X = -K2 V_N, beta_Z = -K3 dH, so
+    # (docs/method.md §3, §7 and §6 item 2): beta_Y = +K2 V_E, beta_X = -K2 V_N, beta_Z = -K3 dH, so
     # (K2 V_E, K2 V_N, K3 dH) = (-0.200, -0.100, -0.300) deg/h. Neglected
     # couplings: 1/(R K2) = 4e-5 relative, Earth rate x steady tilt K1 V/g ~1e-5 rad gives
     # 1.5e-4 deg/h: tolerance 1e-3 deg/h.
