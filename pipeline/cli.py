@@ -320,6 +320,34 @@ def view_command(
          overwrite=overwrite, web_port=web_port, grpc_port=grpc_port, announce=announce)
 
 
+# --- report ---------------------------------------------------------------------------------
+# (the calibration certificate; see pipeline/certificate/)
+
+_REPORT = "Report"
+SpecOpt = Annotated[Path | None, typer.Option(
+    "--spec", help="Unit specification (TOML, keys in docs/spec.md): each limit checked, "
+    "exit code 3 when one fails or cannot be checked.", rich_help_panel=_REPORT,
+    show_default=False)]
+PdfOpt = Annotated[Path | None, typer.Option(
+    "--pdf", help="Also write the certificate as PDF here.", rich_help_panel=_REPORT,
+    show_default=False)]
+TargetSigmaOpt = Annotated[float | None, typer.Option(
+    "--target-sigma-dph", help="Target 1 sigma (deg/h): the record length each method needs "
+    "to reach it.", rich_help_panel=_REPORT, show_default=False)]
+
+
+def spec_failed(result: object) -> None:
+    """Exit with the spec's exit code when a spec was checked and did not pass."""
+    from pipeline.certificate.spec import SPEC_FAILED_EXIT_CODE
+
+    spec = getattr(result, "spec", None)
+    if spec is not None and not spec.passed:
+        bad = sum(1 for r in spec.rows if r.verdict != "pass")
+        raise PipelineError(
+            f"{spec.spec_name or 'spec'}: {spec.verdict} ({bad} of {len(spec.rows)} limits "
+            "fail or cannot be checked; see the report)", exit_code=SPEC_FAILED_EXIT_CODE)
+
+
 # --- process --------------------------------------------------------------------------------
 # (the process stage; see pipeline/process.py)
 
@@ -438,6 +466,8 @@ def process_command(
         rich_help_panel=_PASSPORT, show_default=False)] = None,
     passport_method: PassportMethodOpt = "auto",
     verify: VerifyOpt = None,
+    spec: SpecOpt = None,
+    target_sigma_dph: TargetSigmaOpt = None,
     allow_motion: MotionOpt = False,
     gaps: GapsOpt = "fill",
     serial: SerialOpt = None,
@@ -449,7 +479,13 @@ def process_command(
     json_out: JsonOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
-    """Run both modes and the three estimators; write the processed archive and passport."""
+    """Run both modes and the three estimators; write the processed archive (with the
+    calibration certificate attached as report.html) and passport.
+
+    Exit code 0, 2 for a user error, 3 when --spec is given and a limit fails or cannot be
+    checked (the archive is written first).
+    """
+    import dataclasses
     import json
 
     from pipeline.process import default_processed_path, process
@@ -460,39 +496,14 @@ def process_command(
         allow_motion=allow_motion, gaps=gaps, overwrite=overwrite,
         session=operator_session(serial, latitude_deg, longitude_deg, height_m, heading_deg),
     )
+    opts = dataclasses.replace(opts, report=True, spec=spec,  # type: ignore[type-var]
+                               target_sigma_dph=target_sigma_dph)
     result = process(archive, output or default_processed_path(archive), opts)  # type: ignore[arg-type]
     if json_out:
         typer.echo(json.dumps(result.to_json(), indent=2))
     elif not quiet:
         typer.echo(result.summary())
-
-
-# --- report ---------------------------------------------------------------------------------
-# (the calibration certificate; see pipeline/certificate/)
-
-_REPORT = "Report"
-SpecOpt = Annotated[Path | None, typer.Option(
-    "--spec", help="Unit specification (TOML, keys in docs/spec.md): each limit checked, "
-    "exit code 3 when one fails or cannot be checked.", rich_help_panel=_REPORT,
-    show_default=False)]
-PdfOpt = Annotated[Path | None, typer.Option(
-    "--pdf", help="Also write the certificate as PDF here.", rich_help_panel=_REPORT,
-    show_default=False)]
-TargetSigmaOpt = Annotated[float | None, typer.Option(
-    "--target-sigma-dph", help="Target 1 sigma (deg/h): the record length each method needs "
-    "to reach it.", rich_help_panel=_REPORT, show_default=False)]
-
-
-def spec_failed(result: object) -> None:
-    """Exit with the spec's exit code when a spec was checked and did not pass."""
-    from pipeline.certificate.spec import SPEC_FAILED_EXIT_CODE
-
-    spec = getattr(result, "spec", None)
-    if spec is not None and not spec.passed:
-        bad = sum(1 for r in spec.rows if r.verdict != "pass")
-        raise PipelineError(
-            f"{spec.spec_name or 'spec'}: {spec.verdict} ({bad} of {len(spec.rows)} limits "
-            "fail or cannot be checked; see the report)", exit_code=SPEC_FAILED_EXIT_CODE)
+    spec_failed(result.report)
 
 
 @app.command("report")
@@ -551,6 +562,9 @@ def run_command(
     passport: PassportOpt = None,
     passport_method: PassportMethodOpt = "auto",
     verify: VerifyOpt = None,
+    spec: SpecOpt = None,
+    pdf: PdfOpt = None,
+    target_sigma_dph: TargetSigmaOpt = None,
     allow_motion: MotionOpt = False,
     gaps: GapsOpt = "fill",
     raw_rate: RawRateOpt = 10.0,
@@ -571,7 +585,13 @@ def run_command(
     json_out: JsonOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
-    """Ingest, process and view one dump: archive, processed archive, .rrd and passport."""
+    """Ingest, process and view one dump: archive, processed archive, .rrd, passport and the
+    calibration certificate (<stem>.report.html, also attached to the processed archive).
+
+    Exit code 0, 2 for a user error, 3 when --spec is given and a limit fails or cannot be
+    checked (every output is written first).
+    """
+    import dataclasses
     import json
 
     from pipeline.run import run
@@ -582,9 +602,10 @@ def run_command(
         passport_out=None, passport_method=passport_method, verify=verify,
         allow_motion=allow_motion, gaps=gaps, overwrite=overwrite, session=operator,
     )
+    opts = dataclasses.replace(opts, spec=spec, target_sigma_dph=target_sigma_dph)  # type: ignore[type-var]
     kwargs = dict(session=operator, session_file=session, truth=truth, start_utc=start_utc,
                   process_options=opts, raw_rate_hz=raw_rate, magnify=magnify,
-                  overwrite=overwrite)
+                  overwrite=overwrite, pdf=pdf)
     if _progress_enabled(quiet, json_out):
         from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
@@ -607,6 +628,7 @@ def run_command(
         if serve:
             serve_web(result.paths.rrd, web_port=web_port, grpc_port=grpc_port,
                       announce=typer.echo)
+    spec_failed(result.processed.report)
 
 
 @app.command("batch")

@@ -58,6 +58,8 @@ from pipeline.spans import SpanChoice, assess_motion, choose_span, quietest_star
 DERIVED_PREFIXES = ("/nav/", "/estimate/")
 PASSPORT_BEFORE = "passport_before.toml"
 PASSPORT_AFTER = "passport_after.toml"
+#: The calibration certificate attached by ``ProcessOptions.report`` (pipeline.certificate).
+REPORT_ATTACHMENT = "report.html"
 
 
 @dataclass
@@ -87,6 +89,12 @@ class ProcessOptions:
     max_fill_s: float = 1.0
     overwrite: bool = False
     traditional_passes: int = 3
+    #: Attach the calibration certificate (``report.html``) to the processed archive, checked
+    #: against ``spec`` (TOML, docs/spec.md) when given, with ``target_sigma_dph`` for its
+    #: data-sufficiency section.
+    report: bool = False
+    spec: Path | None = None
+    target_sigma_dph: float | None = None
 
 
 @dataclass
@@ -102,6 +110,9 @@ class ProcessResult:
     passport_method: str
     passport_after: dict[str, Any]
     notes: list[str]
+    #: The certificate attached to the archive (pipeline.certificate.stage.ReportResult), or
+    #: None when ``ProcessOptions.report`` is off.
+    report: Any = None
 
     def estimates(self) -> dict[str, BiasEstimate]:
         """The estimates that could be made, by method."""
@@ -243,6 +254,10 @@ def process(
     passport_before = (
         load_passport(opts.passport_in) if opts.passport_in is not None else None
     )
+    if opts.spec is not None:  # a bad spec is refused before any work
+        from pipeline.certificate.spec import load_spec
+
+        load_spec(opts.spec)
 
     say("reading /imu/data")
     full_record, stored_session = read_imu_record(archive)
@@ -369,6 +384,13 @@ def process(
             w.add_metadata("noise", noise_record(cal.noise_terms))
         w.add_attachment(PASSPORT_BEFORE, dumps_passport(before).encode(), "application/toml")
         w.add_attachment(PASSPORT_AFTER, dumps_passport(after).encode(), "application/toml")
+    report = None
+    if opts.report:
+        from pipeline.certificate.stage import attach_report, make_report
+
+        say("writing the certificate")
+        report = make_report(output, spec=opts.spec, target_sigma_dph=opts.target_sigma_dph)
+        attach_report(output, report.html)
     if opts.passport_out is not None:
         with atomic_output(opts.passport_out) as tmp:
             tmp.write_text(dumps_passport(after), encoding="utf-8")
@@ -383,6 +405,7 @@ def process(
         passport_method=method,
         passport_after=after,
         notes=notes,
+        report=report,
     )
 
 
@@ -427,7 +450,8 @@ def _copy_inputs(w: ArchiveWriter, archive: Path) -> None:
         if name not in ("processing", "noise") and not name.startswith("gyro_bias.")
     ]
     atts = [
-        a.name for a in reader.attachments() if a.name not in (PASSPORT_BEFORE, PASSPORT_AFTER)
+        a.name for a in reader.attachments()
+        if a.name not in (PASSPORT_BEFORE, PASSPORT_AFTER, REPORT_ATTACHMENT)
     ]
     w.copy_from(archive, topics=topics, metadata=meta, attachments=atts)
 

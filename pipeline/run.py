@@ -1,9 +1,11 @@
 """``pipeline run``: ingest, process and view one dump (or archive) with the stages' defaults.
 
 Outputs in OUTDIR, named by the input's stem: ``<stem>.mcap`` (raw archive; not written when
-the input already is an MCAP archive), ``<stem>.processed.mcap``, ``<stem>.rrd`` and
-``<stem>.passport.toml``. Every output is checked before any work starts, so a run refuses
-early (without ``overwrite``) instead of failing half way; each file is written atomically.
+the input already is an MCAP archive), ``<stem>.processed.mcap``, ``<stem>.rrd``,
+``<stem>.passport.toml`` and ``<stem>.report.html`` (the calibration certificate, also attached
+to the processed archive; ``pdf`` writes it as PDF too). Every output is checked before any
+work starts, so a run refuses early (without ``overwrite``) instead of failing half way; each
+file is written atomically.
 """
 
 from __future__ import annotations
@@ -45,9 +47,11 @@ class RunPaths:
     processed: Path
     rrd: Path
     passport: Path
+    report: Path
+    pdf: Path | None = None
 
     def to_json(self) -> dict[str, str]:
-        return {k: str(v) for k, v in dataclasses.asdict(self).items()}
+        return {k: str(v) for k, v in dataclasses.asdict(self).items() if v is not None}
 
 
 @dataclass
@@ -87,7 +91,13 @@ class RunResult:
             f"  processed archive  {self.paths.processed}",
             f"  Rerun recording    {self.paths.rrd}",
             f"  passport           {self.paths.passport}",
+            f"  certificate        {self.paths.report}",
         ]
+        if self.paths.pdf is not None:
+            lines.append(f"  certificate (PDF)  {self.paths.pdf}")
+        spec = getattr(self.processed.report, "spec", None)
+        if spec is not None:
+            lines += ["", f"spec {spec.spec_name or '?'}: {spec.verdict}"]
         return "\n".join(lines)
 
     def to_json(self) -> dict[str, Any]:
@@ -125,6 +135,7 @@ def run_paths(source: Path, outdir: Path, stem: str | None = None) -> RunPaths:
         processed=outdir / f"{stem}.processed.mcap",
         rrd=outdir / f"{stem}.rrd",
         passport=outdir / f"{stem}.passport.toml",
+        report=outdir / f"{stem}.report.html",
     )
 
 
@@ -141,6 +152,7 @@ def run(
     magnify: float | None = None,
     overwrite: bool = False,
     stem: str | None = None,
+    pdf: Path | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> RunResult:
     """Ingest (unless ``source`` is an archive), process and view ``source`` into ``outdir``.
@@ -154,8 +166,12 @@ def run(
     if not source.is_file():
         raise PipelineError(f"{source}: no such file")
     paths = run_paths(source, outdir, stem)
+    if pdf is not None:
+        paths.pdf = Path(pdf)
     archive_input = is_archive(source)
-    outputs = [paths.processed, paths.rrd, paths.passport]
+    outputs = [paths.processed, paths.rrd, paths.passport, paths.report]
+    if paths.pdf is not None:
+        outputs.append(paths.pdf)
     if not archive_input:
         outputs.insert(0, paths.archive)
     for out in outputs:
@@ -185,10 +201,14 @@ def run(
         process_options or ProcessOptions(),
         passport_out=paths.passport,
         overwrite=overwrite,
+        report=True,
     )
     if archive_input and session is not None:
         opts = dataclasses.replace(opts, session=opts.session.merged(session))
     processed = process(archive, paths.processed, opts)
+    from pipeline.certificate.stage import write_outputs
+
+    write_outputs(processed.report, paths.report, paths.pdf)
 
     say("view")
     view(paths.processed, save=paths.rrd, raw_rate_hz=raw_rate_hz, magnify=magnify,

@@ -51,7 +51,8 @@ def test_run_writes_every_output_and_json(dumps, tmp_path) -> None:
     result = json.loads(proc.stdout)
     paths = {k: Path(v) for k, v in result["paths"].items()}
     assert paths == {"archive": out / "unit-a.mcap", "processed": out / "unit-a.processed.mcap",
-                     "rrd": out / "unit-a.rrd", "passport": out / "unit-a.passport.toml"}
+                     "rrd": out / "unit-a.rrd", "passport": out / "unit-a.passport.toml",
+                     "report": out / "unit-a.report.html"}
     assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in paths.values())
     truth = json.loads((dumps / "unit-a.bin.truth.json").read_text())
     true_dph = np.array(truth["effective_gyro_bias_dph"])

@@ -67,7 +67,6 @@ def identification_section(ident: Identification) -> Section:
         ("test procedure", cell(procedure)),
         ("operator", cell(ident.operator)),
         ("software", cell(ident.software)),
-        ("processed archive", cell(ident.archive_name)),
     ])], anchor="identification")
 
 

@@ -27,10 +27,11 @@ _SQRT_S_PER_SQRT_H = 60.0
 _MPS2_PER_UG = 9.80665e-6
 
 
-def thin(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS
+def thin(t: np.ndarray, y: np.ndarray, max_points: int | None = None
          ) -> tuple[np.ndarray, np.ndarray]:
     """Min/max envelope of ``y`` (N,) or (N, k) over equal blocks of ``t``: at most
-    ``max_points`` points, each block's minimum and maximum kept in time order."""
+    ``max_points`` (default :data:`MAX_POINTS`) points, each block's minimum and maximum."""
+    max_points = MAX_POINTS if max_points is None else max_points
     n = len(t)
     if n <= max_points:
         return t, y

@@ -21,9 +21,9 @@ from pipeline.errors import PipelineError
 from pipeline.fileio import atomic_output, check_output_path
 from pipeline.htmlreport.document import Document
 from pipeline.htmlreport.html import render_html
+from pipeline.process import REPORT_ATTACHMENT
 
-#: Name and media type of the certificate attached to a processed archive.
-REPORT_ATTACHMENT = "report.html"
+#: Media type of the certificate attached to a processed archive (name: REPORT_ATTACHMENT).
 REPORT_MEDIA_TYPE = "text/html"
 
 
