@@ -86,9 +86,33 @@ def simulate_command(
     vrw_mpsh: Annotated[float | None, _sim_opt(
         "Accelerometer velocity random walk (m/s/sqrt(h), default 0.03).", _SENSOR)] = None,
     gyro_bias_rw_dph_per_sqrt_h: Annotated[float | None, _sim_opt(
-        "Gyro bias random walk (deg/h/sqrt(h), default 0).", _SENSOR)] = None,
+        "Gyro bias random walk: the IEEE 952 rate random walk K (deg/h/sqrt(h), default 0).",
+        _SENSOR)] = None,
     accel_bias_rw_ug_per_sqrt_h: Annotated[float | None, _sim_opt(
         "Accelerometer bias random walk (micro-g/sqrt(h), default 0).", _SENSOR)] = None,
+    gyro_quantization_urad: Annotated[float | None, _sim_opt(
+        "Gyro quantization Q, IEEE 952 (urad; the counter step is sqrt(12) Q; default 0).",
+        _SENSOR)] = None,
+    accel_quantization_mps: Annotated[float | None, _sim_opt(
+        "Accelerometer quantization Q (m/s; step sqrt(12) Q; default 0).", _SENSOR)] = None,
+    gyro_bias_instability_dph: Annotated[float | None, _sim_opt(
+        "Gyro bias instability B, flicker (deg/h; min ADEV 0.664 B; default 0).",
+        _SENSOR)] = None,
+    accel_bias_instability_ug: Annotated[float | None, _sim_opt(
+        "Accelerometer bias instability B (micro-g, default 0).", _SENSOR)] = None,
+    flicker_tau_min_s: Annotated[float | None, _sim_opt(
+        "Shortest correlation time of the flicker's Gauss-Markov sum (s, default 1).",
+        _SENSOR)] = None,
+    flicker_tau_max_s: Annotated[float | None, _sim_opt(
+        "Longest correlation time of the flicker (s, default 0: the record length).",
+        _SENSOR)] = None,
+    gyro_rate_ramp_dphph: Annotated[float | None, _sim_opt(
+        "Gyro rate ramp R (deg/h per h, default 0).", _SENSOR)] = None,
+    accel_rate_ramp_ugph: Annotated[float | None, _sim_opt(
+        "Accelerometer rate ramp R (micro-g per h, default 0).", _SENSOR)] = None,
+    gyro_temp_coeff_dph_per_c: Annotated[str | None, _sim_opt(
+        "Gyro bias temperature sensitivity X,Y,Z (deg/h per deg C of the warm-up curve's "
+        "departure from --temp-end-c; default 0).", _SENSOR)] = None,
     temp_start_c: Annotated[float | None, _sim_opt(
         "Temperature at power-on (deg C, default 30).")] = None,
     temp_end_c: Annotated[float | None, _sim_opt(
@@ -168,6 +192,15 @@ def simulate_command(
         "arw_dpsh": arw_dpsh, "vrw_mpsh": vrw_mpsh,
         "gyro_bias_rw_dph_per_sqrt_h": gyro_bias_rw_dph_per_sqrt_h,
         "accel_bias_rw_ug_per_sqrt_h": accel_bias_rw_ug_per_sqrt_h,
+        "gyro_quantization_urad": gyro_quantization_urad,
+        "accel_quantization_mps": accel_quantization_mps,
+        "gyro_bias_instability_dph": gyro_bias_instability_dph,
+        "accel_bias_instability_ug": accel_bias_instability_ug,
+        "flicker_tau_min_s": flicker_tau_min_s, "flicker_tau_max_s": flicker_tau_max_s,
+        "gyro_rate_ramp_dphph": gyro_rate_ramp_dphph,
+        "accel_rate_ramp_ugph": accel_rate_ramp_ugph,
+        "gyro_temp_coeff_dph_per_c": triplet(gyro_temp_coeff_dph_per_c,
+                                             "--gyro-temp-coeff-dph-per-c"),
         "temp_start_c": temp_start_c, "temp_end_c": temp_end_c, "temp_tau_s": temp_tau_s,
         "temp_noise_c": temp_noise_c, "seed": seed, "time_start_s": time_start_s,
         "sequence_start": sequence_start, "serial": serial, "unit": unit, "start_utc": start_utc,

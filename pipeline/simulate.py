@@ -13,6 +13,8 @@ The navigator turns dv into the body frame at the interval start with the rotati
 dtheta x dv / 2, as it must for real data (pipeline.nav.strapdown). Sensor model on each increment:
 
     measured = (I + diag(scale) + misalignment) true + bias T + white noise (+ bias random walk T)
+               (+ flicker T + ramp t T + temperature coefficient (temp - temp_end) T), then
+               quantized (the coloured IEEE 952 terms: :mod:`pipeline.simnoise`)
 
 White noise per sample: angle std = ARW[rad/sqrt(s)] sqrt(T), velocity std = VRW[m/s/sqrt(s)]
 sqrt(T). The truth dict carries every parameter and the effective biases a static method sees
@@ -46,6 +48,7 @@ from pipeline.ingest.session import default_session_path, dumps_session
 from pipeline.model import STATUS_ALL_VALID, STATUS_BIT_FAILED, ImuRecord, Session
 from pipeline.nav.earth import DPH_PER_RADPS, MPS2_PER_UG, earth_rate_enu, gravity_mps2
 from pipeline.nav.rotations import dcm_from_euler
+from pipeline.simnoise import flicker_rate, quantize_increments
 
 #: deg/sqrt(h) -> rad/sqrt(s): deg -> rad, and sqrt(h) = 60 sqrt(s).
 RADPSS_PER_DPSH = math.pi / 180.0 / 60.0
@@ -65,7 +68,13 @@ class SimConfig:
     Vectors are body X (right), Y (forward), Z (up). ``gyro_misalign_rad`` and
     ``accel_misalign_rad`` are 3x3 small-angle matrices with zero diagonal: row i, column j is
     the sensitivity of axis i to the true input on axis j. Scale factors in ppm (1e-6).
-    ``*_bias_rw_*`` are bias random walks (bias std after time t = value * sqrt(t)).
+    ``*_bias_rw_*`` are bias random walks (bias std after time t = value * sqrt(t)): the IEEE
+    952 rate random walk K. IEEE 952 terms (:mod:`pipeline.simnoise`; 0 = off):
+    ``gyro_quantization_urad`` / ``accel_quantization_mps`` Q (counter step sqrt(12) Q),
+    ``gyro_bias_instability_dph`` / ``accel_bias_instability_ug`` B (flicker between
+    correlation times ``flicker_tau_min_s`` and ``flicker_tau_max_s``, 0 = the record length),
+    ``gyro_rate_ramp_dphph`` / ``accel_rate_ramp_ugph`` R; ``gyro_temp_coeff_dph_per_c``: gyro
+    bias per deg C of the warm-up curve's departure from ``temp_end_c`` (X, Y, Z).
     Temperature: ``temp_start_c`` -> ``temp_end_c`` exponential warm-up with time constant
     ``temp_tau_s`` plus white noise ``temp_noise_c`` (std per sample).
     ``time_start_s`` is the unit time (since power-on) at the start of the first interval;
@@ -90,6 +99,15 @@ class SimConfig:
     vrw_mpsh: float = 0.03
     gyro_bias_rw_dph_per_sqrt_h: float = 0.0
     accel_bias_rw_ug_per_sqrt_h: float = 0.0
+    gyro_quantization_urad: float = 0.0
+    accel_quantization_mps: float = 0.0
+    gyro_bias_instability_dph: float = 0.0
+    accel_bias_instability_ug: float = 0.0
+    flicker_tau_min_s: float = 1.0
+    flicker_tau_max_s: float = 0.0
+    gyro_rate_ramp_dphph: float = 0.0
+    accel_rate_ramp_ugph: float = 0.0
+    gyro_temp_coeff_dph_per_c: Vec3 = _ZERO3
     temp_start_c: float = 30.0
     temp_end_c: float = 35.0
     temp_tau_s: float = 600.0
@@ -123,16 +141,24 @@ class SimConfig:
         if not -90.0 < self.pitch_deg < 90.0:
             raise bad("pitch_deg", "a pitch in (-90, 90) deg")
         for name in ("arw_dpsh", "vrw_mpsh", "gyro_bias_rw_dph_per_sqrt_h",
-                     "accel_bias_rw_ug_per_sqrt_h", "temp_noise_c"):
+                     "accel_bias_rw_ug_per_sqrt_h", "temp_noise_c", "gyro_quantization_urad",
+                     "accel_quantization_mps", "gyro_bias_instability_dph",
+                     "accel_bias_instability_ug", "flicker_tau_max_s"):
             if not getattr(self, name) >= 0:
                 raise bad(name, "a non-negative noise density")
         if not 0 <= self.sequence_start < 2**32:
             raise bad("sequence_start", "an unsigned 32-bit counter value in [0, 2^32)")
         if not self.time_start_s >= 0:
             raise bad("time_start_s", "a non-negative unit time in seconds")
+        if not (self.flicker_tau_min_s > 0 and math.isfinite(self.flicker_tau_min_s)):
+            raise bad("flicker_tau_min_s", "a positive correlation time in seconds")
+        for name in ("gyro_rate_ramp_dphph", "accel_rate_ramp_ugph"):
+            if not math.isfinite(getattr(self, name)):
+                raise bad(name, "a finite rate ramp")
         if self.temp_tau_s <= 0:
             raise bad("temp_tau_s", "a positive warm-up time constant in seconds")
-        for name in ("gyro_bias_dph", "accel_bias_ug", "gyro_scale_ppm", "accel_scale_ppm"):
+        for name in ("gyro_bias_dph", "accel_bias_ug", "gyro_scale_ppm", "accel_scale_ppm",
+                     "gyro_temp_coeff_dph_per_c"):
             if np.shape(getattr(self, name)) != (3,):
                 raise bad(name, "three numbers X, Y, Z")
         for name in ("gyro_misalign_rad", "accel_misalign_rad"):
@@ -189,22 +215,30 @@ def true_kinematics(cfg: SimConfig) -> dict[str, np.ndarray | float]:
     }
 
 
-def _temperature_c(cfg: SimConfig, record_t_s: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Warm-up curve start -> end with time constant tau, plus white noise [deg C]."""
+def _temperature_c(cfg: SimConfig, record_t_s: np.ndarray,
+                   rng: np.random.Generator | None) -> np.ndarray:
+    """Warm-up curve start -> end with time constant tau, plus white noise [deg C] (none
+    without ``rng``)."""
     rise = cfg.temp_start_c - cfg.temp_end_c
     curve = cfg.temp_end_c + rise * np.exp(-record_t_s / cfg.temp_tau_s)
+    if rng is None:
+        return curve
     return curve + cfg.temp_noise_c * rng.standard_normal(len(record_t_s))
 
 
-def simulate_record(cfg: SimConfig) -> tuple[ImuRecord, dict]:
+def simulate_record(cfg: SimConfig, *, bias_series: bool = False) -> tuple[ImuRecord, dict]:
     """Simulate a stationary record: float64 increments and its JSON-able truth dict.
 
     ``time_s`` = time_start_s + k T (k = 1..N, end of each interval), ``sequence`` =
     sequence_start + k - 1 (unwrapped int64), status all valid. Deterministic in ``cfg.seed``.
     Truth keys: "config" (every parameter), "effective_gyro_bias_dph" and
     "effective_accel_bias_ug" (body X, Y, Z; bias + (scale + misalignment) x true input),
-    the true kinematics (C_b_n, rates, specific force, gravity), and the record-mean of the
-    bias random walks (zero when off).
+    the true kinematics (C_b_n, rates, specific force, gravity), the record-mean of the
+    bias random walks (zero when off) and of every time-varying gyro bias part
+    ("gyro_bias_varying_mean_dph": walk + flicker + ramp + temperature), and "noise_terms": the
+    IEEE 952 coefficients put in, in the units of the ``noise`` record. ``bias_series``: also
+    "gyro_bias_series_dph" (N, 3) numpy array of that time-varying part per sample (not JSON;
+    for Monte Carlo scoring against the bias over an estimate's own window).
     """
     cfg.validate()
     n = cfg.n_samples
@@ -242,13 +276,17 @@ def simulate_record(cfg: SimConfig) -> tuple[ImuRecord, dict]:
     rw_mean_g = np.zeros(3)
     rw_mean_a = np.zeros(3)
     if q_g > 0:
-        walk = np.cumsum(rw_g, axis=0) * (q_g * math.sqrt(t))
-        dtheta += walk * t
-        rw_mean_g = walk.mean(axis=0)
+        walk_g = np.cumsum(rw_g, axis=0) * (q_g * math.sqrt(t))
+        dtheta += walk_g * t
+        rw_mean_g = walk_g.mean(axis=0)
     if q_a > 0:
         walk = np.cumsum(rw_a, axis=0) * (q_a * math.sqrt(t))
         dv += walk * t
         rw_mean_a = walk.mean(axis=0)
+    varying_g = walk_g if q_g > 0 else None
+    varying_g = _coloured_terms(cfg, rng, record_t, dtheta, dv, varying_g)
+    dtheta = quantize_increments(dtheta, cfg.gyro_quantization_urad * 1e-6)
+    dv = quantize_increments(dv, cfg.accel_quantization_mps)
 
     record = ImuRecord(
         time_s=cfg.time_start_s + record_t,
@@ -279,8 +317,62 @@ def simulate_record(cfg: SimConfig) -> tuple[ImuRecord, dict]:
         "specific_force_body_mps2": f_b.tolist(),
         "gravity_mps2": kin["gravity_mps2"],
         "frames": "ENU navigation; body X right, Y forward, Z up",
+        "gyro_bias_varying_mean_dph": (np.zeros(3) if varying_g is None
+                                       else varying_g.mean(axis=0) * DPH_PER_RADPS).tolist(),
+        "noise_terms": noise_truth(cfg),
     }
+    if bias_series:
+        truth["gyro_bias_series_dph"] = (np.zeros((n, 3)) if varying_g is None
+                                         else varying_g * DPH_PER_RADPS)
     return record, truth
+
+
+def noise_truth(cfg: SimConfig) -> dict[str, dict[str, float]]:
+    """The IEEE 952 coefficients of ``cfg`` per sensor, named and scaled like the ``noise``
+    record's keys (same for the three axes)."""
+    return {
+        "gyro": {"quantization_urad": cfg.gyro_quantization_urad, "arw_dpsh": cfg.arw_dpsh,
+                 "bias_instability_dph": cfg.gyro_bias_instability_dph,
+                 "rrw_dphpsh": cfg.gyro_bias_rw_dph_per_sqrt_h,
+                 "rate_ramp_dphph": cfg.gyro_rate_ramp_dphph},
+        "accel": {"quantization_mps": cfg.accel_quantization_mps, "vrw_mpsph": cfg.vrw_mpsh,
+                  "bias_instability_ug": cfg.accel_bias_instability_ug,
+                  "rrw_ugpsh": cfg.accel_bias_rw_ug_per_sqrt_h,
+                  "rate_ramp_ugph": cfg.accel_rate_ramp_ugph},
+    }
+
+
+def _coloured_terms(cfg: SimConfig, rng: np.random.Generator, record_t: np.ndarray,
+                    dtheta: np.ndarray, dv: np.ndarray,
+                    varying_g: np.ndarray | None) -> np.ndarray | None:
+    """Add flicker, ramp and temperature terms to the increments in place (drawn after every
+    other draw, only when on); return the gyro's time-varying bias [rad/s] (None if none)."""
+    n, t = len(record_t), cfg.period_s
+    tau_max = cfg.flicker_tau_max_s or cfg.duration_s
+    extra_g = np.zeros((n, 3))
+    on = False
+    if cfg.gyro_bias_instability_dph > 0:
+        extra_g += flicker_rate(rng, n, t, cfg.gyro_bias_instability_dph / DPH_PER_RADPS,
+                                cfg.flicker_tau_min_s, tau_max)
+        on = True
+    if cfg.accel_bias_instability_ug > 0:
+        dv += flicker_rate(rng, n, t, cfg.accel_bias_instability_ug * MPS2_PER_UG,
+                           cfg.flicker_tau_min_s, tau_max) * t
+    mid_t = record_t - 0.5 * t  # the ramp's mean over each interval
+    if cfg.gyro_rate_ramp_dphph != 0:
+        extra_g += (cfg.gyro_rate_ramp_dphph / DPH_PER_RADPS / 3600.0 * mid_t)[:, None]
+        on = True
+    if cfg.accel_rate_ramp_ugph != 0:
+        dv += (cfg.accel_rate_ramp_ugph * MPS2_PER_UG / 3600.0 * mid_t)[:, None] * t
+    coeff = np.asarray(cfg.gyro_temp_coeff_dph_per_c, float) / DPH_PER_RADPS
+    if np.any(coeff != 0):
+        curve = _temperature_c(dataclasses.replace(cfg, temp_noise_c=0.0), record_t, None)
+        extra_g += (curve - cfg.temp_end_c)[:, None] * coeff
+        on = True
+    if not on:
+        return varying_g
+    dtheta += extra_g * t
+    return extra_g if varying_g is None else varying_g + extra_g
 
 
 # --- dump writers -----------------------------------------------------------------------------
