@@ -86,13 +86,15 @@ def read_baseline_s(archive: Path, n_slice: int) -> tuple[float, int, int]:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    total = message_count(archive, "/imu/data")
+    from pipeline.vocabulary import IMU_DATA_TOPIC
+
+    total = message_count(archive, IMU_DATA_TOPIC)
     nb = min(n_slice, total)
     t0 = time.perf_counter()
     out = np.empty((nb, 6))
     with open(archive, "rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-        for i, (_s, _c, _m, d) in enumerate(reader.iter_decoded_messages(topics=["/imu/data"])):
+        for i, (_s, _c, _m, d) in enumerate(reader.iter_decoded_messages(topics=[IMU_DATA_TOPIC])):
             if i == nb:
                 break
             w, a = d.angular_velocity, d.linear_acceleration

@@ -28,6 +28,7 @@ from mcap_ros2.writer import Writer as Ros2Writer  # noqa: E402
 from pipeline.archive import schemas as sch  # noqa: E402
 from pipeline.ingest.stage import ingest  # noqa: E402
 from pipeline.simulate import PRESETS, FaultSpec, encode_bin, simulate_record  # noqa: E402
+from pipeline.vocabulary import IMU_DATA_TOPIC, SYNC  # noqa: E402
 
 FRAME = struct.Struct("<2sBBIQ3f3fhHII")
 
@@ -39,7 +40,7 @@ def baseline(raw: bytes, out: Path, n_frames: int) -> int:
         schema = w.register_msgdef(sch.IMU, sch.schema_text(sch.IMU))
         pos, written = 0, 0
         while pos + 52 <= len(raw) and written < n_frames:
-            if raw[pos:pos + 2] != b"\xaa\x44" or zlib.crc32(raw[pos:pos + 48]) != int.from_bytes(
+            if raw[pos:pos + 2] != SYNC or zlib.crc32(raw[pos:pos + 48]) != int.from_bytes(
                 raw[pos + 48:pos + 52], "little"
             ):
                 pos += 1
@@ -60,7 +61,7 @@ def baseline(raw: bytes, out: Path, n_frames: int) -> int:
                 "linear_acceleration": {"x": ax / 0.01, "y": ay / 0.01, "z": az / 0.01},
                 "linear_acceleration_covariance": [0.0] * 9,
             }
-            w.write_message("/imu/data", schema, msg, log_time=t_ns, sequence=seq)
+            w.write_message(IMU_DATA_TOPIC, schema, msg, log_time=t_ns, sequence=seq)
             written += 1
         w._writer.add_attachment(create_time=0, log_time=0, name="dump.bin",
                                  media_type="application/octet-stream", data=raw)

@@ -33,6 +33,7 @@ from pipeline.archive import codec  # noqa: E402
 from pipeline.archive import schemas as sch  # noqa: E402
 from pipeline.archive.reader import ArchiveReader, read_imu_record  # noqa: E402
 from pipeline.archive.writer import ArchiveWriter  # noqa: E402
+from pipeline.vocabulary import IMU_DATA_TOPIC  # noqa: E402
 
 
 def best_of(repeat: int, fn):  # noqa: ANN001, ANN201
@@ -65,7 +66,7 @@ def main() -> None:
 
         def write_ours() -> None:
             with ArchiveWriter(ours, overwrite=True) as w:
-                w.write_messages("/imu/data", sch.IMU, t_ns, payloads, sequence=seq)
+                w.write_messages(IMU_DATA_TOPIC, sch.IMU, t_ns, payloads, sequence=seq)
 
         t_write, _ = best_of(args.repeat, write_ours)
 
@@ -76,7 +77,7 @@ def main() -> None:
                 w = McapWriter(fh, compression=CompressionType.ZSTD)
                 w.start(profile="ros2", library="baseline")
                 sid = w.register_schema(sch.IMU, "ros2msg", sch.schema_text(sch.IMU).encode())
-                cid = w.register_channel("/imu/data", "cdr", sid)
+                cid = w.register_channel(IMU_DATA_TOPIC, "cdr", sid)
                 for i in range(n):
                     w.add_message(cid, int(t_ns[i]), rows[i], int(t_ns[i]), int(seq[i] % 2**32))
                 w.finish()
@@ -92,7 +93,7 @@ def main() -> None:
             with open(ours, "rb") as fh:
                 reader = make_reader(fh, decoder_factories=[DecoderFactory()])
                 for i, (_s, _c, _m, d) in enumerate(
-                    reader.iter_decoded_messages(topics=["/imu/data"])
+                    reader.iter_decoded_messages(topics=[IMU_DATA_TOPIC])
                 ):
                     if i == nb:
                         break
@@ -106,7 +107,7 @@ def main() -> None:
 
         size_ours, size_base = os.path.getsize(ours), os.path.getsize(base)
 
-    print(f"/imu/data, {n} messages of {payloads.shape[1]} bytes (best of {args.repeat})")
+    print(f"{IMU_DATA_TOPIC}, {n} messages of {payloads.shape[1]} bytes (best of {args.repeat})")
     print(f"  encode (codec.encode_imu)             {t_enc:7.3f} s")
     mb_ours, mb_base = size_ours / 1e6, size_base / 1e6
     print(f"  write  ArchiveWriter                  {t_write:7.3f} s   file {mb_ours:.1f} MB")

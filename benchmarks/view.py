@@ -21,10 +21,19 @@ import rerun as rr
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from pipeline.units import ARCSEC_PER_RAD, DPH_PER_RADPS  # noqa: E402
 from pipeline.view import view  # noqa: E402
 from pipeline.view.data import AXES, ViewData  # noqa: E402
 from pipeline.view.load import load_view_data  # noqa: E402
-from pipeline.view.timeseries import RAD_TO_ARCSEC, RADPS_TO_DPH, band_columns, block_means  # noqa: E402,E501
+from pipeline.view.timeseries import band_columns, block_means  # noqa: E402
+from pipeline.vocabulary import (  # noqa: E402
+    CONTROL_RATE_ENTITY,
+    GYRO_RATE_ENTITY,
+    SPECIFIC_FORCE_ENTITY,
+    attitude_error_entity,
+    estimate_entity,
+    velocity_error_entity,
+)
 
 SLICE_ROWS = 2000
 
@@ -52,20 +61,20 @@ def series_of(data: ViewData, raw_rate_hz: float) -> list[tuple[str, np.ndarray,
     """Every time series ``view`` sends: (entity, time_ns, (N, k) values)."""
     out = []
     for mode, s in data.velocity_mps.items():
-        out.append((f"/nav/{mode}/velocity_error_mps", s.time_ns, s.values[:, :2]))
+        out.append((velocity_error_entity(mode), s.time_ns, s.values[:, :2]))
     for mode, s in data.attitude_error_rad.items():
-        out.append((f"/nav/{mode}/attitude_error_arcsec", s.time_ns, s.values * RAD_TO_ARCSEC))
+        out.append((attitude_error_entity(mode), s.time_ns, s.values * ARCSEC_PER_RAD))
     if data.control_rate_radps is not None:
         s = data.control_rate_radps
-        out.append(("/nav/controlled/control_rate_dph", s.time_ns, s.values * RADPS_TO_DPH))
+        out.append((CONTROL_RATE_ENTITY, s.time_ns, s.values * DPH_PER_RADPS))
     for method, track in data.bias.items():
         for i, axis in enumerate(AXES):
-            out.append((f"/estimate/{axis}/{method}", track.time_ns, band_columns(track, i)))
+            out.append((estimate_entity(axis, method), track.time_ns, band_columns(track, i)))
     block = max(1, int(round(1.0 / (data.period_s * raw_rate_hz))))
     g = block_means(data.imu_time_ns, data.gyro_radps, block)
     a = block_means(data.imu_time_ns, data.accel_mps2, block)
-    out.append(("/imu/gyro_rate_dph", g.time_ns, g.values * RADPS_TO_DPH))
-    out.append(("/imu/specific_force_mps2", a.time_ns, a.values))
+    out.append((GYRO_RATE_ENTITY, g.time_ns, g.values * DPH_PER_RADPS))
+    out.append((SPECIFIC_FORCE_ENTITY, a.time_ns, a.values))
     return out
 
 

@@ -21,8 +21,7 @@ import polars as pl
 from pipeline.errors import PipelineError
 from pipeline.fileio import atomic_output, check_output_path
 from pipeline.process import ProcessOptions
-from pipeline.report import METHODS
-from pipeline.run import FAULT_COUNTERS
+from pipeline.vocabulary import FAULT_COUNTERS, METHODS, PROCESSED_SUFFIX, TRUTH_SUFFIX
 
 #: File names a directory scan picks up as inputs (dumps and raw archives).
 INPUT_SUFFIXES = (".bin", ".csv", ".txt", ".imu", ".mcap")
@@ -45,7 +44,7 @@ def find_inputs(spec: str) -> list[Path]:
 
 def _is_input(path: Path) -> bool:
     name = path.name
-    if name.endswith((".processed.mcap", ".truth.json", ".session.toml")):
+    if name.endswith((PROCESSED_SUFFIX, TRUTH_SUFFIX, ".session.toml")):
         return False
     return path.suffix.lower() in INPUT_SUFFIXES
 
@@ -65,7 +64,7 @@ def fleet_columns() -> list[str]:
     for m in METHODS:
         for axis in "xyz":
             cols += [f"{m}_{axis}_dph", f"{m}_sigma_{axis}_dph"]
-    cols += list(FAULT_COUNTERS)
+    cols += [str(c) for c in FAULT_COUNTERS]
     cols += ["passport_method", "processed", "rrd", "passport"]
     return cols
 

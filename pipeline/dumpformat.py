@@ -1,6 +1,7 @@
 """The unit's binary frame layout (docs/formats.md §1), shared by the simulator and ingest.
 
-52-byte little-endian frames, no file header; CRC-32 (zlib.crc32) over bytes 0..47.
+52-byte little-endian frames, no file header, each starting with the sync bytes AA 44
+(:data:`pipeline.vocabulary.SYNC`); CRC-32 (zlib.crc32) over bytes 0..47.
 """
 
 from __future__ import annotations
@@ -8,7 +9,6 @@ from __future__ import annotations
 import numpy as np
 
 FRAME_SIZE = 52
-SYNC = b"\xaa\x44"
 FRAME_TYPE_INERTIAL = 0x01
 PAYLOAD_VERSION = 1
 CRC_SPAN = 48

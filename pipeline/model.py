@@ -10,11 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: Status bits of the unit (docs/formats.md §1).
-STATUS_GYRO_VALID = (1 << 0, 1 << 1, 1 << 2)
-STATUS_ACCEL_VALID = (1 << 3, 1 << 4, 1 << 5)
-STATUS_ALL_VALID = 0b111111
-STATUS_BIT_FAILED = 1 << 8
+from pipeline.vocabulary import FaultKind
 
 
 @dataclass
@@ -27,7 +23,7 @@ class ImuRecord:
         dv_mps: (N, 3) float64, velocity increments (specific force integrated), body [m/s].
         period_s: nominal sample interval [s] (1 / rate_hz); every increment spans one period.
         temperature_c: (N,) float64 sensor-block temperature [deg C], NaN where not recorded.
-        status: (N,) uint16 status word of the unit (bits in this module's constants).
+        status: (N,) uint16 status word of the unit (bits: :class:`pipeline.vocabulary.Status`).
         sequence: (N,) int64 unit sequence counter, unwrapped past 2^32 (text forms: 0..N-1
             adjusted for gaps in time).
         extra: other columns of a text export, kept by name, each (N,).
@@ -147,14 +143,12 @@ class Session:
 class Fault:
     """One ingest finding.
 
-    ``kind`` is one of: ``crc_error``, ``resync``, ``garbage``, ``truncated``, ``gap``,
-    ``duplicate``, ``time_jump``, ``invalid_status``, ``bit_failed``, ``bad_value``,
-    ``other_frame_type``, ``unknown_version``. ``offset`` is a byte offset into the dump (binary)
-    and ``line`` a 1-based line number (text); ``seq_first``..``seq_last`` the unit sequence
-    numbers concerned; ``count`` how many frames or samples.
+    ``kind`` is one of :class:`pipeline.vocabulary.FaultKind`. ``offset`` is a byte offset
+    into the dump (binary) and ``line`` a 1-based line number (text); ``seq_first``..``seq_last``
+    the unit sequence numbers concerned; ``count`` how many frames or samples.
     """
 
-    kind: str
+    kind: FaultKind
     message: str
     offset: int | None = None
     line: int | None = None
@@ -176,6 +170,6 @@ class Diagnostics:
     duplicates_dropped: int = 0
     faults: list[Fault] = field(default_factory=list)
 
-    def count(self, kind: str) -> int:
+    def count(self, kind: FaultKind) -> int:
         """Number of fault entries of one kind."""
         return sum(1 for f in self.faults if f.kind == kind)

@@ -21,26 +21,21 @@ record supports. Values are ``repr`` of floats (metadata records hold strings).
 
 from __future__ import annotations
 
-import math
-
-from pipeline.nav.earth import DEG_PER_RAD, DPH_PER_RADPS, MPS2_PER_UG
 from pipeline.nav.noise import NoiseAnalysis
-
-_S_PER_H = 3600.0
-_SQRT_S_PER_SQRT_H = math.sqrt(_S_PER_H)
+from pipeline.units import DEG_PER_RAD, DPH_PER_RADPS, MPS2_PER_UG, S_PER_H, SQRTS_PER_SQRTH
 
 #: (sensor, term, key stem, unit suffix, factor from SI to the key's unit).
 FIELDS: tuple[tuple[str, str, str, str, float], ...] = (
     ("gyro", "quantization", "gyro_quantization", "urad", 1e6),
-    ("gyro", "white", "gyro_arw", "dpsh", DEG_PER_RAD * _SQRT_S_PER_SQRT_H),
+    ("gyro", "white", "gyro_arw", "dpsh", DEG_PER_RAD * SQRTS_PER_SQRTH),
     ("gyro", "bias_instability", "gyro_bias_instability", "dph", DPH_PER_RADPS),
-    ("gyro", "rate_random_walk", "gyro_rrw", "dphpsh", DPH_PER_RADPS * _SQRT_S_PER_SQRT_H),
-    ("gyro", "rate_ramp", "gyro_rate_ramp", "dphph", DPH_PER_RADPS * _S_PER_H),
+    ("gyro", "rate_random_walk", "gyro_rrw", "dphpsh", DPH_PER_RADPS * SQRTS_PER_SQRTH),
+    ("gyro", "rate_ramp", "gyro_rate_ramp", "dphph", DPH_PER_RADPS * S_PER_H),
     ("accel", "quantization", "accel_quantization", "mps", 1.0),
-    ("accel", "white", "accel_vrw", "mpsph", _SQRT_S_PER_SQRT_H),
+    ("accel", "white", "accel_vrw", "mpsph", SQRTS_PER_SQRTH),
     ("accel", "bias_instability", "accel_bias_instability", "ug", 1.0 / MPS2_PER_UG),
-    ("accel", "rate_random_walk", "accel_rrw", "ugpsh", _SQRT_S_PER_SQRT_H / MPS2_PER_UG),
-    ("accel", "rate_ramp", "accel_rate_ramp", "ugph", _S_PER_H / MPS2_PER_UG),
+    ("accel", "rate_random_walk", "accel_rrw", "ugpsh", SQRTS_PER_SQRTH / MPS2_PER_UG),
+    ("accel", "rate_ramp", "accel_rate_ramp", "ugph", S_PER_H / MPS2_PER_UG),
 )
 
 

@@ -27,7 +27,6 @@ from pipeline import __version__
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
 from pipeline.archive.reader import ArchiveReader, read_imu_record
-from pipeline.archive.schemas import MODES
 from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.errors import PipelineError
@@ -42,24 +41,35 @@ from pipeline.nav.rotations import quat_from_dcm
 from pipeline.noise_report import noise_record, noise_values
 from pipeline.passport import blank_passport, dumps_passport, fold_gyro_bias, load_passport
 from pipeline.report import (
-    METHODS,
     available_estimates,
+    calibration_lines,
     checks,
-    checks_line,
     estimate_record,
-    estimates_table,
-    gains_line,
-    verification_lines,
     verification_summary,
 )
 from pipeline.spans import SpanChoice, assess_motion, choose_span, quietest_start
-
-#: Topics a processed archive adds; they are not copied when an archive is processed again.
-DERIVED_PREFIXES = ("/nav/", "/estimate/")
-PASSPORT_BEFORE = "passport_before.toml"
-PASSPORT_AFTER = "passport_after.toml"
-#: The calibration certificate attached by ``ProcessOptions.report`` (pipeline.certificate).
-REPORT_ATTACHMENT = "report.html"
+from pipeline.vocabulary import (
+    CONTROL_RATE_TOPIC,
+    DERIVED_TOPIC_PREFIXES,
+    GYRO_BIAS_RECORD_PREFIX,
+    IMU_DATA_TOPIC,
+    METHODS,
+    MODES,
+    NOISE_RECORD,
+    PASSPORT_AFTER_ATTACHMENT,
+    PASSPORT_AUTO,
+    PASSPORT_BEFORE_ATTACHMENT,
+    PROCESSED_SUFFIX,
+    PROCESSING_RECORD,
+    REPORT_ATTACHMENT,
+    GapPolicy,
+    Method,
+    attitude_error_topic,
+    attitude_topic,
+    gyro_bias_record,
+    gyro_bias_topic,
+    velocity_topic,
+)
 
 
 @dataclass
@@ -81,11 +91,11 @@ class ProcessOptions:
     loop: tuple[float, float, float] | None = None
     passport_in: Path | None = None
     passport_out: Path | None = None
-    passport_method: str = "auto"
+    passport_method: str = PASSPORT_AUTO
     verify: Path | None = None
     session: Session = field(default_factory=Session)
     allow_motion: bool = False
-    gaps: str = "fill"
+    gaps: str = GapPolicy.FILL
     max_fill_s: float = 1.0
     overwrite: bool = False
     traditional_passes: int = 3
@@ -125,15 +135,7 @@ class ProcessResult:
             f"  span used: {self.span.first}..{self.span.end} "
             f"({(self.span.end - self.span.first) / (self.session.rate_hz or 100.0):.1f} s)",
         ]
-        lines += [f"  note: {n}" for n in self.notes]
-        lines.append(checks_line(self.calibration, self.session))
-        lines.append(gains_line(self.calibration))
-        lines.append("")
-        lines.append(estimates_table(self.calibration))
-        ver = verification_lines(self.calibration)
-        if ver:
-            lines.append("")
-            lines += ver
+        lines += calibration_lines(self.calibration, self.session, self.notes)
         if self.passport_out is not None:
             lines.append("")
             lines.append(f"passport ({self.passport_method}) -> {self.passport_out}")
@@ -176,7 +178,7 @@ class ProcessResult:
 def default_processed_path(archive: Path) -> Path:
     """ARCHIVE.mcap -> ARCHIVE.processed.mcap beside it."""
     archive = Path(archive)
-    return archive.with_name(archive.stem + ".processed.mcap")
+    return archive.with_name(archive.stem + PROCESSED_SUFFIX)
 
 
 # --- session ---------------------------------------------------------------------------------
@@ -246,7 +248,7 @@ def process(
         check_output_path(opts.passport_out, inputs=(*inputs, output), overwrite=opts.overwrite)
     if not archive.is_file():
         raise PipelineError(f"{archive}: archive not found")
-    if opts.passport_method not in ("auto", *METHODS):
+    if opts.passport_method not in (PASSPORT_AUTO, *METHODS):
         raise PipelineError(
             f"--passport-method {opts.passport_method!r}: expected auto, controlled, "
             "traditional or direct"
@@ -259,7 +261,7 @@ def process(
 
         load_spec(opts.spec)
 
-    say("reading /imu/data")
+    say(f"reading {IMU_DATA_TOPIC}")
     full_record, stored_session = read_imu_record(archive)
     session = required_session(stored_session.merged(opts.session), archive)
     sources = session_sources(archive, stored_session, opts.session)
@@ -274,7 +276,7 @@ def process(
     bad = ~finite.all(axis=1)
     if bad.any():
         raise PipelineError(
-            f"{archive}: /imu/data holds {int(bad.sum())} non-finite sample(s), first at "
+            f"{archive}: {IMU_DATA_TOPIC} holds {int(bad.sum())} non-finite sample(s), first at "
             f"sequence {full_record.sequence[np.argmax(bad)]}; re-ingest the dump"
         )
 
@@ -376,14 +378,16 @@ def process(
         _write_nav(w, cal, float(record.time_s[0] - record.period_s), session.start_utc)
         _write_estimates(w, cal, float(full_record.time_s[0] - record.period_s),
                          session.start_utc)
-        w.add_metadata("processing", processing_record(
+        w.add_metadata(PROCESSING_RECORD, processing_record(
             cal, opts, span, motion, session, notes, start_block * motion.block_s, sources))
         for m, est in available_estimates(cal).items():
-            w.add_metadata(f"gyro_bias.{m}", estimate_record(est))
+            w.add_metadata(gyro_bias_record(m), estimate_record(est))
         if cal.noise_terms is not None:
-            w.add_metadata("noise", noise_record(cal.noise_terms))
-        w.add_attachment(PASSPORT_BEFORE, dumps_passport(before).encode(), "application/toml")
-        w.add_attachment(PASSPORT_AFTER, dumps_passport(after).encode(), "application/toml")
+            w.add_metadata(NOISE_RECORD, noise_record(cal.noise_terms))
+        w.add_attachment(PASSPORT_BEFORE_ATTACHMENT, dumps_passport(before).encode(),
+                         "application/toml")
+        w.add_attachment(PASSPORT_AFTER_ATTACHMENT, dumps_passport(after).encode(),
+                         "application/toml")
     report = None
     if opts.report:
         from pipeline.certificate.stage import attach_report, make_report
@@ -422,7 +426,7 @@ def record_date(session: Session) -> dt.date | None:
 
 def _passport_method(cal: Calibration, wanted: str) -> str:
     ests = available_estimates(cal)
-    if wanted == "auto":
+    if wanted == PASSPORT_AUTO:
         return min(ests, key=lambda m: float(np.mean(ests[m].sigma_dph)))
     if wanted not in ests:
         raise PipelineError(
@@ -434,24 +438,26 @@ def _passport_method(cal: Calibration, wanted: str) -> str:
 
 def _method_text(method: str) -> str:
     return {
-        "controlled": "control angular rates, docs/method.md §3 exact form",
-        "traditional": "free-inertial full-model fit",
-        "direct": "mean gyro minus Earth rate",
+        Method.CONTROLLED: "control angular rates, docs/method.md §3 exact form",
+        Method.TRADITIONAL: "free-inertial full-model fit",
+        Method.DIRECT: "mean gyro minus Earth rate",
     }[method]
 
 
 def _copy_inputs(w: ArchiveWriter, archive: Path) -> None:
     """Copy the input channels, metadata and attachments, leaving out earlier derived ones."""
     reader = ArchiveReader(archive)
-    topics = [t for t in reader.topics() if not t.startswith(DERIVED_PREFIXES)]
+    topics = [t for t in reader.topics() if not t.startswith(DERIVED_TOPIC_PREFIXES)]
     meta = [
         name
         for name, _ in reader.metadata_records()
-        if name not in ("processing", "noise") and not name.startswith("gyro_bias.")
+        if name not in (PROCESSING_RECORD, NOISE_RECORD)
+        and not name.startswith(GYRO_BIAS_RECORD_PREFIX)
     ]
     atts = [
-        a.name for a in reader.attachments()
-        if a.name not in (PASSPORT_BEFORE, PASSPORT_AFTER, REPORT_ATTACHMENT)
+        a.name
+        for a in reader.attachments()
+        if a.name not in (PASSPORT_BEFORE_ATTACHMENT, PASSPORT_AFTER_ATTACHMENT, REPORT_ATTACHMENT)
     ]
     w.copy_from(archive, topics=topics, metadata=meta, attachments=atts)
 
@@ -464,7 +470,7 @@ def _write_nav(w: ArchiveWriter, cal: Calibration, t0_unit_s: float, start_utc: 
     for b, mode in enumerate(MODES):
         q = quat_from_dcm(nav.c_b_n[b])  # (M, 4) w, x, y, z
         w.write_messages(
-            f"/nav/{mode}/attitude",
+            attitude_topic(mode),
             sch.QUATERNION_STAMPED,
             stamp,
             codec.encode_quaternion_stamped(stamp, q[:, [1, 2, 3, 0]]),
@@ -472,19 +478,19 @@ def _write_nav(w: ArchiveWriter, cal: Calibration, t0_unit_s: float, start_utc: 
         vel = np.zeros((len(stamp), 3))
         vel[:, :2] = nav.velocity_enu_mps[b]
         w.write_messages(
-            f"/nav/{mode}/velocity",
+            velocity_topic(mode),
             sch.VECTOR3_STAMPED,
             stamp,
             codec.encode_vector3_stamped(stamp, vel),
         )
         w.write_messages(
-            f"/nav/{mode}/attitude_error",
+            attitude_error_topic(mode),
             sch.VECTOR3_STAMPED,
             stamp,
             codec.encode_vector3_stamped(stamp, phi[b]),
         )
     w.write_messages(
-        "/nav/controlled/control_rate",
+        CONTROL_RATE_TOPIC,
         sch.VECTOR3_STAMPED,
         stamp,
         codec.encode_vector3_stamped(stamp, nav.control_rate_radps[1]),
@@ -500,10 +506,10 @@ def _write_estimates(
         if not ok.any():
             continue
         stamp = log_time_ns(t0_unit_s + est.running_time_s[ok], start_utc)
-        gains = cal.gains.as_array() if m == "controlled" else np.zeros(3)
+        gains = cal.gains.as_array() if m == Method.CONTROLLED else np.zeros(3)
         sigma = np.where(np.isfinite(est.running_sigma_dph[ok]), est.running_sigma_dph[ok], -1.0)
         w.write_messages(
-            f"/estimate/{m}/gyro_bias",
+            gyro_bias_topic(m),
             sch.GYRO_BIAS_ESTIMATE,
             stamp,
             codec.encode_gyro_bias_estimate(

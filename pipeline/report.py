@@ -11,11 +11,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from pipeline.archive.schemas import METHODS
 from pipeline.model import Session
 from pipeline.nav.calibration import Calibration
-from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, gravity_mps2
+from pipeline.nav.earth import RATE_RADPS, gravity_mps2
 from pipeline.nav.estimators import BiasEstimate
+from pipeline.units import DPH_PER_RADPS
+from pipeline.vocabulary import METHODS
 
 
 def available_estimates(cal: Calibration) -> dict[str, BiasEstimate]:
@@ -110,6 +111,19 @@ def estimates_table(cal: Calibration) -> str:
             f"{e.window_start_s:.0f}..{e.window_end_s:.0f}"
         )
     return "\n".join(rows)
+
+def calibration_lines(cal: Calibration, session: Session, notes: list[str]) -> list[str]:
+    """The part of the ``process`` and ``run`` summaries about the calibration: the notes, the
+    checks and gains lines, the estimates table and the verification tables."""
+    lines = [f"  note: {n}" for n in notes]
+    lines.append(checks_line(cal, session))
+    lines.append(gains_line(cal))
+    lines += ["", estimates_table(cal)]
+    ver = verification_lines(cal)
+    if ver:
+        lines += ["", *ver]
+    return lines
+
 
 def verification_lines(cal: Calibration) -> list[str]:
     """Before/after table of the free-mode verification: maxima and before/after ratios."""

@@ -24,19 +24,9 @@ from pipeline.fileio import check_output_path
 from pipeline.ingest.stage import IngestResult, ingest
 from pipeline.model import Session
 from pipeline.process import ProcessOptions, ProcessResult, process
-from pipeline.report import checks_line, estimates_table, gains_line, verification_lines
+from pipeline.report import calibration_lines
 from pipeline.view.stage import DEFAULT_RAW_RATE_HZ, view
-
-#: Counters of the ``ingest`` metadata record that the fleet table reports.
-FAULT_COUNTERS = (
-    "frames_corrupted",
-    "resyncs",
-    "gaps",
-    "samples_missing",
-    "duplicates_dropped",
-    "status_problems",
-    "bad_values",
-)
+from pipeline.vocabulary import INGEST_RECORD, PROCESSED_SUFFIX
 
 
 @dataclass
@@ -76,13 +66,7 @@ class RunResult:
                 f"missing), {c.get('duplicates_dropped', 0)} duplicates dropped, "
                 f"{c.get('resyncs', 0)} resyncs"
             )
-        lines += [f"  note: {n}" for n in self.processed.notes]
-        lines.append(checks_line(cal, self.processed.session))
-        lines.append(gains_line(cal))
-        lines += ["", estimates_table(cal)]
-        ver = verification_lines(cal)
-        if ver:
-            lines += ["", *ver]
+        lines += calibration_lines(cal, self.processed.session, self.processed.notes)
         lines += ["", f"passport ({self.processed.passport_method} estimate folded in)", ""]
         lines.append("wrote:")
         if self.ingest is not None:
@@ -132,7 +116,7 @@ def run_paths(source: Path, outdir: Path, stem: str | None = None) -> RunPaths:
     outdir = Path(outdir)
     return RunPaths(
         archive=outdir / f"{stem}.mcap",
-        processed=outdir / f"{stem}.processed.mcap",
+        processed=outdir / f"{stem}{PROCESSED_SUFFIX}",
         rrd=outdir / f"{stem}.rrd",
         passport=outdir / f"{stem}.passport.toml",
         report=outdir / f"{stem}.report.html",
@@ -221,7 +205,7 @@ def run(
 
 def _archive_counters(archive: Path) -> dict[str, int]:
     """The ``ingest`` metadata counters of an archive (empty if it has none)."""
-    meta = ArchiveReader(archive).metadata().get("ingest", {})
+    meta = ArchiveReader(archive).metadata().get(INGEST_RECORD, {})
     out: dict[str, int] = {}
     for key, value in meta.items():
         try:

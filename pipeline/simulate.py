@@ -38,22 +38,32 @@ from pipeline.dumpformat import (
     FRAME_SIZE,
     FRAME_TYPE_INERTIAL,
     PAYLOAD_VERSION,
-    SYNC,
     TEMPERATURE_LSB_C,
     TEXT_COLUMNS,
 )
 from pipeline.errors import PipelineError
 from pipeline.fileio import atomic_output, check_output_path, sha256_file
 from pipeline.ingest.session import default_session_path, dumps_session
-from pipeline.model import STATUS_ALL_VALID, STATUS_BIT_FAILED, ImuRecord, Session
-from pipeline.nav.earth import DPH_PER_RADPS, MPS2_PER_UG, earth_rate_enu, gravity_mps2
+from pipeline.model import ImuRecord, Session
+from pipeline.nav.earth import earth_rate_enu, gravity_mps2
 from pipeline.nav.rotations import dcm_from_euler
 from pipeline.simnoise import flicker_rate, quantize_increments
-
-#: deg/sqrt(h) -> rad/sqrt(s): deg -> rad, and sqrt(h) = 60 sqrt(s).
-RADPSS_PER_DPSH = math.pi / 180.0 / 60.0
-#: m/s/sqrt(h) -> m/s/sqrt(s).
-MPSS_PER_MPSH = 1.0 / 60.0
+from pipeline.units import (
+    DPH_PER_RADPS,
+    MPS2_PER_UG,
+    MPSS_PER_MPSH,
+    RADPSS_PER_DPSH,
+    RATIO_PER_PPM,
+    S_PER_H,
+    SQRTS_PER_SQRTH,
+)
+from pipeline.vocabulary import (
+    STATUS_ALL_VALID,
+    STATUS_BIT_FAILED,
+    SYNC,
+    FaultKind,
+    truth_path_for,
+)
 
 Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
@@ -185,7 +195,7 @@ PRESETS: dict[str, SimConfig] = {
 
 def sensor_matrix(scale_ppm: Vec3, misalign_rad: Mat3) -> np.ndarray:
     """(3, 3) I + diag(scale) + misalignment: measured = M @ true (before bias and noise)."""
-    scale = np.diag(np.asarray(scale_ppm, float) * 1e-6)
+    scale = np.diag(np.asarray(scale_ppm, float) * RATIO_PER_PPM)
     return np.eye(3) + scale + np.asarray(misalign_rad, float)
 
 
@@ -271,8 +281,8 @@ def simulate_record(cfg: SimConfig, *, bias_series: bool = False) -> tuple[ImuRe
     dv += noise_a * (cfg.vrw_mpsh * MPSS_PER_MPSH * math.sqrt(t))
 
     # Bias random walk: bias_k = sum of steps of std q sqrt(T); adds bias_k T to the increment.
-    q_g = cfg.gyro_bias_rw_dph_per_sqrt_h / DPH_PER_RADPS / 60.0  # rad/s per sqrt(s)
-    q_a = cfg.accel_bias_rw_ug_per_sqrt_h * MPS2_PER_UG / 60.0  # m/s^2 per sqrt(s)
+    q_g = cfg.gyro_bias_rw_dph_per_sqrt_h / DPH_PER_RADPS / SQRTS_PER_SQRTH  # rad/s per sqrt(s)
+    q_a = cfg.accel_bias_rw_ug_per_sqrt_h * MPS2_PER_UG / SQRTS_PER_SQRTH  # m/s^2 per sqrt(s)
     rw_mean_g = np.zeros(3)
     rw_mean_a = np.zeros(3)
     if q_g > 0:
@@ -360,10 +370,10 @@ def _coloured_terms(cfg: SimConfig, rng: np.random.Generator, record_t: np.ndarr
                            cfg.flicker_tau_min_s, tau_max) * t
     mid_t = record_t - 0.5 * t  # the ramp's mean over each interval
     if cfg.gyro_rate_ramp_dphph != 0:
-        extra_g += (cfg.gyro_rate_ramp_dphph / DPH_PER_RADPS / 3600.0 * mid_t)[:, None]
+        extra_g += (cfg.gyro_rate_ramp_dphph / DPH_PER_RADPS / S_PER_H * mid_t)[:, None]
         on = True
     if cfg.accel_rate_ramp_ugph != 0:
-        dv += (cfg.accel_rate_ramp_ugph * MPS2_PER_UG / 3600.0 * mid_t)[:, None] * t
+        dv += (cfg.accel_rate_ramp_ugph * MPS2_PER_UG / S_PER_H * mid_t)[:, None] * t
     coeff = np.asarray(cfg.gyro_temp_coeff_dph_per_c, float) / DPH_PER_RADPS
     if np.any(coeff != 0):
         curve = _temperature_c(dataclasses.replace(cfg, temp_noise_c=0.0), record_t, None)
@@ -457,10 +467,11 @@ def _other_type_frame(rng: np.random.Generator) -> bytes:
 
 def _place_events(spec: FaultSpec, n: int, rng: np.random.Generator) -> list[tuple[int, str, int]]:
     """(frame index, kind, run length) of every event, in disjoint slots, sorted by index."""
-    kinds = (["crc_error"] * spec.corrupt + ["gap"] * spec.drop + ["duplicate"] * spec.duplicate
-             + ["other_frame_type"] * spec.other_type + ["invalid_status"] * spec.invalid_status
-             + ["bad_value"] * spec.nan + ["bit_failed"] * spec.bit_failed
-             + ["resync"] * spec.resync)
+    counts = ((FaultKind.CRC_ERROR, spec.corrupt), (FaultKind.GAP, spec.drop),
+              (FaultKind.DUPLICATE, spec.duplicate), (FaultKind.OTHER_FRAME_TYPE, spec.other_type),
+              (FaultKind.INVALID_STATUS, spec.invalid_status), (FaultKind.BAD_VALUE, spec.nan),
+              (FaultKind.BIT_FAILED, spec.bit_failed), (FaultKind.RESYNC, spec.resync))
+    kinds = [kind for kind, count in counts for _ in range(count)]
     if not kinds:
         return []
     lo, hi = 10, n - 10  # keep the first and last frames clean (garbage, truncation)
@@ -475,9 +486,9 @@ def _place_events(spec: FaultSpec, n: int, rng: np.random.Generator) -> list[tup
     events = []
     for slot, kind in enumerate(kinds):
         run = 1
-        if kind == "gap":
+        if kind == FaultKind.GAP:
             run = int(rng.integers(1, spec.drop_max_frames + 1))
-        elif kind in ("invalid_status", "bit_failed"):
+        elif kind in (FaultKind.INVALID_STATUS, FaultKind.BIT_FAILED):
             run = int(rng.integers(1, spec.invalid_status_max_samples + 1))
         start = lo + slot * width + 3
         events.append((int(rng.integers(start, start + width - run - 5)), kind, run))
@@ -510,21 +521,21 @@ def encode_bin(record: ImuRecord, faults: FaultSpec | None = None) -> tuple[byte
     events = _place_events(spec, n, rng)
     extra: dict[int, dict] = {}
     for i, kind, run in events:
-        if kind == "invalid_status":
+        if kind == FaultKind.INVALID_STATUS:
             bit = int(rng.integers(0, 6))
             frames["status"][i:i + run] &= np.uint16(~(1 << bit) & 0xFFFF)
             extra[i] = {"status": int(frames["status"][i])}
-        elif kind == "bit_failed":
+        elif kind == FaultKind.BIT_FAILED:
             frames["status"][i:i + run] |= np.uint16(STATUS_BIT_FAILED)
             extra[i] = {"status": int(frames["status"][i])}
-        elif kind == "bad_value":
+        elif kind == FaultKind.BAD_VALUE:
             col, axis = ("dtheta_rad", "dv_mps")[int(rng.integers(0, 2))], int(rng.integers(0, 3))
             frames[col][i, axis] = np.float32("nan")
             extra[i] = {"field": f"{col}[{axis}]"}
     fill_crc(frames)
     raw = bytearray(frames.tobytes())
     for i, kind, _run in events:
-        if kind == "crc_error":
+        if kind == FaultKind.CRC_ERROR:
             pos = i * FRAME_SIZE + int(rng.integers(16, CRC_SPAN))
             raw[pos] ^= int(rng.integers(1, 256))
 
@@ -537,12 +548,12 @@ def encode_bin(record: ImuRecord, faults: FaultSpec | None = None) -> tuple[byte
                        "count": count, **more})
 
     if spec.garbage_bytes > 0:
-        add("garbage", 0, None, None, spec.garbage_bytes)
+        add(FaultKind.GARBAGE, 0, None, None, spec.garbage_bytes)
         out += _junk(rng, spec.garbage_bytes)
     last_full = n - 1 if spec.truncate_last and n > 0 else n
     cursor = 0  # next frame index to copy
     for i, kind, run in events:
-        if kind == "duplicate":
+        if kind == FaultKind.DUPLICATE:
             out += raw[cursor * FRAME_SIZE:(i + 1) * FRAME_SIZE]
             add(kind, len(out), int(seq[i]), int(seq[i]), 1)
             out += raw[i * FRAME_SIZE:(i + 1) * FRAME_SIZE]
@@ -550,13 +561,13 @@ def encode_bin(record: ImuRecord, faults: FaultSpec | None = None) -> tuple[byte
             continue
         out += raw[cursor * FRAME_SIZE:i * FRAME_SIZE]
         cursor = i
-        if kind == "gap":
+        if kind == FaultKind.GAP:
             cursor = i + run
             add(kind, len(out), int(seq[i]), int(seq[i + run - 1]), run)
-        elif kind == "other_frame_type":
+        elif kind == FaultKind.OTHER_FRAME_TYPE:
             add(kind, len(out), None, None, 1)
             out += _other_type_frame(rng)
-        elif kind == "resync":
+        elif kind == FaultKind.RESYNC:
             nbytes = int(rng.integers(1, spec.resync_max_bytes + 1))
             add(kind, len(out), int(seq[i]), None, nbytes)
             out += _junk(rng, nbytes)
@@ -565,7 +576,7 @@ def encode_bin(record: ImuRecord, faults: FaultSpec | None = None) -> tuple[byte
     out += raw[cursor * FRAME_SIZE:last_full * FRAME_SIZE]
     if last_full < n:
         keep = int(rng.integers(8, FRAME_SIZE))
-        add("truncated", len(out), int(seq[-1]), int(seq[-1]), keep)
+        add(FaultKind.TRUNCATED, len(out), int(seq[-1]), int(seq[-1]), keep)
         out += raw[last_full * FRAME_SIZE:last_full * FRAME_SIZE + keep]
     return bytes(out), report
 
@@ -681,12 +692,6 @@ def dump_format_for(path: Path, fmt: str | None) -> str:
             raise PipelineError(f"--format: {fmt!r}: expected bin or csv")
         return fmt
     return "csv" if Path(path).suffix.lower() in (".csv", ".txt") else "bin"
-
-
-def truth_path_for(dump_path: Path) -> Path:
-    """DUMP.truth.json beside the dump (x.bin -> x.bin.truth.json)."""
-    dump_path = Path(dump_path)
-    return dump_path.with_name(dump_path.name + ".truth.json")
 
 
 def simulated_session(cfg: SimConfig) -> Session:

@@ -15,6 +15,8 @@ import numpy as np
 from pipeline.errors import PipelineError
 from pipeline.model import ImuRecord
 from pipeline.nav.motion import MotionReport, detect_motion
+from pipeline.runlength import runs
+from pipeline.vocabulary import IMU_DATA_TOPIC, GapPolicy
 
 #: A disturbed record counts as "moved" (refused without --allow-motion) when fewer than this
 #: share of its 1-s blocks are quiet, or its attitude differs between quiet spans by more than
@@ -41,11 +43,11 @@ def choose_span(record: ImuRecord, gaps: str, max_fill_s: float) -> tuple[ImuRec
     around it (a stationary unit: the error is about one sample of white noise per lost sample)
     and then, like "span", keeps the longest run without remaining gaps; "refuse" raises.
     """
-    if gaps not in ("fill", "span", "refuse"):
+    if gaps not in tuple(GapPolicy):
         raise PipelineError(f"--gaps {gaps!r}: expected fill, span or refuse")
     n = len(record)
     if n == 0:
-        raise PipelineError("/imu/data has no samples")
+        raise PipelineError(f"{IMU_DATA_TOPIC} has no samples")
     jumps = np.diff(record.sequence)
     bad = np.flatnonzero(jumps != 1)
     notes: list[str] = []
@@ -55,18 +57,18 @@ def choose_span(record: ImuRecord, gaps: str, max_fill_s: float) -> tuple[ImuRec
     if np.any(jumps[bad] < 1):
         i = int(bad[np.argmax(jumps[bad] < 1)])
         raise PipelineError(
-            f"/imu/data: sequence not increasing at sample {i + 1} "
+            f"{IMU_DATA_TOPIC}: sequence not increasing at sample {i + 1} "
             f"({record.sequence[i]} then {record.sequence[i + 1]}); re-ingest the dump"
         )
-    if gaps == "refuse":
+    if gaps == GapPolicy.REFUSE:
         i = int(bad[0])
         raise PipelineError(
-            f"/imu/data: {len(bad)} gap(s), first after sequence {record.sequence[i]} "
+            f"{IMU_DATA_TOPIC}: {len(bad)} gap(s), first after sequence {record.sequence[i]} "
             f"({int(missing[0])} samples lost at {record.record_time_s[i]:.2f} s); "
             "use --gaps span or --gaps fill to go on"
         )
     max_fill = int(math.floor(max_fill_s * record.rate_hz + 1e-9))
-    fillable = (missing <= max_fill) if gaps == "fill" else np.zeros(len(bad), bool)
+    fillable = (missing <= max_fill) if gaps == GapPolicy.FILL else np.zeros(len(bad), bool)
     if np.any(fillable):
         record = _fill_gaps(record, bad[fillable], missing[fillable])
         filled = int(missing[fillable].sum())
@@ -76,17 +78,17 @@ def choose_span(record: ImuRecord, gaps: str, max_fill_s: float) -> tuple[ImuRec
         )
     else:
         filled = 0
-    jumps = np.diff(record.sequence)
-    cuts = np.flatnonzero(jumps != 1)
-    if cuts.size == 0:
+    # clean spans: runs of consecutive sequence numbers (sequence - index constant)
+    starts, last = runs(record.sequence - np.arange(len(record)))
+    if starts.size == 1:
         return record, SpanChoice(0, len(record), filled, notes)
-    starts = np.concatenate([[0], cuts + 1])
-    ends = np.concatenate([cuts + 1, [len(record)]])
+    ends = last + 1
     k = int(np.argmax(ends - starts))
     first, end = int(starts[k]), int(ends[k])
     t = record.record_time_s
     notes.append(
-        f"{cuts.size} gap(s) not filled; using the longest clean span, samples {first}..{end} "
+        f"{starts.size - 1} gap(s) not filled; using the longest clean span, samples "
+        f"{first}..{end} "
         f"({t[first] - record.period_s:.2f}..{t[end - 1]:.2f} s of record time)"
     )
     return record.slice(slice(first, end)), SpanChoice(first, end, filled, notes)

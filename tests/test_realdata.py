@@ -18,7 +18,8 @@ from mcap.reader import make_reader
 from sample_data import PSINS_IMU as PSINS
 
 from pipeline.ingest.stage import ingest
-from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, gravity_mps2
+from pipeline.nav.earth import RATE_RADPS, gravity_mps2
+from pipeline.units import DPH_PER_RADPS
 
 METHODS = ("controlled", "traditional", "direct")
 

@@ -20,8 +20,9 @@ import pytest
 
 from pipeline import simulate as sim
 from pipeline.errors import PipelineError
-from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, gravity_mps2
+from pipeline.nav.earth import RATE_RADPS, gravity_mps2
 from pipeline.nav.rotations import dcm_from_euler
+from pipeline.units import DPH_PER_RADPS
 
 REPO = Path(__file__).resolve().parents[1]
 FRAME_STRUCT = struct.Struct("<2sBBIQ3f3fhHII")

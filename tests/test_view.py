@@ -39,6 +39,7 @@ from pipeline.nav.rotations import (
     quat_from_dcm,
 )
 from pipeline.view import view
+from pipeline.vocabulary import LogLevel
 
 ROOT = Path(__file__).resolve().parents[1]
 RERUN = ROOT / ".venv" / "bin" / "rerun"
@@ -125,9 +126,9 @@ def _write_processed_archive(path: Path) -> None:
                 "window_start_s": repr(window[0]), "window_end_s": repr(window[1])})
         log_times = [int(log_ns[500]), int(log_ns[7000])]
         w.write_messages("/ingest/log", sch.LOG, np.array(log_times), [
-            codec.encode_log(log_times[0], level=codec.LOG_WARN, name="ingest",
+            codec.encode_log(log_times[0], level=LogLevel.WARN, name="ingest",
                              msg="crc_error at byte offset 26052: frame dropped"),
-            codec.encode_log(log_times[1], level=codec.LOG_ERROR, name="ingest",
+            codec.encode_log(log_times[1], level=LogLevel.ERROR, name="ingest",
                              msg="gap of 3 frames after sequence 7000 (byte offset 364052)"),
         ])
         w.add_metadata("session", {"unit": "BINS-TEK", "serial": "0173", "rate_hz": "100.0",

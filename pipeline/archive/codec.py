@@ -26,9 +26,9 @@ import numpy as np
 
 from pipeline.archive import schemas as sch
 from pipeline.errors import ArchiveError
+from pipeline.units import NS_PER_S
 
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
-_NS_PER_S = 1_000_000_000
 
 #: Field spec per schema: (name, numpy base type, count); count 0 = scalar; type "str" = string.
 _STAMP = (("stamp_sec", "<i4", 0), ("stamp_nanosec", "<u4", 0))
@@ -77,9 +77,6 @@ SPECS: dict[str, tuple[tuple[str, str, int], ...]] = {
 
 #: Schemas whose strings vary from message to message: decoded one by one (few messages).
 VARIABLE = frozenset({sch.LOG})
-
-#: Log severity levels (rcl_interfaces/msg/Log constants).
-LOG_DEBUG, LOG_INFO, LOG_WARN, LOG_ERROR, LOG_FATAL = 10, 20, 30, 40, 50
 
 
 def _spec(schema_name: str) -> tuple[tuple[str, str, int], ...]:
@@ -142,7 +139,7 @@ def _string_sizes(schema_name: str, strings: Mapping[str, str]) -> tuple[int, ..
 def split_stamp(stamp_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(sec int32, nanosec uint32) of ROS builtin_interfaces/Time from int64 nanoseconds."""
     ns = np.asarray(stamp_ns, dtype=np.int64)
-    sec, nanosec = np.divmod(ns, _NS_PER_S)
+    sec, nanosec = np.divmod(ns, NS_PER_S)
     if sec.size and (sec.min() < np.iinfo(np.int32).min or sec.max() > np.iinfo(np.int32).max):
         raise ArchiveError("time stamp out of the int32 seconds range of builtin_interfaces/Time")
     return sec.astype(np.int32), nanosec.astype(np.uint32)
@@ -150,7 +147,7 @@ def split_stamp(stamp_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def join_stamp(sec: np.ndarray, nanosec: np.ndarray) -> np.ndarray:
     """int64 nanoseconds from ROS (sec, nanosec)."""
-    return np.asarray(sec, dtype=np.int64) * _NS_PER_S + np.asarray(nanosec, dtype=np.int64)
+    return np.asarray(sec, dtype=np.int64) * NS_PER_S + np.asarray(nanosec, dtype=np.int64)
 
 
 def encode(

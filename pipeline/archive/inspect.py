@@ -6,8 +6,14 @@ from collections import Counter
 from pathlib import Path
 
 from pipeline.archive.reader import ArchiveReader
+from pipeline.units import S_PER_NS
+from pipeline.vocabulary import (
+    INGEST_LOG_TOPIC,
+    PROCESSING_RECORD,
+    SESSION_RECORD,
+    SESSION_SOURCE_RECORD,
+)
 
-LOG_TOPIC = "/ingest/log"
 #: Session facts the processing uses, as (processing record key, label, unit).
 USED_FACTS = (("latitude_deg", "latitude", "deg"), ("heading_ref_deg", "heading_ref", "deg"),
               ("height_m", "height", "m"), ("longitude_deg", "longitude", "deg"))
@@ -31,12 +37,12 @@ def inspect_archive(path: Path | str) -> dict[str, object]:
     topics = reader.topics()
     first, last = reader.time_span_ns()
     faults: Counter[str] = Counter()
-    if LOG_TOPIC in topics and topics[LOG_TOPIC].message_count:
-        log = reader.read_topic(LOG_TOPIC)
+    if INGEST_LOG_TOPIC in topics and topics[INGEST_LOG_TOPIC].message_count:
+        log = reader.read_topic(INGEST_LOG_TOPIC)
         faults.update(log["function"])  # type: ignore[arg-type]
     metadata = reader.metadata_records()
     by_name = dict(metadata)
-    processing = by_name.get("processing", {})
+    processing = by_name.get(PROCESSING_RECORD, {})
     used = {
         key: {"value": processing[key], "source": processing.get(f"source.{key}", "not recorded")}
         for key, _, _ in USED_FACTS if key in processing
@@ -46,9 +52,9 @@ def inspect_archive(path: Path | str) -> dict[str, object]:
         "channels": {
             t: {"schema": i.schema_name, "count": i.message_count} for t, i in topics.items()
         },
-        "time": {"first_ns": first, "last_ns": last, "span_s": (last - first) * 1e-9},
-        "session": dict(next((d for n, d in metadata if n == "session"), {})),
-        "session_source": dict(by_name.get("session_source", {})),
+        "time": {"first_ns": first, "last_ns": last, "span_s": (last - first) * S_PER_NS},
+        "session": dict(next((d for n, d in metadata if n == SESSION_RECORD), {})),
+        "session_source": dict(by_name.get(SESSION_SOURCE_RECORD, {})),
         "used": used,
         "faults": dict(sorted(faults.items())),
         "metadata": [name for name, _ in metadata],
@@ -69,7 +75,8 @@ def format_inspection(info: dict[str, object]) -> str:
         lines.append(f"{topic:<{width}}  {ch['count']:>9}  {ch['schema']}")
     lines += [
         "",
-        f"time     {time['first_ns'] * 1e-9:.3f} .. {time['last_ns'] * 1e-9:.3f} s of log time "
+        f"time     {time['first_ns'] * S_PER_NS:.3f} .. {time['last_ns'] * S_PER_NS:.3f} s of log "
+        "time "
         f"({time['span_s']:.3f} s)",
     ]
     session: dict[str, str] = info["session"]  # type: ignore[assignment]

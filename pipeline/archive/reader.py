@@ -26,8 +26,15 @@ from pipeline.archive import schemas as sch
 from pipeline.archive.timebase import unit_time_s
 from pipeline.errors import ArchiveError
 from pipeline.model import ImuRecord, Session
+from pipeline.units import S_PER_NS
+from pipeline.vocabulary import (
+    IMU_DATA_TOPIC,
+    IMU_STATUS_TOPIC,
+    IMU_TEMPERATURE_TOPIC,
+    SESSION_RECORD,
+    STATUS_ALL_VALID,
+)
 
-IMU_TOPIC = "/imu/data"
 _CHUNK_HEAD = struct.Struct("<BQQQQII")  # opcode, length, start, end, size, crc, comp. length
 
 
@@ -226,10 +233,10 @@ class ArchiveReader:
         float64 mean rates over each sample, body X right, Y forward, Z up. ArchiveError if the
         channel is missing, of another schema, or not strictly increasing in log time.
         """
-        cid = self._channel_id(IMU_TOPIC)
-        if self.schema_name(IMU_TOPIC) != sch.IMU:
+        cid = self._channel_id(IMU_DATA_TOPIC)
+        if self.schema_name(IMU_DATA_TOPIC) != sch.IMU:
             raise ArchiveError(
-                f"{self.path}: {IMU_TOPIC} has schema {self.schema_name(IMU_TOPIC)!r}, "
+                f"{self.path}: {IMU_DATA_TOPIC} has schema {self.schema_name(IMU_DATA_TOPIC)!r}, "
                 f"expected {sch.IMU}"
             )
         channel = self.summary.channels[cid]
@@ -237,7 +244,7 @@ class ArchiveReader:
         encodings = (channel.message_encoding, schema.encoding if schema else "")
         if encodings != (sch.MESSAGE_ENCODING, sch.SCHEMA_ENCODING):
             raise ArchiveError(
-                f"{self.path}: {IMU_TOPIC} has message encoding {encodings[0]!r} and schema "
+                f"{self.path}: {IMU_DATA_TOPIC} has message encoding {encodings[0]!r} and schema "
                 f"encoding {encodings[1]!r}, expected {sch.MESSAGE_ENCODING!r} and "
                 f"{sch.SCHEMA_ENCODING!r}"
             )
@@ -249,7 +256,7 @@ class ArchiveReader:
                     continue
                 if not isinstance(msgs.data, np.ndarray):
                     raise ArchiveError(
-                        f"{self.path}: {IMU_TOPIC}: messages of varying size in the chunk at "
+                        f"{self.path}: {IMU_DATA_TOPIC}: messages of varying size in the chunk at "
                         f"byte {ci.chunk_start_offset} (frame_id not constant)"
                     )
                 try:
@@ -257,27 +264,28 @@ class ArchiveReader:
                         sch.IMU, msgs.data, ("angular_velocity", "linear_acceleration")
                     )
                 except ArchiveError as exc:
-                    raise ArchiveError(f"{self.path}: {IMU_TOPIC}: {exc}") from None
+                    raise ArchiveError(f"{self.path}: {IMU_DATA_TOPIC}: {exc}") from None
                 cols["log_time_ns"].append(msgs.log_time_ns)
                 cols["sequence"].append(msgs.sequence)
                 cols["stamp_ns"].append(fields["stamp_ns"])
                 cols["angular_velocity_radps"].append(fields["angular_velocity"])
                 cols["linear_acceleration_mps2"].append(fields["linear_acceleration"])
         if not cols["log_time_ns"]:
-            raise ArchiveError(f"{self.path}: {IMU_TOPIC} has no messages")
+            raise ArchiveError(f"{self.path}: {IMU_DATA_TOPIC} has no messages")
         out = {k: np.concatenate(v) for k, v in cols.items()}
         steps = np.diff(out["log_time_ns"])
         if (steps <= 0).any():
             i = int(np.flatnonzero(steps <= 0)[0])
             raise ArchiveError(
-                f"{self.path}: {IMU_TOPIC}: log times not strictly increasing at message {i + 1} "
+                f"{self.path}: {IMU_DATA_TOPIC}: log times not strictly increasing at message "
+                f"{i + 1} "
                 f"({out['log_time_ns'][i]} ns then {out['log_time_ns'][i + 1]} ns)"
             )
         return out
 
     def session(self) -> Session:
         """The ``session`` metadata record (empty Session when absent)."""
-        meta = self.metadata().get("session")
+        meta = self.metadata().get(SESSION_RECORD)
         if meta is None:
             return Session()
         try:
@@ -322,22 +330,23 @@ def read_imu_record(path: Path | str) -> tuple[ImuRecord, Session]:
         steps = np.diff(imu["log_time_ns"])
         if steps.size == 0:
             raise ArchiveError(f"{reader.path}: one IMU sample and no rate_hz in 'session'")
-        period_s = float(np.median(steps)) * 1e-9
+        period_s = float(np.median(steps)) * S_PER_NS
     time_s = unit_time_s(imu["log_time_ns"], session.start_utc)
     sequence = unwrap_sequence(imu["sequence"])
     n = len(time_s)
-    status = np.full(n, 0b111111, dtype=np.uint16)
+    status = np.full(n, STATUS_ALL_VALID, dtype=np.uint16)
     temperature_c = np.full(n, np.nan)
     topics = reader.topics()
-    if "/imu/status" in topics and topics["/imu/status"].schema_name == sch.IMU_STATUS:
-        spans = reader.read_topic("/imu/status")
+    if IMU_STATUS_TOPIC in topics and topics[IMU_STATUS_TOPIC].schema_name == sch.IMU_STATUS:
+        spans = reader.read_topic(IMU_STATUS_TOPIC)
         # each sample takes the status of the last span starting at or before its sequence
         first = unwrap_sequence(spans["sequence_first"])  # type: ignore[arg-type]
         k = np.searchsorted(first, sequence, side="right") - 1
         ok = k >= 0
         status[ok] = np.asarray(spans["status"])[k[ok]]
-    if "/imu/temperature" in topics and topics["/imu/temperature"].schema_name == sch.TEMPERATURE:
-        temp = reader.read_topic("/imu/temperature")
+    temperature = topics.get(IMU_TEMPERATURE_TOPIC)
+    if temperature is not None and temperature.schema_name == sch.TEMPERATURE:
+        temp = reader.read_topic(IMU_TEMPERATURE_TOPIC)
         t_s = unit_time_s(temp["log_time_ns"], session.start_utc)  # type: ignore[arg-type]
         if len(t_s):
             temperature_c = np.interp(time_s, t_s, np.asarray(temp["temperature"]))

@@ -13,6 +13,19 @@ Channel table: docs/design.md §3 and ``schemas/README.md``.
 from __future__ import annotations
 
 from pipeline.errors import ArchiveError
+from pipeline.vocabulary import (
+    CONTROL_RATE_TOPIC,
+    IMU_DATA_TOPIC,
+    IMU_STATUS_TOPIC,
+    IMU_TEMPERATURE_TOPIC,
+    INGEST_LOG_TOPIC,
+    METHODS,
+    MODES,
+    attitude_error_topic,
+    attitude_topic,
+    gyro_bias_topic,
+    velocity_topic,
+)
 
 SCHEMA_ENCODING = "ros2msg"
 MESSAGE_ENCODING = "cdr"
@@ -314,20 +327,18 @@ SCHEMAS = (
     GYRO_BIAS_ESTIMATE,
 )
 
-MODES = ("free", "controlled")
-METHODS = ("controlled", "traditional", "direct")
-
-#: topic -> schema name (docs/design.md §3.1 channel table, with <mode> and <method> expanded).
+#: topic -> schema name (docs/design.md §3.1 channel table, with <mode> and <method> expanded);
+#: the topic names are the vocabulary's (:mod:`pipeline.vocabulary`).
 TOPICS: dict[str, str] = {
-    "/imu/data": IMU,
-    "/imu/temperature": TEMPERATURE,
-    "/imu/status": IMU_STATUS,
-    "/ingest/log": LOG,
-    **{f"/nav/{mode}/attitude": QUATERNION_STAMPED for mode in MODES},
-    **{f"/nav/{mode}/velocity": VECTOR3_STAMPED for mode in MODES},
-    **{f"/nav/{mode}/attitude_error": VECTOR3_STAMPED for mode in MODES},
-    "/nav/controlled/control_rate": VECTOR3_STAMPED,
-    **{f"/estimate/{method}/gyro_bias": GYRO_BIAS_ESTIMATE for method in METHODS},
+    IMU_DATA_TOPIC: IMU,
+    IMU_TEMPERATURE_TOPIC: TEMPERATURE,
+    IMU_STATUS_TOPIC: IMU_STATUS,
+    INGEST_LOG_TOPIC: LOG,
+    **{attitude_topic(mode): QUATERNION_STAMPED for mode in MODES},
+    **{velocity_topic(mode): VECTOR3_STAMPED for mode in MODES},
+    **{attitude_error_topic(mode): VECTOR3_STAMPED for mode in MODES},
+    CONTROL_RATE_TOPIC: VECTOR3_STAMPED,
+    **{gyro_bias_topic(method): GYRO_BIAS_ESTIMATE for method in METHODS},
 }
 
 #: Body frame name used as header.frame_id of body-frame messages; ENU for navigation-frame ones.

@@ -13,6 +13,7 @@ from datetime import UTC, datetime
 import numpy as np
 
 from pipeline.errors import PipelineError
+from pipeline.units import NS_PER_S, NS_PER_US, S_PER_DAY, S_PER_NS
 
 
 def start_ns(start_utc: str | None) -> int:
@@ -32,15 +33,15 @@ def start_ns(start_utc: str | None) -> int:
     if when.tzinfo is None:
         when = when.replace(tzinfo=UTC)
     delta = when - datetime(1970, 1, 1, tzinfo=UTC)
-    return (delta.days * 86_400 + delta.seconds) * 1_000_000_000 + delta.microseconds * 1000
+    return (delta.days * S_PER_DAY + delta.seconds) * NS_PER_S + delta.microseconds * NS_PER_US
 
 
 def log_time_ns(time_s: np.ndarray, start_utc: str | None = None) -> np.ndarray:
     """(N,) int64 MCAP log times [ns] of unit times ``time_s`` [s]."""
-    t = np.rint(np.asarray(time_s, dtype=np.float64) * 1e9).astype(np.int64)
+    t = np.rint(np.asarray(time_s, dtype=np.float64) * NS_PER_S).astype(np.int64)
     return t + np.int64(start_ns(start_utc))
 
 
 def unit_time_s(log_time: np.ndarray, start_utc: str | None = None) -> np.ndarray:
     """(N,) float64 unit time [s] of MCAP log times [ns] (inverse of :func:`log_time_ns`)."""
-    return (np.asarray(log_time, dtype=np.int64) - np.int64(start_ns(start_utc))) * 1e-9
+    return (np.asarray(log_time, dtype=np.int64) - np.int64(start_ns(start_utc))) * S_PER_NS

@@ -34,7 +34,8 @@ from pipeline.htmlreport.document import (
     Table,
     cell,
 )
-from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS
+from pipeline.nav.earth import RATE_RADPS
+from pipeline.units import DPH_PER_RADPS
 
 EARTH_RATE_DPH = RATE_RADPS * DPH_PER_RADPS
 

@@ -22,10 +22,24 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.archive.reader import ArchiveReader
-from pipeline.archive.schemas import METHODS, MODES
 from pipeline.errors import ArchiveError
-from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, gravity_mps2
+from pipeline.nav.earth import RATE_RADPS, gravity_mps2
 from pipeline.nav.noise import allan_deviation
+from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG, S_PER_H, S_PER_NS
+from pipeline.vocabulary import (
+    CONTROL_RATE_TOPIC,
+    IMU_TEMPERATURE_TOPIC,
+    INGEST_RECORD,
+    METHODS,
+    MODES,
+    NOISE_RECORD,
+    PROCESSING_RECORD,
+    SESSION_RECORD,
+    TRUTH_RECORD,
+    attitude_error_topic,
+    gyro_bias_topic,
+    velocity_topic,
+)
 
 AXES = ("x", "y", "z")
 #: The IEEE Std 952 terms of the ``noise`` record: (sensor, term key, label, unit).
@@ -222,25 +236,25 @@ def load_certificate_data(archive: Path, *, target_sigma_dph: float | None = Non
     if "processing" not in meta:
         raise ArchiveError(f"{reader.path}: no 'processing' record: not a processed archive "
                            "(run `pipeline process` on it first)")
-    session = meta.get("session", {})
-    processing = meta["processing"]
+    session = meta.get(SESSION_RECORD, {})
+    processing = meta[PROCESSING_RECORD]
     imu = reader.read_imu()
     rate_hz = _float(session, "rate_hz")
     if rate_hz:
         period_s = 1.0 / rate_hz
     else:
-        period_s = float(np.median(np.diff(imu["log_time_ns"]))) * 1e-9 if len(
+        period_s = float(np.median(np.diff(imu["log_time_ns"]))) * S_PER_NS if len(
             imu["log_time_ns"]) > 1 else 0.01
     t0_ns = int(imu["log_time_ns"][0]) - int(round(period_s * 1e9))
     series = Series()
     temperature = _temperature(reader, t0_ns, series)
     estimates = _estimates(meta, processing)
     atts = {a.name: a.data for a in reader.attachments()}
-    ident = _identification(session, processing, meta.get("ingest", {}), reader.path.name)
-    cond = _conditions(session, processing, meta.get("ingest", {}), meta.get("noise", {}),
+    ident = _identification(session, processing, meta.get(INGEST_RECORD, {}), reader.path.name)
+    cond = _conditions(session, processing, meta.get(INGEST_RECORD, {}), meta.get(NOISE_RECORD, {}),
                        len(imu["log_time_ns"]), period_s, temperature, estimates)
     biases = _biases(meta, processing, estimates, atts)
-    noise = _noise(meta.get("noise", {}), processing)
+    noise = _noise(meta.get(NOISE_RECORD, {}), processing)
     _allan(imu, period_s, series)
     _channels(reader, t0_ns, series)
     return CertificateData(
@@ -248,10 +262,10 @@ def load_certificate_data(archive: Path, *, target_sigma_dph: float | None = Non
         conditions=cond,
         biases=biases,
         noise=noise,
-        temperature=_temp_sensitivity(meta.get("noise", {}), temperature),
+        temperature=_temp_sensitivity(meta.get(NOISE_RECORD, {}), temperature),
         sufficiency=_sufficiency(estimates, processing, target_sigma_dph),
         series=series,
-        noise_record=dict(meta.get("noise", {})),
+        noise_record=dict(meta.get(NOISE_RECORD, {})),
     )
 
 
@@ -354,7 +368,7 @@ def _vec3(values: object) -> tuple[float, float, float] | None:
 
 def _biases(meta: dict[str, dict[str, str]], processing: dict[str, str],
             estimates: list[Estimate], atts: dict[str, bytes]) -> Biases:
-    truth = meta.get("truth", {})
+    truth = meta.get(TRUTH_RECORD, {})
     t = [_float(truth, f"effective_gyro_bias_dph.{a}") for a in AXES]
     passports: dict[str, dict] = {}
     for name in ("passport_before.toml", "passport_after.toml"):
@@ -414,14 +428,14 @@ def _noise(noise: dict[str, str], processing: dict[str, str]) -> Noise:
 
 
 def _temperature(reader: ArchiveReader, t0_ns: int, series: Series) -> TemperatureStats | None:
-    if "/imu/temperature" not in reader.topics():
+    if IMU_TEMPERATURE_TOPIC not in reader.topics():
         return None
     try:
-        cols = reader.read_topic("/imu/temperature")
+        cols = reader.read_topic(IMU_TEMPERATURE_TOPIC)
     except ArchiveError:
         return None
     temp = np.asarray(cols["temperature"], dtype=float)
-    t_s = (np.asarray(cols["log_time_ns"], dtype=np.int64) - t0_ns) * 1e-9
+    t_s = (np.asarray(cols["log_time_ns"], dtype=np.int64) - t0_ns) * S_PER_NS
     ok = np.isfinite(temp)
     if ok.sum() < 2:
         return None
@@ -430,7 +444,7 @@ def _temperature(reader: ArchiveReader, t0_ns: int, series: Series) -> Temperatu
     slope_c_per_s = float(np.polyfit(t_s, temp, 1)[0])
     return TemperatureStats(
         min_c=float(temp.min()), max_c=float(temp.max()), mean_c=float(temp.mean()),
-        drift_c_per_h=slope_c_per_s * 3600.0, swing_c=float(temp.max() - temp.min()),
+        drift_c_per_h=slope_c_per_s * S_PER_H, swing_c=float(temp.max() - temp.min()),
     )
 
 
@@ -476,7 +490,7 @@ def _allan(imu: dict[str, np.ndarray], period_s: float, series: Series) -> None:
     taus, adev = allan_deviation(increments, period_s)
     series.allan_taus_s = taus
     series.allan_gyro_dph = adev[:, :3] * DPH_PER_RADPS
-    series.allan_accel_ug = adev[:, 3:] / 9.80665e-6
+    series.allan_accel_ug = adev[:, 3:] / MPS2_PER_UG
     series.allan_clusters = np.round(taus / period_s)
     series.allan_samples = n
 
@@ -485,22 +499,22 @@ def _channels(reader: ArchiveReader, t0_ns: int, series: Series) -> None:
     topics = reader.topics()
 
     def times(cols: dict[str, object]) -> np.ndarray:
-        return (np.asarray(cols["log_time_ns"], dtype=np.int64) - t0_ns) * 1e-9
+        return (np.asarray(cols["log_time_ns"], dtype=np.int64) - t0_ns) * S_PER_NS
 
     for mode in MODES:
-        vt = f"/nav/{mode}/velocity"
+        vt = velocity_topic(mode)
         if vt in topics:
             cols = reader.read_topic(vt)
             series.velocity[mode] = (times(cols), np.asarray(cols["vector"])[:, :2])
-        at = f"/nav/{mode}/attitude_error"
+        at = attitude_error_topic(mode)
         if at in topics:
             cols = reader.read_topic(at)
             series.heading_deg[mode] = (times(cols), np.degrees(np.asarray(cols["vector"])[:, 2]))
-    if "/nav/controlled/control_rate" in topics:
-        cols = reader.read_topic("/nav/controlled/control_rate")
+    if CONTROL_RATE_TOPIC in topics:
+        cols = reader.read_topic(CONTROL_RATE_TOPIC)
         series.control_rate_dph = (times(cols), np.asarray(cols["vector"]) * DPH_PER_RADPS)
     for m in METHODS:
-        et = f"/estimate/{m}/gyro_bias"
+        et = gyro_bias_topic(m)
         if et in topics:
             cols = reader.read_topic(et)
             sigma = np.asarray(cols["sigma_dph"], dtype=float)

@@ -20,11 +20,16 @@ from pipeline.htmlreport.style import (
     png_bytes,
     styled,
 )
-from pipeline.nav.earth import DPH_PER_RADPS
+from pipeline.units import (
+    ARCMIN_PER_DEG,
+    DPH_PER_RADPS,
+    MPS2_PER_UG,
+    S_PER_H,
+    SQRTS_PER_SQRTH,
+)
+from pipeline.vocabulary import MODES
 
 MAX_POINTS = 2000
-_SQRT_S_PER_SQRT_H = 60.0
-_MPS2_PER_UG = 9.80665e-6
 
 
 def thin(t: np.ndarray, y: np.ndarray, max_points: int | None = None
@@ -58,26 +63,26 @@ def _term_lines(terms: list[NoiseTerm], sensor: str, axis: str, taus: np.ndarray
             if term.term == "quantization":  # urad -> deg/h * s
                 line = math.sqrt(3) * v * 1e-6 * DPH_PER_RADPS / taus
             elif term.term == "arw":  # deg/sqrt(h) -> deg/h * sqrt(s)
-                line = v * 3600.0 / _SQRT_S_PER_SQRT_H / np.sqrt(taus)
+                line = v * S_PER_H / SQRTS_PER_SQRTH / np.sqrt(taus)
             elif term.term == "bias_instability":
                 line = np.full_like(taus, math.sqrt(2 * math.log(2) / math.pi) * v)
             elif term.term == "rrw":  # deg/h/sqrt(h) -> deg/h/sqrt(s)
-                line = v / _SQRT_S_PER_SQRT_H * np.sqrt(taus / 3.0)
+                line = v / SQRTS_PER_SQRTH * np.sqrt(taus / 3.0)
             elif term.term == "rate_ramp":  # deg/h/h -> deg/h/s
-                line = v / 3600.0 * taus / math.sqrt(2)
+                line = v / S_PER_H * taus / math.sqrt(2)
             else:
                 continue
         else:
             if term.term == "quantization":  # m/s -> ug * s
-                line = math.sqrt(3) * v / _MPS2_PER_UG / taus
+                line = math.sqrt(3) * v / MPS2_PER_UG / taus
             elif term.term == "vrw":  # m/s/sqrt(h) -> ug * sqrt(s)
-                line = v / _SQRT_S_PER_SQRT_H / _MPS2_PER_UG / np.sqrt(taus)
+                line = v / SQRTS_PER_SQRTH / MPS2_PER_UG / np.sqrt(taus)
             elif term.term == "bias_instability":
                 line = np.full_like(taus, math.sqrt(2 * math.log(2) / math.pi) * v)
             elif term.term == "rrw":  # ug/sqrt(h) -> ug/sqrt(s)
-                line = v / _SQRT_S_PER_SQRT_H * np.sqrt(taus / 3.0)
+                line = v / SQRTS_PER_SQRTH * np.sqrt(taus / 3.0)
             elif term.term == "rate_ramp":  # ug/h -> ug/s
-                line = v / 3600.0 * taus / math.sqrt(2)
+                line = v / S_PER_H * taus / math.sqrt(2)
             else:
                 continue
         out.append((term.label.split()[-1], line, term.resolved))
@@ -109,9 +114,9 @@ def allan_figure(data: CertificateData) -> bytes | None:
             if not lines and white[sensor] is not None:  # the processing's white level only
                 n = white[sensor][i]
                 if sensor == "gyro":
-                    lines = [("N", n * 3600.0 / _SQRT_S_PER_SQRT_H / np.sqrt(taus), True)]
+                    lines = [("N", n * S_PER_H / SQRTS_PER_SQRTH / np.sqrt(taus), True)]
                 else:
-                    lines = [("N", n / _SQRT_S_PER_SQRT_H / _MPS2_PER_UG / np.sqrt(taus), True)]
+                    lines = [("N", n / SQRTS_PER_SQRTH / MPS2_PER_UG / np.sqrt(taus), True)]
             for _name, line, resolved in lines:
                 ax.loglog(taus, line, color=color, linewidth=0.8,
                           linestyle="--" if resolved else ":")
@@ -130,7 +135,7 @@ def navigation_figure(data: CertificateData) -> bytes | None:
     if not s.velocity:
         return None
     fig, axes = new_figure(2, 2, height_in=2.5, sharex=True)
-    for col, mode in enumerate(("free", "controlled")):
+    for col, mode in enumerate(MODES):
         if mode in s.velocity:
             t, v = s.velocity[mode]
             tt, vv = thin(t, v)
@@ -142,7 +147,7 @@ def navigation_figure(data: CertificateData) -> bytes | None:
         if mode in s.heading_deg:
             t, h = s.heading_deg[mode]
             tt, hh = thin(t, h)
-            axes[1, col].plot(tt, hh * 60.0, color=SERIES_COLORS[col])
+            axes[1, col].plot(tt, hh * ARCMIN_PER_DEG, color=SERIES_COLORS[col])
         axes[1, col].set_title(f"{mode} mode: heading error")
         axes[1, col].set_ylabel("arcmin")
         axes[1, col].set_xlabel("record time [s]")

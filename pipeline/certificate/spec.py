@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.errors import PipelineError
+from pipeline.vocabulary import METHODS, PASSPORT_AUTO
 
 #: Exit code of ``pipeline report`` / ``pipeline run`` when a limit fails or cannot be checked
 #: (2 stays the code of a user error).
@@ -61,7 +62,7 @@ LIMITS: tuple[LimitKind, ...] = (
               per_axis=False),
 )
 _BY_KEY = {k.key: k for k in LIMITS}
-_METHODS = ("auto", "controlled", "traditional", "direct")
+_METHODS = (PASSPORT_AUTO, *METHODS)
 
 
 @dataclass(frozen=True)

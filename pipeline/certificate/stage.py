@@ -21,7 +21,7 @@ from pipeline.errors import PipelineError
 from pipeline.fileio import atomic_output, check_output_path
 from pipeline.htmlreport.document import Document
 from pipeline.htmlreport.html import render_html
-from pipeline.process import REPORT_ATTACHMENT
+from pipeline.vocabulary import REPORT_ATTACHMENT
 
 #: Media type of the certificate attached to a processed archive (name: REPORT_ATTACHMENT).
 REPORT_MEDIA_TYPE = "text/html"

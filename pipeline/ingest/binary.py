@@ -43,15 +43,11 @@ from pipeline.dumpformat import (
 )
 from pipeline.errors import DumpFormatError
 from pipeline.ingest.crc import crc32_rows
-from pipeline.model import (
-    STATUS_ALL_VALID,
-    STATUS_BIT_FAILED,
-    Diagnostics,
-    Fault,
-    ImuRecord,
-)
+from pipeline.model import Diagnostics, Fault, ImuRecord
+from pipeline.runlength import runs
+from pipeline.units import S_PER_US
+from pipeline.vocabulary import STATUS_ALL_VALID, STATUS_BIT_FAILED, SYNC, SYNC0, SYNC1, FaultKind
 
-SYNC0, SYNC1 = 0xAA, 0x44
 SEQ_MOD = 1 << 32
 
 
@@ -181,8 +177,8 @@ def decode_frames(
 
     for i in np.flatnonzero(ftype != FRAME_TYPE_INERTIAL).tolist():
         off = int(scan.offsets[i])
-        faults.append((off, Fault("other_frame_type", f"byte {off}: CRC-valid frame of type "
-                                  f"{int(ftype[i])} skipped", offset=off)))
+        faults.append((off, Fault(FaultKind.OTHER_FRAME_TYPE, f"byte {off}: CRC-valid frame of "
+                                  f"type {int(ftype[i])} skipped", offset=off)))
 
     offsets = scan.offsets[inertial]
     rows = scan.rows[inertial]
@@ -195,7 +191,7 @@ def decode_frames(
     # one fault (crc_error / unknown_version), not also a gap.
     unknown = (ftype == FRAME_TYPE_INERTIAL) & (version != PAYLOAD_VERSION)
     lost_off = np.concatenate([scan.bad_offsets, scan.offsets[unknown]])
-    lost_kind = ["crc_error"] * n_corrupt + ["unknown_version"] * int(unknown.sum())
+    lost_kind = [FaultKind.CRC_ERROR] * n_corrupt + [FaultKind.UNKNOWN_VERSION] * int(unknown.sum())
     lost_hdr = np.concatenate([
         sliding_window_view(data, 4)[scan.bad_offsets + 4].copy().view("<u4").reshape(-1),
         frames["sequence"][unknown],
@@ -208,7 +204,7 @@ def decode_frames(
     ):
         sq = None if s_claim < 0 else int(s_claim)
         where = f" (sequence {sq})" if sq is not None else ""
-        if kind == "crc_error":
+        if kind == FaultKind.CRC_ERROR:
             msg = f"byte {off}: frame{where} failed the CRC-32 check; dropped"
         else:
             v = int(version[unknown][i_ver - n_corrupt])
@@ -223,10 +219,10 @@ def decode_frames(
 
     fr = fr[keep]
     record = ImuRecord(
-        time_s=fr["time_us"].astype(np.float64) * 1e-6,
+        time_s=fr["time_us"].astype(np.float64) * S_PER_US,
         dtheta_rad=fr["dtheta_rad"].astype(np.float64),
         dv_mps=fr["dv_mps"].astype(np.float64),
-        period_s=period_us * 1e-6,
+        period_s=period_us * S_PER_US,
         temperature_c=fr["temperature_centi_c"].astype(np.float64) * TEMPERATURE_LSB_C,
         status=fr["status"].astype(np.uint16),
         sequence=seq[keep],
@@ -286,18 +282,14 @@ def _report_gaps(
             diag.gaps += 1
             diag.samples_missing += count
             faults.append((off, Fault(
-                "gap", f"byte {off}: sequence {a}..{b} missing ({count} sample(s)) before this "
-                       "frame", offset=off, seq_first=a, seq_last=b, count=count)))
+                FaultKind.GAP, f"byte {off}: sequence {a}..{b} missing ({count} sample(s)) before "
+                               "this frame", offset=off, seq_first=a, seq_last=b, count=count)))
 
 
 def _runs_of_consecutive(values: np.ndarray) -> list[tuple[int, int]]:
-    """(first, last) of the runs of consecutive integers in sorted ``values``."""
-    if values.size == 0:
-        return []
-    breaks = np.flatnonzero(np.diff(values) != 1)
-    firsts = np.concatenate([[0], breaks + 1])
-    lasts = np.concatenate([breaks, [values.size - 1]])
-    return list(zip(values[firsts].tolist(), values[lasts].tolist(), strict=True))
+    """(first, last) of the runs of consecutive integers in sorted unique ``values``."""
+    first, last = runs(values - np.arange(values.size))
+    return list(zip(values[first].tolist(), values[last].tolist(), strict=True))
 
 
 def _report_spans(
@@ -331,21 +323,23 @@ def _report_spans(
         at = a + int(free[0])
         first = last = None
         if k == 0:
-            kind, what = "garbage", f"{nbytes} byte(s) before the first valid frame skipped"
+            kind, what = FaultKind.GARBAGE, f"{nbytes} byte(s) before the first valid frame skipped"
         elif k == len(starts) - 1:
             if b - a < FRAME_SIZE:
-                kind, what = "truncated", f"truncated last frame: {nbytes} byte(s) at the end"
+                kind = FaultKind.TRUNCATED
+                what = f"truncated last frame: {nbytes} byte(s) at the end"
                 chunk = scan.data[a:b].tobytes()
-                if len(chunk) >= 8 and chunk[:2] == bytes([SYNC0, SYNC1]) and k_seq.size:
+                if len(chunk) >= 8 and chunk[:2] == SYNC and k_seq.size:
                     hdr = int.from_bytes(chunk[4:8], "little")
                     prev = int(k_seq[-1])
                     first = last = prev + ((hdr - prev) % SEQ_MOD)
             else:
-                kind, what = "garbage", f"{nbytes} byte(s) after the last valid frame skipped"
+                kind = FaultKind.GARBAGE
+                what = f"{nbytes} byte(s) after the last valid frame skipped"
         else:
             j = int(np.searchsorted(k_off, b))
             first = int(k_seq[j]) if j < k_seq.size and int(k_off[j]) == b else None
-            kind, what = "resync", f"{nbytes} byte(s) skipped, resynchronised at byte {b}"
+            kind, what = FaultKind.RESYNC, f"{nbytes} byte(s) skipped, resynchronised at byte {b}"
             if first is not None:
                 what += f" (sequence {first})"
             diag.resyncs += 1
@@ -353,14 +347,11 @@ def _report_spans(
                                  seq_last=last, count=nbytes)))
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+def _true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """(first, last) index pairs of the runs of True in a 1-D mask."""
-    if not mask.any():
-        return []
-    m = np.concatenate([[False], mask, [False]]).astype(np.int8)
-    d = np.diff(m)
-    return list(zip(np.flatnonzero(d == 1).tolist(), (np.flatnonzero(d == -1) - 1).tolist(),
-                    strict=True))
+    first, last = runs(mask)
+    true = mask[first]
+    return list(zip(first[true].tolist(), last[true].tolist(), strict=True))
 
 
 def _check_sequence(
@@ -404,7 +395,8 @@ def _check_sequence(
             else:
                 msg = (f"byte {off}: sequence {s} repeated with different content (first at byte "
                        f"{int(offsets[j])}); kept the first, dropped this one")
-            faults.append((off, Fault("duplicate", msg, offset=off, seq_first=s, seq_last=s)))
+            faults.append((off, Fault(FaultKind.DUPLICATE, msg, offset=off, seq_first=s,
+                                      seq_last=s)))
         keep &= ~rep
 
     # frames going backwards past the newest kept sequence number
@@ -415,7 +407,8 @@ def _check_sequence(
     for i in idx[back].tolist():
         off = int(offsets[i])
         s = int(seq[i])
-        faults.append((off, Fault("time_jump", f"byte {off}: sequence {s} out of order; dropped",
+        faults.append((off, Fault(FaultKind.TIME_JUMP,
+                                  f"byte {off}: sequence {s} out of order; dropped",
                                   offset=off, seq_first=s, seq_last=s)))
     keep[idx[back]] = False
 
@@ -440,8 +433,8 @@ def _check_sequence(
         off = int(offsets[i])
         s0, s1 = int(s_keep[k]), int(s_keep[k + 1])
         faults.append((off, Fault(
-            "time_jump", f"byte {off}: unit time stepped {int(dt[k])} us from sequence {s0} to "
-                         f"{s1}, expected {int(ds[k]) * period_us} us",
+            FaultKind.TIME_JUMP, f"byte {off}: unit time stepped {int(dt[k])} us from sequence "
+                                 f"{s0} to {s1}, expected {int(ds[k]) * period_us} us",
             offset=off, seq_first=s0, seq_last=s1, count=1)))
     return keep, period_us, seq
 
@@ -451,12 +444,12 @@ def _check_values(
 ) -> np.ndarray:
     """Mask of frames whose increments are all finite; a ``bad_value`` fault per bad run."""
     finite = np.isfinite(fr["dtheta_rad"]).all(axis=1) & np.isfinite(fr["dv_mps"]).all(axis=1)
-    for a, b in _runs(~finite):
+    for a, b in _true_runs(~finite):
         off = int(offsets[a])
         s0, s1 = int(seq[a]), int(seq[b])
         faults.append((off, Fault(
-            "bad_value", f"byte {off}: NaN/inf increments in {b - a + 1} CRC-valid frame(s), "
-                         f"sequence {s0}..{s1}; dropped",
+            FaultKind.BAD_VALUE, f"byte {off}: NaN/inf increments in {b - a + 1} CRC-valid "
+                                 f"frame(s), sequence {s0}..{s1}; dropped",
             offset=off, seq_first=s0, seq_last=s1, count=b - a + 1)))
     return finite
 
@@ -469,12 +462,10 @@ def _check_status(
     failed = (status & STATUS_BIT_FAILED) != 0
     if status.size == 0:
         return
-    # spans of constant status word: each finding is one span
-    starts = np.flatnonzero(np.concatenate([[True], status[1:] != status[:-1]]))
-    ends = np.concatenate([starts[1:], [status.size]]) - 1
+    starts, ends = runs(status)  # spans of constant status word: each finding is one span
     for mask, kind, what in (
-        (invalid, "invalid_status", "sensor valid bits cleared"),
-        (failed, "bit_failed", "built-in test failed"),
+        (invalid, FaultKind.INVALID_STATUS, "sensor valid bits cleared"),
+        (failed, FaultKind.BIT_FAILED, "built-in test failed"),
     ):
         for a, b in zip(starts[mask[starts]].tolist(), ends[mask[starts]].tolist(), strict=True):
             off = int(offsets[a])

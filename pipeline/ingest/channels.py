@@ -10,12 +10,8 @@ import numpy as np
 
 from pipeline.archive import codec
 from pipeline.model import Diagnostics, Fault, ImuRecord
-
-#: rcl_interfaces/msg/Log levels.
-LOG_WARN = 30
-LOG_ERROR = 40
-#: Fault kinds that cost samples or mean the data are wrong; the rest are warnings.
-ERROR_KINDS = frozenset({"crc_error", "bad_value", "bit_failed", "time_jump", "unknown_version"})
+from pipeline.runlength import runs
+from pipeline.vocabulary import ERROR_KINDS, LogLevel
 
 
 def imu_messages(record: ImuRecord, log_ns: np.ndarray) -> np.ndarray:
@@ -59,8 +55,7 @@ def status_messages(
     n = status.size
     if n == 0:
         return np.zeros(0, np.int64), np.zeros((0, 0), np.uint8)
-    starts = np.flatnonzero(np.concatenate([[True], status[1:] != status[:-1]]))
-    ends = np.concatenate([starts[1:], [n]]) - 1
+    starts, ends = runs(status)
     stamps = log_ns[starts]
     payloads = codec.encode_imu_status(
         stamps,
@@ -108,7 +103,7 @@ def log_messages(
         msg = f.message + (f" [{'; '.join(extra)}]" if extra else "")
         payloads.append(codec.encode_log(
             stamp,
-            level=LOG_ERROR if f.kind in ERROR_KINDS else LOG_WARN,
+            level=LogLevel.ERROR if f.kind in ERROR_KINDS else LogLevel.WARN,
             name="ingest",
             msg=msg,
             file=file_name,

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.errors import DumpFormatError
+from pipeline.vocabulary import SYNC, DumpForm
 
-FORMS = ("bin", "text", "psins")
 _SNIFF_BYTES = 1 << 16
 
 
@@ -23,7 +23,7 @@ def _looks_like_text(head: bytes) -> bool:
     return bool(printable.mean() > 0.99)
 
 
-def detect_form(raw: bytes, *, name: str = "dump") -> str:
+def detect_form(raw: bytes, *, name: str = "dump") -> DumpForm:
     """'bin', 'text' or 'psins' for the dump bytes ``raw``.
 
     Text forms are recognised by their first non-blank line: ``%`` (PSINS comments), ``#``
@@ -42,16 +42,16 @@ def detect_form(raw: bytes, *, name: str = "dump") -> str:
         text = head.decode("utf-8", errors="replace").lstrip("\ufeff")
         first = next((ln.strip() for ln in text.splitlines() if ln.strip()), "")
         if first.startswith("%"):
-            return "psins"
+            return DumpForm.PSINS
         if first.startswith("#") or "time_s" in first.split(";")[0].split(","):
-            return "text"
+            return DumpForm.TEXT
         raise DumpFormatError(
             f"{name}: line 1: text that is not a known dump (expected '#' metadata or a header "
             f"row starting time_s for the vendor export, '%' comments for PSINS); got "
             f"{first[:40]!r}"
         )
-    if b"\xaa\x44" in raw:
-        return "bin"
+    if SYNC in raw:
+        return DumpForm.BIN
     raise DumpFormatError(
         f"{name}: not a dump: no frame sync AA 44 in {len(raw)} bytes and not a text export"
     )

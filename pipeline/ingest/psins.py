@@ -20,9 +20,10 @@ import numpy as np
 import polars as pl
 
 from pipeline.errors import DumpFormatError
-from pipeline.model import STATUS_ALL_VALID, Diagnostics, ImuRecord, Session
+from pipeline.model import Diagnostics, ImuRecord, Session
+from pipeline.units import G_PER_UG, RAD_PER_ARCSEC
+from pipeline.vocabulary import STATUS_ALL_VALID
 
-RAD_PER_ARCSEC = math.pi / (180.0 * 3600.0)
 HEADER_ROWS = (
     "pitch0 roll0 yaw0 VE0 VN0 VU0",
     "lat0 lon0 h0 t0 interval_ms g",
@@ -109,7 +110,7 @@ def decode_psins(raw: bytes, *, name: str = "dump") -> tuple[ImuRecord, Diagnost
 
     n = counts.shape[0]
     gf = np.asarray(scale[:3]) * RAD_PER_ARCSEC
-    af = np.asarray(scale[3:]) * 1e-6 * g_mps2
+    af = np.asarray(scale[3:]) * G_PER_UG * g_mps2
     record = ImuRecord(
         time_s=t0_s + np.arange(1, n + 1) * period_s,
         dtheta_rad=counts[:, :3] * gf,

@@ -25,6 +25,7 @@ from pathlib import Path
 
 from pipeline.errors import PipelineError
 from pipeline.model import Session
+from pipeline.vocabulary import SESSION_SOURCE_RECORD  # noqa: F401 - the record name
 
 _FLOAT_KEYS = ("latitude_deg", "longitude_deg", "height_m", "heading_ref_deg", "rate_hz")
 _STR_KEYS = ("unit", "serial", "start_utc")
@@ -46,8 +47,6 @@ def check_session(session: Session, where: str) -> None:
             raise PipelineError(f"{where}: {name}: expected {expected}, got {value!r}")
 
 
-#: Metadata record naming where each field of the ``session`` record came from.
-SESSION_SOURCE_RECORD = "session_source"
 #: The command-line option that sets each session field (for messages and provenance).
 OPTION_OF_FIELD = {
     "serial": "--serial",

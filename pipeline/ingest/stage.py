@@ -36,8 +36,25 @@ from pipeline.ingest.session import (
 )
 from pipeline.ingest.text import decode_text
 from pipeline.model import Diagnostics, ImuRecord, Session
+from pipeline.vocabulary import (
+    IMU_DATA_TOPIC,
+    IMU_STATUS_TOPIC,
+    IMU_TEMPERATURE_TOPIC,
+    INGEST_LOG_TOPIC,
+    INGEST_RECORD,
+    SESSION_RECORD,
+    TRUTH_RECORD,
+    DumpForm,
+    FaultKind,
+    IngestCounter,
+    truth_path_for,
+)
 
-MEDIA_TYPES = {"bin": "application/octet-stream", "text": "text/csv", "psins": "text/plain"}
+MEDIA_TYPES = {
+    DumpForm.BIN: "application/octet-stream",
+    DumpForm.TEXT: "text/csv",
+    DumpForm.PSINS: "text/plain",
+}
 
 
 @dataclass
@@ -60,17 +77,19 @@ class IngestResult:
         """The ``ingest`` metadata counters."""
         d = self.diagnostics
         return {
-            "samples": self.samples,
-            "frames_read": d.frames_read,
-            "frames_valid": d.frames_valid,
-            "frames_corrupted": d.frames_corrupted,
-            "resyncs": d.resyncs,
-            "gaps": d.gaps,
-            "samples_missing": d.samples_missing,
-            "duplicates_dropped": d.duplicates_dropped,
-            "faults": len(d.faults),
-            "status_problems": d.count("invalid_status") + d.count("bit_failed"),
-            "bad_values": d.count("bad_value"),
+            IngestCounter.SAMPLES: self.samples,
+            IngestCounter.FRAMES_READ: d.frames_read,
+            IngestCounter.FRAMES_VALID: d.frames_valid,
+            IngestCounter.FRAMES_CORRUPTED: d.frames_corrupted,
+            IngestCounter.RESYNCS: d.resyncs,
+            IngestCounter.GAPS: d.gaps,
+            IngestCounter.SAMPLES_MISSING: d.samples_missing,
+            IngestCounter.DUPLICATES_DROPPED: d.duplicates_dropped,
+            IngestCounter.FAULTS: len(d.faults),
+            IngestCounter.STATUS_PROBLEMS: (
+                d.count(FaultKind.INVALID_STATUS) + d.count(FaultKind.BIT_FAILED)
+            ),
+            IngestCounter.BAD_VALUES: d.count(FaultKind.BAD_VALUE),
         }
 
     def to_json(self) -> dict:
@@ -124,13 +143,8 @@ class IngestResult:
             lines.append(f"  faults ({len(faults)}):")
             lines += [f"    {f.kind:<16} {f.message}" for f in faults[:max_faults]]
             if len(faults) > max_faults:
-                lines.append(f"    ... {len(faults) - max_faults} more in /ingest/log")
+                lines.append(f"    ... {len(faults) - max_faults} more in {INGEST_LOG_TOPIC}")
         return "\n".join(lines)
-
-
-def default_truth_path(dump: Path) -> Path:
-    """DUMP.truth.json beside the dump."""
-    return dump.with_name(dump.name + ".truth.json")
 
 
 def decode_dump(
@@ -139,10 +153,10 @@ def decode_dump(
     """Detect the form and decode: (form, record, diagnostics, header session, byte offsets
     of the samples (binary only))."""
     form = detect_form(raw, name=name)
-    if form == "bin":
+    if form == DumpForm.BIN:
         out = decode_frames(raw, name=name)
         return form, out.record, out.diagnostics, Session(), out.sample_offset
-    if form == "text":
+    if form == DumpForm.TEXT:
         record, diag, header = decode_text(raw, name=name)
     else:
         record, diag, header = decode_psins(raw, name=name)
@@ -208,7 +222,7 @@ def ingest(
         source_format=form,
     ))
 
-    truth_path = Path(truth) if truth is not None else default_truth_path(dump)
+    truth_path = Path(truth) if truth is not None else truth_path_for(dump)
     truth_meta = None
     if truth is not None or truth_path.is_file():
         truth_meta = flatten_truth(load_truth(truth_path))
@@ -233,28 +247,28 @@ def ingest(
     )
     with ArchiveWriter(output, overwrite=overwrite, inputs=(dump,)) as w:
         imu = channels.imu_messages(record, log_ns)
-        w.write_messages("/imu/data", sch.IMU, log_ns, imu, sequence=record.sequence)
+        w.write_messages(IMU_DATA_TOPIC, sch.IMU, log_ns, imu, sequence=record.sequence)
         t_ns, t_msgs = channels.temperature_messages(record, log_ns)
         if t_ns.size:
-            w.write_messages("/imu/temperature", sch.TEMPERATURE, t_ns, t_msgs)
+            w.write_messages(IMU_TEMPERATURE_TOPIC, sch.TEMPERATURE, t_ns, t_msgs)
         s_ns, s_msgs = channels.status_messages(record, log_ns)
-        w.write_messages("/imu/status", sch.IMU_STATUS, s_ns, s_msgs)
+        w.write_messages(IMU_STATUS_TOPIC, sch.IMU_STATUS, s_ns, s_msgs)
         l_ns, l_msgs = channels.log_messages(diag, record, log_ns, dump.name, sample_offset)
         if l_msgs:
-            w.write_messages("/ingest/log", sch.LOG, l_ns, l_msgs)
+            w.write_messages(INGEST_LOG_TOPIC, sch.LOG, l_ns, l_msgs)
         result.messages = {
-            "/imu/data": len(record),
-            "/imu/temperature": int(t_ns.size),
-            "/imu/status": int(s_ns.size),
-            "/ingest/log": len(l_msgs),
+            IMU_DATA_TOPIC: len(record),
+            IMU_TEMPERATURE_TOPIC: int(t_ns.size),
+            IMU_STATUS_TOPIC: int(s_ns.size),
+            INGEST_LOG_TOPIC: len(l_msgs),
         }
-        w.add_metadata("session", merged.to_metadata())
+        w.add_metadata(SESSION_RECORD, merged.to_metadata())
         if sources:
             w.add_metadata(SESSION_SOURCE_RECORD, sources)
         if truth_meta is not None:
-            w.add_metadata("truth", truth_meta)
+            w.add_metadata(TRUTH_RECORD, truth_meta)
         counters = {k: str(v) for k, v in result.counters().items()}
         counters["software_version"] = __version__
-        w.add_metadata("ingest", counters)
+        w.add_metadata(INGEST_RECORD, counters)
         w.add_attachment(dump.name, raw, MEDIA_TYPES[form])
     return result

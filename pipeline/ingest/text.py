@@ -16,7 +16,8 @@ import polars as pl
 
 from pipeline.dumpformat import TEXT_COLUMNS
 from pipeline.errors import DumpFormatError
-from pipeline.model import STATUS_ALL_VALID, Diagnostics, Fault, ImuRecord, Session
+from pipeline.model import Diagnostics, Fault, ImuRecord, Session
+from pipeline.vocabulary import STATUS_ALL_VALID, FaultKind
 
 #: Columns a text export must have; ``temp_c`` is optional (NaN when absent).
 REQUIRED_COLUMNS = TEXT_COLUMNS[:7]
@@ -179,13 +180,15 @@ def decode_text(raw: bytes, *, name: str = "dump") -> tuple[ImuRecord, Diagnosti
         diag.gaps += 1
         diag.samples_missing += count
         diag.faults.append(Fault(
-            "gap", f"line {line}: {count} sample(s) missing before time {float(t[k + 1])!r} s",
+            FaultKind.GAP,
+            f"line {line}: {count} sample(s) missing before time {float(t[k + 1])!r} s",
             line=line, seq_first=first, seq_last=last, count=count))
     for k in np.flatnonzero((np.abs(steps - whole) > 0.25) | (whole < 1)).tolist():
         line = int(line_no[k + 1])
         diag.faults.append(Fault(
-            "time_jump", f"line {line}: time step {float(dt[k])!r} s is not a whole number of "
-                         f"periods ({period!r} s)",
+            FaultKind.TIME_JUMP,
+            f"line {line}: time step {float(dt[k])!r} s is not a whole number of "
+            f"periods ({period!r} s)",
             line=line, seq_first=int(sequence[k]), seq_last=int(sequence[k + 1])))
     diag.faults.sort(key=lambda f: f.line or 0)
 

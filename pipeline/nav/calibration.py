@@ -18,7 +18,7 @@ import numpy as np
 from pipeline.errors import PipelineError
 from pipeline.nav.alignment import gyrocompass, heading_rad, level
 from pipeline.nav.autogains import choose_gains
-from pipeline.nav.earth import DPH_PER_RADPS, gravity_mps2
+from pipeline.nav.earth import gravity_mps2
 from pipeline.nav.estimators import (
     BiasEstimate,
     ControlledPrediction,
@@ -32,6 +32,8 @@ from pipeline.nav.gains import LoopGains, loop_from_gains
 from pipeline.nav.noise import NoiseAnalysis, NoiseLevels, analyse_noise, noise_levels
 from pipeline.nav.strapdown import NavResult, navigate
 from pipeline.nav.verify import Verification, verify
+from pipeline.units import DPH_PER_RADPS
+from pipeline.vocabulary import Method
 
 
 @dataclass
@@ -40,8 +42,8 @@ class Calibration:
 
     c_ref: C_b^n of the alignment; heading_ref_rad: the heading used (reference or
     gyrocompassed); nav: NavResult of [free, controlled] (batch 0 and 1) over the record after
-    alignment (nav time 0 = record ``nav_start_s``); estimates: {"controlled", "traditional",
-    "direct"} -> BiasEstimate (traditional None when the record is too short); noise: the
+    alignment (nav time 0 = record ``nav_start_s``); estimates: :class:`pipeline.vocabulary.Method`
+    -> BiasEstimate (traditional None when the record is too short); noise: the
     record's white-noise levels; gains and (omega0 [rad/s], zeta, tau [s]) of the loop, whether
     chosen automatically, and the loop's predicted error; control_s_record: (start, end) of
     control [record s]; earth_rate_dph |mean gyro| and latitude_from_gyro_deg asin(w.f/|w||f|):
@@ -207,8 +209,8 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
     else:
         warn.append(f"traditional estimate skipped: {nav_len_s:g} s after alignment, "
                     "expected at least 120 s")
-    ests: dict[str, BiasEstimate | None] = {"controlled": ctl, "traditional": trad,
-                                            "direct": direct}
+    ests: dict[str, BiasEstimate | None] = {Method.CONTROLLED: ctl, Method.TRADITIONAL: trad,
+                                            Method.DIRECT: direct}
     comp = {k: v.bias_dph for k, v in ests.items() if v is not None}
     ver = verify(dth[na:], dv[na:], period_s, lat_rad, lon_rad, height_m, c_ref, h_ref, comp,
                  )

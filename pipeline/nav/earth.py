@@ -19,11 +19,6 @@ GP_MPS2 = 9.8321849378
 F = 1.0 / 298.257223563
 M_RATIO = 0.00344978650684
 
-DEG_PER_RAD = 180.0 / np.pi
-DPH_PER_RADPS = DEG_PER_RAD * 3600.0
-UG_PER_MPS2 = 1e6 / 9.80665
-#: micro-g in m/s^2 (standard gravity convention for accelerometer biases).
-MPS2_PER_UG = 9.80665e-6
 
 
 def gravity_mps2(lat_rad: np.ndarray | float, height_m: np.ndarray | float = 0.0) -> np.ndarray:

@@ -30,15 +30,17 @@ from typing import Any
 import numpy as np
 
 from pipeline.errors import PipelineError
-from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, earth_rate_enu, gravity_mps2, radii_m
+from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, gravity_mps2, radii_m
 from pipeline.nav.rotations import attitude_error, skew
+from pipeline.units import DPH_PER_RADPS, SQRTS_PER_SQRTH
+from pipeline.vocabulary import Method
 
 
 @dataclass
 class BiasEstimate:
     """A gyro-bias estimate, body axes X right, Y forward, Z up.
 
-    method: "controlled" | "traditional" | "direct"; bias_dph, sigma_dph (3,) [deg/h];
+    method: a :class:`pipeline.vocabulary.Method`; bias_dph, sigma_dph (3,) [deg/h];
     window_start_s, window_end_s: the data used [record s]; running_time_s (K,) [record s, 1 Hz]
     with running_bias_dph, running_sigma_dph (K, 3): the estimate as the window grows (NaN where
     not yet defined); details: what was assumed (gains, passes, noise levels, eq. 14 form ...).
@@ -224,7 +226,7 @@ def direct_estimate(dtheta_rad: np.ndarray, period_s: float, c_ref: np.ndarray, 
     run_b = cum[idx - 1] / run_t[:, None] - w_ref
     arw = np.asarray(arw_radpss, float)
     return BiasEstimate(
-        method="direct",
+        method=Method.DIRECT,
         bias_dph=bias * DPH_PER_RADPS,
         sigma_dph=arw / math.sqrt(w_s) * DPH_PER_RADPS,
         window_start_s=i1 * period_s,
@@ -232,7 +234,7 @@ def direct_estimate(dtheta_rad: np.ndarray, period_s: float, c_ref: np.ndarray, 
         running_time_s=i1 * period_s + run_t,
         running_bias_dph=run_b * DPH_PER_RADPS,
         running_sigma_dph=arw[None, :] / np.sqrt(run_t)[:, None] * DPH_PER_RADPS,
-        details={"arw_dpsh": (arw * DPH_PER_RADPS / 60.0).tolist(),
+        details={"arw_dpsh": (arw * DPH_PER_RADPS / SQRTS_PER_SQRTH).tolist(),
                  "earth_rate_body_dph": (w_ref * DPH_PER_RADPS).tolist()},
     )
 
@@ -345,7 +347,7 @@ def controlled_estimate(nav_time_s: np.ndarray, nav_rate_body_radps: np.ndarray,
     sig = np.sqrt(np.maximum(np.diagonal(cov, axis1=-2, axis2=-1), 0.0)) * DPH_PER_RADPS
     win_rec = (nav_start_s + float(t_start[sel][0]), nav_start_s + float(t[sel][-1]))
     return BiasEstimate(
-        method="controlled",
+        method=Method.CONTROLLED,
         bias_dph=bias * DPH_PER_RADPS,
         sigma_dph=sig[-1],
         window_start_s=win_rec[0],
@@ -469,7 +471,7 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: f
     end_s = nav_start_s + n_out * model.step_s
     last = float(np.max(np.abs(np.asarray(steps[-1]))))
     return BiasEstimate(
-        method="traditional",
+        method=Method.TRADITIONAL,
         bias_dph=p[:3] * DPH_PER_RADPS,
         sigma_dph=sigma * DPH_PER_RADPS,
         window_start_s=float(nav_start_s),

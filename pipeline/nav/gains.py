@@ -20,10 +20,11 @@ import numpy as np
 
 from pipeline.errors import PipelineError
 from pipeline.nav.earth import gravity_mps2, radii_m
+from pipeline.units import STANDARD_GRAVITY_MPS2
 
 #: Nominal gravity [m/s^2] and Earth radius [m] used by the latitude-free properties of
 #: :class:`LoopGains` (the exact values at a site come from :func:`loop_from_gains`).
-NOMINAL_G_MPS2 = 9.80665
+NOMINAL_G_MPS2 = STANDARD_GRAVITY_MPS2
 NOMINAL_R_M = 6371000.0
 #: Settled means the slowest mode has decayed by this factor (docs/method.md §3: ln(1e4)).
 SETTLE_FACTOR = 1e4

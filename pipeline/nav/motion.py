@@ -27,7 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.errors import PipelineError
-from pipeline.nav.earth import DPH_PER_RADPS, MPS2_PER_UG
+from pipeline.runlength import runs
+from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG
 
 
 @dataclass
@@ -75,10 +76,10 @@ def _block_means(x: np.ndarray, per_block: int) -> np.ndarray:
 def quiet_spans(quiet: np.ndarray, block_s: float, min_blocks: int = 1) -> list[tuple[float,
                                                                                       float]]:
     """Chronological (start_s, end_s) runs of True blocks at least ``min_blocks`` long."""
-    q = np.concatenate([[False], np.asarray(quiet, bool), [False]])
-    edges = np.flatnonzero(np.diff(q.astype(np.int8)))
-    starts, ends = edges[0::2], edges[1::2]
-    return [(s * block_s, e * block_s) for s, e in zip(starts, ends, strict=True)
+    q = np.asarray(quiet, bool)
+    first, last = runs(q)
+    true = q[first]
+    return [(s * block_s, e * block_s) for s, e in zip(first[true], last[true] + 1, strict=True)
             if e - s >= min_blocks]
 
 

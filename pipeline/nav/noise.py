@@ -33,6 +33,7 @@ from pipeline.nav.allan import (
     octave_max_m,
 )
 from pipeline.nav.noise_terms import AxisNoise, edf_table, fit_axis
+from pipeline.units import DEG_PER_RAD, SQRTS_PER_SQRTH
 
 
 def octave_taus(n_samples: int, period_s: float, max_fraction: float = 0.1) -> np.ndarray:
@@ -184,12 +185,12 @@ class NoiseLevels:
     @property
     def arw_dpsh(self) -> np.ndarray:
         """ARW [deg/sqrt(h)]."""
-        return self.arw_radpss * (180.0 / np.pi) * 60.0
+        return self.arw_radpss * DEG_PER_RAD * SQRTS_PER_SQRTH
 
     @property
     def vrw_mpsh(self) -> np.ndarray:
         """VRW [m/s/sqrt(h)]."""
-        return self.vrw_mpss * 60.0
+        return self.vrw_mpss * SQRTS_PER_SQRTH
 
 
 def white_upper_bound(fit: WhiteNoiseFit) -> np.ndarray:

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.nav.earth import DPH_PER_RADPS, radii_m
+from pipeline.nav.earth import radii_m
+from pipeline.units import DPH_PER_RADPS
 
 
 @dataclass
@@ -53,6 +54,7 @@ def verify(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_rad:
     nav = navigate(dtheta_rad, dv_mps, period_s, lat_rad, lon_rad, height_m, c_ref,
                    heading_ref_rad, np.zeros((n_b, 3)), None, gb, None)
     speed = np.linalg.norm(nav.velocity_enu_mps, axis=-1).max(axis=1)
+    # (x * 180) / pi, not x * DEG_PER_RAD: the recorded maxima stay bit for bit what they were
     head = np.abs(nav.attitude_error_rad(c_ref)[..., 2]).max(axis=1) * 180.0 / np.pi
     r_m, r_n = (float(r) + height_m for r in radii_m(lat_rad))
     north = (nav.lat_rad - lat_rad) * r_m

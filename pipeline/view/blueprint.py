@@ -13,8 +13,23 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from pipeline.units import S_PER_NS
 from pipeline.view.data import AXES, ViewData
 from pipeline.view.timeseries import TIMELINE
+from pipeline.vocabulary import (
+    CONTROL_RATE_ENTITY,
+    FINAL_ESTIMATES_ENTITY,
+    GYRO_RATE_ENTITY,
+    INGEST_LOG_ENTITY,
+    MODES,
+    SPECIFIC_FORCE_ENTITY,
+    TEMPERATURE_ENTITY,
+    UNIT_ENTITY,
+    Mode,
+    attitude_error_entity,
+    estimate_axis_entity,
+    velocity_error_entity,
+)
 
 
 def settled_range_dph(data: ViewData, axis: int) -> tuple[float, float] | None:
@@ -41,7 +56,7 @@ def settled_range_dph(data: ViewData, axis: int) -> tuple[float, float] | None:
 def zoom_end_s(data: ViewData) -> float:
     """End [s] of the "control period" views: 2.5 x the end of control, at least 300 s (the
     controlled loop settles in ~50 s; after control the mode runs free), at most the record."""
-    end_s = data.end_ns * 1e-9
+    end_s = data.end_ns * S_PER_NS
     control_end = data.control_end_s()
     if control_end is None:
         return end_s
@@ -66,8 +81,9 @@ def _series(origin: str, name: str, x_range_s: tuple[float, float],
 def _estimates(data: ViewData, x_range_s: tuple[float, float], title: str) -> rrb.Horizontal:
     """One plot per body axis: every method's running estimate +-1 sigma, and the truth."""
     return rrb.Horizontal(
-        *[_series(f"/estimate/{axis}", f"gyro bias {axis} [deg/h]: estimates +-1 sigma, truth",
-                  x_range_s, y_range=settled_range_dph(data, i), legend_corner="RightTop")
+        *[_series(estimate_axis_entity(axis),
+                  f"gyro bias {axis} [deg/h]: estimates +-1 sigma, truth", x_range_s,
+                  y_range=settled_range_dph(data, i), legend_corner="RightTop")
           for i, axis in enumerate(AXES)],
         name=title,
     )
@@ -77,15 +93,15 @@ def _modes_side_by_side(data: ViewData, x_range_s: tuple[float, float],
                         title: str) -> rrb.Horizontal:
     """Free mode (left) beside controlled mode (right): velocity and attitude errors."""
     columns = []
-    for mode in ("free", "controlled"):
+    for mode in MODES:
         views = [
-            _series(f"/nav/{mode}/velocity_error_mps",
+            _series(velocity_error_entity(mode),
                     f"{mode}: velocity error V_E, V_N [m/s]", x_range_s),
-            _series(f"/nav/{mode}/attitude_error_arcsec",
+            _series(attitude_error_entity(mode),
                     f"{mode}: attitude error Phi_E, Phi_N, heading [arcsec]", x_range_s),
         ]
-        if mode == "controlled" and data.control_rate_radps is not None:
-            views.append(_series("/nav/controlled/control_rate_dph",
+        if mode == Mode.CONTROLLED and data.control_rate_radps is not None:
+            views.append(_series(CONTROL_RATE_ENTITY,
                                  "controlled: control rates omega_c E, N, U [deg/h]", x_range_s))
         columns.append(rrb.Vertical(*views, name=f"{mode} mode"))
     return rrb.Horizontal(*columns, name=title)
@@ -93,7 +109,7 @@ def _modes_side_by_side(data: ViewData, x_range_s: tuple[float, float],
 
 def default_blueprint(data: ViewData, magnify: float) -> rrb.Blueprint:
     """The layout an engineer sees first (see the module docstring)."""
-    end_s = data.end_ns * 1e-9
+    end_s = data.end_ns * S_PER_NS
     zoom_s = zoom_end_s(data)
     modes = rrb.Tabs(
         _modes_side_by_side(data, (0.0, zoom_s), f"modes, first {zoom_s:.0f} s (control)"),
@@ -106,13 +122,13 @@ def default_blueprint(data: ViewData, magnify: float) -> rrb.Blueprint:
         active_tab=0,
     )
     bottom = rrb.Horizontal(
-        rrb.Spatial3DView(origin="/unit", name=f"unit attitude, error magnified x{magnify:g}"),
-        rrb.TextDocumentView(origin="/estimates/final", name="final estimates"),
+        rrb.Spatial3DView(origin=UNIT_ENTITY, name=f"unit attitude, error magnified x{magnify:g}"),
+        rrb.TextDocumentView(origin=FINAL_ESTIMATES_ENTITY, name="final estimates"),
         rrb.Tabs(
-            rrb.TextLogView(origin="/ingest/log", name="ingest log"),
-            _series("/imu/gyro_rate_dph", "gyro rates [deg/h]", (0.0, end_s)),
-            _series("/imu/specific_force_mps2", "specific force [m/s^2]", (0.0, end_s)),
-            _series("/imu/temperature_c", "temperature [deg C]", (0.0, end_s)),
+            rrb.TextLogView(origin=INGEST_LOG_ENTITY, name="ingest log"),
+            _series(GYRO_RATE_ENTITY, "gyro rates [deg/h]", (0.0, end_s)),
+            _series(SPECIFIC_FORCE_ENTITY, "specific force [m/s^2]", (0.0, end_s)),
+            _series(TEMPERATURE_ENTITY, "temperature [deg C]", (0.0, end_s)),
             name="raw data",
         ),
         column_shares=[1.0, 1.2, 1.3],

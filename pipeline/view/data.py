@@ -12,9 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.archive.schemas import METHODS, MODES  # noqa: F401 - the channel table's names
-
-AXES = ("X", "Y", "Z")
+from pipeline.vocabulary import AXES, METHODS, MODES  # noqa: F401 - the vocabulary's names
 
 
 @dataclass

@@ -14,6 +14,7 @@ import numpy as np
 
 from pipeline.errors import ArchiveError
 from pipeline.fileio import sha256_file
+from pipeline.units import NS_PER_S, S_PER_NS
 from pipeline.view.data import (
     AXES,
     METHODS,
@@ -25,6 +26,20 @@ from pipeline.view.data import (
     ViewData,
 )
 from pipeline.view.source import open_archive
+from pipeline.vocabulary import (
+    CONTROL_RATE_TOPIC,
+    GYRO_BIAS_RECORD_PREFIX,
+    IMU_DATA_TOPIC,
+    IMU_TEMPERATURE_TOPIC,
+    INGEST_LOG_TOPIC,
+    PROCESSING_RECORD,
+    SESSION_RECORD,
+    TRUTH_RECORD,
+    attitude_error_topic,
+    attitude_topic,
+    gyro_bias_topic,
+    velocity_topic,
+)
 
 
 def _float(meta: dict[str, str], key: str, where: str) -> float:
@@ -69,14 +84,14 @@ def load_view_data(path: Path) -> ViewData:
     path = Path(path)
     with open_archive(path) as src:
         meta = src.metadata()
-        session = dict(meta.get("session", {}))
-        imu = src.read_topic("/imu/data")
+        session = dict(meta.get(SESSION_RECORD, {}))
+        imu = src.read_topic(IMU_DATA_TOPIC)
         if imu is None or len(imu["log_time_ns"]) == 0:
-            raise ArchiveError(f"{path}: topic /imu/data: no messages; expected an archive of "
-                               "this pipeline (pipeline ingest / process)")
+            raise ArchiveError(f"{path}: topic {IMU_DATA_TOPIC}: no messages; expected an archive "
+                               "of this pipeline (pipeline ingest / process)")
         t_log = np.asarray(imu["log_time_ns"], dtype=np.int64)
         period_s = _period_s(session, t_log, path)
-        t0 = int(t_log[0]) - int(round(period_s * 1e9))
+        t0 = int(t_log[0]) - int(round(period_s * NS_PER_S))
 
         def rt(cols: dict[str, object]) -> np.ndarray:
             return np.asarray(cols["log_time_ns"], dtype=np.int64) - np.int64(t0)
@@ -94,35 +109,35 @@ def load_view_data(path: Path) -> ViewData:
             gyro_radps=np.asarray(imu["angular_velocity"], dtype=np.float64),
             accel_mps2=np.asarray(imu["linear_acceleration"], dtype=np.float64),
             session=session,
-            processing=dict(meta.get("processing", {})),
+            processing=dict(meta.get(PROCESSING_RECORD, {})),
         )
-        temp = src.read_topic("/imu/temperature")
+        temp = src.read_topic(IMU_TEMPERATURE_TOPIC)
         if temp is not None:
             data.temperature_c = Series(rt(temp), np.asarray(temp["temperature"], np.float64))
         for mode in MODES:
             for target, topic, field in (
-                (data.velocity_mps, f"/nav/{mode}/velocity", "vector"),
-                (data.attitude_error_rad, f"/nav/{mode}/attitude_error", "vector"),
-                (data.attitude_quat, f"/nav/{mode}/attitude", "quaternion"),
+                (data.velocity_mps, velocity_topic(mode), "vector"),
+                (data.attitude_error_rad, attitude_error_topic(mode), "vector"),
+                (data.attitude_quat, attitude_topic(mode), "quaternion"),
             ):
                 series = vector_series(topic, field)
                 if series is not None:
                     if field == "quaternion":  # ROS x, y, z, w -> scalar-first w, x, y, z
                         series = Series(series.time_ns, series.values[:, [3, 0, 1, 2]])
                     target[mode] = series
-        data.control_rate_radps = vector_series("/nav/controlled/control_rate", "vector")
+        data.control_rate_radps = vector_series(CONTROL_RATE_TOPIC, "vector")
         for method in METHODS:
-            cols = src.read_topic(f"/estimate/{method}/gyro_bias")
+            cols = src.read_topic(gyro_bias_topic(method))
             if cols is not None:
                 data.bias[method] = BiasTrack(rt(cols), np.asarray(cols["bias_dph"], np.float64),
                                               np.asarray(cols["sigma_dph"], np.float64))
         for name, record in meta.items():
-            if name.startswith("gyro_bias."):
-                data.final[name.removeprefix("gyro_bias.")] = final_estimate(
+            if name.startswith(GYRO_BIAS_RECORD_PREFIX):
+                data.final[name.removeprefix(GYRO_BIAS_RECORD_PREFIX)] = final_estimate(
                     record, f"{path}: metadata {name}")
-        if "truth" in meta:
-            data.truth_dph = truth_bias_dph(meta["truth"])
-        log = src.read_topic("/ingest/log")
+        if TRUTH_RECORD in meta:
+            data.truth_dph = truth_bias_dph(meta[TRUTH_RECORD])
+        log = src.read_topic(INGEST_LOG_TOPIC)
         if log is not None:
             data.log = LogLines(rt(log), np.asarray(log["level"], dtype=np.int64),
                                 list(log["name"]), list(log["msg"]))
@@ -141,6 +156,6 @@ def _period_s(session: dict[str, str], t_log: np.ndarray, path: Path) -> float:
                                f"got {rate!r}")
         return 1.0 / value
     if len(t_log) < 2:
-        raise ArchiveError(f"{path}: /imu/data: one message and no session.rate_hz; "
+        raise ArchiveError(f"{path}: {IMU_DATA_TOPIC}: one message and no session.rate_hz; "
                            "cannot tell the sample period")
-    return float(np.median(np.diff(t_log))) * 1e-9
+    return float(np.median(np.diff(t_log))) * S_PER_NS

@@ -12,7 +12,8 @@ import contextlib
 from collections.abc import Iterator
 from pathlib import Path
 
-from pipeline.archive.reader import IMU_TOPIC, ArchiveReader
+from pipeline.archive.reader import ArchiveReader
+from pipeline.vocabulary import IMU_DATA_TOPIC
 
 
 class ArchiveSource:
@@ -31,7 +32,7 @@ class ArchiveSource:
         """Decoded columns of one topic plus ``log_time_ns``; None if the topic is absent."""
         if topic not in self._topics:
             return None
-        if topic == IMU_TOPIC:
+        if topic == IMU_DATA_TOPIC:
             imu = self._reader.read_imu()
             return {"log_time_ns": imu["log_time_ns"],
                     "angular_velocity": imu["angular_velocity_radps"],

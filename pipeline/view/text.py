@@ -7,9 +7,20 @@ import rerun as rr
 
 from pipeline.view.data import METHODS, ViewData
 from pipeline.view.timeseries import time_column
+from pipeline.vocabulary import (
+    FINAL_ESTIMATES_ENTITY,
+    INGEST_LOG_ENTITY,
+    LogLevel,
+)
 
 #: rcl_interfaces/msg/Log levels -> Rerun text-log levels.
-RCL_LEVELS = {10: "DEBUG", 20: "INFO", 30: "WARN", 40: "ERROR", 50: "CRITICAL"}
+RCL_LEVELS = {
+    LogLevel.DEBUG: "DEBUG",
+    LogLevel.INFO: "INFO",
+    LogLevel.WARN: "WARN",
+    LogLevel.ERROR: "ERROR",
+    LogLevel.FATAL: "CRITICAL",
+}
 
 
 def rerun_level(rcl_level: int) -> str:
@@ -32,7 +43,7 @@ def log_ingest_log(rec: rr.RecordingStream, data: ViewData) -> None:
         times += [int(log.time_ns[i]) for i in order]
         texts += [log.text[i] for i in order]
         levels += [rerun_level(int(log.level[i])) for i in order]
-    rec.send_columns("/ingest/log", indexes=[time_column(np.asarray(times, dtype=np.int64))],
+    rec.send_columns(INGEST_LOG_ENTITY, indexes=[time_column(np.asarray(times, dtype=np.int64))],
                      columns=rr.TextLog.columns(text=texts, level=levels))
 
 
@@ -63,7 +74,7 @@ def final_estimates_markdown(data: ViewData) -> str:
 
 def log_final_estimates(rec: rr.RecordingStream, data: ViewData) -> None:
     """The final estimates table as a markdown text document (``/estimates/final``)."""
-    rec.log("/estimates/final",
+    rec.log(FINAL_ESTIMATES_ENTITY,
             rr.TextDocument(final_estimates_markdown(data), media_type=rr.MediaType.MARKDOWN),
             static=True)
 

@@ -14,20 +14,29 @@ Entity paths (record time on the ``time`` timeline, see :mod:`pipeline.view.data
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import rerun as rr
 
+from pipeline.units import ARCSEC_PER_RAD, DPH_PER_RADPS
 from pipeline.view.data import AXES, METHODS, BiasTrack, Series, ViewData
+from pipeline.vocabulary import (
+    CONTROL_RATE_ENTITY,
+    GYRO_RATE_ENTITY,
+    SPECIFIC_FORCE_ENTITY,
+    TEMPERATURE_ENTITY,
+    TRUTH,
+    Method,
+    Mode,
+    attitude_error_entity,
+    estimate_entity,
+    velocity_error_entity,
+)
 
 TIMELINE = "time"
-RAD_TO_ARCSEC = 180.0 * 3600.0 / math.pi
-RADPS_TO_DPH = 180.0 * 3600.0 / math.pi
 
-MODE_COLORS = {"free": (230, 120, 30), "controlled": (40, 120, 220)}
-METHOD_COLORS = {"controlled": (40, 120, 220), "traditional": (230, 120, 30),
-                 "direct": (60, 170, 80)}
+MODE_COLORS = {Mode.FREE: (230, 120, 30), Mode.CONTROLLED: (40, 120, 220)}
+METHOD_COLORS = {Method.CONTROLLED: (40, 120, 220), Method.TRADITIONAL: (230, 120, 30),
+                 Method.DIRECT: (60, 170, 80)}
 TRUTH_COLOR = (200, 200, 200)
 AXIS_COLORS = ((220, 60, 60), (60, 180, 60), (70, 110, 230))
 
@@ -55,7 +64,7 @@ def send_scalars(rec: rr.RecordingStream, path: str, time_ns: np.ndarray, values
 def log_velocity_errors(rec: rr.RecordingStream, data: ViewData) -> None:
     """ENU velocity error (V_E, V_N) of each mode [m/s] (the true velocity is zero)."""
     for mode, series in data.velocity_mps.items():
-        send_scalars(rec, f"/nav/{mode}/velocity_error_mps", series.time_ns,
+        send_scalars(rec, velocity_error_entity(mode), series.time_ns,
                      series.values[:, :2], [f"V_E {mode} [m/s]", f"V_N {mode} [m/s]"],
                      [AXIS_COLORS[0], AXIS_COLORS[1]])
 
@@ -63,8 +72,8 @@ def log_velocity_errors(rec: rr.RecordingStream, data: ViewData) -> None:
 def log_attitude_errors(rec: rr.RecordingStream, data: ViewData) -> None:
     """Attitude error (Phi_E, Phi_N, heading error) of each mode [arcsec]."""
     for mode, series in data.attitude_error_rad.items():
-        send_scalars(rec, f"/nav/{mode}/attitude_error_arcsec", series.time_ns,
-                     series.values[:, :3] * RAD_TO_ARCSEC,
+        send_scalars(rec, attitude_error_entity(mode), series.time_ns,
+                     series.values[:, :3] * ARCSEC_PER_RAD,
                      [f"Phi_E {mode} [arcsec]", f"Phi_N {mode} [arcsec]",
                       f"heading error {mode} [arcsec]"],
                      list(AXIS_COLORS))
@@ -75,8 +84,8 @@ def log_control_rates(rec: rr.RecordingStream, data: ViewData) -> None:
     series = data.control_rate_radps
     if series is None:
         return
-    send_scalars(rec, "/nav/controlled/control_rate_dph", series.time_ns,
-                 series.values[:, :3] * RADPS_TO_DPH,
+    send_scalars(rec, CONTROL_RATE_ENTITY, series.time_ns,
+                 series.values[:, :3] * DPH_PER_RADPS,
                  ["omega_c E [deg/h]", "omega_c N [deg/h]", "omega_c U [deg/h]"],
                  list(AXIS_COLORS))
 
@@ -103,14 +112,14 @@ def log_bias_estimates(rec: rr.RecordingStream, data: ViewData) -> None:
         track = data.bias[method]
         color = METHOD_COLORS.get(method, (160, 100, 200))
         for i, axis in enumerate(AXES):
-            send_scalars(rec, f"/estimate/{axis}/{method}", track.time_ns, band_columns(track, i),
+            send_scalars(rec, estimate_entity(axis, method), track.time_ns, band_columns(track, i),
                          [f"{method} {axis} [deg/h]", f"{method} +1 sigma",
                           f"{method} -1 sigma"],
                          [color, _lighter(color), _lighter(color)], [2.0, 0.75, 0.75])
     if data.truth_dph is not None:
         times = np.array([0, data.end_ns], dtype=np.int64)
         for i, axis in enumerate(AXES):
-            send_scalars(rec, f"/estimate/{axis}/truth", times,
+            send_scalars(rec, estimate_entity(axis, TRUTH), times,
                          np.full((2, 1), float(data.truth_dph[i])),
                          [f"truth {axis} [deg/h]"], [TRUTH_COLOR], [1.0])
 
@@ -137,10 +146,10 @@ def log_imu_rates(rec: rr.RecordingStream, data: ViewData, raw_rate_hz: float) -
     block = raw_block(data.period_s, raw_rate_hz)
     gyro = block_means(data.imu_time_ns, data.gyro_radps, block)
     accel = block_means(data.imu_time_ns, data.accel_mps2, block)
-    send_scalars(rec, "/imu/gyro_rate_dph", gyro.time_ns, gyro.values * RADPS_TO_DPH,
+    send_scalars(rec, GYRO_RATE_ENTITY, gyro.time_ns, gyro.values * DPH_PER_RADPS,
                  [f"gyro {a} [deg/h]" for a in AXES], list(AXIS_COLORS))
-    send_scalars(rec, "/imu/specific_force_mps2", accel.time_ns, accel.values,
+    send_scalars(rec, SPECIFIC_FORCE_ENTITY, accel.time_ns, accel.values,
                  [f"accel {a} [m/s^2]" for a in AXES], list(AXIS_COLORS))
     if data.temperature_c is not None:
-        send_scalars(rec, "/imu/temperature_c", data.temperature_c.time_ns,
+        send_scalars(rec, TEMPERATURE_ENTITY, data.temperature_c.time_ns,
                      data.temperature_c.values[:, :1], ["temperature [deg C]"], [(200, 80, 80)])

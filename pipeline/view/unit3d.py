@@ -19,10 +19,11 @@ import rerun as rr
 from pipeline.nav.rotations import dcm_from_quat, dcm_from_rotvec, quat_from_dcm
 from pipeline.view.data import ViewData
 from pipeline.view.timeseries import AXIS_COLORS, MODE_COLORS, time_column
+from pipeline.vocabulary import UNIT_ENTITY, Mode, unit_entity
 
 #: Half sizes of the drawn case, body X right, Y forward, Z up [m].
 CASE_HALF_SIZES_M = (0.15, 0.25, 0.08)
-MODE_OFFSET_M = {"free": (-0.7, 0.0, 0.0), "controlled": (0.7, 0.0, 0.0)}
+MODE_OFFSET_M = {Mode.FREE: (-0.7, 0.0, 0.0), Mode.CONTROLLED: (0.7, 0.0, 0.0)}
 #: The automatic factor turns the largest attitude error of the record into about this [rad].
 AUTO_SHOWN_RAD = np.radians(20.0)
 
@@ -53,8 +54,8 @@ def magnified_attitude(quat_wxyz: np.ndarray, attitude_error_rad: np.ndarray,
 
 def log_unit_scene(rec: rr.RecordingStream, data: ViewData, magnify: float) -> None:
     """The ENU axes, and per mode a case with its axes turned by the magnified attitude."""
-    rec.log("/unit", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    rec.log("/unit/enu", rr.Arrows3D(vectors=np.eye(3) * 0.4, colors=list(AXIS_COLORS),
+    rec.log(UNIT_ENTITY, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log(f"{UNIT_ENTITY}/enu", rr.Arrows3D(vectors=np.eye(3) * 0.4, colors=list(AXIS_COLORS),
                                      labels=["E", "N", "U"]), static=True)
     for mode, quat in data.attitude_quat.items():
         err = data.attitude_error_rad.get(mode)
@@ -64,9 +65,9 @@ def log_unit_scene(rec: rr.RecordingStream, data: ViewData, magnify: float) -> N
         else:
             q = np.asarray(quat.values, dtype=np.float64)
             label = f"{mode}, computed"
-        rec.log(f"/unit/{mode}", rr.Transform3D(translation=MODE_OFFSET_M.get(mode, (0, 0, 0))),
+        rec.log(unit_entity(mode), rr.Transform3D(translation=MODE_OFFSET_M.get(mode, (0, 0, 0))),
                 static=True)
-        body = f"/unit/{mode}/body"
+        body = f"{unit_entity(mode)}/body"
         case = rr.Boxes3D(half_sizes=[CASE_HALF_SIZES_M],
                           colors=[MODE_COLORS.get(mode, (150, 150, 150))], labels=[label],
                           fill_mode=rr.components.FillMode.TransparentFillMajorWireframe)

@@ -10,6 +10,7 @@ import numpy as np
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
 from pipeline.archive.writer import ArchiveWriter
+from pipeline.vocabulary import LogLevel
 
 RATE_HZ = 100.0
 N_IMU = 3000
@@ -98,7 +99,7 @@ def write_sample_archive(path: Path, *, chunk_size: int = 64 << 10) -> Truth:
             [
                 codec.encode_log(
                     e["t"],
-                    level=codec.LOG_WARN,
+                    level=LogLevel.WARN,
                     name="ingest",
                     msg=e["msg"],
                     file=e["file"],

@@ -9,6 +9,7 @@ from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
 from pipeline.errors import ArchiveError
+from pipeline.vocabulary import LogLevel
 
 # Stamps across the int32 seconds range, with odd nanoseconds (split into sec/nanosec exactly).
 STAMPS_NS = np.array([0, 1, 999_999_999, 10_000_000, 1_296_724_500_123_456_789, 2**31 * 10**9 - 1])
@@ -216,7 +217,7 @@ def test_log_encoder_and_decoder_match_mcap_ros2():
     ]
     for t, name, msg, file, function, line in entries:
         ours = codec.encode_log(
-            t, level=codec.LOG_WARN, name=name, msg=msg, file=file, function=function, line=line
+            t, level=LogLevel.WARN, name=name, msg=msg, file=file, function=function, line=line
         )
         ref_msg = {
             "stamp": _stamp(t),

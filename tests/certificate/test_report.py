@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, gravity_mps2
+from pipeline.nav.earth import RATE_RADPS, gravity_mps2
+from pipeline.units import DPH_PER_RADPS
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 

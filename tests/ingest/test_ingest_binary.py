@@ -11,7 +11,6 @@ from pipeline.dumpformat import FRAME_SIZE
 from pipeline.errors import DumpFormatError
 from pipeline.ingest.binary import decode_binary
 from pipeline.ingest.crc import crc32_rows
-from pipeline.model import STATUS_ALL_VALID
 from pipeline.simulate import (
     FaultSpec,
     SimConfig,
@@ -20,6 +19,7 @@ from pipeline.simulate import (
     record_to_frames,
     simulate_record,
 )
+from pipeline.vocabulary import STATUS_ALL_VALID
 
 # A short record whose counter wraps past 2^32 in the middle (3000 samples in).
 CFG = SimConfig(duration_s=120.0, sequence_start=2**32 - 3000, seed=3)

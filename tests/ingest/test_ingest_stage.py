@@ -20,8 +20,9 @@ from pipeline.archive.reader import read_imu_record
 from pipeline.errors import PipelineError
 from pipeline.ingest.binary import decode_binary
 from pipeline.ingest.stage import ingest
-from pipeline.model import STATUS_ALL_VALID, Session
+from pipeline.model import Session
 from pipeline.simulate import FaultSpec, SimConfig, simulate_to_file
+from pipeline.vocabulary import STATUS_ALL_VALID
 
 ROOT = Path(__file__).resolve().parents[2]
 START_UTC = "2011-02-03T09:15:00Z"

@@ -16,11 +16,12 @@ from pipeline.nav.alignment import (
     level,
     level_angles,
 )
-from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS
+from pipeline.nav.earth import RATE_RADPS
 from pipeline.nav.gains import FREE
 from pipeline.nav.rotations import euler_from_dcm
 from pipeline.nav.strapdown import navigate
-from pipeline.simulate import MPS2_PER_UG, RADPSS_PER_DPSH, SimConfig, simulate_record
+from pipeline.simulate import SimConfig, simulate_record
+from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG, RADPSS_PER_DPSH
 
 LAT = math.radians(55.75)
 LON = math.radians(37.62)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pipeline.nav.alignment import level
-from pipeline.nav.earth import DPH_PER_RADPS, gravity_mps2
+from pipeline.nav.earth import gravity_mps2
 from pipeline.nav.estimators import (
     LoopErrorModel,
     controlled_estimate,
@@ -18,7 +18,8 @@ from pipeline.nav.estimators import (
 )
 from pipeline.nav.gains import DEFAULT_GAINS
 from pipeline.nav.strapdown import navigate
-from pipeline.simulate import RADPSS_PER_DPSH, SimConfig, simulate_record
+from pipeline.simulate import SimConfig, simulate_record
+from pipeline.units import DPH_PER_RADPS, RADPSS_PER_DPSH
 
 LAT = math.radians(55.75)
 LON = math.radians(37.62)

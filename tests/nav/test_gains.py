@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pipeline.errors import PipelineError
-from pipeline.nav.earth import DPH_PER_RADPS, gravity_mps2, radii_m
+from pipeline.nav.earth import gravity_mps2, radii_m
 from pipeline.nav.gains import (
     DEFAULT_GAINS,
     FREE,
@@ -21,6 +21,7 @@ from pipeline.nav.gains import (
 )
 from pipeline.nav.strapdown import navigate
 from pipeline.simulate import SimConfig, simulate_record
+from pipeline.units import DPH_PER_RADPS
 
 LAT = math.radians(55.75)
 LON = math.radians(37.62)

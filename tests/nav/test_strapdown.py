@@ -14,11 +14,12 @@ import numpy as np
 import pytest
 
 from pipeline.errors import PipelineError
-from pipeline.nav.earth import DPH_PER_RADPS, RATE_RADPS, earth_rate_enu, radii_m
+from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, radii_m
 from pipeline.nav.gains import DEFAULT_GAINS, FREE
 from pipeline.nav.rotations import attitude_error, dcm_from_quat, dcm_from_rotvec
 from pipeline.nav.strapdown import NavResult, navigate
 from pipeline.simulate import SimConfig, simulate_record
+from pipeline.units import DPH_PER_RADPS
 
 LAT_DEG = 55.75
 LON_DEG = 37.62

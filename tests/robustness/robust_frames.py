@@ -11,7 +11,8 @@ import zlib
 
 import numpy as np
 
-from pipeline.dumpformat import CRC_SPAN, FRAME_DTYPE, FRAME_SIZE, SYNC
+from pipeline.dumpformat import CRC_SPAN, FRAME_DTYPE, FRAME_SIZE
+from pipeline.vocabulary import SYNC
 
 PERIOD_US = 10_000  # 100 Hz, the unit class's rate
 

@@ -23,8 +23,9 @@ from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.writer import LIBRARY
 from pipeline.ingest.stage import ingest
 from pipeline.model import Session
-from pipeline.process import PASSPORT_AFTER, ProcessOptions, process
+from pipeline.process import ProcessOptions, process
 from pipeline.simulate import FaultSpec, SimConfig, simulate_record, write_bin
+from pipeline.vocabulary import PASSPORT_AFTER_ATTACHMENT
 
 SESSION = Session(latitude_deg=55.75, heading_ref_deg=0.0, height_m=156.0)
 
@@ -55,7 +56,7 @@ def test_ingest_and_process_are_byte_identical(tmp_path: Path) -> None:
     assert header.library == LIBRARY
     attachments = reader.attachments()
     assert [(a.log_time, a.create_time) for a in attachments] == [(0, 0)] * len(attachments)
-    after = next(a for a in attachments if a.name == PASSPORT_AFTER)
+    after = next(a for a in attachments if a.name == PASSPORT_AFTER_ATTACHMENT)
     passport = tomllib.loads(after.data.decode())
     # the only wall-clock value: today's date (asserted so a new time-dependent field, or a
     # change of this one, is noticed here)
