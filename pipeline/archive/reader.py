@@ -26,6 +26,7 @@ from pipeline.archive import schemas as sch
 from pipeline.archive.timebase import unit_time_s
 from pipeline.errors import ArchiveError
 from pipeline.model import ImuRecord, Session
+from pipeline.sequence import unwrap_sequence
 from pipeline.units import S_PER_NS
 from pipeline.vocabulary import (
     IMU_DATA_TOPIC,
@@ -301,15 +302,6 @@ _IMU_COLUMNS = (
     "angular_velocity_radps",
     "linear_acceleration_mps2",
 )
-
-
-def unwrap_sequence(sequence_u32: np.ndarray) -> np.ndarray:
-    """int64 counter from a u32 one that wraps at 2^32 (each backward jump adds 2^32)."""
-    seq = np.asarray(sequence_u32, dtype=np.int64)
-    if seq.size == 0:
-        return seq
-    wraps = np.concatenate([[0], np.cumsum(np.diff(seq) < -(1 << 31))])
-    return seq + wraps * (1 << 32)
 
 
 def read_imu_record(path: Path | str) -> tuple[ImuRecord, Session]:

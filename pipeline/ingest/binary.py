@@ -15,7 +15,8 @@ Rules:
   frames ``resync`` (the decoder searched for the next sync), after the last one ``truncated``
   (shorter than a frame) or ``garbage``; every candidate inside them whose sync, type and
   version look right but whose CRC fails is a ``crc_error`` (a corrupted frame);
-* on the inertial frames, in file order: sequence numbers are unwrapped past 2^32; an exact
+* on the inertial frames, in file order: sequence numbers are unwrapped past 2^32 (the one
+  rule of :mod:`pipeline.sequence`); an exact
   byte-for-byte repeat of an earlier frame is dropped (``duplicate``); a different frame that
   repeats an earlier sequence number is dropped too (``duplicate``, message says "different
   content"; the first one is kept); a frame whose sequence goes backwards past the newest one
@@ -45,10 +46,9 @@ from pipeline.errors import DumpFormatError
 from pipeline.ingest.crc import crc32_rows
 from pipeline.model import Diagnostics, Fault, ImuRecord
 from pipeline.runlength import runs
+from pipeline.sequence import SEQUENCE_MODULUS, sequence_after, unwrap_sequence
 from pipeline.units import S_PER_US
 from pipeline.vocabulary import STATUS_ALL_VALID, STATUS_BIT_FAILED, SYNC, SYNC0, SYNC1, FaultKind
-
-SEQ_MOD = 1 << 32
 
 
 @dataclass
@@ -249,8 +249,8 @@ def _claim_lost(
     prev = k_seq[np.maximum(j, 0)]
     # after the last kept frame, a header may run at most half the counter ahead
     nxt = np.where(j + 1 < k_seq.size, k_seq[np.minimum(j + 1, k_seq.size - 1)],
-                   prev + SEQ_MOD // 2)
-    cand = prev + ((lost_hdr - prev) % SEQ_MOD)
+                   prev + SEQUENCE_MODULUS // 2)
+    cand = sequence_after(prev, lost_hdr)
     ok = has_prev & (cand > prev) & (cand < nxt)
     out[ok] = cand[ok]
     # one claim per sequence number (the first in byte order)
@@ -332,7 +332,7 @@ def _report_spans(
                 if len(chunk) >= 8 and chunk[:2] == SYNC and k_seq.size:
                     hdr = int.from_bytes(chunk[4:8], "little")
                     prev = int(k_seq[-1])
-                    first = last = prev + ((hdr - prev) % SEQ_MOD)
+                    first = last = int(sequence_after(prev, hdr))
             else:
                 kind = FaultKind.GARBAGE
                 what = f"{nbytes} byte(s) after the last valid frame skipped"
@@ -366,10 +366,7 @@ def _check_sequence(
 
     Returns (keep mask, period in us, unwrapped sequence (int64) of every frame).
     """
-    raw_seq = fr["sequence"].astype(np.int64)
-    d = np.diff(raw_seq) % SEQ_MOD
-    d = np.where(d >= SEQ_MOD // 2, d - SEQ_MOD, d)
-    seq = np.concatenate([[raw_seq[0]], raw_seq[0] + np.cumsum(d)])
+    seq = unwrap_sequence(fr["sequence"])
     n = seq.size
     keep = np.ones(n, dtype=bool)
 

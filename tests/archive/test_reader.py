@@ -10,7 +10,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
-from pipeline.archive.reader import ArchiveReader, read_imu_record, unwrap_sequence
+from pipeline.archive.reader import ArchiveReader, read_imu_record
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.errors import ArchiveError
 
@@ -83,13 +83,6 @@ def test_period_from_median_step_without_rate_hz(tmp_path):
     record, _ = read_imu_record(out)
     assert record.period_s == pytest.approx(0.005, rel=1e-12)
     np.testing.assert_allclose(record.dtheta_rad, 0.005)
-
-
-def test_unwrap_sequence_handles_several_wraps():
-    seq = (np.arange(0, 3 * 2**32, 2**30, dtype=np.int64) + 7) % 2**32
-    np.testing.assert_array_equal(
-        unwrap_sequence(seq.astype(np.uint32)), np.arange(0, 3 * 2**32, 2**30) + 7
-    )
 
 
 # --- damaged and foreign inputs ------------------------------------------------------------
