@@ -7,12 +7,19 @@ exit code, never a traceback.
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from pipeline.errors import PipelineError
+
+if TYPE_CHECKING:  # for annotations only: the commands import the stages when they run
+    from pipeline.model import Session
+    from pipeline.process import ProcessOptions
+    from pipeline.run import RunResult
+    from pipeline.simulate import Mat3
 
 app = typer.Typer(
     name="pipeline",
@@ -38,7 +45,7 @@ def parse_triplet(text: str, option: str) -> tuple[float, float, float]:
 # (owned by the simulator; see pipeline/simulate.py)
 
 
-def _sim_opt(help_text: str, panel: str = "Unit and record") -> object:
+def _sim_opt(help_text: str, panel: str = "Unit and record") -> Any:  # typer.Option's type
     return typer.Option(help=help_text, rich_help_panel=panel, show_default=False)
 
 
@@ -176,7 +183,7 @@ def simulate_command(
     def triplet(text: str | None, option: str) -> tuple[float, float, float] | None:
         return None if text is None else parse_triplet(text, option)
 
-    def misalign(text: str | None, option: str) -> object:
+    def misalign(text: str | None, option: str) -> Mat3 | None:
         return None if text is None else sim.parse_misalign(text, option)
 
     cfg = sim.config_from_options(preset, {
@@ -230,7 +237,7 @@ _SESSION = "Session (override the dump's header)"
 
 def operator_session(serial: str | None, latitude_deg: float | None,
                      longitude_deg: float | None, height_m: float | None,
-                     heading_deg: float | None) -> object:
+                     heading_deg: float | None) -> Session:
     """The session facts given on the command line (unset ones None)."""
     from pipeline.model import Session
 
@@ -401,8 +408,8 @@ def parse_process_options(
     allow_motion: bool,
     gaps: str,
     overwrite: bool,
-    session: object,
-) -> object:
+    session: Session,
+) -> ProcessOptions:
     """ProcessOptions from the CLI's strings (``--control-s all``, ``--gains auto|K1,K2,K3``,
     ``--loop OMEGA0,ZETA,TAU``); shared by ``process`` and ``run``."""
     from pipeline.nav.gains import DEFAULT_GAINS, LoopGains
@@ -446,7 +453,7 @@ def parse_process_options(
         passport_out=passport_out,
         passport_method=passport_method,
         verify=verify,
-        session=session,  # type: ignore[arg-type]
+        session=session,
         allow_motion=allow_motion,
         gaps=gaps,
         overwrite=overwrite,
@@ -529,9 +536,8 @@ def process_command(
         allow_motion=allow_motion, gaps=gaps, overwrite=overwrite,
         session=operator_session(serial, latitude_deg, longitude_deg, height_m, heading_deg),
     )
-    opts = dataclasses.replace(opts, report=True, spec=spec,  # type: ignore[type-var]
-                               target_sigma_dph=target_sigma_dph)
-    result = process(archive, output or default_processed_path(archive), opts)  # type: ignore[arg-type]
+    opts = dataclasses.replace(opts, report=True, spec=spec, target_sigma_dph=target_sigma_dph)
+    result = process(archive, output or default_processed_path(archive), opts)
     if json_out:
         typer.echo(json.dumps(result.to_json(), indent=2))
     elif not quiet:
@@ -635,20 +641,22 @@ def run_command(
         passport_out=None, passport_method=passport_method, verify=verify,
         allow_motion=allow_motion, gaps=gaps, overwrite=overwrite, session=operator,
     )
-    opts = dataclasses.replace(opts, spec=spec, target_sigma_dph=target_sigma_dph)  # type: ignore[type-var]
-    kwargs = dict(session=operator, session_file=session, truth=truth, start_utc=start_utc,
-                  process_options=opts, raw_rate_hz=raw_rate, magnify=magnify,
-                  overwrite=overwrite, pdf=pdf)
+    opts = dataclasses.replace(opts, spec=spec, target_sigma_dph=target_sigma_dph)
+
+    def run_with(progress: Callable[[str], None] | None = None) -> RunResult:
+        return run(dump, outdir, session=operator, session_file=session, truth=truth,
+                   start_utc=start_utc, process_options=opts, raw_rate_hz=raw_rate,
+                   magnify=magnify, overwrite=overwrite, pdf=pdf, progress=progress)
+
     if _progress_enabled(quiet, json_out):
         from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
         with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
                       transient=True) as bar:
             task = bar.add_task("starting", total=None)
-            result = run(dump, outdir, progress=lambda stage: bar.update(task, description=stage),
-                         **kwargs)  # type: ignore[arg-type]
+            result = run_with(lambda stage: bar.update(task, description=stage))
     else:
-        result = run(dump, outdir, **kwargs)  # type: ignore[arg-type]
+        result = run_with()
     if json_out:
         typer.echo(json.dumps(result.to_json(), indent=2))
     elif not quiet:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -120,7 +121,7 @@ class Session:
     @classmethod
     def from_metadata(cls, data: dict[str, str]) -> Session:
         """Inverse of :meth:`to_metadata`; unknown keys are ignored."""
-        kwargs: dict[str, object] = {}
+        kwargs: dict[str, Any] = {}  # a float or a str per field, as its annotation says
         for f in dataclasses.fields(cls):
             if f.name not in data:
                 continue

@@ -184,8 +184,21 @@ def default_processed_path(archive: Path) -> Path:
 # --- session ---------------------------------------------------------------------------------
 
 
-def required_session(session: Session, archive: Path) -> Session:
-    """Check the session holds what the method needs; say which option sets what is missing."""
+@dataclass(frozen=True)
+class Site:
+    """Where the unit stood and where it pointed: the session facts the method needs, all known
+    (:class:`pipeline.model.Session` holds them optional). Degrees and metres; the heading is
+    the body Y axis clockwise from true north."""
+
+    latitude_deg: float
+    longitude_deg: float
+    height_m: float
+    heading_ref_deg: float
+
+
+def required_site(session: Session, archive: Path) -> Site:
+    """The site facts of ``session``; PipelineError saying which option sets what is missing.
+    Longitude and height default to 0 (the caller notes the assumed height)."""
     if session.latitude_deg is None:
         raise PipelineError(
             f"{archive}: no latitude in the session record; give it with --latitude-deg"
@@ -202,7 +215,12 @@ def required_session(session: Session, archive: Path) -> Session:
             f"--latitude-deg {session.latitude_deg}: the method needs a known north; "
             "latitudes beyond 89 deg are not supported"
         )
-    return session
+    return Site(
+        latitude_deg=float(session.latitude_deg),
+        longitude_deg=float(session.longitude_deg or 0.0),
+        height_m=float(session.height_m or 0.0),
+        heading_ref_deg=float(session.heading_ref_deg),
+    )
 
 
 #: The session facts the calibration uses; the processing record says where each came from.
@@ -263,7 +281,8 @@ def process(
 
     say(f"reading {IMU_DATA_TOPIC}")
     full_record, stored_session = read_imu_record(archive)
-    session = required_session(stored_session.merged(opts.session), archive)
+    session = stored_session.merged(opts.session)
+    site = required_site(session, archive)
     sources = session_sources(archive, stored_session, opts.session)
     notes: list[str] = []
     if session.height_m is None:
@@ -328,19 +347,19 @@ def process(
         verify_record, _ = read_imu_record(opts.verify)
         verify_record, vspan = choose_span(verify_record, opts.gaps, opts.max_fill_s)
         notes += [f"verification record {opts.verify.name}: {n}" for n in vspan.notes]
-    lat = math.radians(session.latitude_deg)
-    lon = math.radians(session.longitude_deg or 0.0)
+    lat = math.radians(site.latitude_deg)
+    lon = math.radians(site.longitude_deg)
     gains = opts.gains
     if opts.loop is not None:
-        gains = gains_from_loop(*opts.loop, lat, float(session.height_m))
+        gains = gains_from_loop(*opts.loop, lat, site.height_m)
     cal = calibrate(
         record.dtheta_rad,
         record.dv_mps,
         record.period_s,
         lat,
         lon,
-        float(session.height_m),
-        math.radians(session.heading_ref_deg),
+        site.height_m,
+        math.radians(site.heading_ref_deg),
         align_s=opts.align_s,
         control_s=opts.control_s,
         gains=gains,
@@ -379,7 +398,7 @@ def process(
         _write_estimates(w, cal, float(full_record.time_s[0] - record.period_s),
                          session.start_utc)
         w.add_metadata(PROCESSING_RECORD, processing_record(
-            cal, opts, span, motion, session, notes, start_block * motion.block_s, sources))
+            cal, opts, span, motion, site, notes, start_block * motion.block_s, sources))
         for m, est in available_estimates(cal).items():
             w.add_metadata(gyro_bias_record(m), estimate_record(est))
         if cal.noise_terms is not None:
@@ -531,7 +550,7 @@ def processing_record(
     opts: ProcessOptions,
     span: SpanChoice,
     motion: MotionReport,
-    session: Session,
+    site: Site,
     notes: list[str],
     cal_start_s: float = 0.0,
     sources: dict[str, str] | None = None,
@@ -559,10 +578,10 @@ def processing_record(
         "quiet_fraction": repr(motion.quiet_fraction),
         "calibration_start_s": repr(float(cal_start_s)),
         "disturbed_blocks": str(int((~motion.quiet).sum())),
-        "latitude_deg": repr(float(session.latitude_deg)),
-        "heading_ref_deg": repr(float(session.heading_ref_deg)),
-        "height_m": repr(float(session.height_m)),
-        "longitude_deg": repr(float(session.longitude_deg or 0.0)),
+        "latitude_deg": repr(site.latitude_deg),
+        "heading_ref_deg": repr(site.heading_ref_deg),
+        "height_m": repr(site.height_m),
+        "longitude_deg": repr(site.longitude_deg),
         "notes": json.dumps(notes),
     }
     for name, where in (sources or {}).items():

@@ -64,6 +64,8 @@ def gains_line(cal: Calibration) -> str:
 def checks_line(cal: Calibration, session: Session) -> str:
     """The record's self-consistency in one line: Earth rate, latitude and gravity as the
     sensors see them, beside what the site says."""
+    if session.latitude_deg is None:  # process() refuses such a session: a bug if seen here
+        raise ValueError("checks_line: the session has no latitude")
     lat = float(session.latitude_deg)
     g = float(gravity_mps2(math.radians(lat), float(session.height_m or 0.0)))
     return (

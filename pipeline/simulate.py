@@ -27,8 +27,10 @@ import dataclasses
 import json
 import math
 import zlib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -199,13 +201,23 @@ def sensor_matrix(scale_ppm: Vec3, misalign_rad: Mat3) -> np.ndarray:
     return np.eye(3) + scale + np.asarray(misalign_rad, float)
 
 
-def true_kinematics(cfg: SimConfig) -> dict[str, np.ndarray | float]:
-    """The exact stationary kinematics of the unit.
+@dataclass(frozen=True)
+class TrueKinematics:
+    """The exact stationary kinematics of the unit: C_b_n (3, 3); gyro_rate_radps (3,) w_ie^b
+    body [rad/s]; specific_force_mps2 (3,) f^b body [m/s^2]; gravity_mps2; dtheta_rad (3,) and
+    dv_mps (3,) exact increments over one period as the sensors report them (along the moving
+    sensor axes)."""
 
-    Returns C_b_n (3, 3); gyro_rate_radps (3,) w_ie^b body [rad/s]; specific_force_mps2 (3,)
-    f^b body [m/s^2]; gravity_mps2; dtheta_rad (3,) and dv_mps (3,) exact increments over one
-    period as the sensors report them (along the moving sensor axes).
-    """
+    C_b_n: np.ndarray
+    gyro_rate_radps: np.ndarray
+    specific_force_mps2: np.ndarray
+    gravity_mps2: float
+    dtheta_rad: np.ndarray
+    dv_mps: np.ndarray
+
+
+def true_kinematics(cfg: SimConfig) -> TrueKinematics:
+    """The exact stationary kinematics of the unit (:class:`TrueKinematics`)."""
     lat = math.radians(cfg.latitude_deg)
     c_b_n = dcm_from_euler(
         math.radians(cfg.heading_deg), math.radians(cfg.pitch_deg), math.radians(cfg.roll_deg)
@@ -215,14 +227,14 @@ def true_kinematics(cfg: SimConfig) -> dict[str, np.ndarray | float]:
     f_b = c_b_n.T @ np.array([0.0, 0.0, g])
     t = cfg.period_s
     dv = f_b * t
-    return {
-        "C_b_n": c_b_n,
-        "gyro_rate_radps": w_b,
-        "specific_force_mps2": f_b,
-        "gravity_mps2": g,
-        "dtheta_rad": w_b * t,
-        "dv_mps": dv,
-    }
+    return TrueKinematics(
+        C_b_n=c_b_n,
+        gyro_rate_radps=w_b,
+        specific_force_mps2=f_b,
+        gravity_mps2=g,
+        dtheta_rad=w_b * t,
+        dv_mps=dv,
+    )
 
 
 def _temperature_c(cfg: SimConfig, record_t_s: np.ndarray,
@@ -261,8 +273,8 @@ def simulate_record(cfg: SimConfig, *, bias_series: bool = False) -> tuple[ImuRe
     bias_a_mps2 = np.asarray(cfg.accel_bias_ug, float) * MPS2_PER_UG
 
     # Deterministic part, identical every sample.
-    dtheta0 = m_g @ kin["dtheta_rad"] + bias_g_radps * t
-    dv0 = m_a @ kin["dv_mps"] + bias_a_mps2 * t
+    dtheta0 = m_g @ kin.dtheta_rad + bias_g_radps * t
+    dv0 = m_a @ kin.dv_mps + bias_a_mps2 * t
     # Fixed draw order (gyro noise, accel noise, temperature, gyro RW, accel RW) keeps a seed's
     # record the same whichever options are zero.
     noise_g = rng.standard_normal((n, 3))
@@ -308,8 +320,8 @@ def simulate_record(cfg: SimConfig, *, bias_series: bool = False) -> tuple[ImuRe
         sequence=cfg.sequence_start + k - 1,
     )
 
-    w_b = kin["gyro_rate_radps"]
-    f_b = kin["specific_force_mps2"]
+    w_b = kin.gyro_rate_radps
+    f_b = kin.specific_force_mps2
     eff_g = bias_g_radps + (m_g - np.eye(3)) @ w_b
     eff_a = bias_a_mps2 + (m_a - np.eye(3)) @ f_b
     truth = {
@@ -322,10 +334,10 @@ def simulate_record(cfg: SimConfig, *, bias_series: bool = False) -> tuple[ImuRe
         "accel_bias_ug": list(map(float, cfg.accel_bias_ug)),
         "gyro_bias_rw_mean_dph": (rw_mean_g * DPH_PER_RADPS).tolist(),
         "accel_bias_rw_mean_ug": (rw_mean_a / MPS2_PER_UG).tolist(),
-        "C_b_n": kin["C_b_n"].tolist(),
+        "C_b_n": kin.C_b_n.tolist(),
         "earth_rate_body_radps": w_b.tolist(),
         "specific_force_body_mps2": f_b.tolist(),
-        "gravity_mps2": kin["gravity_mps2"],
+        "gravity_mps2": kin.gravity_mps2,
         "frames": "ENU navigation; body X right, Y forward, Z up",
         "gyro_bias_varying_mean_dph": (np.zeros(3) if varying_g is None
                                        else varying_g.mean(axis=0) * DPH_PER_RADPS).tolist(),
@@ -671,7 +683,7 @@ def parse_misalign(text: str, option: str) -> Mat3:
     return ((0.0, xy, xz), (yx, 0.0, yz), (zx, zy, 0.0))
 
 
-def config_from_options(preset: str, overrides: dict[str, object]) -> SimConfig:
+def config_from_options(preset: str, overrides: Mapping[str, Any]) -> SimConfig:
     """The preset's SimConfig with every non-None override (field name -> value) applied."""
     if preset not in PRESETS:
         raise PipelineError(f"--preset: {preset!r}: expected one of {', '.join(PRESETS)}")

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from functools import lru_cache
+from typing import Any, TypeAlias
 
 import numpy as np
 
@@ -29,6 +30,11 @@ from pipeline.errors import ArchiveError
 from pipeline.units import NS_PER_S
 
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
+
+#: Decoded columns, field name -> numpy array (numeric fields, one row per message), str
+#: (:func:`decode`: a string field, constant over the messages) or list[str]
+#: (:func:`decode_many`). Which one a name holds is fixed by its schema, not by the type.
+Columns: TypeAlias = dict[str, Any]
 
 #: Field spec per schema: (name, numpy base type, count); count 0 = scalar; type "str" = string.
 _STAMP = (("stamp_sec", "<i4", 0), ("stamp_nanosec", "<u4", 0))
@@ -100,7 +106,9 @@ def layout(schema_name: str, string_sizes: tuple[int, ...] = ()) -> np.dtype:
     ``string_sizes`` are the encoded sizes (UTF-8 bytes + 1 for the NUL) of the string fields in
     order. String ``s`` becomes two fields: ``s__len`` (u4) and ``s`` (``S<size>``).
     """
-    names, formats, offsets = ["_encapsulation"], [("u1", (4,))], [0]
+    names: list[str] = ["_encapsulation"]
+    formats: list[object] = [("u1", (4,))]
+    offsets: list[int] = [0]
     pos = 0  # position in the body, after the 4-byte encapsulation header
     sizes = iter(string_sizes)
 
@@ -214,7 +222,7 @@ def _sizes_from_first(schema_name: str, first: np.ndarray) -> tuple[int, ...]:
 
 def decode(
     schema_name: str, buf: np.ndarray, columns: Sequence[str] | None = None
-) -> dict[str, object]:
+) -> Columns:
     """Decode an ``(N, size)`` uint8 buffer of one fixed layout into columns.
 
     ``columns`` limits the output to those fields (``stamp_ns`` is always there).
@@ -238,7 +246,7 @@ def decode(
             f"{schema_name}: messages of {size} bytes, expected {dtype.itemsize} for this layout"
         )
     rec = buf.view(dtype)[:, 0]  # rows stay where they are (e.g. inside MCAP Message records)
-    out: dict[str, object] = {"stamp_ns": join_stamp(rec["stamp_sec"], rec["stamp_nanosec"])}
+    out: Columns = {"stamp_ns": join_stamp(rec["stamp_sec"], rec["stamp_nanosec"])}
     for name, kind, _count in _spec(schema_name):
         if name in ("stamp_sec", "stamp_nanosec") or (columns is not None and name not in columns):
             continue
@@ -253,16 +261,16 @@ def decode(
     return out
 
 
-def _empty_columns(schema_name: str) -> dict[str, object]:
+def _empty_columns(schema_name: str) -> Columns:
     dtype = layout(schema_name, tuple(1 for _ in string_fields(schema_name)))
-    out: dict[str, object] = {"stamp_ns": np.zeros(0, dtype=np.int64)}
+    out: Columns = {"stamp_ns": np.zeros(0, dtype=np.int64)}
     for name, kind, _ in _spec(schema_name):
         if name in ("stamp_sec", "stamp_nanosec"):
             continue
         if kind == "str":
             out[name] = ""
         else:
-            base = dtype.fields[name][0]
+            base = dtype[name]
             out[name] = np.zeros((0, *base.shape), dtype=base.base)
     return out
 
@@ -274,7 +282,7 @@ def encode_one(schema_name: str, stamp_ns: int, values: Mapping[str, object]) ->
     return encode(schema_name, np.array([stamp_ns]), numeric, strings).tobytes()
 
 
-def decode_one(schema_name: str, data: bytes) -> dict[str, object]:
+def decode_one(schema_name: str, data: bytes) -> dict[str, Any]:
     """Decode one message of any layout into a dict of Python values (arrays for arrays)."""
     buf = np.frombuffer(data, dtype=np.uint8)
     if buf.size < 4 or bytes(buf[:4]) != CDR_LE_HEADER:
@@ -298,13 +306,13 @@ def decode_one(schema_name: str, data: bytes) -> dict[str, object]:
     }
 
 
-def decode_many(schema_name: str, payloads: Sequence[bytes]) -> dict[str, object]:
+def decode_many(schema_name: str, payloads: Sequence[bytes]) -> Columns:
     """Decode messages of varying layout one by one; numeric columns stacked, strings as lists."""
     rows = [decode_one(schema_name, p) for p in payloads]
     if not rows:
-        out = _empty_columns(schema_name)
-        return {k: ([] if isinstance(v, str) else v) for k, v in out.items()}
-    out: dict[str, object] = {}
+        empty = _empty_columns(schema_name)
+        return {k: ([] if isinstance(v, str) else v) for k, v in empty.items()}
+    out: Columns = {}
     for key in rows[0]:
         values = [r[key] for r in rows]
         out[key] = values if isinstance(values[0], str) else np.array(values)

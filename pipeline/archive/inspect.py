@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections import Counter
 from pathlib import Path
+from typing import TypedDict
 
 from pipeline.archive.reader import ArchiveReader
 from pipeline.units import S_PER_NS
@@ -19,7 +20,43 @@ USED_FACTS = (("latitude_deg", "latitude", "deg"), ("heading_ref_deg", "heading_
               ("height_m", "height", "m"), ("longitude_deg", "longitude", "deg"))
 
 
-def inspect_archive(path: Path | str) -> dict[str, object]:
+class ChannelSummary(TypedDict):
+    schema: str
+    count: int
+
+
+class TimeSpan(TypedDict):
+    first_ns: int
+    last_ns: int
+    span_s: float
+
+
+class AttachmentSummary(TypedDict):
+    name: str
+    media_type: str
+    size_bytes: int
+
+
+class UsedFact(TypedDict):
+    value: str
+    source: str
+
+
+class Inspection(TypedDict):
+    """What :func:`inspect_archive` returns (JSON-ready)."""
+
+    path: str
+    channels: dict[str, ChannelSummary]
+    time: TimeSpan
+    session: dict[str, str]
+    session_source: dict[str, str]
+    used: dict[str, UsedFact]
+    faults: dict[str, int]
+    metadata: list[str]
+    attachments: list[AttachmentSummary]
+
+
+def inspect_archive(path: Path | str) -> Inspection:
     """A JSON-ready summary of an archive of ours (ArchiveError for a damaged or foreign one).
 
     Keys: ``path``, ``channels`` (topic -> {schema, count}), ``time`` (first/last log time in
@@ -39,11 +76,11 @@ def inspect_archive(path: Path | str) -> dict[str, object]:
     faults: Counter[str] = Counter()
     if INGEST_LOG_TOPIC in topics and topics[INGEST_LOG_TOPIC].message_count:
         log = reader.read_topic(INGEST_LOG_TOPIC)
-        faults.update(log["function"])  # type: ignore[arg-type]
+        faults.update(log["function"])
     metadata = reader.metadata_records()
     by_name = dict(metadata)
     processing = by_name.get(PROCESSING_RECORD, {})
-    used = {
+    used: dict[str, UsedFact] = {
         key: {"value": processing[key], "source": processing.get(f"source.{key}", "not recorded")}
         for key, _, _ in USED_FACTS if key in processing
     }
@@ -65,10 +102,10 @@ def inspect_archive(path: Path | str) -> dict[str, object]:
     }
 
 
-def format_inspection(info: dict[str, object]) -> str:
+def format_inspection(info: Inspection) -> str:
     """The summary of :func:`inspect_archive` as a short text table."""
-    channels: dict[str, dict[str, object]] = info["channels"]  # type: ignore[assignment]
-    time: dict[str, float] = info["time"]  # type: ignore[assignment]
+    channels = info["channels"]
+    time = info["time"]
     width = max((len(t) for t in channels), default=5)
     lines = [f"archive  {info['path']}", "", f"{'topic':<{width}}  {'messages':>9}  schema"]
     for topic, ch in channels.items():
@@ -79,27 +116,27 @@ def format_inspection(info: dict[str, object]) -> str:
         "time "
         f"({time['span_s']:.3f} s)",
     ]
-    session: dict[str, str] = info["session"]  # type: ignore[assignment]
+    session = info["session"]
     lines.append("session  " + (", ".join(f"{k}={v}" for k, v in session.items()) or "(none)"))
-    sources: dict[str, str] = info.get("session_source", {})  # type: ignore[assignment]
+    sources = info["session_source"]
     if sources:
         by_source: dict[str, list[str]] = {}
         for name, where in sources.items():
             by_source.setdefault(where, []).append(name)
         lines.append("         from " + "; ".join(
             f"{where}: {', '.join(names)}" for where, names in by_source.items()))
-    used: dict[str, dict[str, str]] = info.get("used", {})  # type: ignore[assignment]
+    used = info["used"]
     if used:
         lines.append("used     " + ", ".join(
             f"{label} {used[key]['value']} {unit} ({used[key]['source']})"
             for key, label, unit in USED_FACTS if key in used))
-    faults: dict[str, int] = info["faults"]  # type: ignore[assignment]
+    faults = info["faults"]
     lines.append(
         "faults   " + (", ".join(f"{k}: {v}" for k, v in faults.items()) or "none reported")
     )
-    lines.append("metadata " + (", ".join(info["metadata"]) or "(none)"))  # type: ignore[arg-type]
+    lines.append("metadata " + (", ".join(info["metadata"]) or "(none)"))
     atts = info["attachments"]
     lines.append(
-        "attached " + (", ".join(f"{a['name']} ({a['size_bytes']} B)" for a in atts) or "(none)")  # type: ignore[union-attr]
+        "attached " + (", ".join(f"{a['name']} ({a['size_bytes']} B)" for a in atts) or "(none)")
     )
     return "\n".join(lines)

@@ -180,9 +180,9 @@ class ArchiveReader:
             return rec.ChunkMessages(
                 empty.astype(np.uint16), empty.astype(np.uint32), empty, empty, []
             )
-        fixed = all(isinstance(p.data, np.ndarray) for p in parts)
-        if fixed and len({p.data.shape[1] for p in parts}) == 1:  # type: ignore[union-attr]
-            data: np.ndarray | list[bytes] = np.concatenate([p.data for p in parts])
+        arrays = [p.data for p in parts if isinstance(p.data, np.ndarray)]
+        if len(arrays) == len(parts) and len({a.shape[1] for a in arrays}) == 1:
+            data: np.ndarray | list[bytes] = np.concatenate(arrays)
         else:
             data = [bytes(row) for p in parts for row in p.data]
         return rec.ChunkMessages(
@@ -193,7 +193,7 @@ class ArchiveReader:
             data,
         )
 
-    def read_topic(self, topic: str) -> dict[str, object]:
+    def read_topic(self, topic: str) -> codec.Columns:
         """Columns of ``topic``: ``log_time_ns``, ``publish_time_ns``, ``sequence`` (uint32),
         then the decoded fields (:mod:`pipeline.archive.codec`), sorted by log time."""
         schema_name = self.schema_name(topic)
@@ -332,14 +332,14 @@ def read_imu_record(path: Path | str) -> tuple[ImuRecord, Session]:
     if IMU_STATUS_TOPIC in topics and topics[IMU_STATUS_TOPIC].schema_name == sch.IMU_STATUS:
         spans = reader.read_topic(IMU_STATUS_TOPIC)
         # each sample takes the status of the last span starting at or before its sequence
-        first = unwrap_sequence(spans["sequence_first"])  # type: ignore[arg-type]
+        first = unwrap_sequence(spans["sequence_first"])
         k = np.searchsorted(first, sequence, side="right") - 1
         ok = k >= 0
         status[ok] = np.asarray(spans["status"])[k[ok]]
     temperature = topics.get(IMU_TEMPERATURE_TOPIC)
     if temperature is not None and temperature.schema_name == sch.TEMPERATURE:
         temp = reader.read_topic(IMU_TEMPERATURE_TOPIC)
-        t_s = unit_time_s(temp["log_time_ns"], session.start_utc)  # type: ignore[arg-type]
+        t_s = unit_time_s(temp["log_time_ns"], session.start_utc)
         if len(t_s):
             temperature_c = np.interp(time_s, t_s, np.asarray(temp["temperature"]))
     record = ImuRecord(

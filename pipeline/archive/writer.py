@@ -21,7 +21,7 @@ import zlib
 from collections.abc import Collection, Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import BinaryIO
+from typing import TYPE_CHECKING, BinaryIO
 
 import numpy as np
 import zstandard
@@ -35,6 +35,7 @@ from mcap.records import (
     DataEnd,
     Footer,
     Header,
+    McapRecord,
     Metadata,
     MetadataIndex,
     Schema,
@@ -48,6 +49,9 @@ from pipeline.archive import records as rec
 from pipeline.archive import schemas as sch
 from pipeline.errors import ArchiveError, PipelineError
 from pipeline.fileio import atomic_output, check_output_path
+
+if TYPE_CHECKING:  # for annotations; copy_from imports the reader itself when it runs
+    from pipeline.archive.reader import ArchiveReader
 
 LIBRARY = f"sins-calibration-pipeline/{__version__}"
 #: Uncompressed chunk size target [bytes] and zstd level, measured with benchmarks/read_imu.py:
@@ -122,10 +126,10 @@ class ArchiveWriter:
             raise RuntimeError("ArchiveWriter used outside its with-block")
         return self._fh
 
-    def _write_record(self, record: object) -> tuple[int, int]:
+    def _write_record(self, record: McapRecord) -> tuple[int, int]:
         """Write one mcap record object; return (offset, length) in the file."""
         builder = RecordBuilder()
-        record.write(builder)  # type: ignore[attr-defined]
+        record.write(builder)
         data = builder.end()
         offset = self._out.tell()
         self._out.write(data)
@@ -238,7 +242,7 @@ class ArchiveWriter:
                 b = min(n, a + per_chunk)
                 records = rec.build_message_records(cid, seq[a:b], log[a:b], pub[a:b], data[a:b])
                 offsets = np.arange(b - a, dtype=np.uint64) * np.uint64(records.dtype.itemsize)
-                self._write_chunk(memoryview(records).cast("B"), {cid: (log[a:b], offsets)})
+                self._write_chunk(records.view(np.uint8).data, {cid: (log[a:b], offsets)})
         else:
             self._write_variable(cid, seq, log, pub, data)
 
@@ -415,11 +419,11 @@ class ArchiveWriter:
                     self._copy_chunk_decoded(src, fh, ci, mapping)
         if metadata:
             for name, data in src.metadata_records():
-                if metadata is True or name in metadata:  # type: ignore[operator]
+                if metadata is True or name in metadata:
                     self.add_metadata(name, data)
         if attachments:
             for att in src.attachments():
-                if attachments is True or att.name in attachments:  # type: ignore[operator]
+                if attachments is True or att.name in attachments:
                     self.add_attachment(
                         att.name, att.data, att.media_type, att.log_time, att.create_time
                     )
@@ -452,9 +456,9 @@ class ArchiveWriter:
         )
 
     def _copy_chunk_decoded(
-        self, src: object, fh: BinaryIO, ci: ChunkIndex, mapping: dict[int, int]
+        self, src: ArchiveReader, fh: BinaryIO, ci: ChunkIndex, mapping: dict[int, int]
     ) -> None:
-        msgs = src.chunk_messages(fh, ci)  # type: ignore[attr-defined]
+        msgs = src.chunk_messages(fh, ci)
         for old, new in mapping.items():
             keep = np.flatnonzero(msgs.channel_id == old)
             if keep.size == 0:
@@ -483,12 +487,12 @@ class ArchiveWriter:
         builder = RecordBuilder()
         offsets: list[SummaryOffset] = []
 
-        def group(opcode: Opcode, items: Sequence[object]) -> None:
+        def group(opcode: Opcode, items: Sequence[McapRecord]) -> None:
             if not items:
                 return
             start = builder.count
             for item in items:
-                item.write(builder)  # type: ignore[attr-defined]
+                item.write(builder)
             offsets.append(
                 SummaryOffset(
                     group_opcode=opcode,

@@ -22,6 +22,7 @@ import json
 import math
 import tomllib
 from pathlib import Path
+from typing import Any
 
 from pipeline.errors import PipelineError
 from pipeline.model import Session
@@ -100,7 +101,7 @@ def load_session_file(path: Path) -> Session:
         raise PipelineError(f"{path}: not valid TOML: {exc}") from None
     if isinstance(data.get("session"), dict):
         data = data["session"]
-    values: dict[str, object] = {}
+    values: dict[str, Any] = {}  # a float or a str per Session field, as its annotation says
     for key, value in data.items():
         field = _ALIASES.get(key, key)
         if field in _FLOAT_KEYS:
@@ -114,7 +115,7 @@ def load_session_file(path: Path) -> Session:
         else:
             known = ", ".join((*_STR_KEYS, *_FLOAT_KEYS, *_ALIASES))
             raise PipelineError(f"{path}: unknown key {key!r} (expected one of {known})")
-    session = Session(**values)  # type: ignore[arg-type]
+    session = Session(**values)
     check_session(session, str(path))
     return session
 

@@ -222,12 +222,12 @@ def ingest(
         source_format=form,
     ))
 
-    truth_path = Path(truth) if truth is not None else truth_path_for(dump)
+    candidate = Path(truth) if truth is not None else truth_path_for(dump)
+    truth_path: Path | None = None
     truth_meta = None
-    if truth is not None or truth_path.is_file():
+    if truth is not None or candidate.is_file():
+        truth_path = candidate
         truth_meta = flatten_truth(load_truth(truth_path))
-    else:
-        truth_path = None
 
     log_ns = log_time_ns(record.time_s, merged.start_utc)
     if log_ns.size and log_ns[0] < 0:

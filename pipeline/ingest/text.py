@@ -11,6 +11,8 @@ Every error names the file, the 1-based line of the file and the column.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import polars as pl
 
@@ -40,7 +42,7 @@ def _parse_number(text: str) -> float:
 
 def read_header(lines: list[str], name: str) -> tuple[Session, int]:
     """Parse the ``#`` metadata lines; returns (session, index of the header row in ``lines``)."""
-    values: dict[str, object] = {}
+    values: dict[str, Any] = {}  # a float or a str per Session field, as its annotation says
     i = 0
     while i < len(lines) and (lines[i].startswith("#") or not lines[i].strip()):
         line = lines[i]
@@ -70,7 +72,7 @@ def read_header(lines: list[str], name: str) -> tuple[Session, int]:
             f"{name}: no header row (expected a line naming the columns, e.g. "
             f"{';'.join(REQUIRED_COLUMNS)})"
         )
-    return Session(**values), i  # type: ignore[arg-type]
+    return Session(**values), i
 
 
 def decode_text(raw: bytes, *, name: str = "dump") -> tuple[ImuRecord, Diagnostics, Session]:

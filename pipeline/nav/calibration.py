@@ -102,7 +102,7 @@ def _quiet_samples(quiet_blocks: np.ndarray | None, block_s: float, period_s: fl
 def _all_quiet(quiet: np.ndarray, per: int) -> np.ndarray:
     """(len // per,) bool: True where every sample of a group of ``per`` is quiet."""
     k = len(quiet) // per
-    return quiet[: k * per].reshape(k, per).all(axis=1)
+    return np.asarray(quiet[: k * per].reshape(k, per).all(axis=1))
 
 
 def _align(dth: np.ndarray, dv: np.ndarray, heading_ref_rad: float | None, lat_rad: float,

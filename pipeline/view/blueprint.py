@@ -71,7 +71,7 @@ def _time_axis(start_s: float, end_s: float) -> rrb.TimeAxis:
 
 def _series(origin: str, name: str, x_range_s: tuple[float, float],
             y_range: tuple[float, float] | None = None,
-            legend_corner: str = "LeftBottom") -> rrb.TimeSeriesView:
+            legend_corner: rrb.components.Corner2DLike = "LeftBottom") -> rrb.TimeSeriesView:
     axis_y = rrb.ScalarAxis(range=y_range, zoom_lock=False) if y_range is not None else None
     return rrb.TimeSeriesView(origin=origin, name=name, axis_x=_time_axis(*x_range_s),
                               axis_y=axis_y,

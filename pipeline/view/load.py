@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.archive.codec import Columns
 from pipeline.errors import ArchiveError
 from pipeline.fileio import sha256_file
 from pipeline.units import NS_PER_S, S_PER_NS
@@ -93,7 +94,7 @@ def load_view_data(path: Path) -> ViewData:
         period_s = _period_s(session, t_log, path)
         t0 = int(t_log[0]) - int(round(period_s * NS_PER_S))
 
-        def rt(cols: dict[str, object]) -> np.ndarray:
+        def rt(cols: Columns) -> np.ndarray:
             return np.asarray(cols["log_time_ns"], dtype=np.int64) - np.int64(t0)
 
         def vector_series(topic: str, field: str) -> Series | None:

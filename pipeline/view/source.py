@@ -12,6 +12,7 @@ import contextlib
 from collections.abc import Iterator
 from pathlib import Path
 
+from pipeline.archive.codec import Columns
 from pipeline.archive.reader import ArchiveReader
 from pipeline.vocabulary import IMU_DATA_TOPIC
 
@@ -28,7 +29,7 @@ class ArchiveSource:
         """Every metadata record by name."""
         return self._reader.metadata()
 
-    def read_topic(self, topic: str) -> dict[str, object] | None:
+    def read_topic(self, topic: str) -> Columns | None:
         """Decoded columns of one topic plus ``log_time_ns``; None if the topic is absent."""
         if topic not in self._topics:
             return None

@@ -103,7 +103,8 @@ def band_columns(track: BiasTrack, axis: int) -> np.ndarray:
 
 
 def _lighter(color: tuple[int, int, int]) -> tuple[int, int, int]:
-    return tuple(int(c + (255 - c) * 0.45) for c in color)  # type: ignore[return-value]
+    r, g, b = (int(c + (255 - c) * 0.45) for c in color)
+    return (r, g, b)
 
 
 def log_bias_estimates(rec: rr.RecordingStream, data: ViewData) -> None:
