@@ -32,6 +32,7 @@ from pipeline.htmlreport.document import (
     Paragraph,
     Section,
     Table,
+    Tone,
     cell,
 )
 from pipeline.nav.earth import RATE_RADPS
@@ -267,9 +268,9 @@ def spec_section(result: SpecResult | None) -> Section:
         value = cell(None) if r.value is None else Cell(
             ("< " if r.upper_bound else "") + sig(r.value, 4), "bound" if r.upper_bound else "")
         margin = cell(None) if r.margin is None else Cell(f"{r.margin:+.4g}")
-        tone = {"pass": "pass", "fail": "fail"}.get(r.verdict, "missing")
+        tone: Tone = "pass" if r.verdict == "pass" else "fail" if r.verdict == "fail" else "missing"
         rows.append([Cell(r.label), Cell(r.axis.upper()), Cell(r.unit), Cell(f"{r.limit:g}"),
-                     value, margin, Cell(r.verdict, tone)])  # type: ignore[arg-type]
+                     value, margin, Cell(r.verdict, tone)])
     title = f"Specification {result.spec_name}" if result.spec_name else "Specification"
     return Section("Pass / fail", [
         Paragraph(f"{title}; estimate judged: {result.method}."),
@@ -288,7 +289,7 @@ def judged_estimate(data: CertificateData, method: str) -> Estimate | None:
     if method != "auto":
         return ests.get(method)
     if data.biases.passport_method in ests:
-        return ests[data.biases.passport_method]  # type: ignore[index]
+        return ests[data.biases.passport_method]
     return min(ests.values(), key=lambda e: sum(e.sigma_dph)) if ests else None
 
 

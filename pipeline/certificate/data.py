@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -299,7 +300,7 @@ def _conditions(session: dict[str, str], processing: dict[str, str], ingest: dic
         g = float(gravity_mps2(lat_rad, height or 0.0))
         earth_h = RATE_RADPS * math.cos(lat_rad) * DPH_PER_RADPS
         earth_v = RATE_RADPS * math.sin(lat_rad) * DPH_PER_RADPS
-    faults = {}
+    faults: dict[str, int] = {}
     for key in ("frames_corrupted", "resyncs", "gaps", "samples_missing", "duplicates_dropped",
                 "status_problems", "bad_values", "faults"):
         if key in ingest:
@@ -341,21 +342,27 @@ def _estimates(meta: dict[str, dict[str, str]], processing: dict[str, str]) -> l
         rec = meta.get(f"gyro_bias.{m}")
         if rec is None:
             continue
-        b = [_float(rec, f"{a}_dph") for a in AXES]
-        s = [_float(rec, f"sigma_{a}_dph") for a in AXES]
-        if any(v is None for v in (*b, *s)):
+        b = _triple([_float(rec, f"{a}_dph") for a in AXES])
+        s = _triple([_float(rec, f"sigma_{a}_dph") for a in AXES])
+        if b is None or s is None:
             continue
         w0, w1 = _float(rec, "window_start_s"), _float(rec, "window_end_s")
         dom = tuple(processing.get(f"dominant.{m}.{a}") or rec.get(f"dominant_{a}", "")
                     for a in AXES)
         out.append(Estimate(
             method=m,
-            bias_dph=(b[0], b[1], b[2]),  # type: ignore[arg-type]
-            sigma_dph=(s[0], s[1], s[2]),  # type: ignore[arg-type]
+            bias_dph=b,
+            sigma_dph=s,
             window_s=None if w0 is None or w1 is None else (w0, w1),
-            dominant_term=dom if all(dom) else None,  # type: ignore[arg-type]
+            dominant_term=(dom[0], dom[1], dom[2]) if all(dom) else None,
         ))
     return out
+
+
+def _triple(values: Sequence[float | None]) -> tuple[float, float, float] | None:
+    """Three known floats as a tuple (body X, Y, Z), else None."""
+    x, y, z = values
+    return None if x is None or y is None or z is None else (x, y, z)
 
 
 def _vec3(values: object) -> tuple[float, float, float] | None:
@@ -392,7 +399,7 @@ def _biases(meta: dict[str, dict[str, str]], processing: dict[str, str],
             ver.append(row)
     return Biases(
         estimates=estimates,
-        truth_dph=None if any(v is None for v in t) else (t[0], t[1], t[2]),  # type: ignore[arg-type]
+        truth_dph=_triple(t),
         passport_before_dph=before,
         passport_after_dph=after,
         passport_method=passport_method,
@@ -422,8 +429,8 @@ def _noise(noise: dict[str, str], processing: dict[str, str]) -> Noise:
     return Noise(
         terms=terms,
         max_tau_s=_float(noise, "max_tau_s"),
-        arw_dpsh=None if None in arw else (arw[0], arw[1], arw[2]),  # type: ignore[arg-type]
-        vrw_mpsh=None if None in vrw else (vrw[0], vrw[1], vrw[2]),  # type: ignore[arg-type]
+        arw_dpsh=_triple(arw),
+        vrw_mpsh=_triple(vrw),
     )
 
 

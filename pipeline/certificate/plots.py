@@ -94,7 +94,8 @@ def allan_figure(data: CertificateData) -> bytes | None:
     """Allan deviation of every gyro and accelerometer axis, log-log, with its 68 % band
     and the fitted terms as dashed lines (dotted: an upper bound)."""
     s = data.series
-    if s.allan_taus_s is None or s.allan_gyro_dph is None or s.allan_accel_ug is None:
+    if (s.allan_taus_s is None or s.allan_gyro_dph is None or s.allan_accel_ug is None
+            or s.allan_clusters is None):
         return None
     taus = s.allan_taus_s
     # 68 % band of the overlapping Allan deviation, IEEE 952 Annex C.2: the relative error
@@ -111,8 +112,9 @@ def allan_figure(data: CertificateData) -> bytes | None:
             ax.loglog(taus, adev[:, i], color=color, label=axis.upper(), marker="o",
                       markersize=2.5)
             lines = _term_lines(data.noise.terms, sensor, axis, taus)
-            if not lines and white[sensor] is not None:  # the processing's white level only
-                n = white[sensor][i]
+            white_level = white[sensor]
+            if not lines and white_level is not None:  # the processing's white level only
+                n = white_level[i]
                 if sensor == "gyro":
                     lines = [("N", n * S_PER_H / SQRTS_PER_SQRTH / np.sqrt(taus), True)]
                 else:

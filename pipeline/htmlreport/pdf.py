@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
+from typing import Any
 from xml.sax.saxutils import escape
 
 from reportlab.lib import colors
@@ -138,7 +139,7 @@ def render_pdf(doc: d.Document) -> bytes:
                             author="sins-calibration-pipeline", invariant=1)
     footer = doc.footer
 
-    def on_page(canvas, template) -> None:  # type: ignore[no-untyped-def]
+    def on_page(canvas: Any, template: Any) -> None:  # reportlab is untyped
         canvas.saveState()
         canvas.setFont("Helvetica", 7)
         canvas.setFillColor(colors.HexColor("#666666"))

@@ -16,6 +16,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.typing import RcKeyType  # noqa: E402
 
 #: Body axes X, Y, Z (and E, N, U in the navigation frame) in this order.
 AXIS_COLORS = ("#c0392b", "#27ae60", "#2c6fbb")
@@ -27,7 +28,7 @@ FAIL_COLOR = "#b03a2e"
 INK = "#222222"
 GRID = "#d5d8dc"
 
-RC: dict[str, Any] = {
+RC: dict[RcKeyType, Any] = {
     "font.family": "DejaVu Sans",
     "font.size": 9.0,
     "axes.titlesize": 10.0,
