@@ -277,7 +277,7 @@ ALPHA = {"quantization": 2, "white": 0, "bias_instability": -1, "rate_random_wal
          "rate_ramp": -2}
 
 
-def _sw(t: np.ndarray, alpha: int) -> np.ndarray:
+def _sw(t: np.ndarray | float, alpha: int) -> np.ndarray:
     t = np.asarray(t, float)
     at = np.abs(t)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -297,13 +297,13 @@ def _sw(t: np.ndarray, alpha: int) -> np.ndarray:
     return at**7
 
 
-def _sx(t: np.ndarray, f: float, alpha: int) -> np.ndarray:
+def _sx(t: np.ndarray | float, f: float, alpha: int) -> np.ndarray | float:
     if math.isinf(f):
         return _sw(t, alpha + 2)
     return f * f * (2.0 * _sw(t, alpha) - _sw(t - 1.0 / f, alpha) - _sw(t + 1.0 / f, alpha))
 
 
-def _sz(t: np.ndarray, f: float, alpha: int) -> np.ndarray:
+def _sz(t: np.ndarray | float, f: float, alpha: int) -> np.ndarray | float:
     """Greenhall eq. (9) for d = 2 (the Allan variance)."""
     return (6.0 * _sx(t, f, alpha) - 4.0 * _sx(t - 1.0, f, alpha) - 4.0 * _sx(t + 1.0, f, alpha)
             + _sx(t - 2.0, f, alpha) + _sx(t + 2.0, f, alpha))

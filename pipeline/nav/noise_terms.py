@@ -187,5 +187,8 @@ def fit_axis(taus_s: np.ndarray, m: np.ndarray, stride: np.ndarray, avar: np.nda
     model_grid = design(grid) @ c
     tau_min = float(grid[int(np.argmin(model_grid))]) if np.any(model_grid > 0) else float(
         taus[int(np.argmin(y))])
-    return AxisNoise(*terms, bias_instability_tau_s=tau_min, coefficients=c, edf=edf,
+    quantization, white, bias_instability, rate_random_walk, rate_ramp = terms
+    return AxisNoise(quantization=quantization, white=white, bias_instability=bias_instability,
+                     rate_random_walk=rate_random_walk, rate_ramp=rate_ramp,
+                     bias_instability_tau_s=tau_min, coefficients=c, edf=edf,
                      dominant=dominant, avar_lo=lo_y, avar_hi=hi_y)
