@@ -460,7 +460,7 @@ def _method_text(method: str) -> str:
         Method.CONTROLLED: "control angular rates, docs/method.md §3 exact form",
         Method.TRADITIONAL: "free-inertial full-model fit",
         Method.DIRECT: "mean gyro minus Earth rate",
-    }[method]
+    }[Method(method)]
 
 
 def _copy_inputs(w: ArchiveWriter, archive: Path) -> None:

@@ -149,7 +149,7 @@ class IngestResult:
 
 def decode_dump(
     raw: bytes, name: str
-) -> tuple[str, ImuRecord, Diagnostics, Session, np.ndarray | None]:
+) -> tuple[DumpForm, ImuRecord, Diagnostics, Session, np.ndarray | None]:
     """Detect the form and decode: (form, record, diagnostics, header session, byte offsets
     of the samples (binary only))."""
     form = detect_form(raw, name=name)

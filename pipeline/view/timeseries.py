@@ -34,9 +34,11 @@ from pipeline.vocabulary import (
 
 TIMELINE = "time"
 
-MODE_COLORS = {Mode.FREE: (230, 120, 30), Mode.CONTROLLED: (40, 120, 220)}
-METHOD_COLORS = {Method.CONTROLLED: (40, 120, 220), Method.TRADITIONAL: (230, 120, 30),
-                 Method.DIRECT: (60, 170, 80)}
+MODE_COLORS: dict[str, tuple[int, int, int]] = {
+    Mode.FREE: (230, 120, 30), Mode.CONTROLLED: (40, 120, 220)}
+METHOD_COLORS: dict[str, tuple[int, int, int]] = {
+    Method.CONTROLLED: (40, 120, 220), Method.TRADITIONAL: (230, 120, 30),
+    Method.DIRECT: (60, 170, 80)}
 TRUTH_COLOR = (200, 200, 200)
 AXIS_COLORS = ((220, 60, 60), (60, 180, 60), (70, 110, 230))
 

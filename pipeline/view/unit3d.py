@@ -23,7 +23,8 @@ from pipeline.vocabulary import UNIT_ENTITY, Mode, unit_entity
 
 #: Half sizes of the drawn case, body X right, Y forward, Z up [m].
 CASE_HALF_SIZES_M = (0.15, 0.25, 0.08)
-MODE_OFFSET_M = {Mode.FREE: (-0.7, 0.0, 0.0), Mode.CONTROLLED: (0.7, 0.0, 0.0)}
+MODE_OFFSET_M: dict[str, tuple[float, float, float]] = {
+    Mode.FREE: (-0.7, 0.0, 0.0), Mode.CONTROLLED: (0.7, 0.0, 0.0)}
 #: The automatic factor turns the largest attitude error of the record into about this [rad].
 AUTO_SHOWN_RAD = np.radians(20.0)
 
