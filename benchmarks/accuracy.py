@@ -8,6 +8,12 @@ one in six at 40, with an honest sigma. Per estimator and axis: mean error, RMS 
 reported 1 sigma against the simulator's effective bias. Out of sample: estimate on record A,
 score the free-inertial speed error over 4250 s on record B of the same unit (same biases,
 another noise seed). Run: .venv/bin/python benchmarks/accuracy.py [N]
+
+Coloured noise (issue 13): ``benchmarks/accuracy.py --coloured [N]`` simulates N (default 8)
+4 h records with a rate random walk of 0.1 deg/h/sqrt(h) and ARW 0.02 deg/sqrt(h) and scores
+each estimate against the true bias averaged over its own window: RMS error over the N x 3
+axes against the mean reported 1 sigma, before (white part alone, what the estimators
+reported until now) and after (the full budget: coloured terms and floors).
 """
 
 from __future__ import annotations
@@ -83,5 +89,52 @@ def main(n_seeds: int = 40) -> int:
     return 0 if ok_all else 1
 
 
+def coloured(n_seeds: int = 8) -> int:
+    """Before/after Monte Carlo of the 1 sigma on records with a rate random walk."""
+    errs: dict[str, list[np.ndarray]] = {k: [] for k in TARGET_RMS}
+    white: dict[str, list[np.ndarray]] = {k: [] for k in TARGET_RMS}
+    full: dict[str, list[np.ndarray]] = {k: [] for k in TARGET_RMS}
+    dominant: dict[str, list[str]] = {k: [] for k in TARGET_RMS}
+    t0 = time.perf_counter()
+    for seed in range(n_seeds):
+        cfg = SimConfig(duration_s=4 * 3600.0, seed=100 + seed, arw_dpsh=0.02,
+                        gyro_bias_rw_dph_per_sqrt_h=0.1)
+        rec, truth = simulate_record(cfg, bias_series=True)
+        cal = calibrate(rec.dtheta_rad, rec.dv_mps, rec.period_s, math.radians(cfg.latitude_deg),
+                        math.radians(cfg.longitude_deg), cfg.height_m, 0.0, gains=DEFAULT_GAINS)
+        series = truth["gyro_bias_series_dph"]
+        b0 = np.asarray(truth["effective_gyro_bias_dph"])
+        for k in TARGET_RMS:
+            est = cal.estimates[k]
+            i1 = int(round(est.window_start_s / rec.period_s))
+            i2 = int(round(est.window_end_s / rec.period_s))
+            errs[k].append(est.bias_dph - (b0 + series[i1:i2].mean(axis=0)))
+            white[k].append(np.asarray(est.details["sigma_white_dph"]))
+            full[k].append(est.sigma_dph)
+            dominant[k] += est.details["sigma_dominant"]
+        print(f"seed {seed:2d} done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    print(f"\n{n_seeds} records of 4 h, RRW 0.1 deg/h/sqrt(h), ARW 0.02 deg/sqrt(h); error "
+          "against the true bias averaged over each estimate's window")
+    print(f"{'estimator':12s} {'RMS err':>8s} {'1sig before':>11s} {'RMS/before':>10s} "
+          f"{'1sig after':>10s} {'RMS/after':>9s}  per-axis RMS/after   dominant")
+    ok_all = True
+    for k in TARGET_RMS:
+        e, w, f = np.array(errs[k]), np.array(white[k]), np.array(full[k])
+        rms = float(np.sqrt(np.mean(e**2)))
+        per_axis = np.sqrt(np.mean(e**2, axis=0)) / f.mean(axis=0)
+        counts = {d: dominant[k].count(d) for d in sorted(set(dominant[k]))}
+        print(f"{k:12s} {rms:8.4f} {w.mean():11.4f} {rms / w.mean():10.2f} {f.mean():10.4f} "
+              f"{rms / f.mean():9.2f}  {np.round(per_axis, 2).tolist()}  {counts}")
+        # 8 records x 3 axes: the RMS of 24 errors is uncertain by 1/sqrt(48) = 14 %; 0.6..1.5
+        # is ~3 of those either side.
+        ok = 0.6 <= rms / f.mean() <= 1.5
+        ok_all &= ok
+        print(f"{'PASS' if ok else 'FAIL'}: {k} RMS error / reported 1 sigma in 0.6..1.5")
+    print(f"total {time.perf_counter() - t0:.0f} s")
+    return 0 if ok_all else 1
+
+
 if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "--coloured":
+        sys.exit(coloured(int(sys.argv[2]) if len(sys.argv) > 2 else 8))
     sys.exit(main(int(sys.argv[1]) if len(sys.argv) > 1 else 40))

@@ -7,9 +7,10 @@ these terms off are the same as before they existed. Coefficients as in
 
 - bias instability B: flicker rate noise, one-sided PSD B^2 / (pi f) (Allan variance floor
   (2 ln 2 / pi) B^2, min ADEV 0.664 B) between 1 / (2 pi tau_max) and 1 / (2 pi tau_min),
-  made as a sum of first-order Gauss-Markov processes with correlation times spaced by a
-  factor r = 3 from tau_min to tau_max, each of variance B^2 ln(r) / pi: the sum of their
-  Lorentzians 4 s^2 tau / (1 + (2 pi f tau)^2) over log-spaced tau is s^2 / (f ln r).
+  made as a sum of first-order Gauss-Markov processes
+  (:func:`pipeline.nav.coloured.flicker_rate`) with correlation times spaced by a factor
+  r = 3 from tau_min to tau_max, each of variance B^2 ln(r) / pi: the sum of their Lorentzians
+  4 s^2 tau / (1 + (2 pi f tau)^2) over log-spaced tau is s^2 / (f ln r).
 - rate ramp R: R t (record time t).
 - temperature sensitivity: coefficient x (temperature - reference), on the noise-free curve.
 - quantization Q: the unit counts angle (velocity) in steps q = sqrt(12) Q and reports the
@@ -25,44 +26,9 @@ import math
 import numba
 import numpy as np
 
-#: Ratio of neighbouring correlation times in the flicker sum (ripple of its PSD < 1 dB).
-FLICKER_RATIO = 3.0
+from pipeline.nav.coloured import flicker_poles, flicker_rate
 
-
-@numba.njit(cache=True)
-def _gauss_markov_sum(w: np.ndarray, phi: np.ndarray, gain: np.ndarray) -> np.ndarray:
-    """sum_i x_i with x_i[k] = phi_i x_i[k-1] + gain_i w[k, i, :], x_i[-1] ~ stationary."""
-    n, n_pole, k = w.shape[0], w.shape[1], w.shape[2]
-    out = np.zeros((n, k))
-    for i in range(n_pole):
-        sd = gain[i] / math.sqrt(max(1.0 - phi[i] * phi[i], 1e-300))
-        for j in range(k):
-            x = sd * w[0, i, j]  # stationary start
-            out[0, j] += x
-            for t in range(1, n):
-                x = phi[i] * x + gain[i] * w[t, i, j]
-                out[t, j] += x
-    return out
-
-
-def flicker_poles(period_s: float, tau_min_s: float, tau_max_s: float) -> np.ndarray:
-    """Correlation times [s] of the Gauss-Markov sum: tau_min, 3 tau_min, ... <= tau_max."""
-    lo = max(tau_min_s, period_s)
-    count = max(1, int(math.floor(math.log(max(tau_max_s, lo) / lo) / math.log(FLICKER_RATIO)))
-                + 1)
-    return lo * FLICKER_RATIO ** np.arange(count)
-
-
-def flicker_rate(rng: np.random.Generator, n: int, period_s: float, b: float,
-                 tau_min_s: float, tau_max_s: float) -> np.ndarray:
-    """(n, 3) flicker rate noise of coefficient ``b`` (module docstring) at each sample."""
-    taus = flicker_poles(period_s, tau_min_s, tau_max_s)
-    phi = np.exp(-period_s / taus)
-    var = b * b * math.log(FLICKER_RATIO) / math.pi
-    gain = math.sqrt(var) * np.sqrt(1.0 - phi * phi)
-    w = rng.standard_normal((n, len(taus), 3))
-    return _gauss_markov_sum(w, phi, gain)
-
+__all__ = ["flicker_poles", "flicker_rate", "quantize_increments"]
 
 @numba.njit(cache=True)
 def _quantize(inc: np.ndarray, step: float) -> np.ndarray:

@@ -18,11 +18,13 @@ import numpy as np
 from pipeline.errors import PipelineError
 from pipeline.nav.alignment import gyrocompass, heading_rad, level
 from pipeline.nav.autogains import choose_gains
+from pipeline.nav.coloured import SigmaBudget, attitude_floors, sigma_budget
 from pipeline.nav.earth import gravity_mps2
 from pipeline.nav.estimators import (
     BiasEstimate,
     ControlledPrediction,
     LoopErrorModel,
+    controlled_coloured_sigma,
     controlled_estimate,
     direct_estimate,
     predict_controlled,
@@ -32,7 +34,7 @@ from pipeline.nav.gains import LoopGains, loop_from_gains
 from pipeline.nav.noise import NoiseAnalysis, NoiseLevels, analyse_noise, noise_levels
 from pipeline.nav.strapdown import NavResult, navigate
 from pipeline.nav.verify import Verification, verify
-from pipeline.units import DPH_PER_RADPS
+from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG
 from pipeline.vocabulary import Method
 
 
@@ -71,6 +73,32 @@ class Calibration:
     warnings: list[str] = field(default_factory=list)
     details: dict[str, Any] = field(default_factory=dict)
     noise_terms: NoiseAnalysis | None = None
+
+
+#: 1 sigma of an accelerometer bias per axis the levelling is assumed to carry [micro-g] when
+#: nothing better is known (a navigation-grade residual after a multi-position calibration).
+ACCEL_BIAS_SIGMA_UG = 100.0
+
+
+def _coloured_terms(terms: NoiseAnalysis) -> tuple[np.ndarray, np.ndarray] | None:
+    """(B [rad/s], K [rad/s/sqrt(s)]) per body axis of the gyros for the sigma budget, from the
+    fitted coefficients whether or not they pass the "resolved" test: the low-frequency power a
+    short record shows at its last few taus is real even when the fit cannot say which slope it
+    is. A fitted rate ramp joins K as the random walk of equal Allan variance at the longest
+    tau (R^2 tau^2 / 2 = K^2 tau / 3). None if all are zero."""
+    c = np.array([ax.coefficients for ax in terms.gyro])  # (3, 5): Q^2, N^2, B^2, K^2, R^2
+    b = np.sqrt(c[:, 2])
+    k = np.sqrt(c[:, 3] + 1.5 * c[:, 4] * terms.max_tau_s)
+    return (b, k) if np.any(b > 0) or np.any(k > 0) else None
+
+
+def _apply_budget(est: BiasEstimate, budget: SigmaBudget) -> None:
+    """sigma_dph becomes the budget's total; the terms and the dominant one go to details."""
+    est.details["sigma_white_dph"] = est.sigma_dph.tolist()
+    est.details["sigma_terms_dph"] = {k: np.asarray(v).tolist()
+                                      for k, v in budget.terms_dph.items()}
+    est.details["sigma_dominant"] = budget.dominant
+    est.sigma_dph = budget.total_dph
 
 
 def earth_rate_check(dtheta_rad: np.ndarray, dv_mps: np.ndarray) -> tuple[float, float, float]:
@@ -125,7 +153,8 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
               None = None,
               other_record: tuple[np.ndarray, np.ndarray] | None = None,
               n_realisations: int = 200, quiet_blocks: np.ndarray | None = None,
-              block_s: float = 1.0) -> Calibration:
+              block_s: float = 1.0, heading_sigma_rad: float = 0.0,
+              accel_bias_sigma_ug: float = ACCEL_BIAS_SIGMA_UG) -> Calibration:
     """Calibrate the gyro biases of a stationary record (module docstring for units).
 
     align_s: levelling span at the start [s]; control_s: control duration after alignment [s]
@@ -138,6 +167,12 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
     levelling, the noise levels, the traditional fit's residuals and the Earth-rate check
     (None: all samples are quiet). The direct and controlled averages keep every sample of
     their window (see :func:`pipeline.nav.estimators.direct_estimate`).
+
+    Each estimate's sigma_dph is the root sum of squares of its budget
+    (:mod:`pipeline.nav.coloured`, details["sigma_terms_dph"] and ["sigma_dominant"]): white
+    noise, the record's resolved bias instability and rate random walk, the reference heading's
+    1 sigma ``heading_sigma_rad`` and the levelling error of an accelerometer bias of 1 sigma
+    ``accel_bias_sigma_ug`` per axis.
     """
     dth = np.asarray(dtheta_rad, float)
     dv = np.asarray(dv_mps, float)
@@ -198,6 +233,9 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
     ctl.details["predicted_sigma_dph"] = pred.sigma_dph.tolist()
     ctl.details["predicted_transient_dph"] = pred.transient_dph.tolist()
     ctl.details["gains_auto"] = auto
+    coloured = _coloured_terms(terms)
+    ctl_coloured = (controlled_coloured_sigma(model, pred.window_nav_s, coloured, n_realisations)
+                    if coloured is not None else {})
 
     trad: BiasEstimate | None = None
     if nav_len_s >= 120.0:
@@ -205,12 +243,19 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
                                     c_ref, h_ref, noise.arw_radpss, noise.vrw_mpss,
                                     nav_start_s, passes=traditional_passes,
                                     n_realisations=n_realisations,
-                                    quiet_s=_all_quiet(quiet[na:], int(round(1.0 / period_s))))
+                                    quiet_s=_all_quiet(quiet[na:], int(round(1.0 / period_s))),
+                                    coloured_radps=coloured)
     else:
         warn.append(f"traditional estimate skipped: {nav_len_s:g} s after alignment, "
                     "expected at least 120 s")
     ests: dict[str, BiasEstimate | None] = {Method.CONTROLLED: ctl, Method.TRADITIONAL: trad,
                                             Method.DIRECT: direct}
+    floors = attitude_floors(c_ref, lat_rad, heading_sigma_rad,
+                             accel_bias_sigma_ug * MPS2_PER_UG / g)
+    for est, col in ((ctl, ctl_coloured), (direct, {}),
+                     (trad, trad.details["sigma_coloured_dph"] if trad is not None else {})):
+        if est is not None:
+            _apply_budget(est, sigma_budget(est.sigma_dph, col, floors))
     comp = {k: v.bias_dph for k, v in ests.items() if v is not None}
     ver = verify(dth[na:], dv[na:], period_s, lat_rad, lon_rad, height_m, c_ref, h_ref, comp,
                  )

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.errors import PipelineError
+from pipeline.nav.coloured import coloured_realisations, propagate
 from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, gravity_mps2, radii_m
 from pipeline.nav.rotations import attitude_error, skew
 from pipeline.units import DPH_PER_RADPS, SQRTS_PER_SQRTH
@@ -380,7 +381,9 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: f
                          heading_ref_rad: float, arw_radpss: np.ndarray, vrw_mpss: np.ndarray,
                          nav_start_s: float, *, passes: int = 3, n_realisations: int = 200,
                          seed: int = 0, decimation: int = 10,
-                         quiet_s: np.ndarray | None = None) -> BiasEstimate:
+                         quiet_s: np.ndarray | None = None,
+                         coloured_radps: tuple[np.ndarray, np.ndarray] | None = None
+                         ) -> BiasEstimate:
     """Traditional estimate: fit the gyro biases to the free-mode errors of the whole record.
 
     dtheta_rad, dv_mps (N, 3): the record after alignment (navigation starts at sample 0,
@@ -401,6 +404,10 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: f
     at 1 Hz: prefix sums of the final pass's normal equations (NaN for the first 60 s).
     ``quiet_s`` (K,) bool per second of navigation: disturbed seconds get zero weight (the
     navigator tracks a real rotation; a real displacement shows only while it happens).
+    ``coloured_radps``: (B [rad/s], K [rad/s/sqrt(s)]) per body axis, the record's bias
+    instability and rate random walk; their share of the error against the window's mean bias
+    goes to details["sigma_coloured_dph"] (:mod:`pipeline.nav.coloured`; sigma_dph stays the
+    white part).
     """
     from pipeline.nav.strapdown import navigate
 
@@ -459,6 +466,18 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: f
     a_full = a_k[-1]
     sol = np.linalg.solve(a_full, bn_k[:, -1].T).T  # (R, 5)
     sigma = sol[:, :3].std(axis=0)
+    sigma_coloured: dict[str, list[float]] = {}
+    if coloured_radps is not None:
+        reals = coloured_realisations(np.random.default_rng(seed + 1), n_realisations, n_out,
+                                      model.step_s, *coloured_radps)
+        jw_full = jac * wts[..., None]
+        for name, u in reals.items():
+            x = propagate(model.a, model.b[:, 0:3], c_ref, u)[:, 1:]
+            r_c = np.concatenate([x[..., 0:2], x[..., 4:5]], axis=-1) * wts
+            rhs = np.einsum("kci,rkc->ri", jw_full, r_c)
+            fitted = -np.linalg.solve(a_full, rhs.T).T[:, :3]  # the fit's bias error
+            err = fitted - u.mean(axis=1)
+            sigma_coloured[name] = (err.std(axis=0) * DPH_PER_RADPS).tolist()
     t_run = np.arange(1, n_out + 1) * model.step_s
     ok = t_run >= 60.0
     run_b = np.full((n_out, 3), np.nan)
@@ -488,5 +507,25 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: f
             "sigma_model": f"{n_realisations} realisations of the linear free-mode error model "
                            "(record ARW/VRW) through the same weighted linearised fit",
             "residual_rms_weighted": float(np.sqrt(np.mean((y_fin * wts) ** 2))),
+            "sigma_coloured_dph": sigma_coloured,
         },
     )
+
+
+def controlled_coloured_sigma(model: LoopErrorModel, window_nav_s: tuple[float, float],
+                              coloured_radps: tuple[np.ndarray, np.ndarray],
+                              n_realisations: int = 200, seed: int = 1) -> dict[str, list[float]]:
+    """1 sigma [deg/h] per body axis of the controlled estimate's error against the window's
+    mean bias from each coloured term (B [rad/s], K [rad/s/sqrt(s)] per body axis): the loop's
+    attitude response to the wandering bias, C^T (Phi(t2) - Phi(t1)) / W (module docstring),
+    by realisations on the model's grid from the start of control."""
+    i1 = int(round(window_nav_s[0] / model.step_s))
+    i2 = max(i1 + 1, int(round(window_nav_s[1] / model.step_s)))
+    reals = coloured_realisations(np.random.default_rng(seed), n_realisations, i2,
+                                  model.step_s, *coloured_radps)
+    out = {}
+    for name, u in reals.items():
+        x = propagate(model.a, model.b[:, 0:3], model.c_ref, u)
+        dphi = (x[:, i2, 2:5] - x[:, i1, 2:5]) / ((i2 - i1) * model.step_s)
+        out[name] = ((dphi @ model.c_ref).std(axis=0) * DPH_PER_RADPS).tolist()
+    return out
