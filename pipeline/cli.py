@@ -237,12 +237,14 @@ _SESSION = "Session (override the dump's header)"
 
 def operator_session(serial: str | None, latitude_deg: float | None,
                      longitude_deg: float | None, height_m: float | None,
-                     heading_deg: float | None) -> Session:
+                     heading_deg: float | None, heading_sigma_deg: float | None = None
+                     ) -> Session:
     """The session facts given on the command line (unset ones None)."""
     from pipeline.model import Session
 
     return Session(serial=serial, latitude_deg=latitude_deg, longitude_deg=longitude_deg,
-                   height_m=height_m, heading_ref_deg=heading_deg)
+                   height_m=height_m, heading_ref_deg=heading_deg,
+                   heading_ref_sigma_deg=heading_sigma_deg)
 
 
 # Options shared by several commands, written once.
@@ -256,6 +258,9 @@ HeightOpt = Annotated[float | None, typer.Option(help="Height above the ellipsoi
 HeadingOpt = Annotated[float | None, typer.Option(
     help="Reference heading of body Y, clockwise from true north (deg).",
     rich_help_panel=_SESSION)]
+HeadingSigmaOpt = Annotated[float | None, typer.Option(
+    help="1 sigma of the reference heading (deg; session key heading_ref_sigma_deg; default 0): "
+         "a floor of the gyro-bias sigmas.", rich_help_panel=_SESSION, show_default=False)]
 SessionFileOpt = Annotated[Path | None, typer.Option(
     "--session", help="Session TOML file (keys as the session record).",
     rich_help_panel=_SESSION, show_default=False)]
@@ -515,6 +520,7 @@ def process_command(
     longitude_deg: LonOpt = None,
     height_m: HeightOpt = None,
     heading_deg: HeadingOpt = None,
+    heading_sigma_deg: HeadingSigmaOpt = None,
     overwrite: Annotated[bool, typer.Option(help="Replace existing outputs.")] = False,
     json_out: JsonOpt = False,
     quiet: QuietOpt = False,
@@ -534,7 +540,8 @@ def process_command(
         align_s=align_s, control_s=control_s, gains=gains, loop=loop, passport=passport,
         passport_out=passport_out, passport_method=passport_method, verify=verify,
         allow_motion=allow_motion, gaps=gaps, overwrite=overwrite,
-        session=operator_session(serial, latitude_deg, longitude_deg, height_m, heading_deg),
+        session=operator_session(serial, latitude_deg, longitude_deg, height_m, heading_deg,
+                                 heading_sigma_deg),
     )
     opts = dataclasses.replace(opts, report=True, spec=spec, target_sigma_dph=target_sigma_dph)
     result = process(archive, output or default_processed_path(archive), opts)
@@ -620,6 +627,7 @@ def run_command(
     longitude_deg: LonOpt = None,
     height_m: HeightOpt = None,
     heading_deg: HeadingOpt = None,
+    heading_sigma_deg: HeadingSigmaOpt = None,
     overwrite: Annotated[bool, typer.Option(help="Replace existing outputs.")] = False,
     json_out: JsonOpt = False,
     quiet: QuietOpt = False,
@@ -635,7 +643,8 @@ def run_command(
 
     from pipeline.run import run
 
-    operator = operator_session(serial, latitude_deg, longitude_deg, height_m, heading_deg)
+    operator = operator_session(serial, latitude_deg, longitude_deg, height_m, heading_deg,
+                                heading_sigma_deg)
     opts = parse_process_options(
         align_s=align_s, control_s=control_s, gains=gains, loop=loop, passport=passport,
         passport_out=None, passport_method=passport_method, verify=verify,

@@ -93,7 +93,9 @@ class Session:
     """Facts about a recording that the samples do not carry (docs/design.md §3.2 `session` record).
 
     Angles in degrees, height in metres; ``heading_ref_deg`` is the known heading of the body
-    Y axis, clockwise from true north, that the case was pointed to.
+    Y axis, clockwise from true north, that the case was pointed to; ``heading_ref_sigma_deg``
+    its 1 sigma uncertainty (a floor of every gyro-bias sigma: an east-pointing gyro's bias
+    moves by Earth rate x cos(latitude) per radian of heading error).
     """
 
     unit: str | None = None
@@ -107,6 +109,7 @@ class Session:
     source_name: str | None = None
     source_sha256: str | None = None
     source_format: str | None = None
+    heading_ref_sigma_deg: float | None = None
 
     def to_metadata(self) -> dict[str, str]:
         """The MCAP `session` metadata record: every known field as a string (repr for floats)."""

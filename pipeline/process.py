@@ -159,6 +159,8 @@ class ProcessResult:
                     "sigma_dph": [float(v) for v in e.sigma_dph],
                     "window_start_s": float(e.window_start_s),
                     "window_end_s": float(e.window_end_s),
+                    "sigma_terms_dph": e.details.get("sigma_terms_dph", {}),
+                    "sigma_dominant": e.details.get("sigma_dominant", []),
                 }
                 for m, e in self.estimates().items()
             },
@@ -188,12 +190,14 @@ def default_processed_path(archive: Path) -> Path:
 class Site:
     """Where the unit stood and where it pointed: the session facts the method needs, all known
     (:class:`pipeline.model.Session` holds them optional). Degrees and metres; the heading is
-    the body Y axis clockwise from true north."""
+    the body Y axis clockwise from true north, heading_ref_sigma_deg its 1 sigma (0 when not
+    given)."""
 
     latitude_deg: float
     longitude_deg: float
     height_m: float
     heading_ref_deg: float
+    heading_ref_sigma_deg: float = 0.0
 
 
 def required_site(session: Session, archive: Path) -> Site:
@@ -220,6 +224,7 @@ def required_site(session: Session, archive: Path) -> Site:
         longitude_deg=float(session.longitude_deg or 0.0),
         height_m=float(session.height_m or 0.0),
         heading_ref_deg=float(session.heading_ref_deg),
+        heading_ref_sigma_deg=float(session.heading_ref_sigma_deg or 0.0),
     )
 
 
@@ -369,6 +374,7 @@ def process(
         else (verify_record.dtheta_rad, verify_record.dv_mps),
         quiet_blocks=quiet_blocks,
         block_s=motion.block_s,
+        heading_sigma_rad=math.radians(site.heading_ref_sigma_deg),
     )
     notes += list(cal.warnings)
     # Estimate windows in record seconds of the archive (0 at the start of its first sample),
@@ -545,6 +551,20 @@ def _write_estimates(
         )
 
 
+def sigma_budget_record(method: str, est: BiasEstimate) -> dict[str, str]:
+    """``sigma.<method>.<term>_<axis>_dph`` (each 1 sigma contribution, :mod:`pipeline.nav.
+    coloured`) and ``sigma.<method>.dominant_<axis>`` (the largest) of one estimate."""
+    out: dict[str, str] = {}
+    terms = est.details.get("sigma_terms_dph", {})
+    dominant = est.details.get("sigma_dominant", [])
+    for i, axis in enumerate("xyz"):
+        for term, values in terms.items():
+            out[f"sigma.{method}.{term}_{axis}_dph"] = repr(float(values[i]))
+        if dominant:
+            out[f"sigma.{method}.dominant_{axis}"] = str(dominant[i])
+    return out
+
+
 def processing_record(
     cal: Calibration,
     opts: ProcessOptions,
@@ -580,6 +600,7 @@ def processing_record(
         "disturbed_blocks": str(int((~motion.quiet).sum())),
         "latitude_deg": repr(site.latitude_deg),
         "heading_ref_deg": repr(site.heading_ref_deg),
+        "heading_ref_sigma_deg": repr(site.heading_ref_sigma_deg),
         "height_m": repr(site.height_m),
         "longitude_deg": repr(site.longitude_deg),
         "notes": json.dumps(notes),
@@ -590,6 +611,7 @@ def processing_record(
         rec[f"predicted_sigma_{axis}_dph"] = repr(float(cal.prediction.total_dph[i]))
     for m, est in available_estimates(cal).items():
         rec[f"window.{m}"] = f"{est.window_start_s:.2f}..{est.window_end_s:.2f}"
+        rec.update(sigma_budget_record(m, est))
     for key, value in checks(cal).items():
         rec[f"check.{key}"] = repr(float(value))
     for key, value in verification_summary(cal).items():

@@ -281,3 +281,24 @@ def test_noise_record_is_in_the_processed_archive(processed) -> None:
         assert meta["noise"][f"gyro_arw_{a}_dpsh_resolved"] == "true"
         assert float(meta["noise"][f"gyro_arw_{a}_dpsh"]) == pytest.approx(0.01, rel=0.05)
     assert set(result.to_json()["noise"]) == set(meta["noise"])
+
+
+def test_heading_sigma_is_a_floor_of_the_east_gyro_sigma(processed, tmp_path) -> None:
+    # Heading 0 at 55.75 deg: body X points east, and 1 deg of reference uncertainty moves its
+    # bias by W cos L x 1 deg = 0.148 deg/h, more than the 60 s direct mean's white 1 sigma
+    # (0.01 deg/sqrt(h) / sqrt(60 s) = 0.077 deg/h): X's sigma holds it, Y and Z do not.
+    archive, _, _, _, plain = processed
+    out = tmp_path / "h.processed.mcap"
+    result = process(archive, out, ProcessOptions(
+        session=Session(heading_ref_sigma_deg=1.0), report=False))
+    floor = 7.292115e-5 * math.cos(math.radians(55.75)) * math.radians(1.0) * 180 / math.pi * 3600
+    meta = _metadata(out)["processing"]
+    assert float(meta["heading_ref_sigma_deg"]) == 1.0
+    for m in ("direct", "controlled", "traditional"):
+        est, before = result.estimates()[m], plain.estimates()[m]
+        assert est.sigma_dph[0] == pytest.approx(math.hypot(before.sigma_dph[0], floor), rel=1e-6)
+        # The aligned attitude is level to ~1e-4 rad, so Y and Z see ~1e-8 of the floor.
+        np.testing.assert_allclose(est.sigma_dph[1:], before.sigma_dph[1:], rtol=1e-6)
+        assert float(meta[f"sigma.{m}.heading_reference_x_dph"]) == pytest.approx(floor)
+    assert meta["sigma.direct.dominant_x"] == "heading_reference"
+    assert meta["sigma.direct.dominant_y"] == "white"

@@ -8,6 +8,7 @@ Session file (TOML, top level or a ``[session]`` table), keys as the Session fie
     longitude_deg = 37.6173
     height_m = 156.0
     heading_ref_deg = 0.0      # or heading_deg; body Y clockwise from true north [deg]
+    heading_ref_sigma_deg = 0.05  # 1 sigma of that reference [deg] (0 when not given)
     rate_hz = 100.0
     start_utc = "2011-02-03T09:15:00Z"
 
@@ -28,7 +29,8 @@ from pipeline.errors import PipelineError
 from pipeline.model import Session
 from pipeline.vocabulary import SESSION_SOURCE_RECORD  # noqa: F401 - the record name
 
-_FLOAT_KEYS = ("latitude_deg", "longitude_deg", "height_m", "heading_ref_deg", "rate_hz")
+_FLOAT_KEYS = ("latitude_deg", "longitude_deg", "height_m", "heading_ref_deg", "rate_hz",
+               "heading_ref_sigma_deg")
 _STR_KEYS = ("unit", "serial", "start_utc")
 _ALIASES = {"heading_deg": "heading_ref_deg"}
 
@@ -41,6 +43,8 @@ def check_session(session: Session, where: str) -> None:
         ("height_m", lambda v: -1000.0 <= v <= 20000.0, "a height in [-1000, 20000] m"),
         ("heading_ref_deg", lambda v: -360.0 <= v <= 360.0, "a heading in [-360, 360] deg"),
         ("rate_hz", lambda v: v > 0, "a positive rate in Hz"),
+        ("heading_ref_sigma_deg", lambda v: 0.0 <= v <= 180.0,
+         "a 1 sigma heading uncertainty in [0, 180] deg"),
     )
     for name, ok, expected in checks:
         value = getattr(session, name)
@@ -55,11 +59,12 @@ OPTION_OF_FIELD = {
     "longitude_deg": "--longitude-deg",
     "height_m": "--height-m",
     "heading_ref_deg": "--heading-deg",
+    "heading_ref_sigma_deg": "--heading-sigma-deg",
     "start_utc": "--start-utc",
 }
 #: The session fields written to a session file (what an operator knows about a record).
 SESSION_FILE_FIELDS = ("unit", "serial", "latitude_deg", "longitude_deg", "height_m",
-                       "heading_ref_deg", "start_utc")
+                       "heading_ref_deg", "heading_ref_sigma_deg", "start_utc")
 
 
 def default_session_path(dump: Path) -> Path:
