@@ -22,6 +22,7 @@ Phi_N = -b_E / g: W sin L Phi_N east, W sin L Phi_E north, W cos L Phi_E up.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numba
@@ -149,7 +150,7 @@ class SigmaBudget:
         return [names[i] for i in np.argmax(vals, axis=0)]
 
 
-def sigma_budget(white_dph: np.ndarray, coloured_dph: dict[str, np.ndarray],
+def sigma_budget(white_dph: np.ndarray, coloured_dph: Mapping[str, Sequence[float] | np.ndarray],
                  floors_radps: dict[str, np.ndarray]) -> SigmaBudget:
     """Every term of :data:`SIGMA_TERMS` (absent ones 0) in deg/h."""
     terms = {n: np.zeros(3) for n in SIGMA_TERMS}
