@@ -13,6 +13,7 @@ from pipeline import __version__
 from pipeline.certificate import plots
 from pipeline.certificate.data import (
     AXES,
+    NOISE_TERMS,
     UNIT_TEXT,
     Biases,
     CertificateData,
@@ -193,20 +194,41 @@ def biases_section(b: Biases, c: Conditions, data: CertificateData) -> Section:
 def noise_section(n: Noise, data: CertificateData) -> Section:
     blocks: list = []
     if n.terms:
+        by = {(t.sensor, t.term, t.axis): t for t in n.terms}
         rows = []
-        for t in n.terms:
-            interval = ("" if t.lo is None or t.hi is None else f"{sig(t.lo)} .. {sig(t.hi)}")
-            value = Cell(f"{sig(t.value)}" if t.resolved else f"< {sig(t.value)}",
-                         "" if t.resolved else "bound")
-            rows.append([Cell(t.sensor), Cell(t.axis.upper()), Cell(t.label), value,
-                         Cell(interval if t.resolved else "upper bound (not resolved)",
-                              "" if t.resolved else "bound"),
-                         Cell(UNIT_TEXT.get(t.unit, t.unit))])
-        blocks.append(Table(["sensor", "axis", "IEEE 952 term", "value", "68 % interval",
-                             "unit"], rows,
-                            "Terms the record cannot resolve (their slope never dominates "
-                            "within the taus the record supports) are upper bounds, marked <."))
-        blocks.append(KeyValues([("longest tau the record supports", fmt(n.max_tau_s, 0, "s"))]))
+        for sensor, term, label, unit in NOISE_TERMS:
+            cells = []
+            for a in AXES:
+                t = by.get((sensor, term, a))
+                if t is None:
+                    cells.append(cell(None))
+                elif t.resolved:
+                    interval = ("" if t.lo is None or t.hi is None
+                                else f" ({sig(t.lo)} .. {sig(t.hi)})")
+                    cells.append(Cell(f"{sig(t.value)}{interval}"))
+                else:
+                    cells.append(Cell(f"< {sig(t.value)} (upper bound)", "bound"))
+            if all(c.tone == "missing" for c in cells):
+                continue
+            rows.append([Cell("gyro" if sensor == "gyro" else "accelerometer"), Cell(label),
+                         Cell(UNIT_TEXT.get(unit, unit)), *cells])
+        blocks.append(Table(["sensor", "IEEE 952 term", "unit", "X", "Y", "Z"], rows,
+                            "Value (68 % interval). A term the record cannot resolve (its slope "
+                            "never dominates within the taus the record supports) is an upper "
+                            "bound, marked <."))
+        taus = data.series.bias_instability_tau_s
+        items = [("longest tau the record supports", fmt(n.max_tau_s, 0, "s"))]
+        for sensor in ("gyro", "accel"):
+            if sensor in taus:
+                parts = []
+                for a, tau in zip(AXES, taus[sensor], strict=True):
+                    b = by.get((sensor, "bias_instability", a))
+                    parts.append(f"{tau:.0f} s" if b is not None and b.resolved
+                                 else "B not resolved")
+                items.append((f"tau of the {'gyro' if sensor == 'gyro' else 'accelerometer'} "
+                              "bias instability B (ADEV minimum) X, Y, Z",
+                              Cell(", ".join(parts))))
+        blocks.append(KeyValues(items))
     else:
         blocks.append(Paragraph("IEEE 952 noise terms (Q, N, B, K, R with 68 % intervals): not "
                                 "available in this archive (no 'noise' record)", "missing"))
@@ -221,8 +243,8 @@ def noise_section(n: Noise, data: CertificateData) -> Section:
     png = plots.allan_figure(data)
     if png:
         blocks.append(Figure(png, "Overlapping Allan deviation per axis with its 68 % band "
-                                  "(IEEE 952 C.2); dashed lines: fitted terms, dotted: upper "
-                                  "bounds."))
+                                  "(chi-square on the equivalent degrees of freedom); thin "
+                                  "solid: the fitted model, dashed: its resolved terms."))
     return Section("Noise (IEEE Std 952)", blocks, anchor="noise")
 
 

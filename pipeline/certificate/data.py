@@ -25,7 +25,7 @@ import numpy as np
 from pipeline.archive.reader import ArchiveReader
 from pipeline.errors import ArchiveError
 from pipeline.nav.earth import RATE_RADPS, gravity_mps2
-from pipeline.nav.noise import allan_deviation
+from pipeline.nav.noise import analyse_noise
 from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG, S_PER_H, S_PER_NS
 from pipeline.vocabulary import (
     CONTROL_RATE_TOPIC,
@@ -201,10 +201,14 @@ class Series:
     """Time series for the plots (record seconds; deg/h, m/s, deg, degC)."""
 
     allan_taus_s: np.ndarray | None = None
-    allan_gyro_dph: np.ndarray | None = None  # (T, 3)
-    allan_accel_ug: np.ndarray | None = None  # (T, 3)
-    allan_clusters: np.ndarray | None = None  # (T,) samples per tau, for the band
-    allan_samples: int = 0
+    #: (3, T, 3): Allan deviation, its 68 % low and high bound (chi-square on the Greenhall
+    #: EDF) and the fitted model, axis last: gyros [deg/h], accelerometers [ug].
+    allan_gyro_dph: np.ndarray | None = None
+    allan_accel_ug: np.ndarray | None = None
+    allan_model_gyro_dph: np.ndarray | None = None  # (T, 3)
+    allan_model_accel_ug: np.ndarray | None = None  # (T, 3)
+    #: tau of the fitted ADEV minimum per axis [s] (bias instability), gyro then accel.
+    bias_instability_tau_s: dict[str, tuple[float, float, float]] = field(default_factory=dict)
     velocity: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)  # mode
     heading_deg: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     control_rate_dph: tuple[np.ndarray, np.ndarray] | None = None
@@ -489,17 +493,28 @@ def _sufficiency(estimates: list[Estimate], processing: dict[str, str],
 
 
 def _allan(imu: dict[str, np.ndarray], period_s: float, series: Series) -> None:
+    """Allan deviation of all six axes of /imu/data with its 68 % band and fitted model
+    (:func:`pipeline.nav.noise.analyse_noise`, the analysis the process stage runs)."""
     n = len(imu["log_time_ns"])
     if n < 8:
         return
-    increments = np.concatenate(
-        [imu["angular_velocity_radps"], imu["linear_acceleration_mps2"]], axis=1) * period_s
-    taus, adev = allan_deviation(increments, period_s)
+    analysis = analyse_noise(imu["angular_velocity_radps"] * period_s,
+                             imu["linear_acceleration_mps2"] * period_s, period_s)
+    taus = analysis.allan.taus_s
+    if len(taus) == 0:
+        return
     series.allan_taus_s = taus
-    series.allan_gyro_dph = adev[:, :3] * DPH_PER_RADPS
-    series.allan_accel_ug = adev[:, 3:] / MPS2_PER_UG
-    series.allan_clusters = np.round(taus / period_s)
-    series.allan_samples = n
+    for sensor, scale in (("gyro", DPH_PER_RADPS), ("accel", 1.0 / MPS2_PER_UG)):
+        bands = np.stack([np.stack(analysis.adev_band(sensor, i), axis=0) for i in range(3)],
+                         axis=-1) * scale
+        model = np.stack([np.sqrt(np.maximum(ax.model_avar(taus), 0.0))
+                          for ax in analysis.axes(sensor)], axis=-1) * scale
+        taus_min = tuple(float(ax.bias_instability_tau_s) for ax in analysis.axes(sensor))
+        series.bias_instability_tau_s[sensor] = taus_min  # type: ignore[assignment]
+        if sensor == "gyro":
+            series.allan_gyro_dph, series.allan_model_gyro_dph = bands, model
+        else:
+            series.allan_accel_ug, series.allan_model_accel_ug = bands, model
 
 
 def _channels(reader: ArchiveReader, t0_ns: int, series: Series) -> None:

@@ -91,37 +91,29 @@ def _term_lines(terms: list[NoiseTerm], sensor: str, axis: str, taus: np.ndarray
 
 @styled
 def allan_figure(data: CertificateData) -> bytes | None:
-    """Allan deviation of every gyro and accelerometer axis, log-log, with its 68 % band
-    and the fitted terms as dashed lines (dotted: an upper bound)."""
+    """Allan deviation of every gyro and accelerometer axis, log-log, with its 68 % band, the
+    fitted model (solid thin) and the resolved IEEE 952 terms of the noise record (dashed)."""
     s = data.series
-    if (s.allan_taus_s is None or s.allan_gyro_dph is None or s.allan_accel_ug is None
-            or s.allan_clusters is None):
+    if s.allan_taus_s is None or s.allan_gyro_dph is None or s.allan_accel_ug is None:
         return None
     taus = s.allan_taus_s
-    # 68 % band of the overlapping Allan deviation, IEEE 952 Annex C.2: the relative error
-    # of ADEV at cluster size m over N samples is about 1/sqrt(2 (N/m - 1)).
-    rel = 1.0 / np.sqrt(np.maximum(2.0 * (s.allan_samples / s.allan_clusters - 1.0), 1.0))
     fig, axes = new_figure(1, 2, height_in=3.6)
-    white = {"gyro": data.noise.arw_dpsh, "accel": data.noise.vrw_mpsh}
-    for ax, sensor, adev, unit in ((axes[0, 0], "gyro", s.allan_gyro_dph, "deg/h"),
-                                   (axes[0, 1], "accel", s.allan_accel_ug, "ug")):
+    for ax, sensor, bands, model, unit in (
+        (axes[0, 0], "gyro", s.allan_gyro_dph, s.allan_model_gyro_dph, "deg/h"),
+        (axes[0, 1], "accel", s.allan_accel_ug, s.allan_model_accel_ug, "ug"),
+    ):
         for i, axis in enumerate("xyz"):
             color = AXIS_COLORS[i]
-            ax.fill_between(taus, adev[:, i] * (1 - rel), adev[:, i] * (1 + rel), color=color,
-                            alpha=0.18, linewidth=0)
-            ax.loglog(taus, adev[:, i], color=color, label=axis.upper(), marker="o",
-                      markersize=2.5)
-            lines = _term_lines(data.noise.terms, sensor, axis, taus)
-            white_level = white[sensor]
-            if not lines and white_level is not None:  # the processing's white level only
-                n = white_level[i]
-                if sensor == "gyro":
-                    lines = [("N", n * S_PER_H / SQRTS_PER_SQRTH / np.sqrt(taus), True)]
-                else:
-                    lines = [("N", n / SQRTS_PER_SQRTH / MPS2_PER_UG / np.sqrt(taus), True)]
-            for _name, line, resolved in lines:
-                ax.loglog(taus, line, color=color, linewidth=0.8,
-                          linestyle="--" if resolved else ":")
+            adev, lo, hi = bands[0][:, i], bands[1][:, i], bands[2][:, i]
+            ax.fill_between(taus, lo, hi, color=color, alpha=0.2, linewidth=0)
+            ax.loglog(taus, adev, color=color, label=axis.upper(), marker="o", markersize=2.5)
+            if model is not None:
+                ax.loglog(taus, model[:, i], color=color, linewidth=0.7, alpha=0.8)
+            for _name, line, resolved in _term_lines(data.noise.terms, sensor, axis, taus):
+                if resolved:
+                    ax.loglog(taus, line, color=color, linewidth=0.8, linestyle="--")
+        # the measured curves set the scale; term lines beyond it are clipped
+        ax.set_ylim(float(np.min(bands[1][bands[1] > 0])) / 2.0, float(np.max(bands[2])) * 2.0)
         ax.set_xlabel("averaging time tau [s]")
         ax.set_ylabel(f"Allan deviation [{unit}]")
         ax.set_title(f"{'gyros' if sensor == 'gyro' else 'accelerometers'}")
@@ -143,7 +135,7 @@ def navigation_figure(data: CertificateData) -> bytes | None:
             tt, vv = thin(t, v)
             for i, name in enumerate(("V_E", "V_N")):
                 axes[0, col].plot(tt, vv[:, i], color=AXIS_COLORS[i], label=name)
-            axes[0, col].legend(loc="upper left", ncols=2)
+            axes[0, col].legend(loc="lower left", ncols=2)
         axes[0, col].set_title(f"{mode} mode: velocity error")
         axes[0, col].set_ylabel("m/s")
         if mode in s.heading_deg:
@@ -158,11 +150,17 @@ def navigation_figure(data: CertificateData) -> bytes | None:
 
 @styled
 def control_figure(data: CertificateData) -> bytes | None:
-    """The control angular rates of the controlled mode (ENU, deg/h)."""
+    """The control angular rates of the controlled mode (ENU, deg/h), over the span where
+    control acts (outside it they are zero)."""
     s = data.series
     if s.control_rate_dph is None:
         return None
     t, w = s.control_rate_dph
+    active = np.flatnonzero(np.abs(w).max(axis=1) > 0)
+    if active.size:
+        pad = max(5.0, 0.05 * (t[active[-1]] - t[active[0]]))
+        keep = (t >= t[active[0]] - pad) & (t <= t[active[-1]] + pad)
+        t, w = t[keep], w[keep]
     tt, ww = thin(t, w)
     fig, axes = new_figure(1, 1, height_in=2.6)
     ax = axes[0, 0]
@@ -170,7 +168,7 @@ def control_figure(data: CertificateData) -> bytes | None:
         ax.plot(tt, ww[:, i], color=AXIS_COLORS[i], label=name)
     ax.set_xlabel("record time [s]")
     ax.set_ylabel("deg/h")
-    ax.set_title("control angular rates")
+    ax.set_title("control angular rates (while control acts)")
     ax.legend(loc="upper right", ncols=3)
     return png_bytes(fig)
 
@@ -212,23 +210,29 @@ def running_figure(data: CertificateData) -> bytes | None:
 
 @styled
 def temperature_figure(data: CertificateData) -> bytes | None:
-    """Sensor temperature over the record, with the warm-up end and the estimate windows."""
+    """Sensor temperature over the record; under it the estimate windows and the warm-up."""
     s = data.series
     if s.temperature is None:
         return None
     t, c = s.temperature
-    fig, axes = new_figure(1, 1, height_in=2.4)
-    ax = axes[0, 0]
+    fig, axes = new_figure(2, 1, height_in=1.35, sharex=True,
+                           gridspec_kw={"height_ratios": [2.2, 1.0]})
+    ax, lanes = axes[0, 0], axes[1, 0]
     ax.plot(t, c, color=SERIES_COLORS[1])
-    warm = data.conditions.warmup_s
-    if warm is not None:
-        ax.axvline(warm, color="#333333", linestyle="--", linewidth=0.8)
-        ax.text(warm, ax.get_ylim()[1], " warm-up end", va="top", fontsize=7.5)
-    for k, (method, (w0, w1)) in enumerate(data.conditions.windows.items()):
-        ax.axvspan(w0, w1, ymin=0.02 + 0.06 * k, ymax=0.07 + 0.06 * k,
-                   color=SERIES_COLORS[k], alpha=0.8, label=f"{method} window")
-    ax.set_xlabel("record time [s]")
     ax.set_ylabel("degC")
-    ax.set_title("sensor temperature")
-    ax.legend(loc="lower right", ncols=3)
+    ax.set_title("sensor temperature and estimate windows")
+    windows = list(data.conditions.windows.items())
+    for k, (_method, (w0, w1)) in enumerate(windows):
+        lanes.broken_barh([(w0, w1 - w0)], (k - 0.35, 0.7), color=SERIES_COLORS[k])
+    warm = data.conditions.warmup_s
+    for axis in (ax, lanes):
+        if warm is not None:
+            axis.axvline(warm, color="#333333", linestyle="--", linewidth=0.9)
+    if warm is not None:
+        ax.text(warm, ax.get_ylim()[0], " warm-up end", va="bottom", fontsize=7.5)
+    lanes.set_yticks(range(len(windows)), [m for m, _ in windows])
+    lanes.set_ylim(-0.6, len(windows) - 0.4)
+    lanes.invert_yaxis()
+    lanes.grid(False, axis="y")
+    lanes.set_xlabel("record time [s]")
     return png_bytes(fig)

@@ -106,6 +106,17 @@ def test_chromium_renders_the_certificate_with_the_archive_numbers(page, process
     assert f"{RATE_RADPS * math.cos(lat) * DPH_PER_RADPS:.4f}" in text
     # the ingest faults the simulator injected: one CRC error, one duplicate
     assert "frames corrupted 1" in text and "duplicates dropped 1" in text
+    # the IEEE 952 table shows the archive's noise record: a resolved term with its interval,
+    # an unresolved one as an upper bound only, never as a number that looks measured
+    noise = meta["noise"]
+    assert noise["gyro_arw_x_dpsh_resolved"] == "true"
+    arw = [float(noise[f"gyro_arw_x_dpsh{k}"]) for k in ("", "_lo", "_hi")]
+    assert f"{arw[0]:.3g} ({arw[1]:.3g} .. {arw[2]:.3g})" in text
+    bounds = [k[: -len("_resolved")] for k, v in noise.items()
+              if k.endswith("_resolved") and v == "false"]
+    assert bounds, "a 300 s record cannot resolve every term"
+    for key in bounds:
+        assert f"< {float(noise[key]):.3g} (upper bound)" in text, key
     # what the archive lacks is said, never a NaN
     assert "not available in this archive" in text
     assert not re.search(r"\bnan\b", text, re.IGNORECASE)
@@ -147,6 +158,11 @@ def test_spec_pass_and_fail_with_exit_code(processed, tmp_path) -> None:
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
     assert result["spec"]["verdict"] == "PASS"
+    # --json prints the noise record's keys as numbers and booleans
+    noise = _metadata(processed)["noise"]
+    assert result["gyro_arw_y_dpsh"] == float(noise["gyro_arw_y_dpsh"])
+    assert result["max_tau_s"] == float(noise["max_tau_s"])
+    assert result["gyro_arw_y_dpsh_resolved"] is True
     margins = {(r["key"], r["axis"]): r["margin"] for r in result["spec"]["rows"]}
     assert margins["gyro_bias_abs_dph", "x"] == pytest.approx(
         float(np.abs(bias).max()) + 0.01 - abs(bias[0]))
