@@ -12,54 +12,72 @@ Layout (body axes X right, Y forward, Z up; see :mod:`pipeline` for conventions)
 
 The unit's increments are already compensated by its current passport, so an estimated gyro
 error beta (measured - true) folds in as ``bias_new = bias_old + beta``. Every other field,
-including ones this module does not know, is kept as it was (TOML comments are not).
+including ones this module does not know, is kept as it was.
+
+Read and written with tomlkit, so a passport an operator wrote keeps its comments, key order
+and layout: :func:`load_passport` returns a ``tomlkit`` document (a dict), :func:`fold_gyro_bias`
+changes only the fields it sets (a comment after a changed value stays beside the new value; new
+fields and the ``[calibration]`` table are appended) and :func:`dumps_passport` writes the
+document back. Vectors are inline arrays, one row of three numbers; floats are written as
+Python's shortest repr, so they read back bit for bit. The same input gives the same bytes.
 """
 
 from __future__ import annotations
 
 import copy
 import datetime as dt
-import re
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomlkit
+from tomlkit.exceptions import TOMLKitError
+from tomlkit.items import Array, Table
+from tomlkit.toml_document import TOMLDocument
 
 from pipeline import __version__
 from pipeline.errors import PipelineError
 
 
-def blank_passport(serial: str | None, model: str | None = None) -> dict[str, Any]:
+def _rows(matrix: list[list[float]]) -> Array:
+    """A 3 x 3 matrix as a TOML array written one row per line."""
+    out = tomlkit.array()
+    for row in matrix:
+        out.append([float(v) for v in row])
+    return out.multiline(True)
+
+
+def blank_passport(serial: str | None, model: str | None = None) -> TOMLDocument:
     """A passport with zero biases, unit scale factors and no misalignment."""
     zero3 = [0.0, 0.0, 0.0]
     eye = [[0.0] * 3 for _ in range(3)]
-    return {
-        "unit": {"serial": serial or "unknown", "model": model or "unknown"},
-        "calibration": {"date": "", "method": "none (blank passport)"},
-        "gyro": {
-            "bias_dph": list(zero3),
-            "scale_factor_ppm": list(zero3),
-            "misalignment_rad": copy.deepcopy(eye),
-        },
-        "accelerometer": {
-            "bias_ug": list(zero3),
-            "scale_factor_ppm": list(zero3),
-            "misalignment_rad": copy.deepcopy(eye),
-        },
-    }
+    doc = tomlkit.document()
+    doc["unit"] = {"serial": serial or "unknown", "model": model or "unknown"}
+    doc["calibration"] = {"date": "", "method": "none (blank passport)"}
+    for section, bias_key in (("gyro", "bias_dph"), ("accelerometer", "bias_ug")):
+        table = tomlkit.table()
+        table[bias_key] = list(zero3)
+        table["scale_factor_ppm"] = list(zero3)
+        table["misalignment_rad"] = _rows(eye)
+        doc[section] = table
+    return doc
 
 
-def load_passport(path: Path) -> dict[str, Any]:
-    """Read a passport TOML; checks that ``gyro.bias_dph`` holds three numbers."""
+def load_passport(path: Path) -> TOMLDocument:
+    """Read a passport TOML (comments and layout kept); checks that ``gyro.bias_dph`` holds
+    three numbers."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
+        plain = tomllib.loads(text)  # the standard parser decides what is valid TOML
+        document = tomlkit.parse(text)
     except FileNotFoundError:
         raise PipelineError(f"{path}: passport file not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+    except (tomllib.TOMLDecodeError, TOMLKitError, UnicodeDecodeError) as exc:
         raise PipelineError(f"{path}: not a valid TOML passport: {exc}") from None
-    gyro = data.get("gyro")
+    gyro = plain.get("gyro")
     if not isinstance(gyro, dict) or "bias_dph" not in gyro:
         raise PipelineError(f"{path}: passport lacks [gyro] bias_dph = [x, y, z] (deg/h)")
     bias = gyro["bias_dph"]
@@ -71,11 +89,25 @@ def load_passport(path: Path) -> dict[str, Any]:
         raise PipelineError(
             f"{path}: [gyro] bias_dph: expected three numbers [x, y, z] in deg/h, got {bias!r}"
         )
-    return data
+    return document
+
+
+def _document(passport: Mapping[str, Any]) -> TOMLDocument:
+    """A copy of ``passport`` as a tomlkit document (a document is copied with its comments)."""
+    if isinstance(passport, TOMLDocument):
+        return copy.deepcopy(passport)
+    doc = tomlkit.document()
+    for key, value in copy.deepcopy(dict(passport)).items():
+        doc[key] = value
+    return doc
+
+
+def _floats(values: np.ndarray) -> list[float]:
+    return [float(v) for v in np.asarray(values, dtype=float)]
 
 
 def fold_gyro_bias(
-    passport: dict[str, Any],
+    passport: Mapping[str, Any],
     estimate_dph: np.ndarray,
     *,
     method: str,
@@ -83,17 +115,21 @@ def fold_gyro_bias(
     source_sha256: str | None = None,
     record: str | None = None,
     date: dt.date | None = None,
-) -> dict[str, Any]:
+) -> TOMLDocument:
     """A new passport: ``gyro.bias_dph`` = old + estimate [deg/h]; calibration section updated
     (with the estimate and, when given, its 1 sigma [deg/h], body X, Y, Z).
 
-    Every other field is copied unchanged.
+    Every other field, and every comment of a passport read by :func:`load_passport`, is
+    copied unchanged; ``passport`` itself is not modified.
     """
-    out = copy.deepcopy(passport)
-    old = np.asarray(out["gyro"]["bias_dph"], dtype=float)
-    new = old + np.asarray(estimate_dph, dtype=float)
-    out["gyro"]["bias_dph"] = [float(v) for v in new]
-    cal = dict(out.get("calibration", {}))
+    out = _document(passport)
+    gyro = out["gyro"]
+    old = np.asarray(gyro["bias_dph"], dtype=float)
+    estimate = np.asarray(estimate_dph, dtype=float)
+    gyro["bias_dph"] = _floats(old + estimate)
+    if not isinstance(out.get("calibration"), Table):
+        out["calibration"] = tomlkit.table()
+    cal = out["calibration"]
     cal["date"] = (date or dt.date.today()).isoformat()
     cal["method"] = method
     cal["software"] = f"pipeline {__version__}"
@@ -101,60 +137,15 @@ def fold_gyro_bias(
         cal["source_sha256"] = source_sha256
     if record:
         cal["record"] = record
-    cal["previous_gyro_bias_dph"] = [float(v) for v in old]
-    cal["gyro_bias_estimate_dph"] = [float(v) for v in np.asarray(estimate_dph, dtype=float)]
+    cal["previous_gyro_bias_dph"] = _floats(old)
+    cal["gyro_bias_estimate_dph"] = _floats(estimate)
     if sigma_dph is not None:
-        cal["gyro_bias_sigma_dph"] = [float(v) for v in np.asarray(sigma_dph, dtype=float)]
-    out["calibration"] = cal
+        cal["gyro_bias_sigma_dph"] = _floats(sigma_dph)
     return out
 
 
-def dumps_passport(passport: dict[str, Any]) -> str:
-    """TOML text of a passport: one table per section, arrays inline so vectors read as rows."""
-    lines: list[str] = []
-    _emit_table(passport, [], lines)
-    return "\n".join(lines).lstrip("\n") + "\n"
-
-
-def _emit_table(table: dict[str, Any], path: list[str], lines: list[str]) -> None:
-    scalars = {k: v for k, v in table.items() if not isinstance(v, dict)}
-    tables = {k: v for k, v in table.items() if isinstance(v, dict)}
-    if path and (scalars or not tables):
-        lines.append("")
-        lines.append("[" + ".".join(_key(p) for p in path) + "]")
-    for key, value in scalars.items():
-        lines.append(f"{_key(key)} = {_value(value)}")
-    for key, value in tables.items():
-        _emit_table(value, [*path, key], lines)
-
-
-def _key(key: str) -> str:
-    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else _string(key)
-
-
-def _string(text: str) -> str:
-    escaped = text.replace("\\", "\\\\").replace('"', '\\"')
-    escaped = re.sub(r"[\x00-\x1f\x7f]", lambda m: f"\\u{ord(m.group()):04x}", escaped)
-    return f'"{escaped}"'
-
-
-def _value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if value != value:
-            return "nan"
-        if value in (float("inf"), float("-inf")):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, str):
-        return _string(value)
-    if isinstance(value, dt.datetime | dt.date | dt.time):
-        return value.isoformat()
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(_value(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{_key(k)} = {_value(v)}" for k, v in value.items()) + "}"
-    raise TypeError(f"passport value of type {type(value).__name__} cannot be written to TOML")
+def dumps_passport(passport: Mapping[str, Any]) -> str:
+    """TOML text of a passport: a document read or folded here keeps its comments and layout;
+    a plain dict is written one table per section, arrays inline so vectors read as rows."""
+    text = _document(passport).as_string()
+    return text if text.endswith("\n") else text + "\n"

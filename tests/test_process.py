@@ -46,6 +46,9 @@ def _ingest(tmp: Path, cfg: SimConfig, faults: FaultSpec | None = None,
     return out
 
 
+OPERATOR_NOTE = "# SN-17: passport kept by the test stand; do not edit by hand\n"
+
+
 @pytest.fixture(scope="module")
 def processed(tmp_path_factory) -> tuple[Path, Path, dict, dict, object]:
     tmp = tmp_path_factory.mktemp("process")
@@ -55,7 +58,7 @@ def processed(tmp_path_factory) -> tuple[Path, Path, dict, dict, object]:
     before["gyro"]["scale_factor_ppm"] = [1.5, 2.5, -3.5]
     before["vendor"] = {"lot": "A-113"}
     passport_in = tmp / "in.toml"
-    passport_in.write_text(dumps_passport(before))
+    passport_in.write_text(OPERATOR_NOTE + dumps_passport(before))
     out = tmp / "unit.processed.mcap"
     passport_out = tmp / "out.toml"
     result = process(archive, out, ProcessOptions(passport_in=passport_in,
@@ -152,6 +155,10 @@ def test_passport_out_is_passport_in_plus_estimate(processed) -> None:
         atts = {a.name: a.data for a in make_reader(fh).iter_attachments()}
     assert tomllib.loads(atts["passport_after.toml"].decode()) == after
     assert tomllib.loads(atts["passport_before.toml"].decode()) == before
+    # the operator's comment survives into the written passport and both attached copies
+    assert result.passport_out.read_text().startswith(OPERATOR_NOTE)
+    assert atts["passport_after.toml"].decode().startswith(OPERATOR_NOTE)
+    assert atts["passport_before.toml"].decode().startswith(OPERATOR_NOTE)
 
 
 def test_auto_passport_method_is_the_smallest_sigma(processed) -> None:
