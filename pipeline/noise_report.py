@@ -21,7 +21,14 @@ record supports. Values are ``repr`` of floats (metadata records hold strings).
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.noise import NoiseAnalysis
+from pipeline.nav.thermal import needed_window_s, temperature_sensitivity, warmup_s
 from pipeline.units import DEG_PER_RAD, DPH_PER_RADPS, MPS2_PER_UG, S_PER_H, SQRTS_PER_SQRTH
 
 #: (sensor, term, key stem, unit suffix, factor from SI to the key's unit).
@@ -72,4 +79,42 @@ def noise_values_from_record(record: dict[str, str]) -> dict[str, float | bool]:
     out: dict[str, float | bool] = {}
     for k, v in record.items():
         out[k] = (v == "true") if k.endswith("_resolved") else float(v)
+    return out
+
+
+def thermal_record(dtheta_rad: np.ndarray, temperature_c: np.ndarray, period_s: float,
+                   estimates: Mapping[str, BiasEstimate],
+                   target_sigma_dph: float | None = None) -> dict[str, str]:
+    """Keys of the ``processing`` record for temperature, warm-up and data sufficiency.
+
+    ``gyro_temp_sensitivity_{axis}_dph_per_c`` and ``..._sigma_dph_per_c`` when the swing
+    resolves it, else ``temp_sensitivity_note`` ("not resolvable: swing X deg C");
+    ``temp_swing_c``; ``warmup_s`` (:func:`pipeline.nav.thermal.warmup_s`); with a target,
+    ``sufficiency.target_sigma_dph`` and ``sufficiency.<method>_s``: the window each method
+    needs for its worst axis to reach it on this record's noise budget
+    (:func:`pipeline.nav.thermal.needed_window_s`; "inf" when its floors stay above).
+    """
+    ts = temperature_sensitivity(dtheta_rad, temperature_c, period_s)
+    out = {"temp_swing_c": repr(float(ts.swing_c)),
+           "warmup_s": repr(warmup_s(dtheta_rad, period_s))}
+    if ts.resolved:
+        for i, axis in enumerate("xyz"):
+            out[f"gyro_temp_sensitivity_{axis}_dph_per_c"] = repr(float(ts.dph_per_c[i]))
+            out[f"gyro_temp_sensitivity_{axis}_sigma_dph_per_c"] = repr(
+                float(ts.sigma_dph_per_c[i]))
+    else:
+        out["temp_sensitivity_note"] = ts.note
+    if target_sigma_dph is not None:
+        out["sufficiency.target_sigma_dph"] = repr(float(target_sigma_dph))
+        for m, est in estimates.items():
+            terms = est.details.get("sigma_terms_dph", {})
+            w0 = float(est.window_end_s - est.window_start_s)
+            need = 0.0
+            for i in range(3):
+                white = float(terms.get("white", est.sigma_dph)[i])
+                rrw = float(terms.get("rate_random_walk", [0.0] * 3)[i])
+                flat = math.sqrt(sum(float(terms.get(k, [0.0] * 3)[i]) ** 2 for k in
+                                     ("bias_instability", "heading_reference", "levelling")))
+                need = max(need, needed_window_s(target_sigma_dph, w0, white, rrw, flat))
+            out[f"sufficiency.{m}_s"] = repr(need)
     return out

@@ -38,7 +38,7 @@ from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.gains import DEFAULT_GAINS, LoopGains, gains_from_loop
 from pipeline.nav.motion import MotionReport
 from pipeline.nav.rotations import quat_from_dcm
-from pipeline.noise_report import noise_record, noise_values
+from pipeline.noise_report import noise_record, noise_values, thermal_record
 from pipeline.passport import blank_passport, dumps_passport, fold_gyro_bias, load_passport
 from pipeline.report import (
     available_estimates,
@@ -403,8 +403,12 @@ def process(
         _write_nav(w, cal, float(record.time_s[0] - record.period_s), session.start_utc)
         _write_estimates(w, cal, float(full_record.time_s[0] - record.period_s),
                          session.start_utc)
-        w.add_metadata(PROCESSING_RECORD, processing_record(
-            cal, opts, span, motion, site, notes, start_block * motion.block_s, sources))
+        processing = processing_record(cal, opts, span, motion, site, notes,
+                                       start_block * motion.block_s, sources)
+        processing.update(thermal_record(record.dtheta_rad, record.temperature_c,
+                                         record.period_s, available_estimates(cal),
+                                         opts.target_sigma_dph))
+        w.add_metadata(PROCESSING_RECORD, processing)
         for m, est in available_estimates(cal).items():
             w.add_metadata(gyro_bias_record(m), estimate_record(est))
         if cal.noise_terms is not None:

@@ -309,3 +309,23 @@ def test_heading_sigma_is_a_floor_of_the_east_gyro_sigma(processed, tmp_path) ->
         assert float(meta[f"sigma.{m}.heading_reference_x_dph"]) == pytest.approx(floor)
     assert meta["sigma.direct.dominant_x"] == "heading_reference"
     assert meta["sigma.direct.dominant_y"] == "white"
+
+
+def test_processing_record_has_temperature_warmup_and_sufficiency(processed, tmp_path) -> None:
+    # The default unit warms 30 -> 35 deg C (600 s) over the 600 s record: a swing of ~3.9
+    # deg C resolves the (zero) sensitivity; no temperature coefficient, so no warm-up; with a
+    # target the sufficiency of each method is there (a direct mean needs W0 (sigma/S)^2).
+    archive, out, _, _, _ = processed
+    meta = _metadata(out)["processing"]
+    assert float(meta["temp_swing_c"]) == pytest.approx(3.2, abs=0.5)
+    for a in "xyz":
+        assert abs(float(meta[f"gyro_temp_sensitivity_{a}_dph_per_c"])) < 4 * float(
+            meta[f"gyro_temp_sensitivity_{a}_sigma_dph_per_c"])
+    assert float(meta["warmup_s"]) == 0.0
+    res = process(archive, tmp_path / "s.mcap", ProcessOptions(target_sigma_dph=0.05))
+    meta = _metadata(tmp_path / "s.mcap")["processing"]
+    d = res.estimates()["direct"]
+    w0 = d.window_end_s - d.window_start_s
+    need = float(meta["sufficiency.direct_s"])
+    assert need == pytest.approx(w0 * (max(d.sigma_dph) / 0.05) ** 2, rel=0.01)
+    assert {"sufficiency.controlled_s", "sufficiency.traditional_s"} <= set(meta)

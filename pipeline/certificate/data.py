@@ -267,7 +267,10 @@ def load_certificate_data(archive: Path, *, target_sigma_dph: float | None = Non
         conditions=cond,
         biases=biases,
         noise=noise,
-        temperature=_temp_sensitivity(meta.get(NOISE_RECORD, {}), temperature),
+        # The process stage writes the sensitivity to the processing record (the noise
+        # record holds exactly the IEEE 952 keys).
+        temperature=_temp_sensitivity({**processing, **meta.get(NOISE_RECORD, {})},
+                                      temperature),
         sufficiency=_sufficiency(estimates, processing, target_sigma_dph),
         series=series,
         noise_record=dict(meta.get(NOISE_RECORD, {})),

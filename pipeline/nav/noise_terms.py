@@ -18,9 +18,9 @@ noisy data, in the weights (no downward bias).
 68 % interval of a coefficient: its estimate is a weighted sum of the per-tau Allan variances,
 each chi-square with its EDF; its own distribution is taken as a scaled chi-square with the
 Satterthwaite degrees of freedom nu = 2 c^2 / var(c) (var(c) from the weighted normal
-equations), and the interval is nu c / chi2_{0.841}(nu) .. nu c / chi2_{0.159}(nu), square-rooted
-for the term. Neighbouring octaves are correlated; ``benchmarks/noise.py`` measures the
-coverage this gives by Monte Carlo.
+equations with neighbouring octaves correlated, :data:`OCTAVE_CORRELATION`), and the interval
+is nu c / chi2_{0.841}(nu) .. nu c / chi2_{0.159}(nu), square-rooted for the term;
+``benchmarks/noise.py`` measures the coverage this gives by Monte Carlo.
 
 A term is *resolved* when it is in the fit, dominates the fitted model at one tau at least,
 and its coefficient is at least twice its standard error (nu >= 8). Otherwise it is reported
@@ -48,6 +48,12 @@ FLICKER_FLOOR = 2.0 * math.log(2.0) / math.pi
 #: One-sided tails of the 68.27 % (1 sigma) interval.
 TAIL_LO = 0.5 * (1.0 - math.erf(1.0 / math.sqrt(2.0)))
 TAIL_HI = 1.0 - TAIL_LO
+#: Correlation of the Allan variance estimates at neighbouring octaves (rho^|i-k| between
+#: octaves i and k), in the coefficients' covariance. Chosen by the Monte Carlo coverage of
+#: ``benchmarks/noise.py`` (10 records x 3 axes per term): independence (0) covered the truth
+#: in 20-60 %; 0.7 gives N 77-80 %, B 70-73 %, K 70-90 % (0.9: N 83-87 %); Q stays at ~23 %
+#: (see the benchmark's note: the simulated counter's error is not quite white).
+OCTAVE_CORRELATION = 0.7
 #: Satterthwaite degrees of freedom at which a term counts as resolved (c >= 2 sd(c)).
 RESOLVED_NU = 8.0
 
@@ -168,7 +174,13 @@ def fit_axis(taus_s: np.ndarray, m: np.ndarray, stride: np.ndarray, avar: np.nda
     if active.size:
         aw = a[:, active] * w[:, None]
         scale = np.linalg.norm(aw, axis=0)
-        cov = np.linalg.pinv((aw / scale).T @ (aw / scale)) / np.outer(scale, scale)
+        # c = G y with the independent-tau weights; Cov(y) = D R D with neighbouring octaves
+        # correlated (R_ik = rho^|i-k|, :data:`OCTAVE_CORRELATION`), so Cov(c) = G D R D G^T.
+        g = np.linalg.pinv(aw / scale) / scale[:, None] * w[None, :]  # (J, T)
+        idx = np.arange(n_tau)
+        corr = OCTAVE_CORRELATION ** np.abs(idx[:, None] - idx[None, :])
+        sd = 1.0 / w
+        cov = g @ (sd[:, None] * corr * sd[None, :]) @ g.T
         var_c[active] = np.maximum(np.diag(cov), 1e-300 * c[active] ** 2)
     lo_y, hi_y = chi2_bounds(y, edf)
     terms = []
