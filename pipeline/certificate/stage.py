@@ -133,7 +133,7 @@ def attach_report(processed: Path, html: str) -> None:
     earlier one is replaced; every chunk, record and attachment else is copied verbatim)."""
     processed = Path(processed)
     reader = ArchiveReader(processed)
-    keep = [a.name for a in reader.attachments() if a.name != REPORT_ATTACHMENT]
+    keep = [a.name for a in reader.summary.attachment_indexes if a.name != REPORT_ATTACHMENT]
     with ArchiveWriter(processed, overwrite=True) as w:
         w.copy_from(processed, attachments=keep)
         w.add_attachment(REPORT_ATTACHMENT, html.encode("utf-8"), REPORT_MEDIA_TYPE)
