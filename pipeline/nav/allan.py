@@ -15,11 +15,14 @@ of log2(N) N per axis. The equivalent degrees of freedom follow the stride (Gree
 at overlap 64 they are within 1 % of the fully overlapping ones, :func:`edf_oadev`).
 ``overlap=None`` is the fully overlapping estimator at every tau (memory O(largest m)).
 
-Why our own kernel (measured, 11.5 M samples x 6 axes, the 8 h 400 Hz record, 2-core machine):
-allantools ``oadev`` (numpy per tau, fully overlapping) takes ~20 s there; numpy with the
-same strides ~6 s (a pass over 550 MB per tau); this numba kernel, one pass over blocks for
-the dense taus and strided passes above, about 0.5-1 s (``benchmarks/noise.py`` prints both).
-It is checked against allantools ``oadev`` / ``calc_adev_phase`` (same stride) to 1e-10.
+Why our own kernel (measured by ``benchmarks/noise.py``, 11.5 M samples x 6 axes, the 8 h
+400 Hz record, on the 2-core machine while shared, load average 8-12): allantools ``oadev``
+(numpy per tau, fully overlapping) took 16.9 s for one axis (~101 s for six); this
+accumulator and the fit of all six axes 12.8 s before and 4.1-5.2 s after taking each coarse
+tau's theta from the next finer one and the rate offset from the first 65,536 samples (a
+numpy pass over the 34 M gyro values took 0.4-1.2 s meanwhile, ~30 ms idle: expect ~10x
+less on an idle machine). It is checked against allantools ``oadev`` / ``calc_adev_phase``
+(same stride) to 1e-10.
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ from pipeline.errors import PipelineError
 
 #: Default positions per tau above which the estimator strides (see the module docstring).
 DEFAULT_OVERLAP = 64
+#: Samples whose mean is the rate offset removed before integrating (module docstring).
+_REF_SAMPLES = 65536
 #: Samples per cache block in the dense kernel (8192 doubles = 64 KiB per axis).
 _BLOCK = 8192
 
@@ -197,8 +202,8 @@ class AllanAccumulator:
         n_new = arrs[0].shape[0]
         if n_new == 0:
             return
-        if self.ref is None:
-            self.ref = np.concatenate([a.mean(axis=0) for a in arrs])
+        if self.ref is None:  # the first samples' mean: close enough to keep theta small
+            self.ref = np.concatenate([a[:_REF_SAMPLES].mean(axis=0) for a in arrs])
         buf = self.dense
         buf.make_room(n_new)
         col0 = buf.count
@@ -212,18 +217,25 @@ class AllanAccumulator:
         self.n += n_new
         self.theta_last = buf.data[:, buf.count - 1].copy()
         self._run(buf, self.dense_levels)
-        # Coarse levels: theta at global indices that are multiples of their stride.
+        # Coarse levels: theta at global indices that are multiples of their stride, each
+        # taken from the previous (finer) level's new values, so the copies halve per level.
         g0 = self.n - n_new  # global index of theta before this chunk
+        src, src_from = buf, col0  # buffer and first new column in it
         for j, cb in self.coarse.items():
             s = cb.step
             first = (g0 // s + 1) * s
             if first > self.n:
-                continue
-            vals = buf.data[:, first - buf.start:buf.count:s]
+                break
+            first_col = (first - src.start) // src.step
+            if first_col < src_from:  # cannot happen: first > g0 >= the new values' start
+                raise PipelineError("Allan variance: internal buffer misalignment")
+            vals = src.data[:, first_col:src.count:s // src.step]
             cb.make_room(vals.shape[1])
+            new_from = cb.count
             cb.data[:, cb.count:cb.count + vals.shape[1]] = vals
             cb.count += vals.shape[1]
             self._run(cb, np.array([j]))
+            src, src_from = cb, new_from
 
     def _run(self, buf: _Buffer, levels: np.ndarray) -> None:
         if levels.size == 0:
