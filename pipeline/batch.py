@@ -1,27 +1,35 @@
-"""``pipeline batch``: run many dumps or archives in parallel processes, write a fleet table.
+"""``pipeline batch``: run many dumps or archives, one task per unit, and add their rows to the
+fleet table.
 
-Each input runs :func:`pipeline.run.run` in its own worker process (one per core by default);
-a failing input gives a row with its error and does not stop the others. The fleet table has
-one row per input: serial, date, the estimates and 1 sigma per method and body axis [deg/h],
-the ingest fault counts, status and error message; it is written as CSV and Parquet (polars).
+Each input runs :func:`pipeline.run.run` as one task on an engine (:mod:`pipeline.engines`:
+the local process pool, or a Dask cluster); a failing input gives an error row and does not
+stop the others. The rows go into the fleet table (:mod:`pipeline.fleet.table`), which
+accumulates: an input whose sha256 already has an ``ok`` row there is not processed again
+unless ``overwrite`` (then its row is replaced); the table is written once at the end,
+atomically, so a killed batch leaves the previous table intact.
+
+Session facts of each unit, lowest priority first: the dump's header, the batch's shared
+session file (``--session``: what all units share, e.g. the stand), the unit's own session file
+beside its dump (``DUMP.session.toml``: its serial and start time).
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import glob
-import multiprocessing
-import os
-from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import polars as pl
 
+from pipeline.engines import Job, Progress, run_jobs
 from pipeline.errors import PipelineError
-from pipeline.fileio import atomic_output, check_output_path
+from pipeline.fileio import check_output_path, sha256_file
+from pipeline.fleet.table import combine, read_fleet, rows_to_frame, write_fleet
+from pipeline.ingest.session import default_session_path, load_session_file
+from pipeline.model import Session
 from pipeline.process import ProcessOptions
-from pipeline.vocabulary import FAULT_COUNTERS, METHODS, PROCESSED_SUFFIX, TRUTH_SUFFIX
+from pipeline.vocabulary import METHODS, PROCESSED_SUFFIX, TRUTH_SUFFIX
 
 #: File names a directory scan picks up as inputs (dumps and raw archives).
 INPUT_SUFFIXES = (".bin", ".csv", ".txt", ".imu", ".mcap")
@@ -58,108 +66,142 @@ def unique_stems(inputs: list[Path]) -> list[str]:
     ]
 
 
-def fleet_columns() -> list[str]:
-    """The fleet table's columns, in order."""
-    cols = ["input", "status", "error", "serial", "unit", "date", "duration_s"]
-    for m in METHODS:
-        for axis in "xyz":
-            cols += [f"{m}_{axis}_dph", f"{m}_sigma_{axis}_dph"]
-    cols += [str(c) for c in FAULT_COUNTERS]
-    cols += ["passport_method", "processed", "rrd", "passport"]
-    return cols
+def unit_session_path(dump: Path) -> Path | None:
+    """The unit's own session file beside its dump (``x.bin.session.toml``), None if absent."""
+    path = default_session_path(dump)
+    return path if path.is_file() else None
 
 
-def _row(source: Path, result: Any | None, error: str | None) -> dict[str, Any]:
-    row: dict[str, Any] = {c: None for c in fleet_columns()}
-    row["input"] = str(source)
-    row["status"] = "ok" if error is None else "error"
-    row["error"] = error
-    if result is None:
-        return row
-    session = result.processed.session
-    row["serial"] = session.serial
-    row["unit"] = session.unit
-    row["date"] = session.start_utc
-    row["duration_s"] = result.ingest_counters.get("samples", 0) / (session.rate_hz or 100.0)
-    for m, est in result.processed.estimates().items():
-        for i, axis in enumerate("xyz"):
-            row[f"{m}_{axis}_dph"] = float(est.bias_dph[i])
-            row[f"{m}_sigma_{axis}_dph"] = float(est.sigma_dph[i])
-    for key in FAULT_COUNTERS:
-        row[key] = result.ingest_counters.get(key)
-    row["passport_method"] = result.processed.passport_method
-    row["processed"] = str(result.paths.processed)
-    row["rrd"] = str(result.paths.rrd)
-    row["passport"] = str(result.paths.passport)
-    return row
+def input_sha256(path: Path) -> str | None:
+    """The identity of an input: sha256 of a dump's bytes; for an archive, the sha256 of the
+    dump it was made from (its session's ``source_sha256``), else of the archive file."""
+    from pipeline.archive.reader import ArchiveReader
+    from pipeline.run import is_archive
 
-
-def _init_worker() -> None:
-    """One numba thread per worker process: the workers already fill the cores."""
-    import numba
-
-    numba.set_num_threads(1)
-
-
-def _run_one(job: tuple[Path, Path, str, dict[str, Any]]) -> dict[str, Any]:
-    """Worker: one input -> one fleet row; user errors and crashes alike become a row."""
-    from pipeline.run import run
-
-    source, outdir, stem, kwargs = job
     try:
-        result = run(source, outdir, stem=stem, **kwargs)
-    except PipelineError as exc:
-        return _row(source, None, str(exc))
-    except Exception as exc:  # noqa: BLE001 - one bad input must not stop the fleet
-        return _row(source, None, f"internal error: {type(exc).__name__}: {exc}")
-    return _row(source, result, None)
+        if is_archive(path):
+            try:
+                sha = ArchiveReader(path).session().source_sha256
+            except PipelineError:
+                sha = None
+            return sha or sha256_file(path)
+        return sha256_file(path)
+    except OSError:
+        return None
+
+
+def _check_outputs(source: Path, outdir: Path, stem: str, overwrite: bool) -> None:
+    """Refuse before any work when a unit's outputs exist without ``overwrite`` (left by a batch
+    that was stopped before it wrote the table, or by another command)."""
+    from pipeline.run import is_archive, run_paths
+
+    paths = run_paths(source, outdir, stem)
+    outputs = [paths.processed, paths.rrd, paths.passport]
+    try:
+        if not is_archive(source):
+            outputs.insert(0, paths.archive)
+    except OSError:
+        return  # unreadable input: its run gives the error row
+    for out in outputs:
+        if out.exists() and not overwrite:
+            raise PipelineError(f"{out}: exists but {source} is not in the fleet table (a batch "
+                                "stopped before it wrote the table?); pass --overwrite to "
+                                "process it again")
+        check_output_path(out, inputs=(source,), overwrite=True)
+
+
+@dataclass
+class BatchResult:
+    """What a batch did: its own rows, the whole fleet table after it, what it skipped."""
+
+    rows: pl.DataFrame
+    fleet: pl.DataFrame
+    fleet_path: Path
+    csv_path: Path
+    skipped: list[tuple[Path, str]] = field(default_factory=list)
+    replaced: int = 0
+
+    @property
+    def failed(self) -> int:
+        """Rows of this batch that failed."""
+        return int((self.rows["status"] != "ok").sum()) if self.rows.height else 0
+
+    def notes(self) -> list[str]:
+        """What was skipped or replaced, one line each."""
+        out = [f"skipped {p}: {why}" for p, why in self.skipped]
+        if self.replaced:
+            out.append(f"replaced {self.replaced} earlier row(s) of the same records in "
+                       f"{self.fleet_path}")
+        return out
 
 
 def batch(
     spec: str,
     outdir: Path,
     *,
+    fleet: Path | None = None,
     jobs: int | None = None,
+    engine: str = "local",
+    scheduler: str | None = None,
     process_options: ProcessOptions | None = None,
     session_file: Path | None = None,
     overwrite: bool = False,
-    progress: Callable[[int, int, dict[str, Any]], None] | None = None,
-) -> pl.DataFrame:
-    """Run every input of ``spec`` into ``outdir``; return the fleet table (also written)."""
+    progress: Progress | None = None,
+) -> BatchResult:
+    """Run every new input of ``spec`` into ``outdir`` and add its row to the fleet table
+    ``fleet`` (default ``outdir/fleet.parquet``, with a CSV copy beside it)."""
     inputs = find_inputs(spec)
     outdir = Path(outdir)
-    csv_path, parquet_path = outdir / FLEET_CSV, outdir / FLEET_PARQUET
-    for out in (csv_path, parquet_path):
-        check_output_path(out, overwrite=overwrite)
-    outdir.mkdir(parents=True, exist_ok=True)
-    kwargs: dict[str, Any] = {
-        "process_options": process_options,
-        "session_file": session_file,
-        "overwrite": overwrite,
-    }
-    jobs_list = [(p, outdir, s, kwargs) for p, s in zip(inputs, unique_stems(inputs), strict=True)]
-    workers = max(1, min(jobs or os.cpu_count() or 1, len(jobs_list)))
-    rows: dict[int, dict[str, Any]] = {}
-    ctx = multiprocessing.get_context("spawn")
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                  initializer=_init_worker)
-    with pool:
-        futures = {pool.submit(_run_one, job): i for i, job in enumerate(jobs_list)}
-        for done, fut in enumerate(cf.as_completed(futures), start=1):
-            i = futures[fut]
-            try:
-                rows[i] = fut.result()
-            except Exception as exc:  # noqa: BLE001 - a worker that died
-                rows[i] = _row(jobs_list[i][0], None, f"worker failed: {exc}")
-            if progress is not None:
-                progress(done, len(jobs_list), rows[i])
-    table = pl.DataFrame([rows[i] for i in range(len(jobs_list))], schema=_schema(),
-                         orient="row")
-    with atomic_output(csv_path) as tmp:
-        table.write_csv(tmp)
-    with atomic_output(parquet_path) as tmp:
-        table.write_parquet(tmp)
-    return table
+    fleet_path = Path(fleet) if fleet is not None else outdir / FLEET_PARQUET
+    if fleet_path.suffix.lower() != ".parquet":
+        raise PipelineError(f"--fleet: {fleet_path}: expected a .parquet path")
+    csv_path = fleet_path.with_suffix(".csv")
+    old = read_fleet(fleet_path) if fleet_path.exists() else None
+    shared = load_session_file(session_file) if session_file is not None else Session()
+
+    done = set() if old is None else set(
+        old.filter(pl.col("status") == "ok")["sha256"].drop_nulls().to_list())
+    first_of: dict[str, Path] = {}
+    todo: list[Job] = []
+    skipped: list[tuple[Path, str]] = []
+    error_rows: list[dict[str, Any]] = []
+    for source, stem in zip(inputs, unique_stems(inputs), strict=True):
+        sha = input_sha256(source)
+        if sha is not None and sha in first_of:
+            skipped.append((source, f"same content (sha256) as {first_of[sha]}"))
+            continue
+        if sha is not None:
+            first_of[sha] = source
+        if sha in done and not overwrite:
+            skipped.append((source, f"already in {fleet_path} (same sha256); "
+                                    "--overwrite processes it again"))
+            continue
+        try:
+            own = unit_session_path(source)
+            session = shared if own is None else shared.merged(load_session_file(own))
+        except PipelineError as exc:
+            from pipeline.fleet.table import error_row
+
+            error_rows.append(error_row(source, sha, str(exc)))
+            continue
+        _check_outputs(source, outdir, stem, overwrite)
+        # Outputs checked above, before any work: the task may replace what an attempt of its
+        # own left (a worker killed mid-task is retried on the same outputs).
+        kwargs = {"session": session, "process_options": process_options, "overwrite": True}
+        todo.append(Job(len(todo), source, outdir, stem, sha, kwargs))
+    if todo:
+        outdir.mkdir(parents=True, exist_ok=True)
+    rows = run_jobs(todo, engine=engine, workers=jobs, scheduler=scheduler, progress=progress)
+    new = rows_to_frame(error_rows + rows)
+    # Re-read: the table at the end is the one to append to (the start's copy was a check).
+    old = read_fleet(fleet_path) if fleet_path.exists() else None
+    replaced = 0 if old is None else int(old["sha256"].is_in(
+        new["sha256"].drop_nulls().implode()).sum())
+    table = combine(old, new)
+    if new.height or old is None:
+        write_fleet(table, fleet_path, csv=csv_path)
+    return BatchResult(rows=new, fleet=table, fleet_path=fleet_path, csv_path=csv_path,
+                       skipped=skipped, replaced=replaced)
 
 
 def fleet_text(table: pl.DataFrame) -> str:
@@ -179,12 +221,3 @@ def fleet_text(table: pl.DataFrame) -> str:
             )
         lines.append(f"{name:<28} {row['serial'] or '-':<12} {'ok':<6} " + "  ".join(cells))
     return "\n".join(lines)
-
-
-def _schema() -> dict[str, Any]:
-    text = {"input", "status", "error", "serial", "unit", "date", "passport_method",
-            "processed", "rrd", "passport"}
-    return {
-        c: pl.String if c in text else (pl.Int64 if c in FAULT_COUNTERS else pl.Float64)
-        for c in fleet_columns()
-    }

@@ -687,6 +687,17 @@ def batch_command(
                                                "(quote it).", show_default=False)],
     outdir: Annotated[Path, typer.Option("-o", "--outdir", help="Directory for the outputs "
                                          "and the fleet table.", show_default=False)],
+    fleet: Annotated[Path | None, typer.Option(
+        "--fleet", help="Fleet table to add the rows to (.parquet; a CSV copy is written "
+        "beside it). Inputs already in it (same sha256) are not processed again unless "
+        "--overwrite. (default: OUTDIR/fleet.parquet)", show_default=False)] = None,
+    engine: Annotated[str, typer.Option(
+        "--engine", help="Where the units run: local (a process pool on this machine) or dask "
+        "(one task per unit on a Dask cluster).")] = "local",
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="--engine dask: address of the Dask scheduler, e.g. "
+        "tcp://host:8786 (default: a local cluster of --jobs worker processes).",
+        show_default=False)] = None,
     jobs: Annotated[int | None, typer.Option(
         "--jobs", "-j", help="Parallel processes (default: one per core).",
         show_default=False)] = None,
@@ -697,40 +708,63 @@ def batch_command(
     loop: LoopOpt = None,
     allow_motion: MotionOpt = False,
     gaps: GapsOpt = "fill",
-    overwrite: Annotated[bool, typer.Option(help="Replace existing outputs.")] = False,
+    overwrite: Annotated[bool, typer.Option(
+        help="Replace existing outputs, and process again inputs already in the fleet "
+             "table.")] = False,
     json_out: JsonOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
-    """Run many dumps in parallel; write the fleet table (fleet.csv, fleet.parquet)."""
+    """Run many dumps in parallel; add their rows to the fleet table (fleet.parquet + .csv).
+
+    Each unit's own DUMP.session.toml beside its dump (serial, start time) wins over
+    --session (what all units share). Exit code 1 when any row of this batch failed.
+    """
     import json
 
     from pipeline.batch import batch
+    from pipeline.engines import ENGINES
     from pipeline.model import Session
 
     if jobs is not None and jobs < 1:
         raise PipelineError(f"--jobs: expected at least 1, got {jobs}")
+    if engine not in ENGINES:
+        raise PipelineError(f"--engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
+    if scheduler is not None and engine != "dask":
+        raise PipelineError("--scheduler: only with --engine dask")
     opts = parse_process_options(
         align_s=align_s, control_s=control_s, gains=gains, loop=loop, passport=None,
         passport_out=None, passport_method="auto", verify=None, allow_motion=allow_motion,
         gaps=gaps, overwrite=overwrite, session=Session(),
     )
+    chatty = not quiet and not json_out
 
     def report(done: int, total: int, row: dict) -> None:
-        if not quiet and not json_out:
+        if chatty:
             state = "ok" if row["status"] == "ok" else f"error: {row['error']}"
             typer.echo(f"[{done}/{total}] {row['input']}: {state}", err=True)
 
-    table = batch(inputs, outdir, jobs=jobs, process_options=opts, session_file=session,
-                  overwrite=overwrite, progress=report)
+    result = batch(inputs, outdir, fleet=fleet, jobs=jobs, engine=engine, scheduler=scheduler,
+                   process_options=opts, session_file=session, overwrite=overwrite,
+                   progress=report)
     if json_out:
-        typer.echo(json.dumps(table.to_dicts(), indent=2))
+        typer.echo(json.dumps({
+            "rows": result.rows.to_dicts(), "skipped": [
+                {"input": str(p), "reason": why} for p, why in result.skipped],
+            "replaced": result.replaced, "fleet": str(result.fleet_path),
+            "fleet_rows": result.fleet.height,
+        }, indent=2, default=str))
     elif not quiet:
         from pipeline.batch import fleet_text
 
-        typer.echo(fleet_text(table))
-        typer.echo(f"fleet table: {outdir / 'fleet.csv'}, {outdir / 'fleet.parquet'}")
-    if (table["status"] != "ok").all():
-        raise PipelineError("every input failed; see the fleet table", exit_code=1)
+        if result.rows.height:
+            typer.echo(fleet_text(result.rows))
+        for line in result.notes():
+            typer.echo(line)
+        typer.echo(f"fleet table: {result.fleet_path} ({result.fleet.height} rows; "
+                   f"{result.rows.height} from this batch), {result.csv_path}")
+    if result.failed:
+        raise PipelineError(f"{result.failed} of {result.rows.height} input(s) of this batch "
+                            f"failed; see the error rows of {result.fleet_path}", exit_code=1)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -95,11 +95,13 @@ class Session:
     Angles in degrees, height in metres; ``heading_ref_deg`` is the known heading of the body
     Y axis, clockwise from true north, that the case was pointed to; ``heading_ref_sigma_deg``
     its 1 sigma uncertainty (a floor of every gyro-bias sigma: an east-pointing gyro's bias
-    moves by Earth rate x cos(latitude) per radian of heading error).
+    moves by Earth rate x cos(latitude) per radian of heading error); ``site``
+    names the plant or stand (free text, for the fleet table).
     """
 
     unit: str | None = None
     serial: str | None = None
+    site: str | None = None
     latitude_deg: float | None = None
     longitude_deg: float | None = None
     height_m: float | None = None

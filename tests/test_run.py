@@ -110,7 +110,7 @@ def test_batch_gives_good_rows_and_an_error_row(dumps, tmp_path) -> None:
     out = tmp_path / "fleet"
     proc = _cli("batch", str(dumps), "-o", str(out), "--session",
                 str(dumps / "stand.session.toml"), "--jobs", "2")
-    assert proc.returncode == 0, proc.stderr
+    assert proc.returncode == 1, proc.stderr  # a row failed: the exit code says so
     table = pl.read_parquet(out / "fleet.parquet")
     assert pl.read_csv(out / "fleet.csv", schema=table.schema).equals(table)
     rows = {Path(r["input"]).name: r for r in table.iter_rows(named=True)}
@@ -119,7 +119,8 @@ def test_batch_gives_good_rows_and_an_error_row(dumps, tmp_path) -> None:
     assert "not a dump" in rows["unit-c.bin"]["error"]
     for name in ("unit-a.bin", "unit-b.csv"):
         row = rows[name]
-        assert row["status"] == "ok" and row["error"] is None and row["serial"] == "SN-1"
+        # The simulator wrote each dump's own session file beside it: it wins over --session.
+        assert row["status"] == "ok" and row["error"] is None and row["serial"] == "SIM-0001"
         truth = json.loads((dumps / f"{name}.truth.json").read_text())
         for i, axis in enumerate("xyz"):
             est, sig = row[f"direct_{axis}_dph"], row[f"direct_sigma_{axis}_dph"]

@@ -4,6 +4,7 @@ Session file (TOML, top level or a ``[session]`` table), keys as the Session fie
 
     unit = "BINS-TEK"
     serial = "0173"
+    site = "plant 2, stand 4"
     latitude_deg = 55.7558
     longitude_deg = 37.6173
     height_m = 156.0
@@ -31,7 +32,7 @@ from pipeline.vocabulary import SESSION_SOURCE_RECORD  # noqa: F401 - the record
 
 _FLOAT_KEYS = ("latitude_deg", "longitude_deg", "height_m", "heading_ref_deg", "rate_hz",
                "heading_ref_sigma_deg")
-_STR_KEYS = ("unit", "serial", "start_utc")
+_STR_KEYS = ("unit", "serial", "site", "start_utc")
 _ALIASES = {"heading_deg": "heading_ref_deg"}
 
 
@@ -63,7 +64,7 @@ OPTION_OF_FIELD = {
     "start_utc": "--start-utc",
 }
 #: The session fields written to a session file (what an operator knows about a record).
-SESSION_FILE_FIELDS = ("unit", "serial", "latitude_deg", "longitude_deg", "height_m",
+SESSION_FILE_FIELDS = ("unit", "serial", "site", "latitude_deg", "longitude_deg", "height_m",
                        "heading_ref_deg", "heading_ref_sigma_deg", "start_utc")
 
 
