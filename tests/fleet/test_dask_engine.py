@@ -42,8 +42,10 @@ def cluster():
 @pytest.fixture(scope="module")
 def dumps(tmp_path_factory) -> Path:
     tmp = tmp_path_factory.mktemp("dask_units")
-    for i in range(2):  # 200 s each: a few seconds of work per unit
-        simulate_to_file(SimConfig(duration_s=200.0, seed=70 + i), tmp / f"d{i}.bin")
+    # d0 200 s (a few seconds of work); d1, the unit whose worker is killed, 600 s so that its
+    # task is still running when the test has found the worker and the retry has started.
+    for i, duration_s in enumerate((200.0, 600.0)):
+        simulate_to_file(SimConfig(duration_s=duration_s, seed=70 + i), tmp / f"d{i}.bin")
     (tmp / "stand.toml").write_text(SESSION)
     return tmp
 
@@ -66,7 +68,7 @@ def _executing(client: Client) -> dict[str, list[str]]:
 
 def _kill_worker_running(client: Client, unit: str, proc: subprocess.Popen) -> None:
     """SIGKILL the worker process that is executing ``unit``'s task (waits until one is)."""
-    deadline = time.monotonic() + 240
+    deadline = time.monotonic() + 400
     while time.monotonic() < deadline:
         assert proc.poll() is None, proc.communicate()
         for addr, keys in _executing(client).items():
