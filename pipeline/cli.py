@@ -767,6 +767,61 @@ def batch_command(
                             f"failed; see the error rows of {result.fleet_path}", exit_code=1)
 
 
+@app.command("fleet")
+def fleet_command(
+    table: Annotated[Path, typer.Argument(help="Fleet table written by pipeline batch "
+                                              "(.parquet).", show_default=False)],
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", help="The page to write (.html).", show_default=False)] = None,
+    spec: Annotated[Path | None, typer.Option(
+        "--spec", help="Specification TOML (as for pipeline report): pass/fail counts.",
+        show_default=False)] = None,
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing page.")] = False,
+    json_out: JsonOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Fleet analytics: repeatability and drift per serial, distributions, outliers, spec."""
+    import json
+
+    from pipeline.fileio import atomic_output, check_output_path
+    from pipeline.fleet.analytics import analyse
+    from pipeline.fleet.table import read_fleet
+
+    if output is None and not json_out:
+        raise PipelineError("-o/--output: give the page to write (.html), or --json")
+    if output is not None:
+        if output.suffix.lower() not in (".html", ".htm"):
+            raise PipelineError(f"-o/--output: {output}: expected an .html path")
+        check_output_path(output, inputs=(table,), overwrite=overwrite)
+    parsed = None
+    if spec is not None:
+        from pipeline.certificate.spec import load_spec
+
+        parsed = load_spec(spec)
+    fleet = read_fleet(table)
+    analysis = analyse(fleet, parsed)
+    if output is not None:
+        from pipeline.fleet.page import render_page
+
+        html = render_page(fleet, analysis, table)
+        with atomic_output(output) as tmp:
+            tmp.write_text(html, encoding="utf-8")
+    if json_out:
+        typer.echo(json.dumps(analysis.to_json(), indent=2))
+    elif not quiet:
+        flagged = analysis.flagged()
+        typer.echo(f"{analysis.serials} serials, {analysis.sessions} sessions, "
+                   f"{analysis.failed_rows} failed rows; {flagged['serial'].n_unique()} serials "
+                   f"flagged (sessions scatter more than their 1 sigma), "
+                   f"{analysis.outliers.height} outlier values")
+        if analysis.spec_name is not None:
+            c = analysis.latest_counts
+            typer.echo(f"spec {analysis.spec_name}: latest session per serial PASS {c['PASS']}, "
+                       f"FAIL {c['FAIL']}, INCOMPLETE {c['INCOMPLETE']}")
+        if output is not None:
+            typer.echo(f"wrote {output}")
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the console script and of ``python -m pipeline``.
 

@@ -52,7 +52,8 @@ GROUP = ("serial", "method", "axis")
 def noise_columns(table: pl.DataFrame) -> list[str]:
     """The noise-term columns of a fleet table (those after the fixed columns)."""
     fixed = base_schema()
-    return [c for c in table.columns if c not in fixed and table.schema[c].is_numeric()]
+    return [c for c in table.columns
+            if c not in fixed and c != "max_tau_s" and table.schema[c].is_numeric()]
 
 
 def ok_sessions(table: pl.DataFrame) -> pl.DataFrame:
@@ -63,131 +64,160 @@ def ok_sessions(table: pl.DataFrame) -> pl.DataFrame:
     )
 
 
-def long_estimates(table: pl.DataFrame) -> pl.DataFrame:
-    """One row per session, method and axis: serial, start_utc, method, axis, bias_dph,
-    sigma_dph (only where both are finite and sigma > 0)."""
-    ok = ok_sessions(table).lazy()
-    parts = [
-        ok.select(
-            "serial", "start_utc", pl.lit(m).alias("method"), pl.lit(a).alias("axis"),
-            pl.col(f"{m}_{a}_dph").alias("bias_dph"),
-            pl.col(f"{m}_sigma_{a}_dph").alias("sigma_dph"),
-        )
-        for m in METHODS for a in AXES
-    ]
-    return pl.concat(parts).filter(
-        pl.col("bias_dph").is_finite() & pl.col("sigma_dph").is_finite()
-        & (pl.col("sigma_dph") > 0)
-    ).collect()
+def _combos() -> list[tuple[str, str]]:
+    return [(m, a) for m in METHODS for a in AXES]
 
 
-def repeatability(long: pl.DataFrame) -> pl.DataFrame:
+def _valid(m: str, a: str) -> pl.Expr:
+    b, sig = pl.col(f"{m}_{a}_dph"), pl.col(f"{m}_sigma_{a}_dph")
+    return b.is_finite() & sig.is_finite() & (sig > 0)
+
+
+def repeatability(table: pl.DataFrame) -> pl.DataFrame:
     """Per serial, method and axis: sessions, span, mean, std with its confidence interval,
-    weighted mean, rms 1 sigma, chi-square scatter test and flag, drift with 1 sigma."""
-    g = list(GROUP)
-    w = 1.0 / pl.col("sigma_dph") ** 2
-    # Centre y on the group mean and x on the first session: the sums below then lose no digits.
-    y = pl.col("bias_dph") - pl.col("bias_dph").mean().over(g)
-    x = (pl.col("start_utc") - pl.col("start_utc").min().over(g)).dt.total_microseconds() \
-        / US_PER_DAY
-    sums = long.lazy().with_columns(w=w, y=y, x=x).group_by(g).agg(
-        n=pl.len(),
-        first_utc=pl.col("start_utc").min(),
-        last_utc=pl.col("start_utc").max(),
-        mean_dph=pl.col("bias_dph").mean(),
-        std_dph=pl.col("bias_dph").std(ddof=1),
-        rms_sigma_dph=(pl.col("sigma_dph") ** 2).mean().sqrt(),
-        sw=pl.col("w").sum(),
-        swx=(pl.col("w") * pl.col("x")).sum(),
-        swy=(pl.col("w") * pl.col("y")).sum(),
-        swxx=(pl.col("w") * pl.col("x") ** 2).sum(),
-        swxy=(pl.col("w") * pl.col("x") * pl.col("y")).sum(),
-        swyy=(pl.col("w") * pl.col("y") ** 2).sum(),
-    )
-    out = sums.with_columns(
-        span_days=(pl.col("last_utc") - pl.col("first_utc")).dt.total_microseconds()
-        / US_PER_DAY,
-        wmean_dph=pl.col("mean_dph") + pl.col("swy") / pl.col("sw"),
+    weighted mean, rms 1 sigma, chi-square scatter test and flag, drift with 1 sigma.
+
+    Measured reason for the form: one ``group_by("serial")`` over the wide table with the sums
+    of every method and axis (then reshaped) is several times faster on this machine than the
+    same sums over a long table grouped by (serial, method, axis) (benchmarks/fleet.py).
+    """
+    ok = ok_sessions(table)
+    if ok.height == 0:
+        return pl.DataFrame(schema={**{c: pl.String for c in GROUP}, "n": pl.UInt32})
+    t0 = ok["start_utc"].min()
+    x = (pl.col("start_utc") - pl.lit(t0)).dt.total_microseconds() / US_PER_DAY
+    # Centre each bias on the fleet's median: the sums then lose no digits to a common bias.
+    centres = ok.select([
+        pl.col(f"{m}_{a}_dph").filter(_valid(m, a)).median().alias(f"{m}|{a}")
+        for m, a in _combos()
+    ]).row(0, named=True)
+    aggs: list[pl.Expr] = [pl.col("start_utc").min().alias("first_utc"),
+                           pl.col("start_utc").max().alias("last_utc")]
+    for m, a in _combos():
+        b, sig, ok_ma = pl.col(f"{m}_{a}_dph"), pl.col(f"{m}_sigma_{a}_dph"), _valid(m, a)
+        centre = float(centres[f"{m}|{a}"] or 0.0)
+        w = pl.when(ok_ma).then(1.0 / sig**2).otherwise(0.0)
+        y = pl.when(ok_ma).then(b - centre).otherwise(0.0)
+        xv = pl.when(ok_ma).then(x).otherwise(0.0)
+        k = f"{m}|{a}|"
+        aggs += [
+            ok_ma.sum().alias(k + "n"),
+            b.filter(ok_ma).mean().alias(k + "mean_dph"),
+            b.filter(ok_ma).std(ddof=1).alias(k + "std_dph"),
+            (sig.filter(ok_ma) ** 2).mean().sqrt().alias(k + "rms_sigma_dph"),
+            w.sum().alias(k + "sw"), (w * xv).sum().alias(k + "swx"),
+            (w * y).sum().alias(k + "swy"), (w * xv * xv).sum().alias(k + "swxx"),
+            (w * xv * y).sum().alias(k + "swxy"), (w * y * y).sum().alias(k + "swyy"),
+            x.filter(ok_ma).min().alias(k + "x0"), x.filter(ok_ma).max().alias(k + "x1"),
+        ]
+    wide = ok.lazy().group_by("serial").agg(aggs).sort("serial").collect()
+    parts = []
+    for m, a in _combos():
+        k = f"{m}|{a}|"
+        parts.append(wide.select(
+            "serial", pl.lit(m).alias("method"), pl.lit(a).alias("axis"), "first_utc",
+            "last_utc", *[pl.col(c).alias(c[len(k):]) for c in wide.columns if c.startswith(k)],
+            pl.lit(float(centres[f"{m}|{a}"] or 0.0)).alias("centre"),
+        ))
+    out = pl.concat(parts).filter(pl.col("n") > 0).with_columns(
+        span_days=pl.col("x1") - pl.col("x0"),
+        wmean_dph=pl.col("centre") + pl.col("swy") / pl.col("sw"),
         chi2=pl.col("swyy") - pl.col("swy") ** 2 / pl.col("sw"),
         sxx=pl.col("swxx") - pl.col("swx") ** 2 / pl.col("sw"),
         sxy=pl.col("swxy") - pl.col("swx") * pl.col("swy") / pl.col("sw"),
     ).with_columns(
         drift_dph_per_day=pl.col("sxy") / pl.col("sxx"),
         chi2_line=pl.col("chi2") - pl.col("sxy") ** 2 / pl.col("sxx"),
-    ).collect()
-    n = out["n"].to_numpy()
+    )
+    n = out["n"].to_numpy().astype(np.int64)
     dof = np.maximum(n - 1, 1)
     tail = (1.0 - CONFIDENCE) / 2.0
     std = out["std_dph"].to_numpy()
     has_scatter = n >= 2
-    lo = np.where(has_scatter, std * np.sqrt(dof / chi2.ppf(1.0 - tail, dof)), np.nan)
-    hi = np.where(has_scatter, std * np.sqrt(dof / chi2.ppf(tail, dof)), np.nan)
-    p = np.where(has_scatter, chi2.sf(out["chi2"].to_numpy(), dof), np.nan)
+    # The quantiles once per distinct number of sessions (chi2.ppf is an iterative inverse).
+    dofs, inverse = np.unique(dof, return_inverse=True)
+    q_hi, q_lo = chi2.ppf(1.0 - tail, dofs)[inverse], chi2.ppf(tail, dofs)[inverse]
+    p = chi2.sf(np.maximum(out["chi2"].to_numpy(), 0.0), dof)
     span = out["span_days"].to_numpy()
     has_drift = (n >= 3) & (span >= DRIFT_MIN_DAYS)
-    birge = np.sqrt(np.maximum(1.0, out["chi2_line"].to_numpy() / np.maximum(n - 2, 1)))
+    birge = np.sqrt(np.maximum(1.0, np.maximum(out["chi2_line"].to_numpy(), 0.0)
+                               / np.maximum(n - 2, 1)))
     with np.errstate(divide="ignore", invalid="ignore"):
         drift_sigma = birge / np.sqrt(out["sxx"].to_numpy())
+        lo, hi = std * np.sqrt(dof / q_hi), std * np.sqrt(dof / q_lo)
     out = out.with_columns(
-        std_lo_dph=pl.Series(lo),
-        std_hi_dph=pl.Series(hi),
-        chi2_p=pl.Series(p),
+        std_lo_dph=pl.Series(np.where(has_scatter, lo, np.nan)),
+        std_hi_dph=pl.Series(np.where(has_scatter, hi, np.nan)),
+        chi2_p=pl.Series(np.where(has_scatter, p, np.nan)),
         flagged=pl.Series(has_scatter & (p < FLAG_P)),
         drift_dph_per_day=pl.when(pl.Series(has_drift)).then(pl.col("drift_dph_per_day")),
         drift_sigma_dph_per_day=pl.when(pl.Series(has_drift)).then(pl.Series(drift_sigma)),
     )
     return out.select(
-        *g, "n", "first_utc", "last_utc", "span_days", "mean_dph", "std_dph", "std_lo_dph",
+        *GROUP, "n", "first_utc", "last_utc", "span_days", "mean_dph", "std_dph", "std_lo_dph",
         "std_hi_dph", "wmean_dph", "rms_sigma_dph", "chi2", "chi2_p", "flagged",
         "drift_dph_per_day", "drift_sigma_dph_per_day",
-    ).sort(g)
-
-
-def _robust_z(values: pl.Expr, over: list[str]) -> pl.Expr:
-    med = values.median().over(over)
-    mad = (values - med).abs().median().over(over)
-    return pl.when(mad > 0).then(MAD_TO_SIGMA * (values - med) / mad)
+    )
 
 
 def per_serial_values(table: pl.DataFrame, rep: pl.DataFrame) -> pl.DataFrame:
-    """One value per serial and quantity (long form: serial, quantity, value): the weighted
-    mean of its sessions for each ``<method>_<axis>_dph``, the mean for each noise term."""
+    """One row per serial, one column per quantity: the weighted mean of its sessions for each
+    ``<method>_<axis>_dph``, the mean of its sessions for each noise term."""
     est = rep.select(
         "serial", (pl.col("method") + "_" + pl.col("axis") + "_dph").alias("quantity"),
-        pl.col("wmean_dph").alias("value"),
-    )
+        "wmean_dph",
+    ).pivot(on="quantity", index="serial", values="wmean_dph")
     cols = noise_columns(table)
     if not cols:
         return est
-    noise = ok_sessions(table).lazy().group_by("serial").agg(
-        [pl.col(c).mean() for c in cols]
-    ).unpivot(index="serial", on=cols, variable_name="quantity", value_name="value")
-    return pl.concat([est, noise.drop_nulls("value").collect()])
+    noise = ok_sessions(table).group_by("serial").agg([pl.col(c).mean() for c in cols])
+    return est.join(noise, on="serial", how="left")
 
 
 def outliers(values: pl.DataFrame) -> pl.DataFrame:
-    """Robust z of each serial's value within its quantity; the rows with |z| > OUTLIER_Z."""
-    scored = values.with_columns(
-        median=pl.col("value").median().over("quantity"),
-        robust_z=_robust_z(pl.col("value"), ["quantity"]),
-    )
-    return scored.filter(pl.col("robust_z").abs() > OUTLIER_Z).sort(
-        pl.col("robust_z").abs(), descending=True)
+    """Serials whose value of a quantity is far from the fleet's median: robust z =
+    0.6745 (x - median) / MAD, |z| > OUTLIER_Z. Rows: serial, quantity, value, median, robust_z,
+    largest |z| first."""
+    quantities = [c for c in values.columns if c != "serial"]
+    if not quantities or values.height == 0:
+        return pl.DataFrame(schema={"serial": pl.String, "quantity": pl.String,
+                                    "value": pl.Float64, "median": pl.Float64,
+                                    "robust_z": pl.Float64})
+    parts = []
+    for q in quantities:
+        v = pl.col(q)
+        med = v.median()
+        mad = (v - med).abs().median()
+        parts.append(values.lazy().select(
+            "serial", pl.lit(q).alias("quantity"), v.cast(pl.Float64).alias("value"),
+            med.cast(pl.Float64).alias("median"),
+            pl.when(mad > 0).then(MAD_TO_SIGMA * (v - med) / mad).cast(pl.Float64)
+            .alias("robust_z"),
+        ).filter(pl.col("robust_z").abs() > OUTLIER_Z))
+    return pl.concat(pl.collect_all(parts)).sort(pl.col("robust_z").abs(), descending=True)
 
 
 def distributions(table: pl.DataFrame) -> pl.DataFrame:
     """Per estimate column and noise term over every ok session: n, median, MAD, the 5 and 95 %
     percentiles, min, max."""
     ok = ok_sessions(table)
-    cols = [f"{m}_{a}_dph" for m in METHODS for a in AXES] + noise_columns(table)
-    long = ok.lazy().unpivot(index="serial", on=cols, variable_name="quantity",
-                             value_name="value").filter(pl.col("value").is_finite())
-    v = pl.col("value")
-    return long.group_by("quantity").agg(
-        n=pl.len(), median=v.median(), mad=(v - v.median()).abs().median(),
-        p05=v.quantile(0.05, "linear"), p95=v.quantile(0.95, "linear"), min=v.min(),
-        max=v.max(),
-    ).collect().sort("quantity")
+    cols = [f"{m}_{a}_dph" for m, a in _combos()] + noise_columns(table)
+    stats = ("n", "median", "mad", "p05", "p95", "min", "max")
+    exprs = []
+    for c in cols:
+        v = pl.col(c).filter(pl.col(c).is_finite())
+        exprs += [
+            v.len().cast(pl.Float64).alias(f"{c}|n"), v.median().alias(f"{c}|median"),
+            (v - v.median()).abs().median().alias(f"{c}|mad"),
+            v.quantile(0.05, "linear").alias(f"{c}|p05"),
+            v.quantile(0.95, "linear").alias(f"{c}|p95"),
+            v.min().alias(f"{c}|min"), v.max().alias(f"{c}|max"),
+        ]
+    row = ok.select(exprs).row(0, named=True)
+    return pl.DataFrame({
+        "quantity": cols,
+        **{s: [row[f"{c}|{s}"] for c in cols] for s in stats},
+    }).with_columns(pl.col("n").cast(pl.Int64))
 
 
 def spec_columns(key: str, axis: str, columns: list[str]) -> str | None:
@@ -318,8 +348,7 @@ def _json_value(v: Any) -> Any:
 
 def analyse(table: pl.DataFrame, spec: Any | None = None) -> FleetAnalysis:
     """The fleet analysis of a fleet table (optionally against a spec)."""
-    long = long_estimates(table)
-    rep = repeatability(long)
+    rep = repeatability(table)
     values = per_serial_values(table, rep)
     ok = ok_sessions(table)
     result = FleetAnalysis(

@@ -76,10 +76,15 @@ def column_unit(name: str) -> str:
     for suffix, unit in (
         ("_dph", "deg/h"),
         ("_dpsh", "deg/sqrt(h)"),
+        ("_dphpsh", "deg/h/sqrt(h)"),
+        ("_dphph", "deg/h/h"),
+        ("_urad", "urad"),
+        ("_mps", "m/s"),
         ("_mpsh", "m/s/sqrt(h)"),
-        ("_dph_per_sqrt_h", "deg/h/sqrt(h)"),
-        ("_dph2", "deg^2/h^2"),
+        ("_mpsph", "m/s/sqrt(h)"),
         ("_ug", "micro-g"),
+        ("_ugpsh", "micro-g/sqrt(h)"),
+        ("_ugph", "micro-g/h"),
         ("_mps2", "m/s^2"),
         ("_s", "s"),
         ("_c", "deg C"),
@@ -145,10 +150,12 @@ def result_row(source: Path, sha256: str | None, result: Any) -> dict[str, Any]:
 
 
 def noise_terms(record: dict[str, str]) -> dict[str, float]:
-    """The numeric entries of a ``noise`` metadata record (others, e.g. flags, left out)."""
+    """The terms of a ``noise`` metadata record (:mod:`pipeline.noise_report`): each
+    ``<stem>_<axis>_<unit>`` value and ``max_tau_s``; their ``_lo``/``_hi`` intervals and
+    ``_resolved`` flags stay in the processed archive."""
     out: dict[str, float] = {}
     for key, text in record.items():
-        if key in base_schema():
+        if key in base_schema() or key.endswith(("_lo", "_hi", "_resolved")):
             continue
         try:
             out[key] = float(text)
