@@ -744,8 +744,8 @@ def batch_command(
             typer.echo(f"[{done}/{total}] {row['input']}: {state}", err=True)
 
     result = batch(inputs, outdir, fleet=fleet, jobs=jobs, engine=engine, scheduler=scheduler,
-                   process_options=opts, session_file=session, overwrite=overwrite,
-                   progress=report)
+                   process_options=opts, session_file=session,  # type: ignore[arg-type]
+                   overwrite=overwrite, progress=report)
     if json_out:
         typer.echo(json.dumps({
             "rows": result.rows.to_dicts(), "skipped": [

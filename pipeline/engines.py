@@ -139,10 +139,10 @@ def _run_dask(jobs: list[Job], workers: int, scheduler: str | None,
                 if fut.status == "finished":
                     rows[job.index] = fut.result()
                 else:
-                    exc = fut.exception()
+                    failure = fut.exception()
                     rows[job.index] = error_row(
                         job.source, job.sha256,
-                        f"failed twice on the dask cluster: {type(exc).__name__}: {exc}")
+                        f"failed twice on the dask cluster: {type(failure).__name__}: {failure}")
                 fut.release()
                 if progress is not None:
                     progress(done, len(jobs), rows[job.index])

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import matplotlib.dates as mdates
 import numpy as np
@@ -58,7 +59,7 @@ def page_method(table: pl.DataFrame) -> str:
     return best
 
 
-def _f(v: float | None, fmt: str = "{:.4f}") -> str:
+def _f(v: Any, fmt: str = "{:.4f}") -> str:
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
 
 

@@ -26,6 +26,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import polars as pl
 
 from pipeline import __version__, vocabulary
@@ -167,8 +168,8 @@ def noise_terms(record: dict[str, str]) -> dict[str, float]:
 def _temperature_mean_c(reader: ArchiveReader) -> float | None:
     if TEMPERATURE_TOPIC not in reader.topics():
         return None
-    temps = reader.read_topic(TEMPERATURE_TOPIC)["temperature"]
-    return float(temps.mean()) if len(temps) else None  # type: ignore[arg-type]
+    temps = np.asarray(reader.read_topic(TEMPERATURE_TOPIC)["temperature"], dtype=np.float64)
+    return float(temps.mean()) if temps.size else None
 
 
 def rows_to_frame(rows: list[dict[str, Any]]) -> pl.DataFrame:
@@ -197,7 +198,7 @@ def _ordered(table: pl.DataFrame) -> pl.DataFrame:
         if c not in table.columns:
             table = table.with_columns(pl.lit(None, dtype=dtype).alias(c))
     extra = sorted(c for c in table.columns if c not in schema)
-    return table.select([pl.col(c).cast(schema[c]) for c in schema] + extra)
+    return table.select([pl.col(c).cast(schema[c]) for c in schema] + [pl.col(c) for c in extra])
 
 
 def parquet_metadata(table: pl.DataFrame) -> dict[str, str]:
