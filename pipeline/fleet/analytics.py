@@ -91,26 +91,31 @@ def repeatability(table: pl.DataFrame) -> pl.DataFrame:
         pl.col(f"{m}_{a}_dph").filter(_valid(m, a)).median().alias(f"{m}|{a}")
         for m, a in _combos()
     ]).row(0, named=True)
+    # Every product first, as plain columns; the group_by then only sums, which polars runs on
+    # its fast path (expressions inside .agg() are evaluated group by group: 10x slower here).
+    cols: list[pl.Expr] = []
     aggs: list[pl.Expr] = [pl.col("start_utc").min().alias("first_utc"),
                            pl.col("start_utc").max().alias("last_utc")]
     for m, a in _combos():
         b, sig, ok_ma = pl.col(f"{m}_{a}_dph"), pl.col(f"{m}_sigma_{a}_dph"), _valid(m, a)
         centre = float(centres[f"{m}|{a}"] or 0.0)
-        w = pl.when(ok_ma).then(1.0 / sig**2).otherwise(0.0)
-        y = pl.when(ok_ma).then(b - centre).otherwise(0.0)
-        xv = pl.when(ok_ma).then(x).otherwise(0.0)
         k = f"{m}|{a}|"
-        aggs += [
-            ok_ma.sum().alias(k + "n"),
-            b.filter(ok_ma).mean().alias(k + "mean_dph"),
-            b.filter(ok_ma).std(ddof=1).alias(k + "std_dph"),
-            (sig.filter(ok_ma) ** 2).mean().sqrt().alias(k + "rms_sigma_dph"),
-            w.sum().alias(k + "sw"), (w * xv).sum().alias(k + "swx"),
-            (w * y).sum().alias(k + "swy"), (w * xv * xv).sum().alias(k + "swxx"),
-            (w * xv * y).sum().alias(k + "swxy"), (w * y * y).sum().alias(k + "swyy"),
-            x.filter(ok_ma).min().alias(k + "x0"), x.filter(ok_ma).max().alias(k + "x1"),
+        w = pl.when(ok_ma).then(1.0 / sig**2)
+        y = pl.when(ok_ma).then(b - centre)
+        xv = pl.when(ok_ma).then(x)
+        cols += [
+            ok_ma.cast(pl.UInt32).alias(k + "n"), y.alias(k + "sy"), (y * y).alias(k + "syy"),
+            pl.when(ok_ma).then(sig**2).alias(k + "ss"), w.alias(k + "sw"),
+            (w * xv).alias(k + "swx"), (w * y).alias(k + "swy"), (w * xv * xv).alias(k + "swxx"),
+            (w * xv * y).alias(k + "swxy"), (w * y * y).alias(k + "swyy"), xv.alias(k + "x"),
         ]
-    wide = ok.lazy().group_by("serial").agg(aggs).sort("serial").collect()
+        aggs += [pl.col(k + c).sum() for c in ("n", "sy", "syy", "ss", "sw", "swx", "swy",
+                                                "swxx", "swxy", "swyy")]
+        aggs += [pl.col(k + "x").min().alias(k + "x0"), pl.col(k + "x").max().alias(k + "x1")]
+    # Grouped by the serial's rank (an integer: 3x faster than by the string), kept in order.
+    wide = ok.lazy().select(pl.col("serial").rank("dense").alias("_code"), "serial",
+                            "start_utc", *cols) \
+        .group_by("_code").agg(pl.col("serial").first(), *aggs).sort("_code").collect()
     parts = []
     for m, a in _combos():
         k = f"{m}|{a}|"
@@ -119,7 +124,12 @@ def repeatability(table: pl.DataFrame) -> pl.DataFrame:
             "last_utc", *[pl.col(c).alias(c[len(k):]) for c in wide.columns if c.startswith(k)],
             pl.lit(float(centres[f"{m}|{a}"] or 0.0)).alias("centre"),
         ))
+    nf = pl.col("n").cast(pl.Float64)
     out = pl.concat(parts).filter(pl.col("n") > 0).with_columns(
+        mean_dph=pl.col("centre") + pl.col("sy") / nf,
+        std_dph=pl.when(nf > 1).then(
+            ((pl.col("syy") - pl.col("sy") ** 2 / nf) / (nf - 1)).clip(0.0).sqrt()),
+        rms_sigma_dph=(pl.col("ss") / nf).sqrt(),
         span_days=pl.col("x1") - pl.col("x0"),
         wmean_dph=pl.col("centre") + pl.col("swy") / pl.col("sw"),
         chi2=pl.col("swyy") - pl.col("swy") ** 2 / pl.col("sw"),

@@ -74,3 +74,23 @@ def synthetic_fleet(
          for c, t in schema.items()]
         + [f"gyro_arw_{a}_dpsh" for a in AXES]
     )
+
+
+def example_fleet() -> pl.DataFrame:
+    """The fleet of docs/fleet.png: 40 serials x 8 sessions over 30 days; SN-00004 and
+    SN-00009 with a turn-on spread 10x the traditional 1 sigma, SN-00012 drifting
+    0.01 deg/h per day, SN-00020 with three times the fleet's angle random walk on X."""
+    turn_on = np.zeros(40)
+    turn_on[[4, 9]] = 0.3
+    drift = np.zeros(40)
+    drift[12] = 0.01
+    table = synthetic_fleet(40, 8, seed=12, turn_on_dph=turn_on, drift_dph_per_day=drift)
+    return table.with_columns(
+        pl.when(pl.col("serial") == "SN-00020").then(pl.col("gyro_arw_x_dpsh") * 3)
+        .otherwise(pl.col("gyro_arw_x_dpsh")))
+
+
+if __name__ == "__main__":  # python -m pipeline.fleet.synthetic OUT.parquet
+    import sys
+
+    example_fleet().write_parquet(sys.argv[1])
