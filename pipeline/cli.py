@@ -744,7 +744,7 @@ def batch_command(
             typer.echo(f"[{done}/{total}] {row['input']}: {state}", err=True)
 
     result = batch(inputs, outdir, fleet=fleet, jobs=jobs, engine=engine, scheduler=scheduler,
-                   process_options=opts, session_file=session,  # type: ignore[arg-type]
+                   process_options=opts, session_file=session,
                    overwrite=overwrite, progress=report)
     if json_out:
         typer.echo(json.dumps({

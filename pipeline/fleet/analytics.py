@@ -37,8 +37,7 @@ import numpy as np
 import polars as pl
 from scipy.stats import chi2
 
-from pipeline.archive.schemas import METHODS
-from pipeline.fleet.table import AXES, base_schema
+from pipeline.fleet.table import AXES, METHODS, base_schema
 
 CONFIDENCE = 0.95
 FLAG_P = 0.01

@@ -18,7 +18,6 @@ import matplotlib.dates as mdates
 import numpy as np
 import polars as pl
 
-from pipeline.archive.schemas import METHODS
 from pipeline.fleet.analytics import (
     CONFIDENCE,
     DRIFT_MIN_DAYS,
@@ -29,7 +28,7 @@ from pipeline.fleet.analytics import (
     noise_columns,
     ok_sessions,
 )
-from pipeline.fleet.table import AXES, column_unit
+from pipeline.fleet.table import AXES, METHODS, column_unit
 from pipeline.htmlreport.document import (
     Cell,
     Document,

@@ -15,8 +15,7 @@ import numpy as np
 import polars as pl
 
 from pipeline import __version__
-from pipeline.archive.schemas import METHODS
-from pipeline.fleet.table import AXES, FAULT_COUNTERS, START_DTYPE, base_schema
+from pipeline.fleet.table import AXES, FAULT_COUNTERS, METHODS, START_DTYPE, base_schema
 
 #: 1 sigma of each method's estimate in the synthetic sessions [deg/h].
 SIGMA_DPH = {"controlled": 0.10, "traditional": 0.03, "direct": 0.08}
