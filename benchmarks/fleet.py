@@ -1,7 +1,8 @@
 """Fleet analytics on 100,000 sessions (10,000 serials x 10 sessions over 30 days): the polars
 analysis (:func:`pipeline.fleet.analytics.analyse`, with a spec) beside a baseline run in the
 same process: the same repeatability, drift and outlier numbers by a plain Python loop over
-the rows grouped per serial (no pandas, no polars), the first way one would write it.
+the rows grouped per serial (no pandas, no polars), the first way one would write it (run on
+--baseline-serials serials and scaled per serial).
 
     .venv/bin/python benchmarks/fleet.py [--serials 10000] [--sessions 10] [--repeat 3]
 
@@ -80,6 +81,8 @@ def main() -> None:
     ap.add_argument("--serials", type=int, default=10_000)
     ap.add_argument("--sessions", type=int, default=10)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--baseline-serials", type=int, default=1000,
+                    help="serials the baseline loop runs on; its time is scaled per serial")
     args = ap.parse_args()
     turn_on = np.where(np.arange(args.serials) % 50 == 0, 0.1, 0.0)
     table = synthetic_fleet(args.serials, args.sessions, seed=3, turn_on_dph=turn_on,
@@ -90,21 +93,29 @@ def main() -> None:
           f"sessions), {table.width} columns")
     analyse(table, spec)  # warm-up (polars thread pool, scipy import)
     t_ours, times, result = best_of(args.repeat, lambda: analyse(table, spec))
-    rows = table.to_dicts()
-    t_base, _, ref = best_of(1, lambda: baseline(rows))
+    n_base = min(args.baseline_serials, args.serials)
+    rows = table.head(n_base * args.sessions).to_dicts()
+    t_slice, _, ref = best_of(1, lambda: baseline(rows))
+    t_base = t_slice * args.serials / n_base
     rep = result.repeatability
     mismatch = 0
+    checked = 0
     for r in rep.iter_rows(named=True):
-        flagged, slope = ref[(r["serial"], r["method"], r["axis"])]
+        key = (r["serial"], r["method"], r["axis"])
+        if key not in ref:
+            continue
+        checked += 1
+        flagged, slope = ref[key]
         ours = r["drift_dph_per_day"]
         if flagged != r["flagged"] or (slope is None) != (ours is None) or (
                 slope is not None and not math.isclose(slope, ours, rel_tol=1e-9, abs_tol=1e-12)):
             mismatch += 1
     print(f"analyse (polars):      {t_ours:.3f} s (best of {args.repeat}: "
           f"{', '.join(f'{t:.3f}' for t in times)})")
-    print(f"baseline (Python loop): {t_base:.3f} s")
+    print(f"baseline (Python loop): {t_base:.3f} s (scaled from {t_slice:.3f} s on {n_base} "
+          "serials)")
     print(f"ratio: {t_base / t_ours:.1f}x; flags and slopes that differ: {mismatch} of "
-          f"{rep.height}")
+          f"{checked} compared")
     print(f"target <= 1 s for 100,000 rows: {'PASS' if t_ours <= 1.0 else 'FAIL'}"
           f"{'' if table.height == 100_000 else ' (not the target size)'}")
 
