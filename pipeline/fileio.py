@@ -81,9 +81,30 @@ def atomic_output(path: Path) -> Iterator[Path]:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
+        fsync_directory(path.parent)
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def fsync_directory(directory: Path) -> None:
+    """Flush a directory's entries to disk, so a file renamed into it survives a power cut.
+
+    fsync of the file makes its bytes durable, not its name: until the directory itself is
+    synced, a crash can leave the old file (or none) under the name. POSIX only: where a
+    directory cannot be opened or synced (Windows, some network file systems) this does
+    nothing, as the rename itself is all such systems offer.
+    """
+    try:
+        fd = os.open(directory, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def sha256_file(path: Path) -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import stat
 import subprocess
 import sys
 
@@ -40,3 +41,26 @@ def test_stale_parts_of_dead_writers_are_removed_live_ones_kept(tmp_path) -> Non
         tmp.write_bytes(b"new")
     assert out.read_bytes() == b"new"
     assert live.exists() and other.exists() and not dead.exists()
+
+
+def test_the_directory_is_synced_after_the_rename(tmp_path, monkeypatch):
+    """Durability order: the file's bytes are synced before the rename, its directory after
+    it (else a power cut can lose the new name). A power cut cannot be staged here, so the
+    real os.fsync is wrapped to note what each call synced (it still syncs)."""
+    out = tmp_path / "passport.toml"
+    out.write_text("old", encoding="utf-8")
+    real_fsync = os.fsync
+    synced = []
+
+    def noting_fsync(fd: int) -> None:
+        st = os.fstat(fd)
+        synced.append((stat.S_ISDIR(st.st_mode), st.st_ino, out.read_text(encoding="utf-8")))
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", noting_fsync)
+    with atomic_output(out) as tmp:
+        tmp.write_text("new", encoding="utf-8")
+    # first the temporary file (a regular file; the name still holds the old text) ...
+    assert synced[0][0] is False and synced[0][2] == "old"
+    # ... last the directory, once the name holds the new file
+    assert synced[-1] == (True, tmp_path.stat().st_ino, "new")
