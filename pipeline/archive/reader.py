@@ -2,21 +2,43 @@
 fast ``/imu/data`` loader (chunks found from the summary's chunk index, decompressed, fixed-size
 Message records sliced by numpy; no per-message Python).
 
+The summary, metadata and attachments are read by the mcap library (``get_summary``,
+``iter_metadata``, ``iter_attachments``), and each chunk's header by its ``Chunk`` record class.
+Only the Message records inside a chunk are sliced by our own code: the library's
+``iter_decoded_messages`` + mcap-ros2-support costs ~20-80 us a message, 10-30 s for a
+425,000-sample record against a read budget of 0.5 s (``benchmarks/read_imu.py`` prints both;
+``tests/archive/test_reader.py`` checks our arrays against the library's on the same file).
+Every chunk's records are checked against the CRC-32 its header holds (the writer computes
+it), with ISA-L's crc32 (``isal``): zlib.crc32 runs at ~1 GB/s and made the read of 150 MB of
+/imu/data records ~1.9x slower; ISA-L (~4 GB/s here) keeps it within a few % of no check.
+
 Every damaged or foreign file raises :class:`pipeline.errors.ArchiveError` naming the file and
-what is wrong (not MCAP, truncated, no summary, missing channel, wrong schema, unordered times).
+what is wrong (not MCAP, truncated, no summary, missing channel, wrong schema, unordered times,
+a chunk whose records do not match their CRC).
 """
 
 from __future__ import annotations
 
+import io
 import struct
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import BinaryIO, NamedTuple
+from typing import BinaryIO, NamedTuple, TypeVar
 
 import numpy as np
+from isal.isal_zlib import crc32
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
-from mcap.reader import make_reader
-from mcap.records import Attachment, ChunkIndex
-from mcap.stream_reader import StreamReader
+from mcap.opcode import Opcode
+from mcap.reader import McapReader, make_reader
+from mcap.records import (
+    Attachment,
+    AttachmentIndex,
+    Chunk,
+    ChunkIndex,
+    Metadata,
+    MetadataIndex,
+)
 from mcap.summary import Summary
 from mcap.writer import MCAP0_MAGIC
 
@@ -36,7 +58,8 @@ from pipeline.vocabulary import (
     STATUS_ALL_VALID,
 )
 
-_CHUNK_HEAD = struct.Struct("<BQQQQII")  # opcode, length, start, end, size, crc, comp. length
+_MCAP_ERRORS = (McapError, ValueError, struct.error, EOFError, StopIteration)
+_R = TypeVar("_R", Metadata, Attachment)
 
 
 class TopicInfo(NamedTuple):
@@ -111,11 +134,10 @@ class ArchiveReader:
 
     def metadata_records(self) -> list[tuple[str, dict[str, str]]]:
         """Every Metadata record as (name, string map), in file order."""
-        out = []
-        for index in self.summary.metadata_indexes:
-            record = self._record_at(index.offset)
-            out.append((record.name, dict(record.metadata)))
-        return out
+        records = self._library_records(
+            lambda r: r.iter_metadata(), self.summary.metadata_indexes, "metadata"
+        )
+        return [(r.name, dict(r.metadata)) for r in records]
 
     def metadata(self) -> dict[str, dict[str, str]]:
         """Metadata records by name (a later record of the same name wins)."""
@@ -123,41 +145,77 @@ class ArchiveReader:
 
     def attachments(self) -> list[Attachment]:
         """Every Attachment record (name, media_type, data, log_time, create_time)."""
-        return [self._record_at(index.offset) for index in self.summary.attachment_indexes]
+        return self._library_records(
+            lambda r: r.iter_attachments(), self.summary.attachment_indexes, "attachment"
+        )
 
-    def _record_at(self, offset: int):
+    def _library_records(
+        self,
+        method: Callable[[McapReader], Iterator[_R]],
+        indexes: Sequence[MetadataIndex] | Sequence[AttachmentIndex],
+        kind: str,
+    ) -> list[_R]:
+        """Every record the mcap reader's ``method`` yields (it seeks to each through the
+        summary's ``indexes``); ArchiveError naming the offset of the one it cannot read."""
+        out: list[_R] = []
         try:
             with open(self.path, "rb") as fh:
-                fh.seek(offset)
-                return next(StreamReader(fh, skip_magic=True).records)
-        except (McapError, ValueError, struct.error, StopIteration, EOFError) as exc:
-            raise ArchiveError(f"{self.path}: damaged record at byte {offset}: {exc!r}") from None
+                for record in method(make_reader(fh)):
+                    out.append(record)
+        except _MCAP_ERRORS as exc:
+            where = f" at byte {indexes[len(out)].offset}" if len(out) < len(indexes) else ""
+            raise ArchiveError(f"{self.path}: damaged {kind} record{where}: {exc!r}") from None
+        return out
 
     # --- messages -----------------------------------------------------------------------------
 
     def chunk_messages(
         self, fh: BinaryIO, index: ChunkIndex, channel_id: int | None = None
     ) -> rec.ChunkMessages:
-        """Message records of one chunk (optionally only one channel's) as columns."""
+        """Message records of one chunk (optionally only one channel's) as columns.
+
+        The Chunk record is read by the mcap library's record class; its records are checked
+        against the header's CRC (0 = none written, nothing to check)."""
+        chunk = self._chunk_at(fh, index)
+        where = f"{self.path}: chunk at byte {index.chunk_start_offset}"
+        try:
+            records = rec.decompress(chunk.compression, chunk.data, chunk.uncompressed_size)
+        except Exception as exc:  # zstd/lz4 errors have no common base class
+            raise ArchiveError(f"{where}: cannot decompress: {exc}") from None
+        if chunk.uncompressed_crc != 0:
+            crc = crc32(records)
+            if crc != chunk.uncompressed_crc:
+                raise ArchiveError(
+                    f"{where}: CRC mismatch, records hash to {crc:#010x} but the chunk header "
+                    f"says {chunk.uncompressed_crc:#010x} (the file is damaged)"
+                )
+        try:
+            return rec.parse_chunk(records, channel_id)
+        except ValueError as exc:
+            raise ArchiveError(f"{where}: cannot decode: {exc}") from None
+
+    def _chunk_at(self, fh: BinaryIO, index: ChunkIndex) -> Chunk:
+        """The Chunk record the index points to; ArchiveError if it is not there whole."""
         where = f"{self.path}: chunk at byte {index.chunk_start_offset}"
         fh.seek(index.chunk_start_offset)
         raw = fh.read(index.chunk_length)
         if len(raw) != index.chunk_length:
             raise ArchiveError(f"{where}: truncated ({len(raw)} of {index.chunk_length} bytes)")
-        op, _length, _start, _end, usize, _crc, clen = _CHUNK_HEAD.unpack_from(raw, 0)
-        if op != 0x06:
-            raise ArchiveError(f"{where}: expected a Chunk record, found opcode {op:#04x}")
-        pos = _CHUNK_HEAD.size
-        compression = raw[pos : pos + clen].decode()
-        pos += clen
-        (data_len,) = struct.unpack_from("<Q", raw, pos)
-        pos += 8
-        data = raw[pos : pos + data_len]
+        if raw[0] != Opcode.CHUNK:
+            raise ArchiveError(f"{where}: expected a Chunk record, found opcode {raw[0]:#04x}")
+        (length,) = struct.unpack_from("<Q", raw, 1)
+        body = io.BytesIO(raw)
+        body.seek(9)
         try:
-            records = rec.decompress(compression, data, usize)
-            return rec.parse_chunk(records, channel_id)
-        except Exception as exc:  # zstd/lz4 errors have no common base class
-            raise ArchiveError(f"{where}: cannot decode: {exc}") from None
+            chunk = Chunk.read(ReadDataStream(body))
+        except _MCAP_ERRORS as exc:
+            raise ArchiveError(f"{where}: damaged chunk header: {exc!r}") from None
+        if 9 + length != index.chunk_length or body.tell() != len(raw):
+            raise ArchiveError(
+                f"{where}: damaged chunk header: its record is {9 + length} bytes, its fields "
+                f"{body.tell()}, the chunk index says {index.chunk_length}"
+            )
+        return chunk
 
     def _chunks_of(self, cid: int) -> list[ChunkIndex]:
         chunks = [

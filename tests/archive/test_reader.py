@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 import pytest
 from archive_samples import N_IMU, RATE_HZ
 from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
 from mcap_ros2.decoder import DecoderFactory
 
 from pipeline.archive import codec
@@ -13,6 +16,7 @@ from pipeline.archive import schemas as sch
 from pipeline.archive.reader import ArchiveReader, read_imu_record
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.errors import ArchiveError
+from pipeline.vocabulary import IMU_DATA_TOPIC
 
 
 def _library_imu(path):
@@ -161,3 +165,63 @@ def test_unordered_or_repeated_times(tmp_path):
             )
     with pytest.raises(ArchiveError, match="not strictly increasing"):
         ArchiveReader(q).read_imu()
+
+
+def _corrupt_crc_field(sample_archive, tmp_path):
+    """A copy of the archive whose second /imu/data chunk header carries a wrong CRC."""
+    data = bytearray(sample_archive.path.read_bytes())
+    r = ArchiveReader(sample_archive.path)
+    ci = r._chunks_of(r._channel_id("/imu/data"))[1]
+    at = ci.chunk_start_offset + 1 + 8 + 8 + 8 + 8  # opcode, length, start, end, size -> crc
+    (crc,) = struct.unpack_from("<I", data, at)
+    struct.pack_into("<I", data, at, crc ^ 0x1)
+    p = tmp_path / "badcrc.mcap"
+    p.write_bytes(bytes(data))
+    return p, ci
+
+
+def test_chunk_crc_mismatch_names_file_chunk_and_check(sample_archive, tmp_path):
+    p, ci = _corrupt_crc_field(sample_archive, tmp_path)
+    with pytest.raises(
+        ArchiveError, match=rf"badcrc\.mcap: chunk at byte {ci.chunk_start_offset}: CRC mismatch"
+    ):
+        ArchiveReader(p).read_imu()
+    with pytest.raises(ArchiveError, match="CRC mismatch"):
+        ArchiveReader(p).read_topic("/imu/data")
+
+
+def test_a_flipped_byte_in_an_uncompressed_chunk_is_caught_by_its_crc(tmp_path):
+    """Uncompressed chunks (the mcap library's Writer without compression) have no zstd frame
+    to fail: only the CRC tells a flipped payload bit from a real sample."""
+    n = 500
+    t = np.arange(1, n + 1, dtype=np.int64) * 10_000_000
+    payloads = codec.encode_imu(t, np.full((n, 3), 1e-4), np.tile([0.0, 0.0, 9.8], (n, 1)))
+    p = tmp_path / "plain.mcap"
+    with open(p, "wb") as fh:
+        w = Writer(fh, compression=CompressionType.NONE)
+        w.start(profile="ros2", library="test")
+        sid = w.register_schema(sch.IMU, sch.SCHEMA_ENCODING, sch.schema_text(sch.IMU).encode())
+        cid = w.register_channel(IMU_DATA_TOPIC, sch.MESSAGE_ENCODING, sid)
+        for i in range(n):
+            w.add_message(cid, int(t[i]), bytes(payloads[i]), int(t[i]), sequence=i)
+        w.finish()
+    good = ArchiveReader(p).read_imu()
+    np.testing.assert_array_equal(good["log_time_ns"], t)
+    data = bytearray(p.read_bytes())
+    ci = ArchiveReader(p).summary.chunk_indexes[0]
+    flip = ci.chunk_start_offset + ci.chunk_length // 2
+    data[flip] ^= 0x10  # one bit of one sample's payload
+    bad = tmp_path / "flipped.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(ArchiveError, match=rf"chunk at byte {ci.chunk_start_offset}: CRC"):
+        ArchiveReader(bad).read_imu()
+
+
+def test_metadata_and_attachments_are_the_mcap_librarys(sample_archive):
+    r = ArchiveReader(sample_archive.path)
+    with open(sample_archive.path, "rb") as fh:
+        reader = make_reader(fh)
+        meta = [(m.name, m.metadata) for m in reader.iter_metadata()]
+        atts = [(a.name, a.media_type, a.data) for a in reader.iter_attachments()]
+    assert r.metadata_records() == meta and meta
+    assert [(a.name, a.media_type, a.data) for a in r.attachments()] == atts and atts

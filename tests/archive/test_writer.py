@@ -22,8 +22,9 @@ RERUN = Path(sys.executable).with_name("rerun")
 
 
 def _mcap_messages(path, topic):
+    # validate_crcs: the library checks every chunk CRC our chunk writer computed
     with open(path, "rb") as fh:
-        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        reader = make_reader(fh, validate_crcs=True, decoder_factories=[DecoderFactory()])
         return list(reader.iter_decoded_messages(topics=[topic]))
 
 
