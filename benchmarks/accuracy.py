@@ -47,9 +47,10 @@ def main(n_seeds: int = 40) -> int:
         rec, truth = simulate_record(cfg)
         other, _ = simulate_record(SimConfig(duration_s=4250.0, seed=2 * seed + 2,
                                              gyro_bias_dph=bias))
-        cal = calibrate(rec.dtheta_rad, rec.dv_mps, rec.period_s, math.radians(cfg.latitude_deg),
-                        math.radians(cfg.longitude_deg), cfg.height_m, 0.0, align_s=60.0,
-                        control_s=60.0, gains=DEFAULT_GAINS,
+        cal = calibrate(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s,
+                        lat_rad=math.radians(cfg.latitude_deg),
+                        lon_rad=math.radians(cfg.longitude_deg), height_m=cfg.height_m,
+                        heading_ref_rad=0.0, align_s=60.0, control_s=60.0, gains=DEFAULT_GAINS,
                         other_record=(other.dtheta_rad, other.dv_mps))
         true_b = np.asarray(truth["effective_gyro_bias_dph"])
         for k in TARGET_RMS:
@@ -100,8 +101,10 @@ def coloured(n_seeds: int = 8) -> int:
         cfg = SimConfig(duration_s=4 * 3600.0, seed=100 + seed, arw_dpsh=0.02,
                         gyro_bias_rw_dph_per_sqrt_h=0.1)
         rec, truth = simulate_record(cfg, bias_series=True)
-        cal = calibrate(rec.dtheta_rad, rec.dv_mps, rec.period_s, math.radians(cfg.latitude_deg),
-                        math.radians(cfg.longitude_deg), cfg.height_m, 0.0, gains=DEFAULT_GAINS)
+        cal = calibrate(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s,
+                        lat_rad=math.radians(cfg.latitude_deg),
+                        lon_rad=math.radians(cfg.longitude_deg), height_m=cfg.height_m,
+                        heading_ref_rad=0.0, gains=DEFAULT_GAINS)
         series = truth["gyro_bias_series_dph"]
         b0 = np.asarray(truth["effective_gyro_bias_dph"])
         for k in TARGET_RMS:

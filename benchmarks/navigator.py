@@ -49,7 +49,8 @@ def main() -> None:
     control = np.array([[0.0, 0.0], [0.0, 60.0]])
 
     def run(dtheta, dv, reference=False):
-        return navigate(dtheta, dv, rec.period_s, lat, lon, cfg.height_m, c0, 0.0, gains,
+        return navigate(dtheta, dv, period_s=rec.period_s, lat_rad=lat, lon_rad=lon,
+                        height_m=cfg.height_m, c_b_n0=c0, heading_ref_rad=0.0, gains=gains,
                         control_s=control, reference=reference)
 
     # Compile cost: cached load (first call in this process) and a fresh uncached compile.

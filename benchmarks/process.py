@@ -63,8 +63,8 @@ class Stopwatch:
     def wrap(self, fn: Callable[..., Any], category: str) -> Callable[..., Any]:
         def timed(*args: Any, **kwargs: Any) -> Any:
             if category == "navigator":
-                # navigate(dtheta, dv, period, lat, lon, h, c0, heading, gains (B, 3), ...)
-                self.nav_calls.append((np.atleast_2d(args[8]).shape[0], len(args[0])))
+                # navigate(dtheta, dv, *, ..., gains=(B, 3) rows, ...)
+                self.nav_calls.append((np.atleast_2d(kwargs["gains"]).shape[0], len(args[0])))
             self._stack.append([time.perf_counter(), 0.0])
             try:
                 return fn(*args, **kwargs)
@@ -82,7 +82,8 @@ class Stopwatch:
 def instrumented(watch: Stopwatch) -> Iterator[None]:
     """Wrap the process stage's calls with ``watch`` timers; restore them afterwards."""
     import pipeline.nav.calibration as cal
-    import pipeline.nav.strapdown as sd
+    import pipeline.nav.estimators as est
+    import pipeline.nav.verify as ver
     import pipeline.process as proc
     import pipeline.spans as spans
     from pipeline.archive.writer import ArchiveWriter
@@ -95,7 +96,8 @@ def instrumented(watch: Stopwatch) -> Iterator[None]:
         (proc, "quietest_start", "span/motion"),
         (proc, "calibrate", "calibrate rest"),
         (cal, "navigate", "navigator"),
-        (sd, "navigate", "navigator"),  # estimators and verify import it at call time
+        (est, "navigate", "navigator"),
+        (ver, "navigate", "navigator"),
         (cal, "noise_levels", "noise"),
         (cal, "direct_estimate", "estimators"),
         (cal, "controlled_estimate", "estimators"),

@@ -356,15 +356,15 @@ def process(
     lon = math.radians(site.longitude_deg)
     gains = opts.gains
     if opts.loop is not None:
-        gains = gains_from_loop(*opts.loop, lat, site.height_m)
+        gains = gains_from_loop(*opts.loop, lat_rad=lat, height_m=site.height_m)
     cal = calibrate(
         record.dtheta_rad,
         record.dv_mps,
-        record.period_s,
-        lat,
-        lon,
-        site.height_m,
-        math.radians(site.heading_ref_deg),
+        period_s=record.period_s,
+        lat_rad=lat,
+        lon_rad=lon,
+        height_m=site.height_m,
+        heading_ref_rad=math.radians(site.heading_ref_deg),
         align_s=opts.align_s,
         control_s=opts.control_s,
         gains=gains,

@@ -131,7 +131,7 @@ def assess_motion(record: ImuRecord) -> tuple[MotionReport, str | None]:
     difference of more than MOVED_TILT_DEG between quiet spans, or a net rotation of more than
     MOVED_ROTATION_DEG beyond Earth rate and bias over the record.
     """
-    report = detect_motion(record.dtheta_rad, record.dv_mps, record.period_s)
+    report = detect_motion(record.dtheta_rad, record.dv_mps, period_s=record.period_s)
     if report.quiet_fraction < MOVED_QUIET_FRACTION:
         return report, (
             f"only {100 * report.quiet_fraction:.0f} % of the 1-s blocks are quiet "

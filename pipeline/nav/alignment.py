@@ -47,7 +47,7 @@ def level_angles(dv_mps: np.ndarray) -> tuple[float, float]:
     return pitch, roll
 
 
-def level(dv_mps: np.ndarray, heading_ref_rad: float) -> np.ndarray:
+def level(dv_mps: np.ndarray, *, heading_ref_rad: float) -> np.ndarray:
     """C_b^n (3, 3) with roll and pitch from the mean specific force, heading = heading_ref.
 
     docs/method.md §2 step 1: levelling with the accelerometers puts the horizontal accelerometer
@@ -57,7 +57,7 @@ def level(dv_mps: np.ndarray, heading_ref_rad: float) -> np.ndarray:
     return dcm_from_euler(heading_ref_rad, pitch, roll)
 
 
-def gyrocompass(dtheta_rad: np.ndarray, dv_mps: np.ndarray, lat_rad: float,
+def gyrocompass(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, lat_rad: float,
                 warn: bool = True) -> np.ndarray:
     """Analytic coarse alignment C_b^n (3, 3) from the mean specific force and Earth rate.
 

@@ -33,7 +33,7 @@ class AutoGains:
     prediction: ControlledPrediction
 
 
-def choose_gains(arw_radpss: np.ndarray, vrw_mpss: np.ndarray, lat_rad: float,
+def choose_gains(arw_radpss: np.ndarray, vrw_mpss: np.ndarray, *, lat_rad: float,
                  height_m: float, c_ref: np.ndarray, control_s: float,
                  bias_guess_radps: np.ndarray, tilt0_sigma_rad: float = 0.0) -> AutoGains:
     """Grid search of the loop (module docstring) for a control run of ``control_s`` seconds
@@ -43,10 +43,12 @@ def choose_gains(arw_radpss: np.ndarray, vrw_mpss: np.ndarray, lat_rad: float,
     for om in OMEGA0_GRID_RADPS:
         for zeta in ZETA_GRID:
             for tau in TAU_GRID_S:
-                g = gains_from_loop(float(om), zeta, tau, lat_rad, height_m)
-                model = LoopErrorModel(g.as_array(), lat_rad, height_m, c_ref, arw_radpss,
-                                       vrw_mpss, tilt0_sigma_rad=tilt0_sigma_rad)
-                pred = predict_controlled(model, (0.0, control_s), bias_guess_radps)
+                g = gains_from_loop(float(om), zeta, tau, lat_rad=lat_rad, height_m=height_m)
+                model = LoopErrorModel(g.as_array(), lat_rad=lat_rad, height_m=height_m,
+                                       c_ref=c_ref, arw_radpss=arw_radpss, vrw_mpss=vrw_mpss,
+                                       tilt0_sigma_rad=tilt0_sigma_rad)
+                pred = predict_controlled(model, control_nav_s=(0.0, control_s),
+                                          bias_guess_radps=bias_guess_radps)
                 cost = float(np.sum(pred.total_dph**2))
                 if cost < best_cost:
                     best_cost = cost

@@ -101,16 +101,19 @@ def _apply_budget(est: BiasEstimate, budget: SigmaBudget) -> None:
     est.sigma_dph = budget.total_dph
 
 
-def earth_rate_check(dtheta_rad: np.ndarray, dv_mps: np.ndarray) -> tuple[float, float, float]:
-    """(|mean w| [deg/h], asin(w.f / (|w||f|)) [deg], |mean f| scaled by the period) from
-    increments (N, 3): the gyro-derived Earth rate and latitude (the vertical Earth-rate
-    component is Omega sin L). The third value is |sum dv| / |sum dtheta| * |w| [m/s^2]."""
+def earth_rate_check(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *,
+                     period_s: float) -> tuple[float, float, float]:
+    """The record's self-consistency from body increments (N, 3) [rad], [m/s] of a unit at
+    rest: (earth_rate_dph, latitude_deg, gravity_mps2) = |mean gyro rate w| [deg/h] (the
+    Earth rate the gyros see), asin(w.f / (|w||f|)) [deg] (the latitude: the vertical
+    Earth-rate component is Omega sin L) and |mean specific force f| [m/s^2]."""
     w = np.asarray(dtheta_rad, float).sum(axis=0)
     f = np.asarray(dv_mps, float).sum(axis=0)
     n = len(dtheta_rad)
     cosang = float(w @ f / (np.linalg.norm(w) * np.linalg.norm(f)))
-    return (float(np.linalg.norm(w)), math.degrees(math.asin(max(-1.0, min(1.0, cosang)))),
-            float(np.linalg.norm(f)) / n)
+    return (float(np.linalg.norm(w)) * DPH_PER_RADPS / (n * period_s),
+            math.degrees(math.asin(max(-1.0, min(1.0, cosang)))),
+            float(np.linalg.norm(f)) / n / period_s)
 
 
 def _quiet_samples(quiet_blocks: np.ndarray | None, block_s: float, period_s: float,
@@ -140,13 +143,13 @@ def _align(dth: np.ndarray, dv: np.ndarray, heading_ref_rad: float | None, lat_r
                "into the heading (unobservable) and its estimate is meaningless")
         warnings.warn(msg, UserWarning, stacklevel=3)
         warn.append(msg)
-        c = gyrocompass(dth, dv, lat_rad, warn=False)
+        c = gyrocompass(dth, dv, lat_rad=lat_rad, warn=False)
         return c, heading_rad(c)
-    return level(dv, heading_ref_rad), float(heading_ref_rad)
+    return level(dv, heading_ref_rad=heading_ref_rad), float(heading_ref_rad)
 
 
-def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_rad: float,
-              lon_rad: float, height_m: float, heading_ref_rad: float | None, *,
+def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat_rad: float,
+              lon_rad: float, height_m: float, heading_ref_rad: float | None,
               align_s: float = 60.0, control_s: float | None = 60.0,
               gains: LoopGains | None = None, traditional_passes: int = 3,
               window_start_s: float | None = None, direct_window_s: tuple[float, float] |
@@ -210,26 +213,31 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
     tilt0 = float(np.mean(noise.vrw_mpss[:2])) / (g * math.sqrt(align_s))
 
     dwin = direct_window_s or (nav_start_s, nav_start_s + ctrl)
-    direct = direct_estimate(dth, period_s, c_ref, lat_rad, dwin, noise.arw_radpss)
+    direct = direct_estimate(dth, period_s=period_s, c_ref=c_ref, lat_rad=lat_rad, window_s=dwin,
+                             arw_radpss=noise.arw_radpss)
     guess = direct.bias_dph / DPH_PER_RADPS
     auto = gains is None
     if gains is None:
-        ag = choose_gains(noise.arw_radpss, noise.vrw_mpss, lat_rad, height_m, c_ref, ctrl,
-                          guess, tilt0)
+        ag = choose_gains(noise.arw_radpss, noise.vrw_mpss, lat_rad=lat_rad, height_m=height_m,
+                          c_ref=c_ref, control_s=ctrl, bias_guess_radps=guess,
+                          tilt0_sigma_rad=tilt0)
         gains = ag.gains
-    model = LoopErrorModel(gains.as_array(), lat_rad, height_m, c_ref, noise.arw_radpss,
-                           noise.vrw_mpss, tilt0_sigma_rad=tilt0)
-    pred = predict_controlled(model, (0.0, ctrl), guess,
+    model = LoopErrorModel(gains.as_array(), lat_rad=lat_rad, height_m=height_m, c_ref=c_ref,
+                           arw_radpss=noise.arw_radpss, vrw_mpss=noise.vrw_mpss,
+                           tilt0_sigma_rad=tilt0)
+    pred = predict_controlled(model, control_nav_s=(0.0, ctrl), bias_guess_radps=guess,
                               start_s=None if window_start_s is None
                               else window_start_s - nav_start_s)
 
-    nav = navigate(dth[na:], dv[na:], period_s, lat_rad, lon_rad, height_m, c_ref, h_ref,
-                   np.stack([np.zeros(3), gains.as_array()]),
-                   np.array([[0.0, 0.0], [0.0, ctrl]]))
+    nav = navigate(dth[na:], dv[na:], period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
+                   height_m=height_m, c_b_n0=c_ref, heading_ref_rad=h_ref,
+                   gains=np.stack([np.zeros(3), gains.as_array()]),
+                   control_s=np.array([[0.0, 0.0], [0.0, ctrl]]))
     att_err = nav.attitude_error_rad(c_ref)
     ctl = controlled_estimate(nav.time_s, nav.nav_rate_body_radps[1], nav.velocity_enu_mps[1],
-                              att_err[1, :, 2], c_ref, lat_rad, height_m,
-                              tuple(gains.as_array()), pred.window_nav_s, model, nav_start_s)
+                              att_err[1, :, 2], c_ref=c_ref, lat_rad=lat_rad, height_m=height_m,
+                              gains=tuple(gains.as_array()), window_nav_s=pred.window_nav_s,
+                              model=model, nav_start_s=nav_start_s)
     ctl.details["predicted_sigma_dph"] = pred.sigma_dph.tolist()
     ctl.details["predicted_transient_dph"] = pred.transient_dph.tolist()
     ctl.details["gains_auto"] = auto
@@ -239,10 +247,11 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
 
     trad: BiasEstimate | None = None
     if nav_len_s >= 120.0:
-        trad = traditional_estimate(dth[na:], dv[na:], period_s, lat_rad, lon_rad, height_m,
-                                    c_ref, h_ref, noise.arw_radpss, noise.vrw_mpss,
-                                    nav_start_s, passes=traditional_passes,
-                                    n_realisations=n_realisations,
+        trad = traditional_estimate(dth[na:], dv[na:], period_s=period_s, lat_rad=lat_rad,
+                                    lon_rad=lon_rad, height_m=height_m, c_ref=c_ref,
+                                    heading_ref_rad=h_ref, arw_radpss=noise.arw_radpss,
+                                    vrw_mpss=noise.vrw_mpss, nav_start_s=nav_start_s,
+                                    passes=traditional_passes, n_realisations=n_realisations,
                                     quiet_s=_all_quiet(quiet[na:], int(round(1.0 / period_s))),
                                     coloured_radps=coloured)
     else:
@@ -257,15 +266,16 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
         if est is not None:
             _apply_budget(est, sigma_budget(est.sigma_dph, col, floors))
     comp = {k: v.bias_dph for k, v in ests.items() if v is not None}
-    ver = verify(dth[na:], dv[na:], period_s, lat_rad, lon_rad, height_m, c_ref, h_ref, comp,
-                 )
+    ver = verify(dth[na:], dv[na:], period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
+                 height_m=height_m, c_ref=c_ref, heading_ref_rad=h_ref, estimates_dph=comp)
     ver_other = None
     if other_record is not None:
         o_dth, o_dv = (np.asarray(a, float) for a in other_record)
         o_c, o_h = _align(o_dth[:na], o_dv[:na], heading_ref_rad, lat_rad, [])
-        ver_other = verify(o_dth[na:], o_dv[na:], period_s, lat_rad, lon_rad, height_m, o_c,
-                           o_h, comp)
-    w_dph, lat_g, f_norm = earth_rate_check(dth[quiet], dv[quiet])
+        ver_other = verify(o_dth[na:], o_dv[na:], period_s=period_s, lat_rad=lat_rad,
+                           lon_rad=lon_rad, height_m=height_m, c_ref=o_c, heading_ref_rad=o_h,
+                           estimates_dph=comp)
+    earth_rate_dph, lat_g, gravity = earth_rate_check(dth[quiet], dv[quiet], period_s=period_s)
     n_quiet = int(quiet.sum())
     return Calibration(
         c_ref=c_ref,
@@ -275,13 +285,13 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_r
         estimates=ests,
         noise=noise,
         gains=gains,
-        loop=loop_from_gains(gains, lat_rad, height_m),
+        loop=loop_from_gains(gains, lat_rad=lat_rad, height_m=height_m),
         gains_auto=auto,
         prediction=pred,
         control_s_record=(nav_start_s, nav_start_s + ctrl),
-        earth_rate_dph=w_dph * DPH_PER_RADPS / (n_quiet * period_s),
+        earth_rate_dph=earth_rate_dph,
         latitude_from_gyro_deg=lat_g,
-        gravity_from_accel_mps2=f_norm / period_s,
+        gravity_from_accel_mps2=gravity,
         verification=ver,
         verification_other=ver_other,
         warnings=warn,

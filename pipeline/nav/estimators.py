@@ -33,6 +33,7 @@ from pipeline.errors import PipelineError
 from pipeline.nav.coloured import coloured_realisations, propagate
 from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, gravity_mps2, radii_m
 from pipeline.nav.rotations import attitude_error, skew
+from pipeline.nav.strapdown import navigate
 from pipeline.units import DPH_PER_RADPS, SQRTS_PER_SQRTH
 from pipeline.vocabulary import Method
 
@@ -86,7 +87,7 @@ class LoopErrorModel:
 
     N_STATE = 8
 
-    def __init__(self, gains: tuple[float, float, float] | np.ndarray, lat_rad: float,
+    def __init__(self, gains: tuple[float, float, float] | np.ndarray, *, lat_rad: float,
                  height_m: float, c_ref: np.ndarray, arw_radpss: np.ndarray,
                  vrw_mpss: np.ndarray, step_s: float = 1.0, tilt0_sigma_rad: float = 0.0) -> None:
         k1, k2, k3 = (float(v) for v in gains)
@@ -205,7 +206,7 @@ def _window_index(start_s: float, end_s: float, period_s: float, n: int, what: s
     return i1, i2
 
 
-def direct_estimate(dtheta_rad: np.ndarray, period_s: float, c_ref: np.ndarray, lat_rad: float,
+def direct_estimate(dtheta_rad: np.ndarray, *, period_s: float, c_ref: np.ndarray, lat_rad: float,
                     window_s: tuple[float, float], arw_radpss: np.ndarray) -> BiasEstimate:
     """Direct average: mean(gyro) - C_ref^T w_ie(L) over ``window_s`` (record s).
 
@@ -260,7 +261,7 @@ class ControlledPrediction:
         return np.hypot(self.sigma_dph, self.transient_dph)
 
 
-def predict_controlled(model: LoopErrorModel, control_nav_s: tuple[float, float],
+def predict_controlled(model: LoopErrorModel, *, control_nav_s: tuple[float, float],
                        bias_guess_radps: np.ndarray, min_window_s: float = 5.0,
                        start_s: float | None = None) -> ControlledPrediction:
     """Best window start (or the given ``start_s``) inside the control span [nav s].
@@ -299,7 +300,7 @@ def predict_controlled(model: LoopErrorModel, control_nav_s: tuple[float, float]
 
 
 def controlled_estimate(nav_time_s: np.ndarray, nav_rate_body_radps: np.ndarray,
-                        velocity_enu_mps: np.ndarray, heading_error_rad: np.ndarray,
+                        velocity_enu_mps: np.ndarray, heading_error_rad: np.ndarray, *,
                         c_ref: np.ndarray, lat_rad: float, height_m: float,
                         gains: tuple[float, float, float], window_nav_s: tuple[float, float],
                         model: LoopErrorModel, nav_start_s: float) -> BiasEstimate:
@@ -376,10 +377,10 @@ def _free_residuals(nav: Any, c_ref: np.ndarray, every: int) -> np.ndarray:
     return np.concatenate([v, dh[..., None]], axis=-1)
 
 
-def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float,
+def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float,
                          lat_rad: float, lon_rad: float, height_m: float, c_ref: np.ndarray,
                          heading_ref_rad: float, arw_radpss: np.ndarray, vrw_mpss: np.ndarray,
-                         nav_start_s: float, *, passes: int = 3, n_realisations: int = 200,
+                         nav_start_s: float, passes: int = 3, n_realisations: int = 200,
                          seed: int = 0, decimation: int = 10,
                          quiet_s: np.ndarray | None = None,
                          coloured_radps: tuple[np.ndarray, np.ndarray] | None = None
@@ -409,8 +410,6 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: f
     goes to details["sigma_coloured_dph"] (:mod:`pipeline.nav.coloured`; sigma_dph stays the
     white part).
     """
-    from pipeline.nav.strapdown import navigate
-
     dth = np.asarray(dtheta_rad, float)
     dvv = np.asarray(dv_mps, float)
     c_ref = np.asarray(c_ref, float)
@@ -419,7 +418,8 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: f
     if n_out < 120:
         raise PipelineError(f"traditional estimate: {len(dth) * period_s:g} s of navigation: "
                             "expected at least 120 s")
-    model = LoopErrorModel((0.0, 0.0, 0.0), lat_rad, height_m, c_ref, arw_radpss, vrw_mpss,
+    model = LoopErrorModel((0.0, 0.0, 0.0), lat_rad=lat_rad, height_m=height_m, c_ref=c_ref,
+                           arw_radpss=arw_radpss, vrw_mpss=vrw_mpss,
                            step_s=every * decimation * period_s)
     rng = np.random.default_rng(seed)
     real = model.sample(n_out, n_realisations, rng)[:, 1:]
@@ -444,8 +444,10 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: f
         tilt[4, 0] += d_tilt
         tilt[5, 1] += d_tilt
         c0 = (np.eye(3)[None] - skew(tilt)) @ c_ref
-        nav = navigate(dth, dvv, period_s, lat_rad, lon_rad, height_m, c0, heading_ref_rad,
-                       gains, None, gb, None, decimation=decimation)
+        nav = navigate(dth, dvv, period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
+                       height_m=height_m, c_b_n0=c0, heading_ref_rad=heading_ref_rad, gains=gains,
+                       control_s=None, gyro_bias_radps=gb, accel_bias_mps2=None,
+                       decimation=decimation)
         y = _free_residuals(nav, c_ref, every)[:, :n_out]
         y0 = y[0]
         jac = np.stack([(y[k + 1] - y0) / (d_bias if k < 3 else d_tilt) for k in range(5)],

@@ -99,7 +99,7 @@ def _site_g_r(lat_rad: float, height_m: float) -> tuple[float, float]:
     return float(gravity_mps2(lat_rad, height_m)), float(np.sqrt(r_m * r_n)) + height_m
 
 
-def gains_from_loop(omega0_radps: float, zeta: float, tau_s: float, lat_rad: float,
+def gains_from_loop(omega0_radps: float, zeta: float, tau_s: float, *, lat_rad: float,
                     height_m: float) -> LoopGains:
     """Gains from the loop's natural frequency [rad/s], damping [-] and heading tau [s].
 
@@ -124,8 +124,8 @@ def gains_from_loop(omega0_radps: float, zeta: float, tau_s: float, lat_rad: flo
     )
 
 
-def loop_from_gains(gains: LoopGains, lat_rad: float, height_m: float) -> tuple[float, float,
-                                                                                   float]:
+def loop_from_gains(gains: LoopGains, *, lat_rad: float,
+                    height_m: float) -> tuple[float, float, float]:
     """(omega0 [rad/s], zeta [-], tau [s]) of ``gains`` at the site, inverse of gains_from_loop."""
     g, r = _site_g_r(lat_rad, height_m)
     omega0 = math.sqrt(g * (gains.k2_per_m + 1.0 / r))
@@ -134,7 +134,7 @@ def loop_from_gains(gains: LoopGains, lat_rad: float, height_m: float) -> tuple[
     return omega0, zeta, tau
 
 
-def averaging_window_s(gains: LoopGains, control_start_s: float,
+def averaging_window_s(gains: LoopGains, *, control_start_s: float,
                        control_end_s: float) -> tuple[float, float]:
     """(start, end) [s] of the averaging window: from settled (start + settle_s) to control end.
 

@@ -83,7 +83,7 @@ def quiet_spans(quiet: np.ndarray, block_s: float, min_blocks: int = 1) -> list[
             if e - s >= min_blocks]
 
 
-def detect_motion(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, *,
+def detect_motion(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float,
                   block_s: float = 1.0, rate_threshold_dph: float = 7.9,
                   force_threshold_ug: float = 5000.0, noise_sigmas: float | None = None,
                   pad_blocks: int = 0) -> MotionReport:

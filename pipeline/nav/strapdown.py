@@ -308,7 +308,7 @@ def _batch_rows(value: np.ndarray | None, name: str, n_batch: int,
     return np.ascontiguousarray(arr)
 
 
-def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_rad: float,
+def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat_rad: float,
              lon_rad: float, height_m: float, c_b_n0: np.ndarray, heading_ref_rad: float,
              gains: np.ndarray, control_s: np.ndarray | None = None,
              gyro_bias_radps: np.ndarray | None = None,

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.nav.earth import radii_m
+from pipeline.nav.strapdown import navigate
 from pipeline.units import DPH_PER_RADPS
 
 
@@ -39,20 +40,20 @@ class Verification:
     duration_s: float
 
 
-def verify(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float, lat_rad: float,
+def verify(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat_rad: float,
            lon_rad: float, height_m: float, c_ref: np.ndarray, heading_ref_rad: float,
            estimates_dph: dict[str, np.ndarray]) -> Verification:
     """Run free mode over (dtheta_rad, dv_mps) (N, 3), the record after its alignment, from
     c_ref, without and with each estimate (body deg/h) removed, in one batched navigate()."""
-    from pipeline.nav.strapdown import navigate
-
     names = list(estimates_dph)
     gb = np.zeros((1 + len(names), 3))
     for i, name in enumerate(names):
         gb[i + 1] = np.asarray(estimates_dph[name], float) / DPH_PER_RADPS
     n_b = len(gb)
-    nav = navigate(dtheta_rad, dv_mps, period_s, lat_rad, lon_rad, height_m, c_ref,
-                   heading_ref_rad, np.zeros((n_b, 3)), None, gb, None)
+    nav = navigate(dtheta_rad, dv_mps, period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
+                   height_m=height_m, c_b_n0=c_ref, heading_ref_rad=heading_ref_rad,
+                   gains=np.zeros((n_b, 3)), control_s=None, gyro_bias_radps=gb,
+                   accel_bias_mps2=None)
     speed = np.linalg.norm(nav.velocity_enu_mps, axis=-1).max(axis=1)
     # (x * 180) / pi, not x * DEG_PER_RAD: the recorded maxima stay bit for bit what they were
     head = np.abs(nav.attitude_error_rad(c_ref)[..., 2]).max(axis=1) * 180.0 / np.pi

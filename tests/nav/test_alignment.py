@@ -49,7 +49,7 @@ def test_level_recovers_roll_and_pitch_exactly():
     # Perfect accelerometers: the mean specific force is g times C's third row, so levelling
     # inverts it to rounding (1e-12 rad) and takes the heading as given.
     _, truth, c_true = sim(1.0, heading_deg=30.0, pitch_deg=3.0, roll_deg=-2.0)
-    c = level(sensor_dv(truth, 100), math.radians(30.0))
+    c = level(sensor_dv(truth, 100), heading_ref_rad=math.radians(30.0))
     np.testing.assert_allclose(c, c_true, atol=1e-12)
 
 
@@ -82,10 +82,11 @@ def test_levelled_accelerometer_biases_leave_only_the_earth_rate_leakage():
     rec_b, _, _ = sim(1300.0, bias_dph=tuple(c_true.T @ leak_enu * DPH_PER_RADPS))
     velocities = []
     for rec in (rec_a, rec_b):
-        c_lev = level(rec.dv_mps[:6000], 0.0)
+        c_lev = level(rec.dv_mps[:6000], heading_ref_rad=0.0)
         nav = rec.slice(slice(6000, None))
-        res = navigate(nav.dtheta_rad, nav.dv_mps, T_S, LAT, LON, H_M,
-                       np.stack([c_lev, c_true]), 0.0, np.stack([FREE.as_array()] * 2))
+        res = navigate(nav.dtheta_rad, nav.dv_mps, period_s=T_S, lat_rad=LAT, lon_rad=LON,
+                       height_m=H_M, c_b_n0=np.stack([c_lev, c_true]), heading_ref_rad=0.0,
+                       gains=np.stack([FREE.as_array()] * 2))
         velocities.append(res.velocity_enu_mps)
     v_a, v_b = velocities
     assert np.abs(v_a[0]).max() > 1e-2
@@ -102,7 +103,7 @@ def test_level_noise_matches_vrw():
     errs = []
     for seed in range(10):
         rec, _, c_true = sim(60.0, pitch_deg=1.0, roll_deg=-1.0, vrw=vrw_mpsh, seed=seed)
-        _, pitch, roll = euler_from_dcm(level(rec.dv_mps, 0.0))
+        _, pitch, roll = euler_from_dcm(level(rec.dv_mps, heading_ref_rad=0.0))
         _, p_true, r_true = euler_from_dcm(c_true)
         errs += [pitch - p_true, roll - r_true]
     rms = float(np.sqrt(np.mean(np.square(errs))))
@@ -118,7 +119,7 @@ def test_gyrocompass_heading_error_is_the_east_bias_over_earth_rate():
     rec, _, c_true = sim(60.0, heading_deg=30.0, pitch_deg=3.0, roll_deg=-2.0,
                          bias_dph=tuple(bias_dph))
     with pytest.warns(EastBiasUnobservableWarning, match="east gyro bias"):
-        c = gyrocompass(rec.dtheta_rad, rec.dv_mps, LAT)
+        c = gyrocompass(rec.dtheta_rad, rec.dv_mps, lat_rad=LAT)
     eps = c_true @ (bias_dph / DPH_PER_RADPS)
     expected = -math.atan2(eps[0], RATE_RADPS * math.cos(LAT) + eps[1])
     assert heading_rad(c) - math.radians(30.0) == pytest.approx(expected, abs=1e-12)
@@ -138,7 +139,7 @@ def test_gyrocompass_heading_noise_matches_its_sigma():
     errs = []
     for seed in range(10):
         rec, _, _ = sim(60.0, arw=arw_dpsh, seed=seed)
-        c = gyrocompass(rec.dtheta_rad, rec.dv_mps, LAT, warn=False)
+        c = gyrocompass(rec.dtheta_rad, rec.dv_mps, lat_rad=LAT, warn=False)
         errs.append(math.remainder(heading_rad(c), 2.0 * math.pi))
     rms = float(np.sqrt(np.mean(np.square(errs))))
     assert 0.5 * sigma < rms < 1.5 * sigma
@@ -146,10 +147,10 @@ def test_gyrocompass_heading_noise_matches_its_sigma():
 
 def test_alignment_rejects_unusable_input():
     with pytest.raises(PipelineError, match="dv_mps"):
-        level(np.zeros((0, 3)), 0.0)
+        level(np.zeros((0, 3)), heading_ref_rad=0.0)
     with pytest.raises(PipelineError, match="dv_mps"):
-        level(np.zeros((10, 3)), 0.0)
+        level(np.zeros((10, 3)), heading_ref_rad=0.0)
     with pytest.raises(PipelineError, match="dtheta_rad"):
-        gyrocompass(np.zeros((10, 2)), np.ones((10, 3)), LAT, warn=False)
+        gyrocompass(np.zeros((10, 2)), np.ones((10, 3)), lat_rad=LAT, warn=False)
     with pytest.raises(PipelineError, match="latitude"):
-        gyrocompass(np.ones((10, 3)), np.ones((10, 3)), math.radians(89.0), warn=False)
+        gyrocompass(np.ones((10, 3)), np.ones((10, 3)), lat_rad=math.radians(89.0), warn=False)

@@ -17,9 +17,10 @@ from pipeline.simulate import SimConfig, simulate_record
 def _run(cfg: SimConfig, **kw):
     rec, truth = simulate_record(cfg)
     heading = kw.pop("heading", math.radians(cfg.heading_deg))
-    cal = calibrate(rec.dtheta_rad, rec.dv_mps, rec.period_s, math.radians(cfg.latitude_deg),
-                    math.radians(cfg.longitude_deg), cfg.height_m, heading,
-                    n_realisations=100, **kw)
+    cal = calibrate(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s,
+                    lat_rad=math.radians(cfg.latitude_deg),
+                    lon_rad=math.radians(cfg.longitude_deg), height_m=cfg.height_m,
+                    heading_ref_rad=heading, n_realisations=100, **kw)
     return cal, np.asarray(truth["effective_gyro_bias_dph"])
 
 

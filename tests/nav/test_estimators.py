@@ -33,18 +33,22 @@ def _controlled(cfg: SimConfig, control_s: float = 60.0):
     """Controlled and direct estimates, the noise model at the simulator's ARW/VRW."""
     rec, truth = simulate_record(cfg)
     heading = math.radians(cfg.heading_deg)
-    c_ref = level(rec.dv_mps[:NA], heading)
+    c_ref = level(rec.dv_mps[:NA], heading_ref_rad=heading)
     arw = np.full(3, cfg.arw_dpsh * RADPSS_PER_DPSH)
     vrw = np.full(3, cfg.vrw_mpsh / 60.0)
-    model = LoopErrorModel(DEFAULT_GAINS.as_array(), LAT, H_M, c_ref, arw, vrw)
-    direct = direct_estimate(rec.dtheta_rad, rec.period_s, c_ref, LAT, (60.0, 60.0 + control_s),
-                             ARW)
-    pred = predict_controlled(model, (0.0, control_s), direct.bias_dph / DPH_PER_RADPS)
-    nav = navigate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], rec.period_s, LAT, LON, H_M, c_ref,
-                   heading, DEFAULT_GAINS.as_array(), np.array([[0.0, control_s]]))
+    model = LoopErrorModel(DEFAULT_GAINS.as_array(), lat_rad=LAT, height_m=H_M, c_ref=c_ref,
+                           arw_radpss=arw, vrw_mpss=vrw)
+    direct = direct_estimate(rec.dtheta_rad, period_s=rec.period_s, c_ref=c_ref, lat_rad=LAT,
+                             window_s=(60.0, 60.0 + control_s), arw_radpss=ARW)
+    pred = predict_controlled(model, control_nav_s=(0.0, control_s),
+                              bias_guess_radps=direct.bias_dph / DPH_PER_RADPS)
+    nav = navigate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], period_s=rec.period_s, lat_rad=LAT,
+                   lon_rad=LON, height_m=H_M, c_b_n0=c_ref, heading_ref_rad=heading,
+                   gains=DEFAULT_GAINS.as_array(), control_s=np.array([[0.0, control_s]]))
     est = controlled_estimate(nav.time_s, nav.nav_rate_body_radps[0], nav.velocity_enu_mps[0],
-                              nav.attitude_error_rad(c_ref)[0, :, 2], c_ref, LAT, H_M,
-                              tuple(DEFAULT_GAINS.as_array()), pred.window_nav_s, model, 60.0)
+                              nav.attitude_error_rad(c_ref)[0, :, 2], c_ref=c_ref, lat_rad=LAT,
+                              height_m=H_M, gains=tuple(DEFAULT_GAINS.as_array()),
+                              window_nav_s=pred.window_nav_s, model=model, nav_start_s=60.0)
     return est, direct, pred, np.asarray(truth["effective_gyro_bias_dph"])
 
 
@@ -61,9 +65,10 @@ def test_controlled_steady_state_signs_method_s7() -> None:
     np.testing.assert_allclose(est.details["eq14_bias_dph"], truth, atol=2e-3)
     k2 = DEFAULT_GAINS.k2_per_m
     rec, _ = simulate_record(cfg)
-    c_ref = level(rec.dv_mps[:NA], 0.0)
-    nav = navigate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], rec.period_s, LAT, LON, H_M, c_ref,
-                   0.0, DEFAULT_GAINS.as_array())
+    c_ref = level(rec.dv_mps[:NA], heading_ref_rad=0.0)
+    nav = navigate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], period_s=rec.period_s, lat_rad=LAT,
+                   lon_rad=LON, height_m=H_M, c_b_n0=c_ref, heading_ref_rad=0.0,
+                   gains=DEFAULT_GAINS.as_array())
     v = nav.velocity_enu_mps[0, -1]
     dh = nav.attitude_error_rad(c_ref)[0, -1, 2]
     steady = np.array([k2 * v[0], k2 * v[1], DEFAULT_GAINS.k3_per_s * dh]) * DPH_PER_RADPS
@@ -78,7 +83,8 @@ def test_direct_estimate_closed_form() -> None:
                     pitch_deg=2.0, roll_deg=-3.0)
     rec, truth = simulate_record(cfg)
     c_true = np.asarray(truth["C_b_n"])
-    est = direct_estimate(rec.dtheta_rad, rec.period_s, c_true, LAT, (60.0, 120.0), ARW)
+    est = direct_estimate(rec.dtheta_rad, period_s=rec.period_s, c_ref=c_true, lat_rad=LAT,
+                          window_s=(60.0, 120.0), arw_radpss=ARW)
     np.testing.assert_allclose(est.bias_dph, truth["effective_gyro_bias_dph"], atol=1e-9)
     np.testing.assert_allclose(est.sigma_dph, 0.01 * 60 / math.sqrt(60.0), rtol=1e-12)
     assert est.running_time_s[0] == pytest.approx(61.0) and len(est.running_time_s) == 60
@@ -88,8 +94,10 @@ def test_loop_sigma_matches_closed_form_accel_term() -> None:
     # Gyro noise off: the controlled window sigma of the horizontal axes is the K2 dV loop's
     # accelerometer term VRW sqrt(omega0 / (2 zeta)) / (g W) for W >> the loop's memory
     # (docs/method.md §5); the heading axis sees no accel noise.
-    model = LoopErrorModel(DEFAULT_GAINS.as_array(), LAT, H_M, np.eye(3), np.zeros(3), VRW)
-    pred = predict_controlled(model, (0.0, 300.0), np.zeros(3), start_s=60.0)
+    model = LoopErrorModel(DEFAULT_GAINS.as_array(), lat_rad=LAT, height_m=H_M, c_ref=np.eye(3),
+                           arw_radpss=np.zeros(3), vrw_mpss=VRW)
+    pred = predict_controlled(model, control_nav_s=(0.0, 300.0), bias_guess_radps=np.zeros(3),
+                              start_s=60.0)
     om, zeta = DEFAULT_GAINS.omega0_radps, DEFAULT_GAINS.zeta
     closed = VRW[0] * math.sqrt(om / (2 * zeta)) / (float(gravity_mps2(LAT, H_M)) * 240.0)
     # Differences: site g and R vs nominal in omega0 (< 0.5 %), Coriolis coupling (~1e-4).
@@ -134,9 +142,11 @@ def test_traditional_converges_and_recovers_truth(bias_scale: float) -> None:
     cfg = SimConfig(duration_s=660.0, seed=5, gyro_bias_dph=b, heading_deg=30.0,
                     pitch_deg=2.0, roll_deg=1.0)
     rec, truth = simulate_record(cfg)
-    c_ref = level(rec.dv_mps[:NA], math.radians(30.0))
-    est = traditional_estimate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], rec.period_s, LAT, LON,
-                               H_M, c_ref, math.radians(30.0), ARW, VRW, 60.0, n_realisations=100)
+    c_ref = level(rec.dv_mps[:NA], heading_ref_rad=math.radians(30.0))
+    est = traditional_estimate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], period_s=rec.period_s,
+                               lat_rad=LAT, lon_rad=LON, height_m=H_M, c_ref=c_ref,
+                               heading_ref_rad=math.radians(30.0), arw_radpss=ARW, vrw_mpss=VRW,
+                               nav_start_s=60.0, n_realisations=100)
     true_b = np.asarray(truth["effective_gyro_bias_dph"])
     assert est.details["converged"]
     assert np.all(np.abs(est.bias_dph - true_b) < 4 * est.sigma_dph)

@@ -33,7 +33,7 @@ def test_defaults_are_method_section_4():
     # K2 is rounded to two digits, so omega0 = sqrt(g K2) = 0.2005 and zeta = 0.998:
     # tolerance 0.5 % on both; settle ln(1e4)/0.2 = 46.05 s to 0.5 s.
     assert DEFAULT_GAINS == LoopGains(0.40, 4.1e-3, 0.20)
-    omega0, zeta, tau = loop_from_gains(DEFAULT_GAINS, LAT, H_M)
+    omega0, zeta, tau = loop_from_gains(DEFAULT_GAINS, lat_rad=LAT, height_m=H_M)
     assert omega0 == pytest.approx(0.20, rel=5e-3)
     assert zeta == pytest.approx(1.0, rel=5e-3)
     assert tau == pytest.approx(5.0, rel=1e-12)
@@ -56,21 +56,21 @@ def test_free_gains_are_undamped_schuler():
 def test_gains_loop_round_trip(omega0, zeta, tau):
     # Closed forms both ways (K2 = w0^2/g - 1/R, K1 = 2 zeta w0, K3 = 1/tau): exact to
     # rounding, 1e-12 relative.
-    gains = gains_from_loop(omega0, zeta, tau, LAT, H_M)
+    gains = gains_from_loop(omega0, zeta, tau, lat_rad=LAT, height_m=H_M)
     r_m, r_n = radii_m(LAT)
     g = float(gravity_mps2(LAT, H_M))
     assert gains.k2_per_m == pytest.approx(omega0**2 / g - 1.0 / (math.sqrt(r_m * r_n) + H_M),
                                            rel=1e-12)
     assert gains.k1_per_s == pytest.approx(2.0 * zeta * omega0, rel=1e-12)
     assert gains.k3_per_s == pytest.approx(1.0 / tau, rel=1e-12)
-    back = loop_from_gains(gains, LAT, H_M)
+    back = loop_from_gains(gains, lat_rad=LAT, height_m=H_M)
     np.testing.assert_allclose(back, (omega0, zeta, tau), rtol=1e-12)
 
 
 def test_method_loop_gives_the_default_gains():
     # (0.20 rad/s, 1.0, 5 s) at 55.75 deg: K2 = 0.04 / 9.8156 = 4.075e-3, which docs/method.md §4
     # rounds to 4.1e-3 (0.6 %); K1 and K3 are exact.
-    gains = gains_from_loop(0.20, 1.0, 5.0, LAT, H_M)
+    gains = gains_from_loop(0.20, 1.0, 5.0, lat_rad=LAT, height_m=H_M)
     assert gains.k1_per_s == pytest.approx(0.40, rel=1e-12)
     assert gains.k2_per_m == pytest.approx(4.1e-3, rel=0.01)
     assert gains.k3_per_s == pytest.approx(0.20, rel=1e-12)
@@ -78,12 +78,12 @@ def test_method_loop_gives_the_default_gains():
 
 def test_settle_time_and_window():
     # settle = ln(1e4) / min(zeta omega0, K3): K3 = 0.05 is the slower loop here.
-    gains = gains_from_loop(0.3, 0.7, 20.0, LAT, H_M)
+    gains = gains_from_loop(0.3, 0.7, 20.0, lat_rad=LAT, height_m=H_M)
     assert gains.settle_s == pytest.approx(math.log(1e4) / 0.05, rel=1e-3)
-    assert averaging_window_s(DEFAULT_GAINS, 60.0, 360.0) == pytest.approx(
-        (60.0 + DEFAULT_GAINS.settle_s, 360.0))
+    window = averaging_window_s(DEFAULT_GAINS, control_start_s=60.0, control_end_s=360.0)
+    assert window == pytest.approx((60.0 + DEFAULT_GAINS.settle_s, 360.0))
     with pytest.raises(PipelineError, match="settling time"):
-        averaging_window_s(DEFAULT_GAINS, 0.0, 30.0)
+        averaging_window_s(DEFAULT_GAINS, control_start_s=0.0, control_end_s=30.0)
     np.testing.assert_array_equal(stack_gains([FREE, DEFAULT_GAINS]),
                                   [[0.0, 0.0, 0.0], [0.40, 4.1e-3, 0.20]])
 
@@ -99,9 +99,10 @@ def test_navigator_loop_has_the_designed_dynamics(omega0, zeta):
     cfg = SimConfig(duration_s=60.0, gyro_bias_dph=(0.0, 1.0, 0.0), accel_bias_ug=(0, 0, 0),
                     arw_dpsh=0.0, vrw_mpsh=0.0)
     rec, truth = simulate_record(cfg)
-    gains = gains_from_loop(omega0, zeta, 5.0, LAT, H_M)
-    res = navigate(rec.dtheta_rad, rec.dv_mps, rec.period_s, LAT, LON, H_M,
-                   np.array(truth["C_b_n"]), 0.0, gains.as_array(), decimation=1)
+    gains = gains_from_loop(omega0, zeta, 5.0, lat_rad=LAT, height_m=H_M)
+    res = navigate(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s, lat_rad=LAT, lon_rad=LON,
+                   height_m=H_M, c_b_n0=np.array(truth["C_b_n"]), heading_ref_rad=0.0,
+                   gains=gains.as_array(), decimation=1)
     ve = res.velocity_enu_mps[0, :, 0]
     r_m, r_n = radii_m(LAT)
     steady = (1.0 / DPH_PER_RADPS) / (gains.k2_per_m + 1.0 / (math.sqrt(r_m * r_n) + H_M))
@@ -117,4 +118,4 @@ def test_navigator_loop_has_the_designed_dynamics(omega0, zeta):
 )
 def test_bad_loop_names_the_field(args, field):
     with pytest.raises(PipelineError, match=field):
-        gains_from_loop(*args, LAT, H_M)
+        gains_from_loop(*args, lat_rad=LAT, height_m=H_M)

@@ -30,7 +30,7 @@ def test_injected_motion_is_found() -> None:
     dth[k, 0] += rate * rec.period_s
     # ... and a push: 0.1 m/s^2 along Y for 2 s at 90-92 s.
     dv[9000:9200, 1] += 0.1 * rec.period_s
-    rep = detect_motion(dth, dv, rec.period_s)
+    rep = detect_motion(dth, dv, period_s=rec.period_s)
     bad = set(np.flatnonzero(~rep.quiet))
     assert {40, 41, 42} <= bad and {90, 91} <= bad
     # Nothing else: the noise (1-s rate norm ~1 deg/h) is far below 7.9 deg/h.
@@ -40,7 +40,7 @@ def test_injected_motion_is_found() -> None:
 
 def test_quiet_record_is_all_quiet() -> None:
     rec, _ = simulate_record(SimConfig(duration_s=60.0, seed=5, heading_deg=30.0, pitch_deg=2.0))
-    rep = detect_motion(rec.dtheta_rad, rec.dv_mps, rec.period_s)
+    rep = detect_motion(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s)
     assert not rep.moved and rep.spans_s == [(0.0, 60.0)]
 
 
@@ -48,7 +48,7 @@ def test_psins_record_quiet_spans() -> None:
     # SOURCE.md: 1-s blocks, 7.9 deg/h from the median: 73 % quiet, longest quiet runs
     # 720-775 s and 1460-1512 s.
     dth, dv = load_psins(PSINS)
-    rep = detect_motion(dth, dv, 0.01)
+    rep = detect_motion(dth, dv, period_s=0.01)
     assert rep.quiet_fraction == pytest.approx(0.73, abs=0.02)
     longest = sorted(rep.spans_s, key=lambda s: s[0] - s[1])[:2]
     assert longest == [(720.0, 775.0), (1460.0, 1512.0)]

@@ -41,8 +41,8 @@ def sim(duration_s: float, bias_dph=(0.0, 0.0, 0.0), heading_deg=0.0, pitch_deg=
 
 def run(rec, c0, gains, heading_ref_rad=0.0, **kw) -> NavResult:
     """navigate() on a simulator record (sensor increments, the default dv_frame)."""
-    return navigate(rec.dtheta_rad, rec.dv_mps, rec.period_s, LAT, LON, H_M, c0,
-                    heading_ref_rad, gains, **kw)
+    return navigate(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s, lat_rad=LAT, lon_rad=LON,
+                    height_m=H_M, c_b_n0=c0, heading_ref_rad=heading_ref_rad, gains=gains, **kw)
 
 
 def r_mean_m() -> float:
@@ -249,8 +249,8 @@ def test_coning_compensation_residual_matches_closed_form():
                        math.sin(alpha) * np.diff(np.cos(w_cone * tk)),
                        math.sin(alpha) * np.diff(np.sin(w_cone * tk))], axis=-1)
     c0 = dcm_from_quat(quat(tk[:1]))[0]
-    res = navigate(dtheta, np.zeros((n, 3)), t, 0.0, 0.0, 0.0, c0, 0.0, np.zeros(3),
-                   decimation=n)
+    res = navigate(dtheta, np.zeros((n, 3)), period_s=t, lat_rad=0.0, lon_rad=0.0, height_m=0.0,
+                   c_b_n0=c0, heading_ref_rad=0.0, gains=np.zeros(3), decimation=n)
     # dv = 0: velocity and position stay 0, so the nav-frame rotation is the constant Earth
     # rate, applied from the left; it commutes with the body-side products.
     truth = dcm_from_rotvec(-earth_rate_enu(0.0) * t * n) @ dcm_from_quat(quat(tk[-1:]))[0]

@@ -16,10 +16,11 @@ LAT, LON, H_M = math.radians(55.75), math.radians(37.62), 156.0
 def test_true_bias_gives_large_ratio_and_wrong_sign_makes_it_worse() -> None:
     cfg = SimConfig(duration_s=1260.0, seed=3, gyro_bias_dph=(1.0, -0.8, 1.2))
     rec, truth = simulate_record(cfg)
-    c_ref = level(rec.dv_mps[:6000], 0.0)
+    c_ref = level(rec.dv_mps[:6000], heading_ref_rad=0.0)
     true_b = np.asarray(truth["effective_gyro_bias_dph"])
-    ver = verify(rec.dtheta_rad[6000:], rec.dv_mps[6000:], rec.period_s, LAT, LON, H_M, c_ref,
-                 0.0, {"truth": true_b, "flipped": -true_b, "tenth_off": 0.9 * true_b})
+    ver = verify(rec.dtheta_rad[6000:], rec.dv_mps[6000:], period_s=rec.period_s, lat_rad=LAT,
+                 lon_rad=LON, height_m=H_M, c_ref=c_ref, heading_ref_rad=0.0,
+                 estimates_dph={"truth": true_b, "flipped": -true_b, "tenth_off": 0.9 * true_b})
     # Before: free mode with ~1 deg/h: dV ~ R eps (1 - cos nu t) reaches ~20-30 m/s by 1200 s
     # (a quarter of the Schuler period); after removing the truth only noise is left
     # (ARW 0.01 deg/sqrt(h): ~0.3 m/s), so the ratio is >> 10.
