@@ -58,7 +58,7 @@ def main(n_seeds: int = 40) -> int:
             errs[k].append(est.bias_dph - true_b)
             sigs[k].append(est.sigma_dph)
         for k in TARGET_RATIO:
-            ratios[k].append(cal.verification_other.ratio[k].max_speed_mps)
+            ratios[k].append(cal.verification_other.ratio[k].speed)
         print(f"seed {seed:2d} done ({time.perf_counter() - t0:.0f} s)", flush=True)
     ok_all = True
     print(f"\n{n_seeds} seeds, 4250 s, ARW 0.01 deg/sqrt(h), VRW 0.03 m/s/sqrt(h), "

@@ -13,6 +13,7 @@ Z up, deg/h at this edge.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 import json
 import math
@@ -107,7 +108,7 @@ class ProcessOptions:
     target_sigma_dph: float | None = None
 
 
-@dataclass
+@dataclass(frozen=True)
 class ProcessResult:
     """What the process stage did: paths written, the calibration, the span, notes."""
 
@@ -380,10 +381,15 @@ def process(
     # Estimate windows in record seconds of the archive (0 at the start of its first sample),
     # whichever span the calibration used.
     offset_s = float(record.time_s[0] - full_record.time_s[0])
-    for est in available_estimates(cal).values():
-        est.window_start_s += offset_s
-        est.window_end_s += offset_s
-        est.running_time_s = est.running_time_s + offset_s
+    cal = dataclasses.replace(cal, estimates={
+        m: None if est is None else dataclasses.replace(
+            est,
+            window_start_s=est.window_start_s + offset_s,
+            window_end_s=est.window_end_s + offset_s,
+            running_time_s=est.running_time_s + offset_s,
+        )
+        for m, est in cal.estimates.items()
+    })
 
     method = _passport_method(cal, opts.passport_method)
     before = passport_before or blank_passport(session.serial, session.unit)

@@ -93,9 +93,9 @@ def verification_summary(cal: Calibration) -> dict[str, float]:
             out[f"{prefix}.{m}.max_speed_mps"] = after.max_speed_mps
             out[f"{prefix}.{m}.max_heading_deg"] = after.max_heading_deg
             out[f"{prefix}.{m}.max_position_m"] = after.max_position_m
-            out[f"{prefix}.{m}.speed_ratio"] = ratio.max_speed_mps
-            out[f"{prefix}.{m}.heading_ratio"] = ratio.max_heading_deg
-            out[f"{prefix}.{m}.position_ratio"] = ratio.max_position_m
+            out[f"{prefix}.{m}.speed_ratio"] = ratio.speed
+            out[f"{prefix}.{m}.heading_ratio"] = ratio.heading
+            out[f"{prefix}.{m}.position_ratio"] = ratio.position
     return out
 
 def estimates_table(cal: Calibration) -> str:
@@ -152,7 +152,7 @@ def verification_lines(cal: Calibration) -> list[str]:
             a, r = ver.after[m], ver.ratio[m]
             lines.append(
                 f"  {m:<12} {a.max_speed_mps:12.3f} {a.max_heading_deg:14.4f} "
-                f"{a.max_position_m:13.0f}   {r.max_speed_mps:.1f}x / {r.max_heading_deg:.1f}x"
-                f" / {r.max_position_m:.1f}x"
+                f"{a.max_position_m:13.0f}   {r.speed:.1f}x / {r.heading:.1f}x"
+                f" / {r.position:.1f}x"
             )
     return lines

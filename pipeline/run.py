@@ -29,7 +29,7 @@ from pipeline.view.stage import DEFAULT_RAW_RATE_HZ, view
 from pipeline.vocabulary import INGEST_RECORD, PROCESSED_SUFFIX
 
 
-@dataclass
+@dataclass(frozen=True)
 class RunPaths:
     """The files of one run."""
 
@@ -44,7 +44,7 @@ class RunPaths:
         return {k: str(v) for k, v in dataclasses.asdict(self).items() if v is not None}
 
 
-@dataclass
+@dataclass(frozen=True)
 class RunResult:
     """What one run did: paths, the ingest result (None for an archive input), processing."""
 

@@ -26,7 +26,7 @@ MOVED_TILT_DEG = 0.5
 MOVED_ROTATION_DEG = 1.0
 
 
-@dataclass
+@dataclass(frozen=True)
 class SpanChoice:
     """Which samples of the archive were used: [first, end) indices, filled samples, notes."""
 

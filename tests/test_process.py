@@ -269,10 +269,10 @@ def test_verify_scores_the_estimates_on_an_independent_record(processed, tmp_pat
     result = process(archive, tmp_path / "v.mcap", ProcessOptions(verify=other))
     ver = result.calibration.verification_other
     assert ver is not None and ver.duration_s == pytest.approx(540.0)
-    assert ver.ratio["traditional"].max_speed_mps > 5.0
-    assert ver.ratio["direct"].max_speed_mps > 1.0
+    assert ver.ratio["traditional"].speed > 5.0
+    assert ver.ratio["direct"].speed > 1.0
     summary = result.to_json()["verification"]
-    assert summary["other.traditional.speed_ratio"] == ver.ratio["traditional"].max_speed_mps
+    assert summary["other.traditional.speed_ratio"] == ver.ratio["traditional"].speed
     assert "independent record" in result.summary()
 
 

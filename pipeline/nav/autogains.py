@@ -22,7 +22,7 @@ ZETA_GRID = (0.7, 0.85, 1.0)
 TAU_GRID_S = (2.0, 3.5, 5.0, 8.0, 12.0, 20.0)
 
 
-@dataclass
+@dataclass(frozen=True)
 class AutoGains:
     """The chosen loop: gains, (omega0 [rad/s], zeta, tau [s]) and its prediction."""
 

@@ -8,6 +8,7 @@ the first sample) unless named ``_nav_``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -38,7 +39,7 @@ from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG
 from pipeline.vocabulary import Method
 
 
-@dataclass
+@dataclass(frozen=True)
 class Calibration:
     """Everything :func:`calibrate` found.
 
@@ -92,13 +93,15 @@ def _coloured_terms(terms: NoiseAnalysis) -> tuple[np.ndarray, np.ndarray] | Non
     return (b, k) if np.any(b > 0) or np.any(k > 0) else None
 
 
-def _apply_budget(est: BiasEstimate, budget: SigmaBudget) -> None:
-    """sigma_dph becomes the budget's total; the terms and the dominant one go to details."""
-    est.details["sigma_white_dph"] = est.sigma_dph.tolist()
-    est.details["sigma_terms_dph"] = {k: np.asarray(v).tolist()
-                                      for k, v in budget.terms_dph.items()}
-    est.details["sigma_dominant"] = budget.dominant
-    est.sigma_dph = budget.total_dph
+def _apply_budget(est: BiasEstimate, budget: SigmaBudget) -> BiasEstimate:
+    """The estimate with sigma_dph the budget's total; the terms and the dominant one go to
+    details."""
+    return dataclasses.replace(est, sigma_dph=budget.total_dph, details={
+        **est.details,
+        "sigma_white_dph": est.sigma_dph.tolist(),
+        "sigma_terms_dph": {k: np.asarray(v).tolist() for k, v in budget.terms_dph.items()},
+        "sigma_dominant": budget.dominant,
+    })
 
 
 def earth_rate_check(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *,
@@ -238,9 +241,12 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
                               att_err[1, :, 2], c_ref=c_ref, lat_rad=lat_rad, height_m=height_m,
                               gains=tuple(gains.as_array()), window_nav_s=pred.window_nav_s,
                               model=model, nav_start_s=nav_start_s)
-    ctl.details["predicted_sigma_dph"] = pred.sigma_dph.tolist()
-    ctl.details["predicted_transient_dph"] = pred.transient_dph.tolist()
-    ctl.details["gains_auto"] = auto
+    ctl = dataclasses.replace(ctl, details={
+        **ctl.details,
+        "predicted_sigma_dph": pred.sigma_dph.tolist(),
+        "predicted_transient_dph": pred.transient_dph.tolist(),
+        "gains_auto": auto,
+    })
     coloured = _coloured_terms(terms)
     ctl_coloured = (controlled_coloured_sigma(model, pred.window_nav_s, coloured, n_realisations)
                     if coloured is not None else {})
@@ -257,14 +263,18 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
     else:
         warn.append(f"traditional estimate skipped: {nav_len_s:g} s after alignment, "
                     "expected at least 120 s")
-    ests: dict[str, BiasEstimate | None] = {Method.CONTROLLED: ctl, Method.TRADITIONAL: trad,
-                                            Method.DIRECT: direct}
     floors = attitude_floors(c_ref, lat_rad, heading_sigma_rad,
                              accel_bias_sigma_ug * MPS2_PER_UG / g)
-    for est, col in ((ctl, ctl_coloured), (direct, {}),
-                     (trad, trad.details["sigma_coloured_dph"] if trad is not None else {})):
-        if est is not None:
-            _apply_budget(est, sigma_budget(est.sigma_dph, col, floors))
+    coloured_of: dict[str, Any] = {
+        Method.CONTROLLED: ctl_coloured,
+        Method.TRADITIONAL: trad.details["sigma_coloured_dph"] if trad is not None else {},
+        Method.DIRECT: {},
+    }
+    made: dict[str, BiasEstimate | None] = {Method.CONTROLLED: ctl, Method.TRADITIONAL: trad,
+                                            Method.DIRECT: direct}
+    ests = {m: None if est is None
+            else _apply_budget(est, sigma_budget(est.sigma_dph, coloured_of[m], floors))
+            for m, est in made.items()}
     comp = {k: v.bias_dph for k, v in ests.items() if v is not None}
     ver = verify(dth[na:], dv[na:], period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
                  height_m=height_m, c_ref=c_ref, heading_ref_rad=h_ref, estimates_dph=comp)

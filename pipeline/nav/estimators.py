@@ -38,7 +38,7 @@ from pipeline.units import DPH_PER_RADPS, SQRTS_PER_SQRTH
 from pipeline.vocabulary import Method
 
 
-@dataclass
+@dataclass(frozen=True)
 class BiasEstimate:
     """A gyro-bias estimate, body axes X right, Y forward, Z up.
 
@@ -244,7 +244,7 @@ def direct_estimate(dtheta_rad: np.ndarray, *, period_s: float, c_ref: np.ndarra
 # --- controlled --------------------------------------------------------------------------
 
 
-@dataclass
+@dataclass(frozen=True)
 class ControlledPrediction:
     """Predicted quality of the controlled estimate for a gain set and window (body, deg/h).
 

@@ -31,7 +31,7 @@ from pipeline.runlength import runs
 from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG
 
 
-@dataclass
+@dataclass(frozen=True)
 class MotionReport:
     """Result of :func:`detect_motion`.
 

@@ -46,7 +46,7 @@ from pipeline.nav.earth import A_M, E2, RATE_RADPS
 from pipeline.nav.rotations import attitude_error
 
 
-@dataclass
+@dataclass(frozen=True)
 class NavResult:
     """Outputs of :func:`navigate` at the end of every ``decimation``-th sample.
 

@@ -17,7 +17,7 @@ from pipeline.nav.strapdown import navigate
 from pipeline.units import DPH_PER_RADPS
 
 
-@dataclass
+@dataclass(frozen=True)
 class FreeErrors:
     """Maxima over a free-mode run: speed [m/s], heading [deg], position [m]."""
 
@@ -26,7 +26,17 @@ class FreeErrors:
     max_position_m: float
 
 
-@dataclass
+@dataclass(frozen=True)
+class FreeErrorRatios:
+    """Dimensionless ratios before / after of the :class:`FreeErrors` maxima (> 1: the
+    compensation helped)."""
+
+    speed: float
+    heading: float
+    position: float
+
+
+@dataclass(frozen=True)
 class Verification:
     """Free-mode errors before (no compensation) and after each estimate, and their ratios.
 
@@ -36,7 +46,7 @@ class Verification:
 
     before: FreeErrors
     after: dict[str, FreeErrors]
-    ratio: dict[str, FreeErrors]
+    ratio: dict[str, FreeErrorRatios]
     duration_s: float
 
 
@@ -65,10 +75,10 @@ def verify(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat_r
     before = errs[0]
     after = {name: errs[i + 1] for i, name in enumerate(names)}
 
-    def ratio(a: FreeErrors) -> FreeErrors:
-        return FreeErrors(before.max_speed_mps / max(a.max_speed_mps, 1e-300),
-                          before.max_heading_deg / max(a.max_heading_deg, 1e-300),
-                          before.max_position_m / max(a.max_position_m, 1e-300))
+    def ratio(a: FreeErrors) -> FreeErrorRatios:
+        return FreeErrorRatios(before.max_speed_mps / max(a.max_speed_mps, 1e-300),
+                               before.max_heading_deg / max(a.max_heading_deg, 1e-300),
+                               before.max_position_m / max(a.max_position_m, 1e-300))
 
     return Verification(before=before, after=after,
                         ratio={k: ratio(v) for k, v in after.items()},

@@ -43,7 +43,7 @@ def test_calibrate_heading_30_with_tilt_auto_gains() -> None:
     ctl = cal.estimates["controlled"]
     assert 60.0 <= ctl.window_start_s < ctl.window_end_s <= 120.0 + 1e-9
     # In-sample verification helps for every estimate of biases of 0.5-2 deg/h.
-    assert all(r.max_speed_mps > 1.0 for r in cal.verification.ratio.values())
+    assert all(r.speed > 1.0 for r in cal.verification.ratio.values())
 
 
 def test_earth_rate_and_latitude_self_check() -> None:

@@ -1,5 +1,5 @@
-"""The science API cannot be called with its scalars in the wrong order: every parameter after
-the leading arrays (or the model / gains it works on) is keyword-only."""
+"""The science API cannot be called wrong: every parameter after
+the leading arrays (or the model / gains it works on) is keyword-only, and results are frozen."""
 
 import inspect
 
@@ -42,3 +42,13 @@ def test_a_positional_call_is_refused():
     z = np.zeros((100, 3))
     with pytest.raises(TypeError):
         strapdown.navigate(z, z, 0.01, 0.9, 0.0, 0.0, np.eye(3), 0.0, np.zeros(3))
+
+
+@pytest.mark.parametrize("cls", [estimators.BiasEstimate, estimators.ControlledPrediction,
+                                 calibration.Calibration, strapdown.NavResult,
+                                 verification.Verification, verification.FreeErrors,
+                                 verification.FreeErrorRatios, motion.MotionReport,
+                                 autogains.AutoGains], ids=lambda c: c.__name__)
+def test_results_are_frozen(cls):
+    # a stage that wants another window or offset builds a new value (dataclasses.replace)
+    assert cls.__dataclass_params__.frozen

@@ -25,11 +25,11 @@ def test_true_bias_gives_large_ratio_and_wrong_sign_makes_it_worse() -> None:
     # (a quarter of the Schuler period); after removing the truth only noise is left
     # (ARW 0.01 deg/sqrt(h): ~0.3 m/s), so the ratio is >> 10.
     assert ver.before.max_speed_mps > 10.0
-    assert ver.ratio["truth"].max_speed_mps > 20.0
-    assert ver.ratio["truth"].max_heading_deg > 20.0
-    assert ver.ratio["truth"].max_position_m > 10.0
+    assert ver.ratio["truth"].speed > 20.0
+    assert ver.ratio["truth"].heading > 20.0
+    assert ver.ratio["truth"].position > 10.0
     # A 10 % error leaves ~10 % of the errors: ratio about 10 (noise adds or subtracts a bit).
-    assert 5.0 < ver.ratio["tenth_off"].max_speed_mps < 20.0
+    assert 5.0 < ver.ratio["tenth_off"].speed < 20.0
     # Doubling the error (sign flip) roughly doubles the speed error: ratio ~ 0.5 < 1.
-    assert ver.ratio["flipped"].max_speed_mps < 0.7
+    assert ver.ratio["flipped"].speed < 0.7
     assert ver.duration_s == 1200.0
