@@ -151,7 +151,7 @@ def run(
         raise PipelineError(f"{source}: no such file")
     paths = run_paths(source, outdir, stem)
     if pdf is not None:
-        paths.pdf = Path(pdf)
+        paths = dataclasses.replace(paths, pdf=Path(pdf))
     archive_input = is_archive(source)
     outputs = [paths.processed, paths.rrd, paths.passport, paths.report]
     if paths.pdf is not None:
