@@ -27,6 +27,7 @@ import numpy as np
 
 from pipeline.archive import schemas as sch
 from pipeline.errors import ArchiveError
+from pipeline.sequence import SEQUENCE_MODULUS
 from pipeline.units import NS_PER_S
 
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
@@ -424,8 +425,8 @@ def encode_imu_status(
         stamp_ns,
         {
             "status": np.asarray(status).astype(np.uint16),
-            "sequence_first": np.asarray(sequence_first).astype(np.int64) % (1 << 32),
-            "sequence_last": np.asarray(sequence_last).astype(np.int64) % (1 << 32),
+            "sequence_first": np.asarray(sequence_first).astype(np.int64) % SEQUENCE_MODULUS,
+            "sequence_last": np.asarray(sequence_last).astype(np.int64) % SEQUENCE_MODULUS,
             "sample_count": sample_count,
         },
     )

@@ -49,6 +49,7 @@ from pipeline.archive import records as rec
 from pipeline.archive import schemas as sch
 from pipeline.errors import ArchiveError, PipelineError
 from pipeline.fileio import atomic_output, check_output_path
+from pipeline.sequence import SEQUENCE_MODULUS
 
 if TYPE_CHECKING:  # for annotations; copy_from imports the reader itself when it runs
     from pipeline.archive.reader import ArchiveReader
@@ -215,7 +216,7 @@ class ArchiveWriter:
         if sequence is None:
             seq = np.zeros(n, dtype=np.uint32)
         else:
-            seq = (np.asarray(sequence, dtype=np.int64) % (1 << 32)).astype(np.uint32)
+            seq = (np.asarray(sequence, dtype=np.int64) % SEQUENCE_MODULUS).astype(np.uint32)
         if pub.shape != (n,) or seq.shape != (n,):
             raise ValueError(f"{topic}: publish_time_ns and sequence must be ({n},)")
         if n and log.min() < 0:
