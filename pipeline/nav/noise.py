@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import nnls
 
 from pipeline.errors import PipelineError
 from pipeline.nav.allan import (
@@ -94,24 +95,6 @@ class WhiteNoiseFit:
     adev: np.ndarray
 
 
-def _nnls_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Non-negative least squares for a handful of columns by exhaustive active sets."""
-    k = a.shape[1]
-    best, best_cost = np.zeros(k), float(b @ b)
-    for mask in range(1, 2**k):
-        cols = [j for j in range(k) if mask >> j & 1]
-        sol, *_ = np.linalg.lstsq(a[:, cols], b, rcond=None)
-        if np.any(sol < 0):
-            continue
-        full = np.zeros(k)
-        full[cols] = sol
-        r = a @ full - b
-        cost = float(r @ r)
-        if cost < best_cost:
-            best, best_cost = full, cost
-    return best
-
-
 def _fit_terms(design: np.ndarray, avar: np.ndarray, rel_sd: np.ndarray) -> tuple[np.ndarray,
                                                                                    float]:
     """Weighted NNLS of one axis; returns (coefficients, chi^2 per point)."""
@@ -119,7 +102,7 @@ def _fit_terms(design: np.ndarray, avar: np.ndarray, rel_sd: np.ndarray) -> tupl
     c = np.zeros(design.shape[1])
     for _ in range(3):
         w = 1.0 / (np.maximum(model, 1e-300) * rel_sd)
-        c = _nnls_small(design * w[:, None], avar * w)
+        c, _ = nnls(design * w[:, None], avar * w)
         new_model = design @ c
         if not np.all(new_model > 0):
             break

@@ -1,0 +1,44 @@
+"""Our own linear algebra against scipy's (scipy as the independent implementation)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from pipeline.nav.estimators import LoopErrorModel, _expm_taylor
+
+
+@pytest.mark.parametrize("norm", [1e-6, 0.3, 0.5, 2.0, 40.0])
+def test_expm_taylor_equals_scipy_expm(norm):
+    """Scaling to norm <= 0.5 and 12 Taylor terms leave a truncation of ~0.5^13 / 13! ~ 2e-14;
+    s squarings amplify rounding by up to 2^s (s = 7 at norm 40): 1e-11 of the largest entry
+    is a bound that a wrong term or a missing squaring exceeds by orders of magnitude."""
+    rng = np.random.default_rng(int(norm * 1e6) % 2**32)
+    a = rng.normal(size=(16, 16))
+    a *= norm / np.abs(a).sum(axis=-1).max()
+    want = expm(a)
+    np.testing.assert_allclose(_expm_taylor(a), want, rtol=0, atol=1e-11 * np.abs(want).max())
+
+
+def test_expm_taylor_of_a_stack_and_of_a_rotation():
+    rng = np.random.default_rng(3)
+    stack = rng.normal(size=(4, 8, 8)) * 0.2
+    np.testing.assert_allclose(_expm_taylor(stack), np.stack([expm(m) for m in stack]),
+                               rtol=0, atol=1e-13)
+    # exp of a skew matrix is a rotation: orthonormal, about the axis by |w|
+    w = np.array([0.3, -1.2, 0.7])
+    k = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    r = _expm_taylor(k)
+    np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-14)
+    np.testing.assert_allclose(r, expm(k), atol=1e-14)
+
+
+def test_loop_error_model_transition_is_scipys():
+    """The model's one-step transition A = exp(F dt) (Van Loan block) against scipy's."""
+    model = LoopErrorModel((0.05, 1e-6, 0.02), math.radians(55.75), 150.0, np.eye(3),
+                           np.full(3, 1e-6), np.full(3, 1e-4))
+    want = expm(model.f * model.step_s)
+    np.testing.assert_allclose(model.a, want, rtol=0, atol=1e-12 * np.abs(want).max())
