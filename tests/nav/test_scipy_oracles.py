@@ -38,7 +38,8 @@ def test_expm_taylor_of_a_stack_and_of_a_rotation():
 
 def test_loop_error_model_transition_is_scipys():
     """The model's one-step transition A = exp(F dt) (Van Loan block) against scipy's."""
-    model = LoopErrorModel((0.05, 1e-6, 0.02), math.radians(55.75), 150.0, np.eye(3),
-                           np.full(3, 1e-6), np.full(3, 1e-4))
+    model = LoopErrorModel((0.05, 1e-6, 0.02), lat_rad=math.radians(55.75), height_m=150.0,
+                           c_ref=np.eye(3), arw_radpss=np.full(3, 1e-6),
+                           vrw_mpss=np.full(3, 1e-4))
     want = expm(model.f * model.step_s)
     np.testing.assert_allclose(model.a, want, rtol=0, atol=1e-12 * np.abs(want).max())
