@@ -122,6 +122,9 @@ def _run_dask(jobs: list[Job], workers: int, scheduler: str | None,
                 cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                        dashboard_address=None, silence_logs=logging.ERROR)
                 client = Client(cluster)
+                # Every worker up before the first submit: otherwise the first one to start is
+                # given every task, and the others find nothing left to do.
+                client.wait_for_workers(workers, timeout=300)
             else:
                 client = Client(scheduler, timeout="20s")
         except OSError as exc:
