@@ -22,6 +22,14 @@ plan, docs/design.md §2) cost more than the recursion itself for the B = 6 Gaus
 navigate B = 6 over 425,000 samples 0.44 s CPU -> 0.31 s, 850 -> 500 MB peak for `pipeline
 run`; outputs equal bit for bit). The outputs are vectorised numpy. The kernel's ``py_func`` is
 the per-sample plain-Python reference of the same code (benchmark and equivalence test).
+
+Streaming: the kernel runs over one chunk of samples and carries everything the recursion has
+(:class:`NavState`: attitude, velocity, position, the output block under way, the
+predecessor sample of the coning and sculling terms) to the next; its inputs are bundled
+(:class:`KernelConfig`, :class:`NavState`, :class:`NavOutputs`). :class:`Navigator` feeds
+chunks, so a record of any length navigates in memory bounded by the chunk; any split equals
+the whole record bit for bit (tests). Same speed as the single-call kernel it replaced
+(paper record, B = 2 and 6, both timed in one process under load: 0.97-0.99x and 0.90-1.14x).
 Configurations are independent, so the kernel runs them in parallel threads (``numba.prange``
 over the batch axis: up to 2x on the 2-core target machine, same numbers); the attitude lives
 in nine scalars, not a (3, 3) scratch array (B = 6: 0.28 -> 0.23 s CPU).
@@ -37,6 +45,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -85,91 +94,239 @@ class NavResult:
         return attitude_error(self.c_b_n, c_ref)
 
 
+# --- the recursion: small jitted helpers on 3-vectors and 3x3 matrices as scalar tuples -------
+#
+# pyins' ``_numba_integrate.py`` style: each piece of 3x3 algebra is written once as a small
+# jitted function and inlined into the kernel (``inline="always"``, numba IR level), so the
+# attitude stays in registers (nine scalars, not a (3, 3) scratch array: B = 6 0.28 -> 0.23 s
+# CPU, measured when the kernel was first written) and every expression keeps the order of
+# operations of the hand-expanded kernel it replaces (outputs equal bit for bit).
+
+_inline = numba.njit(inline="always", cache=True)
+
+
+@_inline
+def _cross(a0, a1, a2, b0, b1, b2):
+    """a x b."""
+    return (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
+
+
+@_inline
+def _mat_vec(c, x0, x1, x2):
+    """C x for C a 9-tuple, row-major."""
+    return (c[0] * x0 + c[1] * x1 + c[2] * x2,
+            c[3] * x0 + c[4] * x1 + c[5] * x2,
+            c[6] * x0 + c[7] * x1 + c[8] * x2)
+
+
+@_inline
+def _mat_t_vec(c, x0, x1, x2):
+    """C^T x for C a 9-tuple, row-major."""
+    return (c[0] * x0 + c[3] * x1 + c[6] * x2,
+            c[1] * x0 + c[4] * x1 + c[7] * x2,
+            c[2] * x0 + c[5] * x1 + c[8] * x2)
+
+
+@_inline
+def _mat_mul(a, b):
+    """A B for two row-major 9-tuples."""
+    return (a[0] * b[0] + a[1] * b[3] + a[2] * b[6],
+            a[0] * b[1] + a[1] * b[4] + a[2] * b[7],
+            a[0] * b[2] + a[1] * b[5] + a[2] * b[8],
+            a[3] * b[0] + a[4] * b[3] + a[5] * b[6],
+            a[3] * b[1] + a[4] * b[4] + a[5] * b[7],
+            a[3] * b[2] + a[4] * b[5] + a[5] * b[8],
+            a[6] * b[0] + a[7] * b[3] + a[8] * b[6],
+            a[6] * b[1] + a[7] * b[4] + a[8] * b[7],
+            a[6] * b[2] + a[7] * b[5] + a[8] * b[8])
+
+
+@_inline
+def _rotation(x, y, z):
+    """exp([v x]) = I + s [v x] + q [v x]^2 of the rotation vector v, row-major 9-tuple
+    ([v x]^2 = v v^T - |v|^2 I; Taylor terms of s, q below |v|^2 = 1e-6)."""
+    a2 = x * x + y * y + z * z
+    if a2 < 1e-6:
+        s = 1.0 - a2 / 6.0 + a2 * a2 / 120.0
+        q = 0.5 - a2 / 24.0 + a2 * a2 / 720.0
+    else:
+        a = math.sqrt(a2)
+        s = math.sin(a) / a
+        q = (1.0 - math.cos(a)) / a2
+    return (1.0 + q * (x * x - a2), -s * z + q * x * y, s * y + q * x * z,
+            s * z + q * x * y, 1.0 + q * (y * y - a2), -s * x + q * y * z,
+            -s * y + q * x * z, s * x + q * y * z, 1.0 + q * (z * z - a2))
+
+
+@_inline
+def _store(m, c):
+    """Write the row-major 9-tuple ``c`` into the (3, 3) array ``m``."""
+    m[0, 0] = c[0]
+    m[0, 1] = c[1]
+    m[0, 2] = c[2]
+    m[1, 0] = c[3]
+    m[1, 1] = c[4]
+    m[1, 2] = c[5]
+    m[2, 0] = c[6]
+    m[2, 1] = c[7]
+    m[2, 2] = c[8]
+
+
+@_inline
+def _radii(lat, height_m):
+    """(R_N + h, R_M + h) [m] at latitude ``lat`` [rad] (WGS-84)."""
+    sl = math.sin(lat)
+    w = math.sqrt(1.0 - E2 * sl * sl)
+    return A_M / w + height_m, A_M * (1.0 - E2) / (w * w * w) + height_m
+
+
+class KernelConfig(NamedTuple):
+    """What stays fixed over a record, for B configurations (the kernel's bundled inputs).
+
+    gains: (B, 3) [K1 1/s, K2 1/m, K3 1/s]; bias_row: (B,) row of ``gyro_bias_inc_rad`` and
+    ``accel_bias_inc_mps`` (P, 3) body bias increments b T [rad], [m/s] each configuration
+    removes; ctrl_first, ctrl_end: (B,) control on for samples ctrl_first <= k < ctrl_end (k
+    counted from the first sample navigated); height_m, period_s, heading_ref_rad; decimation:
+    samples per output.
+    """
+
+    gains: np.ndarray
+    bias_row: np.ndarray
+    gyro_bias_inc_rad: np.ndarray
+    accel_bias_inc_mps: np.ndarray
+    ctrl_first: np.ndarray
+    ctrl_end: np.ndarray
+    height_m: float
+    period_s: float
+    heading_ref_rad: float
+    decimation: int
+
+
+class NavState(NamedTuple):
+    """What the recursion carries from one chunk of samples to the next (B configurations).
+
+    c_b_n (B, 3, 3) attitude; vel_en_mps (B, 2) V_E, V_N; pos_rad (B, 2) latitude, longitude;
+    acc (B, 2, 3) running sums of w_c (ENU) and C^T w_n (body) [rad/s] over the output block
+    under way; prev_dtheta_rad, prev_dv_mps (1, 3) the raw increments of the sample before
+    the next chunk (the predecessor of its first sample in the coning and sculling terms;
+    the record's first sample is its own predecessor); next_sample (1,) int64 index of the
+    next sample.
+    """
+
+    c_b_n: np.ndarray
+    vel_en_mps: np.ndarray
+    pos_rad: np.ndarray
+    acc: np.ndarray
+    prev_dtheta_rad: np.ndarray
+    prev_dv_mps: np.ndarray
+    next_sample: np.ndarray
+
+
+class NavOutputs(NamedTuple):
+    """(B, M, ...) outputs of one chunk: M = outputs that end inside it (NavResult fields)."""
+
+    c_b_n: np.ndarray
+    velocity_enu_mps: np.ndarray
+    lat_rad: np.ndarray
+    lon_rad: np.ndarray
+    control_rate_radps: np.ndarray
+    nav_rate_body_radps: np.ndarray
+
+
 @numba.njit(cache=True, parallel=True)
-def _kernel(dth, dv, gbt, abt, src, c0, lat0, lon0, height_m, period_s,
-            heading_ref_rad, gains, ctrl_first, ctrl_end, decimation, c_out, v_out, lat_out,
-            lon_out, wc_out, wnb_out):
-    """The recursion. dth, dv (N, 3) raw body increments; batch b removes the bias increments
-    gbt[src[b]], abt[src[b]] (P, 3) [rad], [m/s] and applies, per sample, the previous-sample
-    coning and sculling terms and the rotation term a x u / 2 (module docstring).
-    c0 (B, 3, 3); gains (B, 3); control on for samples ctrl_first[b] <= k < ctrl_end[b].
-    Fills the (B, M, ...) outputs, M = N // decimation."""
+def _kernel(dth, dv, cfg, state, out):
+    """The recursion over one chunk: dth, dv (n, 3) raw body increments, continuing ``state``
+    (updated in place) and filling ``out`` with the outputs that end in the chunk.
+
+    Per sample: bias removal, previous-sample coning and sculling, the rotation term a x u / 2
+    (module docstring), Earth and transport rates at the computed latitude, control while on,
+    velocity with the half-step nav-frame rotation, position by the trapezoid, attitude
+    C <- exp(-[zeta x]) C exp([phi x]).
+    """
+    # The bundles unpacked to plain arrays and scalars before the parallel loop (numba's
+    # parfor pass mistranslated namedtuple attribute access inside prange: measured, outputs
+    # left unwritten).
+    gains, bias_row = cfg.gains, cfg.bias_row
+    gbt, abt = cfg.gyro_bias_inc_rad, cfg.accel_bias_inc_mps
+    ctrl_first, ctrl_end = cfg.ctrl_first, cfg.ctrl_end
+    height_m, heading_ref, dec = cfg.height_m, cfg.heading_ref_rad, cfg.decimation
+    st_c, st_v, st_pos, st_acc = state.c_b_n, state.vel_en_mps, state.pos_rad, state.acc
+    st_pth, st_pdv = state.prev_dtheta_rad, state.prev_dv_mps
+    o_c, o_v, o_lat, o_lon = out.c_b_n, out.velocity_enu_mps, out.lat_rad, out.lon_rad
+    o_wc, o_wnb = out.control_rate_radps, out.nav_rate_body_radps
     n_batch = gains.shape[0]
     n = dth.shape[0]
-    m = n // decimation
+    k0 = state.next_sample[0]
+    out0 = k0 // dec  # outputs completed before this chunk
     inv12 = 1.0 / 12.0
-    t = period_s
+    t = cfg.period_s
     for b in numba.prange(n_batch):
-        # The attitude C as nine scalars cij (row i, column j): kept in registers.
-        c00 = c0[b, 0, 0]
-        c01 = c0[b, 0, 1]
-        c02 = c0[b, 0, 2]
-        c10 = c0[b, 1, 0]
-        c11 = c0[b, 1, 1]
-        c12 = c0[b, 1, 2]
-        c20 = c0[b, 2, 0]
-        c21 = c0[b, 2, 1]
-        c22 = c0[b, 2, 2]
-        ve = 0.0
-        vn = 0.0
-        lat = lat0
-        lon = lon0
+        cs = st_c[b]
+        c = (cs[0, 0], cs[0, 1], cs[0, 2], cs[1, 0], cs[1, 1], cs[1, 2], cs[2, 0], cs[2, 1],
+             cs[2, 2])
+        ve = st_v[b, 0]
+        vn = st_v[b, 1]
+        lat = st_pos[b, 0]
+        lon = st_pos[b, 1]
+        acc_wc0 = st_acc[b, 0, 0]
+        acc_wc1 = st_acc[b, 0, 1]
+        acc_wc2 = st_acc[b, 0, 2]
+        acc_nb0 = st_acc[b, 1, 0]
+        acc_nb1 = st_acc[b, 1, 1]
+        acc_nb2 = st_acc[b, 1, 2]
         k1 = gains[b, 0]
         k2 = gains[b, 1]
         k3 = gains[b, 2]
-        p = src[b]
+        p = bias_row[b]
         gb0 = gbt[p, 0]
         gb1 = gbt[p, 1]
         gb2 = gbt[p, 2]
         ab0 = abt[p, 0]
         ab1 = abt[p, 1]
         ab2 = abt[p, 2]
-        acc_wc0 = 0.0
-        acc_wc1 = 0.0
-        acc_wc2 = 0.0
-        acc_nb0 = 0.0
-        acc_nb1 = 0.0
-        acc_nb2 = 0.0
-        for k in range(m * decimation):
+        first = ctrl_first[b]
+        end = ctrl_end[b]
+        for i in range(n):
+            k = k0 + i
             # Compensated increments: bias removed, previous-sample coning and sculling, the
-            # rotation term; sample 0 is its own predecessor.
-            kp = k - 1 if k > 0 else 0
-            a0 = dth[k, 0] - gb0
-            a1 = dth[k, 1] - gb1
-            a2_ = dth[k, 2] - gb2
-            u0 = dv[k, 0] - ab0
-            u1 = dv[k, 1] - ab1
-            u2 = dv[k, 2] - ab2
-            ap0 = dth[kp, 0] - gb0
-            ap1 = dth[kp, 1] - gb1
-            ap2 = dth[kp, 2] - gb2
-            up0 = dv[kp, 0] - ab0
-            up1 = dv[kp, 1] - ab1
-            up2 = dv[kp, 2] - ab2
-            phi0 = (ap1 * a2_ - ap2 * a1) * inv12 + a0
-            phi1 = (ap2 * a0 - ap0 * a2_) * inv12 + a1
-            phi2 = (ap0 * a1 - ap1 * a0) * inv12 + a2_
-            du0 = ((ap1 * u2 - ap2 * u1) + (up1 * a2_ - up2 * a1)) * inv12 + u0
-            du1 = ((ap2 * u0 - ap0 * u2) + (up2 * a0 - up0 * a2_)) * inv12 + u1
-            du2 = ((ap0 * u1 - ap1 * u0) + (up0 * a1 - up1 * a0)) * inv12 + u2
-            du0 = du0 + (a1 * u2 - a2_ * u1) * 0.5
-            du1 = du1 + (a2_ * u0 - a0 * u2) * 0.5
-            du2 = du2 + (a0 * u1 - a1 * u0) * 0.5
-            # Earth terms at the current computed latitude.
+            # rotation term; the chunk's first sample takes its predecessor from the state.
+            a0 = dth[i, 0] - gb0
+            a1 = dth[i, 1] - gb1
+            a2 = dth[i, 2] - gb2
+            u0 = dv[i, 0] - ab0
+            u1 = dv[i, 1] - ab1
+            u2 = dv[i, 2] - ab2
+            pth = dth if i > 0 else st_pth
+            pdv = dv if i > 0 else st_pdv
+            ip = i - 1 if i > 0 else 0
+            ap0 = pth[ip, 0] - gb0
+            ap1 = pth[ip, 1] - gb1
+            ap2 = pth[ip, 2] - gb2
+            up0 = pdv[ip, 0] - ab0
+            up1 = pdv[ip, 1] - ab1
+            up2 = pdv[ip, 2] - ab2
+            cn0, cn1, cn2 = _cross(ap0, ap1, ap2, a0, a1, a2)
+            phi0 = cn0 * inv12 + a0
+            phi1 = cn1 * inv12 + a1
+            phi2 = cn2 * inv12 + a2
+            sa0, sa1, sa2 = _cross(ap0, ap1, ap2, u0, u1, u2)
+            sb0, sb1, sb2 = _cross(up0, up1, up2, a0, a1, a2)
+            rt0, rt1, rt2 = _cross(a0, a1, a2, u0, u1, u2)
+            du0 = ((sa0 + sb0) * inv12 + u0) + rt0 * 0.5
+            du1 = ((sa1 + sb1) * inv12 + u1) + rt1 * 0.5
+            du2 = ((sa2 + sb2) * inv12 + u2) + rt2 * 0.5
+            # Earth and transport rates at the current computed latitude.
             sl = math.sin(lat)
             cl = math.cos(lat)
-            w = math.sqrt(1.0 - E2 * sl * sl)
-            rn = A_M / w + height_m
-            rm = A_M * (1.0 - E2) / (w * w * w) + height_m
+            rn, rm = _radii(lat, height_m)
             wie_n = RATE_RADPS * cl
             wie_u = RATE_RADPS * sl
             wen_e = -vn / rm
             wen_n = ve / rn
             wen_u = ve * sl / (cl * rn)
             # Control rates (ENU) while control is on.
-            on = ctrl_first[b] <= k < ctrl_end[b]
-            if on:
-                dh = math.atan2(c01, c11) - heading_ref_rad
+            if first <= k < end:
+                dh = math.atan2(c[1], c[4]) - heading_ref
                 dh = dh - 2.0 * math.pi * math.floor((dh + math.pi) / (2.0 * math.pi))
                 wc_e = -k2 * vn
                 wc_n = k2 * ve
@@ -186,17 +343,16 @@ def _kernel(dth, dv, gbt, abt, src, c0, lat0, lon0, height_m, period_s,
             acc_wc0 += wc_e
             acc_wc1 += wc_n
             acc_wc2 += wc_u
-            acc_nb0 += c00 * wn_e + c10 * wn_n + c20 * wn_u
-            acc_nb1 += c01 * wn_e + c11 * wn_n + c21 * wn_u
-            acc_nb2 += c02 * wn_e + c12 * wn_n + c22 * wn_u
+            nb0, nb1, nb2 = _mat_t_vec(c, wn_e, wn_n, wn_u)
+            acc_nb0 += nb0
+            acc_nb1 += nb1
+            acc_nb2 += nb2
             ze = wn_e * t
             zn = wn_n * t
             zu = wn_u * t
             # Velocity: specific force to n with the half-step nav-frame rotation, Coriolis,
             # transport rate and the -K1 V damping; vertical channel held.
-            fe = c00 * du0 + c01 * du1 + c02 * du2
-            fn = c10 * du0 + c11 * du1 + c12 * du2
-            fu = c20 * du0 + c21 * du1 + c22 * du2
+            fe, fn, fu = _mat_vec(c, du0, du1, du2)
             dve = fe - 0.5 * (zn * fu - zu * fn)
             dvn = fn - 0.5 * (zu * fe - ze * fu)
             cor_u = 2.0 * wie_u + wen_u
@@ -207,89 +363,37 @@ def _kernel(dth, dv, gbt, abt, src, c0, lat0, lon0, height_m, period_s,
             ve = ve_new
             vn = vn_new
             # Attitude: C <- exp(-[zeta x]) C exp([phi x]).
-            for side in range(2):
-                if side == 0:
-                    x = phi0
-                    y = phi1
-                    z = phi2
-                else:
-                    x = -ze
-                    y = -zn
-                    z = -zu
-                a2 = x * x + y * y + z * z
-                if a2 < 1e-6:
-                    s = 1.0 - a2 / 6.0 + a2 * a2 / 120.0
-                    q = 0.5 - a2 / 24.0 + a2 * a2 / 720.0
-                else:
-                    a = math.sqrt(a2)
-                    s = math.sin(a) / a
-                    q = (1.0 - math.cos(a)) / a2
-                # rot = I + s [v x] + q [v x]^2, [v x]^2 = v v^T - a2 I.
-                r00 = 1.0 + q * (x * x - a2)
-                r11 = 1.0 + q * (y * y - a2)
-                r22 = 1.0 + q * (z * z - a2)
-                r01 = -s * z + q * x * y
-                r10 = s * z + q * x * y
-                r02 = s * y + q * x * z
-                r20 = -s * y + q * x * z
-                r12 = -s * x + q * y * z
-                r21 = s * x + q * y * z
-                if side == 0:  # C <- C rot
-                    n00 = c00 * r00 + c01 * r10 + c02 * r20
-                    n01 = c00 * r01 + c01 * r11 + c02 * r21
-                    n02 = c00 * r02 + c01 * r12 + c02 * r22
-                    n10 = c10 * r00 + c11 * r10 + c12 * r20
-                    n11 = c10 * r01 + c11 * r11 + c12 * r21
-                    n12 = c10 * r02 + c11 * r12 + c12 * r22
-                    n20 = c20 * r00 + c21 * r10 + c22 * r20
-                    n21 = c20 * r01 + c21 * r11 + c22 * r21
-                    n22 = c20 * r02 + c21 * r12 + c22 * r22
-                else:  # C <- rot C
-                    n00 = r00 * c00 + r01 * c10 + r02 * c20
-                    n01 = r00 * c01 + r01 * c11 + r02 * c21
-                    n02 = r00 * c02 + r01 * c12 + r02 * c22
-                    n10 = r10 * c00 + r11 * c10 + r12 * c20
-                    n11 = r10 * c01 + r11 * c11 + r12 * c21
-                    n12 = r10 * c02 + r11 * c12 + r12 * c22
-                    n20 = r20 * c00 + r21 * c10 + r22 * c20
-                    n21 = r20 * c01 + r21 * c11 + r22 * c21
-                    n22 = r20 * c02 + r21 * c12 + r22 * c22
-                c00 = n00
-                c01 = n01
-                c02 = n02
-                c10 = n10
-                c11 = n11
-                c12 = n12
-                c20 = n20
-                c21 = n21
-                c22 = n22
-            if (k + 1) % decimation == 0:
-                o = (k + 1) // decimation - 1
-                c_out[b, o, 0, 0] = c00
-                c_out[b, o, 0, 1] = c01
-                c_out[b, o, 0, 2] = c02
-                c_out[b, o, 1, 0] = c10
-                c_out[b, o, 1, 1] = c11
-                c_out[b, o, 1, 2] = c12
-                c_out[b, o, 2, 0] = c20
-                c_out[b, o, 2, 1] = c21
-                c_out[b, o, 2, 2] = c22
-                v_out[b, o, 0] = ve
-                v_out[b, o, 1] = vn
-                lat_out[b, o] = lat
-                lon_out[b, o] = lon
-                wc_out[b, o, 0] = acc_wc0 / decimation
-                wc_out[b, o, 1] = acc_wc1 / decimation
-                wc_out[b, o, 2] = acc_wc2 / decimation
-                wnb_out[b, o, 0] = acc_nb0 / decimation
-                wnb_out[b, o, 1] = acc_nb1 / decimation
-                wnb_out[b, o, 2] = acc_nb2 / decimation
+            c = _mat_mul(_rotation(-ze, -zn, -zu), _mat_mul(c, _rotation(phi0, phi1, phi2)))
+            if (k + 1) % dec == 0:
+                o = (k + 1) // dec - 1 - out0
+                _store(o_c[b, o], c)
+                o_v[b, o, 0] = ve
+                o_v[b, o, 1] = vn
+                o_lat[b, o] = lat
+                o_lon[b, o] = lon
+                o_wc[b, o, 0] = acc_wc0 / dec
+                o_wc[b, o, 1] = acc_wc1 / dec
+                o_wc[b, o, 2] = acc_wc2 / dec
+                o_wnb[b, o, 0] = acc_nb0 / dec
+                o_wnb[b, o, 1] = acc_nb1 / dec
+                o_wnb[b, o, 2] = acc_nb2 / dec
                 acc_wc0 = 0.0
                 acc_wc1 = 0.0
                 acc_wc2 = 0.0
                 acc_nb0 = 0.0
                 acc_nb1 = 0.0
                 acc_nb2 = 0.0
+        _store(cs, c)
+        st_v[b, 0] = ve
+        st_v[b, 1] = vn
+        st_pos[b, 0] = lat
+        st_pos[b, 1] = lon
+        st_acc[b, 0, 0] = acc_wc0
+        st_acc[b, 0, 1] = acc_wc1
+        st_acc[b, 0, 2] = acc_wc2
+        st_acc[b, 1, 0] = acc_nb0
+        st_acc[b, 1, 1] = acc_nb1
+        st_acc[b, 1, 2] = acc_nb2
 
 
 def _batch_rows(value: np.ndarray | None, name: str, n_batch: int,
@@ -308,12 +412,136 @@ def _batch_rows(value: np.ndarray | None, name: str, n_batch: int,
     return np.ascontiguousarray(arr)
 
 
+def _increments(dtheta_rad: np.ndarray, dv_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two (N, 3) C-contiguous float arrays of finite increments, else PipelineError."""
+    dtheta = np.ascontiguousarray(dtheta_rad, dtype=float)
+    dv = np.ascontiguousarray(dv_mps, dtype=float)
+    if dtheta.ndim != 2 or dtheta.shape[1] != 3 or dv.shape != dtheta.shape:
+        raise PipelineError(
+            f"navigate: dtheta_rad {dtheta.shape}, dv_mps {dv.shape}: expected two (N, 3) "
+            "arrays of the same length"
+        )
+    if not (np.all(np.isfinite(dtheta)) and np.all(np.isfinite(dv))):
+        raise PipelineError("navigate: dtheta_rad/dv_mps: expected finite increments")
+    return dtheta, dv
+
+
+class Navigator:
+    """The navigator of :func:`navigate` fed chunk by chunk: the state (attitude, velocity,
+    position, the output block under way, the last sample for the coning and sculling terms)
+    is carried from one :meth:`feed` to the next, so any split of a record into chunks gives
+    the outputs of the whole record bit for bit. Arguments as :func:`navigate`
+    (``control_s`` None: control on from sample 0 to the end of whatever is fed).
+    """
+
+    def __init__(self, period_s: float, lat_rad: float, lon_rad: float, height_m: float,
+                 c_b_n0: np.ndarray, heading_ref_rad: float, gains: np.ndarray, *,
+                 control_s: np.ndarray | None = None,
+                 gyro_bias_radps: np.ndarray | None = None,
+                 accel_bias_mps2: np.ndarray | None = None, decimation: int = 10,
+                 reference: bool = False) -> None:
+        if not (period_s > 0.0 and math.isfinite(period_s)):
+            raise PipelineError(f"navigate: period_s={period_s!r}: expected a positive period")
+        if not (isinstance(decimation, int | np.integer) and decimation >= 1):
+            raise PipelineError(
+                f"navigate: decimation={decimation!r}: expected an integer >= 1")
+        gain_rows = np.asarray(gains, dtype=float)
+        if gain_rows.ndim == 1:
+            gain_rows = gain_rows[None, :]
+        if (gain_rows.ndim != 2 or gain_rows.shape[1] != 3
+                or not np.all(np.isfinite(gain_rows))):
+            raise PipelineError(
+                f"navigate: gains: expected finite (B, 3) rows [K1, K2, K3], got shape "
+                f"{np.shape(gains)}"
+            )
+        n_batch = gain_rows.shape[0]
+        c0 = np.asarray(c_b_n0, dtype=float)
+        if c0.shape == (3, 3):
+            c0 = np.broadcast_to(c0, (n_batch, 3, 3))
+        if c0.shape != (n_batch, 3, 3):
+            raise PipelineError(
+                f"navigate: c_b_n0: expected shape (3, 3) or ({n_batch}, 3, 3), got {c0.shape}"
+            )
+        ctrl = _batch_rows(control_s, "control_s", n_batch, 2)
+        if ctrl is None:
+            first = np.zeros(n_batch, dtype=np.int64)
+            end = np.full(n_batch, np.iinfo(np.int64).max, dtype=np.int64)
+        else:
+            if np.any(ctrl[:, 1] < ctrl[:, 0]):
+                raise PipelineError("navigate: control_s: expected start <= end in every row")
+            first = np.ceil(ctrl[:, 0] / period_s - 1e-9).astype(np.int64)
+            end = np.ceil(ctrl[:, 1] / period_s - 1e-9).astype(np.int64)
+        gb = _batch_rows(gyro_bias_radps, "gyro_bias_radps", n_batch, 3)
+        ab = _batch_rows(accel_bias_mps2, "accel_bias_mps2", n_batch, 3)
+        if gb is None and ab is None:
+            row = np.zeros(n_batch, dtype=np.int64)
+        else:
+            row = np.arange(n_batch, dtype=np.int64)
+            gb = np.zeros((n_batch, 3)) if gb is None else gb
+            ab = np.zeros((n_batch, 3)) if ab is None else ab
+        self.config = KernelConfig(
+            gains=np.ascontiguousarray(gain_rows),
+            bias_row=row,
+            gyro_bias_inc_rad=np.zeros((1, 3)) * period_s if gb is None else gb * period_s,
+            accel_bias_inc_mps=np.zeros((1, 3)) * period_s if ab is None else ab * period_s,
+            ctrl_first=first,
+            ctrl_end=end,
+            height_m=float(height_m),
+            period_s=float(period_s),
+            heading_ref_rad=float(heading_ref_rad),
+            decimation=int(decimation),
+        )
+        self.state = NavState(
+            c_b_n=np.array(c0, dtype=float, order="C"),
+            vel_en_mps=np.zeros((n_batch, 2)),
+            pos_rad=np.tile(np.array([float(lat_rad), float(lon_rad)]), (n_batch, 1)),
+            acc=np.zeros((n_batch, 2, 3)),
+            prev_dtheta_rad=np.zeros((1, 3)),
+            prev_dv_mps=np.zeros((1, 3)),
+            next_sample=np.zeros(1, dtype=np.int64),
+        )
+        self.reference = reference
+
+    @property
+    def samples_fed(self) -> int:
+        """Samples navigated so far."""
+        return int(self.state.next_sample[0])
+
+    def feed(self, dtheta_rad: np.ndarray, dv_mps: np.ndarray) -> NavOutputs:
+        """Navigate the next (n, 3) increments; return the outputs that end inside them
+        (M = those of the samples fed so far minus those returned before)."""
+        dth, dv = _increments(dtheta_rad, dv_mps)
+        n_batch = self.config.gains.shape[0]
+        dec = self.config.decimation
+        k0 = self.samples_fed
+        m = (k0 + len(dth)) // dec - k0 // dec
+        out = NavOutputs(
+            c_b_n=np.empty((n_batch, m, 3, 3)),
+            velocity_enu_mps=np.empty((n_batch, m, 2)),
+            lat_rad=np.empty((n_batch, m)),
+            lon_rad=np.empty((n_batch, m)),
+            control_rate_radps=np.empty((n_batch, m, 3)),
+            nav_rate_body_radps=np.empty((n_batch, m, 3)),
+        )
+        if len(dth) == 0:
+            return out
+        if k0 == 0:  # the record's first sample is its own predecessor
+            self.state.prev_dtheta_rad[0] = dth[0]
+            self.state.prev_dv_mps[0] = dv[0]
+        kernel = _kernel.py_func if self.reference else _kernel
+        kernel(dth, dv, self.config, self.state, out)
+        self.state.prev_dtheta_rad[0] = dth[-1]
+        self.state.prev_dv_mps[0] = dv[-1]
+        self.state.next_sample[0] = k0 + len(dth)
+        return out
+
+
 def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat_rad: float,
              lon_rad: float, height_m: float, c_b_n0: np.ndarray, heading_ref_rad: float,
              gains: np.ndarray, control_s: np.ndarray | None = None,
              gyro_bias_radps: np.ndarray | None = None,
              accel_bias_mps2: np.ndarray | None = None, decimation: int = 10,
-             reference: bool = False) -> NavResult:
+             reference: bool = False, chunk_samples: int | None = None) -> NavResult:
     """Run B configurations of the strapdown navigator over one stationary record.
 
     Args:
@@ -331,86 +559,40 @@ def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat
         decimation: samples per output (10 gives 10 Hz outputs at 100 Hz).
         reference: run the same kernel as plain Python (``_kernel.py_func``), the per-sample
             reference of the benchmark and the equivalence test (about 1e3 times slower).
+        chunk_samples: feed the record to a :class:`Navigator` in chunks of this many samples
+            (None: one chunk); the outputs are the same bit for bit (tests use small chunks).
 
     Returns:
-        NavResult with M = N // decimation outputs per configuration.
+        NavResult with M = N // decimation outputs per configuration (samples after the last
+        full output block are not navigated).
     """
-    dtheta = np.asarray(dtheta_rad, dtype=float)
-    dv = np.asarray(dv_mps, dtype=float)
-    if dtheta.ndim != 2 or dtheta.shape[1] != 3 or dv.shape != dtheta.shape:
-        raise PipelineError(
-            f"navigate: dtheta_rad {dtheta.shape}, dv_mps {dv.shape}: expected two (N, 3) "
-            "arrays of the same length"
-        )
-    if not (np.all(np.isfinite(dtheta)) and np.all(np.isfinite(dv))):
-        raise PipelineError("navigate: dtheta_rad/dv_mps: expected finite increments")
-    if not (period_s > 0.0 and math.isfinite(period_s)):
-        raise PipelineError(f"navigate: period_s={period_s!r}: expected a positive period")
-    if not (isinstance(decimation, int | np.integer) and decimation >= 1):
-        raise PipelineError(f"navigate: decimation={decimation!r}: expected an integer >= 1")
+    dtheta, dv = _increments(dtheta_rad, dv_mps)
+    nav = Navigator(period_s, lat_rad, lon_rad, height_m, c_b_n0, heading_ref_rad, gains,
+                    control_s=control_s, gyro_bias_radps=gyro_bias_radps,
+                    accel_bias_mps2=accel_bias_mps2, decimation=decimation,
+                    reference=reference)
     n = dtheta.shape[0]
     if n < decimation:
         raise PipelineError(
             f"navigate: {n} samples: expected at least decimation={decimation} samples"
         )
-    gain_rows = np.asarray(gains, dtype=float)
-    if gain_rows.ndim == 1:
-        gain_rows = gain_rows[None, :]
-    if gain_rows.ndim != 2 or gain_rows.shape[1] != 3 or not np.all(np.isfinite(gain_rows)):
-        raise PipelineError(
-            f"navigate: gains: expected finite (B, 3) rows [K1, K2, K3], got shape "
-            f"{np.shape(gains)}"
-        )
-    n_batch = gain_rows.shape[0]
-    c0 = np.asarray(c_b_n0, dtype=float)
-    if c0.shape == (3, 3):
-        c0 = np.broadcast_to(c0, (n_batch, 3, 3))
-    if c0.shape != (n_batch, 3, 3):
-        raise PipelineError(
-            f"navigate: c_b_n0: expected shape (3, 3) or ({n_batch}, 3, 3), got {c0.shape}"
-        )
-    ctrl = _batch_rows(control_s, "control_s", n_batch, 2)
-    if ctrl is None:
-        first = np.zeros(n_batch, dtype=np.int64)
-        end = np.full(n_batch, n, dtype=np.int64)
-    else:
-        if np.any(ctrl[:, 1] < ctrl[:, 0]):
-            raise PipelineError("navigate: control_s: expected start <= end in every row")
-        first = np.ceil(ctrl[:, 0] / period_s - 1e-9).astype(np.int64)
-        end = np.ceil(ctrl[:, 1] / period_s - 1e-9).astype(np.int64)
-    gb = _batch_rows(gyro_bias_radps, "gyro_bias_radps", n_batch, 3)
-    ab = _batch_rows(accel_bias_mps2, "accel_bias_mps2", n_batch, 3)
-    if gb is None and ab is None:
-        src = np.zeros(n_batch, dtype=np.int64)
-    else:
-        src = np.arange(n_batch, dtype=np.int64)
-        gb = np.zeros((n_batch, 3)) if gb is None else gb
-        ab = np.zeros((n_batch, 3)) if ab is None else ab
-    # Bias increments per set, (P, 3) b T.
-    gbt = np.zeros((1, 3)) * period_s if gb is None else gb * period_s
-    abt = np.zeros((1, 3)) * period_s if ab is None else ab * period_s
-
     m = n // decimation
-    c_out = np.empty((n_batch, m, 3, 3))
-    v_out = np.empty((n_batch, m, 2))
-    lat_out = np.empty((n_batch, m))
-    lon_out = np.empty((n_batch, m))
-    wc_out = np.empty((n_batch, m, 3))
-    wnb_out = np.empty((n_batch, m, 3))
-    kernel = _kernel.py_func if reference else _kernel
-    kernel(np.ascontiguousarray(dtheta), np.ascontiguousarray(dv), gbt, abt,
-           src, np.ascontiguousarray(c0), float(lat_rad), float(lon_rad),
-            float(height_m), float(period_s), float(heading_ref_rad),
-            np.ascontiguousarray(gain_rows), first, end, int(decimation),
-            c_out, v_out, lat_out, lon_out, wc_out, wnb_out)
+    used = m * decimation
+    step = used if chunk_samples is None else int(chunk_samples)
+    if step < 1:
+        raise PipelineError(f"navigate: chunk_samples={chunk_samples!r}: expected >= 1")
+    parts = [nav.feed(dtheta[i:min(i + step, used)], dv[i:min(i + step, used)])
+             for i in range(0, used, step)]
+    out = parts[0] if len(parts) == 1 else NavOutputs(
+        *(np.concatenate(field_parts, axis=1) for field_parts in zip(*parts, strict=True)))
     return NavResult(
         time_s=np.arange(1, m + 1) * (decimation * period_s),
-        c_b_n=c_out,
-        velocity_enu_mps=v_out,
-        lat_rad=lat_out,
-        lon_rad=lon_out,
-        control_rate_radps=wc_out,
-        nav_rate_body_radps=wnb_out,
+        c_b_n=out.c_b_n,
+        velocity_enu_mps=out.velocity_enu_mps,
+        lat_rad=out.lat_rad,
+        lon_rad=out.lon_rad,
+        control_rate_radps=out.control_rate_radps,
+        nav_rate_body_radps=out.nav_rate_body_radps,
         period_s=float(period_s),
         decimation=int(decimation),
     )

@@ -17,7 +17,7 @@ from pipeline.errors import PipelineError
 from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, radii_m
 from pipeline.nav.gains import DEFAULT_GAINS, FREE
 from pipeline.nav.rotations import attitude_error, dcm_from_quat, dcm_from_rotvec
-from pipeline.nav.strapdown import NavResult, navigate
+from pipeline.nav.strapdown import Navigator, NavResult, navigate
 from pipeline.simulate import SimConfig, simulate_record
 from pipeline.units import DPH_PER_RADPS
 
@@ -211,10 +211,14 @@ def test_control_window_and_output_grid():
     assert np.all(wc[(t > 10.05) & (t < 80.0)] > 0.0)
 
 
+NAV_FIELDS = ("c_b_n", "velocity_enu_mps", "lat_rad", "lon_rad", "control_rate_radps",
+              "nav_rate_body_radps")
+
+
 def test_compiled_kernel_equals_plain_python_reference():
-    # One implementation: the compiled kernel and its py_func agree on the 10 Hz outputs to
-    # 1e-9 rad / 1e-6 m/s (issue 4); in practice to rounding (~1e-15 relative), since the
-    # operations are the same up to fused multiply-adds.
+    # One implementation: the compiled kernel and its py_func perform the same floating-point
+    # operations in the same order (no fastmath, so no reassociation or contraction), hence
+    # equal outputs to the bit, with control, heading and per-configuration biases.
     rec, _, c0 = sim(20.0, bias_dph=(1.0, -0.8, 1.2), heading_deg=30.0, pitch_deg=3.0,
                      arw=0.01, vrw=0.03, seed=3)
     gains = np.stack([FREE.as_array(), DEFAULT_GAINS.as_array()])
@@ -222,11 +226,45 @@ def test_compiled_kernel_equals_plain_python_reference():
               gyro_bias_radps=np.array([[0.0, 0.0, 0.0], [1e-6, -2e-6, 3e-6]]))
     fast = run(rec, c0, gains, heading_ref_rad=math.radians(30.0), **kw)
     ref = run(rec, c0, gains, heading_ref_rad=math.radians(30.0), reference=True, **kw)
-    np.testing.assert_allclose(fast.attitude_error_rad(ref.c_b_n), 0.0, atol=1e-9)
-    np.testing.assert_allclose(fast.velocity_enu_mps, ref.velocity_enu_mps, atol=1e-6)
-    np.testing.assert_allclose(fast.lat_rad, ref.lat_rad, atol=1e-12, rtol=0)
-    np.testing.assert_allclose(fast.control_rate_radps, ref.control_rate_radps, atol=1e-12)
-    np.testing.assert_allclose(fast.nav_rate_body_radps, ref.nav_rate_body_radps, atol=1e-15)
+    for name in NAV_FIELDS:
+        np.testing.assert_array_equal(getattr(fast, name), getattr(ref, name), err_msg=name)
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 10, 200, 1999])
+def test_chunked_navigation_equals_whole_record(chunk):
+    # The state carried from chunk to chunk (attitude, velocity, position, the output block
+    # under way, the predecessor sample of the coning/sculling terms) is all the recursion
+    # has, so any split gives the whole-record outputs to the bit. Chunk 200 puts a boundary
+    # exactly on the control switch-on (2 s = sample 200) and 1999 one sample before an
+    # output; 7 splits output blocks; 1 is the extreme.
+    rec, _, c0 = sim(30.0, bias_dph=(1.0, -0.8, 1.2), heading_deg=30.0, pitch_deg=3.0,
+                     arw=0.01, vrw=0.03, seed=4)
+    gains = np.stack([FREE.as_array(), DEFAULT_GAINS.as_array()])
+    kw = dict(control_s=np.array([[0.0, 0.0], [2.0, 25.0]]),
+              gyro_bias_radps=np.array([[0.0, 0.0, 0.0], [1e-6, -2e-6, 3e-6]]),
+              heading_ref_rad=math.radians(30.0))
+    whole = run(rec, c0, gains, **kw)
+    parts = run(rec, c0, gains, chunk_samples=chunk, **kw)
+    np.testing.assert_array_equal(parts.time_s, whole.time_s)
+    for name in NAV_FIELDS:
+        np.testing.assert_array_equal(getattr(parts, name), getattr(whole, name), err_msg=name)
+
+
+def test_navigator_feeds_of_any_length_give_the_outputs_of_their_samples():
+    # Feeding uneven chunks (including an empty one) returns, per feed, exactly the outputs
+    # that end inside it: 10 Hz at 100 Hz, so 35 + 0 + 65 + 100 samples give 3, 0, 7, 10.
+    rec, _, c0 = sim(3.0, bias_dph=(1.0, -0.8, 1.2), arw=0.01, vrw=0.03)
+    nav = Navigator(rec.period_s, LAT, LON, H_M, c0, 0.0, DEFAULT_GAINS.as_array())
+    whole = run(rec, c0, DEFAULT_GAINS.as_array())
+    got, start = [], 0
+    for n in (35, 0, 65, 100):
+        out = nav.feed(rec.dtheta_rad[start:start + n], rec.dv_mps[start:start + n])
+        got.append(out)
+        start += n
+    assert [o.c_b_n.shape[1] for o in got] == [3, 0, 7, 10]
+    np.testing.assert_array_equal(np.concatenate([o.c_b_n for o in got], axis=1),
+                                  whole.c_b_n[:, :20])
+    assert nav.samples_fed == 200
 
 
 def test_coning_compensation_residual_matches_closed_form():
