@@ -292,6 +292,20 @@ class ArchiveReader:
         float64 mean rates over each sample, body X right, Y forward, Z up. ArchiveError if the
         channel is missing, of another schema, or not strictly increasing in log time.
         """
+        cols: dict[str, list[np.ndarray]] = {k: [] for k in _IMU_COLUMNS}
+        for block in self.iter_imu():
+            for k in _IMU_COLUMNS:
+                cols[k].append(block[k])
+        if not cols["log_time_ns"]:
+            raise ArchiveError(f"{self.path}: {IMU_DATA_TOPIC} has no messages")
+        return {k: np.concatenate(v) for k, v in cols.items()}
+
+    def iter_imu(self, min_samples: int = 0) -> Iterator[dict[str, np.ndarray]]:
+        """``/imu/data`` in blocks of whole MCAP chunks, in log-time order: the columns of
+        :meth:`read_imu` for at least ``min_samples`` messages per block (the last block may
+        hold fewer; 0: one block per chunk). Memory is that of one block, whatever the record's
+        length. Log times are checked strictly increasing across block boundaries too.
+        """
         cid = self._channel_id(IMU_DATA_TOPIC)
         if self.schema_name(IMU_DATA_TOPIC) != sch.IMU:
             raise ArchiveError(
@@ -307,7 +321,17 @@ class ArchiveReader:
                 f"encoding {encodings[1]!r}, expected {sch.MESSAGE_ENCODING!r} and "
                 f"{sch.SCHEMA_ENCODING!r}"
             )
-        cols: dict[str, list[np.ndarray]] = {k: [] for k in _IMU_COLUMNS}
+        pending: dict[str, list[np.ndarray]] = {k: [] for k in _IMU_COLUMNS}
+        have = 0
+        done = 0  # messages yielded so far
+        last_ns: int | None = None
+
+        def flush() -> dict[str, np.ndarray]:
+            out = {k: (v[0] if len(v) == 1 else np.concatenate(v)) for k, v in pending.items()}
+            for v in pending.values():
+                v.clear()
+            return out
+
         with open(self.path, "rb") as fh:
             for ci in self._chunks_of(cid):
                 msgs = self.chunk_messages(fh, ci, cid)
@@ -324,23 +348,33 @@ class ArchiveReader:
                     )
                 except ArchiveError as exc:
                     raise ArchiveError(f"{self.path}: {IMU_DATA_TOPIC}: {exc}") from None
-                cols["log_time_ns"].append(msgs.log_time_ns)
-                cols["sequence"].append(msgs.sequence)
-                cols["stamp_ns"].append(fields["stamp_ns"])
-                cols["angular_velocity_radps"].append(fields["angular_velocity"])
-                cols["linear_acceleration_mps2"].append(fields["linear_acceleration"])
-        if not cols["log_time_ns"]:
-            raise ArchiveError(f"{self.path}: {IMU_DATA_TOPIC} has no messages")
-        out = {k: np.concatenate(v) for k, v in cols.items()}
-        steps = np.diff(out["log_time_ns"])
-        if (steps <= 0).any():
-            i = int(np.flatnonzero(steps <= 0)[0])
-            raise ArchiveError(
-                f"{self.path}: {IMU_DATA_TOPIC}: log times not strictly increasing at message "
-                f"{i + 1} "
-                f"({out['log_time_ns'][i]} ns then {out['log_time_ns'][i + 1]} ns)"
-            )
-        return out
+                t = msgs.log_time_ns
+                steps = np.diff(t)
+                bad = np.flatnonzero(steps <= 0)
+                if last_ns is not None and t[0] <= last_ns:
+                    bad, prev, at = np.array([0]), last_ns, int(t[0])
+                    i = done + have
+                elif bad.size:
+                    i = done + have + int(bad[0]) + 1
+                    prev, at = int(t[bad[0]]), int(t[bad[0] + 1])
+                if bad.size:
+                    raise ArchiveError(
+                        f"{self.path}: {IMU_DATA_TOPIC}: log times not strictly increasing at "
+                        f"message {i} ({prev} ns then {at} ns)"
+                    )
+                last_ns = int(t[-1])
+                pending["log_time_ns"].append(t)
+                pending["sequence"].append(msgs.sequence)
+                pending["stamp_ns"].append(fields["stamp_ns"])
+                pending["angular_velocity_radps"].append(fields["angular_velocity"])
+                pending["linear_acceleration_mps2"].append(fields["linear_acceleration"])
+                have += len(t)
+                if have >= min_samples:
+                    done += have
+                    have = 0
+                    yield flush()
+        if have:
+            yield flush()
 
     def session(self) -> Session:
         """The ``session`` metadata record (empty Session when absent)."""

@@ -238,7 +238,7 @@ class ArchiveWriter:
             log, pub, seq = log[order], pub[order], seq[order]
             data = data[order] if isinstance(data, np.ndarray) else [data[i] for i in order]
         if isinstance(data, np.ndarray):
-            per_chunk = max(1, self._chunk_size // (rec.MESSAGE_PREFIX + data.shape[1]))
+            per_chunk = self.messages_per_chunk(data.shape[1])
             for a in range(0, n, per_chunk):
                 b = min(n, a + per_chunk)
                 records = rec.build_message_records(cid, seq[a:b], log[a:b], pub[a:b], data[a:b])
@@ -246,6 +246,12 @@ class ArchiveWriter:
                 self._write_chunk(records.view(np.uint8).data, {cid: (log[a:b], offsets)})
         else:
             self._write_variable(cid, seq, log, pub, data)
+
+    def messages_per_chunk(self, payload_size: int) -> int:
+        """Messages of ``payload_size`` bytes per chunk: :meth:`write_messages` calls of a
+        multiple of this many messages give the same chunks as one call of them all (so a
+        stream can be written in blocks, byte for byte as if whole)."""
+        return max(1, self._chunk_size // (rec.MESSAGE_PREFIX + payload_size))
 
     def _write_variable(
         self, cid: int, seq: np.ndarray, log: np.ndarray, pub: np.ndarray, data: list[bytes]
@@ -361,6 +367,52 @@ class ArchiveWriter:
                 create_time=create_time_ns,
                 log_time=log_time_ns,
                 data_size=len(data),
+                name=name,
+                media_type=media_type,
+            )
+        )
+
+    def add_attachment_file(
+        self,
+        name: str,
+        source: Path | str,
+        media_type: str = "application/octet-stream",
+        log_time_ns: int = 0,
+        create_time_ns: int = 0,
+        block_bytes: int = 1 << 24,
+    ) -> None:
+        """An Attachment record holding the bytes of the file ``source``, streamed in blocks of
+        ``block_bytes`` with its CRC-32 computed as they pass (memory: one block, not the file;
+        the record is byte for byte what :meth:`add_attachment` writes for the same bytes)."""
+        source = Path(source)
+        size = source.stat().st_size
+        name_b, media_b = name.encode(), media_type.encode()
+        head = (struct.pack("<QQ", log_time_ns, create_time_ns)
+                + struct.pack("<I", len(name_b)) + name_b
+                + struct.pack("<I", len(media_b)) + media_b
+                + struct.pack("<Q", size))
+        body_len = len(head) + size + 4
+        offset = self._out.tell()
+        self._out.write(struct.pack("<BQ", Opcode.ATTACHMENT, body_len))
+        self._out.write(head)
+        crc = zlib.crc32(head)
+        copied = 0
+        with open(source, "rb") as fh:
+            while block := fh.read(block_bytes):
+                crc = zlib.crc32(block, crc)
+                self._out.write(block)
+                copied += len(block)
+        if copied != size:
+            raise ArchiveError(f"{source}: changed while being attached ({copied} of {size} "
+                               "bytes read)")
+        self._out.write(struct.pack("<I", crc))
+        self._attachment_indexes.append(
+            AttachmentIndex(
+                offset=offset,
+                length=self._out.tell() - offset,
+                create_time=create_time_ns,
+                log_time=log_time_ns,
+                data_size=size,
                 name=name,
                 media_type=media_type,
             )

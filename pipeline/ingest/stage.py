@@ -246,8 +246,7 @@ def ingest(
         session_source=sources,
     )
     with ArchiveWriter(output, overwrite=overwrite, inputs=(dump,)) as w:
-        imu = channels.imu_messages(record, log_ns)
-        w.write_messages(IMU_DATA_TOPIC, sch.IMU, log_ns, imu, sequence=record.sequence)
+        _write_imu(w, record, log_ns)
         t_ns, t_msgs = channels.temperature_messages(record, log_ns)
         if t_ns.size:
             w.write_messages(IMU_TEMPERATURE_TOPIC, sch.TEMPERATURE, t_ns, t_msgs)
@@ -270,5 +269,28 @@ def ingest(
         counters = {k: str(v) for k, v in result.counters().items()}
         counters["software_version"] = __version__
         w.add_metadata(INGEST_RECORD, counters)
-        w.add_attachment(dump.name, raw, MEDIA_TYPES[form])
+        del raw  # the attachment streams from the file: no second copy of the dump in memory
+        w.add_attachment_file(dump.name, dump, MEDIA_TYPES[form])
     return result
+
+
+#: Messages of /imu/data encoded per write (about 2^16, rounded to whole chunks).
+IMU_BLOCK_MESSAGES = 1 << 16
+
+
+def _write_imu(w: ArchiveWriter, record: ImuRecord, log_ns: np.ndarray) -> None:
+    """/imu/data in blocks of whole chunks: the encoded messages of one block in memory at a
+    time (about 350 B per sample otherwise), the same archive bytes as one call."""
+    n = len(record)
+    if n == 0:
+        w.write_messages(IMU_DATA_TOPIC, sch.IMU, log_ns,
+                         channels.imu_messages(record, log_ns), sequence=record.sequence)
+        return
+    size = channels.imu_messages(record.slice(slice(0, 1)), log_ns[:1]).shape[1]
+    per_chunk = w.messages_per_chunk(size)
+    block = per_chunk * max(1, IMU_BLOCK_MESSAGES // per_chunk)
+    for a in range(0, n, block):
+        part = record.slice(slice(a, a + block))
+        w.write_messages(IMU_DATA_TOPIC, sch.IMU, log_ns[a:a + block],
+                         channels.imu_messages(part, log_ns[a:a + block]),
+                         sequence=part.sequence)

@@ -225,3 +225,25 @@ def test_metadata_and_attachments_are_the_mcap_librarys(sample_archive):
         atts = [(a.name, a.media_type, a.data) for a in reader.iter_attachments()]
     assert r.metadata_records() == meta and meta
     assert [(a.name, a.media_type, a.data) for a in r.attachments()] == atts and atts
+
+
+@pytest.mark.parametrize("min_samples", [0, 1, 250, 10**9])
+def test_iter_imu_blocks_are_the_record_in_order(tmp_path, min_samples):
+    # Small chunks (2 kB: 7 messages each) so the 1000 messages span many; the blocks,
+    # concatenated, are read_imu's columns exactly, and every block but the last holds at
+    # least min_samples messages (whole chunks: at most one chunk more).
+    p = tmp_path / "small-chunks.mcap"
+    t = (np.arange(1000, dtype=np.int64) + 1) * 10**7
+    gyro = np.random.default_rng(0).normal(size=(1000, 3))
+    with ArchiveWriter(p, chunk_size=2048) as w:
+        w.write_messages("/imu/data", sch.IMU, t, codec.encode_imu(t, gyro, -gyro))
+    reader = ArchiveReader(p)
+    assert len(reader.summary.chunk_indexes) > 100
+    blocks = list(reader.iter_imu(min_samples))
+    whole = reader.read_imu()
+    for key, col in whole.items():
+        np.testing.assert_array_equal(np.concatenate([b[key] for b in blocks]), col)
+    per_chunk = max(len(b["log_time_ns"]) for b in reader.iter_imu(0))
+    for b in blocks[:-1]:
+        assert min_samples <= len(b["log_time_ns"]) < max(min_samples, 1) + per_chunk
+    np.testing.assert_array_equal(whole["angular_velocity_radps"], gyro)

@@ -254,3 +254,23 @@ def test_message_sizes_change_between_calls_and_unsorted_input_is_sorted(tmp_pat
     np.testing.assert_array_equal(cols["log_time_ns"], [10, 20, 30])
     np.testing.assert_array_equal(cols["sequence"], [1, 2, 3])
     np.testing.assert_array_equal(cols["vector"][:, 0], [3.0, 6.0, 0.0])
+
+
+def test_attachment_streamed_from_a_file_equals_the_in_memory_one(tmp_path):
+    # add_attachment_file streams the file in small blocks (here 1000 bytes, so 10 blocks and
+    # a partial one) and computes the CRC as they pass: the archive is byte for byte the one
+    # add_attachment writes, and the mcap library reads the data back with its CRC checked.
+    payload = np.random.default_rng(0).integers(0, 256, 10_500, dtype=np.uint8).tobytes()
+    src = tmp_path / "dump.bin"
+    src.write_bytes(payload)
+    a, b = tmp_path / "mem.mcap", tmp_path / "file.mcap"
+    with ArchiveWriter(a) as w:
+        w.add_attachment("dump.bin", payload, "application/octet-stream", 7, 9)
+    with ArchiveWriter(b) as w:
+        w.add_attachment_file("dump.bin", src, "application/octet-stream", 7, 9,
+                              block_bytes=1000)
+    assert a.read_bytes() == b.read_bytes()
+    with open(b, "rb") as fh:
+        atts = list(make_reader(fh).iter_attachments())
+    assert [(x.name, x.data, x.log_time, x.create_time) for x in atts] == [
+        ("dump.bin", payload, 7, 9)]

@@ -1,0 +1,156 @@
+"""`pipeline run` on long and high-rate records: wall time, peak memory, the per-sample slope.
+
+    .venv/bin/python benchmarks/scale.py [--quick] [--keep-going]
+
+Issue 14's records, generated on the fly with the simulator into a temporary directory (never
+committed, removed at the end): the paper's 4250 s at 100 Hz (0.43 M samples), 8 h at 400 Hz
+(11.5 M) and 24 h at 100 Hz (8.6 M); ``--quick`` runs 600 s at 100 Hz, 1 h at 200 Hz and 1 h at
+400 Hz instead. Each record is one ``python -m pipeline run DUMP -o DIR --session
+sample_logs/test-stand.session.toml --quiet`` subprocess as a user runs it (interpreter start,
+imports, numba cache load, ingest, process, view), timed by wall clock, with its peak resident
+set from ``/usr/bin/time -v`` (else ``getrusage(RUSAGE_CHILDREN)``). One warm-up run on a short
+record fills the numba cache first. Prints per record: samples, wall, peak, us per sample,
+the size of the ``.rrd``; then the least-squares slopes of wall time and peak memory against
+samples (us and bytes per sample) and the targets (<= 1 GB peak at any length, 8 h at 400 Hz
+in <= 60 s, the paper's record in <= 3 s and <= 400 MB, its .rrd <= 100 MB) as PASS/FAIL.
+Informational: the exit code is 0 whatever the numbers.
+
+Dumps are written piece by piece (:func:`write_long_dump`), so generating a day of samples
+needs the memory of one piece, not of the record: each piece is the simulator's record of
+``PIECE_S`` seconds continuing the previous one (unit time, sequence counter and the warm-up
+temperature curve carry on; the noise seed is the piece's index), converted to 52-byte frames
+with their CRCs and appended to the file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import re
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._baselines import ROOT, SESSION_TOML, machine_note  # noqa: E402
+from pipeline.simulate import SimConfig, fill_crc, record_to_frames, simulate_record  # noqa: E402
+
+TIME_V = Path("/usr/bin/time")
+PIECE_S = 600.0
+FULL = [("paper 4250 s @ 100 Hz", 4250.0, 100.0), ("8 h @ 400 Hz", 8 * 3600.0, 400.0),
+        ("24 h @ 100 Hz", 24 * 3600.0, 100.0)]
+QUICK = [("600 s @ 100 Hz", 600.0, 100.0), ("1 h @ 200 Hz", 3600.0, 200.0),
+         ("1 h @ 400 Hz", 3600.0, 400.0)]
+TARGET_PEAK_MB = 1000.0
+
+
+def write_long_dump(path: Path, duration_s: float, rate_hz: float, seed: int = 1) -> int:
+    """Write a fault-free binary dump of ``duration_s`` at ``rate_hz`` piece by piece (module
+    docstring); return the number of frames."""
+    base = SimConfig(duration_s=duration_s, rate_hz=rate_hz, seed=seed)
+    n_total = base.n_samples
+    per_piece = int(round(PIECE_S * rate_hz))
+    written = 0
+    with open(path, "wb") as fh:
+        while written < n_total:
+            n = min(per_piece, n_total - written)
+            t0 = written / rate_hz  # record time at the start of the piece
+            temp0 = base.temp_end_c + (base.temp_start_c - base.temp_end_c) * math.exp(
+                -t0 / base.temp_tau_s)
+            cfg = dataclasses.replace(
+                base, duration_s=n / rate_hz, time_start_s=base.time_start_s + t0,
+                sequence_start=written, seed=seed * 1_000_003 + written // per_piece,
+                temp_start_c=temp0)
+            record, _ = simulate_record(cfg)
+            frames = record_to_frames(record)
+            fill_crc(frames)
+            fh.write(frames.tobytes())
+            written += n
+    return written
+
+
+def run_once(dump: Path, outdir: Path) -> tuple[float, float]:
+    """One ``pipeline run`` subprocess: (wall time [s], peak resident set [MB])."""
+    if outdir.exists():
+        shutil.rmtree(outdir)
+    cmd = [sys.executable, "-m", "pipeline", "run", str(dump), "-o", str(outdir), "--session",
+           str(SESSION_TOML), "--quiet"]
+    if TIME_V.exists():
+        cmd = [str(TIME_V), "-v", *cmd]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"pipeline run {dump.name} failed ({proc.returncode}):\n"
+                           f"{proc.stderr[-2000:]}")
+    found = re.search(r"Maximum resident set size \(kbytes\): (\d+)", proc.stderr)
+    if found:
+        rss_kb = int(found.group(1))
+    else:  # Linux: kilobytes, the largest of the waited-for children so far
+        rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return wall, rss_kb / 1024.0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="shorter records (minutes)")
+    parser.add_argument("--keep-going", action="store_true",
+                        help="go on to the next record when a run fails")
+    args = parser.parse_args()
+    cases = QUICK if args.quick else FULL
+    print(machine_note())
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="scale-") as tmp:
+        work = Path(tmp)
+        warm = work / "warm.bin"
+        write_long_dump(warm, 120.0, 100.0)
+        run_once(warm, work / "warm")
+        for label, duration_s, rate_hz in cases:
+            dump = work / "rec.bin"
+            t0 = time.perf_counter()
+            n = write_long_dump(dump, duration_s, rate_hz)
+            gen_s = time.perf_counter() - t0
+            out = work / "out"
+            try:
+                wall, peak = run_once(dump, out)
+            except RuntimeError as exc:
+                print(f"{label}: {exc}")
+                if not args.keep_going:
+                    raise SystemExit(1) from None
+                continue
+            rrd_mb = sum(p.stat().st_size for p in out.glob("*.rrd")) / 1e6
+            rows.append((label, n, wall, peak, rrd_mb))
+            print(f"{label:24s} {n / 1e6:6.2f} M samples  wall {wall:7.2f} s  peak "
+                  f"{peak:7.0f} MB  {wall / n * 1e6:5.2f} us/sample  .rrd {rrd_mb:6.1f} MB  "
+                  f"(dump generated in {gen_s:.0f} s)", flush=True)
+            shutil.rmtree(out)
+            dump.unlink()
+    if len(rows) >= 2:
+        n = np.array([r[1] for r in rows], float)
+        for name, col, unit, scale in (("wall", 2, "us", 1e6), ("peak", 3, "bytes", 1e6)):
+            y = np.array([r[col] for r in rows], float)
+            slope, icpt = np.polyfit(n, y, 1)
+            print(f"slope of {name} vs samples: {slope * scale:.3g} {unit}/sample "
+                  f"(intercept {icpt:.3g} {'s' if col == 2 else 'MB'})")
+    print()
+    for label, _n, wall, peak, rrd_mb in rows:
+        checks = [f"peak <= {TARGET_PEAK_MB:g} MB: {'PASS' if peak <= TARGET_PEAK_MB else 'FAIL'}"]
+        if label.startswith("8 h @ 400"):
+            checks.append(f"wall <= 60 s: {'PASS' if wall <= 60 else 'FAIL'}")
+            checks.append(f".rrd <= 100 MB: {'PASS' if rrd_mb <= 100 else 'FAIL'}")
+        if label.startswith("paper"):
+            checks.append(f"wall <= 3 s: {'PASS' if wall <= 3 else 'FAIL'}")
+            checks.append(f"peak <= 400 MB: {'PASS' if peak <= 400 else 'FAIL'}")
+        print(f"{label}: " + "; ".join(checks))
+
+
+if __name__ == "__main__":
+    main()
