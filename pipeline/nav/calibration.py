@@ -195,13 +195,19 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
             f"calibrate: record of {n * period_s:g} s: expected at least align_s + control_s = "
             f"{align_s:g} + {ctrl:g} s")
     warn: list[str] = []
+    # Navigator outputs at 10 Hz whatever the rate (10 samples at 100 Hz, 40 at 400 Hz), so
+    # their memory and the archive's /nav channels do not grow with the rate.
+    dec = max(1, int(round(0.1 / period_s)))
     quiet = _quiet_samples(quiet_blocks, block_s, period_s, n)
+    all_quiet = bool(quiet.all())
     if not quiet[:na].any():
         raise PipelineError(f"calibrate: no quiet second in the {align_s:g} s of alignment")
     c_ref, h_ref = _align(dth[:na][quiet[:na]], dv[:na][quiet[:na]], heading_ref_rad, lat_rad,
                           warn)
-    noise = noise_levels(dth[quiet], dv[quiet], period_s)
-    terms = analyse_noise(dth[quiet], dv[quiet], period_s)
+    # Quiet samples only; without a disturbed second the record itself (no copy).
+    dth_q, dv_q = (dth, dv) if all_quiet else (dth[quiet], dv[quiet])
+    noise = noise_levels(dth_q, dv_q, period_s)
+    terms = analyse_noise(dth_q, dv_q, period_s)
     for name, bounded, levels, unit in (
         ("gyro", noise.arw_bounded, noise.arw_dpsh, "deg/sqrt(h)"),
         ("accelerometer", noise.vrw_bounded, noise.vrw_mpsh, "m/s/sqrt(h)"),
@@ -235,7 +241,7 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
     nav = navigate(dth[na:], dv[na:], period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
                    height_m=height_m, c_b_n0=c_ref, heading_ref_rad=h_ref,
                    gains=np.stack([np.zeros(3), gains.as_array()]),
-                   control_s=np.array([[0.0, 0.0], [0.0, ctrl]]))
+                   control_s=np.array([[0.0, 0.0], [0.0, ctrl]]), decimation=dec)
     att_err = nav.attitude_error_rad(c_ref)
     ctl = controlled_estimate(nav.time_s, nav.nav_rate_body_radps[1], nav.velocity_enu_mps[1],
                               att_err[1, :, 2], c_ref=c_ref, lat_rad=lat_rad, height_m=height_m,
@@ -257,7 +263,8 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
                                     lon_rad=lon_rad, height_m=height_m, c_ref=c_ref,
                                     heading_ref_rad=h_ref, arw_radpss=noise.arw_radpss,
                                     vrw_mpss=noise.vrw_mpss, nav_start_s=nav_start_s,
-                                    passes=traditional_passes, n_realisations=n_realisations,
+                                    passes=traditional_passes, decimation=dec,
+                                    n_realisations=n_realisations,
                                     quiet_s=_all_quiet(quiet[na:], int(round(1.0 / period_s))),
                                     coloured_radps=coloured)
     else:
@@ -277,15 +284,17 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
             for m, est in made.items()}
     comp = {k: v.bias_dph for k, v in ests.items() if v is not None}
     ver = verify(dth[na:], dv[na:], period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
-                 height_m=height_m, c_ref=c_ref, heading_ref_rad=h_ref, estimates_dph=comp)
+                 height_m=height_m, c_ref=c_ref, heading_ref_rad=h_ref, estimates_dph=comp,
+                 decimation=dec)
     ver_other = None
     if other_record is not None:
         o_dth, o_dv = (np.asarray(a, float) for a in other_record)
         o_c, o_h = _align(o_dth[:na], o_dv[:na], heading_ref_rad, lat_rad, [])
         ver_other = verify(o_dth[na:], o_dv[na:], period_s=period_s, lat_rad=lat_rad,
                            lon_rad=lon_rad, height_m=height_m, c_ref=o_c, heading_ref_rad=o_h,
-                           estimates_dph=comp)
-    earth_rate_dph, lat_g, gravity = earth_rate_check(dth[quiet], dv[quiet], period_s=period_s)
+                           estimates_dph=comp, decimation=dec)
+    earth_rate_dph, lat_g, gravity = earth_rate_check(dth_q, dv_q, period_s=period_s)
+    del dth_q, dv_q
     n_quiet = int(quiet.sum())
     return Calibration(
         c_ref=c_ref,

@@ -449,11 +449,13 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s
         tilt[4, 0] += d_tilt
         tilt[5, 1] += d_tilt
         c0 = (np.eye(3)[None] - skew(tilt)) @ c_ref
+        # Outputs only at the 1 Hz residuals (decimation * every samples): the attitude and
+        # velocity there are those of the 10 Hz run bit for bit, at a tenth of its memory.
         nav = navigate(dth, dvv, period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
                        height_m=height_m, c_b_n0=c0, heading_ref_rad=heading_ref_rad, gains=gains,
                        control_s=None, gyro_bias_radps=gb, accel_bias_mps2=None,
-                       decimation=decimation)
-        y = _free_residuals(nav, c_ref, every)[:, :n_out]
+                       decimation=decimation * every)
+        y = _free_residuals(nav, c_ref, 1)[:, :n_out]
         y0 = y[0]
         jac = np.stack([(y[k + 1] - y0) / (d_bias if k < 3 else d_tilt) for k in range(5)],
                        axis=-1)  # (K, 3, 5)

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.nav.earth import radii_m
-from pipeline.nav.strapdown import navigate
+from pipeline.nav.rotations import attitude_error
+from pipeline.nav.strapdown import Navigator
 from pipeline.units import DPH_PER_RADPS
 
 
@@ -52,25 +53,38 @@ class Verification:
 
 def verify(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat_rad: float,
            lon_rad: float, height_m: float, c_ref: np.ndarray, heading_ref_rad: float,
-           estimates_dph: dict[str, np.ndarray]) -> Verification:
+           estimates_dph: dict[str, np.ndarray], decimation: int = 10,
+           chunk_samples: int = 1 << 18) -> Verification:
     """Run free mode over (dtheta_rad, dv_mps) (N, 3), the record after its alignment, from
-    c_ref, without and with each estimate (body deg/h) removed, in one batched navigate()."""
+    c_ref, without and with each estimate (body deg/h) removed, in one batched navigator run
+    fed ``chunk_samples`` at a time; maxima over its outputs every ``decimation`` samples."""
     names = list(estimates_dph)
     gb = np.zeros((1 + len(names), 3))
     for i, name in enumerate(names):
         gb[i + 1] = np.asarray(estimates_dph[name], float) / DPH_PER_RADPS
     n_b = len(gb)
-    nav = navigate(dtheta_rad, dv_mps, period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
-                   height_m=height_m, c_b_n0=c_ref, heading_ref_rad=heading_ref_rad,
-                   gains=np.zeros((n_b, 3)), control_s=None, gyro_bias_radps=gb,
-                   accel_bias_mps2=None)
-    speed = np.linalg.norm(nav.velocity_enu_mps, axis=-1).max(axis=1)
-    # (x * 180) / pi, not x * DEG_PER_RAD: the recorded maxima stay bit for bit what they were
-    head = np.abs(nav.attitude_error_rad(c_ref)[..., 2]).max(axis=1) * 180.0 / np.pi
+    # Maxima taken chunk by chunk as the navigator runs (exact: a maximum does not depend on
+    # the split), so memory is one chunk's outputs whatever the record's length.
+    nav = Navigator(period_s, lat_rad, lon_rad, height_m, c_ref, heading_ref_rad,
+                    np.zeros((n_b, 3)), gyro_bias_radps=gb, decimation=decimation)
     r_m, r_n = (float(r) + height_m for r in radii_m(lat_rad))
-    north = (nav.lat_rad - lat_rad) * r_m
-    east = (nav.lon_rad - lon_rad) * r_n * np.cos(lat_rad)
-    pos = np.hypot(north, east).max(axis=1)
+    speed = np.zeros(n_b)
+    head = np.zeros(n_b)
+    pos = np.zeros(n_b)
+    n_used = len(dtheta_rad) // decimation * decimation
+    for a in range(0, n_used, chunk_samples):
+        b = min(n_used, a + chunk_samples)
+        out = nav.feed(dtheta_rad[a:b], dv_mps[a:b])
+        if out.c_b_n.shape[1] == 0:
+            continue
+        speed = np.maximum(speed, np.linalg.norm(out.velocity_enu_mps, axis=-1).max(axis=1))
+        # (x * 180) / pi, not x * DEG_PER_RAD: the recorded maxima stay bit for bit what
+        # they were
+        head = np.maximum(head, np.abs(attitude_error(out.c_b_n, c_ref)[..., 2]).max(axis=1)
+                          * 180.0 / np.pi)
+        north = (out.lat_rad - lat_rad) * r_m
+        east = (out.lon_rad - lon_rad) * r_n * np.cos(lat_rad)
+        pos = np.maximum(pos, np.hypot(north, east).max(axis=1))
     errs = [FreeErrors(float(speed[i]), float(head[i]), float(pos[i])) for i in range(n_b)]
     before = errs[0]
     after = {name: errs[i + 1] for i, name in enumerate(names)}
@@ -82,4 +96,4 @@ def verify(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat_r
 
     return Verification(before=before, after=after,
                         ratio={k: ratio(v) for k, v in after.items()},
-                        duration_s=float(nav.time_s[-1]))
+                        duration_s=float(n_used * period_s))
