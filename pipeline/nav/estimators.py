@@ -24,6 +24,7 @@ accelerometer noise through the K2 dV loop, VRW sqrt(omega0 / (2 zeta)) / (g W) 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -195,6 +196,24 @@ class LoopErrorModel:
         for k in range(n_steps):
             x[:, k + 1] = x[:, k] @ self.a.T + w[k]
         return x
+
+    def sample_blocks(self, n_steps: int, n_real: int, rng: np.random.Generator,
+                      block: int = 1024) -> Iterator[np.ndarray]:
+        """The realisations of :meth:`sample` after x(0), step by step in blocks: (n_real, b, 8)
+        for steps 1.., b <= ``block``. The generator draws the same numbers in the same order
+        (C order along the step axis), so the blocks concatenated are ``sample(...)[:, 1:]``;
+        memory is one block, not n_steps (a day at 1 Hz with 200 realisations: 1.1 GB)."""
+        lq = np.linalg.cholesky(self.q + 1e-30 * np.eye(8))
+        l0 = np.linalg.cholesky(self.p0 + 1e-30 * np.eye(8))
+        x = rng.standard_normal((n_real, 8)) @ l0.T
+        for a in range(0, n_steps, block):
+            b = min(n_steps, a + block)
+            w = rng.standard_normal((b - a, n_real, 8)) @ lq.T
+            out = np.empty((n_real, b - a, 8))
+            for k in range(b - a):
+                x = x @ self.a.T + w[k]
+                out[:, k] = x
+            yield out
 
 
 # --- direct average ----------------------------------------------------------------------
@@ -426,10 +445,15 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s
     model = LoopErrorModel((0.0, 0.0, 0.0), lat_rad=lat_rad, height_m=height_m, c_ref=c_ref,
                            arw_radpss=arw_radpss, vrw_mpss=vrw_mpss,
                            step_s=every * decimation * period_s)
-    rng = np.random.default_rng(seed)
-    real = model.sample(n_out, n_realisations, rng)[:, 1:]
-    r_noise = np.concatenate([real[..., 0:2], real[..., 4:5]], axis=-1)  # (R, K, 3)
-    std = r_noise.std(axis=0)
+    def noise_blocks() -> Iterator[tuple[int, np.ndarray]]:
+        """(first step, (R, b, 3) residual noise V_E, V_N, heading) of the realisations, in
+        blocks: drawn afresh from ``seed`` on each pass (identical numbers), never whole."""
+        first = 0
+        for x in model.sample_blocks(n_out, n_realisations, np.random.default_rng(seed)):
+            yield first, np.concatenate([x[..., 0:2], x[..., 4:5]], axis=-1)
+            first += x.shape[1]
+
+    std = np.concatenate([r.std(axis=0) for _, r in noise_blocks()])  # (K, 3)
     std = np.maximum(std, 1e-3 * std.max(axis=0))
     wts = 1.0 / std  # (K, 3)
     if quiet_s is not None:
@@ -471,9 +495,26 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s
     jw = jac * wts[..., None]
     a_k = np.cumsum(np.einsum("kci,kcj->kij", jw, jw), axis=0)
     b_k = np.cumsum(np.einsum("kci,kc->ki", jw, y_fin * wts), axis=0)
-    bn_k = np.cumsum(np.einsum("kci,rkc->rki", jw, r_noise * wts), axis=1)  # (R, K, 5)
+    t_run = np.arange(1, n_out + 1) * model.step_s
+    ok = t_run >= 60.0
+    run_b = np.full((n_out, 3), np.nan)
+    run_s = np.full((n_out, 3), np.nan)
+    idx = np.flatnonzero(ok)
+    run_b[idx] = (p[None, :] - np.linalg.solve(a_k[idx], b_k[idx][..., None])[..., 0])[:, :3]
+    # Running sigma: prefix sums of the noise normal equations over the steps, block by block
+    # (the carry prepended, so each sum is the same sequence of additions as one cumsum).
+    bn_last = np.zeros((n_realisations, 5))
+    for first, r_noise in noise_blocks():
+        sl = slice(first, first + r_noise.shape[1])
+        bn = np.einsum("kci,rkc->rki", jw[sl], r_noise * wts[sl])  # (R, b, 5)
+        bn_k = np.cumsum(np.concatenate([bn_last[:, None], bn], axis=1), axis=1)[:, 1:]
+        bn_last = bn_k[:, -1]
+        sel = np.flatnonzero(ok[sl])
+        if sel.size:
+            noise_sol = np.linalg.solve(a_k[sl][sel][None], bn_k[:, sel][..., None])[..., 0]
+            run_s[first + sel] = noise_sol[..., :3].std(axis=0)  # (R, k, 5) -> (k, 3)
     a_full = a_k[-1]
-    sol = np.linalg.solve(a_full, bn_k[:, -1].T).T  # (R, 5)
+    sol = np.linalg.solve(a_full, bn_last.T).T  # (R, 5)
     sigma = sol[:, :3].std(axis=0)
     sigma_coloured: dict[str, list[float]] = {}
     if coloured_radps is not None:
@@ -487,15 +528,6 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s
             fitted = -np.linalg.solve(a_full, rhs.T).T[:, :3]  # the fit's bias error
             err = fitted - u.mean(axis=1)
             sigma_coloured[name] = (err.std(axis=0) * DPH_PER_RADPS).tolist()
-    t_run = np.arange(1, n_out + 1) * model.step_s
-    ok = t_run >= 60.0
-    run_b = np.full((n_out, 3), np.nan)
-    run_s = np.full((n_out, 3), np.nan)
-    idx = np.flatnonzero(ok)
-    a_sel = a_k[idx]
-    run_b[idx] = (p[None, :] - np.linalg.solve(a_sel, b_k[idx][..., None])[..., 0])[:, :3]
-    noise_sol = np.linalg.solve(a_sel[None], bn_k[:, idx][..., None])[..., 0]  # (R, k, 5)
-    run_s[idx] = noise_sol[..., :3].std(axis=0)
     end_s = nav_start_s + n_out * model.step_s
     last = float(np.max(np.abs(np.asarray(steps[-1]))))
     return BiasEstimate(

@@ -154,3 +154,16 @@ def test_traditional_converges_and_recovers_truth(bias_scale: float) -> None:
     assert np.all((est.sigma_dph > 0.02) & (est.sigma_dph < 0.05))
     # Running estimate ends at the final estimate (same normal equations).
     np.testing.assert_allclose(est.running_bias_dph[-1], est.bias_dph, atol=1e-6)
+
+
+@pytest.mark.parametrize("block", [1, 7, 1000])
+def test_realisations_in_blocks_are_the_whole_draw(block):
+    # The traditional fit's Monte Carlo draws its realisations block by block to keep memory
+    # bounded on long records; the generator fills in C order along the step axis, so the
+    # blocks are the whole draw's numbers exactly (the sigma therefore does not change).
+    model = LoopErrorModel((0.0, 0.0, 0.0), LAT, H_M, np.eye(3), np.full(3, 1e-6),
+                           np.full(3, 5e-4), tilt0_sigma_rad=1e-5)
+    whole = model.sample(50, 9, np.random.default_rng(3))[:, 1:]
+    parts = list(model.sample_blocks(50, 9, np.random.default_rng(3), block=block))
+    assert [p.shape[1] for p in parts] == [min(block, 50 - a) for a in range(0, 50, block)]
+    np.testing.assert_array_equal(np.concatenate(parts, axis=1), whole)
