@@ -442,3 +442,32 @@ def test_automatic_magnification_shows_the_largest_error_as_about_20_deg(archive
     out = view(archive, save=tmp_path / "auto.rrd", announce=lambda _l: None)
     label = _rrd_entities(out)["/unit/free/body/case"]["static:Boxes3D:labels"][0]
     assert label == f"free, error x{factor:g}"
+
+
+def test_raw_envelope_keeps_a_one_sample_spike_visible(tmp_path) -> None:
+    """An archive of 60 s at 100 Hz with small chunks (so the blocks of 10 samples straddle
+    chunk boundaries), quiet except for one gyro sample of 1 rad/s on X at sample 3007. At the
+    default 10 Hz display the spike's block mean is 0.1 rad/s, but the envelope's max of that
+    block is the spike itself (exact), and every other block's envelope stays within the
+    noise; the means are the blocks' means (to the rounding of the deg/h scaling and back)."""
+    n, rate = 6000, 100.0
+    t = (np.arange(1, n + 1, dtype=np.int64) * 10_000_000) + 5 * 10**9
+    rng = np.random.default_rng(2)
+    gyro = rng.normal(0.0, 1e-5, (n, 3))
+    gyro[3007, 0] = 1.0
+    accel = np.tile([0.0, 0.0, 9.81], (n, 1)) + rng.normal(0.0, 1e-3, (n, 3))
+    path = tmp_path / "spike.mcap"
+    with ArchiveWriter(path, chunk_size=4096) as w:
+        w.write_messages("/imu/data", sch.IMU, t, codec.encode_imu(t, gyro, accel))
+        w.add_metadata("session", {"rate_hz": repr(rate)})
+    assert len(ArchiveReader(path).summary.chunk_indexes) > 50
+    ent = _rrd_entities(view(path, save=tmp_path / "spike.rrd", announce=lambda _l: None))
+    env = _scalars(ent["/imu/gyro_rate_dph/envelope"]) / (180.0 * 3600.0 / math.pi)
+    mean = _scalars(ent["/imu/gyro_rate_dph"]) / (180.0 * 3600.0 / math.pi)
+    assert env.shape == (600, 6) and mean.shape == (600, 3)
+    assert env[300, 1] == pytest.approx(1.0, rel=1e-12)  # X max of block 300 = samples 3000..3009
+    assert mean[300, 0] == pytest.approx(0.1, abs=1e-4)
+    others = np.delete(np.abs(env), 300, axis=0)
+    assert others.max() < 1e-4  # 1e-5 rad/s noise: 10 sigma
+    np.testing.assert_allclose(mean, gyro.reshape(600, 10, 3).mean(axis=1), rtol=1e-12,
+                               atol=1e-19)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.view.envelope import ImuEnvelope
 from pipeline.vocabulary import AXES, METHODS, MODES  # noqa: F401 - the vocabulary's names
 
 
@@ -81,6 +82,8 @@ class ViewData:
         log: the ingest log.
         session: the archive's ``session`` metadata record.
         processing: the archive's ``processing`` metadata record (align_s, control_s, ...).
+        imu_envelope: ``/imu/data`` reduced to block means and min/max envelopes as it was
+            read (:mod:`pipeline.view.envelope`); the per-sample arrays are then empty.
     """
 
     recording_id: str
@@ -99,10 +102,13 @@ class ViewData:
     log: LogLines | None = None
     session: dict[str, str] = field(default_factory=dict)
     processing: dict[str, str] = field(default_factory=dict)
+    imu_envelope: ImuEnvelope | None = None
 
     @property
     def end_ns(self) -> int:
         """Record time of the end of the last sample [ns] (0 for an empty record)."""
+        if self.imu_envelope is not None:
+            return self.imu_envelope.end_ns
         return int(self.imu_time_ns[-1]) if len(self.imu_time_ns) else 0
 
     def control_end_s(self) -> float | None:

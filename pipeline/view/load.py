@@ -26,7 +26,9 @@ from pipeline.view.data import (
     Series,
     ViewData,
 )
+from pipeline.view.envelope import reduce_imu
 from pipeline.view.source import open_archive
+from pipeline.view.timeseries import raw_block
 from pipeline.vocabulary import (
     CONTROL_RATE_TOPIC,
     GYRO_BIAS_RECORD_PREFIX,
@@ -80,17 +82,28 @@ def truth_bias_dph(meta: dict[str, str]) -> np.ndarray | None:
     return None
 
 
-def load_view_data(path: Path) -> ViewData:
-    """Everything the viewer shows, from the processed archive at ``path``."""
+def load_view_data(path: Path, raw_rate_hz: float | None = None) -> ViewData:
+    """Everything the viewer shows, from the processed archive at ``path``.
+
+    ``raw_rate_hz`` None: ``/imu/data`` sample by sample (ViewData.imu_time_ns, gyro_radps,
+    accel_mps2). Else it is reduced as it is read to blocks of ``raw_rate_hz`` points per
+    second with their min/max envelopes (ViewData.imu_envelope; the per-sample arrays empty):
+    memory one archive chunk, whatever the record's length.
+    """
     path = Path(path)
     with open_archive(path) as src:
         meta = src.metadata()
         session = dict(meta.get(SESSION_RECORD, {}))
-        imu = src.read_topic(IMU_DATA_TOPIC)
-        if imu is None or len(imu["log_time_ns"]) == 0:
-            raise ArchiveError(f"{path}: topic {IMU_DATA_TOPIC}: no messages; expected an archive "
-                               "of this pipeline (pipeline ingest / process)")
-        t_log = np.asarray(imu["log_time_ns"], dtype=np.int64)
+        if src.imu_count() == 0:
+            raise ArchiveError(f"{path}: topic {IMU_DATA_TOPIC}: no messages; expected an "
+                               "archive of this pipeline (pipeline ingest / process)")
+        if raw_rate_hz is None:
+            imu = src.read_topic(IMU_DATA_TOPIC)
+            assert imu is not None
+            t_log = np.asarray(imu["log_time_ns"], dtype=np.int64)
+        else:
+            first = next(iter(src.iter_imu()))  # one chunk: the start time and, without
+            t_log = first["log_time_ns"]       # rate_hz, the period (median step)
         period_s = _period_s(session, t_log, path)
         t0 = int(t_log[0]) - int(round(period_s * NS_PER_S))
 
@@ -103,15 +116,20 @@ def load_view_data(path: Path) -> ViewData:
                 return None
             return Series(rt(cols), np.asarray(cols[field], dtype=np.float64))
 
+        empty = np.zeros((0, 3))
         data = ViewData(
             recording_id=session.get("source_sha256") or sha256_file(path),
             period_s=period_s,
-            imu_time_ns=rt(imu),
-            gyro_radps=np.asarray(imu["angular_velocity"], dtype=np.float64),
-            accel_mps2=np.asarray(imu["linear_acceleration"], dtype=np.float64),
+            imu_time_ns=rt(imu) if raw_rate_hz is None else np.zeros(0, np.int64),
+            gyro_radps=np.asarray(imu["angular_velocity"], dtype=np.float64)
+            if raw_rate_hz is None else empty,
+            accel_mps2=np.asarray(imu["linear_acceleration"], dtype=np.float64)
+            if raw_rate_hz is None else empty,
             session=session,
             processing=dict(meta.get(PROCESSING_RECORD, {})),
         )
+        if raw_rate_hz is not None:
+            data.imu_envelope = reduce_imu(src.iter_imu(), t0, raw_block(period_s, raw_rate_hz))
         temp = src.read_topic(IMU_TEMPERATURE_TOPIC)
         if temp is not None:
             data.temperature_c = Series(rt(temp), np.asarray(temp["temperature"], np.float64))

@@ -12,6 +12,8 @@ import contextlib
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
+
 from pipeline.archive.codec import Columns
 from pipeline.archive.reader import ArchiveReader
 from pipeline.vocabulary import IMU_DATA_TOPIC
@@ -39,6 +41,15 @@ class ArchiveSource:
                     "angular_velocity": imu["angular_velocity_radps"],
                     "linear_acceleration": imu["linear_acceleration_mps2"]}
         return self._reader.read_topic(topic)
+
+    def iter_imu(self) -> Iterator[dict[str, np.ndarray]]:
+        """``/imu/data`` in blocks of whole chunks (the reader's :meth:`iter_imu`)."""
+        return self._reader.iter_imu(1 << 16)
+
+    def imu_count(self) -> int:
+        """Messages on ``/imu/data`` (0 when absent), from the summary."""
+        info = self._topics.get(IMU_DATA_TOPIC)
+        return info.message_count if info is not None else 0
 
 
 @contextlib.contextmanager

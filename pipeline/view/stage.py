@@ -61,7 +61,7 @@ def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bo
         if out.suffix != ".rrd":
             raise PipelineError(f"{out}: --save expects a file name ending in .rrd")
         check_output_path(out, inputs=(archive,), overwrite=overwrite)
-    data = load_view_data(archive)
+    data = load_view_data(archive, raw_rate_hz=raw_rate_hz)
     if magnify is None:
         magnify = auto_magnify(data)
     if out is not None:

@@ -9,6 +9,7 @@ Entity paths (record time on the ``time`` timeline, see :mod:`pipeline.view.data
 - ``/estimate/<axis>/truth``              true effective bias [deg/h], a line over the record
 - ``/imu/gyro_rate_dph``                  block means of the gyro rates, body X, Y, Z [deg/h]
 - ``/imu/specific_force_mps2``            block means of the specific force, body [m/s^2]
+- ``/imu/<series>/envelope``              min and max of each block of those two
 - ``/imu/temperature_c``                  sensor-block temperature [deg C]
 """
 
@@ -146,13 +147,31 @@ def raw_block(period_s: float, raw_rate_hz: float) -> int:
 
 def log_imu_rates(rec: rr.RecordingStream, data: ViewData, raw_rate_hz: float) -> None:
     """Gyro rates [deg/h] and specific force [m/s^2], body X, Y, Z, as block means."""
-    block = raw_block(data.period_s, raw_rate_hz)
-    gyro = block_means(data.imu_time_ns, data.gyro_radps, block)
-    accel = block_means(data.imu_time_ns, data.accel_mps2, block)
-    send_scalars(rec, GYRO_RATE_ENTITY, gyro.time_ns, gyro.values * DPH_PER_RADPS,
+    env = data.imu_envelope
+    if env is None:
+        block = raw_block(data.period_s, raw_rate_hz)
+        gyro = block_means(data.imu_time_ns, data.gyro_radps, block)
+        accel = block_means(data.imu_time_ns, data.accel_mps2, block)
+        t_ns, g_mean, a_mean = gyro.time_ns, gyro.values, accel.values
+    else:
+        block, t_ns, g_mean, a_mean = env.block, env.time_ns, env.gyro_mean, env.accel_mean
+    send_scalars(rec, GYRO_RATE_ENTITY, t_ns, g_mean * DPH_PER_RADPS,
                  [f"gyro {a} [deg/h]" for a in AXES], list(AXIS_COLORS))
-    send_scalars(rec, SPECIFIC_FORCE_ENTITY, accel.time_ns, accel.values,
+    send_scalars(rec, SPECIFIC_FORCE_ENTITY, t_ns, a_mean,
                  [f"accel {a} [m/s^2]" for a in AXES], list(AXIS_COLORS))
+    if env is not None and block > 1:
+        # Min and max of each block beside its mean (thin, lighter): a spike of one sample
+        # stays visible at any zoom although only one point per block is stored.
+        light = [_lighter(c) for c in AXIS_COLORS for _ in range(2)]
+        for path, unit, scale, lo, hi in (
+            (f"{GYRO_RATE_ENTITY}/envelope", "deg/h", DPH_PER_RADPS, env.gyro_min, env.gyro_max),
+            (f"{SPECIFIC_FORCE_ENTITY}/envelope", "m/s^2", 1.0, env.accel_min, env.accel_max),
+        ):
+            what = "gyro" if unit == "deg/h" else "accel"
+            values = np.stack([lo, hi], axis=2).reshape(len(t_ns), 6) * scale
+            send_scalars(rec, path, t_ns, values,
+                         [f"{what} {a} {m} [{unit}]" for a in AXES for m in ("min", "max")],
+                         light, [0.75] * 6)
     if data.temperature_c is not None:
         send_scalars(rec, TEMPERATURE_ENTITY, data.temperature_c.time_ns,
                      data.temperature_c.values[:, :1], ["temperature [deg C]"], [(200, 80, 80)])
