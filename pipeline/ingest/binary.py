@@ -87,10 +87,14 @@ def scan_frames(data: np.ndarray) -> FrameScan:
     ok = crc32_rows(words[:, : CRC_SPAN // 4]) == words[:, CRC_SPAN // 4]
     good = cand[ok]
     keep = _non_overlapping(good)
-    good_rows = rows[ok][keep]
-    good = good[keep]
     # corrupted frames: header looks right, CRC fails, not inside an accepted frame
     header_ok = (rows[:, 2] == FRAME_TYPE_INERTIAL) & (rows[:, 3] == PAYLOAD_VERSION) & ~ok
+    # The accepted rows: the candidates' copy itself when every one is accepted (a clean dump),
+    # else one selection (not two chained copies): 52 B per frame less at the decode's peak.
+    chosen = np.flatnonzero(ok)[keep]
+    good_rows = rows if chosen.size == rows.shape[0] else rows[chosen]
+    del rows, words
+    good = good[keep]
     bad = cand[header_ok]
     if good.size and bad.size:
         j = np.searchsorted(good, bad, side="right") - 1
@@ -180,9 +184,11 @@ def decode_frames(
         faults.append((off, Fault(FaultKind.OTHER_FRAME_TYPE, f"byte {off}: CRC-valid frame of "
                                   f"type {int(ftype[i])} skipped", offset=off)))
 
-    offsets = scan.offsets[inertial]
-    rows = scan.rows[inertial]
-    fr = frames[inertial]
+    # Views, not copies, when every frame is inertial (the usual dump).
+    every = bool(inertial.all())
+    offsets = scan.offsets if every else scan.offsets[inertial]
+    rows = scan.rows if every else scan.rows[inertial]
+    fr = frames if every else frames[inertial]
     keep, period_us, seq = _check_sequence(fr, rows, offsets, time_tolerance, faults, diag)
 
     # Frames that lost their sample without leaving a CRC-valid frame: corrupted candidates
@@ -217,7 +223,8 @@ def decode_frames(
     keep &= _check_values(fr, offsets, seq, faults)
     _check_status(fr["status"][keep], offsets[keep], seq[keep], faults)
 
-    fr = fr[keep]
+    if not keep.all():
+        fr = fr[keep]
     record = ImuRecord(
         time_s=fr["time_us"].astype(np.float64) * S_PER_US,
         dtheta_rad=fr["dtheta_rad"].astype(np.float64),
