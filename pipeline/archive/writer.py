@@ -385,7 +385,15 @@ class ArchiveWriter:
         ``block_bytes`` with its CRC-32 computed as they pass (memory: one block, not the file;
         the record is byte for byte what :meth:`add_attachment` writes for the same bytes)."""
         source = Path(source)
-        size = source.stat().st_size
+        with open(source, "rb") as fh:
+            self._stream_attachment(name, media_type, log_time_ns, create_time_ns, fh,
+                                    source.stat().st_size, block_bytes, str(source))
+
+    def _stream_attachment(self, name: str, media_type: str, log_time_ns: int,
+                           create_time_ns: int, fh: BinaryIO, size: int, block_bytes: int,
+                           where: str) -> int:
+        """Write an Attachment record whose data are the next ``size`` bytes of ``fh``;
+        return its CRC-32 (over every field before it, as the MCAP record defines)."""
         name_b, media_b = name.encode(), media_type.encode()
         head = (struct.pack("<QQ", log_time_ns, create_time_ns)
                 + struct.pack("<I", len(name_b)) + name_b
@@ -396,15 +404,15 @@ class ArchiveWriter:
         self._out.write(struct.pack("<BQ", Opcode.ATTACHMENT, body_len))
         self._out.write(head)
         crc = zlib.crc32(head)
-        copied = 0
-        with open(source, "rb") as fh:
-            while block := fh.read(block_bytes):
-                crc = zlib.crc32(block, crc)
-                self._out.write(block)
-                copied += len(block)
-        if copied != size:
-            raise ArchiveError(f"{source}: changed while being attached ({copied} of {size} "
-                               "bytes read)")
+        left = size
+        while left > 0:
+            block = fh.read(min(block_bytes, left))
+            if not block:
+                raise ArchiveError(f"{where}: {name}: {size - left} of {size} attachment bytes "
+                                   "read (truncated or changed while being copied)")
+            crc = zlib.crc32(block, crc)
+            self._out.write(block)
+            left -= len(block)
         self._out.write(struct.pack("<I", crc))
         self._attachment_indexes.append(
             AttachmentIndex(
@@ -417,6 +425,7 @@ class ArchiveWriter:
                 media_type=media_type,
             )
         )
+        return crc
 
     # --- copy ---------------------------------------------------------------------------------
 
@@ -475,11 +484,28 @@ class ArchiveWriter:
                 if metadata is True or name in metadata:
                     self.add_metadata(name, data)
         if attachments:
-            for att in src.attachments():
-                if attachments is True or att.name in attachments:
-                    self.add_attachment(
-                        att.name, att.data, att.media_type, att.log_time, att.create_time
-                    )
+            with open(src.path, "rb") as fh:
+                for ai in summary.attachment_indexes:
+                    if attachments is True or ai.name in attachments:
+                        self._copy_attachment(fh, ai, str(src.path))
+
+    def _copy_attachment(self, fh: BinaryIO, ai: AttachmentIndex, where: str) -> None:
+        """Stream one attachment of the source archive ``fh`` into this one (memory: one
+        block, not the attachment), checking the source record's CRC-32 as it passes."""
+        fh.seek(ai.offset)
+        head = fh.read(9 + 16)
+        if len(head) != 25 or head[0] != Opcode.ATTACHMENT:
+            raise ArchiveError(f"{where}: no Attachment record at byte {ai.offset}")
+        log_time, create_time = struct.unpack_from("<QQ", head, 9)
+        name = _read_string(fh, where)
+        media_type = _read_string(fh, where)
+        (size,) = struct.unpack("<Q", fh.read(8))
+        crc = self._stream_attachment(name, media_type, log_time, create_time, fh, size,
+                                      1 << 24, where)
+        stored = fh.read(4)
+        if len(stored) != 4 or struct.unpack("<I", stored)[0] not in (0, crc):
+            raise ArchiveError(f"{where}: attachment {name!r} at byte {ai.offset}: CRC-32 "
+                               "mismatch (damaged archive)")
 
     def _copy_chunk_verbatim(self, fh: BinaryIO, ci: ChunkIndex) -> None:
         fh.seek(ci.chunk_start_offset)
@@ -590,3 +616,15 @@ class ArchiveWriter:
         out.write(MCAP0_MAGIC)
         out.flush()
         self._finished = True
+
+
+def _read_string(fh: BinaryIO, where: str) -> str:
+    """One MCAP string (u32 length, UTF-8 bytes) from ``fh``."""
+    raw = fh.read(4)
+    if len(raw) != 4:
+        raise ArchiveError(f"{where}: truncated attachment record")
+    (length,) = struct.unpack("<I", raw)
+    text = fh.read(length)
+    if len(text) != length:
+        raise ArchiveError(f"{where}: truncated attachment record")
+    return text.decode()
