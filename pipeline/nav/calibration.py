@@ -32,7 +32,13 @@ from pipeline.nav.estimators import (
     traditional_estimate,
 )
 from pipeline.nav.gains import LoopGains, loop_from_gains
-from pipeline.nav.noise import NoiseAnalysis, NoiseLevels, analyse_noise, noise_levels
+from pipeline.nav.noise import (
+    NoiseAccumulator,
+    NoiseAnalysis,
+    NoiseLevels,
+    analyse_noise,
+    noise_levels,
+)
 from pipeline.nav.strapdown import NavResult, navigate
 from pipeline.nav.verify import Verification, verify
 from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG
@@ -139,6 +145,22 @@ def _all_quiet(quiet: np.ndarray, per: int) -> np.ndarray:
     return np.asarray(quiet[: k * per].reshape(k, per).all(axis=1))
 
 
+#: Samples per update of the noise accumulator: its temporaries are per chunk (about 200 B per
+#: sample of what it is given), so feeding a record of 8 h at 400 Hz whole cost over 2 GB.
+NOISE_CHUNK = 1 << 16
+
+
+def _noise_terms(dth: np.ndarray, dv: np.ndarray, period_s: float) -> NoiseAnalysis:
+    """IEEE 952 terms of (N, 3) increments, the accumulator fed ``NOISE_CHUNK`` at a time
+    (the same sums as one call up to float reassociation, 1e-12 relative)."""
+    if len(dth) < 3:
+        return analyse_noise(dth, dv, period_s)  # its own error for too short a record
+    acc = NoiseAccumulator(period_s, len(dth))
+    for a in range(0, len(dth), NOISE_CHUNK):
+        acc.update(dth[a:a + NOISE_CHUNK], dv[a:a + NOISE_CHUNK])
+    return acc.result()
+
+
 def _align(dth: np.ndarray, dv: np.ndarray, heading_ref_rad: float | None, lat_rad: float,
            warn: list[str]) -> tuple[np.ndarray, float]:
     if heading_ref_rad is None:
@@ -207,7 +229,7 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
     # Quiet samples only; without a disturbed second the record itself (no copy).
     dth_q, dv_q = (dth, dv) if all_quiet else (dth[quiet], dv[quiet])
     noise = noise_levels(dth_q, dv_q, period_s)
-    terms = analyse_noise(dth_q, dv_q, period_s)
+    terms = _noise_terms(dth_q, dv_q, period_s)
     for name, bounded, levels, unit in (
         ("gyro", noise.arw_bounded, noise.arw_dpsh, "deg/sqrt(h)"),
         ("accelerometer", noise.vrw_bounded, noise.vrw_mpsh, "m/s/sqrt(h)"),
