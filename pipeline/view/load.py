@@ -97,13 +97,17 @@ def load_view_data(path: Path, raw_rate_hz: float | None = None) -> ViewData:
         if src.imu_count() == 0:
             raise ArchiveError(f"{path}: topic {IMU_DATA_TOPIC}: no messages; expected an "
                                "archive of this pipeline (pipeline ingest / process)")
+        empty = np.zeros((0, 3))
         if raw_rate_hz is None:
             imu = src.read_topic(IMU_DATA_TOPIC)
-            assert imu is not None
+            assert imu is not None  # imu_count() > 0: the channel exists
             t_log = np.asarray(imu["log_time_ns"], dtype=np.int64)
+            gyro = np.asarray(imu["angular_velocity"], dtype=np.float64)
+            accel = np.asarray(imu["linear_acceleration"], dtype=np.float64)
         else:
             first = next(iter(src.iter_imu()))  # one chunk: the start time and, without
             t_log = first["log_time_ns"]       # rate_hz, the period (median step)
+            gyro = accel = empty
         period_s = _period_s(session, t_log, path)
         t0 = int(t_log[0]) - int(round(period_s * NS_PER_S))
 
@@ -116,15 +120,12 @@ def load_view_data(path: Path, raw_rate_hz: float | None = None) -> ViewData:
                 return None
             return Series(rt(cols), np.asarray(cols[field], dtype=np.float64))
 
-        empty = np.zeros((0, 3))
         data = ViewData(
             recording_id=session.get("source_sha256") or sha256_file(path),
             period_s=period_s,
-            imu_time_ns=rt(imu) if raw_rate_hz is None else np.zeros(0, np.int64),
-            gyro_radps=np.asarray(imu["angular_velocity"], dtype=np.float64)
-            if raw_rate_hz is None else empty,
-            accel_mps2=np.asarray(imu["linear_acceleration"], dtype=np.float64)
-            if raw_rate_hz is None else empty,
+            imu_time_ns=t_log - np.int64(t0) if raw_rate_hz is None else np.zeros(0, np.int64),
+            gyro_radps=gyro,
+            accel_mps2=accel,
             session=session,
             processing=dict(meta.get(PROCESSING_RECORD, {})),
         )
