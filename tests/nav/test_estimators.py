@@ -161,8 +161,9 @@ def test_realisations_in_blocks_are_the_whole_draw(block):
     # The traditional fit's Monte Carlo draws its realisations block by block to keep memory
     # bounded on long records; the generator fills in C order along the step axis, so the
     # blocks are the whole draw's numbers exactly (the sigma therefore does not change).
-    model = LoopErrorModel((0.0, 0.0, 0.0), LAT, H_M, np.eye(3), np.full(3, 1e-6),
-                           np.full(3, 5e-4), tilt0_sigma_rad=1e-5)
+    model = LoopErrorModel((0.0, 0.0, 0.0), lat_rad=LAT, height_m=H_M, c_ref=np.eye(3),
+                           arw_radpss=np.full(3, 1e-6), vrw_mpss=np.full(3, 5e-4),
+                           tilt0_sigma_rad=1e-5)
     whole = model.sample(50, 9, np.random.default_rng(3))[:, 1:]
     parts = list(model.sample_blocks(50, 9, np.random.default_rng(3), block=block))
     assert [p.shape[1] for p in parts] == [min(block, 50 - a) for a in range(0, 50, block)]
