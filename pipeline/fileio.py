@@ -10,20 +10,81 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from pipeline.errors import PipelineError
+from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
+
+from pipeline.errors import PipelineError, os_error_message
+
+#: Directories this process created for its outputs, in creation order; the CLI removes the
+#: ones left empty when a command fails (:func:`remove_created_dirs`).
+_CREATED_DIRS: list[Path] = []
+
+
+def ensure_dir(path: Path) -> None:
+    """Create directory ``path`` and its missing parents, remembering the ones created.
+
+    Raises PipelineError naming ``path`` when it cannot be created (a parent is a file,
+    permission denied, read-only file system).
+    """
+    path = Path(path)
+    missing = []
+    for p in (path, *path.parents):
+        if p.exists():
+            break
+        missing.append(p)
+    for p in reversed(missing):
+        try:
+            p.mkdir()
+        except FileExistsError:
+            if not p.is_dir():
+                raise PipelineError(f"{path}: {p} is a file, not a directory") from None
+            continue
+        except OSError as exc:
+            raise PipelineError(os_error_message(exc, path)) from None
+        _CREATED_DIRS.append(p)
+    if not path.is_dir():
+        raise PipelineError(f"{path}: is a file, not a directory")
+
+
+def remove_created_dirs() -> None:
+    """Remove the directories :func:`ensure_dir` created that are still empty (a failed
+    command leaves no empty output directory behind)."""
+    while _CREATED_DIRS:
+        with contextlib.suppress(OSError):
+            _CREATED_DIRS.pop().rmdir()
+
+
+def _existing_ancestor(path: Path) -> Path:
+    for p in Path(path).absolute().parents:
+        if p.exists():
+            return p
+    return Path("/")
 
 
 def check_output_path(
-    output: Path, *, inputs: tuple[Path, ...] = (), overwrite: bool = False
+    output: Path, *, inputs: tuple[Path, ...] = (), overwrite: bool = False,
+    suffix: str | None = None, option: str | None = None,
 ) -> None:
-    """Refuse an output that is one of the inputs, or that exists without ``overwrite``."""
+    """Refuse an output that cannot be written before any work starts: one that is one of the
+    inputs, exists without ``overwrite``, is a directory, lies below a file or in a directory
+    this process may not write, or (with ``suffix``) does not end in ``suffix``; ``option``
+    names the option that gave it (``-o``) in the message."""
     out = Path(output)
+    given = f"{option} {out}" if option else str(out)
     for inp in inputs:
         inp = Path(inp)
-        if inp.exists() and out.exists() and os.path.samefile(inp, out):
-            raise PipelineError(f"{out}: output path is the input file; choose another output")
-        if out.resolve() == inp.resolve():
-            raise PipelineError(f"{out}: output path is the input file; choose another output")
+        if (inp.exists() and out.exists() and os.path.samefile(inp, out)) or \
+                out.resolve() == inp.resolve():
+            raise PipelineError(f"{given}: output path is the input file; choose another output")
+    if out.is_dir():
+        raise PipelineError(f"{given}: is a directory; expected a file name for the output"
+                            + (f" ({suffix})" if suffix else ""))
+    if suffix is not None and out.suffix.lower() != suffix:
+        raise PipelineError(f"{given}: expected a file name ending in {suffix}")
+    ancestor = _existing_ancestor(out)
+    if not ancestor.is_dir():
+        raise PipelineError(f"{given}: {ancestor} is a file, not a directory")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise PipelineError(f"{given}: cannot write in {ancestor}: permission denied")
     if out.exists() and not overwrite:
         raise PipelineError(f"{out}: exists; pass --overwrite to replace it")
 
@@ -63,25 +124,35 @@ def atomic_output(path: Path) -> Iterator[Path]:
     An interrupted or failed write leaves ``path`` as it was (absent or the old complete file)
     and removes the temporary file. A writer killed outright (SIGKILL) cannot remove it: the
     next write of the same ``path`` does (:func:`remove_stale_parts`).
+    An OSError of the output itself (not of an input read meanwhile) becomes a PipelineError
+    naming ``path``.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    ensure_dir(path.parent)
     remove_stale_parts(path)
-    fd, tmp_name = tempfile.mkstemp(
-        prefix=f".{path.name}.{os.getpid()}.", suffix=".part", dir=path.parent
-    )
+    try:
+        fd, tmp_name = tempfile.mkstemp(
+            prefix=f".{path.name}.{os.getpid()}.", suffix=".part", dir=path.parent
+        )
+    except OSError as exc:
+        raise PipelineError(os_error_message(exc, path, own_path=False)) from None
     os.close(fd)
     tmp = Path(tmp_name)
     try:
-        yield tmp
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        # mkstemp creates 0600; give the file the mode a plain open() would (0666 & ~umask).
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-        fsync_directory(path.parent)
+        try:
+            yield tmp
+            with open(tmp, "rb+") as fh:
+                os.fsync(fh.fileno())
+            # mkstemp creates 0600; give the file the mode a plain open() would (0666 & ~umask).
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)
+            os.replace(tmp, path)
+            fsync_directory(path.parent)
+        except OSError as exc:
+            if exc.filename in (None, str(tmp), tmp):
+                raise PipelineError(os_error_message(exc, path, own_path=False)) from exc
+            raise
     finally:
         if tmp.exists():
             tmp.unlink()
@@ -114,3 +185,54 @@ def sha256_file(path: Path) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+# --- inputs: the right kind of file, refused early with one line -----------------------------
+
+DUMP_KINDS = "a unit dump (.bin, .csv/.txt or .imu)"
+RUN_KINDS = f"{DUMP_KINDS} or an archive (.mcap)"
+#: What to do with a directory given to ``pipeline run``.
+RUN_DIRECTORY_HINT = "to run every dump in it use pipeline batch"
+
+
+def check_input_file(path: Path, what: str, option: str | None = None,
+                     directory_hint: str | None = None) -> None:
+    """Refuse a directory (``directory_hint`` says what to do instead), a missing path or one
+    that is not a regular file; ``what`` is the kind of file expected."""
+    path = Path(path)
+    directory_hint = directory_hint or f"expected {what}"
+    given = f"{option} {path}" if option else str(path)
+    if path.is_dir():
+        raise PipelineError(f"{given} is a directory; {directory_hint}")
+    if not path.exists():
+        raise PipelineError(f"{given}: no such file (expected {what})")
+    if not path.is_file():
+        raise PipelineError(f"{given}: not a regular file (expected {what})")
+
+
+def is_mcap(path: Path) -> bool:
+    """True when the file starts with the MCAP magic (PipelineError if it cannot be read)."""
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(len(MCAP_MAGIC)) == MCAP_MAGIC
+    except OSError as exc:
+        raise PipelineError(os_error_message(exc, path, own_path=False)) from None
+
+
+def check_dump_input(path: Path, *, directory_hint: str | None = None) -> None:
+    """Refuse what is not a unit dump file: a directory (``directory_hint`` says what to do
+    instead), a missing or unreadable file, an MCAP archive."""
+    path = Path(path)
+    check_input_file(path, DUMP_KINDS, directory_hint=directory_hint)
+    if is_mcap(path):
+        raise PipelineError(f"{path} is an MCAP archive, not a unit dump (use pipeline process)")
+
+
+def check_archive_input(path: Path, *, option: str | None = None) -> None:
+    """Refuse what is not an MCAP archive: a directory, a missing or unreadable file, a dump."""
+    path = Path(path)
+    given = f"{option} {path}" if option else str(path)
+    check_input_file(path, "an MCAP archive (.mcap)", option)
+    if not is_mcap(path):
+        raise PipelineError(f"{given} is not an MCAP archive (no MCAP magic at byte 0); a unit "
+                            "dump goes through pipeline ingest or pipeline run")

@@ -14,10 +14,11 @@ Z up, deg/h at this edge.
 from __future__ import annotations
 
 import dataclasses
+import contextlib
 import datetime as dt
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,8 +31,8 @@ from pipeline.archive import schemas as sch
 from pipeline.archive.reader import ArchiveReader, read_imu_record
 from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter
-from pipeline.errors import PipelineError
-from pipeline.fileio import atomic_output, check_output_path
+from pipeline.errors import CalibrationError, PipelineError
+from pipeline.fileio import atomic_output, check_archive_input, check_output_path
 from pipeline.ingest.session import OPTION_OF_FIELD, SESSION_SOURCE_RECORD
 from pipeline.model import Session
 from pipeline.nav.calibration import Calibration, calibrate
@@ -267,11 +268,12 @@ def process(
     say = progress or (lambda _msg: None)
     archive, output = Path(archive), Path(output)
     inputs = tuple(p for p in (archive, opts.verify, opts.passport_in) if p is not None)
-    check_output_path(output, inputs=inputs, overwrite=opts.overwrite)
+    check_archive_input(archive)
+    check_output_path(output, inputs=inputs, overwrite=opts.overwrite, suffix=".mcap",
+                      option="-o")
     if opts.passport_out is not None:
-        check_output_path(opts.passport_out, inputs=(*inputs, output), overwrite=opts.overwrite)
-    if not archive.is_file():
-        raise PipelineError(f"{archive}: archive not found")
+        check_output_path(opts.passport_out, inputs=(*inputs, output), overwrite=opts.overwrite,
+                          suffix=".toml", option="--passport-out")
     if opts.passport_method not in (PASSPORT_AUTO, *METHODS):
         raise PipelineError(
             f"--passport-method {opts.passport_method!r}: expected auto, controlled, "
@@ -300,17 +302,18 @@ def process(
     finite = np.isfinite(full_record.dtheta_rad) & np.isfinite(full_record.dv_mps)
     bad = ~finite.all(axis=1)
     if bad.any():
-        raise PipelineError(
+        raise CalibrationError(
             f"{archive}: {IMU_DATA_TOPIC} holds {int(bad.sum())} non-finite sample(s), first at "
             f"sequence {full_record.sequence[np.argmax(bad)]}; re-ingest the dump"
         )
 
-    record, span = choose_span(full_record, opts.gaps, opts.max_fill_s)
+    with _calibration_failure(archive):
+        record, span = choose_span(full_record, opts.gaps, opts.max_fill_s)
     notes += span.notes
     needed_s = opts.align_s + (opts.control_s or 0.0)
     have_s = len(record) * record.period_s
     if have_s < needed_s - 0.5 * record.period_s:
-        raise PipelineError(
+        raise CalibrationError(
             f"{archive}: record (span used) is {have_s:.1f} s; alignment {opts.align_s:g} s + "
             f"control {opts.control_s or 0:g} s need {needed_s:g} s (--align-s, --control-s)"
         )
@@ -318,7 +321,7 @@ def process(
     say("detecting motion")
     motion, moved = assess_motion(record)
     if moved and not opts.allow_motion:
-        raise PipelineError(f"{archive}: the unit moved: {moved}; --allow-motion to go on")
+        raise CalibrationError(f"{archive}: the unit moved: {moved}; --allow-motion to go on")
     if moved:
         notes.append(f"unit moved ({moved}); going on as --allow-motion asks")
     if motion.moved:
@@ -351,32 +354,34 @@ def process(
     verify_record = None
     if opts.verify is not None:
         verify_record, _ = read_imu_record(opts.verify)
-        verify_record, vspan = choose_span(verify_record, opts.gaps, opts.max_fill_s)
+        with _calibration_failure(opts.verify):
+            verify_record, vspan = choose_span(verify_record, opts.gaps, opts.max_fill_s)
         notes += [f"verification record {opts.verify.name}: {n}" for n in vspan.notes]
     lat = math.radians(site.latitude_deg)
     lon = math.radians(site.longitude_deg)
     gains = opts.gains
     if opts.loop is not None:
         gains = gains_from_loop(*opts.loop, lat_rad=lat, height_m=site.height_m)
-    cal = calibrate(
-        record.dtheta_rad,
-        record.dv_mps,
-        period_s=record.period_s,
-        lat_rad=lat,
-        lon_rad=lon,
-        height_m=site.height_m,
-        heading_ref_rad=math.radians(site.heading_ref_deg),
-        align_s=opts.align_s,
-        control_s=opts.control_s,
-        gains=gains,
-        traditional_passes=opts.traditional_passes,
-        other_record=None
-        if verify_record is None
-        else (verify_record.dtheta_rad, verify_record.dv_mps),
-        quiet_blocks=quiet_blocks,
-        block_s=motion.block_s,
-        heading_sigma_rad=math.radians(site.heading_ref_sigma_deg),
-    )
+    with _calibration_failure(archive):
+        cal = calibrate(
+            record.dtheta_rad,
+            record.dv_mps,
+            period_s=record.period_s,
+            lat_rad=lat,
+            lon_rad=lon,
+            height_m=site.height_m,
+            heading_ref_rad=math.radians(site.heading_ref_deg),
+            align_s=opts.align_s,
+            control_s=opts.control_s,
+            gains=gains,
+            traditional_passes=opts.traditional_passes,
+            other_record=None
+            if verify_record is None
+            else (verify_record.dtheta_rad, verify_record.dv_mps),
+            quiet_blocks=quiet_blocks,
+            block_s=motion.block_s,
+            heading_sigma_rad=math.radians(site.heading_ref_sigma_deg),
+        )
     notes += list(cal.warnings)
     # Estimate windows in record seconds of the archive (0 at the start of its first sample),
     # whichever span the calibration used.
@@ -448,6 +453,20 @@ def process(
     )
 
 
+@contextlib.contextmanager
+def _calibration_failure(archive: Path) -> Iterator[None]:
+    """A PipelineError of the science (a record it cannot use) becomes a CalibrationError
+    (exit code 1) naming the archive."""
+    try:
+        yield
+    except CalibrationError:
+        raise
+    except PipelineError as exc:
+        text = str(exc)
+        raise CalibrationError(text if text.startswith(str(archive)) else f"{archive}: {text}") \
+            from None
+
+
 def record_date(session: Session) -> dt.date | None:
     """The calibration date: the record's own (start_utc), so that processing the same record
     again gives the same archive; None (today) when the record has no start time."""
@@ -464,7 +483,7 @@ def _passport_method(cal: Calibration, wanted: str) -> str:
     if wanted == PASSPORT_AUTO:
         return min(ests, key=lambda m: float(np.mean(ests[m].sigma_dph)))
     if wanted not in ests:
-        raise PipelineError(
+        raise CalibrationError(
             f"--passport-method {wanted}: no {wanted} estimate for this record "
             f"(available: {', '.join(ests)})"
         )

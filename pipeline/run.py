@@ -10,17 +10,23 @@ file is written atomically.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mcap.writer import MCAP0_MAGIC
-
 from pipeline.archive.reader import ArchiveReader
 from pipeline.errors import PipelineError
-from pipeline.fileio import check_output_path
+from pipeline.fileio import (
+    RUN_DIRECTORY_HINT,
+    RUN_KINDS,
+    check_input_file,
+    check_output_path,
+    ensure_dir,
+    is_mcap,
+)
 from pipeline.ingest.stage import IngestResult, ingest
 from pipeline.model import Session
 from pipeline.process import ProcessOptions, ProcessResult, process
@@ -104,12 +110,6 @@ class RunResult:
         }
 
 
-def is_archive(path: Path) -> bool:
-    """True when the file starts with the MCAP magic."""
-    with open(path, "rb") as fh:
-        return fh.read(len(MCAP0_MAGIC)) == MCAP0_MAGIC
-
-
 def run_paths(source: Path, outdir: Path, stem: str | None = None) -> RunPaths:
     """The output files of ``source`` in ``outdir``."""
     stem = stem or Path(source).stem
@@ -143,25 +143,56 @@ def run(
 
     ``process_options`` gives the process stage's options; its passport_out and overwrite
     are set here. Raises PipelineError for a bad input or an existing output without
-    ``overwrite``; outputs of the stages that finished stay (each one complete).
+    ``overwrite``, before anything is written; when a later stage fails, the outputs of the
+    stages that finished are removed again (a failed run leaves nothing behind).
     """
     source = Path(source)
     say = progress or (lambda _msg: None)
-    if not source.is_file():
-        raise PipelineError(f"{source}: no such file")
+    check_input_file(source, RUN_KINDS, directory_hint=RUN_DIRECTORY_HINT)
     paths = run_paths(source, outdir, stem)
     if pdf is not None:
         paths = dataclasses.replace(paths, pdf=Path(pdf))
-    archive_input = is_archive(source)
+    archive_input = is_mcap(source)
     outputs = [paths.processed, paths.rrd, paths.passport, paths.report]
     if paths.pdf is not None:
         outputs.append(paths.pdf)
     if not archive_input:
         outputs.insert(0, paths.archive)
+    if Path(outdir).exists() and not Path(outdir).is_dir():
+        raise PipelineError(f"-o {outdir}: is a file; expected a directory for the outputs")
     for out in outputs:
         check_output_path(out, inputs=(source,), overwrite=overwrite)
-    Path(outdir).mkdir(parents=True, exist_ok=True)
+    ensure_dir(Path(outdir))
+    before = {out: _identity(out) for out in outputs}
+    try:
+        return _run_stages(source, paths, archive_input, say, session=session,
+                           session_file=session_file, truth=truth, start_utc=start_utc,
+                           process_options=process_options, raw_rate_hz=raw_rate_hz,
+                           magnify=magnify, overwrite=overwrite)
+    except BaseException:
+        # A failed run leaves nothing behind: what the stages that finished wrote goes too
+        # (files that were there before and were not replaced stay as they were).
+        for out in outputs:
+            if _identity(out) != before[out]:
+                with contextlib.suppress(OSError):
+                    out.unlink()
+        raise
 
+
+def _identity(path: Path) -> tuple[int, int] | None:
+    """(inode, mtime in ns) of a file, None if absent: tells whether a stage replaced it."""
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return (st.st_ino, st.st_mtime_ns)
+
+
+def _run_stages(source: Path, paths: RunPaths, archive_input: bool,
+                say: Callable[[str], None], *, session: Session | None,
+                session_file: Path | None, truth: Path | None, start_utc: str | None,
+                process_options: ProcessOptions | None, raw_rate_hz: float,
+                magnify: float | None, overwrite: bool) -> RunResult:
     ingested: IngestResult | None = None
     if archive_input:
         archive = source

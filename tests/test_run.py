@@ -111,6 +111,7 @@ def test_batch_gives_good_rows_and_an_error_row(dumps, tmp_path) -> None:
     proc = _cli("batch", str(dumps), "-o", str(out), "--session",
                 str(dumps / "stand.session.toml"), "--jobs", "2")
     assert proc.returncode == 1, proc.stderr  # a row failed: the exit code says so
+    assert proc.stderr.splitlines()[-1].startswith("pipeline: error: 1 of 3 input(s)")
     table = pl.read_parquet(out / "fleet.parquet")
     assert pl.read_csv(out / "fleet.csv", schema=table.schema).equals(table)
     rows = {Path(r["input"]).name: r for r in table.iter_rows(named=True)}

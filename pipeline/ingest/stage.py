@@ -20,7 +20,7 @@ from pipeline.archive import schemas as sch
 from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.errors import PipelineError
-from pipeline.fileio import check_output_path
+from pipeline.fileio import check_dump_input, check_output_path
 from pipeline.ingest import channels
 from pipeline.ingest.binary import decode_frames
 from pipeline.ingest.detect import detect_form
@@ -187,9 +187,8 @@ def ingest(
     """
     dump = Path(dump)
     output = Path(output)
-    if not dump.is_file():
-        raise PipelineError(f"{dump}: dump not found (expected a .bin, .csv/.txt or .imu file)")
-    check_output_path(output, inputs=(dump,), overwrite=overwrite)
+    check_dump_input(dump)
+    check_output_path(output, inputs=(dump,), overwrite=overwrite, suffix=".mcap", option="-o")
     try:
         raw = dump.read_bytes()
     except OSError as exc:

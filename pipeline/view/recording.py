@@ -47,12 +47,3 @@ def write_rrd(data: ViewData, path: Path, *, raw_rate_hz: float, magnify: float)
     log_everything(rec, data, raw_rate_hz, magnify)
     rec.flush()
     rec.disconnect()
-
-
-def stream_to_spawned_viewer(data: ViewData, *, raw_rate_hz: float, magnify: float) -> None:
-    """Start (or reuse) a native Rerun viewer and stream the recording to it."""
-    rec = new_recording(data)
-    rec.spawn(default_blueprint=default_blueprint(data, magnify))
-    log_everything(rec, data, raw_rate_hz, magnify)
-    rec.flush()
-    rec.disconnect()

@@ -4,9 +4,12 @@
 from __future__ import annotations
 
 import contextlib
+import os
+import re
 import signal
 import socket
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -17,6 +20,7 @@ from urllib.parse import quote
 from pipeline.errors import PipelineError
 
 LOOPBACK = "127.0.0.1"
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
 def rerun_binary() -> Path:
@@ -106,8 +110,32 @@ def _stop(child: subprocess.Popen) -> None:
             child.wait()
 
 
-def spawn_viewer(rrd: Path) -> None:
-    """Open ``rrd`` in a native viewer window, detached from this process."""
-    subprocess.Popen([str(rerun_binary()), str(rrd)], stdin=subprocess.DEVNULL,
-                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                     start_new_session=True)
+def spawn_viewer(rrd: Path, *, watch_s: float = 3.0) -> None:
+    """Open ``rrd`` in a native viewer window of the installed rerun-sdk, detached from this
+    process (found without the venv on PATH).
+
+    A viewer that cannot start raises PipelineError within ``watch_s`` seconds: without a
+    display (Linux: neither DISPLAY nor WAYLAND_DISPLAY) before it is started, else when it
+    exits during the first ``watch_s`` s, with its last error line. The file stays either way.
+    """
+    keep = f"the recording is in {rrd} (rerun {rrd} opens it where there is a display; "
+    keep += "--serve shows it in a browser)"
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        raise PipelineError(f"--spawn: no display (DISPLAY and WAYLAND_DISPLAY are unset), so "
+                            f"no viewer window can open; {keep}")
+    log = tempfile.TemporaryFile("w+")
+    child = subprocess.Popen([str(rerun_binary()), str(rrd)], stdin=subprocess.DEVNULL,
+                             stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    deadline = time.monotonic() + watch_s
+    while time.monotonic() < deadline:
+        code = child.poll()
+        if code is not None:
+            log.seek(0)
+            lines = [_ANSI.sub("", ln).strip() for ln in log.read().splitlines() if ln.strip()]
+            errors = [ln for ln in lines if "error" in ln.lower()] or lines
+            raise PipelineError(f"--spawn: the viewer exited with code {code} "
+                                f"({errors[-1] if errors else 'no output'}); {keep}")
+        time.sleep(0.05)
+    log.close()

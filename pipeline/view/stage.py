@@ -8,9 +8,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 from pipeline.errors import PipelineError
-from pipeline.fileio import atomic_output, check_output_path
+from pipeline.fileio import atomic_output, check_archive_input, check_output_path
 from pipeline.view.load import load_view_data
-from pipeline.view.recording import stream_to_spawned_viewer, write_rrd
+from pipeline.view.recording import write_rrd
 from pipeline.view.sinks import serve_web, spawn_viewer
 from pipeline.view.unit3d import auto_magnify
 
@@ -41,9 +41,10 @@ def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bo
          announce: Callable[[str], None] = print) -> Path | None:
     """Show a processed archive in Rerun; return the ``.rrd`` written, or None if none was kept.
 
-    Without ``spawn`` or ``serve`` the recording goes to ``save`` (default ``<stem>.rrd`` next
-    to the archive, written atomically). ``spawn`` opens a native viewer (on the saved file if
-    ``save`` is given, else streaming to it); ``serve`` hosts the web viewer on localhost,
+    The recording goes to ``save`` (default ``<stem>.rrd`` next to the archive, written
+    atomically), also with ``spawn``, which then opens it in the native viewer of the installed
+    rerun-sdk (a viewer that cannot start, e.g. without a display, is a PipelineError within
+    seconds; the file stays); ``serve`` hosts the web viewer on localhost,
     prints its address through ``announce`` and blocks until Ctrl-C (the file is kept only if
     ``save`` is given). ``raw_rate_hz`` is how many points per second of ``/imu/data`` to show
     (block means); ``magnify`` the factor on the attitude error in the 3D view (None: the
@@ -51,16 +52,15 @@ def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bo
     """
     archive = Path(archive)
     _check_options(raw_rate_hz, magnify)
-    if not archive.is_file():
-        raise PipelineError(f"{archive}: no such archive file")
+    check_archive_input(archive)
     if save is not None:
         out: Path | None = Path(save)
     else:
-        out = None if spawn or serve else default_rrd_path(archive)
+        out = None if serve and not spawn else default_rrd_path(archive)
     if out is not None:
         if out.suffix != ".rrd":
             raise PipelineError(f"{out}: --save expects a file name ending in .rrd")
-        check_output_path(out, inputs=(archive,), overwrite=overwrite)
+        check_output_path(out, inputs=(archive,), overwrite=overwrite, option="--save")
     data = load_view_data(archive, raw_rate_hz=raw_rate_hz)
     if magnify is None:
         magnify = auto_magnify(data)
@@ -68,11 +68,8 @@ def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bo
         with atomic_output(out) as tmp:
             write_rrd(data, tmp, raw_rate_hz=raw_rate_hz, magnify=magnify)
         announce(f"wrote {out}")
-    if spawn:
-        if out is not None:
-            spawn_viewer(out)
-        else:
-            stream_to_spawned_viewer(data, raw_rate_hz=raw_rate_hz, magnify=magnify)
+    if spawn and out is not None:
+        spawn_viewer(out)
     if serve:
         if out is not None:
             serve_web(out, web_port=web_port, grpc_port=grpc_port, announce=announce)

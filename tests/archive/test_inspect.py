@@ -42,5 +42,6 @@ def test_inspect_text_and_error(sample_archive, tmp_path):
     run = _run(bad)
     assert run.returncode != 0
     assert run.stderr.strip().splitlines() == [
-        f"pipeline: error: {bad}: not an MCAP file (no MCAP magic at byte 0)"
+        f"pipeline: error: {bad} is not an MCAP archive (no MCAP magic at byte 0); a unit "
+        "dump goes through pipeline ingest or pipeline run"
     ]

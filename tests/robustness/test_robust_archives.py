@@ -174,7 +174,7 @@ def test_cli_in_a_real_process_prints_no_traceback(bad_archives: dict[str, Path]
     """The same through the interpreter: exit code 2 (PipelineError), one stderr line."""
     res = subprocess.run([sys.executable, "-m", "pipeline", "process",
                           str(bad_archives["truncated"]), "-o", str(bad_archives["truncated"])
-                          + ".out"], cwd=REPO, capture_output=True, text=True, timeout=60)
+                          + ".out.mcap"], cwd=REPO, capture_output=True, text=True, timeout=60)
     assert res.returncode == PipelineError.exit_code
     assert res.stderr.count("\n") == 1 and "Traceback" not in res.stderr, res.stderr
     assert "truncated MCAP file" in res.stderr
