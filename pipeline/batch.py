@@ -24,7 +24,7 @@ import polars as pl
 
 from pipeline.engines import Job, Progress, run_jobs
 from pipeline.errors import PipelineError
-from pipeline.fileio import check_output_path, sha256_file
+from pipeline.fileio import check_output_path, is_mcap, sha256_file
 from pipeline.fleet.table import combine, read_fleet, rows_to_frame, write_fleet
 from pipeline.ingest.session import default_session_path, load_session_file
 from pipeline.model import Session
@@ -76,31 +76,30 @@ def input_sha256(path: Path) -> str | None:
     """The identity of an input: sha256 of a dump's bytes; for an archive, the sha256 of the
     dump it was made from (its session's ``source_sha256``), else of the archive file."""
     from pipeline.archive.reader import ArchiveReader
-    from pipeline.run import is_archive
 
     try:
-        if is_archive(path):
+        if is_mcap(path):
             try:
                 sha = ArchiveReader(path).session().source_sha256
             except PipelineError:
                 sha = None
             return sha or sha256_file(path)
         return sha256_file(path)
-    except OSError:
+    except (OSError, PipelineError):  # unreadable: its run gives the error row
         return None
 
 
 def _check_outputs(source: Path, outdir: Path, stem: str, overwrite: bool) -> None:
     """Refuse before any work when a unit's outputs exist without ``overwrite`` (left by a batch
     that was stopped before it wrote the table, or by another command)."""
-    from pipeline.run import is_archive, run_paths
+    from pipeline.run import run_paths
 
     paths = run_paths(source, outdir, stem)
     outputs = [paths.processed, paths.rrd, paths.passport]
     try:
-        if not is_archive(source):
+        if not is_mcap(source):
             outputs.insert(0, paths.archive)
-    except OSError:
+    except PipelineError:
         return  # unreadable input: its run gives the error row
     for out in outputs:
         if out.exists() and not overwrite:

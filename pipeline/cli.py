@@ -21,7 +21,6 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from pipeline.errors import (
-    EXIT_FAILED,
     EXIT_INTERRUPTED,
     EXIT_OK,
     EXIT_USAGE,
@@ -37,6 +36,7 @@ from pipeline.fileio import (
     check_output_path,
     remove_created_dirs,
 )
+from pipeline.vocabulary import GapPolicy
 
 if TYPE_CHECKING:  # for annotations only: the commands import the stages when they run
     from pipeline.model import Session
@@ -57,19 +57,12 @@ app = typer.Typer(
 
 
 # --- option values that are one of a set (typer choices: --help lists them, the parser refuses
-# a typo). When pipeline/vocabulary.py lands, its enums replace these by an import.
-
-
-class Gaps(StrEnum):
-    """--gaps: what to do with lost samples (ProcessOptions.gaps)."""
-
-    fill = "fill"
-    span = "span"
-    refuse = "refuse"
+# a typo): the vocabulary's enums where it has one (--gaps: GapPolicy), else these.
 
 
 class PassportMethod(StrEnum):
-    """--passport-method: the estimate folded into the passport ("auto": smallest 1 sigma)."""
+    """--passport-method: the estimate folded into the passport: PASSPORT_AUTO (smallest 1
+    sigma) or one of the vocabulary's METHODS (tests/test_cli_mistakes.py checks they agree)."""
 
     auto = "auto"
     controlled = "controlled"
@@ -77,7 +70,7 @@ class PassportMethod(StrEnum):
     direct = "direct"
 
 
-class DumpForm(StrEnum):
+class SimulatedForm(StrEnum):
     """--format of simulate: binary frames or the vendor text export."""
 
     bin = "bin"
@@ -212,7 +205,7 @@ def simulate_command(
                                              "export); its truth goes to OUT.truth.json and the "
                                              "session simulated to OUT.session.toml.",
                                         show_default=False)],
-    format: Annotated[DumpForm | None, typer.Option(
+    format: Annotated[SimulatedForm | None, typer.Option(
         "--format", help="Dump form: bin (52-byte frames) or csv (vendor text export). "
                          "(default: from OUT's suffix, .csv/.txt -> csv, else bin)",
         show_default=False)] = None,
@@ -623,7 +616,7 @@ def parse_process_options(
     passport_method: PassportMethod | str,
     verify: Path | None,
     allow_motion: bool,
-    gaps: Gaps | str,
+    gaps: GapPolicy | str,
     overwrite: bool,
     session: Session,
 ) -> ProcessOptions:
@@ -665,7 +658,7 @@ def parse_process_options(
         verify=verify,
         session=session,
         allow_motion=allow_motion,
-        gaps=Gaps(gaps).value,
+        gaps=GapPolicy(gaps).value,
         overwrite=overwrite,
     )
 
@@ -694,7 +687,7 @@ LoopOpt = Annotated[str | None, typer.Option(
     "--loop", help=f"Loop as {LOOP_NAMES} ({LOOP_UNITS}); the gains follow from it.",
     rich_help_panel=_METHOD, show_default=False,
     parser=numbers(LOOP_NAMES, LOOP_UNITS, positive=True))]
-GapsOpt = Annotated[Gaps, typer.Option(
+GapsOpt = Annotated[GapPolicy, typer.Option(
     "--gaps", help="Lost samples: 'fill' short gaps (<= 1 s) with the local mean and use the "
     "longest span without longer ones, 'span' use the longest gap-free span, 'refuse'.",
     rich_help_panel=_METHOD)]
@@ -732,7 +725,7 @@ def process_command(
     spec: SpecOpt = None,
     target_sigma_dph: TargetSigmaOpt = None,
     allow_motion: MotionOpt = False,
-    gaps: GapsOpt = Gaps.fill,
+    gaps: GapsOpt = GapPolicy.FILL,
     serial: SerialOpt = None,
     latitude_deg: LatOpt = None,
     longitude_deg: LonOpt = None,
@@ -837,7 +830,7 @@ def run_command(
     pdf: PdfOpt = None,
     target_sigma_dph: TargetSigmaOpt = None,
     allow_motion: MotionOpt = False,
-    gaps: GapsOpt = Gaps.fill,
+    gaps: GapsOpt = GapPolicy.FILL,
     raw_rate: RawRateOpt = 10.0,
     magnify: MagnifyOpt = None,
     spawn: Annotated[bool, typer.Option(help="Then open the recording in a native viewer.")]

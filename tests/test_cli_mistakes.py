@@ -23,10 +23,11 @@ import polars as pl
 import pytest
 import typer
 
-from pipeline.cli import app
+from pipeline.cli import PassportMethod, app
 from pipeline.ingest.stage import ingest
 from pipeline.process import ProcessOptions, process
 from pipeline.simulate import SimConfig, simulate_to_file
+from pipeline.vocabulary import METHODS, PASSPORT_AUTO
 
 PIPELINE = [sys.executable, "-m", "pipeline"]
 RERUN = Path(sys.executable).with_name("rerun")
@@ -322,6 +323,10 @@ def test_every_command_has_quiet_and_json() -> None:
     for name, command in group.commands.items():  # type: ignore[attr-defined]
         opts = {o for p in command.params for o in p.opts}
         assert {"--quiet", "-q", "--json"} <= opts, name
+
+
+def test_passport_method_choices_are_the_vocabulary() -> None:
+    assert [m.value for m in PassportMethod] == [PASSPORT_AUTO, *METHODS]
 
 
 def test_help_lists_the_choices_and_the_exit_codes() -> None:
