@@ -13,8 +13,8 @@ Z up, deg/h at this edge.
 
 from __future__ import annotations
 
-import dataclasses
 import contextlib
+import dataclasses
 import datetime as dt
 import json
 import math
