@@ -6,10 +6,10 @@
 Setup, once, in a temporary directory: ``pipeline simulate --preset paper`` and ``pipeline
 ingest --session sample_logs/test-stand.session.toml`` (or --archive). Then
 :func:`pipeline.process.process` with the defaults: one warm-up run (fills the numba cache),
-then best of --repeat. Every run is broken down by wrapping the stage's own calls with timers
-(the real functions run; exclusive times, so a navigate() inside traditional_estimate counts as
-navigator, not estimators): read, span/motion, calibrate (navigator / estimators / noise /
-verification / rest), write.
+then best of --repeat. Every run is broken down by the stage's own timing marks
+(:mod:`pipeline.timing`, active under a StageTimer; exclusive times, so a navigate() inside
+traditional_estimate counts as navigator, not estimators): read, span/motion, calibrate
+(navigator / estimators / noise / verification / rest), write, certificate.
 
 Baseline, the sum of the parts' straightforward forms, each timed on a slice in this process
 and scaled per item (printed as such):
@@ -28,13 +28,8 @@ import argparse
 import sys
 import tempfile
 import time
-from collections import defaultdict
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -45,96 +40,27 @@ from benchmarks._baselines import (  # noqa: E402
     read_baseline_s,
     write_baseline_s,
 )
+from pipeline.timing import NAV_SAMPLE_RUNS, StageTimer  # noqa: E402
 
 TARGET_S = 3.0
 PARTS = ("read", "span/motion", "navigator", "estimators", "noise", "verification",
-         "calibrate rest", "write", "rest")
+         "calibrate rest", "write", "certificate", "rest")
 
 
-class Stopwatch:
-    """Exclusive wall time per category of wrapped calls (nested calls subtract from their
-    caller), and the (B, N) of every navigate() call."""
-
-    def __init__(self) -> None:
-        self.times: dict[str, float] = defaultdict(float)
-        self.nav_calls: list[tuple[int, int]] = []
-        self._stack: list[list[float]] = []
-
-    def wrap(self, fn: Callable[..., Any], category: str) -> Callable[..., Any]:
-        def timed(*args: Any, **kwargs: Any) -> Any:
-            if category == "navigator":
-                # navigate(dtheta, dv, *, ..., gains=(B, 3) rows, ...)
-                self.nav_calls.append((np.atleast_2d(kwargs["gains"]).shape[0], len(args[0])))
-            self._stack.append([time.perf_counter(), 0.0])
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                start, children = self._stack.pop()
-                elapsed = time.perf_counter() - start
-                self.times[category] += elapsed - children
-                if self._stack:
-                    self._stack[-1][1] += elapsed
-
-        return timed
-
-
-@contextmanager
-def instrumented(watch: Stopwatch) -> Iterator[None]:
-    """Wrap the process stage's calls with ``watch`` timers; restore them afterwards."""
-    import pipeline.nav.calibration as cal
-    import pipeline.nav.estimators as est
-    import pipeline.nav.verify as ver
-    import pipeline.process as proc
-    import pipeline.spans as spans
-    from pipeline.archive.writer import ArchiveWriter
-
-    targets = [
-        (proc, "read_imu_record", "read"),
-        (proc, "choose_span", "span/motion"),
-        (proc, "assess_motion", "span/motion"),
-        (spans, "detect_motion", "span/motion"),
-        (proc, "quietest_start", "span/motion"),
-        (proc, "calibrate", "calibrate rest"),
-        (cal, "navigate", "navigator"),
-        (est, "navigate", "navigator"),
-        (ver, "navigate", "navigator"),
-        (cal, "noise_levels", "noise"),
-        (cal, "direct_estimate", "estimators"),
-        (cal, "controlled_estimate", "estimators"),
-        (cal, "traditional_estimate", "estimators"),
-        (cal, "predict_controlled", "estimators"),
-        (cal, "choose_gains", "estimators"),
-        (cal, "verify", "verification"),
-        (proc, "_copy_inputs", "write"),
-        (proc, "_write_nav", "write"),
-        (proc, "_write_estimates", "write"),
-        (ArchiveWriter, "__enter__", "write"),
-        (ArchiveWriter, "__exit__", "write"),
-    ]
-    saved = [(obj, name, getattr(obj, name)) for obj, name, _ in targets]
-    try:
-        for obj, name, category in targets:
-            setattr(obj, name, watch.wrap(getattr(obj, name), category))
-        yield
-    finally:
-        for obj, name, fn in saved:
-            setattr(obj, name, fn)
-
-
-def timed_process(archive: Path, output: Path) -> tuple[float, Stopwatch]:
-    """One instrumented process() run: (wall time [s], its breakdown)."""
+def timed_process(archive: Path, output: Path) -> tuple[float, StageTimer]:
+    """One process() run under a StageTimer: (wall time [s], its breakdown). The stage marks
+    its own parts (pipeline.timing); "rest" is what no part covers."""
     from pipeline.process import ProcessOptions, process
 
-    watch = Stopwatch()
-    with instrumented(watch):
+    with StageTimer() as timer:
         t0 = time.perf_counter()
         process(archive, output, ProcessOptions(overwrite=True))
         total = time.perf_counter() - t0
-    watch.times["rest"] = total - sum(watch.times.values())
-    return total, watch
+    timer.times_s["rest"] = total - sum(timer.times_s.values())
+    return total, timer
 
 
-def process_baseline(archive: Path, processed: Path, watch: Stopwatch, workdir: Path,
+def process_baseline(archive: Path, processed: Path, watch: StageTimer, workdir: Path,
                      read_n: int, nav_n: int, write_n: int) -> dict[str, Any]:
     """Scaled baseline times of read, navigator and write for one process() run's work."""
     from pipeline.archive.reader import read_imu_record
@@ -142,7 +68,7 @@ def process_baseline(archive: Path, processed: Path, watch: Stopwatch, workdir: 
     rec, _ = read_imu_record(archive)
     read_s, read_all, read_sl = read_baseline_s(archive, read_n)
     per_run = nav_reference_s_per_sample_run(rec.dtheta_rad, rec.dv_mps, rec.period_s, nav_n)
-    sample_runs = sum(b * n for b, n in watch.nav_calls)
+    sample_runs = watch.counts[NAV_SAMPLE_RUNS]
     write_s, write_all, write_sl = write_baseline_s(processed, write_n, workdir)
     return {
         "read": read_s, "read_all": read_all, "read_slice": read_sl,
@@ -182,11 +108,11 @@ def main() -> None:
     print(f"pipeline process (defaults) of {archive.name}: warm-up {warm_s:.3f} s; best of "
           f"{args.repeat} {best_s:.3f} s (runs {', '.join(f'{r[0]:.3f}' for r in runs)}); "
           f"processed archive {size_mb:.1f} MB")
-    calls = ", ".join(f"B={b} x {n}" for b, n in watch.nav_calls)
+    calls = f"{watch.calls['navigator']} navigate() calls"
     base_total = 0.0
     print(f"  {'part':<16} {'ours [s]':>9} {'baseline [s]':>13}  baseline")
     for part in PARTS:
-        ours = watch.times.get(part, 0.0)
+        ours = watch.times_s.get(part, 0.0)
         if part in ("read", "navigator", "write"):
             b = base[part]
             how = {

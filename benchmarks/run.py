@@ -80,7 +80,7 @@ def baselines(dump: Path, outdir: Path, workdir: Path) -> list[tuple[str, float,
     base = process_baseline(archive, processed, watch, workdir, 20_000, 2_000, 20_000)
     parts = ("read", "navigator", "write")
     process_s = sum(base[p] for p in parts) + sum(
-        v for k, v in watch.times.items() if k not in parts)
+        v for k, v in watch.times_s.items() if k not in parts)
 
     view_s, rows, sliced = per_row_baseline_s(load_view_data(processed),
                                               workdir / "view-baseline.rrd")

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline import __version__
+from pipeline import __version__, timing
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
 from pipeline.archive.reader import ArchiveReader, read_imu_record
@@ -498,6 +498,7 @@ def _method_text(method: str) -> str:
     }[Method(method)]
 
 
+@timing.timed("write")
 def _copy_inputs(w: ArchiveWriter, archive: Path) -> None:
     """Copy the input channels, metadata and attachments, leaving out earlier derived ones."""
     reader = ArchiveReader(archive)
@@ -516,6 +517,7 @@ def _copy_inputs(w: ArchiveWriter, archive: Path) -> None:
     w.copy_from(archive, topics=topics, metadata=meta, attachments=atts)
 
 
+@timing.timed("write")
 def _write_nav(w: ArchiveWriter, cal: Calibration, t0_unit_s: float, start_utc: str | None) -> None:
     """/nav/<mode>/attitude, velocity, attitude_error and /nav/controlled/control_rate, 10 Hz."""
     nav = cal.nav
@@ -551,6 +553,7 @@ def _write_nav(w: ArchiveWriter, cal: Calibration, t0_unit_s: float, start_utc: 
     )
 
 
+@timing.timed("write")
 def _write_estimates(
     w: ArchiveWriter, cal: Calibration, t0_unit_s: float, start_utc: str | None
 ) -> None:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline import timing
 from pipeline.errors import PipelineError
 from pipeline.model import ImuRecord
 from pipeline.nav.motion import MotionReport, detect_motion
@@ -35,6 +36,7 @@ class SpanChoice:
     filled_samples: int
     notes: list[str]
 
+@timing.timed("span/motion")
 def choose_span(record: ImuRecord, gaps: str, max_fill_s: float) -> tuple[ImuRecord, SpanChoice]:
     """The record to calibrate on: gaps filled, bridged or refused as ``gaps`` says.
 
@@ -123,6 +125,7 @@ def _fill_gaps(record: ImuRecord, after: np.ndarray, missing: np.ndarray) -> Imu
         extra={k: v[src] for k, v in record.extra.items()},
     )
 
+@timing.timed("span/motion")
 def assess_motion(record: ImuRecord) -> tuple[MotionReport, str | None]:
     """Detect disturbed seconds; return the report and, if the unit *moved*, why.
 
@@ -160,6 +163,7 @@ def assess_motion(record: ImuRecord) -> tuple[MotionReport, str | None]:
         )
     return report, None
 
+@timing.timed("span/motion")
 def quietest_start(motion: MotionReport, align_s: float, control_s: float | None) -> int:
     """Block index where alignment + control should start: 0 when those first seconds are
     quiet, else the earliest start of the quietest window of that length (control over the

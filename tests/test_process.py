@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+import time
 import tomllib
 from pathlib import Path
 
@@ -329,3 +330,24 @@ def test_processing_record_has_temperature_warmup_and_sufficiency(processed, tmp
     need = float(meta["sufficiency.direct_s"])
     assert need == pytest.approx(w0 * (max(d.sigma_dph) / 0.05) ** 2, rel=0.01)
     assert {"sufficiency.controlled_s", "sufficiency.traditional_s"} <= set(meta)
+
+
+def test_the_stage_marks_its_parts_for_a_stage_timer(processed, tmp_path) -> None:
+    """benchmarks/process.py reads its breakdown from these marks (pipeline.timing)."""
+    from pipeline.timing import NAV_SAMPLE_RUNS, StageTimer
+
+    archive, *_ = processed
+    with StageTimer() as timer:
+        t0 = time.perf_counter()
+        result = process(archive, tmp_path / "timed.mcap", ProcessOptions())
+        wall_s = time.perf_counter() - t0
+    for name in ("read", "span/motion", "navigator", "estimators", "noise", "verification",
+                 "calibrate rest", "write"):
+        assert timer.times_s[name] > 0.0, name
+    # exclusive parts: together no more than the run's wall time
+    assert sum(timer.times_s.values()) <= wall_s
+    # every navigate() counts configurations x samples: at least the free and controlled runs
+    # of the record after the alignment span (1 % for the samples the faults removed)
+    after_align = (CFG.duration_s - ProcessOptions().align_s) * CFG.rate_hz
+    assert result.output.exists()
+    assert timer.counts[NAV_SAMPLE_RUNS] >= 2 * after_align * 0.99

@@ -42,6 +42,7 @@ from mcap.records import (
 from mcap.summary import Summary
 from mcap.writer import MCAP0_MAGIC
 
+from pipeline import timing
 from pipeline.archive import codec
 from pipeline.archive import records as rec
 from pipeline.archive import schemas as sch
@@ -396,6 +397,7 @@ _IMU_COLUMNS = (
 )
 
 
+@timing.timed("read")
 def read_imu_record(path: Path | str) -> tuple[ImuRecord, Session]:
     """The archive's ``/imu/data`` as an :class:`ImuRecord` and its ``session`` record.
 

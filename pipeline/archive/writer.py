@@ -44,7 +44,7 @@ from mcap.records import (
 )
 from mcap.writer import MCAP0_MAGIC
 
-from pipeline import __version__
+from pipeline import __version__, timing
 from pipeline.archive import records as rec
 from pipeline.archive import schemas as sch
 from pipeline.errors import ArchiveError, PipelineError
@@ -99,6 +99,7 @@ class ArchiveWriter:
 
     # --- context ------------------------------------------------------------------------------
 
+    @timing.timed("write")
     def __enter__(self) -> ArchiveWriter:
         check_output_path(self.path, inputs=self._inputs, overwrite=self._overwrite)
         tmp = self._stack.enter_context(atomic_output(self.path))
@@ -107,6 +108,7 @@ class ArchiveWriter:
         self._write_record(Header(profile=sch.PROFILE, library=LIBRARY))
         return self
 
+    @timing.timed("write")
     def __exit__(
         self,
         exc_type: type[BaseException] | None,

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pipeline import timing
 from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.certificate.build import build_document, check_spec
@@ -83,6 +84,7 @@ class ReportResult:
         return "\n".join(lines)
 
 
+@timing.timed("certificate")
 def make_report(archive: Path, *, spec: Path | None = None,
                 target_sigma_dph: float | None = None) -> ReportResult:
     """Build the certificate of ``archive`` in memory (nothing written)."""
@@ -128,6 +130,7 @@ def write_outputs(result: ReportResult, html: Path | None, pdf: Path | None) -> 
         result.outputs.append(Path(pdf))
 
 
+@timing.timed("certificate")
 def attach_report(processed: Path, html: str) -> None:
     """Rewrite ``processed`` atomically with ``html`` as its ``report.html`` attachment (an
     earlier one is replaced; every chunk, record and attachment else is copied verbatim)."""

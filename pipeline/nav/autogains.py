@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline import timing
 from pipeline.nav.estimators import ControlledPrediction, LoopErrorModel, predict_controlled
 from pipeline.nav.gains import LoopGains, gains_from_loop
 
@@ -33,6 +34,7 @@ class AutoGains:
     prediction: ControlledPrediction
 
 
+@timing.timed("estimators")
 def choose_gains(arw_radpss: np.ndarray, vrw_mpss: np.ndarray, *, lat_rad: float,
                  height_m: float, c_ref: np.ndarray, control_s: float,
                  bias_guess_radps: np.ndarray, tilt0_sigma_rad: float = 0.0) -> AutoGains:

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline import timing
 from pipeline.errors import PipelineError
 from pipeline.nav.alignment import gyrocompass, heading_rad, level
 from pipeline.nav.autogains import choose_gains
@@ -173,6 +174,7 @@ def _align(dth: np.ndarray, dv: np.ndarray, heading_ref_rad: float | None, lat_r
     return level(dv, heading_ref_rad=heading_ref_rad), float(heading_ref_rad)
 
 
+@timing.timed("calibrate rest")
 def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat_rad: float,
               lon_rad: float, height_m: float, heading_ref_rad: float | None,
               align_s: float = 60.0, control_s: float | None = 60.0,

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from pipeline import timing
 from pipeline.errors import PipelineError
 from pipeline.nav.coloured import coloured_realisations, propagate
 from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, gravity_mps2, radii_m
@@ -230,6 +231,7 @@ def _window_index(start_s: float, end_s: float, period_s: float, n: int, what: s
     return i1, i2
 
 
+@timing.timed("estimators")
 def direct_estimate(dtheta_rad: np.ndarray, *, period_s: float, c_ref: np.ndarray, lat_rad: float,
                     window_s: tuple[float, float], arw_radpss: np.ndarray) -> BiasEstimate:
     """Direct average: mean(gyro) - C_ref^T w_ie(L) over ``window_s`` (record s).
@@ -285,6 +287,7 @@ class ControlledPrediction:
         return np.hypot(self.sigma_dph, self.transient_dph)
 
 
+@timing.timed("estimators")
 def predict_controlled(model: LoopErrorModel, *, control_nav_s: tuple[float, float],
                        bias_guess_radps: np.ndarray, min_window_s: float = 5.0,
                        start_s: float | None = None) -> ControlledPrediction:
@@ -323,6 +326,7 @@ def predict_controlled(model: LoopErrorModel, *, control_nav_s: tuple[float, flo
     )
 
 
+@timing.timed("estimators")
 def controlled_estimate(nav_time_s: np.ndarray, nav_rate_body_radps: np.ndarray,
                         velocity_enu_mps: np.ndarray, heading_error_rad: np.ndarray, *,
                         c_ref: np.ndarray, lat_rad: float, height_m: float,
@@ -401,6 +405,7 @@ def _free_residuals(nav: Any, c_ref: np.ndarray, every: int) -> np.ndarray:
     return np.concatenate([v, dh[..., None]], axis=-1)
 
 
+@timing.timed("estimators")
 def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float,
                          lat_rad: float, lon_rad: float, height_m: float, c_ref: np.ndarray,
                          heading_ref_rad: float, arw_radpss: np.ndarray, vrw_mpss: np.ndarray,

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import nnls
 
+from pipeline import timing
 from pipeline.errors import PipelineError
 from pipeline.nav.allan import (
     DEFAULT_OVERLAP,
@@ -187,6 +188,7 @@ def _white_or_bound(fit: WhiteNoiseFit) -> tuple[np.ndarray, np.ndarray]:
     return np.where(bounded, white_upper_bound(fit), fit.white), bounded
 
 
+@timing.timed("noise")
 def noise_levels(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float) -> NoiseLevels:
     """Gyro ARW and accel VRW of a record from its own increments (body axes).
 
@@ -266,6 +268,7 @@ class NoiseAccumulator:
         return analysis_from_allan(self._acc.result())
 
 
+@timing.timed("noise")
 def analyse_noise(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float,
                   overlap: int | None = DEFAULT_OVERLAP) -> NoiseAnalysis:
     """Whole-record noise analysis (one :class:`NoiseAccumulator` fed once).

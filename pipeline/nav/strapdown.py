@@ -50,6 +50,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from pipeline import timing
 from pipeline.errors import PipelineError
 from pipeline.nav.earth import A_M, E2, RATE_RADPS
 from pipeline.nav.rotations import attitude_error
@@ -507,11 +508,13 @@ class Navigator:
         """Samples navigated so far."""
         return int(self.state.next_sample[0])
 
+    @timing.timed("navigator")
     def feed(self, dtheta_rad: np.ndarray, dv_mps: np.ndarray) -> NavOutputs:
         """Navigate the next (n, 3) increments; return the outputs that end inside them
         (M = those of the samples fed so far minus those returned before)."""
         dth, dv = _increments(dtheta_rad, dv_mps)
         n_batch = self.config.gains.shape[0]
+        timing.count(timing.NAV_SAMPLE_RUNS, n_batch * len(dth))
         dec = self.config.decimation
         k0 = self.samples_fed
         m = (k0 + len(dth)) // dec - k0 // dec

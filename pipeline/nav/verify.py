@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline import timing
 from pipeline.nav.earth import radii_m
 from pipeline.nav.rotations import attitude_error
 from pipeline.nav.strapdown import Navigator
@@ -51,6 +52,7 @@ class Verification:
     duration_s: float
 
 
+@timing.timed("verification")
 def verify(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat_rad: float,
            lon_rad: float, height_m: float, c_ref: np.ndarray, heading_ref_rad: float,
            estimates_dph: dict[str, np.ndarray], decimation: int = 10,
