@@ -512,8 +512,8 @@ def _allan(imu: dict[str, np.ndarray], period_s: float, series: Series) -> None:
                          axis=-1) * scale
         model = np.stack([np.sqrt(np.maximum(ax.model_avar(taus), 0.0))
                           for ax in analysis.axes(sensor)], axis=-1) * scale
-        taus_min = tuple(float(ax.bias_instability_tau_s) for ax in analysis.axes(sensor))
-        series.bias_instability_tau_s[sensor] = taus_min  # type: ignore[assignment]
+        tx, ty, tz = (float(ax.bias_instability_tau_s) for ax in analysis.axes(sensor))
+        series.bias_instability_tau_s[sensor] = (tx, ty, tz)
         if sensor == "gyro":
             series.allan_gyro_dph, series.allan_model_gyro_dph = bands, model
         else:
