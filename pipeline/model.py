@@ -96,7 +96,9 @@ class Session:
     Y axis, clockwise from true north, that the case was pointed to; ``heading_ref_sigma_deg``
     its 1 sigma uncertainty (a floor of every gyro-bias sigma: an east-pointing gyro's bias
     moves by Earth rate x cos(latitude) per radian of heading error); ``site``
-    names the plant or stand (free text, for the fleet table).
+    names the plant or stand (free text, for the fleet table); ``procedure``,
+    ``procedure_revision`` and ``operator`` identify the test procedure and who ran it (free
+    text, shown on the calibration certificate).
     """
 
     unit: str | None = None
@@ -112,6 +114,9 @@ class Session:
     source_sha256: str | None = None
     source_format: str | None = None
     heading_ref_sigma_deg: float | None = None
+    procedure: str | None = None
+    procedure_revision: str | None = None
+    operator: str | None = None
 
     def to_metadata(self) -> dict[str, str]:
         """The MCAP `session` metadata record: every known field as a string (repr for floats)."""

@@ -12,6 +12,9 @@ Session file (TOML, top level or a ``[session]`` table), keys as the Session fie
     heading_ref_sigma_deg = 0.05  # 1 sigma of that reference [deg] (0 when not given)
     rate_hz = 100.0
     start_utc = "2011-02-03T09:15:00Z"
+    procedure = "TP-17"         # test procedure id, its revision and the operator: free text,
+    procedure_revision = "C"    # shown on the calibration certificate
+    operator = "I. Petrova"
 
 A session file beside a dump, ``DUMP.session.toml`` (``u.bin`` -> ``u.bin.session.toml``, the
 rule of ``DUMP.truth.json``), is read by ingest without being asked; ``pipeline simulate``
@@ -32,7 +35,8 @@ from pipeline.vocabulary import SESSION_SOURCE_RECORD  # noqa: F401 - the record
 
 _FLOAT_KEYS = ("latitude_deg", "longitude_deg", "height_m", "heading_ref_deg", "rate_hz",
                "heading_ref_sigma_deg")
-_STR_KEYS = ("unit", "serial", "site", "start_utc")
+_STR_KEYS = ("unit", "serial", "site", "start_utc", "procedure", "procedure_revision",
+             "operator")
 _ALIASES = {"heading_deg": "heading_ref_deg"}
 
 
@@ -65,7 +69,8 @@ OPTION_OF_FIELD = {
 }
 #: The session fields written to a session file (what an operator knows about a record).
 SESSION_FILE_FIELDS = ("unit", "serial", "site", "latitude_deg", "longitude_deg", "height_m",
-                       "heading_ref_deg", "heading_ref_sigma_deg", "start_utc")
+                       "heading_ref_deg", "heading_ref_sigma_deg", "start_utc", "procedure",
+                       "procedure_revision", "operator")
 
 
 def default_session_path(dump: Path) -> Path:

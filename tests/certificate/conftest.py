@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from pipeline.ingest.session import load_session_file
 from pipeline.ingest.stage import ingest
-from pipeline.model import Session
 from pipeline.process import ProcessOptions, process
 from pipeline.simulate import FaultSpec, SimConfig, simulate_to_file
 
@@ -24,9 +24,13 @@ def processed(tmp_path_factory) -> Path:
                                serial="SN-0007", unit="FOG-T", start_utc="2026-03-04T05:06:07Z"),
                      dump, faults=FaultSpec(corrupt=1, duplicate=1, seed=3))
     raw = tmp / "unit-7.mcap"
-    ingest(dump, raw, session=Session(unit="FOG-T", serial="SN-0007", latitude_deg=55.75,
-                                      longitude_deg=37.62, height_m=156.0, heading_ref_deg=0.0),
-           start_utc="2026-03-04T05:06:07Z")
+    # the operator's session file, read by the product's own loader (procedure and operator are
+    # keys only a session file gives)
+    stand = tmp / "stand.session.toml"
+    stand.write_text('unit = "FOG-T"\nserial = "SN-0007"\nlatitude_deg = 55.75\n'
+                     'longitude_deg = 37.62\nheight_m = 156.0\nheading_ref_deg = 0.0\n'
+                     'procedure = "TP-17"\nprocedure_revision = "C"\noperator = "I. Petrova"\n')
+    ingest(dump, raw, session=load_session_file(stand), start_utc="2026-03-04T05:06:07Z")
     out = tmp / "unit-7.processed.mcap"
     process(raw, out, ProcessOptions())
     return out

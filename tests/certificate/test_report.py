@@ -94,6 +94,9 @@ def test_chromium_renders_the_certificate_with_the_archive_numbers(page, process
     assert "Calibration certificate: FOG-T s/n SN-0007" in text
     assert meta["session"]["source_sha256"] in text
     assert "2026-03-04T05:06:07Z" in text
+    # procedure, its revision and the operator, as the session file gave them
+    assert meta["session"]["procedure"] == "TP-17" and meta["session"]["operator"] == "I. Petrova"
+    assert "TP-17 rev. C" in text and "I. Petrova" in text
     # every estimate as the archive holds it, to the 4 decimals the page prints
     for method in ("controlled", "traditional", "direct"):
         rec = meta[f"gyro_bias.{method}"]

@@ -93,7 +93,7 @@ def _damage(draw, fields: list[str], sep: str, decimal: str) -> tuple[str, bytes
     line = sep.join(fields)
     j = draw(st.integers(0, len(fields) - 1))
     if kind == "random":
-        return draw(st.text(alphabet=st.characters(blacklist_characters="\n\r"),
+        return draw(st.text(alphabet=st.characters(codec="utf-8", exclude_characters="\n\r"),
                             min_size=1, max_size=40)), None
     if kind == "separator":
         return line.replace(sep, other), None
