@@ -70,6 +70,7 @@ from pipeline.vocabulary import (
     attitude_topic,
     gyro_bias_record,
     gyro_bias_topic,
+    sigma_dominant_key,
     velocity_topic,
 )
 
@@ -593,7 +594,7 @@ def sigma_budget_record(method: str, est: BiasEstimate) -> dict[str, str]:
         for term, values in terms.items():
             out[f"sigma.{method}.{term}_{axis}_dph"] = repr(float(values[i]))
         if dominant:
-            out[f"sigma.{method}.dominant_{axis}"] = str(dominant[i])
+            out[sigma_dominant_key(method, axis)] = str(dominant[i])
     return out
 
 

@@ -13,6 +13,7 @@ import pytest
 
 from pipeline.archive.inspect import format_inspection, inspect_archive
 from pipeline.archive.reader import ArchiveReader
+from pipeline.ingest.session import dumps_session, load_session_file
 from pipeline.ingest.stage import ingest
 from pipeline.model import Session
 from pipeline.process import ProcessOptions, process
@@ -75,3 +76,18 @@ def test_processing_records_what_it_used_and_where_from(dump, tmp_path) -> None:
     text = format_inspection(inspect_archive(out))
     assert ("used     latitude 48.25 deg (session file u.bin.session.toml), heading_ref 12.0 "
             "deg (option --heading-deg)") in text
+
+
+def test_session_file_carries_procedure_revision_and_operator(tmp_path) -> None:
+    text = ('serial = "SB-7"\nprocedure = "TP-17"\nprocedure_revision = "C"\n'
+            'operator = "I. Petrova"\n')
+    (tmp_path / "a.toml").write_text(text)
+    session = load_session_file(tmp_path / "a.toml")
+    assert (session.procedure, session.procedure_revision, session.operator) == (
+        "TP-17", "C", "I. Petrova")
+    # the file the product writes reads back the same, and the metadata record keeps them
+    (tmp_path / "b.toml").write_text(dumps_session(session))
+    assert load_session_file(tmp_path / "b.toml") == session
+    meta = session.to_metadata()
+    assert meta["procedure"] == "TP-17" and meta["operator"] == "I. Petrova"
+    assert Session.from_metadata(meta) == session

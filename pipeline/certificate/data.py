@@ -39,6 +39,7 @@ from pipeline.vocabulary import (
     TRUTH_RECORD,
     attitude_error_topic,
     gyro_bias_topic,
+    sigma_dominant_key,
     velocity_topic,
 )
 
@@ -354,8 +355,7 @@ def _estimates(meta: dict[str, dict[str, str]], processing: dict[str, str]) -> l
         if b is None or s is None:
             continue
         w0, w1 = _float(rec, "window_start_s"), _float(rec, "window_end_s")
-        dom = tuple(processing.get(f"dominant.{m}.{a}") or rec.get(f"dominant_{a}", "")
-                    for a in AXES)
+        dom = tuple(processing.get(sigma_dominant_key(m, a), "") for a in AXES)
         out.append(Estimate(
             method=m,
             bias_dph=b,

@@ -25,11 +25,11 @@ def processed(tmp_path_factory) -> Path:
                      dump, faults=FaultSpec(corrupt=1, duplicate=1, seed=3))
     raw = tmp / "unit-7.mcap"
     # the operator's session file, read by the product's own loader (procedure and operator are
-    # keys only a session file gives)
+    # keys only a session file gives; the operator is left out, for the page to say so)
     stand = tmp / "stand.session.toml"
     stand.write_text('unit = "FOG-T"\nserial = "SN-0007"\nlatitude_deg = 55.75\n'
                      'longitude_deg = 37.62\nheight_m = 156.0\nheading_ref_deg = 0.0\n'
-                     'procedure = "TP-17"\nprocedure_revision = "C"\noperator = "I. Petrova"\n')
+                     'procedure = "TP-17"\nprocedure_revision = "C"\n')  # no operator
     ingest(dump, raw, session=load_session_file(stand), start_utc="2026-03-04T05:06:07Z")
     out = tmp / "unit-7.processed.mcap"
     process(raw, out, ProcessOptions())

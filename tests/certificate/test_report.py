@@ -20,6 +20,7 @@ from mcap.reader import make_reader
 
 from pipeline.nav.earth import RATE_RADPS, gravity_mps2
 from pipeline.units import DPH_PER_RADPS
+from pipeline.vocabulary import sigma_dominant_key
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -94,15 +95,20 @@ def test_chromium_renders_the_certificate_with_the_archive_numbers(page, process
     assert "Calibration certificate: FOG-T s/n SN-0007" in text
     assert meta["session"]["source_sha256"] in text
     assert "2026-03-04T05:06:07Z" in text
-    # procedure, its revision and the operator, as the session file gave them
-    assert meta["session"]["procedure"] == "TP-17" and meta["session"]["operator"] == "I. Petrova"
-    assert "TP-17 rev. C" in text and "I. Petrova" in text
+    # procedure and its revision as the session file gave them; the operator it left out
+    assert meta["session"]["procedure"] == "TP-17" and "operator" not in meta["session"]
+    assert "test procedure TP-17 rev. C" in text
     # every estimate as the archive holds it, to the 4 decimals the page prints
     for method in ("controlled", "traditional", "direct"):
         rec = meta[f"gyro_bias.{method}"]
         for axis in "xyz":
             b, s = float(rec[f"{axis}_dph"]), float(rec[f"sigma_{axis}_dph"])
             assert f"{b:+.4f} ± {s:.4f}" in text, (method, axis)
+    # the term that dominates each 1 sigma, as process wrote it into the processing record
+    assert "The term that dominates each 1 sigma." in text
+    for method in ("controlled", "traditional", "direct"):
+        terms = [meta["processing"][sigma_dominant_key(method, a)] for a in "xyz"]
+        assert f"{method} {' '.join(terms)}" in text, (method, terms)
     # the site's closed forms: WGS-84 normal gravity and the Earth rate's split at 55.75 deg
     lat = math.radians(55.75)
     assert f"{float(gravity_mps2(lat, 156.0)):.5f} m/s^2" in text
@@ -121,7 +127,7 @@ def test_chromium_renders_the_certificate_with_the_archive_numbers(page, process
     for key in bounds:
         assert f"< {float(noise[key]):.3g} (upper bound)" in text, key
     # what the archive lacks is said, never a NaN
-    assert "not available in this archive" in text
+    assert "operator not available in this archive" in text
     assert not re.search(r"\bnan\b", text, re.IGNORECASE)
     # five figures, embedded (no network, no file beside the page)
     assert len(parsed.images) == 5
