@@ -323,16 +323,9 @@ def spec_measurements(data: CertificateData, method: str) -> dict[str, list[Meas
         out["gyro_bias_abs_dph"] = [Measured(v) for v in est.bias_dph]
         out["gyro_bias_sigma_dph"] = [Measured(v) for v in est.sigma_dph]
     terms = {(t.sensor, t.term, t.axis): t for t in data.noise.terms}
-    for key, sensor, term, _unit in (
-        ("gyro_arw_dpsh", "gyro", "arw", "dpsh"),
-        ("gyro_bias_instability_dph", "gyro", "bias_instability", "dph"),
-        ("gyro_rrw_dphpsh", "gyro", "rrw", "dphpsh"),
-        ("gyro_rate_ramp_dphph", "gyro", "rate_ramp", "dphph"),
-        ("gyro_quantization_urad", "gyro", "quantization", "urad"),
-        ("accel_vrw_mpsph", "accel", "vrw", "mpsph"),
-        ("accel_bias_instability_ug", "accel", "bias_instability", "ug"),
-        ("accel_rrw_ugpsh", "accel", "rrw", "ugpsh"),
-    ):
+    # Spec keys are the noise record's keys without the axis (docs/spec.md).
+    for sensor, term, _label, unit in NOISE_TERMS:
+        key = f"{sensor}_{term}_{unit}"
         vals: list[Measured | None] = []
         for a in AXES:
             t = terms.get((sensor, term, a))
