@@ -6,23 +6,19 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
-import shutil
 import subprocess
 import sys
-from html.parser import HTMLParser
 from pathlib import Path
 
 import numpy as np
 import pytest
+from browser import PageText, chromium_dom
 from mcap.reader import make_reader
 
 from pipeline.nav.earth import RATE_RADPS, gravity_mps2
 from pipeline.units import DPH_PER_RADPS
 from pipeline.vocabulary import sigma_dominant_key
-
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
@@ -35,46 +31,6 @@ def _metadata(path: Path) -> dict[str, dict[str, str]]:
         return {m.name: dict(m.metadata) for m in make_reader(fh).iter_metadata()}
 
 
-class _Text(HTMLParser):
-    """Visible text of a DOM, and the <img> sources."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.parts: list[str] = []
-        self.images: list[str] = []
-        self._skip = 0
-
-    def handle_starttag(self, tag, attrs):
-        if tag in ("style", "script"):
-            self._skip += 1
-        if tag == "img":
-            self.images.append(dict(attrs).get("src", ""))
-
-    def handle_endtag(self, tag):
-        if tag in ("style", "script"):
-            self._skip -= 1
-
-    def handle_data(self, data):
-        if not self._skip:
-            self.parts.append(data)
-
-    @property
-    def text(self) -> str:
-        return re.sub(r"\s+", " ", " ".join(self.parts))
-
-
-def _chromium_dom(html: Path) -> str:
-    if CHROMIUM is None:
-        if os.environ.get("CI"):
-            pytest.fail("chromium is not installed on CI (.ci/run installs it)")
-        pytest.skip("chromium not installed")
-    proc = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
-                           "--disable-dev-shm-usage", "--dump-dom", html.resolve().as_uri()],
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return proc.stdout
-
-
 @pytest.fixture(scope="module")
 def page(processed, tmp_path_factory) -> tuple[Path, Path, str]:
     out = tmp_path_factory.mktemp("page")
@@ -83,12 +39,12 @@ def page(processed, tmp_path_factory) -> tuple[Path, Path, str]:
                 "--target-sigma-dph", "0.05")
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""
-    return html, pdf, _chromium_dom(html)
+    return html, pdf, chromium_dom(html)
 
 
 def test_chromium_renders_the_certificate_with_the_archive_numbers(page, processed) -> None:
     _html, _pdf, dom = page
-    parsed = _Text()
+    parsed = PageText()
     parsed.feed(dom)
     text = parsed.text
     meta = _metadata(processed)

@@ -6,21 +6,17 @@ from __future__ import annotations
 
 import base64
 import json
-import os
-import re
-import shutil
 import subprocess
 import sys
-from html.parser import HTMLParser
 from pathlib import Path
 
 import numpy as np
 import polars as pl
 import pytest
+from browser import PageText, chromium_dom
 
 from pipeline.fleet.synthetic import synthetic_fleet
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 SPEC = """\
 [spec]
 name = "FOG class B"
@@ -35,26 +31,6 @@ gyro_arw_dpsh = 0.02
 def _cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True,
                           text=True, timeout=300)
-
-
-class _Text(HTMLParser):
-    def __init__(self) -> None:
-        super().__init__()
-        self.parts: list[str] = []
-        self.images: list[str] = []
-        self._skip = 0
-
-    def handle_starttag(self, tag, attrs):
-        self._skip += tag in ("style", "script")
-        if tag == "img":
-            self.images.append(dict(attrs).get("src", ""))
-
-    def handle_endtag(self, tag):
-        self._skip -= tag in ("style", "script")
-
-    def handle_data(self, data):
-        if not self._skip:
-            self.parts.append(data)
 
 
 @pytest.fixture(scope="module")
@@ -84,17 +60,9 @@ def test_page_in_chromium_shows_the_json_numbers(fleet, tmp_path) -> None:
     outliers = {(r["serial"], r["quantity"]) for r in result["outliers"]}
     assert ("SN-00020", "gyro_arw_x_dpsh") in outliers
     assert result["spec"]["sessions"]["PASS"] + result["spec"]["sessions"]["FAIL"] == 180
-    if CHROMIUM is None:
-        if os.environ.get("CI"):
-            pytest.fail("chromium is not installed on CI (.ci/run installs it)")
-        pytest.skip("chromium not installed")
-    dom = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
-                          "--disable-dev-shm-usage", "--dump-dom", html.resolve().as_uri()],
-                         capture_output=True, text=True, timeout=120)
-    assert dom.returncode == 0, dom.stderr[-2000:]
-    parsed = _Text()
-    parsed.feed(dom.stdout)
-    text = re.sub(r"\s+", " ", " ".join(parsed.parts))
+    parsed = PageText()
+    parsed.feed(chromium_dom(html))
+    text = parsed.text
     assert "Fleet report" in text and "30 serials, 180 sessions" in text
     for r in result["repeatability"]:
         if r["method"] == "traditional" and r["serial"] in flagged:
