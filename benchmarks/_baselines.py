@@ -13,6 +13,9 @@ the full count; the callers print that they scaled.
 from __future__ import annotations
 
 import os
+import re
+import resource
+import shutil
 import subprocess
 import sys
 import time
@@ -155,3 +158,29 @@ def nav_reference_s_per_sample_run(dtheta_rad: np.ndarray, dv_mps: np.ndarray,
              lat_rad=math.radians(55.75), lon_rad=math.radians(37.62), height_m=156.0, c_b_n0=c0,
              heading_ref_rad=0.0, gains=gains, reference=True)
     return (time.perf_counter() - t0) / (2 * n_slice)
+
+
+TIME_V = Path("/usr/bin/time")
+
+
+def run_pipeline(dump: Path, outdir: Path) -> tuple[float, float]:
+    """One ``pipeline run`` subprocess of ``dump`` into ``outdir`` (removed first) with the stand's
+    session: (wall time [s], peak resident set [MB], from /usr/bin/time -v where it exists)."""
+    if outdir.exists():
+        shutil.rmtree(outdir)
+    cmd = [sys.executable, "-m", "pipeline", "run", str(dump), "-o", str(outdir), "--session",
+           str(SESSION_TOML), "--quiet"]
+    if TIME_V.exists():
+        cmd = [str(TIME_V), "-v", *cmd]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"pipeline run {dump.name} failed ({proc.returncode}):\n"
+                           f"{proc.stderr[-2000:]}")
+    found = re.search(r"Maximum resident set size \(kbytes\): (\d+)", proc.stderr)
+    if found:
+        rss_kb = int(found.group(1))
+    else:  # Linux: kilobytes, the largest of the waited-for children so far
+        rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return wall, rss_kb / 1024.0

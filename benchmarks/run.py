@@ -22,10 +22,6 @@ Targets (docs/design.md §6): <= 7 s and <= 1 GB. PASS/FAIL is informational; th
 from __future__ import annotations
 
 import argparse
-import re
-import resource
-import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -33,32 +29,15 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks._baselines import ROOT, SESSION_TOML, machine_note, make_paper_dump  # noqa: E402
+from benchmarks._baselines import (  # noqa: E402
+    TIME_V,
+    machine_note,
+    make_paper_dump,
+    run_pipeline,
+)
 
 TARGET_S = 7.0
 TARGET_RSS_MB = 1000.0
-TIME_V = Path("/usr/bin/time")
-
-
-def run_once(dump: Path, outdir: Path) -> tuple[float, float]:
-    """One ``pipeline run`` subprocess: (wall time [s], peak resident set [MB])."""
-    if outdir.exists():
-        shutil.rmtree(outdir)
-    cmd = [sys.executable, "-m", "pipeline", "run", str(dump), "-o", str(outdir), "--session",
-           str(SESSION_TOML), "--quiet"]
-    if TIME_V.exists():
-        cmd = [str(TIME_V), "-v", *cmd]
-    t0 = time.perf_counter()
-    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    if proc.returncode != 0:
-        sys.exit(f"pipeline run failed ({proc.returncode}):\n{proc.stderr}")
-    found = re.search(r"Maximum resident set size \(kbytes\): (\d+)", proc.stderr)
-    if found:
-        rss_kb = int(found.group(1))
-    else:  # Linux: kilobytes, the largest of the waited-for children so far
-        rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return wall, rss_kb / 1024.0
 
 
 def baselines(dump: Path, outdir: Path, workdir: Path) -> list[tuple[str, float, str]]:
@@ -107,8 +86,8 @@ def main() -> None:
         dump = make_paper_dump(workdir)
         dump_mb = dump.stat().st_size / 1e6
         outdir = workdir / "out"
-        warm_s, warm_mb = run_once(dump, outdir)
-        runs = [run_once(dump, outdir) for _ in range(args.repeat)]
+        warm_s, warm_mb = run_pipeline(dump, outdir)
+        runs = [run_pipeline(dump, outdir) for _ in range(args.repeat)]
         best_s = min(r[0] for r in runs)
         peak_mb = max(warm_mb, *(r[1] for r in runs))
         sizes = {p.name: p.stat().st_size / 1e6 for p in sorted(outdir.iterdir())}

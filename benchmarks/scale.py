@@ -27,10 +27,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import re
-import resource
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -40,10 +37,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks._baselines import ROOT, SESSION_TOML, machine_note  # noqa: E402
+from benchmarks._baselines import machine_note, run_pipeline  # noqa: E402
 from pipeline.simulate import SimConfig, fill_crc, record_to_frames, simulate_record  # noqa: E402
 
-TIME_V = Path("/usr/bin/time")
 PIECE_S = 600.0
 FULL = [("paper 4250 s @ 100 Hz", 4250.0, 100.0), ("8 h @ 400 Hz", 8 * 3600.0, 400.0),
         ("24 h @ 100 Hz", 24 * 3600.0, 100.0)]
@@ -77,28 +73,6 @@ def write_long_dump(path: Path, duration_s: float, rate_hz: float, seed: int = 1
     return written
 
 
-def run_once(dump: Path, outdir: Path) -> tuple[float, float]:
-    """One ``pipeline run`` subprocess: (wall time [s], peak resident set [MB])."""
-    if outdir.exists():
-        shutil.rmtree(outdir)
-    cmd = [sys.executable, "-m", "pipeline", "run", str(dump), "-o", str(outdir), "--session",
-           str(SESSION_TOML), "--quiet"]
-    if TIME_V.exists():
-        cmd = [str(TIME_V), "-v", *cmd]
-    t0 = time.perf_counter()
-    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    if proc.returncode != 0:
-        raise RuntimeError(f"pipeline run {dump.name} failed ({proc.returncode}):\n"
-                           f"{proc.stderr[-2000:]}")
-    found = re.search(r"Maximum resident set size \(kbytes\): (\d+)", proc.stderr)
-    if found:
-        rss_kb = int(found.group(1))
-    else:  # Linux: kilobytes, the largest of the waited-for children so far
-        rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return wall, rss_kb / 1024.0
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter records (minutes)")
@@ -112,7 +86,7 @@ def main() -> None:
         work = Path(tmp)
         warm = work / "warm.bin"
         write_long_dump(warm, 120.0, 100.0)
-        run_once(warm, work / "warm")
+        run_pipeline(warm, work / "warm")
         for label, duration_s, rate_hz in cases:
             dump = work / "rec.bin"
             t0 = time.perf_counter()
@@ -120,7 +94,7 @@ def main() -> None:
             gen_s = time.perf_counter() - t0
             out = work / "out"
             try:
-                wall, peak = run_once(dump, out)
+                wall, peak = run_pipeline(dump, out)
             except RuntimeError as exc:
                 print(f"{label}: {exc}")
                 if not args.keep_going:
