@@ -235,6 +235,16 @@ def test_read_only_output_directory(inputs: Path) -> None:
     cache = Path(tempfile.mkdtemp(prefix="pipeline-ro-numba-"))
     cache.chmod(0o777)
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    if prefix:
+        # user nobody must be able to reach the checkout's package (a clone inside a 0700
+        # folder, such as mktemp -d or /root, is not); .ci/run makes its clone reachable.
+        probe = subprocess.run([*prefix, sys.executable, "-c", "import pipeline"], cwd=base,
+                               env=env, capture_output=True, text=True)
+        if probe.returncode != 0:
+            shutil.rmtree(base, ignore_errors=True)
+            shutil.rmtree(cache, ignore_errors=True)
+            pytest.skip("user nobody cannot read this checkout, so nothing can be made "
+                        f"read-only for the CLI as root: {probe.stderr.strip()[-200:]}")
     try:
         base.chmod(0o755)
         shutil.copy(inputs / "u.bin", base / "u.bin")
