@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 import pytest
+from cli_subprocess import pipeline_cli as _cli
 from mcap.reader import make_reader
 
 from pipeline.simulate import FaultSpec, SimConfig, simulate_to_file
@@ -24,11 +25,6 @@ longitude_deg = 37.62
 height_m = 156.0
 heading_ref_deg = 0.0
 """
-
-
-def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True,
-                          text=True, timeout=600)
 
 
 @pytest.fixture(scope="module")

@@ -5,18 +5,12 @@ one copy, the archive stays byte-identical across reruns, and a failing spec exi
 from __future__ import annotations
 
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
+from cli_subprocess import pipeline_cli as _cli
 from mcap.reader import make_reader
 
 from pipeline.process import REPORT_ATTACHMENT, ProcessOptions, process
-
-
-def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True,
-                          text=True, timeout=600)
 
 
 def _attachments(path: Path) -> dict[str, tuple[str, bytes]]:

@@ -8,12 +8,12 @@ import json
 import math
 import re
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from browser import PageText, chromium_dom
+from cli_subprocess import pipeline_cli
 from mcap.reader import make_reader
 
 from pipeline.nav.earth import RATE_RADPS, gravity_mps2
@@ -22,8 +22,7 @@ from pipeline.vocabulary import sigma_dominant_key
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True,
-                          text=True, timeout=300)
+    return pipeline_cli(*args, timeout_s=300)
 
 
 def _metadata(path: Path) -> dict[str, dict[str, str]]:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import polars as pl
 import pytest
+from cli_subprocess import pipeline_cli as _cli
 
 from pipeline import __version__
 from pipeline.fileio import sha256_file
@@ -34,11 +35,6 @@ start_utc = "2026-01-01T00:00:00Z"
 # 200 s: 60 s levelling + 60 s control and enough free flight for the traditional fit; each
 # unit runs in a few seconds.
 DURATION_S = 200.0
-
-
-def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True,
-                          text=True, timeout=600)
 
 
 @pytest.fixture(scope="module")

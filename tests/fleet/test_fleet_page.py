@@ -7,13 +7,13 @@ from __future__ import annotations
 import base64
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import polars as pl
 import pytest
 from browser import PageText, chromium_dom
+from cli_subprocess import pipeline_cli
 
 from pipeline.fleet.synthetic import synthetic_fleet
 
@@ -29,8 +29,7 @@ gyro_arw_dpsh = 0.02
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True,
-                          text=True, timeout=300)
+    return pipeline_cli(*args, timeout_s=300)
 
 
 @pytest.fixture(scope="module")
