@@ -17,15 +17,21 @@ Exactly these keys (issue 13; users' scripts read them), for each body axis x, y
 each with ``<key>_lo`` and ``<key>_hi`` (the 68 % interval) and ``<key>_resolved`` ("true", or
 "false" when the value is an upper bound and lo is 0), and ``max_tau_s``: the longest tau the
 record supports. Values are ``repr`` of floats (metadata records hold strings).
+
+Beside it, the ``allan`` record (:func:`allan_record`) keeps the curves those terms were fitted
+to, so the certificate draws them without reading ``/imu/data`` again.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.errors import ArchiveError
 from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.noise import NoiseAnalysis
 from pipeline.nav.thermal import needed_window_s, temperature_sensitivity, warmup_s
@@ -80,6 +86,149 @@ def noise_values_from_record(record: dict[str, str]) -> dict[str, float | bool]:
     for k, v in record.items():
         out[k] = (v == "true") if k.endswith("_resolved") else float(v)
     return out
+
+
+# --- the ``allan`` record: the curves behind the terms -----------------------------------------
+
+#: Sensors of the ``allan`` record, the unit their curves are in there and the factor from SI
+#: (rad/s for gyros, m/s^2 for accelerometers) to it: deg/h and micro-g, as the noise record.
+ALLAN_UNITS: tuple[tuple[str, str, float], ...] = (
+    ("gyro", "dph", DPH_PER_RADPS),
+    ("accel", "ug", 1.0 / MPS2_PER_UG),
+)
+ALLAN_AXES = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class AllanCurves:
+    """The overlapping Allan deviation of the six body axes with what the fit made of it.
+
+    taus_s (T,) [s]; per sensor ("gyro" in deg/h, "accel" in micro-g): ``band[sensor]``
+    (3, T, 3): the Allan deviation, the low and the high end of its 68 % interval (chi-square on
+    the equivalent degrees of freedom), axis X, Y, Z last; ``model[sensor]`` (T, 3): the fitted
+    model's deviation at each tau; ``bias_instability_tau_s[sensor]`` (3,): tau of the fitted
+    ADEV minimum per axis [s]; ``edf[sensor]`` (T, 3): the degrees of freedom per tau.
+    ``n_samples`` increments at ``period_s`` [s] were analysed; ``max_tau_s`` the longest tau.
+    """
+
+    taus_s: np.ndarray
+    band: dict[str, np.ndarray]
+    model: dict[str, np.ndarray]
+    bias_instability_tau_s: dict[str, np.ndarray]
+    edf: dict[str, np.ndarray]
+    n_samples: int
+    period_s: float
+    max_tau_s: float
+
+
+def allan_curves(analysis: NoiseAnalysis) -> AllanCurves:
+    """The curves of ``analysis`` in the record's units (:class:`AllanCurves`)."""
+    taus = np.asarray(analysis.allan.taus_s, float)
+    band, model, tau_b, edf = {}, {}, {}, {}
+    for sensor, _unit, scale in ALLAN_UNITS:
+        axes = analysis.axes(sensor)
+        band[sensor] = np.stack([np.stack(analysis.adev_band(sensor, i), axis=0)
+                                 for i in range(3)], axis=-1) * scale
+        model[sensor] = np.stack([np.sqrt(np.maximum(ax.model_avar(taus), 0.0))
+                                  for ax in axes], axis=-1) * scale
+        tau_b[sensor] = np.array([float(ax.bias_instability_tau_s) for ax in axes])
+        edf[sensor] = np.stack([np.asarray(ax.edf, float) for ax in axes], axis=-1)
+    return AllanCurves(taus_s=taus, band=band, model=model, bias_instability_tau_s=tau_b,
+                       edf=edf, n_samples=int(analysis.allan.n_samples),
+                       period_s=float(analysis.allan.period_s),
+                       max_tau_s=float(analysis.max_tau_s))
+
+
+def _key(sensor: str, what: str, axis: str, unit: str) -> str:
+    return f"{sensor}_{what}_{axis}_{unit}" if unit else f"{sensor}_{what}_{axis}"
+
+
+#: (name in the record, field of AllanCurves, row of the band or None, has a unit).
+_ALLAN_SERIES = (("adev", "band", 0, True), ("adev_lo", "band", 1, True),
+                 ("adev_hi", "band", 2, True), ("model_adev", "model", None, True),
+                 ("edf", "edf", None, False))
+
+
+def allan_record(analysis: NoiseAnalysis) -> dict[str, str]:
+    """The ``allan`` metadata record of ``analysis`` (the one the ``noise`` record is fitted on).
+
+    Keys: ``taus_s``, ``m`` (cluster sizes), ``stride``, ``count`` (positions summed): JSON
+    arrays over the octave taus; ``n_samples``, ``period_s``, ``max_tau_s``; and for each
+    sensor and body axis x, y, z, JSON arrays over the same taus: ``gyro_adev_{axis}_dph``
+    with ``gyro_adev_lo_{axis}_dph`` and ``gyro_adev_hi_{axis}_dph`` (its 68 % interval),
+    ``gyro_model_adev_{axis}_dph`` (the fitted model), ``gyro_edf_{axis}`` (equivalent degrees
+    of freedom), and the same for ``accel_..._ug`` [micro-g]; ``{sensor}_bias_instability_tau_
+    {axis}_s``: tau of the fitted minimum [s]. Floats are written as ``repr`` (JSON keeps every
+    digit, so the values read back equal the analysis).
+    """
+    c = allan_curves(analysis)
+    a = analysis.allan
+
+    def arr(x: np.ndarray) -> str:
+        return json.dumps([float(v) for v in np.asarray(x, float)])
+
+    out = {"taus_s": arr(c.taus_s),
+           "m": json.dumps([int(v) for v in a.m]),
+           "stride": json.dumps([int(v) for v in a.stride]),
+           "count": json.dumps([int(v) for v in a.count]),
+           "n_samples": str(c.n_samples), "period_s": repr(c.period_s),
+           "max_tau_s": repr(c.max_tau_s)}
+    for sensor, unit, _scale in ALLAN_UNITS:
+        for i, axis in enumerate(ALLAN_AXES):
+            for name, field, row, has_unit in _ALLAN_SERIES:
+                data = getattr(c, field)[sensor]
+                out[_key(sensor, name, axis, unit if has_unit else "")] = arr(
+                    data[row][:, i] if row is not None else data[:, i])
+            out[f"{sensor}_bias_instability_tau_{axis}_s"] = repr(
+                float(c.bias_instability_tau_s[sensor][i]))
+    return out
+
+
+def allan_curves_from_record(record: Mapping[str, str], where: str = "allan record"
+                             ) -> AllanCurves:
+    """Parse an ``allan`` record (:func:`allan_record`); ArchiveError naming the key that is
+    missing or malformed (not a JSON array of finite numbers, one per tau)."""
+
+    def floats(key: str, n: int | None) -> np.ndarray:
+        try:
+            values = np.asarray(json.loads(record[key]), dtype=float)
+        except KeyError:
+            raise ArchiveError(f"{where}: no key {key!r}") from None
+        except (ValueError, TypeError):
+            raise ArchiveError(f"{where}: {key}: expected a JSON array of numbers") from None
+        if values.ndim != 1 or (n is not None and len(values) != n) or not np.isfinite(
+                values).all():
+            raise ArchiveError(f"{where}: {key}: expected {n if n is not None else 'some'} "
+                               "finite numbers, one per tau")
+        return values
+
+    def number(key: str) -> float:
+        try:
+            value = float(record[key])
+        except KeyError:
+            raise ArchiveError(f"{where}: no key {key!r}") from None
+        except ValueError:
+            raise ArchiveError(f"{where}: {key}: expected a number, got "
+                               f"{record[key]!r}") from None
+        if not math.isfinite(value):
+            raise ArchiveError(f"{where}: {key}: expected a finite number")
+        return value
+
+    taus = floats("taus_s", None)
+    n = len(taus)
+    band, model, tau_b, edf = {}, {}, {}, {}
+    for sensor, unit, _scale in ALLAN_UNITS:
+        series = {name: np.stack([floats(_key(sensor, name, a, unit if has_unit else ""), n)
+                                  for a in ALLAN_AXES], axis=-1).reshape(n, 3)
+                  for name, _field, _row, has_unit in _ALLAN_SERIES}
+        band[sensor] = np.stack([series["adev"], series["adev_lo"], series["adev_hi"]], axis=0)
+        model[sensor] = series["model_adev"]
+        edf[sensor] = series["edf"]
+        tau_b[sensor] = np.array([number(f"{sensor}_bias_instability_tau_{a}_s")
+                                  for a in ALLAN_AXES])
+    return AllanCurves(taus_s=taus, band=band, model=model, bias_instability_tau_s=tau_b,
+                       edf=edf, n_samples=int(number("n_samples")),
+                       period_s=number("period_s"), max_tau_s=number("max_tau_s"))
 
 
 def thermal_record(dtheta_rad: np.ndarray, temperature_c: np.ndarray, period_s: float,

@@ -40,7 +40,7 @@ from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.gains import DEFAULT_GAINS, LoopGains, gains_from_loop
 from pipeline.nav.motion import MotionReport
 from pipeline.nav.rotations import quat_from_dcm
-from pipeline.noise_report import noise_record, noise_values, thermal_record
+from pipeline.noise_report import allan_record, noise_record, noise_values, thermal_record
 from pipeline.passport import blank_passport, dumps_passport, fold_gyro_bias, load_passport
 from pipeline.report import (
     available_estimates,
@@ -51,6 +51,7 @@ from pipeline.report import (
 )
 from pipeline.spans import SpanChoice, assess_motion, choose_span, quietest_start
 from pipeline.vocabulary import (
+    ALLAN_RECORD,
     CONTROL_RATE_TOPIC,
     DERIVED_TOPIC_PREFIXES,
     GYRO_BIAS_RECORD_PREFIX,
@@ -425,6 +426,7 @@ def process(
             w.add_metadata(gyro_bias_record(m), estimate_record(est))
         if cal.noise_terms is not None:
             w.add_metadata(NOISE_RECORD, noise_record(cal.noise_terms))
+            w.add_metadata(ALLAN_RECORD, allan_record(cal.noise_terms))
         w.add_attachment(PASSPORT_BEFORE_ATTACHMENT, dumps_passport(before).encode(),
                          "application/toml")
         w.add_attachment(PASSPORT_AFTER_ATTACHMENT, dumps_passport(after).encode(),
@@ -507,7 +509,7 @@ def _copy_inputs(w: ArchiveWriter, archive: Path) -> None:
     meta = [
         name
         for name, _ in reader.metadata_records()
-        if name not in (PROCESSING_RECORD, NOISE_RECORD)
+        if name not in (PROCESSING_RECORD, NOISE_RECORD, ALLAN_RECORD)
         and not name.startswith(GYRO_BIAS_RECORD_PREFIX)
     ]
     atts = [

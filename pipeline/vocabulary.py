@@ -108,6 +108,9 @@ INGEST_RECORD = "ingest"
 PROCESSING_RECORD = "processing"
 #: The record's noise terms (IEEE 952) with their confidence intervals.
 NOISE_RECORD = "noise"
+#: The Allan deviation behind the noise record (per tau, with its 68 % band and fitted model),
+#: what the certificate plots (:func:`pipeline.noise_report.allan_record`).
+ALLAN_RECORD = "allan"
 #: Prefix of the ``gyro_bias.<method>`` records.
 GYRO_BIAS_RECORD_PREFIX = "gyro_bias."
 

@@ -39,6 +39,7 @@ from mcap.records import (
     Metadata,
     MetadataIndex,
 )
+from mcap.stream_reader import StreamReader
 from mcap.summary import Summary
 from mcap.writer import MCAP0_MAGIC
 
@@ -149,6 +150,25 @@ class ArchiveReader:
         return self._library_records(
             lambda r: r.iter_attachments(), self.summary.attachment_indexes, "attachment"
         )
+
+    def attachment(self, name: str) -> Attachment | None:
+        """The first Attachment record named ``name`` (None if there is none), read alone
+        through the summary's index: the others (the dump, hundreds of MB for a long record)
+        are not read."""
+        for ai in self.summary.attachment_indexes:
+            if ai.name != name:
+                continue
+            try:
+                with open(self.path, "rb") as fh:
+                    fh.seek(ai.offset)
+                    record = next(StreamReader(fh, skip_magic=True).records)
+            except (*_MCAP_ERRORS, OSError) as exc:
+                raise ArchiveError(f"{self.path}: damaged attachment record at byte "
+                                   f"{ai.offset}: {exc!r}") from None
+            if not isinstance(record, Attachment):
+                raise ArchiveError(f"{self.path}: no Attachment record at byte {ai.offset}")
+            return record
+        return None
 
     def _library_records(
         self,

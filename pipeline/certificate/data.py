@@ -1,10 +1,13 @@
 """What a processed archive says about its unit, gathered into one plain dataclass per section.
 
 Sources (docs/design.md §3): the metadata records ``session``, ``ingest``, ``processing``,
-``gyro_bias.<method>``, ``truth`` (simulated records) and ``noise`` (IEEE 952 terms, when the
-processing wrote them), the attachments ``passport_before.toml`` / ``passport_after.toml``, and
-the channels ``/imu/data`` (Allan deviation), ``/imu/temperature``, ``/nav/*`` and
-``/estimate/*``. A quantity the archive does not hold is ``None`` here, and the report says
+``gyro_bias.<method>``, ``truth`` (simulated records), ``noise`` (IEEE 952 terms, when the
+processing wrote them) and ``allan`` (the Allan deviation they were fitted to), the attachments
+``passport_before.toml`` / ``passport_after.toml`` (the dump beside them is never read), and the
+channels ``/imu/temperature`` (1 Hz), ``/nav/*`` (10 Hz) and ``/estimate/*`` (1 Hz). Of
+``/imu/data`` only its message count and first chunk are read, unless the archive predates the
+``allan`` record: then its Allan deviation is computed streaming, one block in memory.
+A quantity the archive does not hold is ``None`` here, and the report says
 "not available in this archive"; nothing is made up and no NaN leaves this module.
 
 Units at this edge as in the names (deg/h, deg, s, degC); body axes X right, Y forward, Z up;
@@ -22,18 +25,23 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.archive.reader import ArchiveReader
+from pipeline.archive.reader import ArchiveReader, TopicInfo
 from pipeline.errors import ArchiveError
 from pipeline.nav.earth import RATE_RADPS, gravity_mps2
-from pipeline.nav.noise import analyse_noise
-from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG, S_PER_H, S_PER_NS
+from pipeline.nav.noise import NoiseAccumulator, NoiseAnalysis
+from pipeline.noise_report import allan_curves, allan_curves_from_record
+from pipeline.units import DPH_PER_RADPS, S_PER_H, S_PER_NS
 from pipeline.vocabulary import (
+    ALLAN_RECORD,
     CONTROL_RATE_TOPIC,
+    IMU_DATA_TOPIC,
     IMU_TEMPERATURE_TOPIC,
     INGEST_RECORD,
     METHODS,
     MODES,
     NOISE_RECORD,
+    PASSPORT_AFTER_ATTACHMENT,
+    PASSPORT_BEFORE_ATTACHMENT,
     PROCESSING_RECORD,
     SESSION_RECORD,
     TRUTH_RECORD,
@@ -244,24 +252,18 @@ def load_certificate_data(archive: Path, *, target_sigma_dph: float | None = Non
                            "(run `pipeline process` on it first)")
     session = meta.get(SESSION_RECORD, {})
     processing = meta[PROCESSING_RECORD]
-    imu = reader.read_imu()
-    rate_hz = _float(session, "rate_hz")
-    if rate_hz:
-        period_s = 1.0 / rate_hz
-    else:
-        period_s = float(np.median(np.diff(imu["log_time_ns"]))) * S_PER_NS if len(
-            imu["log_time_ns"]) > 1 else 0.01
-    t0_ns = int(imu["log_time_ns"][0]) - int(round(period_s * 1e9))
+    samples, first_ns, period_s = _imu_timing(reader, _float(session, "rate_hz"))
+    t0_ns = first_ns - int(round(period_s * 1e9))
     series = Series()
     temperature = _temperature(reader, t0_ns, series)
     estimates = _estimates(meta, processing)
-    atts = {a.name: a.data for a in reader.attachments()}
+    atts = _passports(reader)
     ident = _identification(session, processing, meta.get(INGEST_RECORD, {}), reader.path.name)
     cond = _conditions(session, processing, meta.get(INGEST_RECORD, {}), meta.get(NOISE_RECORD, {}),
-                       len(imu["log_time_ns"]), period_s, temperature, estimates)
+                       samples, period_s, temperature, estimates)
     biases = _biases(meta, processing, estimates, atts)
     noise = _noise(meta.get(NOISE_RECORD, {}), processing)
-    _allan(imu, period_s, series)
+    _allan(reader, meta.get(ALLAN_RECORD), samples, period_s, series)
     _channels(reader, t0_ns, series)
     return CertificateData(
         identification=ident,
@@ -495,29 +497,73 @@ def _sufficiency(estimates: list[Estimate], processing: dict[str, str],
                        "coloured noise (bias instability, rate random walk) is not in it")
 
 
-def _allan(imu: dict[str, np.ndarray], period_s: float, series: Series) -> None:
-    """Allan deviation of all six axes of /imu/data with its 68 % band and fitted model
-    (:func:`pipeline.nav.noise.analyse_noise`, the analysis the process stage runs)."""
-    n = len(imu["log_time_ns"])
-    if n < 8:
+def _imu_timing(reader: ArchiveReader, rate_hz: float | None) -> tuple[int, int, float]:
+    """(samples, log time of the first [ns], sample period [s]) of /imu/data from the
+    summary's message count and its first chunk only (the session's rate, else the median
+    step of that chunk); ArchiveError when the channel is missing or empty."""
+    samples = reader.topics().get(IMU_DATA_TOPIC, TopicInfo("", 0)).message_count
+    first = next(reader.iter_imu(), None)  # one chunk; the generator closes its file
+    if first is None or samples == 0:
+        raise ArchiveError(f"{reader.path}: {IMU_DATA_TOPIC} has no messages")
+    t = first["log_time_ns"]
+    if rate_hz:
+        period_s = 1.0 / rate_hz
+    else:
+        period_s = float(np.median(np.diff(t))) * S_PER_NS if len(t) > 1 else 0.01
+    return samples, int(t[0]), period_s
+
+
+def _passports(reader: ArchiveReader) -> dict[str, bytes]:
+    """The passport attachments only (the archive also carries the dump, which is not read)."""
+    out = {}
+    for name in (PASSPORT_BEFORE_ATTACHMENT, PASSPORT_AFTER_ATTACHMENT):
+        att = reader.attachment(name)
+        if att is not None:
+            out[name] = bytes(att.data)
+    return out
+
+
+#: Samples per update of the noise accumulator when an older archive has no ``allan`` record
+#: (its temporaries are per update: about 200 B per sample).
+NOISE_CHUNK = 1 << 16
+
+
+def stream_noise_analysis(reader: ArchiveReader, samples: int, period_s: float
+                          ) -> NoiseAnalysis | None:
+    """The noise analysis of all of /imu/data read block by block into a
+    :class:`pipeline.nav.noise.NoiseAccumulator` (memory: one block, whatever the length);
+    None for fewer than 8 samples."""
+    if samples < 8:
+        return None
+    acc = NoiseAccumulator(period_s, samples)
+    for block in reader.iter_imu(min_samples=NOISE_CHUNK):
+        acc.update(block["angular_velocity_radps"] * period_s,
+                   block["linear_acceleration_mps2"] * period_s)
+    return acc.result()
+
+
+def _allan(reader: ArchiveReader, record: dict[str, str] | None, samples: int,
+           period_s: float, series: Series) -> None:
+    """Allan deviation of the six axes with its 68 % band and fitted model: the ``allan``
+    record the process stage wrote beside the ``noise`` record (the same analysis, of the
+    quiet samples), else, for an archive processed before that record existed, the analysis of
+    all of /imu/data streamed (:func:`stream_noise_analysis`)."""
+    if record is not None:
+        curves = allan_curves_from_record(record, f"{reader.path}: {ALLAN_RECORD} record")
+    else:
+        analysis = stream_noise_analysis(reader, samples, period_s)
+        if analysis is None:
+            return
+        curves = allan_curves(analysis)
+    if len(curves.taus_s) == 0:
         return
-    analysis = analyse_noise(imu["angular_velocity_radps"] * period_s,
-                             imu["linear_acceleration_mps2"] * period_s, period_s)
-    taus = analysis.allan.taus_s
-    if len(taus) == 0:
-        return
-    series.allan_taus_s = taus
-    for sensor, scale in (("gyro", DPH_PER_RADPS), ("accel", 1.0 / MPS2_PER_UG)):
-        bands = np.stack([np.stack(analysis.adev_band(sensor, i), axis=0) for i in range(3)],
-                         axis=-1) * scale
-        model = np.stack([np.sqrt(np.maximum(ax.model_avar(taus), 0.0))
-                          for ax in analysis.axes(sensor)], axis=-1) * scale
-        tx, ty, tz = (float(ax.bias_instability_tau_s) for ax in analysis.axes(sensor))
+    series.allan_taus_s = curves.taus_s
+    series.allan_gyro_dph, series.allan_model_gyro_dph = curves.band["gyro"], curves.model["gyro"]
+    series.allan_accel_ug, series.allan_model_accel_ug = (curves.band["accel"],
+                                                          curves.model["accel"])
+    for sensor in ("gyro", "accel"):
+        tx, ty, tz = (float(v) for v in curves.bias_instability_tau_s[sensor])
         series.bias_instability_tau_s[sensor] = (tx, ty, tz)
-        if sensor == "gyro":
-            series.allan_gyro_dph, series.allan_model_gyro_dph = bands, model
-        else:
-            series.allan_accel_ug, series.allan_model_accel_ug = bands, model
 
 
 def _channels(reader: ArchiveReader, t0_ns: int, series: Series) -> None:
