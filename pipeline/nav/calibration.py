@@ -278,7 +278,7 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
         "gains_auto": auto,
     })
     coloured = _coloured_terms(terms)
-    ctl_coloured = (controlled_coloured_sigma(model, pred.window_nav_s, coloured, n_realisations)
+    ctl_coloured = (controlled_coloured_sigma(model, pred.window_nav_s, coloured)
                     if coloured is not None else {})
 
     trad: BiasEstimate | None = None

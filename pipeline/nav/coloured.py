@@ -7,10 +7,14 @@ instability B as flicker (a sum of first-order Gauss-Markov processes, one-sided
 B^2 / (pi f), the same construction the simulator uses) and rate random walk K. An estimate
 is scored against the true bias *averaged over its own window*; a plain mean over the window
 (the direct estimate) meets that by construction, but the loop and the free-inertial fit
-weight the window unevenly, so a wandering bias leaves an error. It is evaluated by
-realisations of the coloured rate on the estimator's 1-s grid, pushed through the same linear
-error model (:class:`pipeline.nav.estimators.LoopErrorModel`) and the same fit as the white
-noise, minus each realisation's window mean.
+weight the window unevenly, so a wandering bias leaves an error. The error is a linear
+functional of the coloured rate on the estimator's 1-s grid, through the same linear error
+model (:class:`pipeline.nav.estimators.LoopErrorModel`) and the same fit as the white noise,
+minus the window mean: its gains come from one adjoint pass (:func:`adjoint_gains`) and its
+variance exactly from the processes' covariances (:func:`coloured_sigma`), O(K) each. (The
+first form pushed 200 realisations per term through the model: 1.7 of the paper record's
+2.3 s of estimators, with 5 % Monte Carlo scatter; tests/nav/test_coloured.py checks the
+exact variances against such realisations.)
 
 Systematic floors of a single-position test (ENU Earth rate w = (0, W cos L, W sin L)): an
 attitude error Phi of the reference moves the Earth rate the estimate subtracts by
@@ -81,39 +85,70 @@ def flicker_rate(rng: np.random.Generator, n: int, period_s: float, b: np.ndarra
     return out.reshape(*leading, n, 3) if leading else out[0]
 
 
-def coloured_realisations(rng: np.random.Generator, n_real: int, n_steps: int, step_s: float,
-                          b_radps: np.ndarray, k_radps_per_sqrts: np.ndarray
-                          ) -> dict[str, np.ndarray]:
-    """(n_real, n_steps, 3) body gyro rate errors [rad/s] on a grid, per coloured term that is
-    non-zero: "bias_instability" (flicker of coefficient B per axis, correlation times from one
-    step to the grid's span, ratio 10 to keep it cheap) and "rate_random_walk" (K per axis,
-    starting at 0: a constant is the bias itself)."""
-    out: dict[str, np.ndarray] = {}
-    b = np.asarray(b_radps, float)
-    k = np.asarray(k_radps_per_sqrts, float)
-    if np.any(b > 0):
-        out["bias_instability"] = flicker_rate(rng, n_steps, step_s, b, step_s,
-                                               n_steps * step_s, ratio=10.0,
-                                               leading=(n_real,))
-    if np.any(k > 0):
-        steps = rng.standard_normal((n_real, n_steps, 3)) * (k * math.sqrt(step_s))
-        out["rate_random_walk"] = np.cumsum(steps, axis=1)
+def adjoint_gains(a: np.ndarray, d: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """(K, J, 3) gains G of a linear functional y = sum_k M_k x_(k+1) of the error model's
+    state (x_(k+1) = A x_k + D u_k, x_0 = 0) written in its inputs: y = sum_m G_m u_m.
+
+    a (8, 8): one-step transition; d (8, 3): response of one step to the held input u (body);
+    m (K, J, 8): the functional's weights on x_1 .. x_K. The adjoint recursion
+    S_m = M_m + S_(m+1) A, G_m = S_m D costs K small products instead of one propagation per
+    realisation.
+    """
+    k = m.shape[0]
+    out = np.empty((k, m.shape[1], d.shape[1]))
+    s = np.zeros(m.shape[1:])
+    for i in range(k - 1, -1, -1):
+        s = m[i] + s @ a
+        out[i] = s @ d
     return out
 
 
-def propagate(a: np.ndarray, b_eps: np.ndarray, c_ref: np.ndarray,
-              u_body: np.ndarray) -> np.ndarray:
-    """(R, K + 1, 8) response of the linear error model x' = A x + B_eps (C u) to gyro rate
-    errors u_body (R, K, 3) held over each grid step, from x = 0 (A (8, 8), B_eps (8, 3): the
-    model's one-step transition and constant-input response to a gyro error)."""
-    r, k, _ = u_body.shape
-    u_enu = u_body @ np.asarray(c_ref, float).T
-    drive = u_enu @ b_eps.T  # (R, K, 8)
-    x = np.zeros((r, k + 1, a.shape[0]))
-    at = a.T
-    for i in range(k):
-        x[:, i + 1] = x[:, i] @ at + drive[:, i]
-    return x
+def flicker_variance(g: np.ndarray, step_s: float, b: np.ndarray) -> np.ndarray:
+    """Variance of y_j = sum_(m, a) g[m, j, a] u[m, a] when u is flicker of coefficient b
+    (per axis (3,), rad/s) on the grid: the Gauss-Markov sum of :func:`flicker_rate` with
+    correlation times from one step to the grid's span (ratio 10), each pole stationary with
+    variance b^2 ln(10) / pi and autocorrelation phi^|i - l|, axes independent.
+
+    Per pole, g^T R g = sum g_m^2 + 2 sum_m g_m h_m with h_m = phi (h_(m-1) + g_(m-1)): one
+    first-order filter along the grid (O(K), exact) instead of realisations.
+    """
+    from scipy.signal import lfilter
+
+    ratio = 10.0
+    taus = flicker_poles(step_s, step_s, g.shape[0] * step_s, ratio)
+    var = np.zeros(g.shape[1:])
+    for phi in np.exp(-step_s / taus):
+        h = lfilter([0.0, phi], [1.0, -phi], g, axis=0)
+        var += np.sum(g * g + 2.0 * g * h, axis=0)
+    var *= math.log(ratio) / math.pi
+    return var @ (np.asarray(b, float) ** 2)
+
+
+def random_walk_variance(g: np.ndarray, step_s: float, k: np.ndarray) -> np.ndarray:
+    """Variance of y_j = sum_(m, a) g[m, j, a] u[m, a] when u is a rate random walk of
+    coefficient k (per axis (3,), rad/s/sqrt(s)) from 0 at the grid's start: u_m = sum_(l<=m)
+    w_l, var(w_l) = k^2 step, so y = sum_l w_l sum_(m>=l) g_m."""
+    tail = np.cumsum(g[::-1], axis=0)[::-1]
+    return step_s * np.sum(tail * tail, axis=0) @ (np.asarray(k, float) ** 2)
+
+
+def coloured_sigma(g: np.ndarray, step_s: float, b_radps: np.ndarray,
+                   k_radps_per_sqrts: np.ndarray) -> dict[str, list[float]]:
+    """1 sigma [deg/h] of each output of y = sum_m G_m u_m (g (K, J, 3) from
+    :func:`adjoint_gains`) per coloured term that is non-zero: "bias_instability" (flicker of
+    coefficient B per axis) and "rate_random_walk" (K per axis, starting at 0: a constant is
+    the bias itself). Exact variances of the processes :func:`flicker_rate` and a cumulated
+    white rate would realise."""
+    out: dict[str, list[float]] = {}
+    b = np.asarray(b_radps, float)
+    k = np.asarray(k_radps_per_sqrts, float)
+    if np.any(b > 0):
+        out["bias_instability"] = (np.sqrt(flicker_variance(g, step_s, b))
+                                   * DPH_PER_RADPS).tolist()
+    if np.any(k > 0):
+        out["rate_random_walk"] = (np.sqrt(random_walk_variance(g, step_s, k))
+                                   * DPH_PER_RADPS).tolist()
+    return out
 
 
 def attitude_floors(c_ref: np.ndarray, lat_rad: float, heading_sigma_rad: float,

@@ -32,7 +32,7 @@ import numpy as np
 
 from pipeline import timing
 from pipeline.errors import PipelineError
-from pipeline.nav.coloured import coloured_realisations, propagate
+from pipeline.nav.coloured import adjoint_gains, coloured_sigma
 from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, gravity_mps2, radii_m
 from pipeline.nav.rotations import attitude_error, skew
 from pipeline.nav.strapdown import navigate
@@ -523,16 +523,15 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s
     sigma = sol[:, :3].std(axis=0)
     sigma_coloured: dict[str, list[float]] = {}
     if coloured_radps is not None:
-        reals = coloured_realisations(np.random.default_rng(seed + 1), n_realisations, n_out,
-                                      model.step_s, *coloured_radps)
-        jw_full = jac * wts[..., None]
-        for name, u in reals.items():
-            x = propagate(model.a, model.b[:, 0:3], c_ref, u)[:, 1:]
-            r_c = np.concatenate([x[..., 0:2], x[..., 4:5]], axis=-1) * wts
-            rhs = np.einsum("kci,rkc->ri", jw_full, r_c)
-            fitted = -np.linalg.solve(a_full, rhs.T).T[:, :3]  # the fit's bias error
-            err = fitted - u.mean(axis=1)
-            sigma_coloured[name] = (err.std(axis=0) * DPH_PER_RADPS).tolist()
+        # The fitted bias error is linear in the coloured rate u (K, 3) held on the grid:
+        # -(A^-1 sum_k jw_k^T (wts_k * H x_(k+1)))[:3], H picking V_E, V_N, Phi_U; minus the
+        # window mean of u. Its gains by one adjoint pass (pipeline.nav.coloured).
+        m_k = np.zeros((n_out, 5, 8))
+        m_k[:, :, [0, 1, 4]] = np.swapaxes(jw * wts[..., None], 1, 2)
+        g = adjoint_gains(model.a, model.b[:, 0:3] @ c_ref, m_k)  # (K, 5, 3): rhs per u
+        g = -np.einsum("ij,kja->kia", np.linalg.inv(a_full), g)[:, :3]
+        g -= np.eye(3)[None] / n_out
+        sigma_coloured = coloured_sigma(g, model.step_s, *coloured_radps)
     end_s = nav_start_s + n_out * model.step_s
     last = float(np.max(np.abs(np.asarray(steps[-1]))))
     return BiasEstimate(
@@ -559,19 +558,20 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s
 
 
 def controlled_coloured_sigma(model: LoopErrorModel, window_nav_s: tuple[float, float],
-                              coloured_radps: tuple[np.ndarray, np.ndarray],
-                              n_realisations: int = 200, seed: int = 1) -> dict[str, list[float]]:
+                              coloured_radps: tuple[np.ndarray, np.ndarray]
+                              ) -> dict[str, list[float]]:
     """1 sigma [deg/h] per body axis of the controlled estimate's error against the window's
     mean bias from each coloured term (B [rad/s], K [rad/s/sqrt(s)] per body axis): the loop's
     attitude response to the wandering bias, C^T (Phi(t2) - Phi(t1)) / W (module docstring),
-    by realisations on the model's grid from the start of control."""
+    on the model's grid from the start of control, its variance exact
+    (:func:`pipeline.nav.coloured.coloured_sigma`)."""
     i1 = int(round(window_nav_s[0] / model.step_s))
     i2 = max(i1 + 1, int(round(window_nav_s[1] / model.step_s)))
-    reals = coloured_realisations(np.random.default_rng(seed), n_realisations, i2,
-                                  model.step_s, *coloured_radps)
-    out = {}
-    for name, u in reals.items():
-        x = propagate(model.a, model.b[:, 0:3], model.c_ref, u)
-        dphi = (x[:, i2, 2:5] - x[:, i1, 2:5]) / ((i2 - i1) * model.step_s)
-        out[name] = ((dphi @ model.c_ref).std(axis=0) * DPH_PER_RADPS).tolist()
-    return out
+    pick = np.zeros((3, 8))
+    pick[:, 2:5] = np.eye(3)
+    m_k = np.zeros((i2, 3, 8))  # weights on x_1 .. x_i2: +Phi(i2), -Phi(i1), body, / W
+    m_k[i2 - 1] = model.c_ref.T @ pick / ((i2 - i1) * model.step_s)
+    if i1 >= 1:
+        m_k[i1 - 1] = -m_k[i2 - 1]
+    g = adjoint_gains(model.a, model.b[:, 0:3] @ model.c_ref, m_k)
+    return coloured_sigma(g, model.step_s, *coloured_radps)

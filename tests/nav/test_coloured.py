@@ -1,4 +1,4 @@
-"""The 1 sigma budget: closed-form floors and the Monte Carlo machinery of coloured terms."""
+"""The 1 sigma budget: closed-form floors and the exact variances of the coloured terms."""
 
 from __future__ import annotations
 
@@ -8,9 +8,13 @@ import numpy as np
 import pytest
 
 from pipeline.nav.coloured import (
+    adjoint_gains,
     attitude_floors,
-    coloured_realisations,
+    coloured_sigma,
+    flicker_poles,
     flicker_rate,
+    flicker_variance,
+    random_walk_variance,
     sigma_budget,
 )
 from pipeline.nav.earth import RATE_RADPS
@@ -64,10 +68,62 @@ def test_flicker_floor_of_the_gauss_markov_sum() -> None:
     assert avar == pytest.approx(2 * math.log(2) / math.pi * b * b, rel=0.10)
 
 
-def test_rate_random_walk_realisations_grow_as_k_sqrt_t() -> None:
-    reals = coloured_realisations(np.random.default_rng(1), 2000, 400, 1.0, np.zeros(3),
-                                  np.full(3, 2e-7))
-    assert set(reals) == {"rate_random_walk"}
-    # std after t = K sqrt(t); 2000 realisations: 1.6 % scatter, 6 % is ~4 sigma.
-    np.testing.assert_allclose(reals["rate_random_walk"][:, -1].std(axis=0),
-                               2e-7 * math.sqrt(400.0), rtol=0.06)
+def test_adjoint_gains_equal_the_forward_propagation() -> None:
+    # y = sum_k M_k x_(k+1), x_(k+1) = A x_k + D u_k from 0: the adjoint's gains applied to u
+    # give the same y as propagating u forward (to rounding).
+    rng = np.random.default_rng(5)
+    n, k_steps = 8, 60
+    a = np.eye(n) + 0.05 * rng.standard_normal((n, n))
+    d = rng.standard_normal((n, 3))
+    m = rng.standard_normal((k_steps, 4, n))
+    u = rng.standard_normal((k_steps, 3))
+    x = np.zeros(n)
+    y = np.zeros(4)
+    for k in range(k_steps):
+        x = a @ x + d @ u[k]
+        y += m[k] @ x
+    g = adjoint_gains(a, d, m)
+    np.testing.assert_allclose(np.einsum("kja,ka->j", g, u), y, rtol=1e-10, atol=1e-12)
+
+
+def test_random_walk_variance_of_the_window_mean_is_the_closed_form() -> None:
+    # The mean of u over K steps of a random walk from 0: sum_l ((K - l) / K)^2 k^2 step
+    # = k^2 step (K + 1)(2K + 1) / (6 K), on each axis alone.
+    k_steps, step, kk = 400, 1.0, np.array([2e-7, 0.0, 1e-7])
+    g = np.zeros((k_steps, 3, 3))
+    g[:, 0, 0] = g[:, 2, 2] = 1.0 / k_steps
+    var = random_walk_variance(g, step, kk)
+    closed = (k_steps + 1) * (2 * k_steps + 1) / (6 * k_steps) * step
+    np.testing.assert_allclose(var, [kk[0] ** 2 * closed, 0.0, kk[2] ** 2 * closed], rtol=1e-12)
+
+
+def test_flicker_variance_is_the_quadratic_form_of_its_covariance() -> None:
+    # g^T R g with R the explicit covariance of the Gauss-Markov sum (variance b^2 ln 10 / pi
+    # per pole, autocorrelation phi^|i - l|): the filter form equals it to rounding.
+    rng = np.random.default_rng(2)
+    k_steps, step = 90, 1.0
+    b = np.array([1e-6, 3e-7, 0.0])
+    g = rng.standard_normal((k_steps, 2, 3))
+    lag = np.abs(np.subtract.outer(np.arange(k_steps), np.arange(k_steps)))
+    r = sum(np.exp(-step / tau) ** lag for tau in flicker_poles(step, step, k_steps * step, 10.0))
+    r = r * math.log(10.0) / math.pi
+    direct = np.einsum("mja,mn,nja->j", g * b**2, r, g)
+    np.testing.assert_allclose(flicker_variance(g, step, b), direct, rtol=1e-10)
+
+
+def test_exact_sigmas_match_realisations_of_the_processes() -> None:
+    # The processes the simulator and the old Monte Carlo realised (flicker_rate with ratio 10;
+    # a cumulated white rate), 3000 realisations of y = sum G u: their std agrees with the
+    # exact 1 sigma within 3.5 std errors of a std (1/sqrt(2 x 3000) = 1.3 % each).
+    rng = np.random.default_rng(11)
+    k_steps, step, n_real = 300, 1.0, 3000
+    g = rng.standard_normal((k_steps, 2, 3)) / k_steps
+    b = np.array([1e-6, 5e-7, 2e-7])
+    kk = np.array([2e-8, 1e-8, 3e-8])
+    exact = coloured_sigma(g, step, b, kk)
+    u_b = flicker_rate(rng, k_steps, step, b, step, k_steps * step, ratio=10.0,
+                       leading=(n_real,))
+    u_k = np.cumsum(rng.standard_normal((n_real, k_steps, 3)) * (kk * math.sqrt(step)), axis=1)
+    for name, u in (("bias_instability", u_b), ("rate_random_walk", u_k)):
+        mc = np.einsum("kja,rka->rj", g, u).std(axis=0) * DPH_PER_RADPS
+        np.testing.assert_allclose(mc, exact[name], rtol=3.5 / math.sqrt(2 * n_real))
