@@ -182,7 +182,7 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
               window_start_s: float | None = None, direct_window_s: tuple[float, float] |
               None = None,
               other_record: tuple[np.ndarray, np.ndarray] | None = None,
-              n_realisations: int = 200, quiet_blocks: np.ndarray | None = None,
+              quiet_blocks: np.ndarray | None = None,
               block_s: float = 1.0, heading_sigma_rad: float = 0.0,
               accel_bias_sigma_ug: float = ACCEL_BIAS_SIGMA_UG) -> Calibration:
     """Calibrate the gyro biases of a stationary record (module docstring for units).
@@ -288,7 +288,6 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
                                     heading_ref_rad=h_ref, arw_radpss=noise.arw_radpss,
                                     vrw_mpss=noise.vrw_mpss, nav_start_s=nav_start_s,
                                     passes=traditional_passes, decimation=dec,
-                                    n_realisations=n_realisations,
                                     quiet_s=_all_quiet(quiet[na:], int(round(1.0 / period_s))),
                                     coloured_radps=coloured)
     else:

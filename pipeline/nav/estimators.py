@@ -24,7 +24,6 @@ accelerometer noise through the K2 dV loop, VRW sqrt(omega0 / (2 zeta)) / (g W) 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -187,6 +186,27 @@ class LoopErrorModel:
         dphi = x_det[i2, 2:5] - x_det[i1, 2:5]
         return dphi / ((i2 - i1) * self.step_s)[:, None] @ self.c_ref
 
+    def prefix_sum_covariance(self, m: np.ndarray) -> np.ndarray:
+        """(K, J, J) covariance of r_k = sum_(i<=k) M_i x_i, i = 1 .. K, of the noise state
+        (x_(i+1) = A x_i + w_i from x_0 ~ P0, Cov w = Q), m (K, J, 8): a forward recursion of
+        the joint covariance of (x, r): Cov(x', r') = A P_xr + P' M^T, Cov(r', r') = P_rr
+        + M A P_xr + (M A P_xr)^T + M P' M^T with P' = A P A^T + Q. Exact, O(K), where
+        realisations cost O(K R) and scatter by 1/sqrt(2 R)."""
+        n, j = self.a.shape[0], m.shape[1]
+        p = self.p0.copy()
+        p_xr = np.zeros((n, j))
+        p_rr = np.zeros((j, j))
+        out = np.empty((m.shape[0], j, j))
+        a, at = self.a, self.a.T
+        for i in range(m.shape[0]):
+            p = a @ p @ at + self.q
+            c = a @ p_xr
+            mc = m[i] @ c
+            p_rr = p_rr + mc + mc.T + m[i] @ p @ m[i].T
+            p_xr = c + p @ m[i].T
+            out[i] = p_rr
+        return out
+
     def sample(self, n_steps: int, n_real: int, rng: np.random.Generator) -> np.ndarray:
         """(n_real, n_steps + 1, 8) noise realisations of the state on the grid (x(0) ~ P0)."""
         lq = np.linalg.cholesky(self.q + 1e-30 * np.eye(8))
@@ -197,24 +217,6 @@ class LoopErrorModel:
         for k in range(n_steps):
             x[:, k + 1] = x[:, k] @ self.a.T + w[k]
         return x
-
-    def sample_blocks(self, n_steps: int, n_real: int, rng: np.random.Generator,
-                      block: int = 1024) -> Iterator[np.ndarray]:
-        """The realisations of :meth:`sample` after x(0), step by step in blocks: (n_real, b, 8)
-        for steps 1.., b <= ``block``. The generator draws the same numbers in the same order
-        (C order along the step axis), so the blocks concatenated are ``sample(...)[:, 1:]``;
-        memory is one block, not n_steps (a day at 1 Hz with 200 realisations: 1.1 GB)."""
-        lq = np.linalg.cholesky(self.q + 1e-30 * np.eye(8))
-        l0 = np.linalg.cholesky(self.p0 + 1e-30 * np.eye(8))
-        x = rng.standard_normal((n_real, 8)) @ l0.T
-        for a in range(0, n_steps, block):
-            b = min(n_steps, a + block)
-            w = rng.standard_normal((b - a, n_real, 8)) @ lq.T
-            out = np.empty((n_real, b - a, 8))
-            for k in range(b - a):
-                x = x @ self.a.T + w[k]
-                out[:, k] = x
-            yield out
 
 
 # --- direct average ----------------------------------------------------------------------
@@ -409,8 +411,7 @@ def _free_residuals(nav: Any, c_ref: np.ndarray, every: int) -> np.ndarray:
 def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float,
                          lat_rad: float, lon_rad: float, height_m: float, c_ref: np.ndarray,
                          heading_ref_rad: float, arw_radpss: np.ndarray, vrw_mpss: np.ndarray,
-                         nav_start_s: float, passes: int = 3, n_realisations: int = 200,
-                         seed: int = 0, decimation: int = 10,
+                         nav_start_s: float, passes: int = 3, decimation: int = 10,
                          quiet_s: np.ndarray | None = None,
                          coloured_radps: tuple[np.ndarray, np.ndarray] | None = None
                          ) -> BiasEstimate:
@@ -427,11 +428,12 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s
     residuals (V_E, V_N, heading error) and compensates; ``passes`` passes (3 converge at
     1-10 deg/h).
 
-    Weights: 1 / (noise std of each channel and second), from noise realisations of the linear
-    free-mode error model driven by the record's ARW/VRW. sigma: the same ``n_realisations``
-    realisations (integrated, non-white noise) pushed through the same linearised weighted fit;
-    the std of the fitted biases over them (relative precision ~ 1/sqrt(2 n)). Running estimate
-    at 1 Hz: prefix sums of the final pass's normal equations (NaN for the first 60 s).
+    Weights: 1 / (noise std of each channel and second), from the covariance of the linear
+    free-mode error model driven by the record's ARW/VRW. sigma: the fitted biases' error is
+    linear in the model's (integrated, non-white) noise state, so its covariance follows
+    exactly from the model's (:meth:`LoopErrorModel.prefix_sum_covariance`; the first form used 200
+    realisations, 1.3 s of the paper record and 5 % scatter). Running estimate and its sigma at
+    1 Hz: prefix sums of the final pass's normal equations (NaN for the first 60 s).
     ``quiet_s`` (K,) bool per second of navigation: disturbed seconds get zero weight (the
     navigator tracks a real rotation; a real displacement shows only while it happens).
     ``coloured_radps``: (B [rad/s], K [rad/s/sqrt(s)]) per body axis, the record's bias
@@ -450,15 +452,9 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s
     model = LoopErrorModel((0.0, 0.0, 0.0), lat_rad=lat_rad, height_m=height_m, c_ref=c_ref,
                            arw_radpss=arw_radpss, vrw_mpss=vrw_mpss,
                            step_s=every * decimation * period_s)
-    def noise_blocks() -> Iterator[tuple[int, np.ndarray]]:
-        """(first step, (R, b, 3) residual noise V_E, V_N, heading) of the realisations, in
-        blocks: drawn afresh from ``seed`` on each pass (identical numbers), never whole."""
-        first = 0
-        for x in model.sample_blocks(n_out, n_realisations, np.random.default_rng(seed)):
-            yield first, np.concatenate([x[..., 0:2], x[..., 4:5]], axis=-1)
-            first += x.shape[1]
-
-    std = np.concatenate([r.std(axis=0) for _, r in noise_blocks()])  # (K, 3)
+    resid = [0, 1, 4]  # the residual channels V_E, V_N, Phi_U (heading error) of the state
+    p_x = model.covariance(n_out)[1:]  # (K, 8, 8) at x_1 .. x_K, from x_0 = 0
+    std = np.sqrt(np.maximum(np.diagonal(p_x, axis1=1, axis2=2)[:, resid], 0.0))  # (K, 3)
     std = np.maximum(std, 1e-3 * std.max(axis=0))
     wts = 1.0 / std  # (K, 3)
     if quiet_s is not None:
@@ -506,30 +502,24 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s
     run_s = np.full((n_out, 3), np.nan)
     idx = np.flatnonzero(ok)
     run_b[idx] = (p[None, :] - np.linalg.solve(a_k[idx], b_k[idx][..., None])[..., 0])[:, :3]
-    # Running sigma: prefix sums of the noise normal equations over the steps, block by block
-    # (the carry prepended, so each sum is the same sequence of additions as one cumsum).
-    bn_last = np.zeros((n_realisations, 5))
-    for first, r_noise in noise_blocks():
-        sl = slice(first, first + r_noise.shape[1])
-        bn = np.einsum("kci,rkc->rki", jw[sl], r_noise * wts[sl])  # (R, b, 5)
-        bn_k = np.cumsum(np.concatenate([bn_last[:, None], bn], axis=1), axis=1)[:, 1:]
-        bn_last = bn_k[:, -1]
-        sel = np.flatnonzero(ok[sl])
-        if sel.size:
-            noise_sol = np.linalg.solve(a_k[sl][sel][None], bn_k[:, sel][..., None])[..., 0]
-            run_s[first + sel] = noise_sol[..., :3].std(axis=0)  # (R, k, 5) -> (k, 3)
+    # The fit's error is linear in the model's noise state: rhs_k = sum_(i<=k) M_i x_i with
+    # M_i = jw_i^T diag(wts_i) H (H picks the residual channels); sigma from its covariance.
+    m_k = np.zeros((n_out, 5, 8))
+    m_k[:, :, resid] = np.swapaxes(jw * wts[..., None], 1, 2)
     a_full = a_k[-1]
-    sol = np.linalg.solve(a_full, bn_last.T).T  # (R, 5)
-    sigma = sol[:, :3].std(axis=0)
+    cov_rhs = model.prefix_sum_covariance(m_k)  # (K, 5, 5)
+    inv_a = np.linalg.inv(a_k[idx])
+    cov_fit = inv_a @ cov_rhs[idx] @ np.swapaxes(inv_a, 1, 2)
+    run_s[idx] = np.sqrt(np.diagonal(cov_fit, axis1=1, axis2=2)[:, :3])
+    inv_full = np.linalg.inv(a_full)
+    sigma = np.sqrt(np.diag(inv_full @ cov_rhs[-1] @ inv_full.T)[:3])
     sigma_coloured: dict[str, list[float]] = {}
     if coloured_radps is not None:
         # The fitted bias error is linear in the coloured rate u (K, 3) held on the grid:
-        # -(A^-1 sum_k jw_k^T (wts_k * H x_(k+1)))[:3], H picking V_E, V_N, Phi_U; minus the
-        # window mean of u. Its gains by one adjoint pass (pipeline.nav.coloured).
-        m_k = np.zeros((n_out, 5, 8))
-        m_k[:, :, [0, 1, 4]] = np.swapaxes(jw * wts[..., None], 1, 2)
+        # -(A^-1 sum_k M_k x_(k+1))[:3] minus the window mean of u; its gains by one adjoint
+        # pass (pipeline.nav.coloured).
         g = adjoint_gains(model.a, model.b[:, 0:3] @ c_ref, m_k)  # (K, 5, 3): rhs per u
-        g = -np.einsum("ij,kja->kia", np.linalg.inv(a_full), g)[:, :3]
+        g = -np.einsum("ij,kja->kia", inv_full, g)[:, :3]
         g -= np.eye(3)[None] / n_out
         sigma_coloured = coloured_sigma(g, model.step_s, *coloured_radps)
     end_s = nav_start_s + n_out * model.step_s
@@ -549,8 +539,8 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s
             "converged": bool(last < 0.1 * float(np.min(sigma)) * DPH_PER_RADPS),
             "initial_tilt_urad": (p[3:] * 1e6).tolist(),
             "fit_state": "gyro bias X,Y,Z + initial level error Phi_E0, Phi_N0; heading known",
-            "sigma_model": f"{n_realisations} realisations of the linear free-mode error model "
-                           "(record ARW/VRW) through the same weighted linearised fit",
+            "sigma_model": "covariance of the linear free-mode error model (record ARW/VRW) "
+                           "through the same weighted linearised fit, exact",
             "residual_rms_weighted": float(np.sqrt(np.mean((y_fin * wts) ** 2))),
             "sigma_coloured_dph": sigma_coloured,
         },

@@ -20,7 +20,7 @@ def _run(cfg: SimConfig, **kw):
     cal = calibrate(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s,
                     lat_rad=math.radians(cfg.latitude_deg),
                     lon_rad=math.radians(cfg.longitude_deg), height_m=cfg.height_m,
-                    heading_ref_rad=heading, n_realisations=100, **kw)
+                    heading_ref_rad=heading, **kw)
     return cal, np.asarray(truth["effective_gyro_bias_dph"])
 
 

@@ -146,7 +146,7 @@ def test_traditional_converges_and_recovers_truth(bias_scale: float) -> None:
     est = traditional_estimate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], period_s=rec.period_s,
                                lat_rad=LAT, lon_rad=LON, height_m=H_M, c_ref=c_ref,
                                heading_ref_rad=math.radians(30.0), arw_radpss=ARW, vrw_mpss=VRW,
-                               nav_start_s=60.0, n_realisations=100)
+                               nav_start_s=60.0)
     true_b = np.asarray(truth["effective_gyro_bias_dph"])
     assert est.details["converged"]
     assert np.all(np.abs(est.bias_dph - true_b) < 4 * est.sigma_dph)
@@ -156,15 +156,19 @@ def test_traditional_converges_and_recovers_truth(bias_scale: float) -> None:
     np.testing.assert_allclose(est.running_bias_dph[-1], est.bias_dph, atol=1e-6)
 
 
-@pytest.mark.parametrize("block", [1, 7, 1000])
-def test_realisations_in_blocks_are_the_whole_draw(block):
-    # The traditional fit's Monte Carlo draws its realisations block by block to keep memory
-    # bounded on long records; the generator fills in C order along the step axis, so the
-    # blocks are the whole draw's numbers exactly (the sigma therefore does not change).
+def test_prefix_sum_covariance_matches_realisations_of_the_model() -> None:
+    # The traditional fit's sigma: the covariance of r_k = sum_(i<=k) M_i x_i, exact by the
+    # forward recursion, against 4000 realisations of the same model (LoopErrorModel.sample):
+    # the variances agree within 4 std errors of a variance (sqrt(2 / 4000) = 2.2 % each).
     model = LoopErrorModel((0.0, 0.0, 0.0), lat_rad=LAT, height_m=H_M, c_ref=np.eye(3),
                            arw_radpss=np.full(3, 1e-6), vrw_mpss=np.full(3, 5e-4),
                            tilt0_sigma_rad=1e-5)
-    whole = model.sample(50, 9, np.random.default_rng(3))[:, 1:]
-    parts = list(model.sample_blocks(50, 9, np.random.default_rng(3), block=block))
-    assert [p.shape[1] for p in parts] == [min(block, 50 - a) for a in range(0, 50, block)]
-    np.testing.assert_array_equal(np.concatenate(parts, axis=1), whole)
+    rng = np.random.default_rng(4)
+    k_steps, n_real = 120, 4000
+    m = rng.standard_normal((k_steps, 5, 8))
+    exact = model.prefix_sum_covariance(m)
+    x = model.sample(k_steps, n_real, rng)[:, 1:]  # (R, K, 8), x_0 ~ P0
+    r = np.cumsum(np.einsum("kjs,rks->rkj", m, x), axis=1)
+    for k in (0, 59, k_steps - 1):
+        mc = np.var(r[:, k], axis=0)
+        np.testing.assert_allclose(mc, np.diagonal(exact[k]), rtol=4 * math.sqrt(2 / n_real))
