@@ -1,0 +1,52 @@
+"""Rates from 50 Hz to 2 kHz: the rate comes from the record, and every stage works at it.
+
+A dump simulated at the lowest and the highest rate the pipeline supports is ingested and
+processed with the defaults; the archive states the rate, the three estimates recover the
+simulated biases, and the navigator outputs stay at 10 Hz whatever the rate."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from pipeline.archive.reader import ArchiveReader
+from pipeline.ingest.stage import ingest
+from pipeline.process import ProcessOptions, process
+from pipeline.simulate import SimConfig, simulate_to_file, truth_path_for
+from pipeline.vocabulary import MODES, velocity_topic
+
+#: 240 s: alignment 60 s, control 60 s, and 180 s of free navigation for the traditional fit.
+DURATION_S = 240.0
+
+
+@pytest.mark.parametrize("rate_hz", [50.0, 2000.0])
+def test_lowest_and_highest_rate_calibrate_with_the_rate_of_the_record(tmp_path: Path,
+                                                                       rate_hz: float) -> None:
+    dump = tmp_path / "unit.bin"
+    cfg = SimConfig(duration_s=DURATION_S, rate_hz=rate_hz, seed=3,
+                    gyro_bias_dph=(0.8, -1.1, 0.6))
+    simulate_to_file(cfg, dump)
+    truth = json.loads(truth_path_for(dump).read_text())
+    archive = tmp_path / "unit.mcap"
+    ingest(dump, archive)  # the session the simulator wrote beside the dump: no rate given
+    assert float(ArchiveReader(archive).session().rate_hz) == rate_hz
+    result = process(archive, tmp_path / "unit.processed.mcap", ProcessOptions())
+    true_b = np.asarray(truth["effective_gyro_bias_dph"])
+    ests = result.estimates()
+    assert set(ests) == {"controlled", "traditional", "direct"}
+    for method, est in ests.items():
+        # Within 4 sigma of the truth on every axis (the sigmas are the record's own, from
+        # its noise at this rate; 4 sigma fails by chance once in ~5,000 axes).
+        err = np.abs(est.bias_dph - true_b)
+        assert np.all(err < 4 * est.sigma_dph), (method, err, est.sigma_dph)
+    # Navigator outputs at 10 Hz whatever the rate: 180 s of navigation, 1800 rows per mode.
+    counts = dict.fromkeys(MODES, 0)
+    with open(tmp_path / "unit.processed.mcap", "rb") as fh:
+        for _schema, channel, _msg in make_reader(fh).iter_messages(
+                topics=[velocity_topic(m) for m in MODES]):
+            counts[channel.topic.split("/")[2]] += 1
+    assert counts == dict.fromkeys(MODES, int(round((DURATION_S - 60.0) * 10)))
