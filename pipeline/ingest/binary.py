@@ -1,9 +1,21 @@
-"""Decoder of the unit's binary frame stream (docs/formats.md §1) into an ImuRecord.
+"""Decoder of the unit's binary frame stream (docs/formats.md §1), block by block.
 
-Everything is vectorised over the dump: candidate sync positions are found with numpy, the
-type, version and CRC-32 of every candidate are checked in bulk (:mod:`pipeline.ingest.crc`),
-and the sequence/time/status checks run on whole columns. The only Python loops run over
-findings (faults), never over bytes or frames.
+The dump is decoded in two passes whose memory does not grow with its length:
+
+1. :class:`FrameDecoder` is fed the dump's bytes in order, in blocks of any size. Within a
+   block everything is vectorised: candidate sync positions are found with numpy, the type,
+   version and CRC-32 of every candidate are checked in bulk (:mod:`pipeline.ingest.crc`), the
+   sequence checks run on whole columns. What one block passes to the next is a few scalars
+   (the last accepted frame, the last kept sequence number, an open run), the findings and
+   the *run index* of the kept frames: one entry per stretch of frames consecutive both in
+   sequence number and in file position, so one entry for a clean dump, one more per fault.
+   The Python loops run over findings (faults), never over bytes or frames.
+2. :meth:`FramePlan.blocks` reads the kept frames back through that index (``read_at``: the
+   dump's bytes at an offset) once the sample period, the median of the whole dump's unit-time
+   steps, is known, checks each unit-time step against it and yields the samples in blocks.
+
+The result is the same, finding for finding and value for value, whatever the block size
+(tests/ingest/test_ingest_blocks.py splits dumps at every kind of fault).
 
 Rules:
 
@@ -25,11 +37,16 @@ Rules:
   ``time_tolerance`` periods is a ``time_jump`` (the sample is kept); NaN/inf values are
   ``bad_value`` (dropped); cleared valid bits ``invalid_status`` and bit 8 ``bit_failed`` (kept,
   the status word goes to the archive).
+
+Faults are listed in byte order (at one byte offset in the order of the rules above).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import bisect
+from collections import Counter
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -50,73 +67,776 @@ from pipeline.sequence import SEQUENCE_MODULUS, sequence_after, unwrap_sequence
 from pipeline.units import S_PER_US
 from pipeline.vocabulary import STATUS_ALL_VALID, STATUS_BIT_FAILED, SYNC, SYNC0, SYNC1, FaultKind
 
+#: Bytes fed per block by :func:`decode_frames` and the ingest stage (4 MiB, about 80,000
+#: frames: the block's arrays are a few tens of MB whatever the dump's length).
+BLOCK_BYTES = 1 << 22
+#: Frames per block that :meth:`FramePlan.blocks` yields.
+BLOCK_FRAMES = 1 << 16
+#: A unit class's period when a dump holds a single frame [us] (100 Hz).
+DEFAULT_PERIOD_US = 10_000
+
+#: Order of findings at one byte offset (the order in which the rules are applied).
+_RANK = {
+    FaultKind.OTHER_FRAME_TYPE: 0,
+    FaultKind.DUPLICATE: 1,
+    FaultKind.TIME_JUMP: 2,
+    FaultKind.CRC_ERROR: 3,
+    FaultKind.UNKNOWN_VERSION: 3,
+    FaultKind.GAP: 4,
+    FaultKind.GARBAGE: 5,
+    FaultKind.RESYNC: 5,
+    FaultKind.TRUNCATED: 5,
+    FaultKind.BAD_VALUE: 6,
+    FaultKind.INVALID_STATUS: 7,
+    FaultKind.BIT_FAILED: 8,
+}
+#: Rank of an out-of-order finding (a ``time_jump`` from the sequence rule, before the time rule).
+_RANK_OUT_OF_ORDER = 1
+
+ReadAt = Callable[[int, int], bytes]
+
 
 @dataclass
-class FrameScan:
-    """Where the CRC-valid frames of a dump are.
+class _Findings:
+    """Faults with their sort key (byte offset, rule rank, order found)."""
 
-    Attributes:
-        offsets: (K,) int64 byte offsets of the accepted (CRC-valid, non-overlapping) frames.
-        rows: (K, 52) uint8 their bytes.
-        bad_offsets: (J,) int64 offsets of candidates with sync, type 1 and version 1 whose CRC
-            fails and that do not lie inside an accepted frame.
-        data: (n,) uint8 the dump.
+    items: list[tuple[int, int, int, Fault]] = field(default_factory=list)
+
+    def add(self, fault: Fault, rank: int | None = None) -> None:
+        assert fault.offset is not None
+        r = _RANK[fault.kind] if rank is None else rank
+        self.items.append((fault.offset, r, len(self.items), fault))
+
+    def sorted(self) -> list[Fault]:
+        return [f for *_, f in sorted(self.items, key=lambda x: x[:3])]
+
+
+@dataclass
+class KeptRuns:
+    """Index of the frames the sequence rules keep ("kept" frames, before the value check).
+
+    Run r holds ``length[r]`` frames numbered ``kk0[r]``.. among the kept frames, with
+    sequence numbers ``seq0[r]``.. and byte offsets ``off0[r]``, + 52, ...; a new run starts
+    wherever either the sequence or the position does not continue.
     """
 
-    offsets: np.ndarray
-    rows: np.ndarray
-    bad_offsets: np.ndarray
-    data: np.ndarray
+    kk0: list[int] = field(default_factory=list)
+    seq0: list[int] = field(default_factory=list)
+    off0: list[int] = field(default_factory=list)
+    length: list[int] = field(default_factory=list)
 
     @property
-    def size(self) -> int:
-        return int(self.data.size)
+    def count(self) -> int:
+        return self.kk0[-1] + self.length[-1] if self.kk0 else 0
+
+    def extend(self, seq: np.ndarray, off: np.ndarray) -> None:
+        """Append kept frames (sequence numbers and offsets increasing past the last ones)."""
+        if seq.size == 0:
+            return
+        brk = np.flatnonzero((np.diff(seq) != 1) | (np.diff(off) != FRAME_SIZE)) + 1
+        starts = np.concatenate([[0], brk]).tolist()
+        ends = np.concatenate([brk, [seq.size]]).tolist()
+        s0 = seq[starts].tolist()
+        o0 = off[starts].tolist()
+        for k, (a, b) in enumerate(zip(starts, ends, strict=True)):
+            if k == 0 and self.kk0:
+                last = len(self.kk0) - 1
+                n = self.length[last]
+                if (self.seq0[last] + n == s0[0]
+                        and self.off0[last] + n * FRAME_SIZE == o0[0]):
+                    self.length[last] += b - a
+                    continue
+            self.kk0.append(self.count)
+            self.seq0.append(int(s0[k]))
+            self.off0.append(int(o0[k]))
+            self.length.append(b - a)
+
+    def offset_of_seq(self, s: int) -> int:
+        """Byte offset of the kept frame with sequence ``s``, or -1."""
+        j = bisect.bisect_right(self.seq0, s) - 1
+        if j >= 0 and s < self.seq0[j] + self.length[j]:
+            return self.off0[j] + FRAME_SIZE * (s - self.seq0[j])
+        return -1
+
+    def below_seq(self, s: int) -> int:
+        """Number of kept frames with a sequence number below ``s``."""
+        j = bisect.bisect_left(self.seq0, s) - 1
+        return 0 if j < 0 else self.kk0[j] + min(self.length[j], s - self.seq0[j])
+
+    def below_offset(self, off: int) -> int:
+        """Number of kept frames starting before byte ``off``."""
+        j = bisect.bisect_left(self.off0, off) - 1
+        if j < 0:
+            return 0
+        return self.kk0[j] + min(self.length[j], (off - self.off0[j] + FRAME_SIZE - 1)
+                                 // FRAME_SIZE)
+
+    def offset_of(self, kk: int) -> int:
+        """Byte offset of kept frame number ``kk``."""
+        j = bisect.bisect_right(self.kk0, kk) - 1
+        return self.off0[j] + FRAME_SIZE * (kk - self.kk0[j])
 
 
-def scan_frames(data: np.ndarray) -> FrameScan:
-    """Find every CRC-valid 52-byte frame in ``data`` ((n,) uint8), in bulk."""
-    n = data.size
-    if n < FRAME_SIZE:
-        empty = np.zeros(0, dtype=np.int64)
-        return FrameScan(empty, np.zeros((0, FRAME_SIZE), np.uint8), empty, data)
-    last = n - FRAME_SIZE + 1  # candidates must hold a whole frame
-    cand = np.flatnonzero((data[:last] == SYNC0) & (data[1 : last + 1] == SYNC1))
-    cand = cand.astype(np.int64)
-    rows = sliding_window_view(data, FRAME_SIZE)[cand]  # (M, 52) copy, row by row
-    words = rows.view("<u4")
-    ok = crc32_rows(words[:, : CRC_SPAN // 4]) == words[:, CRC_SPAN // 4]
-    good = cand[ok]
-    keep = _non_overlapping(good)
-    # corrupted frames: header looks right, CRC fails, not inside an accepted frame
-    header_ok = (rows[:, 2] == FRAME_TYPE_INERTIAL) & (rows[:, 3] == PAYLOAD_VERSION) & ~ok
-    # The accepted rows: the candidates' copy itself when every one is accepted (a clean dump),
-    # else one selection (not two chained copies): 52 B per frame less at the decode's peak.
-    chosen = np.flatnonzero(ok)[keep]
-    good_rows = rows if chosen.size == rows.shape[0] else rows[chosen]
-    del rows, words
-    good = good[keep]
-    bad = cand[header_ok]
-    if good.size and bad.size:
-        j = np.searchsorted(good, bad, side="right") - 1
-        inside = (j >= 0) & (bad < good[np.maximum(j, 0)] + FRAME_SIZE)
-        bad = bad[~inside]
-    return FrameScan(good, np.ascontiguousarray(good_rows), bad, data)
+@dataclass
+class FramePlan:
+    """What pass 1 found: counters and findings, the period, and where the samples are.
 
+    ``dropped`` are (first, last) kept-frame numbers of runs dropped for NaN/inf values: the
+    samples are the kept frames without them. :meth:`blocks` (pass 2) adds the unit-time
+    ``time_jump`` findings, which need the period of the whole dump; :meth:`diagnostics` is
+    complete once it has run.
+    """
 
-def _non_overlapping(pos: np.ndarray) -> np.ndarray:
-    """Mask of the greedy earliest-first choice of non-overlapping frames at sorted ``pos``."""
-    keep = np.ones(pos.size, dtype=bool)
-    if pos.size < 2 or np.all(np.diff(pos) >= FRAME_SIZE):
-        return keep
-    # Two CRC-valid frames overlap only when a CRC collides inside a frame: rare, so a loop
-    # over the CRC-valid frames (not bytes) is acceptable here.
-    end = -1
-    for i, p in enumerate(pos.tolist()):
-        if p < end:
-            keep[i] = False
+    name: str
+    size: int
+    diag: Diagnostics
+    findings: _Findings
+    kept: KeptRuns
+    dropped: list[tuple[int, int]]
+    period_us: int
+    time_tolerance: float
+    n_samples: int
+    checked: bool = False
+
+    @property
+    def period_s(self) -> float:
+        return self.period_us * S_PER_US
+
+    def diagnostics(self) -> Diagnostics:
+        """Counters and every finding in byte order (complete after :meth:`blocks`)."""
+        self.diag.faults = self.findings.sorted()
+        return self.diag
+
+    def blocks(self, read_at: ReadAt, block_frames: int = BLOCK_FRAMES
+               ) -> Iterator[tuple[ImuRecord, np.ndarray]]:
+        """Pass 2: the samples in order, as (record block, byte offsets of its frames)."""
+        kept = self.kept
+        prev: tuple[int, int] | None = None  # (sequence, unit time [us]) of the last kept frame
+        pending: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        filled = 0
+
+        def emit() -> tuple[ImuRecord, np.ndarray] | None:
+            nonlocal prev, pending, filled
+            fr = np.concatenate([p[0] for p in pending])
+            seq = np.concatenate([p[1] for p in pending])
+            off = np.concatenate([p[2] for p in pending])
+            pending, filled = [], 0
+            prev = self._check_times(fr, seq, off, prev)
+            finite = (np.isfinite(fr["dtheta_rad"]).all(axis=1)
+                      & np.isfinite(fr["dv_mps"]).all(axis=1))
+            if not finite.all():
+                fr, seq, off = fr[finite], seq[finite], off[finite]
+            if fr.size == 0:
+                return None
+            return _record(fr, seq, self.period_us), off
+
+        for r in range(len(kept.kk0)):
+            done = 0
+            while done < kept.length[r]:
+                take = min(kept.length[r] - done, block_frames - filled)
+                off0 = kept.off0[r] + done * FRAME_SIZE
+                raw = read_at(off0, take * FRAME_SIZE)
+                if len(raw) != take * FRAME_SIZE:
+                    raise DumpFormatError(f"{self.name}: {len(raw)} of {take * FRAME_SIZE} bytes "
+                                          f"read at byte {off0} (dump changed while ingested)")
+                fr = np.frombuffer(raw, dtype=FRAME_DTYPE)
+                seq = kept.seq0[r] + done + np.arange(take, dtype=np.int64)
+                off = off0 + FRAME_SIZE * np.arange(take, dtype=np.int64)
+                pending.append((fr, seq, off))
+                filled += take
+                done += take
+                if filled == block_frames:
+                    out = emit()
+                    if out is not None:
+                        yield out
+        if pending:
+            out = emit()
+            if out is not None:
+                yield out
+        self.checked = True
+
+    def _check_times(self, fr: np.ndarray, seq: np.ndarray, off: np.ndarray,
+                     prev: tuple[int, int] | None) -> tuple[int, int]:
+        """``time_jump`` findings of the unit-time steps between kept frames."""
+        t_us = fr["time_us"].astype(np.int64)
+        if prev is not None:
+            s_all = np.concatenate([[prev[0]], seq])
+            t_all = np.concatenate([[prev[1]], t_us])
+            first = 0
         else:
-            end = p + FRAME_SIZE
-    return keep
+            s_all, t_all, first = seq, t_us, 1
+        ds = np.diff(s_all)
+        dt = np.diff(t_all)
+        p = self.period_us
+        mismatch = np.abs(dt - ds * p) > self.time_tolerance * p
+        for k in np.flatnonzero(mismatch).tolist():
+            i = k + first  # index into this block of the later frame of the pair
+            o = int(off[i])
+            s0, s1 = int(s_all[k]), int(s_all[k + 1])
+            self.findings.add(Fault(
+                FaultKind.TIME_JUMP, f"byte {o}: unit time stepped {int(dt[k])} us from sequence "
+                                     f"{s0} to {s1}, expected {int(ds[k]) * p} us",
+                offset=o, seq_first=s0, seq_last=s1, count=1))
+        return int(seq[-1]), int(t_us[-1])
+
+    # --- where findings are stamped ------------------------------------------------------
+
+    def _dropped_below(self, kk: int) -> int:
+        n = 0
+        for a, b in self.dropped:
+            if a >= kk:
+                break
+            n += min(b, kk - 1) - a + 1
+        return n
+
+    def sample_index(self, fault: Fault) -> int:
+        """Index of the sample a finding is stamped at: the first sample at or after its
+        sequence number, else at or after its byte offset, else the first sample."""
+        if fault.seq_first is not None:
+            kk = self.kept.below_seq(fault.seq_first)
+        elif fault.offset is not None:
+            kk = self.kept.below_offset(fault.offset)
+        else:
+            kk = 0
+        return min(kk - self._dropped_below(kk), self.n_samples - 1)
+
+    def sample_offset(self, index: int) -> int:
+        """Byte offset of the frame of sample ``index``."""
+        kk = index
+        for a, b in self.dropped:
+            if a > kk:
+                break
+            kk += b - a + 1
+        return self.kept.offset_of(kk)
+
+    def time_s(self, indices: list[int], read_at: ReadAt) -> np.ndarray:
+        """Unit time [s] of the samples ``indices`` (read back from the dump)."""
+        t_us = [int(np.frombuffer(read_at(self.sample_offset(i), FRAME_SIZE),
+                                  dtype=FRAME_DTYPE)["time_us"][0]) for i in indices]
+        return np.asarray(t_us, dtype=np.uint64).astype(np.float64) * S_PER_US
+
+
+def _record(fr: np.ndarray, seq: np.ndarray, period_us: int) -> ImuRecord:
+    """The samples of frames ``fr`` (float64 copies of the float32 values, SI)."""
+    return ImuRecord(
+        time_s=fr["time_us"].astype(np.float64) * S_PER_US,
+        dtheta_rad=fr["dtheta_rad"].astype(np.float64),
+        dv_mps=fr["dv_mps"].astype(np.float64),
+        period_s=period_us * S_PER_US,
+        temperature_c=fr["temperature_centi_c"].astype(np.float64) * TEMPERATURE_LSB_C,
+        status=fr["status"].astype(np.uint16),
+        sequence=seq,
+    )
+
+
+def _median_of_counts(counts: Counter) -> float:
+    """``np.median`` of the multiset ``counts`` (value -> multiplicity)."""
+    values = sorted(counts)
+    total = sum(counts.values())
+    want = [(total - 1) // 2, total // 2]
+    picked: list[float] = []
+    seen = 0
+    for v in values:
+        c = counts[v]
+        while want and want[0] < seen + c:
+            picked.append(v)
+            want.pop(0)
+        seen += c
+    return float(np.median(np.asarray(picked)))
+
+
+class FrameDecoder:
+    """Pass 1 over a binary dump: :meth:`feed` its bytes in order, then :meth:`finish`."""
+
+    def __init__(self, *, name: str = "dump", time_tolerance: float = 0.25,
+                 read_at: ReadAt | None = None) -> None:
+        self.name = name
+        #: Reads bytes of the dump at an offset: a repeat of a frame of an earlier block is
+        #: compared with that frame's bytes read back.
+        self.read_at = read_at
+        self.time_tolerance = time_tolerance
+        self._carry = np.zeros(0, dtype=np.uint8)
+        self._base = 0  # byte offset of self._carry[0]
+        self._size = 0
+        self._tail = b""  # the dump's last bytes (a truncated last frame)
+        self.diag = Diagnostics()
+        self.findings = _Findings()
+        # frame scan
+        self._acc_end = 0  # end of the last accepted frame (greedy non-overlap)
+        self._last_acc: int | None = None
+        self._span_start: int | None = None  # end of the last accepted frame (spans)
+        self._pending_bad: list[int] = []  # corrupted candidates since then
+        # sequence rules
+        self._last_raw: int | None = None
+        self._last_unw = 0
+        self._max_seq: int | None = None
+        self._out_of_order: dict[int, int] = {}  # sequence -> offset
+        self.kept = KeptRuns()
+        self._last_kept: tuple[int, int, int] | None = None  # (sequence, offset, time us)
+        self._pending_lost: list[tuple[int, int, FaultKind, int]] = []  # off, header seq, kind, v
+        self._steps: Counter = Counter()  # unit-time steps [us] between kept frames 1 apart
+        self._ratios: Counter = Counter()  # dt / ds of every pair of kept frames
+        self._pairs = 0
+        # value and status rules
+        self._nan_run: list[int] | None = None  # [offset, seq first, seq last, count]
+        self._nan_kept_run: list[int] | None = None  # [kk first, kk last]
+        self.dropped: list[tuple[int, int]] = []
+        self._n_samples = 0
+        self._status_run: list[int] | None = None  # [status, offset, seq first, seq last, count]
+
+    # --- feeding ----------------------------------------------------------------------------
+
+    def feed(self, chunk: bytes | memoryview) -> None:
+        """The next bytes of the dump."""
+        data = np.frombuffer(chunk, dtype=np.uint8)
+        if data.size == 0:
+            return
+        self._size += data.size
+        buf = np.concatenate([self._carry, data]) if self._carry.size else data
+        self._tail = (self._tail + bytes(chunk))[-FRAME_SIZE:] if data.size < FRAME_SIZE \
+            else bytes(data[-FRAME_SIZE:])
+        if buf.size < FRAME_SIZE:
+            self._carry = buf.copy()
+            return
+        last = buf.size - FRAME_SIZE + 1  # candidates must hold a whole frame
+        self._scan(buf, last)
+        self._carry = buf[last:].copy()
+        self._base += last
+
+    def _scan(self, buf: np.ndarray, last: int) -> None:
+        base = self._base
+        cand = np.flatnonzero((buf[:last] == SYNC0) & (buf[1 : last + 1] == SYNC1))
+        if cand.size == 0:
+            return
+        rows = sliding_window_view(buf, FRAME_SIZE)[cand]  # (M, 52) copy, row by row
+        words = rows.view("<u4")
+        ok = crc32_rows(words[:, : CRC_SPAN // 4]) == words[:, CRC_SPAN // 4]
+        good_idx = np.flatnonzero(ok)
+        good = cand[good_idx].astype(np.int64) + base
+        keep = self._non_overlapping(good)
+        chosen = good_idx[keep]
+        acc_rows = rows if chosen.size == rows.shape[0] else rows[chosen]
+        acc = good[keep]
+        header_ok = (rows[:, 2] == FRAME_TYPE_INERTIAL) & (rows[:, 3] == PAYLOAD_VERSION) & ~ok
+        bad = cand[header_ok].astype(np.int64) + base
+        bad_hdr = rows[header_ok, 4:8].copy().view("<u4").reshape(-1).astype(np.int64)
+        del rows, words
+        if bad.size:
+            before = acc if self._last_acc is None else np.concatenate([[self._last_acc], acc])
+            if before.size:
+                j = np.searchsorted(before, bad, side="right") - 1
+                inside = (j >= 0) & (bad < before[np.maximum(j, 0)] + FRAME_SIZE)
+                bad, bad_hdr = bad[~inside], bad_hdr[~inside]
+        if acc.size:
+            self._last_acc = int(acc[-1])
+        self._frames(acc, np.ascontiguousarray(acc_rows), bad, bad_hdr)
+
+    def _non_overlapping(self, pos: np.ndarray) -> np.ndarray:
+        """Mask of the greedy earliest-first choice of non-overlapping frames at sorted ``pos``
+        (after the frames accepted before)."""
+        keep = np.ones(pos.size, dtype=bool)
+        if pos.size == 0:
+            return keep
+        if pos[0] >= self._acc_end and (pos.size < 2 or np.all(np.diff(pos) >= FRAME_SIZE)):
+            self._acc_end = int(pos[-1]) + FRAME_SIZE
+            return keep
+        # Two CRC-valid frames overlap only when a CRC collides inside a frame: rare, so a loop
+        # over the CRC-valid frames (not bytes) is acceptable here.
+        end = self._acc_end
+        for i, p in enumerate(pos.tolist()):
+            if p < end:
+                keep[i] = False
+            else:
+                end = p + FRAME_SIZE
+        self._acc_end = end
+        return keep
+
+    # --- the rules on one block's frames ----------------------------------------------------
+
+    def _frames(self, acc: np.ndarray, rows: np.ndarray, bad: np.ndarray,
+                bad_hdr: np.ndarray) -> None:
+        diag = self.diag
+        frames = rows.view(FRAME_DTYPE).reshape(-1)
+        ftype = frames["frame_type"]
+        version = frames["version"]
+        inertial = (ftype == FRAME_TYPE_INERTIAL) & (version == PAYLOAD_VERSION)
+        diag.frames_corrupted += int(bad.size)
+        diag.frames_read += int(acc.size + bad.size)
+        diag.frames_valid += int(np.count_nonzero(inertial))
+
+        for i in np.flatnonzero(ftype != FRAME_TYPE_INERTIAL).tolist():
+            off = int(acc[i])
+            self.findings.add(Fault(FaultKind.OTHER_FRAME_TYPE, f"byte {off}: CRC-valid frame "
+                                    f"of type {int(ftype[i])} skipped", offset=off))
+
+        every = bool(inertial.all())
+        offsets = acc if every else acc[inertial]
+        in_rows = rows if every else rows[inertial]
+        fr = frames if every else frames[inertial]
+        keep, seq = self._sequence(fr, in_rows, offsets)
+
+        k_off, k_seq = offsets[keep], seq[keep]
+        k_time = fr["time_us"][keep].astype(np.int64)
+        self._period_steps(k_seq, k_time)
+
+        unknown = (ftype == FRAME_TYPE_INERTIAL) & (version != PAYLOAD_VERSION)
+        lost = [(int(o), int(h), FaultKind.CRC_ERROR, 0)
+                for o, h in zip(bad.tolist(), bad_hdr.tolist(), strict=True)]
+        lost += [(int(o), int(h), FaultKind.UNKNOWN_VERSION, int(v)) for o, h, v in zip(
+            acc[unknown].tolist(), frames["sequence"][unknown].tolist(),
+            version[unknown].tolist(), strict=True)]
+        lost.sort(key=lambda x: x[0])
+        self._claims_and_gaps(lost, k_off, k_seq, final=False)
+        if k_seq.size:
+            self._last_kept = (int(k_seq[-1]), int(k_off[-1]), int(k_time[-1]))
+
+        self._spans(acc, bad, k_off, k_seq)
+
+        finite = np.isfinite(fr["dtheta_rad"]).all(axis=1) & np.isfinite(fr["dv_mps"]).all(axis=1)
+        self._bad_values(finite, offsets, seq, keep)
+        self.kept.extend(k_seq, k_off)
+        final = keep & finite
+        self._status(fr["status"][final], offsets[final], seq[final])
+        self._n_samples += int(np.count_nonzero(final))
+
+    def _sequence(self, fr: np.ndarray, rows: np.ndarray,
+                  offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Unwrap sequences, drop repeats and out-of-order frames.
+
+        Returns (keep mask, unwrapped sequence (int64) of every frame). The decision for a
+        frame depends only on the frames before it: here the block's, and the earlier
+        blocks' through the run index of kept frames and the out-of-order ones.
+        """
+        raw = fr["sequence"].astype(np.int64)
+        n = raw.size
+        if n == 0:
+            return np.zeros(0, dtype=bool), raw
+        if self._last_raw is None:
+            seq = unwrap_sequence(raw)
+        else:
+            step = np.diff(np.concatenate([[self._last_raw], raw])) % SEQUENCE_MODULUS
+            step = np.where(step >= SEQUENCE_MODULUS // 2, step - SEQUENCE_MODULUS, step)
+            seq = self._last_unw + np.cumsum(step)
+        self._last_raw, self._last_unw = int(raw[-1]), int(seq[-1])
+        m = self._max_seq
+        if (m is None or seq[0] > m) and (n < 2 or bool(np.all(np.diff(seq) > 0))):
+            keep = np.ones(n, dtype=bool)  # the usual block: nothing repeats or goes back
+        else:
+            keep = self._repeats(seq, rows, offsets, m)
+        top = int(seq.max())
+        self._max_seq = top if m is None else max(m, top)
+        return keep, seq
+
+    def _first_offset(self, s: int) -> int:
+        """Byte offset of the earlier (kept or out-of-order) frame numbered ``s``, or -1."""
+        off = self.kept.offset_of_seq(s)
+        return off if off >= 0 else self._out_of_order.get(s, -1)
+
+    def _repeats(self, seq: np.ndarray, rows: np.ndarray, offsets: np.ndarray,
+                 m: int | None) -> np.ndarray:
+        n = seq.size
+        order = np.argsort(seq, kind="stable")
+        s_sorted = seq[order]
+        grp = np.concatenate([[True], s_sorted[1:] != s_sorted[:-1]])
+        lead = np.empty(n, dtype=np.int64)  # first frame of the block with the same number
+        lead[order] = order[np.flatnonzero(grp)][np.cumsum(grp) - 1]
+        earlier = np.full(n, -1, dtype=np.int64)  # offset of the same number in earlier blocks
+        if m is not None:
+            for i in np.flatnonzero((lead == np.arange(n)) & (seq <= m)).tolist():
+                earlier[i] = self._first_offset(int(seq[i]))
+        hist = earlier[lead]
+        rep = (lead != np.arange(n)) | (hist >= 0)
+        for i in np.flatnonzero(rep).tolist():
+            off = int(offsets[i])
+            s = int(seq[i])
+            if hist[i] >= 0:
+                first_off = int(hist[i])
+                first_row = np.frombuffer(self._read_kept(first_off), dtype=np.uint8)
+            else:
+                first_off = int(offsets[lead[i]])
+                first_row = rows[lead[i]]
+            if np.array_equal(rows[i], first_row):
+                msg = (f"byte {off}: exact duplicate of the frame at byte {first_off} "
+                       f"(sequence {s}); dropped")
+                self.diag.duplicates_dropped += 1
+            else:
+                msg = (f"byte {off}: sequence {s} repeated with different content (first at "
+                       f"byte {first_off}); kept the first, dropped this one")
+            self.findings.add(Fault(FaultKind.DUPLICATE, msg, offset=off, seq_first=s,
+                                    seq_last=s))
+        keep = ~rep
+        idx = np.flatnonzero(keep)
+        if idx.size:
+            s_keep = seq[idx]
+            init = s_keep[0] - 1 if m is None else m
+            prev_max = np.maximum.accumulate(np.concatenate([[init], s_keep[:-1]]))
+            back = s_keep <= prev_max
+            for i in idx[back].tolist():
+                off = int(offsets[i])
+                s = int(seq[i])
+                self._out_of_order[s] = off
+                self.findings.add(Fault(FaultKind.TIME_JUMP,
+                                        f"byte {off}: sequence {s} out of order; dropped",
+                                        offset=off, seq_first=s, seq_last=s),
+                                  rank=_RANK_OUT_OF_ORDER)
+            keep[idx[back]] = False
+        return keep
+
+    def _read_kept(self, off: int) -> bytes:
+        if self.read_at is None:
+            raise RuntimeError("FrameDecoder.read_at is needed to compare a repeat with an "
+                               "earlier block's frame")
+        return self.read_at(off, FRAME_SIZE)
+
+    def _period_steps(self, k_seq: np.ndarray, k_time: np.ndarray) -> None:
+        if k_seq.size == 0:
+            return
+        if self._last_kept is not None:
+            k_seq = np.concatenate([[self._last_kept[0]], k_seq])
+            k_time = np.concatenate([[self._last_kept[2]], k_time])
+        ds = np.diff(k_seq)
+        dt = np.diff(k_time)
+        if ds.size == 0:
+            return
+        self._pairs += int(ds.size)
+        v, c = np.unique(dt[ds == 1], return_counts=True)
+        self._steps.update(dict(zip(v.tolist(), c.tolist(), strict=True)))
+        v, c = np.unique(dt / ds, return_counts=True)
+        self._ratios.update(dict(zip(v.tolist(), c.tolist(), strict=True)))
+
+    def _claims_and_gaps(self, lost: list[tuple[int, int, FaultKind, int]], k_off: np.ndarray,
+                         k_seq: np.ndarray, *, final: bool) -> None:
+        """Lost frames (corrupted, unknown version) and the gaps between kept frames.
+
+        A lost frame between kept frames A and B (by byte offset) claims its header's sequence
+        number, unwrapped next to A's, when it lies strictly between A's and B's and no other
+        lost frame claimed it first; each run of numbers that no kept or lost frame holds is a
+        ``gap``. Lost frames after the last kept frame wait for the next one (or the end).
+        """
+        lost = self._pending_lost + lost
+        if self._last_kept is not None:
+            e_off = np.concatenate([[self._last_kept[1]], k_off])
+            e_seq = np.concatenate([[self._last_kept[0]], k_seq])
+        else:
+            e_off, e_seq = k_off, k_seq
+        l_off = np.asarray([x[0] for x in lost], dtype=np.int64)
+        claimed = np.full(len(lost), -1, dtype=np.int64)
+        resolved = np.ones(len(lost), dtype=bool)
+        if lost and e_off.size:
+            j = np.searchsorted(e_off, l_off) - 1  # kept frame before
+            resolved = (j < e_off.size - 1) | final
+            l_hdr = np.asarray([x[1] for x in lost], dtype=np.int64)
+            prev = e_seq[np.maximum(j, 0)]
+            # after the last kept frame, a header may run at most half the counter ahead
+            nxt = np.where(j + 1 < e_seq.size, e_seq[np.minimum(j + 1, e_seq.size - 1)],
+                           prev + SEQUENCE_MODULUS // 2)
+            cand = sequence_after(prev, l_hdr)
+            ok = resolved & (j >= 0) & (cand > prev) & (cand < nxt)
+            claimed[ok] = cand[ok]
+            seen: set[int] = set()  # one claim per sequence number (the first in byte order)
+            for i in np.flatnonzero(ok).tolist():
+                if int(claimed[i]) in seen:
+                    claimed[i] = -1
+                seen.add(int(claimed[i]))
+        self._pending_lost = [x for x, r in zip(lost, resolved.tolist(), strict=True) if not r]
+        for (off, _, kind, v), s_claim, r in zip(lost, claimed.tolist(), resolved.tolist(),
+                                                 strict=True):
+            if not r:
+                continue
+            sq = None if s_claim < 0 else int(s_claim)
+            where = f" (sequence {sq})" if sq is not None else ""
+            if kind == FaultKind.CRC_ERROR:
+                msg = f"byte {off}: frame{where} failed the CRC-32 check; dropped"
+            else:
+                msg = f"byte {off}: inertial frame{where} of payload version {v} (expected 1) " \
+                      "skipped"
+            self.findings.add(Fault(kind, msg, offset=off, seq_first=sq, seq_last=sq))
+        held_all = np.sort(claimed[claimed >= 0])
+        ds = np.diff(e_seq)
+        for k in np.flatnonzero(ds > 1).tolist():
+            lo, hi = int(e_seq[k]) + 1, int(e_seq[k + 1]) - 1
+            held = np.unique(held_all[(held_all >= lo) & (held_all <= hi)]).tolist()
+            off = int(e_off[k + 1])
+            cur = lo
+            for h in held:
+                if h > cur:
+                    self._gap(off, cur, h - 1)
+                cur = h + 1
+            if cur <= hi:
+                self._gap(off, cur, hi)
+
+    def _gap(self, off: int, a: int, b: int) -> None:
+        count = b - a + 1
+        self.diag.gaps += 1
+        self.diag.samples_missing += count
+        self.findings.add(Fault(
+            FaultKind.GAP, f"byte {off}: sequence {a}..{b} missing ({count} sample(s)) before "
+                           "this frame", offset=off, seq_first=a, seq_last=b, count=count))
+
+    def _spans(self, acc: np.ndarray, bad: np.ndarray, k_off: np.ndarray,
+               k_seq: np.ndarray) -> None:
+        """``garbage`` / ``resync`` findings for bytes before each accepted frame of the block
+        that neither an accepted nor a corrupted frame explains."""
+        bad_all = np.asarray(self._pending_bad + bad.tolist(), dtype=np.int64)
+        if acc.size == 0:
+            self._pending_bad = bad_all.tolist()
+            return
+        first_span = self._span_start is None
+        starts = np.concatenate([[0 if first_span else self._span_start],
+                                 acc[:-1] + FRAME_SIZE])
+        for k in np.flatnonzero(acc > starts).tolist():
+            a, b = int(starts[k]), int(acc[k])
+            if k == 0 and first_span:
+                self._span(a, b, bad_all, FaultKind.GARBAGE, None, before_first=True)
+            else:
+                j = int(np.searchsorted(k_off, b))
+                first = int(k_seq[j]) if j < k_seq.size and int(k_off[j]) == b else None
+                self._span(a, b, bad_all, FaultKind.RESYNC, first)
+        self._span_start = int(acc[-1]) + FRAME_SIZE
+        self._pending_bad = bad_all[bad_all >= self._span_start].tolist()
+
+    def _span(self, a: int, b: int, lost: np.ndarray, kind: FaultKind, first: int | None,
+              tail: bytes = b"", *, before_first: bool = False) -> None:
+        """One span [a, b) between accepted frames, less the corrupted frames in it."""
+        cur, free, at = a, 0, None
+        for c in np.sort(lost[(lost >= a) & (lost < b)]).tolist():
+            if c > cur:
+                free += c - cur
+                at = cur if at is None else at
+            cur = max(cur, min(c + FRAME_SIZE, b))
+        if b > cur:
+            free += b - cur
+            at = cur if at is None else at
+        if free == 0 or at is None:
+            return
+        last = None
+        if kind == FaultKind.GARBAGE and before_first:
+            what = f"{free} byte(s) before the first valid frame skipped"
+        elif kind == FaultKind.RESYNC:
+            what = f"{free} byte(s) skipped, resynchronised at byte {b}"
+            if first is not None:
+                what += f" (sequence {first})"
+            self.diag.resyncs += 1
+        elif kind == FaultKind.TRUNCATED:
+            what = f"truncated last frame: {free} byte(s) at the end"
+            if len(tail) >= 8 and tail[:2] == SYNC and self._last_kept is not None:
+                hdr = int.from_bytes(tail[4:8], "little")
+                first = last = int(sequence_after(self._last_kept[0], hdr))
+        else:
+            what = f"{free} byte(s) after the last valid frame skipped"
+        self.findings.add(Fault(kind, f"byte {at}: {what}", offset=at, seq_first=first,
+                                seq_last=last, count=free))
+
+    def _bad_values(self, finite: np.ndarray, offsets: np.ndarray, seq: np.ndarray,
+                    keep: np.ndarray) -> None:
+        """A ``bad_value`` finding per run of inertial frames with NaN/inf increments (runs
+        continue across blocks); the kept frames among them are dropped from the samples."""
+        if finite.size == 0:
+            return
+        kk = self.kept.count + np.cumsum(keep) - 1  # kept-frame number of each kept frame
+        first, last = runs(finite)
+        for a, b in zip(first.tolist(), last.tolist(), strict=True):
+            if finite[a]:
+                self._close_nan_run()
+                continue
+            run = self._nan_run
+            if run is None or a > 0:
+                self._close_nan_run()
+                self._nan_run = [int(offsets[a]), int(seq[a]), int(seq[b]), b - a + 1]
+            else:  # continues the run open at the end of the last block
+                run[2] = int(seq[b])
+                run[3] += b - a + 1
+            for i in np.flatnonzero(keep[a : b + 1]).tolist():
+                k = int(kk[a + i])
+                if self.dropped and self.dropped[-1][1] == k - 1:
+                    self.dropped[-1] = (self.dropped[-1][0], k)
+                else:
+                    self.dropped.append((k, k))
+
+    def _close_nan_run(self) -> None:
+        run = self._nan_run
+        if run is None:
+            return
+        off, s0, s1, count = run
+        self.findings.add(Fault(
+            FaultKind.BAD_VALUE, f"byte {off}: NaN/inf increments in {count} CRC-valid "
+                                 f"frame(s), sequence {s0}..{s1}; dropped",
+            offset=off, seq_first=s0, seq_last=s1, count=count))
+        self._nan_run = None
+
+    def _status(self, status: np.ndarray, offsets: np.ndarray, seq: np.ndarray) -> None:
+        """An ``invalid_status`` / ``bit_failed`` finding per span of samples with one status
+        word (spans continue across blocks)."""
+        if status.size == 0:
+            return
+        first, last = runs(status)
+        for k, (a, b) in enumerate(zip(first.tolist(), last.tolist(), strict=True)):
+            word = int(status[a])
+            run = self._status_run
+            if k == 0 and run is not None and run[0] == word:
+                run[3] = int(seq[b])
+                run[4] += b - a + 1
+                continue
+            self._close_status_run()
+            self._status_run = [word, int(offsets[a]), int(seq[a]), int(seq[b]), b - a + 1]
+
+    def _close_status_run(self) -> None:
+        run = self._status_run
+        if run is None:
+            return
+        word, off, s0, s1, count = run
+        for bad, kind, what in (
+            ((word & STATUS_ALL_VALID) != STATUS_ALL_VALID, FaultKind.INVALID_STATUS,
+             "sensor valid bits cleared"),
+            ((word & STATUS_BIT_FAILED) != 0, FaultKind.BIT_FAILED, "built-in test failed"),
+        ):
+            if bad:
+                self.findings.add(Fault(
+                    kind, f"byte {off}: {what} (status 0x{word:04x}) in {count} "
+                          f"frame(s), sequence {s0}..{s1}",
+                    offset=off, seq_first=s0, seq_last=s1, count=count))
+        self._status_run = None
+
+    # --- the end ------------------------------------------------------------------------------
+
+    def finish(self) -> FramePlan:
+        """Close open runs and spans; the plan of pass 2.
+
+        Raises:
+            DumpFormatError: empty dump, or no valid inertial frame in it.
+        """
+        diag = self.diag
+        if self._size == 0:
+            raise DumpFormatError(f"{self.name}: empty file (expected 52-byte frames starting "
+                                  "AA 44)")
+        if diag.frames_valid == 0:
+            raise DumpFormatError(
+                f"{self.name}: no valid frame in {self._size} bytes (expected sync AA 44, type "
+                f"1, version 1 and a matching CRC-32 at bytes 48..51); {diag.frames_corrupted} "
+                "frame(s) failed the CRC"
+            )
+        self._claims_and_gaps([], np.zeros(0, np.int64), np.zeros(0, np.int64), final=True)
+        bad_all = np.asarray(self._pending_bad, dtype=np.int64)
+        a, b = self._span_start or 0, self._size
+        if b > a:
+            if b - a < FRAME_SIZE:
+                self._span(a, b, bad_all, FaultKind.TRUNCATED, None,
+                           tail=self._tail[len(self._tail) - (b - a):])
+            else:
+                self._span(a, b, bad_all, FaultKind.GARBAGE, None)
+        self._close_nan_run()
+        self._close_status_run()
+        if self._steps:
+            period_us = int(_median_of_counts(self._steps))
+        elif self._pairs:
+            period_us = int(_median_of_counts(self._ratios))
+        else:
+            period_us = DEFAULT_PERIOD_US
+        if period_us <= 0:
+            raise DumpFormatError("unit time does not increase between frames (median step "
+                                  "<= 0 us)")
+        return FramePlan(self.name, self._size, diag, self.findings, self.kept, self.dropped,
+                         period_us, self.time_tolerance, self._n_samples)
 
 
 @dataclass
@@ -140,9 +860,13 @@ def decode_binary(
 
 
 def decode_frames(
-    raw: bytes, *, name: str = "dump", time_tolerance: float = 0.25
+    raw: bytes, *, name: str = "dump", time_tolerance: float = 0.25,
+    block_bytes: int = BLOCK_BYTES, block_frames: int = BLOCK_FRAMES,
 ) -> BinaryDecode:
-    """Decode a binary frame dump into its record, diagnostics and sample byte offsets.
+    """Decode a binary frame dump in memory into its record, diagnostics and sample offsets.
+
+    Both passes of the module run over ``raw`` in blocks of ``block_bytes`` and
+    ``block_frames`` (any sizes give the same result).
 
     Args:
         raw: the dump's bytes.
@@ -158,323 +882,26 @@ def decode_frames(
     Raises:
         DumpFormatError: empty dump, or no valid inertial frame in it.
     """
-    if len(raw) == 0:
-        raise DumpFormatError(f"{name}: empty file (expected 52-byte frames starting AA 44)")
-    data = np.frombuffer(raw, dtype=np.uint8)
-    scan = scan_frames(data)
-    diag = Diagnostics()
-    faults: list[tuple[int, Fault]] = []  # (sort key = byte offset, fault)
+    view = memoryview(raw)
 
-    frames = scan.rows.view(FRAME_DTYPE).reshape(-1)
-    ftype = frames["frame_type"]
-    version = frames["version"]
-    inertial = (ftype == FRAME_TYPE_INERTIAL) & (version == PAYLOAD_VERSION)
-    n_corrupt = int(scan.bad_offsets.size)
-    diag.frames_corrupted = n_corrupt
-    diag.frames_read = int(scan.offsets.size) + n_corrupt
-    diag.frames_valid = int(np.count_nonzero(inertial))
-    if diag.frames_valid == 0:
-        raise DumpFormatError(
-            f"{name}: no valid frame in {len(raw)} bytes (expected sync AA 44, type 1, version 1"
-            f" and a matching CRC-32 at bytes 48..51); {n_corrupt} frame(s) failed the CRC"
-        )
+    def read_at(off: int, n: int) -> bytes:
+        return bytes(view[off : off + n])
 
-    for i in np.flatnonzero(ftype != FRAME_TYPE_INERTIAL).tolist():
-        off = int(scan.offsets[i])
-        faults.append((off, Fault(FaultKind.OTHER_FRAME_TYPE, f"byte {off}: CRC-valid frame of "
-                                  f"type {int(ftype[i])} skipped", offset=off)))
-
-    # Views, not copies, when every frame is inertial (the usual dump).
-    every = bool(inertial.all())
-    offsets = scan.offsets if every else scan.offsets[inertial]
-    rows = scan.rows if every else scan.rows[inertial]
-    fr = frames if every else frames[inertial]
-    keep, period_us, seq = _check_sequence(fr, rows, offsets, time_tolerance, faults, diag)
-
-    # Frames that lost their sample without leaving a CRC-valid frame: corrupted candidates
-    # and CRC-valid inertial frames of an unknown payload version. Each claims the sequence
-    # number in its header when it falls in a hole of the kept sequence, so a lost frame is
-    # one fault (crc_error / unknown_version), not also a gap.
-    unknown = (ftype == FRAME_TYPE_INERTIAL) & (version != PAYLOAD_VERSION)
-    lost_off = np.concatenate([scan.bad_offsets, scan.offsets[unknown]])
-    lost_kind = [FaultKind.CRC_ERROR] * n_corrupt + [FaultKind.UNKNOWN_VERSION] * int(unknown.sum())
-    lost_hdr = np.concatenate([
-        sliding_window_view(data, 4)[scan.bad_offsets + 4].copy().view("<u4").reshape(-1),
-        frames["sequence"][unknown],
-    ]).astype(np.int64)
-    k_off = offsets[keep]
-    k_seq = seq[keep]
-    claimed = _claim_lost(lost_off, lost_hdr, k_off, k_seq)
-    for off, kind, s_claim, i_ver in zip(
-        lost_off.tolist(), lost_kind, claimed.tolist(), range(len(lost_kind)), strict=True
-    ):
-        sq = None if s_claim < 0 else int(s_claim)
-        where = f" (sequence {sq})" if sq is not None else ""
-        if kind == FaultKind.CRC_ERROR:
-            msg = f"byte {off}: frame{where} failed the CRC-32 check; dropped"
-        else:
-            v = int(version[unknown][i_ver - n_corrupt])
-            msg = f"byte {off}: inertial frame{where} of payload version {v} (expected 1) skipped"
-        faults.append((off, Fault(kind, msg, offset=off, seq_first=sq, seq_last=sq)))
-
-    _report_gaps(k_off, k_seq, np.sort(claimed[claimed >= 0]), faults, diag)
-    _report_spans(scan, lost_off, offsets, seq, keep, faults, diag)
-
-    keep &= _check_values(fr, offsets, seq, faults)
-    _check_status(fr["status"][keep], offsets[keep], seq[keep], faults)
-
-    if not keep.all():
-        fr = fr[keep]
+    dec = FrameDecoder(name=name, time_tolerance=time_tolerance, read_at=read_at)
+    for a in range(0, len(raw), max(1, block_bytes)):
+        dec.feed(view[a : a + block_bytes])
+    plan = dec.finish()
+    parts = list(plan.blocks(read_at, block_frames))
+    records = [p[0] for p in parts]
     record = ImuRecord(
-        time_s=fr["time_us"].astype(np.float64) * S_PER_US,
-        dtheta_rad=fr["dtheta_rad"].astype(np.float64),
-        dv_mps=fr["dv_mps"].astype(np.float64),
-        period_s=period_us * S_PER_US,
-        temperature_c=fr["temperature_centi_c"].astype(np.float64) * TEMPERATURE_LSB_C,
-        status=fr["status"].astype(np.uint16),
-        sequence=seq[keep],
-    )
-    faults.sort(key=lambda kf: kf[0])
-    diag.faults = [f for _, f in faults]
-    return BinaryDecode(record, diag, offsets[keep])
-
-
-def _claim_lost(
-    lost_off: np.ndarray, lost_hdr: np.ndarray, k_off: np.ndarray, k_seq: np.ndarray
-) -> np.ndarray:
-    """Unwrapped sequence number each lost frame held, or -1 when its header cannot say.
-
-    A lost frame between kept frames A and B (by byte offset) claims its header's sequence
-    number, unwrapped next to A's, when it lies strictly between A's and B's and no other lost
-    frame claimed it first.
-    """
-    out = np.full(lost_off.size, -1, dtype=np.int64)
-    if lost_off.size == 0 or k_off.size == 0:
-        return out
-    j = np.searchsorted(k_off, lost_off) - 1  # kept frame before
-    has_prev = j >= 0
-    prev = k_seq[np.maximum(j, 0)]
-    # after the last kept frame, a header may run at most half the counter ahead
-    nxt = np.where(j + 1 < k_seq.size, k_seq[np.minimum(j + 1, k_seq.size - 1)],
-                   prev + SEQUENCE_MODULUS // 2)
-    cand = sequence_after(prev, lost_hdr)
-    ok = has_prev & (cand > prev) & (cand < nxt)
-    out[ok] = cand[ok]
-    # one claim per sequence number (the first in byte order)
-    order = np.argsort(lost_off, kind="stable")
-    seen: set[int] = set()
-    for i in order[ok[order]].tolist():
-        if int(out[i]) in seen:
-            out[i] = -1
-        seen.add(int(out[i]))
-    return out
-
-
-def _report_gaps(
-    k_off: np.ndarray,
-    k_seq: np.ndarray,
-    claimed: np.ndarray,
-    faults: list[tuple[int, Fault]],
-    diag: Diagnostics,
-) -> None:
-    """A ``gap`` fault per run of sequence numbers that no kept or lost frame holds."""
-    ds = np.diff(k_seq)
-    for k in np.flatnonzero(ds > 1).tolist():
-        lo, hi = int(k_seq[k]) + 1, int(k_seq[k + 1]) - 1
-        held = claimed[(claimed >= lo) & (claimed <= hi)]
-        missing = np.setdiff1d(np.arange(lo, hi + 1), held)
-        off = int(k_off[k + 1])
-        for a, b in _runs_of_consecutive(missing):
-            count = b - a + 1
-            diag.gaps += 1
-            diag.samples_missing += count
-            faults.append((off, Fault(
-                FaultKind.GAP, f"byte {off}: sequence {a}..{b} missing ({count} sample(s)) before "
-                               "this frame", offset=off, seq_first=a, seq_last=b, count=count)))
-
-
-def _runs_of_consecutive(values: np.ndarray) -> list[tuple[int, int]]:
-    """(first, last) of the runs of consecutive integers in sorted unique ``values``."""
-    first, last = runs(values - np.arange(values.size))
-    return list(zip(values[first].tolist(), values[last].tolist(), strict=True))
-
-
-def _report_spans(
-    scan: FrameScan,
-    lost_off: np.ndarray,
-    offsets: np.ndarray,
-    seq: np.ndarray,
-    keep: np.ndarray,
-    faults: list[tuple[int, Fault]],
-    diag: Diagnostics,
-) -> None:
-    """Faults for bytes that neither an accepted frame nor a lost (corrupted) frame explains.
-
-    Before the first frame: ``garbage``; between frames: ``resync`` (seq_first = the sequence
-    of the frame the decoder resynchronised on); after the last: ``truncated`` when shorter
-    than a frame (seq from its header when the bytes hold it), else ``garbage``.
-    """
-    starts = np.concatenate([[0], scan.offsets + FRAME_SIZE])
-    ends = np.concatenate([scan.offsets, [scan.size]])
-    lost = np.sort(lost_off)
-    k_off, k_seq = offsets[keep], seq[keep]
-    for k in np.flatnonzero(ends > starts).tolist():
-        a, b = int(starts[k]), int(ends[k])
-        covered = np.zeros(b - a, dtype=bool)
-        for c in lost[(lost >= a) & (lost < b)].tolist():
-            covered[c - a : min(c + FRAME_SIZE, b) - a] = True
-        free = np.flatnonzero(~covered)
-        if free.size == 0:
-            continue
-        nbytes = int(free.size)
-        at = a + int(free[0])
-        first = last = None
-        if k == 0:
-            kind, what = FaultKind.GARBAGE, f"{nbytes} byte(s) before the first valid frame skipped"
-        elif k == len(starts) - 1:
-            if b - a < FRAME_SIZE:
-                kind = FaultKind.TRUNCATED
-                what = f"truncated last frame: {nbytes} byte(s) at the end"
-                chunk = scan.data[a:b].tobytes()
-                if len(chunk) >= 8 and chunk[:2] == SYNC and k_seq.size:
-                    hdr = int.from_bytes(chunk[4:8], "little")
-                    prev = int(k_seq[-1])
-                    first = last = int(sequence_after(prev, hdr))
-            else:
-                kind = FaultKind.GARBAGE
-                what = f"{nbytes} byte(s) after the last valid frame skipped"
-        else:
-            j = int(np.searchsorted(k_off, b))
-            first = int(k_seq[j]) if j < k_seq.size and int(k_off[j]) == b else None
-            kind, what = FaultKind.RESYNC, f"{nbytes} byte(s) skipped, resynchronised at byte {b}"
-            if first is not None:
-                what += f" (sequence {first})"
-            diag.resyncs += 1
-        faults.append((at, Fault(kind, f"byte {at}: {what}", offset=at, seq_first=first,
-                                 seq_last=last, count=nbytes)))
-
-
-def _true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """(first, last) index pairs of the runs of True in a 1-D mask."""
-    first, last = runs(mask)
-    true = mask[first]
-    return list(zip(first[true].tolist(), last[true].tolist(), strict=True))
-
-
-def _check_sequence(
-    fr: np.ndarray,
-    rows: np.ndarray,
-    offsets: np.ndarray,
-    tol: float,
-    faults: list[tuple[int, Fault]],
-    diag: Diagnostics,
-) -> tuple[np.ndarray, int, np.ndarray]:
-    """Unwrap sequences, drop repeats and out-of-order frames, report time jumps.
-
-    Returns (keep mask, period in us, unwrapped sequence (int64) of every frame).
-    """
-    seq = unwrap_sequence(fr["sequence"])
-    n = seq.size
-    keep = np.ones(n, dtype=bool)
-
-    # repeats of an earlier sequence number (first occurrence kept)
-    order = np.argsort(seq, kind="stable")
-    s_sorted = seq[order]
-    rep = np.zeros(n, dtype=bool)
-    rep[order[1:][s_sorted[1:] == s_sorted[:-1]]] = True
-    if rep.any():
-        first_idx = np.empty(n, dtype=np.int64)
-        grp = np.concatenate([[True], s_sorted[1:] != s_sorted[:-1]])
-        first_of_group = order[np.flatnonzero(grp)][np.cumsum(grp) - 1]
-        first_idx[order] = first_of_group
-        for i in np.flatnonzero(rep).tolist():
-            j = int(first_idx[i])
-            exact = bool(np.array_equal(rows[i], rows[j]))
-            off = int(offsets[i])
-            s = int(seq[i])
-            if exact:
-                msg = (f"byte {off}: exact duplicate of the frame at byte {int(offsets[j])} "
-                       f"(sequence {s}); dropped")
-                diag.duplicates_dropped += 1
-            else:
-                msg = (f"byte {off}: sequence {s} repeated with different content (first at byte "
-                       f"{int(offsets[j])}); kept the first, dropped this one")
-            faults.append((off, Fault(FaultKind.DUPLICATE, msg, offset=off, seq_first=s,
-                                      seq_last=s)))
-        keep &= ~rep
-
-    # frames going backwards past the newest kept sequence number
-    idx = np.flatnonzero(keep)
-    s_keep = seq[idx]
-    prev_max = np.maximum.accumulate(np.concatenate([[s_keep[0] - 1], s_keep[:-1]]))
-    back = s_keep <= prev_max
-    for i in idx[back].tolist():
-        off = int(offsets[i])
-        s = int(seq[i])
-        faults.append((off, Fault(FaultKind.TIME_JUMP,
-                                  f"byte {off}: sequence {s} out of order; dropped",
-                                  offset=off, seq_first=s, seq_last=s)))
-    keep[idx[back]] = False
-
-    idx = np.flatnonzero(keep)
-    s_keep = seq[idx]
-    t_us = fr["time_us"][idx].astype(np.int64)
-    ds = np.diff(s_keep)
-    dt = np.diff(t_us)
-    steps = dt[ds == 1]
-    if steps.size:
-        period_us = int(np.median(steps))
-    elif ds.size:
-        period_us = int(np.median(dt / ds))
-    else:
-        period_us = 10_000  # a single frame: the unit class's 100 Hz
-    if period_us <= 0:
-        raise DumpFormatError("unit time does not increase between frames (median step <= 0 us)")
-
-    mismatch = np.abs(dt - ds * period_us) > tol * period_us
-    for k in np.flatnonzero(mismatch).tolist():
-        i = int(idx[k + 1])
-        off = int(offsets[i])
-        s0, s1 = int(s_keep[k]), int(s_keep[k + 1])
-        faults.append((off, Fault(
-            FaultKind.TIME_JUMP, f"byte {off}: unit time stepped {int(dt[k])} us from sequence "
-                                 f"{s0} to {s1}, expected {int(ds[k]) * period_us} us",
-            offset=off, seq_first=s0, seq_last=s1, count=1)))
-    return keep, period_us, seq
-
-
-def _check_values(
-    fr: np.ndarray, offsets: np.ndarray, seq: np.ndarray, faults: list[tuple[int, Fault]]
-) -> np.ndarray:
-    """Mask of frames whose increments are all finite; a ``bad_value`` fault per bad run."""
-    finite = np.isfinite(fr["dtheta_rad"]).all(axis=1) & np.isfinite(fr["dv_mps"]).all(axis=1)
-    for a, b in _true_runs(~finite):
-        off = int(offsets[a])
-        s0, s1 = int(seq[a]), int(seq[b])
-        faults.append((off, Fault(
-            FaultKind.BAD_VALUE, f"byte {off}: NaN/inf increments in {b - a + 1} CRC-valid "
-                                 f"frame(s), sequence {s0}..{s1}; dropped",
-            offset=off, seq_first=s0, seq_last=s1, count=b - a + 1)))
-    return finite
-
-
-def _check_status(
-    status: np.ndarray, offsets: np.ndarray, seq: np.ndarray, faults: list[tuple[int, Fault]]
-) -> None:
-    """An ``invalid_status`` / ``bit_failed`` fault per run of frames with that condition."""
-    invalid = (status & STATUS_ALL_VALID) != STATUS_ALL_VALID
-    failed = (status & STATUS_BIT_FAILED) != 0
-    if status.size == 0:
-        return
-    starts, ends = runs(status)  # spans of constant status word: each finding is one span
-    for mask, kind, what in (
-        (invalid, FaultKind.INVALID_STATUS, "sensor valid bits cleared"),
-        (failed, FaultKind.BIT_FAILED, "built-in test failed"),
-    ):
-        for a, b in zip(starts[mask[starts]].tolist(), ends[mask[starts]].tolist(), strict=True):
-            off = int(offsets[a])
-            s0, s1 = int(seq[a]), int(seq[b])
-            faults.append((off, Fault(
-                kind, f"byte {off}: {what} (status 0x{int(status[a]):04x}) in {b - a + 1} "
-                      f"frame(s), sequence {s0}..{s1}",
-                offset=off, seq_first=s0, seq_last=s1, count=b - a + 1)))
+        time_s=np.concatenate([r.time_s for r in records]),
+        dtheta_rad=np.concatenate([r.dtheta_rad for r in records]),
+        dv_mps=np.concatenate([r.dv_mps for r in records]),
+        period_s=plan.period_s,
+        temperature_c=np.concatenate([r.temperature_c for r in records]),
+        status=np.concatenate([r.status for r in records]),
+        sequence=np.concatenate([r.sequence for r in records]),
+    ) if records else _record(np.zeros(0, FRAME_DTYPE), np.zeros(0, np.int64), plan.period_us)
+    offsets = (np.concatenate([p[1] for p in parts]) if parts
+               else np.zeros(0, dtype=np.int64))
+    return BinaryDecode(record, plan.diagnostics(), offsets)

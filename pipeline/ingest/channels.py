@@ -1,7 +1,7 @@
-"""The input channels of an archive, built from an ImuRecord and its ingest diagnostics.
+"""The input channels of an archive, built from the samples and their ingest diagnostics.
 
-Pure functions from model types to (log_time_ns, payloads, sequence) ready for
-``ArchiveWriter.write_messages``; topics and types as in the docs/design.md §3.1 channel table.
+Functions and block-by-block accumulators from model types to (log_time_ns, payloads) ready
+for ``ArchiveWriter.write_messages``; topics and types as in the docs/design.md §3.1 channel table.
 """
 
 from __future__ import annotations
@@ -19,52 +19,87 @@ def imu_messages(record: ImuRecord, log_ns: np.ndarray) -> np.ndarray:
     return codec.encode_imu(log_ns, record.gyro_rate_radps, record.specific_force_mps2)
 
 
-def temperature_messages(
-    record: ImuRecord, log_ns: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """1 Hz means of the temperature [deg C]: (log_time_ns (M,), payloads (M, size)).
+class TemperatureMeans:
+    """1 Hz means of the temperature [deg C], fed the samples block by block.
 
     Samples are grouped by whole seconds of record time (the first second holds samples whose
-    interval ends in (0, 1] s); each mean is stamped at the last sample of its second. Seconds
-    without a finite temperature give no message.
+    interval ends in (0, 1] s; record time 0 is one period before the first sample's unit
+    time ``first_time_s``); each mean is stamped at the last sample of its second. Seconds
+    without a finite temperature give no message. Each second's sum is accumulated sample by
+    sample in order, so the means are the same whatever the blocks (a second may straddle
+    two); memory: one entry per second.
     """
-    temp = np.asarray(record.temperature_c, dtype=np.float64)
-    finite = np.isfinite(temp)
-    if not finite.any():
-        return np.zeros(0, np.int64), np.zeros((0, 0), np.uint8)
-    sec = np.ceil(record.record_time_s - 1e-9).astype(np.int64)
-    sec = np.maximum(sec - 1, 0)
-    idx, sec_f, temp_f = np.flatnonzero(finite), sec[finite], temp[finite]
-    bins, inverse = np.unique(sec_f, return_inverse=True)
-    sums = np.bincount(inverse, weights=temp_f)
-    counts = np.bincount(inverse)
-    last = np.zeros(bins.size, dtype=np.int64)
-    np.maximum.at(last, inverse, idx)
-    stamps = log_ns[last]
-    return stamps, codec.encode_temperature(stamps, sums / counts)
+
+    def __init__(self, first_time_s: float, period_s: float) -> None:
+        self._origin_s = first_time_s - period_s
+        self._bins: dict[int, list] = {}  # second -> [sum, count, stamp of its last sample]
+
+    def add(self, record: ImuRecord, log_ns: np.ndarray) -> None:
+        """The next samples and their log times [ns]."""
+        temp = np.asarray(record.temperature_c, dtype=np.float64)
+        finite = np.isfinite(temp)
+        if not finite.any():
+            return
+        sec = np.ceil(record.time_s - self._origin_s - 1e-9).astype(np.int64)
+        sec = np.maximum(sec - 1, 0)
+        idx, sec_f, temp_f = np.flatnonzero(finite), sec[finite], temp[finite]
+        bins, inverse = np.unique(sec_f, return_inverse=True)
+        sums = np.bincount(inverse, weights=temp_f)
+        counts = np.bincount(inverse)
+        last = np.zeros(bins.size, dtype=np.int64)
+        np.maximum.at(last, inverse, idx)
+        for k, b in enumerate(bins.tolist()):
+            stamp = int(log_ns[last[k]])
+            entry = self._bins.get(b)
+            if entry is None:
+                self._bins[b] = [float(sums[k]), int(counts[k]), stamp]
+                continue
+            total = entry[0]
+            for v in temp_f[inverse == k].tolist():  # the same order of additions as one pass
+                total += v
+            entry[0], entry[1], entry[2] = total, entry[1] + int(counts[k]), stamp
+
+    def messages(self) -> tuple[np.ndarray, np.ndarray]:
+        """(log_time_ns (M,), payloads (M, size)), seconds in order."""
+        if not self._bins:
+            return np.zeros(0, np.int64), np.zeros((0, 0), np.uint8)
+        keys = sorted(self._bins)
+        sums = np.array([self._bins[k][0] for k in keys], dtype=np.float64)
+        counts = np.array([self._bins[k][1] for k in keys], dtype=np.int64)
+        stamps = np.array([self._bins[k][2] for k in keys], dtype=np.int64)
+        return stamps, codec.encode_temperature(stamps, sums / counts)
 
 
-def status_messages(
-    record: ImuRecord, log_ns: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """One sins_calib/msg/ImuStatus per span of constant status, stamped at its first sample.
+class StatusSpans:
+    """One sins_calib/msg/ImuStatus per span of constant status, stamped at its first
+    sample, fed the samples block by block (a span may continue across blocks)."""
 
-    Returns (log_time_ns (M,), payloads (M, size)); sequence numbers go out as u32.
-    """
-    status = np.asarray(record.status)
-    n = status.size
-    if n == 0:
-        return np.zeros(0, np.int64), np.zeros((0, 0), np.uint8)
-    starts, ends = runs(status)
-    stamps = log_ns[starts]
-    payloads = codec.encode_imu_status(
-        stamps,
-        status[starts],
-        record.sequence[starts],
-        record.sequence[ends],
-        (ends - starts + 1).astype(np.int64),
-    )
-    return stamps, payloads
+    def __init__(self) -> None:
+        self._spans: list[list[int]] = []  # [stamp, status, seq first, seq last, count]
+
+    def add(self, record: ImuRecord, log_ns: np.ndarray) -> None:
+        """The next samples and their log times [ns]."""
+        status = np.asarray(record.status)
+        if status.size == 0:
+            return
+        starts, ends = runs(status)
+        seq = record.sequence
+        for k, (a, b) in enumerate(zip(starts.tolist(), ends.tolist(), strict=True)):
+            word = int(status[a])
+            if k == 0 and self._spans and self._spans[-1][1] == word:
+                self._spans[-1][3] = int(seq[b])
+                self._spans[-1][4] += b - a + 1
+            else:
+                self._spans.append([int(log_ns[a]), word, int(seq[a]), int(seq[b]), b - a + 1])
+
+    def messages(self) -> tuple[np.ndarray, np.ndarray]:
+        """(log_time_ns (M,), payloads (M, size)); sequence numbers go out as u32."""
+        if not self._spans:
+            return np.zeros(0, np.int64), np.zeros((0, 0), np.uint8)
+        cols = np.array(self._spans, dtype=np.int64)
+        stamps = cols[:, 0]
+        return stamps, codec.encode_imu_status(stamps, cols[:, 1].astype(np.uint16), cols[:, 2],
+                                               cols[:, 3], cols[:, 4])
 
 
 def fault_sample_index(
@@ -83,20 +118,16 @@ def fault_sample_index(
 
 
 def log_messages(
-    diag: Diagnostics,
-    record: ImuRecord,
-    log_ns: np.ndarray,
-    file_name: str,
-    sample_offset: np.ndarray | None = None,
+    diag: Diagnostics, stamps_ns: np.ndarray, file_name: str
 ) -> tuple[np.ndarray, list[bytes]]:
-    """One rcl_interfaces/msg/Log per fault: name "ingest", function = fault kind, file = the
+    """One rcl_interfaces/msg/Log per fault, stamped ``stamps_ns[k]`` (the log time of the
+    sample :func:`fault_sample_index` names): name "ingest", function = fault kind, file = the
     dump's name, line = text line (0 for binary), msg = the fault's message (which names byte
     offset and sequence numbers), level ERROR or WARN."""
-    stamps = np.zeros(len(diag.faults), dtype=np.int64)
+    stamps = np.asarray(stamps_ns, dtype=np.int64).reshape(len(diag.faults))
     payloads: list[bytes] = []
     for k, f in enumerate(diag.faults):
-        stamp = int(log_ns[fault_sample_index(f, record.sequence, sample_offset)])
-        stamps[k] = stamp
+        stamp = int(stamps[k])
         extra = []
         if f.seq_first is not None and f"{f.seq_first}" not in f.message:
             extra.append(f"sequence {f.seq_first}..{f.seq_last}")

@@ -6,6 +6,9 @@ Forms: ``bin`` (binary frames, docs/formats.md §1), ``text`` (vendor text expor
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from pathlib import Path
+
 import numpy as np
 
 from pipeline.errors import DumpFormatError
@@ -34,10 +37,31 @@ def detect_form(raw: bytes, *, name: str = "dump") -> DumpForm:
     Raises:
         DumpFormatError: empty file, or content that is none of the forms.
     """
-    if len(raw) == 0:
+    return _detect(raw[:_SNIFF_BYTES], len(raw), lambda: SYNC in raw, name)
+
+
+def detect_form_file(path: Path, *, name: str = "dump", block_bytes: int = 1 << 24) -> DumpForm:
+    """:func:`detect_form` of the file at ``path``, reading its head and, for a binary-looking
+    file, only as far as the first frame sync (memory: one block)."""
+
+    def has_sync() -> bool:
+        with open(path, "rb") as fh:
+            prev = b""
+            while block := fh.read(block_bytes):
+                if SYNC in prev[-1:] + block:
+                    return True
+                prev = block
+        return False
+
+    with open(path, "rb") as fh:
+        head = fh.read(_SNIFF_BYTES)
+    return _detect(head, Path(path).stat().st_size, has_sync, name)
+
+
+def _detect(head: bytes, size: int, has_sync: Callable[[], bool], name: str) -> DumpForm:
+    if size == 0:
         raise DumpFormatError(f"{name}: empty file (expected a binary frame dump, a vendor text "
                               "export or a PSINS .imu file)")
-    head = raw[:_SNIFF_BYTES]
     if _looks_like_text(head):
         text = head.decode("utf-8", errors="replace").lstrip("\ufeff")
         first = next((ln.strip() for ln in text.splitlines() if ln.strip()), "")
@@ -50,8 +74,8 @@ def detect_form(raw: bytes, *, name: str = "dump") -> DumpForm:
             f"row starting time_s for the vendor export, '%' comments for PSINS); got "
             f"{first[:40]!r}"
         )
-    if SYNC in raw:
+    if has_sync():
         return DumpForm.BIN
     raise DumpFormatError(
-        f"{name}: not a dump: no frame sync AA 44 in {len(raw)} bytes and not a text export"
+        f"{name}: not a dump: no frame sync AA 44 in {size} bytes and not a text export"
     )

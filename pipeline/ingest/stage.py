@@ -9,7 +9,6 @@ MCAP log_time = unit time in ns plus ``start_utc`` as an epoch offset where know
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,7 +21,7 @@ from pipeline.archive.writer import ArchiveWriter
 from pipeline.errors import PipelineError
 from pipeline.fileio import check_dump_input, check_output_path
 from pipeline.ingest import channels
-from pipeline.ingest.binary import decode_frames
+from pipeline.ingest.binary import BLOCK_BYTES, BLOCK_FRAMES, decode_frames
 from pipeline.ingest.detect import detect_form
 from pipeline.ingest.psins import decode_psins
 from pipeline.ingest.session import (
@@ -34,6 +33,7 @@ from pipeline.ingest.session import (
     load_session_file,
     load_truth,
 )
+from pipeline.ingest.source import DumpSamples, open_dump
 from pipeline.ingest.text import decode_text
 from pipeline.model import Diagnostics, ImuRecord, Session
 from pipeline.vocabulary import (
@@ -172,8 +172,14 @@ def ingest(
     truth: Path | None = None,
     start_utc: str | None = None,
     overwrite: bool = False,
+    block_bytes: int = BLOCK_BYTES,
+    block_frames: int = BLOCK_FRAMES,
 ) -> IngestResult:
     """Decode ``dump`` and write the archive ``output`` atomically.
+
+    The dump is decoded and written block by block (``block_bytes`` of the file read at a
+    time, ``block_frames`` samples written at a time; the archive is the same for any sizes):
+    memory does not grow with the length of a binary dump (the text forms are decoded whole).
 
     Session facts, lowest priority first: the dump's header (text, PSINS), ``session_file``
     (TOML; when None, DUMP.session.toml beside the dump if there is one), ``session``
@@ -189,17 +195,29 @@ def ingest(
     output = Path(output)
     check_dump_input(dump)
     check_output_path(output, inputs=(dump,), overwrite=overwrite, suffix=".mcap", option="-o")
+    src = open_dump(dump, block_bytes=block_bytes, block_frames=block_frames)
     try:
-        raw = dump.read_bytes()
-    except OSError as exc:
-        raise PipelineError(f"{dump}: cannot read: {exc.strerror}") from None
+        return _ingest(src, dump, output, session=session, session_file=session_file,
+                       truth=truth, start_utc=start_utc, overwrite=overwrite)
+    finally:
+        src.close()
 
-    form, record, diag, header, sample_offset = decode_dump(raw, dump.name)
 
+def _ingest(
+    src: DumpSamples,
+    dump: Path,
+    output: Path,
+    *,
+    session: Session | None,
+    session_file: Path | None,
+    truth: Path | None,
+    start_utc: str | None,
+    overwrite: bool,
+) -> IngestResult:
     found = False
     if session_file is None and default_session_path(dump).exists():
         session_file, found = default_session_path(dump), True
-    layers: list[tuple[Session, str | None]] = [(header, "dump header")]
+    layers: list[tuple[Session, str | None]] = [(src.header, "dump header")]
     if session_file is not None:
         layers.append((load_session_file(session_file),
                        f"session file {Path(session_file).name}"))
@@ -215,10 +233,10 @@ def ingest(
         for name in layer.to_metadata():
             sources[name] = where or f"option {OPTION_OF_FIELD.get(name, name)}"
     merged = merged.merged(Session(
-        rate_hz=float(record.rate_hz),
+        rate_hz=float(1.0 / src.period_s),
         source_name=dump.name,
-        source_sha256=hashlib.sha256(raw).hexdigest(),
-        source_format=form,
+        source_sha256=src.sha256,
+        source_format=src.form,
     ))
 
     candidate = Path(truth) if truth is not None else truth_path_for(dump)
@@ -228,34 +246,44 @@ def ingest(
         truth_path = candidate
         truth_meta = flatten_truth(load_truth(truth_path))
 
-    log_ns = log_time_ns(record.time_s, merged.start_utc)
-    if log_ns.size and log_ns[0] < 0:
+    n = src.n_samples
+    if n and log_time_ns(np.array([src.first_time_s]), merged.start_utc)[0] < 0:
         raise PipelineError(f"{dump}: unit time before the epoch of start_utc")
 
-    result = IngestResult(
-        output=output,
-        session=merged,
-        diagnostics=diag,
-        source_format=form,
-        samples=len(record),
-        duration_s=float(len(record) * record.period_s),
-        truth_file=truth_path,
-        session_file=Path(session_file) if session_file is not None else None,
-        session_file_found=found,
-        session_source=sources,
-    )
     with ArchiveWriter(output, overwrite=overwrite, inputs=(dump,)) as w:
-        _write_imu(w, record, log_ns)
-        t_ns, t_msgs = channels.temperature_messages(record, log_ns)
+        imu = _ImuBlocks(w)
+        temperature = channels.TemperatureMeans(src.first_time_s, src.period_s)
+        status = channels.StatusSpans()
+        for block in src.blocks():
+            log_ns = log_time_ns(block.time_s, merged.start_utc)
+            imu.add(block, log_ns)
+            temperature.add(block, log_ns)
+            status.add(block, log_ns)
+        imu.close()
+        diag = src.diagnostics()
+        result = IngestResult(
+            output=output,
+            session=merged,
+            diagnostics=diag,
+            source_format=src.form,
+            samples=n,
+            duration_s=float(n * src.period_s),
+            truth_file=truth_path,
+            session_file=Path(session_file) if session_file is not None else None,
+            session_file_found=found,
+            session_source=sources,
+        )
+        t_ns, t_msgs = temperature.messages()
         if t_ns.size:
             w.write_messages(IMU_TEMPERATURE_TOPIC, sch.TEMPERATURE, t_ns, t_msgs)
-        s_ns, s_msgs = channels.status_messages(record, log_ns)
+        s_ns, s_msgs = status.messages()
         w.write_messages(IMU_STATUS_TOPIC, sch.IMU_STATUS, s_ns, s_msgs)
-        l_ns, l_msgs = channels.log_messages(diag, record, log_ns, dump.name, sample_offset)
+        stamps = log_time_ns(src.fault_times_s(), merged.start_utc)
+        l_ns, l_msgs = channels.log_messages(diag, stamps, dump.name)
         if l_msgs:
             w.write_messages(INGEST_LOG_TOPIC, sch.LOG, l_ns, l_msgs)
         result.messages = {
-            IMU_DATA_TOPIC: len(record),
+            IMU_DATA_TOPIC: n,
             IMU_TEMPERATURE_TOPIC: int(t_ns.size),
             IMU_STATUS_TOPIC: int(s_ns.size),
             INGEST_LOG_TOPIC: len(l_msgs),
@@ -268,8 +296,7 @@ def ingest(
         counters = {k: str(v) for k, v in result.counters().items()}
         counters["software_version"] = __version__
         w.add_metadata(INGEST_RECORD, counters)
-        del raw  # the attachment streams from the file: no second copy of the dump in memory
-        w.add_attachment_file(dump.name, dump, MEDIA_TYPES[form])
+        w.add_attachment_file(dump.name, dump, MEDIA_TYPES[src.form])
     return result
 
 
@@ -277,19 +304,43 @@ def ingest(
 IMU_BLOCK_MESSAGES = 1 << 16
 
 
-def _write_imu(w: ArchiveWriter, record: ImuRecord, log_ns: np.ndarray) -> None:
-    """/imu/data in blocks of whole chunks: the encoded messages of one block in memory at a
-    time (about 350 B per sample otherwise), the same archive bytes as one call."""
-    n = len(record)
-    if n == 0:
-        w.write_messages(IMU_DATA_TOPIC, sch.IMU, log_ns,
-                         channels.imu_messages(record, log_ns), sequence=record.sequence)
-        return
-    size = channels.imu_messages(record.slice(slice(0, 1)), log_ns[:1]).shape[1]
-    per_chunk = w.messages_per_chunk(size)
-    block = per_chunk * max(1, IMU_BLOCK_MESSAGES // per_chunk)
-    for a in range(0, n, block):
-        part = record.slice(slice(a, a + block))
-        w.write_messages(IMU_DATA_TOPIC, sch.IMU, log_ns[a:a + block],
-                         channels.imu_messages(part, log_ns[a:a + block]),
-                         sequence=part.sequence)
+class _ImuBlocks:
+    """/imu/data written as the samples come, in blocks of whole chunks: the encoded messages
+    of about one block in memory at a time (about 350 B per sample otherwise), the same
+    archive bytes as one call with every message."""
+
+    def __init__(self, w: ArchiveWriter) -> None:
+        self._w = w
+        self._parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self._held = 0
+        self._wrote = False
+        self._per_chunk = 0
+
+    def add(self, record: ImuRecord, log_ns: np.ndarray) -> None:
+        if len(record) == 0:
+            return
+        payloads = channels.imu_messages(record, log_ns)
+        if not self._per_chunk:
+            self._per_chunk = self._w.messages_per_chunk(payloads.shape[1])
+        self._parts.append((log_ns, payloads, record.sequence))
+        self._held += len(record)
+        block = self._per_chunk * max(1, IMU_BLOCK_MESSAGES // self._per_chunk)
+        if self._held >= block:
+            self._flush(self._held // self._per_chunk * self._per_chunk)
+
+    def _flush(self, count: int) -> None:
+        log = np.concatenate([p[0] for p in self._parts])
+        data = np.concatenate([p[1] for p in self._parts])
+        seq = np.concatenate([p[2] for p in self._parts])
+        self._w.write_messages(IMU_DATA_TOPIC, sch.IMU, log[:count], data[:count],
+                               sequence=seq[:count])
+        self._wrote = True
+        self._parts = [(log[count:], data[count:], seq[count:])] if count < log.size else []
+        self._held = log.size - count
+
+    def close(self) -> None:
+        if self._held:
+            self._flush(self._held)
+        elif not self._wrote:  # no sample: the channel still exists, as for any archive
+            self._w.write_messages(IMU_DATA_TOPIC, sch.IMU, np.zeros(0, np.int64),
+                                   np.zeros((0, 0), np.uint8))
