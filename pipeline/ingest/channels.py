@@ -24,22 +24,26 @@ class TemperatureMeans:
 
     Samples are grouped by whole seconds of record time (the first second holds samples whose
     interval ends in (0, 1] s; record time 0 is one period before the first sample's unit
-    time ``first_time_s``); each mean is stamped at the last sample of its second. Seconds
-    without a finite temperature give no message. Each second's sum is accumulated sample by
-    sample in order, so the means are the same whatever the blocks (a second may straddle
-    two); memory: one entry per second.
+    time); each mean is stamped at the last sample of its second. Seconds without a finite
+    temperature give no message. Each second's sum is accumulated sample by sample in order,
+    so the means are the same whatever the blocks (a second may straddle two); memory: one
+    entry per second.
     """
 
-    def __init__(self, first_time_s: float, period_s: float) -> None:
-        self._origin_s = first_time_s - period_s
+    def __init__(self, period_s: float) -> None:
+        self._period_s = period_s
+        self._origin_s: float | None = None
         self._bins: dict[int, list] = {}  # second -> [sum, count, stamp of its last sample]
 
     def add(self, record: ImuRecord, log_ns: np.ndarray) -> None:
         """The next samples and their log times [ns]."""
+        if len(record) and self._origin_s is None:
+            self._origin_s = float(record.time_s[0]) - self._period_s
         temp = np.asarray(record.temperature_c, dtype=np.float64)
         finite = np.isfinite(temp)
         if not finite.any():
             return
+        assert self._origin_s is not None
         sec = np.ceil(record.time_s - self._origin_s - 1e-9).astype(np.int64)
         sec = np.maximum(sec - 1, 0)
         idx, sec_f, temp_f = np.flatnonzero(finite), sec[finite], temp[finite]

@@ -6,13 +6,13 @@
   length: pass 1 reads the file in blocks (hashing it as it goes) and keeps only the findings
   and the run index of the kept frames; :meth:`BinarySamples.blocks` (pass 2) reads the kept
   frames back from the file;
-* the text forms (vendor export, PSINS) are decoded whole (:mod:`pipeline.ingest.text`,
-  :mod:`pipeline.ingest.psins`) and handed on in blocks.
+* the vendor text export (:class:`pipeline.ingest.text.TextExport`) block by block of lines
+  (one pass when its header names the rate, else a first one for the median time step);
+* the PSINS file is decoded whole (:mod:`pipeline.ingest.psins`) and handed on in blocks.
 
 Either way the stage sees the same interface: ``header`` (the dump's own session facts),
-``period_s``, ``n_samples``, ``first_time_s``, ``sha256``, :meth:`blocks`, and after them
-:meth:`diagnostics` and :meth:`fault_times_s` (unit time of the sample each finding is
-stamped at).
+``period_s``, ``sha256``, :meth:`blocks`, and after them ``n_samples``, :meth:`diagnostics`
+and :meth:`fault_times_s` (unit time of the sample each finding is stamped at).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from pipeline.ingest.binary import BLOCK_BYTES, BLOCK_FRAMES, FrameDecoder, Fram
 from pipeline.ingest.channels import fault_sample_index
 from pipeline.ingest.detect import detect_form_file
 from pipeline.ingest.psins import decode_psins
-from pipeline.ingest.text import decode_text
+from pipeline.ingest.text import TextExport
 from pipeline.model import Diagnostics, ImuRecord, Session
 from pipeline.vocabulary import DumpForm
 
@@ -47,9 +47,6 @@ class DumpSamples(Protocol):
 
     @property
     def n_samples(self) -> int: ...
-
-    @property
-    def first_time_s(self) -> float: ...
 
     def blocks(self) -> Iterator[ImuRecord]: ...
 
@@ -95,10 +92,6 @@ class BinarySamples:
     def n_samples(self) -> int:
         return self.plan.n_samples
 
-    @property
-    def first_time_s(self) -> float:
-        return float(self.plan.time_s([0], self._read_at)[0]) if self.n_samples else 0.0
-
     def blocks(self) -> Iterator[ImuRecord]:
         for record, _ in self.plan.blocks(self._read_at, self._block_frames):
             yield record
@@ -141,10 +134,6 @@ class RecordSamples:
     def n_samples(self) -> int:
         return len(self.record)
 
-    @property
-    def first_time_s(self) -> float:
-        return float(self.record.time_s[0]) if len(self.record) else 0.0
-
     def blocks(self) -> Iterator[ImuRecord]:
         for a in range(0, len(self.record), self._block_frames):
             yield self.record.slice(slice(a, a + self._block_frames))
@@ -156,6 +145,45 @@ class RecordSamples:
         seq = self.record.sequence
         return np.array([self.record.time_s[fault_sample_index(f, seq, None)]
                          for f in self.diag.faults], dtype=np.float64)
+
+    def close(self) -> None:
+        pass
+
+
+class TextSamples:
+    """A vendor text export decoded from its file block by block of lines."""
+
+    form = DumpForm.TEXT
+
+    def __init__(self, path: Path, *, block_bytes: int = BLOCK_BYTES) -> None:
+        self.path = Path(path)
+
+        def chunks() -> Iterator[bytes]:
+            with open(self.path, "rb") as fh:
+                while block := fh.read(block_bytes):
+                    yield block
+
+        with open(self.path, "rb") as fh:
+            self.sha256 = hashlib.file_digest(fh, "sha256").hexdigest()
+        self.export = TextExport(chunks, name=self.path.name)
+        self.header = self.export.session
+
+    @property
+    def period_s(self) -> float:
+        return self.export.period_s
+
+    @property
+    def n_samples(self) -> int:
+        return self.export.n_samples
+
+    def blocks(self) -> Iterator[ImuRecord]:
+        return self.export.blocks()
+
+    def diagnostics(self) -> Diagnostics:
+        return self.export.diag
+
+    def fault_times_s(self) -> np.ndarray:
+        return self.export.fault_times_s()
 
     def close(self) -> None:
         pass
@@ -174,12 +202,11 @@ def open_dump(path: Path, *, block_bytes: int = BLOCK_BYTES,
         form = detect_form_file(path, name=name)
         if form == DumpForm.BIN:
             return BinarySamples(path, block_bytes=block_bytes, block_frames=block_frames)
+        if form == DumpForm.TEXT:
+            return TextSamples(path, block_bytes=block_bytes)
         raw = path.read_bytes()
     except OSError as exc:
         raise PipelineError(f"{path}: cannot read: {exc.strerror}") from None
     sha = hashlib.sha256(raw).hexdigest()
-    if form == DumpForm.TEXT:
-        record, diag, header = decode_text(raw, name=name)
-    else:
-        record, diag, header = decode_psins(raw, name=name)
+    record, diag, header = decode_psins(raw, name=name)
     return RecordSamples(form, record, diag, header, sha, block_frames=block_frames)

@@ -179,7 +179,8 @@ def ingest(
 
     The dump is decoded and written block by block (``block_bytes`` of the file read at a
     time, ``block_frames`` samples written at a time; the archive is the same for any sizes):
-    memory does not grow with the length of a binary dump (the text forms are decoded whole).
+    memory does not grow with the length of a binary dump or a text export (a PSINS file is
+    decoded whole).
 
     Session facts, lowest priority first: the dump's header (text, PSINS), ``session_file``
     (TOML; when None, DUMP.session.toml beside the dump if there is one), ``session``
@@ -246,21 +247,20 @@ def _ingest(
         truth_path = candidate
         truth_meta = flatten_truth(load_truth(truth_path))
 
-    n = src.n_samples
-    if n and log_time_ns(np.array([src.first_time_s]), merged.start_utc)[0] < 0:
-        raise PipelineError(f"{dump}: unit time before the epoch of start_utc")
-
     with ArchiveWriter(output, overwrite=overwrite, inputs=(dump,)) as w:
         imu = _ImuBlocks(w)
-        temperature = channels.TemperatureMeans(src.first_time_s, src.period_s)
+        temperature = channels.TemperatureMeans(src.period_s)
         status = channels.StatusSpans()
         for block in src.blocks():
             log_ns = log_time_ns(block.time_s, merged.start_utc)
+            if log_ns.size and log_ns[0] < 0:  # unit time increases: the first is the least
+                raise PipelineError(f"{dump}: unit time before the epoch of start_utc")
             imu.add(block, log_ns)
             temperature.add(block, log_ns)
             status.add(block, log_ns)
         imu.close()
         diag = src.diagnostics()
+        n = src.n_samples
         result = IngestResult(
             output=output,
             session=merged,

@@ -190,15 +190,43 @@ def test_archive_written_in_small_blocks_is_byte_for_byte_the_whole_one(tmp_path
     assert any(f"byte {WHERE[CORRUPT]}".encode() in t for t in texts)
 
 
-def test_text_export_in_small_blocks_is_byte_for_byte_the_whole_one(tmp_path) -> None:
-    # 2.5 s at 400 Hz: 1 Hz temperature means straddle the 7- and 333-sample blocks
+def _text_export(rate_header: bool) -> tuple[bytes, int]:
+    """2.5 s at 400 Hz as the vendor exports it, samples 300..302 missing (a gap) and sample
+    600 stamped 0.4 periods late (two time steps that are no whole number of periods); the
+    1 Hz temperature means straddle blocks. Returns (bytes, line of sample 0)."""
     cfg = SimConfig(duration_s=2.5, rate_hz=400.0, seed=4)
     record, _ = simulate_record(cfg)
+    record.time_s[600] += 0.4 / cfg.rate_hz
+    keep = np.ones(len(record), dtype=bool)
+    keep[300:303] = False
+    meta = csv_metadata(cfg)
+    if not rate_header:
+        meta.pop("rate_hz")
+    text = encode_csv(record.slice(keep), meta)
+    lines = text.split("\n")
+    first = next(i for i, ln in enumerate(lines) if not ln.startswith("#")) + 2
+    return text.encode("utf-8"), first
+
+
+@pytest.mark.parametrize("rate_header", [True, False])
+def test_text_export_with_block_ends_at_its_faults_is_byte_for_byte_the_whole_one(
+        tmp_path, rate_header: bool) -> None:
+    raw, line0 = _text_export(rate_header)
     dump = tmp_path / "t.csv"
-    dump.write_text(encode_csv(record, csv_metadata(cfg)), encoding="utf-8")
-    paths = []
-    for frames in (10_000, 7, 333):
-        paths.append(tmp_path / f"t{frames}.mcap")
-        res = ingest(dump, paths[-1], block_frames=frames)
-        assert res.messages[IMU_DATA_TOPIC] == 1000
-    assert paths[0].read_bytes() == paths[1].read_bytes() == paths[2].read_bytes()
+    dump.write_bytes(raw)
+    whole = ingest(dump, tmp_path / "whole.mcap", block_bytes=len(raw) + 1)
+    gap_line = line0 + 300  # the sample after the gap: the 301st line of data
+    jump_line = line0 + 600 - 3
+    faults = [(f.kind, f.line, f.count) for f in whole.diagnostics.faults]
+    assert faults == [(FaultKind.GAP, gap_line, 3), (FaultKind.TIME_JUMP, jump_line, 1),
+                      (FaultKind.TIME_JUMP, jump_line + 1, 1)]
+    assert whole.messages[IMU_DATA_TOPIC] == 1000 - 3
+    starts = [0] + [i + 1 for i, b in enumerate(raw) if b == 0x0A]  # byte where each line starts
+    ref = (tmp_path / "whole.mcap").read_bytes()
+    for line in (gap_line, jump_line, jump_line + 1):
+        at = starts[line - 1]
+        for block in (at, at + 1, at + 7, at - 1):
+            out = tmp_path / f"b{block}.mcap"
+            res = ingest(dump, out, block_bytes=block)
+            assert res.diagnostics == whole.diagnostics
+            assert out.read_bytes() == ref, (line, block)
