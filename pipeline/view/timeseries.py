@@ -5,6 +5,9 @@ Entity paths (record time on the ``time`` timeline, see :mod:`pipeline.view.data
 - ``/nav/<mode>/velocity_error_mps``      (V_E, V_N) [m/s]
 - ``/nav/<mode>/attitude_error_arcsec``   (Phi_E, Phi_N, heading error) [arcsec]
 - ``/nav/controlled/control_rate_dph``    omega_c (E, N, U) [deg/h]
+- ``<nav entity>/envelope``               min and max of each block of those three when a
+                                          long record shows them as block means
+                                          (:mod:`pipeline.view.decimate`)
 - ``/estimate/<axis>/<method>``           (bias, bias + 1 sigma, bias - 1 sigma) [deg/h]
 - ``/estimate/<axis>/truth``              true effective bias [deg/h], a line over the record
 - ``/imu/gyro_rate_dph``                  block means of the gyro rates, body X, Y, Z [deg/h]
@@ -20,6 +23,7 @@ import rerun as rr
 
 from pipeline.units import ARCSEC_PER_RAD, DPH_PER_RADPS
 from pipeline.view.data import AXES, METHODS, BiasTrack, Series, ViewData
+from pipeline.view.decimate import picked_rows, reduce_series, shown_block
 from pipeline.vocabulary import (
     CONTROL_RATE_ENTITY,
     GYRO_RATE_ENTITY,
@@ -64,22 +68,51 @@ def send_scalars(rec: rr.RecordingStream, path: str, time_ns: np.ndarray, values
                      columns=rr.Scalars.columns(scalars=values))
 
 
+def send_envelope(rec: rr.RecordingStream, path: str, time_ns: np.ndarray, low: np.ndarray,
+                  high: np.ndarray, names: list[str], colors: list[tuple[int, int, int]]) -> None:
+    """Min and max (K, k) of each block on ``path`` (thin, lighter than the series): a spike
+    of one sample stays visible at any zoom although only one point per block is stored."""
+    light = [_lighter(c) for c in colors for _ in range(2)]
+    values = np.stack([low, high], axis=2).reshape(len(time_ns), -1)
+    send_scalars(rec, path, time_ns, values, [_with(n, m) for n in names for m in ("min", "max")],
+                 light, [0.75] * len(light))
+
+
+def _with(name: str, word: str) -> str:
+    """``name`` with ``word`` before its unit: "V_E free [m/s]" -> "V_E free min [m/s]"."""
+    base, sep, unit = name.rpartition(" [")
+    return f"{base} {word}{sep}{unit}" if sep else f"{name} {word}"
+
+
+def send_shown(rec: rr.RecordingStream, path: str, time_ns: np.ndarray, values: np.ndarray,
+               names: list[str], colors: list[tuple[int, int, int]]) -> None:
+    """:func:`send_scalars` of a series, sample for sample when it is short, else as block
+    means with their min/max envelope on ``path/envelope`` (:mod:`pipeline.view.decimate`)."""
+    block = shown_block(len(time_ns))
+    if block == 1:
+        send_scalars(rec, path, time_ns, values, names, colors)
+        return
+    red = reduce_series(time_ns, values, block)
+    send_scalars(rec, path, red.time_ns, red.mean, names, colors)
+    send_envelope(rec, f"{path}/envelope", red.time_ns, red.low, red.high, names, colors)
+
+
 def log_velocity_errors(rec: rr.RecordingStream, data: ViewData) -> None:
     """ENU velocity error (V_E, V_N) of each mode [m/s] (the true velocity is zero)."""
     for mode, series in data.velocity_mps.items():
-        send_scalars(rec, velocity_error_entity(mode), series.time_ns,
-                     series.values[:, :2], [f"V_E {mode} [m/s]", f"V_N {mode} [m/s]"],
-                     [AXIS_COLORS[0], AXIS_COLORS[1]])
+        send_shown(rec, velocity_error_entity(mode), series.time_ns,
+                   series.values[:, :2], [f"V_E {mode} [m/s]", f"V_N {mode} [m/s]"],
+                   [AXIS_COLORS[0], AXIS_COLORS[1]])
 
 
 def log_attitude_errors(rec: rr.RecordingStream, data: ViewData) -> None:
     """Attitude error (Phi_E, Phi_N, heading error) of each mode [arcsec]."""
     for mode, series in data.attitude_error_rad.items():
-        send_scalars(rec, attitude_error_entity(mode), series.time_ns,
-                     series.values[:, :3] * ARCSEC_PER_RAD,
-                     [f"Phi_E {mode} [arcsec]", f"Phi_N {mode} [arcsec]",
-                      f"heading error {mode} [arcsec]"],
-                     list(AXIS_COLORS))
+        send_shown(rec, attitude_error_entity(mode), series.time_ns,
+                   series.values[:, :3] * ARCSEC_PER_RAD,
+                   [f"Phi_E {mode} [arcsec]", f"Phi_N {mode} [arcsec]",
+                    f"heading error {mode} [arcsec]"],
+                   list(AXIS_COLORS))
 
 
 def log_control_rates(rec: rr.RecordingStream, data: ViewData) -> None:
@@ -87,10 +120,10 @@ def log_control_rates(rec: rr.RecordingStream, data: ViewData) -> None:
     series = data.control_rate_radps
     if series is None:
         return
-    send_scalars(rec, CONTROL_RATE_ENTITY, series.time_ns,
-                 series.values[:, :3] * DPH_PER_RADPS,
-                 ["omega_c E [deg/h]", "omega_c N [deg/h]", "omega_c U [deg/h]"],
-                 list(AXIS_COLORS))
+    send_shown(rec, CONTROL_RATE_ENTITY, series.time_ns,
+               series.values[:, :3] * DPH_PER_RADPS,
+               ["omega_c E [deg/h]", "omega_c N [deg/h]", "omega_c U [deg/h]"],
+               list(AXIS_COLORS))
 
 
 def band_columns(track: BiasTrack, axis: int) -> np.ndarray:
@@ -114,6 +147,10 @@ def log_bias_estimates(rec: rr.RecordingStream, data: ViewData) -> None:
     """Running estimate of each method per body axis with its +-1 sigma band, and the truth."""
     for method in [m for m in METHODS if m in data.bias] + sorted(set(data.bias) - set(METHODS)):
         track = data.bias[method]
+        # a running fit over a growing window is smooth: a long one shows every block-th row
+        rows = picked_rows(len(track.time_ns), shown_block(len(track.time_ns)))
+        if rows.size != len(track.time_ns):
+            track = BiasTrack(track.time_ns[rows], track.bias_dph[rows], track.sigma_dph[rows])
         color = METHOD_COLORS.get(method, (160, 100, 200))
         for i, axis in enumerate(AXES):
             send_scalars(rec, estimate_entity(axis, method), track.time_ns, band_columns(track, i),
@@ -160,18 +197,13 @@ def log_imu_rates(rec: rr.RecordingStream, data: ViewData, raw_rate_hz: float) -
     send_scalars(rec, SPECIFIC_FORCE_ENTITY, t_ns, a_mean,
                  [f"accel {a} [m/s^2]" for a in AXES], list(AXIS_COLORS))
     if env is not None and block > 1:
-        # Min and max of each block beside its mean (thin, lighter): a spike of one sample
-        # stays visible at any zoom although only one point per block is stored.
-        light = [_lighter(c) for c in AXIS_COLORS for _ in range(2)]
-        for path, unit, scale, lo, hi in (
-            (f"{GYRO_RATE_ENTITY}/envelope", "deg/h", DPH_PER_RADPS, env.gyro_min, env.gyro_max),
-            (f"{SPECIFIC_FORCE_ENTITY}/envelope", "m/s^2", 1.0, env.accel_min, env.accel_max),
-        ):
-            what = "gyro" if unit == "deg/h" else "accel"
-            values = np.stack([lo, hi], axis=2).reshape(len(t_ns), 6) * scale
-            send_scalars(rec, path, t_ns, values,
-                         [f"{what} {a} {m} [{unit}]" for a in AXES for m in ("min", "max")],
-                         light, [0.75] * 6)
+        # Min and max of each block beside its mean: a spike of one sample stays visible.
+        send_envelope(rec, f"{GYRO_RATE_ENTITY}/envelope", t_ns, env.gyro_min * DPH_PER_RADPS,
+                      env.gyro_max * DPH_PER_RADPS, [f"gyro {a} [deg/h]" for a in AXES],
+                      list(AXIS_COLORS))
+        send_envelope(rec, f"{SPECIFIC_FORCE_ENTITY}/envelope", t_ns, env.accel_min,
+                      env.accel_max, [f"accel {a} [m/s^2]" for a in AXES],
+                      list(AXIS_COLORS))
     if data.temperature_c is not None:
         send_scalars(rec, TEMPERATURE_ENTITY, data.temperature_c.time_ns,
                      data.temperature_c.values[:, :1], ["temperature [deg C]"], [(200, 80, 80)])

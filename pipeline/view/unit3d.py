@@ -17,7 +17,8 @@ import numpy as np
 import rerun as rr
 
 from pipeline.nav.rotations import dcm_from_quat, dcm_from_rotvec, quat_from_dcm
-from pipeline.view.data import ViewData
+from pipeline.view.data import Series, ViewData
+from pipeline.view.decimate import picked_rows, shown_block
 from pipeline.view.timeseries import AXIS_COLORS, MODE_COLORS, time_column
 from pipeline.vocabulary import UNIT_ENTITY, Mode, unit_entity
 
@@ -60,6 +61,11 @@ def log_unit_scene(rec: rr.RecordingStream, data: ViewData, magnify: float) -> N
                                      labels=["E", "N", "U"]), static=True)
     for mode, quat in data.attitude_quat.items():
         err = data.attitude_error_rad.get(mode)
+        rows = picked_rows(len(quat), shown_block(len(quat)))
+        if rows.size != len(quat):  # a long record: every block-th attitude and its error
+            if err is not None and len(err) == len(quat):
+                err = Series(err.time_ns[rows], err.values[rows])
+            quat = Series(quat.time_ns[rows], quat.values[rows])
         if err is not None and len(err) == len(quat) and np.array_equal(err.time_ns, quat.time_ns):
             q = magnified_attitude(quat.values, err.values, magnify)
             label = f"{mode}, error x{magnify:g}"
