@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -28,7 +29,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pipeline.nav.noise import analyse_noise  # noqa: E402
+from pipeline.nav.calibration import NOISE_CHUNK  # noqa: E402
+from pipeline.nav.noise import NoiseAccumulator, analyse_noise  # noqa: E402
 from pipeline.noise_report import noise_values  # noqa: E402
 from pipeline.simulate import SimConfig, simulate_record  # noqa: E402
 
@@ -53,6 +55,7 @@ CASES = (
 def timing() -> None:
     import allantools
 
+    load = os.getloadavg()
     n, rate = 11_520_000, 400.0
     rng = np.random.default_rng(1)
     gyro = rng.standard_normal((n, 3)) * 2.9e-7 + 7.3e-5 / rate
@@ -68,10 +71,21 @@ def timing() -> None:
     one = time.perf_counter() - t0
     print(f"6 axes x {n:,} samples ({n / rate / 3600:.0f} h at {rate:g} Hz), "
           f"{len(an.allan.taus_s)} octave taus up to {an.max_tau_s:g} s")
+    chunked = math.inf
+    for _ in range(2):  # as the process stage feeds it (pipeline.nav.calibration.NOISE_CHUNK)
+        t0 = time.perf_counter()
+        acc_n = NoiseAccumulator(1.0 / rate, n)
+        for a in range(0, n, NOISE_CHUNK):
+            acc_n.update(gyro[a:a + NOISE_CHUNK], acc[a:a + NOISE_CHUNK])
+        acc_n.result()
+        chunked = min(chunked, time.perf_counter() - t0)
+    print(f"  load average before the run: {load[0]:.2f} (1 min), {load[1]:.2f} (5 min)")
     print(f"  analyse_noise (Allan + fit, 6 axes): {best:.2f} s (best of 3)")
+    print(f"  NoiseAccumulator fed {NOISE_CHUNK:,} samples at a time: {chunked:.2f} s "
+          "(best of 2)")
     print(f"  allantools oadev, 1 axis: {one:.2f} s -> 6 axes (x 6): {6 * one:.1f} s; "
           f"ratio {6 * one / best:.0f}x")
-    print(f"  {'PASS' if best <= 2.0 else 'FAIL'}: <= 2 s")
+    print(f"  {'PASS' if max(best, chunked) <= 2.0 else 'FAIL'}: <= 2 s")
 
 
 def coverage(n_seeds: int) -> None:

@@ -261,10 +261,10 @@ def simulate_command(
         "Accelerometer bias random walk (micro-g/sqrt(h), default 0).", _SENSOR,
         _NONNEG)] = None,
     gyro_quantization_urad: Annotated[float | None, _sim_opt(
-        "Gyro quantization Q, IEEE 952 (urad; the counter step is sqrt(12) Q; default 0).",
+        "Gyro quantization Q, IEEE 952 (urad; a dithered counter of step sqrt(6) Q; default 0).",
         _SENSOR, _NONNEG)] = None,
     accel_quantization_mps: Annotated[float | None, _sim_opt(
-        "Accelerometer quantization Q (m/s; step sqrt(12) Q; default 0).", _SENSOR,
+        "Accelerometer quantization Q (m/s; step sqrt(6) Q; default 0).", _SENSOR,
         _NONNEG)] = None,
     gyro_bias_instability_dph: Annotated[float | None, _sim_opt(
         "Gyro bias instability B, flicker (deg/h; min ADEV 0.664 B; default 0).",

@@ -82,7 +82,7 @@ class SimConfig:
     the sensitivity of axis i to the true input on axis j. Scale factors in ppm (1e-6).
     ``*_bias_rw_*`` are bias random walks (bias std after time t = value * sqrt(t)): the IEEE
     952 rate random walk K. IEEE 952 terms (:mod:`pipeline.simnoise`; 0 = off):
-    ``gyro_quantization_urad`` / ``accel_quantization_mps`` Q (counter step sqrt(12) Q),
+    ``gyro_quantization_urad`` / ``accel_quantization_mps`` Q (dithered counter of step sqrt(6) Q),
     ``gyro_bias_instability_dph`` / ``accel_bias_instability_ug`` B (flicker between
     correlation times ``flicker_tau_min_s`` and ``flicker_tau_max_s``, 0 = the record length),
     ``gyro_rate_ramp_dphph`` / ``accel_rate_ramp_ugph`` R; ``gyro_temp_coeff_dph_per_c``: gyro
@@ -307,8 +307,8 @@ def simulate_record(cfg: SimConfig, *, bias_series: bool = False) -> tuple[ImuRe
         rw_mean_a = walk.mean(axis=0)
     varying_g = walk_g if q_g > 0 else None
     varying_g = _coloured_terms(cfg, rng, record_t, dtheta, dv, varying_g)
-    dtheta = quantize_increments(dtheta, cfg.gyro_quantization_urad * 1e-6)
-    dv = quantize_increments(dv, cfg.accel_quantization_mps)
+    dtheta = quantize_increments(dtheta, cfg.gyro_quantization_urad * 1e-6, rng)
+    dv = quantize_increments(dv, cfg.accel_quantization_mps, rng)
 
     record = ImuRecord(
         time_s=cfg.time_start_s + record_t,

@@ -8,21 +8,31 @@ fed as column blocks ``(n, k_i)``. Output: the overlapping Allan variance of the
     AVAR(m) = sum_n (theta[n + 2m] - 2 theta[n + m] + theta[n])^2 / (2 (m T)^2 count),
 
 n = 0, s, 2s, ... <= N - 2m; stride s = 1 is the fully overlapping estimator (allantools
-``oadev``). Above ``m = overlap`` the stride is ``m / overlap`` (``overlap`` positions per tau):
-each such tau then needs only theta at multiples of s, so the accumulator keeps ``2 overlap + 1``
-values per tau instead of the last ``2 m`` samples, and its work is ~(log2(overlap) + 2) N instead
-of log2(N) N per axis. The equivalent degrees of freedom follow the stride (Greenhall's S = m / s;
-at overlap 64 they are within 1 % of the fully overlapping ones, :func:`edf_oadev`).
-``overlap=None`` is the fully overlapping estimator at every tau (memory O(largest m)).
+``oadev``). Above ``m = overlap`` (a power of 2) the stride is ``m / overlap`` (``overlap``
+positions per tau): each such tau then needs only theta at multiples of s, and its cluster is
+``overlap`` of those, so the taus above ``overlap`` form a chain of levels, level l holding theta
+at multiples of 2^l (each taken from the level below, every second value) and summing the
+second differences of lag ``overlap`` in its own samples. The equivalent degrees of freedom
+follow the stride (Greenhall's S = m / s; at overlap 64 they are within 1 % of the fully
+overlapping ones, :func:`edf_oadev`). ``overlap=None`` is the fully overlapping estimator at
+every tau (memory O(largest m)).
 
-Why our own kernel (measured by ``benchmarks/noise.py``, 11.5 M samples x 6 axes, the 8 h
-400 Hz record, on the 2-core machine while shared, load average 8-12): allantools ``oadev``
-(numpy per tau, fully overlapping) took 16.9 s for one axis (~101 s for six); this
-accumulator and the fit of all six axes 12.8 s before and 4.1-5.2 s after taking each coarse
-tau's theta from the next finer one and the rate offset from the first 65,536 samples (a
-numpy pass over the 34 M gyro values took 0.4-1.2 s meanwhile, ~30 ms idle: expect ~10x
-less on an idle machine). It is checked against allantools ``oadev`` / ``calc_adev_phase``
-(same stride) to 1e-10.
+The kernel (:func:`_fused_py`) makes one pass per column and cache block of 4096 samples:
+integrate into a block that holds the last 2 x 64 angles before it, sum the squared second
+differences of the seven stride-1 taus over it, hand every second angle to the next level and
+sum that level, and so on; the state between chunks is only those histories, so memory is
+O(block + levels x overlap) per column whatever the record length, and the columns run in
+parallel threads (``numba.prange``, 2 cores). Per sample and column this is about 8 vectorised
+second differences plus one add of the running sum; nothing of size N is written.
+
+Why our own kernel (measured by ``benchmarks/noise.py``, 11.52 M samples x 6 axes, the 8 h
+400 Hz record, on the 2-core machine): allantools ``oadev`` (numpy per tau, fully
+overlapping) takes ~17 s for one axis (~100 s for six) under load; the previous form of this
+accumulator (an integrated buffer of the whole chunk, one numba pass per tau over it, coarse
+levels copied out by numpy slicing) took 4.1-5.2 s for the six axes and the fit under load 8-12
+(1.5 s at load 2.7); the fused pass takes 2.4-2.9 s at load 6, where the previous form took
+22.8 s in the same run (its temporaries of the whole chunk: 1.1 GB of theta and copies). It
+is checked against allantools ``oadev`` / ``calc_adev_phase`` (same stride) to 1e-10.
 """
 
 from __future__ import annotations
@@ -39,93 +49,98 @@ from pipeline.errors import PipelineError
 DEFAULT_OVERLAP = 64
 #: Samples whose mean is the rate offset removed before integrating (module docstring).
 _REF_SAMPLES = 65536
-#: Samples per cache block in the dense kernel (8192 doubles = 64 KiB per axis).
-_BLOCK = 8192
+#: Samples per block of the fused kernel: the block's angles and their history (2 x 64 back)
+#: stay in the L1/L2 cache while all the dense taus are summed over them.
+_BLOCK = 4096
 
 
-@numba.njit(cache=True)
-def _integrate(x: np.ndarray, ref: np.ndarray, theta0: np.ndarray, out: np.ndarray,
-               row0: int, col0: int) -> None:
-    """out[row0 + j, col0 + i] = theta0[j] + sum_{l <= i} (x[l, j] - ref[j])."""
-    n, k = x.shape
-    for j in range(k):
-        acc = theta0[j]
-        r = ref[j]
-        for i in range(n):
-            acc += x[i, j] - r
-            out[row0 + j, col0 + i] = acc
+def _fused_py(x1: np.ndarray, x2: np.ndarray, ref: np.ndarray, theta_last: np.ndarray,
+              hist0: np.ndarray, hists: np.ndarray, cnt: np.ndarray, ms0: np.ndarray,
+              cap: int, sums: np.ndarray) -> None:
+    """One pass per column over new increments: integrate, sum the squared second differences
+    of every tau, decimate by 2 into the next coarse level, all per cache block.
 
-
-def _second_diff_sums_py(buf: np.ndarray, first: np.ndarray, end: np.ndarray, ms: np.ndarray,
-                      out: np.ndarray) -> None:
-    """out[a, j] += sum_{first[j] <= n < end[j]} (buf[a, n+2m] - 2 buf[a, n+m] + buf[a, n])^2.
-
-    Blocks of n are shared by every level so that buf[a, n + m] of the small m stays in cache.
+    x1 (n, k1), x2 (n, k - k1): the increments (columns of x1 first); ref (k,): rate offset
+    removed; theta_last (k,): the last angle (in/out); hist0 (k, H0): the last H0 = 2 max(ms0)
+    angles, right-aligned (in/out); hists (k, L, 2 cap): the same for coarse levels 1 .. L
+    (level l holds the angles at multiples of 2^l); cnt (L + 1,): values each level has held
+    so far (theta_0 included); ms0: the stride-1 cluster sizes; cap: the cluster size, in its
+    own level's samples, of every coarse level; sums (k, len(ms0) + L): added to.
     """
-    k = buf.shape[0]
-    n_lev = len(ms)
-    if n_lev == 0:
-        return
-    lo = first.min()
-    hi = end.max()
-    for a in numba.prange(k):
-        row = buf[a]
-        for b0 in range(lo, hi, _BLOCK):
-            b1 = min(b0 + _BLOCK, hi)
-            for j in range(n_lev):
-                s0 = max(b0, first[j])
-                s1 = min(b1, end[j])
-                m = ms[j]
-                acc = 0.0
-                for n in range(s0, s1):
-                    d = row[n + 2 * m] - 2.0 * row[n + m] + row[n]
-                    acc += d * d
-                out[a, j] += acc
+    n = x1.shape[0]
+    k1 = x1.shape[1]
+    k = theta_last.shape[0]
+    h0 = hist0.shape[1]
+    n_coarse = hists.shape[1]
+    hc = 2 * cap
+    n0 = len(ms0)
+    for j in numba.prange(k):
+        w0 = np.empty(h0 + _BLOCK)
+        w0[:h0] = hist0[j]
+        wl = np.empty((max(n_coarse, 1), hc + _BLOCK // 2 + 1))
+        for lev in range(n_coarse):
+            wl[lev, :hc] = hists[j, lev]
+        c = cnt.copy()
+        acc = np.zeros(n0 + n_coarse)
+        th = theta_last[j]
+        r = ref[j]
+        for b0 in range(0, n, _BLOCK):
+            nv = min(_BLOCK, n - b0)
+            if j < k1:
+                for i in range(nv):
+                    th += x1[b0 + i, j] - r
+                    w0[h0 + i] = th
+            else:
+                for i in range(nv):
+                    th += x2[b0 + i, j - k1] - r
+                    w0[h0 + i] = th
+            c0 = c[0]
+            for li in range(n0):
+                m = ms0[li]
+                s = 0.0
+                for i in range(max(0, 2 * m - c0), nv):
+                    d = w0[h0 + i] - 2.0 * w0[h0 + i - m] + w0[h0 + i - 2 * m]
+                    s += d * d
+                acc[li] += s
+            src = w0
+            hs = h0
+            ns = nv
+            for lev in range(n_coarse):
+                dst = wl[lev]
+                nn = 0
+                for i in range((c[lev]) % 2, ns, 2):  # the source's even-indexed values
+                    dst[hc + nn] = src[hs + i]
+                    nn += 1
+                for i in range(hs):  # keep the source's last hs values as its history
+                    src[i] = src[ns + i]
+                c[lev] += ns
+                cl = c[lev + 1]
+                s = 0.0
+                for i in range(max(0, hc - cl), nn):
+                    d = dst[hc + i] - 2.0 * dst[hc + i - cap] + dst[hc + i - hc]
+                    s += d * d
+                acc[n0 + lev] += s
+                src = dst
+                hs = hc
+                ns = nn
+            for i in range(hs):
+                src[i] = src[ns + i]
+            c[n_coarse] += ns
+        theta_last[j] = th
+        hist0[j] = w0[:h0]
+        for lev in range(n_coarse):
+            hists[j, lev] = wl[lev, :hc]
+        for li in range(n0 + n_coarse):
+            sums[j, li] += acc[li]
 
 
-_sums_serial = numba.njit(cache=True, fastmath=True)(_second_diff_sums_py)
-_sums_parallel = numba.njit(cache=True, parallel=True, fastmath=True)(_second_diff_sums_py)
-#: Differences per call above which the axes run in parallel threads: below it the threads'
-#: start and join cost more than they save (measured: 90,000 samples x 6 axes x 7 taus,
-#: 47 ms parallel vs 11 ms serial on the loaded 2-core machine).
-_PARALLEL_MIN_WORK = 20_000_000
-
-
-def _second_diff_sums(buf: np.ndarray, first: np.ndarray, end: np.ndarray, ms: np.ndarray,
-                      out: np.ndarray) -> None:
-    work = int(np.sum(np.maximum(end - first, 0))) * buf.shape[0]
-    kernel = _sums_parallel if work >= _PARALLEL_MIN_WORK else _sums_serial
-    kernel(buf, first, end, ms, out)
-
-
-class _Buffer:
-    """theta values at global indices start, start + step, ... (k rows), grown and compacted."""
-
-    def __init__(self, k: int, step: int, keep: int) -> None:
-        self.step = step
-        self.keep = keep  # values that must survive a compaction (2 m + 1 of its widest level)
-        self.data = np.zeros((k, max(4 * keep, 1024)))
-        self.start = 0  # global theta index of data[:, 0]
-        self.count = 1  # theta_0 = 0 is the first value
-
-    def make_room(self, extra: int) -> None:
-        if self.count + extra <= self.data.shape[1]:
-            return
-        drop = max(0, self.count - self.keep)
-        kept = self.count - drop
-        if kept + extra > self.data.shape[1]:
-            grown = np.zeros((self.data.shape[0], 2 * (kept + extra)))
-            grown[:, :kept] = self.data[:, drop:self.count]
-            self.data = grown
-        else:
-            self.data[:, :kept] = self.data[:, drop:self.count].copy()
-        self.start += drop * self.step
-        self.count = kept
-
-    @property
-    def end(self) -> int:
-        """Global theta index one step past the last value held."""
-        return self.start + self.count * self.step
+_fused_serial = numba.njit(cache=True, fastmath=True)(_fused_py)
+_fused_parallel = numba.njit(cache=True, parallel=True, fastmath=True)(_fused_py)
+#: Samples x columns per update above which the columns run in parallel threads: below it the
+#: threads' start and join cost about what they save (measured under load 8: chunks of 4096 x 6
+#: took the same time either way over 2 M samples, chunks of 65,536 x 6 0.55 s parallel vs
+#: 0.65 s serial).
+_PARALLEL_MIN_WORK = 100_000
 
 
 @dataclass(frozen=True)
@@ -156,11 +171,13 @@ class AllanAccumulator:
 
     n_columns: k, the total columns of the blocks given to :meth:`update`; period_s: T;
     max_m: the largest cluster size to accumulate (the taus a record of the expected length
-    supports: ``octave_max_m(n)``); overlap: positions per tau above which the estimator strides
-    (None: fully overlapping at every tau). Taus the record turns out too short for are
-    left out of the result. The rate offset removed before integrating (the first chunk's
-    mean, so that Earth rate or gravity do not cost float precision in theta) does not change
-    the Allan variance.
+    supports: ``octave_max_m(n)``); overlap: positions per tau above which the estimator strides,
+    a power of 2 (None: fully overlapping at every tau, memory O(max_m)). Taus the record turns
+    out too short for are left out of the result. The rate offset removed before integrating
+    (the first chunk's mean, so that Earth rate or gravity do not cost float precision in theta)
+    does not change the Allan variance. The state between chunks is the last angle and the
+    last 2 m angles each level needs, so any chunking gives the same sums up to float
+    reassociation (1e-12 relative).
     """
 
     def __init__(self, n_columns: int, period_s: float, max_m: int,
@@ -171,30 +188,32 @@ class AllanAccumulator:
         if n_columns < 1 or max_m < 1:
             raise PipelineError(f"Allan variance: {n_columns} columns, max_m {max_m}: expected "
                                 "at least one of each")
+        if overlap is not None and (overlap < 1 or overlap & (overlap - 1)):
+            raise PipelineError(f"Allan variance: overlap {overlap!r}: expected a power of 2 "
+                                "or None")
         self.k = int(n_columns)
         self.period_s = float(period_s)
         self.m = 2 ** np.arange(int(math.floor(math.log2(max_m))) + 1, dtype=np.int64)
-        cap = np.inf if overlap is None else int(overlap)
-        self.stride = np.array([max(1, int(m // cap)) if m > cap else 1 for m in self.m],
-                               dtype=np.int64)
+        cap = int(self.m[-1]) if overlap is None else min(int(overlap), int(self.m[-1]))
+        self.cap = cap
+        self.stride = np.maximum(self.m // cap, 1)
+        self.ms0 = self.m[self.stride == 1]
+        n_coarse = int(np.sum(self.stride > 1))
         self.sums = np.zeros((self.k, len(self.m)))
-        self.counts = np.zeros(len(self.m), dtype=np.int64)
-        self.next_n = np.zeros(len(self.m), dtype=np.int64)  # global theta index per level
         self.n = 0
         self.ref: np.ndarray | None = None
         self.theta_last = np.zeros(self.k)
-        dense = self.stride == 1
-        self.dense_levels = np.flatnonzero(dense)
-        self.coarse_levels = np.flatnonzero(~dense)
-        m_dense = int(self.m[self.dense_levels].max()) if self.dense_levels.size else 0
-        self.dense = _Buffer(self.k, 1, 2 * m_dense + 1)
-        self.coarse = {int(j): _Buffer(self.k, int(self.stride[j]),
-                                       2 * int(self.m[j] // self.stride[j]) + 1)
-                       for j in self.coarse_levels}
+        self.hist0 = np.zeros((self.k, 2 * int(self.ms0[-1])))
+        self.hists = np.zeros((self.k, n_coarse, 2 * cap))
+
+    def _level_counts(self) -> np.ndarray:
+        """Angles each chain level has held so far: theta_0 .. theta_n at multiples of 2^l."""
+        return np.array([self.n // 2**lev + 1 for lev in range(self.hists.shape[1] + 1)],
+                        dtype=np.int64)
 
     def update(self, *blocks: np.ndarray) -> None:
         """Add the next increments: blocks (n, k_i) of the same n whose columns add up to k."""
-        arrs = [np.ascontiguousarray(b, dtype=float) for b in blocks]
+        arrs = [np.ascontiguousarray(b, dtype=np.float64) for b in blocks]
         arrs = [a[:, None] if a.ndim == 1 else a for a in arrs]
         if sum(a.shape[1] for a in arrs) != self.k or len({a.shape[0] for a in arrs}) != 1:
             raise PipelineError(f"Allan variance: blocks {[a.shape for a in arrs]}: expected "
@@ -204,61 +223,28 @@ class AllanAccumulator:
             return
         if self.ref is None:  # the first samples' mean: close enough to keep theta small
             self.ref = np.concatenate([a[:_REF_SAMPLES].mean(axis=0) for a in arrs])
-        buf = self.dense
-        buf.make_room(n_new)
-        col0 = buf.count
-        row = 0
-        for a in arrs:
-            c = a.shape[1]
-            _integrate(a, self.ref[row:row + c], self.theta_last[row:row + c], buf.data, row,
-                       col0)
-            row += c
-        buf.count += n_new
+        if len(arrs) > 2:  # the kernel takes two blocks (gyro, accelerometer): join the rest
+            arrs = [arrs[0], np.ascontiguousarray(np.concatenate(arrs[1:], axis=1))]
+        x2 = arrs[1] if len(arrs) == 2 else arrs[0][:, :0]
+        kernel = _fused_parallel if n_new * self.k >= _PARALLEL_MIN_WORK else _fused_serial
+        kernel(arrs[0], x2, self.ref, self.theta_last, self.hist0, self.hists,
+               self._level_counts(), self.ms0, self.cap, self.sums)
         self.n += n_new
-        self.theta_last = buf.data[:, buf.count - 1].copy()
-        self._run(buf, self.dense_levels)
-        # Coarse levels: theta at global indices that are multiples of their stride, each
-        # taken from the previous (finer) level's new values, so the copies halve per level.
-        g0 = self.n - n_new  # global index of theta before this chunk
-        src, src_from = buf, col0  # buffer and first new column in it
-        for j, cb in self.coarse.items():
-            s = cb.step
-            first = (g0 // s + 1) * s
-            if first > self.n:
-                break
-            first_col = (first - src.start) // src.step
-            if first_col < src_from:  # cannot happen: first > g0 >= the new values' start
-                raise PipelineError("Allan variance: internal buffer misalignment")
-            vals = src.data[:, first_col:src.count:s // src.step]
-            cb.make_room(vals.shape[1])
-            new_from = cb.count
-            cb.data[:, cb.count:cb.count + vals.shape[1]] = vals
-            cb.count += vals.shape[1]
-            self._run(cb, np.array([j]))
-            src, src_from = cb, new_from
 
-    def _run(self, buf: _Buffer, levels: np.ndarray) -> None:
-        if levels.size == 0:
-            return
-        s = buf.step
-        m_loc = self.m[levels] // s
-        first = (self.next_n[levels] - buf.start) // s
-        last_excl = buf.count - 2 * m_loc  # positions whose n + 2m is held
-        end = np.maximum(first, last_excl)
-        out = np.zeros((self.k, len(levels)))
-        _second_diff_sums(buf.data, first.astype(np.int64), end.astype(np.int64),
-                          m_loc.astype(np.int64), out)
-        self.sums[:, levels] += out
-        self.counts[levels] += end - first
-        self.next_n[levels] = buf.start + end * s
+    @property
+    def counts(self) -> np.ndarray:
+        """(T,) positions summed per tau so far: n = 0, s, 2 s, ... <= N - 2 m."""
+        room = self.n - 2 * self.m
+        return np.where(room >= 0, room // self.stride + 1, 0)
 
     def result(self) -> AllanVariance:
         """The Allan variance at every tau with at least one position so far."""
-        ok = self.counts > 0
+        counts = self.counts
+        ok = counts > 0
         m = self.m[ok]
         tau = m * self.period_s
-        avar = (self.sums[:, ok] / (2.0 * tau**2 * self.counts[ok])).T
-        return AllanVariance(taus_s=tau, m=m, stride=self.stride[ok], count=self.counts[ok],
+        avar = (self.sums[:, ok] / (2.0 * tau**2 * counts[ok])).T
+        return AllanVariance(taus_s=tau, m=m, stride=self.stride[ok], count=counts[ok],
                              avar=np.maximum(avar, 0.0), n_samples=self.n,
                              period_s=self.period_s)
 

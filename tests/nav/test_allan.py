@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from allantools import ci
 
+from pipeline.errors import PipelineError
 from pipeline.nav.allan import AllanAccumulator, allan_variance, edf_oadev, octave_max_m
 
 PERIOD_S = 0.01
@@ -83,3 +84,25 @@ def test_striding_at_64_positions_keeps_the_edf_of_the_coloured_terms() -> None:
         full = edf_oadev(alpha, m, np.ones_like(m), n)
         strided = edf_oadev(alpha, m, m // 64, n)
         np.testing.assert_allclose(strided, full, rtol=0.01)
+
+
+def test_three_blocks_and_odd_chunks_equal_one_call() -> None:
+    # The kernel takes two column blocks and joins any further ones; chunks of 1, 2 and 4093
+    # samples cross every level's parity and the 4096-sample cache block (the coarse levels
+    # take every second angle of the level below, so an odd chunk start must not shift them).
+    x = np.column_stack([_data(), _data()[:, ::-1]])[:, :3]
+    acc = AllanAccumulator(3, PERIOD_S, octave_max_m(len(x)))
+    i = 0
+    for step in [1, 2, 4093] * 100:
+        if i >= len(x):
+            break
+        acc.update(x[i:i + step, :1], x[i:i + step, 1], x[i:i + step, 2:])
+        i += step
+    whole = allan_variance(x, period_s=PERIOD_S)
+    np.testing.assert_array_equal(acc.result().count, whole.count)
+    np.testing.assert_allclose(acc.result().avar, whole.avar, rtol=1e-12)
+
+
+def test_overlap_must_be_a_power_of_two() -> None:
+    with pytest.raises(PipelineError, match="power of 2"):
+        AllanAccumulator(1, PERIOD_S, 1024, overlap=48)

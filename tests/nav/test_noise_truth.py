@@ -12,10 +12,10 @@ from pipeline.nav.noise import analyse_noise
 from pipeline.noise_report import noise_values
 from pipeline.simulate import SimConfig, simulate_record
 
-#: Short taus: 600 s at 100 Hz. The counter step sqrt(12) Q = 2.5 x the per-sample white noise
-#: (ARW 0.01 deg/sqrt(h): 2.9e-7 rad per sample; VRW 0.03 m/s/sqrt(h): 5e-5 m/s), so the
-#: rounding error is uniform and white (its wrapped-Gaussian non-uniformity is
-#: exp(-2 pi^2 / 2.5^2) = 4 %) and 3 Q^2 / tau^2 dominates the first tau.
+#: Short taus: 600 s at 100 Hz. The dithered counter's angle error is white with variance Q^2
+#: (pipeline.simnoise), so 3 Q^2 / tau^2 holds from the first tau; Q^2 = 0.52 x the per-sample
+#: white-noise variance (ARW 0.01 deg/sqrt(h): 2.9e-7 rad per sample; VRW 0.03 m/s/sqrt(h):
+#: 5e-5 m/s), so 3 Q^2 / tau^2 is 61 % of the first tau's Allan variance and dominates it.
 SHORT = SimConfig(duration_s=600.0, seed=3, gyro_quantization_urad=0.21,
                   accel_quantization_mps=3.6e-5)
 #: Long taus at 1 Hz, 200,000 s (the Allan variance is scale-free in time, so a low rate
@@ -115,7 +115,7 @@ def test_new_terms_keep_the_other_draws() -> None:
 def test_quantized_increments_are_whole_steps() -> None:
     cfg = SimConfig(duration_s=10.0, gyro_quantization_urad=0.5, accel_quantization_mps=1e-4)
     rec, _ = simulate_record(cfg)
-    steps = rec.dtheta_rad / (np.sqrt(12.0) * 0.5e-6)
+    steps = rec.dtheta_rad / (np.sqrt(6.0) * 0.5e-6)
     np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
-    steps = rec.dv_mps / (np.sqrt(12.0) * 1e-4)
+    steps = rec.dv_mps / (np.sqrt(6.0) * 1e-4)
     np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
