@@ -25,6 +25,7 @@ import sys
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -61,11 +62,12 @@ def timing() -> None:
     gyro = rng.standard_normal((n, 3)) * 2.9e-7 + 7.3e-5 / rate
     acc = rng.standard_normal((n, 3)) * 2.5e-5 + 9.81 / rate
     analyse_noise(gyro[:4000], acc[:4000], 1.0 / rate)  # numba compile / cache load
-    best = math.inf
+    best = cpu = math.inf
     for _ in range(3):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         an = analyse_noise(gyro, acc, 1.0 / rate)
         best = min(best, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
     t0 = time.perf_counter()
     allantools.oadev(gyro[:, 0] * rate, rate=rate, data_type="freq", taus=an.allan.taus_s)
     one = time.perf_counter() - t0
@@ -80,7 +82,8 @@ def timing() -> None:
         acc_n.result()
         chunked = min(chunked, time.perf_counter() - t0)
     print(f"  load average before the run: {load[0]:.2f} (1 min), {load[1]:.2f} (5 min)")
-    print(f"  analyse_noise (Allan + fit, 6 axes): {best:.2f} s (best of 3)")
+    print(f"  analyse_noise (Allan + fit, 6 axes): {best:.2f} s (best of 3), CPU {cpu:.2f} s "
+          f"over {numba.get_num_threads()} threads (wall on an idle machine ~ CPU / threads)")
     print(f"  NoiseAccumulator fed {NOISE_CHUNK:,} samples at a time: {chunked:.2f} s "
           "(best of 2)")
     print(f"  allantools oadev, 1 axis: {one:.2f} s -> 6 axes (x 6): {6 * one:.1f} s; "

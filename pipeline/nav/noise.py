@@ -34,7 +34,7 @@ from pipeline.nav.allan import (
     AllanVariance,
     octave_max_m,
 )
-from pipeline.nav.noise_terms import AxisNoise, edf_table, fit_axis
+from pipeline.nav.noise_terms import AxisNoise, covariance_basis, edf_table, fit_axis
 from pipeline.units import DEG_PER_RAD, SQRTS_PER_SQRTH
 
 
@@ -243,8 +243,9 @@ def analysis_from_allan(allan: AllanVariance) -> NoiseAnalysis:
         raise PipelineError(f"noise analysis: {allan.avar.shape[1]} columns: expected 6 "
                             "(gyro X, Y, Z, accelerometer X, Y, Z)")
     edf = edf_table(allan.m, allan.stride, allan.n_samples)
+    cov = covariance_basis(allan.taus_s, allan.m, allan.stride, allan.n_samples)
     fits = [fit_axis(allan.taus_s, allan.m, allan.stride, allan.avar[:, j], allan.n_samples,
-                     edf) for j in range(6)]
+                     edf, cov) for j in range(6)]
     max_tau = float(allan.taus_s[-1]) if len(allan.taus_s) else 0.0
     return NoiseAnalysis(allan=allan, gyro=(fits[0], fits[1], fits[2]),
                          accel=(fits[3], fits[4], fits[5]), max_tau_s=max_tau)

@@ -16,10 +16,11 @@ overlapping estimator for the term that dominates the model at that tau (Greenha
 noisy data, in the weights (no downward bias).
 
 68 % interval of a coefficient: its estimate is a weighted sum of the per-tau Allan variances,
-each chi-square with its EDF; its own distribution is taken as a scaled chi-square with the
-Satterthwaite degrees of freedom nu = 2 c^2 / var(c) (var(c) from the weighted normal
-equations with neighbouring octaves correlated, :data:`OCTAVE_CORRELATION`), and the interval
-is nu c / chi2_{0.841}(nu) .. nu c / chi2_{0.159}(nu), square-rooted for the term;
+c = G y, so Cov(c) = G Cov(y) G^T with Cov(y) the exact covariance of the octave estimates for
+the fitted model (:mod:`pipeline.nav.allan_cov`: they share samples, so neighbouring octaves
+are correlated, 0.4 to 0.9 by term); its own distribution is taken as a scaled chi-square with
+the Satterthwaite degrees of freedom nu = 2 c^2 / var(c), and the interval is
+nu c / chi2_{0.841}(nu) .. nu c / chi2_{0.159}(nu), square-rooted for the term;
 ``benchmarks/noise.py`` measures the coverage this gives by Monte Carlo.
 
 A term is *resolved* when it is in the fit, dominates the fitted model at one tau at least,
@@ -40,6 +41,7 @@ from scipy.optimize import nnls
 from scipy.stats import chi2
 
 from pipeline.nav.allan import ALPHA, edf_oadev
+from pipeline.nav.allan_cov import N_RANDOM, cov_basis
 
 #: Term names in the order of the coefficient vector.
 TERMS = ("quantization", "white", "bias_instability", "rate_random_walk", "rate_ramp")
@@ -48,12 +50,6 @@ FLICKER_FLOOR = 2.0 * math.log(2.0) / math.pi
 #: One-sided tails of the 68.27 % (1 sigma) interval.
 TAIL_LO = 0.5 * (1.0 - math.erf(1.0 / math.sqrt(2.0)))
 TAIL_HI = 1.0 - TAIL_LO
-#: Correlation of the Allan variance estimates at neighbouring octaves (rho^|i-k| between
-#: octaves i and k), in the coefficients' covariance. Chosen by the Monte Carlo coverage of
-#: ``benchmarks/noise.py`` (10 records x 3 axes per term): independence (0) covered the truth
-#: in 20-60 %; 0.7 gives N 77-80 %, B 70-73 %, K 70-90 % (0.9: N 83-87 %); Q stays at ~23 %
-#: (see the benchmark's note: the simulated counter's error is not quite white).
-OCTAVE_CORRELATION = 0.7
 #: Satterthwaite degrees of freedom at which a term counts as resolved (c >= 2 sd(c)).
 RESOLVED_NU = 8.0
 
@@ -140,11 +136,32 @@ def edf_table(m: np.ndarray, stride: np.ndarray, n_samples: int) -> dict[int, np
     return {al: edf_oadev(al, m, stride, n_samples) for al in sorted(set(ALPHA.values()))}
 
 
+def position_counts(m: np.ndarray, stride: np.ndarray, n_samples: int) -> np.ndarray:
+    """(T,) positions n = 0, s, 2 s, ... <= N - 2 m of each tau (as the accumulator sums)."""
+    room = int(n_samples) - 2 * np.asarray(m, np.int64)
+    return np.where(room >= 0, room // np.asarray(stride, np.int64) + 1, 0)
+
+
+def covariance_basis(taus_s: np.ndarray, m: np.ndarray, stride: np.ndarray,
+                     n_samples: int) -> np.ndarray:
+    """(T, T, 4, 4) basis of the octave estimates' covariance
+    (:func:`pipeline.nav.allan_cov.cov_basis`), shared by the axes of one record."""
+    taus = np.asarray(taus_s, float)
+    if len(taus) == 0:
+        return np.zeros((0, 0, N_RANDOM, N_RANDOM))
+    period_s = float(taus[0] / m[0])
+    count = np.maximum(position_counts(m, stride, n_samples), 1)
+    return cov_basis(np.asarray(m), np.asarray(stride), count, period_s,
+                     design(np.array([period_s]))[0, :N_RANDOM])
+
+
 def fit_axis(taus_s: np.ndarray, m: np.ndarray, stride: np.ndarray, avar: np.ndarray,
-             n_samples: int, edf_by_alpha: dict[int, np.ndarray] | None = None) -> AxisNoise:
+             n_samples: int, edf_by_alpha: dict[int, np.ndarray] | None = None,
+             cov_by_term: np.ndarray | None = None) -> AxisNoise:
     """Fit the five terms of one axis to its Allan variance (T,) at taus_s with cluster sizes
     m and strides (for the EDF) over ``n_samples`` increments; see the module docstring.
-    ``edf_by_alpha``: :func:`edf_table` of these taus (computed when not given)."""
+    ``edf_by_alpha``: :func:`edf_table` of these taus; ``cov_by_term``:
+    :func:`covariance_basis` of them (each computed when not given)."""
     taus = np.asarray(taus_s, float)
     y = np.asarray(avar, float)
     n_tau = len(taus)
@@ -174,13 +191,12 @@ def fit_axis(taus_s: np.ndarray, m: np.ndarray, stride: np.ndarray, avar: np.nda
     if active.size:
         aw = a[:, active] * w[:, None]
         scale = np.linalg.norm(aw, axis=0)
-        # c = G y with the independent-tau weights; Cov(y) = D R D with neighbouring octaves
-        # correlated (R_ik = rho^|i-k|, :data:`OCTAVE_CORRELATION`), so Cov(c) = G D R D G^T.
-        g = np.linalg.pinv(aw / scale) / scale[:, None] * w[None, :]  # (J, T)
-        idx = np.arange(n_tau)
-        corr = OCTAVE_CORRELATION ** np.abs(idx[:, None] - idx[None, :])
-        sd = 1.0 / w
-        cov = g @ (sd[:, None] * corr * sd[None, :]) @ g.T
+        g = np.linalg.pinv(aw / scale) / scale[:, None] * w[None, :]  # c = G y, (J, T)
+        if cov_by_term is None:
+            cov_by_term = covariance_basis(taus, m, stride, n_samples)
+        cr = c[:N_RANDOM]
+        cov_y = np.einsum("abjk,j,k->ab", cov_by_term, cr, cr)
+        cov = g @ cov_y @ g.T
         var_c[active] = np.maximum(np.diag(cov), 1e-300 * c[active] ** 2)
     lo_y, hi_y = chi2_bounds(y, edf)
     terms = []
