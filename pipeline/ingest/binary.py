@@ -217,9 +217,12 @@ class FramePlan:
 
         def emit() -> tuple[ImuRecord, np.ndarray] | None:
             nonlocal prev, pending, filled
-            fr = np.concatenate([p[0] for p in pending])
-            seq = np.concatenate([p[1] for p in pending])
-            off = np.concatenate([p[2] for p in pending])
+            if len(pending) == 1:  # one run (a clean dump): its frames as read, no copy
+                fr, seq, off = pending[0]
+            else:
+                fr = np.concatenate([p[0] for p in pending])
+                seq = np.concatenate([p[1] for p in pending])
+                off = np.concatenate([p[2] for p in pending])
             pending, filled = [], 0
             prev = self._check_times(fr, seq, off, prev)
             finite = (np.isfinite(fr["dtheta_rad"]).all(axis=1)

@@ -8,7 +8,7 @@
   frames back from the file;
 * the vendor text export (:class:`pipeline.ingest.text.TextExport`) block by block of lines
   (one pass when its header names the rate, else a first one for the median time step);
-* the PSINS file is decoded whole (:mod:`pipeline.ingest.psins`) and handed on in blocks.
+* a PSINS file (:class:`pipeline.ingest.psins.PsinsFile`) block by block of lines.
 
 Either way the stage sees the same interface: ``header`` (the dump's own session facts),
 ``period_s``, ``sha256``, :meth:`blocks`, and after them ``n_samples``, :meth:`diagnostics`
@@ -27,9 +27,8 @@ import numpy as np
 
 from pipeline.errors import DumpFormatError, PipelineError
 from pipeline.ingest.binary import BLOCK_BYTES, BLOCK_FRAMES, FrameDecoder, FramePlan
-from pipeline.ingest.channels import fault_sample_index
 from pipeline.ingest.detect import detect_form_file
-from pipeline.ingest.psins import decode_psins
+from pipeline.ingest.psins import PsinsFile
 from pipeline.ingest.text import TextExport
 from pipeline.model import Diagnostics, ImuRecord, Session
 from pipeline.vocabulary import DumpForm
@@ -114,49 +113,14 @@ class BinarySamples:
             self._fd = -1
 
 
-class RecordSamples:
-    """A dump decoded whole into one record (the text forms), handed on in blocks."""
-
-    def __init__(self, form: DumpForm, record: ImuRecord, diag: Diagnostics, header: Session,
-                 sha256: str, *, block_frames: int = BLOCK_FRAMES) -> None:
-        self.form = form
-        self.record = record
-        self.diag = diag
-        self.header = header
-        self.sha256 = sha256
-        self._block_frames = block_frames
-
-    @property
-    def period_s(self) -> float:
-        return self.record.period_s
-
-    @property
-    def n_samples(self) -> int:
-        return len(self.record)
-
-    def blocks(self) -> Iterator[ImuRecord]:
-        for a in range(0, len(self.record), self._block_frames):
-            yield self.record.slice(slice(a, a + self._block_frames))
-
-    def diagnostics(self) -> Diagnostics:
-        return self.diag
-
-    def fault_times_s(self) -> np.ndarray:
-        seq = self.record.sequence
-        return np.array([self.record.time_s[fault_sample_index(f, seq, None)]
-                         for f in self.diag.faults], dtype=np.float64)
-
-    def close(self) -> None:
-        pass
-
-
 class TextSamples:
-    """A vendor text export decoded from its file block by block of lines."""
+    """A vendor text export (or, ``psins``, a PSINS file) decoded from its file block by block
+    of lines."""
 
-    form = DumpForm.TEXT
-
-    def __init__(self, path: Path, *, block_bytes: int = BLOCK_BYTES) -> None:
+    def __init__(self, path: Path, *, block_bytes: int = BLOCK_BYTES, psins: bool = False
+                 ) -> None:
         self.path = Path(path)
+        self.form = DumpForm.PSINS if psins else DumpForm.TEXT
 
         def chunks() -> Iterator[bytes]:
             with open(self.path, "rb") as fh:
@@ -165,7 +129,8 @@ class TextSamples:
 
         with open(self.path, "rb") as fh:
             self.sha256 = hashlib.file_digest(fh, "sha256").hexdigest()
-        self.export = TextExport(chunks, name=self.path.name)
+        self.export: TextExport | PsinsFile = (PsinsFile if psins else TextExport)(
+            chunks, name=self.path.name)
         self.header = self.export.session
 
     @property
@@ -183,6 +148,8 @@ class TextSamples:
         return self.export.diag
 
     def fault_times_s(self) -> np.ndarray:
+        if isinstance(self.export, PsinsFile):
+            return np.zeros(0)  # a PSINS file has no findings
         return self.export.fault_times_s()
 
     def close(self) -> None:
@@ -202,11 +169,6 @@ def open_dump(path: Path, *, block_bytes: int = BLOCK_BYTES,
         form = detect_form_file(path, name=name)
         if form == DumpForm.BIN:
             return BinarySamples(path, block_bytes=block_bytes, block_frames=block_frames)
-        if form == DumpForm.TEXT:
-            return TextSamples(path, block_bytes=block_bytes)
-        raw = path.read_bytes()
+        return TextSamples(path, block_bytes=block_bytes, psins=form == DumpForm.PSINS)
     except OSError as exc:
         raise PipelineError(f"{path}: cannot read: {exc.strerror}") from None
-    sha = hashlib.sha256(raw).hexdigest()
-    record, diag, header = decode_psins(raw, name=name)
-    return RecordSamples(form, record, diag, header, sha, block_frames=block_frames)

@@ -179,8 +179,7 @@ def ingest(
 
     The dump is decoded and written block by block (``block_bytes`` of the file read at a
     time, ``block_frames`` samples written at a time; the archive is the same for any sizes):
-    memory does not grow with the length of a binary dump or a text export (a PSINS file is
-    decoded whole).
+    memory does not grow with the length of the dump, whatever its form.
 
     Session facts, lowest priority first: the dump's header (text, PSINS), ``session_file``
     (TOML; when None, DUMP.session.toml beside the dump if there is one), ``session``
@@ -300,47 +299,53 @@ def _ingest(
     return result
 
 
-#: Messages of /imu/data encoded per write (about 2^16, rounded to whole chunks).
-IMU_BLOCK_MESSAGES = 1 << 16
-
-
 class _ImuBlocks:
-    """/imu/data written as the samples come, in blocks of whole chunks: the encoded messages
-    of about one block in memory at a time (about 350 B per sample otherwise), the same
-    archive bytes as one call with every message."""
+    """/imu/data written as the samples come, in whole chunks: each block's whole chunks go
+    out from the block itself (no copy), the few messages short of a chunk wait for the next
+    block; the same archive bytes as one call with every message (memory: the encoded
+    messages of one block, about 350 B per sample otherwise)."""
 
     def __init__(self, w: ArchiveWriter) -> None:
         self._w = w
-        self._parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-        self._held = 0
+        self._carry: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._wrote = False
         self._per_chunk = 0
 
-    def add(self, record: ImuRecord, log_ns: np.ndarray) -> None:
-        if len(record) == 0:
-            return
-        payloads = channels.imu_messages(record, log_ns)
-        if not self._per_chunk:
-            self._per_chunk = self._w.messages_per_chunk(payloads.shape[1])
-        self._parts.append((log_ns, payloads, record.sequence))
-        self._held += len(record)
-        block = self._per_chunk * max(1, IMU_BLOCK_MESSAGES // self._per_chunk)
-        if self._held >= block:
-            self._flush(self._held // self._per_chunk * self._per_chunk)
-
-    def _flush(self, count: int) -> None:
-        log = np.concatenate([p[0] for p in self._parts])
-        data = np.concatenate([p[1] for p in self._parts])
-        seq = np.concatenate([p[2] for p in self._parts])
-        self._w.write_messages(IMU_DATA_TOPIC, sch.IMU, log[:count], data[:count],
-                               sequence=seq[:count])
+    def _write(self, log: np.ndarray, data: np.ndarray, seq: np.ndarray) -> None:
+        self._w.write_messages(IMU_DATA_TOPIC, sch.IMU, log, data, sequence=seq)
         self._wrote = True
-        self._parts = [(log[count:], data[count:], seq[count:])] if count < log.size else []
-        self._held = log.size - count
+
+    def add(self, record: ImuRecord, log_ns: np.ndarray) -> None:
+        n = len(record)
+        if n == 0:
+            return
+        data = channels.imu_messages(record, log_ns)
+        seq = record.sequence
+        if not self._per_chunk:
+            self._per_chunk = self._w.messages_per_chunk(data.shape[1])
+        per = self._per_chunk
+        start = 0
+        if self._carry is not None:  # complete the waiting chunk first
+            c_log, c_data, c_seq = self._carry
+            start = min(per - c_log.size, n)
+            c_log = np.concatenate([c_log, log_ns[:start]])
+            c_data = np.concatenate([c_data, data[:start]])
+            c_seq = np.concatenate([c_seq, seq[:start]])
+            self._carry = None
+            if c_log.size < per:
+                self._carry = (c_log, c_data, c_seq)
+                return
+            self._write(c_log, c_data, c_seq)
+        whole = start + (n - start) // per * per
+        if whole > start:
+            self._write(log_ns[start:whole], data[start:whole], seq[start:whole])
+        if whole < n:
+            self._carry = (log_ns[whole:].copy(), data[whole:].copy(), seq[whole:].copy())
 
     def close(self) -> None:
-        if self._held:
-            self._flush(self._held)
+        if self._carry is not None:
+            self._write(*self._carry)
+            self._carry = None
         elif not self._wrote:  # no sample: the channel still exists, as for any archive
             self._w.write_messages(IMU_DATA_TOPIC, sch.IMU, np.zeros(0, np.int64),
                                    np.zeros((0, 0), np.uint8))

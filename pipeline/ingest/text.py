@@ -91,9 +91,13 @@ def _decode(part: bytes, *, first: bool, base: int, line0: int, name: str) -> li
         ) from None
 
 
-def _line_blocks(chunks: Iterable[bytes], name: str) -> Iterator[tuple[list[str], int]]:
+def line_blocks(chunks: Iterable[bytes], name: str, decode: Callable[..., list[str]] | None = None
+                ) -> Iterator[tuple[list[str], int]]:
     """The file's lines in blocks of whole lines: (lines, 1-based number of the first). The
-    last block holds the text after the last newline too, so one chunk gives one block."""
+    last block holds the text after the last newline too, so one chunk gives one block.
+    ``decode(part, first=, base=, line0=, name=)`` turns a block's bytes into its lines (UTF-8
+    by default, naming the line and byte of a bad one)."""
+    decode = decode or _decode
     carry = b""
     base = 0
     line0 = 1
@@ -108,11 +112,11 @@ def _line_blocks(chunks: Iterable[bytes], name: str) -> Iterator[tuple[list[str]
         part, carry = data[: cut + 1], data[cut + 1 :]
         if pending is not None:
             yield pending
-        pending = (_decode(part, first=first, base=base, line0=line0, name=name)[:-1], line0)
+        pending = (decode(part, first=first, base=base, line0=line0, name=name)[:-1], line0)
         first = False
         line0 += part.count(b"\n")
         base += len(part)
-    rest = _decode(carry, first=first, base=base, line0=line0, name=name)
+    rest = decode(carry, first=first, base=base, line0=line0, name=name)
     if pending is None:
         yield rest, line0
     else:
@@ -199,7 +203,7 @@ class TextExport:
         head: list[str] = []
         line0 = 1
         self._body_line = 0
-        for lines, l0 in _line_blocks(chunks(), name):
+        for lines, l0 in line_blocks(chunks(), name):
             if not head:
                 line0 = l0
             head += lines
@@ -237,7 +241,7 @@ class TextExport:
         checks that time increases (across blocks too)."""
         prev: tuple[float, int] | None = None  # time and line of the last sample
         total = 0
-        for lines, l0 in _line_blocks(self._chunks(), self.name):
+        for lines, l0 in line_blocks(self._chunks(), self.name):
             end = l0 + len(lines)
             if end <= self._body_line:
                 continue

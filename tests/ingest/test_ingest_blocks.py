@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from sample_data import PSINS_IMU as PSINS
 
 from pipeline.dumpformat import CRC_SPAN, FRAME_DTYPE, FRAME_SIZE
 from pipeline.ingest.binary import decode_frames
@@ -230,3 +231,11 @@ def test_text_export_with_block_ends_at_its_faults_is_byte_for_byte_the_whole_on
             res = ingest(dump, out, block_bytes=block)
             assert res.diagnostics == whole.diagnostics
             assert out.read_bytes() == ref, (line, block)
+
+
+def test_psins_file_in_small_blocks_is_byte_for_byte_the_whole_one(tmp_path) -> None:
+    # the real PSINS record (184,718 samples): blocks of 100,003 bytes end inside data lines
+    whole = ingest(PSINS, tmp_path / "whole.mcap", block_bytes=PSINS.stat().st_size + 1)
+    many = ingest(PSINS, tmp_path / "many.mcap", block_bytes=100_003)
+    assert whole.samples == many.samples == 184_718
+    assert (tmp_path / "whole.mcap").read_bytes() == (tmp_path / "many.mcap").read_bytes()
