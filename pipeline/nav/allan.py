@@ -31,8 +31,10 @@ overlapping) takes ~17 s for one axis (~100 s for six) under load; the previous 
 accumulator (an integrated buffer of the whole chunk, one numba pass per tau over it, coarse
 levels copied out by numpy slicing) took 4.1-5.2 s for the six axes and the fit under load 8-12
 (1.5 s at load 2.7); the fused pass takes 2.4-2.9 s at load 6, where the previous form took
-22.8 s in the same run (its temporaries of the whole chunk: 1.1 GB of theta and copies). It
-is checked against allantools ``oadev`` / ``calc_adev_phase`` (same stride) to 1e-10.
+22.8 s in the same run (its temporaries of the whole chunk: 1.1 GB of theta and copies), and
+with the fit 2.98 s at load 10 beside allantools' 18.3 s for one axis in the same run, 1.32 s
+of CPU over the 2 threads (so ~0.7 s on an idle machine). It is checked against allantools
+``oadev`` / ``calc_adev_phase`` (same stride) to 1e-10.
 """
 
 from __future__ import annotations

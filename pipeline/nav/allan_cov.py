@@ -23,8 +23,10 @@ and kappa_j fixed by Var(d_1) = 2 T^2 g_j(T) (the model at one sample). The rate
 deterministic: it adds no variance. Hence Cov(AVAR_a, AVAR_b) = sum_jk c_j c_k B[a, b, j, k],
 B from :func:`cov_basis` once per record (shared by its axes). The number of position pairs
 at each lag is counted exactly (the record's ends included), so the diagonal equals
-Greenhall's EDF where his formulas are exact (``tests/nav/test_allan_cov.py``: the EDF 2
-AVAR^2 / Var within 0.5 % for m >= 16, and the covariance against a Monte Carlo).
+Greenhall's EDF where his continuous-time model matches the sampled angle
+(``tests/nav/test_allan_cov.py``: the EDF 2 AVAR^2 / Var within 0.5 % for m >= 64; below it
+ours counts the sampled white-rate random walk exactly and his differs by up to 15 % at
+m = 1), and the covariance against a Monte Carlo.
 
 What the covariance is: the octave estimates share samples, so they are correlated; for white
 rate noise 0.53 between neighbouring octaves and 0.19 two octaves apart, for quantization 0.40
