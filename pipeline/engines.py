@@ -12,6 +12,16 @@ Faults on the dask engine: a task that raises is retried once (``retries=1``); a
 worker process dies is run again on another worker, and a second death marks it failed
 (scheduler setting ``distributed.scheduler.allowed-failures = 1``); either way the unit becomes
 an error row and the batch goes on.
+
+Worker settings of the local cluster that ``--engine dask`` starts itself (measured on one
+paper-length unit in a warm worker: CPU time of the task's thread and its minor page faults;
+docs/scale.md has the numbers): Dask's nanny starts every worker process with
+``MALLOC_TRIM_THRESHOLD_=65536``, which turns off glibc's dynamic mmap threshold, so every
+array above 128 kB is a fresh mmap and every page of it a page fault (748,000 faults per unit
+against 58,000 without it, and 35 % more CPU time in the task); our cluster's workers start
+without it. The worker's statistical profiler (a stack sample every 10 ms, for the dashboard
+we do not open) is turned off too (about 0.8 s of CPU per unit). A real cluster's workers are
+started with the same settings by the environment docs/scale.md gives.
 """
 
 from __future__ import annotations
@@ -30,6 +40,13 @@ from pipeline.errors import PipelineError
 ENGINES = ("local", "dask")
 #: How many deaths of its worker a dask task survives before it becomes an error row.
 ALLOWED_WORKER_DEATHS = 1
+#: Dask settings of a batch on the dask engine; those of the workers apply to the local
+#: cluster it starts (module docstring: why).
+DASK_CONFIG: dict[str, Any] = {
+    "distributed.scheduler.allowed-failures": ALLOWED_WORKER_DEATHS,
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,  # None: not set
+    "distributed.worker.profile.enabled": False,
+}
 
 
 @dataclass(frozen=True)
@@ -106,25 +123,35 @@ def task_key(job: Job, batch_id: str) -> str:
     return f"unit-{job.stem}-{batch_id}-{job.index}"
 
 
+def local_cluster(workers: int) -> tuple[Any, Any]:
+    """A Dask LocalCluster of ``workers`` single-threaded worker processes and its client,
+    every worker up; call inside ``dask.config.set(DASK_CONFIG)`` (the workers' settings are
+    read as they start)."""
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    client = Client(cluster)
+    # Every worker up before the first submit: otherwise the first one to start is given
+    # every task, and the others find nothing left to do.
+    client.wait_for_workers(workers, timeout=300)
+    return cluster, client
+
+
 def _run_dask(jobs: list[Job], workers: int, scheduler: str | None,
               progress: Progress | None) -> list[dict[str, Any]]:
     import dask
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
 
     from pipeline.fleet.table import error_row
 
     logging.getLogger("distributed").setLevel(logging.ERROR)
     batch_id = uuid.uuid4().hex[:8]
-    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_WORKER_DEATHS}):
+    with dask.config.set(DASK_CONFIG):
         cluster = None
         try:
             if scheduler is None:
-                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, silence_logs=logging.ERROR)
-                client = Client(cluster)
-                # Every worker up before the first submit: otherwise the first one to start is
-                # given every task, and the others find nothing left to do.
-                client.wait_for_workers(workers, timeout=300)
+                cluster, client = local_cluster(workers)
             else:
                 client = Client(scheduler, timeout="20s")
         except OSError as exc:
