@@ -74,9 +74,6 @@ def main() -> None:
             pipeline_cli("simulate", dumps / f"unit{i}.bin", "--preset", "paper", "--seed",
                          str(100 + i), "--serial", f"SN-{i:03d}")
         print(f"{args.units} paper-length dumps (4250 s at 100 Hz), {args.jobs} workers")
-        start_s, close_s = cluster_start_close_s(args.jobs)
-        print(f"dask engine's local cluster of {args.jobs} workers alone: start {start_s:.1f} s, "
-              f"close {close_s:.1f} s")
         one = timed_batch(str(dumps / "unit0.bin"), work / "one", "--jobs", "1")
         serial = timed_batch(str(dumps), work / "serial", "--jobs", "1")
         share = (serial - one) / (args.units - 1) if args.units > 1 else one
@@ -104,6 +101,11 @@ def main() -> None:
         same = all(pl.read_parquet(work / f"{e}{k}" / "fleet.parquet").drop(PATH_COLUMNS)
                    .equals(reference) for k, e in enumerate(order))
         print(f"rows identical between every run and the serial one: {same}")
+        # Last: its nanny sets OMP_NUM_THREADS and the like in this process's environment,
+        # which the batches above would have inherited.
+        start_s, close_s = cluster_start_close_s(args.jobs)
+        print(f"dask engine's local cluster of {args.jobs} workers alone: start {start_s:.1f} s, "
+              f"close {close_s:.1f} s")
 
 
 if __name__ == "__main__":
