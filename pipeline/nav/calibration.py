@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,10 +26,10 @@ from pipeline.nav.earth import gravity_mps2
 from pipeline.nav.estimators import (
     BiasEstimate,
     ControlledPrediction,
+    DirectSums,
     LoopErrorModel,
     controlled_coloured_sigma,
     controlled_estimate,
-    direct_estimate,
     predict_controlled,
     traditional_estimate,
 )
@@ -38,9 +39,10 @@ from pipeline.nav.noise import (
     NoiseAnalysis,
     NoiseLevels,
     analyse_noise,
-    noise_levels,
+    noise_levels_from_allan,
 )
-from pipeline.nav.strapdown import NavResult, navigate
+from pipeline.nav.source import ImuSource, WindowSource, as_source, collect, quiet_range, rechunk
+from pipeline.nav.strapdown import Navigator, NavOutputs, NavResult, nav_result
 from pipeline.nav.verify import Verification, verify
 from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG
 from pipeline.vocabulary import Method
@@ -117,37 +119,48 @@ def earth_rate_check(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *,
     rest: (earth_rate_dph, latitude_deg, gravity_mps2) = |mean gyro rate w| [deg/h] (the
     Earth rate the gyros see), asin(w.f / (|w||f|)) [deg] (the latitude: the vertical
     Earth-rate component is Omega sin L) and |mean specific force f| [m/s^2]."""
-    w = np.asarray(dtheta_rad, float).sum(axis=0)
-    f = np.asarray(dv_mps, float).sum(axis=0)
-    n = len(dtheta_rad)
+    return earth_rate_from_sums(np.asarray(dtheta_rad, float).sum(axis=0),
+                                np.asarray(dv_mps, float).sum(axis=0), len(dtheta_rad),
+                                period_s=period_s)
+
+
+def earth_rate_from_sums(dtheta_sum_rad: np.ndarray, dv_sum_mps: np.ndarray, n: int, *,
+                         period_s: float) -> tuple[float, float, float]:
+    """:func:`earth_rate_check` from the sums (3,) of ``n`` increments."""
+    w = np.asarray(dtheta_sum_rad, float)
+    f = np.asarray(dv_sum_mps, float)
     cosang = float(w @ f / (np.linalg.norm(w) * np.linalg.norm(f)))
     return (float(np.linalg.norm(w)) * DPH_PER_RADPS / (n * period_s),
             math.degrees(math.asin(max(-1.0, min(1.0, cosang)))),
             float(np.linalg.norm(f)) / n / period_s)
 
 
-def _quiet_samples(quiet_blocks: np.ndarray | None, block_s: float, period_s: float,
-                   n: int) -> np.ndarray:
-    """(n,) bool per sample from per-block flags; samples past the last block take its flag."""
-    if quiet_blocks is None:
-        return np.ones(n, bool)
-    blocks = np.asarray(quiet_blocks, bool)
-    per = max(1, int(round(block_s / period_s)))
-    out = np.repeat(blocks, per)[:n]
-    if len(out) < n:
-        tail = bool(blocks[-1]) if len(blocks) else True
-        out = np.concatenate([out, np.full(n - len(out), tail)])
-    return out
+def _quiet_count(flags: np.ndarray | None, per: int, n: int) -> int:
+    """Quiet samples of ``n`` from per-block flags of ``per`` samples (samples past the last
+    block take its flag, :func:`pipeline.nav.source.quiet_range`)."""
+    if flags is None or len(flags) == 0:
+        return n
+    starts = np.minimum(np.arange(len(flags)) * per, n)
+    ends = np.minimum(np.arange(1, len(flags) + 1) * per, n)
+    ends[-1] = n
+    return int((ends - starts)[flags].sum())
 
 
-def _all_quiet(quiet: np.ndarray, per: int) -> np.ndarray:
-    """(len // per,) bool: True where every sample of a group of ``per`` is quiet."""
-    k = len(quiet) // per
-    return np.asarray(quiet[: k * per].reshape(k, per).all(axis=1))
+def _quiet_seconds(flags: np.ndarray | None, per_block: int, start: int, stop: int,
+                   per_s: int) -> np.ndarray:
+    """((stop - start) // per_s,) bool: True for each second of samples start..stop whose
+    samples are all quiet."""
+    k = (stop - start) // per_s
+    q = quiet_range(flags, per_block, start, start + k * per_s)
+    if q is None:
+        return np.ones(k, bool)
+    return np.asarray(q.reshape(k, per_s).all(axis=1))
 
 
 #: Samples per update of the noise accumulator: its temporaries are per chunk (about 200 B per
 #: sample of what it is given), so feeding a record of 8 h at 400 Hz whole cost over 2 GB.
+#: The quiet samples are regrouped into chunks of this size whatever the source's blocks, so
+#: the noise terms of a record do not depend on how it is read.
 NOISE_CHUNK = 1 << 16
 
 
@@ -160,6 +173,20 @@ def _noise_terms(dth: np.ndarray, dv: np.ndarray, period_s: float) -> NoiseAnaly
     for a in range(0, len(dth), NOISE_CHUNK):
         acc.update(dth[a:a + NOISE_CHUNK], dv[a:a + NOISE_CHUNK])
     return acc.result()
+
+
+class _Feed:
+    """A :class:`Navigator` fed the part of each block that lies in samples lo..hi of the
+    record; its outputs collected (``parts``)."""
+
+    def __init__(self, nav: Navigator, lo: int, hi: int) -> None:
+        self.nav, self.lo, self.hi = nav, lo, hi
+        self.parts: list[NavOutputs] = []
+
+    def update(self, start: int, dth: np.ndarray, dv: np.ndarray) -> None:
+        a, b = max(start, self.lo), min(start + len(dth), self.hi)
+        if a < b:
+            self.parts.append(self.nav.feed(dth[a - start:b - start], dv[a - start:b - start]))
 
 
 def _align(dth: np.ndarray, dv: np.ndarray, heading_ref_rad: float | None, lat_rad: float,
@@ -175,13 +202,14 @@ def _align(dth: np.ndarray, dv: np.ndarray, heading_ref_rad: float | None, lat_r
 
 
 @timing.timed("calibrate rest")
-def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat_rad: float,
+def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, period_s: float,
+              lat_rad: float,
               lon_rad: float, height_m: float, heading_ref_rad: float | None,
               align_s: float = 60.0, control_s: float | None = 60.0,
               gains: LoopGains | None = None, traditional_passes: int = 3,
               window_start_s: float | None = None, direct_window_s: tuple[float, float] |
               None = None,
-              other_record: tuple[np.ndarray, np.ndarray] | None = None,
+              other_record: tuple[np.ndarray, np.ndarray] | ImuSource | None = None,
               quiet_blocks: np.ndarray | None = None,
               block_s: float = 1.0, heading_sigma_rad: float = 0.0,
               accel_bias_sigma_ug: float = ACCEL_BIAS_SIGMA_UG) -> Calibration:
@@ -198,15 +226,21 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
     (None: all samples are quiet). The direct and controlled averages keep every sample of
     their window (see :func:`pipeline.nav.estimators.direct_estimate`).
 
+    The record: (dtheta_rad, dv_mps) (N, 3) arrays, or ``dtheta_rad`` an
+    :class:`pipeline.nav.source.ImuSource` (``dv_mps`` None; ``other_record`` may be one too):
+    the calibration makes passes over its blocks (one for the noise, direct and Earth-rate
+    sums and, with given gains, both navigator modes; one for each traditional pass; one for
+    the verification), so its memory does not grow with the record beyond the navigator's
+    10 Hz outputs and per-second flags.
+
     Each estimate's sigma_dph is the root sum of squares of its budget
     (:mod:`pipeline.nav.coloured`, details["sigma_terms_dph"] and ["sigma_dominant"]): white
     noise, the record's resolved bias instability and rate random walk, the reference heading's
     1 sigma ``heading_sigma_rad`` and the levelling error of an accelerometer bias of 1 sigma
     ``accel_bias_sigma_ug`` per axis.
     """
-    dth = np.asarray(dtheta_rad, float)
-    dv = np.asarray(dv_mps, float)
-    n = len(dth)
+    source = as_source(dtheta_rad, dv_mps, period_s)
+    n = source.n_samples
     na = int(round(align_s / period_s))
     if na < 1 or na >= n:
         raise PipelineError(f"calibrate: align_s={align_s:g}: expected a positive alignment "
@@ -222,16 +256,54 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
     # Navigator outputs at 10 Hz whatever the rate (10 samples at 100 Hz, 40 at 400 Hz), so
     # their memory and the archive's /nav channels do not grow with the rate.
     dec = max(1, int(round(0.1 / period_s)))
-    quiet = _quiet_samples(quiet_blocks, block_s, period_s, n)
-    all_quiet = bool(quiet.all())
-    if not quiet[:na].any():
-        raise PipelineError(f"calibrate: no quiet second in the {align_s:g} s of alignment")
-    c_ref, h_ref = _align(dth[:na][quiet[:na]], dv[:na][quiet[:na]], heading_ref_rad, lat_rad,
-                          warn)
-    # Quiet samples only; without a disturbed second the record itself (no copy).
-    dth_q, dv_q = (dth, dv) if all_quiet else (dth[quiet], dv[quiet])
-    noise = noise_levels(dth_q, dv_q, period_s)
-    terms = _noise_terms(dth_q, dv_q, period_s)
+    flags = None if quiet_blocks is None else np.asarray(quiet_blocks, bool)
+    per_q = max(1, int(round(block_s / period_s)))
+    n_quiet = _quiet_count(flags, per_q, n)
+    dth_a, dv_a = collect(source, 0, na)
+    q_a = quiet_range(flags, per_q, 0, na)
+    if q_a is not None:
+        if not q_a.any():
+            raise PipelineError(f"calibrate: no quiet second in the {align_s:g} s of alignment")
+        dth_a, dv_a = dth_a[q_a], dv_a[q_a]
+    c_ref, h_ref = _align(dth_a, dv_a, heading_ref_rad, lat_rad, warn)
+    del dth_a, dv_a
+    dwin = direct_window_s or (nav_start_s, nav_start_s + ctrl)
+    direct_sums = DirectSums(dwin, period_s, n)
+    nav_samples = (n - na) // dec * dec
+    if nav_samples < 1:
+        raise PipelineError(f"navigate: {n - na} samples: expected at least decimation={dec} "
+                            "samples")
+
+    def nav_feed(gains_row: LoopGains) -> _Feed:
+        return _Feed(Navigator(period_s, lat_rad, lon_rad, height_m, c_ref, h_ref,
+                               np.stack([np.zeros(3), gains_row.as_array()]),
+                               control_s=np.array([[0.0, 0.0], [0.0, ctrl]]), decimation=dec),
+                     na, na + nav_samples)
+
+    # Pass 1 over the record: the noise accumulator (quiet samples, regrouped), the direct
+    # sums, the Earth-rate sums and, when the gains are given, both navigator modes.
+    pass1_nav = nav_feed(gains) if gains is not None else None
+    if n_quiet < 3:
+        analyse_noise(np.zeros((n_quiet, 3)), np.zeros((n_quiet, 3)), period_s)  # its error
+    acc = NoiseAccumulator(period_s, n_quiet)
+    w_sum, f_sum = np.zeros(3), np.zeros(3)
+
+    def quiet_blocks_of_pass() -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        at = 0
+        for dth, dv in source.blocks():
+            direct_sums.update(at, dth)
+            if pass1_nav is not None:
+                pass1_nav.update(at, dth, dv)
+            q = quiet_range(flags, per_q, at, at + len(dth))
+            yield (dth, dv) if q is None or q.all() else (dth[q], dv[q])
+            at += len(dth)
+
+    for dth_q, dv_q in rechunk(quiet_blocks_of_pass(), NOISE_CHUNK):
+        acc.update(dth_q, dv_q)
+        w_sum += dth_q.sum(axis=0)
+        f_sum += dv_q.sum(axis=0)
+    terms = acc.result()
+    noise = noise_levels_from_allan(terms.allan)
     for name, bounded, levels, unit in (
         ("gyro", noise.arw_bounded, noise.arw_dpsh, "deg/sqrt(h)"),
         ("accelerometer", noise.vrw_bounded, noise.vrw_mpsh, "m/s/sqrt(h)"),
@@ -245,9 +317,7 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
     g = float(gravity_mps2(lat_rad, height_m))
     tilt0 = float(np.mean(noise.vrw_mpss[:2])) / (g * math.sqrt(align_s))
 
-    dwin = direct_window_s or (nav_start_s, nav_start_s + ctrl)
-    direct = direct_estimate(dth, period_s=period_s, c_ref=c_ref, lat_rad=lat_rad, window_s=dwin,
-                             arw_radpss=noise.arw_radpss)
+    direct = direct_sums.result(c_ref=c_ref, lat_rad=lat_rad, arw_radpss=noise.arw_radpss)
     guess = direct.bias_dph / DPH_PER_RADPS
     auto = gains is None
     if gains is None:
@@ -262,10 +332,15 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
                               start_s=None if window_start_s is None
                               else window_start_s - nav_start_s)
 
-    nav = navigate(dth[na:], dv[na:], period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
-                   height_m=height_m, c_b_n0=c_ref, heading_ref_rad=h_ref,
-                   gains=np.stack([np.zeros(3), gains.as_array()]),
-                   control_s=np.array([[0.0, 0.0], [0.0, ctrl]]), decimation=dec)
+    nav_run = pass1_nav
+    if nav_run is None:  # automatic gains: both modes in a pass of their own
+        nav_run = nav_feed(gains)
+        at = na
+        for dth, dv in source.blocks(na, na + nav_samples):
+            nav_run.update(at, dth, dv)
+            at += len(dth)
+    nav = nav_result(nav_run.parts, period_s, dec)
+    nav_run.parts.clear()
     att_err = nav.attitude_error_rad(c_ref)
     ctl = controlled_estimate(nav.time_s, nav.nav_rate_body_radps[1], nav.velocity_enu_mps[1],
                               att_err[1, :, 2], c_ref=c_ref, lat_rad=lat_rad, height_m=height_m,
@@ -281,14 +356,16 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
     ctl_coloured = (controlled_coloured_sigma(model, pred.window_nav_s, coloured)
                     if coloured is not None else {})
 
+    after_alignment = WindowSource(source, na)
     trad: BiasEstimate | None = None
     if nav_len_s >= 120.0:
-        trad = traditional_estimate(dth[na:], dv[na:], period_s=period_s, lat_rad=lat_rad,
+        trad = traditional_estimate(after_alignment, None, period_s=period_s, lat_rad=lat_rad,
                                     lon_rad=lon_rad, height_m=height_m, c_ref=c_ref,
                                     heading_ref_rad=h_ref, arw_radpss=noise.arw_radpss,
                                     vrw_mpss=noise.vrw_mpss, nav_start_s=nav_start_s,
                                     passes=traditional_passes, decimation=dec,
-                                    quiet_s=_all_quiet(quiet[na:], int(round(1.0 / period_s))),
+                                    quiet_s=_quiet_seconds(flags, per_q, na, n,
+                                                           int(round(1.0 / period_s))),
                                     coloured_radps=coloured)
     else:
         warn.append(f"traditional estimate skipped: {nav_len_s:g} s after alignment, "
@@ -306,19 +383,20 @@ def calibrate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, la
             else _apply_budget(est, sigma_budget(est.sigma_dph, coloured_of[m], floors))
             for m, est in made.items()}
     comp = {k: v.bias_dph for k, v in ests.items() if v is not None}
-    ver = verify(dth[na:], dv[na:], period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
+    ver = verify(after_alignment, None, period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
                  height_m=height_m, c_ref=c_ref, heading_ref_rad=h_ref, estimates_dph=comp,
                  decimation=dec)
     ver_other = None
     if other_record is not None:
-        o_dth, o_dv = (np.asarray(a, float) for a in other_record)
-        o_c, o_h = _align(o_dth[:na], o_dv[:na], heading_ref_rad, lat_rad, [])
-        ver_other = verify(o_dth[na:], o_dv[na:], period_s=period_s, lat_rad=lat_rad,
+        other = (other_record if isinstance(other_record, ImuSource)
+                 else as_source(other_record[0], other_record[1], period_s))
+        o_dth, o_dv = collect(other, 0, na)
+        o_c, o_h = _align(o_dth, o_dv, heading_ref_rad, lat_rad, [])
+        ver_other = verify(WindowSource(other, na), None, period_s=period_s, lat_rad=lat_rad,
                            lon_rad=lon_rad, height_m=height_m, c_ref=o_c, heading_ref_rad=o_h,
                            estimates_dph=comp, decimation=dec)
-    earth_rate_dph, lat_g, gravity = earth_rate_check(dth_q, dv_q, period_s=period_s)
-    del dth_q, dv_q
-    n_quiet = int(quiet.sum())
+    earth_rate_dph, lat_g, gravity = earth_rate_from_sums(w_sum, f_sum, n_quiet,
+                                                          period_s=period_s)
     return Calibration(
         c_ref=c_ref,
         heading_ref_rad=h_ref,

@@ -34,6 +34,7 @@ from pipeline.errors import PipelineError
 from pipeline.nav.coloured import adjoint_gains, coloured_sigma
 from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, gravity_mps2, radii_m
 from pipeline.nav.rotations import attitude_error, skew
+from pipeline.nav.source import ImuSource, as_source
 from pipeline.nav.strapdown import navigate
 from pipeline.units import DPH_PER_RADPS, SQRTS_PER_SQRTH
 from pipeline.vocabulary import Method
@@ -233,40 +234,82 @@ def _window_index(start_s: float, end_s: float, period_s: float, n: int, what: s
     return i1, i2
 
 
-@timing.timed("estimators")
-def direct_estimate(dtheta_rad: np.ndarray, *, period_s: float, c_ref: np.ndarray, lat_rad: float,
-                    window_s: tuple[float, float], arw_radpss: np.ndarray) -> BiasEstimate:
+class DirectSums:
+    """The sums of :func:`direct_estimate` fed block by block: samples of the window
+    ``window_s`` [record s] of a record of ``n_samples`` at ``period_s``, cumulated in record
+    order (the running estimate's 1-Hz values bit for bit those of one cumulative sum)."""
+
+    def __init__(self, window_s: tuple[float, float], period_s: float, n_samples: int) -> None:
+        self.i1, self.i2 = _window_index(window_s[0], window_s[1], period_s, n_samples,
+                                         "direct estimate")
+        self.period_s = float(period_s)
+        self.per_s = int(round(1.0 / period_s))
+        self.cum = np.zeros(3)
+        self.run: list[np.ndarray] = []
+
+    def update(self, start: int, dtheta_rad: np.ndarray) -> None:
+        """Add the block (n, 3) [rad] of samples start..start + n (any of them may lie outside
+        the window)."""
+        a = max(start, self.i1)
+        b = min(start + len(dtheta_rad), self.i2)
+        if a >= b:
+            return
+        seg = np.asarray(dtheta_rad[a - start:b - start], float)
+        cum = np.cumsum(np.concatenate([self.cum[None], seg]), axis=0)[1:]
+        pos = np.arange(a - self.i1, b - self.i1)
+        self.run.append(cum[(pos + 1) % self.per_s == 0])
+        self.cum = cum[-1]
+
+    @timing.timed("estimators")
+    def result(self, *, c_ref: np.ndarray, lat_rad: float,
+               arw_radpss: np.ndarray) -> BiasEstimate:
+        """The estimate of :func:`direct_estimate` from everything fed (the whole window)."""
+        period_s, i1, i2 = self.period_s, self.i1, self.i2
+        w_ref = np.asarray(c_ref, float).T @ earth_rate_enu(lat_rad)
+        w_s = (i2 - i1) * period_s
+        bias = self.cum / w_s - w_ref
+        run_cum = np.concatenate(self.run) if self.run else np.zeros((0, 3))
+        idx = np.arange(1, len(run_cum) + 1) * self.per_s
+        run_t = idx * period_s
+        run_b = run_cum / run_t[:, None] - w_ref
+        arw = np.asarray(arw_radpss, float)
+        return BiasEstimate(
+            method=Method.DIRECT,
+            bias_dph=bias * DPH_PER_RADPS,
+            sigma_dph=arw / math.sqrt(w_s) * DPH_PER_RADPS,
+            window_start_s=i1 * period_s,
+            window_end_s=i2 * period_s,
+            running_time_s=i1 * period_s + run_t,
+            running_bias_dph=run_b * DPH_PER_RADPS,
+            running_sigma_dph=arw[None, :] / np.sqrt(run_t)[:, None] * DPH_PER_RADPS,
+            details={"arw_dpsh": (arw * DPH_PER_RADPS / SQRTS_PER_SQRTH).tolist(),
+                     "earth_rate_body_dph": (w_ref * DPH_PER_RADPS).tolist()},
+        )
+
+
+def direct_estimate(dtheta_rad: np.ndarray | ImuSource, *, period_s: float, c_ref: np.ndarray,
+                    lat_rad: float, window_s: tuple[float, float],
+                    arw_radpss: np.ndarray) -> BiasEstimate:
     """Direct average: mean(gyro) - C_ref^T w_ie(L) over ``window_s`` (record s).
 
-    sigma = ARW / sqrt(W) per body axis (white gyro noise; ARW [rad/sqrt(s)]). The running
-    estimate at 1 Hz grows the window from its start. Every sample of the window counts, the
-    disturbed ones too: a motion that comes back integrates to nothing, while leaving its
-    seconds out would keep only the slow part of it (on the PSINS record, 0.3 deg/h).
+    dtheta_rad (N, 3) [rad], or an :class:`pipeline.nav.source.ImuSource` read block by block
+    (:class:`DirectSums`; the sums are cumulated in record order). sigma = ARW / sqrt(W) per
+    body axis (white gyro noise; ARW [rad/sqrt(s)]). The running estimate at 1 Hz grows the
+    window from its start. Every sample of the window counts, the disturbed ones too: a motion
+    that comes back integrates to nothing, while leaving its seconds out would keep only the
+    slow part of it (on the PSINS record, 0.3 deg/h).
     """
-    dth = np.asarray(dtheta_rad, float)
-    i1, i2 = _window_index(window_s[0], window_s[1], period_s, len(dth), "direct estimate")
-    w_ref = np.asarray(c_ref, float).T @ earth_rate_enu(lat_rad)
-    seg = dth[i1:i2]
-    w_s = (i2 - i1) * period_s
-    bias = seg.sum(axis=0) / w_s - w_ref
-    per_s = int(round(1.0 / period_s))
-    cum = np.cumsum(seg, axis=0)
-    idx = np.arange(per_s, len(seg) + 1, per_s)
-    run_t = idx * period_s
-    run_b = cum[idx - 1] / run_t[:, None] - w_ref
-    arw = np.asarray(arw_radpss, float)
-    return BiasEstimate(
-        method=Method.DIRECT,
-        bias_dph=bias * DPH_PER_RADPS,
-        sigma_dph=arw / math.sqrt(w_s) * DPH_PER_RADPS,
-        window_start_s=i1 * period_s,
-        window_end_s=i2 * period_s,
-        running_time_s=i1 * period_s + run_t,
-        running_bias_dph=run_b * DPH_PER_RADPS,
-        running_sigma_dph=arw[None, :] / np.sqrt(run_t)[:, None] * DPH_PER_RADPS,
-        details={"arw_dpsh": (arw * DPH_PER_RADPS / SQRTS_PER_SQRTH).tolist(),
-                 "earth_rate_body_dph": (w_ref * DPH_PER_RADPS).tolist()},
-    )
+    if isinstance(dtheta_rad, ImuSource):
+        source = dtheta_rad
+    else:
+        dth = np.asarray(dtheta_rad, float)
+        source = as_source(dth, np.zeros_like(dth), period_s, None)
+    sums = DirectSums(window_s, period_s, source.n_samples)
+    at = sums.i1
+    for block, _ in source.blocks(sums.i1, sums.i2):
+        sums.update(at, block)
+        at += len(block)
+    return sums.result(c_ref=c_ref, lat_rad=lat_rad, arw_radpss=arw_radpss)
 
 
 # --- controlled --------------------------------------------------------------------------
@@ -408,7 +451,8 @@ def _free_residuals(nav: Any, c_ref: np.ndarray, every: int) -> np.ndarray:
 
 
 @timing.timed("estimators")
-def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float,
+def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *,
+                         period_s: float,
                          lat_rad: float, lon_rad: float, height_m: float, c_ref: np.ndarray,
                          heading_ref_rad: float, arw_radpss: np.ndarray, vrw_mpss: np.ndarray,
                          nav_start_s: float, passes: int = 3, decimation: int = 10,
@@ -418,15 +462,16 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s
     """Traditional estimate: fit the gyro biases to the free-mode errors of the whole record.
 
     dtheta_rad, dv_mps (N, 3): the record after alignment (navigation starts at sample 0,
-    ``nav_start_s`` record seconds). The fit state p = (beta_X, beta_Y, beta_Z body [rad/s],
-    Phi_E0, Phi_N0 [rad]): the initial level error is fitted too (alignment leaves noise in the
-    tilt; its Schuler response, sin(nu t), would otherwise leak into the biases), the initial
-    heading is known (H_ref) and the accelerometer leakage is unobservable (docs/method.md §5),
-    so it is not in the state. Each Gauss-Newton pass runs ONE batched navigate(): the nominal run
-    with the current compensation and one perturbed run per parameter (finite-difference
-    Jacobian through the navigator itself), solves the weighted normal equations of the 1-Hz
-    residuals (V_E, V_N, heading error) and compensates; ``passes`` passes (3 converge at
-    1-10 deg/h).
+    ``nav_start_s`` record seconds); or ``dtheta_rad`` an :class:`pipeline.nav.source.ImuSource`
+    (``dv_mps`` None) that each pass reads block by block. The fit state p = (beta_X, beta_Y,
+    beta_Z body [rad/s], Phi_E0, Phi_N0 [rad]): the initial level error is fitted too (alignment
+    leaves noise in the tilt; its Schuler response, sin(nu t), would otherwise leak into the
+    biases), the initial heading is known (H_ref) and the accelerometer leakage is unobservable
+    (docs/method.md §5), so it is not in the state. Each Gauss-Newton pass runs ONE batched
+    navigate(): the nominal run with the current compensation and one perturbed run per
+    parameter (finite-difference Jacobian through the navigator itself), solves the weighted
+    normal equations of the 1-Hz residuals (V_E, V_N, heading error) and compensates; ``passes``
+    passes (3 converge at 1-10 deg/h).
 
     Weights: 1 / (noise std of each channel and second), from the covariance of the linear
     free-mode error model driven by the record's ARW/VRW. sigma: the fitted biases' error is
@@ -441,14 +486,13 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s
     goes to details["sigma_coloured_dph"] (:mod:`pipeline.nav.coloured`; sigma_dph stays the
     white part).
     """
-    dth = np.asarray(dtheta_rad, float)
-    dvv = np.asarray(dv_mps, float)
+    source = as_source(dtheta_rad, dv_mps, period_s, None)
     c_ref = np.asarray(c_ref, float)
     every = max(1, int(round(1.0 / (decimation * period_s))))
-    n_out = len(dth) // decimation // every
+    n_out = source.n_samples // decimation // every
     if n_out < 120:
-        raise PipelineError(f"traditional estimate: {len(dth) * period_s:g} s of navigation: "
-                            "expected at least 120 s")
+        raise PipelineError(f"traditional estimate: {source.n_samples * period_s:g} s of "
+                            "navigation: expected at least 120 s")
     model = LoopErrorModel((0.0, 0.0, 0.0), lat_rad=lat_rad, height_m=height_m, c_ref=c_ref,
                            arw_radpss=arw_radpss, vrw_mpss=vrw_mpss,
                            step_s=every * decimation * period_s)
@@ -476,7 +520,7 @@ def traditional_estimate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s
         c0 = (np.eye(3)[None] - skew(tilt)) @ c_ref
         # Outputs only at the 1 Hz residuals (decimation * every samples): the attitude and
         # velocity there are those of the 10 Hz run bit for bit, at a tenth of its memory.
-        nav = navigate(dth, dvv, period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
+        nav = navigate(source, None, period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
                        height_m=height_m, c_b_n0=c0, heading_ref_rad=heading_ref_rad, gains=gains,
                        control_s=None, gyro_bias_radps=gb, accel_bias_mps2=None,
                        decimation=decimation * every)

@@ -128,12 +128,19 @@ def fit_white_noise(increments: np.ndarray, period_s: float,
         x = x[:, None]
     n = x.shape[0]
     taus, adev = allan_deviation(x, period_s, octave_taus(n, period_s, max_fraction))
+    return _fit_white(taus, adev, n, period_s, chi2_max)
+
+
+def _fit_white(taus: np.ndarray, adev: np.ndarray, n: int, period_s: float,
+               chi2_max: float = 4.0) -> WhiteNoiseFit:
+    """The fit of :func:`fit_white_noise` to a given Allan deviation (T, k) at taus (T,) of a
+    record of ``n`` samples."""
     avar = adev**2
     m = taus / period_s
     rel_sd = np.sqrt(4.0 * m / (3.0 * n))
     design = np.stack([3.0 / taus**2, 1.0 / taus, np.ones_like(taus), taus / 3.0], axis=1)
-    coef = np.zeros((x.shape[1], 4))
-    for j in range(x.shape[1]):
+    coef = np.zeros((adev.shape[1], 4))
+    for j in range(adev.shape[1]):
         for start in range(max(1, len(taus) - 4)):
             c, chi2 = _fit_terms(design[start:], avar[start:, j], rel_sd[start:])
             if chi2 <= chi2_max:
@@ -200,6 +207,28 @@ def noise_levels(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float) ->
     arw, arw_bounded = _white_or_bound(g)
     vrw, vrw_bounded = _white_or_bound(a)
     return NoiseLevels(arw_radpss=arw, vrw_mpss=vrw, gyro_fit=g, accel_fit=a,
+                       arw_bounded=arw_bounded, vrw_bounded=vrw_bounded)
+
+
+def noise_levels_from_allan(allan: AllanVariance, max_fraction: float = 0.1) -> NoiseLevels:
+    """:func:`noise_levels` from the six columns (gyro X, Y, Z, accelerometer X, Y, Z) of an
+    Allan variance already accumulated (:class:`NoiseAccumulator`, the same pass as the
+    IEEE 952 terms): the same octave taus (m <= ``max_fraction`` N, 2 m < N) and fit. Equal
+    to :func:`noise_levels` where the accumulator is fully overlapping (m <= its overlap,
+    64); above it the strided estimate (EDF within 1 %) moves the white level by a small
+    fraction of its own uncertainty."""
+    n = int(allan.n_samples)
+    m_max = max(1, int(n * max_fraction))
+    sel = (allan.m <= m_max) & (2 * allan.m < n)
+    if not np.any(sel):
+        raise PipelineError(f"noise levels: {n} samples: expected at least 3")
+    taus = allan.taus_s[sel]
+    adev = np.sqrt(allan.avar[sel])
+    fits = [_fit_white(taus, adev[:, cols], n, allan.period_s) for cols in (slice(0, 3),
+                                                                          slice(3, 6))]
+    arw, arw_bounded = _white_or_bound(fits[0])
+    vrw, vrw_bounded = _white_or_bound(fits[1])
+    return NoiseLevels(arw_radpss=arw, vrw_mpss=vrw, gyro_fit=fits[0], accel_fit=fits[1],
                        arw_bounded=arw_bounded, vrw_bounded=vrw_bounded)
 
 

@@ -54,6 +54,7 @@ from pipeline import timing
 from pipeline.errors import PipelineError
 from pipeline.nav.earth import A_M, E2, RATE_RADPS
 from pipeline.nav.rotations import attitude_error
+from pipeline.nav.source import ImuSource, as_source
 
 
 @dataclass(frozen=True)
@@ -539,9 +540,9 @@ class Navigator:
         return out
 
 
-def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat_rad: float,
-             lon_rad: float, height_m: float, c_b_n0: np.ndarray, heading_ref_rad: float,
-             gains: np.ndarray, control_s: np.ndarray | None = None,
+def navigate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, period_s: float,
+             lat_rad: float, lon_rad: float, height_m: float, c_b_n0: np.ndarray,
+             heading_ref_rad: float, gains: np.ndarray, control_s: np.ndarray | None = None,
              gyro_bias_radps: np.ndarray | None = None,
              accel_bias_mps2: np.ndarray | None = None, decimation: int = 10,
              reference: bool = False, chunk_samples: int | None = None) -> NavResult:
@@ -549,7 +550,9 @@ def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat
 
     Args:
         dtheta_rad, dv_mps: (N, 3) body increments [rad], [m/s]; navigation starts at the
-            start of sample 0 (the caller slices off the alignment span).
+            start of sample 0 (the caller slices off the alignment span). Or ``dtheta_rad`` an
+            :class:`pipeline.nav.source.ImuSource` and ``dv_mps`` None: its blocks are fed one
+            after the other (same outputs bit for bit).
         period_s: sample period T [s].
         lat_rad, lon_rad, height_m: initial position [rad], [rad], and the known height [m].
         c_b_n0: initial attitude C_b^n, (3, 3) for all or (B, 3, 3).
@@ -562,32 +565,34 @@ def navigate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat
         decimation: samples per output (10 gives 10 Hz outputs at 100 Hz).
         reference: run the same kernel as plain Python (``_kernel.py_func``), the per-sample
             reference of the benchmark and the equivalence test (about 1e3 times slower).
-        chunk_samples: feed the record to a :class:`Navigator` in chunks of this many samples
+        chunk_samples: feed arrays to a :class:`Navigator` in chunks of this many samples
             (None: one chunk); the outputs are the same bit for bit (tests use small chunks).
 
     Returns:
         NavResult with M = N // decimation outputs per configuration (samples after the last
         full output block are not navigated).
     """
-    dtheta, dv = _increments(dtheta_rad, dv_mps)
+    source = as_source(dtheta_rad, dv_mps, period_s, chunk_samples)
     nav = Navigator(period_s, lat_rad, lon_rad, height_m, c_b_n0, heading_ref_rad, gains,
                     control_s=control_s, gyro_bias_radps=gyro_bias_radps,
                     accel_bias_mps2=accel_bias_mps2, decimation=decimation,
                     reference=reference)
-    n = dtheta.shape[0]
+    n = source.n_samples
     if n < decimation:
         raise PipelineError(
             f"navigate: {n} samples: expected at least decimation={decimation} samples"
         )
     m = n // decimation
-    used = m * decimation
-    step = used if chunk_samples is None else int(chunk_samples)
-    if step < 1:
-        raise PipelineError(f"navigate: chunk_samples={chunk_samples!r}: expected >= 1")
-    parts = [nav.feed(dtheta[i:min(i + step, used)], dv[i:min(i + step, used)])
-             for i in range(0, used, step)]
+    parts = [nav.feed(dth, dv) for dth, dv in source.blocks(0, m * decimation)]
+    return nav_result(parts, period_s, decimation)
+
+
+def nav_result(parts: list[NavOutputs], period_s: float, decimation: int) -> NavResult:
+    """The NavResult of a Navigator's outputs ``parts`` (its feeds from the first sample on,
+    in order): times from the count of outputs."""
     out = parts[0] if len(parts) == 1 else NavOutputs(
         *(np.concatenate(field_parts, axis=1) for field_parts in zip(*parts, strict=True)))
+    m = out.c_b_n.shape[1]
     return NavResult(
         time_s=np.arange(1, m + 1) * (decimation * period_s),
         c_b_n=out.c_b_n,

@@ -15,6 +15,7 @@ import numpy as np
 from pipeline import timing
 from pipeline.nav.earth import radii_m
 from pipeline.nav.rotations import attitude_error
+from pipeline.nav.source import ImuSource, as_source
 from pipeline.nav.strapdown import Navigator
 from pipeline.units import DPH_PER_RADPS
 
@@ -53,13 +54,16 @@ class Verification:
 
 
 @timing.timed("verification")
-def verify(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat_rad: float,
-           lon_rad: float, height_m: float, c_ref: np.ndarray, heading_ref_rad: float,
-           estimates_dph: dict[str, np.ndarray], decimation: int = 10,
+def verify(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, period_s: float,
+           lat_rad: float, lon_rad: float, height_m: float, c_ref: np.ndarray,
+           heading_ref_rad: float, estimates_dph: dict[str, np.ndarray], decimation: int = 10,
            chunk_samples: int = 1 << 18) -> Verification:
     """Run free mode over (dtheta_rad, dv_mps) (N, 3), the record after its alignment, from
     c_ref, without and with each estimate (body deg/h) removed, in one batched navigator run
-    fed ``chunk_samples`` at a time; maxima over its outputs every ``decimation`` samples."""
+    fed ``chunk_samples`` at a time (or the blocks of ``dtheta_rad`` when it is a
+    :class:`pipeline.nav.source.ImuSource`, ``dv_mps`` None); maxima over its outputs every
+    ``decimation`` samples."""
+    source = as_source(dtheta_rad, dv_mps, period_s, chunk_samples)
     names = list(estimates_dph)
     gb = np.zeros((1 + len(names), 3))
     for i, name in enumerate(names):
@@ -73,10 +77,9 @@ def verify(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float, lat_r
     speed = np.zeros(n_b)
     head = np.zeros(n_b)
     pos = np.zeros(n_b)
-    n_used = len(dtheta_rad) // decimation * decimation
-    for a in range(0, n_used, chunk_samples):
-        b = min(n_used, a + chunk_samples)
-        out = nav.feed(dtheta_rad[a:b], dv_mps[a:b])
+    n_used = source.n_samples // decimation * decimation
+    for dth, dv in source.blocks(0, n_used):
+        out = nav.feed(dth, dv)
         if out.c_b_n.shape[1] == 0:
             continue
         speed = np.maximum(speed, np.linalg.norm(out.velocity_enu_mps, axis=-1).max(axis=1))
