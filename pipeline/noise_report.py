@@ -34,7 +34,12 @@ import numpy as np
 from pipeline.errors import ArchiveError
 from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.noise import NoiseAnalysis
-from pipeline.nav.thermal import needed_window_s, temperature_sensitivity, warmup_s
+from pipeline.nav.thermal import (
+    TempSensitivity,
+    needed_window_s,
+    temperature_sensitivity,
+    warmup_s,
+)
 from pipeline.units import DEG_PER_RAD, DPH_PER_RADPS, MPS2_PER_UG, S_PER_H, SQRTS_PER_SQRTH
 
 #: (sensor, term, key stem, unit suffix, factor from SI to the key's unit).
@@ -243,9 +248,16 @@ def thermal_record(dtheta_rad: np.ndarray, temperature_c: np.ndarray, period_s: 
     needs for its worst axis to reach it on this record's noise budget
     (:func:`pipeline.nav.thermal.needed_window_s`; "inf" when its floors stay above).
     """
-    ts = temperature_sensitivity(dtheta_rad, temperature_c, period_s)
+    return thermal_keys(temperature_sensitivity(dtheta_rad, temperature_c, period_s),
+                        warmup_s(dtheta_rad, period_s), estimates, target_sigma_dph)
+
+
+def thermal_keys(ts: TempSensitivity, warmup: float, estimates: Mapping[str, BiasEstimate],
+                 target_sigma_dph: float | None = None) -> dict[str, str]:
+    """:func:`thermal_record` from the record's temperature sensitivity and warm-up time [s]
+    (:class:`pipeline.nav.thermal.ThermalSums` of a record read block by block)."""
     out = {"temp_swing_c": repr(float(ts.swing_c)),
-           "warmup_s": repr(warmup_s(dtheta_rad, period_s))}
+           "warmup_s": repr(warmup)}
     if ts.resolved:
         for i, axis in enumerate("xyz"):
             out[f"gyro_temp_sensitivity_{axis}_dph_per_c"] = repr(float(ts.dph_per_c[i]))

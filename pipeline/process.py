@@ -28,7 +28,7 @@ import numpy as np
 from pipeline import __version__, timing
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
-from pipeline.archive.reader import ArchiveReader, read_imu_record
+from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.errors import CalibrationError, PipelineError
@@ -40,8 +40,11 @@ from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.gains import DEFAULT_GAINS, LoopGains, gains_from_loop
 from pipeline.nav.motion import MotionReport
 from pipeline.nav.rotations import quat_from_dcm
-from pipeline.noise_report import allan_record, noise_record, noise_values, thermal_record
+from pipeline.nav.source import WindowSource
+from pipeline.nav.thermal import ThermalSums
+from pipeline.noise_report import allan_record, noise_record, noise_values, thermal_keys
 from pipeline.passport import blank_passport, dumps_passport, fold_gyro_bias, load_passport
+from pipeline.recordsource import ArchiveRecord, Groups, SpanPlan, SpanRecord, plan_span
 from pipeline.report import (
     available_estimates,
     calibration_lines,
@@ -49,7 +52,7 @@ from pipeline.report import (
     estimate_record,
     verification_summary,
 )
-from pipeline.spans import SpanChoice, assess_motion, choose_span, quietest_start
+from pipeline.spans import SpanChoice, assess_motion_sums, quietest_start
 from pipeline.vocabulary import (
     ALLAN_RECORD,
     CONTROL_RATE_TOPIC,
@@ -290,7 +293,8 @@ def process(
         load_spec(opts.spec)
 
     say(f"reading {IMU_DATA_TOPIC}")
-    full_record, stored_session = read_imu_record(archive)
+    raw = ArchiveRecord(archive)
+    stored_session = raw.session
     session = stored_session.merged(opts.session)
     site = required_site(session, archive)
     sources = session_sources(archive, stored_session, opts.session)
@@ -301,27 +305,28 @@ def process(
         notes.append("no height in the session; assumed 0 m (--height-m sets it)")
     if session.longitude_deg is None:
         sources["longitude_deg"] = "assumed 0 deg (none given)"
-    finite = np.isfinite(full_record.dtheta_rad) & np.isfinite(full_record.dv_mps)
-    bad = ~finite.all(axis=1)
-    if bad.any():
+    if raw.nonfinite:
         raise CalibrationError(
-            f"{archive}: {IMU_DATA_TOPIC} holds {int(bad.sum())} non-finite sample(s), first at "
-            f"sequence {full_record.sequence[np.argmax(bad)]}; re-ingest the dump"
+            f"{archive}: {IMU_DATA_TOPIC} holds {raw.nonfinite} non-finite sample(s), first at "
+            f"sequence {raw.first_nonfinite_seq}; re-ingest the dump"
         )
 
     with _calibration_failure(archive):
-        record, span = choose_span(full_record, opts.gaps, opts.max_fill_s)
+        plan, span = plan_span(raw, opts.gaps, opts.max_fill_s)
+    record = SpanRecord(raw, plan)
+    period_s = record.period_s
     notes += span.notes
     needed_s = opts.align_s + (opts.control_s or 0.0)
-    have_s = len(record) * record.period_s
-    if have_s < needed_s - 0.5 * record.period_s:
+    have_s = record.n_samples * period_s
+    if have_s < needed_s - 0.5 * period_s:
         raise CalibrationError(
             f"{archive}: record (span used) is {have_s:.1f} s; alignment {opts.align_s:g} s + "
             f"control {opts.control_s or 0:g} s need {needed_s:g} s (--align-s, --control-s)"
         )
 
     say("detecting motion")
-    motion, moved = assess_motion(record)
+    motion, moved = assess_motion_sums(*_second_sums(raw, plan, record), period_s=period_s,
+                                       n_samples=record.n_samples)
     if moved and not opts.allow_motion:
         raise CalibrationError(f"{archive}: the unit moved: {moved}; --allow-motion to go on")
     if moved:
@@ -335,8 +340,9 @@ def process(
         )
 
     start_block = quietest_start(motion, opts.align_s, opts.control_s)
+    start_sample = 0
     if start_block > 0:
-        per_block = int(round(motion.block_s / record.period_s))
+        per_block = int(round(motion.block_s / period_s))
         need = int(math.ceil(needed_s / motion.block_s))
         share = float(motion.quiet[start_block : start_block + need].mean())
         notes.append(
@@ -344,20 +350,20 @@ def process(
             f"quietest {needed_s:g} s for alignment + control ({100 * share:.0f} % quiet "
             "seconds); the samples before it are not used"
         )
-        record = record.slice(slice(start_block * per_block, None))
-        span = SpanChoice(
-            span.first + start_block * per_block, span.end, span.filled_samples, span.notes
-        )
+        start_sample = start_block * per_block
+        span = SpanChoice(span.first + start_sample, span.end, span.filled_samples, span.notes)
         quiet_blocks = motion.quiet[start_block:]
     else:
         quiet_blocks = motion.quiet
+    cal_record = WindowSource(record, start_sample)
 
     say("navigating (free and controlled) and estimating")
     verify_record = None
     if opts.verify is not None:
-        verify_record, _ = read_imu_record(opts.verify)
+        verify_raw = ArchiveRecord(opts.verify)
         with _calibration_failure(opts.verify):
-            verify_record, vspan = choose_span(verify_record, opts.gaps, opts.max_fill_s)
+            verify_plan, vspan = plan_span(verify_raw, opts.gaps, opts.max_fill_s)
+        verify_record = SpanRecord(verify_raw, verify_plan)
         notes += [f"verification record {opts.verify.name}: {n}" for n in vspan.notes]
     lat = math.radians(site.latitude_deg)
     lon = math.radians(site.longitude_deg)
@@ -366,9 +372,9 @@ def process(
         gains = gains_from_loop(*opts.loop, lat_rad=lat, height_m=site.height_m)
     with _calibration_failure(archive):
         cal = calibrate(
-            record.dtheta_rad,
-            record.dv_mps,
-            period_s=record.period_s,
+            cal_record,
+            None,
+            period_s=period_s,
             lat_rad=lat,
             lon_rad=lon,
             height_m=site.height_m,
@@ -377,9 +383,7 @@ def process(
             control_s=opts.control_s,
             gains=gains,
             traditional_passes=opts.traditional_passes,
-            other_record=None
-            if verify_record is None
-            else (verify_record.dtheta_rad, verify_record.dv_mps),
+            other_record=verify_record,
             quiet_blocks=quiet_blocks,
             block_s=motion.block_s,
             heading_sigma_rad=math.radians(site.heading_ref_sigma_deg),
@@ -387,7 +391,8 @@ def process(
     notes += list(cal.warnings)
     # Estimate windows in record seconds of the archive (0 at the start of its first sample),
     # whichever span the calibration used.
-    offset_s = float(record.time_s[0] - full_record.time_s[0])
+    cal_t0_s = record.time_at(start_sample)
+    offset_s = float(cal_t0_s - raw.first_time_s)
     cal = dataclasses.replace(cal, estimates={
         m: None if est is None else dataclasses.replace(
             est,
@@ -397,6 +402,10 @@ def process(
         )
         for m, est in cal.estimates.items()
     })
+    thermal = ThermalSums(period_s)
+    for dth, temp in record.thermal_blocks(start_sample):
+        thermal.update(dth, temp)
+    sensitivity, warmup = thermal.result()
 
     method = _passport_method(cal, opts.passport_method)
     before = passport_before or blank_passport(session.serial, session.unit)
@@ -413,14 +422,12 @@ def process(
     say("writing the processed archive")
     with ArchiveWriter(output, overwrite=opts.overwrite, inputs=inputs) as w:
         _copy_inputs(w, archive)
-        _write_nav(w, cal, float(record.time_s[0] - record.period_s), session.start_utc)
-        _write_estimates(w, cal, float(full_record.time_s[0] - record.period_s),
-                         session.start_utc)
+        _write_nav(w, cal, float(cal_t0_s - period_s), session.start_utc)
+        _write_estimates(w, cal, float(raw.first_time_s - period_s), session.start_utc)
         processing = processing_record(cal, opts, span, motion, site, notes,
                                        start_block * motion.block_s, sources)
-        processing.update(thermal_record(record.dtheta_rad, record.temperature_c,
-                                         record.period_s, available_estimates(cal),
-                                         opts.target_sigma_dph))
+        processing.update(thermal_keys(sensitivity, warmup, available_estimates(cal),
+                                       opts.target_sigma_dph))
         w.add_metadata(PROCESSING_RECORD, processing)
         for m, est in available_estimates(cal).items():
             w.add_metadata(gyro_bias_record(m), estimate_record(est))
@@ -454,6 +461,20 @@ def process(
         notes=notes,
         report=report,
     )
+
+
+def _second_sums(raw: ArchiveRecord, plan: SpanPlan,
+                 record: SpanRecord) -> tuple[np.ndarray, np.ndarray]:
+    """(K, 3) sums of dtheta [rad] and dv [m/s] over each second of the span: the scan's own
+    when the span is the raw record as it is, else from a pass over the span."""
+    if plan.first_raw == 0 and plan.end_raw == raw.n_samples and plan.fill_after.size == 0:
+        return raw.second_sums
+    per = int(round(raw.motion_block_s / record.period_s))
+    th, dv = Groups(per, 3), Groups(per, 3)
+    for a, b in record.blocks():
+        th.update(a)
+        dv.update(b)
+    return th.result(), dv.result()
 
 
 @contextlib.contextmanager

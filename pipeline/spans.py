@@ -15,7 +15,7 @@ import numpy as np
 from pipeline import timing
 from pipeline.errors import PipelineError
 from pipeline.model import ImuRecord
-from pipeline.nav.motion import MotionReport, detect_motion
+from pipeline.nav.motion import MotionReport, detect_motion, detect_motion_sums
 from pipeline.runlength import runs
 from pipeline.vocabulary import IMU_DATA_TOPIC, GapPolicy
 
@@ -135,33 +135,47 @@ def assess_motion(record: ImuRecord) -> tuple[MotionReport, str | None]:
     MOVED_ROTATION_DEG beyond Earth rate and bias over the record.
     """
     report = detect_motion(record.dtheta_rad, record.dv_mps, period_s=record.period_s)
+    per = int(round(report.block_s / record.period_s))
+    k = len(report.quiet)
+    return report, _moved(report, record.dtheta_rad[: k * per].reshape(k, per, 3).sum(axis=1),
+                          record.dv_mps[: k * per].reshape(k, per, 3).sum(axis=1))
+
+
+@timing.timed("span/motion")
+def assess_motion_sums(dtheta_sums_rad: np.ndarray, dv_sums_mps: np.ndarray, *,
+                       period_s: float, n_samples: int) -> tuple[MotionReport, str | None]:
+    """:func:`assess_motion` from the (K, 3) sums of the increments over each second of a
+    record of ``n_samples`` (read block by block: the same report and verdict)."""
+    report = detect_motion_sums(dtheta_sums_rad, dv_sums_mps, period_s=period_s,
+                                n_samples=n_samples)
+    return report, _moved(report, dtheta_sums_rad, dv_sums_mps)
+
+
+def _moved(report: MotionReport, rate: np.ndarray, force: np.ndarray) -> str | None:
+    """Why the unit *moved* (assess_motion's rules) from the per-block sums, else None."""
     if report.quiet_fraction < MOVED_QUIET_FRACTION:
-        return report, (
+        return (
             f"only {100 * report.quiet_fraction:.0f} % of the 1-s blocks are quiet "
             f"(rate within {report.rate_threshold_dph:g} deg/h and specific force within "
             f"{report.force_threshold_ug:g} ug of the record's medians)"
         )
-    per = int(round(report.block_s / record.period_s))
-    k = len(report.quiet)
-    force = record.dv_mps[: k * per].reshape(k, per, 3).sum(axis=1)
     quiet_force = force[report.quiet]
     ref = np.median(quiet_force, axis=0)
     cosang = quiet_force @ ref / (np.linalg.norm(quiet_force, axis=1) * np.linalg.norm(ref))
     tilt_deg = float(np.degrees(np.arccos(np.clip(cosang.min(), -1.0, 1.0))))
     if tilt_deg > MOVED_TILT_DEG:
-        return report, (
+        return (
             f"the specific force direction changed by {tilt_deg:.2f} deg between quiet "
             f"seconds (more than {MOVED_TILT_DEG} deg): the unit was tilted or moved"
         )
-    rate = record.dtheta_rad[: k * per].reshape(k, per, 3).sum(axis=1)
     net = (rate - np.median(rate[report.quiet], axis=0)).sum(axis=0)
     rot_deg = float(np.degrees(np.linalg.norm(net)))
     if rot_deg > MOVED_ROTATION_DEG:
-        return report, (
+        return (
             f"the unit turned by {rot_deg:.2f} deg net over the record (more than "
             f"{MOVED_ROTATION_DEG} deg beyond Earth rate)"
         )
-    return report, None
+    return None
 
 @timing.timed("span/motion")
 def quietest_start(motion: MotionReport, align_s: float, control_s: float | None) -> int:

@@ -321,11 +321,14 @@ class ArchiveReader:
             raise ArchiveError(f"{self.path}: {IMU_DATA_TOPIC} has no messages")
         return {k: np.concatenate(v) for k, v in cols.items()}
 
-    def iter_imu(self, min_samples: int = 0) -> Iterator[dict[str, np.ndarray]]:
+    def iter_imu(self, min_samples: int = 0,
+                 since_ns: int | None = None) -> Iterator[dict[str, np.ndarray]]:
         """``/imu/data`` in blocks of whole MCAP chunks, in log-time order: the columns of
         :meth:`read_imu` for at least ``min_samples`` messages per block (the last block may
         hold fewer; 0: one block per chunk). Memory is that of one block, whatever the record's
         length. Log times are checked strictly increasing across block boundaries too.
+        ``since_ns``: chunks whose messages all end before this log time are skipped unread
+        (a later pass over a record that was read once already).
         """
         cid = self._channel_id(IMU_DATA_TOPIC)
         if self.schema_name(IMU_DATA_TOPIC) != sch.IMU:
@@ -355,6 +358,8 @@ class ArchiveReader:
 
         with open(self.path, "rb") as fh:
             for ci in self._chunks_of(cid):
+                if since_ns is not None and ci.message_end_time < since_ns:
+                    continue
                 msgs = self.chunk_messages(fh, ci, cid)
                 if len(msgs.log_time_ns) == 0:
                     continue

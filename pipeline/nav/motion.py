@@ -98,9 +98,31 @@ def detect_motion(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float
         raise PipelineError(
             f"motion detection: expected at least 3 blocks of {block_s} s, got {len(dtheta_rad)}"
             f" samples at {period_s} s")
+    return detect_motion_sums(_block_means(np.asarray(dtheta_rad, float), per_block),
+                              _block_means(np.asarray(dv_mps, float), per_block),
+                              period_s=period_s, n_samples=len(dtheta_rad), block_s=block_s,
+                              rate_threshold_dph=rate_threshold_dph,
+                              force_threshold_ug=force_threshold_ug, noise_sigmas=noise_sigmas,
+                              pad_blocks=pad_blocks)
+
+
+def detect_motion_sums(dtheta_sums_rad: np.ndarray, dv_sums_mps: np.ndarray, *,
+                       period_s: float, n_samples: int, block_s: float = 1.0,
+                       rate_threshold_dph: float = 7.9, force_threshold_ug: float = 5000.0,
+                       noise_sigmas: float | None = None,
+                       pad_blocks: int = 0) -> MotionReport:
+    """:func:`detect_motion` from the (K, 3) sums of the increments [rad], [m/s] over each
+    block of round(block_s / period_s) samples (a record of ``n_samples`` read block by
+    block: the same report)."""
+    per_block = int(round(block_s / period_s))
+    n_blocks = len(dtheta_sums_rad)
+    if per_block < 1 or n_blocks < 3:
+        raise PipelineError(
+            f"motion detection: expected at least 3 blocks of {block_s} s, got {n_samples}"
+            f" samples at {period_s} s")
     dur = per_block * period_s
-    rate = _block_means(np.asarray(dtheta_rad, float), per_block) / dur * DPH_PER_RADPS
-    force = _block_means(np.asarray(dv_mps, float), per_block) / dur / MPS2_PER_UG
+    rate = np.asarray(dtheta_sums_rad, float) / dur * DPH_PER_RADPS
+    force = np.asarray(dv_sums_mps, float) / dur / MPS2_PER_UG
     rate_dev = np.linalg.norm(rate - np.median(rate, axis=0), axis=1)
     force_dev = np.linalg.norm(force - np.median(force, axis=0), axis=1)
     rate_thr, force_thr = float(rate_threshold_dph), float(force_threshold_ug)

@@ -48,8 +48,13 @@ def temperature_sensitivity(dtheta_rad: np.ndarray, temperature_c: np.ndarray,
     per = max(1, int(round(1.0 / period_s)))
     temp = np.asarray(temperature_c, float)
     ok = np.isfinite(temp)
-    rate = _block_means(np.asarray(dtheta_rad, float)[ok] / period_s, per)
-    t = _block_means(temp[ok], per)
+    return _sensitivity(_block_means(np.asarray(dtheta_rad, float)[ok] / period_s, per),
+                        _block_means(temp[ok], per))
+
+
+def _sensitivity(rate: np.ndarray, t: np.ndarray) -> TempSensitivity:
+    """:func:`temperature_sensitivity` from the (K, 3) 1-s mean rates [rad/s] and (K,) 1-s
+    mean temperatures [deg C] of the samples with a temperature."""
     swing = float(t.max() - t.min()) if len(t) else 0.0
     if len(t) < 4 or swing <= 0.0:
         zero = np.zeros(3)
@@ -80,7 +85,12 @@ def warmup_s(dtheta_rad: np.ndarray, period_s: float, block_s: float = 60.0,
     90-min records (3 axes x 45 blocks x 6e-5). 0 for a record that starts settled or is
     shorter than four blocks."""
     per = max(1, int(round(block_s / period_s)))
-    means = _block_means(np.asarray(dtheta_rad, float) / period_s, per)
+    return _warmup(_block_means(np.asarray(dtheta_rad, float) / period_s, per), per, period_s,
+                   k_sigma)
+
+
+def _warmup(means: np.ndarray, per: int, period_s: float, k_sigma: float = 4.0) -> float:
+    """:func:`warmup_s` from the (K, 3) means [rad/s] of blocks of ``per`` samples."""
     if len(means) < 4:
         return 0.0
     tail = means[len(means) // 2:]
@@ -92,6 +102,50 @@ def warmup_s(dtheta_rad: np.ndarray, period_s: float, block_s: float = 60.0,
     if not first_half.any():
         return 0.0
     return float((np.flatnonzero(first_half)[-1] + 1) * per * period_s)
+
+
+class _Means:
+    """Means over consecutive groups of ``per`` samples of a stream of blocks (the values of
+    :func:`_block_means` of the whole stream: each group's mean from the same samples)."""
+
+    def __init__(self, per: int) -> None:
+        self.per = per
+        self.rest: np.ndarray | None = None
+        self.means: list[np.ndarray] = []
+
+    def update(self, x: np.ndarray) -> None:
+        if self.rest is not None and len(self.rest):
+            x = np.concatenate([self.rest, x])
+        self.means.append(_block_means(x, self.per))
+        self.rest = x[len(x) // self.per * self.per:].copy()
+
+    def result(self, shape: tuple[int, ...]) -> np.ndarray:
+        return np.concatenate(self.means) if self.means else np.zeros((0, *shape))
+
+
+class ThermalSums:
+    """:func:`temperature_sensitivity` and :func:`warmup_s` of a record fed block by block:
+    (dtheta_rad (n, 3) [rad], temperature_c (n,) [deg C]) in record order, then
+    :meth:`result` (the same numbers as the whole-record functions)."""
+
+    def __init__(self, period_s: float, block_s: float = 60.0) -> None:
+        self.period_s = float(period_s)
+        self.rate = _Means(max(1, int(round(1.0 / period_s))))
+        self.temp = _Means(self.rate.per)
+        self.warm = _Means(max(1, int(round(block_s / period_s))))
+
+    def update(self, dtheta_rad: np.ndarray, temperature_c: np.ndarray) -> None:
+        dth = np.asarray(dtheta_rad, float)
+        temp = np.asarray(temperature_c, float)
+        ok = np.isfinite(temp)
+        self.warm.update(dth / self.period_s)
+        self.rate.update(dth[ok] / self.period_s)
+        self.temp.update(temp[ok])
+
+    def result(self) -> tuple[TempSensitivity, float]:
+        """(temperature sensitivity, warm-up time [record s])."""
+        return (_sensitivity(self.rate.result((3,)), self.temp.result(())),
+                _warmup(self.warm.result((3,)), self.warm.per, self.period_s))
 
 
 def needed_window_s(target_dph: float, window_s: float, white_dph: float,

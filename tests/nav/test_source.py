@@ -43,7 +43,7 @@ def _calibrate(rec, quiet, block: int | None) -> Calibration:
     return calibrate(ArraySource(rec.dtheta_rad, rec.dv_mps, rec.period_s, block), None,
                      period_s=rec.period_s, lat_rad=LAT, lon_rad=0.0, height_m=0.0,
                      heading_ref_rad=math.radians(CFG.heading_deg), gains=DEFAULT_GAINS,
-                     n_realisations=20, quiet_blocks=quiet)
+                     quiet_blocks=quiet)
 
 
 def test_blocks_windows_and_regrouping_are_the_arrays() -> None:
