@@ -175,6 +175,18 @@ def _noise_terms(dth: np.ndarray, dv: np.ndarray, period_s: float) -> NoiseAnaly
     return acc.result()
 
 
+@timing.timed("noise")
+def _noise_update(acc: NoiseAccumulator, dth: np.ndarray, dv: np.ndarray) -> None:
+    acc.update(dth, dv)
+
+
+@timing.timed("noise")
+def _noise_result(acc: NoiseAccumulator) -> tuple[NoiseAnalysis, NoiseLevels]:
+    """The IEEE 952 terms and the white levels of the same Allan accumulation."""
+    terms = acc.result()
+    return terms, noise_levels_from_allan(terms.allan)
+
+
 class _Feed:
     """A :class:`Navigator` fed the part of each block that lies in samples lo..hi of the
     record; its outputs collected (``parts``)."""
@@ -299,11 +311,10 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
             at += len(dth)
 
     for dth_q, dv_q in rechunk(quiet_blocks_of_pass(), NOISE_CHUNK):
-        acc.update(dth_q, dv_q)
+        _noise_update(acc, dth_q, dv_q)
         w_sum += dth_q.sum(axis=0)
         f_sum += dv_q.sum(axis=0)
-    terms = acc.result()
-    noise = noise_levels_from_allan(terms.allan)
+    terms, noise = _noise_result(acc)
     for name, bounded, levels, unit in (
         ("gyro", noise.arw_bounded, noise.arw_dpsh, "deg/sqrt(h)"),
         ("accelerometer", noise.vrw_bounded, noise.vrw_mpsh, "m/s/sqrt(h)"),
