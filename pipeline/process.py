@@ -402,10 +402,15 @@ def process(
         )
         for m, est in cal.estimates.items()
     })
-    thermal = ThermalSums(period_s)
-    for dth, temp in record.thermal_blocks(start_sample):
-        thermal.update(dth, temp)
+    thermal = raw.thermal if _is_raw(raw, plan) and start_sample == 0 else None
+    if thermal is None:  # a span or start of its own: a pass over it
+        thermal = ThermalSums(period_s)
+        for dth, temp in record.thermal_blocks(start_sample):
+            thermal.update(dth, temp)
     sensitivity, warmup = thermal.result()
+    raw.drop_cache()  # the samples are not read again (the certificate reads the archive)
+    if verify_record is not None:
+        verify_record.record.drop_cache()
 
     method = _passport_method(cal, opts.passport_method)
     before = passport_before or blank_passport(session.serial, session.unit)
@@ -463,11 +468,16 @@ def process(
     )
 
 
+def _is_raw(raw: ArchiveRecord, plan: SpanPlan) -> bool:
+    """True when the span is the raw record as it is (no gap filled, nothing left out)."""
+    return plan.first_raw == 0 and plan.end_raw == raw.n_samples and plan.fill_after.size == 0
+
+
 def _second_sums(raw: ArchiveRecord, plan: SpanPlan,
                  record: SpanRecord) -> tuple[np.ndarray, np.ndarray]:
     """(K, 3) sums of dtheta [rad] and dv [m/s] over each second of the span: the scan's own
     when the span is the raw record as it is, else from a pass over the span."""
-    if plan.first_raw == 0 and plan.end_raw == raw.n_samples and plan.fill_after.size == 0:
+    if _is_raw(raw, plan):
         return raw.second_sums
     per = int(round(raw.motion_block_s / record.period_s))
     th, dv = Groups(per, 3), Groups(per, 3)

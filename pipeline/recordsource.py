@@ -1,7 +1,8 @@
 """The process stage's record: an archive's ``/imu/data`` read in passes, gaps filled on the fly.
 
 :class:`ArchiveRecord` scans ``/imu/data`` once (:meth:`ArchiveRecord.scan`, block by block:
-the sequence counter's gaps, non-finite samples, the per-second sums motion detection needs)
+the sequence counter's gaps, non-finite samples, the per-second sums motion detection needs,
+the temperature and warm-up means)
 and keeps of it only what is small: the gap list, per-second sums, the first block's log times
 per chunk, and a bounded cache of decoded blocks (:data:`CACHE_BYTES`). Its samples are then
 read again, pass after pass, from the cache and, past it, from the archive.
@@ -30,6 +31,7 @@ from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.timebase import unit_time_s
 from pipeline.errors import ArchiveError, PipelineError
 from pipeline.model import Session
+from pipeline.nav.thermal import ThermalSums
 from pipeline.sequence import SEQUENCE_MODULUS
 from pipeline.spans import SpanChoice
 from pipeline.units import S_PER_NS
@@ -118,6 +120,7 @@ class ArchiveRecord:
         self.nonfinite = 0
         self.first_nonfinite_seq = 0
         groups: Groups | None = None
+        thermal: ThermalSums | None = None
         self._last_time = 0.0
         self.first_time_s = 0.0
         for block in self.reader.iter_imu():
@@ -158,6 +161,9 @@ class ArchiveRecord:
                 per = int(round(self.motion_block_s / period))
                 groups = Groups(max(per, 1), 6)
             groups.update(np.concatenate([dth, dv], axis=1))
+            if thermal is None:
+                thermal = ThermalSums(period)
+            thermal.update(dth, self.temperature_c(time_s))
             self._block_start.append(n)
             self._block_ns.append(int(log_ns[0]))
             if (n + len(dth)) * _BYTES_PER_SAMPLE <= self.cache_bytes:
@@ -179,6 +185,9 @@ class ArchiveRecord:
         self.cached_samples = sum(len(c[1]) for c in self._cache)
         self.gaps = Gaps(**{k: (np.concatenate(v) if v else getattr(Gaps(), k))
                             for k, v in gaps.items()})
+        #: Temperature sensitivity and warm-up of the raw record (ThermalSums), for a span
+        #: that is the whole raw record.
+        self.thermal = thermal
         sums = groups.result()
         #: (K, 3) sums of dtheta [rad] and dv [m/s] over each motion block of the raw record.
         self.second_sums = (sums[:, :3], sums[:, 3:])
@@ -194,6 +203,11 @@ class ArchiveRecord:
         if prev is None:
             return np.concatenate([raw[:1], raw[0] + np.cumsum(step)])
         return prev + np.cumsum(step)
+
+    def drop_cache(self) -> None:
+        """Free the cached blocks (later passes read the archive)."""
+        self._cache = []
+        self.cached_samples = 0
 
     # --- the passes -------------------------------------------------------------------------
 

@@ -32,6 +32,7 @@ from pipeline.nav.estimators import (
     controlled_estimate,
     predict_controlled,
     traditional_estimate,
+    traditional_first_pass,
 )
 from pipeline.nav.gains import LoopGains, loop_from_gains
 from pipeline.nav.noise import (
@@ -151,10 +152,16 @@ def _quiet_seconds(flags: np.ndarray | None, per_block: int, start: int, stop: i
     """((stop - start) // per_s,) bool: True for each second of samples start..stop whose
     samples are all quiet."""
     k = (stop - start) // per_s
-    q = quiet_range(flags, per_block, start, start + k * per_s)
-    if q is None:
+    if flags is None:
         return np.ones(k, bool)
-    return np.asarray(q.reshape(k, per_s).all(axis=1))
+    out = np.empty(k, bool)
+    step = 1 << 14  # seconds at a time: the per-sample flags of a chunk only
+    for a in range(0, k, step):
+        b = min(k, a + step)
+        q = quiet_range(flags, per_block, start + a * per_s, start + b * per_s)
+        assert q is not None
+        out[a:b] = q.reshape(b - a, per_s).all(axis=1)
+    return out
 
 
 #: Samples per update of the noise accumulator: its temporaries are per chunk (about 200 B per
@@ -293,8 +300,15 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
                      na, na + nav_samples)
 
     # Pass 1 over the record: the noise accumulator (quiet samples, regrouped), the direct
-    # sums, the Earth-rate sums and, when the gains are given, both navigator modes.
+    # sums, the Earth-rate sums, the traditional fit's first pass and, when the gains are
+    # given, both navigator modes.
     pass1_nav = nav_feed(gains) if gains is not None else None
+    trad_first: _Feed | None = None
+    if nav_len_s >= 120.0:
+        trad_nav, trad_samples = traditional_first_pass(
+            n_samples=n - na, period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
+            height_m=height_m, c_ref=c_ref, heading_ref_rad=h_ref, decimation=dec)
+        trad_first = _Feed(trad_nav, na, na + trad_samples)
     if n_quiet < 3:
         analyse_noise(np.zeros((n_quiet, 3)), np.zeros((n_quiet, 3)), period_s)  # its error
     acc = NoiseAccumulator(period_s, n_quiet)
@@ -306,6 +320,8 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
             direct_sums.update(at, dth)
             if pass1_nav is not None:
                 pass1_nav.update(at, dth, dv)
+            if trad_first is not None:
+                trad_first.update(at, dth, dv)
             q = quiet_range(flags, per_q, at, at + len(dth))
             yield (dth, dv) if q is None or q.all() else (dth[q], dv[q])
             at += len(dth)
@@ -377,7 +393,10 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
                                     passes=traditional_passes, decimation=dec,
                                     quiet_s=_quiet_seconds(flags, per_q, na, n,
                                                            int(round(1.0 / period_s))),
-                                    coloured_radps=coloured)
+                                    coloured_radps=coloured,
+                                    first_pass=None if trad_first is None else nav_result(
+                                        trad_first.parts, period_s,
+                                        trad_first.nav.config.decimation))
     else:
         warn.append(f"traditional estimate skipped: {nav_len_s:g} s after alignment, "
                     "expected at least 120 s")

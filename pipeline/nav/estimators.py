@@ -35,7 +35,7 @@ from pipeline.nav.coloured import adjoint_gains, coloured_sigma
 from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, gravity_mps2, radii_m
 from pipeline.nav.rotations import attitude_error, skew
 from pipeline.nav.source import ImuSource, as_source
-from pipeline.nav.strapdown import navigate
+from pipeline.nav.strapdown import Navigator, NavResult, navigate
 from pipeline.units import DPH_PER_RADPS, SQRTS_PER_SQRTH
 from pipeline.vocabulary import Method
 
@@ -450,6 +450,39 @@ def _free_residuals(nav: Any, c_ref: np.ndarray, every: int) -> np.ndarray:
     return np.concatenate([v, dh[..., None]], axis=-1)
 
 
+#: Finite-difference steps of the traditional fit's Jacobian: 0.05 deg/h of bias, 5 urad of tilt.
+_D_BIAS_RADPS = 0.05 / DPH_PER_RADPS
+_D_TILT_RAD = 5e-6
+
+
+def _pass_configurations(p: np.ndarray, c_ref: np.ndarray) -> dict[str, np.ndarray]:
+    """navigate() arguments of one Gauss-Newton pass at the fit state ``p`` (5,): the nominal
+    run and one run per parameter stepped (gyro biases [rad/s], initial attitudes, gains)."""
+    gb = np.tile(p[:3], (6, 1))
+    gb[1:4] += np.eye(3) * _D_BIAS_RADPS
+    tilt = np.zeros((6, 3))
+    tilt[:, :2] = p[3:]
+    tilt[4, 0] += _D_TILT_RAD
+    tilt[5, 1] += _D_TILT_RAD
+    c0 = (np.eye(3)[None] - skew(tilt)) @ np.asarray(c_ref, float)
+    return {"c_b_n0": c0, "gains": np.zeros((6, 3)), "gyro_bias_radps": gb}
+
+
+def traditional_first_pass(*, n_samples: int, period_s: float, lat_rad: float, lon_rad: float,
+                           height_m: float, c_ref: np.ndarray, heading_ref_rad: float,
+                           decimation: int = 10) -> tuple[Navigator, int]:
+    """The navigator of the traditional fit's first pass (no compensation yet, so it needs
+    nothing the fit learns) and how many of the ``n_samples`` after alignment to feed it:
+    a caller that reads the record anyway feeds it alongside and gives its outputs to
+    :func:`traditional_estimate` as ``first_pass`` (one pass over the record less)."""
+    every = max(1, int(round(1.0 / (decimation * period_s))))
+    cfg = _pass_configurations(np.zeros(5), c_ref)
+    nav = Navigator(period_s, lat_rad, lon_rad, height_m, cfg["c_b_n0"], heading_ref_rad,
+                    cfg["gains"], control_s=None, gyro_bias_radps=cfg["gyro_bias_radps"],
+                    decimation=decimation * every)
+    return nav, n_samples // (decimation * every) * (decimation * every)
+
+
 @timing.timed("estimators")
 def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *,
                          period_s: float,
@@ -457,8 +490,8 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
                          heading_ref_rad: float, arw_radpss: np.ndarray, vrw_mpss: np.ndarray,
                          nav_start_s: float, passes: int = 3, decimation: int = 10,
                          quiet_s: np.ndarray | None = None,
-                         coloured_radps: tuple[np.ndarray, np.ndarray] | None = None
-                         ) -> BiasEstimate:
+                         coloured_radps: tuple[np.ndarray, np.ndarray] | None = None,
+                         first_pass: NavResult | None = None) -> BiasEstimate:
     """Traditional estimate: fit the gyro biases to the free-mode errors of the whole record.
 
     dtheta_rad, dv_mps (N, 3): the record after alignment (navigation starts at sample 0,
@@ -484,7 +517,8 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
     ``coloured_radps``: (B [rad/s], K [rad/s/sqrt(s)]) per body axis, the record's bias
     instability and rate random walk; their share of the error against the window's mean bias
     goes to details["sigma_coloured_dph"] (:mod:`pipeline.nav.coloured`; sigma_dph stays the
-    white part).
+    white part). ``first_pass``: the outputs of :func:`traditional_first_pass`'s navigator fed
+    the record (the first pass is then not run here).
     """
     source = as_source(dtheta_rad, dv_mps, period_s, None)
     c_ref = np.asarray(c_ref, float)
@@ -504,26 +538,22 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
     if quiet_s is not None:
         wts = wts * np.asarray(quiet_s[:n_out], float)[:, None]
 
-    d_bias = 0.05 / DPH_PER_RADPS  # finite-difference steps: 0.05 deg/h, 5 urad of tilt
-    d_tilt = 5e-6
+    d_bias, d_tilt = _D_BIAS_RADPS, _D_TILT_RAD
     p = np.zeros(5)
     steps: list[list[float]] = []
     jac = y0 = None
-    gains = np.zeros((6, 3))
-    for _ in range(max(1, passes)):
-        gb = np.tile(p[:3], (6, 1))
-        gb[1:4] += np.eye(3) * d_bias
-        tilt = np.zeros((6, 3))
-        tilt[:, :2] = p[3:]
-        tilt[4, 0] += d_tilt
-        tilt[5, 1] += d_tilt
-        c0 = (np.eye(3)[None] - skew(tilt)) @ c_ref
+    for i in range(max(1, passes)):
         # Outputs only at the 1 Hz residuals (decimation * every samples): the attitude and
         # velocity there are those of the 10 Hz run bit for bit, at a tenth of its memory.
-        nav = navigate(source, None, period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
-                       height_m=height_m, c_b_n0=c0, heading_ref_rad=heading_ref_rad, gains=gains,
-                       control_s=None, gyro_bias_radps=gb, accel_bias_mps2=None,
-                       decimation=decimation * every)
+        if i == 0 and first_pass is not None:
+            nav = first_pass
+        else:
+            cfg = _pass_configurations(p, c_ref)
+            nav = navigate(source, None, period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
+                           height_m=height_m, c_b_n0=cfg["c_b_n0"],
+                           heading_ref_rad=heading_ref_rad, gains=cfg["gains"], control_s=None,
+                           gyro_bias_radps=cfg["gyro_bias_radps"], accel_bias_mps2=None,
+                           decimation=decimation * every)
         y = _free_residuals(nav, c_ref, 1)[:, :n_out]
         y0 = y[0]
         jac = np.stack([(y[k + 1] - y0) / (d_bias if k < 3 else d_tilt) for k in range(5)],

@@ -11,6 +11,7 @@ import pytest
 from pipeline.errors import PipelineError
 from pipeline.nav.calibration import Calibration, calibrate
 from pipeline.nav.earth import earth_rate_enu
+from pipeline.nav.estimators import traditional_estimate
 from pipeline.nav.gains import DEFAULT_GAINS
 from pipeline.nav.noise import noise_levels
 from pipeline.nav.source import (
@@ -109,6 +110,18 @@ def test_calibration_parts_equal_their_whole_array_forms(record) -> None:
     seg = rec.dtheta_rad[NA:CTRL_END]
     direct = (seg.sum(axis=0) / (len(seg) * rec.period_s) - w_ref) * DPH_PER_RADPS
     assert np.array_equal(cal.estimates["direct"].bias_dph, direct)
+    # Traditional: its first pass run alongside pass 1 of calibrate equals the fit running
+    # all its passes itself over the arrays.
+    quiet_nav = quiet[60:]
+    trad = traditional_estimate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], period_s=rec.period_s,
+                                lat_rad=LAT, lon_rad=0.0, height_m=0.0, c_ref=cal.c_ref,
+                                heading_ref_rad=math.radians(CFG.heading_deg),
+                                arw_radpss=cal.noise.arw_radpss, vrw_mpss=cal.noise.vrw_mpss,
+                                nav_start_s=60.0, quiet_s=quiet_nav)
+    got = cal.estimates["traditional"]
+    assert got is not None
+    assert np.array_equal(trad.bias_dph, got.bias_dph)
+    assert np.array_equal(trad.running_bias_dph, got.running_bias_dph, equal_nan=True)
     # White levels from the accumulator's Allan variance against the whole-record fully
     # overlapping Allan fit of the quiet samples: equal up to the stride above m = 64, which
     # changes the estimate of those taus by a small fraction of their own scatter. The white
