@@ -95,7 +95,7 @@ def _check_outputs(source: Path, outdir: Path, stem: str, overwrite: bool) -> No
     from pipeline.run import run_paths
 
     paths = run_paths(source, outdir, stem)
-    outputs = [paths.processed, paths.rrd, paths.passport]
+    outputs = [paths.processed, paths.rrd, paths.passport, paths.report]
     try:
         if not is_mcap(source):
             outputs.insert(0, paths.archive)

@@ -124,3 +124,21 @@ def test_batch_gives_good_rows_and_an_error_row(dumps, tmp_path) -> None:
             assert abs(est - truth["effective_gyro_bias_dph"][i]) < 4 * sig
     assert rows["unit-a.bin"]["frames_corrupted"] == 1
     assert (out / "unit-a.processed.mcap").is_file() and (out / "unit-b.rrd").is_file()
+
+
+def test_batch_refuses_before_any_work_when_a_certificate_is_left(dumps, tmp_path) -> None:
+    # Every output of a unit is checked before any work, the certificate too: one left by an
+    # earlier run is not overwritten silently (exit 2, one line naming it, the file unchanged,
+    # nothing else written).
+    out = tmp_path / "fleet"
+    out.mkdir()
+    left = out / "unit-b.report.html"
+    left.write_text("<html>an earlier certificate</html>")
+    proc = _cli("batch", str(dumps / "unit-b.csv"), "-o", str(out), "--session",
+                str(dumps / "stand.session.toml"))
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    line = proc.stderr.strip().splitlines()[-1]
+    assert line.startswith("pipeline: error: ") and str(left) in line and "--overwrite" in line
+    assert left.read_text() == "<html>an earlier certificate</html>"
+    assert sorted(p.name for p in out.iterdir()) == ["unit-b.report.html"]
