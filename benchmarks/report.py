@@ -10,9 +10,11 @@ ingest --session sample_logs/test-stand.session.toml`` (or --archive), then one 
 - the same with ``ProcessOptions(report=True)`` (the certificate built from the processed
   archive and attached to it, rewriting it atomically), and the difference: the target is
   <= 2 s beyond processing (issue 13);
-- the certificate's parts on the processed archive: gathering the data (metadata, channels,
-  Allan deviation of /imu/data), the five figures, the HTML, the PDF (reportlab), the rewrite
-  that attaches report.html;
+- the certificate's parts on the processed archive: gathering the data (metadata records with
+  the stored ``allan`` record, the 1 Hz and 10 Hz channels), the five figures, the HTML, the PDF
+  (reportlab), the rewrite that attaches report.html;
+- gathering the data of the same archive without its ``allan`` record (as processed before it
+  existed): the Allan deviation then streamed from /imu/data, the form every report had before;
 - the figures with every point drawn (no min/max thinning), the straightforward form.
 
 No asserts on time; the numbers are printed with the machine's load.
@@ -39,6 +41,8 @@ def main() -> None:
     ap.add_argument("--archive", type=Path, default=None)
     args = ap.parse_args()
 
+    from pipeline.archive.reader import ArchiveReader
+    from pipeline.archive.writer import ArchiveWriter
     from pipeline.certificate import plots
     from pipeline.certificate.build import build_document
     from pipeline.certificate.data import load_certificate_data
@@ -46,6 +50,7 @@ def main() -> None:
     from pipeline.htmlreport.html import render_html
     from pipeline.htmlreport.pdf import render_pdf
     from pipeline.process import ProcessOptions, process
+    from pipeline.vocabulary import ALLAN_RECORD
 
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
@@ -73,8 +78,14 @@ def main() -> None:
         html_s, _, html = best_of(args.repeat, lambda: render_html(doc))
         pdf_s, _, pdf = best_of(args.repeat, lambda: render_pdf(doc))
         attach_s, _, _ = best_of(args.repeat, lambda: attach_report(out, html))
+        older = tmp / "older.processed.mcap"
+        with ArchiveWriter(older, overwrite=True) as w:
+            w.copy_from(out, metadata=[n for n, _ in ArchiveReader(out).metadata_records()
+                                       if n != ALLAN_RECORD])
+        older_s, _, _ = best_of(args.repeat, lambda: load_certificate_data(older))
         print("parts, on the processed archive:")
-        print(f"  gather data (records, channels, Allan deviation)  {load_s:7.3f} s")
+        print(f"  gather data (records, allan record, channels)     {load_s:7.3f} s   "
+              f"(without the allan record, Allan streamed: {older_s:.3f} s)")
         print(f"  five figures (matplotlib Agg, PNG)                {fig_s:7.3f} s")
         print(f"  HTML (jinja2)                                     {html_s:7.3f} s "
               f"({len(html) / 1e3:.0f} kB)")

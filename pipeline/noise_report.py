@@ -28,12 +28,11 @@ import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pipeline.errors import ArchiveError
-from pipeline.nav.estimators import BiasEstimate
-from pipeline.nav.noise import NoiseAnalysis
 from pipeline.nav.thermal import (
     TempSensitivity,
     needed_window_s,
@@ -41,6 +40,11 @@ from pipeline.nav.thermal import (
     warmup_s,
 )
 from pipeline.units import DEG_PER_RAD, DPH_PER_RADPS, MPS2_PER_UG, S_PER_H, SQRTS_PER_SQRTH
+
+if TYPE_CHECKING:  # types only: the certificate reads these records without loading the
+    # analysis (scipy, numba: about 2 s of imports on this machine)
+    from pipeline.nav.estimators import BiasEstimate
+    from pipeline.nav.noise import NoiseAnalysis
 
 #: (sensor, term, key stem, unit suffix, factor from SI to the key's unit).
 FIELDS: tuple[tuple[str, str, str, str, float], ...] = (

@@ -22,13 +22,13 @@ import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pipeline.archive.reader import ArchiveReader, TopicInfo
 from pipeline.errors import ArchiveError
 from pipeline.nav.earth import RATE_RADPS, gravity_mps2
-from pipeline.nav.noise import NoiseAccumulator, NoiseAnalysis
 from pipeline.noise_report import allan_curves, allan_curves_from_record
 from pipeline.units import DPH_PER_RADPS, S_PER_H, S_PER_NS
 from pipeline.vocabulary import (
@@ -50,6 +50,9 @@ from pipeline.vocabulary import (
     sigma_dominant_key,
     velocity_topic,
 )
+
+if TYPE_CHECKING:
+    from pipeline.nav.noise import NoiseAnalysis
 
 AXES = ("x", "y", "z")
 #: The IEEE Std 952 terms of the ``noise`` record: (sensor, term key, label, unit).
@@ -535,6 +538,9 @@ def stream_noise_analysis(reader: ArchiveReader, samples: int, period_s: float
     None for fewer than 8 samples."""
     if samples < 8:
         return None
+    # imported here: scipy and numba (about 2 s) only for archives without an allan record
+    from pipeline.nav.noise import NoiseAccumulator
+
     acc = NoiseAccumulator(period_s, samples)
     for block in reader.iter_imu(min_samples=NOISE_CHUNK):
         acc.update(block["angular_velocity_radps"] * period_s,

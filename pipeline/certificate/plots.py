@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from matplotlib.ticker import LogLocator, NullFormatter
 
 from pipeline.certificate.data import CertificateData, NoiseTerm
 from pipeline.htmlreport.style import (
@@ -119,6 +120,12 @@ def allan_figure(data: CertificateData) -> bytes | None:
         ax.set_title(f"{'gyros' if sensor == 'gyro' else 'accelerometers'}")
         ax.legend(loc="upper right", ncols=3)
         ax.grid(True, which="both", linewidth=0.4)
+        # Minor grid at 2 and 5 of each decade, unlabelled: the 1-2-5 lines a reader reads
+        # off; matplotlib's default 2..9 made 4x the ticks, each a set of artists (the
+        # figure's time went mostly to creating them, measured with benchmarks/report.py).
+        for scale in (ax.xaxis, ax.yaxis):
+            scale.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0)))
+            scale.set_minor_formatter(NullFormatter())
     return png_bytes(fig)
 
 

@@ -14,8 +14,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
-from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402  (after choosing the backend)
 from matplotlib.typing import RcKeyType  # noqa: E402
 
 #: Body axes X, Y, Z (and E, N, U in the navigation frame) in this order.
@@ -33,6 +32,9 @@ RC: dict[RcKeyType, Any] = {
     "font.size": 9.0,
     "axes.titlesize": 10.0,
     "axes.titleweight": "bold",
+    # A fixed title height: the automatic one measures every tick label of the axes above the
+    # title before drawing (a fifth of the figures' time, measured with benchmarks/report.py).
+    "axes.titley": 1.0,
     "axes.labelsize": 9.0,
     "axes.edgecolor": "#555555",
     "axes.linewidth": 0.8,
@@ -61,7 +63,7 @@ WIDTH_IN = 9.0
 def new_figure(rows: int = 1, cols: int = 1, height_in: float = 3.0,
                **kw: Any) -> tuple[Figure, Any]:
     """A figure of ``rows`` x ``cols`` axes in the house style (height per row, inches)."""
-    with plt.rc_context(RC):
+    with matplotlib.rc_context(RC):
         height = height_in * rows
         fig = Figure(figsize=(WIDTH_IN, height))
         # Fixed margins [inch] instead of constrained layout: the same look for the house
@@ -80,7 +82,7 @@ def styled(fn: Any) -> Any:
     """Decorator: run a plotting function under the house rc parameters."""
 
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        with plt.rc_context(RC):
+        with matplotlib.rc_context(RC):
             return fn(*args, **kwargs)
 
     wrapper.__name__ = fn.__name__
@@ -91,6 +93,6 @@ def styled(fn: Any) -> Any:
 def png_bytes(fig: Figure) -> bytes:
     """The figure as PNG bytes, reproducible (no Software/date metadata)."""
     buf = io.BytesIO()
-    with plt.rc_context(RC):
+    with matplotlib.rc_context(RC):
         fig.savefig(buf, format="png", metadata={"Software": None})
     return buf.getvalue()
