@@ -305,6 +305,39 @@ class ArchiveReader:
             **fields,
         }
 
+    def topic_time_span_ns(self, topic: str) -> tuple[int, int]:
+        """(first, last) log time [ns] of the chunks holding ``topic`` (from the chunk index:
+        it bounds the channel's own messages; (0, 0) without chunks)."""
+        chunks = self._chunks_of(self._channel_id(topic))
+        if not chunks:
+            return (0, 0)
+        return (min(ci.message_start_time for ci in chunks),
+                max(ci.message_end_time for ci in chunks))
+
+    def iter_topic(self, topic: str, columns: Sequence[str] | None = None
+                   ) -> Iterator[codec.Columns]:
+        """``topic`` chunk by chunk, in chunk order: each block's ``log_time_ns`` and the
+        decoded fields (``columns`` only, when given) of a fixed-layout schema. Memory is one
+        chunk's, whatever the record's length; order within and across blocks is the file's."""
+        cid = self._channel_id(topic)
+        schema_name = self.schema_name(topic)
+        if schema_name not in codec.SPECS or schema_name in codec.VARIABLE:
+            raise ArchiveError(f"{self.path}: {topic}: no fixed-layout codec for schema "
+                               f"{schema_name!r}")
+        with open(self.path, "rb") as fh:
+            for ci in self._chunks_of(cid):
+                msgs = self.chunk_messages(fh, ci, cid)
+                if len(msgs.log_time_ns) == 0:
+                    continue
+                if not isinstance(msgs.data, np.ndarray):
+                    raise ArchiveError(f"{self.path}: {topic}: messages of varying size in the "
+                                       f"chunk at byte {ci.chunk_start_offset}")
+                try:
+                    fields = codec.decode(schema_name, msgs.data, columns)
+                except ArchiveError as exc:
+                    raise ArchiveError(f"{self.path}: {topic}: {exc}") from None
+                yield {"log_time_ns": msgs.log_time_ns, **fields}
+
     def read_imu(self) -> dict[str, np.ndarray]:
         """``/imu/data`` as numpy columns, fast.
 

@@ -572,7 +572,83 @@ def _allan(reader: ArchiveReader, record: dict[str, str] | None, samples: int,
         series.bias_instability_tau_s[sensor] = (tx, ty, tz)
 
 
+#: Time bins of the 10 Hz navigation channels' envelopes: each line is drawn from the minimum
+#: and maximum of every bin (2 points per bin), so a spike shows; the widest plot is 900 px.
+ENVELOPE_BINS = 1000
+
+
+def channel_envelope(reader: ArchiveReader, topic: str, field: str, t0_ns: int,
+                     bins: int | None = None, window_ns: tuple[int, int] | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """(t_s (M,), y (M, k)): one field of a fixed-layout channel as the min/max envelope over
+    ``bins`` (default :data:`ENVELOPE_BINS`) equal bins of its log time (of ``window_ns``
+    only, when given), read chunk by chunk (memory: one chunk plus the bins, whatever the
+    record's length). Each non-empty bin gives two points at its mean time, its minimum then
+    its maximum per column; no more than 2 x bins messages are returned whole, every sample.
+    Times in record seconds from ``t0_ns``."""
+    bins = ENVELOPE_BINS if bins is None else bins
+    start, end = window_ns if window_ns is not None else reader.topic_time_span_ns(topic)
+    span = end - start + 1
+    lo = hi = tsum = None
+    n = np.zeros(bins, dtype=np.int64)
+    raw: list[tuple[np.ndarray, np.ndarray]] | None = []
+    count = 0
+    for block in reader.iter_topic(topic, (field,)):
+        t = np.asarray(block["log_time_ns"], dtype=np.int64)
+        y = np.asarray(block[field], dtype=float).reshape(len(t), -1)
+        keep = (t >= start) & (t <= end)
+        t, y = t[keep], y[keep]
+        if len(t) == 0:
+            continue
+        count += len(t)
+        if raw is not None:
+            raw = raw + [(t, y)] if count <= 2 * bins else None
+        if lo is None or hi is None or tsum is None:
+            lo = np.full((bins, y.shape[1]), np.inf)
+            hi = np.full((bins, y.shape[1]), -np.inf)
+            tsum = np.zeros(bins)
+        idx = np.clip((t - start) * bins // span, 0, bins - 1)
+        order = np.argsort(idx, kind="stable")
+        idx, t, y = idx[order], t[order], y[order]
+        first = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]])
+        where = idx[first]
+        lo[where] = np.minimum(lo[where], np.minimum.reduceat(y, first, axis=0))
+        hi[where] = np.maximum(hi[where], np.maximum.reduceat(y, first, axis=0))
+        tsum[where] += np.add.reduceat((t - t0_ns) * S_PER_NS, first)
+        n[where] += np.diff(np.r_[first, len(t)])
+    if lo is None or hi is None or tsum is None:
+        return np.zeros(0), np.zeros((0, 1))
+    if raw is not None:  # few enough to draw every sample, in log-time order
+        t_all = np.concatenate([r[0] for r in raw])
+        y_all = np.concatenate([r[1] for r in raw])
+        order = np.argsort(t_all, kind="stable")
+        return (t_all[order] - t0_ns) * S_PER_NS, y_all[order]
+    full = n > 0
+    t_mid = tsum[full] / n[full]
+    y_out = np.stack([lo[full], hi[full]], axis=1).reshape(2 * int(full.sum()), -1)
+    return np.repeat(t_mid, 2), y_out
+
+
+def active_window_ns(reader: ArchiveReader, topic: str, field: str) -> tuple[int, int] | None:
+    """(first, last) log time [ns] where any column of ``field`` is non-zero, padded by 5 s
+    or 5 % of that span (what the control-rate plot shows); None if it never is. Streamed."""
+    first = last = None
+    for block in reader.iter_topic(topic, (field,)):
+        t = np.asarray(block["log_time_ns"], dtype=np.int64)
+        y = np.asarray(block[field], dtype=float).reshape(len(t), -1)
+        on = t[np.abs(y).max(axis=1) > 0]
+        if on.size:
+            first = int(on.min()) if first is None else min(first, int(on.min()))
+            last = int(on.max()) if last is None else max(last, int(on.max()))
+    if first is None or last is None:
+        return None
+    pad = int(max(5e9, 0.05 * (last - first)))
+    return (first - pad, last + pad)
+
+
 def _channels(reader: ArchiveReader, t0_ns: int, series: Series) -> None:
+    """The plots' channels: the 10 Hz navigation ones as envelopes (:func:`channel_envelope`),
+    the 1 Hz running estimates whole."""
     topics = reader.topics()
 
     def times(cols: dict[str, object]) -> np.ndarray:
@@ -581,15 +657,17 @@ def _channels(reader: ArchiveReader, t0_ns: int, series: Series) -> None:
     for mode in MODES:
         vt = velocity_topic(mode)
         if vt in topics:
-            cols = reader.read_topic(vt)
-            series.velocity[mode] = (times(cols), np.asarray(cols["vector"])[:, :2])
+            t, v = channel_envelope(reader, vt, "vector", t0_ns)
+            series.velocity[mode] = (t, v[:, :2])
         at = attitude_error_topic(mode)
         if at in topics:
-            cols = reader.read_topic(at)
-            series.heading_deg[mode] = (times(cols), np.degrees(np.asarray(cols["vector"])[:, 2]))
+            t, phi = channel_envelope(reader, at, "vector", t0_ns)
+            series.heading_deg[mode] = (t, np.degrees(phi[:, 2]))
     if CONTROL_RATE_TOPIC in topics:
-        cols = reader.read_topic(CONTROL_RATE_TOPIC)
-        series.control_rate_dph = (times(cols), np.asarray(cols["vector"]) * DPH_PER_RADPS)
+        # the plot shows the span where control acts: the envelope's bins over it alone
+        window = active_window_ns(reader, CONTROL_RATE_TOPIC, "vector")
+        t, w = channel_envelope(reader, CONTROL_RATE_TOPIC, "vector", t0_ns, window_ns=window)
+        series.control_rate_dph = (t, w * DPH_PER_RADPS)
     for m in METHODS:
         et = gyro_bias_topic(m)
         if et in topics:

@@ -187,3 +187,46 @@ def test_reprocessing_keeps_one_allan_record(clean, tmp_path) -> None:
     process(processed, again, ProcessOptions())
     names = [n for n, _ in _metadata_records(again)]
     assert names.count(ALLAN_RECORD) == 1 and names.count(NOISE_RECORD) == 1
+
+
+def test_channel_envelope_streams_a_long_channel_and_keeps_its_spike(tmp_path) -> None:
+    """A 10 Hz channel of 30,000 messages (50 min) written in many chunks: the envelope over
+    200 bins has 400 points, holds the one spike and the true extremes, and equals the min/max
+    of the whole channel read at once bin by bin."""
+    from pipeline.archive import codec
+    from pipeline.archive import schemas as sch
+    from pipeline.certificate.data import channel_envelope
+    from pipeline.vocabulary import velocity_topic
+
+    n = 30_000
+    t0_ns = 1_000_000_000
+    stamp = t0_ns + np.arange(1, n + 1, dtype=np.int64) * 100_000_000  # 10 Hz
+    vec = np.zeros((n, 3))
+    vec[:, 0] = np.sin(np.arange(n) / 700.0)
+    vec[:, 1] = np.arange(n) * 1e-4
+    vec[12_345, 0] = 9.0  # one spike in one sample
+    path = tmp_path / "nav.mcap"
+    topic = velocity_topic("free")
+    with ArchiveWriter(path) as w:
+        for a in range(0, n, 1000):  # many write calls: many chunks
+            w.write_messages(topic, sch.VECTOR3_STAMPED, stamp[a:a + 1000],
+                             codec.encode_vector3_stamped(stamp[a:a + 1000], vec[a:a + 1000]))
+    reader = ArchiveReader(path)
+    blocks = list(reader.iter_topic(topic, ("vector",)))
+    assert len(blocks) > 1 and sum(len(b["log_time_ns"]) for b in blocks) == n
+    t, y = channel_envelope(reader, topic, "vector", t0_ns, bins=200)
+    assert len(t) == 400 and y.shape == (400, 3)
+    assert y[:, 0].max() == 9.0 and y[:, 0].min() == pytest.approx(vec[:, 0].min(), abs=0)
+    assert y[:, 1].max() == vec[:, 1].max() and y[:, 1].min() == 0.0
+    # bin by bin equal to the whole channel's min/max (bins of the chunk index's time span)
+    start, end = reader.topic_time_span_ns(topic)
+    idx = (stamp - start) * 200 // (end - start + 1)
+    for b in (0, 57, 123, 199):
+        sel = idx == b
+        assert y[2 * b, 1] == vec[sel, 1].min() and y[2 * b + 1, 1] == vec[sel, 1].max()
+        assert t[2 * b] == pytest.approx(((stamp[sel] - t0_ns) * 1e-9).mean(), rel=1e-12)
+    # a window of 100 messages is returned whole, every sample, in order
+    tw, yw = channel_envelope(reader, topic, "vector", t0_ns, bins=200,
+                              window_ns=(int(stamp[500]), int(stamp[599])))
+    np.testing.assert_array_equal(yw, vec[500:600])
+    np.testing.assert_allclose(tw, (stamp[500:600] - t0_ns) * 1e-9, rtol=1e-15)
