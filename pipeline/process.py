@@ -543,9 +543,11 @@ def _copy_inputs(w: ArchiveWriter, archive: Path) -> None:
         if name not in (PROCESSING_RECORD, NOISE_RECORD, ALLAN_RECORD)
         and not name.startswith(GYRO_BIAS_RECORD_PREFIX)
     ]
+    # Names from the summary's index: reading the attachments themselves would load the raw
+    # dump (52 bytes a frame: 600 MB at 8 h and 400 Hz) only to learn its name.
     atts = [
         a.name
-        for a in reader.attachments()
+        for a in reader.summary.attachment_indexes
         if a.name not in (PASSPORT_BEFORE_ATTACHMENT, PASSPORT_AFTER_ATTACHMENT, REPORT_ATTACHMENT)
     ]
     w.copy_from(archive, topics=topics, metadata=meta, attachments=atts)
