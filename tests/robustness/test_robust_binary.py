@@ -173,7 +173,10 @@ def test_corruption_keeps_untouched_frames_and_reports_the_rest(case) -> None:
     frames, seq, raw, ops = case
     occ = _untouched_occurrences(raw, frames)
     if not occ:
-        with pytest.raises(DumpFormatError, match="no valid frame"):
+        # Nothing left (every frame deleted) is an empty dump, said so; bytes without one
+        # whole valid frame are "no valid frame".
+        expect = "empty file" if not raw else "no valid frame"
+        with pytest.raises(DumpFormatError, match=expect):
             decode_frames(raw, name="c.bin")
         return
     out = decode_frames(raw, name="c.bin")
