@@ -39,8 +39,8 @@ from pipeline.nav.calibration import Calibration, calibrate
 from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.gains import DEFAULT_GAINS, LoopGains, gains_from_loop
 from pipeline.nav.motion import MotionReport
-from pipeline.nav.rotations import quat_from_dcm
 from pipeline.nav.source import WindowSource
+from pipeline.nav.strapdown import quaternions
 from pipeline.nav.thermal import ThermalSums
 from pipeline.noise_report import allan_record, noise_record, noise_values, thermal_keys
 from pipeline.passport import blank_passport, dumps_passport, fold_gyro_bias, load_passport
@@ -560,7 +560,7 @@ def _write_nav(w: ArchiveWriter, cal: Calibration, t0_unit_s: float, start_utc: 
     stamp = log_time_ns(t0_unit_s + cal.nav_start_s + nav.time_s, start_utc)
     phi = nav.attitude_error_rad(cal.c_ref)
     for b, mode in enumerate(MODES):
-        q = quat_from_dcm(nav.c_b_n[b])  # (M, 4) w, x, y, z
+        q = quaternions(nav.c_b_n[b])  # (M, 4) w, x, y, z
         w.write_messages(
             attitude_topic(mode),
             sch.QUATERNION_STAMPED,

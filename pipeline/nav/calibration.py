@@ -368,9 +368,9 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
             at += len(dth)
     nav = nav_result(nav_run.parts, period_s, dec)
     nav_run.parts.clear()
-    att_err = nav.attitude_error_rad(c_ref)
+    heading_err = nav.attitude_error_rad(c_ref, modes=1)[:, 2]  # controlled mode only
     ctl = controlled_estimate(nav.time_s, nav.nav_rate_body_radps[1], nav.velocity_enu_mps[1],
-                              att_err[1, :, 2], c_ref=c_ref, lat_rad=lat_rad, height_m=height_m,
+                              heading_err, c_ref=c_ref, lat_rad=lat_rad, height_m=height_m,
                               gains=tuple(gains.as_array()), window_nav_s=pred.window_nav_s,
                               model=model, nav_start_s=nav_start_s)
     ctl = dataclasses.replace(ctl, details={

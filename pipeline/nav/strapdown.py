@@ -53,7 +53,7 @@ import numpy as np
 from pipeline import timing
 from pipeline.errors import PipelineError
 from pipeline.nav.earth import A_M, E2, RATE_RADPS
-from pipeline.nav.rotations import attitude_error
+from pipeline.nav.rotations import attitude_error, quat_from_dcm
 from pipeline.nav.source import ImuSource, as_source
 
 
@@ -85,15 +85,56 @@ class NavResult:
     period_s: float
     decimation: int
 
-    def attitude_error_rad(self, c_ref: np.ndarray) -> np.ndarray:
-        """(B, M, 3) Phi [rad] with C_hat = (I - [Phi x]) C_ref; C_ref (3, 3) or (B, 3, 3).
+    def attitude_error_rad(self, c_ref: np.ndarray, modes: slice | int = slice(None)
+                           ) -> np.ndarray:
+        """(B, M, 3) Phi [rad] with C_hat = (I - [Phi x]) C_ref; C_ref (3, 3), (B, 3, 3) or
+        (B, M, 3, 3). ``modes``: the configurations (an int gives (M, 3) of that one).
 
-        For a level unit the third component is the heading error H_hat - H_ref.
+        For a level unit the third component is the heading error H_hat - H_ref. Computed
+        :data:`EPOCH_BLOCK` outputs at a time (:func:`attitude_errors`).
         """
         c_ref = np.asarray(c_ref, dtype=float)
         if c_ref.ndim == 3:
             c_ref = c_ref[:, None, :, :]
-        return attitude_error(self.c_b_n, c_ref)
+        if c_ref.ndim == 4:
+            c_ref = c_ref[modes]
+        return attitude_errors(self.c_b_n[modes], c_ref)
+
+
+#: Navigator outputs per block of the vectorised conversions (attitude errors, quaternions):
+#: their numpy temporaries are ~300 B an output and a configuration (quat_from_dcm's candidate
+#: rows and masks), 180 MB for the (2, 288,000) outputs of 8 h taken whole; a block of 16,384
+#: keeps them near 10 MB, and the same elementwise operations on slices give the same bits.
+EPOCH_BLOCK = 1 << 14
+
+
+def attitude_errors(c_b_n: np.ndarray, c_ref: np.ndarray) -> np.ndarray:
+    """:func:`pipeline.nav.rotations.attitude_error` of (..., M, 3, 3) attitudes against
+    ``c_ref`` (3, 3) or (..., 1 or M, 3, 3), :data:`EPOCH_BLOCK` outputs (axis -3) at a time:
+    (..., M, 3) [rad], bit for bit the whole call."""
+    c_b_n = np.asarray(c_b_n, dtype=float)
+    c_ref = np.asarray(c_ref, dtype=float)
+    m = c_b_n.shape[-3]
+    per_epoch = c_ref.ndim >= 3 and c_ref.shape[-3] == m and m > 1
+    out = np.empty(c_b_n.shape[:-2] + (3,))
+    for a in range(0, m, EPOCH_BLOCK):
+        b = min(m, a + EPOCH_BLOCK)
+        ref = c_ref[..., a:b, :, :] if per_epoch else c_ref
+        out[..., a:b, :] = attitude_error(c_b_n[..., a:b, :, :], ref)
+    return out
+
+
+def quaternions(c_b_n: np.ndarray) -> np.ndarray:
+    """:func:`pipeline.nav.rotations.quat_from_dcm` of (..., M, 3, 3) attitudes,
+    :data:`EPOCH_BLOCK` outputs at a time: (..., M, 4) scalar-first, bit for bit the whole
+    call."""
+    c_b_n = np.asarray(c_b_n, dtype=float)
+    m = c_b_n.shape[-3]
+    out = np.empty(c_b_n.shape[:-2] + (4,))
+    for a in range(0, m, EPOCH_BLOCK):
+        b = min(m, a + EPOCH_BLOCK)
+        out[..., a:b, :] = quat_from_dcm(c_b_n[..., a:b, :, :])
+    return out
 
 
 # --- the recursion: small jitted helpers on 3-vectors and 3x3 matrices as scalar tuples -------

@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 
 from pipeline.errors import PipelineError
+from pipeline.nav import strapdown
 from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, radii_m
 from pipeline.nav.gains import DEFAULT_GAINS, FREE
-from pipeline.nav.rotations import attitude_error, dcm_from_quat, dcm_from_rotvec
+from pipeline.nav.rotations import attitude_error, dcm_from_quat, dcm_from_rotvec, quat_from_dcm
 from pipeline.nav.strapdown import Navigator, NavResult, navigate
 from pipeline.simulate import SimConfig, simulate_record
 from pipeline.units import DPH_PER_RADPS
@@ -265,6 +266,30 @@ def test_navigator_feeds_of_any_length_give_the_outputs_of_their_samples():
     np.testing.assert_array_equal(np.concatenate([o.c_b_n for o in got], axis=1),
                                   whole.c_b_n[:, :20])
     assert nav.samples_fed == 200
+
+
+@pytest.mark.parametrize("block", [1, 7, 300])
+def test_block_conversions_equal_the_whole_call_bit_for_bit(monkeypatch, block):
+    # Attitude errors and quaternions are computed EPOCH_BLOCK outputs at a time to bound
+    # their temporaries: the same elementwise operations on slices, so the same bits as the
+    # one whole-array call (blocks of 1 and 7 split 300 outputs unevenly; 300 is one block).
+    # Random turns of about 1 rad per axis exercise every branch of quat_from_dcm.
+    rec, _, c0 = sim(30.0, bias_dph=(1.0, -0.8, 1.2), heading_deg=30.0, arw=0.01, vrw=0.03)
+    res = run(rec, c0, np.stack([FREE.as_array(), DEFAULT_GAINS.as_array()]),
+              heading_ref_rad=math.radians(30.0))
+    rng = np.random.default_rng(3)
+    turned = dcm_from_rotvec(rng.normal(size=(2, 300, 3))) @ res.c_b_n
+    monkeypatch.setattr(strapdown, "EPOCH_BLOCK", block)
+    for c in (res.c_b_n, turned):
+        np.testing.assert_array_equal(strapdown.attitude_errors(c, c0), attitude_error(c, c0))
+        np.testing.assert_array_equal(strapdown.attitude_errors(c[1], c0),
+                                      attitude_error(c[1], c0))
+        np.testing.assert_array_equal(strapdown.quaternions(c), quat_from_dcm(c))
+    np.testing.assert_array_equal(res.attitude_error_rad(c0, modes=1),
+                                  attitude_error(res.c_b_n[1], c0))
+    per_epoch = np.broadcast_to(c0, res.c_b_n.shape)
+    np.testing.assert_array_equal(res.attitude_error_rad(per_epoch),
+                                  attitude_error(res.c_b_n, c0))
 
 
 def test_coning_compensation_residual_matches_closed_form():
