@@ -61,7 +61,7 @@ def baselines(dump: Path, outdir: Path, workdir: Path) -> list[tuple[str, float,
     process_s = sum(base[p] for p in parts) + sum(
         v for k, v in watch.times_s.items() if k not in parts)
 
-    view_s, rows, sliced = per_row_baseline_s(load_view_data(processed),
+    view_s, rows, sliced = per_row_baseline_s(load_view_data(processed, raw_rate_hz=10.0),
                                               workdir / "view-baseline.rrd")
     return [
         ("ingest", ingest_s, f"struct.unpack + mcap-ros2 Writer, timed on {written} of "

@@ -21,11 +21,11 @@ import rerun as rr
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pipeline.units import ARCSEC_PER_RAD, DPH_PER_RADPS  # noqa: E402
+from pipeline.units import DPH_PER_RADPS  # noqa: E402
 from pipeline.view import view  # noqa: E402
 from pipeline.view.data import AXES, ViewData  # noqa: E402
 from pipeline.view.load import load_view_data  # noqa: E402
-from pipeline.view.timeseries import band_columns, block_means  # noqa: E402
+from pipeline.view.timeseries import band_columns  # noqa: E402
 from pipeline.vocabulary import (  # noqa: E402
     CONTROL_RATE_ENTITY,
     GYRO_RATE_ENTITY,
@@ -57,24 +57,22 @@ def make_processed_archive(workdir: Path) -> Path:
     return out
 
 
-def series_of(data: ViewData, raw_rate_hz: float) -> list[tuple[str, np.ndarray, np.ndarray]]:
+def series_of(data: ViewData) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """Every time series ``view`` sends: (entity, time_ns, (N, k) values)."""
     out = []
-    for mode, s in data.velocity_mps.items():
-        out.append((velocity_error_entity(mode), s.time_ns, s.values[:, :2]))
-    for mode, s in data.attitude_error_rad.items():
-        out.append((attitude_error_entity(mode), s.time_ns, s.values * ARCSEC_PER_RAD))
-    if data.control_rate_radps is not None:
-        s = data.control_rate_radps
-        out.append((CONTROL_RATE_ENTITY, s.time_ns, s.values * DPH_PER_RADPS))
+    for mode, s in data.velocity_error_mps.items():
+        out.append((velocity_error_entity(mode), s.time_ns, s.mean))
+    for mode, s in data.attitude_error_arcsec.items():
+        out.append((attitude_error_entity(mode), s.time_ns, s.mean))
+    if data.control_rate_dph is not None:
+        s = data.control_rate_dph
+        out.append((CONTROL_RATE_ENTITY, s.time_ns, s.mean))
     for method, track in data.bias.items():
         for i, axis in enumerate(AXES):
             out.append((estimate_entity(axis, method), track.time_ns, band_columns(track, i)))
-    block = max(1, int(round(1.0 / (data.period_s * raw_rate_hz))))
-    g = block_means(data.imu_time_ns, data.gyro_radps, block)
-    a = block_means(data.imu_time_ns, data.accel_mps2, block)
-    out.append((GYRO_RATE_ENTITY, g.time_ns, g.values * DPH_PER_RADPS))
-    out.append((SPECIFIC_FORCE_ENTITY, a.time_ns, a.values))
+    env = data.imu_envelope
+    out.append((GYRO_RATE_ENTITY, env.time_ns, env.gyro_mean * DPH_PER_RADPS))
+    out.append((SPECIFIC_FORCE_ENTITY, env.time_ns, env.accel_mean))
     return out
 
 
@@ -84,7 +82,7 @@ def per_row_baseline_s(data: ViewData, path: Path) -> tuple[float, int, int]:
     rec.set_sinks(rr.FileSink(str(path)))
     total = sliced = 0
     t0 = time.perf_counter()
-    for entity, t_ns, values in series_of(data, 10.0):
+    for entity, t_ns, values in series_of(data):
         total += len(t_ns)
         n = min(SLICE_ROWS, len(t_ns))
         sliced += n
@@ -114,12 +112,12 @@ def main() -> None:
             view(archive, save=out, announce=lambda _line: None)
             runs.append(time.perf_counter() - t)
         t = time.perf_counter()
-        data = load_view_data(archive)
+        data = load_view_data(archive, raw_rate_hz=10.0)
         load_s = time.perf_counter() - t
         base_s, rows, sliced = per_row_baseline_s(data, workdir / "baseline.rrd")
         best = min(runs)
         print(f"archive: {archive} ({archive.stat().st_size / 1e6:.1f} MB, "
-              f"{len(data.imu_time_ns)} IMU samples, {data.end_ns / 1e9:.0f} s)")
+              f"{data.imu_envelope.n_samples} IMU samples, {data.end_ns / 1e9:.0f} s)")
         print(f"pipeline view (read + log + write .rrd), best of 3: {best:.3f} s "
               f"(runs {', '.join(f'{r:.3f}' for r in runs)}); target <= 1 s: "
               f"{'met' if best <= 1.0 else 'NOT met'}")

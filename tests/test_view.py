@@ -430,9 +430,11 @@ def test_automatic_magnification_shows_the_largest_error_as_about_20_deg(archive
     from pipeline.view.load import load_view_data
     from pipeline.view.unit3d import auto_magnify
 
-    data = load_view_data(archive)
-    largest = max(float(np.max(np.linalg.norm(s.values, axis=1)))
-                  for s in data.attitude_error_rad.values())
+    data = load_view_data(archive, raw_rate_hz=10.0)
+    largest = data.largest_attitude_error_rad
+    reader = ArchiveReader(archive)
+    assert largest == max(float(np.max(np.linalg.norm(reader.read_topic(
+        f"/nav/{mode}/attitude_error")["vector"], axis=1))) for mode in ("free", "controlled"))
     assert largest == pytest.approx(TRUTH_DPH[2] * DPH * 120.0, rel=1e-4)
     factor = auto_magnify(data)
     mantissa, decade = factor / 10 ** math.floor(math.log10(factor)), math.floor(math.log10(factor))

@@ -314,6 +314,15 @@ class ArchiveReader:
         return (min(ci.message_start_time for ci in chunks),
                 max(ci.message_end_time for ci in chunks))
 
+    def topic_chunks_in_order(self, topic: str) -> bool:
+        """True when the chunks holding ``topic`` follow one another in log time (each ends
+        at or before the next starts, from the chunk index): :meth:`iter_topic`'s blocks, each
+        sorted stably by log time, are then the channel in the order of :meth:`read_topic`'s
+        stable sort. Our writer's chunks always are."""
+        chunks = self._chunks_of(self._channel_id(topic))
+        return all(a.message_end_time <= b.message_start_time
+                   for a, b in zip(chunks, chunks[1:], strict=False))
+
     def iter_topic(self, topic: str, columns: Sequence[str] | None = None
                    ) -> Iterator[codec.Columns]:
         """``topic`` chunk by chunk, in chunk order: each block's ``log_time_ns`` and the

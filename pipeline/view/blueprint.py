@@ -100,7 +100,7 @@ def _modes_side_by_side(data: ViewData, x_range_s: tuple[float, float],
             _series(attitude_error_entity(mode),
                     f"{mode}: attitude error Phi_E, Phi_N, heading [arcsec]", x_range_s),
         ]
-        if mode == Mode.CONTROLLED and data.control_rate_radps is not None:
+        if mode == Mode.CONTROLLED and data.control_rate_dph is not None:
             views.append(_series(CONTROL_RATE_ENTITY,
                                  "controlled: control rates omega_c E, N, U [deg/h]", x_range_s))
         columns.append(rrb.Vertical(*views, name=f"{mode} mode"))

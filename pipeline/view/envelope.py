@@ -5,9 +5,9 @@ point is the mean of a block of samples, and the smallest and largest sample of 
 (the envelope) go beside it, so a one-sample spike stays visible at any zoom although the
 recording holds one point per block. The archive is read chunk by chunk
 (:meth:`pipeline.archive.reader.ArchiveReader.iter_imu`): memory is one chunk plus the
-reduced series, whatever the record's length. Means are those of
-:func:`pipeline.view.timeseries.block_means` bit for bit (the same reduction over each whole
-block); an incomplete last block is dropped as there.
+reduced series, whatever the record's length. Means are numpy's ``mean(axis=1)`` of each
+whole block bit for bit (:func:`pipeline.view.decimate.block_stats`); an incomplete last
+block is dropped.
 """
 
 from __future__ import annotations
@@ -16,6 +16,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
+
+from pipeline.view.decimate import BlockReducer
 
 
 @dataclass
@@ -39,37 +41,17 @@ class ImuEnvelope:
 def reduce_imu(blocks: Iterable[dict[str, np.ndarray]], t0_ns: int, block: int) -> ImuEnvelope:
     """Reduce ``/imu/data`` blocks (columns of ``iter_imu``) to an :class:`ImuEnvelope`;
     record time = log time - ``t0_ns``."""
-    keys = ("log_time_ns", "angular_velocity_radps", "linear_acceleration_mps2")
-    carry: dict[str, np.ndarray] | None = None
-    parts: dict[str, list[np.ndarray]] = {k: [] for k in
-                                          ("t", "gm", "gn", "gx", "am", "an", "ax")}
-    n_samples, end_ns = 0, 0
+    reducer = BlockReducer(block, n_series=2)
+    end_ns = 0
     for cols in blocks:
-        cur = {k: cols[k] for k in keys}
-        n_samples += len(cur["log_time_ns"])
-        if len(cur["log_time_ns"]):
-            end_ns = int(cur["log_time_ns"][-1]) - t0_ns
-        if carry is not None:
-            cur = {k: np.concatenate([carry[k], cur[k]]) for k in keys}
-        whole = len(cur["log_time_ns"]) // block * block
-        carry = {k: v[whole:] for k, v in cur.items()}
-        if whole == 0:
+        t = cols["log_time_ns"]
+        if len(t) == 0:
             continue
-        t = cur["log_time_ns"][block - 1:whole:block] - np.int64(t0_ns)
-        g = cur["angular_velocity_radps"][:whole].reshape(-1, block, 3)
-        a = cur["linear_acceleration_mps2"][:whole].reshape(-1, block, 3)
-        parts["t"].append(t)
-        for name, arr in (("g", g), ("a", a)):
-            parts[name + "m"].append(arr.mean(axis=1) if block > 1 else arr[:, 0].copy())
-            parts[name + "n"].append(arr.min(axis=1))
-            parts[name + "x"].append(arr.max(axis=1))
-
-    def cat(name: str, width: int) -> np.ndarray:
-        if not parts[name]:
-            return np.zeros((0, width)) if width else np.zeros(0, np.int64)
-        return np.concatenate(parts[name])
-
-    return ImuEnvelope(block=block, time_ns=cat("t", 0), gyro_mean=cat("gm", 3),
-                       gyro_min=cat("gn", 3), gyro_max=cat("gx", 3), accel_mean=cat("am", 3),
-                       accel_min=cat("an", 3), accel_max=cat("ax", 3), n_samples=n_samples,
+        end_ns = int(t[-1]) - t0_ns
+        reducer.add(t - np.int64(t0_ns), cols["angular_velocity_radps"],
+                    cols["linear_acceleration_mps2"])
+    gyro, accel = reducer.result()
+    return ImuEnvelope(block=block, time_ns=gyro.time_ns, gyro_mean=gyro.mean,
+                       gyro_min=gyro.low, gyro_max=gyro.high, accel_mean=accel.mean,
+                       accel_min=accel.low, accel_max=accel.high, n_samples=reducer.count,
                        end_ns=end_ns)

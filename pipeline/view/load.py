@@ -3,31 +3,34 @@
 Record time of a message: ``log_time - first /imu/data log_time + period`` [ns], so the first
 sample interval ends at one period, as in :attr:`pipeline.model.ImuRecord.record_time_s`.
 Channels other than ``/imu/data`` are optional (an ingest-only archive shows its raw data).
+Every channel is read chunk by chunk and reduced as it is read (:mod:`pipeline.view.decimate`),
+except the ingest log (a few lines of variable layout).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 
-from pipeline.archive.codec import Columns
 from pipeline.errors import ArchiveError
 from pipeline.fileio import sha256_file
-from pipeline.units import NS_PER_S, S_PER_NS
+from pipeline.units import ARCSEC_PER_RAD, DPH_PER_RADPS, NS_PER_S, S_PER_NS
 from pipeline.view.data import (
     AXES,
     METHODS,
     MODES,
+    Attitude,
     BiasTrack,
     FinalEstimate,
     LogLines,
-    Series,
     ViewData,
 )
+from pipeline.view.decimate import SHOWN_POINTS_MAX, BlockReducer, Reduced, RowPicker, shown_block
 from pipeline.view.envelope import reduce_imu
-from pipeline.view.source import open_archive
+from pipeline.view.source import ArchiveSource, open_archive
 from pipeline.view.timeseries import raw_block
 from pipeline.vocabulary import (
     CONTROL_RATE_TOPIC,
@@ -82,86 +85,155 @@ def truth_bias_dph(meta: dict[str, str]) -> np.ndarray | None:
     return None
 
 
-def load_view_data(path: Path, raw_rate_hz: float | None = None) -> ViewData:
-    """Everything the viewer shows, from the processed archive at ``path``.
+def load_view_data(path: Path, raw_rate_hz: float,
+                   max_points: int = SHOWN_POINTS_MAX) -> ViewData:
+    """Everything the viewer shows, from the processed archive at ``path``, reduced as it is
+    read (:mod:`pipeline.view.decimate`): memory one archive chunk plus the shown points,
+    whatever the record's length.
 
-    ``raw_rate_hz`` None: ``/imu/data`` sample by sample (ViewData.imu_time_ns, gyro_radps,
-    accel_mps2). Else it is reduced as it is read to blocks of ``raw_rate_hz`` points per
-    second with their min/max envelopes (ViewData.imu_envelope; the per-sample arrays empty):
-    memory one archive chunk, whatever the record's length.
+    ``/imu/data`` becomes blocks of ``raw_rate_hz`` points per second with their min/max
+    envelopes (ViewData.imu_envelope); every other channel of more than ``max_points``
+    messages (the count in the archive's summary) becomes at most that many points, a
+    shorter one is held sample for sample.
     """
     path = Path(path)
     with open_archive(path) as src:
         meta = src.metadata()
         session = dict(meta.get(SESSION_RECORD, {}))
-        if src.imu_count() == 0:
+        first = src.first_imu() if src.imu_count() else None
+        if first is None:
             raise ArchiveError(f"{path}: topic {IMU_DATA_TOPIC}: no messages; expected an "
                                "archive of this pipeline (pipeline ingest / process)")
-        empty = np.zeros((0, 3))
-        if raw_rate_hz is None:
-            imu = src.read_topic(IMU_DATA_TOPIC)
-            assert imu is not None  # imu_count() > 0: the channel exists
-            t_log = np.asarray(imu["log_time_ns"], dtype=np.int64)
-            gyro = np.asarray(imu["angular_velocity"], dtype=np.float64)
-            accel = np.asarray(imu["linear_acceleration"], dtype=np.float64)
-        else:
-            first = next(iter(src.iter_imu()))  # one chunk: the start time and, without
-            t_log = first["log_time_ns"]       # rate_hz, the period (median step)
-            gyro = accel = empty
+        t_log = first["log_time_ns"]  # the start time and, without rate_hz, the period
         period_s = _period_s(session, t_log, path)
         t0 = int(t_log[0]) - int(round(period_s * NS_PER_S))
-
-        def rt(cols: Columns) -> np.ndarray:
-            return np.asarray(cols["log_time_ns"], dtype=np.int64) - np.int64(t0)
-
-        def vector_series(topic: str, field: str) -> Series | None:
-            cols = src.read_topic(topic)
-            if cols is None:
-                return None
-            return Series(rt(cols), np.asarray(cols[field], dtype=np.float64))
-
         data = ViewData(
             recording_id=session.get("source_sha256") or sha256_file(path),
             period_s=period_s,
-            imu_time_ns=t_log - np.int64(t0) if raw_rate_hz is None else np.zeros(0, np.int64),
-            gyro_radps=gyro,
-            accel_mps2=accel,
+            imu_envelope=reduce_imu(src.iter_imu(), t0, raw_block(period_s, raw_rate_hz)),
             session=session,
             processing=dict(meta.get(PROCESSING_RECORD, {})),
         )
-        if raw_rate_hz is not None:
-            data.imu_envelope = reduce_imu(src.iter_imu(), t0, raw_block(period_s, raw_rate_hz))
-        temp = src.read_topic(IMU_TEMPERATURE_TOPIC)
-        if temp is not None:
-            data.temperature_c = Series(rt(temp), np.asarray(temp["temperature"], np.float64))
+        reader = _ChannelReader(src, t0, max_points)
+        data.temperature_c = reader.reduced(IMU_TEMPERATURE_TOPIC, "temperature",
+                                            lambda v: v.reshape(-1, 1))
         for mode in MODES:
-            for target, topic, field in (
-                (data.velocity_mps, velocity_topic(mode), "vector"),
-                (data.attitude_error_rad, attitude_error_topic(mode), "vector"),
-                (data.attitude_quat, attitude_topic(mode), "quaternion"),
-            ):
-                series = vector_series(topic, field)
-                if series is not None:
-                    if field == "quaternion":  # ROS x, y, z, w -> scalar-first w, x, y, z
-                        series = Series(series.time_ns, series.values[:, [3, 0, 1, 2]])
-                    target[mode] = series
-        data.control_rate_radps = vector_series(CONTROL_RATE_TOPIC, "vector")
+            velocity = reader.reduced(velocity_topic(mode), "vector", lambda v: v[:, :2])
+            if velocity is not None:
+                data.velocity_error_mps[mode] = velocity
+            errors, attitude, largest = reader.attitude(mode)
+            if errors is not None:
+                data.attitude_error_arcsec[mode] = errors
+            if attitude is not None:
+                data.attitude[mode] = attitude
+            data.largest_attitude_error_rad = _largest(data.largest_attitude_error_rad, largest)
+        data.control_rate_dph = reader.reduced(CONTROL_RATE_TOPIC, "vector",
+                                               lambda v: v[:, :3] * DPH_PER_RADPS)
         for method in METHODS:
-            cols = src.read_topic(gyro_bias_topic(method))
-            if cols is not None:
-                data.bias[method] = BiasTrack(rt(cols), np.asarray(cols["bias_dph"], np.float64),
-                                              np.asarray(cols["sigma_dph"], np.float64))
+            track = reader.bias_track(gyro_bias_topic(method))
+            if track is not None:
+                data.bias[method] = track
         for name, record in meta.items():
             if name.startswith(GYRO_BIAS_RECORD_PREFIX):
                 data.final[name.removeprefix(GYRO_BIAS_RECORD_PREFIX)] = final_estimate(
                     record, f"{path}: metadata {name}")
         if TRUTH_RECORD in meta:
             data.truth_dph = truth_bias_dph(meta[TRUTH_RECORD])
-        log = src.read_topic(INGEST_LOG_TOPIC)
+        log = src.read_topic(INGEST_LOG_TOPIC)  # a few lines (ingest's findings), read whole
         if log is not None:
-            data.log = LogLines(rt(log), np.asarray(log["level"], dtype=np.int64),
+            data.log = LogLines(np.asarray(log["log_time_ns"], dtype=np.int64) - np.int64(t0),
+                                np.asarray(log["level"], dtype=np.int64),
                                 list(log["name"]), list(log["msg"]))
     return data
+
+
+class _ChannelReader:
+    """The channels other than ``/imu/data``, each read once chunk by chunk into what the
+    viewer shows of it; record time = log time - ``t0_ns``."""
+
+    def __init__(self, src: ArchiveSource, t0_ns: int, max_points: int) -> None:
+        self.src = src
+        self.t0_ns = np.int64(t0_ns)
+        self.max_points = max_points
+
+    def _chunks(self, topic: str, columns: tuple[str, ...]
+                ) -> Iterator[tuple[np.ndarray, list[np.ndarray]]]:
+        """(record time [ns], float64 columns) per chunk; ArchiveError if the messages read
+        are not the summary's count (the reduction's block was chosen from it)."""
+        read = 0
+        for cols in self.src.iter_topic(topic, columns):
+            t = np.asarray(cols["log_time_ns"], dtype=np.int64)
+            read += len(t)
+            yield t - self.t0_ns, [np.asarray(cols[c], dtype=np.float64) for c in columns]
+        if read != self.src.count(topic):
+            raise ArchiveError(f"{self.src.path}: {topic}: {read} messages, the summary "
+                               f"counts {self.src.count(topic)}")
+
+    def block(self, topic: str) -> int:
+        """Samples per shown point of ``topic``."""
+        return shown_block(self.src.count(topic), self.max_points)
+
+    def reduced(self, topic: str, field: str,
+                shown: Callable[[np.ndarray], np.ndarray]) -> Reduced | None:
+        """``shown(field)`` of ``topic`` (the values as plotted) reduced over its blocks;
+        None if the archive has no such channel."""
+        if topic not in self.src.topics:
+            return None
+        reducer = BlockReducer(self.block(topic))
+        for t, (values,) in self._chunks(topic, (field,)):
+            reducer.add(t, shown(values))
+        return reducer.result()[0]
+
+    def attitude(self, mode: str) -> tuple[Reduced | None, Attitude | None, float]:
+        """One mode's attitude error in arcsec reduced over its blocks, the 3D view's samples
+        (every block-th attitude and, when the error channel has as many samples, its error),
+        and the largest norm of the error over every sample [rad]."""
+        err_topic, att_topic = attitude_error_topic(mode), attitude_topic(mode)
+        n_att = self.src.count(att_topic) if att_topic in self.src.topics else None
+        errors: Reduced | None = None
+        largest = 0.0
+        err_pick: RowPicker | None = None
+        if err_topic in self.src.topics:
+            reducer = BlockReducer(self.block(err_topic))
+            if n_att == self.src.count(err_topic):
+                err_pick = RowPicker(self.block(att_topic))
+            for t, (phi,) in self._chunks(err_topic, ("vector",)):
+                phi = phi[:, :3]
+                reducer.add(t, phi * ARCSEC_PER_RAD)
+                if len(phi):
+                    largest = _largest(largest, float(np.max(np.linalg.norm(phi, axis=1))))
+                if err_pick is not None:
+                    err_pick.add(t, phi)
+            errors = reducer.result()[0]
+        if n_att is None:
+            return errors, None, largest
+        pick = RowPicker(self.block(att_topic))
+        for t, (quat,) in self._chunks(att_topic, ("quaternion",)):
+            pick.add(t, quat)
+        time_ns, (xyzw,) = pick.result()
+        wxyz = xyzw.reshape(-1, 4)[:, [3, 0, 1, 2]]  # ROS x, y, z, w -> scalar-first
+        err_rad = None
+        if err_pick is not None:
+            err_t, (phi,) = err_pick.result()
+            if np.array_equal(err_t, time_ns):
+                err_rad = phi.reshape(-1, 3)
+        return errors, Attitude(time_ns, wxyz, err_rad), largest
+
+    def bias_track(self, topic: str) -> BiasTrack | None:
+        """Every block-th row of a running estimate (a fit over a growing window is smooth);
+        None if the archive has no such channel."""
+        if topic not in self.src.topics:
+            return None
+        pick = RowPicker(self.block(topic), n_columns=2)
+        for t, (bias, sigma) in self._chunks(topic, ("bias_dph", "sigma_dph")):
+            pick.add(t, bias, sigma)
+        time_ns, (bias, sigma) = pick.result()
+        return BiasTrack(time_ns, bias.reshape(-1, 3), sigma.reshape(-1, 3))
+
+
+def _largest(a: float, b: float) -> float:
+    """The larger of two, NaN if either is (as numpy's max of a series holding a NaN)."""
+    return math.nan if math.isnan(a) or math.isnan(b) else max(a, b)
 
 
 def _period_s(session: dict[str, str], t_log: np.ndarray, path: Path) -> float:

@@ -26,24 +26,23 @@ def new_recording(data: ViewData) -> rr.RecordingStream:
     return rr.RecordingStream(APPLICATION_ID, recording_id=data.recording_id)
 
 
-def log_everything(rec: rr.RecordingStream, data: ViewData, raw_rate_hz: float,
-                   magnify: float) -> None:
+def log_everything(rec: rr.RecordingStream, data: ViewData, magnify: float) -> None:
     """Send every entity of the recording (see the entity modules for paths and units)."""
     rec.send_recording_name(data.session.get("source_name", data.recording_id[:12]))
     log_velocity_errors(rec, data)
     log_attitude_errors(rec, data)
     log_control_rates(rec, data)
     log_bias_estimates(rec, data)
-    log_imu_rates(rec, data, raw_rate_hz)
+    log_imu_rates(rec, data)
     log_ingest_log(rec, data)
     log_unit_scene(rec, data, magnify)
     log_final_estimates(rec, data)
 
 
-def write_rrd(data: ViewData, path: Path, *, raw_rate_hz: float, magnify: float) -> None:
+def write_rrd(data: ViewData, path: Path, *, magnify: float) -> None:
     """Write the recording and its default blueprint to the ``.rrd`` file ``path``."""
     rec = new_recording(data)
     rec.set_sinks(rr.FileSink(str(path)), default_blueprint=default_blueprint(data, magnify))
-    log_everything(rec, data, raw_rate_hz, magnify)
+    log_everything(rec, data, magnify)
     rec.flush()
     rec.disconnect()

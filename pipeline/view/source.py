@@ -1,15 +1,15 @@
 """The viewer's access to an archive, through :class:`pipeline.archive.reader.ArchiveReader`.
 
 ``read_topic(topic)`` returns the decoded columns of :mod:`pipeline.archive.codec` plus
-``log_time_ns`` (N,) int64, or None when the archive has no such channel; ``/imu/data`` goes
-through the reader's fast path and is returned under the same names as the other topics
-(``angular_velocity`` [rad/s], ``linear_acceleration`` [m/s^2]).
+``log_time_ns`` (N,) int64, or None when the archive has no such channel; ``iter_topic``
+gives the same columns chunk by chunk (memory: one chunk, whatever the record's length);
+``/imu/data`` goes through the reader's fast path (``iter_imu``).
 """
 
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +25,7 @@ class ArchiveSource:
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
         self._reader = ArchiveReader(self.path)
-        self._topics = self._reader.topics()
+        self.topics = self._reader.topics()
 
     def metadata(self) -> dict[str, dict[str, str]]:
         """Every metadata record by name."""
@@ -33,23 +33,44 @@ class ArchiveSource:
 
     def read_topic(self, topic: str) -> Columns | None:
         """Decoded columns of one topic plus ``log_time_ns``; None if the topic is absent."""
-        if topic not in self._topics:
+        if topic not in self.topics:
             return None
-        if topic == IMU_DATA_TOPIC:
-            imu = self._reader.read_imu()
-            return {"log_time_ns": imu["log_time_ns"],
-                    "angular_velocity": imu["angular_velocity_radps"],
-                    "linear_acceleration": imu["linear_acceleration_mps2"]}
         return self._reader.read_topic(topic)
+
+    def iter_topic(self, topic: str, columns: Sequence[str]) -> Iterator[Columns]:
+        """``log_time_ns`` and ``columns`` of a fixed-layout topic in log-time order, chunk by
+        chunk (each chunk sorted stably by log time: the order of :meth:`read_topic`); nothing
+        if the topic is absent. A channel whose chunks overlap in time (not our writer's) is
+        read whole and sorted, one block."""
+        if topic not in self.topics:
+            return
+        if not self._reader.topic_chunks_in_order(topic):
+            cols = self._reader.read_topic(topic)
+            yield {"log_time_ns": cols["log_time_ns"], **{c: cols[c] for c in columns}}
+            return
+        for block in self._reader.iter_topic(topic, columns):
+            t = block["log_time_ns"]
+            if len(t) > 1 and (np.diff(t) < 0).any():
+                order = np.argsort(t, kind="stable")
+                block = {"log_time_ns": t[order], **{c: block[c][order] for c in columns}}
+            yield block
+
+    def first_imu(self) -> dict[str, np.ndarray] | None:
+        """The first chunk of ``/imu/data`` (None without one)."""
+        return next(self._reader.iter_imu(), None)
 
     def iter_imu(self) -> Iterator[dict[str, np.ndarray]]:
         """``/imu/data`` in blocks of whole chunks (the reader's :meth:`iter_imu`)."""
         return self._reader.iter_imu(1 << 16)
 
+    def count(self, topic: str) -> int:
+        """Messages on ``topic`` (0 when absent), from the summary."""
+        info = self.topics.get(topic)
+        return info.message_count if info is not None else 0
+
     def imu_count(self) -> int:
         """Messages on ``/imu/data`` (0 when absent), from the summary."""
-        info = self._topics.get(IMU_DATA_TOPIC)
-        return info.message_count if info is not None else 0
+        return self.count(IMU_DATA_TOPIC)
 
 
 @contextlib.contextmanager

@@ -66,7 +66,7 @@ def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bo
         magnify = auto_magnify(data)
     if out is not None:
         with atomic_output(out) as tmp:
-            write_rrd(data, tmp, raw_rate_hz=raw_rate_hz, magnify=magnify)
+            write_rrd(data, tmp, magnify=magnify)
         announce(f"wrote {out}")
     if spawn and out is not None:
         spawn_viewer(out)
@@ -76,6 +76,6 @@ def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bo
         else:
             with tempfile.TemporaryDirectory(prefix="pipeline-view-") as tmp_dir:
                 rrd = Path(tmp_dir) / default_rrd_path(archive).name
-                write_rrd(data, rrd, raw_rate_hz=raw_rate_hz, magnify=magnify)
+                write_rrd(data, rrd, magnify=magnify)
                 serve_web(rrd, web_port=web_port, grpc_port=grpc_port, announce=announce)
     return out

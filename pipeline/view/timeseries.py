@@ -5,9 +5,9 @@ Entity paths (record time on the ``time`` timeline, see :mod:`pipeline.view.data
 - ``/nav/<mode>/velocity_error_mps``      (V_E, V_N) [m/s]
 - ``/nav/<mode>/attitude_error_arcsec``   (Phi_E, Phi_N, heading error) [arcsec]
 - ``/nav/controlled/control_rate_dph``    omega_c (E, N, U) [deg/h]
-- ``<nav entity>/envelope``               min and max of each block of those three when a
-                                          long record shows them as block means
-                                          (:mod:`pipeline.view.decimate`)
+- ``<nav entity>/envelope``               min and max of each block of those three (and of
+                                          the temperature) when a long record shows them as
+                                          block means (:mod:`pipeline.view.decimate`)
 - ``/estimate/<axis>/<method>``           (bias, bias + 1 sigma, bias - 1 sigma) [deg/h]
 - ``/estimate/<axis>/truth``              true effective bias [deg/h], a line over the record
 - ``/imu/gyro_rate_dph``                  block means of the gyro rates, body X, Y, Z [deg/h]
@@ -21,9 +21,9 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from pipeline.units import ARCSEC_PER_RAD, DPH_PER_RADPS
-from pipeline.view.data import AXES, METHODS, BiasTrack, Series, ViewData
-from pipeline.view.decimate import picked_rows, reduce_series, shown_block
+from pipeline.units import DPH_PER_RADPS
+from pipeline.view.data import AXES, METHODS, BiasTrack, ViewData
+from pipeline.view.decimate import Reduced
 from pipeline.vocabulary import (
     CONTROL_RATE_ENTITY,
     GYRO_RATE_ENTITY,
@@ -84,32 +84,28 @@ def _with(name: str, word: str) -> str:
     return f"{base} {word}{sep}{unit}" if sep else f"{name} {word}"
 
 
-def send_shown(rec: rr.RecordingStream, path: str, time_ns: np.ndarray, values: np.ndarray,
-               names: list[str], colors: list[tuple[int, int, int]]) -> None:
-    """:func:`send_scalars` of a series, sample for sample when it is short, else as block
-    means with their min/max envelope on ``path/envelope`` (:mod:`pipeline.view.decimate`)."""
-    block = shown_block(len(time_ns))
-    if block == 1:
-        send_scalars(rec, path, time_ns, values, names, colors)
-        return
-    red = reduce_series(time_ns, values, block)
-    send_scalars(rec, path, red.time_ns, red.mean, names, colors)
-    send_envelope(rec, f"{path}/envelope", red.time_ns, red.low, red.high, names, colors)
+def send_shown(rec: rr.RecordingStream, path: str, shown: Reduced, names: list[str],
+               colors: list[tuple[int, int, int]]) -> None:
+    """:func:`send_scalars` of a series, sample for sample when it is short (block 1), else
+    as block means with their min/max envelope on ``path/envelope``
+    (:mod:`pipeline.view.decimate`)."""
+    send_scalars(rec, path, shown.time_ns, shown.mean, names, colors)
+    if shown.block > 1:
+        send_envelope(rec, f"{path}/envelope", shown.time_ns, shown.low, shown.high, names,
+                      colors)
 
 
 def log_velocity_errors(rec: rr.RecordingStream, data: ViewData) -> None:
     """ENU velocity error (V_E, V_N) of each mode [m/s] (the true velocity is zero)."""
-    for mode, series in data.velocity_mps.items():
-        send_shown(rec, velocity_error_entity(mode), series.time_ns,
-                   series.values[:, :2], [f"V_E {mode} [m/s]", f"V_N {mode} [m/s]"],
-                   [AXIS_COLORS[0], AXIS_COLORS[1]])
+    for mode, shown in data.velocity_error_mps.items():
+        send_shown(rec, velocity_error_entity(mode), shown,
+                   [f"V_E {mode} [m/s]", f"V_N {mode} [m/s]"], [AXIS_COLORS[0], AXIS_COLORS[1]])
 
 
 def log_attitude_errors(rec: rr.RecordingStream, data: ViewData) -> None:
     """Attitude error (Phi_E, Phi_N, heading error) of each mode [arcsec]."""
-    for mode, series in data.attitude_error_rad.items():
-        send_shown(rec, attitude_error_entity(mode), series.time_ns,
-                   series.values[:, :3] * ARCSEC_PER_RAD,
+    for mode, shown in data.attitude_error_arcsec.items():
+        send_shown(rec, attitude_error_entity(mode), shown,
                    [f"Phi_E {mode} [arcsec]", f"Phi_N {mode} [arcsec]",
                     f"heading error {mode} [arcsec]"],
                    list(AXIS_COLORS))
@@ -117,11 +113,9 @@ def log_attitude_errors(rec: rr.RecordingStream, data: ViewData) -> None:
 
 def log_control_rates(rec: rr.RecordingStream, data: ViewData) -> None:
     """Control rates omega_c (E, N, U) of the controlled mode [deg/h]."""
-    series = data.control_rate_radps
-    if series is None:
+    if data.control_rate_dph is None:
         return
-    send_shown(rec, CONTROL_RATE_ENTITY, series.time_ns,
-               series.values[:, :3] * DPH_PER_RADPS,
+    send_shown(rec, CONTROL_RATE_ENTITY, data.control_rate_dph,
                ["omega_c E [deg/h]", "omega_c N [deg/h]", "omega_c U [deg/h]"],
                list(AXIS_COLORS))
 
@@ -146,11 +140,7 @@ def _lighter(color: tuple[int, int, int]) -> tuple[int, int, int]:
 def log_bias_estimates(rec: rr.RecordingStream, data: ViewData) -> None:
     """Running estimate of each method per body axis with its +-1 sigma band, and the truth."""
     for method in [m for m in METHODS if m in data.bias] + sorted(set(data.bias) - set(METHODS)):
-        track = data.bias[method]
-        # a running fit over a growing window is smooth: a long one shows every block-th row
-        rows = picked_rows(len(track.time_ns), shown_block(len(track.time_ns)))
-        if rows.size != len(track.time_ns):
-            track = BiasTrack(track.time_ns[rows], track.bias_dph[rows], track.sigma_dph[rows])
+        track = data.bias[method]  # a long one: every block-th row (as it was read)
         color = METHOD_COLORS.get(method, (160, 100, 200))
         for i, axis in enumerate(AXES):
             send_scalars(rec, estimate_entity(axis, method), track.time_ns, band_columns(track, i),
@@ -165,45 +155,27 @@ def log_bias_estimates(rec: rr.RecordingStream, data: ViewData) -> None:
                          [f"truth {axis} [deg/h]"], [TRUTH_COLOR], [1.0])
 
 
-def block_means(time_ns: np.ndarray, values: np.ndarray, block: int) -> Series:
-    """Means of ``values`` (N, k) over consecutive blocks of ``block`` samples.
-
-    Each mean is stamped with the record time of its block's last sample (the end of the
-    block's interval); an incomplete last block is dropped.
-    """
-    n = len(time_ns) // block
-    vals = np.asarray(values, dtype=np.float64)[: n * block]
-    means = vals.reshape(n, block, -1).mean(axis=1) if block > 1 else vals.copy()
-    return Series(time_ns[block - 1 : n * block : block], means)
-
-
 def raw_block(period_s: float, raw_rate_hz: float) -> int:
     """Samples per shown point of ``/imu/data`` for a wanted display rate (at least 1)."""
     return max(1, int(round(1.0 / (period_s * raw_rate_hz))))
 
 
-def log_imu_rates(rec: rr.RecordingStream, data: ViewData, raw_rate_hz: float) -> None:
-    """Gyro rates [deg/h] and specific force [m/s^2], body X, Y, Z, as block means."""
+def log_imu_rates(rec: rr.RecordingStream, data: ViewData) -> None:
+    """Gyro rates [deg/h] and specific force [m/s^2], body X, Y, Z, as block means with their
+    min/max envelopes; the temperature [deg C]."""
     env = data.imu_envelope
-    if env is None:
-        block = raw_block(data.period_s, raw_rate_hz)
-        gyro = block_means(data.imu_time_ns, data.gyro_radps, block)
-        accel = block_means(data.imu_time_ns, data.accel_mps2, block)
-        t_ns, g_mean, a_mean = gyro.time_ns, gyro.values, accel.values
-    else:
-        block, t_ns, g_mean, a_mean = env.block, env.time_ns, env.gyro_mean, env.accel_mean
-    send_scalars(rec, GYRO_RATE_ENTITY, t_ns, g_mean * DPH_PER_RADPS,
+    send_scalars(rec, GYRO_RATE_ENTITY, env.time_ns, env.gyro_mean * DPH_PER_RADPS,
                  [f"gyro {a} [deg/h]" for a in AXES], list(AXIS_COLORS))
-    send_scalars(rec, SPECIFIC_FORCE_ENTITY, t_ns, a_mean,
+    send_scalars(rec, SPECIFIC_FORCE_ENTITY, env.time_ns, env.accel_mean,
                  [f"accel {a} [m/s^2]" for a in AXES], list(AXIS_COLORS))
-    if env is not None and block > 1:
+    if env.block > 1:
         # Min and max of each block beside its mean: a spike of one sample stays visible.
-        send_envelope(rec, f"{GYRO_RATE_ENTITY}/envelope", t_ns, env.gyro_min * DPH_PER_RADPS,
-                      env.gyro_max * DPH_PER_RADPS, [f"gyro {a} [deg/h]" for a in AXES],
-                      list(AXIS_COLORS))
-        send_envelope(rec, f"{SPECIFIC_FORCE_ENTITY}/envelope", t_ns, env.accel_min,
+        send_envelope(rec, f"{GYRO_RATE_ENTITY}/envelope", env.time_ns,
+                      env.gyro_min * DPH_PER_RADPS, env.gyro_max * DPH_PER_RADPS,
+                      [f"gyro {a} [deg/h]" for a in AXES], list(AXIS_COLORS))
+        send_envelope(rec, f"{SPECIFIC_FORCE_ENTITY}/envelope", env.time_ns, env.accel_min,
                       env.accel_max, [f"accel {a} [m/s^2]" for a in AXES],
                       list(AXIS_COLORS))
     if data.temperature_c is not None:
-        send_scalars(rec, TEMPERATURE_ENTITY, data.temperature_c.time_ns,
-                     data.temperature_c.values[:, :1], ["temperature [deg C]"], [(200, 80, 80)])
+        send_shown(rec, TEMPERATURE_ENTITY, data.temperature_c, ["temperature [deg C]"],
+                   [(200, 80, 80)])

@@ -17,8 +17,7 @@ import numpy as np
 import rerun as rr
 
 from pipeline.nav.rotations import dcm_from_quat, dcm_from_rotvec, quat_from_dcm
-from pipeline.view.data import Series, ViewData
-from pipeline.view.decimate import picked_rows, shown_block
+from pipeline.view.data import ViewData
 from pipeline.view.timeseries import AXIS_COLORS, MODE_COLORS, time_column
 from pipeline.vocabulary import UNIT_ENTITY, Mode, unit_entity
 
@@ -36,8 +35,7 @@ def auto_magnify(data: ViewData) -> float:
     One factor for both modes, so their units stay comparable; 1000 when no error is known.
     Clipped to 1..1e5.
     """
-    largest = max((float(np.max(np.linalg.norm(s.values[:, :3], axis=1)))
-                   for s in data.attitude_error_rad.values() if len(s)), default=0.0)
+    largest = data.largest_attitude_error_rad  # of every sample, not only the shown ones
     if not np.isfinite(largest) or largest <= 0.0:
         return 1000.0
     raw = float(np.clip(AUTO_SHOWN_RAD / largest, 1.0, 1e5))
@@ -59,18 +57,12 @@ def log_unit_scene(rec: rr.RecordingStream, data: ViewData, magnify: float) -> N
     rec.log(UNIT_ENTITY, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     rec.log(f"{UNIT_ENTITY}/enu", rr.Arrows3D(vectors=np.eye(3) * 0.4, colors=list(AXIS_COLORS),
                                      labels=["E", "N", "U"]), static=True)
-    for mode, quat in data.attitude_quat.items():
-        err = data.attitude_error_rad.get(mode)
-        rows = picked_rows(len(quat), shown_block(len(quat)))
-        if rows.size != len(quat):  # a long record: every block-th attitude and its error
-            if err is not None and len(err) == len(quat):
-                err = Series(err.time_ns[rows], err.values[rows])
-            quat = Series(quat.time_ns[rows], quat.values[rows])
-        if err is not None and len(err) == len(quat) and np.array_equal(err.time_ns, quat.time_ns):
-            q = magnified_attitude(quat.values, err.values, magnify)
+    for mode, att in data.attitude.items():  # a long record: every block-th sample
+        if att.error_rad is not None:
+            q = magnified_attitude(att.quat_wxyz, att.error_rad, magnify)
             label = f"{mode}, error x{magnify:g}"
         else:
-            q = np.asarray(quat.values, dtype=np.float64)
+            q = np.asarray(att.quat_wxyz, dtype=np.float64)
             label = f"{mode}, computed"
         rec.log(unit_entity(mode), rr.Transform3D(translation=MODE_OFFSET_M.get(mode, (0, 0, 0))),
                 static=True)
@@ -82,8 +74,8 @@ def log_unit_scene(rec: rr.RecordingStream, data: ViewData, magnify: float) -> N
         rec.log(f"{body}/axes", rr.Arrows3D(
             vectors=np.diag([0.3, 0.4, 0.2]), colors=list(AXIS_COLORS),
             labels=["X", "Y", "Z"]), static=True)
-        if len(quat) == 0:
+        if len(att) == 0:
             continue
         xyzw = np.ascontiguousarray(q[:, [1, 2, 3, 0]])
-        rec.send_columns(body, indexes=[time_column(quat.time_ns)],
+        rec.send_columns(body, indexes=[time_column(att.time_ns)],
                          columns=rr.Transform3D.columns(quaternion=xyzw))
