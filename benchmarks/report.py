@@ -7,12 +7,12 @@ ingest --session sample_logs/test-stand.session.toml`` (or --archive), then one 
 ``process`` (numba cache, matplotlib font cache). Then, best of --repeat each, in this process:
 
 - baseline: :func:`pipeline.process.process` without the certificate;
-- the same with ``ProcessOptions(report=True)`` (the certificate built from the processed
-  archive and attached to it, rewriting it atomically), and the difference: the target is
+- the same with ``ProcessOptions(report=True)`` (the certificate built from a snapshot of the
+  processed archive being written and attached to the same file), and the difference: the target is
   <= 2 s beyond processing (issue 13);
 - the certificate's parts on the processed archive: gathering the data (metadata records with
   the stored ``allan`` record, the 1 Hz and 10 Hz channels), the five figures, the HTML, the PDF
-  (reportlab), the rewrite that attaches report.html;
+  (reportlab);
 - gathering the data of the same archive without its ``allan`` record (as processed before it
   existed): the Allan deviation then streamed from /imu/data, the form every report had before;
 - the figures with every point drawn (no min/max thinning), the straightforward form.
@@ -46,7 +46,6 @@ def main() -> None:
     from pipeline.certificate import plots
     from pipeline.certificate.build import build_document
     from pipeline.certificate.data import load_certificate_data
-    from pipeline.certificate.stage import attach_report
     from pipeline.htmlreport.html import render_html
     from pipeline.htmlreport.pdf import render_pdf
     from pipeline.process import ProcessOptions, process
@@ -77,7 +76,6 @@ def main() -> None:
         doc = build_document(data)
         html_s, _, html = best_of(args.repeat, lambda: render_html(doc))
         pdf_s, _, pdf = best_of(args.repeat, lambda: render_pdf(doc))
-        attach_s, _, _ = best_of(args.repeat, lambda: attach_report(out, html))
         older = tmp / "older.processed.mcap"
         with ArchiveWriter(older, overwrite=True) as w:
             w.copy_from(out, metadata=[n for n, _ in ArchiveReader(out).metadata_records()
@@ -91,7 +89,6 @@ def main() -> None:
               f"({len(html) / 1e3:.0f} kB)")
         print(f"  PDF (reportlab; not part of process)              {pdf_s:7.3f} s "
               f"({len(pdf) / 1e3:.0f} kB)")
-        print(f"  attach report.html (atomic rewrite)               {attach_s:7.3f} s")
 
         saved = plots.MAX_POINTS
         plots.MAX_POINTS = 10**9  # every point drawn

@@ -443,13 +443,13 @@ def process(
                          "application/toml")
         w.add_attachment(PASSPORT_AFTER_ATTACHMENT, dumps_passport(after).encode(),
                          "application/toml")
-    report = None
-    if opts.report:
-        from pipeline.certificate.stage import attach_report, make_report
+        report = None
+        if opts.report:
+            from pipeline.certificate.stage import attach_certificate
 
-        say("writing the certificate")
-        report = make_report(output, spec=opts.spec, target_sigma_dph=opts.target_sigma_dph)
-        attach_report(output, report.html)
+            say("writing the certificate")
+            report = attach_certificate(w, output, spec=opts.spec,
+                                        target_sigma_dph=opts.target_sigma_dph)
     if opts.passport_out is not None:
         with atomic_output(opts.passport_out) as tmp:
             tmp.write_text(dumps_passport(after), encoding="utf-8")

@@ -17,14 +17,14 @@ from __future__ import annotations
 
 import contextlib
 import struct
-import zlib
-from collections.abc import Collection, Sequence
+from collections.abc import Collection, Iterator, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, BinaryIO
 
 import numpy as np
 import zstandard
+from isal.isal_zlib import crc32
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
@@ -86,6 +86,7 @@ class ArchiveWriter:
         self._zstd = zstandard.ZstdCompressor(level=zstd_level)
         self._stack = contextlib.ExitStack()
         self._fh: BinaryIO | None = None
+        self._tmp: Path | None = None
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
         self._topic_ids: dict[str, int] = {}
@@ -102,7 +103,7 @@ class ArchiveWriter:
     @timing.timed("write")
     def __enter__(self) -> ArchiveWriter:
         check_output_path(self.path, inputs=self._inputs, overwrite=self._overwrite)
-        tmp = self._stack.enter_context(atomic_output(self.path))
+        tmp = self._tmp = self._stack.enter_context(atomic_output(self.path))
         self._fh = self._stack.enter_context(open(tmp, "wb"))
         self._fh.write(MCAP0_MAGIC)
         self._write_record(Header(profile=sch.PROFILE, library=LIBRARY))
@@ -301,7 +302,7 @@ class ArchiveWriter:
                 start,
                 end,
                 len(records),
-                zlib.crc32(records),
+                crc32(records),
                 4,
                 b"zstd",
                 len(compressed),
@@ -405,14 +406,14 @@ class ArchiveWriter:
         offset = self._out.tell()
         self._out.write(struct.pack("<BQ", Opcode.ATTACHMENT, body_len))
         self._out.write(head)
-        crc = zlib.crc32(head)
+        crc = crc32(head)
         left = size
         while left > 0:
             block = fh.read(min(block_bytes, left))
             if not block:
                 raise ArchiveError(f"{where}: {name}: {size - left} of {size} attachment bytes "
                                    "read (truncated or changed while being copied)")
-            crc = zlib.crc32(block, crc)
+            crc = crc32(block, crc)
             self._out.write(block)
             left -= len(block)
         self._out.write(struct.pack("<I", crc))
@@ -561,7 +562,36 @@ class ArchiveWriter:
 
     # --- summary ------------------------------------------------------------------------------
 
+    @contextlib.contextmanager
+    def snapshot(self) -> Iterator[Path]:
+        """Yield the path of the output as written so far, made a complete MCAP (DataEnd,
+        summary, footer) that any reader can open; on exit those records are cut off again and
+        writing goes on where it stopped (the final file is byte for byte what it would be
+        without the snapshot).
+
+        ``pipeline process`` makes the certificate from a snapshot and then attaches it to the
+        same file: attaching it afterwards meant rewriting the whole archive (1.4 GB at 8 h and
+        400 Hz, most of the certificate's 9 s there). The path is a temporary file beside the
+        output; read it only inside the with-block.
+        """
+        out = self._out
+        end = out.tell()
+        self._write_summary()
+        out.flush()
+        try:
+            assert self._tmp is not None  # set by __enter__, as _out is
+            yield self._tmp
+        finally:
+            out.seek(end)
+            out.truncate()
+
     def _finish(self) -> None:
+        self._write_summary()
+        self._out.flush()
+        self._finished = True
+
+    def _write_summary(self) -> None:
+        """DataEnd, the summary section (from what the writer has recorded), Footer, magic."""
         out = self._out
         self._write_record(DataEnd(data_section_crc=0))
         summary_start = out.tell()
@@ -603,8 +633,8 @@ class ArchiveWriter:
         for so in offsets:
             so.write(builder)
         summary = builder.end()
-        crc = zlib.crc32(summary)
-        crc = zlib.crc32(
+        crc = crc32(summary)
+        crc = crc32(
             struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc
         )
         out.write(summary)
@@ -616,8 +646,6 @@ class ArchiveWriter:
             )
         )
         out.write(MCAP0_MAGIC)
-        out.flush()
-        self._finished = True
 
 
 def _read_string(fh: BinaryIO, where: str) -> str:

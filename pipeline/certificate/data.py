@@ -245,9 +245,12 @@ class CertificateData:
 # --- loading ------------------------------------------------------------------------------
 
 
-def load_certificate_data(archive: Path, *, target_sigma_dph: float | None = None
-                          ) -> CertificateData:
-    """Gather a processed archive's certificate data; ArchiveError if it is not processed."""
+def load_certificate_data(archive: Path, *, target_sigma_dph: float | None = None,
+                          archive_name: str | None = None) -> CertificateData:
+    """Gather a processed archive's certificate data; ArchiveError if it is not processed.
+
+    ``archive_name``: the file name the certificate gives the archive (default: that of
+    ``archive``; ``pipeline process`` reads a snapshot of its temporary output)."""
     reader = ArchiveReader(archive)
     meta = reader.metadata()
     if "processing" not in meta:
@@ -261,7 +264,8 @@ def load_certificate_data(archive: Path, *, target_sigma_dph: float | None = Non
     temperature = _temperature(reader, t0_ns, series)
     estimates = _estimates(meta, processing)
     atts = _passports(reader)
-    ident = _identification(session, processing, meta.get(INGEST_RECORD, {}), reader.path.name)
+    ident = _identification(session, processing, meta.get(INGEST_RECORD, {}),
+                             archive_name or reader.path.name)
     cond = _conditions(session, processing, meta.get(INGEST_RECORD, {}), meta.get(NOISE_RECORD, {}),
                        samples, period_s, temperature, estimates)
     biases = _biases(meta, processing, estimates, atts)

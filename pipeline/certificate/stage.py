@@ -1,8 +1,8 @@
 """``pipeline report``: a processed archive -> the certificate as HTML (and PDF, JSON).
 
 :func:`report` reads the archive (never writes it), checks the spec when one is given, and
-writes the outputs atomically. :func:`attach_report` is what ``pipeline process``/``run`` use to
-put the same page into the processed archive as the attachment ``report.html``.
+writes the outputs atomically. :func:`attach_certificate` is what ``pipeline process``/``run`` use
+to put the same page into the processed archive they write, as the attachment ``report.html``.
 """
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any
 
 from pipeline import timing
-from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.certificate.build import build_document, check_spec
 from pipeline.certificate.data import CertificateData, load_certificate_data
@@ -86,8 +85,10 @@ class ReportResult:
 
 @timing.timed("certificate")
 def make_report(archive: Path, *, spec: Path | None = None,
-                target_sigma_dph: float | None = None) -> ReportResult:
-    """Build the certificate of ``archive`` in memory (nothing written)."""
+                target_sigma_dph: float | None = None,
+                archive_name: str | None = None) -> ReportResult:
+    """Build the certificate of ``archive`` in memory (nothing written); ``archive_name``: the
+    name it gives the archive (default: that of ``archive``)."""
     if target_sigma_dph is not None and not (target_sigma_dph > 0 and
                                              math.isfinite(target_sigma_dph)):
         raise PipelineError(f"--target-sigma-dph: expected a positive number, got "
@@ -96,7 +97,8 @@ def make_report(archive: Path, *, spec: Path | None = None,
     archive = Path(archive)
     if not archive.is_file():
         raise PipelineError(f"{archive}: archive not found")
-    data = load_certificate_data(archive, target_sigma_dph=target_sigma_dph)
+    data = load_certificate_data(archive, target_sigma_dph=target_sigma_dph,
+                                 archive_name=archive_name)
     result = check_spec(data, parsed) if parsed is not None else None
     doc = build_document(data, result)
     return ReportResult(archive, data, result, doc, render_html(doc), [])
@@ -130,13 +132,18 @@ def write_outputs(result: ReportResult, html: Path | None, pdf: Path | None) -> 
         result.outputs.append(Path(pdf))
 
 
-@timing.timed("certificate")
-def attach_report(processed: Path, html: str) -> None:
-    """Rewrite ``processed`` atomically with ``html`` as its ``report.html`` attachment (an
-    earlier one is replaced; every chunk, record and attachment else is copied verbatim)."""
-    processed = Path(processed)
-    reader = ArchiveReader(processed)
-    keep = [a.name for a in reader.summary.attachment_indexes if a.name != REPORT_ATTACHMENT]
-    with ArchiveWriter(processed, overwrite=True) as w:
-        w.copy_from(processed, attachments=keep)
-        w.add_attachment(REPORT_ATTACHMENT, html.encode("utf-8"), REPORT_MEDIA_TYPE)
+def attach_certificate(writer: ArchiveWriter, output: Path, *, spec: Path | None = None,
+                       target_sigma_dph: float | None = None) -> ReportResult:
+    """Make the certificate of the archive ``writer`` is writing to ``output`` and attach it as
+    ``report.html`` to the same file (what ``pipeline process``/``run`` do).
+
+    The certificate is made from a snapshot of the output as written so far
+    (:meth:`ArchiveWriter.snapshot`: every channel, record and the other attachments), so the
+    archive is written once; attaching to a finished archive meant rewriting it whole.
+    """
+    with writer.snapshot() as snap:
+        result = make_report(snap, spec=spec, target_sigma_dph=target_sigma_dph,
+                             archive_name=Path(output).name)
+    writer.add_attachment(REPORT_ATTACHMENT, result.html.encode("utf-8"), REPORT_MEDIA_TYPE)
+    result.archive = Path(output)
+    return result

@@ -274,3 +274,43 @@ def test_attachment_streamed_from_a_file_equals_the_in_memory_one(tmp_path):
         atts = list(make_reader(fh).iter_attachments())
     assert [(x.name, x.data, x.log_time, x.create_time) for x in atts] == [
         ("dump.bin", payload, 7, 9)]
+
+
+def _write_parts(w: ArchiveWriter, part: int) -> None:
+    """Part 0 or 1 of a small archive: a channel, a metadata record and an attachment each."""
+    t = np.arange(1, 401, dtype=np.int64) * 10_000_000 + part * 10**10
+    vec = np.random.default_rng(part).normal(size=(len(t), 3))
+    w.write_messages(f"/nav/part{part}/velocity", sch.VECTOR3_STAMPED, t,
+                     codec.encode_vector3_stamped(t, vec))
+    w.add_metadata(f"part{part}", {"k": str(part)})
+    w.add_attachment(f"part{part}.txt", f"attachment {part}".encode(), "text/plain")
+
+
+def test_snapshot_is_a_complete_archive_and_leaves_the_final_file_unchanged(tmp_path):
+    # pipeline process reads a snapshot of its output to make the certificate, then attaches
+    # it: inside the with-block the file must be an MCAP every reader opens (summary, indexes,
+    # CRCs) holding exactly what was written so far; after it, writing goes on and the final
+    # file must be byte for byte the one written without a snapshot.
+    plain, snapped = tmp_path / "plain.mcap", tmp_path / "snapped.mcap"
+    with ArchiveWriter(plain) as w:
+        _write_parts(w, 0)
+        _write_parts(w, 1)
+    with ArchiveWriter(snapped) as w:
+        _write_parts(w, 0)
+        with w.snapshot() as snap:
+            assert snap != snapped and snap.parent == snapped.parent and not snapped.exists()
+            reader = ArchiveReader(snap)
+            assert list(reader.topics()) == ["/nav/part0/velocity"]
+            assert reader.metadata() == {"part0": {"k": "0"}}
+            with open(snap, "rb") as fh:
+                lib = make_reader(fh, validate_crcs=True)
+                assert [a.name for a in lib.iter_attachments()] == ["part0.txt"]
+                assert lib.get_summary().statistics.message_count == 400
+            assert len(_mcap_messages(snap, "/nav/part0/velocity")) == 400
+            if RERUN.exists():
+                check = subprocess.run([str(RERUN), "mcap", "check", str(snap)],
+                                       capture_output=True, text=True)
+                assert check.returncode == 0, check.stdout + check.stderr
+        _write_parts(w, 1)
+    assert snapped.read_bytes() == plain.read_bytes()
+    assert len(_mcap_messages(snapped, "/nav/part1/velocity")) == 400
