@@ -92,14 +92,29 @@ ACCEL_BIAS_SIGMA_UG = 100.0
 
 
 def _coloured_terms(terms: NoiseAnalysis) -> tuple[np.ndarray, np.ndarray] | None:
-    """(B [rad/s], K [rad/s/sqrt(s)]) per body axis of the gyros for the sigma budget, from the
-    fitted coefficients whether or not they pass the "resolved" test: the low-frequency power a
-    short record shows at its last few taus is real even when the fit cannot say which slope it
-    is. A fitted rate ramp joins K as the random walk of equal Allan variance at the longest
-    tau (R^2 tau^2 / 2 = K^2 tau / 3). None if all are zero."""
-    c = np.array([ax.coefficients for ax in terms.gyro])  # (3, 5): Q^2, N^2, B^2, K^2, R^2
-    b = np.sqrt(c[:, 2])
-    k = np.sqrt(c[:, 3] + 1.5 * c[:, 4] * terms.max_tau_s)
+    """(B [rad/s], K [rad/s/sqrt(s)]) per body axis of the gyros for the sigma budget.
+
+    A resolved term counts at its fitted coefficient c (Q^2 .. R^2 of
+    :mod:`pipeline.nav.noise_terms`). An unresolved one counts at w c with w = nu / (nu + 2),
+    nu its Satterthwaite degrees of freedom: c estimates the term's power with variance
+    2 c^2 / nu, and w c is the least-mean-square-error multiple of it (w = c^2 / (c^2 +
+    var c)), so a coefficient the fit cannot tell from nothing (nu -> 0) adds nothing and one
+    near the resolved threshold (nu = 8) counts 80 %. Counting every fitted coefficient whole
+    made the traditional 1 sigma of white-noise records 23-45 % too large
+    (``benchmarks/accuracy.py``: the fit finds 0.002-0.012 deg/h of coloured sigma the records
+    do not have, at nu = 0-3); counting them at their lower 1 sigma end made it 35-80 % too
+    small on 4 h records with a rate random walk (``--coloured``: the walk's power is split
+    over B, K and R at nu = 0.5-6, rarely resolved). A fitted rate ramp joins K as the random
+    walk of equal Allan variance at the longest tau (R^2 tau^2 / 2 = K^2 tau / 3). None if all
+    are zero."""
+    names = ("bias_instability", "rate_random_walk", "rate_ramp")
+    counted = np.zeros((len(terms.gyro), 3))
+    for i, ax in enumerate(terms.gyro):
+        for j, name in enumerate(names):
+            c, term = float(ax.coefficients[2 + j]), ax.term(name)
+            counted[i, j] = c if term.resolved else c * term.nu / (term.nu + 2.0)
+    b = np.sqrt(counted[:, 0])
+    k = np.sqrt(counted[:, 1] + 1.5 * counted[:, 2] * terms.max_tau_s)
     return (b, k) if np.any(b > 0) or np.any(k > 0) else None
 
 

@@ -127,3 +127,48 @@ def test_exact_sigmas_match_realisations_of_the_processes() -> None:
     for name, u in (("bias_instability", u_b), ("rate_random_walk", u_k)):
         mc = np.einsum("kja,rka->rj", g, u).std(axis=0) * DPH_PER_RADPS
         np.testing.assert_allclose(mc, exact[name], rtol=3.5 / math.sqrt(2 * n_real))
+
+
+def _axis_with(terms: dict[str, tuple[float, bool, float]]):
+    """An AxisNoise whose coloured coefficients c (squared terms), resolved flags and
+    Satterthwaite nu are given per term name; every other term zero."""
+    from pipeline.nav.noise_terms import TERMS, AxisNoise, NoiseTerm
+
+    coeffs = np.zeros(5)
+    made = {}
+    for j, name in enumerate(TERMS):
+        c, resolved, nu = terms.get(name, (0.0, False, 0.0))
+        coeffs[j] = c
+        made[name] = NoiseTerm(math.sqrt(c), 0.0, math.sqrt(c), resolved, nu)
+    return AxisNoise(**made, bias_instability_tau_s=100.0, coefficients=coeffs,
+                     edf=np.ones(3), dominant=np.zeros(3, np.int64), avar_lo=np.zeros(3),
+                     avar_hi=np.zeros(3))
+
+
+def test_budget_counts_resolved_terms_whole_and_unresolved_ones_shrunk_by_their_nu():
+    # The sigma budget's coloured terms (calibration._coloured_terms): a resolved coefficient
+    # c counts whole; an unresolved one at c nu / (nu + 2), the least-mean-square-error
+    # multiple of an estimate of variance 2 c^2 / nu, so nothing when the fit left the term
+    # out (nu = 0, the usual white-noise record of benchmarks/accuracy.py); a rate ramp joins
+    # K as the random walk of equal Allan variance at the longest tau (R^2 tau^2 / 2 =
+    # K^2 tau / 3).
+    from pipeline.nav.calibration import _coloured_terms
+    from pipeline.nav.noise import NoiseAnalysis
+
+    b2, k2, r2 = 4e-14, 9e-18, 1e-22
+    gyro = (_axis_with({"bias_instability": (b2, True, 30.0),
+                        "rate_random_walk": (k2, False, 8.0)}),
+            _axis_with({"bias_instability": (b2, False, 2.0),
+                        "rate_random_walk": (k2, False, 0.5)}),
+            _axis_with({"rate_ramp": (r2, True, 20.0)}))
+    terms = NoiseAnalysis(allan=None, gyro=gyro, accel=gyro, max_tau_s=1000.0)  # type: ignore[arg-type]
+    got = _coloured_terms(terms)
+    assert got is not None
+    b, k = got
+    np.testing.assert_allclose(b, [math.sqrt(b2), math.sqrt(0.5 * b2), 0.0], rtol=1e-15)
+    np.testing.assert_allclose(k, [math.sqrt(0.8 * k2), math.sqrt(0.2 * k2),
+                                   math.sqrt(1.5 * r2 * 1000.0)], rtol=1e-15)
+    left_out = _axis_with({"bias_instability": (b2, False, 0.0),
+                           "rate_random_walk": (k2, False, 0.0)})
+    white = NoiseAnalysis(allan=None, gyro=(left_out,) * 3, accel=gyro, max_tau_s=1000.0)  # type: ignore[arg-type]
+    assert _coloured_terms(white) is None
