@@ -103,6 +103,27 @@ def adjoint_gains(a: np.ndarray, d: np.ndarray, m: np.ndarray) -> np.ndarray:
     return out
 
 
+@numba.njit(cache=True)
+def _lagged_cross(g: np.ndarray, phi: float) -> np.ndarray:
+    """(P,) sum_m g[m] h[m] per column of g (K, P), h the first-order filter of g along axis 0:
+    h_0 = 0, h_m = phi (h_(m-1) + g_(m-1)).
+
+    Our own loop rather than ``scipy.signal.lfilter([0, phi], [1, -phi], g)``: importing
+    scipy.signal (it pulls in scipy.stats and more) cost more than a third of the scipy import
+    time of every ``pipeline process`` run for this one recursion; the same sums to rounding
+    (tests/nav/test_coloured.py checks the variance against the explicit quadratic form)."""
+    k, p = g.shape
+    out = np.zeros(p)
+    for c in range(p):
+        h = 0.0
+        acc = 0.0
+        for m in range(1, k):
+            h = phi * (h + g[m - 1, c])
+            acc += g[m, c] * h
+        out[c] = acc
+    return out
+
+
 def flicker_variance(g: np.ndarray, step_s: float, b: np.ndarray) -> np.ndarray:
     """Variance of y_j = sum_(m, a) g[m, j, a] u[m, a] when u is flicker of coefficient b
     (per axis (3,), rad/s) on the grid: the Gauss-Markov sum of :func:`flicker_rate` with
@@ -112,14 +133,13 @@ def flicker_variance(g: np.ndarray, step_s: float, b: np.ndarray) -> np.ndarray:
     Per pole, g^T R g = sum g_m^2 + 2 sum_m g_m h_m with h_m = phi (h_(m-1) + g_(m-1)): one
     first-order filter along the grid (O(K), exact) instead of realisations.
     """
-    from scipy.signal import lfilter
-
     ratio = 10.0
     taus = flicker_poles(step_s, step_s, g.shape[0] * step_s, ratio)
+    flat = np.ascontiguousarray(g.reshape(g.shape[0], -1), dtype=float)
     var = np.zeros(g.shape[1:])
     for phi in np.exp(-step_s / taus):
-        h = lfilter([0.0, phi], [1.0, -phi], g, axis=0)
-        var += np.sum(g * g + 2.0 * g * h, axis=0)
+        var += (np.sum(flat * flat, axis=0)
+                + 2.0 * _lagged_cross(flat, float(phi))).reshape(g.shape[1:])
     var *= math.log(ratio) / math.pi
     return var @ (np.asarray(b, float) ** 2)
 

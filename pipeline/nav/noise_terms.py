@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import nnls
-from scipy.stats import chi2
+from scipy.special import gammaincinv
 
 from pipeline.nav.allan import ALPHA, edf_oadev
 from pipeline.nav.allan_cov import N_RANDOM, cov_basis
@@ -61,12 +61,20 @@ def design(taus_s: np.ndarray) -> np.ndarray:
                      t**2 / 2.0], axis=1)
 
 
+def chi2_ppf(q: float, df: np.ndarray | float) -> np.ndarray:
+    """The chi-square quantile of probability ``q`` with ``df`` degrees of freedom:
+    2 gammaincinv(df / 2, q), the formula ``scipy.stats.chi2.ppf`` evaluates (the same bits,
+    tests/nav/test_scipy_oracles.py), without importing scipy.stats (a third of the scipy
+    import time of ``pipeline process``; scipy.special comes with scipy.optimize's nnls)."""
+    return 2.0 * gammaincinv(np.asarray(df, float) / 2.0, q)
+
+
 def chi2_bounds(var: np.ndarray, edf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """68 % interval (lo, hi) of a variance estimated with ``edf`` degrees of freedom
     (NIST SP 1065 eq. 45, as allantools' ``confidence_interval``)."""
     v = np.asarray(var, float)
     e = np.maximum(np.asarray(edf, float), 1e-3)
-    return e * v / chi2.ppf(TAIL_HI, e), e * v / chi2.ppf(TAIL_LO, e)
+    return e * v / chi2_ppf(TAIL_HI, e), e * v / chi2_ppf(TAIL_LO, e)
 
 
 @dataclass(frozen=True)
@@ -204,8 +212,8 @@ def fit_axis(taus_s: np.ndarray, m: np.ndarray, stride: np.ndarray, avar: np.nda
         dominates = bool(np.any(dominant == j)) and c[j] > 0
         nu = 2.0 * c[j] ** 2 / var_c[j] if c[j] > 0 and math.isfinite(var_c[j]) else 0.0
         if dominates and nu >= RESOLVED_NU:
-            c_lo = nu * c[j] / float(chi2.ppf(TAIL_HI, nu))
-            c_hi = nu * c[j] / float(chi2.ppf(TAIL_LO, nu))
+            c_lo = nu * c[j] / float(chi2_ppf(TAIL_HI, nu))
+            c_hi = nu * c[j] / float(chi2_ppf(TAIL_LO, nu))
             terms.append(NoiseTerm(math.sqrt(c[j]), math.sqrt(c_lo), math.sqrt(c_hi), True,
                                    float(nu)))
         else:

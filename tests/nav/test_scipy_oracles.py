@@ -43,3 +43,31 @@ def test_loop_error_model_transition_is_scipys():
                            vrw_mpss=np.full(3, 1e-4))
     want = expm(model.f * model.step_s)
     np.testing.assert_allclose(model.a, want, rtol=0, atol=1e-12 * np.abs(want).max())
+
+
+def test_chi2_ppf_is_scipy_stats_chi2_ppf_bit_for_bit():
+    """noise_terms.chi2_ppf evaluates the formula scipy.stats.chi2.ppf does, so the intervals
+    of every noise term are unchanged by not importing scipy.stats."""
+    from scipy.stats import chi2
+
+    from pipeline.nav.noise_terms import TAIL_HI, TAIL_LO, chi2_ppf
+
+    df = np.concatenate([np.geomspace(1e-3, 1e4, 60), [0.5, 1.0, 2.0, 8.0, 37.5]])
+    for q in (TAIL_LO, TAIL_HI, 0.5):
+        np.testing.assert_array_equal(chi2_ppf(q, df), chi2.ppf(q, df))
+
+
+def test_lagged_cross_is_the_sum_over_scipy_lfilter():
+    """coloured._lagged_cross: sum_m g_m h_m with h the first-order filter of g, against
+    scipy.signal.lfilter([0, phi], [1, -phi]); rounding only (1e-12 relative of sums of
+    up to 5000 terms of one sign pattern)."""
+    from scipy.signal import lfilter
+
+    from pipeline.nav.coloured import _lagged_cross
+
+    g = np.random.default_rng(5).normal(size=(5000, 12))
+    for phi in (0.0, 0.3, 0.99, 0.99999):
+        h = lfilter([0.0, phi], [1.0, -phi], g, axis=0)
+        want = np.sum(g * h, axis=0)
+        np.testing.assert_allclose(_lagged_cross(g, phi), want, rtol=1e-12,
+                                   atol=1e-12 * np.abs(g * h).sum(axis=0).max())
