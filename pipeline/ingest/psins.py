@@ -18,7 +18,6 @@ import math
 from collections.abc import Callable, Iterable, Iterator
 
 import numpy as np
-import polars as pl
 
 from pipeline.errors import DumpFormatError
 from pipeline.ingest.text import line_blocks
@@ -137,6 +136,8 @@ class PsinsFile:
     def _counts(self, lines: list[str], line0: int) -> np.ndarray:
         """(M, 6) int64 counts of the non-blank data lines ``lines`` (numbered from ``line0``)."""
         name = self.name
+        import polars as pl  # here, not at import: a binary dump never needs it (22 MB, 0.3 s)
+
         body = pl.Series("line", lines, dtype=pl.String).str.strip_chars()
         line_no = np.arange(line0, line0 + len(body))
         nonblank = (body.str.len_chars() > 0).to_numpy()

@@ -16,7 +16,6 @@ from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 import numpy as np
-import polars as pl
 
 from pipeline.dumpformat import TEXT_COLUMNS
 from pipeline.errors import DumpFormatError
@@ -143,6 +142,8 @@ def _parse_body(lines: list[str], line0: int, columns: list[str], sep: str, name
                 ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], np.ndarray] | None:
     """Numeric and extra columns of the data lines ``lines`` (numbered from ``line0``), and
     the numbers of the non-blank ones; None when every line is blank."""
+    import polars as pl  # here, not at import: a binary dump never needs it (22 MB, 0.3 s)
+
     body = pl.Series("line", lines, dtype=pl.String).str.strip_chars_end("\r")
     line_no = np.arange(line0, line0 + len(body))
     nonblank = (body.str.strip_chars().str.len_chars() > 0).to_numpy()
