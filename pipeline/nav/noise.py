@@ -24,7 +24,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import nnls
 
 from pipeline import timing
 from pipeline.errors import PipelineError
@@ -34,6 +33,7 @@ from pipeline.nav.allan import (
     AllanVariance,
     octave_max_m,
 )
+from pipeline.nav.nnls import nnls
 from pipeline.nav.noise_terms import AxisNoise, covariance_basis, edf_table, fit_axis
 from pipeline.units import DEG_PER_RAD, SQRTS_PER_SQRTH
 

@@ -37,11 +37,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import nnls
 from scipy.special import gammaincinv
 
 from pipeline.nav.allan import ALPHA, edf_oadev
 from pipeline.nav.allan_cov import N_RANDOM, cov_basis
+from pipeline.nav.nnls import nnls
 
 #: Term names in the order of the coefficient vector.
 TERMS = ("quantization", "white", "bias_instability", "rate_random_walk", "rate_ramp")
@@ -65,7 +65,7 @@ def chi2_ppf(q: float, df: np.ndarray | float) -> np.ndarray:
     """The chi-square quantile of probability ``q`` with ``df`` degrees of freedom:
     2 gammaincinv(df / 2, q), the formula ``scipy.stats.chi2.ppf`` evaluates (the same bits,
     tests/nav/test_scipy_oracles.py), without importing scipy.stats (a third of the scipy
-    import time of ``pipeline process``; scipy.special comes with scipy.optimize's nnls)."""
+    import time of ``pipeline process``)."""
     return 2.0 * gammaincinv(np.asarray(df, float) / 2.0, q)
 
 

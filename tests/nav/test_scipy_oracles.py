@@ -71,3 +71,38 @@ def test_lagged_cross_is_the_sum_over_scipy_lfilter():
         want = np.sum(g * h, axis=0)
         np.testing.assert_allclose(_lagged_cross(g, phi), want, rtol=1e-12,
                                    atol=1e-12 * np.abs(g * h).sum(axis=0).max())
+
+
+def test_nnls_equals_scipy_nnls_on_random_and_noise_fit_problems():
+    """pipeline.nav.nnls against scipy.optimize.nnls (the same Lawson-Hanson active set):
+    the unique minimiser of a full-rank problem, so the same x to rounding (1e-10 of |x|, the
+    conditioning of these column-scaled problems is below 1e4), including problems whose
+    solution has active bounds, and the weighted IEEE 952 design the noise fit solves."""
+    from scipy.optimize import nnls as scipy_nnls
+
+    from pipeline.nav.nnls import nnls
+    from pipeline.nav.noise_terms import design
+
+    rng = np.random.default_rng(11)
+    problems = []
+    for m, n in ((3, 2), (12, 5), (30, 5), (8, 8), (40, 3)):
+        for _ in range(40):
+            a = rng.normal(size=(m, n))
+            problems.append((a, a @ rng.normal(size=n) + 0.3 * rng.normal(size=m)))
+    taus = 0.01 * 2.0 ** np.arange(18)
+    g = design(taus)
+    for c_true in ([1e-12, 1e-10, 0, 0, 0], [0, 1e-10, 1e-13, 1e-17, 0],
+                   [1e-13, 4e-11, 2e-14, 0, 1e-22]):
+        y = g @ np.asarray(c_true) * np.exp(0.1 * rng.normal(size=len(taus)))
+        w = 1.0 / y
+        aw = g * w[:, None]
+        scale = np.linalg.norm(aw, axis=0)
+        problems.append((aw / scale, y * w))
+    active = 0
+    for a, b in problems:
+        x, r = nnls(a, b)
+        want, r_want = scipy_nnls(a, b)
+        active += int(np.any(want == 0))
+        np.testing.assert_allclose(x, want, rtol=0, atol=1e-10 * max(1.0, np.abs(want).max()))
+        assert r == pytest.approx(r_want, rel=1e-10, abs=1e-14)
+    assert active > 50  # the bounds bind in many of them: the active set is exercised
