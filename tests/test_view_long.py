@@ -17,6 +17,7 @@ from test_view import RERUN, _rrd_entities, _scalars
 
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
+from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.view import view
 from pipeline.view.decimate import SHOWN_POINTS_MAX
@@ -85,3 +86,16 @@ def test_short_estimates_pass_whole_and_the_recording_verifies(long_view) -> Non
     proc = subprocess.run([str(RERUN), "rrd", "verify", str(out)], capture_output=True,
                           text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_a_series_longer_than_one_send_arrives_whole(long_view) -> None:
+    """The raw rates at the record's own 10 Hz are 52,000 rows, sent to Rerun in slices of
+    SEND_ROWS (each flushed to the file): every row is there once, in order, exact."""
+    from pipeline.view.timeseries import SEND_ROWS
+
+    out, ent, t, _vel = long_view
+    gyro = ent["/imu/gyro_rate_dph"]
+    assert N > SEND_ROWS
+    np.testing.assert_array_equal(gyro["time_ns"], t - t[0] + 100_000_000)
+    w = ArchiveReader(out.with_suffix(".mcap")).read_topic("/imu/data")["angular_velocity"]
+    np.testing.assert_array_equal(_scalars(gyro), w * (180.0 * 3600.0 / np.pi))

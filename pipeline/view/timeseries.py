@@ -48,6 +48,15 @@ TRUTH_COLOR = (200, 200, 200)
 AXIS_COLORS = ((220, 60, 60), (60, 180, 60), (70, 110, 230))
 
 
+#: Rows per ``send_columns`` call. Rerun converts and encodes a call's columns at once and
+#: holds them until they reach the file: the 288,000 raw-rate rows of the 8 h record's six
+#: /imu entities raised the peak of writing by ~100 MB. Sent in slices of this many rows,
+#: each flushed to the file before the next, the write's peak is ~100 MB lower (measured on
+#: that record: 383 -> 285 MB) and does not grow with the record; the file is 0.04 % larger
+#: (more chunks), the rows the same.
+SEND_ROWS = 50_000
+
+
 def time_column(time_ns: np.ndarray) -> rr.TimeColumn:
     """The ``time`` timeline column from record time in integer nanoseconds (exact)."""
     ns = np.asarray(time_ns, dtype=np.int64).astype("timedelta64[ns]")
@@ -62,10 +71,12 @@ def send_scalars(rec: rr.RecordingStream, path: str, time_ns: np.ndarray, values
     rec.log(path, rr.SeriesLines(names=names, colors=colors,
                                  widths=widths if widths is not None else [1.5] * len(names)),
             static=True)
-    if len(time_ns) == 0:
-        return
-    rec.send_columns(path, indexes=[time_column(time_ns)],
-                     columns=rr.Scalars.columns(scalars=values))
+    for start in range(0, len(time_ns), SEND_ROWS):
+        stop = start + SEND_ROWS
+        rec.send_columns(path, indexes=[time_column(time_ns[start:stop])],
+                         columns=rr.Scalars.columns(scalars=values[start:stop]))
+        if len(time_ns) > SEND_ROWS:
+            rec.flush()  # this slice to the file before the next one is converted
 
 
 def send_envelope(rec: rr.RecordingStream, path: str, time_ns: np.ndarray, low: np.ndarray,
