@@ -35,7 +35,7 @@ from pipeline.errors import CalibrationError, PipelineError
 from pipeline.fileio import atomic_output, check_archive_input, check_output_path
 from pipeline.ingest.session import OPTION_OF_FIELD, SESSION_SOURCE_RECORD
 from pipeline.model import Session
-from pipeline.nav.calibration import Calibration, calibrate
+from pipeline.nav.calibration import Calibration, NavBlock, calibrate
 from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.gains import DEFAULT_GAINS, LoopGains, gains_from_loop
 from pipeline.nav.motion import MotionReport
@@ -370,64 +370,69 @@ def process(
     gains = opts.gains
     if opts.loop is not None:
         gains = gains_from_loop(*opts.loop, lat_rad=lat, height_m=site.height_m)
-    with _calibration_failure(archive):
-        cal = calibrate(
-            cal_record,
-            None,
-            period_s=period_s,
-            lat_rad=lat,
-            lon_rad=lon,
-            height_m=site.height_m,
-            heading_ref_rad=math.radians(site.heading_ref_deg),
-            align_s=opts.align_s,
-            control_s=opts.control_s,
-            gains=gains,
-            traditional_passes=opts.traditional_passes,
-            other_record=verify_record,
-            quiet_blocks=quiet_blocks,
-            block_s=motion.block_s,
-            heading_sigma_rad=math.radians(site.heading_ref_sigma_deg),
-        )
-    notes += list(cal.warnings)
-    # Estimate windows in record seconds of the archive (0 at the start of its first sample),
-    # whichever span the calibration used.
+    # The archive is opened before calibrating, so the /nav channels are written as the
+    # navigator produces them (_NavWriter); a failed calibration still leaves no file (the
+    # writer's temporary is removed when the block exits with the error).
     cal_t0_s = record.time_at(start_sample)
-    offset_s = float(cal_t0_s - raw.first_time_s)
-    cal = dataclasses.replace(cal, estimates={
-        m: None if est is None else dataclasses.replace(
-            est,
-            window_start_s=est.window_start_s + offset_s,
-            window_end_s=est.window_end_s + offset_s,
-            running_time_s=est.running_time_s + offset_s,
-        )
-        for m, est in cal.estimates.items()
-    })
-    thermal = raw.thermal if _is_raw(raw, plan) and start_sample == 0 else None
-    if thermal is None:  # a span or start of its own: a pass over it
-        thermal = ThermalSums(period_s)
-        for dth, temp in record.thermal_blocks(start_sample):
-            thermal.update(dth, temp)
-    sensitivity, warmup = thermal.result()
-    raw.drop_cache()  # the samples are not read again (the certificate reads the archive)
-    if verify_record is not None:
-        verify_record.record.drop_cache()
-
-    method = _passport_method(cal, opts.passport_method)
-    before = passport_before or blank_passport(session.serial, session.unit)
-    after = fold_gyro_bias(
-        before,
-        available_estimates(cal)[method].bias_dph,
-        method=f"{method} (static, {_method_text(method)})",
-        sigma_dph=available_estimates(cal)[method].sigma_dph,
-        source_sha256=session.source_sha256,
-        record=session.source_name,
-        date=record_date(session),
-    )
-
-    say("writing the processed archive")
     with ArchiveWriter(output, overwrite=opts.overwrite, inputs=inputs) as w:
         _copy_inputs(w, archive)
-        _write_nav(w, cal, float(cal_t0_s - period_s), session.start_utc)
+        nav_writer = _NavWriter(w, float(cal_t0_s - period_s), session.start_utc)
+        with _calibration_failure(archive):
+            cal = calibrate(
+                cal_record,
+                None,
+                period_s=period_s,
+                lat_rad=lat,
+                lon_rad=lon,
+                height_m=site.height_m,
+                heading_ref_rad=math.radians(site.heading_ref_deg),
+                align_s=opts.align_s,
+                control_s=opts.control_s,
+                gains=gains,
+                traditional_passes=opts.traditional_passes,
+                other_record=verify_record,
+                quiet_blocks=quiet_blocks,
+                block_s=motion.block_s,
+                heading_sigma_rad=math.radians(site.heading_ref_sigma_deg),
+                nav_sink=nav_writer,
+            )
+        nav_writer.close()
+        notes += list(cal.warnings)
+        # Estimate windows in record seconds of the archive (0 at the start of its first sample),
+        # whichever span the calibration used.
+        offset_s = float(cal_t0_s - raw.first_time_s)
+        cal = dataclasses.replace(cal, estimates={
+            m: None if est is None else dataclasses.replace(
+                est,
+                window_start_s=est.window_start_s + offset_s,
+                window_end_s=est.window_end_s + offset_s,
+                running_time_s=est.running_time_s + offset_s,
+            )
+            for m, est in cal.estimates.items()
+        })
+        thermal = raw.thermal if _is_raw(raw, plan) and start_sample == 0 else None
+        if thermal is None:  # a span or start of its own: a pass over it
+            thermal = ThermalSums(period_s)
+            for dth, temp in record.thermal_blocks(start_sample):
+                thermal.update(dth, temp)
+        sensitivity, warmup = thermal.result()
+        raw.drop_cache()  # the samples are not read again (the certificate reads the archive)
+        if verify_record is not None:
+            verify_record.record.drop_cache()
+
+        method = _passport_method(cal, opts.passport_method)
+        before = passport_before or blank_passport(session.serial, session.unit)
+        after = fold_gyro_bias(
+            before,
+            available_estimates(cal)[method].bias_dph,
+            method=f"{method} (static, {_method_text(method)})",
+            sigma_dph=available_estimates(cal)[method].sigma_dph,
+            source_sha256=session.source_sha256,
+            record=session.source_name,
+            date=record_date(session),
+        )
+
+        say("writing the processed archive")
         _write_estimates(w, cal, float(raw.first_time_s - period_s), session.start_utc)
         processing = processing_record(cal, opts, span, motion, site, notes,
                                        start_block * motion.block_s, sources)
@@ -553,40 +558,75 @@ def _copy_inputs(w: ArchiveWriter, archive: Path) -> None:
     w.copy_from(archive, topics=topics, metadata=meta, attachments=atts)
 
 
-@timing.timed("write")
-def _write_nav(w: ArchiveWriter, cal: Calibration, t0_unit_s: float, start_utc: str | None) -> None:
-    """/nav/<mode>/attitude, velocity, attitude_error and /nav/controlled/control_rate, 10 Hz."""
-    nav = cal.nav
-    stamp = log_time_ns(t0_unit_s + cal.nav_start_s + nav.time_s, start_utc)
-    phi = nav.attitude_error_rad(cal.c_ref)
-    for b, mode in enumerate(MODES):
-        q = quaternions(nav.c_b_n[b])  # (M, 4) w, x, y, z
-        w.write_messages(
-            attitude_topic(mode),
-            sch.QUATERNION_STAMPED,
-            stamp,
-            codec.encode_quaternion_stamped(stamp, q[:, [1, 2, 3, 0]]),
-        )
-        vel = np.zeros((len(stamp), 3))
-        vel[:, :2] = nav.velocity_enu_mps[b]
-        w.write_messages(
-            velocity_topic(mode),
-            sch.VECTOR3_STAMPED,
-            stamp,
-            codec.encode_vector3_stamped(stamp, vel),
-        )
-        w.write_messages(
-            attitude_error_topic(mode),
-            sch.VECTOR3_STAMPED,
-            stamp,
-            codec.encode_vector3_stamped(stamp, phi[b]),
-        )
-    w.write_messages(
-        CONTROL_RATE_TOPIC,
-        sch.VECTOR3_STAMPED,
-        stamp,
-        codec.encode_vector3_stamped(stamp, nav.control_rate_radps[1]),
-    )
+class _NavWriter:
+    """The /nav channels (/nav/<mode>/attitude, velocity, attitude_error and
+    /nav/controlled/control_rate, 10 Hz) written as :func:`calibrate` produces the outputs
+    (its ``nav_sink``), so they are never held whole.
+
+    The channels are registered in the order the whole-array writing used (the same channel
+    ids), and each channel's messages are written in multiples of the writer's messages per
+    chunk (the rest held until more come or :meth:`close`), so every chunk holds the same
+    messages as when the channel was written whole (ArchiveWriter.messages_per_chunk); only the
+    chunks of different channels interleave in the file. ``t0_unit_s``: unit time of the start
+    of the calibrated span minus one period [s] (the stamp of output k is t0_unit_s +
+    nav_start_s + time_s[k]).
+    """
+
+    def __init__(self, w: ArchiveWriter, t0_unit_s: float, start_utc: str | None) -> None:
+        self.w, self.t0_unit_s, self.start_utc = w, t0_unit_s, start_utc
+        self._held: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+        self._schema: dict[str, str] = {}
+        for mode in MODES:
+            for topic, schema in ((attitude_topic(mode), sch.QUATERNION_STAMPED),
+                                  (velocity_topic(mode), sch.VECTOR3_STAMPED),
+                                  (attitude_error_topic(mode), sch.VECTOR3_STAMPED)):
+                self._register(topic, schema)
+        self._register(CONTROL_RATE_TOPIC, sch.VECTOR3_STAMPED)
+
+    def _register(self, topic: str, schema: str) -> None:
+        self.w.channel(topic, schema)
+        self._schema[topic] = schema
+        self._held[topic] = []
+
+    @timing.timed("write")
+    def __call__(self, block: NavBlock) -> None:
+        nav = block.nav
+        stamp = log_time_ns(self.t0_unit_s + block.nav_start_s + nav.time_s, self.start_utc)
+        phi = nav.attitude_error_rad(block.c_ref)
+        for b, mode in enumerate(MODES):
+            q = quaternions(nav.c_b_n[b])  # (M, 4) w, x, y, z
+            self._add(attitude_topic(mode), stamp,
+                      codec.encode_quaternion_stamped(stamp, q[:, [1, 2, 3, 0]]))
+            vel = np.zeros((len(stamp), 3))
+            vel[:, :2] = nav.velocity_enu_mps[b]
+            self._add(velocity_topic(mode), stamp, codec.encode_vector3_stamped(stamp, vel))
+            self._add(attitude_error_topic(mode), stamp,
+                      codec.encode_vector3_stamped(stamp, phi[b]))
+        self._add(CONTROL_RATE_TOPIC, stamp,
+                  codec.encode_vector3_stamped(stamp, nav.control_rate_radps[1]))
+
+    def _add(self, topic: str, stamp: np.ndarray, payload: np.ndarray) -> None:
+        held = self._held[topic]
+        held.append((stamp, payload))
+        per = self.w.messages_per_chunk(payload.shape[1])
+        n = sum(len(t) for t, _ in held)
+        if n < per:
+            return
+        stamps = np.concatenate([t for t, _ in held])
+        data = np.concatenate([p for _, p in held])
+        k = n // per * per
+        self.w.write_messages(topic, self._schema[topic], stamps[:k], data[:k])
+        held[:] = [(stamps[k:].copy(), data[k:].copy())] if k < n else []
+
+    @timing.timed("write")
+    def close(self) -> None:
+        """Write what is held."""
+        for topic, held in self._held.items():
+            if held:
+                self.w.write_messages(topic, self._schema[topic],
+                                      np.concatenate([t for t, _ in held]),
+                                      np.concatenate([p for _, p in held]))
+            held.clear()
 
 
 @timing.timed("write")

@@ -16,14 +16,17 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from pipeline.archive import schemas as sch
+from pipeline.archive.reader import read_imu_record
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.errors import PipelineError
 from pipeline.ingest.stage import ingest
 from pipeline.model import Session
+from pipeline.nav.calibration import calibrate
+from pipeline.nav.gains import DEFAULT_GAINS
 from pipeline.passport import blank_passport, dumps_passport
 from pipeline.process import ProcessOptions, process
 from pipeline.simulate import FaultSpec, SimConfig, simulate_record, simulate_to_file, write_bin
-from pipeline.spans import choose_span
+from pipeline.spans import assess_motion, choose_span
 
 RERUN = Path(sys.executable).with_name("rerun")
 SESSION = Session(latitude_deg=55.75, longitude_deg=37.62, height_m=156.0, heading_ref_deg=0.0,
@@ -126,10 +129,22 @@ def test_processed_archive_is_self_contained_and_decodes_with_mcap_ros2(processe
     assert {"passport_before.toml", "passport_after.toml", "unit.bin"} <= attachments
     # 10 Hz navigator outputs over the 540 s after alignment.
     assert counts["/nav/free/velocity"] == 5400
-    # mcap-ros2-support's decoding equals the navigator's own output, to float64 exactness.
+    # mcap-ros2-support's decoding equals the navigator's own output, to float64 exactness:
+    # that of the calibration of the record's arrays (process writes /nav as it navigates and
+    # keeps no NavResult).
     cal = result.calibration
+    assert cal.nav is None
+    full, _ = read_imu_record(archive)
+    whole, _ = choose_span(full, "fill", 1.0)
+    motion, _ = assess_motion(whole)
+    want = calibrate(whole.dtheta_rad, whole.dv_mps, period_s=whole.period_s,
+                     lat_rad=math.radians(SESSION.latitude_deg or 0.0),
+                     lon_rad=math.radians(SESSION.longitude_deg or 0.0),
+                     height_m=SESSION.height_m or 0.0, heading_ref_rad=0.0,
+                     gains=DEFAULT_GAINS, quiet_blocks=motion.quiet)
+    assert want.nav is not None
     v = np.array([[vec.x, vec.y, vec.z] for _, vec in velocity])
-    np.testing.assert_array_equal(v[:, :2], cal.nav.velocity_enu_mps[1])
+    np.testing.assert_array_equal(v[:, :2], want.nav.velocity_enu_mps[1])
     np.testing.assert_array_equal(v[:, 2], 0.0)
     assert estimates[-1].method == "direct"
     np.testing.assert_allclose(list(estimates[-1].bias_dph),

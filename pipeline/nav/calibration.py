@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -55,7 +55,8 @@ class Calibration:
 
     c_ref: C_b^n of the alignment; heading_ref_rad: the heading used (reference or
     gyrocompassed); nav: NavResult of [free, controlled] (batch 0 and 1) over the record after
-    alignment (nav time 0 = record ``nav_start_s``); estimates: :class:`pipeline.vocabulary.Method`
+    alignment (nav time 0 = record ``nav_start_s``), None when :func:`calibrate` gave them to
+    a ``nav_sink`` instead; estimates: :class:`pipeline.vocabulary.Method`
     -> BiasEstimate (traditional None when the record is too short); noise: the
     record's white-noise levels; gains and (omega0 [rad/s], zeta, tau [s]) of the loop, whether
     chosen automatically, and the loop's predicted error; control_s_record: (start, end) of
@@ -68,7 +69,7 @@ class Calibration:
     c_ref: np.ndarray
     heading_ref_rad: float
     nav_start_s: float
-    nav: NavResult
+    nav: NavResult | None
     estimates: dict[str, BiasEstimate | None]
     noise: NoiseLevels
     gains: LoopGains
@@ -209,18 +210,58 @@ def _noise_result(acc: NoiseAccumulator) -> tuple[NoiseAnalysis, NoiseLevels]:
     return terms, noise_levels_from_allan(terms.allan)
 
 
+@dataclass(frozen=True)
+class NavBlock:
+    """Consecutive 10 Hz outputs of both navigator modes, as :func:`calibrate` produces them.
+
+    first: index of the block's first output among the record's (0 = the first after
+    alignment); nav: those outputs of [free, controlled] (``nav.time_s`` [nav s], the same
+    values as the whole record's ``time_s[first:first + M]``); c_ref: C_b^n of the alignment
+    (for :meth:`NavResult.attitude_error_rad`); nav_start_s: the record time of nav time 0 [s].
+    """
+
+    first: int
+    nav: NavResult
+    c_ref: np.ndarray
+    nav_start_s: float
+
+
+#: What receives the navigator's outputs block after block, in order (:func:`calibrate`).
+NavSink = Callable[[NavBlock], None]
+
+
 class _Feed:
     """A :class:`Navigator` fed the part of each block that lies in samples lo..hi of the
-    record; its outputs collected (``parts``)."""
+    record; its outputs collected (``parts``), or, with a ``sink``, each given to it as a
+    :class:`NavBlock` and only the first ``keep`` outputs collected."""
 
-    def __init__(self, nav: Navigator, lo: int, hi: int) -> None:
+    def __init__(self, nav: Navigator, lo: int, hi: int, *, sink: NavSink | None = None,
+                 keep: int | None = None, c_ref: np.ndarray | None = None,
+                 nav_start_s: float = 0.0) -> None:
         self.nav, self.lo, self.hi = nav, lo, hi
         self.parts: list[NavOutputs] = []
+        self.sink, self.keep, self.c_ref, self.nav_start_s = sink, keep, c_ref, nav_start_s
+        self.outputs = 0  # outputs produced so far
 
     def update(self, start: int, dth: np.ndarray, dv: np.ndarray) -> None:
         a, b = max(start, self.lo), min(start + len(dth), self.hi)
-        if a < b:
-            self.parts.append(self.nav.feed(dth[a - start:b - start], dv[a - start:b - start]))
+        if a >= b:
+            return
+        out = self.nav.feed(dth[a - start:b - start], dv[a - start:b - start])
+        first, m = self.outputs, out.c_b_n.shape[1]
+        self.outputs += m
+        if self.sink is None:
+            self.parts.append(out)
+            return
+        if m == 0:
+            return
+        if self.keep is not None and first < self.keep:
+            k = min(m, self.keep - first)
+            self.parts.append(NavOutputs(*(f[:, :k] for f in out)))
+        cfg = self.nav.config
+        assert self.c_ref is not None
+        self.sink(NavBlock(first, nav_result([out], cfg.period_s, cfg.decimation, first=first),
+                           self.c_ref, self.nav_start_s))
 
 
 def _align(dth: np.ndarray, dv: np.ndarray, heading_ref_rad: float | None, lat_rad: float,
@@ -246,7 +287,8 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
               other_record: tuple[np.ndarray, np.ndarray] | ImuSource | None = None,
               quiet_blocks: np.ndarray | None = None,
               block_s: float = 1.0, heading_sigma_rad: float = 0.0,
-              accel_bias_sigma_ug: float = ACCEL_BIAS_SIGMA_UG) -> Calibration:
+              accel_bias_sigma_ug: float = ACCEL_BIAS_SIGMA_UG,
+              nav_sink: NavSink | None = None) -> Calibration:
     """Calibrate the gyro biases of a stationary record (module docstring for units).
 
     align_s: levelling span at the start [s]; control_s: control duration after alignment [s]
@@ -272,6 +314,12 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
     noise, the record's resolved bias instability and rate random walk, the reference heading's
     1 sigma ``heading_sigma_rad`` and the levelling error of an accelerometer bias of 1 sigma
     ``accel_bias_sigma_ug`` per axis.
+
+    nav_sink: given, it receives the navigator's outputs of both modes as they are produced,
+    block after block in order (:class:`NavBlock`: together, the NavResult of the record), and
+    the Calibration's ``nav`` is None: only the outputs of the control span (where the
+    controlled window lies) are kept, so the memory of the outputs does not grow with the
+    record (19 float64 an output and a mode: 87 MB at 8 h whole). None: ``nav`` holds them all.
     """
     source = as_source(dtheta_rad, dv_mps, period_s)
     n = source.n_samples
@@ -308,11 +356,17 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
         raise PipelineError(f"navigate: {n - na} samples: expected at least decimation={dec} "
                             "samples")
 
+    # With a sink, the outputs kept: those ending up to 1 s past the control span (the
+    # controlled window ends at its end, predict_controlled), at least 2.
+    keep = None if nav_sink is None else max(2, int(math.floor((ctrl + 1.0) / (dec * period_s)))
+                                             + 1)
+
     def nav_feed(gains_row: LoopGains) -> _Feed:
         return _Feed(Navigator(period_s, lat_rad, lon_rad, height_m, c_ref, h_ref,
                                np.stack([np.zeros(3), gains_row.as_array()]),
                                control_s=np.array([[0.0, 0.0], [0.0, ctrl]]), decimation=dec),
-                     na, na + nav_samples)
+                     na, na + nav_samples, sink=nav_sink, keep=keep, c_ref=c_ref,
+                     nav_start_s=nav_start_s)
 
     # Pass 1 over the record: the noise accumulator (quiet samples, regrouped), the direct
     # sums, the Earth-rate sums, the traditional fit's first pass and, when the gains are
@@ -383,6 +437,9 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
             at += len(dth)
     nav = nav_result(nav_run.parts, period_s, dec)
     nav_run.parts.clear()
+    if keep is not None:  # only the control span's outputs: the window must lie in them
+        assert (nav.time_s.shape[0] == nav_run.outputs
+                or nav.time_s[-1] > pred.window_nav_s[1] + 1e-9), "controlled window not kept"
     heading_err = nav.attitude_error_rad(c_ref, modes=1)[:, 2]  # controlled mode only
     ctl = controlled_estimate(nav.time_s, nav.nav_rate_body_radps[1], nav.velocity_enu_mps[1],
                               heading_err, c_ref=c_ref, lat_rad=lat_rad, height_m=height_m,
@@ -446,7 +503,7 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
         c_ref=c_ref,
         heading_ref_rad=h_ref,
         nav_start_s=nav_start_s,
-        nav=nav,
+        nav=nav if nav_sink is None else None,
         estimates=ests,
         noise=noise,
         gains=gains,

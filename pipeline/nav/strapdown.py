@@ -628,14 +628,16 @@ def navigate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, p
     return nav_result(parts, period_s, decimation)
 
 
-def nav_result(parts: list[NavOutputs], period_s: float, decimation: int) -> NavResult:
-    """The NavResult of a Navigator's outputs ``parts`` (its feeds from the first sample on,
-    in order): times from the count of outputs."""
+def nav_result(parts: list[NavOutputs], period_s: float, decimation: int,
+               first: int = 0) -> NavResult:
+    """The NavResult of a Navigator's outputs ``parts`` (its feeds in order, the first
+    starting with output ``first``): times from the count of outputs, the values of the
+    whole record's ``time_s[first:]``."""
     out = parts[0] if len(parts) == 1 else NavOutputs(
         *(np.concatenate(field_parts, axis=1) for field_parts in zip(*parts, strict=True)))
     m = out.c_b_n.shape[1]
     return NavResult(
-        time_s=np.arange(1, m + 1) * (decimation * period_s),
+        time_s=np.arange(first + 1, first + m + 1) * (decimation * period_s),
         c_b_n=out.c_b_n,
         velocity_enu_mps=out.velocity_enu_mps,
         lat_rad=out.lat_rad,
