@@ -8,7 +8,8 @@ exactly on the end of alignment (sample 6000, where control switches on: nav tim
 the end of control (sample 12,000); 7 cuts an output block (10 samples) and an alignment.
 process() writes the /nav channels from the sink: read back with the mcap library, every
 message equals the one the whole NavResult gives written in one call per channel (the way
-before the sink), and every chunk holds the same messages.
+before the sink), and every chunk holds the same messages; a failure after /nav was
+written leaves no file.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from pipeline.archive import schemas as sch
 from pipeline.archive.reader import read_imu_record
 from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter
+from pipeline.errors import CalibrationError
 from pipeline.model import Session
 from pipeline.nav.calibration import NavBlock, calibrate
 from pipeline.nav.gains import DEFAULT_GAINS
@@ -169,3 +171,15 @@ def test_process_writes_the_nav_of_the_whole_result(record, tmp_path, monkeypatc
         assert got_chunks[topic] == want_chunks[topic], topic
     ests = dataclasses.asdict(result.calibration.estimates["controlled"])
     assert np.array_equal(ests["bias_dph"], want.estimates["controlled"].bias_dph)
+
+
+def test_a_failure_after_the_nav_was_written_leaves_no_file(tmp_path) -> None:
+    # 150 s: the /nav channels are written while calibrating (the writer is open), then the
+    # traditional estimate the passport asks for is missing (90 s after alignment, under its
+    # 120 s): the error leaves neither the output nor its temporary file.
+    rec, _ = simulate_record(dataclasses.replace(CFG, duration_s=150.0))
+    session = Session(latitude_deg=CFG.latitude_deg, heading_ref_deg=CFG.heading_deg)
+    archive = write_imu_archive(tmp_path / "raw.mcap", rec, np.ones(len(rec), bool), session)
+    with pytest.raises(CalibrationError, match="no traditional estimate"):
+        process(archive, tmp_path / "out.mcap", ProcessOptions(passport_method="traditional"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["raw.mcap"]

@@ -307,7 +307,7 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
     the calibration makes passes over its blocks (one for the noise, direct and Earth-rate
     sums and, with given gains, both navigator modes; one for each traditional pass; one for
     the verification), so its memory does not grow with the record beyond the navigator's
-    10 Hz outputs and per-second flags.
+    10 Hz outputs (none with a ``nav_sink``) and per-second flags.
 
     Each estimate's sigma_dph is the root sum of squares of its budget
     (:mod:`pipeline.nav.coloured`, details["sigma_terms_dph"] and ["sigma_dominant"]): white
