@@ -457,6 +457,10 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
 
     after_alignment = WindowSource(source, na)
     trad: BiasEstimate | None = None
+    first_pass = None
+    if trad_first is not None:  # the feeds' parts go: the concatenation holds them
+        first_pass = nav_result(trad_first.parts, period_s, trad_first.nav.config.decimation)
+        trad_first.parts.clear()
     if nav_len_s >= 120.0:
         trad = traditional_estimate(after_alignment, None, period_s=period_s, lat_rad=lat_rad,
                                     lon_rad=lon_rad, height_m=height_m, c_ref=c_ref,
@@ -465,10 +469,8 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
                                     passes=traditional_passes, decimation=dec,
                                     quiet_s=_quiet_seconds(flags, per_q, na, n,
                                                            int(round(1.0 / period_s))),
-                                    coloured_radps=coloured,
-                                    first_pass=None if trad_first is None else nav_result(
-                                        trad_first.parts, period_s,
-                                        trad_first.nav.config.decimation))
+                                    coloured_radps=coloured, first_pass=first_pass)
+        del first_pass
     else:
         warn.append(f"traditional estimate skipped: {nav_len_s:g} s after alignment, "
                     "expected at least 120 s")
