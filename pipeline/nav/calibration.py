@@ -30,6 +30,7 @@ from pipeline.nav.estimators import (
     LoopErrorModel,
     controlled_coloured_sigma,
     controlled_estimate,
+    free_residuals,
     predict_controlled,
     traditional_estimate,
     traditional_first_pass,
@@ -232,14 +233,17 @@ NavSink = Callable[[NavBlock], None]
 
 class _Feed:
     """A :class:`Navigator` fed the part of each block that lies in samples lo..hi of the
-    record; its outputs collected (``parts``), or, with a ``sink``, each given to it as a
-    :class:`NavBlock` and only the first ``keep`` outputs collected."""
+    record; its outputs collected (``parts``; ``convert``-ed first when given), or, with a
+    ``sink``, each given to it as a :class:`NavBlock` and only the first ``keep`` outputs
+    collected."""
 
     def __init__(self, nav: Navigator, lo: int, hi: int, *, sink: NavSink | None = None,
                  keep: int | None = None, c_ref: np.ndarray | None = None,
-                 nav_start_s: float = 0.0) -> None:
+                 nav_start_s: float = 0.0,
+                 convert: Callable[[NavOutputs], Any] | None = None) -> None:
         self.nav, self.lo, self.hi = nav, lo, hi
-        self.parts: list[NavOutputs] = []
+        self.parts: list[Any] = []
+        self.convert = convert
         self.sink, self.keep, self.c_ref, self.nav_start_s = sink, keep, c_ref, nav_start_s
         self.outputs = 0  # outputs produced so far
 
@@ -251,7 +255,7 @@ class _Feed:
         first, m = self.outputs, out.c_b_n.shape[1]
         self.outputs += m
         if self.sink is None:
-            self.parts.append(out)
+            self.parts.append(out if self.convert is None else self.convert(out))
             return
         if m == 0:
             return
@@ -377,7 +381,9 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
         trad_nav, trad_samples = traditional_first_pass(
             n_samples=n - na, period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
             height_m=height_m, c_ref=c_ref, heading_ref_rad=h_ref, decimation=dec)
-        trad_first = _Feed(trad_nav, na, na + trad_samples)
+        # only the fit's residuals of each feed are kept (3 of the 19 numbers an output)
+        trad_first = _Feed(trad_nav, na, na + trad_samples,
+                           convert=lambda out: free_residuals(out, c_ref))
     if n_quiet < 3:
         analyse_noise(np.zeros((n_quiet, 3)), np.zeros((n_quiet, 3)), period_s)  # its error
     acc = NoiseAccumulator(period_s, n_quiet)
@@ -458,8 +464,8 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
     after_alignment = WindowSource(source, na)
     trad: BiasEstimate | None = None
     first_pass = None
-    if trad_first is not None:  # the feeds' parts go: the concatenation holds them
-        first_pass = nav_result(trad_first.parts, period_s, trad_first.nav.config.decimation)
+    if trad_first is not None:  # its feeds' residuals, the parts dropped once joined
+        first_pass = np.concatenate(trad_first.parts, axis=1)
         trad_first.parts.clear()
     if nav_len_s >= 120.0:
         trad = traditional_estimate(after_alignment, None, period_s=period_s, lat_rad=lat_rad,

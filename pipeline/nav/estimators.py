@@ -33,9 +33,9 @@ from pipeline import timing
 from pipeline.errors import PipelineError
 from pipeline.nav.coloured import adjoint_gains, coloured_sigma
 from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, gravity_mps2, radii_m
-from pipeline.nav.rotations import attitude_error, skew
+from pipeline.nav.rotations import skew
 from pipeline.nav.source import ImuSource, as_source
-from pipeline.nav.strapdown import Navigator, NavResult, navigate
+from pipeline.nav.strapdown import Navigator, NavResult, attitude_errors
 from pipeline.units import DPH_PER_RADPS, SQRTS_PER_SQRTH
 from pipeline.vocabulary import Method
 
@@ -444,10 +444,30 @@ def controlled_estimate(nav_time_s: np.ndarray, nav_rate_body_radps: np.ndarray,
 
 def _free_residuals(nav: Any, c_ref: np.ndarray, every: int) -> np.ndarray:
     """(B, K, 3) observed free-mode errors (V_E, V_N, H_hat - H_ref) at every ``every``-th
-    navigator output."""
+    navigator output (a NavResult or a feed's NavOutputs; the heading errors a block of
+    outputs at a time, :func:`pipeline.nav.strapdown.attitude_errors`)."""
     v = nav.velocity_enu_mps[:, every - 1::every]
-    dh = attitude_error(nav.c_b_n[:, every - 1::every], c_ref)[..., 2]
+    dh = attitude_errors(nav.c_b_n[:, every - 1::every], c_ref)[..., 2]
     return np.concatenate([v, dh[..., None]], axis=-1)
+
+
+def free_residuals(outputs: Any, c_ref: np.ndarray) -> np.ndarray:
+    """(B, M, 3) V_E, V_N [m/s] and heading error H_hat - H_ref [rad] of every output of a
+    navigator feed (NavOutputs) or run (NavResult): what the traditional fit keeps of a pass
+    (3 of the 19 numbers an output), so a caller feeding :func:`traditional_first_pass`'s
+    navigator converts each feed as it comes and gives their concatenation as ``first_pass``."""
+    return _free_residuals(outputs, np.asarray(c_ref, float), 1)
+
+
+def _residual_pass(source: ImuSource, n_outputs: int, c_ref: np.ndarray,
+                   nav: Navigator) -> np.ndarray:
+    """:func:`free_residuals` of ``nav`` fed the first ``n_outputs`` outputs' samples of
+    ``source`` block by block (the navigator's outputs are never held whole: B = 6 at 1 Hz,
+    26 MB at 8 h; the same bits as one :func:`navigate`)."""
+    dec = nav.config.decimation
+    parts = [free_residuals(nav.feed(dth, dv), c_ref)
+             for dth, dv in source.blocks(0, n_outputs * dec)]
+    return np.concatenate(parts, axis=1)
 
 
 #: Finite-difference steps of the traditional fit's Jacobian: 0.05 deg/h of bias, 5 urad of tilt.
@@ -491,7 +511,7 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
                          nav_start_s: float, passes: int = 3, decimation: int = 10,
                          quiet_s: np.ndarray | None = None,
                          coloured_radps: tuple[np.ndarray, np.ndarray] | None = None,
-                         first_pass: NavResult | None = None) -> BiasEstimate:
+                         first_pass: NavResult | np.ndarray | None = None) -> BiasEstimate:
     """Traditional estimate: fit the gyro biases to the free-mode errors of the whole record.
 
     dtheta_rad, dv_mps (N, 3): the record after alignment (navigation starts at sample 0,
@@ -501,10 +521,10 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
     leaves noise in the tilt; its Schuler response, sin(nu t), would otherwise leak into the
     biases), the initial heading is known (H_ref) and the accelerometer leakage is unobservable
     (docs/method.md §5), so it is not in the state. Each Gauss-Newton pass runs ONE batched
-    navigate(): the nominal run with the current compensation and one perturbed run per
-    parameter (finite-difference Jacobian through the navigator itself), solves the weighted
-    normal equations of the 1-Hz residuals (V_E, V_N, heading error) and compensates; ``passes``
-    passes (3 converge at 1-10 deg/h).
+    navigator (fed block by block, only its residuals kept): the nominal run with the current
+    compensation and one perturbed run per parameter (finite-difference Jacobian through the
+    navigator itself), solves the weighted normal equations of the 1-Hz residuals (V_E, V_N,
+    heading error) and compensates; ``passes`` passes (3 converge at 1-10 deg/h).
 
     Weights: 1 / (noise std of each channel and second), from the covariance of the linear
     free-mode error model driven by the record's ARW/VRW. sigma: the fitted biases' error is
@@ -518,7 +538,7 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
     instability and rate random walk; their share of the error against the window's mean bias
     goes to details["sigma_coloured_dph"] (:mod:`pipeline.nav.coloured`; sigma_dph stays the
     white part). ``first_pass``: the outputs of :func:`traditional_first_pass`'s navigator fed
-    the record (the first pass is then not run here).
+    the record, or their :func:`free_residuals` (the first pass is then not run here).
     """
     source = as_source(dtheta_rad, dv_mps, period_s, None)
     c_ref = np.asarray(c_ref, float)
@@ -546,15 +566,14 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
         # Outputs only at the 1 Hz residuals (decimation * every samples): the attitude and
         # velocity there are those of the 10 Hz run bit for bit, at a tenth of its memory.
         if i == 0 and first_pass is not None:
-            nav = first_pass
+            y = (first_pass if isinstance(first_pass, np.ndarray)
+                 else free_residuals(first_pass, c_ref))[:, :n_out]
         else:
             cfg = _pass_configurations(p, c_ref)
-            nav = navigate(source, None, period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
-                           height_m=height_m, c_b_n0=cfg["c_b_n0"],
-                           heading_ref_rad=heading_ref_rad, gains=cfg["gains"], control_s=None,
-                           gyro_bias_radps=cfg["gyro_bias_radps"], accel_bias_mps2=None,
-                           decimation=decimation * every)
-        y = _free_residuals(nav, c_ref, 1)[:, :n_out]
+            y = _residual_pass(source, n_out, c_ref, Navigator(
+                period_s, lat_rad, lon_rad, height_m, cfg["c_b_n0"], heading_ref_rad,
+                cfg["gains"], control_s=None, gyro_bias_radps=cfg["gyro_bias_radps"],
+                accel_bias_mps2=None, decimation=decimation * every))
         y0 = y[0]
         jac = np.stack([(y[k + 1] - y0) / (d_bias if k < 3 else d_tilt) for k in range(5)],
                        axis=-1)  # (K, 3, 5)

@@ -13,11 +13,13 @@ from pipeline.nav.estimators import (
     LoopErrorModel,
     controlled_estimate,
     direct_estimate,
+    free_residuals,
     predict_controlled,
     traditional_estimate,
+    traditional_first_pass,
 )
 from pipeline.nav.gains import DEFAULT_GAINS
-from pipeline.nav.strapdown import navigate
+from pipeline.nav.strapdown import nav_result, navigate
 from pipeline.simulate import SimConfig, simulate_record
 from pipeline.units import DPH_PER_RADPS, RADPSS_PER_DPSH
 
@@ -172,3 +174,30 @@ def test_prefix_sum_covariance_matches_realisations_of_the_model() -> None:
     for k in (0, 59, k_steps - 1):
         mc = np.var(r[:, k], axis=0)
         np.testing.assert_allclose(mc, np.diagonal(exact[k]), rtol=4 * math.sqrt(2 / n_real))
+
+
+def test_traditional_first_pass_as_residuals_fed_in_blocks_is_the_same_fit() -> None:
+    # The first pass given as its navigator's outputs (NavResult), as the free_residuals of
+    # uneven feeds of it (what calibrate keeps, 3 of 19 numbers an output), or run by the fit
+    # itself (block by block, residuals per block) is the same Gauss-Newton fit to the bit:
+    # the same elementwise operations on the same navigator outputs.
+    cfg = SimConfig(duration_s=260.0, seed=9, gyro_bias_dph=(0.7, -1.1, 0.4), heading_deg=30.0)
+    rec, _ = simulate_record(cfg)
+    heading = math.radians(30.0)
+    c_ref = level(rec.dv_mps[:NA], heading_ref_rad=heading)
+    dth, dv = rec.dtheta_rad[NA:], rec.dv_mps[NA:]
+    kw = dict(period_s=rec.period_s, lat_rad=LAT, lon_rad=LON, height_m=H_M, c_ref=c_ref,
+              heading_ref_rad=heading, arw_radpss=ARW, vrw_mpss=VRW, nav_start_s=60.0)
+    nav, n_feed = traditional_first_pass(n_samples=len(dth), period_s=rec.period_s,
+                                         lat_rad=LAT, lon_rad=LON, height_m=H_M, c_ref=c_ref,
+                                         heading_ref_rad=heading)
+    edges = [0, 3000, 3001, 12_345, n_feed]  # feeds that cut output blocks of 100 samples
+    feeds = [nav.feed(dth[a:b], dv[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    whole = nav_result(feeds, rec.period_s, nav.config.decimation)
+    resid = np.concatenate([free_residuals(f, c_ref) for f in feeds], axis=1)
+    assert resid.shape == (6, n_feed // 100, 3)
+    runs = [traditional_estimate(dth, dv, first_pass=fp, **kw) for fp in (None, whole, resid)]
+    for est in runs[1:]:
+        for name in ("bias_dph", "sigma_dph", "running_bias_dph", "running_sigma_dph"):
+            assert np.array_equal(getattr(est, name), getattr(runs[0], name),
+                                  equal_nan=True), name
