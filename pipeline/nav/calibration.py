@@ -164,6 +164,13 @@ def _quiet_count(flags: np.ndarray | None, per: int, n: int) -> int:
     return int((ends - starts)[flags].sum())
 
 
+#: Samples whose per-sample quiet flags :func:`_quiet_seconds` makes at a time: about 16 B a
+#: sample of index temporaries (:func:`pipeline.nav.source.quiet_range`), so the 16,384 s it
+#: took at a time before were 105 MB at 400 Hz (the peak of process at 8 h); 2^20 samples keep
+#: them near 16 MB at any rate.
+QUIET_CHUNK = 1 << 20
+
+
 def _quiet_seconds(flags: np.ndarray | None, per_block: int, start: int, stop: int,
                    per_s: int) -> np.ndarray:
     """((stop - start) // per_s,) bool: True for each second of samples start..stop whose
@@ -172,7 +179,7 @@ def _quiet_seconds(flags: np.ndarray | None, per_block: int, start: int, stop: i
     if flags is None:
         return np.ones(k, bool)
     out = np.empty(k, bool)
-    step = 1 << 14  # seconds at a time: the per-sample flags of a chunk only
+    step = max(1, QUIET_CHUNK // per_s)  # seconds at a time: the per-sample flags of a chunk
     for a in range(0, k, step):
         b = min(k, a + step)
         q = quiet_range(flags, per_block, start + a * per_s, start + b * per_s)

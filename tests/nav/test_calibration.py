@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from pipeline.errors import PipelineError
+from pipeline.nav import calibration
 from pipeline.nav.calibration import calibrate
 from pipeline.nav.earth import RATE_RADPS
 from pipeline.nav.gains import DEFAULT_GAINS
@@ -74,3 +75,21 @@ def test_too_short_record_is_a_pipeline_error() -> None:
     cfg = SimConfig(duration_s=100.0, seed=3)
     with pytest.raises(PipelineError, match="align_s \\+ control_s"):
         _run(cfg, gains=DEFAULT_GAINS)
+
+
+@pytest.mark.parametrize("chunk", [1, 700, 1 << 20])
+def test_quiet_seconds_in_chunks_are_the_per_second_all(monkeypatch, chunk) -> None:
+    # The per-second "all samples quiet" flags of the traditional fit, made QUIET_CHUNK
+    # samples at a time (chunks of 1 s, 7 s and the whole span at 100 Hz), against the
+    # definition: a second is quiet when every 1-s block its samples fall in is. The span
+    # starts mid-block (sample 6050) so seconds straddle two flag blocks.
+    rng = np.random.default_rng(2)
+    flags = rng.random(200) > 0.2
+    start, stop, per_s = 6050, 19_999, 100
+    per_sample = flags[np.minimum(np.arange(start, stop) // 100, len(flags) - 1)]
+    k = (stop - start) // per_s
+    want = per_sample[:k * per_s].reshape(k, per_s).all(axis=1)
+    monkeypatch.setattr(calibration, "QUIET_CHUNK", chunk)
+    got = calibration._quiet_seconds(flags, 100, start, stop, per_s)
+    assert got.dtype == bool and np.array_equal(got, want)
+    assert 0 < got.sum() < k  # both kinds of second occur
