@@ -6,6 +6,7 @@ Frames, units and time as in the package docstring (:mod:`pipeline`).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -52,6 +53,24 @@ class ImuRecord:
 
     def __len__(self) -> int:
         return len(self.time_s)
+
+    @classmethod
+    def concat(cls, parts: Sequence[ImuRecord], period_s: float) -> ImuRecord:
+        """The records ``parts`` (at least one; the blocks of one dump, in order) joined sample
+        after sample at ``period_s``; the extra columns are those of the first part."""
+        def join(name: str) -> np.ndarray:
+            return np.concatenate([getattr(p, name) for p in parts])
+
+        return cls(
+            time_s=join("time_s"),
+            dtheta_rad=join("dtheta_rad"),
+            dv_mps=join("dv_mps"),
+            period_s=period_s,
+            temperature_c=join("temperature_c"),
+            status=join("status"),
+            sequence=join("sequence"),
+            extra={k: np.concatenate([p.extra[k] for p in parts]) for k in parts[0].extra},
+        )
 
     @property
     def rate_hz(self) -> float:

@@ -896,15 +896,8 @@ def decode_frames(
     plan = dec.finish()
     parts = list(plan.blocks(read_at, block_frames))
     records = [p[0] for p in parts]
-    record = ImuRecord(
-        time_s=np.concatenate([r.time_s for r in records]),
-        dtheta_rad=np.concatenate([r.dtheta_rad for r in records]),
-        dv_mps=np.concatenate([r.dv_mps for r in records]),
-        period_s=plan.period_s,
-        temperature_c=np.concatenate([r.temperature_c for r in records]),
-        status=np.concatenate([r.status for r in records]),
-        sequence=np.concatenate([r.sequence for r in records]),
-    ) if records else _record(np.zeros(0, FRAME_DTYPE), np.zeros(0, np.int64), plan.period_us)
+    record = (ImuRecord.concat(records, plan.period_s) if records
+              else _record(np.zeros(0, FRAME_DTYPE), np.zeros(0, np.int64), plan.period_us))
     offsets = (np.concatenate([p[1] for p in parts]) if parts
                else np.zeros(0, dtype=np.int64))
     return BinaryDecode(record, plan.diagnostics(), offsets)

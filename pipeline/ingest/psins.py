@@ -177,13 +177,5 @@ def decode_psins(raw: bytes, *, name: str = "dump") -> tuple[ImuRecord, Diagnost
     """
     psins = PsinsFile(lambda: [raw], name=name)
     parts = list(psins.blocks())
-    record = ImuRecord(
-        time_s=np.concatenate([p.time_s for p in parts]),
-        dtheta_rad=np.concatenate([p.dtheta_rad for p in parts]),
-        dv_mps=np.concatenate([p.dv_mps for p in parts]),
-        period_s=psins.period_s,
-        temperature_c=np.concatenate([p.temperature_c for p in parts]),
-        status=np.concatenate([p.status for p in parts]),
-        sequence=np.concatenate([p.sequence for p in parts]),
-    )
+    record = ImuRecord.concat(parts, psins.period_s)
     return record, psins.diag, psins.session

@@ -354,14 +354,5 @@ def decode_text(raw: bytes, *, name: str = "dump") -> tuple[ImuRecord, Diagnosti
     """
     export = TextExport(lambda: [raw], name=name)
     parts = list(export.blocks())
-    record = ImuRecord(
-        time_s=np.concatenate([p.time_s for p in parts]),
-        dtheta_rad=np.concatenate([p.dtheta_rad for p in parts]),
-        dv_mps=np.concatenate([p.dv_mps for p in parts]),
-        period_s=export.period_s,
-        temperature_c=np.concatenate([p.temperature_c for p in parts]),
-        status=np.concatenate([p.status for p in parts]),
-        sequence=np.concatenate([p.sequence for p in parts]),
-        extra={k: np.concatenate([p.extra[k] for p in parts]) for k in parts[0].extra},
-    )
+    record = ImuRecord.concat(parts, export.period_s)
     return record, export.diag, export.session
