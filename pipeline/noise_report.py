@@ -36,8 +36,6 @@ from pipeline.errors import ArchiveError
 from pipeline.nav.thermal import (
     TempSensitivity,
     needed_window_s,
-    temperature_sensitivity,
-    warmup_s,
 )
 from pipeline.units import DEG_PER_RAD, DPH_PER_RADPS, MPS2_PER_UG, S_PER_H, SQRTS_PER_SQRTH
 
@@ -240,10 +238,11 @@ def allan_curves_from_record(record: Mapping[str, str], where: str = "allan reco
                        period_s=number("period_s"), max_tau_s=number("max_tau_s"))
 
 
-def thermal_record(dtheta_rad: np.ndarray, temperature_c: np.ndarray, period_s: float,
-                   estimates: Mapping[str, BiasEstimate],
-                   target_sigma_dph: float | None = None) -> dict[str, str]:
-    """Keys of the ``processing`` record for temperature, warm-up and data sufficiency.
+def thermal_keys(ts: TempSensitivity, warmup: float, estimates: Mapping[str, BiasEstimate],
+                 target_sigma_dph: float | None = None) -> dict[str, str]:
+    """Keys of the ``processing`` record for temperature, warm-up and data sufficiency, from
+    the record's temperature sensitivity and warm-up time [s]
+    (:class:`pipeline.nav.thermal.ThermalSums` of a record read block by block).
 
     ``gyro_temp_sensitivity_{axis}_dph_per_c`` and ``..._sigma_dph_per_c`` when the swing
     resolves it, else ``temp_sensitivity_note`` ("not resolvable: swing X deg C");
@@ -252,14 +251,6 @@ def thermal_record(dtheta_rad: np.ndarray, temperature_c: np.ndarray, period_s: 
     needs for its worst axis to reach it on this record's noise budget
     (:func:`pipeline.nav.thermal.needed_window_s`; "inf" when its floors stay above).
     """
-    return thermal_keys(temperature_sensitivity(dtheta_rad, temperature_c, period_s),
-                        warmup_s(dtheta_rad, period_s), estimates, target_sigma_dph)
-
-
-def thermal_keys(ts: TempSensitivity, warmup: float, estimates: Mapping[str, BiasEstimate],
-                 target_sigma_dph: float | None = None) -> dict[str, str]:
-    """:func:`thermal_record` from the record's temperature sensitivity and warm-up time [s]
-    (:class:`pipeline.nav.thermal.ThermalSums` of a record read block by block)."""
     out = {"temp_swing_c": repr(float(ts.swing_c)),
            "warmup_s": repr(warmup)}
     if ts.resolved:
