@@ -4,7 +4,7 @@
 - :mod:`pipeline.archive.codec`: ``encode_imu``, ``encode_temperature``, ``encode_vector3_stamped``,
   ``encode_quaternion_stamped``, ``encode_gyro_bias_estimate``, ``encode_imu_status``,
   ``encode_log``; ``decode`` / ``decode_one`` / ``decode_many``.
-- :mod:`pipeline.archive.writer`: ``ArchiveWriter`` (atomic, zstd chunks, ``copy_from``).
+- :mod:`pipeline.archive.writer`: ``ArchiveWriter`` (atomic, lz4 chunks, ``copy_from``).
 - :mod:`pipeline.archive.reader`: ``ArchiveReader`` (``topics``, ``metadata``, ``attachments``,
   ``read_topic``, ``read_imu``) and ``read_imu_record`` -> (ImuRecord, Session).
 - :mod:`pipeline.archive.timebase`: log time <-> unit time with the session's ``start_utc``.

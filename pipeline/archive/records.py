@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import zstandard
+from lz4.frame import decompress as _lz4_decompress
 from mcap.opcode import Opcode
 
 MESSAGE_PREFIX = 31  # opcode (1) + length (8) + channel (2) + sequence (4) + log (8) + publish (8)
@@ -76,9 +77,7 @@ def decompress(compression: str, data: bytes, uncompressed_size: int) -> bytes:
     elif compression == "zstd":
         out = _ZSTD_D.decompress(data, max_output_size=uncompressed_size)
     elif compression == "lz4":
-        import lz4.frame
-
-        out = lz4.frame.decompress(data)
+        out = _lz4_decompress(data)
     else:
         raise ValueError(f"unknown chunk compression {compression!r}")
     if len(out) != uncompressed_size:

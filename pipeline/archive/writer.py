@@ -1,11 +1,18 @@
-"""MCAP archive writer: ros2 profile, cdr channels, zstd chunks, full summary, atomic output.
+"""MCAP archive writer: ros2 profile, cdr channels, lz4 chunks, full summary, atomic output.
 
 Why not the mcap library's ``Writer.add_message``: it costs ~10 us a message (4.3 s for the
 425,000 samples of a record, docs/design.md §3) against an ingest budget of 3 s. Here the Message
 records of a chunk are built as one numpy structured array (fixed-size payloads, see
-:mod:`pipeline.archive.records`), compressed with zstandard and written with the mcap library's
-own record classes (Header, Schema, Channel, Metadata, Attachment, indexes, Statistics, Footer)
-so the file is a standard indexed MCAP. ``benchmarks/read_imu.py`` prints both timings.
+:mod:`pipeline.archive.records`), compressed (:data:`CHUNK_COMPRESSION`) and written with the
+mcap library's own record classes (Header, Schema, Channel, Metadata, Attachment, indexes,
+Statistics, Footer) so the file is a standard indexed MCAP. ``benchmarks/read_imu.py`` prints
+both timings.
+
+One worker thread compresses and writes the chunks, and writes the blocks of attachments and of
+copied chunks, in the order they are given, while the caller builds the next (lz4, zstd, the
+CRC and file writes release the GIL): the file is byte for byte what one thread writes (tests).
+Whatever the caller's thread writes itself waits for the jobs under way first (``_out``).
+Measured: ingest of 1 h at 400 Hz, 3.65 -> 3.17 s wall.
 
 Layout: every ``write_messages`` call produces its own chunks (one channel each, messages in
 log-time order); chunks of different channels may overlap in time, which MCAP allows and indexed
@@ -15,9 +22,12 @@ channels, statistics, chunk, attachment and metadata indexes and the summary off
 
 from __future__ import annotations
 
+import collections
+import concurrent.futures
 import contextlib
+import functools
 import struct
-from collections.abc import Collection, Iterator, Sequence
+from collections.abc import Callable, Collection, Iterator, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, BinaryIO
@@ -25,6 +35,7 @@ from typing import TYPE_CHECKING, BinaryIO
 import numpy as np
 import zstandard
 from isal.isal_zlib import crc32
+from lz4.frame import compress as _lz4_compress
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
@@ -60,6 +71,18 @@ LIBRARY = f"sins-calibration-pipeline/{__version__}"
 #: way); 1-16 MiB chunks made no difference beyond noise on the shared 2-core machine.
 CHUNK_SIZE = 4 << 20
 ZSTD_LEVEL = 1
+#: Chunk compression of the archives written here ("lz4"; "zstd" on request; every MCAP reader
+#: takes either). Measured on 20 chunks (84 MB) of an ingested /imu/data, one core: zstd level 1
+#: compresses 7.6x at 0.47 GB/s and decompresses at 0.73 GB/s; lz4 5.4x at 0.72 and 2.3 GB/s.
+#: Process reads /imu/data in several passes and a 4 h+ record at 400 Hz does not fit the cache
+#: of decoded samples (pipeline.recordsource), so decompression was ~20 % of an 8 h run:
+#: ``pipeline run`` of 8 h at 400 Hz went 98.8 -> 90.2 s, the archives 14 % larger.
+CHUNK_COMPRESSION = "lz4"
+#: Writing jobs (a chunk to compress and write, a block of an attachment or of a copied chunk
+#: to write) under way on the worker thread before the caller waits for the oldest: the caller
+#: builds the next chunk or reads the next block meanwhile (memory: this many chunks of
+#: ``chunk_size`` or blocks of 16 MiB).
+JOBS_IN_FLIGHT = 2
 
 
 class ArchiveWriter:
@@ -78,12 +101,19 @@ class ArchiveWriter:
         inputs: Sequence[Path | str] = (),
         chunk_size: int = CHUNK_SIZE,
         zstd_level: int = ZSTD_LEVEL,
+        compression: str = CHUNK_COMPRESSION,
     ) -> None:
         self.path = Path(path)
         self._overwrite = overwrite
         self._inputs = tuple(Path(p) for p in inputs)
         self._chunk_size = chunk_size
         self._zstd = zstandard.ZstdCompressor(level=zstd_level)
+        if compression not in ("lz4", "zstd"):
+            raise ValueError(f"chunk compression {compression!r}: expected 'lz4' or 'zstd'")
+        #: The compression of the chunks this writer makes ("lz4" or "zstd").
+        self.compression = compression
+        self._pool: concurrent.futures.ThreadPoolExecutor | None = None
+        self._pending: collections.deque[concurrent.futures.Future[None]] = collections.deque()
         self._stack = contextlib.ExitStack()
         self._fh: BinaryIO | None = None
         self._tmp: Path | None = None
@@ -126,8 +156,11 @@ class ArchiveWriter:
 
     @property
     def _out(self) -> BinaryIO:
+        """The file, every waiting chunk written to it first (so whatever is written next
+        comes after them, as without the worker thread)."""
         if self._fh is None or self._finished:
             raise RuntimeError("ArchiveWriter used outside its with-block")
+        self._drain()
         return self._fh
 
     def _write_record(self, record: McapRecord) -> tuple[int, int]:
@@ -288,33 +321,61 @@ class ArchiveWriter:
     def _write_chunk(
         self, records: bytes | memoryview, index: dict[int, tuple[np.ndarray, np.ndarray]]
     ) -> None:
-        """Compress and write one Chunk and its MessageIndex records; note its ChunkIndex."""
-        compressed = self._zstd.compress(records)
+        """Compress and write one Chunk and its MessageIndex records on the worker thread;
+        note its ChunkIndex."""
+        self._submit(functools.partial(self._compress_and_write, records, index))
+
+    def _submit(self, job: Callable[[], None]) -> None:
+        """Run ``job`` (it writes to the file) on the worker thread, after every job before
+        it; wait for the oldest while more than :data:`JOBS_IN_FLIGHT` are under way."""
+        if self._pool is None:
+            self._pool = self._stack.enter_context(
+                concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="mcap-writer"))
+        self._pending.append(self._pool.submit(job))
+        while len(self._pending) > JOBS_IN_FLIGHT:
+            self._pending.popleft().result()
+
+    def _drain(self) -> None:
+        """Wait for every job under way (before the caller's thread writes to the file)."""
+        while self._pending:
+            self._pending.popleft().result()
+
+    def _compress_and_write(
+        self, records: bytes | memoryview, index: dict[int, tuple[np.ndarray, np.ndarray]]
+    ) -> None:
+        """The worker thread's job of :meth:`_write_chunk`."""
+        if self.compression == "lz4":
+            compressed = _lz4_compress(records)
+        else:
+            compressed = self._zstd.compress(records)
+        out = self._fh
+        assert out is not None
+        name = self.compression.encode()
         start = min(int(t[0]) for t, _ in index.values())
         end = max(int(t[-1]) for t, _ in index.values())
-        chunk_offset = self._out.tell()
-        body_len = 8 + 8 + 8 + 4 + 4 + 4 + 8 + len(compressed)
-        self._out.write(
+        chunk_offset = out.tell()
+        body_len = 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(compressed)
+        out.write(
             struct.pack(
-                "<BQQQQII4sQ",
+                f"<BQQQQII{len(name)}sQ",
                 Opcode.CHUNK,
                 body_len,
                 start,
                 end,
                 len(records),
                 crc32(records),
-                4,
-                b"zstd",
+                len(name),
+                name,
                 len(compressed),
             )
         )
-        self._out.write(compressed)
-        chunk_length = self._out.tell() - chunk_offset
+        out.write(compressed)
+        chunk_length = out.tell() - chunk_offset
         mi_offsets: dict[int, int] = {}
-        mi_start = self._out.tell()
+        mi_start = out.tell()
         for cid, (log, offsets) in index.items():
-            mi_offsets[cid] = self._out.tell()
-            self._out.write(rec.message_index_record(cid, log, offsets))
+            mi_offsets[cid] = out.tell()
+            out.write(rec.message_index_record(cid, log, offsets))
             self._counts[cid] = self._counts.get(cid, 0) + len(log)
         self._note_chunk(
             ChunkIndex(
@@ -323,8 +384,8 @@ class ArchiveWriter:
                 chunk_start_offset=chunk_offset,
                 chunk_length=chunk_length,
                 message_index_offsets=mi_offsets,
-                message_index_length=self._out.tell() - mi_start,
-                compression="zstd",
+                message_index_length=out.tell() - mi_start,
+                compression=self.compression,
                 compressed_size=len(compressed),
                 uncompressed_size=len(records),
             )
@@ -414,7 +475,7 @@ class ArchiveWriter:
                 raise ArchiveError(f"{where}: {name}: {size - left} of {size} attachment bytes "
                                    "read (truncated or changed while being copied)")
             crc = crc32(block, crc)
-            self._out.write(block)
+            self._submit(functools.partial(self._write_bytes, block))
             left -= len(block)
         self._out.write(struct.pack("<I", crc))
         self._attachment_indexes.append(
@@ -515,8 +576,19 @@ class ArchiveWriter:
         chunk = fh.read(ci.chunk_length + ci.message_index_length)
         if len(chunk) != ci.chunk_length + ci.message_index_length:
             raise ArchiveError(f"{fh.name}: chunk at offset {ci.chunk_start_offset} truncated")
-        new_start = self._out.tell()
-        self._out.write(chunk)
+        self._submit(functools.partial(self._write_copied_chunk, chunk, ci))
+
+    def _write_bytes(self, data: bytes) -> None:
+        """The worker thread's job: ``data`` appended to the file."""
+        assert self._fh is not None
+        self._fh.write(data)
+
+    def _write_copied_chunk(self, chunk: bytes, ci: ChunkIndex) -> None:
+        """The worker thread's job of :meth:`_copy_chunk_verbatim`: the chunk and its message
+        indexes (``chunk``, as read from the source) appended, its ChunkIndex noted."""
+        assert self._fh is not None
+        new_start = self._fh.tell()
+        self._fh.write(chunk)
         shift = new_start - ci.chunk_start_offset
         mv = memoryview(chunk)
         for cid, off in ci.message_index_offsets.items():

@@ -9,7 +9,7 @@ import numpy as np
 
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
-from pipeline.archive.writer import ArchiveWriter
+from pipeline.archive.writer import CHUNK_COMPRESSION, ArchiveWriter
 from pipeline.vocabulary import LogLevel
 
 RATE_HZ = 100.0
@@ -28,7 +28,9 @@ class Truth:
     logs: list[dict[str, object]]
 
 
-def write_sample_archive(path: Path, *, chunk_size: int = 64 << 10) -> Truth:
+def write_sample_archive(path: Path, *, chunk_size: int = 64 << 10,
+                         compression: str = CHUNK_COMPRESSION, dump: Path | None = None) -> Truth:
+    """The sample archive and its truth; ``dump``: a file also attached, streamed in blocks."""
     rng = np.random.default_rng(7)
     # unit sequence crossing the u32 wrap, with a gap of 5 samples (time jumps by 5 periods)
     seq = np.arange(N_IMU, dtype=np.int64) + (2**32 - 1000)
@@ -73,7 +75,7 @@ def write_sample_archive(path: Path, *, chunk_size: int = 64 << 10) -> Truth:
         "unit.bin": ("application/octet-stream", bytes(rng.integers(0, 256, 5000, dtype=np.uint8))),
         "passport_before.toml": ("application/toml", b"[gyro]\nbias_dph = [0.0, 0.0, 0.0]\n"),
     }
-    with ArchiveWriter(path, chunk_size=chunk_size) as w:
+    with ArchiveWriter(path, chunk_size=chunk_size, compression=compression) as w:
         w.write_messages(
             "/imu/data", sch.IMU, log_time, codec.encode_imu(log_time, gyro, accel), sequence=seq
         )
@@ -113,5 +115,7 @@ def write_sample_archive(path: Path, *, chunk_size: int = 64 << 10) -> Truth:
             w.add_metadata(name, data)
         for name, (media, data) in attachments.items():
             w.add_attachment(name, data, media, log_time_ns=5)
+        if dump is not None:
+            w.add_attachment_file(dump.name, dump, block_bytes=1000)
     logs.sort(key=lambda e: e["t"])
     return Truth(path, log_time, seq, gyro, accel, metadata, attachments, logs)

@@ -82,7 +82,7 @@ def test_summary_statistics_and_chunk_order(sample_archive):
     assert stats.message_start_time == int(sample_archive.log_time_ns[0])
     assert stats.message_end_time == int(sample_archive.log_time_ns[-1])
     assert stats.chunk_count == len(summary.chunk_indexes) > 4  # 64 KiB chunks: several for IMU
-    assert all(ci.compression == "zstd" for ci in summary.chunk_indexes)
+    assert all(ci.compression == "lz4" for ci in summary.chunk_indexes)
     assert (stats.metadata_count, stats.attachment_count) == (2, 2)
     assert {s.name for s in summary.schemas.values()} == {
         sch.IMU,
@@ -314,3 +314,51 @@ def test_snapshot_is_a_complete_archive_and_leaves_the_final_file_unchanged(tmp_
         _write_parts(w, 1)
     assert snapped.read_bytes() == plain.read_bytes()
     assert len(_mcap_messages(snapped, "/nav/part1/velocity")) == 400
+
+
+def test_zstd_and_lz4_archives_hold_the_same_messages(tmp_path):
+    # lz4 is the chunk compression written (CHUNK_COMPRESSION); zstd archives (earlier versions)
+    # read alike: the mcap library (CRCs checked) and our reader see the same messages.
+    a = write_sample_archive(tmp_path / "lz4.mcap", compression="lz4")
+    b = write_sample_archive(tmp_path / "zstd.mcap", compression="zstd")
+    for path, kind in ((a.path, "lz4"), (b.path, "zstd")):
+        with open(path, "rb") as fh:
+            summary = make_reader(fh).get_summary()
+        assert {ci.compression for ci in summary.chunk_indexes} == {kind}
+    for topic in ("/imu/data", "/imu/temperature", "/imu/status", "/ingest/log"):
+        ma, mb = _mcap_messages(a.path, topic), _mcap_messages(b.path, topic)
+        assert [(m.message.log_time, m.message.sequence, m.message.data) for m in ma] == [
+            (m.message.log_time, m.message.sequence, m.message.data) for m in mb]
+        ra, rb = ArchiveReader(a.path).read_raw(topic), ArchiveReader(b.path).read_raw(topic)
+        assert [bytes(x) for x in ra.data] == [bytes(x) for x in rb.data]
+    with pytest.raises(ValueError, match="expected 'lz4' or 'zstd'"):
+        ArchiveWriter(tmp_path / "x.mcap", compression="gzip")
+
+
+@pytest.mark.parametrize("compression", ["lz4", "zstd"])
+def test_worker_thread_writes_the_bytes_one_thread_writes(tmp_path, monkeypatch, compression):
+    # The writer's worker thread compresses and writes chunks, streamed attachment blocks and
+    # copied chunks while the caller goes on. With no job in flight (JOBS_IN_FLIGHT = 0 waits
+    # for each at once) the writes happen in the caller's order one by one: the files, the
+    # copies made of them and their snapshot must be equal byte for byte.
+    from pipeline.archive import writer as writer_mod
+
+    dump = tmp_path / "unit.bin"
+    dump.write_bytes(np.random.default_rng(3).integers(0, 256, 10_500, np.uint8).tobytes())
+
+    def write_all(tag: str) -> tuple[bytes, bytes, bytes]:
+        raw = write_sample_archive(tmp_path / f"{tag}.mcap", compression=compression, dump=dump)
+        out = tmp_path / f"{tag}.processed.mcap"
+        with ArchiveWriter(out, compression=compression) as w:
+            w.copy_from(raw.path)
+            _write_parts(w, 0)
+            with w.snapshot() as snap:
+                snap_bytes = snap.read_bytes()
+            _write_parts(w, 1)
+        return raw.path.read_bytes(), out.read_bytes(), snap_bytes
+
+    threaded = write_all("threaded")
+    monkeypatch.setattr(writer_mod, "JOBS_IN_FLIGHT", 0)
+    one_by_one = write_all("one-by-one")
+    assert threaded == one_by_one
+    assert len(_mcap_messages(tmp_path / "threaded.processed.mcap", "/imu/data")) == N_IMU
