@@ -23,6 +23,17 @@ navigate B = 6 over 425,000 samples 0.44 s CPU -> 0.31 s, 850 -> 500 MB peak for
 run`; outputs equal bit for bit). The outputs are vectorised numpy. The kernel's ``py_func`` is
 the per-sample plain-Python reference of the same code (benchmark and equivalence test).
 
+Floating point: the kernel is compiled with LLVM's ``contract``, ``reassoc``, ``nsz`` and
+``arcp`` flags (:data:`KERNEL_FASTMATH`: fused multiply-adds, reassociation, reciprocals; not
+``nnan``/``ninf``/``afn``, so NaN and infinity keep their meaning and sin, cos, atan2 and sqrt
+are libm's): the kernel alone 1.2-1.4x faster than in strict IEEE order (B = 2 and 6 over
+400,000 samples at 400 Hz, both in one process on the 2-core machine), the navigator part of
+process on 1 h at 400 Hz 2.57-2.94 -> 2.33-2.46 s. The estimates of the paper's record moved
+by at most 1.0e-12 deg/h (7.5e-11 of their sigma). Outputs differ from ``py_func``'s by
+rounding only (the test bounds it; 9e-12 m/s of velocity after 1000 s at 400 Hz), and
+any split of a record still equals the whole record bit for bit: the same compiled code does the
+same operations on each sample whatever the chunk.
+
 Streaming: the kernel runs over one chunk of samples and carries everything the recursion has
 (:class:`NavState`: attitude, velocity, position, the output block under way, the
 predecessor sample of the coning and sculling terms) to the next; its inputs are bundled
@@ -142,8 +153,8 @@ def quaternions(c_b_n: np.ndarray) -> np.ndarray:
 # pyins' ``_numba_integrate.py`` style: each piece of 3x3 algebra is written once as a small
 # jitted function and inlined into the kernel (``inline="always"``, numba IR level), so the
 # attitude stays in registers (nine scalars, not a (3, 3) scratch array: B = 6 0.28 -> 0.23 s
-# CPU, measured when the kernel was first written) and every expression keeps the order of
-# operations of the hand-expanded kernel it replaces (outputs equal bit for bit).
+# CPU, measured when the kernel was first written); the kernel's fast-math flags apply to them
+# as to its own code (module docstring).
 
 _inline = numba.njit(inline="always", cache=True)
 
@@ -276,7 +287,11 @@ class NavOutputs(NamedTuple):
     nav_rate_body_radps: np.ndarray
 
 
-@numba.njit(cache=True, parallel=True)
+#: LLVM fast-math flags of the kernel (module docstring): rounding-level freedom only.
+KERNEL_FASTMATH = {"contract", "reassoc", "nsz", "arcp"}
+
+
+@numba.njit(cache=True, parallel=True, fastmath=KERNEL_FASTMATH)
 def _kernel(dth, dv, cfg, state, out):
     """The recursion over one chunk: dth, dv (n, 3) raw body increments, continuing ``state``
     (updated in place) and filling ``out`` with the outputs that end in the chunk.

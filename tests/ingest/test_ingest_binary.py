@@ -42,6 +42,10 @@ def test_crc32_rows_equals_zlib() -> None:
     rows = rng.integers(0, 256, (500, 48), dtype=np.uint8)
     expected = np.array([zlib.crc32(r.tobytes()) for r in rows], dtype=np.uint32)
     np.testing.assert_array_equal(crc32_rows(rows.view("<u4")), expected)
+    # as ingest calls it: the first 12 words of 13-word frame rows (a strided view), and none
+    frames = np.concatenate([rows, rng.integers(0, 256, (500, 4), dtype=np.uint8)], axis=1)
+    np.testing.assert_array_equal(crc32_rows(frames.view("<u4")[:, :12]), expected)
+    assert crc32_rows(np.zeros((0, 12), "<u4")).shape == (0,)
 
 
 @pytest.mark.parametrize("seed", [7, 11, 12])

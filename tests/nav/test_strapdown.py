@@ -216,10 +216,16 @@ NAV_FIELDS = ("c_b_n", "velocity_enu_mps", "lat_rad", "lon_rad", "control_rate_r
               "nav_rate_body_radps")
 
 
-def test_compiled_kernel_equals_plain_python_reference():
-    # One implementation: the compiled kernel and its py_func perform the same floating-point
-    # operations in the same order (no fastmath, so no reassociation or contraction), hence
-    # equal outputs to the bit, with control, heading and per-configuration biases.
+def test_compiled_kernel_equals_plain_python_reference_to_rounding():
+    # One implementation: the compiled kernel and its py_func perform the same operations; the
+    # kernel's fast-math flags (contract, reassoc, nsz, arcp: strapdown.KERNEL_FASTMATH) let
+    # LLVM fuse and regroup them, so the outputs differ by rounding only. Bound: each of the
+    # N = 2000 steps rounds ~100 operations at eps = 2.2e-16 relative; errors of the
+    # attitude and velocity recursions add at most linearly, so |fast - ref| <= N * 100 * eps
+    # ~ 4.4e-11 of the scale of what each step adds and rounds: 1 for the rotation matrix and
+    # the position [rad]; the velocity increment g T ~ 0.1 m/s for the velocity; K3 x 1 rad
+    # (heading term) for the control rate; the Earth rate for the navigation-frame rate. A
+    # sign, unit or ordering mistake would be many orders larger.
     rec, _, c0 = sim(20.0, bias_dph=(1.0, -0.8, 1.2), heading_deg=30.0, pitch_deg=3.0,
                      arw=0.01, vrw=0.03, seed=3)
     gains = np.stack([FREE.as_array(), DEFAULT_GAINS.as_array()])
@@ -227,8 +233,15 @@ def test_compiled_kernel_equals_plain_python_reference():
               gyro_bias_radps=np.array([[0.0, 0.0, 0.0], [1e-6, -2e-6, 3e-6]]))
     fast = run(rec, c0, gains, heading_ref_rad=math.radians(30.0), **kw)
     ref = run(rec, c0, gains, heading_ref_rad=math.radians(30.0), reference=True, **kw)
+    bound = 2000 * 100 * np.finfo(float).eps
+    scale = {"c_b_n": 1.0, "lat_rad": 1.0, "lon_rad": 1.0,
+             "velocity_enu_mps": 9.81 * rec.period_s,
+             "control_rate_radps": float(DEFAULT_GAINS.as_array()[2]) * 1.0,
+             "nav_rate_body_radps": RATE_RADPS}
     for name in NAV_FIELDS:
-        np.testing.assert_array_equal(getattr(fast, name), getattr(ref, name), err_msg=name)
+        a, b = getattr(fast, name), getattr(ref, name)
+        assert np.max(np.abs(a - b)) <= bound * scale[name], name
+        assert np.max(np.abs(b)) > 0.0, name  # the field is exercised
 
 
 @pytest.mark.parametrize("chunk", [1, 7, 10, 200, 1999])
