@@ -8,11 +8,12 @@ mcap library's own record classes (Header, Schema, Channel, Metadata, Attachment
 Statistics, Footer) so the file is a standard indexed MCAP. ``benchmarks/read_imu.py`` prints
 both timings.
 
-One worker thread compresses and writes the chunks, and writes the blocks of attachments and of
-copied chunks, in the order they are given, while the caller builds the next (lz4, zstd, the
-CRC and file writes release the GIL): the file is byte for byte what one thread writes (tests).
-Whatever the caller's thread writes itself waits for the jobs under way first (``_out``).
-Measured: ingest of 1 h at 400 Hz, 3.65 -> 3.17 s wall.
+One worker thread compresses each chunk and computes its CRC (two calls that release the GIL
+for their whole length) while the caller builds the next; the caller writes the compressed
+chunks in order, and whatever else it writes waits for them first (``_out``): the file is byte
+for byte what one thread writes (tests). Measured, ingest of 8 h at 400 Hz to disk: 25.7 s with
+lz4 in the caller's thread, 21.2-21.3 s so (21.6-22.3 s when the worker also wrote the file and
+the attachment and copied-chunk blocks, which the caller now writes itself, as before).
 
 Layout: every ``write_messages`` call produces its own chunks (one channel each, messages in
 log-time order); chunks of different channels may overlap in time, which MCAP allows and indexed
@@ -25,9 +26,8 @@ from __future__ import annotations
 import collections
 import concurrent.futures
 import contextlib
-import functools
 import struct
-from collections.abc import Callable, Collection, Iterator, Sequence
+from collections.abc import Collection, Iterator, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, BinaryIO
@@ -78,11 +78,9 @@ ZSTD_LEVEL = 1
 #: of decoded samples (pipeline.recordsource), so decompression was ~20 % of an 8 h run:
 #: ``pipeline run`` of 8 h at 400 Hz went 98.8 -> 90.2 s, the archives 14 % larger.
 CHUNK_COMPRESSION = "lz4"
-#: Writing jobs (a chunk to compress and write, a block of an attachment or of a copied chunk
-#: to write) under way on the worker thread before the caller waits for the oldest: the caller
-#: builds the next chunk or reads the next block meanwhile (memory: this many chunks of
-#: ``chunk_size`` or blocks of 16 MiB).
-JOBS_IN_FLIGHT = 2
+#: Chunks being compressed on the worker thread before the caller waits for the oldest and
+#: writes it: the caller builds the next chunk meanwhile (memory: this many chunks, twice).
+CHUNKS_IN_FLIGHT = 2
 
 
 class ArchiveWriter:
@@ -113,7 +111,9 @@ class ArchiveWriter:
         #: The compression of the chunks this writer makes ("lz4" or "zstd").
         self.compression = compression
         self._pool: concurrent.futures.ThreadPoolExecutor | None = None
-        self._pending: collections.deque[concurrent.futures.Future[None]] = collections.deque()
+        self._pending: collections.deque[
+            tuple[concurrent.futures.Future[tuple[bytes, int]], int,
+                  dict[int, tuple[np.ndarray, np.ndarray]]]] = collections.deque()
         self._stack = contextlib.ExitStack()
         self._fh: BinaryIO | None = None
         self._tmp: Path | None = None
@@ -321,33 +321,33 @@ class ArchiveWriter:
     def _write_chunk(
         self, records: bytes | memoryview, index: dict[int, tuple[np.ndarray, np.ndarray]]
     ) -> None:
-        """Compress and write one Chunk and its MessageIndex records on the worker thread;
-        note its ChunkIndex."""
-        self._submit(functools.partial(self._compress_and_write, records, index))
-
-    def _submit(self, job: Callable[[], None]) -> None:
-        """Run ``job`` (it writes to the file) on the worker thread, after every job before
-        it; wait for the oldest while more than :data:`JOBS_IN_FLIGHT` are under way."""
+        """Compress one Chunk on the worker thread; write the oldest compressed chunks (with
+        their MessageIndex records) while more than :data:`CHUNKS_IN_FLIGHT` are under way."""
         if self._pool is None:
             self._pool = self._stack.enter_context(
-                concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="mcap-writer"))
-        self._pending.append(self._pool.submit(job))
-        while len(self._pending) > JOBS_IN_FLIGHT:
-            self._pending.popleft().result()
+                concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="mcap-chunks"))
+        self._pending.append((self._pool.submit(self._compress, records), len(records), index))
+        while len(self._pending) > CHUNKS_IN_FLIGHT:
+            self._write_compressed(*self._pending.popleft())
+
+    def _compress(self, records: bytes | memoryview) -> tuple[bytes, int]:
+        """(compressed records, their CRC-32): the worker thread's job, two calls that release
+        the GIL for their whole length."""
+        if self.compression == "lz4":
+            return _lz4_compress(records), crc32(records)
+        return self._zstd.compress(records), crc32(records)
 
     def _drain(self) -> None:
-        """Wait for every job under way (before the caller's thread writes to the file)."""
+        """Write every chunk under way (before anything else is written to the file)."""
         while self._pending:
-            self._pending.popleft().result()
+            self._write_compressed(*self._pending.popleft())
 
-    def _compress_and_write(
-        self, records: bytes | memoryview, index: dict[int, tuple[np.ndarray, np.ndarray]]
+    def _write_compressed(
+        self, job: concurrent.futures.Future[tuple[bytes, int]], size: int,
+        index: dict[int, tuple[np.ndarray, np.ndarray]]
     ) -> None:
-        """The worker thread's job of :meth:`_write_chunk`."""
-        if self.compression == "lz4":
-            compressed = _lz4_compress(records)
-        else:
-            compressed = self._zstd.compress(records)
+        """Write one compressed Chunk and its MessageIndex records; note its ChunkIndex."""
+        compressed, records_crc = job.result()
         out = self._fh
         assert out is not None
         name = self.compression.encode()
@@ -362,8 +362,8 @@ class ArchiveWriter:
                 body_len,
                 start,
                 end,
-                len(records),
-                crc32(records),
+                size,
+                records_crc,
                 len(name),
                 name,
                 len(compressed),
@@ -387,7 +387,7 @@ class ArchiveWriter:
                 message_index_length=out.tell() - mi_start,
                 compression=self.compression,
                 compressed_size=len(compressed),
-                uncompressed_size=len(records),
+                uncompressed_size=size,
             )
         )
 
@@ -475,7 +475,7 @@ class ArchiveWriter:
                 raise ArchiveError(f"{where}: {name}: {size - left} of {size} attachment bytes "
                                    "read (truncated or changed while being copied)")
             crc = crc32(block, crc)
-            self._submit(functools.partial(self._write_bytes, block))
+            self._out.write(block)
             left -= len(block)
         self._out.write(struct.pack("<I", crc))
         self._attachment_indexes.append(
@@ -576,19 +576,8 @@ class ArchiveWriter:
         chunk = fh.read(ci.chunk_length + ci.message_index_length)
         if len(chunk) != ci.chunk_length + ci.message_index_length:
             raise ArchiveError(f"{fh.name}: chunk at offset {ci.chunk_start_offset} truncated")
-        self._submit(functools.partial(self._write_copied_chunk, chunk, ci))
-
-    def _write_bytes(self, data: bytes) -> None:
-        """The worker thread's job: ``data`` appended to the file."""
-        assert self._fh is not None
-        self._fh.write(data)
-
-    def _write_copied_chunk(self, chunk: bytes, ci: ChunkIndex) -> None:
-        """The worker thread's job of :meth:`_copy_chunk_verbatim`: the chunk and its message
-        indexes (``chunk``, as read from the source) appended, its ChunkIndex noted."""
-        assert self._fh is not None
-        new_start = self._fh.tell()
-        self._fh.write(chunk)
+        new_start = self._out.tell()
+        self._out.write(chunk)
         shift = new_start - ci.chunk_start_offset
         mv = memoryview(chunk)
         for cid, off in ci.message_index_offsets.items():

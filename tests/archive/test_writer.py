@@ -338,7 +338,7 @@ def test_zstd_and_lz4_archives_hold_the_same_messages(tmp_path):
 @pytest.mark.parametrize("compression", ["lz4", "zstd"])
 def test_worker_thread_writes_the_bytes_one_thread_writes(tmp_path, monkeypatch, compression):
     # The writer's worker thread compresses and writes chunks, streamed attachment blocks and
-    # copied chunks while the caller goes on. With no job in flight (JOBS_IN_FLIGHT = 0 waits
+    # copied chunks while the caller goes on. With no job in flight (CHUNKS_IN_FLIGHT = 0 waits
     # for each at once) the writes happen in the caller's order one by one: the files, the
     # copies made of them and their snapshot must be equal byte for byte.
     from pipeline.archive import writer as writer_mod
@@ -358,7 +358,7 @@ def test_worker_thread_writes_the_bytes_one_thread_writes(tmp_path, monkeypatch,
         return raw.path.read_bytes(), out.read_bytes(), snap_bytes
 
     threaded = write_all("threaded")
-    monkeypatch.setattr(writer_mod, "JOBS_IN_FLIGHT", 0)
+    monkeypatch.setattr(writer_mod, "CHUNKS_IN_FLIGHT", 0)
     one_by_one = write_all("one-by-one")
     assert threaded == one_by_one
     assert len(_mcap_messages(tmp_path / "threaded.processed.mcap", "/imu/data")) == N_IMU
