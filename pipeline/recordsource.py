@@ -38,12 +38,17 @@ from pipeline.units import S_PER_NS
 from pipeline.vocabulary import IMU_DATA_TOPIC, IMU_TEMPERATURE_TOPIC, GapPolicy
 
 #: Decoded samples kept in memory between passes [bytes]: 48 B per sample (dtheta and dv,
-#: float64) plus 8 B of unit time. Re-decoding ``/imu/data`` costs ~0.5-0.6 us per sample on the
-#: 2-core target machine (measured: the paper's 425,000 samples in 0.26 s, loaded), and process
-#: makes about seven passes; 256 MiB holds 4.8 M samples (3.3 h at 400 Hz, 13 h at 100 Hz), so
-#: the paper's record (24 MB) is decoded once, while an 8 h record at 400 Hz keeps its first
-#: 4.8 M samples and re-reads the rest, within the ~700 MB the process stage may take of the
-#: 1 GB of ``pipeline run``.
+#: float64) plus 8 B of unit time, in three arrays allocated once at the size the record needs
+#: (its summary's message count) up to this bound, so that they go back to the system when the
+#: cache is dropped: blocks kept one by one stayed in the heap, which the viewer then grew into
+#: (``pipeline run`` of 8 h at 400 Hz: the viewer's peak 680 -> 461 MB). Re-decoding
+#: ``/imu/data`` (lz4 chunks) costs ~0.38 us per sample on the 2-core target machine (1 h at
+#: 400 Hz, cache limited to 42 %: 0.55 s a pass), and process makes four passes after the scan;
+#: 256 MiB holds 4.8 M samples (3.3 h at 400 Hz, 13 h at 100 Hz), so the paper's record (24 MB)
+#: is decoded once, while an 8 h record at 400 Hz keeps its first 4.8 M samples and re-reads the
+#: rest. 384 MiB saved ~1.5 s at 8 h and 400 Hz but took the peak of 24 h at 100 Hz to 917 MB
+#: (the traditional fit's per-second arrays grow with the record too): the margin under the
+#: 1 GB of ``pipeline run`` is worth more.
 CACHE_BYTES = 256 * 2**20
 _BYTES_PER_SAMPLE = 56
 
@@ -111,7 +116,13 @@ class ArchiveRecord:
         """Read ``/imu/data`` once: gaps, non-finite samples, per-second sums, the cache."""
         period: float | None = (1.0 / float(self.session.rate_hz) if self.session.rate_hz
                                 else None)
-        self._cache: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        count = self.reader.topics().get(IMU_DATA_TOPIC)
+        expected = count.message_count if count is not None else 0
+        cap = min(self.cache_bytes // _BYTES_PER_SAMPLE, expected if expected > 0 else 0)
+        self._cache_time_s = np.empty(cap)
+        self._cache_dth = np.empty((cap, 3))
+        self._cache_dv = np.empty((cap, 3))
+        self._cache: list[tuple[int, int]] = []  # [a, b) of each cached block in the arrays
         self._block_start: list[int] = []  # raw index of each block (one per chunk)
         self._block_ns: list[int] = []  # its first log time
         gaps: dict[str, list[np.ndarray]] = {k: [] for k in Gaps.__dataclass_fields__}
@@ -166,8 +177,11 @@ class ArchiveRecord:
             thermal.update(dth, self.temperature_c(time_s))
             self._block_start.append(n)
             self._block_ns.append(int(log_ns[0]))
-            if (n + len(dth)) * _BYTES_PER_SAMPLE <= self.cache_bytes:
-                self._cache.append((time_s, dth, dv))
+            if n + len(dth) <= cap:
+                self._cache_time_s[n:n + len(dth)] = time_s
+                self._cache_dth[n:n + len(dth)] = dth
+                self._cache_dv[n:n + len(dth)] = dv
+                self._cache.append((n, n + len(dth)))
             if n == 0:
                 self.first_time_s = float(time_s[0])
             n += len(dth)
@@ -182,7 +196,7 @@ class ArchiveRecord:
         self.n_samples = n
         self.period_s = period
         self.last_time_s = self._last_time
-        self.cached_samples = sum(len(c[1]) for c in self._cache)
+        self.cached_samples = self._cache[-1][1] if self._cache else 0
         self.gaps = Gaps(**{k: (np.concatenate(v) if v else getattr(Gaps(), k))
                             for k, v in gaps.items()})
         #: Temperature sensitivity and warm-up of the raw record (ThermalSums), for a span
@@ -207,6 +221,9 @@ class ArchiveRecord:
     def drop_cache(self) -> None:
         """Free the cached blocks (later passes read the archive)."""
         self._cache = []
+        self._cache_time_s = np.empty(0)
+        self._cache_dth = np.empty((0, 3))
+        self._cache_dv = np.empty((0, 3))
         self.cached_samples = 0
 
     # --- the passes -------------------------------------------------------------------------
@@ -225,15 +242,14 @@ class ArchiveRecord:
         if start >= stop:
             return
         at = 0
-        for t, dth, dv in self._cache:
-            a, b = at, at + len(dth)
+        for a, b in self._cache:
             at = b
             if b <= start:
                 continue
             if a >= stop:
                 return
-            lo, hi = max(start, a) - a, min(stop, b) - a
-            yield t[lo:hi], dth[lo:hi], dv[lo:hi]
+            lo, hi = max(start, a), min(stop, b)
+            yield self._cache_time_s[lo:hi], self._cache_dth[lo:hi], self._cache_dv[lo:hi]
         if at >= stop:
             return
         first = max(start, at)
