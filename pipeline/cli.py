@@ -1048,6 +1048,28 @@ def _error(message: object) -> None:
     print(f"pipeline: error: {text}", file=sys.stderr)
 
 
+def _small_pages() -> None:
+    """Stop numpy asking the kernel for transparent huge pages for its large arrays, unless
+    the user set ``NUMPY_MADVISE_HUGEPAGE`` (numpy's own switch) either way.
+
+    numpy marks every array of 4 MiB or more ``madvise(MADV_HUGEPAGE)`` on Linux. Where the
+    kernel's THP defrag setting is ``madvise`` (a common default, and this machine's), the first
+    touch of such an array may stall in direct compaction once the page cache is full of the
+    archives the pipeline streams through it. Measured on the 2-core machine: the first touch of
+    a 173 MB array 2.1 s with the mark, 0.08 s without; ``pipeline run`` of 8 h at 400 Hz
+    84.6 -> 72.0 s (reading /imu/data 11.7 -> 5.2 s, the navigator 19.4 -> 16.5 s), the same
+    outputs. Pages are the kernel's affair, so the numbers are the same either way.
+    """
+    if "NUMPY_MADVISE_HUGEPAGE" in os.environ:
+        return
+    import numpy as np
+
+    switch = getattr(getattr(getattr(np, "_core", None), "multiarray", None),
+                     "_set_madvise_hugepage", None)
+    if switch is not None:
+        switch(False)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the console script and of ``python -m pipeline``: the one place where
     mistakes become one line on stderr and an exit code, for every command.
@@ -1059,6 +1081,7 @@ def main(argv: list[str] | None = None) -> None:
     A traceback is left only for a bug (any other exception).
     """
     code = EXIT_OK
+    _small_pages()
     try:
         result = app(args=argv, prog_name="pipeline", standalone_mode=False)
         code = result if isinstance(result, int) else EXIT_OK
