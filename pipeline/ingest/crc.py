@@ -1,17 +1,26 @@
-"""Vectorised CRC-32 (IEEE 802.3, the same as :func:`zlib.crc32`) over many equal-length rows.
+"""CRC-32 (IEEE 802.3, the same as :func:`zlib.crc32`) of many equal-length rows at once.
 
-Slice-by-4 table method applied to whole columns: one numpy pass per 32-bit word of the row,
-so checking every candidate frame of a dump costs 12 array passes, not one call per frame.
+Slice-by-4 tables, one 32-bit word of a row per step, in one jitted loop over the rows. Why our
+own and not ``zlib.crc32`` or ISA-L's ``crc32`` per row: a dump holds one candidate frame per
+52 bytes (11.5 M at 8 h and 400 Hz) and a Python call per frame costs more than the CRC; the
+first form, the same tables applied to whole numpy columns (12 array passes of 4 gathers),
+took 0.15-0.27 us a frame, 2.1 s of an 8 h ingest at 400 Hz (profiled); this loop takes
+~0.03 us (1.44 M frames of 1 h at 400 Hz: 0.81 -> 0.05 s, one process). It makes ingest load
+numba, which process loads anyway: ``pipeline run`` of the paper's record was not slower
+(three alternating runs each, 3.94-4.22 s against 4.15-5.21 s). Checked against
+``zlib.crc32`` (tests).
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 _POLY = np.uint32(0xEDB88320)
 
 
-def _tables() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _tables() -> np.ndarray:
+    """(4, 256) uint32 slice-by-4 tables of the reflected polynomial."""
     t0 = np.arange(256, dtype=np.uint32)
     for _ in range(8):
         t0 = np.where(t0 & np.uint32(1), (t0 >> np.uint32(1)) ^ _POLY, t0 >> np.uint32(1))
@@ -19,10 +28,22 @@ def _tables() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     t1 = (t0 >> np.uint32(8)) ^ t0[t0 & np.uint32(0xFF)]
     t2 = (t1 >> np.uint32(8)) ^ t0[t1 & np.uint32(0xFF)]
     t3 = (t2 >> np.uint32(8)) ^ t0[t2 & np.uint32(0xFF)]
-    return t0, t1, t2, t3
+    return np.stack([t0, t1, t2, t3])
 
 
-_T0, _T1, _T2, _T3 = _tables()
+_TABLES = _tables()
+
+
+@numba.njit(cache=True, nogil=True)
+def _crc_loop(words: np.ndarray, tables: np.ndarray, out: np.ndarray) -> None:
+    t0, t1, t2, t3 = tables[0], tables[1], tables[2], tables[3]
+    for i in range(words.shape[0]):
+        crc = np.uint32(0xFFFFFFFF)
+        for k in range(words.shape[1]):
+            crc ^= words[i, k]
+            crc = (t3[crc & 0xFF] ^ t2[(crc >> 8) & 0xFF] ^ t1[(crc >> 16) & 0xFF]
+                   ^ t0[crc >> 24])
+        out[i] = crc ^ np.uint32(0xFFFFFFFF)
 
 
 def crc32_rows(words: np.ndarray) -> np.ndarray:
@@ -33,14 +54,6 @@ def crc32_rows(words: np.ndarray) -> np.ndarray:
     words = np.asarray(words)
     if words.dtype != np.dtype("<u4") or words.ndim != 2:
         raise ValueError(f"crc32_rows: expected (M, K) <u4 words, got {words.dtype} {words.shape}")
-    crc = np.full(words.shape[0], 0xFFFFFFFF, dtype=np.uint32)
-    ff = np.uint32(0xFF)
-    for k in range(words.shape[1]):
-        crc ^= words[:, k]
-        crc = (
-            _T3[crc & ff]
-            ^ _T2[(crc >> np.uint32(8)) & ff]
-            ^ _T1[(crc >> np.uint32(16)) & ff]
-            ^ _T0[crc >> np.uint32(24)]
-        )
-    return crc ^ np.uint32(0xFFFFFFFF)
+    out = np.empty(words.shape[0], dtype=np.uint32)
+    _crc_loop(words, _TABLES, out)
+    return out
