@@ -1,6 +1,6 @@
 """`pipeline run` on long and high-rate records: wall time, peak memory, the per-sample slope.
 
-    .venv/bin/python benchmarks/scale.py [--quick] [--keep-going]
+    .venv/bin/python benchmarks/scale.py [--quick] [--keep-going] [--dir DIR]
 
 Issue 14's records, generated on the fly with the simulator into a temporary directory (never
 committed, removed at the end): the paper's 4250 s at 100 Hz (0.43 M samples), 8 h at 400 Hz
@@ -10,10 +10,16 @@ sample_logs/test-stand.session.toml --quiet`` subprocess as a user runs it (inte
 imports, numba cache load, ingest, process, view), timed by wall clock, with its peak resident
 set from ``/usr/bin/time -v`` (else ``getrusage(RUSAGE_CHILDREN)``). One warm-up run on a short
 record fills the numba cache first. Prints per record: samples, wall, peak, us per sample,
-the size of the ``.rrd``; then the least-squares slopes of wall time and peak memory against
-samples (us and bytes per sample) and the targets (<= 1 GB peak at any length, 8 h at 400 Hz
-in <= 60 s, the paper's record in <= 3 s and <= 400 MB, its .rrd <= 100 MB) as PASS/FAIL.
+the size of the ``.rrd`` and of everything the run wrote; then the least-squares slopes of
+wall time and peak memory against samples (us and bytes per sample) and the targets (<= 1 GB
+peak at any length, 8 h at 400 Hz in <= 60 s, the paper's record in <= 3 s and <= 400 MB, its
+.rrd <= 100 MB) as PASS/FAIL.
 Informational: the exit code is 0 whatever the numbers.
+
+The run writes about 280 bytes a sample (two archives, the ``.rrd``, the certificate): 3.2 GB
+at 8 h and 400 Hz, so on a disk that sustains 60 MB/s (this machine's virtual disk once its
+burst is spent; 1.1 GB/s before) the writes alone take most of a minute. ``--dir /dev/shm``
+puts the records and outputs in memory (about 5 GB) to measure the pipeline without the disk.
 
 Dumps are written piece by piece (:func:`write_long_dump`), so generating a day of samples
 needs the memory of one piece, not of the record: each piece is the simulator's record of
@@ -78,11 +84,13 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="shorter records (minutes)")
     parser.add_argument("--keep-going", action="store_true",
                         help="go on to the next record when a run fails")
+    parser.add_argument("--dir", type=Path, default=None,
+                        help="where the records and outputs go (default: the system's temp)")
     args = parser.parse_args()
     cases = QUICK if args.quick else FULL
     print(machine_note())
     rows = []
-    with tempfile.TemporaryDirectory(prefix="scale-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="scale-", dir=args.dir) as tmp:
         work = Path(tmp)
         warm = work / "warm.bin"
         write_long_dump(warm, 120.0, 100.0)
@@ -101,10 +109,11 @@ def main() -> None:
                     raise SystemExit(1) from None
                 continue
             rrd_mb = sum(p.stat().st_size for p in out.glob("*.rrd")) / 1e6
+            written_gb = sum(p.stat().st_size for p in out.rglob("*") if p.is_file()) / 1e9
             rows.append((label, n, wall, peak, rrd_mb))
             print(f"{label:24s} {n / 1e6:6.2f} M samples  wall {wall:7.2f} s  peak "
                   f"{peak:7.0f} MB  {wall / n * 1e6:5.2f} us/sample  .rrd {rrd_mb:6.1f} MB  "
-                  f"(dump generated in {gen_s:.0f} s)", flush=True)
+                  f"wrote {written_gb:.2f} GB  (dump generated in {gen_s:.0f} s)", flush=True)
             shutil.rmtree(out)
             dump.unlink()
     if len(rows) >= 2:
