@@ -55,11 +55,11 @@ def record():
     return rec
 
 
-def _calibrate(rec, chunk: int | None, gains=DEFAULT_GAINS, sink=None):
+def _calibrate(rec, chunk: int | None, gains=DEFAULT_GAINS, sink=None, control_s=60.0):
     return calibrate(as_source(rec.dtheta_rad, rec.dv_mps, rec.period_s, chunk), None,
                      period_s=rec.period_s, lat_rad=math.radians(CFG.latitude_deg),
                      lon_rad=0.0, height_m=0.0, heading_ref_rad=math.radians(CFG.heading_deg),
-                     align_s=60.0, control_s=60.0, gains=gains, nav_sink=sink)
+                     align_s=60.0, control_s=control_s, gains=gains, nav_sink=sink)
 
 
 def _assert_same_estimates(want, got) -> None:
@@ -96,6 +96,23 @@ def test_sink_blocks_are_the_whole_nav_result(record, chunk, gains) -> None:
     assert all(np.array_equal(b.c_ref, want.c_ref) and b.nav_start_s == want.nav_start_s
                for b in blocks)
     _assert_same_estimates(want, got)
+
+
+@pytest.mark.parametrize("chunk", [2000, 7])
+def test_control_over_the_whole_record_gives_the_same_estimates_with_a_sink(record,
+                                                                             chunk) -> None:
+    # control_s None (--control-s all): the controlled window may lie anywhere, so every
+    # output is kept, as the controlled estimate's inputs only (heading error, body nav rate,
+    # velocity of the controlled mode, converted feed by feed): the estimates must be those of
+    # the whole NavResult bit for bit, and the sink still gets every output of both modes.
+    want = _calibrate(record, None, control_s=None)
+    blocks: list[NavBlock] = []
+    got = _calibrate(record, chunk, sink=blocks.append, control_s=None)
+    assert got.nav is None
+    assert sum(len(b.nav.time_s) for b in blocks) == len(want.nav.time_s) == (200 - 60) * 10
+    _assert_same_estimates(want, got)
+    ctl = got.estimates["controlled"]
+    assert ctl is not None and ctl.window_end_s > 60.0 + 60.0  # past the default 60 s control
 
 
 def _nav_old_way(w: ArchiveWriter, cal, t0_unit_s: float) -> None:

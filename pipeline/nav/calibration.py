@@ -44,7 +44,13 @@ from pipeline.nav.noise import (
     noise_levels_from_allan,
 )
 from pipeline.nav.source import ImuSource, WindowSource, as_source, collect, quiet_range, rechunk
-from pipeline.nav.strapdown import Navigator, NavOutputs, NavResult, nav_result
+from pipeline.nav.strapdown import (
+    Navigator,
+    NavOutputs,
+    NavResult,
+    attitude_errors,
+    nav_result,
+)
 from pipeline.nav.verify import Verification, verify
 from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG
 from pipeline.vocabulary import Method
@@ -242,7 +248,7 @@ class _Feed:
     """A :class:`Navigator` fed the part of each block that lies in samples lo..hi of the
     record; its outputs collected (``parts``; ``convert``-ed first when given), or, with a
     ``sink``, each given to it as a :class:`NavBlock` and only the first ``keep`` outputs
-    collected."""
+    collected (``convert``-ed too)."""
 
     def __init__(self, nav: Navigator, lo: int, hi: int, *, sink: NavSink | None = None,
                  keep: int | None = None, c_ref: np.ndarray | None = None,
@@ -268,11 +274,23 @@ class _Feed:
             return
         if self.keep is not None and first < self.keep:
             k = min(m, self.keep - first)
-            self.parts.append(NavOutputs(*(f[:, :k] for f in out)))
+            kept = NavOutputs(*(f[:, :k] for f in out))
+            self.parts.append(kept if self.convert is None else self.convert(kept))
         cfg = self.nav.config
         assert self.c_ref is not None
         self.sink(NavBlock(first, nav_result([out], cfg.period_s, cfg.decimation, first=first),
                            self.c_ref, self.nav_start_s))
+
+
+def _controlled_inputs(out: NavOutputs, c_ref: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What :func:`pipeline.nav.estimators.controlled_estimate` reads of navigator outputs of
+    both modes: the controlled mode's heading error H_hat - H_ref [rad] (M,), navigation-frame
+    rate in body axes [rad/s] (M, 3) and V_E, V_N [m/s] (M, 2): 6 of the 38 numbers an output,
+    the same bits as taken from the joined outputs (attitude errors are elementwise). With
+    ``--control-s all`` every output is kept: 24 h at 100 Hz, 42 MB instead of 263 MB."""
+    return (attitude_errors(out.c_b_n[1], c_ref)[:, 2], out.nav_rate_body_radps[1],
+            out.velocity_enu_mps[1])
 
 
 def _align(dth: np.ndarray, dv: np.ndarray, heading_ref_rad: float | None, lat_rad: float,
@@ -329,8 +347,11 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
     nav_sink: given, it receives the navigator's outputs of both modes as they are produced,
     block after block in order (:class:`NavBlock`: together, the NavResult of the record), and
     the Calibration's ``nav`` is None: only the outputs of the control span (where the
-    controlled window lies) are kept, so the memory of the outputs does not grow with the
-    record (19 float64 an output and a mode: 87 MB at 8 h whole). None: ``nav`` holds them all.
+    controlled window lies) are kept, and only what the controlled estimate reads of them (6
+    float64 an output, not 19 for each mode), so the memory of the outputs does not grow with
+    the record (87 MB at 8 h whole), and with ``control_s`` None (control over the whole
+    record, every output kept) it grows by 48 B an output (42 MB at 24 h and 100 Hz, against
+    263 MB). None: ``nav`` holds them all.
     """
     source = as_source(dtheta_rad, dv_mps, period_s)
     n = source.n_samples
@@ -377,7 +398,9 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
                                np.stack([np.zeros(3), gains_row.as_array()]),
                                control_s=np.array([[0.0, 0.0], [0.0, ctrl]]), decimation=dec),
                      na, na + nav_samples, sink=nav_sink, keep=keep, c_ref=c_ref,
-                     nav_start_s=nav_start_s)
+                     nav_start_s=nav_start_s,
+                     convert=None if nav_sink is None else
+                     (lambda out: _controlled_inputs(out, c_ref)))
 
     # Pass 1 over the record: the noise accumulator (quiet samples, regrouped), the direct
     # sums, the Earth-rate sums, the traditional fit's first pass and, when the gains are
@@ -448,13 +471,20 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
         for dth, dv in source.blocks(na, na + nav_samples):
             nav_run.update(at, dth, dv)
             at += len(dth)
-    nav = nav_result(nav_run.parts, period_s, dec)
+    nav: NavResult | None = None
+    if nav_sink is None:
+        nav = nav_result(nav_run.parts, period_s, dec)
+        heading_err = nav.attitude_error_rad(c_ref, modes=1)[:, 2]  # controlled mode only
+        time_s, rate_body, vel = nav.time_s, nav.nav_rate_body_radps[1], nav.velocity_enu_mps[1]
+    else:  # the kept outputs, converted as they came (_controlled_inputs)
+        heading_err, rate_body, vel = (np.concatenate(x) for x in zip(*nav_run.parts,
+                                                                          strict=True))
+        time_s = np.arange(1, len(heading_err) + 1) * (dec * period_s)  # as nav_result's
     nav_run.parts.clear()
     if keep is not None:  # only the control span's outputs: the window must lie in them
-        assert (nav.time_s.shape[0] == nav_run.outputs
-                or nav.time_s[-1] > pred.window_nav_s[1] + 1e-9), "controlled window not kept"
-    heading_err = nav.attitude_error_rad(c_ref, modes=1)[:, 2]  # controlled mode only
-    ctl = controlled_estimate(nav.time_s, nav.nav_rate_body_radps[1], nav.velocity_enu_mps[1],
+        assert (time_s.shape[0] == nav_run.outputs
+                or time_s[-1] > pred.window_nav_s[1] + 1e-9), "controlled window not kept"
+    ctl = controlled_estimate(time_s, rate_body, vel,
                               heading_err, c_ref=c_ref, lat_rad=lat_rad, height_m=height_m,
                               gains=tuple(gains.as_array()), window_nav_s=pred.window_nav_s,
                               model=model, nav_start_s=nav_start_s)
@@ -518,7 +548,7 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
         c_ref=c_ref,
         heading_ref_rad=h_ref,
         nav_start_s=nav_start_s,
-        nav=nav if nav_sink is None else None,
+        nav=nav,
         estimates=ests,
         noise=noise,
         gains=gains,
