@@ -1059,11 +1059,16 @@ def _small_pages() -> None:
     a 173 MB array 2.1 s with the mark, 0.08 s without; ``pipeline run`` of 8 h at 400 Hz
     84.6 -> 72.0 s (reading /imu/data 11.7 -> 5.2 s, the navigator 19.4 -> 16.5 s), the same
     outputs. Pages are the kernel's affair, so the numbers are the same either way.
+
+    The switch is numpy's environment variable, read when numpy is imported: start-up does not
+    import numpy for it (``--help`` and mistakes stay fast), and the processes a command starts
+    (``batch``'s workers) inherit it. A numpy imported already (``main`` called in a running
+    interpreter) is switched at run time.
     """
     if "NUMPY_MADVISE_HUGEPAGE" in os.environ:
         return
-    import numpy as np
-
+    os.environ["NUMPY_MADVISE_HUGEPAGE"] = "0"
+    np = sys.modules.get("numpy")
     switch = getattr(getattr(getattr(np, "_core", None), "multiarray", None),
                      "_set_madvise_hugepage", None)
     if switch is not None:
