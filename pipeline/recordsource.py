@@ -116,9 +116,9 @@ class ArchiveRecord:
         """Read ``/imu/data`` once: gaps, non-finite samples, per-second sums, the cache."""
         period: float | None = (1.0 / float(self.session.rate_hz) if self.session.rate_hz
                                 else None)
-        count = self.reader.topics().get(IMU_DATA_TOPIC)
+        count = self.reader.topics().get(IMU_DATA_TOPIC)  # the summary's: checked at the end
         expected = count.message_count if count is not None else 0
-        cap = min(self.cache_bytes // _BYTES_PER_SAMPLE, expected if expected > 0 else 0)
+        cap = min(self.cache_bytes // _BYTES_PER_SAMPLE, max(expected, 0))
         self._cache_time_s = np.empty(cap)
         self._cache_dth = np.empty((cap, 3))
         self._cache_dv = np.empty((cap, 3))
@@ -189,7 +189,6 @@ class ArchiveRecord:
             self._last_time = float(time_s[-1])
         if n == 0 or period is None or groups is None:
             raise ArchiveError(f"{self.path}: {IMU_DATA_TOPIC} has no messages")
-        count = self.reader.topics().get(IMU_DATA_TOPIC)
         if count is not None and count.message_count > 0 and count.message_count != n:
             raise ArchiveError(f"{self.path}: {IMU_DATA_TOPIC}: {n} messages, the summary "
                                f"counts {count.message_count}")
