@@ -282,7 +282,7 @@ class _Feed:
                            self.c_ref, self.nav_start_s))
 
 
-def _controlled_inputs(out: NavOutputs, c_ref: np.ndarray
+def _controlled_inputs(out: NavOutputs | NavResult, c_ref: np.ndarray
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """What :func:`pipeline.nav.estimators.controlled_estimate` reads of navigator outputs of
     both modes: the controlled mode's heading error H_hat - H_ref [rad] (M,), navigation-frame
@@ -472,14 +472,13 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
             nav_run.update(at, dth, dv)
             at += len(dth)
     nav: NavResult | None = None
-    if nav_sink is None:
+    if nav_sink is None:  # every output kept whole: the Calibration's nav
         nav = nav_result(nav_run.parts, period_s, dec)
-        heading_err = nav.attitude_error_rad(c_ref, modes=1)[:, 2]  # controlled mode only
-        time_s, rate_body, vel = nav.time_s, nav.nav_rate_body_radps[1], nav.velocity_enu_mps[1]
-    else:  # the kept outputs, converted as they came (_controlled_inputs)
-        heading_err, rate_body, vel = (np.concatenate(x) for x in zip(*nav_run.parts,
-                                                                          strict=True))
-        time_s = np.arange(1, len(heading_err) + 1) * (dec * period_s)  # as nav_result's
+        inputs = [_controlled_inputs(nav, c_ref)]
+    else:  # the kept outputs, converted as they came
+        inputs = nav_run.parts
+    heading_err, rate_body, vel = (np.concatenate(x) for x in zip(*inputs, strict=True))
+    time_s = np.arange(1, len(heading_err) + 1) * (dec * period_s)  # nav_result's times
     nav_run.parts.clear()
     if keep is not None:  # only the control span's outputs: the window must lie in them
         assert (time_s.shape[0] == nav_run.outputs
