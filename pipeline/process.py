@@ -30,7 +30,7 @@ from pipeline.archive import codec
 from pipeline.archive import schemas as sch
 from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.timebase import log_time_ns
-from pipeline.archive.writer import ArchiveWriter
+from pipeline.archive.writer import ArchiveWriter, ChannelStream
 from pipeline.errors import CalibrationError, PipelineError
 from pipeline.fileio import atomic_output, check_archive_input, check_output_path
 from pipeline.ingest.session import OPTION_OF_FIELD, SESSION_SOURCE_RECORD
@@ -565,28 +565,22 @@ class _NavWriter:
 
     The channels are registered in the order the whole-array writing used (the same channel
     ids), and each channel's messages are written in multiples of the writer's messages per
-    chunk (the rest held until more come or :meth:`close`), so every chunk holds the same
-    messages as when the channel was written whole (ArchiveWriter.messages_per_chunk); only the
-    chunks of different channels interleave in the file. ``t0_unit_s``: unit time of the start
-    of the calibrated span minus one period [s] (the stamp of output k is t0_unit_s +
-    nav_start_s + time_s[k]).
+    chunk (:class:`pipeline.archive.writer.ChannelStream`), so every chunk holds the same
+    messages as when the channel was written whole; only the chunks of different channels
+    interleave in the file. ``t0_unit_s``: unit time of the start of the calibrated span minus
+    one period [s] (the stamp of output k is t0_unit_s + nav_start_s + time_s[k]).
     """
 
     def __init__(self, w: ArchiveWriter, t0_unit_s: float, start_utc: str | None) -> None:
-        self.w, self.t0_unit_s, self.start_utc = w, t0_unit_s, start_utc
-        self._held: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
-        self._schema: dict[str, str] = {}
+        self.t0_unit_s, self.start_utc = t0_unit_s, start_utc
+        self._streams: dict[str, ChannelStream] = {}
         for mode in MODES:
             for topic, schema in ((attitude_topic(mode), sch.QUATERNION_STAMPED),
                                   (velocity_topic(mode), sch.VECTOR3_STAMPED),
                                   (attitude_error_topic(mode), sch.VECTOR3_STAMPED)):
-                self._register(topic, schema)
-        self._register(CONTROL_RATE_TOPIC, sch.VECTOR3_STAMPED)
-
-    def _register(self, topic: str, schema: str) -> None:
-        self.w.channel(topic, schema)
-        self._schema[topic] = schema
-        self._held[topic] = []
+                self._streams[topic] = ChannelStream(w, topic, schema)
+        self._streams[CONTROL_RATE_TOPIC] = ChannelStream(w, CONTROL_RATE_TOPIC,
+                                                          sch.VECTOR3_STAMPED)
 
     @timing.timed("write")
     def __call__(self, block: NavBlock) -> None:
@@ -595,38 +589,22 @@ class _NavWriter:
         phi = nav.attitude_error_rad(block.c_ref)
         for b, mode in enumerate(MODES):
             q = quaternions(nav.c_b_n[b])  # (M, 4) w, x, y, z
-            self._add(attitude_topic(mode), stamp,
-                      codec.encode_quaternion_stamped(stamp, q[:, [1, 2, 3, 0]]))
+            self._streams[attitude_topic(mode)].add(
+                stamp, codec.encode_quaternion_stamped(stamp, q[:, [1, 2, 3, 0]]))
             vel = np.zeros((len(stamp), 3))
             vel[:, :2] = nav.velocity_enu_mps[b]
-            self._add(velocity_topic(mode), stamp, codec.encode_vector3_stamped(stamp, vel))
-            self._add(attitude_error_topic(mode), stamp,
-                      codec.encode_vector3_stamped(stamp, phi[b]))
-        self._add(CONTROL_RATE_TOPIC, stamp,
-                  codec.encode_vector3_stamped(stamp, nav.control_rate_radps[1]))
-
-    def _add(self, topic: str, stamp: np.ndarray, payload: np.ndarray) -> None:
-        held = self._held[topic]
-        held.append((stamp, payload))
-        per = self.w.messages_per_chunk(payload.shape[1])
-        n = sum(len(t) for t, _ in held)
-        if n < per:
-            return
-        stamps = np.concatenate([t for t, _ in held])
-        data = np.concatenate([p for _, p in held])
-        k = n // per * per
-        self.w.write_messages(topic, self._schema[topic], stamps[:k], data[:k])
-        held[:] = [(stamps[k:].copy(), data[k:].copy())] if k < n else []
+            self._streams[velocity_topic(mode)].add(stamp,
+                                                    codec.encode_vector3_stamped(stamp, vel))
+            self._streams[attitude_error_topic(mode)].add(
+                stamp, codec.encode_vector3_stamped(stamp, phi[b]))
+        self._streams[CONTROL_RATE_TOPIC].add(
+            stamp, codec.encode_vector3_stamped(stamp, nav.control_rate_radps[1]))
 
     @timing.timed("write")
     def close(self) -> None:
         """Write what is held."""
-        for topic, held in self._held.items():
-            if held:
-                self.w.write_messages(topic, self._schema[topic],
-                                      np.concatenate([t for t, _ in held]),
-                                      np.concatenate([p for _, p in held]))
-            held.clear()
+        for stream in self._streams.values():
+            stream.close()
 
 
 @timing.timed("write")

@@ -709,6 +709,61 @@ class ArchiveWriter:
         out.write(MCAP0_MAGIC)
 
 
+class ChannelStream:
+    """One channel's messages given block by block and written in whole chunks: each block's
+    whole chunks go out from the block itself (no copy), the few messages short of a chunk wait
+    for the next block or :meth:`close`. The chunks are those of one
+    :meth:`ArchiveWriter.write_messages` call with every message (its chunks hold
+    :meth:`ArchiveWriter.messages_per_chunk` messages each), so a stream is written byte for
+    byte as if whole, in the memory of a block. The channel is registered at once (channel ids
+    in the order streams are made); fixed-size payloads only."""
+
+    def __init__(self, w: ArchiveWriter, topic: str, schema_name: str) -> None:
+        self._w, self.topic, self.schema_name = w, topic, schema_name
+        w.channel(topic, schema_name)
+        self._carry: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._per = 0
+
+    def _write(self, log: np.ndarray, data: np.ndarray, seq: np.ndarray) -> None:
+        self._w.write_messages(self.topic, self.schema_name, log, data, sequence=seq)
+
+    def add(self, log_time_ns: np.ndarray, payloads: np.ndarray,
+            sequence: np.ndarray | None = None) -> None:
+        """The next messages, in log-time order: (N,) log times [ns], (N, size) uint8 encoded
+        payloads, (N,) sequence numbers (0 when None, as write_messages)."""
+        log = np.asarray(log_time_ns, dtype=np.int64).reshape(-1)
+        n = len(log)
+        if n == 0:
+            return
+        seq = np.zeros(n, np.int64) if sequence is None else np.asarray(sequence)
+        if not self._per:
+            self._per = self._w.messages_per_chunk(payloads.shape[1])
+        per = self._per
+        start = 0
+        if self._carry is not None:  # complete the waiting chunk first
+            c_log, c_data, c_seq = self._carry
+            start = min(per - c_log.size, n)
+            c_log = np.concatenate([c_log, log[:start]])
+            c_data = np.concatenate([c_data, payloads[:start]])
+            c_seq = np.concatenate([c_seq, seq[:start]])
+            self._carry = None
+            if c_log.size < per:
+                self._carry = (c_log, c_data, c_seq)
+                return
+            self._write(c_log, c_data, c_seq)
+        whole = start + (n - start) // per * per
+        if whole > start:
+            self._write(log[start:whole], payloads[start:whole], seq[start:whole])
+        if whole < n:
+            self._carry = (log[whole:].copy(), payloads[whole:].copy(), seq[whole:].copy())
+
+    def close(self) -> None:
+        """Write the messages still waiting."""
+        if self._carry is not None:
+            self._write(*self._carry)
+            self._carry = None
+
+
 def _read_string(fh: BinaryIO, where: str) -> str:
     """One MCAP string (u32 length, UTF-8 bytes) from ``fh``."""
     raw = fh.read(4)

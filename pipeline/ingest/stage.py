@@ -17,7 +17,7 @@ import numpy as np
 from pipeline import __version__
 from pipeline.archive import schemas as sch
 from pipeline.archive.timebase import log_time_ns
-from pipeline.archive.writer import ArchiveWriter
+from pipeline.archive.writer import ArchiveWriter, ChannelStream
 from pipeline.errors import PipelineError
 from pipeline.fileio import check_dump_input, check_output_path
 from pipeline.ingest import channels
@@ -247,14 +247,14 @@ def _ingest(
         truth_meta = flatten_truth(load_truth(truth_path))
 
     with ArchiveWriter(output, overwrite=overwrite, inputs=(dump,)) as w:
-        imu = _ImuBlocks(w)
+        imu = ChannelStream(w, IMU_DATA_TOPIC, sch.IMU)
         temperature = channels.TemperatureMeans(src.period_s)
         status = channels.StatusSpans()
         for block in src.blocks():
             log_ns = log_time_ns(block.time_s, merged.start_utc)
             if log_ns.size and log_ns[0] < 0:  # unit time increases: the first is the least
                 raise PipelineError(f"{dump}: unit time before the epoch of start_utc")
-            imu.add(block, log_ns)
+            imu.add(log_ns, channels.imu_messages(block, log_ns), block.sequence)
             temperature.add(block, log_ns)
             status.add(block, log_ns)
         imu.close()
@@ -297,55 +297,3 @@ def _ingest(
         w.add_metadata(INGEST_RECORD, counters)
         w.add_attachment_file(dump.name, dump, MEDIA_TYPES[src.form])
     return result
-
-
-class _ImuBlocks:
-    """/imu/data written as the samples come, in whole chunks: each block's whole chunks go
-    out from the block itself (no copy), the few messages short of a chunk wait for the next
-    block; the same archive bytes as one call with every message (memory: the encoded
-    messages of one block, about 350 B per sample otherwise)."""
-
-    def __init__(self, w: ArchiveWriter) -> None:
-        self._w = w
-        self._carry: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._wrote = False
-        self._per_chunk = 0
-
-    def _write(self, log: np.ndarray, data: np.ndarray, seq: np.ndarray) -> None:
-        self._w.write_messages(IMU_DATA_TOPIC, sch.IMU, log, data, sequence=seq)
-        self._wrote = True
-
-    def add(self, record: ImuRecord, log_ns: np.ndarray) -> None:
-        n = len(record)
-        if n == 0:
-            return
-        data = channels.imu_messages(record, log_ns)
-        seq = record.sequence
-        if not self._per_chunk:
-            self._per_chunk = self._w.messages_per_chunk(data.shape[1])
-        per = self._per_chunk
-        start = 0
-        if self._carry is not None:  # complete the waiting chunk first
-            c_log, c_data, c_seq = self._carry
-            start = min(per - c_log.size, n)
-            c_log = np.concatenate([c_log, log_ns[:start]])
-            c_data = np.concatenate([c_data, data[:start]])
-            c_seq = np.concatenate([c_seq, seq[:start]])
-            self._carry = None
-            if c_log.size < per:
-                self._carry = (c_log, c_data, c_seq)
-                return
-            self._write(c_log, c_data, c_seq)
-        whole = start + (n - start) // per * per
-        if whole > start:
-            self._write(log_ns[start:whole], data[start:whole], seq[start:whole])
-        if whole < n:
-            self._carry = (log_ns[whole:].copy(), data[whole:].copy(), seq[whole:].copy())
-
-    def close(self) -> None:
-        if self._carry is not None:
-            self._write(*self._carry)
-            self._carry = None
-        elif not self._wrote:  # no sample: the channel still exists, as for any archive
-            self._w.write_messages(IMU_DATA_TOPIC, sch.IMU, np.zeros(0, np.int64),
-                                   np.zeros((0, 0), np.uint8))

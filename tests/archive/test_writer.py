@@ -362,3 +362,30 @@ def test_worker_thread_writes_the_bytes_one_thread_writes(tmp_path, monkeypatch,
     one_by_one = write_all("one-by-one")
     assert threaded == one_by_one
     assert len(_mcap_messages(tmp_path / "threaded.processed.mcap", "/imu/data")) == N_IMU
+
+
+@pytest.mark.parametrize("blocks", [[1], [7, 1, 993, 2000], [5000]])
+def test_channel_stream_writes_the_bytes_of_one_call(tmp_path, blocks):
+    # ChannelStream (ingest's /imu/data, process's /nav) writes whole chunks as blocks come
+    # and holds the rest: any split, including blocks shorter and longer than a chunk (64 KiB:
+    # 186 IMU messages), gives the file of one write_messages call, sequence numbers included.
+    from pipeline.archive.writer import ChannelStream
+
+    n = 5000
+    t = np.arange(1, n + 1, dtype=np.int64) * 2_500_000
+    rng = np.random.default_rng(5)
+    data = codec.encode_imu(t, rng.normal(size=(n, 3)), rng.normal(size=(n, 3)))
+    seq = np.arange(n, dtype=np.int64) + 2**32 - 10  # crosses the u32 wrap
+    whole, streamed = tmp_path / "whole.mcap", tmp_path / "streamed.mcap"
+    with ArchiveWriter(whole, chunk_size=64 << 10) as w:
+        w.write_messages("/imu/data", sch.IMU, t, data, sequence=seq)
+    with ArchiveWriter(streamed, chunk_size=64 << 10) as w:
+        stream = ChannelStream(w, "/imu/data", sch.IMU)
+        at = 0
+        for size in blocks * (n // sum(blocks) + 1):
+            b = min(n, at + size)
+            stream.add(t[at:b], data[at:b], seq[at:b])
+            at = b
+        stream.close()
+    assert at == n
+    assert streamed.read_bytes() == whole.read_bytes()
