@@ -697,6 +697,8 @@ def processing_record(
         rec[f"predicted_sigma_{axis}_dph"] = repr(float(cal.prediction.total_dph[i]))
     for m, est in available_estimates(cal).items():
         rec[f"window.{m}"] = f"{est.window_start_s:.2f}..{est.window_end_s:.2f}"
+        if "epoch_s" in est.details:  # the traditional fit's residual epoch
+            rec[f"epoch_s.{m}"] = repr(float(est.details["epoch_s"]))
         rec.update(sigma_budget_record(m, est))
     for key, value in checks(cal).items():
         rec[f"check.{key}"] = repr(float(value))

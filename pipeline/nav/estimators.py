@@ -488,14 +488,36 @@ def _pass_configurations(p: np.ndarray, c_ref: np.ndarray) -> dict[str, np.ndarr
     return {"c_b_n0": c0, "gains": np.zeros((6, 3)), "gyro_bias_radps": gb}
 
 
+#: Most residual epochs the traditional fit holds. Its arrays are per epoch (covariances,
+#: Jacobians, prefix sums: about 2.5 kB an epoch, 210 MB for a day at one epoch a second), so a
+#: record longer than this many seconds (9.1 h) is fitted at an epoch of a whole number of
+#: seconds instead, keeping the fit under about 85 MB at any length. The residuals are
+#: integrals of the noise (velocity and attitude errors, the Schuler and Earth periods of
+#: 84 min and more), so a sample every few seconds carries what every second does; the
+#: sigma is the model's on the grid used, so it stays exact (tests/nav/test_estimators.py).
+MAX_FIT_EPOCHS = 32_768
+
+
+def fit_epoch_outputs(n_samples: int, period_s: float, decimation: int,
+                      max_epochs: int = MAX_FIT_EPOCHS) -> int:
+    """Navigator outputs (of ``decimation`` samples each) per residual epoch of the traditional
+    fit over ``n_samples``: those of one second, or of the fewest whole seconds that keep the
+    epochs at most ``max_epochs`` (:data:`MAX_FIT_EPOCHS`)."""
+    per_s = max(1, int(round(1.0 / (decimation * period_s))))
+    seconds = n_samples // (decimation * per_s)
+    return per_s * max(1, -(-seconds // max(1, max_epochs)))
+
+
 def traditional_first_pass(*, n_samples: int, period_s: float, lat_rad: float, lon_rad: float,
                            height_m: float, c_ref: np.ndarray, heading_ref_rad: float,
-                           decimation: int = 10) -> tuple[Navigator, int]:
+                           decimation: int = 10, max_epochs: int = MAX_FIT_EPOCHS
+                           ) -> tuple[Navigator, int]:
     """The navigator of the traditional fit's first pass (no compensation yet, so it needs
     nothing the fit learns) and how many of the ``n_samples`` after alignment to feed it:
     a caller that reads the record anyway feeds it alongside and gives its outputs to
-    :func:`traditional_estimate` as ``first_pass`` (one pass over the record less)."""
-    every = max(1, int(round(1.0 / (decimation * period_s))))
+    :func:`traditional_estimate` (same ``max_epochs``) as ``first_pass`` (one pass over the
+    record less)."""
+    every = fit_epoch_outputs(n_samples, period_s, decimation, max_epochs)
     cfg = _pass_configurations(np.zeros(5), c_ref)
     nav = Navigator(period_s, lat_rad, lon_rad, height_m, cfg["c_b_n0"], heading_ref_rad,
                     cfg["gains"], control_s=None, gyro_bias_radps=cfg["gyro_bias_radps"],
@@ -511,7 +533,8 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
                          nav_start_s: float, passes: int = 3, decimation: int = 10,
                          quiet_s: np.ndarray | None = None,
                          coloured_radps: tuple[np.ndarray, np.ndarray] | None = None,
-                         first_pass: NavResult | np.ndarray | None = None) -> BiasEstimate:
+                         first_pass: NavResult | np.ndarray | None = None,
+                         max_epochs: int = MAX_FIT_EPOCHS) -> BiasEstimate:
     """Traditional estimate: fit the gyro biases to the free-mode errors of the whole record.
 
     dtheta_rad, dv_mps (N, 3): the record after alignment (navigation starts at sample 0,
@@ -524,7 +547,9 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
     navigator (fed block by block, only its residuals kept): the nominal run with the current
     compensation and one perturbed run per parameter (finite-difference Jacobian through the
     navigator itself), solves the weighted normal equations of the 1-Hz residuals (V_E, V_N,
-    heading error) and compensates; ``passes`` passes (3 converge at 1-10 deg/h).
+    heading error) and compensates; ``passes`` passes (3 converge at 1-10 deg/h). The residual
+    epochs are seconds, or whole numbers of seconds beyond ``max_epochs`` of them
+    (:data:`MAX_FIT_EPOCHS`, :func:`fit_epoch_outputs`); the running estimate is at the epochs.
 
     Weights: 1 / (noise std of each channel and second), from the covariance of the linear
     free-mode error model driven by the record's ARW/VRW. sigma: the fitted biases' error is
@@ -532,8 +557,9 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
     exactly from the model's (:meth:`LoopErrorModel.prefix_sum_covariance`; the first form used 200
     realisations, 1.3 s of the paper record and 5 % scatter). Running estimate and its sigma at
     1 Hz: prefix sums of the final pass's normal equations (NaN for the first 60 s).
-    ``quiet_s`` (K,) bool per second of navigation: disturbed seconds get zero weight (the
-    navigator tracks a real rotation; a real displacement shows only while it happens).
+    ``quiet_s`` bool per second of navigation: disturbed seconds get zero weight, and an
+    epoch of several seconds any of which is disturbed (the navigator tracks a real rotation;
+    a real displacement shows only while it happens).
     ``coloured_radps``: (B [rad/s], K [rad/s/sqrt(s)]) per body axis, the record's bias
     instability and rate random walk; their share of the error against the window's mean bias
     goes to details["sigma_coloured_dph"] (:mod:`pipeline.nav.coloured`; sigma_dph stays the
@@ -542,9 +568,9 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
     """
     source = as_source(dtheta_rad, dv_mps, period_s, None)
     c_ref = np.asarray(c_ref, float)
-    every = max(1, int(round(1.0 / (decimation * period_s))))
+    every = fit_epoch_outputs(source.n_samples, period_s, decimation, max_epochs)
     n_out = source.n_samples // decimation // every
-    if n_out < 120:
+    if n_out * every * decimation * period_s < 120.0 - 1e-9:
         raise PipelineError(f"traditional estimate: {source.n_samples * period_s:g} s of "
                             "navigation: expected at least 120 s")
     model = LoopErrorModel((0.0, 0.0, 0.0), lat_rad=lat_rad, height_m=height_m, c_ref=c_ref,
@@ -556,7 +582,9 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
     std = np.maximum(std, 1e-3 * std.max(axis=0))
     wts = 1.0 / std  # (K, 3)
     if quiet_s is not None:
-        wts = wts * np.asarray(quiet_s[:n_out], float)[:, None]
+        per_epoch = max(1, int(round(model.step_s)))  # seconds an epoch
+        quiet = np.asarray(quiet_s[:n_out * per_epoch], bool).reshape(n_out, per_epoch)
+        wts = wts * quiet.all(axis=1).astype(float)[:, None]
 
     d_bias, d_tilt = _D_BIAS_RADPS, _D_TILT_RAD
     p = np.zeros(5)
@@ -630,6 +658,7 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
             "passes": len(steps),
             "step_dph_per_pass": steps,
             "converged": bool(last < 0.1 * float(np.min(sigma)) * DPH_PER_RADPS),
+            "epoch_s": float(model.step_s),
             "initial_tilt_urad": (p[3:] * 1e6).tolist(),
             "fit_state": "gyro bias X,Y,Z + initial level error Phi_E0, Phi_N0; heading known",
             "sigma_model": "covariance of the linear free-mode error model (record ARW/VRW) "

@@ -10,9 +10,11 @@ import pytest
 from pipeline.nav.alignment import level
 from pipeline.nav.earth import gravity_mps2
 from pipeline.nav.estimators import (
+    MAX_FIT_EPOCHS,
     LoopErrorModel,
     controlled_estimate,
     direct_estimate,
+    fit_epoch_outputs,
     free_residuals,
     predict_controlled,
     traditional_estimate,
@@ -156,6 +158,52 @@ def test_traditional_converges_and_recovers_truth(bias_scale: float) -> None:
     assert np.all((est.sigma_dph > 0.02) & (est.sigma_dph < 0.05))
     # Running estimate ends at the final estimate (same normal equations).
     np.testing.assert_allclose(est.running_bias_dph[-1], est.bias_dph, atol=1e-6)
+
+
+def test_fit_epochs_are_seconds_up_to_the_cap_then_whole_seconds() -> None:
+    # 10 outputs a second at 100 Hz (decimation 10): one second an epoch up to MAX_FIT_EPOCHS
+    # seconds, then the fewest whole seconds that keep the epochs within the cap.
+    per_s = 100 * 1  # samples a second
+    assert fit_epoch_outputs(MAX_FIT_EPOCHS * per_s, 0.01, 10) == 10
+    assert fit_epoch_outputs((MAX_FIT_EPOCHS + 1) * per_s, 0.01, 10) == 20
+    assert fit_epoch_outputs(24 * 3600 * per_s, 0.01, 10) == 30  # a day: 3 s, 28,800 epochs
+    assert fit_epoch_outputs(8 * 3600 * 400, 1 / 400, 40) == 10  # 8 h at 400 Hz: 1 s
+    for days in (1, 7, 30):  # any length: at most MAX_FIT_EPOCHS epochs
+        n = days * 86400 * per_s
+        assert n // (10 * fit_epoch_outputs(n, 0.01, 10)) <= MAX_FIT_EPOCHS
+
+
+def test_traditional_fit_on_coarser_epochs_gives_the_same_estimate() -> None:
+    # A record longer than MAX_FIT_EPOCHS seconds is fitted on epochs of whole seconds (the
+    # fit's memory bounded at any length). Here 1200 s of navigation on epochs of 10 s
+    # (max_epochs=120) against 1 s. The residuals are integrals of the noise, their signal the
+    # bias's response over the Schuler (84 min) and Earth periods, so a sample every 10 s
+    # carries what every second does: measured over seeds 0-2 the estimates moved by at most
+    # 1.2 % of sigma (3 s epochs: 0.6 %) and sigma by 0.2 %. Bounds: 0.1 sigma and 2 %, well
+    # clear of those and far below what a lost signal would do (a fit that lost the residuals'
+    # information would move by the order of sigma). A disturbed second zeroes the weight of
+    # its whole epoch: the same seconds out in both fits.
+    cfg = SimConfig(duration_s=1260.0, seed=1, gyro_bias_dph=(0.7, -1.1, 0.4), heading_deg=30.0)
+    rec, truth = simulate_record(cfg)
+    heading = math.radians(30.0)
+    c_ref = level(rec.dv_mps[:NA], heading_ref_rad=heading)
+    quiet = np.ones(1200, bool)
+    quiet[300:310] = False  # one whole 10-s epoch disturbed
+    kw = dict(period_s=rec.period_s, lat_rad=LAT, lon_rad=LON, height_m=H_M, c_ref=c_ref,
+              heading_ref_rad=heading, arw_radpss=ARW, vrw_mpss=VRW, nav_start_s=60.0,
+              quiet_s=quiet)
+    fine = traditional_estimate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], **kw)
+    coarse = traditional_estimate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], max_epochs=120, **kw)
+    assert fine.details["epoch_s"] == pytest.approx(1.0)
+    assert coarse.details["epoch_s"] == pytest.approx(10.0)
+    np.testing.assert_allclose(np.diff(coarse.running_time_s), 10.0)
+    assert len(coarse.running_time_s) == 120 and coarse.running_time_s[-1] == pytest.approx(1260.0)
+    assert coarse.details["converged"]
+    assert np.all(np.abs(coarse.bias_dph - fine.bias_dph) < 0.1 * fine.sigma_dph)
+    np.testing.assert_allclose(coarse.sigma_dph, fine.sigma_dph, rtol=0.02)
+    true_b = np.asarray(truth["effective_gyro_bias_dph"])
+    assert np.all(np.abs(coarse.bias_dph - true_b) < 4 * coarse.sigma_dph)
+    np.testing.assert_allclose(coarse.running_bias_dph[-1], coarse.bias_dph, atol=1e-6)
 
 
 def test_prefix_sum_covariance_matches_realisations_of_the_model() -> None:
