@@ -448,7 +448,9 @@ StartUtcOpt = Annotated[str | None, typer.Option(
     help="UTC of unit time 0 (ISO 8601); MCAP log times are offset by it.",
     rich_help_panel=_SESSION)]
 RawRateOpt = Annotated[float, typer.Option(
-    "--raw-rate", help="Points per second of /imu/data to show, as block means (Hz).",
+    "--raw-rate", help="Points per second of /imu/data to show, as block means with "
+    "min/max envelopes (Hz); at most 400,000 points a series, so a record over 11.1 h at "
+    "10 Hz is shown at fewer a second.",
     parser=finite(0.0, lo_open=True, unit="Hz"))]
 MagnifyOpt = Annotated[float | None, typer.Option(
     help="Factor on the attitude error in the 3D view of the unit (default: automatic, "

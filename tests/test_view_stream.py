@@ -249,3 +249,27 @@ def test_memory_does_not_grow_with_the_channel(tmp_path) -> None:
     assert len(ArchiveReader(path).summary.chunk_indexes) > 300
     assert whole - summary > 20e6  # the bound below would catch a whole read
     assert streamed - summary < 1.5e6, (summary, streamed, whole)
+
+
+def test_raw_series_keep_to_their_point_budget_with_the_spike(tmp_path) -> None:
+    """/imu/data of 100,003 samples at 100 Hz would be 10,000 points at 10 Hz; with a budget of
+    700 points the blocks grow to ceil(100,003 / 700) = 143 samples (the last 48 samples an
+    incomplete block, dropped), 699 points, and a one-sample gyro spike in the middle of a block
+    is still the maximum of its block's envelope (the mean shows it diluted 143 times)."""
+    n = 100_003
+    t_imu = T0_NS + np.arange(1, n + 1, dtype=np.int64) * 10_000_000
+    gyro = np.random.default_rng(5).normal(0.0, 1e-6, (n, 3))
+    spike = 143 * 300 + 70
+    gyro[spike, 1] = 0.5  # rad/s
+    path = tmp_path / "raw.mcap"
+    with ArchiveWriter(path, chunk_size=64 << 10) as w:
+        w.write_messages("/imu/data", sch.IMU, t_imu, codec.encode_imu(
+            t_imu, gyro, np.tile([0.0, 0.0, 9.81], (n, 1))))
+        w.add_metadata("session", {"rate_hz": repr(RATE_HZ), "source_sha256": "ef" * 32})
+    env = load_view_data(path, raw_rate_hz=10.0, raw_points_max=700).imu_envelope
+    assert env.block == 143 and len(env.time_ns) == n // 143 == 699
+    assert env.gyro_max[300, 1] == 0.5
+    assert env.gyro_mean[300, 1] == pytest.approx(0.5 / 143, abs=1e-6)
+    assert np.all(np.delete(env.gyro_max[:, 1], 300) < 1e-4)
+    # within the budget the rate asked for holds: 10 samples a point
+    assert load_view_data(path, raw_rate_hz=10.0).imu_envelope.block == 10

@@ -31,7 +31,7 @@ from pipeline.view.data import (
 from pipeline.view.decimate import SHOWN_POINTS_MAX, BlockReducer, Reduced, RowPicker, shown_block
 from pipeline.view.envelope import reduce_imu
 from pipeline.view.source import ArchiveSource, open_archive
-from pipeline.view.timeseries import raw_block
+from pipeline.view.timeseries import RAW_POINTS_MAX, raw_block
 from pipeline.vocabulary import (
     CONTROL_RATE_TOPIC,
     GYRO_BIAS_RECORD_PREFIX,
@@ -86,15 +86,17 @@ def truth_bias_dph(meta: dict[str, str]) -> np.ndarray | None:
 
 
 def load_view_data(path: Path, raw_rate_hz: float,
-                   max_points: int = SHOWN_POINTS_MAX) -> ViewData:
+                   max_points: int = SHOWN_POINTS_MAX,
+                   raw_points_max: int = RAW_POINTS_MAX) -> ViewData:
     """Everything the viewer shows, from the processed archive at ``path``, reduced as it is
     read (:mod:`pipeline.view.decimate`): memory one archive chunk plus the shown points,
     whatever the record's length.
 
     ``/imu/data`` becomes blocks of ``raw_rate_hz`` points per second with their min/max
-    envelopes (ViewData.imu_envelope); every other channel of more than ``max_points``
-    messages (the count in the archive's summary) becomes at most that many points, a
-    shorter one is held sample for sample.
+    envelopes (ViewData.imu_envelope; fewer a second for a record that would give more than
+    ``raw_points_max`` points, :data:`pipeline.view.timeseries.RAW_POINTS_MAX`); every other
+    channel of more than ``max_points`` messages (the count in the archive's summary) becomes
+    at most that many points, a shorter one is held sample for sample.
     """
     path = Path(path)
     with open_archive(path) as src:
@@ -110,7 +112,9 @@ def load_view_data(path: Path, raw_rate_hz: float,
         data = ViewData(
             recording_id=session.get("source_sha256") or sha256_file(path),
             period_s=period_s,
-            imu_envelope=reduce_imu(src.iter_imu(), t0, raw_block(period_s, raw_rate_hz)),
+            imu_envelope=reduce_imu(src.iter_imu(), t0,
+                                    raw_block(period_s, raw_rate_hz, src.imu_count(),
+                                              raw_points_max)),
             session=session,
             processing=dict(meta.get(PROCESSING_RECORD, {})),
         )
