@@ -144,6 +144,14 @@ def test_failed_row_gives_exit_code_1_and_is_retried_next_time(dumps, tmp_path) 
     assert pl.read_parquet(fleet).height == 1  # the error row replaced, not added
 
 
+SHM = Path("/dev/shm")
+
+
+def _named_semaphores() -> set[str]:
+    """Names of the POSIX semaphores multiprocessing made (Linux keeps them in /dev/shm)."""
+    return {p.name for p in SHM.glob("sem.mp-*")} if SHM.is_dir() else set()
+
+
 def test_sigkill_during_a_batch_leaves_the_old_table_intact(dumps, tmp_path) -> None:
     out, fleet = tmp_path / "out", tmp_path / "fleet.parquet"
     first = _batch(dumps, str(dumps / "u0.bin"), out, fleet)
@@ -153,6 +161,7 @@ def test_sigkill_during_a_batch_leaves_the_old_table_intact(dumps, tmp_path) -> 
         [sys.executable, "-m", "pipeline", "batch", str(dumps), "-o", str(out), "--fleet",
          str(fleet), "--session", str(dumps / "stand.toml"), "--jobs", "1"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    semaphores = _named_semaphores()
     deadline = time.monotonic() + 300
     line = b""
     while b"[1/2]" not in line and time.monotonic() < deadline:  # one unit done, one running
@@ -160,6 +169,10 @@ def test_sigkill_during_a_batch_leaves_the_old_table_intact(dumps, tmp_path) -> 
         assert line or proc.poll() is None, "batch ended before it was killed"
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
+    # The kill takes multiprocessing's resource tracker with it, so the pool's named
+    # semaphores stay in /dev/shm: remove the ones that appeared while the batch ran.
+    for name in _named_semaphores() - semaphores:
+        (SHM / name).unlink(missing_ok=True)
     assert proc.returncode == -signal.SIGKILL
     assert fleet.read_bytes() == before
     assert pl.read_parquet(fleet).height == 1
