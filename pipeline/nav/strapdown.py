@@ -5,7 +5,8 @@ Mechanisation (docs/method.md §2, Savage's single-sample form), per sample k of
 - body increments, bias-compensated: a_k = dtheta_k - b_g T, u_k = dv_k - b_a T;
 - attitude: rotation vector with previous-sample coning phi_k = a_k + a_{k-1} x a_k / 12,
   C_k = exp(-[zeta_k x]) C_{k-1} exp([phi_k x]) with the nav-frame rotation
-  zeta_k = (w_ie(L) + w_en + w_c) T (ENU);
+  zeta_k = (w_ie(L) + w_en + w_c) T (ENU; L, R_M, R_N those of the output block's start,
+  below);
 - velocity (ENU, V_U held 0, h known): du_k = u_k + rot_k + (a_{k-1} x u_k + u_{k-1} x a_k)/12
   (sculling), rot_k = a_k x u_k / 2 (the sensor increments are along moving axes); then
   V_k = V_{k-1} + (I - [zeta_k x]/2) C_{k-1} du_k + (-(2 w_ie + w_en) x V - K1 V) T,
@@ -33,6 +34,18 @@ by at most 1.0e-12 deg/h (7.5e-11 of their sigma). Outputs differ from ``py_func
 rounding only (the test bounds it; 9e-12 m/s of velocity after 1000 s at 400 Hz), and
 any split of a record still equals the whole record bit for bit: the same compiled code does the
 same operations on each sample whatever the chunk.
+
+Earth terms once an output block: the Earth rate, the radii of curvature and the latitude's
+tangent and secant (a sine, a cosine, a square root and four divisions) are taken at the
+latitude of the first sample of each output block (``decimation`` samples, the block of the
+record's sample index, so any split holds) instead of every sample. Within a block the
+computed latitude moves by v T decimation / R: 1.6e-9 rad at 1 m/s of velocity error and 0.1 s,
+so the Earth rate is off by 1e-13 rad/s (2e-8 deg/h) at most, far below anything estimated.
+Measured: the kernel 1.2-1.3x faster (B = 2, 6 and 12 over 1.2 M samples at 400 Hz, both in one
+session on the 2-core machine: 0.097 -> 0.075, 0.27 -> 0.20, 0.49 -> 0.40 s); on the paper's
+record the traditional estimate moved by 2.4e-7 deg/h (2e-5 of its sigma), the controlled by
+1.5e-11 deg/h, the direct not at all; the uncompensated free run, 76 m/s off after 70 min, by
+1.3e-6 of its position error.
 
 Streaming: the kernel runs over one chunk of samples and carries everything the recursion has
 (:class:`NavState`: attitude, velocity, position, the output block under way, the
@@ -234,6 +247,18 @@ def _radii(lat, height_m):
     return A_M / w + height_m, A_M * (1.0 - E2) / (w * w * w) + height_m
 
 
+@_inline
+def _earth_terms(lat, height_m):
+    """What the recursion needs of the latitude ``lat`` [rad]: Earth rate north and up
+    [rad/s], 1 / (R_M + h) and 1 / (R_N + h) [1/m], tan(lat) / (R_N + h) [1/m] and
+    1 / ((R_N + h) cos(lat)) [1/m] (module docstring: taken once an output block)."""
+    sl = math.sin(lat)
+    cl = math.cos(lat)
+    rn, rm = _radii(lat, height_m)
+    return (RATE_RADPS * cl, RATE_RADPS * sl, 1.0 / rm, 1.0 / rn, sl / (cl * rn),
+            1.0 / (rn * cl))
+
+
 class KernelConfig(NamedTuple):
     """What stays fixed over a record, for B configurations (the kernel's bundled inputs).
 
@@ -264,7 +289,8 @@ class NavState(NamedTuple):
     under way; prev_dtheta_rad, prev_dv_mps (1, 3) the raw increments of the sample before
     the next chunk (the predecessor of its first sample in the coning and sculling terms;
     the record's first sample is its own predecessor); next_sample (1,) int64 index of the
-    next sample.
+    next sample; lat_block_rad (B,) the latitude at the start of the output block under way
+    (its Earth terms hold for the block, module docstring).
     """
 
     c_b_n: np.ndarray
@@ -274,6 +300,7 @@ class NavState(NamedTuple):
     prev_dtheta_rad: np.ndarray
     prev_dv_mps: np.ndarray
     next_sample: np.ndarray
+    lat_block_rad: np.ndarray
 
 
 class NavOutputs(NamedTuple):
@@ -309,7 +336,7 @@ def _kernel(dth, dv, cfg, state, out):
     ctrl_first, ctrl_end = cfg.ctrl_first, cfg.ctrl_end
     height_m, heading_ref, dec = cfg.height_m, cfg.heading_ref_rad, cfg.decimation
     st_c, st_v, st_pos, st_acc = state.c_b_n, state.vel_en_mps, state.pos_rad, state.acc
-    st_pth, st_pdv = state.prev_dtheta_rad, state.prev_dv_mps
+    st_pth, st_pdv, st_lat_blk = state.prev_dtheta_rad, state.prev_dv_mps, state.lat_block_rad
     o_c, o_v, o_lat, o_lon = out.c_b_n, out.velocity_enu_mps, out.lat_rad, out.lon_rad
     o_wc, o_wnb = out.control_rate_radps, out.nav_rate_body_radps
     n_batch = gains.shape[0]
@@ -344,8 +371,13 @@ def _kernel(dth, dv, cfg, state, out):
         ab2 = abt[p, 2]
         first = ctrl_first[b]
         end = ctrl_end[b]
+        lat_blk = st_lat_blk[b]
+        wie_n, wie_u, inv_rm, inv_rn, tan_rn, inv_rncl = _earth_terms(lat_blk, height_m)
         for i in range(n):
             k = k0 + i
+            if k % dec == 0:  # a new output block: its Earth terms at the current latitude
+                lat_blk = lat
+                wie_n, wie_u, inv_rm, inv_rn, tan_rn, inv_rncl = _earth_terms(lat_blk, height_m)
             # Compensated increments: bias removed, previous-sample coning and sculling, the
             # rotation term; the chunk's first sample takes its predecessor from the state.
             a0 = dth[i, 0] - gb0
@@ -373,15 +405,10 @@ def _kernel(dth, dv, cfg, state, out):
             du0 = ((sa0 + sb0) * inv12 + u0) + rt0 * 0.5
             du1 = ((sa1 + sb1) * inv12 + u1) + rt1 * 0.5
             du2 = ((sa2 + sb2) * inv12 + u2) + rt2 * 0.5
-            # Earth and transport rates at the current computed latitude.
-            sl = math.sin(lat)
-            cl = math.cos(lat)
-            rn, rm = _radii(lat, height_m)
-            wie_n = RATE_RADPS * cl
-            wie_u = RATE_RADPS * sl
-            wen_e = -vn / rm
-            wen_n = ve / rn
-            wen_u = ve * sl / (cl * rn)
+            # Earth and transport rates at the output block's latitude.
+            wen_e = -vn * inv_rm
+            wen_n = ve * inv_rn
+            wen_u = ve * tan_rn
             # Control rates (ENU) while control is on.
             if first <= k < end:
                 dh = math.atan2(c[1], c[4]) - heading_ref
@@ -416,8 +443,8 @@ def _kernel(dth, dv, cfg, state, out):
             cor_u = 2.0 * wie_u + wen_u
             ve_new = ve + dve + (cor_u * vn - kv * ve) * t
             vn_new = vn + dvn + (-cor_u * ve - kv * vn) * t
-            lat = lat + 0.5 * (vn + vn_new) / rm * t
-            lon = lon + 0.5 * (ve + ve_new) / (rn * cl) * t
+            lat = lat + 0.5 * (vn + vn_new) * inv_rm * t
+            lon = lon + 0.5 * (ve + ve_new) * inv_rncl * t
             ve = ve_new
             vn = vn_new
             # Attitude: C <- exp(-[zeta x]) C exp([phi x]).
@@ -446,6 +473,7 @@ def _kernel(dth, dv, cfg, state, out):
         st_v[b, 1] = vn
         st_pos[b, 0] = lat
         st_pos[b, 1] = lon
+        st_lat_blk[b] = lat_blk
         st_acc[b, 0, 0] = acc_wc0
         st_acc[b, 0, 1] = acc_wc1
         st_acc[b, 0, 2] = acc_wc2
@@ -557,6 +585,7 @@ class Navigator:
             prev_dtheta_rad=np.zeros((1, 3)),
             prev_dv_mps=np.zeros((1, 3)),
             next_sample=np.zeros(1, dtype=np.int64),
+            lat_block_rad=np.full(n_batch, float(lat_rad)),
         )
         self.reference = reference
 
