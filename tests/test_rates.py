@@ -2,7 +2,7 @@
 
 A dump simulated at the lowest and the highest rate the pipeline supports is ingested and
 processed with the defaults; the archive states the rate, the three estimates recover the
-simulated biases, and the navigator outputs stay at 10 Hz whatever the rate."""
+simulated biases, and the navigator outputs stay at 10 Hz where the rate divides into it."""
 
 from __future__ import annotations
 
@@ -23,7 +23,10 @@ from pipeline.vocabulary import MODES, velocity_topic
 DURATION_S = 240.0
 
 
-@pytest.mark.parametrize("rate_hz", [50.0, 2000.0])
+# 75 and 333 Hz: rates whose 10 Hz output block is not a whole number of samples (8 and 33
+# samples, 9.375 and 10.09 outputs a second), so the traditional fit's epochs are not whole
+# seconds of the quiet flags (they failed to line up before).
+@pytest.mark.parametrize("rate_hz", [50.0, 75.0, 333.0, 2000.0])
 def test_lowest_and_highest_rate_calibrate_with_the_rate_of_the_record(tmp_path: Path,
                                                                        rate_hz: float) -> None:
     dump = tmp_path / "unit.bin"
@@ -33,7 +36,13 @@ def test_lowest_and_highest_rate_calibrate_with_the_rate_of_the_record(tmp_path:
     truth = json.loads(truth_path_for(dump).read_text())
     archive = tmp_path / "unit.mcap"
     ingest(dump, archive)  # the session the simulator wrote beside the dump: no rate given
-    assert float(ArchiveReader(archive).session().rate_hz) == rate_hz
+    # The dump's unit time counts whole microseconds and ingest takes the most common step as
+    # the period: exact at 50 and 2000 Hz (20,000 and 500 us), the nearest whole microsecond
+    # otherwise (13,333 us at 75 Hz: 75.0019 Hz).
+    period_us = 1e6 / float(ArchiveReader(archive).session().rate_hz)
+    assert abs(period_us - 1e6 / rate_hz) <= 0.5 + 1e-9
+    if rate_hz in (50.0, 2000.0):
+        assert float(ArchiveReader(archive).session().rate_hz) == rate_hz
     result = process(archive, tmp_path / "unit.processed.mcap", ProcessOptions())
     true_b = np.asarray(truth["effective_gyro_bias_dph"])
     ests = result.estimates()
@@ -43,10 +52,13 @@ def test_lowest_and_highest_rate_calibrate_with_the_rate_of_the_record(tmp_path:
         # its noise at this rate; 4 sigma fails by chance once in ~5,000 axes).
         err = np.abs(est.bias_dph - true_b)
         assert np.all(err < 4 * est.sigma_dph), (method, err, est.sigma_dph)
-    # Navigator outputs at 10 Hz whatever the rate: 180 s of navigation, 1800 rows per mode.
+    # Navigator outputs of round(rate / 10) samples, 10 Hz where the rate allows: 180 s of
+    # navigation, 1800 rows per mode at 50 and 2000 Hz (1687 at 75 Hz, 1816 at 333 Hz).
+    samples_per_output = max(1, round(rate_hz / 10.0))
     counts = dict.fromkeys(MODES, 0)
     with open(tmp_path / "unit.processed.mcap", "rb") as fh:
         for _schema, channel, _msg in make_reader(fh).iter_messages(
                 topics=[velocity_topic(m) for m in MODES]):
             counts[channel.topic.split("/")[2]] += 1
-    assert counts == dict.fromkeys(MODES, int(round((DURATION_S - 60.0) * 10)))
+    assert counts == dict.fromkeys(
+        MODES, int(round((DURATION_S - 60.0) * rate_hz)) // samples_per_output)

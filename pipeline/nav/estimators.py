@@ -525,6 +525,19 @@ def traditional_first_pass(*, n_samples: int, period_s: float, lat_rad: float, l
     return nav, n_samples // (decimation * every) * (decimation * every)
 
 
+def _quiet_epochs(quiet_s: np.ndarray, n_epochs: int, epoch_samples: int,
+                  second_samples: int) -> np.ndarray:
+    """(n_epochs,) 1.0 for each epoch of ``epoch_samples`` samples whose seconds (of
+    ``second_samples`` samples, ``quiet_s`` one flag each) are all quiet, else 0.0. An epoch
+    need not be a whole number of seconds (75 Hz with 8-sample outputs: 72-sample epochs);
+    the incomplete second at the end of the record, which has no flag, counts as its last."""
+    j = np.arange(n_epochs, dtype=np.int64)
+    first = j * epoch_samples // second_samples
+    last = np.minimum(((j + 1) * epoch_samples - 1) // second_samples, len(quiet_s) - 1)
+    disturbed = np.concatenate([[0], np.cumsum(~quiet_s)])
+    return (disturbed[last + 1] - disturbed[first] == 0).astype(float)
+
+
 @timing.timed("estimators")
 def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *,
                          period_s: float,
@@ -557,9 +570,9 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
     exactly from the model's (:meth:`LoopErrorModel.prefix_sum_covariance`; the first form used 200
     realisations, 1.3 s of the paper record and 5 % scatter). Running estimate and its sigma at
     1 Hz: prefix sums of the final pass's normal equations (NaN for the first 60 s).
-    ``quiet_s`` bool per second of navigation: disturbed seconds get zero weight, and an
-    epoch of several seconds any of which is disturbed (the navigator tracks a real rotation;
-    a real displacement shows only while it happens).
+    ``quiet_s`` bool per second of navigation (``round(1 / period_s)`` samples): an epoch
+    that holds any disturbed second gets zero weight (the navigator tracks a real rotation; a
+    real displacement shows only while it happens).
     ``coloured_radps``: (B [rad/s], K [rad/s/sqrt(s)]) per body axis, the record's bias
     instability and rate random walk; their share of the error against the window's mean bias
     goes to details["sigma_coloured_dph"] (:mod:`pipeline.nav.coloured`; sigma_dph stays the
@@ -582,9 +595,8 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
     std = np.maximum(std, 1e-3 * std.max(axis=0))
     wts = 1.0 / std  # (K, 3)
     if quiet_s is not None:
-        per_epoch = max(1, int(round(model.step_s)))  # seconds an epoch
-        quiet = np.asarray(quiet_s[:n_out * per_epoch], bool).reshape(n_out, per_epoch)
-        wts = wts * quiet.all(axis=1).astype(float)[:, None]
+        wts = wts * _quiet_epochs(np.asarray(quiet_s, bool), n_out, every * decimation,
+                                  max(1, int(round(1.0 / period_s))))[:, None]
 
     d_bias, d_tilt = _D_BIAS_RADPS, _D_TILT_RAD
     p = np.zeros(5)
