@@ -34,6 +34,13 @@ import numpy as np
 #: among them) shows its 10 Hz navigation sample for sample, an 8 h one one point per 0.6 s.
 SHOWN_POINTS_MAX = 50_000
 
+#: Shown points of ``/imu/data`` per series at most (each a mean and its min/max envelope,
+#: about 150 B in the viewer's memory for the six series): 10 Hz up to 11.1 h, so the 8 h
+#: record is shown at the rate asked for; a longer one at the fewer points per second that
+#: fit, so the view's memory and the ``.rrd`` stop growing with the record (a week at 10 Hz
+#: would be 6 M points, about 0.9 GB).
+RAW_POINTS_MAX = 400_000
+
 #: Blocks of up to this many samples are reduced by one numpy operation per sample of the
 #: block over all blocks at once (about 4x faster than ``mean/min/max(axis=1)`` of a
 #: (K, block, 3) array, whose inner loops run over the 3 columns: 3.1 against 12.5 ms per

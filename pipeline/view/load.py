@@ -28,10 +28,17 @@ from pipeline.view.data import (
     LogLines,
     ViewData,
 )
-from pipeline.view.decimate import SHOWN_POINTS_MAX, BlockReducer, Reduced, RowPicker, shown_block
+from pipeline.view.decimate import (
+    RAW_POINTS_MAX,
+    SHOWN_POINTS_MAX,
+    BlockReducer,
+    Reduced,
+    RowPicker,
+    shown_block,
+)
 from pipeline.view.envelope import reduce_imu
 from pipeline.view.source import ArchiveSource, open_archive
-from pipeline.view.timeseries import RAW_POINTS_MAX, raw_block
+from pipeline.view.timeseries import raw_block
 from pipeline.vocabulary import (
     CONTROL_RATE_TOPIC,
     GYRO_BIAS_RECORD_PREFIX,
@@ -94,7 +101,7 @@ def load_view_data(path: Path, raw_rate_hz: float,
 
     ``/imu/data`` becomes blocks of ``raw_rate_hz`` points per second with their min/max
     envelopes (ViewData.imu_envelope; fewer a second for a record that would give more than
-    ``raw_points_max`` points, :data:`pipeline.view.timeseries.RAW_POINTS_MAX`); every other
+    ``raw_points_max`` points, :data:`pipeline.view.decimate.RAW_POINTS_MAX`); every other
     channel of more than ``max_points`` messages (the count in the archive's summary) becomes
     at most that many points, a shorter one is held sample for sample.
     """

@@ -23,7 +23,7 @@ import rerun as rr
 
 from pipeline.units import DPH_PER_RADPS
 from pipeline.view.data import AXES, METHODS, BiasTrack, ViewData
-from pipeline.view.decimate import Reduced
+from pipeline.view.decimate import RAW_POINTS_MAX, Reduced, shown_block
 from pipeline.vocabulary import (
     CONTROL_RATE_ENTITY,
     GYRO_RATE_ENTITY,
@@ -166,21 +166,13 @@ def log_bias_estimates(rec: rr.RecordingStream, data: ViewData) -> None:
                          [f"truth {axis} [deg/h]"], [TRUTH_COLOR], [1.0])
 
 
-#: Shown points of ``/imu/data`` per series at most (each a mean and its min/max envelope,
-#: about 150 B in the viewer's memory for the six series): 10 Hz up to 11.1 h, so the 8 h
-#: record is shown at the rate asked for; a longer one at the fewer points per second that
-#: fit, so the view's memory and the ``.rrd`` stop growing with the record (a week at 10 Hz
-#: would be 6 M points, about 0.9 GB).
-RAW_POINTS_MAX = 400_000
-
-
 def raw_block(period_s: float, raw_rate_hz: float, n_samples: int = 0,
               max_points: int = RAW_POINTS_MAX) -> int:
     """Samples per shown point of ``/imu/data`` for a wanted display rate (at least 1), made
-    longer where ``n_samples`` would give more than ``max_points`` points
-    (:data:`RAW_POINTS_MAX`)."""
+    longer where ``n_samples`` would give more than ``max_points`` points (the budget of
+    :func:`pipeline.view.decimate.shown_block`, :data:`~pipeline.view.decimate.RAW_POINTS_MAX`)."""
     block = max(1, int(round(1.0 / (period_s * raw_rate_hz))))
-    return max(block, -(-int(n_samples) // max(1, max_points)))
+    return max(block, shown_block(n_samples, max_points))
 
 
 def log_imu_rates(rec: rr.RecordingStream, data: ViewData) -> None:
