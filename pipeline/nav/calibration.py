@@ -50,6 +50,7 @@ from pipeline.nav.strapdown import (
     NavResult,
     attitude_errors,
     nav_result,
+    output_times,
 )
 from pipeline.nav.verify import Verification, verify
 from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG
@@ -478,7 +479,7 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
     else:  # the kept outputs, converted as they came
         inputs = nav_run.parts
     heading_err, rate_body, vel = (np.concatenate(x) for x in zip(*inputs, strict=True))
-    time_s = np.arange(1, len(heading_err) + 1) * (dec * period_s)  # nav_result's times
+    time_s = output_times(0, len(heading_err), period_s, dec)
     nav_run.parts.clear()
     if keep is not None:  # only the control span's outputs: the window must lie in them
         assert (time_s.shape[0] == nav_run.outputs

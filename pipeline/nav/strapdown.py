@@ -672,6 +672,12 @@ def navigate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, p
     return nav_result(parts, period_s, decimation)
 
 
+def output_times(first: int, m: int, period_s: float, decimation: int) -> np.ndarray:
+    """(m,) navigation times [s] of outputs ``first`` .. ``first + m - 1``: the end of each
+    output's ``decimation`` samples, counted from the start of navigation."""
+    return np.arange(first + 1, first + m + 1) * (decimation * period_s)
+
+
 def nav_result(parts: list[NavOutputs], period_s: float, decimation: int,
                first: int = 0) -> NavResult:
     """The NavResult of a Navigator's outputs ``parts`` (its feeds in order, the first
@@ -681,7 +687,7 @@ def nav_result(parts: list[NavOutputs], period_s: float, decimation: int,
         *(np.concatenate(field_parts, axis=1) for field_parts in zip(*parts, strict=True)))
     m = out.c_b_n.shape[1]
     return NavResult(
-        time_s=np.arange(first + 1, first + m + 1) * (decimation * period_s),
+        time_s=output_times(first, m, period_s, decimation),
         c_b_n=out.c_b_n,
         velocity_enu_mps=out.velocity_enu_mps,
         lat_rad=out.lat_rad,
