@@ -53,6 +53,7 @@ from pipeline.report import (
     verification_summary,
 )
 from pipeline.spans import SpanChoice, assess_motion_sums, quietest_start
+from pipeline.units import samples_in
 from pipeline.vocabulary import (
     ALLAN_RECORD,
     CONTROL_RATE_TOPIC,
@@ -342,7 +343,7 @@ def process(
     start_block = quietest_start(motion, opts.align_s, opts.control_s)
     start_sample = 0
     if start_block > 0:
-        per_block = int(round(motion.block_s / period_s))
+        per_block = samples_in(motion.block_s, period_s)
         need = int(math.ceil(needed_s / motion.block_s))
         share = float(motion.quiet[start_block : start_block + need].mean())
         notes.append(
@@ -484,7 +485,7 @@ def _second_sums(raw: ArchiveRecord, plan: SpanPlan,
     when the span is the raw record as it is, else from a pass over the span."""
     if _is_raw(raw, plan):
         return raw.second_sums
-    per = int(round(raw.motion_block_s / record.period_s))
+    per = samples_in(raw.motion_block_s, record.period_s)
     th, dv = Groups(per, 3), Groups(per, 3)
     for a, b in record.blocks():
         th.update(a)

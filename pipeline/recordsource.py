@@ -34,7 +34,7 @@ from pipeline.model import Session
 from pipeline.nav.thermal import ThermalSums
 from pipeline.sequence import SEQUENCE_MODULUS
 from pipeline.spans import SpanChoice
-from pipeline.units import S_PER_NS
+from pipeline.units import S_PER_NS, samples_in
 from pipeline.vocabulary import IMU_DATA_TOPIC, IMU_TEMPERATURE_TOPIC, GapPolicy
 
 #: Decoded samples kept in memory between passes [bytes]: 48 B per sample (dtheta and dv,
@@ -169,7 +169,7 @@ class ArchiveRecord:
                     self.first_nonfinite_seq = int(seq[np.argmax(~finite)])
                 self.nonfinite += int((~finite).sum())
             if groups is None:
-                per = int(round(self.motion_block_s / period))
+                per = samples_in(self.motion_block_s, period)
                 groups = Groups(max(per, 1), 6)
             groups.update(np.concatenate([dth, dv], axis=1))
             if thermal is None:
@@ -381,7 +381,7 @@ def _fill_values(record: ArchiveRecord, after: np.ndarray
     """Per gap after raw sample j: the mean dtheta, dv (3,) of raw samples
     max(0, j - per/2 + 1)..min(N, j + per/2 + 1) (per: samples per second) and the unit time
     of sample j; one pass over the samples the gaps need."""
-    per_s = max(1, int(round(1.0 / record.period_s)))
+    per_s = max(1, samples_in(1.0, record.period_s))
     n = record.n_samples
     th, dv, t = np.zeros((len(after), 3)), np.zeros((len(after), 3)), np.zeros(len(after))
     for i, j in enumerate(after.tolist()):

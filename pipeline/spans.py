@@ -17,6 +17,7 @@ from pipeline.errors import PipelineError
 from pipeline.model import ImuRecord
 from pipeline.nav.motion import MotionReport, detect_motion, detect_motion_sums
 from pipeline.runlength import runs
+from pipeline.units import samples_in
 from pipeline.vocabulary import IMU_DATA_TOPIC, GapPolicy
 
 #: A disturbed record counts as "moved" (refused without --allow-motion) when fewer than this
@@ -135,7 +136,7 @@ def assess_motion(record: ImuRecord) -> tuple[MotionReport, str | None]:
     MOVED_ROTATION_DEG beyond Earth rate and bias over the record.
     """
     report = detect_motion(record.dtheta_rad, record.dv_mps, period_s=record.period_s)
-    per = int(round(report.block_s / record.period_s))
+    per = samples_in(report.block_s, record.period_s)
     k = len(report.quiet)
     return report, _moved(report, record.dtheta_rad[: k * per].reshape(k, per, 3).sum(axis=1),
                           record.dv_mps[: k * per].reshape(k, per, 3).sum(axis=1))

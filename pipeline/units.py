@@ -27,6 +27,21 @@ NS_PER_US = 1000
 S_PER_NS = 1e-9
 S_PER_US = 1e-6
 
+
+def samples_in(duration_s: float, period_s: float) -> int:
+    """The whole number of samples of ``period_s`` [s] nearest ``duration_s`` [s], a half
+    rounded up: the one conversion of a duration to samples (blocks, seconds, windows).
+
+    A duration can be a whole and a half samples: 0.1 s at 75 Hz is 7.5. Python's ``round``
+    would take the even neighbour of an exact half, and either neighbour of a half that the
+    period's measurement moved: a period from a record's clock is exact to 1 us over the
+    record's length (75 Hz over 240 s: 13,333.33335 us, so 0.1 s is 7.49999999 samples).
+    Here a half within 1e-3 samples goes up, far more than any such shift, so every stage
+    counts the same samples for the same seconds. Other durations give ``round``'s answer.
+    """
+    x = duration_s / period_s
+    return int(math.floor(x + 0.5 + 1e-3))
+
 # --- angles and angular rates --------------------------------------------------------------------
 
 DEG_PER_RAD = 180.0 / math.pi

@@ -50,6 +50,19 @@ def test_units_are_consistent():
     assert math.isclose(units.RADPSS_PER_DPSH, math.radians(1.0) / 60.0, rel_tol=1e-15)
 
 
+def test_samples_in_rounds_a_half_up_whatever_the_period_s_last_digits():
+    # 0.1 s at 75 Hz is 7.5 samples: up, from the exact period, from one a record's clock
+    # measured (13,333.33335 us over 240 s) and from the float 1 / 75; 12.5 at 125 Hz too.
+    for period_s in (1 / 75, 13_333.33335e-6, 13_333.33332e-6):
+        assert units.samples_in(0.1, period_s) == 8
+        assert units.samples_in(1.0, period_s) == 75
+    assert units.samples_in(0.1, 1 / 125) == 13
+    # Elsewhere it is round(): the float 0.1 / 0.01 is 10.000000000000002.
+    for duration_s, period_s in ((0.1, 0.01), (0.1, 1 / 333), (60.0, 1 / 400), (1.0, 1 / 2000),
+                                 (7.0, 0.75), (0.37, 0.1)):
+        assert units.samples_in(duration_s, period_s) == round(duration_s / period_s)
+
+
 def test_names_and_science_import_no_mcap_rerun_or_cli():
     code = ("import sys, pipeline.vocabulary, pipeline.units, pipeline.runlength, "
             "pipeline.nav.calibration; "

@@ -53,7 +53,7 @@ from pipeline.nav.strapdown import (
     output_times,
 )
 from pipeline.nav.verify import Verification, verify
-from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG
+from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG, samples_in
 from pipeline.vocabulary import Method
 
 
@@ -356,7 +356,7 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
     """
     source = as_source(dtheta_rad, dv_mps, period_s)
     n = source.n_samples
-    na = int(round(align_s / period_s))
+    na = samples_in(align_s, period_s)
     if na < 1 or na >= n:
         raise PipelineError(f"calibrate: align_s={align_s:g}: expected a positive alignment "
                             f"shorter than the record ({n * period_s:g} s)")
@@ -370,9 +370,9 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
     warn: list[str] = []
     # Navigator outputs at 10 Hz whatever the rate (10 samples at 100 Hz, 40 at 400 Hz), so
     # their memory and the archive's /nav channels do not grow with the rate.
-    dec = max(1, int(round(0.1 / period_s)))
+    dec = max(1, samples_in(0.1, period_s))
     flags = None if quiet_blocks is None else np.asarray(quiet_blocks, bool)
-    per_q = max(1, int(round(block_s / period_s)))
+    per_q = max(1, samples_in(block_s, period_s))
     n_quiet = _quiet_count(flags, per_q, n)
     dth_a, dv_a = collect(source, 0, na)
     q_a = quiet_range(flags, per_q, 0, na)
@@ -511,7 +511,7 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
                                     vrw_mpss=noise.vrw_mpss, nav_start_s=nav_start_s,
                                     passes=traditional_passes, decimation=dec,
                                     quiet_s=_quiet_seconds(flags, per_q, na, n,
-                                                           int(round(1.0 / period_s))),
+                                                           samples_in(1.0, period_s)),
                                     coloured_radps=coloured, first_pass=first_pass)
         del first_pass
     else:

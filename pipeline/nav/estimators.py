@@ -36,7 +36,7 @@ from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, gravity_mps2, radii_m
 from pipeline.nav.rotations import skew
 from pipeline.nav.source import ImuSource, as_source
 from pipeline.nav.strapdown import Navigator, NavResult, attitude_errors
-from pipeline.units import DPH_PER_RADPS, SQRTS_PER_SQRTH
+from pipeline.units import DPH_PER_RADPS, SQRTS_PER_SQRTH, samples_in
 from pipeline.vocabulary import Method
 
 
@@ -225,8 +225,8 @@ class LoopErrorModel:
 
 def _window_index(start_s: float, end_s: float, period_s: float, n: int, what: str
                   ) -> tuple[int, int]:
-    i1 = int(round(start_s / period_s))
-    i2 = int(round(end_s / period_s))
+    i1 = samples_in(start_s, period_s)
+    i2 = samples_in(end_s, period_s)
     if not (0 <= i1 < i2 <= n):
         raise PipelineError(
             f"{what}: window {start_s:g}..{end_s:g} s: expected a non-empty span inside the "
@@ -243,7 +243,7 @@ class DirectSums:
         self.i1, self.i2 = _window_index(window_s[0], window_s[1], period_s, n_samples,
                                          "direct estimate")
         self.period_s = float(period_s)
-        self.per_s = int(round(1.0 / period_s))
+        self.per_s = samples_in(1.0, period_s)
         self.cum = np.zeros(3)
         self.run: list[np.ndarray] = []
 
@@ -503,7 +503,7 @@ def fit_epoch_outputs(n_samples: int, period_s: float, decimation: int,
     """Navigator outputs (of ``decimation`` samples each) per residual epoch of the traditional
     fit over ``n_samples``: those of one second, or of the fewest whole seconds that keep the
     epochs at most ``max_epochs`` (:data:`MAX_FIT_EPOCHS`)."""
-    per_s = max(1, int(round(1.0 / (decimation * period_s))))
+    per_s = max(1, samples_in(1.0, decimation * period_s))
     seconds = n_samples // (decimation * per_s)
     return per_s * max(1, -(-seconds // max(1, max_epochs)))
 
@@ -570,7 +570,7 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
     exactly from the model's (:meth:`LoopErrorModel.prefix_sum_covariance`; the first form used 200
     realisations, 1.3 s of the paper record and 5 % scatter). Running estimate and its sigma at
     1 Hz: prefix sums of the final pass's normal equations (NaN for the first 60 s).
-    ``quiet_s`` bool per second of navigation (``round(1 / period_s)`` samples): an epoch
+    ``quiet_s`` bool per second of navigation (``samples_in(1.0, period_s)`` samples): an epoch
     that holds any disturbed second gets zero weight (the navigator tracks a real rotation; a
     real displacement shows only while it happens).
     ``coloured_radps``: (B [rad/s], K [rad/s/sqrt(s)]) per body axis, the record's bias
@@ -596,7 +596,7 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
     wts = 1.0 / std  # (K, 3)
     if quiet_s is not None:
         wts = wts * _quiet_epochs(np.asarray(quiet_s, bool), n_out, every * decimation,
-                                  max(1, int(round(1.0 / period_s))))[:, None]
+                                  max(1, samples_in(1.0, period_s)))[:, None]
 
     d_bias, d_tilt = _D_BIAS_RADPS, _D_TILT_RAD
     p = np.zeros(5)

@@ -28,7 +28,7 @@ import numpy as np
 
 from pipeline.errors import PipelineError
 from pipeline.runlength import runs
-from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG
+from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG, samples_in
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ def detect_motion(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float
     ``pad_blocks`` also marks that many blocks on either side of a disturbed one as disturbed
     (the settling of a disturbance). Raises PipelineError for fewer than 3 blocks.
     """
-    per_block = int(round(block_s / period_s))
+    per_block = samples_in(block_s, period_s)
     n_blocks = len(dtheta_rad) // max(per_block, 1)
     if per_block < 1 or n_blocks < 3:
         raise PipelineError(
@@ -112,9 +112,9 @@ def detect_motion_sums(dtheta_sums_rad: np.ndarray, dv_sums_mps: np.ndarray, *,
                        noise_sigmas: float | None = None,
                        pad_blocks: int = 0) -> MotionReport:
     """:func:`detect_motion` from the (K, 3) sums of the increments [rad], [m/s] over each
-    block of round(block_s / period_s) samples (a record of ``n_samples`` read block by
+    block of ``samples_in(block_s, period_s)`` samples (a record of ``n_samples`` read block by
     block: the same report)."""
-    per_block = int(round(block_s / period_s))
+    per_block = samples_in(block_s, period_s)
     n_blocks = len(dtheta_sums_rad)
     if per_block < 1 or n_blocks < 3:
         raise PipelineError(

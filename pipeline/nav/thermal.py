@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.units import DPH_PER_RADPS
+from pipeline.units import DPH_PER_RADPS, samples_in
 
 #: Smallest temperature swing [deg C] over the record for which a sensitivity is reported:
 #: below it the regression on temperature is mostly a regression on time (drift, warm-up).
@@ -45,7 +45,7 @@ class TempSensitivity:
 def temperature_sensitivity(dtheta_rad: np.ndarray, temperature_c: np.ndarray,
                             period_s: float) -> TempSensitivity:
     """Regress each gyro's 1-s mean rate on the 1-s mean temperature (see the class)."""
-    per = max(1, int(round(1.0 / period_s)))
+    per = max(1, samples_in(1.0, period_s))
     temp = np.asarray(temperature_c, float)
     ok = np.isfinite(temp)
     return _sensitivity(_block_means(np.asarray(dtheta_rad, float)[ok] / period_s, per),
@@ -84,7 +84,7 @@ def warmup_s(dtheta_rad: np.ndarray, period_s: float, block_s: float = 60.0,
     absolute deviation). 4 sigma over 1-min blocks: white noise alone crosses it in < 1 % of
     90-min records (3 axes x 45 blocks x 6e-5). 0 for a record that starts settled or is
     shorter than four blocks."""
-    per = max(1, int(round(block_s / period_s)))
+    per = max(1, samples_in(block_s, period_s))
     return _warmup(_block_means(np.asarray(dtheta_rad, float) / period_s, per), per, period_s,
                    k_sigma)
 
@@ -130,9 +130,9 @@ class ThermalSums:
 
     def __init__(self, period_s: float, block_s: float = 60.0) -> None:
         self.period_s = float(period_s)
-        self.rate = _Means(max(1, int(round(1.0 / period_s))))
+        self.rate = _Means(max(1, samples_in(1.0, period_s)))
         self.temp = _Means(self.rate.per)
-        self.warm = _Means(max(1, int(round(block_s / period_s))))
+        self.warm = _Means(max(1, samples_in(block_s, period_s)))
 
     def update(self, dtheta_rad: np.ndarray, temperature_c: np.ndarray) -> None:
         dth = np.asarray(dtheta_rad, float)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from pipeline.units import DPH_PER_RADPS
+from pipeline.units import DPH_PER_RADPS, samples_in
 from pipeline.view.data import AXES, METHODS, BiasTrack, ViewData
 from pipeline.view.decimate import RAW_POINTS_MAX, Reduced, shown_block
 from pipeline.vocabulary import (
@@ -171,7 +171,7 @@ def raw_block(period_s: float, raw_rate_hz: float, n_samples: int = 0,
     """Samples per shown point of ``/imu/data`` for a wanted display rate (at least 1), made
     longer where ``n_samples`` would give more than ``max_points`` points (the budget of
     :func:`pipeline.view.decimate.shown_block`, :data:`~pipeline.view.decimate.RAW_POINTS_MAX`)."""
-    block = max(1, int(round(1.0 / (period_s * raw_rate_hz))))
+    block = max(1, samples_in(1.0 / raw_rate_hz, period_s))
     return max(block, shown_block(n_samples, max_points))
 
 
