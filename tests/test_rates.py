@@ -36,11 +36,11 @@ def test_lowest_and_highest_rate_calibrate_with_the_rate_of_the_record(tmp_path:
     truth = json.loads(truth_path_for(dump).read_text())
     archive = tmp_path / "unit.mcap"
     ingest(dump, archive)  # the session the simulator wrote beside the dump: no rate given
-    # The dump's unit time counts whole microseconds and ingest takes the most common step as
-    # the period: exact at 50 and 2000 Hz (20,000 and 500 us), the nearest whole microsecond
-    # otherwise (13,333 us at 75 Hz: 75.0019 Hz).
+    # The dump's unit time counts whole microseconds; ingest's period is the mean step, so
+    # within 1 us over the number of steps of the simulated one (13,333.33 us at 75 Hz, not
+    # the most common step, 13,333 us: 75.0019 Hz), and exact at 50 and 2000 Hz.
     period_us = 1e6 / float(ArchiveReader(archive).session().rate_hz)
-    assert abs(period_us - 1e6 / rate_hz) <= 0.5 + 1e-9
+    assert abs(period_us - 1e6 / rate_hz) <= 1.0 / (DURATION_S * rate_hz - 1)
     if rate_hz in (50.0, 2000.0):
         assert float(ArchiveReader(archive).session().rate_hz) == rate_hz
     result = process(archive, tmp_path / "unit.processed.mcap", ProcessOptions())

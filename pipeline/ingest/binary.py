@@ -11,8 +11,9 @@ The dump is decoded in two passes whose memory does not grow with its length:
    sequence number and in file position, so one entry for a clean dump, one more per fault.
    The Python loops run over findings (faults), never over bytes or frames.
 2. :meth:`FramePlan.blocks` reads the kept frames back through that index (``read_at``: the
-   dump's bytes at an offset) once the sample period, the median of the whole dump's unit-time
-   steps, is known, checks each unit-time step against it and yields the samples in blocks.
+   dump's bytes at an offset) once the sample period, the mean of the whole dump's unit-time
+   steps near their median (:func:`mean_clock_step_us`), is known, checks each unit-time step
+   against it and yields the samples in blocks.
 
 The result is the same, finding for finding and value for value, whatever the block size
 (tests/ingest/test_ingest_blocks.py splits dumps at every kind of fault).
@@ -193,7 +194,7 @@ class FramePlan:
     findings: _Findings
     kept: KeptRuns
     dropped: list[tuple[int, int]]
-    period_us: int
+    period_us: float
     time_tolerance: float
     n_samples: int
     checked: bool = False
@@ -278,7 +279,7 @@ class FramePlan:
             s0, s1 = int(s_all[k]), int(s_all[k + 1])
             self.findings.add(Fault(
                 FaultKind.TIME_JUMP, f"byte {o}: unit time stepped {int(dt[k])} us from sequence "
-                                     f"{s0} to {s1}, expected {int(ds[k]) * p} us",
+                                     f"{s0} to {s1}, expected {int(ds[k]) * p:.0f} us",
                 offset=o, seq_first=s0, seq_last=s1, count=1))
         return int(seq[-1]), int(t_us[-1])
 
@@ -319,7 +320,7 @@ class FramePlan:
         return np.asarray(t_us, dtype=np.uint64).astype(np.float64) * S_PER_US
 
 
-def _record(fr: np.ndarray, seq: np.ndarray, period_us: int) -> ImuRecord:
+def _record(fr: np.ndarray, seq: np.ndarray, period_us: float) -> ImuRecord:
     """The samples of frames ``fr`` (float64 copies of the float32 values, SI)."""
     return ImuRecord(
         time_s=fr["time_us"].astype(np.float64) * S_PER_US,
@@ -330,6 +331,26 @@ def _record(fr: np.ndarray, seq: np.ndarray, period_us: int) -> ImuRecord:
         status=fr["status"].astype(np.uint16),
         sequence=seq,
     )
+
+
+def mean_clock_step_us(steps: Counter) -> float:
+    """The sample period [us] from the unit-time steps between consecutive frames (``steps``:
+    step in whole us -> how many).
+
+    The unit's clock counts whole microseconds, so a period P that is not a whole number of
+    them shows as steps of floor(P) and ceil(P) in the proportion that averages to P (13,333
+    and 13,334 us at 75 Hz). The period is the mean of the steps within 1 us of the median
+    step: exact to 1 us over the number of steps, where the median alone is off by up to
+    0.5 us (13,333 us is 75.0019 Hz, and every gyro rate would be read 2.5e-5 too large).
+    Steps further from the median (time jumps, jitter) do not move it; when the clock counts
+    in whole periods, as at 50, 100, 400 and 2000 Hz, it is the median itself.
+    """
+    median = _median_of_counts(steps)
+    near = [(v, c) for v, c in steps.items() if abs(v - median) <= 1]
+    total = sum(c for _, c in near)
+    if total == 0:  # a median halfway between two steps 3 us apart and nothing near it
+        return median
+    return sum(v * c for v, c in near) / total
 
 
 def _median_of_counts(counts: Counter) -> float:
@@ -830,11 +851,11 @@ class FrameDecoder:
         self._close_nan_run()
         self._close_status_run()
         if self._steps:
-            period_us = int(_median_of_counts(self._steps))
+            period_us = mean_clock_step_us(self._steps)
         elif self._pairs:
-            period_us = int(_median_of_counts(self._ratios))
+            period_us = _median_of_counts(self._ratios)
         else:
-            period_us = DEFAULT_PERIOD_US
+            period_us = float(DEFAULT_PERIOD_US)
         if period_us <= 0:
             raise DumpFormatError("unit time does not increase between frames (median step "
                                   "<= 0 us)")

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import zlib
+from collections import Counter
 
 import numpy as np
 import pytest
 
 from pipeline.dumpformat import FRAME_SIZE
 from pipeline.errors import DumpFormatError
-from pipeline.ingest.binary import decode_binary
+from pipeline.ingest.binary import decode_binary, mean_clock_step_us
 from pipeline.ingest.crc import crc32_rows
 from pipeline.simulate import (
     FaultSpec,
@@ -112,6 +113,30 @@ def test_non_exact_repeat_and_time_jump_reported() -> None:
     assert diag.duplicates_dropped == 0  # not an exact duplicate
     assert len(rec) == 50
     assert rec.dtheta_rad[10, 0] == float(fr["dtheta_rad"][10, 0])  # first one kept
+
+
+def test_period_is_the_mean_whole_microsecond_step_near_the_median() -> None:
+    # 75 Hz on a clock of whole microseconds: 13,333 and 13,334 us, two to one.
+    assert mean_clock_step_us(Counter({13_333: 2000, 13_334: 1000})) == pytest.approx(
+        1e6 / 75.0, rel=1e-12)
+    # A jump and jitter beyond 1 us of the median do not move it; a whole-us period is exact.
+    assert mean_clock_step_us(Counter({10_000: 5000, 10_003: 40, 13_000: 1, 7_000: 1})) == 10_000
+    assert mean_clock_step_us(Counter({2_500: 7})) == 2_500
+
+
+@pytest.mark.parametrize("rate_hz", [75.0, 333.0, 400.0])
+def test_period_of_a_rate_that_is_not_whole_microseconds(rate_hz: float) -> None:
+    # The simulator stamps each frame with its time rounded to the microsecond: over N steps
+    # the mean step is the period to within 1 us / N (here 1/3000 us), where the most common
+    # step alone was off by up to 0.5 us (13,333 us: 75.0019 Hz). A time jump of 0.2 period,
+    # reported or not, stays out of it.
+    n = int(rate_hz * 10) + 1
+    rec, _ = simulate_record(SimConfig(duration_s=n / rate_hz, rate_hz=rate_hz, seed=2))
+    fr = record_to_frames(rec)
+    fr["time_us"][n // 2:] += int(0.2 * 1e6 / rate_hz)
+    fill_crc(fr)
+    out, _ = decode_binary(fr.tobytes())
+    assert abs(out.period_s * 1e6 - 1e6 / rate_hz) <= 1.0 / (n - 2)
 
 
 def test_dropped_bytes_inside_a_frame_give_crc_error_and_resync() -> None:
