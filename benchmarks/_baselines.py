@@ -69,6 +69,30 @@ def machine_note() -> str:
     return f"{os.cpu_count()} cores, load average {load} (1, 5, 15 min)"
 
 
+def host_yardstick_s(repeat: int = 5) -> float:
+    """Best of ``repeat`` [s] of a fixed workload that holds none of this project's code: a
+    Python loop of 3 x 10^6 float additions, then numpy's sort and FFT of 2^22 values (about
+    0.35 s).
+
+    This shared 2-core host runs the same code up to ~1.6x slower at some hours than at others
+    (the navigator kernel 0.075 s one day, 0.121 s the next), which moves every absolute target.
+    Printed beside such numbers, it lets runs of different days be compared by the host's speed
+    at the time.
+    """
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal(1 << 22)
+
+    def work() -> float:
+        acc = 0.0
+        for i in range(3_000_000):
+            acc += i * 0.5
+        np.sort(x)
+        np.fft.rfft(x)
+        return acc
+
+    return best_of(repeat, work)[0]
+
+
 def message_count(archive: Path, topic: str | None = None) -> int:
     """Messages in an archive (of one topic, or all), from its summary statistics."""
     from mcap.reader import make_reader
