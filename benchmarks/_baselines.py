@@ -93,6 +93,26 @@ def host_yardstick_s(repeat: int = 5) -> float:
     return best_of(repeat, work)[0]
 
 
+def disk_yardstick_mbps(directory: Path, size_mb: int = 128) -> float:
+    """Write speed [MB/s] of ``directory``'s file system at the time: ``size_mb`` MB written in
+    4 MiB blocks and fsynced (as the pipeline's outputs are), then removed.
+
+    On this host the virtual disk has sustained anything from 61 MB/s to 1.1 GB/s within a day,
+    and a `pipeline run` of 8 h at 400 Hz writes 3.3 GB, so its wall time follows the disk.
+    """
+    block = np.random.default_rng(1).integers(0, 256, 4 << 20, dtype=np.uint8).tobytes()
+    path = Path(directory) / ".disk-yardstick"
+    t0 = time.perf_counter()
+    with open(path, "wb") as fh:
+        for _ in range(max(1, size_mb // 4)):
+            fh.write(block)
+        fh.flush()
+        os.fsync(fh.fileno())
+    elapsed = time.perf_counter() - t0
+    path.unlink()
+    return max(1, size_mb // 4) * len(block) / 1e6 / elapsed
+
+
 def message_count(archive: Path, topic: str | None = None) -> int:
     """Messages in an archive (of one topic, or all), from its summary statistics."""
     from mcap.reader import make_reader

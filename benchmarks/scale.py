@@ -14,8 +14,9 @@ the size of the ``.rrd`` and of everything the run wrote; then the least-squares
 wall time and peak memory against samples (us and bytes per sample) and the targets (<= 1 GB
 peak at any length, 8 h at 400 Hz in <= 60 s, the paper's record in <= 3 s and <= 400 MB, its
 .rrd <= 100 MB) as PASS/FAIL.
-A fixed workload that holds none of the project's code is timed before and after the records
-(the host yardstick), so runs of different days can be compared by the host's speed at the time.
+A fixed workload that holds none of the project's code, and a 128 MB fsynced write to the
+records' directory, are timed before and after the records (the host and disk yardsticks), so
+runs of different days can be compared by the host's speed and the disk's at the time.
 Informational: the exit code is 0 whatever the numbers.
 
 The run writes about 280 bytes a sample (two archives, the ``.rrd``, the certificate): 3.2 GB
@@ -45,7 +46,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks._baselines import host_yardstick_s, machine_note, run_pipeline  # noqa: E402
+from benchmarks._baselines import (  # noqa: E402
+    disk_yardstick_mbps,
+    host_yardstick_s,
+    machine_note,
+    run_pipeline,
+)
 from pipeline.simulate import SimConfig, fill_crc, record_to_frames, simulate_record  # noqa: E402
 
 PIECE_S = 600.0
@@ -95,6 +101,7 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory(prefix="scale-", dir=args.dir) as tmp:
         work = Path(tmp)
+        disk_before = disk_yardstick_mbps(work)
         warm = work / "warm.bin"
         write_long_dump(warm, 120.0, 100.0)
         run_pipeline(warm, work / "warm")
@@ -119,8 +126,10 @@ def main() -> None:
                   f"wrote {written_gb:.2f} GB  (dump generated in {gen_s:.0f} s)", flush=True)
             shutil.rmtree(out)
             dump.unlink()
+        disk_after = disk_yardstick_mbps(work)
     print(f"host yardstick (benchmarks._baselines.host_yardstick_s): {yard_before_s:.3f} s "
-          f"before the records, {host_yardstick_s():.3f} s after")
+          f"before the records, {host_yardstick_s():.3f} s after; the records' disk "
+          f"(disk_yardstick_mbps): {disk_before:.0f} MB/s before, {disk_after:.0f} MB/s after")
     if len(rows) >= 2:
         n = np.array([r[1] for r in rows], float)
         for name, col, unit, scale in (("wall", 2, "us", 1e6), ("peak", 3, "bytes", 1e6)):
