@@ -74,7 +74,7 @@ def host_yardstick_s(repeat: int = 5) -> float:
     Python loop of 3 x 10^6 float additions, then numpy's sort and FFT of 2^22 values (about
     0.35 s).
 
-    This shared 2-core host runs the same code up to ~1.6x slower at some hours than at others
+    This shared 2-core host runs the same code up to ~1.7x slower at some hours than at others
     (the navigator kernel 0.075 s one day, 0.121 s the next), which moves every absolute target.
     Printed beside such numbers, it lets runs of different days be compared by the host's speed
     at the time.
