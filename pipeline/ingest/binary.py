@@ -345,10 +345,19 @@ def mean_clock_step_us(steps: Counter) -> float:
     Steps further from the median (time jumps, jitter) do not move it; when the clock counts
     in whole periods, as at 50, 100, 400 and 2000 Hz, it is the median itself.
     """
-    median = _median_of_counts(steps)
-    near = [(v, c) for v, c in steps.items() if abs(v - median) <= 1]
+    return mean_near_median(steps, 1.0)
+
+
+def mean_near_median(counts: Counter, half_width: float | None = None,
+                     relative: float | None = None) -> float:
+    """Mean of the multiset ``counts`` (value -> multiplicity) over the values within
+    ``half_width``, or ``relative`` times the median, of its median (the median itself when
+    none is, as when it falls halfway between two values further apart)."""
+    median = _median_of_counts(counts)
+    width = half_width if half_width is not None else (relative or 0.0) * abs(median)
+    near = [(v, c) for v, c in counts.items() if abs(v - median) <= width]
     total = sum(c for _, c in near)
-    if total == 0:  # a median halfway between two steps 3 us apart and nothing near it
+    if total == 0:
         return median
     return sum(v * c for v, c in near) / total
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from pipeline.dumpformat import TEXT_COLUMNS
 from pipeline.errors import DumpFormatError
-from pipeline.ingest.binary import _median_of_counts
+from pipeline.ingest.binary import mean_near_median
 from pipeline.model import Diagnostics, Fault, ImuRecord, Session
 from pipeline.vocabulary import STATUS_ALL_VALID, FaultKind
 
@@ -193,7 +193,8 @@ class TextExport:
 
     ``chunks`` gives the file's bytes in order each time it is called. The header is read at
     construction; without a ``# rate_hz:`` line a first pass over the body finds the period
-    (the median time step). :meth:`blocks` then reads the body again and yields the samples.
+    (the mean time step within a quarter period of the median step). :meth:`blocks` then reads
+    the body again and yields the samples.
     With several mistakes in a file, the first block's is reported (whole, the field counts are
     checked before the numbers).
     """
@@ -232,7 +233,11 @@ class TextExport:
             if not steps:
                 raise DumpFormatError(f"{name}: one sample and no '# rate_hz:' header: unknown "
                                       "period")
-            self.period_s = _median_of_counts(steps)
+            # The mean of the steps that are one period by this stage's own rule (within a
+            # quarter period of it): exact for any rounding of the time column (at 75 Hz and
+            # 6 decimals, 0.013333 and 0.013334 s), where the median alone is off by up
+            # to half the column's resolution; gaps and time jumps stay out of it.
+            self.period_s = mean_near_median(steps, relative=0.25)
             session.rate_hz = 1.0 / self.period_s
         self.diag = Diagnostics()
         self._faults: list[tuple[int, int, Fault, float]] = []  # line, rank, fault, stamp time
@@ -344,9 +349,9 @@ def decode_text(raw: bytes, *, name: str = "dump") -> tuple[ImuRecord, Diagnosti
     """Decode a vendor text export into (ImuRecord, Diagnostics, Session from its header).
 
     ``time_s`` must increase strictly; the period is 1 / ``rate_hz`` of the header, else the
-    median time step. Sequence numbers are 0..N-1 advanced over gaps in time; a gap in time is
-    a ``gap`` fault (with its line), a step that is not a whole number of periods a
-    ``time_jump``.
+    mean time step near the median (:class:`TextExport`). Sequence numbers are 0..N-1
+    advanced over gaps in time; a gap in time is a ``gap`` fault (with its line), a step that
+    is not a whole number of periods a ``time_jump``.
 
     Raises:
         DumpFormatError: bad encoding, missing required column, wrong field count, a bad

@@ -46,6 +46,25 @@ def test_text_export_gives_the_same_samples(record, sep: str, decimal: str) -> N
     assert session.rate_hz == 100.0
 
 
+@pytest.mark.parametrize("decimals", [6, 3])
+def test_period_without_a_rate_line_is_the_mean_step(decimals: int) -> None:
+    # 75 Hz printed with 6 decimals (steps 0.013333 and 0.013334 s) or 3 (0.013 and 0.014 s),
+    # and no '# rate_hz:' line: the mean of the steps within a quarter period of the median
+    # is the period to within the rounding of the four times that bound its steps (the
+    # ends and the gap's two sides, half a decimal each) over their number; the median
+    # alone was off by up to half a decimal (2.5 % at 3 decimals). The gap stays out of it.
+    n = 1500
+    t = np.delete(np.arange(1, n + 1) / 75.0, [700, 701, 702])
+    rows = [f"{x:.{decimals}f},0.001,0.002,0.003,0.01,0.02,9.81,30.0" for x in t]
+    text = "\n".join(["time_s,gyro_x_dps,gyro_y_dps,gyro_z_dps,acc_x_mps2,acc_y_mps2,"
+                      "acc_z_mps2,temp_c", *rows]) + "\n"
+    rec, diag, session = decode_text(text.encode(), name="r.csv")
+    bound_s = 4 * 0.5 * 10.0 ** -decimals / (n - 5)  # 1495 one-period steps
+    assert abs(rec.period_s - 1 / 75.0) <= bound_s
+    assert session.rate_hz == pytest.approx(75.0, rel=1.001 * bound_s * 75.0)
+    assert [(f.kind, f.count) for f in diag.faults] == [("gap", 3)]
+
+
 GOOD = (
     "# unit: BINS-TEK\n"
     "# rate_hz: 100\n"
