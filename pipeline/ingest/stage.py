@@ -57,7 +57,7 @@ MEDIA_TYPES = {
 }
 
 
-@dataclass
+@dataclass(frozen=True)
 class IngestResult:
     """What ingest wrote: the archive path, the merged session, diagnostics and counts."""
 
@@ -281,12 +281,12 @@ def _ingest(
         l_ns, l_msgs = channels.log_messages(diag, stamps, dump.name)
         if l_msgs:
             w.write_messages(INGEST_LOG_TOPIC, sch.LOG, l_ns, l_msgs)
-        result.messages = {
+        result = dataclasses.replace(result, messages={
             IMU_DATA_TOPIC: n,
             IMU_TEMPERATURE_TOPIC: int(t_ns.size),
             IMU_STATUS_TOPIC: int(s_ns.size),
             INGEST_LOG_TOPIC: len(l_msgs),
-        }
+        })
         w.add_metadata(SESSION_RECORD, merged.to_metadata())
         if sources:
             w.add_metadata(SESSION_SOURCE_RECORD, sources)

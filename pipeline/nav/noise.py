@@ -156,7 +156,7 @@ def _fit_white(taus: np.ndarray, adev: np.ndarray, n: int, period_s: float,
     )
 
 
-@dataclass
+@dataclass(frozen=True)
 class NoiseLevels:
     """White-noise levels of a record per body axis X, Y, Z.
 
