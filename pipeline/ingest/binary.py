@@ -345,16 +345,22 @@ def mean_clock_step_us(steps: Counter) -> float:
     Steps further from the median (time jumps, jitter) do not move it; when the clock counts
     in whole periods, as at 50, 100, 400 and 2000 Hz, it is the median itself.
     """
-    return mean_near_median(steps, 1.0)
+    return mean_near_median(steps, half_width=1.0)
 
 
-def mean_near_median(counts: Counter, half_width: float | None = None,
+def mean_near_median(counts: Counter, *, half_width: float | None = None,
                      relative: float | None = None) -> float:
     """Mean of the multiset ``counts`` (value -> multiplicity) over the values within
-    ``half_width``, or ``relative`` times the median, of its median (the median itself when
-    none is, as when it falls halfway between two values further apart)."""
+    ``half_width`` of its median, or within ``relative`` times the median (give one of the
+    two); the median itself when no value is, as when it falls halfway between two values
+    further apart."""
     median = _median_of_counts(counts)
-    width = half_width if half_width is not None else (relative or 0.0) * abs(median)
+    if half_width is not None and relative is None:
+        width = half_width
+    elif relative is not None and half_width is None:
+        width = relative * abs(median)
+    else:
+        raise ValueError("mean_near_median: give half_width or relative")
     near = [(v, c) for v, c in counts.items() if abs(v - median) <= width]
     total = sum(c for _, c in near)
     if total == 0:
