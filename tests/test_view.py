@@ -38,7 +38,7 @@ from pipeline.nav.rotations import (
     euler_from_dcm,
     quat_from_dcm,
 )
-from pipeline.view import view
+from pipeline.view import unit3d, view
 from pipeline.vocabulary import LogLevel
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -330,6 +330,22 @@ def test_unit_3d_turned_by_magnified_attitude(viewed, channels, mode: str) -> No
     np.testing.assert_allclose(pitch[rows], -MAGNIFY * phi[rows, 0], rtol=0, atol=second_order)
     assert np.all(np.abs(MAGNIFY * phi[rows, 0]) > 4 * second_order)  # the check can fail
     assert f"x{MAGNIFY:g}" in ent[f"/unit/{mode}/body/case"]["static:Boxes3D:labels"][0]
+
+
+def test_magnified_attitude_by_blocks_equals_the_whole(monkeypatch) -> None:
+    # Two block boundaries and a short last block: every row is the one-shot product.
+    rng = np.random.default_rng(5)
+    n = 2 * unit3d.MAGNIFY_BLOCK_ROWS + 5
+    q = rng.standard_normal((n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    phi = 1e-4 * rng.standard_normal((n, 3))
+    blocks = unit3d.magnified_attitude(q, phi, 50.0)
+    monkeypatch.setattr(unit3d, "MAGNIFY_BLOCK_ROWS", n)
+    whole = unit3d.magnified_attitude(q, phi, 50.0)
+    np.testing.assert_array_equal(blocks, whole)
+    c_true = dcm_from_rotvec(phi) @ dcm_from_quat(q)
+    np.testing.assert_allclose(dcm_from_quat(whole), dcm_from_rotvec(-50.0 * phi) @ c_true,
+                               rtol=0, atol=1e-12)
 
 
 def test_ingest_log_and_final_estimates_document(viewed, channels) -> None:

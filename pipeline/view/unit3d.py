@@ -43,13 +43,23 @@ def auto_magnify(data: ViewData) -> float:
     return float(max(m * decade for m in (1.0, 2.0, 5.0) if m * decade <= raw * (1 + 1e-12)))
 
 
+#: Rows of :func:`magnified_attitude` taken at a time: its (rows, 3, 3) temporaries are then a
+#: few MB whatever the record (42,500 rows at once made a 20 MB spike at the viewer's peak).
+MAGNIFY_BLOCK_ROWS = 8192
+
+
 def magnified_attitude(quat_wxyz: np.ndarray, attitude_error_rad: np.ndarray,
                        magnify: float) -> np.ndarray:
-    """(M, 4) scalar-first quaternions of exp(-k[Phi x]) C from computed C_hat and Phi."""
-    c_hat = dcm_from_quat(quat_wxyz)
-    c_true = dcm_from_rotvec(attitude_error_rad) @ c_hat
-    c_shown = dcm_from_rotvec(-magnify * np.asarray(attitude_error_rad)) @ c_true
-    return quat_from_dcm(c_shown)
+    """(M, 4) scalar-first quaternions of exp(-k[Phi x]) C from computed C_hat and Phi,
+    :data:`MAGNIFY_BLOCK_ROWS` rows at a time."""
+    quat_wxyz = np.asarray(quat_wxyz, dtype=np.float64)
+    phi = np.asarray(attitude_error_rad, dtype=np.float64)
+    out = np.empty((len(quat_wxyz), 4))
+    for a in range(0, len(quat_wxyz), MAGNIFY_BLOCK_ROWS):
+        b = a + MAGNIFY_BLOCK_ROWS
+        c_true = dcm_from_rotvec(phi[a:b]) @ dcm_from_quat(quat_wxyz[a:b])
+        out[a:b] = quat_from_dcm(dcm_from_rotvec(-magnify * phi[a:b]) @ c_true)
+    return out
 
 
 def log_unit_scene(rec: rr.RecordingStream, data: ViewData, magnify: float) -> None:
