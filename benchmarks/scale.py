@@ -14,9 +14,10 @@ the size of the ``.rrd`` and of everything the run wrote; then the least-squares
 wall time and peak memory against samples (us and bytes per sample) and the targets (<= 1 GB
 peak at any length, 8 h at 400 Hz in <= 60 s, the paper's record in <= 3 s and <= 400 MB, its
 .rrd <= 100 MB) as PASS/FAIL.
-A fixed workload that holds none of the project's code, and a 128 MB fsynced write to the
-records' directory, are timed before and after the records (the host and disk yardsticks), so
-runs of different days can be compared by the host's speed and the disk's at the time.
+A fixed workload that holds none of the project's code, a 256 MB memory copy and a 128 MB
+fsynced write to the records' directory are timed before and after the records (the host,
+memory and disk yardsticks), so runs of different days can be compared by the host's speed,
+its memory bandwidth and the disk's at the time.
 Informational: the exit code is 0 whatever the numbers.
 
 The run writes about 280 bytes a sample (two archives, the ``.rrd``, the certificate): 3.2 GB
@@ -50,6 +51,7 @@ from benchmarks._baselines import (  # noqa: E402
     disk_yardstick_mbps,
     host_yardstick_s,
     machine_note,
+    memory_yardstick_gbps,
     run_pipeline,
 )
 from pipeline.simulate import SimConfig, fill_crc, record_to_frames, simulate_record  # noqa: E402
@@ -98,6 +100,7 @@ def main() -> None:
     cases = QUICK if args.quick else FULL
     print(machine_note())
     yard_before_s = host_yardstick_s()
+    mem_before = memory_yardstick_gbps()
     rows = []
     with tempfile.TemporaryDirectory(prefix="scale-", dir=args.dir) as tmp:
         work = Path(tmp)
@@ -128,7 +131,9 @@ def main() -> None:
             dump.unlink()
         disk_after = disk_yardstick_mbps(work)
     print(f"host yardstick (benchmarks._baselines.host_yardstick_s): {yard_before_s:.3f} s "
-          f"before the records, {host_yardstick_s():.3f} s after; the records' disk "
+          f"before the records, {host_yardstick_s():.3f} s after; memory "
+          f"(memory_yardstick_gbps): {mem_before:.2f} GB/s before, "
+          f"{memory_yardstick_gbps():.2f} GB/s after; the records' disk "
           f"(disk_yardstick_mbps): {disk_before:.0f} MB/s before, {disk_after:.0f} MB/s after")
     if len(rows) >= 2:
         n = np.array([r[1] for r in rows], float)
