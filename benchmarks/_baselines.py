@@ -97,12 +97,12 @@ def memory_yardstick_gbps(size_mb: int = 256) -> float:
     """Rate [GB/s] at which this process gets ``size_mb`` MB of fresh memory: one array
     allocated and filled (page faults, the kernel zeroing the pages, the fill), then freed.
 
-    On this virtual machine that rate is what moves: memory the guest has freed goes back to
-    the host, and the first touch of it again ran at 0.13 GB/s one hour and 3.4-3.8 GB/s the
-    next, while copies within memory already touched ran at 8.9 GB/s. A run of 8 h at
-    400 Hz touches about 4 GB fresh (its 0.6 GB peak, and 3.3 GB of page cache for what it
-    writes), so this rate, not the CPU's, is what took it from 55 s to 95 s within an hour.
-    Measured once, not best of several: the second allocation reuses pages the first made.
+    On this virtual machine that rate moves a lot: the first touch of fresh memory ran at
+    0.085-0.13 GB/s in one hour and 3.2-3.8 GB/s in others, while copies within memory
+    already touched ran at 8.9 GB/s. A run of 8 h at 400 Hz touches about 4 GB fresh (its
+    0.6 GB peak, and 3.3 GB of page cache for what it writes), so at the slow rate that alone
+    would be half a minute. Measured once, not best of several: a second allocation reuses the
+    pages the first one touched.
     """
     t0 = time.perf_counter()
     block = np.ones(size_mb * (1 << 20) // 8)
