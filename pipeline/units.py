@@ -42,6 +42,7 @@ def samples_in(duration_s: float, period_s: float) -> int:
     x = duration_s / period_s
     return int(math.floor(x + 0.5 + 1e-3))
 
+
 # --- angles and angular rates --------------------------------------------------------------------
 
 DEG_PER_RAD = 180.0 / math.pi
