@@ -98,7 +98,7 @@ def choose_span(record: ImuRecord, gaps: str, max_fill_s: float) -> tuple[ImuRec
 
 def _fill_gaps(record: ImuRecord, after: np.ndarray, missing: np.ndarray) -> ImuRecord:
     """Insert ``missing[i]`` samples after index ``after[i]``: mean increments of one second."""
-    per_s = max(1, int(round(record.rate_hz)))
+    per_s = max(1, samples_in(1.0, record.period_s))  # as recordsource._fill_values
     n = len(record)
     count = np.ones(n, dtype=np.int64)
     count[after] += missing
