@@ -117,6 +117,58 @@ def remove_stale_parts(path: Path) -> list[Path]:
     return removed
 
 
+#: Bytes a sequentially written output keeps in the page cache at most, in two windows of this
+#: size (:class:`DropBehind`).
+DROP_BEHIND_WINDOW_BYTES = 64 << 20
+
+
+def forget_cached(fd: int, start: int = 0, length: int = 0) -> None:
+    """Tell the kernel that bytes ``start`` .. ``start + length`` of the open file ``fd`` (0:
+    to the end) are not needed again, so their clean pages leave the page cache and dirty ones
+    are sent to disk (``posix_fadvise(POSIX_FADV_DONTNEED)``). The file is unchanged; where the
+    call does not exist (Windows, macOS) or fails, nothing happens."""
+    if hasattr(os, "posix_fadvise"):
+        with contextlib.suppress(OSError):
+            os.posix_fadvise(fd, start, length, os.POSIX_FADV_DONTNEED)
+
+
+class DropBehind:
+    """Keep a file written front to back out of the page cache as it grows: once a window of
+    ``window_bytes`` is written, its pages are sent to disk, and one window later (written by
+    then) they are dropped. Call :meth:`advance` with the file's position after each write.
+
+    Why: an archive is written once, synced before it is renamed (:func:`atomic_output`) and
+    read back, if at all, by a later stage; left in the cache, every byte written takes a page
+    that is new to the process. On the 2-core target machine (a VM) a page new to the guest
+    costs about 12 s a GB in hours when the host has taken back the guest's free memory
+    (measured: 1 GB of fresh anonymous memory in 12.4-13.8 s, the same 1 GB reused within
+    seconds in 0.22-0.27 s). Writing 1.5 GB with an fsync at the end: 16.0-21.4 s (sys
+    13.8-18.3 s) plain, 0.81-0.83 s (sys 0.5-0.6 s) with this drop-behind, whose freed pages are
+    reused by the next window. ``pipeline run`` of 8 h at 400 Hz writes 3.2 GB of archives;
+    benchmarks/README.md gives the run's numbers. The bytes written are the same; the cost
+    elsewhere is that a later read of the file comes from disk instead of memory.
+    """
+
+    def __init__(self, fd: int, window_bytes: int = DROP_BEHIND_WINDOW_BYTES) -> None:
+        if window_bytes <= 0:
+            raise ValueError(f"window_bytes: expected a positive size, got {window_bytes}")
+        self._fd = fd
+        self._window = window_bytes
+        self._sent = 0  # bytes [0, _sent) sent to disk
+        #: Bytes [0, dropped_bytes) of the file asked to leave the page cache.
+        self.dropped_bytes = 0
+
+    def advance(self, position: int) -> None:
+        """The file has been written up to byte ``position``: send the newest full window to
+        disk and drop the window before it."""
+        if position - self._sent < self._window:
+            return
+        forget_cached(self._fd, self._sent, position - self._sent)  # dirty: starts writeback
+        if self._sent > self.dropped_bytes:
+            forget_cached(self._fd, self.dropped_bytes, self._sent - self.dropped_bytes)
+        self.dropped_bytes, self._sent = self._sent, position
+
+
 @contextlib.contextmanager
 def atomic_output(path: Path) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` only on success.
@@ -125,7 +177,8 @@ def atomic_output(path: Path) -> Iterator[Path]:
     and removes the temporary file. A writer killed outright (SIGKILL) cannot remove it: the
     next write of the same ``path`` does (:func:`remove_stale_parts`).
     An OSError of the output itself (not of an input read meanwhile) becomes a PipelineError
-    naming ``path``.
+    naming ``path``. Once synced, the file's pages leave the page cache (:func:`forget_cached`,
+    for the reason :class:`DropBehind` gives).
     """
     path = Path(path)
     ensure_dir(path.parent)
@@ -143,6 +196,7 @@ def atomic_output(path: Path) -> Iterator[Path]:
             yield tmp
             with open(tmp, "rb+") as fh:
                 os.fsync(fh.fileno())
+                forget_cached(fh.fileno())  # written and synced: not kept in memory (DropBehind)
             # mkstemp creates 0600; give the file the mode a plain open() would (0666 & ~umask).
             umask = os.umask(0)
             os.umask(umask)

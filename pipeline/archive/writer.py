@@ -15,6 +15,11 @@ for byte what one thread writes (tests). Measured, ingest of 8 h at 400 Hz to di
 lz4 in the caller's thread, 21.2-21.3 s so (21.6-22.3 s when the worker also wrote the file and
 the attachment and copied-chunk blocks, which the caller now writes itself, as before).
 
+The file is kept out of the page cache as it grows (:class:`pipeline.fileio.DropBehind`): an
+archive of an 8 h record at 400 Hz is 1.5 GB, written once and synced before its rename.
+Measured, ``pipeline run`` of 8 h at 400 Hz to disk, three alternating pairs: 67.0-74.6 s (sys
+21.8-26.3 s) with the pages left in the cache, 45.8-52.3 s (sys 4.9-5.7 s) so.
+
 Layout: every ``write_messages`` call produces its own chunks (one channel each, messages in
 log-time order); chunks of different channels may overlap in time, which MCAP allows and indexed
 readers merge. Each chunk is followed by its MessageIndex record; the summary holds the schemas,
@@ -59,7 +64,13 @@ from pipeline import __version__, timing
 from pipeline.archive import records as rec
 from pipeline.archive import schemas as sch
 from pipeline.errors import ArchiveError, PipelineError
-from pipeline.fileio import atomic_output, check_output_path
+from pipeline.fileio import (
+    DROP_BEHIND_WINDOW_BYTES,
+    DropBehind,
+    atomic_output,
+    check_output_path,
+    forget_cached,
+)
 from pipeline.sequence import SEQUENCE_MODULUS
 
 if TYPE_CHECKING:  # for annotations; copy_from imports the reader itself when it runs
@@ -89,6 +100,8 @@ class ArchiveWriter:
     ``with ArchiveWriter(path) as w: w.write_messages(...)``. The output is written to a
     temporary file beside ``path`` and renamed onto it when the block exits without error; an
     existing ``path`` is refused unless ``overwrite``; ``inputs`` are paths the output must not be.
+    The file leaves the page cache as it is written, ``drop_behind_bytes`` at a time
+    (:class:`pipeline.fileio.DropBehind`).
     """
 
     def __init__(
@@ -100,8 +113,10 @@ class ArchiveWriter:
         chunk_size: int = CHUNK_SIZE,
         zstd_level: int = ZSTD_LEVEL,
         compression: str = CHUNK_COMPRESSION,
+        drop_behind_bytes: int = DROP_BEHIND_WINDOW_BYTES,
     ) -> None:
         self.path = Path(path)
+        self._drop_behind_bytes = drop_behind_bytes
         self._overwrite = overwrite
         self._inputs = tuple(Path(p) for p in inputs)
         self._chunk_size = chunk_size
@@ -116,6 +131,7 @@ class ArchiveWriter:
                   dict[int, tuple[np.ndarray, np.ndarray]]]] = collections.deque()
         self._stack = contextlib.ExitStack()
         self._fh: BinaryIO | None = None
+        self._behind: DropBehind | None = None
         self._tmp: Path | None = None
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
@@ -135,6 +151,7 @@ class ArchiveWriter:
         check_output_path(self.path, inputs=self._inputs, overwrite=self._overwrite)
         tmp = self._tmp = self._stack.enter_context(atomic_output(self.path))
         self._fh = self._stack.enter_context(open(tmp, "wb"))
+        self._behind = DropBehind(self._fh.fileno(), self._drop_behind_bytes)
         self._fh.write(MCAP0_MAGIC)
         self._write_record(Header(profile=sch.PROFILE, library=LIBRARY))
         return self
@@ -390,6 +407,12 @@ class ArchiveWriter:
                 uncompressed_size=size,
             )
         )
+        self._written(out)
+
+    def _written(self, out: BinaryIO) -> None:
+        """Bulk bytes (a chunk, an attachment block) are written: keep the page cache behind."""
+        assert self._behind is not None  # set with _fh by __enter__
+        self._behind.advance(out.tell())
 
     def _note_chunk(self, index: ChunkIndex) -> None:
         self._chunk_indexes.append(index)
@@ -451,13 +474,16 @@ class ArchiveWriter:
         source = Path(source)
         with open(source, "rb") as fh:
             self._stream_attachment(name, media_type, log_time_ns, create_time_ns, fh,
-                                    source.stat().st_size, block_bytes, str(source))
+                                    source.stat().st_size, block_bytes, str(source),
+                                    forget_read=False)
 
     def _stream_attachment(self, name: str, media_type: str, log_time_ns: int,
                            create_time_ns: int, fh: BinaryIO, size: int, block_bytes: int,
-                           where: str) -> int:
+                           where: str, *, forget_read: bool) -> int:
         """Write an Attachment record whose data are the next ``size`` bytes of ``fh``;
-        return its CRC-32 (over every field before it, as the MCAP record defines)."""
+        return its CRC-32 (over every field before it, as the MCAP record defines).
+        ``forget_read``: drop each block read from the page cache (a source archive's
+        attachment, read once; not a user's file)."""
         name_b, media_b = name.encode(), media_type.encode()
         head = (struct.pack("<QQ", log_time_ns, create_time_ns)
                 + struct.pack("<I", len(name_b)) + name_b
@@ -471,11 +497,14 @@ class ArchiveWriter:
         left = size
         while left > 0:
             block = fh.read(min(block_bytes, left))
+            if forget_read:
+                forget_cached(fh.fileno(), fh.tell() - len(block), len(block))
             if not block:
                 raise ArchiveError(f"{where}: {name}: {size - left} of {size} attachment bytes "
                                    "read (truncated or changed while being copied)")
             crc = crc32(block, crc)
             self._out.write(block)
+            self._written(self._out)
             left -= len(block)
         self._out.write(struct.pack("<I", crc))
         self._attachment_indexes.append(
@@ -565,7 +594,7 @@ class ArchiveWriter:
         media_type = _read_string(fh, where)
         (size,) = struct.unpack("<Q", fh.read(8))
         crc = self._stream_attachment(name, media_type, log_time, create_time, fh, size,
-                                      1 << 24, where)
+                                      1 << 24, where, forget_read=True)
         stored = fh.read(4)
         if len(stored) != 4 or struct.unpack("<I", stored)[0] not in (0, crc):
             raise ArchiveError(f"{where}: attachment {name!r} at byte {ai.offset}: CRC-32 "
@@ -578,6 +607,7 @@ class ArchiveWriter:
             raise ArchiveError(f"{fh.name}: chunk at offset {ci.chunk_start_offset} truncated")
         new_start = self._out.tell()
         self._out.write(chunk)
+        self._written(self._out)
         shift = new_start - ci.chunk_start_offset
         mv = memoryview(chunk)
         for cid, off in ci.message_index_offsets.items():
