@@ -91,7 +91,12 @@ ZSTD_LEVEL = 1
 CHUNK_COMPRESSION = "lz4"
 #: Chunks being compressed on the worker thread before the caller waits for the oldest and
 #: writes it: the caller builds the next chunk meanwhile (memory: this many chunks, twice).
-CHUNKS_IN_FLIGHT = 2
+#: Measured, ingest of 8 h at 400 Hz to disk, interleaved runs: 2 in flight 11.0-12.4 s, 3
+#: 9.1-11.1 s, 4 8.7-9.4 s, 6 9.7-10.6 s (three rounds); ``pipeline ingest`` 12.7-14.7 s with 2
+#: and 10.2-12.0 s with 4 (three alternating pairs). ``pipeline run``'s peak at 8 h and 400 Hz
+#: grew 611-612 -> 627-628 MB (the process stage's); the paper's record, whose peak is the
+#: viewer's, 395-401k -> 400-403k KB.
+CHUNKS_IN_FLIGHT = 4
 
 
 class ArchiveWriter:
