@@ -99,10 +99,13 @@ def memory_yardstick_gbps(size_mb: int = 256) -> float:
 
     On this virtual machine that rate moves a lot: the first touch of fresh memory ran at
     0.085-0.13 GB/s in one hour and 3.2-3.8 GB/s in others, while copies within memory
-    already touched ran at 8.9 GB/s. A run of 8 h at 400 Hz touches about 4 GB fresh (its
-    0.6 GB peak, and 3.3 GB of page cache for what it writes), so at the slow rate that alone
-    would be half a minute. Measured once, not best of several: a second allocation reuses the
-    pages the first one touched.
+    already touched ran at 8.9 GB/s. The slow rate is that of pages the guest freed some
+    seconds before and the host took back (virtio-balloon's free page reporting): 1 GB in
+    three processes one after the other took 12.36, 0.27 and 0.22 s, and 13.82 s 20 s later.
+    A run of 8 h at 400 Hz wrote 3.3 GB through the page cache, about half a minute at the
+    slow rate, until the archives left the cache as they are written
+    (:class:`pipeline.fileio.DropBehind`). Measured once, not best of several: a second
+    allocation reuses the pages the first one touched.
     """
     t0 = time.perf_counter()
     block = np.ones(size_mb * (1 << 20) // 8)
