@@ -502,11 +502,11 @@ class ArchiveWriter:
         left = size
         while left > 0:
             block = fh.read(min(block_bytes, left))
-            if forget_read:
-                forget_cached(fh.fileno(), fh.tell() - len(block), len(block))
             if not block:
                 raise ArchiveError(f"{where}: {name}: {size - left} of {size} attachment bytes "
                                    "read (truncated or changed while being copied)")
+            if forget_read:  # after the check: a length of 0 would mean "to the end of the file"
+                forget_cached(fh.fileno(), fh.tell() - len(block), len(block))
             crc = crc32(block, crc)
             self._out.write(block)
             self._written(self._out)
