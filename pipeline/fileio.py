@@ -160,12 +160,12 @@ class DropBehind:
 
     def advance(self, position: int) -> None:
         """The file has been written up to byte ``position``: send the newest full window to
-        disk and drop the window before it."""
+        disk and drop the window before it. One call does both: over the two windows, the
+        kernel starts the writeback of the dirty pages (the newest window's) and drops the clean
+        ones (the older window's, written since)."""
         if position - self._sent < self._window:
             return
-        forget_cached(self._fd, self._sent, position - self._sent)  # dirty: starts writeback
-        if self._sent > self.dropped_bytes:
-            forget_cached(self._fd, self.dropped_bytes, self._sent - self.dropped_bytes)
+        forget_cached(self._fd, self.dropped_bytes, position - self.dropped_bytes)
         self.dropped_bytes, self._sent = self._sent, position
 
 
