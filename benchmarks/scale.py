@@ -14,10 +14,10 @@ the size of the ``.rrd`` and of everything the run wrote; then the least-squares
 wall time and peak memory against samples (us and bytes per sample) and the targets (<= 1 GB
 peak at any length, 8 h at 400 Hz in <= 60 s, the paper's record in <= 3 s and <= 400 MB, its
 .rrd <= 100 MB) as PASS/FAIL.
-A fixed workload that holds none of the project's code, a 256 MB memory copy and a 128 MB
-fsynced write to the records' directory are timed before and after the records (the host,
-memory and disk yardsticks), so runs of different days can be compared by the host's speed,
-its memory bandwidth and the disk's at the time.
+A fixed workload that holds none of the project's code, the first touch of 256 MB of fresh
+memory and a 128 MB fsynced write to the records' directory are timed before and after the
+records (the host, memory and disk yardsticks), so runs of different days can be compared by
+the host's speed, its fresh memory and its disk at the time.
 Informational: the exit code is 0 whatever the numbers.
 
 The run writes about 280 bytes a sample (two archives, the ``.rrd``, the certificate): 3.2 GB
