@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
+from pipeline.collector import freeze_imports, skip_exit_collections
 from pipeline.errors import (
     EXIT_INTERRUPTED,
     EXIT_OK,
@@ -490,6 +491,8 @@ def ingest_command(
     check_output_path(output, inputs=(dump,), overwrite=overwrite, suffix=".mcap", option="-o")
     from pipeline.ingest.stage import ingest
 
+    freeze_imports()
+
     result = ingest(
         dump,
         output,
@@ -555,6 +558,7 @@ def view_command(
     from pipeline.view import view
 
     check_archive_input(archive)
+    freeze_imports()
 
     def announce(line: str) -> None:
         # The serve address prints even with --quiet or --json (on stderr with --json).
@@ -750,6 +754,8 @@ def process_command(
     check_archive_input(archive)  # before the navigator's (slow) import
     from pipeline.process import default_processed_path, process
 
+    freeze_imports()
+
     opts = parse_process_options(
         align_s=align_s, control_s=control_s, gains=gains, loop=loop, passport=passport,
         passport_out=passport_out, passport_method=passport_method, verify=verify,
@@ -794,6 +800,7 @@ def report_command(
                           option="--pdf")
     from pipeline.certificate.stage import report
 
+    freeze_imports()
     result = report(archive, output, pdf=pdf, spec=spec, target_sigma_dph=target_sigma_dph,
                     overwrite=overwrite)
     if json_out:
@@ -864,6 +871,7 @@ def run_command(
     check_input_file(dump, RUN_KINDS, directory_hint=RUN_DIRECTORY_HINT)  # before slow imports
     from pipeline.run import run
 
+    freeze_imports()
     operator = operator_session(serial, latitude_deg, longitude_deg, height_m, heading_deg,
                                 heading_sigma_deg)
     opts = parse_process_options(
@@ -947,6 +955,7 @@ def batch_command(
     from pipeline.engines import ENGINES
     from pipeline.model import Session
 
+    freeze_imports()
     if engine not in ENGINES:
         raise PipelineError(f"--engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
     if scheduler is not None and engine != "dask":
@@ -1085,10 +1094,12 @@ def main(argv: list[str] | None = None) -> None:
     option as typed, exit 2; a PipelineError its own code (2, or 1 for a calibration that
     failed or a failed batch row); any OSError the path and the OS's reason, exit 2; Ctrl-C
     exits 130. Directories made for the outputs of a failed command are removed if empty.
+    The cycle collector is switched off at exit (:mod:`pipeline.collector`).
     A traceback is left only for a bug (any other exception).
     """
     code = EXIT_OK
     _small_pages()
+    skip_exit_collections()
     try:
         result = app(args=argv, prog_name="pipeline", standalone_mode=False)
         code = result if isinstance(result, int) else EXIT_OK

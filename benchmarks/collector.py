@@ -1,0 +1,119 @@
+"""`pipeline run` of the paper's record with and without pipeline/collector.py's policy.
+
+    .venv/bin/python benchmarks/collector.py [--rounds 3]
+
+Setup, once, in a temporary directory: ``pipeline simulate --preset paper``. Each run is one
+subprocess that calls :func:`pipeline.cli.main` with ``run DUMP -o DIR --session
+sample_logs/test-stand.session.toml --quiet`` as ``python -m pipeline`` does, in one of three
+variants: "off" (the baseline) replaces both calls of the policy in :mod:`pipeline.cli` with
+functions that do nothing, so it is the same code without it; "exit" keeps only
+``skip_exit_collections``; "on" is the command as shipped. After one warm-up run that fills the
+numba cache, each round runs the three in a rotated order (this host's speed drifts within
+minutes).
+
+Printed per run, from inside the subprocess: the time of the cycle collector during the run
+(``gc.callbacks``), the time from the end of ``main`` to the end of the process (interpreter
+shutdown, measured by this process) and the wall time; then the medians and their ratios
+against the baseline (off / exit, off / on), and each run's peak resident set
+(``/usr/bin/time``, where it exists).
+Informational: the exit code is 0 whatever the numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._baselines import (  # noqa: E402
+    ROOT,
+    SESSION_TOML,
+    TIME_V,
+    machine_note,
+    make_paper_dump,
+)
+
+#: The subprocess: the CLI's main with the policy on or off; it writes, at the end of main,
+#: the wall clock and the collector's time during the run to the file in argv[1].
+DRIVER = """
+import gc, json, sys, time
+mark, policy, *argv = sys.argv[1:]
+spent = [0.0]
+started = []
+def watch(phase, info):
+    if phase == "start":
+        started.append(time.perf_counter())
+    else:
+        spent[0] += time.perf_counter() - started.pop()
+gc.callbacks.append(watch)
+import pipeline.cli as cli
+if policy in ("off", "exit"):
+    cli.freeze_imports = lambda: False
+if policy == "off":
+    cli.skip_exit_collections = lambda: False
+try:
+    cli.main(argv)
+except SystemExit as done:
+    with open(mark, "w") as f:
+        json.dump({"end_of_main": time.time(), "gc_s": spent[0]}, f)
+    raise SystemExit(done.code)
+"""
+
+
+def one_run(dump: Path, outdir: Path, policy: str, mark: Path) -> dict[str, float]:
+    """One `pipeline run` subprocess: wall [s], collector during the run [s], shutdown [s],
+    peak resident set [MB]."""
+    argv = ["run", str(dump), "-o", str(outdir), "--session", str(SESSION_TOML), "--quiet",
+            "--overwrite"]
+    peak_file = mark.with_suffix(".peak")
+    cmd = [sys.executable, "-c", DRIVER, str(mark), policy, *argv]
+    if TIME_V.exists():
+        cmd = [str(TIME_V), "-f", "%M", "-o", str(peak_file), *cmd]
+    t0 = time.perf_counter()
+    subprocess.run(cmd, cwd=ROOT, check=True)
+    wall = time.perf_counter() - t0
+    ended = time.time()
+    inside = json.loads(mark.read_text())
+    peak_mb = int(peak_file.read_text().split()[-1]) / 1024.0 if TIME_V.exists() else math.nan
+    return {"wall_s": wall, "gc_s": inside["gc_s"], "exit_s": ended - inside["end_of_main"],
+            "peak_mb": peak_mb}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=3)
+    args = ap.parse_args()
+    print(f"machine: {machine_note()}")
+    variants = ["off", "exit", "on"]
+    runs: dict[str, list[dict[str, float]]] = {v: [] for v in variants}
+    with tempfile.TemporaryDirectory(prefix="bench-collector-") as tmp:
+        work = Path(tmp)
+        dump = make_paper_dump(work)
+        mark = work / "mark.json"
+        one_run(dump, work / "out", "on", mark)  # warm-up: numba cache
+        for i in range(args.rounds):
+            for policy in variants[i % 3:] + variants[: i % 3]:
+                r = one_run(dump, work / "out", policy, mark)
+                runs[policy].append(r)
+                print(f"  {policy:4s} wall {r['wall_s']:5.2f} s  collector during the run "
+                      f"{r['gc_s']:5.3f} s  shutdown {r['exit_s']:5.3f} s", flush=True)
+    med = {p: {k: statistics.median(r[k] for r in rs) for k in rs[0]} for p, rs in runs.items()}
+    for key, label in (("gc_s", "collector during the run"), ("exit_s", "shutdown"),
+                       ("wall_s", "pipeline run")):
+        off, ex, on = (med[v][key] for v in variants)
+        print(f"{label:26s} median off {off:6.3f} s, exit {ex:6.3f} s, on {on:6.3f} s: "
+              f"off / exit {off / ex:5.2f}x, off / on {off / on:5.2f}x")
+    print("peak resident set [MB]: " + "; ".join(
+        p + " " + ", ".join(f"{r['peak_mb']:.0f}" for r in rs) for p, rs in runs.items()))
+
+
+if __name__ == "__main__":
+    main()
