@@ -231,7 +231,10 @@ TIME_V = Path("/usr/bin/time")
 
 def run_pipeline(dump: Path, outdir: Path) -> tuple[float, float]:
     """One ``pipeline run`` subprocess of ``dump`` into ``outdir`` (removed first) with the stand's
-    session: (wall time [s], peak resident set [MB], from /usr/bin/time -v where it exists)."""
+    session: (wall time [s], peak resident set [MiB], from /usr/bin/time -v where it exists).
+
+    Both sources give KiB; the peak returned is KiB / 1024 (MiB, 1.048576 MB): the callers
+    convert before comparing with a target in MB."""
     if outdir.exists():
         shutil.rmtree(outdir)
     cmd = [sys.executable, "-m", "pipeline", "run", str(dump), "-o", str(outdir), "--session",

@@ -111,7 +111,7 @@ def main() -> None:
         off, ex, on = (med[v][key] for v in variants)
         print(f"{label:26s} median off {off:6.3f} s, exit {ex:6.3f} s, on {on:6.3f} s: "
               f"off / exit {off / ex:5.2f}x, off / on {off / on:5.2f}x")
-    print("peak resident set [MB]: " + "; ".join(
+    print("peak resident set [MiB]: " + "; ".join(
         p + " " + ", ".join(f"{r['peak_mb']:.0f}" for r in rs) for p, rs in runs.items()))
 
 

@@ -86,10 +86,11 @@ def main() -> None:
         dump = make_paper_dump(workdir)
         dump_mb = dump.stat().st_size / 1e6
         outdir = workdir / "out"
-        warm_s, warm_mb = run_pipeline(dump, outdir)
+        warm_s, warm_mib = run_pipeline(dump, outdir)
         runs = [run_pipeline(dump, outdir) for _ in range(args.repeat)]
         best_s = min(r[0] for r in runs)
-        peak_mb = max(warm_mb, *(r[1] for r in runs))
+        peak_mib = max(warm_mib, *(r[1] for r in runs))  # run_pipeline gives MiB
+        peak_mb = peak_mib * 2**20 / 1e6
         sizes = {p.name: p.stat().st_size / 1e6 for p in sorted(outdir.iterdir())}
         base = [] if args.no_baseline else baselines(dump, outdir, workdir)
 
@@ -97,7 +98,7 @@ def main() -> None:
           f"{', '.join(f'{k} {v:.1f} MB' for k, v in sizes.items())}")
     print(f"  warm-up {warm_s:.2f} s; best of {args.repeat}: {best_s:.2f} s "
           f"(runs {', '.join(f'{r[0]:.2f}' for r in runs)})")
-    print(f"  peak resident memory {peak_mb:.0f} MB (largest of all runs)")
+    print(f"  peak resident memory {peak_mb:.0f} MB = {peak_mib:.0f} MiB (largest of all runs)")
     if base:
         total = sum(b for _, b, _ in base)
         for stage, b, how in base:

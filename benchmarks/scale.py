@@ -8,7 +8,8 @@ committed, removed at the end): the paper's 4250 s at 100 Hz (0.43 M samples), 8
 400 Hz instead. Each record is one ``python -m pipeline run DUMP -o DIR --session
 sample_logs/test-stand.session.toml --quiet`` subprocess as a user runs it (interpreter start,
 imports, numba cache load, ingest, process, view), timed by wall clock, with its peak resident
-set from ``/usr/bin/time -v`` (else ``getrusage(RUSAGE_CHILDREN)``). One warm-up run on a short
+set from ``/usr/bin/time -v`` (else ``getrusage(RUSAGE_CHILDREN)``), which count KiB; printed in
+MB (10^6 bytes, the targets' unit) and in MiB. One warm-up run on a short
 record fills the numba cache first. Prints per record: samples, wall, peak, us per sample,
 the size of the ``.rrd`` and of everything the run wrote; then the least-squares slopes of
 wall time and peak memory against samples (us and bytes per sample) and the targets (<= 1 GB
@@ -62,6 +63,9 @@ FULL = [("paper 4250 s @ 100 Hz", 4250.0, 100.0), ("8 h @ 400 Hz", 8 * 3600.0, 4
 QUICK = [("600 s @ 100 Hz", 600.0, 100.0), ("1 h @ 200 Hz", 3600.0, 200.0),
          ("1 h @ 400 Hz", 3600.0, 400.0)]
 TARGET_PEAK_MB = 1000.0
+#: /usr/bin/time and getrusage give the peak in KiB; ``run_pipeline`` returns KiB / 1024 (MiB).
+#: The targets are in MB (10^6 bytes), so a peak is compared as MiB * MB_PER_MIB.
+MB_PER_MIB = 2**20 / 1e6
 
 
 def write_long_dump(path: Path, duration_s: float, rate_hz: float, seed: int = 1) -> int:
@@ -115,7 +119,7 @@ def main() -> None:
             gen_s = time.perf_counter() - t0
             out = work / "out"
             try:
-                wall, peak = run_pipeline(dump, out)
+                wall, peak_mib = run_pipeline(dump, out)
             except RuntimeError as exc:
                 print(f"{label}: {exc}")
                 if not args.keep_going:
@@ -123,9 +127,11 @@ def main() -> None:
                 continue
             rrd_mb = sum(p.stat().st_size for p in out.glob("*.rrd")) / 1e6
             written_gb = sum(p.stat().st_size for p in out.rglob("*") if p.is_file()) / 1e9
-            rows.append((label, n, wall, peak, rrd_mb))
+            peak_mb = peak_mib * MB_PER_MIB
+            rows.append((label, n, wall, peak_mb, rrd_mb))
             print(f"{label:24s} {n / 1e6:6.2f} M samples  wall {wall:7.2f} s  peak "
-                  f"{peak:7.0f} MB  {wall / n * 1e6:5.2f} us/sample  .rrd {rrd_mb:6.1f} MB  "
+                  f"{peak_mb:5.0f} MB ({peak_mib:.0f} MiB)  {wall / n * 1e6:5.2f} us/sample  "
+                  f".rrd {rrd_mb:6.1f} MB  "
                   f"wrote {written_gb:.2f} GB  (dump generated in {gen_s:.0f} s)", flush=True)
             shutil.rmtree(out)
             dump.unlink()
@@ -143,14 +149,15 @@ def main() -> None:
             print(f"slope of {name} vs samples: {slope * scale:.3g} {unit}/sample "
                   f"(intercept {icpt:.3g} {'s' if col == 2 else 'MB'})")
     print()
-    for label, _n, wall, peak, rrd_mb in rows:
+    for label, _n, wall, peak, rrd_mb in rows:  # peak [MB]
         checks = [f"peak <= {TARGET_PEAK_MB:g} MB: {'PASS' if peak <= TARGET_PEAK_MB else 'FAIL'}"]
         if label.startswith("8 h @ 400"):
             checks.append(f"wall <= 60 s: {'PASS' if wall <= 60 else 'FAIL'}")
             checks.append(f".rrd <= 100 MB: {'PASS' if rrd_mb <= 100 else 'FAIL'}")
         if label.startswith("paper"):
             checks.append(f"wall <= 3 s: {'PASS' if wall <= 3 else 'FAIL'}")
-            checks.append(f"peak <= 400 MB: {'PASS' if peak <= 400 else 'FAIL'}")
+            checks.append(f"peak <= 400 MB: {'PASS' if peak <= 400 else 'FAIL'} "
+                          f"({peak:.0f} MB = {peak / MB_PER_MIB:.0f} MiB)")
         print(f"{label}: " + "; ".join(checks))
 
 
