@@ -227,6 +227,8 @@ def nav_reference_s_per_sample_run(dtheta_rad: np.ndarray, dv_mps: np.ndarray,
 
 
 TIME_V = Path("/usr/bin/time")
+#: MB (10^6 bytes, the targets' unit) per MiB: run_pipeline's peaks are MiB (KiB / 1024).
+MB_PER_MIB = 2**20 / 1e6
 
 
 def run_pipeline(dump: Path, outdir: Path) -> tuple[float, float]:

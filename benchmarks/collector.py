@@ -70,7 +70,7 @@ except SystemExit as done:
 
 def one_run(dump: Path, outdir: Path, policy: str, mark: Path) -> dict[str, float]:
     """One `pipeline run` subprocess: wall [s], collector during the run [s], shutdown [s],
-    peak resident set [MB]."""
+    peak resident set [MiB]."""
     argv = ["run", str(dump), "-o", str(outdir), "--session", str(SESSION_TOML), "--quiet",
             "--overwrite"]
     peak_file = mark.with_suffix(".peak")
@@ -82,9 +82,9 @@ def one_run(dump: Path, outdir: Path, policy: str, mark: Path) -> dict[str, floa
     wall = time.perf_counter() - t0
     ended = time.time()
     inside = json.loads(mark.read_text())
-    peak_mb = int(peak_file.read_text().split()[-1]) / 1024.0 if TIME_V.exists() else math.nan
+    peak_mib = int(peak_file.read_text().split()[-1]) / 1024.0 if TIME_V.exists() else math.nan
     return {"wall_s": wall, "gc_s": inside["gc_s"], "exit_s": ended - inside["end_of_main"],
-            "peak_mb": peak_mb}
+            "peak_mib": peak_mib}
 
 
 def main() -> None:
@@ -112,7 +112,7 @@ def main() -> None:
         print(f"{label:26s} median off {off:6.3f} s, exit {ex:6.3f} s, on {on:6.3f} s: "
               f"off / exit {off / ex:5.2f}x, off / on {off / on:5.2f}x")
     print("peak resident set [MiB]: " + "; ".join(
-        p + " " + ", ".join(f"{r['peak_mb']:.0f}" for r in rs) for p, rs in runs.items()))
+        p + " " + ", ".join(f"{r['peak_mib']:.0f}" for r in rs) for p, rs in runs.items()))
 
 
 if __name__ == "__main__":

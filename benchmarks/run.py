@@ -30,6 +30,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._baselines import (  # noqa: E402
+    MB_PER_MIB,
     TIME_V,
     machine_note,
     make_paper_dump,
@@ -90,7 +91,7 @@ def main() -> None:
         runs = [run_pipeline(dump, outdir) for _ in range(args.repeat)]
         best_s = min(r[0] for r in runs)
         peak_mib = max(warm_mib, *(r[1] for r in runs))  # run_pipeline gives MiB
-        peak_mb = peak_mib * 2**20 / 1e6
+        peak_mb = peak_mib * MB_PER_MIB
         sizes = {p.name: p.stat().st_size / 1e6 for p in sorted(outdir.iterdir())}
         base = [] if args.no_baseline else baselines(dump, outdir, workdir)
 

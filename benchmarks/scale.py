@@ -49,6 +49,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._baselines import (  # noqa: E402
+    MB_PER_MIB,
     disk_yardstick_mbps,
     host_yardstick_s,
     machine_note,
@@ -63,9 +64,6 @@ FULL = [("paper 4250 s @ 100 Hz", 4250.0, 100.0), ("8 h @ 400 Hz", 8 * 3600.0, 4
 QUICK = [("600 s @ 100 Hz", 600.0, 100.0), ("1 h @ 200 Hz", 3600.0, 200.0),
          ("1 h @ 400 Hz", 3600.0, 400.0)]
 TARGET_PEAK_MB = 1000.0
-#: /usr/bin/time and getrusage give the peak in KiB; ``run_pipeline`` returns KiB / 1024 (MiB).
-#: The targets are in MB (10^6 bytes), so a peak is compared as MiB * MB_PER_MIB.
-MB_PER_MIB = 2**20 / 1e6
 
 
 def write_long_dump(path: Path, duration_s: float, rate_hz: float, seed: int = 1) -> int:
