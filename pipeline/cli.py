@@ -1094,7 +1094,7 @@ def main(argv: list[str] | None = None) -> None:
     option as typed, exit 2; a PipelineError its own code (2, or 1 for a calibration that
     failed or a failed batch row); any OSError the path and the OS's reason, exit 2; Ctrl-C
     exits 130. Directories made for the outputs of a failed command are removed if empty.
-    The cycle collector is switched off at exit (:mod:`pipeline.collector`).
+    At exit every object is frozen, so the shutdown collects nothing (:mod:`pipeline.collector`).
     A traceback is left only for a bug (any other exception).
     """
     code = EXIT_OK
