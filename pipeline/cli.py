@@ -37,6 +37,7 @@ from pipeline.fileio import (
     check_output_path,
     remove_created_dirs,
 )
+from pipeline.pages import prompt_purge, small_pages
 from pipeline.vocabulary import GapPolicy
 
 if TYPE_CHECKING:  # for annotations only: the commands import the stages when they run
@@ -1059,33 +1060,6 @@ def _error(message: object) -> None:
     print(f"pipeline: error: {text}", file=sys.stderr)
 
 
-def _small_pages() -> None:
-    """Stop numpy asking the kernel for transparent huge pages for its large arrays, unless
-    the user set ``NUMPY_MADVISE_HUGEPAGE`` (numpy's own switch) either way.
-
-    numpy marks every array of 4 MiB or more ``madvise(MADV_HUGEPAGE)`` on Linux. Where the
-    kernel's THP defrag setting is ``madvise`` (a common default, and this machine's), the first
-    touch of such an array may stall in direct compaction once the page cache is full of the
-    archives the pipeline streams through it. Measured on the 2-core machine: the first touch of
-    a 173 MB array 2.1 s with the mark, 0.08 s without; ``pipeline run`` of 8 h at 400 Hz
-    84.6 -> 72.0 s (reading /imu/data 11.7 -> 5.2 s, the navigator 19.4 -> 16.5 s), the same
-    outputs. Pages are the kernel's affair, so the numbers are the same either way.
-
-    The switch is numpy's environment variable, read when numpy is imported: start-up does not
-    import numpy for it (``--help`` and mistakes stay fast), and the processes a command starts
-    (``batch``'s workers) inherit it. A numpy imported already (``main`` called in a running
-    interpreter) is switched at run time.
-    """
-    if "NUMPY_MADVISE_HUGEPAGE" in os.environ:
-        return
-    os.environ["NUMPY_MADVISE_HUGEPAGE"] = "0"
-    np = sys.modules.get("numpy")
-    switch = getattr(getattr(getattr(np, "_core", None), "multiarray", None),
-                     "_set_madvise_hugepage", None)
-    if switch is not None:
-        switch(False)
-
-
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the console script and of ``python -m pipeline``: the one place where
     mistakes become one line on stderr and an exit code, for every command.
@@ -1094,11 +1068,13 @@ def main(argv: list[str] | None = None) -> None:
     option as typed, exit 2; a PipelineError its own code (2, or 1 for a calibration that
     failed or a failed batch row); any OSError the path and the OS's reason, exit 2; Ctrl-C
     exits 130. Directories made for the outputs of a failed command are removed if empty.
-    At exit every object is frozen, so the shutdown collects nothing (:mod:`pipeline.collector`).
+    Start-up sets the allocators' page policy (:mod:`pipeline.pages`); at exit every object is
+    frozen, so the shutdown collects nothing (:mod:`pipeline.collector`).
     A traceback is left only for a bug (any other exception).
     """
     code = EXIT_OK
-    _small_pages()
+    small_pages()
+    prompt_purge()
     skip_exit_collections()
     try:
         result = app(args=argv, prog_name="pipeline", standalone_mode=False)
