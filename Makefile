@@ -11,6 +11,9 @@ $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]' -c constraints.txt
+	# bytecode of the editable package, as pip writes it for a regular install: where the
+	# environment sets PYTHONDONTWRITEBYTECODE, each command would compile it again otherwise
+	$(BIN)/python -m compileall -q pipeline
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -12,6 +12,7 @@ the full count; the callers print that they scaled.
 
 from __future__ import annotations
 
+import compileall
 import os
 import re
 import resource
@@ -231,6 +232,18 @@ TIME_V = Path("/usr/bin/time")
 MB_PER_MIB = 2**20 / 1e6
 
 
+def compile_package() -> None:
+    """Byte-compile the stale modules of ``pipeline/``, as pip does for a regular install and as
+    Python does on a command's first run, so that a timed run does not compile them.
+
+    This machine's environment sets ``PYTHONDONTWRITEBYTECODE=1`` and the package is installed
+    editable, so without this every ``pipeline`` subprocess compiled each module changed since
+    its bytecode was last written (36 of 91 on the day it was added) from source: the self time
+    of the package's modules in what ``pipeline run`` imports (``-X importtime``) was 254-282 ms
+    instead of 122-136 ms. A no-op (about 4 ms) when current."""
+    compileall.compile_dir(ROOT / "pipeline", quiet=1)
+
+
 def run_pipeline(dump: Path, outdir: Path) -> tuple[float, float]:
     """One ``pipeline run`` subprocess of ``dump`` into ``outdir`` (removed first) with the stand's
     session: (wall time [s], peak resident set [MiB], from /usr/bin/time -v where it exists).
@@ -239,6 +252,7 @@ def run_pipeline(dump: Path, outdir: Path) -> tuple[float, float]:
     convert before comparing with a target in MB."""
     if outdir.exists():
         shutil.rmtree(outdir)
+    compile_package()
     cmd = [sys.executable, "-m", "pipeline", "run", str(dump), "-o", str(outdir), "--session",
            str(SESSION_TOML), "--quiet"]
     if TIME_V.exists():

@@ -37,6 +37,7 @@ from benchmarks._baselines import (  # noqa: E402
     ROOT,
     SESSION_TOML,
     TIME_V,
+    compile_package,
     machine_note,
     make_paper_dump,
 )
@@ -74,6 +75,7 @@ def one_run(dump: Path, outdir: Path, policy: str, mark: Path) -> dict[str, floa
     argv = ["run", str(dump), "-o", str(outdir), "--session", str(SESSION_TOML), "--quiet",
             "--overwrite"]
     peak_file = mark.with_suffix(".peak")
+    compile_package()
     cmd = [sys.executable, "-c", DRIVER, str(mark), policy, *argv]
     if TIME_V.exists():
         cmd = [str(TIME_V), "-f", "%M", "-o", str(peak_file), *cmd]

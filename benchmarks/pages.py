@@ -33,6 +33,7 @@ from benchmarks._baselines import (  # noqa: E402
     ROOT,
     SESSION_TOML,
     TIME_V,
+    compile_package,
     machine_note,
     make_paper_dump,
 )
@@ -52,6 +53,7 @@ VARIANTS = ("off", "on")
 
 def one_run(argv: list[str], policy: str, peak_file: Path) -> dict[str, float]:
     """One subprocess of the CLI with ``argv``: wall [s] and peak resident set [MiB]."""
+    compile_package()
     cmd = [sys.executable, "-c", DRIVER, policy, *argv]
     if TIME_V.exists():
         cmd = [str(TIME_V), "-f", "%M", "-o", str(peak_file), *cmd]
