@@ -20,7 +20,8 @@ Pages are the kernel's affair: the outputs are the same either way.
   call as baseline, three alternating rounds): ``pipeline view`` peak 197-198 -> 176 MiB,
   ``pipeline run`` 384-394 -> 361-364 MiB (403-413 -> 378-382 MB, under its 400 MB target),
   the walls the same (off / on 1.00x and 1.01x). On 8 h at 400 Hz, whose peak is not in the
-  view, the peak (643-649 MiB) and the wall (59.7-63.1 s) moved within the host's noise.
+  view, two alternating pairs: the peak 627.6-628.9 -> 631.2-633.6 MiB, the wall 59.7-63.1 ->
+  62.0-62.3 s, both within their spread (``scale.py`` with the policy: 629 MiB).
 """
 
 from __future__ import annotations
