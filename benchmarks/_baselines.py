@@ -13,6 +13,7 @@ the full count; the callers print that they scaled.
 from __future__ import annotations
 
 import compileall
+import math
 import os
 import re
 import resource
@@ -242,6 +243,19 @@ def compile_package() -> None:
     of the package's modules in what ``pipeline run`` imports (``-X importtime``) was 254-282 ms
     instead of 122-136 ms. A no-op (about 4 ms) when current."""
     compileall.compile_dir(ROOT / "pipeline", quiet=1)
+
+
+def run_with_peak(cmd: list[str], peak_file: Path) -> tuple[float, float]:
+    """Run ``cmd`` from the repository root (stdout discarded, a failure raises) under
+    ``/usr/bin/time -f %M`` where it exists: (wall time [s], peak resident set [MiB], KiB / 1024,
+    or NaN without /usr/bin/time). ``peak_file`` receives /usr/bin/time's line."""
+    if TIME_V.exists():
+        cmd = [str(TIME_V), "-f", "%M", "-o", str(peak_file), *cmd]
+    t0 = time.perf_counter()
+    subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    peak_mib = int(peak_file.read_text().split()[-1]) / 1024.0 if TIME_V.exists() else math.nan
+    return wall, peak_mib
 
 
 def run_pipeline(dump: Path, outdir: Path) -> tuple[float, float]:

@@ -23,9 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -34,12 +32,11 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._baselines import (  # noqa: E402
-    ROOT,
     SESSION_TOML,
-    TIME_V,
     compile_package,
     machine_note,
     make_paper_dump,
+    run_with_peak,
 )
 
 #: The subprocess: the CLI's main with the policy on or off; it writes, at the end of main,
@@ -74,17 +71,11 @@ def one_run(dump: Path, outdir: Path, policy: str, mark: Path) -> dict[str, floa
     peak resident set [MiB]."""
     argv = ["run", str(dump), "-o", str(outdir), "--session", str(SESSION_TOML), "--quiet",
             "--overwrite"]
-    peak_file = mark.with_suffix(".peak")
     compile_package()
-    cmd = [sys.executable, "-c", DRIVER, str(mark), policy, *argv]
-    if TIME_V.exists():
-        cmd = [str(TIME_V), "-f", "%M", "-o", str(peak_file), *cmd]
-    t0 = time.perf_counter()
-    subprocess.run(cmd, cwd=ROOT, check=True)
-    wall = time.perf_counter() - t0
+    wall, peak_mib = run_with_peak([sys.executable, "-c", DRIVER, str(mark), policy, *argv],
+                                   mark.with_suffix(".peak"))
     ended = time.time()
     inside = json.loads(mark.read_text())
-    peak_mib = int(peak_file.read_text().split()[-1]) / 1024.0 if TIME_V.exists() else math.nan
     return {"wall_s": wall, "gc_s": inside["gc_s"], "exit_s": ended - inside["end_of_main"],
             "peak_mib": peak_mib}
 

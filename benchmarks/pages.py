@@ -18,24 +18,20 @@ medians and the ratios off / on. Informational: the exit code is 0 whatever the 
 from __future__ import annotations
 
 import argparse
-import math
 import statistics
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._baselines import (  # noqa: E402
     MB_PER_MIB,
-    ROOT,
     SESSION_TOML,
-    TIME_V,
     compile_package,
     machine_note,
     make_paper_dump,
+    run_with_peak,
 )
 
 #: The subprocess: the CLI's main with mimalloc's part of the page policy on or off.
@@ -54,13 +50,7 @@ VARIANTS = ("off", "on")
 def one_run(argv: list[str], policy: str, peak_file: Path) -> dict[str, float]:
     """One subprocess of the CLI with ``argv``: wall [s] and peak resident set [MiB]."""
     compile_package()
-    cmd = [sys.executable, "-c", DRIVER, policy, *argv]
-    if TIME_V.exists():
-        cmd = [str(TIME_V), "-f", "%M", "-o", str(peak_file), *cmd]
-    t0 = time.perf_counter()
-    subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
-    wall = time.perf_counter() - t0
-    peak_mib = int(peak_file.read_text().split()[-1]) / 1024.0 if TIME_V.exists() else math.nan
+    wall, peak_mib = run_with_peak([sys.executable, "-c", DRIVER, policy, *argv], peak_file)
     return {"wall_s": wall, "peak_mib": peak_mib}
 
 
