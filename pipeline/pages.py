@@ -35,14 +35,22 @@ NUMPY_HUGEPAGE_ENV = "NUMPY_MADVISE_HUGEPAGE"
 MIMALLOC_PURGE_DELAY_ENV = "MIMALLOC_PURGE_DELAY"
 
 
+def _set_unless_chosen(name: str, value: str) -> bool:
+    """Set the environment variable ``name`` to ``value`` unless it is set already (the user's
+    choice, either way). Returns whether this call set it."""
+    if name in os.environ:
+        return False
+    os.environ[name] = value
+    return True
+
+
 def small_pages() -> bool:
     """Stop numpy marking its large arrays for transparent huge pages, unless the user set
     ``NUMPY_MADVISE_HUGEPAGE`` either way. Start-up does not import numpy for it (``--help`` and
     mistakes stay fast); a numpy imported already (``main`` called in a running interpreter) is
     switched at run time. Returns whether this call set the switch."""
-    if NUMPY_HUGEPAGE_ENV in os.environ:
+    if not _set_unless_chosen(NUMPY_HUGEPAGE_ENV, "0"):
         return False
-    os.environ[NUMPY_HUGEPAGE_ENV] = "0"
     np = sys.modules.get("numpy")
     switch = getattr(getattr(getattr(np, "_core", None), "multiarray", None),
                      "_set_madvise_hugepage", None)
@@ -55,7 +63,4 @@ def prompt_purge() -> bool:
     """Have mimalloc (Rerun's bindings, Arrow) return freed pages to the kernel at once, unless
     the user set ``MIMALLOC_PURGE_DELAY``. Takes effect for a mimalloc that loads afterwards: a
     command imports Rerun and pyarrow only when it runs. Returns whether this call set it."""
-    if MIMALLOC_PURGE_DELAY_ENV in os.environ:
-        return False
-    os.environ[MIMALLOC_PURGE_DELAY_ENV] = "0"
-    return True
+    return _set_unless_chosen(MIMALLOC_PURGE_DELAY_ENV, "0")

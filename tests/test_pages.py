@@ -14,10 +14,11 @@ import pytest
 SWITCHES = ("NUMPY_MADVISE_HUGEPAGE", "MIMALLOC_PURGE_DELAY")
 
 
-def _python(code: str, **env: str) -> subprocess.CompletedProcess:
+def _python(code: str, *args: str, **env: str) -> subprocess.CompletedProcess:
+    """``python -c code args`` with neither switch in its environment, plus ``env``."""
     environ = {k: v for k, v in os.environ.items() if k not in SWITCHES}
     environ.update(env)
-    return subprocess.run([sys.executable, "-c", code], env=environ, capture_output=True,
+    return subprocess.run([sys.executable, "-c", code, *args], env=environ, capture_output=True,
                           text=True, check=True, timeout=120)
 
 
@@ -59,10 +60,7 @@ with tempfile.TemporaryDirectory() as tmp:
 
 
 def _purge_delays_ms(policy: str, **env: str) -> list[int]:
-    done = subprocess.run([sys.executable, "-c", PURGE_PROBE, policy], capture_output=True,
-                          text=True, check=True, timeout=120,
-                          env={**{k: v for k, v in os.environ.items() if k not in SWITCHES},
-                               "MIMALLOC_VERBOSE": "1", **env})
+    done = _python(PURGE_PROBE, policy, MIMALLOC_VERBOSE="1", **env)
     return [int(v) for v in re.findall(r"option 'purge_delay': (\d+)", done.stderr)]
 
 
