@@ -18,10 +18,11 @@ import os
 import re
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -258,6 +259,26 @@ def run_with_peak(cmd: list[str], peak_file: Path) -> tuple[float, float]:
     return wall, peak_mib
 
 
+def run_args(dump: Path, outdir: Path) -> list[str]:
+    """The CLI arguments of ``pipeline run`` of ``dump`` into ``outdir`` with the stand's
+    session, as the end-to-end benchmarks time it (quiet, over a previous run's outputs)."""
+    return ["run", str(dump), "-o", str(outdir), "--session", str(SESSION_TOML), "--quiet",
+            "--overwrite"]
+
+
+def rotations(variants: Sequence[str], rounds: int) -> Iterator[str]:
+    """Each of ``variants`` once per round, each round starting one variant later (this host's
+    speed drifts within minutes, so no variant keeps one place in the order)."""
+    for i in range(rounds):
+        k = i % len(variants)
+        yield from (*variants[k:], *variants[:k])
+
+
+def medians(runs: dict[str, list[dict[str, float]]]) -> dict[str, dict[str, float]]:
+    """Per variant, the median of each measured quantity over its runs."""
+    return {v: {k: statistics.median(r[k] for r in rs) for k in rs[0]} for v, rs in runs.items()}
+
+
 def run_pipeline(dump: Path, outdir: Path) -> tuple[float, float]:
     """One ``pipeline run`` subprocess of ``dump`` into ``outdir`` (removed first) with the stand's
     session: (wall time [s], peak resident set [MiB], from /usr/bin/time -v where it exists).
@@ -267,8 +288,7 @@ def run_pipeline(dump: Path, outdir: Path) -> tuple[float, float]:
     if outdir.exists():
         shutil.rmtree(outdir)
     compile_package()
-    cmd = [sys.executable, "-m", "pipeline", "run", str(dump), "-o", str(outdir), "--session",
-           str(SESSION_TOML), "--quiet"]
+    cmd = [sys.executable, "-m", "pipeline", *run_args(dump, outdir)]
     if TIME_V.exists():
         cmd = [str(TIME_V), "-v", *cmd]
     t0 = time.perf_counter()

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
 import tempfile
 import time
@@ -32,10 +31,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._baselines import (  # noqa: E402
-    SESSION_TOML,
     compile_package,
     machine_note,
     make_paper_dump,
+    medians,
+    rotations,
+    run_args,
     run_with_peak,
 )
 
@@ -69,11 +70,10 @@ except SystemExit as done:
 def one_run(dump: Path, outdir: Path, policy: str, mark: Path) -> dict[str, float]:
     """One `pipeline run` subprocess: wall [s], collector during the run [s], shutdown [s],
     peak resident set [MiB]."""
-    argv = ["run", str(dump), "-o", str(outdir), "--session", str(SESSION_TOML), "--quiet",
-            "--overwrite"]
     compile_package()
-    wall, peak_mib = run_with_peak([sys.executable, "-c", DRIVER, str(mark), policy, *argv],
-                                   mark.with_suffix(".peak"))
+    wall, peak_mib = run_with_peak(
+        [sys.executable, "-c", DRIVER, str(mark), policy, *run_args(dump, outdir)],
+        mark.with_suffix(".peak"))
     ended = time.time()
     inside = json.loads(mark.read_text())
     return {"wall_s": wall, "gc_s": inside["gc_s"], "exit_s": ended - inside["end_of_main"],
@@ -92,13 +92,12 @@ def main() -> None:
         dump = make_paper_dump(work)
         mark = work / "mark.json"
         one_run(dump, work / "out", "on", mark)  # warm-up: numba cache
-        for i in range(args.rounds):
-            for policy in variants[i % 3:] + variants[: i % 3]:
-                r = one_run(dump, work / "out", policy, mark)
-                runs[policy].append(r)
-                print(f"  {policy:4s} wall {r['wall_s']:5.2f} s  collector during the run "
-                      f"{r['gc_s']:5.3f} s  shutdown {r['exit_s']:5.3f} s", flush=True)
-    med = {p: {k: statistics.median(r[k] for r in rs) for k in rs[0]} for p, rs in runs.items()}
+        for policy in rotations(variants, args.rounds):
+            r = one_run(dump, work / "out", policy, mark)
+            runs[policy].append(r)
+            print(f"  {policy:4s} wall {r['wall_s']:5.2f} s  collector during the run "
+                  f"{r['gc_s']:5.3f} s  shutdown {r['exit_s']:5.3f} s", flush=True)
+    med = medians(runs)
     for key, label in (("gc_s", "collector during the run"), ("exit_s", "shutdown"),
                        ("wall_s", "pipeline run")):
         off, ex, on = (med[v][key] for v in variants)

@@ -18,7 +18,6 @@ medians and the ratios off / on. Informational: the exit code is 0 whatever the 
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import tempfile
 from pathlib import Path
@@ -27,10 +26,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._baselines import (  # noqa: E402
     MB_PER_MIB,
-    SESSION_TOML,
     compile_package,
     machine_note,
     make_paper_dump,
+    medians,
+    rotations,
+    run_args,
     run_with_peak,
 )
 
@@ -57,13 +58,12 @@ def one_run(argv: list[str], policy: str, peak_file: Path) -> dict[str, float]:
 def compare(label: str, argv: list[str], rounds: int, peak_file: Path) -> None:
     """Run both variants ``rounds`` times in alternating order; print runs, medians, ratios."""
     runs: dict[str, list[dict[str, float]]] = {v: [] for v in VARIANTS}
-    for i in range(rounds):
-        for policy in VARIANTS[i % 2:] + VARIANTS[: i % 2]:
-            r = one_run(argv, policy, peak_file)
-            runs[policy].append(r)
-            print(f"  {label} {policy:3s} wall {r['wall_s']:6.2f} s  peak {r['peak_mib']:6.1f} "
-                  f"MiB = {r['peak_mib'] * MB_PER_MIB:6.1f} MB", flush=True)
-    med = {p: {k: statistics.median(r[k] for r in rs) for k in rs[0]} for p, rs in runs.items()}
+    for policy in rotations(VARIANTS, rounds):
+        r = one_run(argv, policy, peak_file)
+        runs[policy].append(r)
+        print(f"  {label} {policy:3s} wall {r['wall_s']:6.2f} s  peak {r['peak_mib']:6.1f} "
+              f"MiB = {r['peak_mib'] * MB_PER_MIB:6.1f} MB", flush=True)
+    med = medians(runs)
     off, on = med["off"], med["on"]
     peaks = ", ".join(f"{p} {med[p]['peak_mib']:.1f} MiB = {med[p]['peak_mib'] * MB_PER_MIB:.1f} MB"
                       for p in VARIANTS)
@@ -82,8 +82,7 @@ def main() -> None:
         work = Path(tmp)
         dump = make_paper_dump(work)
         out = work / "out"
-        run_argv = ["run", str(dump), "-o", str(out), "--session", str(SESSION_TOML), "--quiet",
-                    "--overwrite"]
+        run_argv = run_args(dump, out)
         peak_file = work / "peak.txt"
         one_run(run_argv, "on", peak_file)  # warm-up (numba cache); leaves the processed archive
         processed = out / "paper.processed.mcap"
@@ -95,9 +94,7 @@ def main() -> None:
 
             long_dump = work / "long.bin"
             write_long_dump(long_dump, 8 * 3600.0, 400.0)
-            long_argv = ["run", str(long_dump), "-o", str(work / "long-out"), "--session",
-                         str(SESSION_TOML), "--quiet", "--overwrite"]
-            compare("8 h run   ", long_argv, 1, peak_file)
+            compare("8 h run   ", run_args(long_dump, work / "long-out"), 1, peak_file)
 
 
 if __name__ == "__main__":
