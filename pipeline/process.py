@@ -262,8 +262,14 @@ def process(
     output: Path,
     options: ProcessOptions | None = None,
     progress: Callable[[str], None] | None = None,
+    *,
+    imu_blocks: Callable[[dict[str, np.ndarray]], None] | None = None,
 ) -> ProcessResult:
     """Process ``archive`` into ``output`` (atomic); see the module docstring.
+
+    ``imu_blocks``: called with each block of the archive's ``/imu/data`` as the first pass
+    reads it (``ArchiveRecord``'s ``on_block``), so that a caller reduces the same samples
+    without reading them again (``pipeline run``'s view); it must not change the block.
 
     Raises:
         PipelineError: bad archive, missing session facts, too short a record, a unit that
@@ -294,7 +300,7 @@ def process(
         load_spec(opts.spec)
 
     say(f"reading {IMU_DATA_TOPIC}")
-    raw = ArchiveRecord(archive)
+    raw = ArchiveRecord(archive, spill_dir=output.parent, on_block=imu_blocks)
     stored_session = raw.session
     session = stored_session.merged(opts.session)
     site = required_site(session, archive)
@@ -361,7 +367,7 @@ def process(
     say("navigating (free and controlled) and estimating")
     verify_record = None
     if opts.verify is not None:
-        verify_raw = ArchiveRecord(opts.verify)
+        verify_raw = ArchiveRecord(opts.verify, spill_dir=output.parent)
         with _calibration_failure(opts.verify):
             verify_plan, vspan = plan_span(verify_raw, opts.gaps, opts.max_fill_s)
         verify_record = SpanRecord(verify_raw, verify_plan)

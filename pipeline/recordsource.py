@@ -5,7 +5,8 @@ the sequence counter's gaps, non-finite samples, the per-second sums motion dete
 the temperature and warm-up means)
 and keeps of it only what is small: the gap list, per-second sums, the first block's log times
 per chunk, and a bounded cache of decoded blocks (:data:`CACHE_BYTES`). Its samples are then
-read again, pass after pass, from the cache and, past it, from the archive.
+read again, pass after pass, from the cache and, past it, from a spill file of the decoded
+samples (:class:`Spill`, when given a directory) or from the archive.
 
 :func:`plan_span` decides, from the gap list alone, what :func:`pipeline.spans.choose_span`
 decides from a whole record (fill short gaps with the mean increment of the surrounding second,
@@ -19,7 +20,8 @@ sample for sample to the record ``choose_span`` returns (tests). Conventions: :m
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+import tempfile
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,6 +32,7 @@ from pipeline.archive import schemas as sch
 from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.timebase import unit_time_s
 from pipeline.errors import ArchiveError, PipelineError
+from pipeline.fileio import DropBehind, forget_cached
 from pipeline.model import Session
 from pipeline.nav.thermal import ThermalSums
 from pipeline.sequence import SEQUENCE_MODULUS
@@ -45,12 +48,67 @@ from pipeline.vocabulary import IMU_DATA_TOPIC, IMU_TEMPERATURE_TOPIC, GapPolicy
 #: ``/imu/data`` (lz4 chunks) costs ~0.38 us per sample on the 2-core target machine (1 h at
 #: 400 Hz, cache limited to 42 %: 0.55 s a pass), and process makes four passes after the scan;
 #: 256 MiB holds 4.8 M samples (3.3 h at 400 Hz, 13 h at 100 Hz), so the paper's record (24 MB)
-#: is decoded once, while an 8 h record at 400 Hz keeps its first 4.8 M samples and re-reads the
-#: rest. 384 MiB saved ~1.5 s at 8 h and 400 Hz but took the peak of 24 h at 100 Hz to 917 MB
+#: is decoded once, while an 8 h record at 400 Hz keeps its first 4.8 M samples and reads the
+#: rest from the :class:`Spill` (or, without one, from the archive). 384 MiB saved ~1.5 s at 8 h and 400 Hz but took the peak of 24 h at 100 Hz to 917 MB
 #: (the traditional fit's per-second arrays grow with the record too): the margin under the
 #: 1 GB of ``pipeline run`` is worth more.
 CACHE_BYTES = 256 * 2**20
 _BYTES_PER_SAMPLE = 56
+
+
+class Spill:
+    """The decoded samples past the cache, in a nameless temporary file (deleted when closed,
+    also by a crash): per block its unit times [s] (n,), dtheta [rad] and dv [m/s] (n, 3),
+    float64, bit for bit what a pass decoding the archive again yields.
+
+    Why: a pass past the cache otherwise reads, decompresses and decodes ``/imu/data`` again,
+    355 bytes of CDR a sample for the 56 kept. On the 2-core target machine, the 8 h record at
+    400 Hz has 6.7 M samples past the cache, read in three passes. In ``pipeline run`` those
+    reads took 6.1 s. One pass over them took 1.9-4.9 s from the archive and 0.10-0.44 s from
+    the spill, in the same hours. Writing the spill is within the scan's noise.
+
+    The file holds 56 bytes a sample past the cache, less than either archive the run writes
+    beside it (about 140 bytes a sample each). It goes to the output's directory, not to
+    ``/tmp``, which may be memory. When it cannot be written (no room, no directory), what it
+    lacks is read from the archive as before.
+    """
+
+    def __init__(self, directory: Path) -> None:
+        self._fh = tempfile.TemporaryFile(dir=directory)
+        # kept out of the page cache as written and as read, as the archives are (DropBehind
+        # says why): the passes read it from disk, 56 bytes a sample
+        self._behind = DropBehind(self._fh.fileno())
+        self.start: list[int] = []  # raw index of each spilled block
+        self._where: list[tuple[int, int]] = []  # (file offset, samples) of each
+        self.end = 0  # raw index after the last spilled sample
+
+    def add(self, start: int, time_s: np.ndarray, dth: np.ndarray, dv: np.ndarray) -> None:
+        """Append the block of raw samples ``start`` .. ``start + len(time_s)``."""
+        if self._where and start != self.end:
+            raise ValueError(f"spill: block at sample {start}, expected {self.end}")
+        offset = self._fh.tell()
+        for column in (time_s, dth, dv):
+            self._fh.write(np.ascontiguousarray(column, dtype=np.float64).data)
+        self.start.append(start)
+        self._where.append((offset, len(time_s)))
+        self.end = start + len(time_s)
+        self._behind.advance(self._fh.tell())
+
+    def block(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(time_s, dtheta_rad, dv_mps) of spilled block ``k``, as written."""
+        offset, n = self._where[k]
+        out = (np.empty(n), np.empty((n, 3)), np.empty((n, 3)))
+        self._fh.flush()
+        self._fh.seek(offset)
+        for column in out:
+            if self._fh.readinto(column.data.cast("B")) != column.nbytes:
+                raise ArchiveError("spill file: short read (changed while in use)")
+        forget_cached(self._fh.fileno(), offset, self._fh.tell() - offset)
+        self._fh.seek(0, 2)  # writing goes on at the end
+        return out
+
+    def close(self) -> None:
+        self._fh.close()
 
 
 @dataclass
@@ -93,8 +151,16 @@ class ArchiveRecord:
     times as :func:`pipeline.archive.reader.read_imu_record` gives them, read in passes."""
 
     def __init__(self, path: Path | str, cache_bytes: int = CACHE_BYTES,
-                 motion_block_s: float = 1.0) -> None:
+                 motion_block_s: float = 1.0, *, spill_dir: Path | None = None,
+                 on_block: Callable[[dict[str, np.ndarray]], None] | None = None) -> None:
+        """``spill_dir``: where the samples past the cache go for the later passes
+        (:class:`Spill`; None: they are read from the archive). ``on_block``: called by the
+        scan with each block of ``/imu/data`` as ``iter_imu`` gives it, before it is converted
+        (a second reader of the same pass; it must not change the block)."""
         self.path = Path(path)
+        self.spill_dir = spill_dir
+        self.on_block = on_block
+        self._spill: Spill | None = None
         self.reader = ArchiveReader(self.path)
         self.session: Session = self.reader.session()
         self.cache_bytes = int(cache_bytes)
@@ -134,7 +200,10 @@ class ArchiveRecord:
         thermal: ThermalSums | None = None
         self._last_time = 0.0
         self.first_time_s = 0.0
+        spill = self._open_spill()
         for block in self.reader.iter_imu():
+            if self.on_block is not None:
+                self.on_block(block)
             log_ns = block["log_time_ns"]
             if period is None:
                 steps = np.diff(log_ns)
@@ -182,6 +251,12 @@ class ArchiveRecord:
                 self._cache_dth[n:n + len(dth)] = dth
                 self._cache_dv[n:n + len(dth)] = dv
                 self._cache.append((n, n + len(dth)))
+            elif spill is not None:
+                try:
+                    spill.add(n, time_s, dth, dv)
+                except OSError:  # no room: the rest is read from the archive again
+                    spill.close()
+                    spill = self._spill = None
             if n == 0:
                 self.first_time_s = float(time_s[0])
             n += len(dth)
@@ -196,6 +271,9 @@ class ArchiveRecord:
         self.period_s = period
         self.last_time_s = self._last_time
         self.cached_samples = self._cache[-1][1] if self._cache else 0
+        #: Samples past the cache in the spill (the rest, when it could take them all).
+        self.spilled_samples = (self._spill.end - self.cached_samples
+                                if self._spill is not None and self._spill.start else 0)
         self.gaps = Gaps(**{k: (np.concatenate(v) if v else getattr(Gaps(), k))
                             for k, v in gaps.items()})
         #: Temperature sensitivity and warm-up of the raw record (ThermalSums), for a span
@@ -204,6 +282,15 @@ class ArchiveRecord:
         sums = groups.result()
         #: (K, 3) sums of dtheta [rad] and dv [m/s] over each motion block of the raw record.
         self.second_sums = (sums[:, :3], sums[:, 3:])
+
+    def _open_spill(self) -> Spill | None:
+        if self.spill_dir is None:
+            return None
+        try:
+            self._spill = Spill(self.spill_dir)
+        except OSError:  # not writable: the later passes read the archive
+            self._spill = None
+        return self._spill
 
     @staticmethod
     def _unwrap(seq_u32: np.ndarray, prev: int | None) -> np.ndarray:
@@ -218,12 +305,16 @@ class ArchiveRecord:
         return prev + np.cumsum(step)
 
     def drop_cache(self) -> None:
-        """Free the cached blocks (later passes read the archive)."""
+        """Free the cached blocks and the spill (later passes read the archive)."""
+        if self._spill is not None:
+            self._spill.close()
+            self._spill = None
         self._cache = []
         self._cache_time_s = np.empty(0)
         self._cache_dth = np.empty((0, 3))
         self._cache_dv = np.empty((0, 3))
         self.cached_samples = 0
+        self.spilled_samples = 0
 
     # --- the passes -------------------------------------------------------------------------
 
@@ -251,6 +342,19 @@ class ArchiveRecord:
             yield self._cache_time_s[lo:hi], self._cache_dth[lo:hi], self._cache_dv[lo:hi]
         if at >= stop:
             return
+        spill = self._spill
+        if spill is not None and spill.end > max(start, at):
+            k = int(np.searchsorted(spill.start, max(start, at), side="right")) - 1
+            for j in range(k, len(spill.start)):
+                a = spill.start[j]
+                if a >= stop:
+                    return
+                t, dth, dv = spill.block(j)
+                lo, hi = max(start, a) - a, min(stop, a + len(t)) - a
+                yield t[lo:hi], dth[lo:hi], dv[lo:hi]
+            at = spill.end
+            if at >= stop:
+                return
         first = max(start, at)
         k = int(np.searchsorted(self._block_start, first, side="right")) - 1
         pos = self._block_start[k]

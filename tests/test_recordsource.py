@@ -44,14 +44,25 @@ def _lost(per_chunk: int) -> list[int]:
 
 @pytest.mark.parametrize("policy", ["fill", "span"])
 @pytest.mark.parametrize("cache_bytes", [0, 56 * 700, 1 << 30])
+@pytest.mark.parametrize("spill", [False, True])
 def test_span_record_is_choose_span_of_the_whole_record(sim, per_chunk, tmp_path, policy,
-                                                         cache_bytes) -> None:
+                                                         cache_bytes, spill) -> None:
     keep = np.ones(len(sim), bool)
     keep[_lost(per_chunk)] = False
     path = _write(tmp_path / "gaps.mcap", sim, keep)
     full, _ = read_imu_record(path)
     want, want_span = choose_span(full, policy, 1.0)
-    arch = ArchiveRecord(path, cache_bytes=cache_bytes)
+    arch = ArchiveRecord(path, cache_bytes=cache_bytes,
+                         spill_dir=tmp_path if spill else None)
+    # none, part or all of the record cached; past the cache the samples come from the spill
+    # or, without one, from the archive
+    n = arch.n_samples
+    cached = {0: 0, 1 << 30: n}.get(cache_bytes)
+    if cached is None:
+        assert 0 < arch.cached_samples < n
+    else:
+        assert arch.cached_samples == cached
+    assert arch.spilled_samples == (n - arch.cached_samples if spill else 0)
     plan, span = plan_span(arch, policy, 1.0)
     assert (span.first, span.end, span.filled_samples, span.notes) == (
         want_span.first, want_span.end, want_span.filled_samples, want_span.notes)
@@ -86,3 +97,20 @@ def test_refused_and_backwards_gaps_say_what_choose_span_says(sim, per_chunk, tm
     with pytest.raises(PipelineError) as got:
         plan_span(ArchiveRecord(path, cache_bytes=0), "refuse", 1.0)
     assert str(got.value) == str(want.value)
+
+
+def test_spill_has_no_name_falls_back_and_goes_with_the_cache(sim, tmp_path) -> None:
+    path = _write(tmp_path / "whole.mcap", sim, np.ones(len(sim), bool))
+    spill_dir = tmp_path / "spill"
+    spill_dir.mkdir()
+    arch = ArchiveRecord(path, cache_bytes=0, spill_dir=spill_dir)
+    assert arch.spilled_samples == arch.n_samples == len(sim)
+    assert list(spill_dir.iterdir()) == []  # nameless: nothing to leave behind on a crash
+    want = np.concatenate([d for d, _ in arch.blocks()])
+    arch.drop_cache()
+    assert arch.spilled_samples == 0
+    np.testing.assert_array_equal(np.concatenate([d for d, _ in arch.blocks()]), want)
+    # a directory that cannot take it: the passes read the archive, with the same samples
+    missing = ArchiveRecord(path, cache_bytes=0, spill_dir=tmp_path / "no-such-dir")
+    assert missing.spilled_samples == 0
+    np.testing.assert_array_equal(np.concatenate([d for d, _ in missing.blocks()]), want)
