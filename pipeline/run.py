@@ -31,6 +31,7 @@ from pipeline.ingest.stage import IngestResult, ingest
 from pipeline.model import Session
 from pipeline.process import ProcessOptions, ProcessResult, process
 from pipeline.report import calibration_lines
+from pipeline.view.load import imu_plan
 from pipeline.view.stage import DEFAULT_RAW_RATE_HZ, view
 from pipeline.vocabulary import INGEST_RECORD, PROCESSED_SUFFIX
 
@@ -220,14 +221,21 @@ def _run_stages(source: Path, paths: RunPaths, archive_input: bool,
     )
     if archive_input and session is not None:
         opts = dataclasses.replace(opts, session=opts.session.merged(session))
-    processed = process(archive, paths.processed, opts)
+    # The view's reduction of /imu/data made during the process stage's first pass, which
+    # reads the same samples (the processed archive copies /imu/data): one pass over the
+    # record fewer (8 h at 400 Hz: 2.7-2.9 s; the view checks the plan before using it).
+    plan = imu_plan(archive, raw_rate_hz)
+    reducer = plan.reducer() if plan is not None else None
+    processed = process(archive, paths.processed, opts,
+                        imu_blocks=reducer.add if reducer is not None else None)
     from pipeline.certificate.stage import write_outputs
 
     write_outputs(processed.report, paths.report, paths.pdf)
 
     say("view")
     view(paths.processed, save=paths.rrd, raw_rate_hz=raw_rate_hz, magnify=magnify,
-         overwrite=overwrite, announce=lambda _msg: None)
+         overwrite=overwrite, announce=lambda _msg: None,
+         imu_envelope=reducer.result() if reducer is not None else None)
     return RunResult(
         source=source, paths=paths, ingest=ingested, processed=processed,
         ingest_counters=counters,

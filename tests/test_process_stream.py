@@ -9,6 +9,7 @@ of the arrays) bit for bit, and process() writes those estimates.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -23,6 +24,7 @@ from pipeline.process import ProcessOptions, process
 from pipeline.recordsource import ArchiveRecord, SpanRecord, plan_span
 from pipeline.simulate import SimConfig, simulate_record
 from pipeline.spans import assess_motion, assess_motion_sums, choose_span
+from pipeline.view.load import imu_plan, load_view_data
 
 CFG = SimConfig(duration_s=200.0, seed=8, gyro_bias_dph=(0.4, 1.1, -0.9))
 DISTURBED_S = 150
@@ -51,15 +53,18 @@ def archive(tmp_path_factory):
     return write_imu_archive(path.with_name("gaps.mcap"), rec, keep, session)
 
 
-@pytest.mark.parametrize("cache_bytes", [0, 1 << 30])
-def test_chunked_record_calibrates_as_the_whole_record(archive, cache_bytes) -> None:
+@pytest.mark.parametrize("cache_bytes, spill", [(0, False), (0, True), (56 * 7000, True),
+                                               (1 << 30, False)])
+def test_chunked_record_calibrates_as_the_whole_record(archive, tmp_path, cache_bytes,
+                                                       spill) -> None:
     full, _ = read_imu_record(archive)
     whole, _ = choose_span(full, "fill", 1.0)
     motion, moved = assess_motion(whole)
     assert moved is None and not motion.quiet[DISTURBED_S] and motion.quiet.sum() == 198
     want = _calibrate((whole.dtheta_rad, whole.dv_mps), motion.quiet, whole.period_s)
 
-    raw = ArchiveRecord(archive, cache_bytes=cache_bytes)
+    raw = ArchiveRecord(archive, cache_bytes=cache_bytes, spill_dir=tmp_path if spill else None)
+    assert raw.spilled_samples == (raw.n_samples - raw.cached_samples if spill else 0)
     plan, _ = plan_span(raw, "fill", 1.0)
     span = SpanRecord(raw, plan)
     th = np.concatenate([a for a, _ in span.blocks()])
@@ -98,3 +103,32 @@ def test_process_writes_the_whole_record_estimates(archive, tmp_path) -> None:
         assert got is not None and np.array_equal(est.bias_dph, got.bias_dph), m
         # windows in record seconds of the archive: the span starts at its first sample
         assert got.window_start_s == est.window_start_s
+
+
+def test_view_envelope_from_the_process_pass_is_the_view_own(archive, tmp_path) -> None:
+    """pipeline run reduces /imu/data for the view during process's first pass: the same
+    envelope as the view's own read of the processed archive, bit for bit (gaps on a chunk
+    boundary and inside one; 7 Hz gives blocks of 14 samples, which straddle the chunks)."""
+    raw_rate_hz = 7.0
+    plan = imu_plan(archive, raw_rate_hz)
+    assert plan is not None and plan.block == 14
+    reducer = plan.reducer()
+    out = tmp_path / "out.mcap"
+    process(archive, out, ProcessOptions(overwrite=True, gains=DEFAULT_GAINS, control_s=60.0),
+            imu_blocks=reducer.add)
+    tapped = reducer.result()
+    own = load_view_data(out, raw_rate_hz).imu_envelope
+    assert tapped.n_samples == own.n_samples == len(read_imu_record(archive)[0])
+    for name in ("time_ns", "gyro_mean", "gyro_min", "gyro_max", "accel_mean", "accel_min",
+                 "accel_max"):
+        np.testing.assert_array_equal(getattr(tapped, name), getattr(own, name), err_msg=name)
+    assert (tapped.block, tapped.end_ns, tapped.t0_ns) == (own.block, own.end_ns, own.t0_ns)
+    # the view takes an envelope of its own plan (a marked one shows it was used) and reads
+    # the archive for any other
+    marked = dataclasses.replace(tapped, gyro_max=tapped.gyro_max + 1.0)
+    used = load_view_data(out, raw_rate_hz, imu_envelope=marked).imu_envelope
+    np.testing.assert_array_equal(used.gyro_max, own.gyro_max + 1.0)
+    for other in (dataclasses.replace(marked, block=13), dataclasses.replace(marked, t0_ns=0),
+                  dataclasses.replace(marked, n_samples=own.n_samples - 1)):
+        got = load_view_data(out, raw_rate_hz, imu_envelope=other).imu_envelope
+        np.testing.assert_array_equal(got.gyro_max, own.gyro_max)

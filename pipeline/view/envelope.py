@@ -36,22 +36,42 @@ class ImuEnvelope:
     accel_max: np.ndarray
     n_samples: int
     end_ns: int
+    #: Log time [ns] that record time counts from (``reduce_imu``'s ``t0_ns``).
+    t0_ns: int = 0
+
+
+class ImuReducer:
+    """:func:`reduce_imu` fed block by block (:meth:`add`, e.g. as another reader's pass
+    goes, ``pipeline.process``'s ``imu_blocks``); :meth:`result` gives the envelope."""
+
+    def __init__(self, t0_ns: int, block: int) -> None:
+        self.t0_ns = int(t0_ns)
+        self.block = int(block)
+        self._reducer = BlockReducer(self.block, n_series=2)
+        self._end_ns = 0
+
+    def add(self, cols: dict[str, np.ndarray]) -> None:
+        """The next block of ``/imu/data`` (columns of ``iter_imu``; not changed)."""
+        t = cols["log_time_ns"]
+        if len(t) == 0:
+            return
+        self._end_ns = int(t[-1]) - self.t0_ns
+        self._reducer.add(t - np.int64(self.t0_ns), cols["angular_velocity_radps"],
+                          cols["linear_acceleration_mps2"])
+
+    def result(self) -> ImuEnvelope:
+        gyro, accel = self._reducer.result()
+        return ImuEnvelope(block=self.block, time_ns=gyro.time_ns, gyro_mean=gyro.mean,
+                           gyro_min=gyro.low, gyro_max=gyro.high, accel_mean=accel.mean,
+                           accel_min=accel.low, accel_max=accel.high,
+                           n_samples=self._reducer.count, end_ns=self._end_ns,
+                           t0_ns=self.t0_ns)
 
 
 def reduce_imu(blocks: Iterable[dict[str, np.ndarray]], t0_ns: int, block: int) -> ImuEnvelope:
     """Reduce ``/imu/data`` blocks (columns of ``iter_imu``) to an :class:`ImuEnvelope`;
     record time = log time - ``t0_ns``."""
-    reducer = BlockReducer(block, n_series=2)
-    end_ns = 0
+    reducer = ImuReducer(t0_ns, block)
     for cols in blocks:
-        t = cols["log_time_ns"]
-        if len(t) == 0:
-            continue
-        end_ns = int(t[-1]) - t0_ns
-        reducer.add(t - np.int64(t0_ns), cols["angular_velocity_radps"],
-                    cols["linear_acceleration_mps2"])
-    gyro, accel = reducer.result()
-    return ImuEnvelope(block=block, time_ns=gyro.time_ns, gyro_mean=gyro.mean,
-                       gyro_min=gyro.low, gyro_max=gyro.high, accel_mean=accel.mean,
-                       accel_min=accel.low, accel_max=accel.high, n_samples=reducer.count,
-                       end_ns=end_ns)
+        reducer.add(cols)
+    return reducer.result()

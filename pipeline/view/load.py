@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +37,7 @@ from pipeline.view.decimate import (
     RowPicker,
     shown_block,
 )
-from pipeline.view.envelope import reduce_imu
+from pipeline.view.envelope import ImuEnvelope, ImuReducer, reduce_imu
 from pipeline.view.source import ArchiveSource, open_archive
 from pipeline.view.timeseries import raw_block
 from pipeline.vocabulary import (
@@ -92,12 +93,64 @@ def truth_bias_dph(meta: dict[str, str]) -> np.ndarray | None:
     return None
 
 
+@dataclass(frozen=True)
+class ImuPlan:
+    """How ``/imu/data`` of an archive is reduced for the view: record time counts from
+    ``t0_ns`` (log time [ns]), ``block`` samples a shown point, ``n_samples`` in all."""
+
+    t0_ns: int
+    period_s: float
+    block: int
+    n_samples: int
+
+    def reducer(self) -> ImuReducer:
+        """An empty :class:`~pipeline.view.envelope.ImuReducer` of this plan."""
+        return ImuReducer(self.t0_ns, self.block)
+
+    def matches(self, envelope: ImuEnvelope) -> bool:
+        """Whether ``envelope`` is this plan's reduction of all ``n_samples`` samples."""
+        return (envelope.t0_ns, envelope.block, envelope.n_samples) == (
+            self.t0_ns, self.block, self.n_samples)
+
+
+def _imu_plan(src: ArchiveSource, session: dict[str, str], path: Path, raw_rate_hz: float,
+              raw_points_max: int) -> ImuPlan:
+    first = src.first_imu() if src.imu_count() else None
+    if first is None:
+        raise ArchiveError(f"{path}: topic {IMU_DATA_TOPIC}: no messages; expected an "
+                           "archive of this pipeline (pipeline ingest / process)")
+    t_log = first["log_time_ns"]  # the start time and, without rate_hz, the period
+    period_s = _period_s(session, t_log, path)
+    t0 = int(t_log[0]) - int(round(period_s * NS_PER_S))
+    n = src.imu_count()
+    return ImuPlan(t0, period_s, raw_block(period_s, raw_rate_hz, n, raw_points_max), n)
+
+
+def imu_plan(path: Path, raw_rate_hz: float,
+             raw_points_max: int = RAW_POINTS_MAX) -> ImuPlan | None:
+    """The :class:`ImuPlan` of the archive at ``path``, None when it has none (no
+    ``/imu/data``, no usable period, no positive rate: :func:`load_view_data` says why)."""
+    if not (math.isfinite(raw_rate_hz) and raw_rate_hz > 0.0):
+        return None
+    try:
+        with open_archive(Path(path)) as src:
+            session = dict(src.metadata().get(SESSION_RECORD, {}))
+            return _imu_plan(src, session, Path(path), raw_rate_hz, raw_points_max)
+    except ArchiveError:
+        return None
+
+
 def load_view_data(path: Path, raw_rate_hz: float,
                    max_points: int = SHOWN_POINTS_MAX,
-                   raw_points_max: int = RAW_POINTS_MAX) -> ViewData:
+                   raw_points_max: int = RAW_POINTS_MAX,
+                   imu_envelope: ImuEnvelope | None = None) -> ViewData:
     """Everything the viewer shows, from the processed archive at ``path``, reduced as it is
     read (:mod:`pipeline.view.decimate`): memory one archive chunk plus the shown points,
     whatever the record's length.
+
+    ``imu_envelope``: ``/imu/data`` already reduced by a pass of another stage over the same
+    samples (``pipeline run``: the process stage's first pass, :class:`ImuPlan`); used when it
+    is this archive's plan (start, block, sample count), else ``/imu/data`` is read here.
 
     ``/imu/data`` becomes blocks of ``raw_rate_hz`` points per second with their min/max
     envelopes (ViewData.imu_envelope; fewer a second for a record that would give more than
@@ -109,19 +162,14 @@ def load_view_data(path: Path, raw_rate_hz: float,
     with open_archive(path) as src:
         meta = src.metadata()
         session = dict(meta.get(SESSION_RECORD, {}))
-        first = src.first_imu() if src.imu_count() else None
-        if first is None:
-            raise ArchiveError(f"{path}: topic {IMU_DATA_TOPIC}: no messages; expected an "
-                               "archive of this pipeline (pipeline ingest / process)")
-        t_log = first["log_time_ns"]  # the start time and, without rate_hz, the period
-        period_s = _period_s(session, t_log, path)
-        t0 = int(t_log[0]) - int(round(period_s * NS_PER_S))
+        plan = _imu_plan(src, session, path, raw_rate_hz, raw_points_max)
+        t0 = plan.t0_ns
+        if imu_envelope is None or not plan.matches(imu_envelope):
+            imu_envelope = reduce_imu(src.iter_imu(), t0, plan.block)
         data = ViewData(
             recording_id=session.get("source_sha256") or sha256_file(path),
-            period_s=period_s,
-            imu_envelope=reduce_imu(src.iter_imu(), t0,
-                                    raw_block(period_s, raw_rate_hz, src.imu_count(),
-                                              raw_points_max)),
+            period_s=plan.period_s,
+            imu_envelope=imu_envelope,
             session=session,
             processing=dict(meta.get(PROCESSING_RECORD, {})),
         )

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from pipeline.errors import PipelineError
 from pipeline.fileio import atomic_output, check_archive_input, check_output_path
+from pipeline.view.envelope import ImuEnvelope
 from pipeline.view.load import load_view_data
 from pipeline.view.recording import write_rrd
 from pipeline.view.sinks import serve_web, spawn_viewer
@@ -38,7 +39,8 @@ def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bo
          raw_rate_hz: float = DEFAULT_RAW_RATE_HZ, magnify: float | None = DEFAULT_MAGNIFY, *,
          overwrite: bool = False, web_port: int = DEFAULT_WEB_PORT,
          grpc_port: int = DEFAULT_GRPC_PORT,
-         announce: Callable[[str], None] = print) -> Path | None:
+         announce: Callable[[str], None] = print,
+         imu_envelope: ImuEnvelope | None = None) -> Path | None:
     """Show a processed archive in Rerun; return the ``.rrd`` written, or None if none was kept.
 
     The recording goes to ``save`` (default ``<stem>.rrd`` next to the archive, written
@@ -49,6 +51,7 @@ def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bo
     ``save`` is given). ``raw_rate_hz`` is how many points per second of ``/imu/data`` to show
     (block means); ``magnify`` the factor on the attitude error in the 3D view (None: the
     largest error of the record shown as about 20 deg, a 1-2-5 factor, stated in the view).
+    ``imu_envelope``: ``/imu/data`` already reduced (:func:`pipeline.view.load.load_view_data`).
     """
     archive = Path(archive)
     _check_options(raw_rate_hz, magnify)
@@ -61,7 +64,7 @@ def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bo
         if out.suffix != ".rrd":
             raise PipelineError(f"{out}: --save expects a file name ending in .rrd")
         check_output_path(out, inputs=(archive,), overwrite=overwrite, option="--save")
-    data = load_view_data(archive, raw_rate_hz=raw_rate_hz)
+    data = load_view_data(archive, raw_rate_hz=raw_rate_hz, imu_envelope=imu_envelope)
     if magnify is None:
         magnify = auto_magnify(data)
     if out is not None:
