@@ -49,9 +49,10 @@ from pipeline.vocabulary import IMU_DATA_TOPIC, IMU_TEMPERATURE_TOPIC, GapPolicy
 #: 400 Hz, cache limited to 42 %: 0.55 s a pass), and process makes four passes after the scan;
 #: 256 MiB holds 4.8 M samples (3.3 h at 400 Hz, 13 h at 100 Hz), so the paper's record (24 MB)
 #: is decoded once, while an 8 h record at 400 Hz keeps its first 4.8 M samples and reads the
-#: rest from the :class:`Spill` (or, without one, from the archive). 384 MiB saved ~1.5 s at 8 h and 400 Hz but took the peak of 24 h at 100 Hz to 917 MB
-#: (the traditional fit's per-second arrays grow with the record too): the margin under the
-#: 1 GB of ``pipeline run`` is worth more.
+#: rest from the :class:`Spill` (or, without one, from the archive). Before the spill, 384 MiB
+#: saved ~1.5 s at 8 h and 400 Hz but took the peak of 24 h at 100 Hz to 917 MB (the
+#: traditional fit's per-second arrays grow with the record too): the margin under the 1 GB of
+#: ``pipeline run`` is worth more.
 CACHE_BYTES = 256 * 2**20
 _BYTES_PER_SAMPLE = 56
 
@@ -64,8 +65,9 @@ class Spill:
     Why: a pass past the cache otherwise reads, decompresses and decodes ``/imu/data`` again,
     355 bytes of CDR a sample for the 56 kept. On the 2-core target machine, the 8 h record at
     400 Hz has 6.7 M samples past the cache, read in three passes. In ``pipeline run`` those
-    reads took 6.1 s. One pass over them took 1.9-4.9 s from the archive and 0.10-0.44 s from
-    the spill, in the same hours. Writing the spill is within the scan's noise.
+    reads took 6.1 s. One pass over them, timed alone in a slow hour, took 4.2-4.9 s from the
+    archive and 0.10-0.44 s from the spill (1.9-2.7 s from the archive in a faster hour).
+    Writing the spill is within the scan's noise.
 
     The file holds 56 bytes a sample past the cache, less than either archive the run writes
     beside it (about 140 bytes a sample each). It goes to the output's directory, not to
@@ -161,6 +163,7 @@ class ArchiveRecord:
         self.spill_dir = spill_dir
         self.on_block = on_block
         self._spill: Spill | None = None
+        self._spilling = False
         self.reader = ArchiveReader(self.path)
         self.session: Session = self.reader.session()
         self.cache_bytes = int(cache_bytes)
@@ -200,7 +203,7 @@ class ArchiveRecord:
         thermal: ThermalSums | None = None
         self._last_time = 0.0
         self.first_time_s = 0.0
-        spill = self._open_spill()
+        self._spilling = self.spill_dir is not None
         for block in self.reader.iter_imu():
             if self.on_block is not None:
                 self.on_block(block)
@@ -251,12 +254,8 @@ class ArchiveRecord:
                 self._cache_dth[n:n + len(dth)] = dth
                 self._cache_dv[n:n + len(dth)] = dv
                 self._cache.append((n, n + len(dth)))
-            elif spill is not None:
-                try:
-                    spill.add(n, time_s, dth, dv)
-                except OSError:  # no room: the rest is read from the archive again
-                    spill.close()
-                    spill = self._spill = None
+            elif self._spilling:
+                self._spill_block(n, time_s, dth, dv)
             if n == 0:
                 self.first_time_s = float(time_s[0])
             n += len(dth)
@@ -283,14 +282,20 @@ class ArchiveRecord:
         #: (K, 3) sums of dtheta [rad] and dv [m/s] over each motion block of the raw record.
         self.second_sums = (sums[:, :3], sums[:, 3:])
 
-    def _open_spill(self) -> Spill | None:
-        if self.spill_dir is None:
-            return None
+    def _spill_block(self, start: int, time_s: np.ndarray, dth: np.ndarray,
+                     dv: np.ndarray) -> None:
+        """Add a block past the cache to the spill, made at the first such block. On an
+        OSError (no directory, no room) the spill goes and the passes read the archive."""
+        assert self.spill_dir is not None  # _spilling says so
         try:
-            self._spill = Spill(self.spill_dir)
-        except OSError:  # not writable: the later passes read the archive
+            if self._spill is None:
+                self._spill = Spill(self.spill_dir)
+            self._spill.add(start, time_s, dth, dv)
+        except OSError:
+            if self._spill is not None:
+                self._spill.close()
             self._spill = None
-        return self._spill
+            self._spilling = False
 
     @staticmethod
     def _unwrap(seq_u32: np.ndarray, prev: int | None) -> np.ndarray:

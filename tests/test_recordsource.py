@@ -110,6 +110,8 @@ def test_spill_has_no_name_falls_back_and_goes_with_the_cache(sim, tmp_path) -> 
     arch.drop_cache()
     assert arch.spilled_samples == 0
     np.testing.assert_array_equal(np.concatenate([d for d, _ in arch.blocks()]), want)
+    # with the whole record cached no spill file is made
+    assert ArchiveRecord(path, spill_dir=spill_dir)._spill is None
     # a directory that cannot take it: the passes read the archive, with the same samples
     missing = ArchiveRecord(path, cache_bytes=0, spill_dir=tmp_path / "no-such-dir")
     assert missing.spilled_samples == 0

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.errors import ArchiveError
+from pipeline.errors import ArchiveError, PipelineError
 from pipeline.fileio import sha256_file
 from pipeline.units import ARCSEC_PER_RAD, DPH_PER_RADPS, NS_PER_S, S_PER_NS
 from pipeline.view.data import (
@@ -136,7 +136,7 @@ def imu_plan(path: Path, raw_rate_hz: float,
         with open_archive(Path(path)) as src:
             session = dict(src.metadata().get(SESSION_RECORD, {}))
             return _imu_plan(src, session, Path(path), raw_rate_hz, raw_points_max)
-    except ArchiveError:
+    except PipelineError:  # the stage that reads it next says what is wrong
         return None
 
 
