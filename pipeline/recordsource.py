@@ -152,10 +152,11 @@ class ArchiveRecord:
     """The raw samples of an archive's ``/imu/data`` (module docstring): increments and unit
     times as :func:`pipeline.archive.reader.read_imu_record` gives them, read in passes."""
 
-    def __init__(self, path: Path | str, cache_bytes: int = CACHE_BYTES,
+    def __init__(self, path: Path | str, cache_bytes: int | None = None,
                  motion_block_s: float = 1.0, *, spill_dir: Path | None = None,
                  on_block: Callable[[dict[str, np.ndarray]], None] | None = None) -> None:
-        """``spill_dir``: where the samples past the cache go for the later passes
+        """``cache_bytes``: the cache's bound (None: :data:`CACHE_BYTES`, read at the call).
+        ``spill_dir``: where the samples past the cache go for the later passes
         (:class:`Spill`; None: they are read from the archive). ``on_block``: called by the
         scan with each block of ``/imu/data`` as ``iter_imu`` gives it, before it is converted
         (a second reader of the same pass; it must not change the block)."""
@@ -166,7 +167,7 @@ class ArchiveRecord:
         self._spilling = False
         self.reader = ArchiveReader(self.path)
         self.session: Session = self.reader.session()
-        self.cache_bytes = int(cache_bytes)
+        self.cache_bytes = int(CACHE_BYTES if cache_bytes is None else cache_bytes)
         self.motion_block_s = float(motion_block_s)
         topics = self.reader.topics()
         self._temp: tuple[np.ndarray, np.ndarray] | None = None

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from imu_archive import write_imu_archive
 
+from pipeline import recordsource
 from pipeline.archive.reader import ArchiveReader, read_imu_record
 from pipeline.model import Session
 from pipeline.nav.calibration import Calibration, calibrate
@@ -132,3 +133,29 @@ def test_view_envelope_from_the_process_pass_is_the_view_own(archive, tmp_path) 
                   dataclasses.replace(marked, n_samples=own.n_samples - 1)):
         got = load_view_data(out, raw_rate_hz, imu_envelope=other).imu_envelope
         np.testing.assert_array_equal(got.gyro_max, own.gyro_max)
+
+
+def test_process_with_the_record_past_the_cache_writes_the_same_estimates(
+        archive, tmp_path, monkeypatch) -> None:
+    """The whole stage with 5000 of the 19,997 samples cached and the rest spilled (gaps on
+    a chunk boundary and inside one): the estimates of the stage with all of it cached."""
+    opts = ProcessOptions(overwrite=True, gains=DEFAULT_GAINS, control_s=60.0)
+    cached = process(archive, tmp_path / "cached.mcap", opts)
+    made: list[recordsource.Spill] = []
+
+    class CountedSpill(recordsource.Spill):
+        def __init__(self, directory) -> None:
+            super().__init__(directory)
+            made.append(self)
+
+    monkeypatch.setattr(recordsource, "CACHE_BYTES", 56 * 5000)
+    monkeypatch.setattr(recordsource, "Spill", CountedSpill)
+    spilled = process(archive, tmp_path / "spilled.mcap", opts)
+    assert len(made) == 1 and made[0].end == len(read_imu_record(archive)[0])
+    assert made[0].start[0] <= 5000
+    for m, est in cached.calibration.estimates.items():
+        other = spilled.calibration.estimates[m]
+        assert est is not None and other is not None
+        assert np.array_equal(est.bias_dph, other.bias_dph), m
+        assert np.array_equal(est.sigma_dph, other.sigma_dph), m
+    assert cached.calibration.verification == spilled.calibration.verification
