@@ -178,19 +178,35 @@ def encode(
     dtype = layout(schema_name, _string_sizes(schema_name, strings))
     stamp = np.asarray(stamp_ns, dtype=np.int64).reshape(-1)
     n = stamp.shape[0]
-    out = np.zeros(n, dtype=dtype)
-    out["_encapsulation"] = np.frombuffer(CDR_LE_HEADER, dtype=np.uint8)
-    out["stamp_sec"], out["stamp_nanosec"] = split_stamp(stamp)
+    # One row of what is the same in every message (header, strings, constant fields, zero
+    # padding), copied into all rows as bytes; then the fields that differ per row. Why: each
+    # field assigned to all N rows is a strided pass over N x itemsize bytes, and
+    # sensor_msgs/Imu is 355 bytes of which 56 differ. Measured on the 2-core target machine,
+    # 11.5 M Imu messages in ingest's blocks of 65,536: 0.76-0.79 s against 1.35-1.48 s
+    # filling every field per row, the same bytes.
+    head = np.zeros(1, dtype=dtype)
+    head["_encapsulation"] = np.frombuffer(CDR_LE_HEADER, dtype=np.uint8)
     for name in string_fields(schema_name):
         raw = strings.get(name, "").encode()
-        out[f"{name}__len"] = len(raw) + 1
-        out[name] = raw
+        head[f"{name}__len"] = len(raw) + 1
+        head[name] = raw
     known = set(dtype.names or ())
+    per_row: dict[str, np.ndarray] = {}
     for name, value in fields.items():
         if name not in known or name.endswith("__len") or name in string_fields(schema_name):
             raise ValueError(f"{schema_name}: unknown numeric field {name!r}")
-        out[name] = value
-    return out.view(np.uint8).reshape(n, dtype.itemsize)
+        array = np.asarray(value)
+        if array.ndim <= len(dtype[name].shape):  # broadcast to every row alike
+            head[name] = array
+        else:
+            per_row[name] = array
+    raw_rows = np.empty((n, dtype.itemsize), dtype=np.uint8)
+    raw_rows[:] = head.view(np.uint8)
+    out = raw_rows.view(dtype).reshape(n)
+    out["stamp_sec"], out["stamp_nanosec"] = split_stamp(stamp)
+    for name, array in per_row.items():
+        out[name] = array
+    return raw_rows
 
 
 def _check_buffer(schema_name: str, buf: np.ndarray) -> np.ndarray:
