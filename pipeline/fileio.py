@@ -45,6 +45,16 @@ def ensure_dir(path: Path) -> None:
         raise PipelineError(f"{path}: is a file, not a directory")
 
 
+def nearest_dir(path: Path) -> Path:
+    """``path`` if it is a directory, else its nearest ancestor that exists (a directory an
+    output will be written to may not exist yet; its parent is on the same file system)."""
+    path = Path(path)
+    for p in (path, *path.parents):
+        if p.is_dir():
+            return p
+    return Path.cwd()
+
+
 def remove_created_dirs() -> None:
     """Remove the directories :func:`ensure_dir` created that are still empty (a failed
     command leaves no empty output directory behind)."""

@@ -32,7 +32,7 @@ from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter, ChannelStream
 from pipeline.errors import CalibrationError, PipelineError
-from pipeline.fileio import atomic_output, check_archive_input, check_output_path
+from pipeline.fileio import atomic_output, check_archive_input, check_output_path, nearest_dir
 from pipeline.ingest.session import OPTION_OF_FIELD, SESSION_SOURCE_RECORD
 from pipeline.model import Session
 from pipeline.nav.calibration import Calibration, NavBlock, calibrate
@@ -300,7 +300,8 @@ def process(
         load_spec(opts.spec)
 
     say(f"reading {IMU_DATA_TOPIC}")
-    raw = ArchiveRecord(archive, spill_dir=output.parent, on_block=imu_blocks)
+    spill_dir = nearest_dir(output.parent)  # the output's directory, made later if new
+    raw = ArchiveRecord(archive, spill_dir=spill_dir, on_block=imu_blocks)
     stored_session = raw.session
     session = stored_session.merged(opts.session)
     site = required_site(session, archive)
@@ -367,7 +368,7 @@ def process(
     say("navigating (free and controlled) and estimating")
     verify_record = None
     if opts.verify is not None:
-        verify_raw = ArchiveRecord(opts.verify, spill_dir=output.parent)
+        verify_raw = ArchiveRecord(opts.verify, spill_dir=spill_dir)
         with _calibration_failure(opts.verify):
             verify_plan, vspan = plan_span(verify_raw, opts.gaps, opts.max_fill_s)
         verify_record = SpanRecord(verify_raw, verify_plan)

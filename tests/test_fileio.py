@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from pipeline.fileio import atomic_output, remove_stale_parts
+from pipeline.fileio import atomic_output, nearest_dir, remove_stale_parts
 
 
 def _dead_pid() -> int:
@@ -64,3 +64,11 @@ def test_the_directory_is_synced_after_the_rename(tmp_path, monkeypatch):
     assert synced[0][0] is False and synced[0][2] == "old"
     # ... last the directory, once the name holds the new file
     assert synced[-1] == (True, tmp_path.stat().st_ino, "new")
+
+
+def test_nearest_dir_is_the_directory_or_its_nearest_existing_ancestor(tmp_path) -> None:
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "f.txt").write_text("x")
+    assert nearest_dir(tmp_path / "a") == tmp_path / "a"
+    assert nearest_dir(tmp_path / "a" / "new" / "deeper") == tmp_path / "a"
+    assert nearest_dir(tmp_path / "a" / "f.txt") == tmp_path / "a"  # a file: its directory

@@ -150,7 +150,9 @@ def test_process_with_the_record_past_the_cache_writes_the_same_estimates(
 
     monkeypatch.setattr(recordsource, "CACHE_BYTES", 56 * 5000)
     monkeypatch.setattr(recordsource, "Spill", CountedSpill)
-    spilled = process(archive, tmp_path / "spilled.mcap", opts)
+    # into a directory that does not exist yet: the spill goes to its existing parent
+    spilled = process(archive, tmp_path / "new" / "spilled.mcap", opts)
+    assert (tmp_path / "new" / "spilled.mcap").is_file()
     assert len(made) == 1 and made[0].end == len(read_imu_record(archive)[0])
     assert made[0].start[0] <= 5000
     for m, est in cached.calibration.estimates.items():
