@@ -273,7 +273,7 @@ class ArchiveRecord:
         self.cached_samples = self._cache[-1][1] if self._cache else 0
         #: Samples past the cache in the spill (the rest, when it could take them all).
         self.spilled_samples = (self._spill.end - self.cached_samples
-                                if self._spill is not None and self._spill.start else 0)
+                                if self._spill is not None else 0)
         self.gaps = Gaps(**{k: (np.concatenate(v) if v else getattr(Gaps(), k))
                             for k, v in gaps.items()})
         #: Temperature sensitivity and warm-up of the raw record (ThermalSums), for a span

@@ -115,14 +115,14 @@ class ImuPlan:
 
 def _imu_plan(src: ArchiveSource, session: dict[str, str], path: Path, raw_rate_hz: float,
               raw_points_max: int) -> ImuPlan:
-    first = src.first_imu() if src.imu_count() else None
+    n = src.imu_count()
+    first = src.first_imu() if n else None
     if first is None:
         raise ArchiveError(f"{path}: topic {IMU_DATA_TOPIC}: no messages; expected an "
                            "archive of this pipeline (pipeline ingest / process)")
     t_log = first["log_time_ns"]  # the start time and, without rate_hz, the period
     period_s = _period_s(session, t_log, path)
     t0 = int(t_log[0]) - int(round(period_s * NS_PER_S))
-    n = src.imu_count()
     return ImuPlan(t0, period_s, raw_block(period_s, raw_rate_hz, n, raw_points_max), n)
 
 
