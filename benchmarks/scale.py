@@ -19,6 +19,12 @@ A fixed workload that holds none of the project's code, the first touch of 256 M
 memory and a 128 MB fsynced write to the records' directory are timed before and after the
 records (the host, memory and disk yardsticks), so runs of different days can be compared by
 the host's speed, its fresh memory and its disk at the time.
+The fixed cost of a run, which no streaming can lower, is printed beside the paper's check:
+the wall of a 600 s record at 100 Hz (the floor: every stage's fixed work, the certificate's
+figures and the view's set-up among them, on 60 k samples) and of an interpreter that only
+imports what ``pipeline run`` imports (:data:`RUN_IMPORTS`); both are medians of
+:data:`FLOOR_REPEAT` runs, before the records. The paper's 3 s target holds only if the floor
+plus the paper's own samples fit in it.
 Informational: the exit code is 0 whatever the numbers.
 
 The run writes about 280 bytes a sample (two archives, the ``.rrd``, the certificate): 3.2 GB
@@ -39,6 +45,8 @@ import argparse
 import dataclasses
 import math
 import shutil
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -64,6 +72,12 @@ FULL = [("paper 4250 s @ 100 Hz", 4250.0, 100.0), ("8 h @ 400 Hz", 8 * 3600.0, 4
 QUICK = [("600 s @ 100 Hz", 600.0, 100.0), ("1 h @ 200 Hz", 3600.0, 200.0),
          ("1 h @ 400 Hz", 3600.0, 400.0)]
 TARGET_PEAK_MB = 1000.0
+#: The floor's record (module docstring) and how often it and the imports alone are timed.
+FLOOR = ("floor 600 s @ 100 Hz", 600.0, 100.0)
+FLOOR_REPEAT = 3
+#: What ``pipeline run`` imports (the certificate brings matplotlib; the view, Rerun).
+RUN_IMPORTS = "import pipeline.cli, pipeline.run, pipeline.certificate.stage, " \
+    "pipeline.certificate.build"
 
 
 def write_long_dump(path: Path, duration_s: float, rate_hz: float, seed: int = 1) -> int:
@@ -91,6 +105,28 @@ def write_long_dump(path: Path, duration_s: float, rate_hz: float, seed: int = 1
     return written
 
 
+def imports_alone_s() -> float:
+    """Wall [s] of ``python -c RUN_IMPORTS`` (interpreter start and the run's imports)."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", RUN_IMPORTS], check=True,
+                   cwd=Path(__file__).resolve().parents[1])
+    return time.perf_counter() - t0
+
+
+def floor_s(work: Path) -> tuple[int, float, float]:
+    """(samples, median wall [s], median ``imports_alone_s``) of the floor's record."""
+    _label, duration_s, rate_hz = FLOOR
+    dump = work / "floor.bin"
+    n = write_long_dump(dump, duration_s, rate_hz)
+    walls, imports = [], []
+    for _ in range(FLOOR_REPEAT):
+        walls.append(run_pipeline(dump, work / "floor")[0])
+        imports.append(imports_alone_s())
+    shutil.rmtree(work / "floor")
+    dump.unlink()
+    return n, statistics.median(walls), statistics.median(imports)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter records (minutes)")
@@ -110,6 +146,10 @@ def main() -> None:
         warm = work / "warm.bin"
         write_long_dump(warm, 120.0, 100.0)
         run_pipeline(warm, work / "warm")
+        floor_n, floor_wall, imports_wall = floor_s(work)
+        print(f"{FLOOR[0]:24s} {floor_n / 1e6:6.2f} M samples  wall {floor_wall:7.2f} s "
+              f"(median of {FLOOR_REPEAT}); interpreter and the run's imports alone "
+              f"{imports_wall:.2f} s", flush=True)
         for label, duration_s, rate_hz in cases:
             dump = work / "rec.bin"
             t0 = time.perf_counter()
@@ -147,13 +187,16 @@ def main() -> None:
             print(f"slope of {name} vs samples: {slope * scale:.3g} {unit}/sample "
                   f"(intercept {icpt:.3g} {'s' if col == 2 else 'MB'})")
     print()
-    for label, _n, wall, peak, rrd_mb in rows:  # peak [MB]
+    for label, n_samples, wall, peak, rrd_mb in rows:  # peak [MB]
         checks = [f"peak <= {TARGET_PEAK_MB:g} MB: {'PASS' if peak <= TARGET_PEAK_MB else 'FAIL'}"]
         if label.startswith("8 h @ 400"):
             checks.append(f"wall <= 60 s: {'PASS' if wall <= 60 else 'FAIL'}")
             checks.append(f".rrd <= 100 MB: {'PASS' if rrd_mb <= 100 else 'FAIL'}")
         if label.startswith("paper"):
-            checks.append(f"wall <= 3 s: {'PASS' if wall <= 3 else 'FAIL'}")
+            above_us = (wall - floor_wall) / max(n_samples - floor_n, 1) * 1e6
+            checks.append(f"wall <= 3 s: {'PASS' if wall <= 3 else 'FAIL'} (the floor "
+                          f"{floor_wall:.2f} s, of it imports {imports_wall:.2f} s; the "
+                          f"samples above it {above_us:.2f} us each)")
             checks.append(f"peak <= 400 MB: {'PASS' if peak <= 400 else 'FAIL'} "
                           f"({peak:.0f} MB = {peak / MB_PER_MIB:.0f} MiB)")
         print(f"{label}: " + "; ".join(checks))
