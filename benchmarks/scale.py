@@ -58,6 +58,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._baselines import (  # noqa: E402
     MB_PER_MIB,
+    ROOT,
     disk_yardstick_mbps,
     host_yardstick_s,
     machine_note,
@@ -108,8 +109,7 @@ def write_long_dump(path: Path, duration_s: float, rate_hz: float, seed: int = 1
 def imports_alone_s() -> float:
     """Wall [s] of ``python -c RUN_IMPORTS`` (interpreter start and the run's imports)."""
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", RUN_IMPORTS], check=True,
-                   cwd=Path(__file__).resolve().parents[1])
+    subprocess.run([sys.executable, "-c", RUN_IMPORTS], check=True, cwd=ROOT)
     return time.perf_counter() - t0
 
 
