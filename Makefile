@@ -21,7 +21,7 @@ demo: $(STAMP)
 		--session sample_logs/test-stand.session.toml --overwrite
 
 test: $(STAMP)
-	$(BIN)/ruff check pipeline tests benchmarks
+	$(BIN)/ruff check pipeline tests benchmarks scripts
 	$(BIN)/mypy
 	$(BIN)/python -m pytest
 
@@ -30,7 +30,7 @@ bench: $(STAMP)
 
 # mypy's files and settings: [tool.mypy] in pyproject.toml (pipeline/, clean)
 lint: $(STAMP)
-	$(BIN)/ruff check pipeline tests benchmarks
+	$(BIN)/ruff check pipeline tests benchmarks scripts
 	$(BIN)/mypy
 
 clean-venv:

@@ -107,7 +107,7 @@ def memory_yardstick_gbps(size_mb: int = 256) -> float:
     three processes one after the other took 12.36, 0.27 and 0.22 s, and 13.82 s 20 s later.
     A run of 8 h at 400 Hz wrote 3.3 GB through the page cache, about half a minute at the
     slow rate, until the archives left the cache as they are written
-    (:class:`pipeline.fileio.DropBehind`). Measured once, not best of several: a second
+    (:class:`pipeline.core.fileio.DropBehind`). Measured once, not best of several: a second
     allocation reuses the pages the first one touched.
     """
     t0 = time.perf_counter()
@@ -158,7 +158,7 @@ def read_baseline_s(archive: Path, n_slice: int) -> tuple[float, int, int]:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    from pipeline.vocabulary import IMU_DATA_TOPIC
+    from pipeline.core.vocabulary import IMU_DATA_TOPIC
 
     total = message_count(archive, IMU_DATA_TOPIC)
     nb = min(n_slice, total)

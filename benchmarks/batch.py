@@ -48,7 +48,7 @@ def cluster_start_close_s(workers: int) -> tuple[float, float]:
     """(start, close) wall times [s] of the dask engine's own local cluster, no task run."""
     import dask
 
-    from pipeline.engines import DASK_CONFIG, local_cluster
+    from pipeline.batch.engines import DASK_CONFIG, local_cluster
 
     with dask.config.set(DASK_CONFIG):
         t0 = time.perf_counter()

@@ -1,11 +1,11 @@
-"""`pipeline run` of the paper's record with and without pipeline/collector.py's policy.
+"""`pipeline run` of the paper's record with and without pipeline/cli/collector.py's policy.
 
     .venv/bin/python benchmarks/collector.py [--rounds 3]
 
 Setup, once, in a temporary directory: ``pipeline simulate --preset paper``. Each run is one
-subprocess that calls :func:`pipeline.cli.main` with ``run DUMP -o DIR --session
+subprocess that calls :func:`pipeline.cli.app.main` with ``run DUMP -o DIR --session
 sample_logs/test-stand.session.toml --quiet`` as ``python -m pipeline`` does, in one of three
-variants: "off" (the baseline) replaces both calls of the policy in :mod:`pipeline.cli` with
+variants: "off" (the baseline) replaces both calls of the policy in :mod:`pipeline.cli.app` with
 functions that do nothing, so it is the same code without it; "exit" keeps only
 ``skip_exit_collections``; "on" is the command as shipped. After one warm-up run that fills the
 numba cache, each round runs the three in a rotated order (this host's speed drifts within
@@ -53,7 +53,7 @@ def watch(phase, info):
     else:
         spent[0] += time.perf_counter() - started.pop()
 gc.callbacks.append(watch)
-import pipeline.cli as cli
+import pipeline.cli.app as cli
 if policy in ("off", "exit"):
     cli.freeze_imports = lambda: False
 if policy == "off":

@@ -26,9 +26,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from mcap_ros2.writer import Writer as Ros2Writer  # noqa: E402
 
 from pipeline.archive import schemas as sch  # noqa: E402
+from pipeline.core.vocabulary import IMU_DATA_TOPIC, SYNC  # noqa: E402
 from pipeline.ingest.stage import ingest  # noqa: E402
-from pipeline.simulate import PRESETS, FaultSpec, encode_bin, simulate_record  # noqa: E402
-from pipeline.vocabulary import IMU_DATA_TOPIC, SYNC  # noqa: E402
+from pipeline.sim.simulate import PRESETS, FaultSpec, encode_bin, simulate_record  # noqa: E402
 
 FRAME = struct.Struct("<2sBBIQ3f3fhHII")
 

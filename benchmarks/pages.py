@@ -1,11 +1,11 @@
-"""`pipeline view` and `pipeline run` with and without mimalloc's part of pipeline/pages.py.
+"""`pipeline view` and `pipeline run` with and without mimalloc's part of pipeline/cli/memory.py.
 
     .venv/bin/python benchmarks/pages.py [--rounds 3] [--long]
 
 Setup, once, in a temporary directory: ``pipeline simulate --preset paper`` (4250 s at 100 Hz)
 and ``pipeline run`` of it, whose processed archive the view runs read. Each run is one
-subprocess that calls :func:`pipeline.cli.main` as ``python -m pipeline`` does, in one of two
-variants: "off" (the baseline) replaces ``prompt_purge`` in :mod:`pipeline.cli` with a function
+subprocess that calls :func:`pipeline.cli.app.main` as ``python -m pipeline`` does, in one of two
+variants: "off" (the baseline) replaces ``prompt_purge`` in :mod:`pipeline.cli.app` with a function
 that does nothing, so mimalloc keeps its own purge delay (1000 ms): the same code without the
 policy; "on" is the command as shipped (purge delay 0). Each round runs both in an alternating
 order (this host's speed drifts within minutes). ``--long`` adds one round of ``pipeline run``
@@ -39,7 +39,7 @@ from benchmarks._baselines import (  # noqa: E402
 DRIVER = """
 import sys
 policy, *argv = sys.argv[1:]
-import pipeline.cli as cli
+import pipeline.cli.app as cli
 if policy == "off":
     cli.prompt_purge = lambda: False
 cli.main(argv)

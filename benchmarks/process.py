@@ -5,9 +5,9 @@
 
 Setup, once, in a temporary directory: ``pipeline simulate --preset paper`` and ``pipeline
 ingest --session sample_logs/test-stand.session.toml`` (or --archive). Then
-:func:`pipeline.process.process` with the defaults: one warm-up run (fills the numba cache),
+:func:`pipeline.process.stage.process` with the defaults: one warm-up run (fills the numba cache),
 then best of --repeat. Every run is broken down by the stage's own timing marks
-(:mod:`pipeline.timing`, active under a StageTimer; exclusive times, so a navigate() inside
+(:mod:`pipeline.core.timing`, active under a StageTimer; exclusive times, so a navigate() inside
 traditional_estimate counts as navigator, not estimators): read, span/motion, calibrate
 (navigator / estimators / noise / verification / rest), write, certificate.
 
@@ -40,7 +40,7 @@ from benchmarks._baselines import (  # noqa: E402
     read_baseline_s,
     write_baseline_s,
 )
-from pipeline.timing import NAV_SAMPLE_RUNS, StageTimer  # noqa: E402
+from pipeline.core.timing import NAV_SAMPLE_RUNS, StageTimer  # noqa: E402
 
 TARGET_S = 3.0
 PARTS = ("read", "span/motion", "navigator", "estimators", "noise", "verification",
@@ -49,8 +49,8 @@ PARTS = ("read", "span/motion", "navigator", "estimators", "noise", "verificatio
 
 def timed_process(archive: Path, output: Path) -> tuple[float, StageTimer]:
     """One process() run under a StageTimer: (wall time [s], its breakdown). The stage marks
-    its own parts (pipeline.timing); "rest" is what no part covers."""
-    from pipeline.process import ProcessOptions, process
+    its own parts (pipeline.core.timing); "rest" is what no part covers."""
+    from pipeline.process.stage import ProcessOptions, process
 
     with StageTimer() as timer:
         t0 = time.perf_counter()

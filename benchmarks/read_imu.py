@@ -33,7 +33,7 @@ from pipeline.archive import codec  # noqa: E402
 from pipeline.archive import schemas as sch  # noqa: E402
 from pipeline.archive.reader import ArchiveReader, read_imu_record  # noqa: E402
 from pipeline.archive.writer import ArchiveWriter  # noqa: E402
-from pipeline.vocabulary import IMU_DATA_TOPIC  # noqa: E402
+from pipeline.core.vocabulary import IMU_DATA_TOPIC  # noqa: E402
 
 
 def best_of(repeat: int, fn):  # noqa: ANN001, ANN201

@@ -6,7 +6,7 @@ Setup, once, in a temporary directory: ``pipeline simulate --preset paper`` and 
 ingest --session sample_logs/test-stand.session.toml`` (or --archive), then one warm-up
 ``process`` (numba cache, matplotlib font cache). Then, best of --repeat each, in this process:
 
-- baseline: :func:`pipeline.process.process` without the certificate;
+- baseline: :func:`pipeline.process.stage.process` without the certificate;
 - the same with ``ProcessOptions(report=True)`` (the certificate built from a snapshot of the
   processed archive being written and attached to the same file), and the difference: the target is
   <= 2 s beyond processing (issue 13);
@@ -46,10 +46,10 @@ def main() -> None:
     from pipeline.certificate import plots
     from pipeline.certificate.build import build_document
     from pipeline.certificate.data import load_certificate_data
-    from pipeline.htmlreport.html import render_html
-    from pipeline.htmlreport.pdf import render_pdf
-    from pipeline.process import ProcessOptions, process
-    from pipeline.vocabulary import ALLAN_RECORD
+    from pipeline.core.vocabulary import ALLAN_RECORD
+    from pipeline.htmldoc.html import render_html
+    from pipeline.htmldoc.pdf import render_pdf
+    from pipeline.process.stage import ProcessOptions, process
 
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)

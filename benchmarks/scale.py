@@ -65,7 +65,7 @@ from benchmarks._baselines import (  # noqa: E402
     memory_yardstick_gbps,
     run_pipeline,
 )
-from pipeline.simulate import SimConfig, fill_crc, record_to_frames, simulate_record  # noqa: E402
+from pipeline.sim.simulate import SimConfig, fill_crc, record_to_frames, simulate_record  # noqa: E402
 
 PIECE_S = 600.0
 FULL = [("paper 4250 s @ 100 Hz", 4250.0, 100.0), ("8 h @ 400 Hz", 8 * 3600.0, 400.0),
@@ -77,7 +77,7 @@ TARGET_PEAK_MB = 1000.0
 FLOOR = ("floor 600 s @ 100 Hz", 600.0, 100.0)
 FLOOR_REPEAT = 3
 #: What ``pipeline run`` imports (the certificate brings matplotlib; the view, Rerun).
-RUN_IMPORTS = "import pipeline.cli, pipeline.run, pipeline.certificate.stage, " \
+RUN_IMPORTS = "import pipeline.cli.app, pipeline.run, pipeline.certificate.stage, " \
     "pipeline.certificate.build"
 
 

@@ -21,12 +21,8 @@ import rerun as rr
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pipeline.units import DPH_PER_RADPS  # noqa: E402
-from pipeline.view import view  # noqa: E402
-from pipeline.view.data import AXES, ViewData  # noqa: E402
-from pipeline.view.load import load_view_data  # noqa: E402
-from pipeline.view.timeseries import band_columns  # noqa: E402
-from pipeline.vocabulary import (  # noqa: E402
+from pipeline.core.units import DPH_PER_RADPS  # noqa: E402
+from pipeline.core.vocabulary import (  # noqa: E402
     CONTROL_RATE_ENTITY,
     GYRO_RATE_ENTITY,
     SPECIFIC_FORCE_ENTITY,
@@ -34,16 +30,20 @@ from pipeline.vocabulary import (  # noqa: E402
     estimate_entity,
     velocity_error_entity,
 )
+from pipeline.view import view  # noqa: E402
+from pipeline.view.data import AXES, ViewData  # noqa: E402
+from pipeline.view.load import load_view_data  # noqa: E402
+from pipeline.view.timeseries import band_columns  # noqa: E402
 
 SLICE_ROWS = 2000
 
 
 def make_processed_archive(workdir: Path) -> Path:
     """simulate (paper preset) -> ingest -> process; the processed archive's path."""
-    from pipeline import simulate as sim
+    from pipeline.core.session import Session
     from pipeline.ingest.stage import ingest
-    from pipeline.model import Session
-    from pipeline.process import ProcessOptions, process
+    from pipeline.process.stage import ProcessOptions, process
+    from pipeline.sim import simulate as sim
 
     dump = workdir / "paper.bin"
     cfg = sim.config_from_options("paper", {})

@@ -18,11 +18,11 @@ Errors
 Units
     SI inside (rad, rad/s, m, m/s, m/s^2, s). Degrees, deg/h (``_dph``), deg/sqrt(h)
     (``_dpsh``), m/s/sqrt(h) (``_mpsh``), micro-g (``_ug``) only at the edges, always with the
-    unit in the name. Every conversion constant is in :mod:`pipeline.units` (``X_PER_Y``).
+    unit in the name. Every conversion constant is in :mod:`pipeline.core.units` (``X_PER_Y``).
 
 Names
     Modes, methods, topics, record and entity names, fault kinds, log levels, status bits and
-    sync bytes: :mod:`pipeline.vocabulary`, written once there.
+    sync bytes: :mod:`pipeline.core.vocabulary`, written once there.
 
 Arrays
     Time along axis 0 of per-sample arrays: increments ``(N, 3)``; a leading batch axis B

@@ -1,5 +1,5 @@
 """``python -m pipeline``: the same command-line interface as the ``pipeline`` script."""
 
-from pipeline.cli import main
+from pipeline.cli.app import main
 
 main()

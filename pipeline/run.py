@@ -18,8 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.archive.reader import ArchiveReader
-from pipeline.errors import PipelineError
-from pipeline.fileio import (
+from pipeline.core.errors import PipelineError
+from pipeline.core.fileio import (
     RUN_DIRECTORY_HINT,
     RUN_KINDS,
     check_input_file,
@@ -27,13 +27,13 @@ from pipeline.fileio import (
     ensure_dir,
     is_mcap,
 )
+from pipeline.core.session import Session
+from pipeline.core.vocabulary import INGEST_RECORD, PROCESSED_SUFFIX
 from pipeline.ingest.stage import IngestResult, ingest
-from pipeline.model import Session
-from pipeline.process import ProcessOptions, ProcessResult, process
-from pipeline.report import calibration_lines
+from pipeline.process.stage import ProcessOptions, ProcessResult, process
+from pipeline.process.summary import calibration_lines
 from pipeline.view.load import imu_plan
 from pipeline.view.stage import DEFAULT_RAW_RATE_HZ, view
-from pipeline.vocabulary import INGEST_RECORD, PROCESSED_SUFFIX
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,7 @@ def _local_modules() -> set[str]:
     """Top-level names that are the repository's own (packages, scripts, test helpers)."""
     names = {p.stem for p in ROOT.rglob("*.py") if ".venv" not in p.parts}
     names |= {p.name for p in ROOT.iterdir() if p.is_dir()}
+    names |= {p.name for p in (ROOT / "tests").iterdir() if p.is_dir()}  # tests/support
     return names
 
 

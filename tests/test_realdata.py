@@ -15,11 +15,11 @@ import sys
 
 import pytest
 from mcap.reader import make_reader
-from sample_data import PSINS_IMU as PSINS
+from support.sample_data import PSINS_IMU as PSINS
 
+from pipeline.core.units import DPH_PER_RADPS
 from pipeline.ingest.stage import ingest
 from pipeline.nav.earth import RATE_RADPS, gravity_mps2
-from pipeline.units import DPH_PER_RADPS
 
 METHODS = ("controlled", "traditional", "direct")
 

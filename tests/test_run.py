@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 import pytest
-from cli_subprocess import pipeline_cli as _cli
 from mcap.reader import make_reader
+from support.cli_subprocess import pipeline_cli as _cli
 
-from pipeline.simulate import FaultSpec, SimConfig, simulate_to_file
+from pipeline.sim.simulate import FaultSpec, SimConfig, simulate_to_file
 
 RERUN = Path(sys.executable).with_name("rerun")
 SESSION_TOML = """\

@@ -26,9 +26,9 @@ from typing import Any, TypeAlias
 import numpy as np
 
 from pipeline.archive import schemas as sch
-from pipeline.errors import ArchiveError
-from pipeline.sequence import SEQUENCE_MODULUS
-from pipeline.units import NS_PER_S
+from pipeline.core.errors import ArchiveError
+from pipeline.core.sequence import SEQUENCE_MODULUS
+from pipeline.core.units import NS_PER_S
 
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
 

@@ -7,8 +7,8 @@ from pathlib import Path
 from typing import TypedDict
 
 from pipeline.archive.reader import ArchiveReader
-from pipeline.units import S_PER_NS
-from pipeline.vocabulary import (
+from pipeline.core.units import S_PER_NS
+from pipeline.core.vocabulary import (
     INGEST_LOG_TOPIC,
     PROCESSING_RECORD,
     SESSION_RECORD,

@@ -12,7 +12,7 @@ Every chunk's records are checked against the CRC-32 its header holds (the write
 it), with ISA-L's crc32 (``isal``): zlib.crc32 runs at ~1 GB/s and made the read of 150 MB of
 /imu/data records ~1.9x slower; ISA-L (~4 GB/s here) keeps it within a few % of no check.
 
-Every damaged or foreign file raises :class:`pipeline.errors.ArchiveError` naming the file and
+Every damaged or foreign file raises :class:`pipeline.core.errors.ArchiveError` naming the file and
 what is wrong (not MCAP, truncated, no summary, missing channel, wrong schema, unordered times,
 a chunk whose records do not match their CRC).
 """
@@ -43,16 +43,16 @@ from mcap.stream_reader import StreamReader
 from mcap.summary import Summary
 from mcap.writer import MCAP0_MAGIC
 
-from pipeline import timing
-from pipeline.archive import codec
-from pipeline.archive import records as rec
+from pipeline.archive import codec, wire
 from pipeline.archive import schemas as sch
 from pipeline.archive.timebase import unit_time_s
-from pipeline.errors import ArchiveError
-from pipeline.model import ImuRecord, Session
-from pipeline.sequence import unwrap_sequence
-from pipeline.units import S_PER_NS
-from pipeline.vocabulary import (
+from pipeline.core import timing
+from pipeline.core.errors import ArchiveError
+from pipeline.core.model import ImuRecord
+from pipeline.core.sequence import unwrap_sequence
+from pipeline.core.session import Session
+from pipeline.core.units import S_PER_NS
+from pipeline.core.vocabulary import (
     IMU_DATA_TOPIC,
     IMU_STATUS_TOPIC,
     IMU_TEMPERATURE_TOPIC,
@@ -192,7 +192,7 @@ class ArchiveReader:
 
     def chunk_messages(
         self, fh: BinaryIO, index: ChunkIndex, channel_id: int | None = None
-    ) -> rec.ChunkMessages:
+    ) -> wire.ChunkMessages:
         """Message records of one chunk (optionally only one channel's) as columns.
 
         The Chunk record is read by the mcap library's record class; its records are checked
@@ -200,7 +200,7 @@ class ArchiveReader:
         chunk = self._chunk_at(fh, index)
         where = f"{self.path}: chunk at byte {index.chunk_start_offset}"
         try:
-            records = rec.decompress(chunk.compression, chunk.data, chunk.uncompressed_size)
+            records = wire.decompress(chunk.compression, chunk.data, chunk.uncompressed_size)
         except Exception as exc:  # zstd/lz4 errors have no common base class
             raise ArchiveError(f"{where}: cannot decompress: {exc}") from None
         if chunk.uncompressed_crc != 0:
@@ -211,7 +211,7 @@ class ArchiveReader:
                     f"says {chunk.uncompressed_crc:#010x} (the file is damaged)"
                 )
         try:
-            return rec.parse_chunk(records, channel_id)
+            return wire.parse_chunk(records, channel_id)
         except ValueError as exc:
             raise ArchiveError(f"{where}: cannot decode: {exc}") from None
 
@@ -246,7 +246,7 @@ class ArchiveReader:
         ]
         return sorted(chunks, key=lambda ci: (ci.message_start_time, ci.chunk_start_offset))
 
-    def read_raw(self, topic: str) -> rec.ChunkMessages:
+    def read_raw(self, topic: str) -> wire.ChunkMessages:
         """All messages of ``topic`` in chunk order: log/publish times, sequence, payloads
         ((N, size) uint8 when every payload has one size, else a list of bytes)."""
         cid = self._channel_id(topic)
@@ -256,7 +256,7 @@ class ArchiveReader:
                 parts.append(self.chunk_messages(fh, ci, cid))
         if not parts:
             empty = np.zeros(0, dtype=np.int64)
-            return rec.ChunkMessages(
+            return wire.ChunkMessages(
                 empty.astype(np.uint16), empty.astype(np.uint32), empty, empty, []
             )
         arrays = [p.data for p in parts if isinstance(p.data, np.ndarray)]
@@ -264,7 +264,7 @@ class ArchiveReader:
             data: np.ndarray | list[bytes] = np.concatenate(arrays)
         else:
             data = [bytes(row) for p in parts for row in p.data]
-        return rec.ChunkMessages(
+        return wire.ChunkMessages(
             np.concatenate([p.channel_id for p in parts]),
             np.concatenate([p.sequence for p in parts]),
             np.concatenate([p.log_time_ns for p in parts]),
@@ -281,7 +281,7 @@ class ArchiveReader:
         raw = self.read_raw(topic)
         order = np.argsort(raw.log_time_ns, kind="stable")
         if (order != np.arange(order.size)).any():
-            raw = rec.ChunkMessages(
+            raw = wire.ChunkMessages(
                 raw.channel_id[order],
                 raw.sequence[order],
                 raw.log_time_ns[order],

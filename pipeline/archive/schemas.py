@@ -12,8 +12,8 @@ Channel table: docs/design.md §3 and ``schemas/README.md``.
 
 from __future__ import annotations
 
-from pipeline.errors import ArchiveError
-from pipeline.vocabulary import (
+from pipeline.core.errors import ArchiveError
+from pipeline.core.vocabulary import (
     CONTROL_RATE_TOPIC,
     IMU_DATA_TOPIC,
     IMU_STATUS_TOPIC,
@@ -328,7 +328,7 @@ SCHEMAS = (
 )
 
 #: topic -> schema name (docs/design.md §3.1 channel table, with <mode> and <method> expanded);
-#: the topic names are the vocabulary's (:mod:`pipeline.vocabulary`).
+#: the topic names are the vocabulary's (:mod:`pipeline.core.vocabulary`).
 TOPICS: dict[str, str] = {
     IMU_DATA_TOPIC: IMU,
     IMU_TEMPERATURE_TOPIC: TEMPERATURE,

@@ -12,8 +12,8 @@ from datetime import UTC, datetime
 
 import numpy as np
 
-from pipeline.errors import PipelineError
-from pipeline.units import NS_PER_S, NS_PER_US, S_PER_DAY, S_PER_NS
+from pipeline.core.errors import PipelineError
+from pipeline.core.units import NS_PER_S, NS_PER_US, S_PER_DAY, S_PER_NS
 
 
 def start_ns(start_utc: str | None) -> int:

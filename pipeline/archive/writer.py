@@ -3,7 +3,7 @@
 Why not the mcap library's ``Writer.add_message``: it costs ~10 us a message (4.3 s for the
 425,000 samples of a record, docs/design.md §3) against an ingest budget of 3 s. Here the Message
 records of a chunk are built as one numpy structured array (fixed-size payloads, see
-:mod:`pipeline.archive.records`), compressed (:data:`CHUNK_COMPRESSION`) and written with the
+:mod:`pipeline.archive.wire`), compressed (:data:`CHUNK_COMPRESSION`) and written with the
 mcap library's own record classes (Header, Schema, Channel, Metadata, Attachment, indexes,
 Statistics, Footer) so the file is a standard indexed MCAP. ``benchmarks/read_imu.py`` prints
 both timings.
@@ -15,7 +15,7 @@ for byte what one thread writes (tests). Measured, ingest of 8 h at 400 Hz to di
 lz4 in the caller's thread, 21.2-21.3 s so (21.6-22.3 s when the worker also wrote the file and
 the attachment and copied-chunk blocks, which the caller now writes itself, as before).
 
-The file is kept out of the page cache as it grows (:class:`pipeline.fileio.DropBehind`): an
+The file is kept out of the page cache as it grows (:class:`pipeline.core.fileio.DropBehind`): an
 archive of an 8 h record at 400 Hz is 1.5 GB, written once and synced before its rename.
 Measured, ``pipeline run`` of 8 h at 400 Hz to disk, three alternating pairs: 67.0-74.6 s (sys
 21.8-26.3 s) with the pages left in the cache, 45.8-52.3 s (sys 4.9-5.7 s) so.
@@ -60,18 +60,19 @@ from mcap.records import (
 )
 from mcap.writer import MCAP0_MAGIC
 
-from pipeline import __version__, timing
-from pipeline.archive import records as rec
+from pipeline import __version__
 from pipeline.archive import schemas as sch
-from pipeline.errors import ArchiveError, PipelineError
-from pipeline.fileio import (
+from pipeline.archive import wire
+from pipeline.core import timing
+from pipeline.core.errors import ArchiveError, PipelineError
+from pipeline.core.fileio import (
     DROP_BEHIND_WINDOW_BYTES,
     DropBehind,
     atomic_output,
     check_output_path,
     forget_cached,
 )
-from pipeline.sequence import SEQUENCE_MODULUS
+from pipeline.core.sequence import SEQUENCE_MODULUS
 
 if TYPE_CHECKING:  # for annotations; copy_from imports the reader itself when it runs
     from pipeline.archive.reader import ArchiveReader
@@ -86,7 +87,7 @@ ZSTD_LEVEL = 1
 #: takes either). Measured on 20 chunks (84 MB) of an ingested /imu/data, one core: zstd level 1
 #: compresses 7.6x at 0.47 GB/s and decompresses at 0.73 GB/s; lz4 5.4x at 0.72 and 2.3 GB/s.
 #: Process reads /imu/data in several passes and a 4 h+ record at 400 Hz does not fit the cache
-#: of decoded samples (pipeline.recordsource), so decompression was ~20 % of an 8 h run:
+#: of decoded samples (pipeline.process.passes), so decompression was ~20 % of an 8 h run:
 #: ``pipeline run`` of 8 h at 400 Hz went 98.8 -> 90.2 s, the archives 14 % larger.
 CHUNK_COMPRESSION = "lz4"
 #: Chunks being compressed on the worker thread before the caller waits for the oldest and
@@ -106,7 +107,7 @@ class ArchiveWriter:
     temporary file beside ``path`` and renamed onto it when the block exits without error; an
     existing ``path`` is refused unless ``overwrite``; ``inputs`` are paths the output must not be.
     The file leaves the page cache as it is written, ``drop_behind_bytes`` at a time
-    (:class:`pipeline.fileio.DropBehind`).
+    (:class:`pipeline.core.fileio.DropBehind`).
     """
 
     def __init__(
@@ -299,7 +300,7 @@ class ArchiveWriter:
             per_chunk = self.messages_per_chunk(data.shape[1])
             for a in range(0, n, per_chunk):
                 b = min(n, a + per_chunk)
-                records = rec.build_message_records(cid, seq[a:b], log[a:b], pub[a:b], data[a:b])
+                records = wire.build_message_records(cid, seq[a:b], log[a:b], pub[a:b], data[a:b])
                 offsets = np.arange(b - a, dtype=np.uint64) * np.uint64(records.dtype.itemsize)
                 self._write_chunk(records.view(np.uint8).data, {cid: (log[a:b], offsets)})
         else:
@@ -309,7 +310,7 @@ class ArchiveWriter:
         """Messages of ``payload_size`` bytes per chunk: :meth:`write_messages` calls of a
         multiple of this many messages give the same chunks as one call of them all (so a
         stream can be written in blocks, byte for byte as if whole)."""
-        return max(1, self._chunk_size // (rec.MESSAGE_PREFIX + payload_size))
+        return max(1, self._chunk_size // (wire.MESSAGE_PREFIX + payload_size))
 
     def _write_variable(
         self, cid: int, seq: np.ndarray, log: np.ndarray, pub: np.ndarray, data: list[bytes]
@@ -327,7 +328,7 @@ class ArchiveWriter:
                 parts.append(
                     head.pack(
                         Opcode.MESSAGE,
-                        rec.MESSAGE_FIXED + len(payload),
+                        wire.MESSAGE_FIXED + len(payload),
                         cid,
                         int(seq[b]),
                         int(log[b]),
@@ -335,7 +336,7 @@ class ArchiveWriter:
                     )
                 )
                 parts.append(payload)
-                size += rec.MESSAGE_PREFIX + len(payload)
+                size += wire.MESSAGE_PREFIX + len(payload)
                 b += 1
             self._write_chunk(b"".join(parts), {cid: (log[a:b], np.array(offsets))})
             a = b
@@ -397,7 +398,7 @@ class ArchiveWriter:
         mi_start = out.tell()
         for cid, (log, offsets) in index.items():
             mi_offsets[cid] = out.tell()
-            out.write(rec.message_index_record(cid, log, offsets))
+            out.write(wire.message_index_record(cid, log, offsets))
             self._counts[cid] = self._counts.get(cid, 0) + len(log)
         self._note_chunk(
             ChunkIndex(

@@ -1,4 +1,4 @@
-"""The certificate as a :class:`pipeline.htmlreport.document.Document`, section by section.
+"""The certificate as a :class:`pipeline.htmldoc.document.Document`, section by section.
 
 Each ``*_section`` takes one dataclass of :mod:`pipeline.certificate.data` (or the spec
 result) and returns a Section; a missing number shows as "not available in this archive".
@@ -25,7 +25,8 @@ from pipeline.certificate.data import (
     TempSensitivity,
 )
 from pipeline.certificate.spec import Measured, Spec, SpecResult, evaluate
-from pipeline.htmlreport.document import (
+from pipeline.core.units import DPH_PER_RADPS
+from pipeline.htmldoc.document import (
     Cell,
     Document,
     Figure,
@@ -37,7 +38,6 @@ from pipeline.htmlreport.document import (
     cell,
 )
 from pipeline.nav.earth import RATE_RADPS
-from pipeline.units import DPH_PER_RADPS
 
 EARTH_RATE_DPH = RATE_RADPS * DPH_PER_RADPS
 

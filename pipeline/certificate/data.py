@@ -26,12 +26,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from pipeline.archive.metadata import allan_curves, allan_curves_from_record
 from pipeline.archive.reader import ArchiveReader, TopicInfo
-from pipeline.errors import ArchiveError
-from pipeline.nav.earth import RATE_RADPS, gravity_mps2
-from pipeline.noise_report import allan_curves, allan_curves_from_record
-from pipeline.units import DPH_PER_RADPS, S_PER_H, S_PER_NS
-from pipeline.vocabulary import (
+from pipeline.core.errors import ArchiveError
+from pipeline.core.units import DPH_PER_RADPS, S_PER_H, S_PER_NS
+from pipeline.core.vocabulary import (
     ALLAN_RECORD,
     CONTROL_RATE_TOPIC,
     IMU_DATA_TOPIC,
@@ -50,6 +49,7 @@ from pipeline.vocabulary import (
     sigma_dominant_key,
     velocity_topic,
 )
+from pipeline.nav.earth import RATE_RADPS, gravity_mps2
 
 if TYPE_CHECKING:
     from pipeline.nav.noise import NoiseAnalysis

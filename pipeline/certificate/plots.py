@@ -1,4 +1,4 @@
-"""The certificate's figures, drawn in the shared style (:mod:`pipeline.htmlreport.style`).
+"""The certificate's figures, drawn in the shared style (:mod:`pipeline.htmldoc.style`).
 
 Each function takes plain arrays from :class:`pipeline.certificate.data.Series` and returns PNG
 bytes, or None when the archive has nothing to draw. Long series are thinned to at most
@@ -14,21 +14,21 @@ import numpy as np
 from matplotlib.ticker import LogLocator, NullFormatter
 
 from pipeline.certificate.data import CertificateData, NoiseTerm
-from pipeline.htmlreport.style import (
-    AXIS_COLORS,
-    SERIES_COLORS,
-    new_figure,
-    png_bytes,
-    styled,
-)
-from pipeline.units import (
+from pipeline.core.units import (
     ARCMIN_PER_DEG,
     DPH_PER_RADPS,
     MPS2_PER_UG,
     S_PER_H,
     SQRTS_PER_SQRTH,
 )
-from pipeline.vocabulary import MODES
+from pipeline.core.vocabulary import MODES
+from pipeline.htmldoc.style import (
+    AXIS_COLORS,
+    SERIES_COLORS,
+    new_figure,
+    png_bytes,
+    styled,
+)
 
 MAX_POINTS = 2000
 

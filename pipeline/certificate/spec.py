@@ -22,8 +22,8 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.errors import PipelineError
-from pipeline.vocabulary import METHODS, PASSPORT_AUTO
+from pipeline.core.errors import PipelineError
+from pipeline.core.vocabulary import METHODS, PASSPORT_AUTO
 
 #: Exit code of ``pipeline report`` / ``pipeline run`` when a limit fails or cannot be checked
 #: (2 stays the code of a user error).

@@ -12,16 +12,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pipeline import timing
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.certificate.build import build_document, check_spec
 from pipeline.certificate.data import CertificateData, load_certificate_data
 from pipeline.certificate.spec import SpecResult, load_spec
-from pipeline.errors import PipelineError
-from pipeline.fileio import atomic_output, check_output_path
-from pipeline.htmlreport.document import Document
-from pipeline.htmlreport.html import render_html
-from pipeline.vocabulary import REPORT_ATTACHMENT
+from pipeline.core import timing
+from pipeline.core.errors import PipelineError
+from pipeline.core.fileio import atomic_output, check_output_path
+from pipeline.core.vocabulary import REPORT_ATTACHMENT
+from pipeline.htmldoc.document import Document
+from pipeline.htmldoc.html import render_html
 
 #: Media type of the certificate attached to a processed archive (name: REPORT_ATTACHMENT).
 REPORT_MEDIA_TYPE = "text/html"
@@ -124,7 +124,7 @@ def write_outputs(result: ReportResult, html: Path | None, pdf: Path | None) -> 
             tmp.write_text(result.html, encoding="utf-8")
         result.outputs.append(Path(html))
     if pdf is not None:
-        from pipeline.htmlreport.pdf import render_pdf
+        from pipeline.htmldoc.pdf import render_pdf
 
         data = render_pdf(result.document)
         with atomic_output(Path(pdf)) as tmp:

@@ -1,6 +1,6 @@
 """The fleet page: :class:`~pipeline.fleet.analytics.FleetAnalysis` as one self-contained HTML
 file, in the certificate's look (the shared template and plot style of
-:mod:`pipeline.htmlreport`).
+:mod:`pipeline.htmldoc`).
 
 Sections: the fleet in numbers (and the spec's pass/fail counts), repeatability per serial
 (flagged units first) with the per-serial time series (1 sigma bars), day-to-day drift, the
@@ -29,7 +29,7 @@ from pipeline.fleet.analytics import (
     ok_sessions,
 )
 from pipeline.fleet.table import AXES, METHODS, column_unit
-from pipeline.htmlreport.document import (
+from pipeline.htmldoc.document import (
     Cell,
     Document,
     Figure,
@@ -38,8 +38,8 @@ from pipeline.htmlreport.document import (
     Section,
     Table,
 )
-from pipeline.htmlreport.html import render_html
-from pipeline.htmlreport.style import AXIS_COLORS, SERIES_COLORS, new_figure, png_bytes
+from pipeline.htmldoc.html import render_html
+from pipeline.htmldoc.style import AXIS_COLORS, SERIES_COLORS, new_figure, png_bytes
 
 MAX_TABLE_ROWS = 25
 MAX_SERIES_SERIALS = 6
@@ -98,7 +98,7 @@ def _histograms(table: pl.DataFrame, quantities: list[str], title: str) -> bytes
 
 
 def build_document(table: pl.DataFrame, analysis: FleetAnalysis, source: Path) -> Document:
-    """The page as a :class:`~pipeline.htmlreport.document.Document`."""
+    """The page as a :class:`~pipeline.htmldoc.document.Document`."""
     method = page_method(table)
     rep = analysis.repeatability
     ok = ok_sessions(table)

@@ -15,7 +15,7 @@ Columns (units in the names, :mod:`pipeline`; also in the Parquet metadata ``uni
   (e.g. ``gyro_arw_x_dpsh``), as Float64 columns after the fixed ones.
 
 The Parquet file carries ``units`` (JSON: column -> unit) and ``software_version`` in its
-key-value metadata. Writes go through :func:`pipeline.fileio.atomic_output`: a killed batch
+key-value metadata. Writes go through :func:`pipeline.core.fileio.atomic_output`: a killed batch
 leaves the previous table as it was.
 """
 
@@ -29,10 +29,11 @@ from typing import Any
 import numpy as np
 import polars as pl
 
-from pipeline import __version__, vocabulary
+from pipeline import __version__
 from pipeline.archive.reader import ArchiveReader
-from pipeline.errors import PipelineError
-from pipeline.fileio import atomic_output
+from pipeline.core import vocabulary
+from pipeline.core.errors import PipelineError
+from pipeline.core.fileio import atomic_output
 
 #: Counters of the ``ingest`` metadata record that the fleet table reports (column names).
 FAULT_COUNTERS: tuple[str, ...] = tuple(str(c) for c in vocabulary.FAULT_COUNTERS)
@@ -151,7 +152,7 @@ def result_row(source: Path, sha256: str | None, result: Any) -> dict[str, Any]:
 
 
 def noise_terms(record: dict[str, str]) -> dict[str, float]:
-    """The terms of a ``noise`` metadata record (:mod:`pipeline.noise_report`): each
+    """The terms of a ``noise`` metadata record (:mod:`pipeline.archive.metadata`): each
     ``<stem>_<axis>_<unit>`` value and ``max_tau_s``; their ``_lo``/``_hi`` intervals and
     ``_resolved`` flags stay in the processed archive."""
     out: dict[str, float] = {}

@@ -29,7 +29,7 @@ Rules:
   (shorter than a frame) or ``garbage``; every candidate inside them whose sync, type and
   version look right but whose CRC fails is a ``crc_error`` (a corrupted frame);
 * on the inertial frames, in file order: sequence numbers are unwrapped past 2^32 (the one
-  rule of :mod:`pipeline.sequence`); an exact
+  rule of :mod:`pipeline.core.sequence`); an exact
   byte-for-byte repeat of an earlier frame is dropped (``duplicate``); a different frame that
   repeats an earlier sequence number is dropped too (``duplicate``, message says "different
   content"; the first one is kept); a frame whose sequence goes backwards past the newest one
@@ -52,7 +52,21 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from pipeline.dumpformat import (
+from pipeline.core.errors import DumpFormatError
+from pipeline.core.model import Diagnostics, Fault, ImuRecord
+from pipeline.core.runlength import runs
+from pipeline.core.sequence import SEQUENCE_MODULUS, sequence_after, unwrap_sequence
+from pipeline.core.units import S_PER_US
+from pipeline.core.vocabulary import (
+    STATUS_ALL_VALID,
+    STATUS_BIT_FAILED,
+    SYNC,
+    SYNC0,
+    SYNC1,
+    FaultKind,
+)
+from pipeline.ingest.crc import crc32_rows
+from pipeline.ingest.dumpformat import (
     CRC_SPAN,
     FRAME_DTYPE,
     FRAME_SIZE,
@@ -60,13 +74,6 @@ from pipeline.dumpformat import (
     PAYLOAD_VERSION,
     TEMPERATURE_LSB_C,
 )
-from pipeline.errors import DumpFormatError
-from pipeline.ingest.crc import crc32_rows
-from pipeline.model import Diagnostics, Fault, ImuRecord
-from pipeline.runlength import runs
-from pipeline.sequence import SEQUENCE_MODULUS, sequence_after, unwrap_sequence
-from pipeline.units import S_PER_US
-from pipeline.vocabulary import STATUS_ALL_VALID, STATUS_BIT_FAILED, SYNC, SYNC0, SYNC1, FaultKind
 
 #: Bytes fed per block by :func:`decode_frames` and the ingest stage (4 MiB, about 80,000
 #: frames: the block's arrays are a few tens of MB whatever the dump's length).

@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.archive import codec
-from pipeline.model import Diagnostics, Fault, ImuRecord
-from pipeline.runlength import runs
-from pipeline.vocabulary import ERROR_KINDS, LogLevel
+from pipeline.core.model import Diagnostics, Fault, ImuRecord
+from pipeline.core.runlength import runs
+from pipeline.core.vocabulary import ERROR_KINDS, LogLevel
 
 
 def imu_messages(record: ImuRecord, log_ns: np.ndarray) -> np.ndarray:

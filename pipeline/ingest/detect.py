@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.errors import DumpFormatError
-from pipeline.vocabulary import SYNC, DumpForm
+from pipeline.core.errors import DumpFormatError
+from pipeline.core.vocabulary import SYNC, DumpForm
 
 _SNIFF_BYTES = 1 << 16
 

@@ -19,11 +19,12 @@ from collections.abc import Callable, Iterable, Iterator
 
 import numpy as np
 
-from pipeline.errors import DumpFormatError
+from pipeline.core.errors import DumpFormatError
+from pipeline.core.model import Diagnostics, ImuRecord
+from pipeline.core.session import Session
+from pipeline.core.units import G_PER_UG, RAD_PER_ARCSEC
+from pipeline.core.vocabulary import STATUS_ALL_VALID
 from pipeline.ingest.text import line_blocks
-from pipeline.model import Diagnostics, ImuRecord, Session
-from pipeline.units import G_PER_UG, RAD_PER_ARCSEC
-from pipeline.vocabulary import STATUS_ALL_VALID
 
 HEADER_ROWS = (
     "pitch0 roll0 yaw0 VE0 VN0 VU0",

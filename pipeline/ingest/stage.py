@@ -18,25 +18,20 @@ from pipeline import __version__
 from pipeline.archive import schemas as sch
 from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter, ChannelStream
-from pipeline.errors import PipelineError
-from pipeline.fileio import check_dump_input, check_output_path
-from pipeline.ingest import channels
-from pipeline.ingest.binary import BLOCK_BYTES, BLOCK_FRAMES, decode_frames
-from pipeline.ingest.detect import detect_form
-from pipeline.ingest.psins import decode_psins
-from pipeline.ingest.session import (
+from pipeline.core.errors import PipelineError
+from pipeline.core.fileio import check_dump_input, check_output_path
+from pipeline.core.model import Diagnostics, ImuRecord
+from pipeline.core.session import (
     OPTION_OF_FIELD,
     SESSION_SOURCE_RECORD,
+    Session,
     check_session,
     default_session_path,
     flatten_truth,
     load_session_file,
     load_truth,
 )
-from pipeline.ingest.source import DumpSamples, open_dump
-from pipeline.ingest.text import decode_text
-from pipeline.model import Diagnostics, ImuRecord, Session
-from pipeline.vocabulary import (
+from pipeline.core.vocabulary import (
     IMU_DATA_TOPIC,
     IMU_STATUS_TOPIC,
     IMU_TEMPERATURE_TOPIC,
@@ -49,6 +44,12 @@ from pipeline.vocabulary import (
     IngestCounter,
     truth_path_for,
 )
+from pipeline.ingest import channels
+from pipeline.ingest.binary import BLOCK_BYTES, BLOCK_FRAMES, decode_frames
+from pipeline.ingest.detect import detect_form
+from pipeline.ingest.dump import DumpSamples, open_dump
+from pipeline.ingest.psins import decode_psins
+from pipeline.ingest.text import decode_text
 
 MEDIA_TYPES = {
     DumpForm.BIN: "application/octet-stream",

@@ -17,11 +17,12 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.dumpformat import TEXT_COLUMNS
-from pipeline.errors import DumpFormatError
+from pipeline.core.errors import DumpFormatError
+from pipeline.core.model import Diagnostics, Fault, ImuRecord
+from pipeline.core.session import Session
+from pipeline.core.vocabulary import STATUS_ALL_VALID, FaultKind
 from pipeline.ingest.binary import mean_near_median
-from pipeline.model import Diagnostics, Fault, ImuRecord, Session
-from pipeline.vocabulary import STATUS_ALL_VALID, FaultKind
+from pipeline.ingest.dumpformat import TEXT_COLUMNS
 
 #: Columns a text export must have; ``temp_c`` is optional (NaN when absent).
 REQUIRED_COLUMNS = TEXT_COLUMNS[:7]

@@ -13,7 +13,7 @@ import warnings
 
 import numpy as np
 
-from pipeline.errors import PipelineError
+from pipeline.core.errors import PipelineError
 from pipeline.nav.earth import RATE_RADPS
 from pipeline.nav.rotations import dcm_from_euler, euler_from_dcm
 

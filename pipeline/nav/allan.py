@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from pipeline.errors import PipelineError
+from pipeline.core.errors import PipelineError
 
 #: Default positions per tau above which the estimator strides (see the module docstring).
 DEFAULT_OVERLAP = 64

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline import timing
+from pipeline.core import timing
 from pipeline.nav.estimators import ControlledPrediction, LoopErrorModel, predict_controlled
 from pipeline.nav.gains import LoopGains, gains_from_loop
 

@@ -17,10 +17,13 @@ from typing import Any
 
 import numpy as np
 
-from pipeline import timing
-from pipeline.errors import PipelineError
+from pipeline.core import timing
+from pipeline.core.errors import PipelineError
+from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG, samples_in
+from pipeline.core.vocabulary import Method
 from pipeline.nav.alignment import gyrocompass, heading_rad, level
 from pipeline.nav.autogains import choose_gains
+from pipeline.nav.blocks import ImuBlocks, WindowBlocks, as_blocks, collect, quiet_range, rechunk
 from pipeline.nav.coloured import SigmaBudget, attitude_floors, sigma_budget
 from pipeline.nav.earth import gravity_mps2
 from pipeline.nav.estimators import (
@@ -43,7 +46,6 @@ from pipeline.nav.noise import (
     analyse_noise,
     noise_levels_from_allan,
 )
-from pipeline.nav.source import ImuSource, WindowSource, as_source, collect, quiet_range, rechunk
 from pipeline.nav.strapdown import (
     Navigator,
     NavOutputs,
@@ -53,8 +55,6 @@ from pipeline.nav.strapdown import (
     output_times,
 )
 from pipeline.nav.verify import Verification, verify
-from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG, samples_in
-from pipeline.vocabulary import Method
 
 
 @dataclass(frozen=True)
@@ -64,7 +64,7 @@ class Calibration:
     c_ref: C_b^n of the alignment; heading_ref_rad: the heading used (reference or
     gyrocompassed); nav: NavResult of [free, controlled] (batch 0 and 1) over the record after
     alignment (nav time 0 = record ``nav_start_s``), None when :func:`calibrate` gave them to
-    a ``nav_sink`` instead; estimates: :class:`pipeline.vocabulary.Method`
+    a ``nav_sink`` instead; estimates: :class:`pipeline.core.vocabulary.Method`
     -> BiasEstimate (traditional None when the record is too short); noise: the
     record's white-noise levels; gains and (omega0 [rad/s], zeta, tau [s]) of the loop, whether
     chosen automatically, and the loop's predicted error; control_s_record: (start, end) of
@@ -162,7 +162,7 @@ def earth_rate_from_sums(dtheta_sum_rad: np.ndarray, dv_sum_mps: np.ndarray, n: 
 
 def _quiet_count(flags: np.ndarray | None, per: int, n: int) -> int:
     """Quiet samples of ``n`` from per-block flags of ``per`` samples (samples past the last
-    block take its flag, :func:`pipeline.nav.source.quiet_range`)."""
+    block take its flag, :func:`pipeline.nav.blocks.quiet_range`)."""
     if flags is None or len(flags) == 0:
         return n
     starts = np.minimum(np.arange(len(flags)) * per, n)
@@ -172,7 +172,7 @@ def _quiet_count(flags: np.ndarray | None, per: int, n: int) -> int:
 
 
 #: Samples whose per-sample quiet flags :func:`_quiet_seconds` makes at a time: about 16 B a
-#: sample of index temporaries (:func:`pipeline.nav.source.quiet_range`), so the 16,384 s it
+#: sample of index temporaries (:func:`pipeline.nav.blocks.quiet_range`), so the 16,384 s it
 #: took at a time before were 105 MB at 400 Hz (the peak of process at 8 h); 2^20 samples keep
 #: them near 16 MB at any rate.
 QUIET_CHUNK = 1 << 20
@@ -307,14 +307,14 @@ def _align(dth: np.ndarray, dv: np.ndarray, heading_ref_rad: float | None, lat_r
 
 
 @timing.timed("calibrate rest")
-def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, period_s: float,
+def calibrate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, period_s: float,
               lat_rad: float,
               lon_rad: float, height_m: float, heading_ref_rad: float | None,
               align_s: float = 60.0, control_s: float | None = 60.0,
               gains: LoopGains | None = None, traditional_passes: int = 3,
               window_start_s: float | None = None, direct_window_s: tuple[float, float] |
               None = None,
-              other_record: tuple[np.ndarray, np.ndarray] | ImuSource | None = None,
+              other_record: tuple[np.ndarray, np.ndarray] | ImuBlocks | None = None,
               quiet_blocks: np.ndarray | None = None,
               block_s: float = 1.0, heading_sigma_rad: float = 0.0,
               accel_bias_sigma_ug: float = ACCEL_BIAS_SIGMA_UG,
@@ -333,7 +333,7 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
     their window (see :func:`pipeline.nav.estimators.direct_estimate`).
 
     The record: (dtheta_rad, dv_mps) (N, 3) arrays, or ``dtheta_rad`` an
-    :class:`pipeline.nav.source.ImuSource` (``dv_mps`` None; ``other_record`` may be one too):
+    :class:`pipeline.nav.blocks.ImuBlocks` (``dv_mps`` None; ``other_record`` may be one too):
     the calibration makes passes over its blocks (one for the noise, direct and Earth-rate
     sums and, with given gains, both navigator modes; one for each traditional pass; one for
     the verification), so its memory does not grow with the record beyond the navigator's
@@ -354,7 +354,7 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
     record, every output kept) it grows by 48 B an output (42 MB at 24 h and 100 Hz, against
     263 MB). None: ``nav`` holds them all.
     """
-    source = as_source(dtheta_rad, dv_mps, period_s)
+    source = as_blocks(dtheta_rad, dv_mps, period_s)
     n = source.n_samples
     na = samples_in(align_s, period_s)
     if na < 1 or na >= n:
@@ -498,7 +498,7 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
     ctl_coloured = (controlled_coloured_sigma(model, pred.window_nav_s, coloured)
                     if coloured is not None else {})
 
-    after_alignment = WindowSource(source, na)
+    after_alignment = WindowBlocks(source, na)
     trad: BiasEstimate | None = None
     first_pass = None
     if trad_first is not None:  # its feeds' residuals, the parts dropped once joined
@@ -535,11 +535,11 @@ def calibrate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, 
                  decimation=dec)
     ver_other = None
     if other_record is not None:
-        other = (other_record if isinstance(other_record, ImuSource)
-                 else as_source(other_record[0], other_record[1], period_s))
+        other = (other_record if isinstance(other_record, ImuBlocks)
+                 else as_blocks(other_record[0], other_record[1], period_s))
         o_dth, o_dv = collect(other, 0, na)
         o_c, o_h = _align(o_dth, o_dv, heading_ref_rad, lat_rad, [])
-        ver_other = verify(WindowSource(other, na), None, period_s=period_s, lat_rad=lat_rad,
+        ver_other = verify(WindowBlocks(other, na), None, period_s=period_s, lat_rad=lat_rad,
                            lon_rad=lon_rad, height_m=height_m, c_ref=o_c, heading_ref_rad=o_h,
                            estimates_dph=comp, decimation=dec)
     earth_rate_dph, lat_g, gravity = earth_rate_from_sums(w_sum, f_sum, n_quiet,

@@ -32,9 +32,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from pipeline.core.units import DPH_PER_RADPS
 from pipeline.nav.earth import earth_rate_enu
 from pipeline.nav.rotations import skew
-from pipeline.units import DPH_PER_RADPS
 
 #: Ratio of neighbouring correlation times in a flicker sum (ripple of its PSD < 1 dB).
 FLICKER_RATIO = 3.0

@@ -29,22 +29,22 @@ from typing import Any
 
 import numpy as np
 
-from pipeline import timing
-from pipeline.errors import PipelineError
+from pipeline.core import timing
+from pipeline.core.errors import PipelineError
+from pipeline.core.units import DPH_PER_RADPS, SQRTS_PER_SQRTH, samples_in
+from pipeline.core.vocabulary import Method
+from pipeline.nav.blocks import ImuBlocks, as_blocks
 from pipeline.nav.coloured import adjoint_gains, coloured_sigma
 from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, gravity_mps2, radii_m
 from pipeline.nav.rotations import skew
-from pipeline.nav.source import ImuSource, as_source
 from pipeline.nav.strapdown import Navigator, NavResult, attitude_errors
-from pipeline.units import DPH_PER_RADPS, SQRTS_PER_SQRTH, samples_in
-from pipeline.vocabulary import Method
 
 
 @dataclass(frozen=True)
 class BiasEstimate:
     """A gyro-bias estimate, body axes X right, Y forward, Z up.
 
-    method: a :class:`pipeline.vocabulary.Method`; bias_dph, sigma_dph (3,) [deg/h];
+    method: a :class:`pipeline.core.vocabulary.Method`; bias_dph, sigma_dph (3,) [deg/h];
     window_start_s, window_end_s: the data used [record s]; running_time_s (K,) [record s, 1 Hz]
     with running_bias_dph, running_sigma_dph (K, 3): the estimate as the window grows (NaN where
     not yet defined); details: what was assumed (gains, passes, noise levels, eq. 14 form ...).
@@ -287,23 +287,23 @@ class DirectSums:
         )
 
 
-def direct_estimate(dtheta_rad: np.ndarray | ImuSource, *, period_s: float, c_ref: np.ndarray,
+def direct_estimate(dtheta_rad: np.ndarray | ImuBlocks, *, period_s: float, c_ref: np.ndarray,
                     lat_rad: float, window_s: tuple[float, float],
                     arw_radpss: np.ndarray) -> BiasEstimate:
     """Direct average: mean(gyro) - C_ref^T w_ie(L) over ``window_s`` (record s).
 
-    dtheta_rad (N, 3) [rad], or an :class:`pipeline.nav.source.ImuSource` read block by block
+    dtheta_rad (N, 3) [rad], or an :class:`pipeline.nav.blocks.ImuBlocks` read block by block
     (:class:`DirectSums`; the sums are cumulated in record order). sigma = ARW / sqrt(W) per
     body axis (white gyro noise; ARW [rad/sqrt(s)]). The running estimate at 1 Hz grows the
     window from its start. Every sample of the window counts, the disturbed ones too: a motion
     that comes back integrates to nothing, while leaving its seconds out would keep only the
     slow part of it (on the PSINS record, 0.3 deg/h).
     """
-    if isinstance(dtheta_rad, ImuSource):
+    if isinstance(dtheta_rad, ImuBlocks):
         source = dtheta_rad
     else:
         dth = np.asarray(dtheta_rad, float)
-        source = as_source(dth, np.zeros_like(dth), period_s, None)
+        source = as_blocks(dth, np.zeros_like(dth), period_s, None)
     sums = DirectSums(window_s, period_s, source.n_samples)
     at = sums.i1
     for block, _ in source.blocks(sums.i1, sums.i2):
@@ -459,7 +459,7 @@ def free_residuals(outputs: Any, c_ref: np.ndarray) -> np.ndarray:
     return _free_residuals(outputs, np.asarray(c_ref, float), 1)
 
 
-def _residual_pass(source: ImuSource, n_outputs: int, c_ref: np.ndarray,
+def _residual_pass(source: ImuBlocks, n_outputs: int, c_ref: np.ndarray,
                    nav: Navigator) -> np.ndarray:
     """:func:`free_residuals` of ``nav`` fed the first ``n_outputs`` outputs' samples of
     ``source`` block by block (the navigator's outputs are never held whole: B = 6 at 1 Hz,
@@ -539,7 +539,7 @@ def _quiet_epochs(quiet_s: np.ndarray, n_epochs: int, epoch_samples: int,
 
 
 @timing.timed("estimators")
-def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *,
+def traditional_estimate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *,
                          period_s: float,
                          lat_rad: float, lon_rad: float, height_m: float, c_ref: np.ndarray,
                          heading_ref_rad: float, arw_radpss: np.ndarray, vrw_mpss: np.ndarray,
@@ -551,7 +551,7 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
     """Traditional estimate: fit the gyro biases to the free-mode errors of the whole record.
 
     dtheta_rad, dv_mps (N, 3): the record after alignment (navigation starts at sample 0,
-    ``nav_start_s`` record seconds); or ``dtheta_rad`` an :class:`pipeline.nav.source.ImuSource`
+    ``nav_start_s`` record seconds); or ``dtheta_rad`` an :class:`pipeline.nav.blocks.ImuBlocks`
     (``dv_mps`` None) that each pass reads block by block. The fit state p = (beta_X, beta_Y,
     beta_Z body [rad/s], Phi_E0, Phi_N0 [rad]): the initial level error is fitted too (alignment
     leaves noise in the tilt; its Schuler response, sin(nu t), would otherwise leak into the
@@ -579,7 +579,7 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray 
     white part). ``first_pass``: the outputs of :func:`traditional_first_pass`'s navigator fed
     the record, or their :func:`free_residuals` (the first pass is then not run here).
     """
-    source = as_source(dtheta_rad, dv_mps, period_s, None)
+    source = as_blocks(dtheta_rad, dv_mps, period_s, None)
     c_ref = np.asarray(c_ref, float)
     every = fit_epoch_outputs(source.n_samples, period_s, decimation, max_epochs)
     n_out = source.n_samples // decimation // every

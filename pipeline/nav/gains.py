@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.errors import PipelineError
+from pipeline.core.errors import PipelineError
+from pipeline.core.units import STANDARD_GRAVITY_MPS2
 from pipeline.nav.earth import gravity_mps2, radii_m
-from pipeline.units import STANDARD_GRAVITY_MPS2
 
 #: Nominal gravity [m/s^2] and Earth radius [m] used by the latitude-free properties of
 #: :class:`LoopGains` (the exact values at a site come from :func:`loop_from_gains`).

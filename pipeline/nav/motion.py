@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.errors import PipelineError
-from pipeline.runlength import runs
-from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG, samples_in
+from pipeline.core.errors import PipelineError
+from pipeline.core.runlength import runs
+from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG, samples_in
 
 
 @dataclass(frozen=True)

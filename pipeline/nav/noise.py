@@ -25,8 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline import timing
-from pipeline.errors import PipelineError
+from pipeline.core import timing
+from pipeline.core.errors import PipelineError
+from pipeline.core.units import DEG_PER_RAD, SQRTS_PER_SQRTH
 from pipeline.nav.allan import (
     DEFAULT_OVERLAP,
     AllanAccumulator,
@@ -35,7 +36,6 @@ from pipeline.nav.allan import (
 )
 from pipeline.nav.nnls import nnls
 from pipeline.nav.noise_terms import AxisNoise, covariance_basis, edf_table, fit_axis
-from pipeline.units import DEG_PER_RAD, SQRTS_PER_SQRTH
 
 
 def octave_taus(n_samples: int, period_s: float, max_fraction: float = 0.1) -> np.ndarray:

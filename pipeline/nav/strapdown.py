@@ -59,7 +59,7 @@ over the batch axis: up to 2x on the 2-core target machine, same numbers); the a
 in nine scalars, not a (3, 3) scratch array (B = 6: 0.28 -> 0.23 s CPU).
 
 Velocity increments: a real integrating accelerometer (and the simulator,
-:mod:`pipeline.simulate`) reports the integral of the specific force along its own moving axes;
+:mod:`pipeline.sim.simulate`) reports the integral of the specific force along its own moving axes;
 the rotation term a x u / 2 turns it into the body frame at the interval start. Without it a
 unit at rest sees 0.5 T (w_ie x f) ~ 2e-6 m/s^2 at 100 Hz: negligible for any bias estimate
 (0.2 ug), but a 1.6e-3 m/s Schuler oscillation in the perfect-IMU rest test.
@@ -74,11 +74,11 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from pipeline import timing
-from pipeline.errors import PipelineError
+from pipeline.core import timing
+from pipeline.core.errors import PipelineError
+from pipeline.nav.blocks import ImuBlocks, as_blocks
 from pipeline.nav.earth import A_M, E2, RATE_RADPS
 from pipeline.nav.rotations import attitude_error, quat_from_dcm
-from pipeline.nav.source import ImuSource, as_source
 
 
 @dataclass(frozen=True)
@@ -625,7 +625,7 @@ class Navigator:
         return out
 
 
-def navigate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, period_s: float,
+def navigate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, period_s: float,
              lat_rad: float, lon_rad: float, height_m: float, c_b_n0: np.ndarray,
              heading_ref_rad: float, gains: np.ndarray, control_s: np.ndarray | None = None,
              gyro_bias_radps: np.ndarray | None = None,
@@ -636,7 +636,7 @@ def navigate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, p
     Args:
         dtheta_rad, dv_mps: (N, 3) body increments [rad], [m/s]; navigation starts at the
             start of sample 0 (the caller slices off the alignment span). Or ``dtheta_rad`` an
-            :class:`pipeline.nav.source.ImuSource` and ``dv_mps`` None: its blocks are fed one
+            :class:`pipeline.nav.blocks.ImuBlocks` and ``dv_mps`` None: its blocks are fed one
             after the other (same outputs bit for bit).
         period_s: sample period T [s].
         lat_rad, lon_rad, height_m: initial position [rad], [rad], and the known height [m].
@@ -657,7 +657,7 @@ def navigate(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, p
         NavResult with M = N // decimation outputs per configuration (samples after the last
         full output block are not navigated).
     """
-    source = as_source(dtheta_rad, dv_mps, period_s, chunk_samples)
+    source = as_blocks(dtheta_rad, dv_mps, period_s, chunk_samples)
     nav = Navigator(period_s, lat_rad, lon_rad, height_m, c_b_n0, heading_ref_rad, gains,
                     control_s=control_s, gyro_bias_radps=gyro_bias_radps,
                     accel_bias_mps2=accel_bias_mps2, decimation=decimation,

@@ -3,7 +3,7 @@ sigma needs.
 
 Inputs: body gyro increments (N, 3) [rad] at ``period_s`` and the sensor temperature (N,)
 [deg C]; everything works on 1-s block means (the unit's temperature changes over minutes).
-Outputs in deg/h and deg/h per deg C (:mod:`pipeline.units`).
+Outputs in deg/h and deg/h per deg C (:mod:`pipeline.core.units`).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.units import DPH_PER_RADPS, samples_in
+from pipeline.core.units import DPH_PER_RADPS, samples_in
 
 #: Smallest temperature swing [deg C] over the record for which a sensitivity is reported:
 #: below it the regression on temperature is mostly a regression on time (drift, warm-up).

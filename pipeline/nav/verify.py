@@ -12,12 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline import timing
+from pipeline.core import timing
+from pipeline.core.units import DPH_PER_RADPS
+from pipeline.nav.blocks import ImuBlocks, as_blocks
 from pipeline.nav.earth import radii_m
 from pipeline.nav.rotations import attitude_error
-from pipeline.nav.source import ImuSource, as_source
 from pipeline.nav.strapdown import Navigator
-from pipeline.units import DPH_PER_RADPS
 
 
 @dataclass(frozen=True)
@@ -54,16 +54,16 @@ class Verification:
 
 
 @timing.timed("verification")
-def verify(dtheta_rad: np.ndarray | ImuSource, dv_mps: np.ndarray | None, *, period_s: float,
+def verify(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, period_s: float,
            lat_rad: float, lon_rad: float, height_m: float, c_ref: np.ndarray,
            heading_ref_rad: float, estimates_dph: dict[str, np.ndarray], decimation: int = 10,
            chunk_samples: int = 1 << 18) -> Verification:
     """Run free mode over (dtheta_rad, dv_mps) (N, 3), the record after its alignment, from
     c_ref, without and with each estimate (body deg/h) removed, in one batched navigator run
     fed ``chunk_samples`` at a time (or the blocks of ``dtheta_rad`` when it is a
-    :class:`pipeline.nav.source.ImuSource`, ``dv_mps`` None); maxima over its outputs every
+    :class:`pipeline.nav.blocks.ImuBlocks`, ``dv_mps`` None); maxima over its outputs every
     ``decimation`` samples."""
-    source = as_source(dtheta_rad, dv_mps, period_s, chunk_samples)
+    source = as_blocks(dtheta_rad, dv_mps, period_s, chunk_samples)
     names = list(estimates_dph)
     gb = np.zeros((1 + len(names), 3))
     for i, name in enumerate(names):

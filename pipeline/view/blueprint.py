@@ -13,10 +13,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from pipeline.units import S_PER_NS
-from pipeline.view.data import AXES, ViewData
-from pipeline.view.timeseries import TIMELINE
-from pipeline.vocabulary import (
+from pipeline.core.units import S_PER_NS
+from pipeline.core.vocabulary import (
     CONTROL_RATE_ENTITY,
     FINAL_ESTIMATES_ENTITY,
     GYRO_RATE_ENTITY,
@@ -30,6 +28,8 @@ from pipeline.vocabulary import (
     estimate_axis_entity,
     velocity_error_entity,
 )
+from pipeline.view.data import AXES, ViewData
+from pipeline.view.timeseries import TIMELINE
 
 
 def settled_range_dph(data: ViewData, axis: int) -> tuple[float, float] | None:

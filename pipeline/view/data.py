@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.core.vocabulary import AXES, METHODS, MODES  # noqa: F401 - the vocabulary's names
 from pipeline.view.decimate import Reduced
 from pipeline.view.envelope import ImuEnvelope
-from pipeline.vocabulary import AXES, METHODS, MODES  # noqa: F401 - the vocabulary's names
 
 
 @dataclass

@@ -42,7 +42,7 @@ class ImuEnvelope:
 
 class ImuReducer:
     """:func:`reduce_imu` fed block by block (:meth:`add`, e.g. as another reader's pass
-    goes, ``pipeline.process``'s ``imu_blocks``); :meth:`result` gives the envelope."""
+    goes, ``pipeline.process.stage``'s ``imu_blocks``); :meth:`result` gives the envelope."""
 
     def __init__(self, t0_ns: int, block: int) -> None:
         self.t0_ns = int(t0_ns)

@@ -1,7 +1,7 @@
 """Read a processed archive into :class:`~pipeline.view.data.ViewData` (record time, SI, deg/h).
 
 Record time of a message: ``log_time - first /imu/data log_time + period`` [ns], so the first
-sample interval ends at one period, as in :attr:`pipeline.model.ImuRecord.record_time_s`.
+sample interval ends at one period, as in :attr:`pipeline.core.model.ImuRecord.record_time_s`.
 Channels other than ``/imu/data`` are optional (an ingest-only archive shows its raw data).
 Every channel is read chunk by chunk and reduced as it is read (:mod:`pipeline.view.decimate`),
 except the ingest log (a few lines of variable layout).
@@ -16,9 +16,24 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.errors import ArchiveError, PipelineError
-from pipeline.fileio import sha256_file
-from pipeline.units import ARCSEC_PER_RAD, DPH_PER_RADPS, NS_PER_S, S_PER_NS
+from pipeline.core.errors import ArchiveError, PipelineError
+from pipeline.core.fileio import sha256_file
+from pipeline.core.units import ARCSEC_PER_RAD, DPH_PER_RADPS, NS_PER_S, S_PER_NS
+from pipeline.core.vocabulary import (
+    CONTROL_RATE_TOPIC,
+    GYRO_BIAS_RECORD_PREFIX,
+    IMU_DATA_TOPIC,
+    IMU_TEMPERATURE_TOPIC,
+    INGEST_LOG_TOPIC,
+    PROCESSING_RECORD,
+    SESSION_RECORD,
+    TRUTH_RECORD,
+    attitude_error_topic,
+    attitude_topic,
+    gyro_bias_topic,
+    velocity_topic,
+)
+from pipeline.view.archive import ArchiveChannels, open_archive
 from pipeline.view.data import (
     AXES,
     METHODS,
@@ -38,22 +53,7 @@ from pipeline.view.decimate import (
     shown_block,
 )
 from pipeline.view.envelope import ImuEnvelope, ImuReducer, reduce_imu
-from pipeline.view.source import ArchiveSource, open_archive
 from pipeline.view.timeseries import raw_block
-from pipeline.vocabulary import (
-    CONTROL_RATE_TOPIC,
-    GYRO_BIAS_RECORD_PREFIX,
-    IMU_DATA_TOPIC,
-    IMU_TEMPERATURE_TOPIC,
-    INGEST_LOG_TOPIC,
-    PROCESSING_RECORD,
-    SESSION_RECORD,
-    TRUTH_RECORD,
-    attitude_error_topic,
-    attitude_topic,
-    gyro_bias_topic,
-    velocity_topic,
-)
 
 
 def _float(meta: dict[str, str], key: str, where: str) -> float:
@@ -113,7 +113,7 @@ class ImuPlan:
             self.t0_ns, self.block, self.n_samples)
 
 
-def _imu_plan(src: ArchiveSource, session: dict[str, str], path: Path, raw_rate_hz: float,
+def _imu_plan(src: ArchiveChannels, session: dict[str, str], path: Path, raw_rate_hz: float,
               raw_points_max: int) -> ImuPlan:
     n = src.imu_count()
     first = src.first_imu() if n else None
@@ -210,7 +210,7 @@ class _ChannelReader:
     """The channels other than ``/imu/data``, each read once chunk by chunk into what the
     viewer shows of it; record time = log time - ``t0_ns``."""
 
-    def __init__(self, src: ArchiveSource, t0_ns: int, max_points: int) -> None:
+    def __init__(self, src: ArchiveChannels, t0_ns: int, max_points: int) -> None:
         self.src = src
         self.t0_ns = np.int64(t0_ns)
         self.max_points = max_points

@@ -7,8 +7,8 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-from pipeline.errors import PipelineError
-from pipeline.fileio import atomic_output, check_archive_input, check_output_path
+from pipeline.core.errors import PipelineError
+from pipeline.core.fileio import atomic_output, check_archive_input, check_output_path
 from pipeline.view.envelope import ImuEnvelope
 from pipeline.view.load import load_view_data
 from pipeline.view.recording import write_rrd

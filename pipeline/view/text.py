@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from pipeline.view.data import METHODS, ViewData
-from pipeline.view.timeseries import time_column
-from pipeline.vocabulary import (
+from pipeline.core.vocabulary import (
     FINAL_ESTIMATES_ENTITY,
     INGEST_LOG_ENTITY,
     LogLevel,
 )
+from pipeline.view.data import METHODS, ViewData
+from pipeline.view.timeseries import time_column
 
 #: rcl_interfaces/msg/Log levels -> Rerun text-log levels.
 RCL_LEVELS = {

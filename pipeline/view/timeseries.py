@@ -21,10 +21,8 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from pipeline.units import DPH_PER_RADPS, samples_in
-from pipeline.view.data import AXES, METHODS, BiasTrack, ViewData
-from pipeline.view.decimate import RAW_POINTS_MAX, Reduced, shown_block
-from pipeline.vocabulary import (
+from pipeline.core.units import DPH_PER_RADPS, samples_in
+from pipeline.core.vocabulary import (
     CONTROL_RATE_ENTITY,
     GYRO_RATE_ENTITY,
     SPECIFIC_FORCE_ENTITY,
@@ -36,6 +34,8 @@ from pipeline.vocabulary import (
     estimate_entity,
     velocity_error_entity,
 )
+from pipeline.view.data import AXES, METHODS, BiasTrack, ViewData
+from pipeline.view.decimate import RAW_POINTS_MAX, Reduced, shown_block
 
 TIMELINE = "time"
 

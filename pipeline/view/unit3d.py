@@ -16,10 +16,10 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from pipeline.core.vocabulary import UNIT_ENTITY, Mode, unit_entity
 from pipeline.nav.rotations import dcm_from_quat, dcm_from_rotvec, quat_from_dcm
 from pipeline.view.data import ViewData
 from pipeline.view.timeseries import AXIS_COLORS, MODE_COLORS, time_column
-from pipeline.vocabulary import UNIT_ENTITY, Mode, unit_entity
 
 #: Half sizes of the drawn case, body X right, Y forward, Z up [m].
 CASE_HALF_SIZES_M = (0.15, 0.25, 0.08)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from archive_samples import Truth, write_sample_archive
+from support.archive_samples import Truth, write_sample_archive
 
 
 @pytest.fixture(scope="session")

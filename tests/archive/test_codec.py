@@ -8,8 +8,8 @@ from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
-from pipeline.errors import ArchiveError
-from pipeline.vocabulary import LogLevel
+from pipeline.core.errors import ArchiveError
+from pipeline.core.vocabulary import LogLevel
 
 # Stamps across the int32 seconds range, with odd nanoseconds (split into sec/nanosec exactly).
 STAMPS_NS = np.array([0, 1, 999_999_999, 10_000_000, 1_296_724_500_123_456_789, 2**31 * 10**9 - 1])

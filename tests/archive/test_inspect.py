@@ -6,7 +6,7 @@ import json
 import subprocess
 import sys
 
-from archive_samples import N_IMU
+from support.archive_samples import N_IMU
 
 
 def _run(*args):

@@ -1,4 +1,4 @@
-"""Archives leave the page cache as they are written (pipeline.fileio.DropBehind).
+"""Archives leave the page cache as they are written (pipeline.core.fileio.DropBehind).
 
 The bytes of an archive do not depend on the drop-behind window; once written and synced, its
 pages are no longer resident (read with mincore(2)); copying an archive drops the pages of its
@@ -21,7 +21,7 @@ from pipeline.archive import codec
 from pipeline.archive import schemas as sch
 from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.writer import ArchiveWriter
-from pipeline.fileio import DropBehind
+from pipeline.core.fileio import DropBehind
 
 PAGE = mmap.PAGESIZE
 #: File systems whose files live in memory: their pages cannot leave it.

@@ -6,17 +6,17 @@ import struct
 
 import numpy as np
 import pytest
-from archive_samples import N_IMU, RATE_HZ
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 from mcap_ros2.decoder import DecoderFactory
+from support.archive_samples import N_IMU, RATE_HZ
 
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
 from pipeline.archive.reader import ArchiveReader, read_imu_record
 from pipeline.archive.writer import ArchiveWriter
-from pipeline.errors import ArchiveError
-from pipeline.vocabulary import IMU_DATA_TOPIC
+from pipeline.core.errors import ArchiveError
+from pipeline.core.vocabulary import IMU_DATA_TOPIC
 
 
 def _library_imu(path):

@@ -9,7 +9,7 @@ import pytest
 from mcap_ros2._dynamic import generate_dynamic
 
 from pipeline.archive import schemas as sch
-from pipeline.errors import ArchiveError
+from pipeline.core.errors import ArchiveError
 
 REPO = Path(__file__).resolve().parents[2]
 

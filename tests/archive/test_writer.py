@@ -8,15 +8,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from archive_samples import N_IMU, write_sample_archive
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from support.archive_samples import N_IMU, write_sample_archive
 
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
 from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.writer import ArchiveWriter
-from pipeline.errors import PipelineError
+from pipeline.core.errors import PipelineError
 
 RERUN = Path(sys.executable).with_name("rerun")
 

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.ingest.session import load_session_file
+from pipeline.core.session import load_session_file
 from pipeline.ingest.stage import ingest
-from pipeline.process import ProcessOptions, process
-from pipeline.simulate import FaultSpec, SimConfig, simulate_to_file
+from pipeline.process.stage import ProcessOptions, process
+from pipeline.sim.simulate import FaultSpec, SimConfig, simulate_to_file
 
 #: The simulated unit's gyro biases [deg/h] (the truth the report shows beside the estimates).
 TRUE_BIAS_DPH = (0.6, -1.1, 0.9)

@@ -17,17 +17,17 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
+from pipeline.archive.metadata import allan_curves, allan_curves_from_record, noise_values
 from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.certificate import data as cdata
 from pipeline.certificate.data import load_certificate_data
 from pipeline.certificate.stage import make_report
+from pipeline.core.vocabulary import ALLAN_RECORD, NOISE_RECORD
 from pipeline.ingest.stage import ingest
 from pipeline.nav.noise import analyse_noise
-from pipeline.noise_report import allan_curves, allan_curves_from_record, noise_values
-from pipeline.process import ProcessOptions, process
-from pipeline.simulate import SimConfig, simulate_to_file
-from pipeline.vocabulary import ALLAN_RECORD, NOISE_RECORD
+from pipeline.process.stage import ProcessOptions, process
+from pipeline.sim.simulate import SimConfig, simulate_to_file
 
 RTOL = 1e-9  # chunked vs whole-record sums: reassociation only (module docstring)
 
@@ -175,7 +175,7 @@ def test_a_damaged_allan_record_is_one_clear_error(clean, tmp_path) -> None:
     with ArchiveWriter(bad) as w:
         w.copy_from(processed, metadata=keep)
         w.add_metadata(ALLAN_RECORD, rec)
-    from pipeline.errors import ArchiveError
+    from pipeline.core.errors import ArchiveError
 
     with pytest.raises(ArchiveError, match="gyro_adev_y_dph: expected a JSON array"):
         load_certificate_data(bad)
@@ -196,7 +196,7 @@ def test_channel_envelope_streams_a_long_channel_and_keeps_its_spike(tmp_path) -
     from pipeline.archive import codec
     from pipeline.archive import schemas as sch
     from pipeline.certificate.data import channel_envelope
-    from pipeline.vocabulary import velocity_topic
+    from pipeline.core.vocabulary import velocity_topic
 
     n = 30_000
     t0_ns = 1_000_000_000

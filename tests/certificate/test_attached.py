@@ -7,10 +7,10 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from cli_subprocess import pipeline_cli as _cli
 from mcap.reader import make_reader
+from support.cli_subprocess import pipeline_cli as _cli
 
-from pipeline.process import REPORT_ATTACHMENT, ProcessOptions, process
+from pipeline.process.stage import REPORT_ATTACHMENT, ProcessOptions, process
 
 
 def _attachments(path: Path) -> dict[str, tuple[str, bytes]]:

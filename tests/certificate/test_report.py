@@ -12,13 +12,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser import PageText, chromium_dom
-from cli_subprocess import pipeline_cli
 from mcap.reader import make_reader
+from support.browser import PageText, chromium_dom
+from support.cli_subprocess import pipeline_cli
 
+from pipeline.core.units import DPH_PER_RADPS
+from pipeline.core.vocabulary import sigma_dominant_key
 from pipeline.nav.earth import RATE_RADPS, gravity_mps2
-from pipeline.units import DPH_PER_RADPS
-from pipeline.vocabulary import sigma_dominant_key
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:

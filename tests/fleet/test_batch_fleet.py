@@ -15,11 +15,11 @@ from pathlib import Path
 
 import polars as pl
 import pytest
-from cli_subprocess import pipeline_cli as _cli
+from support.cli_subprocess import pipeline_cli as _cli
 
 from pipeline import __version__
-from pipeline.fileio import sha256_file
-from pipeline.simulate import SimConfig, simulate_to_file
+from pipeline.core.fileio import sha256_file
+from pipeline.sim.simulate import SimConfig, simulate_to_file
 
 SHARED = """\
 [session]

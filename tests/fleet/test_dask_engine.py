@@ -22,11 +22,11 @@ from pathlib import Path
 import dask
 import polars as pl
 import pytest
-from cli_subprocess import pipeline_cli
 from distributed import Client
+from support.cli_subprocess import pipeline_cli
 
-from pipeline.engines import ALLOWED_WORKER_DEATHS, DASK_CONFIG, local_cluster
-from pipeline.simulate import SimConfig, simulate_to_file
+from pipeline.batch.engines import ALLOWED_WORKER_DEATHS, DASK_CONFIG, local_cluster
+from pipeline.sim.simulate import SimConfig, simulate_to_file
 
 SESSION = """\
 serial = "SN-D"
@@ -109,7 +109,7 @@ def _kill_worker_running(client: Client, unit: str, proc: subprocess.Popen) -> N
 
 def test_cluster_workers_start_without_the_nanny_malloc_setting(cluster) -> None:
     """The workers of the engine's local cluster: no MALLOC_TRIM_THRESHOLD_ (it makes every
-    large array a fresh mmap: 13x the page faults, pipeline/engines.py), no profiler, one
+    large array a fresh mmap: 13x the page faults, pipeline/batch/engines.py), no profiler, one
     thread, a worker death survived once."""
     address, client = cluster
 

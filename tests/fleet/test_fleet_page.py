@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 import pytest
-from browser import PageText, chromium_dom
-from cli_subprocess import pipeline_cli
+from support.browser import PageText, chromium_dom
+from support.cli_subprocess import pipeline_cli
 
 from pipeline.fleet.synthetic import synthetic_fleet
 

@@ -8,11 +8,12 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from pipeline.dumpformat import FRAME_SIZE
-from pipeline.errors import DumpFormatError
+from pipeline.core.errors import DumpFormatError
+from pipeline.core.vocabulary import STATUS_ALL_VALID
 from pipeline.ingest.binary import decode_binary, mean_clock_step_us
 from pipeline.ingest.crc import crc32_rows
-from pipeline.simulate import (
+from pipeline.ingest.dumpformat import FRAME_SIZE
+from pipeline.sim.simulate import (
     FaultSpec,
     SimConfig,
     encode_bin,
@@ -20,7 +21,6 @@ from pipeline.simulate import (
     record_to_frames,
     simulate_record,
 )
-from pipeline.vocabulary import STATUS_ALL_VALID
 
 # A short record whose counter wraps past 2^32 in the middle (3000 samples in).
 CFG = SimConfig(duration_s=120.0, sequence_start=2**32 - 3000, seed=3)

@@ -18,14 +18,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
-from sample_data import PSINS_IMU as PSINS
+from support.sample_data import PSINS_IMU as PSINS
 
-from pipeline.dumpformat import CRC_SPAN, FRAME_DTYPE, FRAME_SIZE
+from pipeline.core.session import Session
+from pipeline.core.vocabulary import IMU_DATA_TOPIC, INGEST_LOG_TOPIC, SYNC, FaultKind
 from pipeline.ingest.binary import decode_frames
+from pipeline.ingest.dumpformat import CRC_SPAN, FRAME_DTYPE, FRAME_SIZE
 from pipeline.ingest.stage import ingest
-from pipeline.model import Session
-from pipeline.simulate import SimConfig, csv_metadata, encode_csv, simulate_record
-from pipeline.vocabulary import IMU_DATA_TOPIC, INGEST_LOG_TOPIC, SYNC, FaultKind
+from pipeline.sim.simulate import SimConfig, csv_metadata, encode_csv, simulate_record
 
 N = 600
 SEQ0 = 2**32 - 300  # the counter wraps at frame 300

@@ -14,15 +14,15 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from sample_data import PSINS_IMU as PSINS
+from support.sample_data import PSINS_IMU as PSINS
 
 from pipeline.archive.reader import read_imu_record
-from pipeline.errors import PipelineError
+from pipeline.core.errors import PipelineError
+from pipeline.core.session import Session
+from pipeline.core.vocabulary import STATUS_ALL_VALID
 from pipeline.ingest.binary import decode_binary
 from pipeline.ingest.stage import ingest
-from pipeline.model import Session
-from pipeline.simulate import FaultSpec, SimConfig, simulate_to_file
-from pipeline.vocabulary import STATUS_ALL_VALID
+from pipeline.sim.simulate import FaultSpec, SimConfig, simulate_to_file
 
 ROOT = Path(__file__).resolve().parents[2]
 START_UTC = "2011-02-03T09:15:00Z"
@@ -181,7 +181,7 @@ def test_psins_file_ingests(tmp_path) -> None:
 
 
 def _bad_inputs(tmp_path: Path) -> dict[str, tuple[bytes, str]]:
-    from pipeline.simulate import fill_crc, record_to_frames, simulate_record
+    from pipeline.sim.simulate import fill_crc, record_to_frames, simulate_record
 
     rec, _ = simulate_record(SimConfig(duration_s=1.0))
     frames = record_to_frames(rec)

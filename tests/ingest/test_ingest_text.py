@@ -6,13 +6,13 @@ import math
 
 import numpy as np
 import pytest
-from sample_data import PSINS_IMU as PSINS
+from support.sample_data import PSINS_IMU as PSINS
 
-from pipeline.errors import DumpFormatError
+from pipeline.core.errors import DumpFormatError
 from pipeline.ingest.detect import detect_form
 from pipeline.ingest.psins import decode_psins
 from pipeline.ingest.text import decode_text
-from pipeline.simulate import SimConfig, csv_metadata, encode_bin, encode_csv, simulate_record
+from pipeline.sim.simulate import SimConfig, csv_metadata, encode_bin, encode_csv, simulate_record
 
 CFG = SimConfig(duration_s=20.0, latitude_deg=48.5, heading_deg=33.0, seed=4)
 

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.errors import PipelineError
+from pipeline.core.errors import PipelineError
+from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG, RADPSS_PER_DPSH
 from pipeline.nav.alignment import (
     EastBiasUnobservableWarning,
     gyrocompass,
@@ -20,8 +21,7 @@ from pipeline.nav.earth import RATE_RADPS
 from pipeline.nav.gains import FREE
 from pipeline.nav.rotations import euler_from_dcm
 from pipeline.nav.strapdown import navigate
-from pipeline.simulate import SimConfig, simulate_record
-from pipeline.units import DPH_PER_RADPS, MPS2_PER_UG, RADPSS_PER_DPSH
+from pipeline.sim.simulate import SimConfig, simulate_record
 
 LAT = math.radians(55.75)
 LON = math.radians(37.62)

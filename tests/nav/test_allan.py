@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from allantools import ci
 
-from pipeline.errors import PipelineError
+from pipeline.core.errors import PipelineError
 from pipeline.nav.allan import AllanAccumulator, allan_variance, edf_oadev, octave_max_m
 
 PERIOD_S = 0.01

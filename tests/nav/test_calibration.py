@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.errors import PipelineError
+from pipeline.core.errors import PipelineError
 from pipeline.nav import calibration
 from pipeline.nav.calibration import calibrate
 from pipeline.nav.earth import RATE_RADPS
 from pipeline.nav.gains import DEFAULT_GAINS
-from pipeline.simulate import SimConfig, simulate_record
+from pipeline.sim.simulate import SimConfig, simulate_record
 
 
 def _run(cfg: SimConfig, **kw):

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from pipeline.core.units import DPH_PER_RADPS
 from pipeline.nav.coloured import (
     adjoint_gains,
     attitude_floors,
@@ -19,7 +20,6 @@ from pipeline.nav.coloured import (
 )
 from pipeline.nav.earth import RATE_RADPS
 from pipeline.nav.rotations import dcm_from_euler
-from pipeline.units import DPH_PER_RADPS
 
 
 def test_heading_floor_is_earth_rate_cos_lat_per_radian_on_the_east_axis() -> None:

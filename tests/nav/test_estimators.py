@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from pipeline.core.units import DPH_PER_RADPS, RADPSS_PER_DPSH
 from pipeline.nav.alignment import level
 from pipeline.nav.earth import gravity_mps2
 from pipeline.nav.estimators import (
@@ -22,8 +23,7 @@ from pipeline.nav.estimators import (
 )
 from pipeline.nav.gains import DEFAULT_GAINS
 from pipeline.nav.strapdown import nav_result, navigate
-from pipeline.simulate import SimConfig, simulate_record
-from pipeline.units import DPH_PER_RADPS, RADPSS_PER_DPSH
+from pipeline.sim.simulate import SimConfig, simulate_record
 
 LAT = math.radians(55.75)
 LON = math.radians(37.62)

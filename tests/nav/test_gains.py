@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.errors import PipelineError
+from pipeline.core.errors import PipelineError
+from pipeline.core.units import DPH_PER_RADPS
 from pipeline.nav.earth import gravity_mps2, radii_m
 from pipeline.nav.gains import (
     DEFAULT_GAINS,
@@ -20,8 +21,7 @@ from pipeline.nav.gains import (
     stack_gains,
 )
 from pipeline.nav.strapdown import navigate
-from pipeline.simulate import SimConfig, simulate_record
-from pipeline.units import DPH_PER_RADPS
+from pipeline.sim.simulate import SimConfig, simulate_record
 
 LAT = math.radians(55.75)
 LON = math.radians(37.62)

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from sample_data import PSINS_IMU as PSINS
+from support.sample_data import PSINS_IMU as PSINS
 
 from pipeline.nav.motion import detect_motion
-from pipeline.simulate import SimConfig, simulate_record
+from pipeline.sim.simulate import SimConfig, simulate_record
 
 
 def load_psins(path: Path) -> tuple[np.ndarray, np.ndarray]:

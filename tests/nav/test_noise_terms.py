@@ -6,10 +6,10 @@ import math
 
 import pytest
 
+from pipeline.archive.metadata import FIELDS, noise_record, noise_values_from_record
 from pipeline.nav.noise import analyse_noise
 from pipeline.nav.noise_terms import TERMS
-from pipeline.noise_report import FIELDS, noise_record, noise_values_from_record
-from pipeline.simulate import SimConfig, simulate_record
+from pipeline.sim.simulate import SimConfig, simulate_record
 
 
 def _expected_keys() -> set[str]:

@@ -8,12 +8,12 @@ import dataclasses
 import numpy as np
 import pytest
 
+from pipeline.archive.metadata import noise_values
 from pipeline.nav.noise import analyse_noise
-from pipeline.noise_report import noise_values
-from pipeline.simulate import SimConfig, simulate_record
+from pipeline.sim.simulate import SimConfig, simulate_record
 
 #: Short taus: 600 s at 100 Hz. The dithered counter's angle error is white with variance Q^2
-#: (pipeline.simnoise), so 3 Q^2 / tau^2 holds from the first tau; Q^2 = 0.52 x the per-sample
+#: (pipeline.sim.noise), so 3 Q^2 / tau^2 holds from the first tau; Q^2 = 0.52 x the per-sample
 #: white-noise variance (ARW 0.01 deg/sqrt(h): 2.9e-7 rad per sample; VRW 0.03 m/s/sqrt(h):
 #: 5e-5 m/s), so 3 Q^2 / tau^2 is 61 % of the first tau's Allan variance and dominates it.
 SHORT = SimConfig(duration_s=600.0, seed=3, gyro_quantization_urad=0.21,

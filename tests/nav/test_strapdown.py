@@ -13,14 +13,14 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.errors import PipelineError
+from pipeline.core.errors import PipelineError
+from pipeline.core.units import DPH_PER_RADPS
 from pipeline.nav import strapdown
 from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, radii_m
 from pipeline.nav.gains import DEFAULT_GAINS, FREE
 from pipeline.nav.rotations import attitude_error, dcm_from_quat, dcm_from_rotvec, quat_from_dcm
 from pipeline.nav.strapdown import Navigator, NavResult, navigate
-from pipeline.simulate import SimConfig, simulate_record
-from pipeline.units import DPH_PER_RADPS
+from pipeline.sim.simulate import SimConfig, simulate_record
 
 LAT_DEG = 55.75
 LON_DEG = 37.62

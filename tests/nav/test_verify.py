@@ -8,7 +8,7 @@ import numpy as np
 
 from pipeline.nav.alignment import level
 from pipeline.nav.verify import verify
-from pipeline.simulate import SimConfig, simulate_record
+from pipeline.sim.simulate import SimConfig, simulate_record
 
 LAT, LON, H_M = math.radians(55.75), math.radians(37.62), 156.0
 

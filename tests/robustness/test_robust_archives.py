@@ -23,11 +23,11 @@ from mcap.writer import Writer
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
 from pipeline.archive.reader import read_imu_record
-from pipeline.cli import main
-from pipeline.errors import ArchiveError, PipelineError
+from pipeline.cli.app import main
+from pipeline.core.errors import ArchiveError, PipelineError
+from pipeline.core.session import Session
 from pipeline.ingest.stage import ingest
-from pipeline.model import Session
-from pipeline.simulate import SimConfig, simulate_record, write_bin
+from pipeline.sim.simulate import SimConfig, simulate_record, write_bin
 
 REPO = Path(__file__).resolve().parents[2]
 SESSION = {"latitude_deg": "55.75", "heading_ref_deg": "0.0", "height_m": "156.0",

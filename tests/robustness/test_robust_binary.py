@@ -22,11 +22,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from robust_frames import make_frames
+from support.robust_frames import make_frames
 
-from pipeline.dumpformat import FRAME_SIZE
-from pipeline.errors import DumpFormatError, PipelineError
+from pipeline.core.errors import DumpFormatError, PipelineError
 from pipeline.ingest.binary import decode_frames
+from pipeline.ingest.dumpformat import FRAME_SIZE
 from pipeline.ingest.stage import decode_dump
 
 SETTINGS = settings(max_examples=150, deadline=None,

@@ -7,8 +7,8 @@ What could vary between runs, and what the product does (checked below):
 * the output's own path is not recorded (the archives below go to different directories
   and names and still match byte for byte); the source dump's *name* and sha256 are recorded;
 * the one recorded creation time is the ``date`` (local calendar day) in the passport-after
-  attachment of the processed archive (pipeline/passport.py ``fold_gyro_bias``): processing the
-  same archive on another day changes those 10 bytes and nothing else.
+  attachment of the processed archive (pipeline/process/passport.py ``fold_gyro_bias``):
+  processing the same archive on another day changes those 10 bytes and nothing else.
 """
 
 from __future__ import annotations
@@ -21,11 +21,11 @@ from mcap.reader import make_reader
 
 from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.writer import LIBRARY
+from pipeline.core.session import Session
+from pipeline.core.vocabulary import PASSPORT_AFTER_ATTACHMENT
 from pipeline.ingest.stage import ingest
-from pipeline.model import Session
-from pipeline.process import ProcessOptions, process
-from pipeline.simulate import FaultSpec, SimConfig, simulate_record, write_bin
-from pipeline.vocabulary import PASSPORT_AFTER_ATTACHMENT
+from pipeline.process.stage import ProcessOptions, process
+from pipeline.sim.simulate import FaultSpec, SimConfig, simulate_record, write_bin
 
 SESSION = Session(latitude_deg=55.75, heading_ref_deg=0.0, height_m=156.0)
 

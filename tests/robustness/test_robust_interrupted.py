@@ -1,7 +1,7 @@
 """Interrupted runs (issue 8): SIGKILL a real ``python -m pipeline ingest|process`` while it
 writes; the destination is then absent or complete and valid, never partial.
 
-How outputs are written (pipeline/fileio.py ``atomic_output``): into a temporary file made by
+How outputs are written (pipeline/core/fileio.py ``atomic_output``): into a temporary file made by
 ``tempfile.mkstemp`` in the destination's directory, named ``.<name>.<pid>.<random>.part``
 (hidden, and ending in ``.part``, never ``.mcap``), fsync'ed and renamed onto the destination
 with ``os.replace`` only when complete. SIGKILL skips the cleanup, so such a ``.part`` file may
@@ -25,10 +25,10 @@ import pytest
 from mcap.reader import make_reader
 
 from pipeline.archive.reader import ArchiveReader
-from pipeline.fileio import sha256_file
+from pipeline.core.fileio import sha256_file
+from pipeline.core.session import Session
 from pipeline.ingest.stage import ingest
-from pipeline.model import Session
-from pipeline.simulate import PRESETS, SimConfig, simulate_record, write_bin
+from pipeline.sim.simulate import PRESETS, SimConfig, simulate_record, write_bin
 
 REPO = Path(__file__).resolve().parents[2]
 N_PAPER = 425_000

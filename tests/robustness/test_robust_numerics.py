@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 from pipeline.archive.reader import ArchiveReader
-from pipeline.dumpformat import FRAME_SIZE
+from pipeline.core.session import Session
+from pipeline.ingest.dumpformat import FRAME_SIZE
 from pipeline.ingest.stage import ingest
-from pipeline.model import Session
-from pipeline.process import ProcessOptions, process
-from pipeline.simulate import SimConfig, fill_crc, record_to_frames, simulate_record
+from pipeline.process.stage import ProcessOptions, process
+from pipeline.sim.simulate import SimConfig, fill_crc, record_to_frames, simulate_record
 
 DURATION_S = 300.0
 OPTIONS = dict(align_s=60.0, control_s=60.0)  # default gains

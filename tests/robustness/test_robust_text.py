@@ -20,7 +20,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pipeline.errors import DumpFormatError, PipelineError
+from pipeline.core.errors import DumpFormatError, PipelineError
 from pipeline.ingest.text import decode_text
 
 SETTINGS = settings(max_examples=150, deadline=None,

@@ -1,0 +1,1 @@
+"""A fleet of dumps run in parallel (``stage.batch``), on local processes or a Dask cluster."""

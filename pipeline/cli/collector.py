@@ -1,0 +1,68 @@
+"""The cycle collector's policy for a ``pipeline`` command's process (Python's :mod:`gc`).
+
+A command imports numba, scipy.special, mcap, pyarrow, Rerun and matplotlib: over 100,000
+objects that the collector tracks and that live until the process ends. Python's collector scans
+every tracked object on each full collection, and again when the interpreter shuts down,
+although none of them can become garbage. Measured with ``benchmarks/collector.py`` (the same
+code without the policy, three rounds in rotated order, this 2-core machine), medians:
+
+- the paper's record (4250 s at 100 Hz): the collector took 0.30 s during the run and 0.24 s
+  with the policy (the one collection before the freeze included); the interpreter's shutdown
+  took 0.44 s and 0.04 s; ``pipeline run`` 4.81 s and 4.26 s; peak 389-392 and 387-389 MiB;
+- 8 h at 400 Hz, two runs each: the collector 0.44 s and 0.31-0.35 s during the run, the
+  shutdown 0.53-0.55 s and 0.04-0.05 s (the 44-49 s runs moved within the host's noise).
+
+So a command does two things, through the standard library only:
+
+- :func:`freeze_imports` once its modules are imported: one collection (so no garbage is kept),
+  then :func:`gc.freeze`, which moves every object alive into the collector's permanent
+  generation. Later collections scan only what the command makes; its data are collected as
+  before.
+- :func:`skip_exit_collections`: at interpreter exit (an :mod:`atexit` handler, so it runs only
+  when the process really ends, before the handlers registered earlier), every object alive is
+  frozen too, so the shutdown's collections have nothing to scan. (:func:`gc.disable` alone would
+  not do: CPython collects at shutdown whether the collector is enabled or not.) The operating
+  system takes the memory back in one step. Outputs are complete before that: every file is
+  written to a temporary name, synced and renamed (:func:`pipeline.core.fileio.atomic_output`).
+
+Both are once per process, so a test suite that calls :func:`pipeline.cli.app.main` many times
+freezes once (with nothing left to collect) and keeps its collector until it exits.
+"""
+
+from __future__ import annotations
+
+import atexit
+import gc
+
+_frozen = False
+_exit_registered = False
+
+
+def freeze_imports() -> bool:
+    """Collect once, then move every object alive to the permanent generation; only the
+    first call in a process does it. Returns whether this call froze."""
+    global _frozen
+    if _frozen:
+        return False
+    _frozen = True
+    gc.collect()
+    gc.freeze()
+    return True
+
+
+def _switch_off() -> None:
+    """The atexit handler: no automatic collection from now on, and nothing left for the
+    shutdown's collections to scan."""
+    gc.disable()
+    gc.freeze()
+
+
+def skip_exit_collections() -> bool:
+    """Register, once per process, the atexit handler that freezes every object before the
+    interpreter shuts down. Returns whether this call registered it."""
+    global _exit_registered
+    if _exit_registered:
+        return False
+    _exit_registered = True
+    atexit.register(_switch_off)
+    return True

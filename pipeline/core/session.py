@@ -1,0 +1,252 @@
+"""Operator facts for ingest: the session TOML file, and the simulator truth as metadata strings.
+
+Session file (TOML, top level or a ``[session]`` table), keys as the Session fields::
+
+    unit = "BINS-TEK"
+    serial = "0173"
+    site = "plant 2, stand 4"
+    latitude_deg = 55.7558
+    longitude_deg = 37.6173
+    height_m = 156.0
+    heading_ref_deg = 0.0      # or heading_deg; body Y clockwise from true north [deg]
+    heading_ref_sigma_deg = 0.05  # 1 sigma of that reference [deg] (0 when not given)
+    rate_hz = 100.0
+    start_utc = "2011-02-03T09:15:00Z"
+    procedure = "TP-17"         # test procedure id, its revision and the operator: free text,
+    procedure_revision = "C"    # shown on the calibration certificate
+    operator = "I. Petrova"
+
+A session file beside a dump, ``DUMP.session.toml`` (``u.bin`` -> ``u.bin.session.toml``, the
+rule of ``DUMP.truth.json``), is read by ingest without being asked; ``pipeline simulate``
+writes one for the unit it simulated.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pipeline.core.errors import PipelineError
+from pipeline.core.vocabulary import SESSION_SOURCE_RECORD  # noqa: F401 - the record name
+
+
+@dataclass
+class Session:
+    """Facts about a recording that the samples do not carry (docs/design.md §3.2 `session` record).
+
+    Angles in degrees, height in metres; ``heading_ref_deg`` is the known heading of the body
+    Y axis, clockwise from true north, that the case was pointed to; ``heading_ref_sigma_deg``
+    its 1 sigma uncertainty (a floor of every gyro-bias sigma: an east-pointing gyro's bias
+    moves by Earth rate x cos(latitude) per radian of heading error); ``site``
+    names the plant or stand (free text, for the fleet table); ``procedure``,
+    ``procedure_revision`` and ``operator`` identify the test procedure and who ran it (free
+    text, shown on the calibration certificate).
+    """
+
+    unit: str | None = None
+    serial: str | None = None
+    site: str | None = None
+    latitude_deg: float | None = None
+    longitude_deg: float | None = None
+    height_m: float | None = None
+    heading_ref_deg: float | None = None
+    rate_hz: float | None = None
+    start_utc: str | None = None
+    source_name: str | None = None
+    source_sha256: str | None = None
+    source_format: str | None = None
+    heading_ref_sigma_deg: float | None = None
+    procedure: str | None = None
+    procedure_revision: str | None = None
+    operator: str | None = None
+
+    def to_metadata(self) -> dict[str, str]:
+        """The MCAP `session` metadata record: every known field as a string (repr for floats)."""
+        out: dict[str, str] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if value is None:
+                continue
+            out[f.name] = repr(float(value)) if isinstance(value, float) else str(value)
+        return out
+
+    @classmethod
+    def from_metadata(cls, data: dict[str, str]) -> Session:
+        """Inverse of :meth:`to_metadata`; unknown keys are ignored."""
+        kwargs: dict[str, Any] = {}  # a float or a str per field, as its annotation says
+        for f in dataclasses.fields(cls):
+            if f.name not in data:
+                continue
+            raw = data[f.name]
+            kwargs[f.name] = float(raw) if "float" in str(f.type) else raw
+        return cls(**kwargs)
+
+    def merged(self, override: Session) -> Session:
+        """A copy where every field set in ``override`` replaces this one's."""
+        values = {
+            f.name: getattr(override, f.name)
+            if getattr(override, f.name) is not None
+            else getattr(self, f.name)
+            for f in dataclasses.fields(self)
+        }
+        return Session(**values)
+
+
+
+_FLOAT_KEYS = ("latitude_deg", "longitude_deg", "height_m", "heading_ref_deg", "rate_hz",
+               "heading_ref_sigma_deg")
+_STR_KEYS = ("unit", "serial", "site", "start_utc", "procedure", "procedure_revision",
+             "operator")
+_ALIASES = {"heading_deg": "heading_ref_deg"}
+
+
+def check_session(session: Session, where: str) -> None:
+    """PipelineError naming ``where`` and the field for values out of their range."""
+    checks = (
+        ("latitude_deg", lambda v: -90.0 <= v <= 90.0, "a latitude in [-90, 90] deg"),
+        ("longitude_deg", lambda v: -180.0 <= v <= 360.0, "a longitude in [-180, 360] deg"),
+        ("height_m", lambda v: -1000.0 <= v <= 20000.0, "a height in [-1000, 20000] m"),
+        ("heading_ref_deg", lambda v: -360.0 <= v <= 360.0, "a heading in [-360, 360] deg"),
+        ("rate_hz", lambda v: v > 0, "a positive rate in Hz"),
+        ("heading_ref_sigma_deg", lambda v: 0.0 <= v <= 180.0,
+         "a 1 sigma heading uncertainty in [0, 180] deg"),
+    )
+    for name, ok, expected in checks:
+        value = getattr(session, name)
+        if value is not None and not (math.isfinite(value) and ok(value)):
+            raise PipelineError(f"{where}: {name}: expected {expected}, got {value!r}")
+
+
+#: The command-line option that sets each session field (for messages and provenance).
+OPTION_OF_FIELD = {
+    "serial": "--serial",
+    "latitude_deg": "--latitude-deg",
+    "longitude_deg": "--longitude-deg",
+    "height_m": "--height-m",
+    "heading_ref_deg": "--heading-deg",
+    "heading_ref_sigma_deg": "--heading-sigma-deg",
+    "start_utc": "--start-utc",
+}
+#: The session fields written to a session file (what an operator knows about a record).
+SESSION_FILE_FIELDS = ("unit", "serial", "site", "latitude_deg", "longitude_deg", "height_m",
+                       "heading_ref_deg", "heading_ref_sigma_deg", "start_utc", "procedure",
+                       "procedure_revision", "operator")
+
+
+def default_session_path(dump: Path) -> Path:
+    """DUMP.session.toml beside the dump (``u.bin`` -> ``u.bin.session.toml``)."""
+    dump = Path(dump)
+    return dump.with_name(dump.name + ".session.toml")
+
+
+def dumps_session(session: Session, comment: str = "") -> str:
+    """A session file's TOML text (a ``[session]`` table) holding the set fields of
+    :data:`SESSION_FILE_FIELDS`; ``comment`` becomes a leading ``#`` line."""
+    lines = [f"# {line}" for line in comment.splitlines()]
+    lines.append("[session]")
+    for name in SESSION_FILE_FIELDS:
+        value = getattr(session, name)
+        if value is None:
+            continue
+        # JSON string escapes are valid TOML basic-string escapes; floats as repr.
+        text = repr(float(value)) if isinstance(value, float) else json.dumps(value)
+        lines.append(f"{name} = {text}")
+    return "\n".join(lines) + "\n"
+
+
+def load_session_file(path: Path) -> Session:
+    """Read a session TOML file into a Session (unset fields None)."""
+    path = Path(path)
+    if path.is_dir():
+        raise PipelineError(f"{path}: is a directory; expected a session TOML file")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise PipelineError(f"{path}: session file not found") from None
+    except UnicodeDecodeError as exc:
+        raise PipelineError(f"{path}: byte {exc.start}: not UTF-8 text; expected a session "
+                            "TOML file") from None
+    except OSError as exc:
+        raise PipelineError(f"{path}: cannot read the session file: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise PipelineError(f"{path}: not valid TOML: {exc}") from None
+    if isinstance(data.get("session"), dict):
+        data = data["session"]
+    values: dict[str, Any] = {}  # a float or a str per Session field, as its annotation says
+    for key, value in data.items():
+        field = _ALIASES.get(key, key)
+        if field in _FLOAT_KEYS:
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise PipelineError(f"{path}: key {key}: expected a number, got {value!r}")
+            values[field] = float(value)
+        elif field in _STR_KEYS:
+            if isinstance(value, dict | list):
+                raise PipelineError(f"{path}: key {key}: expected a string, got {value!r}")
+            values[field] = str(value)
+        else:
+            known = ", ".join((*_STR_KEYS, *_FLOAT_KEYS, *_ALIASES))
+            raise PipelineError(f"{path}: unknown key {key!r} (expected one of {known})")
+    session = Session(**values)
+    check_session(session, str(path))
+    return session
+
+
+def _scalar(value: object) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def flatten_truth(truth: dict, prefix: str = "") -> dict[str, str]:
+    """A truth dict as a string map: nested dicts as dotted keys, 3-vectors of numbers as
+    ``key.x``/``key.y``/``key.z`` (e.g. ``effective_gyro_bias_dph.x`` [deg/h], body X), other
+    lists as JSON text, numbers as repr."""
+    out: dict[str, str] = {}
+    for key, value in truth.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten_truth(value, f"{name}."))
+        elif (
+            isinstance(value, list)
+            and len(value) == 3
+            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+        ):
+            for axis, v in zip("xyz", value, strict=True):
+                out[f"{name}.{axis}"] = _scalar(float(v))
+        elif isinstance(value, list):
+            out[name] = json.dumps(value)
+        else:
+            out[name] = _scalar(value)
+    return out
+
+
+def load_truth(path: Path) -> dict:
+    """Read a simulator truth JSON file (an object)."""
+    path = Path(path)
+    if path.is_dir():
+        raise PipelineError(f"{path}: is a directory; expected a truth JSON file")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise PipelineError(f"{path}: truth file not found") from None
+    except UnicodeDecodeError as exc:
+        raise PipelineError(f"{path}: byte {exc.start}: not UTF-8 text; expected a truth "
+                            "JSON file") from None
+    except OSError as exc:
+        raise PipelineError(f"{path}: cannot read the truth file: {exc.strerror}") from None
+    except json.JSONDecodeError as exc:
+        raise PipelineError(
+            f"{path}: line {exc.lineno}: not valid JSON ({exc.msg}); expected a truth object"
+        ) from None
+    if not isinstance(data, dict):
+        raise PipelineError(f"{path}: expected a JSON object at the top level")
+    return data

@@ -1,0 +1,1 @@
+"""The process stage: raw archive -> processed archive and passport (``stage.process``)."""

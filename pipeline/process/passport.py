@@ -1,0 +1,151 @@
+"""The unit's calibration passport: a TOML file of its sensor calibration.
+
+Layout (body axes X right, Y forward, Z up; see :mod:`pipeline` for conventions)::
+
+    [unit]          serial, model
+    [calibration]   date, method, software, source_sha256, record, previous_gyro_bias_dph,
+                    gyro_bias_estimate_dph, gyro_bias_sigma_dph
+    [gyro]          bias_dph = [x, y, z], scale_factor_ppm = [x, y, z],
+                    misalignment_rad = [[3 x 3]]
+    [accelerometer] bias_ug = [x, y, z], scale_factor_ppm = [x, y, z],
+                    misalignment_rad = [[3 x 3]]
+
+The unit's increments are already compensated by its current passport, so an estimated gyro
+error beta (measured - true) folds in as ``bias_new = bias_old + beta``. Every other field,
+including ones this module does not know, is kept as it was.
+
+Read and written with tomlkit, so a passport an operator wrote keeps its comments, key order
+and layout: :func:`load_passport` returns a ``tomlkit`` document (a dict), :func:`fold_gyro_bias`
+changes only the fields it sets (a comment after a changed value stays beside the new value; new
+fields and the ``[calibration]`` table are appended) and :func:`dumps_passport` writes the
+document back. Vectors are inline arrays, one row of three numbers; floats are written as
+Python's shortest repr, so they read back bit for bit. The same input gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import copy
+import datetime as dt
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomlkit
+from tomlkit.exceptions import TOMLKitError
+from tomlkit.items import Array, Table
+from tomlkit.toml_document import TOMLDocument
+
+from pipeline import __version__
+from pipeline.core.errors import PipelineError
+
+
+def _rows(matrix: list[list[float]]) -> Array:
+    """A 3 x 3 matrix as a TOML array written one row per line."""
+    out = tomlkit.array()
+    for row in matrix:
+        out.append([float(v) for v in row])
+    return out.multiline(True)
+
+
+def blank_passport(serial: str | None, model: str | None = None) -> TOMLDocument:
+    """A passport with zero biases, unit scale factors and no misalignment."""
+    zero3 = [0.0, 0.0, 0.0]
+    eye = [[0.0] * 3 for _ in range(3)]
+    doc = tomlkit.document()
+    doc["unit"] = {"serial": serial or "unknown", "model": model or "unknown"}
+    doc["calibration"] = {"date": "", "method": "none (blank passport)"}
+    for section, bias_key in (("gyro", "bias_dph"), ("accelerometer", "bias_ug")):
+        table = tomlkit.table()
+        table[bias_key] = list(zero3)
+        table["scale_factor_ppm"] = list(zero3)
+        table["misalignment_rad"] = _rows(eye)
+        doc[section] = table
+    return doc
+
+
+def load_passport(path: Path) -> TOMLDocument:
+    """Read a passport TOML (comments and layout kept); checks that ``gyro.bias_dph`` holds
+    three numbers."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+        plain = tomllib.loads(text)  # the standard parser decides what is valid TOML
+        document = tomlkit.parse(text)
+    except FileNotFoundError:
+        raise PipelineError(f"{path}: passport file not found") from None
+    except (tomllib.TOMLDecodeError, TOMLKitError, UnicodeDecodeError) as exc:
+        raise PipelineError(f"{path}: not a valid TOML passport: {exc}") from None
+    gyro = plain.get("gyro")
+    if not isinstance(gyro, dict) or "bias_dph" not in gyro:
+        raise PipelineError(f"{path}: passport lacks [gyro] bias_dph = [x, y, z] (deg/h)")
+    bias = gyro["bias_dph"]
+    if (
+        not isinstance(bias, list)
+        or len(bias) != 3
+        or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in bias)
+    ):
+        raise PipelineError(
+            f"{path}: [gyro] bias_dph: expected three numbers [x, y, z] in deg/h, got {bias!r}"
+        )
+    return document
+
+
+def _document(passport: Mapping[str, Any]) -> TOMLDocument:
+    """A copy of ``passport`` as a tomlkit document (a document is copied with its comments)."""
+    if isinstance(passport, TOMLDocument):
+        return copy.deepcopy(passport)
+    doc = tomlkit.document()
+    for key, value in copy.deepcopy(dict(passport)).items():
+        doc[key] = value
+    return doc
+
+
+def _floats(values: np.ndarray) -> list[float]:
+    return [float(v) for v in np.asarray(values, dtype=float)]
+
+
+def fold_gyro_bias(
+    passport: Mapping[str, Any],
+    estimate_dph: np.ndarray,
+    *,
+    method: str,
+    sigma_dph: np.ndarray | None = None,
+    source_sha256: str | None = None,
+    record: str | None = None,
+    date: dt.date | None = None,
+) -> TOMLDocument:
+    """A new passport: ``gyro.bias_dph`` = old + estimate [deg/h]; calibration section updated
+    (with the estimate and, when given, its 1 sigma [deg/h], body X, Y, Z).
+
+    Every other field, and every comment of a passport read by :func:`load_passport`, is
+    copied unchanged; ``passport`` itself is not modified.
+    """
+    out = _document(passport)
+    gyro = out["gyro"]
+    old = np.asarray(gyro["bias_dph"], dtype=float)
+    estimate = np.asarray(estimate_dph, dtype=float)
+    gyro["bias_dph"] = _floats(old + estimate)
+    if not isinstance(out.get("calibration"), Table):
+        out["calibration"] = tomlkit.table()
+    cal = out["calibration"]
+    cal["date"] = (date or dt.date.today()).isoformat()
+    cal["method"] = method
+    cal["software"] = f"pipeline {__version__}"
+    if source_sha256:
+        cal["source_sha256"] = source_sha256
+    if record:
+        cal["record"] = record
+    cal["previous_gyro_bias_dph"] = _floats(old)
+    cal["gyro_bias_estimate_dph"] = _floats(estimate)
+    if sigma_dph is not None:
+        cal["gyro_bias_sigma_dph"] = _floats(sigma_dph)
+    return out
+
+
+def dumps_passport(passport: Mapping[str, Any]) -> str:
+    """TOML text of a passport: a document read or folded here keeps its comments and layout;
+    a plain dict is written one table per section, arrays inline so vectors read as rows."""
+    text = _document(passport).as_string()
+    return text if text.endswith("\n") else text + "\n"

@@ -1,0 +1,105 @@
+"""sha256 of every artifact ``pipeline run`` makes from the sample logs and the paper record.
+
+A refactoring that claims to change no output runs this before and after and compares the two
+JSON files (``--compare OLD.json``): the raw and processed archives, the passport, the Rerun
+recording and the certificate of each input, byte for byte (the recording by its content:
+Rerun's row ids carry the clock). The passport's ``date`` is today's,
+so both runs must be made on the same day.
+
+    python scripts/artifact_digests.py -o before.json
+    ... change ...
+    python scripts/artifact_digests.py -o after.json --compare before.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLES = ROOT / "sample_logs"
+STAND = SAMPLES / "test-stand.session.toml"
+
+
+def _pipeline(*args: object) -> None:
+    cmd = [sys.executable, "-m", "pipeline", *map(str, args)]
+    subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+
+
+def _inputs(work: Path) -> dict[str, tuple[Path, list[str]]]:
+    paper = work / "paper.bin"
+    _pipeline("simulate", paper, "--preset", "paper")
+    return {
+        "static-900s-faults": (SAMPLES / "static-900s-faults.bin", ["--session", str(STAND)]),
+        "static-120s": (SAMPLES / "static-120s.csv",
+                        ["--session", str(STAND), "--align-s", "30", "--control-s", "30"]),
+        "psins-lasergyro": (SAMPLES / "psins-lasergyro" / "lasergyro.imu", []),
+        "paper": (paper, ["--session", str(STAND)]),
+    }
+
+
+def _rrd_digest(path: Path) -> str:
+    """sha256 of a recording's content: every chunk's entity, static flag and columns in the
+    order written, without the row ids, chunk ids and the recording's start time (Rerun takes
+    those from the clock, so two runs of the same view never share the file's bytes)."""
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    h = hashlib.sha256()
+    for chunk in RrdReader(path).stream():
+        rb = chunk.to_record_batch()
+        h.update(f"{chunk.entity_path}|{chunk.is_static}".encode())
+        for name in rb.schema.names:
+            if name in ("rerun.controls.RowId", "RecordingInfo:start_time"):
+                continue
+            sink = pa.BufferOutputStream()
+            table = pa.Table.from_arrays([rb.column(name)], names=[name])
+            with pa.ipc.new_stream(sink, table.schema) as w:
+                w.write_table(table)
+            h.update(sink.getvalue().to_pybytes())
+    return h.hexdigest()
+
+
+def _digest(path: Path) -> str:
+    if path.suffix == ".rrd":
+        return "content:" + _rrd_digest(path)
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def digests(work: Path) -> dict[str, str]:
+    """Run every input and return {relative artifact path: sha256}."""
+    out: dict[str, str] = {}
+    for name, (dump, extra) in _inputs(work).items():
+        outdir = work / name
+        _pipeline("run", dump, "-o", outdir, *extra)
+        for f in sorted(outdir.iterdir()):
+            out[f"{name}/{f.name}"] = _digest(f)
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-o", "--output", type=Path, required=True)
+    ap.add_argument("--compare", type=Path, help="an earlier output to compare with")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        result = digests(Path(tmp))
+    args.output.write_text(json.dumps(result, indent=1, sort_keys=True) + "\n")
+    if args.compare is None:
+        return 0
+    before = json.loads(args.compare.read_text())
+    differ = sorted(k for k in before.keys() | result.keys() if before.get(k) != result.get(k))
+    for k in differ:
+        print(f"differs: {k}")
+    total = len(before.keys() | result.keys())
+    print(f"{total - len(differ)} of {total} artifacts identical")
+    return 1 if differ else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
