@@ -27,7 +27,7 @@ from scipy.stats import chi2  # noqa: E402
 
 from benchmarks._baselines import best_of, machine_note  # noqa: E402
 from pipeline.archive.schemas import METHODS  # noqa: E402
-from pipeline.certificate.spec import parse_spec  # noqa: E402
+from pipeline.core.spec import parse_spec  # noqa: E402
 from pipeline.fleet.analytics import FLAG_P, analyse  # noqa: E402
 from pipeline.fleet.synthetic import synthetic_fleet  # noqa: E402
 

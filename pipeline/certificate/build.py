@@ -2,7 +2,7 @@
 
 Each ``*_section`` takes one dataclass of :mod:`pipeline.certificate.data` (or the spec
 result) and returns a Section; a missing number shows as "not available in this archive".
-:func:`spec_measurements` maps the data onto the spec keys of :mod:`pipeline.certificate.spec`.
+:func:`spec_measurements` maps the data onto the spec keys of :mod:`pipeline.core.spec`.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from pipeline.certificate.data import (
     Sufficiency,
     TempSensitivity,
 )
-from pipeline.certificate.spec import Measured, Spec, SpecResult, evaluate
+from pipeline.core.spec import Measured, Spec, SpecResult, evaluate
 from pipeline.core.units import DPH_PER_RADPS
 from pipeline.htmldoc.document import (
     Cell,

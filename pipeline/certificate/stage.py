@@ -15,10 +15,10 @@ from typing import Any
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.certificate.build import build_document, check_spec
 from pipeline.certificate.data import CertificateData, load_certificate_data
-from pipeline.certificate.spec import SpecResult, load_spec
 from pipeline.core import timing
 from pipeline.core.errors import PipelineError
 from pipeline.core.fileio import atomic_output, check_output_path
+from pipeline.core.spec import SpecResult, load_spec
 from pipeline.core.vocabulary import REPORT_ATTACHMENT
 from pipeline.htmldoc.document import Document
 from pipeline.htmldoc.html import render_html

@@ -595,7 +595,7 @@ TargetSigmaOpt = Annotated[float | None, typer.Option(
 
 def spec_failed(result: object) -> None:
     """Exit with the spec's exit code when a spec was checked and did not pass."""
-    from pipeline.certificate.spec import SPEC_FAILED_EXIT_CODE
+    from pipeline.core.spec import SPEC_FAILED_EXIT_CODE
 
     spec = getattr(result, "spec", None)
     if spec is not None and not spec.passed:
@@ -1026,7 +1026,7 @@ def fleet_command(
         check_output_path(output, inputs=(table,), overwrite=overwrite)
     parsed = None
     if spec is not None:
-        from pipeline.certificate.spec import load_spec
+        from pipeline.core.spec import load_spec
 
         parsed = load_spec(spec)
     fleet = read_fleet(table)

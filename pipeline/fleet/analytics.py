@@ -23,7 +23,7 @@ Across the fleet, per estimate column and noise term: the distribution of the se
 its sessions for an estimate, the mean for a noise term) against the fleet's median in units
 of its robust spread, z = 0.6745 (x - median) / MAD (Iglewicz and Hoaglin's modified z-score,
 0.6745 making the MAD consistent with a normal sigma); a serial with |z| > :data:`OUTLIER_Z` is
-an outlier. Against a spec (the certificate's TOML, :mod:`pipeline.certificate.spec`), every
+an outlier. Against a spec (the certificate's TOML, :mod:`pipeline.core.spec`), every
 session's pass/fail and the counts.
 """
 
@@ -243,14 +243,14 @@ def spec_columns(key: str, axis: str, columns: list[str]) -> str | None:
 
 
 def spec_verdicts(table: pl.DataFrame, spec: Any) -> pl.DataFrame:
-    """Every ok session against ``spec`` (a :class:`pipeline.certificate.spec.Spec`): serial,
+    """Every ok session against ``spec`` (a :class:`pipeline.core.spec.Spec`): serial,
     start_utc, verdict (PASS, FAIL, INCOMPLETE, as the certificate's) and the failed limits.
 
-    Same rules as :func:`pipeline.certificate.spec.evaluate`, vectorised: a limit passes when
+    Same rules as :func:`pipeline.core.spec.evaluate`, vectorised: a limit passes when
     |value| <= limit; a missing value makes the session INCOMPLETE unless a limit failed. The
     estimate judged is ``spec.method``, or the session's passport method for ``auto``.
     """
-    from pipeline.certificate.spec import LIMITS
+    from pipeline.core.spec import LIMITS
 
     ok = ok_sessions(table)
     cols = ok.columns

@@ -295,7 +295,7 @@ def process(
         load_passport(opts.passport_in) if opts.passport_in is not None else None
     )
     if opts.spec is not None:  # a bad spec is refused before any work
-        from pipeline.certificate.spec import load_spec
+        from pipeline.core.spec import load_spec
 
         load_spec(opts.spec)
 

@@ -13,7 +13,7 @@ import polars as pl
 import pytest
 from scipy.stats import chi2
 
-from pipeline.certificate.spec import Measured, evaluate, parse_spec
+from pipeline.core.spec import Measured, evaluate, parse_spec
 from pipeline.fleet.analytics import FLAG_P, analyse, repeatability, spec_verdicts
 from pipeline.fleet.synthetic import SIGMA_DPH, synthetic_fleet
 

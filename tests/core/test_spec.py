@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from pipeline.certificate.spec import Measured, evaluate, load_spec, parse_spec
 from pipeline.core.errors import PipelineError
+from pipeline.core.spec import Measured, evaluate, load_spec, parse_spec
 
 
 def test_scalar_limit_applies_to_every_axis_and_list_per_axis() -> None:
