@@ -5,12 +5,11 @@ Message records sliced by numpy; no per-message Python).
 The summary, metadata and attachments are read by the mcap library (``get_summary``,
 ``iter_metadata``, ``iter_attachments``), and each chunk's header by its ``Chunk`` record class.
 Only the Message records inside a chunk are sliced by our own code: the library's
-``iter_decoded_messages`` + mcap-ros2-support costs ~20-80 us a message, 10-30 s for a
-425,000-sample record against a read budget of 0.5 s (``benchmarks/read_imu.py`` prints both;
-``tests/archive/test_reader.py`` checks our arrays against the library's on the same file).
-Every chunk's records are checked against the CRC-32 its header holds (the writer computes
-it), with ISA-L's crc32 (``isal``): zlib.crc32 runs at ~1 GB/s and made the read of 150 MB of
-/imu/data records ~1.9x slower; ISA-L (~4 GB/s here) keeps it within a few % of no check.
+``iter_decoded_messages`` + mcap-ros2-support decode a message at a time, far slower than the
+read budget (``benchmarks/read_imu.py`` prints both; ``tests/archive/test_reader.py`` checks
+our arrays against the library's on the same file). Every chunk's records are checked against
+the CRC-32 its header holds (the writer computes it), with ISA-L's crc32 (``isal``), several
+times zlib's speed, so that the check costs little of the read. Figures: benchmarks/README.md.
 
 Every damaged or foreign file raises :class:`pipeline.core.errors.ArchiveError` naming the file and
 what is wrong (not MCAP, truncated, no summary, missing channel, wrong schema, unordered times,

@@ -1,7 +1,7 @@
 """MCAP archive writer: ros2 profile, cdr channels, lz4 chunks, full summary, atomic output.
 
-Why not the mcap library's ``Writer.add_message``: it costs ~10 us a message (4.3 s for the
-425,000 samples of a record, docs/design.md §3) against an ingest budget of 3 s. Here the Message
+Why not the mcap library's ``Writer.add_message``: a Python call per message costs more than
+the ingest budget allows (docs/design.md §3; figures: benchmarks/README.md). Here the Message
 records of a chunk are built as one numpy structured array (fixed-size payloads, see
 :mod:`pipeline.archive.wire`), compressed (:data:`CHUNK_COMPRESSION`) and written with the
 mcap library's own record classes (Header, Schema, Channel, Metadata, Attachment, indexes,
@@ -11,14 +11,12 @@ both timings.
 One worker thread compresses each chunk and computes its CRC (two calls that release the GIL
 for their whole length) while the caller builds the next; the caller writes the compressed
 chunks in order, and whatever else it writes waits for them first (``_out``): the file is byte
-for byte what one thread writes (tests). Measured, ingest of 8 h at 400 Hz to disk: 25.7 s with
-lz4 in the caller's thread, 21.2-21.3 s so (21.6-22.3 s when the worker also wrote the file and
-the attachment and copied-chunk blocks, which the caller now writes itself, as before).
+for byte what one thread writes (tests). It shortens a long ingest by about a sixth (figures:
+benchmarks/README.md).
 
 The file is kept out of the page cache as it grows (:class:`pipeline.core.fileio.DropBehind`): an
-archive of an 8 h record at 400 Hz is 1.5 GB, written once and synced before its rename.
-Measured, ``pipeline run`` of 8 h at 400 Hz to disk, three alternating pairs: 67.0-74.6 s (sys
-21.8-26.3 s) with the pages left in the cache, 45.8-52.3 s (sys 4.9-5.7 s) so.
+archive is written once and synced before its rename, and pages left in the cache made long
+runs much slower on the target machine (figures: benchmarks/README.md).
 
 Layout: every ``write_messages`` call produces its own chunks (one channel each, messages in
 log-time order); chunks of different channels may overlap in time, which MCAP allows and indexed
@@ -667,9 +665,8 @@ class ArchiveWriter:
         without the snapshot).
 
         ``pipeline process`` makes the certificate from a snapshot and then attaches it to the
-        same file: attaching it afterwards meant rewriting the whole archive (1.4 GB at 8 h and
-        400 Hz, most of the certificate's 9 s there). The path is a temporary file beside the
-        output; read it only inside the with-block.
+        same file: attaching it afterwards meant rewriting the whole archive. The path is a
+        temporary file beside the output; read it only inside the with-block.
         """
         out = self._out
         end = out.tell()

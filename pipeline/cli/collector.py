@@ -3,14 +3,8 @@
 A command imports numba, scipy.special, mcap, pyarrow, Rerun and matplotlib: over 100,000
 objects that the collector tracks and that live until the process ends. Python's collector scans
 every tracked object on each full collection, and again when the interpreter shuts down,
-although none of them can become garbage. Measured with ``benchmarks/collector.py`` (the same
-code without the policy, three rounds in rotated order, this 2-core machine), medians:
-
-- the paper's record (4250 s at 100 Hz): the collector took 0.30 s during the run and 0.24 s
-  with the policy (the one collection before the freeze included); the interpreter's shutdown
-  took 0.44 s and 0.04 s; ``pipeline run`` 4.81 s and 4.26 s; peak 389-392 and 387-389 MiB;
-- 8 h at 400 Hz, two runs each: the collector 0.44 s and 0.31-0.35 s during the run, the
-  shutdown 0.53-0.55 s and 0.04-0.05 s (the 44-49 s runs moved within the host's noise).
+although none of them can become garbage. That scanning was a measurable part of a short
+run and most of its shutdown (``benchmarks/collector.py``; figures: benchmarks/README.md).
 
 So a command does two things, through the standard library only:
 

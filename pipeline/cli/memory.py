@@ -10,19 +10,12 @@ Pages are the kernel's affair: the outputs are the same either way.
   or more ``madvise(MADV_HUGEPAGE)`` on Linux. Where the kernel's THP defrag setting is
   ``madvise`` (a common default, and this machine's), the first touch of such an array may stall
   in direct compaction once the page cache is full of the archives the pipeline streams through
-  it. Measured on the 2-core machine: the first touch of a 173 MB array 2.1 s with the mark,
-  0.08 s without; ``pipeline run`` of 8 h at 400 Hz 84.6 -> 72.0 s (reading /imu/data 11.7 ->
-  5.2 s, the navigator 19.4 -> 16.5 s).
+  it (figures: benchmarks/README.md).
 - :func:`prompt_purge`: mimalloc's ``MIMALLOC_PURGE_DELAY`` 0 ms. Rerun's bindings and Arrow
   each allocate through a mimalloc of their own, which by default keeps the pages it has freed
   resident for 1000 ms before it returns them to the kernel: longer than the view's sends last,
-  so the pages they free stay in the resident set while they ask for more. Measured with
-  ``benchmarks/pages.py`` on the paper's record (4250 s at 100 Hz, the same code without the
-  call as baseline, three alternating rounds): ``pipeline view`` peak 197-198 -> 176 MiB,
-  ``pipeline run`` 384-394 -> 361-364 MiB (403-413 -> 378-382 MB, under its 400 MB target),
-  the walls the same (off / on 1.00x and 1.01x). On 8 h at 400 Hz, whose peak is not in the
-  view, two alternating pairs: the peak 627.6-628.9 -> 631.2-633.6 MiB, the wall 59.7-63.1 ->
-  62.0-62.3 s, both within their spread (``scale.py`` with the policy: 629 MiB).
+  so the pages they free stay in the resident set while they ask for more (``benchmarks/pages.py``;
+  figures: benchmarks/README.md).
 """
 
 from __future__ import annotations

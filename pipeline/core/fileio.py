@@ -149,14 +149,10 @@ class DropBehind:
 
     Why: an archive is written once, synced before it is renamed (:func:`atomic_output`) and
     read back, if at all, by a later stage; left in the cache, every byte written takes a page
-    that is new to the process. On the 2-core target machine (a VM) a page new to the guest
-    costs about 12 s a GB in hours when the host has taken back the guest's free memory
-    (measured: 1 GB of fresh anonymous memory in 12.4-13.8 s, the same 1 GB reused within
-    seconds in 0.22-0.27 s). Writing 1.5 GB with an fsync at the end: 16.0-21.4 s (sys
-    13.8-18.3 s) plain, 0.81-0.83 s (sys 0.5-0.6 s) with this drop-behind, whose freed pages are
-    reused by the next window. ``pipeline run`` of 8 h at 400 Hz writes 3.2 GB of archives;
-    benchmarks/README.md gives the run's numbers. The bytes written are the same; the cost
-    elsewhere is that a later read of the file comes from disk instead of memory.
+    that is new to the process, and on the target machine (a VM) such pages are slow when the
+    host has taken back the guest's free memory; this drop-behind's freed pages are reused by
+    the next window instead (figures: benchmarks/README.md). The bytes written are the same; the
+    cost elsewhere is that a later read of the file comes from disk instead of memory.
     """
 
     def __init__(self, fd: int, window_bytes: int = DROP_BEHIND_WINDOW_BYTES) -> None:

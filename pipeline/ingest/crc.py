@@ -2,12 +2,9 @@
 
 Slice-by-4 tables, one 32-bit word of a row per step, in one jitted loop over the rows. Why our
 own and not ``zlib.crc32`` or ISA-L's ``crc32`` per row: a dump holds one candidate frame per
-52 bytes (11.5 M at 8 h and 400 Hz) and a Python call per frame costs more than the CRC; the
-first form, the same tables applied to whole numpy columns (12 array passes of 4 gathers),
-took 0.15-0.27 us a frame, 2.1 s of an 8 h ingest at 400 Hz (profiled); this loop takes
-~0.03 us (1.44 M frames of 1 h at 400 Hz: 0.81 -> 0.05 s, one process). It makes ingest load
-numba, which process loads anyway: ``pipeline run`` of the paper's record was not slower
-(three alternating runs each, 3.94-4.22 s against 4.15-5.21 s). Checked against
+52 bytes and a Python call per frame costs more than the CRC; whole-column numpy passes were
+several times slower than this loop. It makes ingest load numba, which process loads anyway,
+and ``pipeline run`` was not slower for it (figures: benchmarks/README.md). Checked against
 ``zlib.crc32`` (tests).
 """
 

@@ -25,16 +25,10 @@ O(block + levels x overlap) per column whatever the record length, and the colum
 parallel threads (``numba.prange``, 2 cores). Per sample and column this is about 8 vectorised
 second differences plus one add of the running sum; nothing of size N is written.
 
-Why our own kernel (measured by ``benchmarks/noise.py``, 11.52 M samples x 6 axes, the 8 h
-400 Hz record, on the 2-core machine): allantools ``oadev`` (numpy per tau, fully
-overlapping) takes ~17 s for one axis (~100 s for six) under load; the previous form of this
-accumulator (an integrated buffer of the whole chunk, one numba pass per tau over it, coarse
-levels copied out by numpy slicing) took 4.1-5.2 s for the six axes and the fit under load 8-12
-(1.5 s at load 2.7); the fused pass takes 2.4-2.9 s at load 6, where the previous form took
-22.8 s in the same run (its temporaries of the whole chunk: 1.1 GB of theta and copies), and
-with the fit 2.98 s at load 10 beside allantools' 18.3 s for one axis in the same run, 1.32 s
-of CPU over the 2 threads (so ~0.7 s on an idle machine). It is checked against allantools
-``oadev`` / ``calc_adev_phase`` (same stride) to 1e-10.
+Why our own kernel: allantools ``oadev`` (numpy per tau, fully overlapping) is many times
+slower on long records and holds arrays of the record's length, and so did the previous form of
+this accumulator (``benchmarks/noise.py`` times both; figures: benchmarks/README.md). It is
+checked against allantools ``oadev`` / ``calc_adev_phase`` (same stride) to 1e-10.
 """
 
 from __future__ import annotations

@@ -2,12 +2,12 @@
 
 The noise fits (:mod:`pipeline.nav.noise`, :mod:`pipeline.nav.noise_terms`) solve problems of
 at most 5 unknowns over a few dozen octave taus. Our own active-set loop rather than
-``scipy.optimize.nnls``: importing scipy.optimize for it cost 1.9 s and 37 MB at load 5 (0.86 s
-and 14 MB for the scipy.special the noise intervals need anyway), on every ``pipeline process``
-and ``run``, whose paper-record budget is 3 s and 400 MB. The algorithm is the one scipy
-implements (Lawson & Hanson, *Solving Least Squares Problems*, 1995, ch. 23); both return the
-unique minimiser of a full-rank problem, so they agree to rounding
-(tests/nav/test_scipy_oracles.py checks random and real fits against scipy).
+``scipy.optimize.nnls``: importing scipy.optimize for it would cost every
+``pipeline process`` and ``run`` more time and memory than the solve itself (figures:
+benchmarks/README.md). The algorithm is the one scipy implements (Lawson & Hanson, *Solving
+Least Squares Problems*, 1995, ch. 23); both return the unique minimiser of a full-rank
+problem, so they agree to rounding (tests/nav/test_scipy_oracles.py checks random and real fits
+against scipy).
 """
 
 from __future__ import annotations

@@ -64,8 +64,8 @@ def design(taus_s: np.ndarray) -> np.ndarray:
 def chi2_ppf(q: float, df: np.ndarray | float) -> np.ndarray:
     """The chi-square quantile of probability ``q`` with ``df`` degrees of freedom:
     2 gammaincinv(df / 2, q), the formula ``scipy.stats.chi2.ppf`` evaluates (the same bits,
-    tests/nav/test_scipy_oracles.py), without importing scipy.stats (2.3 s more at load 6
-    beside scipy.optimize; scipy.special is the one scipy module ``pipeline process`` loads)."""
+    tests/nav/test_scipy_oracles.py), without importing scipy.stats (slow to import; figures:
+    benchmarks/README.md; scipy.special is the one scipy module ``pipeline process`` loads)."""
     return 2.0 * gammaincinv(np.asarray(df, float) / 2.0, q)
 
 

@@ -18,19 +18,16 @@ Mechanisation (docs/method.md §2, Savage's single-sample form), per sample k of
 Only the recursion is a loop, in one numba kernel (:func:`_kernel`). Bias removal and the
 coning and sculling terms are computed per sample inside it, from the raw (N, 3) increments and
 each configuration's bias row: materialising them as (B, 3, N) numpy arrays first (the first
-plan, docs/design.md §2) cost more than the recursion itself for the B = 6 Gauss-Newton batches
-(measured:
-navigate B = 6 over 425,000 samples 0.44 s CPU -> 0.31 s, 850 -> 500 MB peak for `pipeline
-run`; outputs equal bit for bit). The outputs are vectorised numpy. The kernel's ``py_func`` is
-the per-sample plain-Python reference of the same code (benchmark and equivalence test).
+plan, docs/design.md §2) cost more than the recursion itself for the B = 6 Gauss-Newton
+batches, in time and memory (outputs equal bit for bit). The outputs are vectorised numpy. The
+kernel's ``py_func`` is the per-sample plain-Python reference of the same code (benchmark and
+equivalence test).
 
 Floating point: the kernel is compiled with LLVM's ``contract``, ``reassoc``, ``nsz`` and
 ``arcp`` flags (:data:`KERNEL_FASTMATH`: fused multiply-adds, reassociation, reciprocals; not
 ``nnan``/``ninf``/``afn``, so NaN and infinity keep their meaning and sin, cos, atan2 and sqrt
-are libm's): the kernel alone 1.2-1.4x faster than in strict IEEE order (B = 2 and 6 over
-400,000 samples at 400 Hz, both in one process on the 2-core machine), the navigator part of
-process on 1 h at 400 Hz 2.57-2.94 -> 2.33-2.46 s. The estimates of the paper's record moved
-by at most 1.0e-12 deg/h (7.5e-11 of their sigma). Outputs differ from ``py_func``'s by
+are libm's), faster than strict IEEE order while the estimates move far below their sigma
+(figures: benchmarks/README.md). Outputs differ from ``py_func``'s by
 rounding only (the test bounds it; 9e-12 m/s of velocity after 1000 s at 400 Hz), and
 any split of a record still equals the whole record bit for bit: the same compiled code does the
 same operations on each sample whatever the chunk.
@@ -40,23 +37,18 @@ tangent and secant (a sine, a cosine, a square root and four divisions) are take
 latitude of the first sample of each output block (``decimation`` samples, the block of the
 record's sample index, so any split holds) instead of every sample. Within a block the
 computed latitude moves by v T decimation / R: 1.6e-9 rad at 1 m/s of velocity error and 0.1 s,
-so the Earth rate is off by 1e-13 rad/s (2e-8 deg/h) at most, far below anything estimated.
-Measured: the kernel 1.2-1.3x faster (B = 2, 6 and 12 over 1.2 M samples at 400 Hz, both in one
-session on the 2-core machine: 0.097 -> 0.075, 0.27 -> 0.20, 0.49 -> 0.40 s); on the paper's
-record the traditional estimate moved by 2.4e-7 deg/h (2e-5 of its sigma), the controlled by
-1.5e-11 deg/h, the direct not at all; the uncompensated free run, 76 m/s off after 70 min, by
-1.3e-6 of its position error.
+so the Earth rate is off by 1e-13 rad/s (2e-8 deg/h) at most, far below anything estimated;
+the kernel is faster for it (figures: benchmarks/README.md).
 
 Streaming: the kernel runs over one chunk of samples and carries everything the recursion has
 (:class:`NavState`: attitude, velocity, position, the output block under way, the
 predecessor sample of the coning and sculling terms) to the next; its inputs are bundled
 (:class:`KernelConfig`, :class:`NavState`, :class:`NavOutputs`). :class:`Navigator` feeds
 chunks, so a record of any length navigates in memory bounded by the chunk; any split equals
-the whole record bit for bit (tests). Same speed as the single-call kernel it replaced
-(paper record, B = 2 and 6, both timed in one process under load: 0.97-0.99x and 0.90-1.14x).
+the whole record bit for bit (tests), at the speed of the single-call kernel it replaced.
 Configurations are independent, so the kernel runs them in parallel threads (``numba.prange``
-over the batch axis: up to 2x on the 2-core target machine, same numbers); the attitude lives
-in nine scalars, not a (3, 3) scratch array (B = 6: 0.28 -> 0.23 s CPU).
+over the batch axis, same numbers); the attitude lives in nine scalars, not a (3, 3) scratch
+array (figures: benchmarks/README.md).
 
 Velocity increments: a real integrating accelerometer (and the simulator,
 :mod:`pipeline.sim.simulate`) reports the integral of the specific force along its own moving axes;
