@@ -24,6 +24,20 @@ Names
     Modes, methods, topics, record and entity names, fault kinds, log levels, status bits and
     sync bytes: :mod:`pipeline.core.vocabulary`, written once there.
 
+Words (one meaning each)
+    *record*: the samples of one recording (``ImuRecord``; in an archive, its ``/imu/data``).
+    *metadata*: an archive's named string maps (MCAP Metadata records such as ``noise``),
+    written and read only through :mod:`pipeline.archive.metadata`. *source*: the input file a
+    record came from (its name, form and sha256). *dump*: a unit's own raw file. *report*: the
+    calibration certificate that ``pipeline report`` makes; *summary*: the tables a command
+    prints. *page*: an HTML page; memory pages appear only in :mod:`pipeline.cli.memory`.
+    *blocks*: consecutive slices of a record read in passes (:mod:`pipeline.nav.blocks`).
+
+Docstrings
+    Google style: a summary line; what the function does, in which frame and unit, and briefly
+    why; ``Args:``, ``Returns:`` and ``Raises:`` where they help. Measured figures live in
+    ``benchmarks/README.md`` and ``docs/``; a docstring points there.
+
 Arrays
     Time along axis 0 of per-sample arrays: increments ``(N, 3)``; a leading batch axis B
     carries configurations run together: attitudes ``(B, M, 3, 3)``, velocities ``(B, M, 2)``.
