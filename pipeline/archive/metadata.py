@@ -34,6 +34,7 @@ import numpy as np
 
 from pipeline.core.errors import ArchiveError
 from pipeline.core.units import DEG_PER_RAD, DPH_PER_RADPS, MPS2_PER_UG, S_PER_H, SQRTS_PER_SQRTH
+from pipeline.core.vocabulary import AXIS_KEYS
 from pipeline.nav.thermal import (
     TempSensitivity,
     needed_window_s,
@@ -68,7 +69,7 @@ def noise_values(analysis: NoiseAnalysis) -> dict[str, float | bool]:
     """The record's keys with numbers (and bools for ``_resolved``): what ``--json`` prints."""
     out: dict[str, float | bool] = {}
     for sensor, term, stem, unit, factor in FIELDS:
-        for i, axis in enumerate("xyz"):
+        for i, axis in enumerate(AXIS_KEYS):
             t = analysis.axes(sensor)[i].term(term)
             key = noise_key(stem, axis, unit)
             out[key] = float(t.value) * factor
@@ -103,7 +104,7 @@ ALLAN_UNITS: tuple[tuple[str, str, float], ...] = (
     ("gyro", "dph", DPH_PER_RADPS),
     ("accel", "ug", 1.0 / MPS2_PER_UG),
 )
-ALLAN_AXES = ("x", "y", "z")
+
 
 
 @dataclass(frozen=True)
@@ -181,7 +182,7 @@ def allan_record(analysis: NoiseAnalysis) -> dict[str, str]:
            "n_samples": str(c.n_samples), "period_s": repr(c.period_s),
            "max_tau_s": repr(c.max_tau_s)}
     for sensor, unit, _scale in ALLAN_UNITS:
-        for i, axis in enumerate(ALLAN_AXES):
+        for i, axis in enumerate(AXIS_KEYS):
             for name, field, row, has_unit in _ALLAN_SERIES:
                 data = getattr(c, field)[sensor]
                 out[_key(sensor, name, axis, unit if has_unit else "")] = arr(
@@ -226,13 +227,13 @@ def allan_curves_from_record(record: Mapping[str, str], where: str = "allan reco
     band, model, tau_b, edf = {}, {}, {}, {}
     for sensor, unit, _scale in ALLAN_UNITS:
         series = {name: np.stack([floats(_key(sensor, name, a, unit if has_unit else ""), n)
-                                  for a in ALLAN_AXES], axis=-1).reshape(n, 3)
+                                  for a in AXIS_KEYS], axis=-1).reshape(n, 3)
                   for name, _field, _row, has_unit in _ALLAN_SERIES}
         band[sensor] = np.stack([series["adev"], series["adev_lo"], series["adev_hi"]], axis=0)
         model[sensor] = series["model_adev"]
         edf[sensor] = series["edf"]
         tau_b[sensor] = np.array([number(f"{sensor}_bias_instability_tau_{a}_s")
-                                  for a in ALLAN_AXES])
+                                  for a in AXIS_KEYS])
     return AllanCurves(taus_s=taus, band=band, model=model, bias_instability_tau_s=tau_b,
                        edf=edf, n_samples=int(number("n_samples")),
                        period_s=number("period_s"), max_tau_s=number("max_tau_s"))
@@ -254,7 +255,7 @@ def thermal_keys(ts: TempSensitivity, warmup: float, estimates: Mapping[str, Bia
     out = {"temp_swing_c": repr(float(ts.swing_c)),
            "warmup_s": repr(warmup)}
     if ts.resolved:
-        for i, axis in enumerate("xyz"):
+        for i, axis in enumerate(AXIS_KEYS):
             out[f"gyro_temp_sensitivity_{axis}_dph_per_c"] = repr(float(ts.dph_per_c[i]))
             out[f"gyro_temp_sensitivity_{axis}_sigma_dph_per_c"] = repr(
                 float(ts.sigma_dph_per_c[i]))

@@ -12,7 +12,6 @@ import math
 from pipeline import __version__
 from pipeline.certificate import plots
 from pipeline.certificate.data import (
-    AXES,
     NOISE_TERMS,
     UNIT_TEXT,
     Biases,
@@ -26,6 +25,7 @@ from pipeline.certificate.data import (
 )
 from pipeline.core.spec import Measured, Spec, SpecResult, evaluate
 from pipeline.core.units import DPH_PER_RADPS
+from pipeline.core.vocabulary import AXIS_KEYS
 from pipeline.htmldoc.document import (
     Cell,
     Document,
@@ -198,7 +198,7 @@ def noise_section(n: Noise, data: CertificateData) -> Section:
         rows = []
         for sensor, term, label, unit in NOISE_TERMS:
             cells = []
-            for a in AXES:
+            for a in AXIS_KEYS:
                 t = by.get((sensor, term, a))
                 if t is None:
                     cells.append(cell(None))
@@ -221,7 +221,7 @@ def noise_section(n: Noise, data: CertificateData) -> Section:
         for sensor in ("gyro", "accel"):
             if sensor in taus:
                 parts = []
-                for a, tau in zip(AXES, taus[sensor], strict=True):
+                for a, tau in zip(AXIS_KEYS, taus[sensor], strict=True):
                     b = by.get((sensor, "bias_instability", a))
                     parts.append(f"{tau:.0f} s" if b is not None and b.resolved
                                  else "B not resolved")
@@ -327,7 +327,7 @@ def spec_measurements(data: CertificateData, method: str) -> dict[str, list[Meas
     for sensor, term, _label, unit in NOISE_TERMS:
         key = f"{sensor}_{term}_{unit}"
         vals: list[Measured | None] = []
-        for a in AXES:
+        for a in AXIS_KEYS:
             t = terms.get((sensor, term, a))
             vals.append(None if t is None else Measured(t.value, not t.resolved))
         out[key] = vals

@@ -32,6 +32,7 @@ from pipeline.core.errors import ArchiveError
 from pipeline.core.units import DPH_PER_RADPS, S_PER_H, S_PER_NS
 from pipeline.core.vocabulary import (
     ALLAN_RECORD,
+    AXIS_KEYS,
     CONTROL_RATE_TOPIC,
     IMU_DATA_TOPIC,
     IMU_TEMPERATURE_TOPIC,
@@ -54,7 +55,6 @@ from pipeline.nav.earth import RATE_RADPS, gravity_mps2
 if TYPE_CHECKING:
     from pipeline.nav.noise import NoiseAnalysis
 
-AXES = ("x", "y", "z")
 #: The IEEE Std 952 terms of the ``noise`` record: (sensor, term key, label, unit).
 NOISE_TERMS: tuple[tuple[str, str, str, str], ...] = (
     ("gyro", "quantization", "quantization Q", "urad"),
@@ -359,12 +359,12 @@ def _estimates(meta: dict[str, dict[str, str]], processing: dict[str, str]) -> l
         rec = meta.get(f"gyro_bias.{m}")
         if rec is None:
             continue
-        b = _triple([_float(rec, f"{a}_dph") for a in AXES])
-        s = _triple([_float(rec, f"sigma_{a}_dph") for a in AXES])
+        b = _triple([_float(rec, f"{a}_dph") for a in AXIS_KEYS])
+        s = _triple([_float(rec, f"sigma_{a}_dph") for a in AXIS_KEYS])
         if b is None or s is None:
             continue
         w0, w1 = _float(rec, "window_start_s"), _float(rec, "window_end_s")
-        dom = tuple(processing.get(sigma_dominant_key(m, a), "") for a in AXES)
+        dom = tuple(processing.get(sigma_dominant_key(m, a), "") for a in AXIS_KEYS)
         out.append(Estimate(
             method=m,
             bias_dph=b,
@@ -392,7 +392,7 @@ def _vec3(values: object) -> tuple[float, float, float] | None:
 def _biases(meta: dict[str, dict[str, str]], processing: dict[str, str],
             estimates: list[Estimate], atts: dict[str, bytes]) -> Biases:
     truth = meta.get(TRUTH_RECORD, {})
-    t = [_float(truth, f"effective_gyro_bias_dph.{a}") for a in AXES]
+    t = [_float(truth, f"effective_gyro_bias_dph.{a}") for a in AXIS_KEYS]
     passports: dict[str, dict] = {}
     for name in ("passport_before.toml", "passport_after.toml"):
         if name in atts:
@@ -430,7 +430,7 @@ def _biases(meta: dict[str, dict[str, str]], processing: dict[str, str],
 def _noise(noise: dict[str, str], processing: dict[str, str]) -> Noise:
     terms = []
     for sensor, term, label, unit in NOISE_TERMS:
-        for a in AXES:
+        for a in AXIS_KEYS:
             key = f"{sensor}_{term}_{a}_{unit}"
             value = _float(noise, key)
             if value is None:
@@ -440,8 +440,8 @@ def _noise(noise: dict[str, str], processing: dict[str, str]) -> Noise:
                 lo=_float(noise, key + "_lo"), hi=_float(noise, key + "_hi"),
                 resolved=noise.get(key + "_resolved", "true").strip().lower() == "true",
             ))
-    arw = [_float(processing, f"check.arw_{a}_dpsh") for a in AXES]
-    vrw = [_float(processing, f"check.vrw_{a}_mpsh") for a in AXES]
+    arw = [_float(processing, f"check.arw_{a}_dpsh") for a in AXIS_KEYS]
+    vrw = [_float(processing, f"check.vrw_{a}_mpsh") for a in AXIS_KEYS]
     return Noise(
         terms=terms,
         max_tau_s=_float(noise, "max_tau_s"),
@@ -473,7 +473,7 @@ def _temperature(reader: ArchiveReader, t0_ns: int, series: Series) -> Temperatu
 
 def _temp_sensitivity(noise: dict[str, str], temperature: TemperatureStats | None
                       ) -> TempSensitivity:
-    values = [_float(noise, f"gyro_temp_sensitivity_{a}_dph_per_c") for a in AXES]
+    values = [_float(noise, f"gyro_temp_sensitivity_{a}_dph_per_c") for a in AXIS_KEYS]
     swing = temperature.swing_c if temperature else None
     if all(v is None for v in values):
         note = noise.get("temp_sensitivity_note") or None

@@ -21,7 +21,7 @@ from pipeline.core.units import (
     S_PER_H,
     SQRTS_PER_SQRTH,
 )
-from pipeline.core.vocabulary import MODES
+from pipeline.core.vocabulary import AXES, AXIS_KEYS, MODES
 from pipeline.htmldoc.style import (
     AXIS_COLORS,
     SERIES_COLORS,
@@ -103,7 +103,7 @@ def allan_figure(data: CertificateData) -> bytes | None:
         (axes[0, 0], "gyro", s.allan_gyro_dph, s.allan_model_gyro_dph, "deg/h"),
         (axes[0, 1], "accel", s.allan_accel_ug, s.allan_model_accel_ug, "ug"),
     ):
-        for i, axis in enumerate("xyz"):
+        for i, axis in enumerate(AXIS_KEYS):
             color = AXIS_COLORS[i]
             adev, lo, hi = bands[0][:, i], bands[1][:, i], bands[2][:, i]
             ax.fill_between(taus, lo, hi, color=color, alpha=0.2, linewidth=0)
@@ -188,7 +188,7 @@ def running_figure(data: CertificateData) -> bytes | None:
         return None
     fig, axes = new_figure(1, 3, height_in=3.0)
     truth = data.biases.truth_dph
-    for i, axis in enumerate("XYZ"):
+    for i, axis in enumerate(AXES):
         ax = axes[0, i]
         for k, (method, (t, b, sig)) in enumerate(s.running.items()):
             color = SERIES_COLORS[k]

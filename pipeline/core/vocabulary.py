@@ -145,10 +145,15 @@ def truth_path_for(dump_path: Path) -> Path:
     dump_path = Path(dump_path)
     return dump_path.with_name(dump_path.name + TRUTH_SUFFIX)
 
+# --- body axes ---------------------------------------------------------------------------------
+
+#: The body axes X right, Y forward, Z up, as the viewer and the reports name them.
+AXES: tuple[str, ...] = ("X", "Y", "Z")
+#: The same axes as metadata keys, table columns and record fields spell them (``x_dph``).
+AXIS_KEYS: tuple[str, ...] = tuple(a.lower() for a in AXES)
+
 # --- Rerun entity paths (what the recording logs and the blueprint shows) -----------------------
 
-#: The body axes as the viewer names them.
-AXES = ("X", "Y", "Z")
 INGEST_LOG_ENTITY = INGEST_LOG_TOPIC
 FINAL_ESTIMATES_ENTITY = "/estimates/final"
 GYRO_RATE_ENTITY = "/imu/gyro_rate_dph"

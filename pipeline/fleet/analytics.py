@@ -37,7 +37,8 @@ import numpy as np
 import polars as pl
 from scipy.stats import chi2
 
-from pipeline.fleet.table import AXES, METHODS, base_schema
+from pipeline.core.vocabulary import AXIS_KEYS
+from pipeline.fleet.table import METHODS, base_schema
 
 CONFIDENCE = 0.95
 FLAG_P = 0.01
@@ -64,7 +65,7 @@ def ok_sessions(table: pl.DataFrame) -> pl.DataFrame:
 
 
 def _combos() -> list[tuple[str, str]]:
-    return [(m, a) for m in METHODS for a in AXES]
+    return [(m, a) for m in METHODS for a in AXIS_KEYS]
 
 
 def _valid(m: str, a: str) -> pl.Expr:
@@ -269,7 +270,7 @@ def spec_verdicts(table: pl.DataFrame, spec: Any) -> pl.DataFrame:
     for kind in LIMITS:
         if kind.key not in spec.limits:
             continue
-        axes = AXES if kind.per_axis else [""]
+        axes = AXIS_KEYS if kind.per_axis else [""]
         for axis, limit in zip(axes, spec.limits[kind.key], strict=False):
             if kind.key == "gyro_bias_abs_dph":
                 value = estimate("bias", axis)

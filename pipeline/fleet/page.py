@@ -18,6 +18,7 @@ import matplotlib.dates as mdates
 import numpy as np
 import polars as pl
 
+from pipeline.core.vocabulary import AXIS_KEYS
 from pipeline.fleet.analytics import (
     CONFIDENCE,
     DRIFT_MIN_DAYS,
@@ -28,7 +29,7 @@ from pipeline.fleet.analytics import (
     noise_columns,
     ok_sessions,
 )
-from pipeline.fleet.table import AXES, METHODS, column_unit
+from pipeline.fleet.table import METHODS, column_unit
 from pipeline.htmldoc.document import (
     Cell,
     Document,
@@ -51,7 +52,7 @@ def page_method(table: pl.DataFrame) -> str:
     ok = ok_sessions(table)
     best, best_sigma = METHODS[0], math.inf
     for m in METHODS:
-        s = ok.select(pl.mean_horizontal([pl.col(f"{m}_sigma_{a}_dph") for a in AXES])
+        s = ok.select(pl.mean_horizontal([pl.col(f"{m}_sigma_{a}_dph") for a in AXIS_KEYS])
                       .median()).item()
         if s is not None and s < best_sigma:
             best, best_sigma = m, s
@@ -66,7 +67,7 @@ def _series_figure(table: pl.DataFrame, serial: str, method: str) -> bytes:
     rows = ok_sessions(table).filter(pl.col("serial") == serial).sort("start_utc")
     fig, axes = new_figure(1, 3, height_in=2.4, sharex=True)
     t = rows["start_utc"].to_list()
-    for i, a in enumerate(AXES):
+    for i, a in enumerate(AXIS_KEYS):
         ax = axes[0][i]
         ax.errorbar(t, rows[f"{method}_{a}_dph"].to_numpy(),
                     yerr=rows[f"{method}_sigma_{a}_dph"].to_numpy(), fmt="o", ms=3,
@@ -188,11 +189,11 @@ def build_document(table: pl.DataFrame, analysis: FleetAnalysis, source: Path) -
 
     hist_blocks: list = [Paragraph(
         "Every ok session; the dashed line is the fleet's median.")]
-    hist_blocks.append(Figure(_histograms(table, [f"{method}_{a}_dph" for a in AXES],
+    hist_blocks.append(Figure(_histograms(table, [f"{method}_{a}_dph" for a in AXIS_KEYS],
                                           f"{method} gyro bias"), f"{method} gyro bias."))
     noise = noise_columns(table)
     for stem in HIST_NOISE_STEMS:
-        cols = [c for c in noise if c.startswith(stem + "_") and c.split("_")[-2] in AXES]
+        cols = [c for c in noise if c.startswith(stem + "_") and c.split("_")[-2] in AXIS_KEYS]
         cols = [c for c in cols if len(c.split("_")) == len(stem.split("_")) + 2]
         if cols:
             hist_blocks.append(Figure(_histograms(table, cols[:3], stem), f"{stem}."))

@@ -15,7 +15,8 @@ import numpy as np
 import polars as pl
 
 from pipeline import __version__
-from pipeline.fleet.table import AXES, FAULT_COUNTERS, METHODS, START_DTYPE, base_schema
+from pipeline.core.vocabulary import AXIS_KEYS
+from pipeline.fleet.table import FAULT_COUNTERS, METHODS, START_DTYPE, base_schema
 
 #: 1 sigma of each method's estimate in the synthetic sessions [deg/h].
 SIGMA_DPH = {"controlled": 0.10, "traditional": 0.03, "direct": 0.08}
@@ -57,21 +58,21 @@ def synthetic_fleet(
     session_err = rng.normal(0.0, 1.0, (n, 3)) * turn_on[:, None] + drift[:, None] * t_days[:, None]
     for m in METHODS:
         meas = true + session_err + rng.normal(0.0, SIGMA_DPH[m], (n, 3))
-        for i, a in enumerate(AXES):
+        for i, a in enumerate(AXIS_KEYS):
             cols[f"{m}_{a}_dph"] = meas[:, i]
             cols[f"{m}_sigma_{a}_dph"] = np.full(n, SIGMA_DPH[m])
     for c in (*FAULT_COUNTERS, "faults"):
         cols[c] = np.zeros(n, dtype=np.int64)
     cols["passport_method"] = ["traditional"] * n
     cols["software_version"] = [__version__] * n
-    for a in AXES:
+    for a in AXIS_KEYS:
         cols[f"gyro_arw_{a}_dpsh"] = arw_dpsh * rng.lognormal(0.0, 0.1, n)
     frame = pl.DataFrame(cols)
     schema = base_schema()
     return frame.select(
         [(pl.col(c) if c in frame.columns else pl.lit(None)).cast(t).alias(c)
          for c, t in schema.items()]
-        + [f"gyro_arw_{a}_dpsh" for a in AXES]
+        + [f"gyro_arw_{a}_dpsh" for a in AXIS_KEYS]
     )
 
 

@@ -34,12 +34,12 @@ from pipeline.archive.reader import ArchiveReader
 from pipeline.core import vocabulary
 from pipeline.core.errors import PipelineError
 from pipeline.core.fileio import atomic_output
+from pipeline.core.vocabulary import AXIS_KEYS
 
 #: Counters of the ``ingest`` metadata record that the fleet table reports (column names).
 FAULT_COUNTERS: tuple[str, ...] = tuple(str(c) for c in vocabulary.FAULT_COUNTERS)
 #: The methods, as plain strings (column name parts).
 METHODS: tuple[str, ...] = tuple(str(m) for m in vocabulary.METHODS)
-AXES = "xyz"
 TEMPERATURE_TOPIC = "/imu/temperature"
 NOISE_RECORD = "noise"
 START_DTYPE = pl.Datetime("us", "UTC")
@@ -52,7 +52,7 @@ def estimate_columns() -> list[str]:
     """``<method>_<axis>_dph`` and ``<method>_sigma_<axis>_dph``, method by method."""
     cols = []
     for m in METHODS:
-        for axis in AXES:
+        for axis in AXIS_KEYS:
             cols += [f"{m}_{axis}_dph", f"{m}_sigma_{axis}_dph"]
     return cols
 
@@ -135,7 +135,7 @@ def result_row(source: Path, sha256: str | None, result: Any) -> dict[str, Any]:
     row["start_utc"] = parse_start_utc(session.start_utc)
     row["duration_s"] = result.ingest_counters.get("samples", 0) / (session.rate_hz or 100.0)
     for m, est in result.processed.estimates().items():
-        for i, axis in enumerate(AXES):
+        for i, axis in enumerate(AXIS_KEYS):
             row[f"{m}_{axis}_dph"] = float(est.bias_dph[i])
             row[f"{m}_sigma_{axis}_dph"] = float(est.sigma_dph[i])
     counts = {key: result.ingest_counters.get(key) for key in FAULT_COUNTERS}

@@ -13,7 +13,7 @@ from typing import Any
 
 from pipeline.core.session import Session
 from pipeline.core.units import DPH_PER_RADPS
-from pipeline.core.vocabulary import METHODS
+from pipeline.core.vocabulary import AXIS_KEYS, METHODS
 from pipeline.nav.calibration import Calibration
 from pipeline.nav.earth import RATE_RADPS, gravity_mps2
 from pipeline.nav.estimators import BiasEstimate
@@ -44,7 +44,7 @@ def checks(cal: Calibration) -> dict[str, float]:
         "latitude_from_gyro_deg": float(cal.latitude_from_gyro_deg),
         "gravity_from_accel_mps2": float(cal.gravity_from_accel_mps2),
     }
-    for i, axis in enumerate("xyz"):
+    for i, axis in enumerate(AXIS_KEYS):
         out[f"arw_{axis}_dpsh"] = float(cal.noise.arw_dpsh[i])
         out[f"vrw_{axis}_mpsh"] = float(cal.noise.vrw_mpsh[i])
     return out

@@ -20,6 +20,7 @@ from pipeline.core.errors import ArchiveError, PipelineError
 from pipeline.core.fileio import sha256_file
 from pipeline.core.units import ARCSEC_PER_RAD, DPH_PER_RADPS, NS_PER_S, S_PER_NS
 from pipeline.core.vocabulary import (
+    AXIS_KEYS,
     CONTROL_RATE_TOPIC,
     GYRO_BIAS_RECORD_PREFIX,
     IMU_DATA_TOPIC,
@@ -35,7 +36,6 @@ from pipeline.core.vocabulary import (
 )
 from pipeline.view.archive import ArchiveChannels, open_archive
 from pipeline.view.data import (
-    AXES,
     METHODS,
     MODES,
     Attitude,
@@ -69,8 +69,8 @@ def _float(meta: dict[str, str], key: str, where: str) -> float:
 def final_estimate(meta: dict[str, str], where: str) -> FinalEstimate:
     """A ``gyro_bias.<method>`` metadata record (x_dph, ..., sigma_z_dph, window_*_s)."""
     return FinalEstimate(
-        bias_dph=np.array([_float(meta, f"{a.lower()}_dph", where) for a in AXES]),
-        sigma_dph=np.array([_float(meta, f"sigma_{a.lower()}_dph", where) for a in AXES]),
+        bias_dph=np.array([_float(meta, f"{a}_dph", where) for a in AXIS_KEYS]),
+        sigma_dph=np.array([_float(meta, f"sigma_{a}_dph", where) for a in AXIS_KEYS]),
         window_start_s=_float(meta, "window_start_s", where),
         window_end_s=_float(meta, "window_end_s", where),
     )
@@ -83,7 +83,7 @@ def truth_bias_dph(meta: dict[str, str]) -> np.ndarray | None:
     the constant ``gyro_bias_dph.x`` ... if the effective one is absent.
     """
     for base in ("effective_gyro_bias_dph", "gyro_bias_dph"):
-        keys = [f"{base}.{a.lower()}" for a in AXES]
+        keys = [f"{base}.{a}" for a in AXIS_KEYS]
         if all(k in meta for k in keys):
             try:
                 values = np.array([float(meta[k]) for k in keys])
