@@ -14,6 +14,13 @@ import numpy as np
 from matplotlib.ticker import LogLocator, NullFormatter
 
 from pipeline.certificate.data import CertificateData, NoiseTerm
+from pipeline.core.palette import (
+    AXIS_COLORS,
+    SERIES_COLORS,
+    TRUTH_COLOR,
+    method_color,
+    mode_color,
+)
 from pipeline.core.units import (
     ARCMIN_PER_DEG,
     DPH_PER_RADPS,
@@ -22,13 +29,7 @@ from pipeline.core.units import (
     SQRTS_PER_SQRTH,
 )
 from pipeline.core.vocabulary import AXES, AXIS_KEYS, MODES
-from pipeline.htmldoc.style import (
-    AXIS_COLORS,
-    SERIES_COLORS,
-    new_figure,
-    png_bytes,
-    styled,
-)
+from pipeline.htmldoc.style import new_figure, png_bytes, styled
 
 MAX_POINTS = 2000
 
@@ -148,7 +149,7 @@ def navigation_figure(data: CertificateData) -> bytes | None:
         if mode in s.heading_deg:
             t, h = s.heading_deg[mode]
             tt, hh = thin(t, h)
-            axes[1, col].plot(tt, hh * ARCMIN_PER_DEG, color=SERIES_COLORS[col])
+            axes[1, col].plot(tt, hh * ARCMIN_PER_DEG, color=mode_color(mode))
         axes[1, col].set_title(f"{mode} mode: heading error")
         axes[1, col].set_ylabel("arcmin")
         axes[1, col].set_xlabel("record time [s]")
@@ -190,8 +191,8 @@ def running_figure(data: CertificateData) -> bytes | None:
     truth = data.biases.truth_dph
     for i, axis in enumerate(AXES):
         ax = axes[0, i]
-        for k, (method, (t, b, sig)) in enumerate(s.running.items()):
-            color = SERIES_COLORS[k]
+        for method, (t, b, sig) in s.running.items():
+            color = method_color(method)
             tt, bb = thin(t, b[:, i])
             ax.plot(tt, bb, color=color, label=method)
             ok = np.isfinite(sig[:, i])
@@ -200,7 +201,7 @@ def running_figure(data: CertificateData) -> bytes | None:
                 _, hi = thin(t[ok], b[ok, i] + sig[ok, i])
                 ax.fill_between(ts, lo, hi, color=color, alpha=0.15, linewidth=0)
         if truth is not None:
-            ax.axhline(truth[i], color="#333333", linestyle="--", linewidth=0.8, label="truth")
+            ax.axhline(truth[i], color=TRUTH_COLOR, linestyle="--", linewidth=0.8, label="truth")
         # Keep the early transients from flattening the picture: limits from the final values.
         finals = [e.bias_dph[i] for e in data.biases.estimates]
         sigmas = [e.sigma_dph[i] for e in data.biases.estimates]
@@ -229,8 +230,8 @@ def temperature_figure(data: CertificateData) -> bytes | None:
     ax.set_ylabel("degC")
     ax.set_title("sensor temperature and estimate windows")
     windows = list(data.conditions.windows.items())
-    for k, (_method, (w0, w1)) in enumerate(windows):
-        lanes.broken_barh([(w0, w1 - w0)], (k - 0.35, 0.7), color=SERIES_COLORS[k])
+    for k, (method, (w0, w1)) in enumerate(windows):
+        lanes.broken_barh([(w0, w1 - w0)], (k - 0.35, 0.7), color=method_color(method))
     warm = data.conditions.warmup_s
     for axis in (ax, lanes):
         if warm is not None:

@@ -2,7 +2,7 @@
 
 ``new_figure`` gives a figure in the house style, ``png_bytes`` renders it to PNG bytes that are
 the same for the same data (no timestamp in the file), ``AXIS_COLORS`` colours body X, Y, Z (and
-``SERIES_COLORS`` other series) the same way on every page.
+``SERIES_COLORS`` other series) the same way on every page (:mod:`pipeline.core.palette`).
 """
 
 from __future__ import annotations
@@ -17,10 +17,8 @@ matplotlib.use("Agg")
 from matplotlib.figure import Figure  # noqa: E402  (after choosing the backend)
 from matplotlib.typing import RcKeyType  # noqa: E402
 
-#: Body axes X, Y, Z (and E, N, U in the navigation frame) in this order.
-AXIS_COLORS = ("#c0392b", "#27ae60", "#2c6fbb")
-#: Other series (methods, modes, units), in order.
-SERIES_COLORS = ("#2c6fbb", "#e67e22", "#8e44ad", "#16a085", "#7f8c8d", "#c0392b")
+from pipeline.core.palette import AXIS_COLORS, SERIES_COLORS  # noqa: E402, F401 - the palette
+
 #: Colours of the verdicts, shared with the HTML/PDF stylesheets.
 PASS_COLOR = "#1e8449"
 FAIL_COLOR = "#b03a2e"

@@ -21,6 +21,8 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from pipeline.core import palette
+from pipeline.core.palette import rgb
 from pipeline.core.units import DPH_PER_RADPS, samples_in
 from pipeline.core.vocabulary import (
     CONTROL_RATE_ENTITY,
@@ -28,8 +30,6 @@ from pipeline.core.vocabulary import (
     SPECIFIC_FORCE_ENTITY,
     TEMPERATURE_ENTITY,
     TRUTH,
-    Method,
-    Mode,
     attitude_error_entity,
     estimate_entity,
     velocity_error_entity,
@@ -39,13 +39,9 @@ from pipeline.view.decimate import RAW_POINTS_MAX, Reduced, shown_block
 
 TIMELINE = "time"
 
-MODE_COLORS: dict[str, tuple[int, int, int]] = {
-    Mode.FREE: (230, 120, 30), Mode.CONTROLLED: (40, 120, 220)}
-METHOD_COLORS: dict[str, tuple[int, int, int]] = {
-    Method.CONTROLLED: (40, 120, 220), Method.TRADITIONAL: (230, 120, 30),
-    Method.DIRECT: (60, 170, 80)}
-TRUTH_COLOR = (200, 200, 200)
-AXIS_COLORS = ((220, 60, 60), (60, 180, 60), (70, 110, 230))
+#: Body axes X, Y, Z (and E, N, U) as Rerun takes them (:mod:`pipeline.core.palette`).
+AXIS_COLORS: tuple[tuple[int, int, int], ...] = tuple(rgb(c) for c in palette.AXIS_COLORS)
+TRUTH_COLOR = rgb(palette.TRUTH_COLOR_ON_DARK)
 
 
 #: Rows per ``send_columns`` call. Rerun converts and encodes a call's columns at once and
@@ -152,7 +148,7 @@ def log_bias_estimates(rec: rr.RecordingStream, data: ViewData) -> None:
     """Running estimate of each method per body axis with its +-1 sigma band, and the truth."""
     for method in [m for m in METHODS if m in data.bias] + sorted(set(data.bias) - set(METHODS)):
         track = data.bias[method]  # a long one: every block-th row (as it was read)
-        color = METHOD_COLORS.get(method, (160, 100, 200))
+        color = rgb(palette.method_color(method))
         for i, axis in enumerate(AXES):
             send_scalars(rec, estimate_entity(axis, method), track.time_ns, band_columns(track, i),
                          [f"{method} {axis} [deg/h]", f"{method} +1 sigma",

@@ -16,10 +16,11 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from pipeline.core.palette import mode_color, rgb
 from pipeline.core.vocabulary import UNIT_ENTITY, Mode, unit_entity
 from pipeline.nav.rotations import dcm_from_quat, dcm_from_rotvec, quat_from_dcm
 from pipeline.view.data import ViewData
-from pipeline.view.timeseries import AXIS_COLORS, MODE_COLORS, time_column
+from pipeline.view.timeseries import AXIS_COLORS, time_column
 
 #: Half sizes of the drawn case, body X right, Y forward, Z up [m].
 CASE_HALF_SIZES_M = (0.15, 0.25, 0.08)
@@ -78,7 +79,7 @@ def log_unit_scene(rec: rr.RecordingStream, data: ViewData, magnify: float) -> N
                 static=True)
         body = f"{unit_entity(mode)}/body"
         case = rr.Boxes3D(half_sizes=[CASE_HALF_SIZES_M],
-                          colors=[MODE_COLORS.get(mode, (150, 150, 150))], labels=[label],
+                          colors=[rgb(mode_color(mode))], labels=[label],
                           fill_mode=rr.components.FillMode.TransparentFillMajorWireframe)
         rec.log(f"{body}/case", case, static=True)
         rec.log(f"{body}/axes", rr.Arrows3D(
