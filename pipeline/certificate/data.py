@@ -16,7 +16,6 @@ times in record seconds (0 at the start of the first sample interval, :mod:`pipe
 
 from __future__ import annotations
 
-import json
 import math
 import tomllib
 from collections.abc import Sequence
@@ -27,6 +26,18 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pipeline.archive.metadata import allan_curves, allan_curves_from_record
+from pipeline.archive.metadata.gyro_bias import GyroBiasRecord
+from pipeline.archive.metadata.noise import FIELDS, NoiseRecord, noise_key
+from pipeline.archive.metadata.processing import (
+    ARW_CHECKS,
+    BEFORE,
+    EARTH_RATE_CHECK,
+    GRAVITY_CHECK,
+    LATITUDE_CHECK,
+    SITE_KEYS,
+    VRW_CHECKS,
+    ProcessingView,
+)
 from pipeline.archive.reader import ArchiveReader, TopicInfo
 from pipeline.core.errors import ArchiveError
 from pipeline.core.units import DPH_PER_RADPS, S_PER_H, S_PER_NS
@@ -46,8 +57,8 @@ from pipeline.core.vocabulary import (
     SESSION_RECORD,
     TRUTH_RECORD,
     attitude_error_topic,
+    gyro_bias_record,
     gyro_bias_topic,
-    sigma_dominant_key,
     velocity_topic,
 )
 from pipeline.nav.earth import RATE_RADPS, gravity_mps2
@@ -55,19 +66,19 @@ from pipeline.nav.earth import RATE_RADPS, gravity_mps2
 if TYPE_CHECKING:
     from pipeline.nav.noise import NoiseAnalysis
 
-#: The IEEE Std 952 terms of the ``noise`` record: (sensor, term key, label, unit).
-NOISE_TERMS: tuple[tuple[str, str, str, str], ...] = (
-    ("gyro", "quantization", "quantization Q", "urad"),
-    ("gyro", "arw", "angle random walk N", "dpsh"),
-    ("gyro", "bias_instability", "bias instability B", "dph"),
-    ("gyro", "rrw", "rate random walk K", "dphpsh"),
-    ("gyro", "rate_ramp", "rate ramp R", "dphph"),
-    ("accel", "quantization", "quantization Q", "mps"),
-    ("accel", "vrw", "velocity random walk N", "mpsph"),
-    ("accel", "bias_instability", "bias instability B", "ug"),
-    ("accel", "rrw", "rate random walk K", "ugpsh"),
-    ("accel", "rate_ramp", "rate ramp R", "ugph"),
-)
+#: How the report names each IEEE Std 952 term of the ``noise`` record (its FIELDS' term).
+_TERM_LABELS = {("gyro", "quantization"): "quantization Q",
+                ("gyro", "white"): "angle random walk N",
+                ("accel", "quantization"): "quantization Q",
+                ("accel", "white"): "velocity random walk N"}
+_COMMON_LABELS = {"bias_instability": "bias instability B",
+                  "rate_random_walk": "rate random walk K", "rate_ramp": "rate ramp R"}
+#: The IEEE Std 952 terms of the ``noise`` record: (sensor, term key, label, unit), the term
+#: key being the record's key stem without the sensor (``arw`` of gyro_arw_x_dpsh).
+NOISE_TERMS: tuple[tuple[str, str, str, str], ...] = tuple(
+    (sensor, stem.removeprefix(f"{sensor}_"),
+     _TERM_LABELS.get((sensor, term)) or _COMMON_LABELS[term], unit)
+    for sensor, term, stem, unit, _factor in FIELDS)
 #: How each unit suffix of the noise keys reads in the report.
 UNIT_TEXT = {"urad": "urad", "dpsh": "deg/sqrt(h)", "dph": "deg/h", "dphpsh": "deg/h/sqrt(h)",
              "dphph": "deg/h/h", "mps": "m/s", "mpsph": "m/s/sqrt(h)", "ug": "ug",
@@ -253,23 +264,28 @@ def load_certificate_data(archive: Path, *, target_sigma_dph: float | None = Non
     ``archive``; ``pipeline process`` reads a snapshot of its temporary output)."""
     reader = ArchiveReader(archive)
     meta = reader.metadata()
-    if "processing" not in meta:
+    if PROCESSING_RECORD not in meta:
         raise ArchiveError(f"{reader.path}: no 'processing' record: not a processed archive "
                            "(run `pipeline process` on it first)")
     session = meta.get(SESSION_RECORD, {})
-    processing = meta[PROCESSING_RECORD]
+    archive_path = str(reader.path)
+    processing = ProcessingView.of(meta[PROCESSING_RECORD], archive_path)
+    # Archives of earlier versions kept the temperature and warm-up keys in the noise record
+    # (today it holds exactly the IEEE 952 keys): read those keys from both, noise first.
+    thermal = ProcessingView.of({**meta[PROCESSING_RECORD], **meta.get(NOISE_RECORD, {})},
+                                archive_path)
     samples, first_ns, period_s = _imu_timing(reader, _float(session, "rate_hz"))
     t0_ns = first_ns - int(round(period_s * 1e9))
     series = Series()
     temperature = _temperature(reader, t0_ns, series)
-    estimates = _estimates(meta, processing)
+    estimates = _estimates(meta, processing, archive_path)
     atts = _passports(reader)
     ident = _identification(session, processing, meta.get(INGEST_RECORD, {}),
                              archive_name or reader.path.name)
-    cond = _conditions(session, processing, meta.get(INGEST_RECORD, {}), meta.get(NOISE_RECORD, {}),
-                       samples, period_s, temperature, estimates)
+    cond = _conditions(session, processing, thermal, meta.get(INGEST_RECORD, {}), samples,
+                       period_s, temperature, estimates)
     biases = _biases(meta, processing, estimates, atts)
-    noise = _noise(meta.get(NOISE_RECORD, {}), processing)
+    noise = _noise(meta.get(NOISE_RECORD), processing, archive_path)
     _allan(reader, meta.get(ALLAN_RECORD), samples, period_s, series)
     _channels(reader, t0_ns, series)
     return CertificateData(
@@ -277,17 +293,14 @@ def load_certificate_data(archive: Path, *, target_sigma_dph: float | None = Non
         conditions=cond,
         biases=biases,
         noise=noise,
-        # The process stage writes the sensitivity to the processing record (the noise
-        # record holds exactly the IEEE 952 keys).
-        temperature=_temp_sensitivity({**processing, **meta.get(NOISE_RECORD, {})},
-                                      temperature),
+        temperature=_temp_sensitivity(thermal, temperature),
         sufficiency=_sufficiency(estimates, processing, target_sigma_dph),
         series=series,
         noise_record=dict(meta.get(NOISE_RECORD, {})),
     )
 
 
-def _identification(session: dict[str, str], processing: dict[str, str],
+def _identification(session: dict[str, str], processing: ProcessingView,
                     ingest: dict[str, str], archive_name: str) -> Identification:
     start = session.get("start_utc")
     return Identification(
@@ -295,7 +308,7 @@ def _identification(session: dict[str, str], processing: dict[str, str],
         serial=session.get("serial"),
         record_file=session.get("source_name"),
         record_sha256=session.get("source_sha256"),
-        software=processing.get("software"),
+        software=processing.software,
         procedure=session.get("procedure"),
         procedure_revision=session.get("procedure_revision") or session.get("revision"),
         operator=session.get("operator"),
@@ -304,13 +317,14 @@ def _identification(session: dict[str, str], processing: dict[str, str],
     )
 
 
-def _conditions(session: dict[str, str], processing: dict[str, str], ingest: dict[str, str],
-                noise: dict[str, str], samples: int, period_s: float,
+def _conditions(session: dict[str, str], processing: ProcessingView, thermal: ProcessingView,
+                ingest: dict[str, str], samples: int, period_s: float,
                 temperature: TemperatureStats | None, estimates: list[Estimate]) -> Conditions:
-    lat = _float(processing, "latitude_deg") or _float(session, "latitude_deg")
-    height = _float(processing, "height_m")
+    lat_key, heading_key, heading_sigma_key, height_key, lon_key = SITE_KEYS
+    lat = processing.site(lat_key) or _float(session, lat_key)
+    height = processing.site(height_key)
     if height is None:
-        height = _float(session, "height_m")
+        height = _float(session, height_key)
     g = earth_h = earth_v = None
     if lat is not None:
         lat_rad = math.radians(lat)
@@ -325,52 +339,49 @@ def _conditions(session: dict[str, str], processing: dict[str, str], ingest: dic
                 faults[key] = int(ingest[key])
             except ValueError:
                 continue
-    blocks = _float(processing, "disturbed_blocks")
-    try:
-        notes = [str(n) for n in json.loads(processing.get("notes", "[]"))]
-    except (ValueError, TypeError):
-        notes = []
-    heading = _float(processing, "heading_ref_deg")
+    blocks = processing.disturbed_blocks()
+    notes = processing.notes()
+    heading = processing.site(heading_key)
     return Conditions(
         latitude_deg=lat,
-        longitude_deg=_float(session, "longitude_deg"),
+        longitude_deg=_float(session, lon_key),
         height_m=height,
         gravity_mps2=g,
         earth_rate_horizontal_dph=earth_h,
         earth_rate_vertical_dph=earth_v,
-        heading_ref_deg=heading if heading is not None else _float(session, "heading_ref_deg"),
-        heading_ref_sigma_deg=_float(session, "heading_ref_sigma_deg")
-        or _float(processing, "heading_ref_sigma_deg"),
+        heading_ref_deg=heading if heading is not None else _float(session, heading_key),
+        heading_ref_sigma_deg=_float(session, heading_sigma_key)
+        or processing.site(heading_sigma_key),
         record_s=samples * period_s,
         rate_hz=1.0 / period_s if period_s > 0 else None,
         samples=samples,
         faults=faults,
         disturbed_s=None if blocks is None else blocks * 1.0,  # motion blocks are 1 s
         temperature=temperature,
-        warmup_s=_float(noise, "warmup_s") or _float(processing, "warmup_s"),
+        warmup_s=thermal.warmup_s(),
         windows={e.method: e.window_s for e in estimates if e.window_s is not None},
         notes=notes,
     )
 
 
-def _estimates(meta: dict[str, dict[str, str]], processing: dict[str, str]) -> list[Estimate]:
+def _estimates(meta: dict[str, dict[str, str]], processing: ProcessingView,
+               archive: str) -> list[Estimate]:
+    """The ``gyro_bias.<method>`` records in method order; a malformed one is left out."""
     out = []
     for m in METHODS:
-        rec = meta.get(f"gyro_bias.{m}")
+        rec = meta.get(gyro_bias_record(m))
         if rec is None:
             continue
-        b = _triple([_float(rec, f"{a}_dph") for a in AXIS_KEYS])
-        s = _triple([_float(rec, f"sigma_{a}_dph") for a in AXIS_KEYS])
-        if b is None or s is None:
+        try:
+            g = GyroBiasRecord.from_record(rec, m, archive)
+        except ArchiveError:
             continue
-        w0, w1 = _float(rec, "window_start_s"), _float(rec, "window_end_s")
-        dom = tuple(processing.get(sigma_dominant_key(m, a), "") for a in AXIS_KEYS)
         out.append(Estimate(
             method=m,
-            bias_dph=b,
-            sigma_dph=s,
-            window_s=None if w0 is None or w1 is None else (w0, w1),
-            dominant_term=(dom[0], dom[1], dom[2]) if all(dom) else None,
+            bias_dph=g.bias_dph,
+            sigma_dph=g.sigma_dph,
+            window_s=(g.window_start_s, g.window_end_s),
+            dominant_term=processing.dominant_terms(m),
         ))
     return out
 
@@ -389,7 +400,7 @@ def _vec3(values: object) -> tuple[float, float, float] | None:
     return None
 
 
-def _biases(meta: dict[str, dict[str, str]], processing: dict[str, str],
+def _biases(meta: dict[str, dict[str, str]], processing: ProcessingView,
             estimates: list[Estimate], atts: dict[str, bytes]) -> Biases:
     truth = meta.get(TRUTH_RECORD, {})
     t = [_float(truth, f"effective_gyro_bias_dph.{a}") for a in AXIS_KEYS]
@@ -406,11 +417,8 @@ def _biases(meta: dict[str, dict[str, str]], processing: dict[str, str],
     method_text = str(after_pp.get("calibration", {}).get("method", "")) or None
     passport_method = method_text.split(" ", 1)[0] if method_text else None
     ver = []
-    for m in ("before", *METHODS):
-        key = f"verify.in_sample.{m}."
-        row = (m, _float(processing, key + "max_speed_mps"),
-               _float(processing, key + "max_heading_deg"),
-               _float(processing, key + "max_position_m"))
+    for m in (BEFORE, *METHODS):
+        row = (m, *processing.verification_maxima(m))
         if any(v is not None for v in row[1:]):
             ver.append(row)
     return Biases(
@@ -420,33 +428,34 @@ def _biases(meta: dict[str, dict[str, str]], processing: dict[str, str],
         passport_after_dph=after,
         passport_method=passport_method,
         verification=ver,
-        verification_s=_float(processing, "verify.in_sample.duration_s"),
-        earth_rate_dph=_float(processing, "check.earth_rate_dph"),
-        latitude_from_gyro_deg=_float(processing, "check.latitude_from_gyro_deg"),
-        gravity_from_accel_mps2=_float(processing, "check.gravity_from_accel_mps2"),
+        verification_s=processing.verification_duration_s(),
+        earth_rate_dph=processing.check(EARTH_RATE_CHECK),
+        latitude_from_gyro_deg=processing.check(LATITUDE_CHECK),
+        gravity_from_accel_mps2=processing.check(GRAVITY_CHECK),
     )
 
 
-def _noise(noise: dict[str, str], processing: dict[str, str]) -> Noise:
+def _noise(record: dict[str, str] | None, processing: ProcessingView, archive: str) -> Noise:
+    """The ``noise`` record's terms (none when it is absent or malformed) and the white
+    levels of the processing checks."""
+    noise = None
+    if record is not None:
+        try:
+            noise = NoiseRecord.from_record(record, archive)
+        except ArchiveError:
+            noise = None
     terms = []
-    for sensor, term, label, unit in NOISE_TERMS:
-        for a in AXIS_KEYS:
-            key = f"{sensor}_{term}_{a}_{unit}"
-            value = _float(noise, key)
-            if value is None:
-                continue
-            terms.append(NoiseTerm(
-                sensor=sensor, term=term, label=label, unit=unit, axis=a, value=value,
-                lo=_float(noise, key + "_lo"), hi=_float(noise, key + "_hi"),
-                resolved=noise.get(key + "_resolved", "true").strip().lower() == "true",
-            ))
-    arw = [_float(processing, f"check.arw_{a}_dpsh") for a in AXIS_KEYS]
-    vrw = [_float(processing, f"check.vrw_{a}_mpsh") for a in AXIS_KEYS]
+    if noise is not None:
+        for sensor, term, label, unit in NOISE_TERMS:
+            for a in AXIS_KEYS:
+                t = noise.terms[noise_key(f"{sensor}_{term}", a, unit)]
+                terms.append(NoiseTerm(sensor=sensor, term=term, label=label, unit=unit, axis=a,
+                                       value=t.value, lo=t.lo, hi=t.hi, resolved=t.resolved))
     return Noise(
         terms=terms,
-        max_tau_s=_float(noise, "max_tau_s"),
-        arw_dpsh=_triple(arw),
-        vrw_mpsh=_triple(vrw),
+        max_tau_s=None if noise is None else noise.max_tau_s,
+        arw_dpsh=_triple([processing.check(k) for k in ARW_CHECKS]),
+        vrw_mpsh=_triple([processing.check(k) for k in VRW_CHECKS]),
     )
 
 
@@ -471,18 +480,16 @@ def _temperature(reader: ArchiveReader, t0_ns: int, series: Series) -> Temperatu
     )
 
 
-def _temp_sensitivity(noise: dict[str, str], temperature: TemperatureStats | None
+def _temp_sensitivity(thermal: ProcessingView, temperature: TemperatureStats | None
                       ) -> TempSensitivity:
-    values = [_float(noise, f"gyro_temp_sensitivity_{a}_dph_per_c") for a in AXIS_KEYS]
+    values = thermal.temp_sensitivity_dph_per_c()
     swing = temperature.swing_c if temperature else None
     if all(v is None for v in values):
-        note = noise.get("temp_sensitivity_note") or None
-        return TempSensitivity(None, swing, note)
-    return TempSensitivity((values[0], values[1], values[2]), swing,
-                           noise.get("temp_sensitivity_note") or None)
+        return TempSensitivity(None, swing, thermal.temp_note())
+    return TempSensitivity(values, swing, thermal.temp_note())
 
 
-def _sufficiency(estimates: list[Estimate], processing: dict[str, str],
+def _sufficiency(estimates: list[Estimate], processing: ProcessingView,
                  target_sigma_dph: float | None) -> Sufficiency:
     """White-noise scaling of each method's 1 sigma to the window length that reaches the
     target: sigma ~ 1/sqrt(window), so window_needed = window * (sigma_max / target)^2. It
@@ -494,7 +501,7 @@ def _sufficiency(estimates: list[Estimate], processing: dict[str, str],
     for e in estimates:
         sigma = max(e.sigma_dph)
         reached = sigma <= target_sigma_dph
-        need = _float(processing, f"sufficiency.{e.method}_s")
+        need = processing.sufficiency_s(e.method)
         if need is None and e.window_s is not None:
             length = e.window_s[1] - e.window_s[0]
             need = length * (sigma / target_sigma_dph) ** 2 if length > 0 else None
@@ -559,7 +566,7 @@ def _allan(reader: ArchiveReader, record: dict[str, str] | None, samples: int,
     quiet samples), else, for an archive processed before that record existed, the analysis of
     all of /imu/data streamed (:func:`stream_noise_analysis`)."""
     if record is not None:
-        curves = allan_curves_from_record(record, f"{reader.path}: {ALLAN_RECORD} record")
+        curves = allan_curves_from_record(record, str(reader.path))
     else:
         analysis = stream_noise_analysis(reader, samples, period_s)
         if analysis is None:

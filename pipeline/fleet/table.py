@@ -30,18 +30,18 @@ import numpy as np
 import polars as pl
 
 from pipeline import __version__
+from pipeline.archive.metadata.noise import MAX_TAU_KEY, NoiseRecord
 from pipeline.archive.reader import ArchiveReader
 from pipeline.core import vocabulary
-from pipeline.core.errors import PipelineError
+from pipeline.core.errors import ArchiveError, PipelineError
 from pipeline.core.fileio import atomic_output
-from pipeline.core.vocabulary import AXIS_KEYS
+from pipeline.core.vocabulary import AXIS_KEYS, NOISE_RECORD
 
 #: Counters of the ``ingest`` metadata record that the fleet table reports (column names).
 FAULT_COUNTERS: tuple[str, ...] = tuple(str(c) for c in vocabulary.FAULT_COUNTERS)
 #: The methods, as plain strings (column name parts).
 METHODS: tuple[str, ...] = tuple(str(m) for m in vocabulary.METHODS)
-TEMPERATURE_TOPIC = "/imu/temperature"
-NOISE_RECORD = "noise"
+TEMPERATURE_TOPIC = vocabulary.IMU_TEMPERATURE_TOPIC
 START_DTYPE = pl.Datetime("us", "UTC")
 
 _TEXT = ("input", "sha256", "status", "error", "serial", "unit", "site")
@@ -147,22 +147,23 @@ def result_row(source: Path, sha256: str | None, result: Any) -> dict[str, Any]:
     row["passport"] = str(result.paths.passport)
     reader = ArchiveReader(result.paths.processed)
     row["temperature_mean_c"] = _temperature_mean_c(reader)
-    row.update(noise_terms(reader.metadata().get(NOISE_RECORD, {})))
+    row.update(noise_terms(reader.metadata().get(NOISE_RECORD, {}), str(reader.path)))
     return row
 
 
-def noise_terms(record: dict[str, str]) -> dict[str, float]:
-    """The terms of a ``noise`` metadata record (:mod:`pipeline.archive.metadata`): each
-    ``<stem>_<axis>_<unit>`` value and ``max_tau_s``; their ``_lo``/``_hi`` intervals and
-    ``_resolved`` flags stay in the processed archive."""
-    out: dict[str, float] = {}
-    for key, text in record.items():
-        if key in base_schema() or key.endswith(("_lo", "_hi", "_resolved")):
-            continue
-        try:
-            out[key] = float(text)
-        except ValueError:
-            continue
+def noise_terms(record: dict[str, str], archive: str = "archive") -> dict[str, float]:
+    """The terms of a ``noise`` metadata record
+    (:class:`pipeline.archive.metadata.noise.NoiseRecord`): each ``<stem>_<axis>_<unit>`` value
+    and ``max_tau_s``; their ``_lo``/``_hi`` intervals and ``_resolved`` flags stay in the
+    processed archive. None of them when the archive has no (or a malformed) record."""
+    if not record:
+        return {}
+    try:
+        noise = NoiseRecord.from_record(record, archive)
+    except ArchiveError:
+        return {}
+    out = {key: term.value for key, term in noise.terms.items()}
+    out[MAX_TAU_KEY] = noise.max_tau_s
     return out
 
 

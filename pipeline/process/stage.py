@@ -16,7 +16,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import datetime as dt
-import json
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -29,6 +28,14 @@ from pipeline import __version__
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
 from pipeline.archive.metadata import allan_record, noise_record, noise_values, thermal_keys
+from pipeline.archive.metadata.gyro_bias import GyroBiasRecord
+from pipeline.archive.metadata.processing import (
+    ProcessingSettings,
+    ProcessingSpan,
+    checks,
+    processing_record,
+    verification_summary,
+)
 from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter, ChannelStream
@@ -58,7 +65,6 @@ from pipeline.core.vocabulary import (
     attitude_topic,
     gyro_bias_record,
     gyro_bias_topic,
-    sigma_dominant_key,
     velocity_topic,
 )
 from pipeline.nav.blocks import WindowBlocks
@@ -71,13 +77,7 @@ from pipeline.nav.thermal import ThermalSums
 from pipeline.process.passes import ArchiveRecord, Groups, SpanPlan, SpanRecord, plan_span
 from pipeline.process.passport import blank_passport, dumps_passport, fold_gyro_bias, load_passport
 from pipeline.process.spans import SpanChoice, assess_motion_sums, quietest_start
-from pipeline.process.summary import (
-    available_estimates,
-    calibration_lines,
-    checks,
-    estimate_record,
-    verification_summary,
-)
+from pipeline.process.summary import available_estimates, calibration_lines
 
 
 @dataclass
@@ -442,13 +442,13 @@ def process(
 
         say("writing the processed archive")
         _write_estimates(w, cal, float(raw.first_time_s - period_s), session.start_utc)
-        processing = processing_record(cal, opts, span, motion, site, notes,
-                                       start_block * motion.block_s, sources)
+        processing = _processing_record(cal, opts, span, motion, site, notes,
+                                        start_block * motion.block_s, sources)
         processing.update(thermal_keys(sensitivity, warmup, available_estimates(cal),
                                        opts.target_sigma_dph))
         w.add_metadata(PROCESSING_RECORD, processing)
         for m, est in available_estimates(cal).items():
-            w.add_metadata(gyro_bias_record(m), estimate_record(est))
+            w.add_metadata(gyro_bias_record(m), GyroBiasRecord.of_estimate(est).to_record())
         if cal.noise_terms is not None:
             w.add_metadata(NOISE_RECORD, noise_record(cal.noise_terms))
             w.add_metadata(ALLAN_RECORD, allan_record(cal.noise_terms))
@@ -645,21 +645,7 @@ def _write_estimates(
         )
 
 
-def sigma_budget_record(method: str, est: BiasEstimate) -> dict[str, str]:
-    """``sigma.<method>.<term>_<axis>_dph`` (each 1 sigma contribution, :mod:`pipeline.nav.
-    coloured`) and ``sigma.<method>.dominant_<axis>`` (the largest) of one estimate."""
-    out: dict[str, str] = {}
-    terms = est.details.get("sigma_terms_dph", {})
-    dominant = est.details.get("sigma_dominant", [])
-    for i, axis in enumerate("xyz"):
-        for term, values in terms.items():
-            out[f"sigma.{method}.{term}_{axis}_dph"] = repr(float(values[i]))
-        if dominant:
-            out[sigma_dominant_key(method, axis)] = str(dominant[i])
-    return out
-
-
-def processing_record(
+def _processing_record(
     cal: Calibration,
     opts: ProcessOptions,
     span: SpanChoice,
@@ -669,47 +655,22 @@ def processing_record(
     cal_start_s: float = 0.0,
     sources: dict[str, str] | None = None,
 ) -> dict[str, str]:
-    """The ``processing`` metadata record: software, gains, windows, passes, span, checks, the
-    session facts used (``latitude_deg``, ...) and where each came from (``source.latitude_deg``:
-    "dump header", "session file NAME", "option --latitude-deg", ...)."""
-    g = cal.gains
-    rec: dict[str, str] = {
-        "software": f"pipeline {__version__}",
-        "k1_per_s": repr(g.k1_per_s),
-        "k2_per_m": repr(g.k2_per_m),
-        "k3_per_s": repr(g.k3_per_s),
-        "omega0_radps": repr(g.omega0_radps),
-        "zeta": repr(g.zeta),
-        "tau_s": repr(g.tau_s),
-        "gains_source": "loop" if opts.loop else ("auto" if opts.gains is None else "given"),
-        "align_s": repr(float(opts.align_s)),
-        "control_s": "all" if opts.control_s is None else repr(float(opts.control_s)),
-        "traditional_passes": str(opts.traditional_passes),
-        "gaps": opts.gaps,
-        "span_first_sample": str(span.first),
-        "span_end_sample": str(span.end),
-        "filled_samples": str(span.filled_samples),
-        "quiet_fraction": repr(motion.quiet_fraction),
-        "calibration_start_s": repr(float(cal_start_s)),
-        "disturbed_blocks": str(int((~motion.quiet).sum())),
-        "latitude_deg": repr(site.latitude_deg),
-        "heading_ref_deg": repr(site.heading_ref_deg),
-        "heading_ref_sigma_deg": repr(site.heading_ref_sigma_deg),
-        "height_m": repr(site.height_m),
-        "longitude_deg": repr(site.longitude_deg),
-        "notes": json.dumps(notes),
-    }
-    for name, where in (sources or {}).items():
-        rec[f"source.{name}"] = where
-    for i, axis in enumerate("xyz"):
-        rec[f"predicted_sigma_{axis}_dph"] = repr(float(cal.prediction.total_dph[i]))
-    for m, est in available_estimates(cal).items():
-        rec[f"window.{m}"] = f"{est.window_start_s:.2f}..{est.window_end_s:.2f}"
-        if "epoch_s" in est.details:  # the traditional fit's residual epoch
-            rec[f"epoch_s.{m}"] = repr(float(est.details["epoch_s"]))
-        rec.update(sigma_budget_record(m, est))
-    for key, value in checks(cal).items():
-        rec[f"check.{key}"] = repr(float(value))
-    for key, value in verification_summary(cal).items():
-        rec[f"verify.{key}"] = repr(float(value))
-    return rec
+    """The ``processing`` metadata record (:func:`pipeline.archive.metadata.processing.
+    processing_record`) of this run: its options, span and site."""
+    settings = ProcessingSettings(
+        gains_source="loop" if opts.loop else ("auto" if opts.gains is None else "given"),
+        align_s=float(opts.align_s),
+        control_s=None if opts.control_s is None else float(opts.control_s),
+        traditional_passes=opts.traditional_passes,
+        gaps=opts.gaps,
+    )
+    used = ProcessingSpan(
+        first_sample=span.first,
+        end_sample=span.end,
+        filled_samples=span.filled_samples,
+        quiet_fraction=motion.quiet_fraction,
+        calibration_start_s=float(cal_start_s),
+        disturbed_blocks=int((~motion.quiet).sum()),
+    )
+    return processing_record(cal, available_estimates(cal), settings, used, site, notes,
+                             sources or {}, f"pipeline {__version__}")

@@ -1,19 +1,17 @@
 """What a calibration says, for people and for records: tables, summary lines, flat maps.
 
 The estimates table (method, X, Y, Z [deg/h] with 1 sigma, window), the verification table,
-the one-line checks and gains, and the flat string maps of the ``gyro_bias.<method>`` metadata
-record and of the checks and verification in ``processing`` (docs/design.md §3).
+the one-line checks and gains (the metadata records are :mod:`pipeline.archive.metadata`'s).
 Body axes X right, Y forward, Z up; deg/h at this edge (:mod:`pipeline`).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
 
 from pipeline.core.session import Session
 from pipeline.core.units import DPH_PER_RADPS
-from pipeline.core.vocabulary import AXIS_KEYS, METHODS
+from pipeline.core.vocabulary import METHODS
 from pipeline.nav.calibration import Calibration
 from pipeline.nav.earth import RATE_RADPS, gravity_mps2
 from pipeline.nav.estimators import BiasEstimate
@@ -22,32 +20,6 @@ from pipeline.nav.estimators import BiasEstimate
 def available_estimates(cal: Calibration) -> dict[str, BiasEstimate]:
     """The estimates calibrate() could make (traditional needs a long enough record)."""
     return {m: e for m, e in cal.estimates.items() if e is not None}
-
-def estimate_record(est: Any) -> dict[str, str]:
-    """The ``gyro_bias.<method>`` metadata record: exactly the keys of docs/design.md §3.2."""
-    b, s = est.bias_dph, est.sigma_dph
-    return {
-        "x_dph": repr(float(b[0])),
-        "y_dph": repr(float(b[1])),
-        "z_dph": repr(float(b[2])),
-        "sigma_x_dph": repr(float(s[0])),
-        "sigma_y_dph": repr(float(s[1])),
-        "sigma_z_dph": repr(float(s[2])),
-        "window_start_s": repr(float(est.window_start_s)),
-        "window_end_s": repr(float(est.window_end_s)),
-    }
-
-def checks(cal: Calibration) -> dict[str, float]:
-    """Self-consistency of the record: gyro-derived Earth rate and latitude, |f|, noise."""
-    out = {
-        "earth_rate_dph": float(cal.earth_rate_dph),
-        "latitude_from_gyro_deg": float(cal.latitude_from_gyro_deg),
-        "gravity_from_accel_mps2": float(cal.gravity_from_accel_mps2),
-    }
-    for i, axis in enumerate(AXIS_KEYS):
-        out[f"arw_{axis}_dpsh"] = float(cal.noise.arw_dpsh[i])
-        out[f"vrw_{axis}_mpsh"] = float(cal.noise.vrw_mpsh[i])
-    return out
 
 def gains_line(cal: Calibration) -> str:
     """The loop used and the controlled estimate's predicted 1 sigma for this record's noise."""
@@ -74,29 +46,6 @@ def checks_line(cal: Calibration, session: Session) -> str:
         f"(session {lat:.2f}), |f| {cal.gravity_from_accel_mps2:.5f} m/s^2 "
         f"(normal gravity {g:.5f})"
     )
-
-def verification_summary(cal: Calibration) -> dict[str, float]:
-    """Free-mode maxima before/after each estimate and their ratios, flat keys.
-
-    ``in_sample.*`` on the processed record itself, ``other.*`` on the --verify record.
-    """
-    out: dict[str, float] = {}
-    for prefix, ver in (("in_sample", cal.verification), ("other", cal.verification_other)):
-        if ver is None:
-            continue
-        out[f"{prefix}.duration_s"] = ver.duration_s
-        out[f"{prefix}.before.max_speed_mps"] = ver.before.max_speed_mps
-        out[f"{prefix}.before.max_heading_deg"] = ver.before.max_heading_deg
-        out[f"{prefix}.before.max_position_m"] = ver.before.max_position_m
-        for m, after in ver.after.items():
-            ratio = ver.ratio[m]
-            out[f"{prefix}.{m}.max_speed_mps"] = after.max_speed_mps
-            out[f"{prefix}.{m}.max_heading_deg"] = after.max_heading_deg
-            out[f"{prefix}.{m}.max_position_m"] = after.max_position_m
-            out[f"{prefix}.{m}.speed_ratio"] = ratio.speed
-            out[f"{prefix}.{m}.heading_ratio"] = ratio.heading
-            out[f"{prefix}.{m}.position_ratio"] = ratio.position
-    return out
 
 def estimates_table(cal: Calibration) -> str:
     """Method, X, Y, Z [deg/h] with +-1 sigma, window [s]."""

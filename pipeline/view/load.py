@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.archive.metadata.gyro_bias import GyroBiasRecord
 from pipeline.core.errors import ArchiveError, PipelineError
 from pipeline.core.fileio import sha256_file
 from pipeline.core.units import ARCSEC_PER_RAD, DPH_PER_RADPS, NS_PER_S, S_PER_NS
@@ -56,23 +57,19 @@ from pipeline.view.envelope import ImuEnvelope, ImuReducer, reduce_imu
 from pipeline.view.timeseries import raw_block
 
 
-def _float(meta: dict[str, str], key: str, where: str) -> float:
-    try:
-        return float(meta[key])
-    except KeyError:
-        raise ArchiveError(f"{where}: metadata key {key!r} missing") from None
-    except ValueError:
-        raise ArchiveError(f"{where}: metadata key {key!r}: expected a number, "
-                           f"got {meta[key]!r}") from None
+def final_estimate(meta: dict[str, str], method: str, archive: str) -> FinalEstimate:
+    """The ``gyro_bias.<method>`` record of ``archive``
+    (:class:`pipeline.archive.metadata.gyro_bias.GyroBiasRecord`).
 
-
-def final_estimate(meta: dict[str, str], where: str) -> FinalEstimate:
-    """A ``gyro_bias.<method>`` metadata record (x_dph, ..., sigma_z_dph, window_*_s)."""
+    Raises:
+        ArchiveError: a key is missing or not a finite number.
+    """
+    record = GyroBiasRecord.from_record(meta, method, archive)
     return FinalEstimate(
-        bias_dph=np.array([_float(meta, f"{a}_dph", where) for a in AXIS_KEYS]),
-        sigma_dph=np.array([_float(meta, f"sigma_{a}_dph", where) for a in AXIS_KEYS]),
-        window_start_s=_float(meta, "window_start_s", where),
-        window_end_s=_float(meta, "window_end_s", where),
+        bias_dph=np.array(record.bias_dph),
+        sigma_dph=np.array(record.sigma_dph),
+        window_start_s=record.window_start_s,
+        window_end_s=record.window_end_s,
     )
 
 
@@ -194,8 +191,8 @@ def load_view_data(path: Path, raw_rate_hz: float,
                 data.bias[method] = track
         for name, record in meta.items():
             if name.startswith(GYRO_BIAS_RECORD_PREFIX):
-                data.final[name.removeprefix(GYRO_BIAS_RECORD_PREFIX)] = final_estimate(
-                    record, f"{path}: metadata {name}")
+                named = name.removeprefix(GYRO_BIAS_RECORD_PREFIX)
+                data.final[named] = final_estimate(record, named, str(path))
         if TRUTH_RECORD in meta:
             data.truth_dph = truth_bias_dph(meta[TRUTH_RECORD])
         log = src.read_topic(INGEST_LOG_TOPIC)  # a few lines (ingest's findings), read whole

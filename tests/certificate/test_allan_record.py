@@ -177,7 +177,7 @@ def test_a_damaged_allan_record_is_one_clear_error(clean, tmp_path) -> None:
         w.add_metadata(ALLAN_RECORD, rec)
     from pipeline.core.errors import ArchiveError
 
-    with pytest.raises(ArchiveError, match="gyro_adev_y_dph: expected a JSON array"):
+    with pytest.raises(ArchiveError, match="'allan': key 'gyro_adev_y_dph': expected a JSON array"):
         load_certificate_data(bad)
 
 
