@@ -27,6 +27,7 @@ import numpy as np
 
 from pipeline.archive.metadata import allan_curves, allan_curves_from_record
 from pipeline.archive.metadata.gyro_bias import GyroBiasRecord
+from pipeline.archive.metadata.ingest import ingest_counts
 from pipeline.archive.metadata.noise import FIELDS, NoiseRecord, noise_key
 from pipeline.archive.metadata.processing import (
     ARW_CHECKS,
@@ -331,14 +332,7 @@ def _conditions(session: dict[str, str], processing: ProcessingView, thermal: Pr
         g = float(gravity_mps2(lat_rad, height or 0.0))
         earth_h = RATE_RADPS * math.cos(lat_rad) * DPH_PER_RADPS
         earth_v = RATE_RADPS * math.sin(lat_rad) * DPH_PER_RADPS
-    faults: dict[str, int] = {}
-    for key in ("frames_corrupted", "resyncs", "gaps", "samples_missing", "duplicates_dropped",
-                "status_problems", "bad_values", "faults"):
-        if key in ingest:
-            try:
-                faults[key] = int(ingest[key])
-            except ValueError:
-                continue
+    faults = ingest_counts(ingest)
     blocks = processing.disturbed_blocks()
     notes = processing.notes()
     heading = processing.site(heading_key)

@@ -16,6 +16,7 @@ import numpy as np
 
 from pipeline import __version__
 from pipeline.archive import schemas as sch
+from pipeline.archive.metadata.ingest import ingest_record
 from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter, ChannelStream
 from pipeline.core.errors import PipelineError
@@ -293,8 +294,6 @@ def _ingest(
             w.add_metadata(SESSION_SOURCE_RECORD, sources)
         if truth_meta is not None:
             w.add_metadata(TRUTH_RECORD, truth_meta)
-        counters = {k: str(v) for k, v in result.counters().items()}
-        counters["software_version"] = __version__
-        w.add_metadata(INGEST_RECORD, counters)
+        w.add_metadata(INGEST_RECORD, ingest_record(result.counters(), __version__))
         w.add_attachment_file(dump.name, dump, MEDIA_TYPES[src.form])
     return result
