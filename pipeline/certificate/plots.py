@@ -14,6 +14,12 @@ import numpy as np
 from matplotlib.ticker import LogLocator, NullFormatter
 
 from pipeline.certificate.data import CertificateData, NoiseTerm
+from pipeline.core.palette import (
+    AXIS_COLORS,
+    SERIES_COLORS,
+    TRUTH_COLOR,
+    mode_color,
+)
 from pipeline.core.units import (
     ARCMIN_PER_DEG,
     DPH_PER_RADPS,
@@ -21,14 +27,8 @@ from pipeline.core.units import (
     S_PER_H,
     SQRTS_PER_SQRTH,
 )
-from pipeline.core.vocabulary import MODES
-from pipeline.htmldoc.style import (
-    AXIS_COLORS,
-    SERIES_COLORS,
-    new_figure,
-    png_bytes,
-    styled,
-)
+from pipeline.core.vocabulary import AXES, AXIS_KEYS, MODES
+from pipeline.htmldoc.style import new_figure, png_bytes, styled
 
 MAX_POINTS = 2000
 
@@ -103,7 +103,7 @@ def allan_figure(data: CertificateData) -> bytes | None:
         (axes[0, 0], "gyro", s.allan_gyro_dph, s.allan_model_gyro_dph, "deg/h"),
         (axes[0, 1], "accel", s.allan_accel_ug, s.allan_model_accel_ug, "ug"),
     ):
-        for i, axis in enumerate("xyz"):
+        for i, axis in enumerate(AXIS_KEYS):
             color = AXIS_COLORS[i]
             adev, lo, hi = bands[0][:, i], bands[1][:, i], bands[2][:, i]
             ax.fill_between(taus, lo, hi, color=color, alpha=0.2, linewidth=0)
@@ -148,7 +148,7 @@ def navigation_figure(data: CertificateData) -> bytes | None:
         if mode in s.heading_deg:
             t, h = s.heading_deg[mode]
             tt, hh = thin(t, h)
-            axes[1, col].plot(tt, hh * ARCMIN_PER_DEG, color=SERIES_COLORS[col])
+            axes[1, col].plot(tt, hh * ARCMIN_PER_DEG, color=mode_color(mode))
         axes[1, col].set_title(f"{mode} mode: heading error")
         axes[1, col].set_ylabel("arcmin")
         axes[1, col].set_xlabel("record time [s]")
@@ -188,8 +188,11 @@ def running_figure(data: CertificateData) -> bytes | None:
         return None
     fig, axes = new_figure(1, 3, height_in=3.0)
     truth = data.biases.truth_dph
-    for i, axis in enumerate("XYZ"):
+    for i, axis in enumerate(AXES):
         ax = axes[0, i]
+        # Methods take the series colours in the order drawn (not method_color): an archive
+        # without the traditional estimate draws direct in the second colour, as every
+        # certificate made so far does.
         for k, (method, (t, b, sig)) in enumerate(s.running.items()):
             color = SERIES_COLORS[k]
             tt, bb = thin(t, b[:, i])
@@ -200,7 +203,7 @@ def running_figure(data: CertificateData) -> bytes | None:
                 _, hi = thin(t[ok], b[ok, i] + sig[ok, i])
                 ax.fill_between(ts, lo, hi, color=color, alpha=0.15, linewidth=0)
         if truth is not None:
-            ax.axhline(truth[i], color="#333333", linestyle="--", linewidth=0.8, label="truth")
+            ax.axhline(truth[i], color=TRUTH_COLOR, linestyle="--", linewidth=0.8, label="truth")
         # Keep the early transients from flattening the picture: limits from the final values.
         finals = [e.bias_dph[i] for e in data.biases.estimates]
         sigmas = [e.sigma_dph[i] for e in data.biases.estimates]
@@ -229,7 +232,7 @@ def temperature_figure(data: CertificateData) -> bytes | None:
     ax.set_ylabel("degC")
     ax.set_title("sensor temperature and estimate windows")
     windows = list(data.conditions.windows.items())
-    for k, (_method, (w0, w1)) in enumerate(windows):
+    for k, (_method, (w0, w1)) in enumerate(windows):  # colours as in running_figure
         lanes.broken_barh([(w0, w1 - w0)], (k - 0.35, 0.7), color=SERIES_COLORS[k])
     warm = data.conditions.warmup_s
     for axis in (ax, lanes):
