@@ -44,30 +44,29 @@ def _inputs(work: Path) -> dict[str, tuple[Path, list[str]]]:
 
 
 def _rrd_digest(path: Path) -> str:
-    """sha256 of a recording's content: every chunk's entity, static flag and columns in the
-    order written, without the row ids, chunk ids and the recording's start time (Rerun takes
-    those from the clock, so two runs of the same view never share the file's bytes)."""
-    import pyarrow as pa
+    """sha256 of a recording's content, chunking aside: every column of every entity, its values
+    concatenated in the order written, without the row ids and the recording's start time (Rerun
+    takes those from the clock, and its batcher may cut chunks differently from run to run).
+    The colour columns are hashed apart, so that a palette change shows as what it is."""
     from rerun.chunk import RrdReader
 
-    h = hashlib.sha256()
+    cols: dict[tuple[str, bool, str], list[object]] = {}
     for chunk in RrdReader(path).stream():
         rb = chunk.to_record_batch()
-        h.update(f"{chunk.entity_path}|{chunk.is_static}".encode())
         for name in rb.schema.names:
-            if name in ("rerun.controls.RowId", "RecordingInfo:start_time"):
-                continue
-            sink = pa.BufferOutputStream()
-            table = pa.Table.from_arrays([rb.column(name)], names=[name])
-            with pa.ipc.new_stream(sink, table.schema) as w:
-                w.write_table(table)
-            h.update(sink.getvalue().to_pybytes())
-    return h.hexdigest()
+            if name not in ("rerun.controls.RowId", "RecordingInfo:start_time"):
+                key = (str(chunk.entity_path), bool(chunk.is_static), name)
+                cols.setdefault(key, []).extend(rb.column(name).to_pylist())
+    content, colours = hashlib.sha256(), hashlib.sha256()
+    for key in sorted(cols):
+        h = colours if "color" in key[2].lower() else content
+        h.update(repr((key, cols[key])).encode())
+    return f"content:{content.hexdigest()} colours:{colours.hexdigest()}"
 
 
 def _digest(path: Path) -> str:
     if path.suffix == ".rrd":
-        return "content:" + _rrd_digest(path)
+        return _rrd_digest(path)
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
@@ -82,10 +81,19 @@ def digests(work: Path) -> dict[str, str]:
     return out
 
 
+def _colours_only(a: str | None, b: str | None) -> bool:
+    """True when two recording digests share their content and differ in colours alone."""
+    if not (a and b and a.startswith("content:") and b.startswith("content:")):
+        return False
+    return a.split()[0] == b.split()[0] and a != b
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-o", "--output", type=Path, required=True)
     ap.add_argument("--compare", type=Path, help="an earlier output to compare with")
+    ap.add_argument("--allow-colours", action="store_true",
+                    help="recordings that differ in their colours alone pass the comparison")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         result = digests(Path(tmp))
@@ -94,10 +102,13 @@ def main() -> int:
         return 0
     before = json.loads(args.compare.read_text())
     differ = sorted(k for k in before.keys() | result.keys() if before.get(k) != result.get(k))
+    colours_only = [k for k in differ if _colours_only(before.get(k), result.get(k))]
     for k in differ:
-        print(f"differs: {k}")
+        print(f"differs: {k}" + (" (colours only)" if k in colours_only else ""))
     total = len(before.keys() | result.keys())
-    print(f"{total - len(differ)} of {total} artifacts identical")
+    print(f"{total - len(differ)} of {total} artifacts identical"
+          + (f", {len(colours_only)} more differ in colours only" if colours_only else ""))
+    differ = [k for k in differ if k not in colours_only] if args.allow_colours else differ
     return 1 if differ else 0
 
 
