@@ -29,7 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pipeline.nav.calibration import calibrate  # noqa: E402
 from pipeline.nav.gains import DEFAULT_GAINS  # noqa: E402
-from pipeline.sim.simulate import SimConfig, simulate_record  # noqa: E402
+from pipeline.sim.config import SimConfig  # noqa: E402
+from pipeline.sim.record import simulate_record  # noqa: E402
 
 TARGET_RMS = {"controlled": 0.16, "direct": 0.09, "traditional": 0.02}
 TARGET_RATIO = {"controlled": 7.0, "traditional": 30.0}

@@ -5,11 +5,11 @@
 Setup, once, in a temporary directory: ``pipeline simulate --preset paper``. Each run is one
 subprocess that calls :func:`pipeline.cli.app.main` with ``run DUMP -o DIR --session
 sample_logs/test-stand.session.toml --quiet`` as ``python -m pipeline`` does, in one of three
-variants: "off" (the baseline) replaces both calls of the policy in :mod:`pipeline.cli.app` with
-functions that do nothing, so it is the same code without it; "exit" keeps only
-``skip_exit_collections``; "on" is the command as shipped. After one warm-up run that fills the
-numba cache, each round runs the three in a rotated order (this host's speed drifts within
-minutes).
+variants: "off" (the baseline) replaces both calls of the policy (in :mod:`pipeline.cli.run`
+and :mod:`pipeline.cli.app`) with functions that do nothing, so it is the same code without
+it; "exit" keeps only ``skip_exit_collections``; "on" is the command as shipped. After one
+warm-up run that fills the numba cache, each round runs the three in a rotated order (this
+host's speed drifts within minutes).
 
 Printed per run, from inside the subprocess: the time of the cycle collector during the run
 (``gc.callbacks``), the time from the end of ``main`` to the end of the process (interpreter
@@ -54,8 +54,9 @@ def watch(phase, info):
         spent[0] += time.perf_counter() - started.pop()
 gc.callbacks.append(watch)
 import pipeline.cli.app as cli
+import pipeline.cli.run as run_cli
 if policy in ("off", "exit"):
-    cli.freeze_imports = lambda: False
+    run_cli.freeze_imports = lambda: False
 if policy == "off":
     cli.skip_exit_collections = lambda: False
 try:

@@ -28,7 +28,10 @@ from mcap_ros2.writer import Writer as Ros2Writer  # noqa: E402
 from pipeline.archive import schemas as sch  # noqa: E402
 from pipeline.core.vocabulary import IMU_DATA_TOPIC, SYNC  # noqa: E402
 from pipeline.ingest.stage import ingest  # noqa: E402
-from pipeline.sim.simulate import PRESETS, FaultSpec, encode_bin, simulate_record  # noqa: E402
+from pipeline.sim.config import PRESETS  # noqa: E402
+from pipeline.sim.encode import encode_bin  # noqa: E402
+from pipeline.sim.faults import FaultSpec  # noqa: E402
+from pipeline.sim.record import simulate_record  # noqa: E402
 
 FRAME = struct.Struct("<2sBBIQ3f3fhHII")
 

@@ -26,7 +26,8 @@ from benchmarks._baselines import best_of as shared_best_of  # noqa: E402
 from pipeline.nav import strapdown  # noqa: E402
 from pipeline.nav.gains import DEFAULT_GAINS, FREE  # noqa: E402
 from pipeline.nav.strapdown import navigate  # noqa: E402
-from pipeline.sim.simulate import PRESETS, simulate_record  # noqa: E402
+from pipeline.sim.config import PRESETS  # noqa: E402
+from pipeline.sim.record import simulate_record  # noqa: E402
 
 REF_SLICE = 5000  # samples for the plain-Python reference (scaled to the full record)
 

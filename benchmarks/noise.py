@@ -33,7 +33,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from pipeline.archive.metadata import noise_values  # noqa: E402
 from pipeline.nav.calibration import NOISE_CHUNK  # noqa: E402
 from pipeline.nav.noise import NoiseAccumulator, analyse_noise  # noqa: E402
-from pipeline.sim.simulate import SimConfig, simulate_record  # noqa: E402
+from pipeline.sim.config import SimConfig  # noqa: E402
+from pipeline.sim.record import simulate_record  # noqa: E402
 
 SHORT = SimConfig(duration_s=600.0, gyro_quantization_urad=0.21, accel_quantization_mps=3.6e-5)
 LONG = SimConfig(duration_s=200_000.0, rate_hz=1.0, arw_dpsh=0.002,

@@ -65,7 +65,9 @@ from benchmarks._baselines import (  # noqa: E402
     memory_yardstick_gbps,
     run_pipeline,
 )
-from pipeline.sim.simulate import SimConfig, fill_crc, record_to_frames, simulate_record  # noqa: E402
+from pipeline.sim.config import SimConfig  # noqa: E402
+from pipeline.sim.encode import fill_crc, record_to_frames  # noqa: E402
+from pipeline.sim.record import simulate_record  # noqa: E402
 
 PIECE_S = 600.0
 FULL = [("paper 4250 s @ 100 Hz", 4250.0, 100.0), ("8 h @ 400 Hz", 8 * 3600.0, 400.0),

@@ -41,17 +41,20 @@ SLICE_ROWS = 2000
 def make_processed_archive(workdir: Path) -> Path:
     """simulate (paper preset) -> ingest -> process; the processed archive's path."""
     from pipeline.core.session import Session
+    from pipeline.core.vocabulary import truth_path_for
     from pipeline.ingest.stage import ingest
     from pipeline.process.stage import ProcessOptions, process
-    from pipeline.sim import simulate as sim
+    from pipeline.sim.config import config_from_options
+    from pipeline.sim.faults import FaultSpec
+    from pipeline.sim.stage import simulate_to_file
 
     dump = workdir / "paper.bin"
-    cfg = sim.config_from_options("paper", {})
-    sim.simulate_to_file(cfg, dump, "bin", sim.FaultSpec(corrupt=3, drop=2, seed=1))
+    cfg = config_from_options("paper", {})
+    simulate_to_file(cfg, dump, "bin", FaultSpec(corrupt=3, drop=2, seed=1))
     raw = workdir / "paper.mcap"
     ingest(dump, raw, session=Session(latitude_deg=55.75, longitude_deg=37.62, height_m=150.0,
                                       heading_ref_deg=0.0),
-           truth=sim.truth_path_for(dump))
+           truth=truth_path_for(dump))
     out = workdir / "paper.processed.mcap"
     process(raw, out, ProcessOptions())
     return out

@@ -14,10 +14,11 @@ import pytest
 from mcap.reader import make_reader
 
 from pipeline.archive.reader import ArchiveReader
-from pipeline.core.vocabulary import MODES, velocity_topic
+from pipeline.core.vocabulary import MODES, truth_path_for, velocity_topic
 from pipeline.ingest.stage import ingest
 from pipeline.process.stage import ProcessOptions, process
-from pipeline.sim.simulate import SimConfig, simulate_to_file, truth_path_for
+from pipeline.sim.config import SimConfig
+from pipeline.sim.stage import simulate_to_file
 
 #: 240 s: alignment 60 s, control 60 s, and 180 s of free navigation for the traditional fit.
 DURATION_S = 240.0

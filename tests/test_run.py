@@ -14,7 +14,9 @@ import pytest
 from mcap.reader import make_reader
 from support.cli_subprocess import pipeline_cli as _cli
 
-from pipeline.sim.simulate import FaultSpec, SimConfig, simulate_to_file
+from pipeline.sim.config import SimConfig
+from pipeline.sim.faults import FaultSpec
+from pipeline.sim.stage import simulate_to_file
 
 RERUN = Path(sys.executable).with_name("rerun")
 SESSION_TOML = """\

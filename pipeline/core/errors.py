@@ -18,14 +18,20 @@ class PipelineError(Exception):
     """A user error: bad input file, bad option, a record the method cannot use.
 
     The message names the file, the byte offset or line, the field and what was expected.
+    ``field``: the name of the option's field the error is about (``"gaps"`` of
+    ``ProcessOptions``, ``"latitude_deg"`` of the session), spelled so in the message; the CLI
+    shows it as the flag that sets it (``--gaps``), a Python caller reads it here.
     """
 
     exit_code: int = EXIT_USAGE
+    field: str | None = None
 
-    def __init__(self, message: str, *, exit_code: int | None = None) -> None:
+    def __init__(self, message: str, *, exit_code: int | None = None,
+                 field: str | None = None) -> None:
         super().__init__(message)
         if exit_code is not None:
             self.exit_code = exit_code
+        self.field = field
 
 
 class DumpFormatError(PipelineError):

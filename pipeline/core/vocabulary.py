@@ -59,6 +59,47 @@ class DumpForm(StrEnum):
     PSINS = "psins"
 
 
+class PassportMethod(StrEnum):
+    """The estimate folded into the passport (``--passport-method``): PASSPORT_AUTO (the
+    smallest 1 sigma) or one of METHODS (tests/cli/test_cli_mistakes.py checks they agree)."""
+
+    AUTO = "auto"
+    CONTROLLED = "controlled"
+    TRADITIONAL = "traditional"
+    DIRECT = "direct"
+
+
+# --- the simulator's choices (pipeline simulate) ------------------------------------------------
+
+
+class SimPreset(StrEnum):
+    """Base configuration of the simulator (``pipeline.sim.config.PRESETS``)."""
+
+    DEFAULT = "default"
+    PAPER = "paper"
+
+
+class SimulatedForm(StrEnum):
+    """Form of a simulated dump: binary frames or the vendor text export."""
+
+    BIN = "bin"
+    CSV = "csv"
+
+
+class Separator(StrEnum):
+    """Column separator of the text export."""
+
+    SEMICOLON = ";"
+    COMMA = ","
+
+
+class DecimalMark(StrEnum):
+    """Decimal mark of the text export."""
+
+    COMMA = ","
+    POINT = "."
+
+
 # --- MCAP topics (the archive's channel table) ---------------------------------------------------
 
 IMU_DATA_TOPIC = "/imu/data"

@@ -1,7 +1,7 @@
 """The simulator's coloured sensor errors: IEEE Std 952 terms other than white noise.
 
 Each function returns what it adds to the true rate (rad/s, m/s^2) or does to the increments;
-:func:`pipeline.sim.simulate.simulate_record` draws them after its own draws, so records with
+:func:`pipeline.sim.record.simulate_record` draws them after its own draws, so records with
 these terms off are the same as before they existed. Coefficients as in
 :mod:`pipeline.nav.noise_terms` (SI):
 

@@ -9,7 +9,9 @@ import pytest
 from pipeline.core.session import load_session_file
 from pipeline.ingest.stage import ingest
 from pipeline.process.stage import ProcessOptions, process
-from pipeline.sim.simulate import FaultSpec, SimConfig, simulate_to_file
+from pipeline.sim.config import SimConfig
+from pipeline.sim.faults import FaultSpec
+from pipeline.sim.stage import simulate_to_file
 
 #: The simulated unit's gyro biases [deg/h] (the truth the report shows beside the estimates).
 TRUE_BIAS_DPH = (0.6, -1.1, 0.9)

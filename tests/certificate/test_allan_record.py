@@ -27,7 +27,8 @@ from pipeline.core.vocabulary import ALLAN_RECORD, NOISE_RECORD
 from pipeline.ingest.stage import ingest
 from pipeline.nav.noise import analyse_noise
 from pipeline.process.stage import ProcessOptions, process
-from pipeline.sim.simulate import SimConfig, simulate_to_file
+from pipeline.sim.config import SimConfig
+from pipeline.sim.stage import simulate_to_file
 
 RTOL = 1e-9  # chunked vs whole-record sums: reassociation only (module docstring)
 

@@ -23,11 +23,12 @@ import polars as pl
 import pytest
 import typer
 
-from pipeline.cli.app import PassportMethod, app
-from pipeline.core.vocabulary import METHODS, PASSPORT_AUTO
+from pipeline.cli.app import app
+from pipeline.core.vocabulary import METHODS, PASSPORT_AUTO, PassportMethod
 from pipeline.ingest.stage import ingest
 from pipeline.process.stage import ProcessOptions, process
-from pipeline.sim.simulate import SimConfig, simulate_to_file
+from pipeline.sim.config import SimConfig
+from pipeline.sim.stage import simulate_to_file
 
 PIPELINE = [sys.executable, "-m", "pipeline"]
 RERUN = Path(sys.executable).with_name("rerun")

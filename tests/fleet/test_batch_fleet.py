@@ -19,7 +19,8 @@ from support.cli_subprocess import pipeline_cli as _cli
 
 from pipeline import __version__
 from pipeline.core.fileio import sha256_file
-from pipeline.sim.simulate import SimConfig, simulate_to_file
+from pipeline.sim.config import SimConfig
+from pipeline.sim.stage import simulate_to_file
 
 SHARED = """\
 [session]

@@ -26,7 +26,8 @@ from distributed import Client
 from support.cli_subprocess import pipeline_cli
 
 from pipeline.batch.engines import ALLOWED_WORKER_DEATHS, DASK_CONFIG, local_cluster
-from pipeline.sim.simulate import SimConfig, simulate_to_file
+from pipeline.sim.config import SimConfig
+from pipeline.sim.stage import simulate_to_file
 
 SESSION = """\
 serial = "SN-D"

@@ -13,14 +13,10 @@ from pipeline.core.vocabulary import STATUS_ALL_VALID
 from pipeline.ingest.binary import decode_binary, mean_clock_step_us
 from pipeline.ingest.crc import crc32_rows
 from pipeline.ingest.dumpformat import FRAME_SIZE
-from pipeline.sim.simulate import (
-    FaultSpec,
-    SimConfig,
-    encode_bin,
-    fill_crc,
-    record_to_frames,
-    simulate_record,
-)
+from pipeline.sim.config import SimConfig
+from pipeline.sim.encode import encode_bin, fill_crc, record_to_frames
+from pipeline.sim.faults import FaultSpec
+from pipeline.sim.record import simulate_record
 
 # A short record whose counter wraps past 2^32 in the middle (3000 samples in).
 CFG = SimConfig(duration_s=120.0, sequence_start=2**32 - 3000, seed=3)

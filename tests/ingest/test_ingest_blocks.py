@@ -25,7 +25,9 @@ from pipeline.core.vocabulary import IMU_DATA_TOPIC, INGEST_LOG_TOPIC, SYNC, Fau
 from pipeline.ingest.binary import decode_frames
 from pipeline.ingest.dumpformat import CRC_SPAN, FRAME_DTYPE, FRAME_SIZE
 from pipeline.ingest.stage import ingest
-from pipeline.sim.simulate import SimConfig, csv_metadata, encode_csv, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.encode import csv_metadata, encode_csv
+from pipeline.sim.record import simulate_record
 
 N = 600
 SEQ0 = 2**32 - 300  # the counter wraps at frame 300

@@ -22,7 +22,9 @@ from pipeline.core.session import Session
 from pipeline.core.vocabulary import STATUS_ALL_VALID
 from pipeline.ingest.binary import decode_binary
 from pipeline.ingest.stage import ingest
-from pipeline.sim.simulate import FaultSpec, SimConfig, simulate_to_file
+from pipeline.sim.config import SimConfig
+from pipeline.sim.faults import FaultSpec
+from pipeline.sim.stage import simulate_to_file
 
 ROOT = Path(__file__).resolve().parents[2]
 START_UTC = "2011-02-03T09:15:00Z"
@@ -181,7 +183,8 @@ def test_psins_file_ingests(tmp_path) -> None:
 
 
 def _bad_inputs(tmp_path: Path) -> dict[str, tuple[bytes, str]]:
-    from pipeline.sim.simulate import fill_crc, record_to_frames, simulate_record
+    from pipeline.sim.encode import fill_crc, record_to_frames
+    from pipeline.sim.record import simulate_record
 
     rec, _ = simulate_record(SimConfig(duration_s=1.0))
     frames = record_to_frames(rec)

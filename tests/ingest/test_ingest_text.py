@@ -12,7 +12,9 @@ from pipeline.core.errors import DumpFormatError
 from pipeline.ingest.detect import detect_form
 from pipeline.ingest.psins import decode_psins
 from pipeline.ingest.text import decode_text
-from pipeline.sim.simulate import SimConfig, csv_metadata, encode_bin, encode_csv, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.encode import csv_metadata, encode_bin, encode_csv
+from pipeline.sim.record import simulate_record
 
 CFG = SimConfig(duration_s=20.0, latitude_deg=48.5, heading_deg=33.0, seed=4)
 

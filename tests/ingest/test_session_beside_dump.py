@@ -16,7 +16,8 @@ from pipeline.archive.reader import ArchiveReader
 from pipeline.core.session import Session, dumps_session, load_session_file
 from pipeline.ingest.stage import ingest
 from pipeline.process.stage import ProcessOptions, process
-from pipeline.sim.simulate import SimConfig, simulate_to_file
+from pipeline.sim.config import SimConfig
+from pipeline.sim.stage import simulate_to_file
 
 # Values unlike every default, so a fact that came from anywhere else shows.
 CFG = SimConfig(duration_s=130.0, latitude_deg=48.25, longitude_deg=11.5, height_m=519.0,

@@ -23,7 +23,8 @@ from pipeline.nav.estimators import traditional_estimate
 from pipeline.nav.gains import DEFAULT_GAINS
 from pipeline.nav.noise import noise_levels
 from pipeline.nav.strapdown import navigate
-from pipeline.sim.simulate import SimConfig, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.record import simulate_record
 
 LAT = math.radians(45.0)
 CFG = SimConfig(duration_s=300.0, seed=14, gyro_bias_dph=(0.7, -1.2, 1.5))

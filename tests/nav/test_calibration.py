@@ -12,7 +12,8 @@ from pipeline.nav import calibration
 from pipeline.nav.calibration import calibrate
 from pipeline.nav.earth import RATE_RADPS
 from pipeline.nav.gains import DEFAULT_GAINS
-from pipeline.sim.simulate import SimConfig, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.record import simulate_record
 
 
 def _run(cfg: SimConfig, **kw):

@@ -23,7 +23,8 @@ from pipeline.nav.estimators import (
 )
 from pipeline.nav.gains import DEFAULT_GAINS
 from pipeline.nav.strapdown import nav_result, navigate
-from pipeline.sim.simulate import SimConfig, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.record import simulate_record
 
 LAT = math.radians(55.75)
 LON = math.radians(37.62)

@@ -21,7 +21,8 @@ from pipeline.nav.gains import (
     stack_gains,
 )
 from pipeline.nav.strapdown import navigate
-from pipeline.sim.simulate import SimConfig, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.record import simulate_record
 
 LAT = math.radians(55.75)
 LON = math.radians(37.62)

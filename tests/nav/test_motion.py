@@ -10,7 +10,8 @@ import pytest
 from support.sample_data import PSINS_IMU as PSINS
 
 from pipeline.nav.motion import detect_motion
-from pipeline.sim.simulate import SimConfig, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.record import simulate_record
 
 
 def load_psins(path: Path) -> tuple[np.ndarray, np.ndarray]:

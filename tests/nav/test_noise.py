@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from pipeline.nav.noise import allan_deviation, fit_white_noise, noise_levels, white_upper_bound
-from pipeline.sim.simulate import SimConfig, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.record import simulate_record
 
 
 @pytest.mark.parametrize("seed", [1, 2])

@@ -9,7 +9,8 @@ import pytest
 from pipeline.archive.metadata import FIELDS, noise_record, noise_values_from_record
 from pipeline.nav.noise import analyse_noise
 from pipeline.nav.noise_terms import TERMS
-from pipeline.sim.simulate import SimConfig, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.record import simulate_record
 
 
 def _expected_keys() -> set[str]:

@@ -10,7 +10,8 @@ import pytest
 
 from pipeline.archive.metadata import noise_values
 from pipeline.nav.noise import analyse_noise
-from pipeline.sim.simulate import SimConfig, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.record import simulate_record
 
 #: Short taus: 600 s at 100 Hz. The dithered counter's angle error is white with variance Q^2
 #: (pipeline.sim.noise), so 3 Q^2 / tau^2 holds from the first tau; Q^2 = 0.52 x the per-sample

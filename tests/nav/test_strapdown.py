@@ -20,7 +20,8 @@ from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, radii_m
 from pipeline.nav.gains import DEFAULT_GAINS, FREE
 from pipeline.nav.rotations import attitude_error, dcm_from_quat, dcm_from_rotvec, quat_from_dcm
 from pipeline.nav.strapdown import Navigator, NavResult, navigate
-from pipeline.sim.simulate import SimConfig, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.record import simulate_record
 
 LAT_DEG = 55.75
 LON_DEG = 37.62

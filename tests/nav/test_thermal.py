@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from pipeline.nav.thermal import needed_window_s, temperature_sensitivity, warmup_s
-from pipeline.sim.simulate import SimConfig, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.record import simulate_record
 
 #: 30 min, warm-up 30 -> 35 deg C with a 200 s time constant, biases 0.1 / -0.2 / 0 deg/h per
 #: deg C: the bias moves by up to 1 deg/h, the 1-s means scatter by 0.6 deg/h.

@@ -8,7 +8,8 @@ import numpy as np
 
 from pipeline.nav.alignment import level
 from pipeline.nav.verify import verify
-from pipeline.sim.simulate import SimConfig, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.record import simulate_record
 
 LAT, LON, H_M = math.radians(55.75), math.radians(37.62), 156.0
 

@@ -42,7 +42,8 @@ from pipeline.nav.gains import DEFAULT_GAINS
 from pipeline.nav.rotations import attitude_error, quat_from_dcm
 from pipeline.process.spans import assess_motion, choose_span
 from pipeline.process.stage import ProcessOptions, process
-from pipeline.sim.simulate import SimConfig, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.record import simulate_record
 
 CFG = SimConfig(duration_s=200.0, seed=21, gyro_bias_dph=(0.6, -0.9, 1.3))
 FIELDS = ("time_s", "c_b_n", "velocity_enu_mps", "lat_rad", "lon_rad", "control_rate_radps",

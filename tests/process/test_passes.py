@@ -14,7 +14,8 @@ from pipeline.core.errors import PipelineError
 from pipeline.nav.blocks import collect
 from pipeline.process.passes import ArchiveRecord, SpanRecord, plan_span
 from pipeline.process.spans import choose_span
-from pipeline.sim.simulate import SimConfig, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.record import simulate_record
 
 
 def _write(path: Path, rec, keep: np.ndarray) -> Path:

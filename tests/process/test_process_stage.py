@@ -26,7 +26,11 @@ from pipeline.nav.gains import DEFAULT_GAINS
 from pipeline.process.passport import blank_passport, dumps_passport
 from pipeline.process.spans import assess_motion, choose_span
 from pipeline.process.stage import ProcessOptions, process
-from pipeline.sim.simulate import FaultSpec, SimConfig, simulate_record, simulate_to_file, write_bin
+from pipeline.sim.config import SimConfig
+from pipeline.sim.encode import write_bin
+from pipeline.sim.faults import FaultSpec
+from pipeline.sim.record import simulate_record
+from pipeline.sim.stage import simulate_to_file
 
 RERUN = Path(sys.executable).with_name("rerun")
 SESSION = Session(latitude_deg=55.75, longitude_deg=37.62, height_m=156.0, heading_ref_deg=0.0,

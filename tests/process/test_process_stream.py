@@ -24,7 +24,8 @@ from pipeline.process import passes as recordsource
 from pipeline.process.passes import ArchiveRecord, SpanRecord, plan_span
 from pipeline.process.spans import assess_motion, assess_motion_sums, choose_span
 from pipeline.process.stage import ProcessOptions, process
-from pipeline.sim.simulate import SimConfig, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.record import simulate_record
 from pipeline.view.load import imu_plan, load_view_data
 
 CFG = SimConfig(duration_s=200.0, seed=8, gyro_bias_dph=(0.4, 1.1, -0.9))

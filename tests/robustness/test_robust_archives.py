@@ -27,7 +27,9 @@ from pipeline.cli.app import main
 from pipeline.core.errors import ArchiveError, PipelineError
 from pipeline.core.session import Session
 from pipeline.ingest.stage import ingest
-from pipeline.sim.simulate import SimConfig, simulate_record, write_bin
+from pipeline.sim.config import SimConfig
+from pipeline.sim.encode import write_bin
+from pipeline.sim.record import simulate_record
 
 REPO = Path(__file__).resolve().parents[2]
 SESSION = {"latitude_deg": "55.75", "heading_ref_deg": "0.0", "height_m": "156.0",

@@ -25,7 +25,10 @@ from pipeline.core.session import Session
 from pipeline.core.vocabulary import PASSPORT_AFTER_ATTACHMENT
 from pipeline.ingest.stage import ingest
 from pipeline.process.stage import ProcessOptions, process
-from pipeline.sim.simulate import FaultSpec, SimConfig, simulate_record, write_bin
+from pipeline.sim.config import SimConfig
+from pipeline.sim.encode import write_bin
+from pipeline.sim.faults import FaultSpec
+from pipeline.sim.record import simulate_record
 
 SESSION = Session(latitude_deg=55.75, heading_ref_deg=0.0, height_m=156.0)
 

@@ -28,7 +28,9 @@ from pipeline.archive.reader import ArchiveReader
 from pipeline.core.fileio import sha256_file
 from pipeline.core.session import Session
 from pipeline.ingest.stage import ingest
-from pipeline.sim.simulate import PRESETS, SimConfig, simulate_record, write_bin
+from pipeline.sim.config import PRESETS, SimConfig
+from pipeline.sim.encode import write_bin
+from pipeline.sim.record import simulate_record
 
 REPO = Path(__file__).resolve().parents[2]
 N_PAPER = 425_000

@@ -21,7 +21,9 @@ from pipeline.core.session import Session
 from pipeline.ingest.dumpformat import FRAME_SIZE
 from pipeline.ingest.stage import ingest
 from pipeline.process.stage import ProcessOptions, process
-from pipeline.sim.simulate import SimConfig, fill_crc, record_to_frames, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.encode import fill_crc, record_to_frames
+from pipeline.sim.record import simulate_record
 
 DURATION_S = 300.0
 OPTIONS = dict(align_s=60.0, control_s=60.0)  # default gains

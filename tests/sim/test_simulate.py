@@ -22,7 +22,10 @@ from pipeline.core.errors import PipelineError
 from pipeline.core.units import DPH_PER_RADPS
 from pipeline.nav.earth import RATE_RADPS, gravity_mps2
 from pipeline.nav.rotations import dcm_from_euler
-from pipeline.sim import simulate as sim
+from pipeline.sim.config import PRESETS, SimConfig, config_from_options, parse_misalign
+from pipeline.sim.encode import CSV_DECIMALS, csv_metadata, encode_bin, write_bin, write_csv
+from pipeline.sim.faults import FaultSpec
+from pipeline.sim.record import simulate_record
 
 REPO = Path(__file__).resolve().parents[2]
 FRAME_STRUCT = struct.Struct("<2sBBIQ3f3fhHII")
@@ -50,9 +53,9 @@ def overlapping_adev(increments: np.ndarray, period_s: float, tau_s: float) -> n
 
 @pytest.mark.parametrize("heading_deg,pitch_deg,roll_deg", [(0, 0, 0), (37, 3, -4), (250, -2, 5)])
 def test_mean_gyro_rate_is_earth_rate_plus_bias(heading_deg, pitch_deg, roll_deg):
-    cfg = sim.SimConfig(duration_s=20, heading_deg=heading_deg, pitch_deg=pitch_deg,
+    cfg = SimConfig(duration_s=20, heading_deg=heading_deg, pitch_deg=pitch_deg,
                         roll_deg=roll_deg, gyro_bias_dph=(1.0, -0.8, 1.2), **QUIET)
-    rec, truth = sim.simulate_record(cfg)
+    rec, truth = simulate_record(cfg)
     expected = earth_rate_body_closed_form(55.75, heading_deg, pitch_deg, roll_deg)
     expected += np.array(cfg.gyro_bias_dph) / DPH_PER_RADPS
     # Increments are exactly w T each sample: only float64 rounding (~1e-21 rad/s) separates them.
@@ -63,8 +66,8 @@ def test_mean_gyro_rate_is_earth_rate_plus_bias(heading_deg, pitch_deg, roll_deg
 def test_level_north_earth_rate_components():
     # Level, heading north: X (right) = East sees nothing, Y = North sees Omega cos L,
     # Z = Up sees Omega sin L (docs/method.md §1).
-    cfg = sim.SimConfig(duration_s=5, gyro_bias_dph=(0, 0, 0), **QUIET)
-    rec, _ = sim.simulate_record(cfg)
+    cfg = SimConfig(duration_s=5, gyro_bias_dph=(0, 0, 0), **QUIET)
+    rec, _ = simulate_record(cfg)
     lat = math.radians(55.75)
     np.testing.assert_allclose(rec.gyro_rate_radps.mean(axis=0),
                                [0.0, RATE_RADPS * math.cos(lat), RATE_RADPS * math.sin(lat)],
@@ -73,9 +76,9 @@ def test_level_north_earth_rate_components():
 
 @pytest.mark.parametrize("heading_deg,pitch_deg,roll_deg", [(0, 0, 0), (37, 3, -4)])
 def test_mean_specific_force_is_normal_gravity(heading_deg, pitch_deg, roll_deg):
-    cfg = sim.SimConfig(duration_s=20, heading_deg=heading_deg, pitch_deg=pitch_deg,
+    cfg = SimConfig(duration_s=20, heading_deg=heading_deg, pitch_deg=pitch_deg,
                         roll_deg=roll_deg, accel_bias_ug=(0, 0, 0), height_m=156.0, **QUIET)
-    rec, _ = sim.simulate_record(cfg)
+    rec, _ = simulate_record(cfg)
     g = float(gravity_mps2(math.radians(55.75), 156.0))
     mean_f = rec.specific_force_mps2.mean(axis=0)
     # The unit is fixed to the Earth, so f^b is constant along the sensor axes and dv/T = f^b
@@ -87,10 +90,10 @@ def test_mean_specific_force_is_normal_gravity(heading_deg, pitch_deg, roll_deg)
 
 def test_effective_bias_includes_scale_and_misalignment():
     scale = (300.0, -200.0, 500.0)
-    mis = sim.parse_misalign("1e-4,-2e-4,3e-4,0,-1e-4,2e-4", "--gyro-misalign-rad")
-    cfg = sim.SimConfig(duration_s=5, heading_deg=30, gyro_scale_ppm=scale, gyro_misalign_rad=mis,
+    mis = parse_misalign("1e-4,-2e-4,3e-4,0,-1e-4,2e-4", "--gyro-misalign-rad")
+    cfg = SimConfig(duration_s=5, heading_deg=30, gyro_scale_ppm=scale, gyro_misalign_rad=mis,
                         accel_scale_ppm=(100.0, 0.0, -50.0), **QUIET)
-    rec, truth = sim.simulate_record(cfg)
+    rec, truth = simulate_record(cfg)
     w_b = earth_rate_body_closed_form(55.75, 30, 0, 0)
     expected_radps = (np.array(cfg.gyro_bias_dph) / DPH_PER_RADPS
                       + (np.diag(np.array(scale) * 1e-6) + np.array(mis)) @ w_b)
@@ -109,8 +112,8 @@ def test_noise_matches_arw_and_vrw():
     # 3000 s gives M = 3000 independent 1 s clusters; the relative std of the overlapping
     # Allan deviation of white noise is <= 1/sqrt(2 (M-1)) = 1.3 %, so 5 % (well inside the 10 %
     # the brief asks) is 3.9 sigma. Biases and the T^2 terms are constant and drop out.
-    cfg = sim.SimConfig(duration_s=3000, arw_dpsh=0.01, vrw_mpsh=0.03, seed=7)
-    rec, _ = sim.simulate_record(cfg)
+    cfg = SimConfig(duration_s=3000, arw_dpsh=0.01, vrw_mpsh=0.03, seed=7)
+    rec, _ = simulate_record(cfg)
     adev_g = overlapping_adev(rec.dtheta_rad, rec.period_s, 1.0)  # rad/s at tau = 1 s
     adev_a = overlapping_adev(rec.dv_mps, rec.period_s, 1.0)  # m/s^2
     arw_radpss = 0.01 * math.pi / 180 / 60  # white rate noise: ADEV(1 s) = ARW in rad/sqrt(s)
@@ -130,9 +133,9 @@ def test_bias_random_walk_grows_as_sqrt_time():
     # of 20 draws scatters by 1/sqrt(40) = 16 %, so 50 % is > 3 sigma.
     ends = []
     for seed in range(20):
-        cfg = sim.SimConfig(duration_s=100, seed=seed, gyro_bias_rw_dph_per_sqrt_h=3600.0,
+        cfg = SimConfig(duration_s=100, seed=seed, gyro_bias_rw_dph_per_sqrt_h=3600.0,
                             gyro_bias_dph=(0, 0, 0), **QUIET)
-        rec, truth = sim.simulate_record(cfg)
+        rec, truth = simulate_record(cfg)
         w = rec.gyro_rate_radps - earth_rate_body_closed_form(55.75, 0, 0, 0)
         ends.append(w[-100:].mean(axis=0) * DPH_PER_RADPS)  # bias near t = 100 s, deg/h
         np.testing.assert_allclose(truth["gyro_bias_rw_mean_dph"], w.mean(axis=0) * DPH_PER_RADPS,
@@ -142,9 +145,9 @@ def test_bias_random_walk_grows_as_sqrt_time():
 
 
 def test_time_sequence_status_temperature():
-    cfg = sim.SimConfig(duration_s=1200, time_start_s=12.345, sequence_start=2**32 - 5,
+    cfg = SimConfig(duration_s=1200, time_start_s=12.345, sequence_start=2**32 - 5,
                         temp_noise_c=0.0)
-    rec, truth = sim.simulate_record(cfg)
+    rec, truth = simulate_record(cfg)
     n = 120_000
     assert len(rec) == n == truth["n_samples"]
     np.testing.assert_allclose(rec.time_s[[0, 1, -1]], [12.355, 12.365, 12.345 + 1200], atol=1e-9)
@@ -157,25 +160,25 @@ def test_time_sequence_status_temperature():
 
 
 def test_paper_preset_is_4250_s():
-    assert sim.PRESETS["paper"].n_samples == 425_000
-    assert sim.PRESETS["default"].rate_hz == 100.0
+    assert PRESETS["paper"].n_samples == 425_000
+    assert PRESETS["default"].rate_hz == 100.0
 
 
 def test_bad_config_names_the_field():
     with pytest.raises(PipelineError, match="latitude_deg"):
-        sim.simulate_record(sim.SimConfig(latitude_deg=95.0))
+        simulate_record(SimConfig(latitude_deg=95.0))
     with pytest.raises(PipelineError, match="sequence_start"):
-        sim.simulate_record(sim.SimConfig(sequence_start=2**32))
+        simulate_record(SimConfig(sequence_start=2**32))
 
 
 # --- binary form --------------------------------------------------------------------------------
 
 
 def test_frame_bytes_decode_with_struct(tmp_path):
-    cfg = sim.SimConfig(duration_s=0.1, sequence_start=2**32 - 3, seed=3)
-    rec, _ = sim.simulate_record(cfg)
+    cfg = SimConfig(duration_s=0.1, sequence_start=2**32 - 3, seed=3)
+    rec, _ = simulate_record(cfg)
     path = tmp_path / "u.bin"
-    assert sim.write_bin(rec, path) == []
+    assert write_bin(rec, path) == []
     data = path.read_bytes()
     assert len(data) == 10 * 52
     for k in range(10):
@@ -201,15 +204,15 @@ def _crc_ok(data: bytes, offset: int) -> bool:
     return zlib.crc32(data[offset:offset + 48]) == _frame(data, offset)[-1]
 
 
-ALL_FAULTS = sim.FaultSpec(corrupt=2, drop=2, duplicate=2, garbage_bytes=11, truncate_last=True,
+ALL_FAULTS = FaultSpec(corrupt=2, drop=2, duplicate=2, garbage_bytes=11, truncate_last=True,
                            other_type=2, invalid_status=2, nan=2, bit_failed=1, resync=2,
                            seed=5)
 
 
 def test_each_fault_is_at_its_reported_offset(tmp_path):
-    rec, _ = sim.simulate_record(sim.SimConfig(duration_s=60, seed=2, sequence_start=2**32 - 3000))
+    rec, _ = simulate_record(SimConfig(duration_s=60, seed=2, sequence_start=2**32 - 3000))
     path = tmp_path / "f.bin"
-    report = sim.write_bin(rec, path, ALL_FAULTS)
+    report = write_bin(rec, path, ALL_FAULTS)
     data = path.read_bytes()
     kinds = [f["kind"] for f in report]
     assert sorted(set(kinds)) == sorted(["garbage", "crc_error", "gap", "duplicate",
@@ -280,10 +283,10 @@ def test_each_fault_is_at_its_reported_offset(tmp_path):
 
 
 def test_faults_never_overlap():
-    rec, _ = sim.simulate_record(sim.SimConfig(duration_s=30, **QUIET))
+    rec, _ = simulate_record(SimConfig(duration_s=30, **QUIET))
     spec = dataclasses.replace(ALL_FAULTS, drop=6, invalid_status=6, corrupt=6)
     for seed in range(5):
-        _, report = sim.encode_bin(rec, dataclasses.replace(spec, seed=seed))
+        _, report = encode_bin(rec, dataclasses.replace(spec, seed=seed))
         spans = sorted((f["seq_first"], f["seq_last"] if f["seq_last"] is not None
                         else f["seq_first"]) for f in report if f["seq_first"] is not None)
         for (_, last), (nxt, _) in zip(spans, spans[1:], strict=False):
@@ -291,17 +294,17 @@ def test_faults_never_overlap():
 
 
 def test_too_many_faults_is_a_user_error():
-    rec, _ = sim.simulate_record(sim.SimConfig(duration_s=1, **QUIET))
+    rec, _ = simulate_record(SimConfig(duration_s=1, **QUIET))
     with pytest.raises(PipelineError, match="do not fit"):
-        sim.encode_bin(rec, sim.FaultSpec(drop=50))
+        encode_bin(rec, FaultSpec(drop=50))
 
 
 def test_deterministic_bytes():
-    cfg = sim.SimConfig(duration_s=10, seed=11)
-    a, fa = sim.encode_bin(sim.simulate_record(cfg)[0], ALL_FAULTS)
-    b, fb = sim.encode_bin(sim.simulate_record(cfg)[0], ALL_FAULTS)
+    cfg = SimConfig(duration_s=10, seed=11)
+    a, fa = encode_bin(simulate_record(cfg)[0], ALL_FAULTS)
+    b, fb = encode_bin(simulate_record(cfg)[0], ALL_FAULTS)
     assert a == b and fa == fb
-    c, _ = sim.encode_bin(sim.simulate_record(dataclasses.replace(cfg, seed=12))[0], ALL_FAULTS)
+    c, _ = encode_bin(simulate_record(dataclasses.replace(cfg, seed=12))[0], ALL_FAULTS)
     assert c != a
 
 
@@ -323,10 +326,10 @@ def parse_text(text: str, sep: str, decimal: str) -> tuple[dict[str, str], list[
 
 @pytest.mark.parametrize("sep,decimal", [(";", ","), (",", ".")])
 def test_text_round_trip(tmp_path, sep, decimal):
-    cfg = sim.SimConfig(duration_s=3, seed=4)
-    rec, _ = sim.simulate_record(cfg)
+    cfg = SimConfig(duration_s=3, seed=4)
+    rec, _ = simulate_record(cfg)
     path = tmp_path / "u.csv"
-    sim.write_csv(rec, path, sim.csv_metadata(cfg), sep=sep, decimal=decimal)
+    write_csv(rec, path, csv_metadata(cfg), sep=sep, decimal=decimal)
     meta, header, table = parse_text(path.read_text(encoding="utf-8"), sep, decimal)
     assert header == ["time_s", "gyro_x_dps", "gyro_y_dps", "gyro_z_dps", "acc_x_mps2",
                       "acc_y_mps2", "acc_z_mps2", "temp_c"]
@@ -335,7 +338,7 @@ def test_text_round_trip(tmp_path, sep, decimal):
                          "height_m", "heading_deg", "start_utc"}
     assert table.shape == (300, 8)
     # Each value is within half its last printed digit (plus float64 parse rounding).
-    d = sim.CSV_DECIMALS
+    d = CSV_DECIMALS
     np.testing.assert_allclose(table[:, 0], rec.time_s, rtol=0, atol=0.5e-6 + 1e-12)
     np.testing.assert_allclose(table[:, 1:4], np.degrees(rec.gyro_rate_radps), rtol=0,
                                atol=0.5 * 10.0 ** -d["gyro"] + 1e-15)
@@ -345,9 +348,9 @@ def test_text_round_trip(tmp_path, sep, decimal):
 
 
 def test_text_rejects_same_separator_and_decimal(tmp_path):
-    rec, _ = sim.simulate_record(sim.SimConfig(duration_s=1))
+    rec, _ = simulate_record(SimConfig(duration_s=1))
     with pytest.raises(PipelineError, match="decimal"):
-        sim.write_csv(rec, tmp_path / "x.csv", {}, sep=",", decimal=",")
+        write_csv(rec, tmp_path / "x.csv", {}, sep=",", decimal=",")
 
 
 # --- command line -------------------------------------------------------------------------------
@@ -374,10 +377,10 @@ def test_cli_writes_both_forms(tmp_path):
     data = (tmp_path / "u.bin").read_bytes()
     assert len(data) == truth["dump"]["size_bytes"]
     # Same seed through the library gives the same bytes: the CLI is only a front end.
-    cfg = sim.config_from_options("default", {"duration_s": 20.0, "gyro_bias_dph": (0.5, -1, 2),
+    cfg = config_from_options("default", {"duration_s": 20.0, "gyro_bias_dph": (0.5, -1, 2),
                                               "seed": 9})
-    spec = sim.FaultSpec(drop=1, corrupt=1, garbage_bytes=3, truncate_last=True, seed=9)
-    assert sim.encode_bin(sim.simulate_record(cfg)[0], spec)[0] == data
+    spec = FaultSpec(drop=1, corrupt=1, garbage_bytes=3, truncate_last=True, seed=9)
+    assert encode_bin(simulate_record(cfg)[0], spec)[0] == data
 
     r = run_cli("u.csv", "--duration-s", "2", "--latitude-deg", "45", "--sep", ",", cwd=tmp_path)
     assert r.returncode == 0, r.stderr

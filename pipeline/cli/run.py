@@ -1,0 +1,110 @@
+"""``pipeline run``: ingest, process, view and report one dump (see :mod:`pipeline.run`)."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import typer
+
+from pipeline.cli.collector import freeze_imports
+from pipeline.cli.ingest import operator_session
+from pipeline.cli.options import (
+    GAPS,
+    GRPC_PORT,
+    MAGNIFY,
+    MOTION,
+    OPERATOR,
+    OUTPUT_FORMS,
+    PASSPORT_IN,
+    PASSPORT_METHOD,
+    PDF,
+    RAW_RATE,
+    SESSION_FILE,
+    SPEC,
+    START_UTC,
+    TARGET_SIGMA,
+    TRUTH,
+    VERIFY,
+    WEB_PORT,
+    Values,
+    argument,
+    command,
+    option,
+    overwrite,
+)
+from pipeline.cli.process import METHOD_OPTIONS, process_options
+from pipeline.cli.report import spec_failed
+from pipeline.core.fileio import RUN_DIRECTORY_HINT, RUN_KINDS, check_input_file
+
+if TYPE_CHECKING:  # for annotations only: the commands import the stages when they run
+    from pipeline.run import RunResult
+
+
+def progress_enabled(quiet: bool, json_out: bool) -> bool:
+    """Progress bars on a terminal only, and never with --quiet or --json."""
+    return not quiet and not json_out and sys.stderr.isatty()
+
+
+def with_progress(o: Values, work: Callable[[Callable[[str], None] | None], RunResult]
+                  ) -> RunResult:
+    """``work(progress)`` with a spinner naming the stage where :func:`progress_enabled`."""
+    if not progress_enabled(o.quiet, o.json_out):
+        return work(None)
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                  transient=True) as bar:
+        task = bar.add_task("starting", total=None)
+        return work(lambda stage: bar.update(task, description=stage))
+
+
+@command(
+    argument("dump", Path, "Unit dump (.bin, .csv/.txt, .imu) or a raw archive (.mcap)."),
+    option("outdir", Path, Path("."), "-o", "--outdir", help="Directory for the outputs."),
+    SESSION_FILE, TRUTH, START_UTC, METHOD_OPTIONS, PASSPORT_IN, PASSPORT_METHOD, VERIFY, SPEC,
+    PDF, TARGET_SIGMA, MOTION, GAPS, RAW_RATE, MAGNIFY,
+    option("spawn", bool, False, help="Then open the recording in a native viewer."),
+    option("serve", bool, False, help="Then host the web viewer on localhost, print its "
+                                      "address, stop on Ctrl-C."),
+    WEB_PORT, GRPC_PORT, OPERATOR, overwrite("Replace existing outputs."), OUTPUT_FORMS,
+)
+def run_command(**options: Any) -> None:
+    """Ingest, process and view one dump: archive, processed archive, .rrd, passport and the
+    calibration certificate (<stem>.report.html, also attached to the processed archive).
+
+    Exit code 0, 2 for a user error, 3 when --spec is given and a limit fails or cannot be
+    checked (every output is written first).
+    """
+    import json
+
+    o = Values(options)
+    check_input_file(o.dump, RUN_KINDS, directory_hint=RUN_DIRECTORY_HINT)  # before slow imports
+    from pipeline.run import run
+
+    freeze_imports()
+    operator = operator_session(o)
+    opts = process_options(o, operator)
+
+    def run_with(progress: Callable[[str], None] | None) -> RunResult:
+        return run(o.dump, o.outdir, session=operator, session_file=o.session, truth=o.truth,
+                   start_utc=o.start_utc, process_options=opts, raw_rate_hz=o.raw_rate_hz,
+                   magnify=o.magnify, overwrite=o.overwrite, pdf=o.pdf, progress=progress)
+
+    result = with_progress(o, run_with)
+    if o.json_out:
+        typer.echo(json.dumps(result.to_json(), indent=2))
+    elif not o.quiet:
+        typer.echo(result.summary())
+    if o.spawn or o.serve:
+        from pipeline.view.sinks import serve_web, spawn_viewer
+        # The outputs are complete and stay, whatever the viewer does.
+
+        if o.spawn:
+            spawn_viewer(result.paths.rrd)
+        if o.serve:
+            serve_web(result.paths.rrd, web_port=o.web_port, grpc_port=o.grpc_port,
+                      announce=typer.echo)
+    spec_failed(result.processed.report)
