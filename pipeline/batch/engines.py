@@ -88,9 +88,10 @@ def run_jobs(jobs: list[Job], *, engine: str = "local", workers: int | None = No
     """The rows of ``jobs`` in job order, run on ``engine``; ``progress(done, total, row)`` is
     called as each unit finishes."""
     if engine not in ENGINES:
-        raise PipelineError(f"--engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
+        raise PipelineError(f"engine: expected one of {', '.join(ENGINES)}, got {engine!r}",
+                            field="engine")
     if scheduler is not None and engine != "dask":
-        raise PipelineError("--scheduler: only with --engine dask")
+        raise PipelineError("scheduler: only with --engine dask", field="scheduler")
     if not jobs:
         return []
     n = max(1, min(workers or multiprocessing.cpu_count(), len(jobs)))
@@ -155,8 +156,8 @@ def _run_dask(jobs: list[Job], workers: int, scheduler: str | None,
             else:
                 client = Client(scheduler, timeout="20s")
         except OSError as exc:
-            raise PipelineError(f"--scheduler {scheduler}: cannot reach the Dask scheduler "
-                                f"({exc})") from None
+            raise PipelineError(f"scheduler {scheduler}: cannot reach the Dask scheduler "
+                                f"({exc})", field="scheduler") from None
         try:
             futures = {
                 client.submit(run_job, job, key=task_key(job, batch_id), retries=1,

@@ -152,7 +152,7 @@ def batch(
     outdir = Path(outdir)
     fleet_path = Path(fleet) if fleet is not None else outdir / FLEET_PARQUET
     if fleet_path.suffix.lower() != ".parquet":
-        raise PipelineError(f"--fleet: {fleet_path}: expected a .parquet path")
+        raise PipelineError(f"fleet: {fleet_path}: expected a .parquet path", field="fleet")
     csv_path = fleet_path.with_suffix(".csv")
     old = read_fleet(fleet_path) if fleet_path.exists() else None
     shared = load_session_file(session_file) if session_file is not None else Session()

@@ -91,8 +91,8 @@ def make_report(archive: Path, *, spec: Path | None = None,
     name it gives the archive (default: that of ``archive``)."""
     if target_sigma_dph is not None and not (target_sigma_dph > 0 and
                                              math.isfinite(target_sigma_dph)):
-        raise PipelineError(f"--target-sigma-dph: expected a positive number, got "
-                            f"{target_sigma_dph!r}")
+        raise PipelineError(f"target_sigma_dph: expected a positive number, got "
+                            f"{target_sigma_dph!r}", field="target_sigma_dph")
     parsed = load_spec(spec) if spec is not None else None
     archive = Path(archive)
     if not archive.is_file():

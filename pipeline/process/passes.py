@@ -421,7 +421,7 @@ def plan_span(record: ArchiveRecord, gaps: str, max_fill_s: float) -> tuple[Span
     """The span :func:`pipeline.process.spans.choose_span` would choose, from the gap list (and one
     short read per filled gap for its mean increments); the same notes and errors."""
     if gaps not in tuple(GapPolicy):
-        raise PipelineError(f"--gaps {gaps!r}: expected fill, span or refuse")
+        raise PipelineError(f"gaps {gaps!r}: expected fill, span or refuse", field="gaps")
     n = record.n_samples
     g = record.gaps
     notes: list[str] = []

@@ -221,11 +221,12 @@ def required_site(session: Session, archive: Path) -> Site:
             "give it with --heading-deg"
         )
     if not -90.0 <= session.latitude_deg <= 90.0:
-        raise PipelineError(f"--latitude-deg {session.latitude_deg}: expected -90..90 deg")
+        raise PipelineError(f"latitude_deg {session.latitude_deg}: expected -90..90 deg",
+                            field="latitude_deg")
     if abs(session.latitude_deg) > 89.0:
         raise PipelineError(
-            f"--latitude-deg {session.latitude_deg}: the method needs a known north; "
-            "latitudes beyond 89 deg are not supported"
+            f"latitude_deg {session.latitude_deg}: the method needs a known north; "
+            "latitudes beyond 89 deg are not supported", field="latitude_deg"
         )
     return Site(
         latitude_deg=float(session.latitude_deg),
@@ -288,8 +289,8 @@ def process(
                           suffix=".toml", option="--passport-out")
     if opts.passport_method not in (PASSPORT_AUTO, *METHODS):
         raise PipelineError(
-            f"--passport-method {opts.passport_method!r}: expected auto, controlled, "
-            "traditional or direct"
+            f"passport_method {opts.passport_method!r}: expected auto, controlled, "
+            "traditional or direct", field="passport_method"
         )
     passport_before = (
         load_passport(opts.passport_in) if opts.passport_in is not None else None
@@ -336,7 +337,8 @@ def process(
     motion, moved = assess_motion_sums(*_second_sums(raw, plan, record), period_s=period_s,
                                        n_samples=record.n_samples)
     if moved and not opts.allow_motion:
-        raise CalibrationError(f"{archive}: the unit moved: {moved}; --allow-motion to go on")
+        raise CalibrationError(f"{archive}: the unit moved: {moved}; allow_motion to go on",
+                               field="allow_motion")
     if moved:
         notes.append(f"unit moved ({moved}); going on as --allow-motion asks")
     if motion.moved:
@@ -531,8 +533,8 @@ def _passport_method(cal: Calibration, wanted: str) -> str:
         return min(ests, key=lambda m: float(np.mean(ests[m].sigma_dph)))
     if wanted not in ests:
         raise CalibrationError(
-            f"--passport-method {wanted}: no {wanted} estimate for this record "
-            f"(available: {', '.join(ests)})"
+            f"passport_method {wanted}: no {wanted} estimate for this record "
+            f"(available: {', '.join(ests)})", field="passport_method"
         )
     return wanted
 

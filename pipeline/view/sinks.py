@@ -123,8 +123,8 @@ def spawn_viewer(rrd: Path, *, watch_s: float = 3.0) -> None:
     if sys.platform.startswith("linux") and not (
         os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
     ):
-        raise PipelineError(f"--spawn: no display (DISPLAY and WAYLAND_DISPLAY are unset), so "
-                            f"no viewer window can open; {keep}")
+        raise PipelineError(f"spawn: no display (DISPLAY and WAYLAND_DISPLAY are unset), so "
+                            f"no viewer window can open; {keep}", field="spawn")
     log = tempfile.TemporaryFile("w+")
     child = subprocess.Popen([str(rerun_binary()), str(rrd)], stdin=subprocess.DEVNULL,
                              stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
@@ -135,7 +135,8 @@ def spawn_viewer(rrd: Path, *, watch_s: float = 3.0) -> None:
             log.seek(0)
             lines = [_ANSI.sub("", ln).strip() for ln in log.read().splitlines() if ln.strip()]
             errors = [ln for ln in lines if "error" in ln.lower()] or lines
-            raise PipelineError(f"--spawn: the viewer exited with code {code} "
-                                f"({errors[-1] if errors else 'no output'}); {keep}")
+            raise PipelineError(f"spawn: the viewer exited with code {code} "
+                                f"({errors[-1] if errors else 'no output'}); {keep}",
+                                field="spawn")
         time.sleep(0.05)
     log.close()

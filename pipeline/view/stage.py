@@ -30,9 +30,11 @@ def default_rrd_path(archive: Path) -> Path:
 
 def _check_options(raw_rate_hz: float, magnify: float | None) -> None:
     if not (math.isfinite(raw_rate_hz) and raw_rate_hz > 0.0):
-        raise PipelineError(f"--raw-rate: expected a positive rate in Hz, got {raw_rate_hz!r}")
+        raise PipelineError(f"raw_rate_hz: expected a positive rate in Hz, got {raw_rate_hz!r}",
+                            field="raw_rate_hz")
     if magnify is not None and not (math.isfinite(magnify) and magnify > 0.0):
-        raise PipelineError(f"--magnify: expected a positive factor, got {magnify!r}")
+        raise PipelineError(f"magnify: expected a positive factor, got {magnify!r}",
+                            field="magnify")
 
 
 def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bool = False,

@@ -367,7 +367,7 @@ def test_existing_output_needs_overwrite_and_bad_options_are_named(viewed, archi
     path, _ = viewed
     with pytest.raises(PipelineError, match="exists; pass --overwrite"):
         view(archive, save=path, announce=lambda _l: None)
-    with pytest.raises(PipelineError, match="--raw-rate"):
+    with pytest.raises(PipelineError, match="raw_rate_hz"):
         view(archive, raw_rate_hz=0.0, announce=lambda _l: None)
 
 
