@@ -97,13 +97,11 @@ def _histograms(table: pl.DataFrame, quantities: list[str], title: str) -> bytes
     return png_bytes(fig)
 
 
-def build_document(table: pl.DataFrame, analysis: FleetAnalysis, source: Path) -> Document:
-    """The page as a :class:`~pipeline.htmldoc.document.Document`."""
-    method = page_method(table)
-    rep = analysis.repeatability
+def _summary(table: pl.DataFrame, analysis: FleetAnalysis, source: Path, method: str,
+             versions: str) -> tuple[Section, Cell | None]:
+    """The fleet in numbers (and the spec's counts), and the page's verdict (None: no spec)."""
     ok = ok_sessions(table)
     first, last = (ok["start_utc"].min(), ok["start_utc"].max()) if ok.height else (None, None)
-    versions = ", ".join(sorted(set(table["software_version"].drop_nulls().to_list()))) or "-"
     summary: list[tuple[str, Cell]] = [
         ("fleet table", Cell(str(source))),
         ("sessions (ok)", Cell(str(analysis.sessions))),
@@ -130,10 +128,11 @@ def build_document(table: pl.DataFrame, analysis: FleetAnalysis, source: Path) -
                              "fail" if latest["FAIL"] else "pass")))
         verdict = Cell(f"{latest['PASS']} of {sum(latest.values())} serials pass "
                        f"{analysis.spec_name}", "fail" if latest["FAIL"] else "pass")
-    sections = [Section("The fleet", [KeyValues(summary)], anchor="fleet")]
+    return Section("The fleet", [KeyValues(summary)], anchor="fleet"), verdict
 
-    shown = rep.filter(pl.col("method") == method).sort(
-        ["flagged", "chi2_p", "serial"], descending=[True, False, False], nulls_last=True)
+
+def _repeatability(table: pl.DataFrame, shown: pl.DataFrame, method: str) -> Section:
+    """Repeatability per serial (flagged first) and the time series of the most telling."""
     rows = []
     for r in shown.head(MAX_TABLE_ROWS).iter_rows(named=True):
         rows.append([
@@ -164,8 +163,11 @@ def build_document(table: pl.DataFrame, analysis: FleetAnalysis, source: Path) -
     for serial in picks:
         blocks.append(Figure(_series_figure(table, serial, method),
                              f"{serial}: {method} bias of each session with its 1 sigma."))
-    sections.append(Section("Repeatability per serial", blocks, anchor="repeatability"))
+    return Section("Repeatability per serial", blocks, anchor="repeatability")
 
+
+def _drift(shown: pl.DataFrame) -> Section:
+    """Day-to-day drift per serial, largest |drift| / 1 sigma first."""
     drift = shown.filter(pl.col("drift_dph_per_day").is_not_null())
     drift = drift.with_columns(
         pull=(pl.col("drift_dph_per_day") / pl.col("drift_sigma_dph_per_day")).abs()
@@ -175,7 +177,7 @@ def build_document(table: pl.DataFrame, analysis: FleetAnalysis, source: Path) -
                    Cell(f"{r['drift_dph_per_day']:+.5f} ± {r['drift_sigma_dph_per_day']:.5f}"),
                    Cell(_f(r["pull"], "{:.1f}"), "fail" if r["pull"] > 3 else "")]
                   for r in drift.head(MAX_TABLE_ROWS).iter_rows(named=True)]
-    sections.append(Section("Day-to-day drift", [
+    return Section("Day-to-day drift", [
         Paragraph("Weighted least-squares slope of the bias against time (weights 1 / sigma^2), "
                   "its 1 sigma scaled by the Birge ratio sqrt(chi2 / (n - 2)) when that exceeds "
                   f"1; for units whose sessions span at least {DRIFT_MIN_DAYS:g} day."),
@@ -184,8 +186,12 @@ def build_document(table: pl.DataFrame, analysis: FleetAnalysis, source: Path) -
               caption=f"{len(drift_rows)} of {drift.height} rows, largest |drift| / 1 sigma "
                       "first.")
         if drift_rows else Paragraph("No unit's sessions span a day or more.", "missing"),
-    ], anchor="drift"))
+    ], anchor="drift")
 
+
+
+def _distributions(table: pl.DataFrame, analysis: FleetAnalysis, method: str) -> Section:
+    """The fleet's histograms and the distribution of every quantity."""
     hist_blocks: list = [Paragraph(
         "Every ok session; the dashed line is the fleet's median.")]
     hist_blocks.append(Figure(_histograms(table, [f"{method}_{a}_dph" for a in AXES],
@@ -204,19 +210,34 @@ def build_document(table: pl.DataFrame, analysis: FleetAnalysis, source: Path) -
           Cell(_f(r["p95"], "{:.4g}")), Cell(column_unit(r["quantity"]))]
          for r in dist.head(MAX_TABLE_ROWS * 2).iter_rows(named=True)],
     ))
-    sections.append(Section("Across the fleet", hist_blocks, anchor="distributions"))
+    return Section("Across the fleet", hist_blocks, anchor="distributions")
 
+
+
+def _outliers(analysis: FleetAnalysis) -> Section:
+    """The robust outliers of each serial's values against the fleet."""
     out_rows = [[Cell(r["serial"]), Cell(r["quantity"]), Cell(_f(r["value"], "{:.4g}")),
                  Cell(_f(r["median"], "{:.4g}")), Cell(f"{r['robust_z']:+.1f}", "fail")]
                 for r in analysis.outliers.head(MAX_TABLE_ROWS).iter_rows(named=True)]
-    sections.append(Section("Outliers", [
+    return Section("Outliers", [
         Paragraph(f"Each serial's value (the weighted mean of its sessions) against the fleet: "
                   f"robust z = {MAD_TO_SIGMA} (x - median) / MAD; |z| > {OUTLIER_Z} is an "
                   "outlier."),
         Table(["serial", "quantity", "value", "fleet median", "robust z"], out_rows,
               caption=f"{len(out_rows)} of {analysis.outliers.height} outliers.")
         if out_rows else Paragraph("No outliers.", ""),
-    ], anchor="outliers"))
+    ], anchor="outliers")
+
+
+def build_document(table: pl.DataFrame, analysis: FleetAnalysis, source: Path) -> Document:
+    """The page as a :class:`~pipeline.htmldoc.document.Document`."""
+    method = page_method(table)
+    versions = ", ".join(sorted(set(table["software_version"].drop_nulls().to_list()))) or "-"
+    summary, verdict = _summary(table, analysis, source, method, versions)
+    shown = analysis.repeatability.filter(pl.col("method") == method).sort(
+        ["flagged", "chi2_p", "serial"], descending=[True, False, False], nulls_last=True)
+    sections = [summary, _repeatability(table, shown, method), _drift(shown),
+                _distributions(table, analysis, method), _outliers(analysis)]
     return Document(title="Fleet report", subtitle=f"{analysis.serials} serials, "
                     f"{analysis.sessions} sessions", sections=sections, verdict=verdict,
                     footer=f"sins-calibration-pipeline {versions}")
