@@ -11,6 +11,7 @@ from typing import Any
 import typer
 
 from pipeline.cli.options import (
+    FLAGS,
     QUIET,
     Values,
     argument,
@@ -57,7 +58,7 @@ def config_overrides(o: Values) -> dict[str, Any]:
         doc = field_doc(field)
         value = o.get(field.name)
         if value is not None and doc is not None and doc.names:
-            flag = "--" + field.name.replace("_", "-")
+            flag = FLAGS[field.name]
             value = (parse_triplet(value, flag) if doc.names.count(",") == 2
                      else parse_misalign(value, flag))
         values[field.name] = value
