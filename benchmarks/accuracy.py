@@ -18,7 +18,6 @@ reported until now) and after (the full budget: coloured terms and floors).
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from pathlib import Path
@@ -27,8 +26,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from pipeline.core.site import Site  # noqa: E402
 from pipeline.nav.calibration import calibrate  # noqa: E402
 from pipeline.nav.gains import DEFAULT_GAINS  # noqa: E402
+from pipeline.nav.settings import CalibrationSettings  # noqa: E402
 from pipeline.sim.simulate import SimConfig, simulate_record  # noqa: E402
 
 TARGET_RMS = {"controlled": 0.16, "direct": 0.09, "traditional": 0.02}
@@ -48,9 +49,9 @@ def main(n_seeds: int = 40) -> int:
         other, _ = simulate_record(SimConfig(duration_s=4250.0, seed=2 * seed + 2,
                                              gyro_bias_dph=bias))
         cal = calibrate(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s,
-                        lat_rad=math.radians(cfg.latitude_deg),
-                        lon_rad=math.radians(cfg.longitude_deg), height_m=cfg.height_m,
-                        heading_ref_rad=0.0, align_s=60.0, control_s=60.0, gains=DEFAULT_GAINS,
+                        site=Site(cfg.latitude_deg, cfg.longitude_deg, cfg.height_m, 0.0),
+                        settings=CalibrationSettings(align_s=60.0, control_s=60.0,
+                                                     gains=DEFAULT_GAINS),
                         other_record=(other.dtheta_rad, other.dv_mps))
         true_b = np.asarray(truth["effective_gyro_bias_dph"])
         for k in TARGET_RMS:
@@ -102,9 +103,8 @@ def coloured(n_seeds: int = 8) -> int:
                         gyro_bias_rw_dph_per_sqrt_h=0.1)
         rec, truth = simulate_record(cfg, bias_series=True)
         cal = calibrate(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s,
-                        lat_rad=math.radians(cfg.latitude_deg),
-                        lon_rad=math.radians(cfg.longitude_deg), height_m=cfg.height_m,
-                        heading_ref_rad=0.0, gains=DEFAULT_GAINS)
+                        site=Site(cfg.latitude_deg, cfg.longitude_deg, cfg.height_m, 0.0),
+                        settings=CalibrationSettings(gains=DEFAULT_GAINS))
         series = truth["gyro_bias_series_dph"]
         b0 = np.asarray(truth["effective_gyro_bias_dph"])
         for k in TARGET_RMS:

@@ -19,6 +19,7 @@ import numpy as np
 
 from pipeline.core import timing
 from pipeline.core.errors import PipelineError
+from pipeline.core.site import Site
 from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG, samples_in
 from pipeline.core.vocabulary import Method
 from pipeline.nav.alignment import gyrocompass, heading_rad, level
@@ -46,6 +47,7 @@ from pipeline.nav.noise import (
     analyse_noise,
     noise_levels_from_allan,
 )
+from pipeline.nav.settings import CalibrationSettings
 from pipeline.nav.strapdown import (
     Navigator,
     NavOutputs,
@@ -93,11 +95,6 @@ class Calibration:
     warnings: list[str] = field(default_factory=list)
     details: dict[str, Any] = field(default_factory=dict)
     noise_terms: NoiseAnalysis | None = None
-
-
-#: 1 sigma of an accelerometer bias per axis the levelling is assumed to carry [micro-g] when
-#: nothing better is known (a navigation-grade residual after a multi-position calibration).
-ACCEL_BIAS_SIGMA_UG = 100.0
 
 
 def _coloured_terms(terms: NoiseAnalysis) -> tuple[np.ndarray, np.ndarray] | None:
@@ -294,43 +291,334 @@ def _controlled_inputs(out: NavOutputs | NavResult, c_ref: np.ndarray
             out.velocity_enu_mps[1])
 
 
+@dataclass(frozen=True)
+class _Plan:
+    """How one calibration lays over its record: samples of the record (n), of the alignment
+    (na) and navigated after it (nav_samples, whole outputs of ``dec`` samples), the control
+    span ctrl_s [s], the quiet flags per ``per_q`` samples (None: all quiet) and their count,
+    and the outputs a ``nav_sink`` run keeps (None: all)."""
+
+    source: ImuBlocks
+    period_s: float
+    site: Site
+    settings: CalibrationSettings
+    n: int
+    na: int
+    ctrl_s: float
+    dec: int
+    nav_samples: int
+    flags: np.ndarray | None
+    per_q: int
+    n_quiet: int
+    keep: int | None
+    nav_sink: NavSink | None
+
+    @property
+    def nav_start_s(self) -> float:
+        """Record time of nav time 0, the end of the alignment [s]."""
+        return self.na * self.period_s
+
+    @property
+    def nav_len_s(self) -> float:
+        """Length of the record after alignment [s]."""
+        return (self.n - self.na) * self.period_s
+
+
+#: Seconds after alignment the traditional fit needs.
+TRADITIONAL_MIN_S = 120.0
+
+
+def _plan(source: ImuBlocks, period_s: float, site: Site, settings: CalibrationSettings,
+          quiet_blocks: np.ndarray | None, nav_sink: NavSink | None) -> _Plan:
+    """The record's layout (:class:`_Plan`); PipelineError for too short a record."""
+    align_s = settings.align_s
+    n = source.n_samples
+    na = samples_in(align_s, period_s)
+    if na < 1 or na >= n:
+        raise PipelineError(f"calibrate: align_s={align_s:g}: expected a positive alignment "
+                            f"shorter than the record ({n * period_s:g} s)")
+    nav_len_s = (n - na) * period_s
+    ctrl = nav_len_s if settings.control_s is None else float(settings.control_s)
+    if not 2.0 <= ctrl <= nav_len_s + 1e-9:
+        raise PipelineError(
+            f"calibrate: record of {n * period_s:g} s: expected at least align_s + control_s = "
+            f"{align_s:g} + {ctrl:g} s")
+    # Navigator outputs at 10 Hz whatever the rate (10 samples at 100 Hz, 40 at 400 Hz), so
+    # their memory and the archive's /nav channels do not grow with the rate.
+    dec = max(1, samples_in(0.1, period_s))
+    flags = None if quiet_blocks is None else np.asarray(quiet_blocks, bool)
+    per_q = max(1, samples_in(settings.block_s, period_s))
+    nav_samples = (n - na) // dec * dec
+    if nav_samples < 1:
+        raise PipelineError(f"navigate: {n - na} samples: expected at least decimation={dec} "
+                            "samples")
+    # With a sink, the outputs kept: those ending up to 1 s past the control span (the
+    # controlled window ends at its end, predict_controlled), at least 2.
+    keep = None if nav_sink is None else max(2, int(math.floor((ctrl + 1.0) / (dec * period_s)))
+                                             + 1)
+    return _Plan(source, period_s, site, settings, n, na, ctrl, dec, nav_samples, flags, per_q,
+                 _quiet_count(flags, per_q, n), keep, nav_sink)
+
+
 def _align(dth: np.ndarray, dv: np.ndarray, heading_ref_rad: float | None, lat_rad: float,
            warn: list[str]) -> tuple[np.ndarray, float]:
     if heading_ref_rad is None:
         msg = ("no heading reference: gyrocompass alignment; the east gyro bias is absorbed "
                "into the heading (unobservable) and its estimate is meaningless")
-        warnings.warn(msg, UserWarning, stacklevel=3)
+        warnings.warn(msg, UserWarning, stacklevel=4)
         warn.append(msg)
         c = gyrocompass(dth, dv, lat_rad=lat_rad, warn=False)
         return c, heading_rad(c)
     return level(dv, heading_ref_rad=heading_ref_rad), float(heading_ref_rad)
 
 
+def _level_record(plan: _Plan, warn: list[str]) -> tuple[np.ndarray, float]:
+    """C_b^n and the heading [rad] of the alignment from its quiet samples."""
+    dth_a, dv_a = collect(plan.source, 0, plan.na)
+    q_a = quiet_range(plan.flags, plan.per_q, 0, plan.na)
+    if q_a is not None:
+        if not q_a.any():
+            raise PipelineError(f"calibrate: no quiet second in the {plan.settings.align_s:g} s "
+                                "of alignment")
+        dth_a, dv_a = dth_a[q_a], dv_a[q_a]
+    return _align(dth_a, dv_a, plan.site.heading_ref_rad, plan.site.lat_rad, warn)
+
+
+def _nav_feed(plan: _Plan, c_ref: np.ndarray, h_ref: float, gains: LoopGains) -> _Feed:
+    """Both navigator modes (free, controlled over the control span) fed the record after
+    alignment; with a sink, only what the controlled estimate reads is kept."""
+    site, dec = plan.site, plan.dec
+    nav = Navigator(plan.period_s, site.lat_rad, site.lon_rad, site.height_m, c_ref, h_ref,
+                    np.stack([np.zeros(3), gains.as_array()]),
+                    control_s=np.array([[0.0, 0.0], [0.0, plan.ctrl_s]]), decimation=dec)
+    return _Feed(nav, plan.na, plan.na + plan.nav_samples, sink=plan.nav_sink, keep=plan.keep,
+                 c_ref=c_ref, nav_start_s=plan.nav_start_s,
+                 convert=None if plan.nav_sink is None else
+                 (lambda out: _controlled_inputs(out, c_ref)))
+
+
+@dataclass
+class _FirstPass:
+    """What the first pass over the record gathered: the direct sums, the navigator of both
+    modes (when the gains were given), the traditional fit's first pass, the noise terms and
+    white levels and the quiet sums of dtheta [rad] and dv [m/s] for the Earth-rate check."""
+
+    direct_sums: DirectSums
+    nav: _Feed | None
+    trad_first: _Feed | None
+    terms: NoiseAnalysis
+    noise: NoiseLevels
+    w_sum: np.ndarray
+    f_sum: np.ndarray
+
+
+def _first_pass(plan: _Plan, c_ref: np.ndarray, h_ref: float) -> _FirstPass:
+    """Pass 1 over the record: the noise accumulator (quiet samples, regrouped), the direct
+    sums, the Earth-rate sums, the traditional fit's first pass and, when the gains are given,
+    both navigator modes."""
+    source, period_s, na, n = plan.source, plan.period_s, plan.na, plan.n
+    site, settings = plan.site, plan.settings
+    direct_sums = DirectSums(settings.direct_window_s or (plan.nav_start_s,
+                                                          plan.nav_start_s + plan.ctrl_s),
+                             period_s, n)
+    nav = _nav_feed(plan, c_ref, h_ref, settings.gains) if settings.gains is not None else None
+    trad_first: _Feed | None = None
+    if plan.nav_len_s >= TRADITIONAL_MIN_S:
+        trad_nav, trad_samples = traditional_first_pass(
+            n_samples=n - na, period_s=period_s, lat_rad=site.lat_rad, lon_rad=site.lon_rad,
+            height_m=site.height_m, c_ref=c_ref, heading_ref_rad=h_ref, decimation=plan.dec)
+        # only the fit's residuals of each feed are kept (3 of the 19 numbers an output)
+        trad_first = _Feed(trad_nav, na, na + trad_samples,
+                           convert=lambda out: free_residuals(out, c_ref))
+    n_quiet = plan.n_quiet
+    if n_quiet < 3:
+        analyse_noise(np.zeros((n_quiet, 3)), np.zeros((n_quiet, 3)), period_s)  # its error
+    acc = NoiseAccumulator(period_s, n_quiet)
+    w_sum, f_sum = np.zeros(3), np.zeros(3)
+
+    def quiet_blocks_of_pass() -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        at = 0
+        for dth, dv in source.blocks():
+            direct_sums.update(at, dth)
+            if nav is not None:
+                nav.update(at, dth, dv)
+            if trad_first is not None:
+                trad_first.update(at, dth, dv)
+            q = quiet_range(plan.flags, plan.per_q, at, at + len(dth))
+            yield (dth, dv) if q is None or q.all() else (dth[q], dv[q])
+            at += len(dth)
+
+    for dth_q, dv_q in rechunk(quiet_blocks_of_pass(), NOISE_CHUNK):
+        _noise_update(acc, dth_q, dv_q)
+        w_sum += dth_q.sum(axis=0)
+        f_sum += dv_q.sum(axis=0)
+    terms, noise = _noise_result(acc)
+    return _FirstPass(direct_sums, nav, trad_first, terms, noise, w_sum, f_sum)
+
+
+def _noise_warnings(noise: NoiseLevels) -> list[str]:
+    """A warning for each sensor whose white noise is only bounded by the Allan deviation."""
+    out: list[str] = []
+    for name, bounded, levels, unit in (
+        ("gyro", noise.arw_bounded, noise.arw_dpsh, "deg/sqrt(h)"),
+        ("accelerometer", noise.vrw_bounded, noise.vrw_mpsh, "m/s/sqrt(h)"),
+    ):
+        if bounded.any():
+            axes = ", ".join(a for a, b in zip("XYZ", bounded, strict=True) if b)
+            values = ", ".join(f"{v:.3g}" for v, b in zip(levels, bounded, strict=True) if b)
+            out.append(f"{name} {axes}: no white noise found in the Allan deviation (vibration "
+                       f"or quantisation); its upper bound {values} {unit} is used, so the "
+                       "sigmas err on the safe side")
+    return out
+
+
+@dataclass(frozen=True)
+class _Loop:
+    """The control loop of a calibration: its gains (chosen automatically or not), the error
+    model, the predicted error of the controlled estimate and the levelling's 1 sigma tilt
+    [rad]."""
+
+    gains: LoopGains
+    auto: bool
+    model: LoopErrorModel
+    prediction: ControlledPrediction
+    tilt0_sigma_rad: float
+
+
+def _loop(plan: _Plan, c_ref: np.ndarray, noise: NoiseLevels, guess: np.ndarray) -> _Loop:
+    """The loop's gains (given, or :func:`choose_gains` for the record's noise and the direct
+    estimate ``guess`` [rad/s]), error model and prediction."""
+    site, settings, ctrl = plan.site, plan.settings, plan.ctrl_s
+    lat_rad, height_m = site.lat_rad, site.height_m
+    g = float(gravity_mps2(lat_rad, height_m))
+    tilt0 = float(np.mean(noise.vrw_mpss[:2])) / (g * math.sqrt(settings.align_s))
+    gains = settings.gains
+    if gains is None:
+        gains = choose_gains(noise.arw_radpss, noise.vrw_mpss, lat_rad=lat_rad,
+                             height_m=height_m, c_ref=c_ref, control_s=ctrl,
+                             bias_guess_radps=guess, tilt0_sigma_rad=tilt0).gains
+    model = LoopErrorModel(gains.as_array(), lat_rad=lat_rad, height_m=height_m, c_ref=c_ref,
+                           arw_radpss=noise.arw_radpss, vrw_mpss=noise.vrw_mpss,
+                           tilt0_sigma_rad=tilt0)
+    start = settings.window_start_s
+    pred = predict_controlled(model, control_nav_s=(0.0, ctrl), bias_guess_radps=guess,
+                              start_s=None if start is None else start - plan.nav_start_s)
+    return _Loop(gains, settings.gains is None, model, pred, tilt0)
+
+
+def _controlled(plan: _Plan, c_ref: np.ndarray, h_ref: float, first: _FirstPass,
+                loop: _Loop) -> tuple[BiasEstimate, NavResult | None]:
+    """The controlled estimate from both navigator modes (the first pass's, or a pass of
+    their own with automatic gains) and the NavResult when no sink took the outputs."""
+    nav_run = first.nav
+    if nav_run is None:  # automatic gains: both modes in a pass of their own
+        nav_run = _nav_feed(plan, c_ref, h_ref, loop.gains)
+        at = plan.na
+        for dth, dv in plan.source.blocks(plan.na, plan.na + plan.nav_samples):
+            nav_run.update(at, dth, dv)
+            at += len(dth)
+    nav: NavResult | None = None
+    if plan.nav_sink is None:  # every output kept whole: the Calibration's nav
+        nav = nav_result(nav_run.parts, plan.period_s, plan.dec)
+        inputs = [_controlled_inputs(nav, c_ref)]
+    else:  # the kept outputs, converted as they came
+        inputs = nav_run.parts
+    heading_err, rate_body, vel = (np.concatenate(x) for x in zip(*inputs, strict=True))
+    time_s = output_times(0, len(heading_err), plan.period_s, plan.dec)
+    nav_run.parts.clear()
+    pred = loop.prediction
+    if plan.keep is not None:  # only the control span's outputs: the window must lie in them
+        assert (time_s.shape[0] == nav_run.outputs
+                or time_s[-1] > pred.window_nav_s[1] + 1e-9), "controlled window not kept"
+    ctl = controlled_estimate(time_s, rate_body, vel,
+                              heading_err, c_ref=c_ref, lat_rad=plan.site.lat_rad,
+                              height_m=plan.site.height_m, gains=tuple(loop.gains.as_array()),
+                              window_nav_s=pred.window_nav_s, model=loop.model,
+                              nav_start_s=plan.nav_start_s)
+    ctl = dataclasses.replace(ctl, details={
+        **ctl.details,
+        "predicted_sigma_dph": pred.sigma_dph.tolist(),
+        "predicted_transient_dph": pred.transient_dph.tolist(),
+        "gains_auto": loop.auto,
+    })
+    return ctl, nav
+
+
+def _traditional(plan: _Plan, c_ref: np.ndarray, h_ref: float, first: _FirstPass,
+                 coloured: tuple[np.ndarray, np.ndarray] | None,
+                 warn: list[str]) -> BiasEstimate | None:
+    """The traditional fit over the record after alignment (None, with a warning, when it is
+    shorter than ``TRADITIONAL_MIN_S``)."""
+    first_pass = None
+    if first.trad_first is not None:  # its feeds' residuals, the parts dropped once joined
+        first_pass = np.concatenate(first.trad_first.parts, axis=1)
+        first.trad_first.parts.clear()
+    if plan.nav_len_s < TRADITIONAL_MIN_S:
+        warn.append(f"traditional estimate skipped: {plan.nav_len_s:g} s after alignment, "
+                    "expected at least 120 s")
+        return None
+    site, period_s = plan.site, plan.period_s
+    return traditional_estimate(WindowBlocks(plan.source, plan.na), None, period_s=period_s,
+                                lat_rad=site.lat_rad, lon_rad=site.lon_rad,
+                                height_m=site.height_m, c_ref=c_ref, heading_ref_rad=h_ref,
+                                arw_radpss=first.noise.arw_radpss,
+                                vrw_mpss=first.noise.vrw_mpss, nav_start_s=plan.nav_start_s,
+                                passes=plan.settings.traditional_passes, decimation=plan.dec,
+                                quiet_s=_quiet_seconds(plan.flags, plan.per_q, plan.na, plan.n,
+                                                       samples_in(1.0, period_s)),
+                                coloured_radps=coloured, first_pass=first_pass)
+
+
+def _budgeted(plan: _Plan, c_ref: np.ndarray, made: dict[str, BiasEstimate | None],
+              coloured_of: dict[str, Any]) -> dict[str, BiasEstimate | None]:
+    """The estimates with sigma_dph their budget's total (:mod:`pipeline.nav.coloured`)."""
+    site = plan.site
+    g = float(gravity_mps2(site.lat_rad, site.height_m))
+    floors = attitude_floors(c_ref, site.lat_rad, site.heading_ref_sigma_rad,
+                             plan.settings.accel_bias_sigma_ug * MPS2_PER_UG / g)
+    return {m: None if est is None
+            else _apply_budget(est, sigma_budget(est.sigma_dph, coloured_of[m], floors))
+            for m, est in made.items()}
+
+
+def _verifications(plan: _Plan, c_ref: np.ndarray, h_ref: float,
+                   ests: dict[str, BiasEstimate | None],
+                   other_record: tuple[np.ndarray, np.ndarray] | ImuBlocks | None
+                   ) -> tuple[Verification, Verification | None]:
+    """Free mode without and with each estimate over the record after alignment and, when
+    given, over an independent record aligned over its own first ``align_s``."""
+    site, period_s, na, dec = plan.site, plan.period_s, plan.na, plan.dec
+    comp = {k: v.bias_dph for k, v in ests.items() if v is not None}
+    ver = verify(WindowBlocks(plan.source, na), None, period_s=period_s, lat_rad=site.lat_rad,
+                 lon_rad=site.lon_rad, height_m=site.height_m, c_ref=c_ref,
+                 heading_ref_rad=h_ref, estimates_dph=comp, decimation=dec)
+    if other_record is None:
+        return ver, None
+    other = (other_record if isinstance(other_record, ImuBlocks)
+             else as_blocks(other_record[0], other_record[1], period_s))
+    o_dth, o_dv = collect(other, 0, na)
+    o_c, o_h = _align(o_dth, o_dv, site.heading_ref_rad, site.lat_rad, [])
+    return ver, verify(WindowBlocks(other, na), None, period_s=period_s, lat_rad=site.lat_rad,
+                       lon_rad=site.lon_rad, height_m=site.height_m, c_ref=o_c,
+                       heading_ref_rad=o_h, estimates_dph=comp, decimation=dec)
+
+
 @timing.timed("calibrate rest")
 def calibrate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, period_s: float,
-              lat_rad: float,
-              lon_rad: float, height_m: float, heading_ref_rad: float | None,
-              align_s: float = 60.0, control_s: float | None = 60.0,
-              gains: LoopGains | None = None, traditional_passes: int = 3,
-              window_start_s: float | None = None, direct_window_s: tuple[float, float] |
-              None = None,
+              site: Site, settings: CalibrationSettings | None = None,
               other_record: tuple[np.ndarray, np.ndarray] | ImuBlocks | None = None,
               quiet_blocks: np.ndarray | None = None,
-              block_s: float = 1.0, heading_sigma_rad: float = 0.0,
-              accel_bias_sigma_ug: float = ACCEL_BIAS_SIGMA_UG,
               nav_sink: NavSink | None = None) -> Calibration:
     """Calibrate the gyro biases of a stationary record (module docstring for units).
 
-    align_s: levelling span at the start [s]; control_s: control duration after alignment [s]
-    (None: the whole record); gains: the loop (None: chosen by :func:`choose_gains` from the
-    record's noise); window_start_s: start of the controlled averaging window [record s] (None:
-    the predicted-error optimum); direct_window_s: [record s] (None: the control span);
+    site: where the unit stood (its heading None: gyrocompass); settings: spans, loop and
+    passes (:class:`pipeline.nav.settings.CalibrationSettings`, None: its defaults);
     other_record: (dtheta, dv) of an independent record of the same unit, aligned over its own
-    first ``align_s``, for out-of-sample verification. quiet_blocks: (K,) bool per ``block_s``
-    of the record (:func:`pipeline.nav.motion.detect_motion`): only quiet samples enter the
-    levelling, the noise levels, the traditional fit's residuals and the Earth-rate check
-    (None: all samples are quiet). The direct and controlled averages keep every sample of
-    their window (see :func:`pipeline.nav.estimators.direct_estimate`).
+    first ``align_s``, for out-of-sample verification. quiet_blocks: (K,) bool per
+    ``settings.block_s`` of the record (:func:`pipeline.nav.motion.detect_motion`): only quiet
+    samples enter the levelling, the noise levels, the traditional fit's residuals and the
+    Earth-rate check (None: all samples are quiet). The direct and controlled averages keep
+    every sample of their window (see :func:`pipeline.nav.estimators.direct_estimate`).
 
     The record: (dtheta_rad, dv_mps) (N, 3) arrays, or ``dtheta_rad`` an
     :class:`pipeline.nav.blocks.ImuBlocks` (``dv_mps`` None; ``other_record`` may be one too):
@@ -342,8 +630,8 @@ def calibrate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, 
     Each estimate's sigma_dph is the root sum of squares of its budget
     (:mod:`pipeline.nav.coloured`, details["sigma_terms_dph"] and ["sigma_dominant"]): white
     noise, the record's resolved bias instability and rate random walk, the reference heading's
-    1 sigma ``heading_sigma_rad`` and the levelling error of an accelerometer bias of 1 sigma
-    ``accel_bias_sigma_ug`` per axis.
+    1 sigma ``site.heading_ref_sigma_deg`` and the levelling error of an accelerometer bias of
+    1 sigma ``settings.accel_bias_sigma_ug`` per axis.
 
     nav_sink: given, it receives the navigator's outputs of both modes as they are produced,
     block after block in order (:class:`NavBlock`: together, the NavResult of the record), and
@@ -354,214 +642,47 @@ def calibrate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, 
     record, every output kept) it grows by 48 B an output (42 MB at 24 h and 100 Hz, against
     263 MB). None: ``nav`` holds them all.
     """
-    source = as_blocks(dtheta_rad, dv_mps, period_s)
-    n = source.n_samples
-    na = samples_in(align_s, period_s)
-    if na < 1 or na >= n:
-        raise PipelineError(f"calibrate: align_s={align_s:g}: expected a positive alignment "
-                            f"shorter than the record ({n * period_s:g} s)")
-    nav_start_s = na * period_s
-    nav_len_s = (n - na) * period_s
-    ctrl = nav_len_s if control_s is None else float(control_s)
-    if not 2.0 <= ctrl <= nav_len_s + 1e-9:
-        raise PipelineError(
-            f"calibrate: record of {n * period_s:g} s: expected at least align_s + control_s = "
-            f"{align_s:g} + {ctrl:g} s")
+    plan = _plan(as_blocks(dtheta_rad, dv_mps, period_s), period_s, site,
+                 settings or CalibrationSettings(), quiet_blocks, nav_sink)
     warn: list[str] = []
-    # Navigator outputs at 10 Hz whatever the rate (10 samples at 100 Hz, 40 at 400 Hz), so
-    # their memory and the archive's /nav channels do not grow with the rate.
-    dec = max(1, samples_in(0.1, period_s))
-    flags = None if quiet_blocks is None else np.asarray(quiet_blocks, bool)
-    per_q = max(1, samples_in(block_s, period_s))
-    n_quiet = _quiet_count(flags, per_q, n)
-    dth_a, dv_a = collect(source, 0, na)
-    q_a = quiet_range(flags, per_q, 0, na)
-    if q_a is not None:
-        if not q_a.any():
-            raise PipelineError(f"calibrate: no quiet second in the {align_s:g} s of alignment")
-        dth_a, dv_a = dth_a[q_a], dv_a[q_a]
-    c_ref, h_ref = _align(dth_a, dv_a, heading_ref_rad, lat_rad, warn)
-    del dth_a, dv_a
-    dwin = direct_window_s or (nav_start_s, nav_start_s + ctrl)
-    direct_sums = DirectSums(dwin, period_s, n)
-    nav_samples = (n - na) // dec * dec
-    if nav_samples < 1:
-        raise PipelineError(f"navigate: {n - na} samples: expected at least decimation={dec} "
-                            "samples")
-
-    # With a sink, the outputs kept: those ending up to 1 s past the control span (the
-    # controlled window ends at its end, predict_controlled), at least 2.
-    keep = None if nav_sink is None else max(2, int(math.floor((ctrl + 1.0) / (dec * period_s)))
-                                             + 1)
-
-    def nav_feed(gains_row: LoopGains) -> _Feed:
-        return _Feed(Navigator(period_s, lat_rad, lon_rad, height_m, c_ref, h_ref,
-                               np.stack([np.zeros(3), gains_row.as_array()]),
-                               control_s=np.array([[0.0, 0.0], [0.0, ctrl]]), decimation=dec),
-                     na, na + nav_samples, sink=nav_sink, keep=keep, c_ref=c_ref,
-                     nav_start_s=nav_start_s,
-                     convert=None if nav_sink is None else
-                     (lambda out: _controlled_inputs(out, c_ref)))
-
-    # Pass 1 over the record: the noise accumulator (quiet samples, regrouped), the direct
-    # sums, the Earth-rate sums, the traditional fit's first pass and, when the gains are
-    # given, both navigator modes.
-    pass1_nav = nav_feed(gains) if gains is not None else None
-    trad_first: _Feed | None = None
-    if nav_len_s >= 120.0:
-        trad_nav, trad_samples = traditional_first_pass(
-            n_samples=n - na, period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
-            height_m=height_m, c_ref=c_ref, heading_ref_rad=h_ref, decimation=dec)
-        # only the fit's residuals of each feed are kept (3 of the 19 numbers an output)
-        trad_first = _Feed(trad_nav, na, na + trad_samples,
-                           convert=lambda out: free_residuals(out, c_ref))
-    if n_quiet < 3:
-        analyse_noise(np.zeros((n_quiet, 3)), np.zeros((n_quiet, 3)), period_s)  # its error
-    acc = NoiseAccumulator(period_s, n_quiet)
-    w_sum, f_sum = np.zeros(3), np.zeros(3)
-
-    def quiet_blocks_of_pass() -> Iterator[tuple[np.ndarray, np.ndarray]]:
-        at = 0
-        for dth, dv in source.blocks():
-            direct_sums.update(at, dth)
-            if pass1_nav is not None:
-                pass1_nav.update(at, dth, dv)
-            if trad_first is not None:
-                trad_first.update(at, dth, dv)
-            q = quiet_range(flags, per_q, at, at + len(dth))
-            yield (dth, dv) if q is None or q.all() else (dth[q], dv[q])
-            at += len(dth)
-
-    for dth_q, dv_q in rechunk(quiet_blocks_of_pass(), NOISE_CHUNK):
-        _noise_update(acc, dth_q, dv_q)
-        w_sum += dth_q.sum(axis=0)
-        f_sum += dv_q.sum(axis=0)
-    terms, noise = _noise_result(acc)
-    for name, bounded, levels, unit in (
-        ("gyro", noise.arw_bounded, noise.arw_dpsh, "deg/sqrt(h)"),
-        ("accelerometer", noise.vrw_bounded, noise.vrw_mpsh, "m/s/sqrt(h)"),
-    ):
-        if bounded.any():
-            axes = ", ".join(a for a, b in zip("XYZ", bounded, strict=True) if b)
-            values = ", ".join(f"{v:.3g}" for v, b in zip(levels, bounded, strict=True) if b)
-            warn.append(f"{name} {axes}: no white noise found in the Allan deviation (vibration "
-                        f"or quantisation); its upper bound {values} {unit} is used, so the "
-                        "sigmas err on the safe side")
-    g = float(gravity_mps2(lat_rad, height_m))
-    tilt0 = float(np.mean(noise.vrw_mpss[:2])) / (g * math.sqrt(align_s))
-
-    direct = direct_sums.result(c_ref=c_ref, lat_rad=lat_rad, arw_radpss=noise.arw_radpss)
-    guess = direct.bias_dph / DPH_PER_RADPS
-    auto = gains is None
-    if gains is None:
-        ag = choose_gains(noise.arw_radpss, noise.vrw_mpss, lat_rad=lat_rad, height_m=height_m,
-                          c_ref=c_ref, control_s=ctrl, bias_guess_radps=guess,
-                          tilt0_sigma_rad=tilt0)
-        gains = ag.gains
-    model = LoopErrorModel(gains.as_array(), lat_rad=lat_rad, height_m=height_m, c_ref=c_ref,
-                           arw_radpss=noise.arw_radpss, vrw_mpss=noise.vrw_mpss,
-                           tilt0_sigma_rad=tilt0)
-    pred = predict_controlled(model, control_nav_s=(0.0, ctrl), bias_guess_radps=guess,
-                              start_s=None if window_start_s is None
-                              else window_start_s - nav_start_s)
-
-    nav_run = pass1_nav
-    if nav_run is None:  # automatic gains: both modes in a pass of their own
-        nav_run = nav_feed(gains)
-        at = na
-        for dth, dv in source.blocks(na, na + nav_samples):
-            nav_run.update(at, dth, dv)
-            at += len(dth)
-    nav: NavResult | None = None
-    if nav_sink is None:  # every output kept whole: the Calibration's nav
-        nav = nav_result(nav_run.parts, period_s, dec)
-        inputs = [_controlled_inputs(nav, c_ref)]
-    else:  # the kept outputs, converted as they came
-        inputs = nav_run.parts
-    heading_err, rate_body, vel = (np.concatenate(x) for x in zip(*inputs, strict=True))
-    time_s = output_times(0, len(heading_err), period_s, dec)
-    nav_run.parts.clear()
-    if keep is not None:  # only the control span's outputs: the window must lie in them
-        assert (time_s.shape[0] == nav_run.outputs
-                or time_s[-1] > pred.window_nav_s[1] + 1e-9), "controlled window not kept"
-    ctl = controlled_estimate(time_s, rate_body, vel,
-                              heading_err, c_ref=c_ref, lat_rad=lat_rad, height_m=height_m,
-                              gains=tuple(gains.as_array()), window_nav_s=pred.window_nav_s,
-                              model=model, nav_start_s=nav_start_s)
-    ctl = dataclasses.replace(ctl, details={
-        **ctl.details,
-        "predicted_sigma_dph": pred.sigma_dph.tolist(),
-        "predicted_transient_dph": pred.transient_dph.tolist(),
-        "gains_auto": auto,
-    })
-    coloured = _coloured_terms(terms)
-    ctl_coloured = (controlled_coloured_sigma(model, pred.window_nav_s, coloured)
-                    if coloured is not None else {})
-
-    after_alignment = WindowBlocks(source, na)
-    trad: BiasEstimate | None = None
-    first_pass = None
-    if trad_first is not None:  # its feeds' residuals, the parts dropped once joined
-        first_pass = np.concatenate(trad_first.parts, axis=1)
-        trad_first.parts.clear()
-    if nav_len_s >= 120.0:
-        trad = traditional_estimate(after_alignment, None, period_s=period_s, lat_rad=lat_rad,
-                                    lon_rad=lon_rad, height_m=height_m, c_ref=c_ref,
-                                    heading_ref_rad=h_ref, arw_radpss=noise.arw_radpss,
-                                    vrw_mpss=noise.vrw_mpss, nav_start_s=nav_start_s,
-                                    passes=traditional_passes, decimation=dec,
-                                    quiet_s=_quiet_seconds(flags, per_q, na, n,
-                                                           samples_in(1.0, period_s)),
-                                    coloured_radps=coloured, first_pass=first_pass)
-        del first_pass
-    else:
-        warn.append(f"traditional estimate skipped: {nav_len_s:g} s after alignment, "
-                    "expected at least 120 s")
-    floors = attitude_floors(c_ref, lat_rad, heading_sigma_rad,
-                             accel_bias_sigma_ug * MPS2_PER_UG / g)
-    coloured_of: dict[str, Any] = {
-        Method.CONTROLLED: ctl_coloured,
+    c_ref, h_ref = _level_record(plan, warn)
+    first = _first_pass(plan, c_ref, h_ref)
+    noise = first.noise
+    warn += _noise_warnings(noise)
+    direct = first.direct_sums.result(c_ref=c_ref, lat_rad=site.lat_rad,
+                                      arw_radpss=noise.arw_radpss)
+    loop = _loop(plan, c_ref, noise, direct.bias_dph / DPH_PER_RADPS)
+    ctl, nav = _controlled(plan, c_ref, h_ref, first, loop)
+    coloured = _coloured_terms(first.terms)
+    trad = _traditional(plan, c_ref, h_ref, first, coloured, warn)
+    ests = _budgeted(plan, c_ref, {Method.CONTROLLED: ctl, Method.TRADITIONAL: trad,
+                                   Method.DIRECT: direct}, {
+        Method.CONTROLLED: (controlled_coloured_sigma(loop.model, loop.prediction.window_nav_s,
+                                                      coloured) if coloured is not None else {}),
         Method.TRADITIONAL: trad.details["sigma_coloured_dph"] if trad is not None else {},
         Method.DIRECT: {},
-    }
-    made: dict[str, BiasEstimate | None] = {Method.CONTROLLED: ctl, Method.TRADITIONAL: trad,
-                                            Method.DIRECT: direct}
-    ests = {m: None if est is None
-            else _apply_budget(est, sigma_budget(est.sigma_dph, coloured_of[m], floors))
-            for m, est in made.items()}
-    comp = {k: v.bias_dph for k, v in ests.items() if v is not None}
-    ver = verify(after_alignment, None, period_s=period_s, lat_rad=lat_rad, lon_rad=lon_rad,
-                 height_m=height_m, c_ref=c_ref, heading_ref_rad=h_ref, estimates_dph=comp,
-                 decimation=dec)
-    ver_other = None
-    if other_record is not None:
-        other = (other_record if isinstance(other_record, ImuBlocks)
-                 else as_blocks(other_record[0], other_record[1], period_s))
-        o_dth, o_dv = collect(other, 0, na)
-        o_c, o_h = _align(o_dth, o_dv, heading_ref_rad, lat_rad, [])
-        ver_other = verify(WindowBlocks(other, na), None, period_s=period_s, lat_rad=lat_rad,
-                           lon_rad=lon_rad, height_m=height_m, c_ref=o_c, heading_ref_rad=o_h,
-                           estimates_dph=comp, decimation=dec)
-    earth_rate_dph, lat_g, gravity = earth_rate_from_sums(w_sum, f_sum, n_quiet,
-                                                          period_s=period_s)
+    })
+    ver, ver_other = _verifications(plan, c_ref, h_ref, ests, other_record)
+    earth_rate_dph, lat_g, gravity = earth_rate_from_sums(first.w_sum, first.f_sum,
+                                                          plan.n_quiet, period_s=period_s)
     return Calibration(
         c_ref=c_ref,
         heading_ref_rad=h_ref,
-        nav_start_s=nav_start_s,
+        nav_start_s=plan.nav_start_s,
         nav=nav,
         estimates=ests,
         noise=noise,
-        gains=gains,
-        loop=loop_from_gains(gains, lat_rad=lat_rad, height_m=height_m),
-        gains_auto=auto,
-        prediction=pred,
-        control_s_record=(nav_start_s, nav_start_s + ctrl),
+        gains=loop.gains,
+        loop=loop_from_gains(loop.gains, lat_rad=site.lat_rad, height_m=site.height_m),
+        gains_auto=loop.auto,
+        prediction=loop.prediction,
+        control_s_record=(plan.nav_start_s, plan.nav_start_s + plan.ctrl_s),
         earth_rate_dph=earth_rate_dph,
         latitude_from_gyro_deg=lat_g,
         gravity_from_accel_mps2=gravity,
         verification=ver,
         verification_other=ver_other,
         warnings=warn,
-        details={"tilt0_sigma_rad": tilt0, "quiet_fraction": n_quiet / n},
-        noise_terms=terms,
+        details={"tilt0_sigma_rad": loop.tilt0_sigma_rad, "quiet_fraction": plan.n_quiet / plan.n},
+        noise_terms=first.terms,
     )

@@ -36,6 +36,7 @@ from pipeline.core import timing
 from pipeline.core.errors import CalibrationError, PipelineError
 from pipeline.core.fileio import atomic_output, check_archive_input, check_output_path, nearest_dir
 from pipeline.core.session import OPTION_OF_FIELD, SESSION_SOURCE_RECORD, Session
+from pipeline.core.site import Site
 from pipeline.core.units import samples_in
 from pipeline.core.vocabulary import (
     ALLAN_RECORD,
@@ -66,6 +67,7 @@ from pipeline.nav.calibration import Calibration, NavBlock, calibrate
 from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.gains import DEFAULT_GAINS, LoopGains, gains_from_loop
 from pipeline.nav.motion import MotionReport
+from pipeline.nav.settings import CalibrationSettings
 from pipeline.nav.strapdown import quaternions
 from pipeline.nav.thermal import ThermalSums
 from pipeline.process.passes import ArchiveRecord, Groups, SpanPlan, SpanRecord, plan_span
@@ -192,20 +194,6 @@ def default_processed_path(archive: Path) -> Path:
 
 
 # --- session ---------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Site:
-    """Where the unit stood and where it pointed: the session facts the method needs, all known
-    (:class:`pipeline.core.session.Session` holds them optional). Degrees and metres; the heading is
-    the body Y axis clockwise from true north, heading_ref_sigma_deg its 1 sigma (0 when not
-    given)."""
-
-    latitude_deg: float
-    longitude_deg: float
-    height_m: float
-    heading_ref_deg: float
-    heading_ref_sigma_deg: float = 0.0
 
 
 def required_site(session: Session, archive: Path) -> Site:
@@ -373,11 +361,9 @@ def process(
             verify_plan, vspan = plan_span(verify_raw, opts.gaps, opts.max_fill_s)
         verify_record = SpanRecord(verify_raw, verify_plan)
         notes += [f"verification record {opts.verify.name}: {n}" for n in vspan.notes]
-    lat = math.radians(site.latitude_deg)
-    lon = math.radians(site.longitude_deg)
     gains = opts.gains
     if opts.loop is not None:
-        gains = gains_from_loop(*opts.loop, lat_rad=lat, height_m=site.height_m)
+        gains = gains_from_loop(*opts.loop, lat_rad=site.lat_rad, height_m=site.height_m)
     # The archive is opened before calibrating, so the /nav channels are written as the
     # navigator produces them (_NavWriter); a failed calibration still leaves no file (the
     # writer's temporary is removed when the block exits with the error).
@@ -386,24 +372,12 @@ def process(
         _copy_inputs(w, archive)
         nav_writer = _NavWriter(w, float(cal_t0_s - period_s), session.start_utc)
         with _calibration_failure(archive):
-            cal = calibrate(
-                cal_record,
-                None,
-                period_s=period_s,
-                lat_rad=lat,
-                lon_rad=lon,
-                height_m=site.height_m,
-                heading_ref_rad=math.radians(site.heading_ref_deg),
-                align_s=opts.align_s,
-                control_s=opts.control_s,
-                gains=gains,
-                traditional_passes=opts.traditional_passes,
-                other_record=verify_record,
-                quiet_blocks=quiet_blocks,
-                block_s=motion.block_s,
-                heading_sigma_rad=math.radians(site.heading_ref_sigma_deg),
-                nav_sink=nav_writer,
-            )
+            settings = CalibrationSettings(align_s=opts.align_s, control_s=opts.control_s,
+                                           gains=gains, traditional_passes=opts.traditional_passes,
+                                           block_s=motion.block_s)
+            cal = calibrate(cal_record, None, period_s=period_s, site=site, settings=settings,
+                            other_record=verify_record, quiet_blocks=quiet_blocks,
+                            nav_sink=nav_writer)
         nav_writer.close()
         notes += list(cal.warnings)
         # Estimate windows in record seconds of the archive (0 at the start of its first sample),

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from pipeline.core.errors import PipelineError
+from pipeline.core.site import Site
 from pipeline.core.units import DPH_PER_RADPS
 from pipeline.nav.blocks import (
     ArrayBlocks,
@@ -22,6 +23,7 @@ from pipeline.nav.earth import earth_rate_enu
 from pipeline.nav.estimators import traditional_estimate
 from pipeline.nav.gains import DEFAULT_GAINS
 from pipeline.nav.noise import noise_levels
+from pipeline.nav.settings import CalibrationSettings
 from pipeline.nav.strapdown import navigate
 from pipeline.sim.simulate import SimConfig, simulate_record
 
@@ -42,9 +44,8 @@ def record():
 
 def _calibrate(rec, quiet, block: int | None) -> Calibration:
     return calibrate(ArrayBlocks(rec.dtheta_rad, rec.dv_mps, rec.period_s, block), None,
-                     period_s=rec.period_s, lat_rad=LAT, lon_rad=0.0, height_m=0.0,
-                     heading_ref_rad=math.radians(CFG.heading_deg), gains=DEFAULT_GAINS,
-                     quiet_blocks=quiet)
+                     period_s=rec.period_s, site=Site(45.0, heading_ref_deg=CFG.heading_deg),
+                     settings=CalibrationSettings(gains=DEFAULT_GAINS), quiet_blocks=quiet)
 
 
 def test_blocks_windows_and_regrouping_are_the_arrays() -> None:

@@ -8,20 +8,21 @@ import numpy as np
 import pytest
 
 from pipeline.core.errors import PipelineError
+from pipeline.core.site import Site
 from pipeline.nav import calibration
 from pipeline.nav.calibration import calibrate
 from pipeline.nav.earth import RATE_RADPS
 from pipeline.nav.gains import DEFAULT_GAINS
+from pipeline.nav.settings import CalibrationSettings
 from pipeline.sim.simulate import SimConfig, simulate_record
 
 
 def _run(cfg: SimConfig, **kw):
     rec, truth = simulate_record(cfg)
-    heading = kw.pop("heading", math.radians(cfg.heading_deg))
-    cal = calibrate(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s,
-                    lat_rad=math.radians(cfg.latitude_deg),
-                    lon_rad=math.radians(cfg.longitude_deg), height_m=cfg.height_m,
-                    heading_ref_rad=heading, **kw)
+    heading = kw.pop("heading", cfg.heading_deg)
+    site = Site(cfg.latitude_deg, cfg.longitude_deg, cfg.height_m, heading)
+    cal = calibrate(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s, site=site,
+                    settings=CalibrationSettings(**kw))
     return cal, np.asarray(truth["effective_gyro_bias_dph"])
 
 

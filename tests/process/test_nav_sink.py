@@ -15,7 +15,6 @@ written leaves no file.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
@@ -29,6 +28,7 @@ from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.core.errors import CalibrationError
 from pipeline.core.session import Session
+from pipeline.core.site import Site
 from pipeline.core.vocabulary import (
     CONTROL_RATE_TOPIC,
     MODES,
@@ -40,6 +40,7 @@ from pipeline.nav.blocks import as_blocks
 from pipeline.nav.calibration import NavBlock, calibrate
 from pipeline.nav.gains import DEFAULT_GAINS
 from pipeline.nav.rotations import attitude_error, quat_from_dcm
+from pipeline.nav.settings import CalibrationSettings
 from pipeline.process.spans import assess_motion, choose_span
 from pipeline.process.stage import ProcessOptions, process
 from pipeline.sim.simulate import SimConfig, simulate_record
@@ -57,9 +58,10 @@ def record():
 
 def _calibrate(rec, chunk: int | None, gains=DEFAULT_GAINS, sink=None, control_s=60.0):
     return calibrate(as_blocks(rec.dtheta_rad, rec.dv_mps, rec.period_s, chunk), None,
-                     period_s=rec.period_s, lat_rad=math.radians(CFG.latitude_deg),
-                     lon_rad=0.0, height_m=0.0, heading_ref_rad=math.radians(CFG.heading_deg),
-                     align_s=60.0, control_s=control_s, gains=gains, nav_sink=sink)
+                     period_s=rec.period_s,
+                     site=Site(CFG.latitude_deg, heading_ref_deg=CFG.heading_deg),
+                     settings=CalibrationSettings(align_s=60.0, control_s=control_s, gains=gains),
+                     nav_sink=sink)
 
 
 def _assert_same_estimates(want, got) -> None:
@@ -169,9 +171,9 @@ def test_process_writes_the_nav_of_the_whole_result(record, tmp_path, monkeypatc
     whole, _ = choose_span(full, "fill", 1.0)
     motion, _ = assess_motion(whole)
     want = calibrate(whole.dtheta_rad, whole.dv_mps, period_s=whole.period_s,
-                     lat_rad=math.radians(CFG.latitude_deg), lon_rad=0.0, height_m=0.0,
-                     heading_ref_rad=math.radians(CFG.heading_deg), gains=DEFAULT_GAINS,
-                     control_s=60.0, quiet_blocks=motion.quiet)
+                     site=Site(CFG.latitude_deg, heading_ref_deg=CFG.heading_deg),
+                     settings=CalibrationSettings(gains=DEFAULT_GAINS, control_s=60.0),
+                     quiet_blocks=motion.quiet)
     ref = tmp_path / "ref.mcap"
     with ArchiveWriter(ref) as w:
         w.copy_from(archive, topics=["/imu/data", "/imu/temperature"], metadata=[],

@@ -20,9 +20,11 @@ from pipeline.archive.reader import read_imu_record
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.core.errors import PipelineError
 from pipeline.core.session import Session
+from pipeline.core.site import Site
 from pipeline.ingest.stage import ingest
 from pipeline.nav.calibration import calibrate
 from pipeline.nav.gains import DEFAULT_GAINS
+from pipeline.nav.settings import CalibrationSettings
 from pipeline.process.passport import blank_passport, dumps_passport
 from pipeline.process.spans import assess_motion, choose_span
 from pipeline.process.stage import ProcessOptions, process
@@ -138,10 +140,9 @@ def test_processed_archive_is_self_contained_and_decodes_with_mcap_ros2(processe
     whole, _ = choose_span(full, "fill", 1.0)
     motion, _ = assess_motion(whole)
     want = calibrate(whole.dtheta_rad, whole.dv_mps, period_s=whole.period_s,
-                     lat_rad=math.radians(SESSION.latitude_deg or 0.0),
-                     lon_rad=math.radians(SESSION.longitude_deg or 0.0),
-                     height_m=SESSION.height_m or 0.0, heading_ref_rad=0.0,
-                     gains=DEFAULT_GAINS, quiet_blocks=motion.quiet)
+                     site=Site(SESSION.latitude_deg or 0.0, SESSION.longitude_deg or 0.0,
+                               SESSION.height_m or 0.0, heading_ref_deg=0.0),
+                     settings=CalibrationSettings(gains=DEFAULT_GAINS), quiet_blocks=motion.quiet)
     assert want.nav is not None
     v = np.array([[vec.x, vec.y, vec.z] for _, vec in velocity])
     np.testing.assert_array_equal(v[:, :2], want.nav.velocity_enu_mps[1])

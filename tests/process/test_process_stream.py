@@ -18,8 +18,10 @@ from support.imu_archive import write_imu_archive
 
 from pipeline.archive.reader import ArchiveReader, read_imu_record
 from pipeline.core.session import Session
+from pipeline.core.site import Site
 from pipeline.nav.calibration import Calibration, calibrate
 from pipeline.nav.gains import DEFAULT_GAINS
+from pipeline.nav.settings import CalibrationSettings
 from pipeline.process import passes as recordsource
 from pipeline.process.passes import ArchiveRecord, SpanRecord, plan_span
 from pipeline.process.spans import assess_motion, assess_motion_sums, choose_span
@@ -32,9 +34,9 @@ DISTURBED_S = 150
 
 
 def _calibrate(source, quiet, period_s: float) -> Calibration:
-    return calibrate(*source, period_s=period_s, lat_rad=math.radians(CFG.latitude_deg),
-                     lon_rad=0.0, height_m=0.0, heading_ref_rad=math.radians(CFG.heading_deg),
-                     gains=DEFAULT_GAINS, quiet_blocks=quiet)
+    return calibrate(*source, period_s=period_s,
+                     site=Site(CFG.latitude_deg, heading_ref_deg=CFG.heading_deg),
+                     settings=CalibrationSettings(gains=DEFAULT_GAINS), quiet_blocks=quiet)
 
 
 @pytest.fixture(scope="module")
@@ -95,9 +97,9 @@ def test_process_writes_the_whole_record_estimates(archive, tmp_path) -> None:
                      ProcessOptions(overwrite=True, gains=DEFAULT_GAINS, control_s=60.0))
     assert result.span.filled_samples == 3
     want = calibrate(whole.dtheta_rad, whole.dv_mps, period_s=whole.period_s,
-                     lat_rad=math.radians(session.latitude_deg or 0.0), lon_rad=0.0,
-                     height_m=0.0, heading_ref_rad=math.radians(session.heading_ref_deg or 0.0),
-                     gains=DEFAULT_GAINS, quiet_blocks=motion.quiet)
+                     site=Site(session.latitude_deg or 0.0,
+                               heading_ref_deg=session.heading_ref_deg or 0.0),
+                     settings=CalibrationSettings(gains=DEFAULT_GAINS), quiet_blocks=motion.quiet)
     for m, est in want.estimates.items():
         assert est is not None
         got = result.calibration.estimates[m]
