@@ -7,9 +7,9 @@ ingest --session sample_logs/test-stand.session.toml`` (or --archive), then one 
 ``process`` (numba cache, matplotlib font cache). Then, best of --repeat each, in this process:
 
 - baseline: :func:`pipeline.process.stage.process` without the certificate;
-- the same with ``ProcessOptions(report=True)`` (the certificate built from a snapshot of the
-  processed archive being written and attached to the same file), and the difference: the target is
-  <= 2 s beyond processing (issue 13);
+- the same with ``ProcessOptions(attach=certificate_attachment())`` (the certificate built
+  from a snapshot of the processed archive being written and attached to the same file), and
+  the difference: the target is <= 2 s beyond processing (issue 13);
 - the certificate's parts on the processed archive: gathering the data (metadata records with
   the stored ``allan`` record, the 1 Hz and 10 Hz channels), the five figures, the HTML, the PDF
   (reportlab);
@@ -50,16 +50,18 @@ def main() -> None:
     from pipeline.htmldoc.html import render_html
     from pipeline.htmldoc.pdf import render_pdf
     from pipeline.process.stage import ProcessOptions, process
+    from pipeline.run import certificate_attachment
 
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         archive = args.archive or make_paper_archive(tmp)[1]
         out = tmp / "paper.processed.mcap"
-        process(archive, out, ProcessOptions(report=True, overwrite=True))  # warm-up
+        attach = certificate_attachment()
+        process(archive, out, ProcessOptions(attach=attach, overwrite=True))  # warm-up
         plain_s, _, _ = best_of(args.repeat, lambda: process(
             archive, out, ProcessOptions(overwrite=True)))
         with_s, _, _ = best_of(args.repeat, lambda: process(
-            archive, out, ProcessOptions(report=True, overwrite=True)))
+            archive, out, ProcessOptions(attach=attach, overwrite=True)))
         extra_s = with_s - plain_s
         print(machine_note())
         print(f"process, no certificate (baseline)  {plain_s:7.3f} s")

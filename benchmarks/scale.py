@@ -78,7 +78,7 @@ FLOOR = ("floor 600 s @ 100 Hz", 600.0, 100.0)
 FLOOR_REPEAT = 3
 #: What ``pipeline run`` imports (the certificate brings matplotlib; the view, Rerun).
 RUN_IMPORTS = "import pipeline.cli.app, pipeline.run, pipeline.certificate.stage, " \
-    "pipeline.certificate.build"
+    "pipeline.certificate.build, pipeline.view.stage"
 
 
 def write_long_dump(path: Path, duration_s: float, rate_hz: float, seed: int = 1) -> int:

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.archive.reader import ArchiveReader
+from pipeline.archive.writer import ArchiveWriter
 from pipeline.core.errors import PipelineError
 from pipeline.core.fileio import (
     RUN_DIRECTORY_HINT,
@@ -30,10 +31,55 @@ from pipeline.core.fileio import (
 from pipeline.core.session import Session
 from pipeline.core.vocabulary import INGEST_RECORD, PROCESSED_SUFFIX
 from pipeline.ingest.stage import IngestResult, ingest
-from pipeline.process.stage import ProcessOptions, ProcessResult, process
+from pipeline.process.stage import Attach, ProcessOptions, ProcessResult, process
 from pipeline.process.summary import calibration_lines
-from pipeline.view.load import imu_plan
-from pipeline.view.stage import DEFAULT_RAW_RATE_HZ, view
+
+# The view stage (and the certificate's) are imported where they run: ``pipeline process``
+# imports this module for :func:`certificate_attachment` without the viewer's 0.8 s of imports.
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """What one run does besides its input and output directory.
+
+    session: operator facts (they win over the dump's and the session file's); session_file,
+    truth, start_utc: as :func:`pipeline.ingest.stage.ingest` takes them; process_options: the
+    process stage's (passport_out, overwrite and attach are set by the run); raw_rate_hz: the
+    view's raw-sample rate [Hz] (None: the view stage's default); magnify: the view's 3-D
+    magnification (None: automatic); overwrite: replace existing outputs; stem: the outputs'
+    name (None: the input's stem); pdf: also write the certificate as PDF there; spec: the
+    unit specification (TOML, docs/spec.md) the certificate checks against.
+    """
+
+    session: Session | None = None
+    session_file: Path | None = None
+    truth: Path | None = None
+    start_utc: str | None = None
+    process_options: ProcessOptions | None = None
+    raw_rate_hz: float | None = None
+    magnify: float | None = None
+    overwrite: bool = False
+    stem: str | None = None
+    pdf: Path | None = None
+    spec: Path | None = None
+
+
+def certificate_attachment(spec: Path | None = None,
+                           target_sigma_dph: float | None = None) -> Attach:
+    """The ``ProcessOptions.attach`` that attaches the calibration certificate (checked against
+    ``spec`` when given, ``target_sigma_dph`` [deg/h] for its data-sufficiency section) to the
+    processed archive as it is written; a bad spec is refused here, before any work."""
+    if spec is not None:
+        from pipeline.core.spec import load_spec
+
+        load_spec(spec)
+
+    def attach(writer: ArchiveWriter, output: Path) -> object:
+        from pipeline.certificate.stage import attach_certificate
+
+        return attach_certificate(writer, output, spec=spec, target_sigma_dph=target_sigma_dph)
+
+    return attach
 
 
 @dataclass(frozen=True)
@@ -124,35 +170,21 @@ def run_paths(source: Path, outdir: Path, stem: str | None = None) -> RunPaths:
     )
 
 
-def run(
-    source: Path,
-    outdir: Path,
-    *,
-    session: Session | None = None,
-    session_file: Path | None = None,
-    truth: Path | None = None,
-    start_utc: str | None = None,
-    process_options: ProcessOptions | None = None,
-    raw_rate_hz: float = DEFAULT_RAW_RATE_HZ,
-    magnify: float | None = None,
-    overwrite: bool = False,
-    stem: str | None = None,
-    pdf: Path | None = None,
-    progress: Callable[[str], None] | None = None,
-) -> RunResult:
+def run(source: Path, outdir: Path, options: RunOptions | None = None,
+        progress: Callable[[str], None] | None = None) -> RunResult:
     """Ingest (unless ``source`` is an archive), process and view ``source`` into ``outdir``.
 
-    ``process_options`` gives the process stage's options; its passport_out and overwrite
-    are set here. Raises PipelineError for a bad input or an existing output without
-    ``overwrite``, before anything is written; when a later stage fails, the outputs of the
-    stages that finished are removed again (a failed run leaves nothing behind).
+    Raises PipelineError for a bad input or an existing output without ``options.overwrite``,
+    before anything is written; when a later stage fails, the outputs of the stages that
+    finished are removed again (a failed run leaves nothing behind).
     """
+    opts = options or RunOptions()
     source = Path(source)
     say = progress or (lambda _msg: None)
     check_input_file(source, RUN_KINDS, directory_hint=RUN_DIRECTORY_HINT)
-    paths = run_paths(source, outdir, stem)
-    if pdf is not None:
-        paths = dataclasses.replace(paths, pdf=Path(pdf))
+    paths = run_paths(source, outdir, opts.stem)
+    if opts.pdf is not None:
+        paths = dataclasses.replace(paths, pdf=Path(opts.pdf))
     archive_input = is_mcap(source)
     outputs = [paths.processed, paths.rrd, paths.passport, paths.report]
     if paths.pdf is not None:
@@ -162,14 +194,11 @@ def run(
     if Path(outdir).exists() and not Path(outdir).is_dir():
         raise PipelineError(f"-o {outdir}: is a file; expected a directory for the outputs")
     for out in outputs:
-        check_output_path(out, inputs=(source,), overwrite=overwrite)
+        check_output_path(out, inputs=(source,), overwrite=opts.overwrite)
     ensure_dir(Path(outdir))
     before = {out: _identity(out) for out in outputs}
     try:
-        return _run_stages(source, paths, archive_input, say, session=session,
-                           session_file=session_file, truth=truth, start_utc=start_utc,
-                           process_options=process_options, raw_rate_hz=raw_rate_hz,
-                           magnify=magnify, overwrite=overwrite)
+        return _run_stages(source, paths, archive_input, say, opts)
     except BaseException:
         # A failed run leaves nothing behind: what the stages that finished wrote goes too
         # (files that were there before and were not replaced stay as they were).
@@ -190,10 +219,11 @@ def _identity(path: Path) -> tuple[int, int] | None:
 
 
 def _run_stages(source: Path, paths: RunPaths, archive_input: bool,
-                say: Callable[[str], None], *, session: Session | None,
-                session_file: Path | None, truth: Path | None, start_utc: str | None,
-                process_options: ProcessOptions | None, raw_rate_hz: float,
-                magnify: float | None, overwrite: bool) -> RunResult:
+                say: Callable[[str], None], run_opts: RunOptions) -> RunResult:
+    from pipeline.view.stage import DEFAULT_RAW_RATE_HZ, imu_plan, view
+
+    raw_rate_hz = DEFAULT_RAW_RATE_HZ if run_opts.raw_rate_hz is None else run_opts.raw_rate_hz
+    overwrite, session = run_opts.overwrite, run_opts.session
     ingested: IngestResult | None = None
     if archive_input:
         archive = source
@@ -204,20 +234,21 @@ def _run_stages(source: Path, paths: RunPaths, archive_input: bool,
             source,
             paths.archive,
             session=session,
-            session_file=session_file,
-            truth=truth,
-            start_utc=start_utc,
+            session_file=run_opts.session_file,
+            truth=run_opts.truth,
+            start_utc=run_opts.start_utc,
             overwrite=overwrite,
         )
         archive = paths.archive
         counters = ingested.counters()
 
     say("process")
+    opts = run_opts.process_options or ProcessOptions()
     opts = dataclasses.replace(
-        process_options or ProcessOptions(),
+        opts,
         passport_out=paths.passport,
         overwrite=overwrite,
-        report=True,
+        attach=certificate_attachment(run_opts.spec, opts.target_sigma_dph),
     )
     if archive_input and session is not None:
         opts = dataclasses.replace(opts, session=opts.session.merged(session))
@@ -233,7 +264,7 @@ def _run_stages(source: Path, paths: RunPaths, archive_input: bool,
     write_outputs(processed.report, paths.report, paths.pdf)
 
     say("view")
-    view(paths.processed, save=paths.rrd, raw_rate_hz=raw_rate_hz, magnify=magnify,
+    view(paths.processed, save=paths.rrd, raw_rate_hz=raw_rate_hz, magnify=run_opts.magnify,
          overwrite=overwrite, announce=lambda _msg: None,
          imu_envelope=reducer.result() if reducer is not None else None)
     return RunResult(

@@ -69,11 +69,11 @@ def run_job(job: Job) -> dict[str, Any]:
     import numba
 
     from pipeline.fleet.table import error_row, result_row
-    from pipeline.run import run
+    from pipeline.run import RunOptions, run
 
     numba.set_num_threads(1)  # one thread per worker process: the workers already fill the cores
     try:
-        result = run(job.source, job.outdir, stem=job.stem, **job.run_kwargs)
+        result = run(job.source, job.outdir, RunOptions(stem=job.stem, **job.run_kwargs))
         return result_row(job.source, job.sha256, result)
     except PipelineError as exc:
         return error_row(job.source, job.sha256, str(exc))

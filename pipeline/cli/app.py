@@ -764,7 +764,10 @@ def process_command(
         session=operator_session(serial, latitude_deg, longitude_deg, height_m, heading_deg,
                                  heading_sigma_deg),
     )
-    opts = dataclasses.replace(opts, report=True, spec=spec, target_sigma_dph=target_sigma_dph)
+    from pipeline.run import certificate_attachment
+
+    opts = dataclasses.replace(opts, attach=certificate_attachment(spec, target_sigma_dph),
+                               target_sigma_dph=target_sigma_dph)
     result = process(archive, output or default_processed_path(archive), opts)
     if json_out:
         typer.echo(json.dumps(result.to_json(), indent=2))
@@ -870,7 +873,7 @@ def run_command(
     import json
 
     check_input_file(dump, RUN_KINDS, directory_hint=RUN_DIRECTORY_HINT)  # before slow imports
-    from pipeline.run import run
+    from pipeline.run import RunOptions, run
 
     freeze_imports()
     operator = operator_session(serial, latitude_deg, longitude_deg, height_m, heading_deg,
@@ -880,12 +883,13 @@ def run_command(
         passport_out=None, passport_method=passport_method, verify=verify,
         allow_motion=allow_motion, gaps=gaps, overwrite=overwrite, session=operator,
     )
-    opts = dataclasses.replace(opts, spec=spec, target_sigma_dph=target_sigma_dph)
+    opts = dataclasses.replace(opts, target_sigma_dph=target_sigma_dph)
 
     def run_with(progress: Callable[[str], None] | None = None) -> RunResult:
-        return run(dump, outdir, session=operator, session_file=session, truth=truth,
-                   start_utc=start_utc, process_options=opts, raw_rate_hz=raw_rate,
-                   magnify=magnify, overwrite=overwrite, pdf=pdf, progress=progress)
+        return run(dump, outdir, RunOptions(
+            session=operator, session_file=session, truth=truth, start_utc=start_utc,
+            process_options=opts, raw_rate_hz=raw_rate, magnify=magnify, overwrite=overwrite,
+            pdf=pdf, spec=spec), progress=progress)
 
     if _progress_enabled(quiet, json_out):
         from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn

@@ -8,9 +8,10 @@ per chunk, and a bounded cache of decoded blocks (:data:`CACHE_BYTES`). Its samp
 read again, pass after pass, from the cache and, past it, from a spill file of the decoded
 samples (:class:`Spill`, when given a directory) or from the archive.
 
-:func:`plan_span` decides, from the gap list alone, what :func:`pipeline.process.spans.choose_span`
-decides from a whole record (fill short gaps with the mean increment of the surrounding second,
-use the longest clean span, or refuse), with the same notes; :class:`SpanRecord` is that span
+:func:`plan_span` decides, from the gap list alone, what the tests' whole-record oracle
+``choose_span`` (tests/support/oracles.py) decides from a whole record (fill short gaps with
+the mean increment of the surrounding second, use the longest clean span, or refuse), with the
+same notes; :class:`SpanRecord` is that span
 as an :class:`pipeline.nav.blocks.ImuBlocks` whose blocks have the filled samples inserted, equal
 sample for sample to the record ``choose_span`` returns (tests). Conventions: :mod:`pipeline`
 (unit time, record time, increments); the record's samples are as
@@ -418,8 +419,9 @@ class SpanPlan:
 @timing.timed("span/motion")
 def plan_span(record: ArchiveRecord, gaps: str, max_fill_s: float) -> tuple[SpanPlan,
                                                                             SpanChoice]:
-    """The span :func:`pipeline.process.spans.choose_span` would choose, from the gap list (and one
-    short read per filled gap for its mean increments); the same notes and errors."""
+    """The span the whole-record oracle ``choose_span`` (tests/support/oracles.py) would choose,
+    from the gap list (and one short read per filled gap for its mean increments); the same
+    notes and errors."""
     if gaps not in tuple(GapPolicy):
         raise PipelineError(f"--gaps {gaps!r}: expected fill, span or refuse")
     n = record.n_samples

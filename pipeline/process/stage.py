@@ -81,6 +81,9 @@ from pipeline.process.summary import (
     verification_summary,
 )
 
+#: What adds an attachment to the processed archive as it is being written (writer, output).
+Attach = Callable[[ArchiveWriter, Path], object]
+
 
 @dataclass
 class ProcessOptions:
@@ -109,12 +112,21 @@ class ProcessOptions:
     max_fill_s: float = 1.0
     overwrite: bool = False
     traditional_passes: int = 3
-    #: Attach the calibration certificate (``report.html``) to the processed archive, checked
-    #: against ``spec`` (TOML, docs/spec.md) when given, with ``target_sigma_dph`` for its
-    #: data-sufficiency section.
-    report: bool = False
-    spec: Path | None = None
+    #: The data-sufficiency target of the processing record's thermal keys [deg/h] (and of the
+    #: certificate, which the composer's ``attach`` makes).
     target_sigma_dph: float | None = None
+    #: Called with the writer and the output path once everything else is written, to add an
+    #: attachment made from the archive as written (``pipeline run`` and ``pipeline process``
+    #: give the calibration certificate's, :func:`pipeline.run.certificate_attachment`); what it
+    #: returns is ``ProcessResult.report``. None: nothing more is attached.
+    attach: Attach | None = None
+
+    def __post_init__(self) -> None:
+        if self.passport_method not in (PASSPORT_AUTO, *METHODS):
+            raise PipelineError(
+                f"--passport-method {self.passport_method!r}: expected auto, controlled, "
+                "traditional or direct"
+            )
 
 
 @dataclass(frozen=True)
@@ -130,8 +142,8 @@ class ProcessResult:
     passport_method: str
     passport_after: dict[str, Any]
     notes: list[str]
-    #: The certificate attached to the archive (pipeline.certificate.stage.ReportResult), or
-    #: None when ``ProcessOptions.report`` is off.
+    #: What ``ProcessOptions.attach`` returned (the certificate's ReportResult for ``pipeline
+    #: run``), or None without it.
     report: Any = None
 
     def estimates(self) -> dict[str, BiasEstimate]:
@@ -245,6 +257,32 @@ def session_sources(archive: Path, stored: Session, options: Session) -> dict[st
 # --- the stage -------------------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class _Plan:
+    """What the process stage decided before calibrating: the inputs, the session and site
+    with where each fact came from, the span and its motion, the samples the calibration starts
+    at (``start_block`` blocks of ``motion.block_s``, ``start_sample`` samples into the span),
+    the optional verification record and the notes so far (appended to as it goes on)."""
+
+    archive: Path
+    output: Path
+    inputs: tuple[Path, ...]
+    passport_before: dict[str, Any] | None
+    raw: ArchiveRecord
+    span_plan: SpanPlan
+    record: SpanRecord
+    session: Session
+    site: Site
+    sources: dict[str, str]
+    span: SpanChoice
+    motion: MotionReport
+    start_block: int
+    start_sample: int
+    quiet_blocks: np.ndarray
+    verify_record: SpanRecord | None
+    notes: list[str]
+
+
 def process(
     archive: Path,
     output: Path,
@@ -266,7 +304,35 @@ def process(
     """
     opts = options or ProcessOptions()
     say = progress or (lambda _msg: None)
-    archive, output = Path(archive), Path(output)
+    plan = _plan(Path(archive), Path(output), opts, say, imu_blocks)
+    # The archive is opened before calibrating, so the /nav channels are written as the
+    # navigator produces them (_NavWriter); a failed calibration still leaves no file (the
+    # writer's temporary is removed when the block exits with the error).
+    with ArchiveWriter(plan.output, overwrite=opts.overwrite, inputs=plan.inputs) as w:
+        _copy_inputs(w, plan.archive)
+        cal = _calibrate(w, plan, opts)
+        method, after, report = _write(w, plan, cal, opts, say)
+    if opts.passport_out is not None:
+        with atomic_output(opts.passport_out) as tmp:
+            tmp.write_text(dumps_passport(after), encoding="utf-8")
+
+    return ProcessResult(
+        output=plan.output,
+        passport_out=opts.passport_out,
+        calibration=cal,
+        session=plan.session,
+        span=plan.span,
+        motion=plan.motion,
+        passport_method=method,
+        passport_after=after,
+        notes=plan.notes,
+        report=report,
+    )
+
+
+def _checked_inputs(archive: Path, output: Path, opts: ProcessOptions) -> tuple[Path, ...]:
+    """The files read (archive, verification record, passport in), after checking them and
+    the outputs (PipelineError before any work)."""
     inputs = tuple(p for p in (archive, opts.verify, opts.passport_in) if p is not None)
     check_archive_input(archive)
     check_output_path(output, inputs=inputs, overwrite=opts.overwrite, suffix=".mcap",
@@ -274,18 +340,17 @@ def process(
     if opts.passport_out is not None:
         check_output_path(opts.passport_out, inputs=(*inputs, output), overwrite=opts.overwrite,
                           suffix=".toml", option="--passport-out")
-    if opts.passport_method not in (PASSPORT_AUTO, *METHODS):
-        raise PipelineError(
-            f"--passport-method {opts.passport_method!r}: expected auto, controlled, "
-            "traditional or direct"
-        )
+    return inputs
+
+
+def _plan(archive: Path, output: Path, opts: ProcessOptions, say: Callable[[str], None],
+          imu_blocks: Callable[[dict[str, np.ndarray]], None] | None) -> _Plan:
+    """Check the inputs, read the record's first pass, and choose the span, the session facts
+    and the start of the calibration (:class:`_Plan`)."""
+    inputs = _checked_inputs(archive, output, opts)
     passport_before = (
         load_passport(opts.passport_in) if opts.passport_in is not None else None
     )
-    if opts.spec is not None:  # a bad spec is refused before any work
-        from pipeline.core.spec import load_spec
-
-        load_spec(opts.spec)
 
     say(f"reading {IMU_DATA_TOPIC}")
     spill_dir = nearest_dir(output.parent)  # the output's directory, made later if new
@@ -308,21 +373,45 @@ def process(
         )
 
     with _calibration_failure(archive):
-        plan, span = plan_span(raw, opts.gaps, opts.max_fill_s)
-    record = SpanRecord(raw, plan)
-    period_s = record.period_s
+        span_plan, span = plan_span(raw, opts.gaps, opts.max_fill_s)
+    record = SpanRecord(raw, span_plan)
     notes += span.notes
     needed_s = opts.align_s + (opts.control_s or 0.0)
-    have_s = record.n_samples * period_s
-    if have_s < needed_s - 0.5 * period_s:
+    have_s = record.n_samples * record.period_s
+    if have_s < needed_s - 0.5 * record.period_s:
         raise CalibrationError(
             f"{archive}: record (span used) is {have_s:.1f} s; alignment {opts.align_s:g} s + "
             f"control {opts.control_s or 0:g} s need {needed_s:g} s (--align-s, --control-s)"
         )
-
     say("detecting motion")
-    motion, moved = assess_motion_sums(*_second_sums(raw, plan, record), period_s=period_s,
-                                       n_samples=record.n_samples)
+    motion = _motion(archive, raw, span_plan, record, opts, notes)
+    start_block = quietest_start(motion, opts.align_s, opts.control_s)
+    start_sample = 0
+    if start_block > 0:
+        _start_note(motion, start_block, needed_s, notes)
+        start_sample = start_block * samples_in(motion.block_s, record.period_s)
+        span = SpanChoice(span.first + start_sample, span.end, span.filled_samples, span.notes)
+
+    say("navigating (free and controlled) and estimating")
+    verify_record = None
+    if opts.verify is not None:
+        verify_raw = ArchiveRecord(opts.verify, spill_dir=spill_dir)
+        with _calibration_failure(opts.verify):
+            verify_plan, vspan = plan_span(verify_raw, opts.gaps, opts.max_fill_s)
+        verify_record = SpanRecord(verify_raw, verify_plan)
+        notes += [f"verification record {opts.verify.name}: {n}" for n in vspan.notes]
+    return _Plan(archive, output, inputs, passport_before, raw, span_plan, record, session, site,
+                 sources, span, motion, start_block, start_sample,
+                 motion.quiet[start_block:] if start_block > 0 else motion.quiet,
+                 verify_record, notes)
+
+
+def _motion(archive: Path, raw: ArchiveRecord, span_plan: SpanPlan, record: SpanRecord,
+            opts: ProcessOptions, notes: list[str]) -> MotionReport:
+    """The span's motion report; CalibrationError when the unit moved (without
+    ``allow_motion``), else notes on what moved."""
+    motion, moved = assess_motion_sums(*_second_sums(raw, span_plan, record),
+                                       period_s=record.period_s, n_samples=record.n_samples)
     if moved and not opts.allow_motion:
         raise CalibrationError(f"{archive}: the unit moved: {moved}; --allow-motion to go on")
     if moved:
@@ -334,125 +423,102 @@ def process(
             "quiet ones (levelling, noise levels, the traditional fit); the direct and controlled "
             "means keep their whole window, as a motion that comes back integrates to nothing"
         )
+    return motion
 
-    start_block = quietest_start(motion, opts.align_s, opts.control_s)
-    start_sample = 0
-    if start_block > 0:
-        per_block = samples_in(motion.block_s, period_s)
-        need = int(math.ceil(needed_s / motion.block_s))
-        share = float(motion.quiet[start_block : start_block + need].mean())
-        notes.append(
-            f"calibration starts at {start_block * motion.block_s:.0f} s of the span: the "
-            f"quietest {needed_s:g} s for alignment + control ({100 * share:.0f} % quiet "
-            "seconds); the samples before it are not used"
-        )
-        start_sample = start_block * per_block
-        span = SpanChoice(span.first + start_sample, span.end, span.filled_samples, span.notes)
-        quiet_blocks = motion.quiet[start_block:]
-    else:
-        quiet_blocks = motion.quiet
-    cal_record = WindowBlocks(record, start_sample)
 
-    say("navigating (free and controlled) and estimating")
-    verify_record = None
-    if opts.verify is not None:
-        verify_raw = ArchiveRecord(opts.verify, spill_dir=spill_dir)
-        with _calibration_failure(opts.verify):
-            verify_plan, vspan = plan_span(verify_raw, opts.gaps, opts.max_fill_s)
-        verify_record = SpanRecord(verify_raw, verify_plan)
-        notes += [f"verification record {opts.verify.name}: {n}" for n in vspan.notes]
+def _start_note(motion: MotionReport, start_block: int, needed_s: float,
+                notes: list[str]) -> None:
+    """Note where the calibration starts (the quietest ``needed_s`` of the span)."""
+    need = int(math.ceil(needed_s / motion.block_s))
+    share = float(motion.quiet[start_block : start_block + need].mean())
+    notes.append(
+        f"calibration starts at {start_block * motion.block_s:.0f} s of the span: the "
+        f"quietest {needed_s:g} s for alignment + control ({100 * share:.0f} % quiet "
+        "seconds); the samples before it are not used"
+    )
+
+
+def _calibrate(w: ArchiveWriter, plan: _Plan, opts: ProcessOptions) -> Calibration:
+    """Calibrate the span from its start, the /nav channels written into ``w`` as they come;
+    the estimate windows in record seconds of the archive."""
+    site, record, period_s = plan.site, plan.record, plan.record.period_s
     gains = opts.gains
     if opts.loop is not None:
         gains = gains_from_loop(*opts.loop, lat_rad=site.lat_rad, height_m=site.height_m)
-    # The archive is opened before calibrating, so the /nav channels are written as the
-    # navigator produces them (_NavWriter); a failed calibration still leaves no file (the
-    # writer's temporary is removed when the block exits with the error).
-    cal_t0_s = record.time_at(start_sample)
-    with ArchiveWriter(output, overwrite=opts.overwrite, inputs=inputs) as w:
-        _copy_inputs(w, archive)
-        nav_writer = _NavWriter(w, float(cal_t0_s - period_s), session.start_utc)
-        with _calibration_failure(archive):
-            settings = CalibrationSettings(align_s=opts.align_s, control_s=opts.control_s,
-                                           gains=gains, traditional_passes=opts.traditional_passes,
-                                           block_s=motion.block_s)
-            cal = calibrate(cal_record, None, period_s=period_s, site=site, settings=settings,
-                            other_record=verify_record, quiet_blocks=quiet_blocks,
-                            nav_sink=nav_writer)
-        nav_writer.close()
-        notes += list(cal.warnings)
-        # Estimate windows in record seconds of the archive (0 at the start of its first sample),
-        # whichever span the calibration used.
-        offset_s = float(cal_t0_s - raw.first_time_s)
-        cal = dataclasses.replace(cal, estimates={
-            m: None if est is None else dataclasses.replace(
-                est,
-                window_start_s=est.window_start_s + offset_s,
-                window_end_s=est.window_end_s + offset_s,
-                running_time_s=est.running_time_s + offset_s,
-            )
-            for m, est in cal.estimates.items()
-        })
-        thermal = raw.thermal if _is_raw(raw, plan) and start_sample == 0 else None
-        if thermal is None:  # a span or start of its own: a pass over it
-            thermal = ThermalSums(period_s)
-            for dth, temp in record.thermal_blocks(start_sample):
-                thermal.update(dth, temp)
-        sensitivity, warmup = thermal.result()
-        raw.drop_cache()  # the samples are not read again (the certificate reads the archive)
-        if verify_record is not None:
-            verify_record.record.drop_cache()
-
-        method = _passport_method(cal, opts.passport_method)
-        before = passport_before or blank_passport(session.serial, session.unit)
-        after = fold_gyro_bias(
-            before,
-            available_estimates(cal)[method].bias_dph,
-            method=f"{method} (static, {_method_text(method)})",
-            sigma_dph=available_estimates(cal)[method].sigma_dph,
-            source_sha256=session.source_sha256,
-            record=session.source_name,
-            date=record_date(session),
+    cal_t0_s = record.time_at(plan.start_sample)
+    nav_writer = _NavWriter(w, float(cal_t0_s - period_s), plan.session.start_utc)
+    with _calibration_failure(plan.archive):
+        settings = CalibrationSettings(align_s=opts.align_s, control_s=opts.control_s,
+                                       gains=gains, traditional_passes=opts.traditional_passes,
+                                       block_s=plan.motion.block_s)
+        cal = calibrate(WindowBlocks(record, plan.start_sample), None, period_s=period_s,
+                        site=site, settings=settings, other_record=plan.verify_record,
+                        quiet_blocks=plan.quiet_blocks, nav_sink=nav_writer)
+    nav_writer.close()
+    plan.notes.extend(cal.warnings)
+    # Estimate windows in record seconds of the archive (0 at the start of its first sample),
+    # whichever span the calibration used.
+    offset_s = float(cal_t0_s - plan.raw.first_time_s)
+    return dataclasses.replace(cal, estimates={
+        m: None if est is None else dataclasses.replace(
+            est,
+            window_start_s=est.window_start_s + offset_s,
+            window_end_s=est.window_end_s + offset_s,
+            running_time_s=est.running_time_s + offset_s,
         )
+        for m, est in cal.estimates.items()
+    })
 
-        say("writing the processed archive")
-        _write_estimates(w, cal, float(raw.first_time_s - period_s), session.start_utc)
-        processing = processing_record(cal, opts, span, motion, site, notes,
-                                       start_block * motion.block_s, sources)
-        processing.update(thermal_keys(sensitivity, warmup, available_estimates(cal),
-                                       opts.target_sigma_dph))
-        w.add_metadata(PROCESSING_RECORD, processing)
-        for m, est in available_estimates(cal).items():
-            w.add_metadata(gyro_bias_record(m), estimate_record(est))
-        if cal.noise_terms is not None:
-            w.add_metadata(NOISE_RECORD, noise_record(cal.noise_terms))
-            w.add_metadata(ALLAN_RECORD, allan_record(cal.noise_terms))
-        w.add_attachment(PASSPORT_BEFORE_ATTACHMENT, dumps_passport(before).encode(),
-                         "application/toml")
-        w.add_attachment(PASSPORT_AFTER_ATTACHMENT, dumps_passport(after).encode(),
-                         "application/toml")
-        report = None
-        if opts.report:
-            from pipeline.certificate.stage import attach_certificate
 
-            say("writing the certificate")
-            report = attach_certificate(w, output, spec=opts.spec,
-                                        target_sigma_dph=opts.target_sigma_dph)
-    if opts.passport_out is not None:
-        with atomic_output(opts.passport_out) as tmp:
-            tmp.write_text(dumps_passport(after), encoding="utf-8")
+def _write(w: ArchiveWriter, plan: _Plan, cal: Calibration, opts: ProcessOptions,
+           say: Callable[[str], None]) -> tuple[str, dict[str, Any], Any]:
+    """Write the estimates, the records and the passports (and ``opts.attach``'s attachment);
+    returns the passport's method, the passport after and what ``attach`` returned."""
+    raw, record, period_s = plan.raw, plan.record, plan.record.period_s
+    thermal = raw.thermal if _is_raw(raw, plan.span_plan) and plan.start_sample == 0 else None
+    if thermal is None:  # a span or start of its own: a pass over it
+        thermal = ThermalSums(period_s)
+        for dth, temp in record.thermal_blocks(plan.start_sample):
+            thermal.update(dth, temp)
+    sensitivity, warmup = thermal.result()
+    raw.drop_cache()  # the samples are not read again (the certificate reads the archive)
+    if plan.verify_record is not None:
+        plan.verify_record.record.drop_cache()
 
-    return ProcessResult(
-        output=output,
-        passport_out=opts.passport_out,
-        calibration=cal,
-        session=session,
-        span=span,
-        motion=motion,
-        passport_method=method,
-        passport_after=after,
-        notes=notes,
-        report=report,
+    session = plan.session
+    method = _passport_method(cal, opts.passport_method)
+    before = plan.passport_before or blank_passport(session.serial, session.unit)
+    after = fold_gyro_bias(
+        before,
+        available_estimates(cal)[method].bias_dph,
+        method=f"{method} (static, {_method_text(method)})",
+        sigma_dph=available_estimates(cal)[method].sigma_dph,
+        source_sha256=session.source_sha256,
+        record=session.source_name,
+        date=record_date(session),
     )
+
+    say("writing the processed archive")
+    _write_estimates(w, cal, float(raw.first_time_s - period_s), session.start_utc)
+    processing = processing_record(cal, opts, plan.span, plan.motion, plan.site, plan.notes,
+                                   plan.start_block * plan.motion.block_s, plan.sources)
+    processing.update(thermal_keys(sensitivity, warmup, available_estimates(cal),
+                                   opts.target_sigma_dph))
+    w.add_metadata(PROCESSING_RECORD, processing)
+    for m, est in available_estimates(cal).items():
+        w.add_metadata(gyro_bias_record(m), estimate_record(est))
+    if cal.noise_terms is not None:
+        w.add_metadata(NOISE_RECORD, noise_record(cal.noise_terms))
+        w.add_metadata(ALLAN_RECORD, allan_record(cal.noise_terms))
+    w.add_attachment(PASSPORT_BEFORE_ATTACHMENT, dumps_passport(before).encode(),
+                     "application/toml")
+    w.add_attachment(PASSPORT_AFTER_ATTACHMENT, dumps_passport(after).encode(),
+                     "application/toml")
+    report = None
+    if opts.attach is not None:
+        say("writing the certificate")
+        report = opts.attach(w, plan.output)
+    return method, after, report
 
 
 def _is_raw(raw: ArchiveRecord, plan: SpanPlan) -> bool:

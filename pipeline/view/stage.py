@@ -10,6 +10,7 @@ from pathlib import Path
 from pipeline.core.errors import PipelineError
 from pipeline.core.fileio import atomic_output, check_archive_input, check_output_path
 from pipeline.view.envelope import ImuEnvelope
+from pipeline.view.load import imu_plan as imu_plan
 from pipeline.view.load import load_view_data
 from pipeline.view.recording import write_rrd
 from pipeline.view.sinks import serve_web, spawn_viewer

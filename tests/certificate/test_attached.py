@@ -11,6 +11,7 @@ from mcap.reader import make_reader
 from support.cli_subprocess import pipeline_cli as _cli
 
 from pipeline.process.stage import REPORT_ATTACHMENT, ProcessOptions, process
+from pipeline.run import certificate_attachment
 
 
 def _attachments(path: Path) -> dict[str, tuple[str, bytes]]:
@@ -52,11 +53,11 @@ def test_reprocessing_keeps_one_certificate_and_is_byte_identical(processed, tmp
         src = d / f"input{k}.mcap"
         shutil.copyfile(raw, src)
         out = d / f"processed{k}.mcap"
-        process(src, out, ProcessOptions(report=True))
+        process(src, out, ProcessOptions(attach=certificate_attachment()))
         outputs.append(out)
     assert outputs[0].read_bytes() == outputs[1].read_bytes()
     # processing the processed archive again replaces its certificate, never adds a second
     again = tmp_path / "again.mcap"
-    process(outputs[0], again, ProcessOptions(report=True))
+    process(outputs[0], again, ProcessOptions(attach=certificate_attachment()))
     html = _attachments(again)[REPORT_ATTACHMENT][1]
     assert html.count(b"<html") == 1

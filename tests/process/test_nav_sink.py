@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from support.imu_archive import write_imu_archive
+from support.oracles import assess_motion, choose_span
 
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
@@ -41,7 +42,6 @@ from pipeline.nav.calibration import NavBlock, calibrate
 from pipeline.nav.gains import DEFAULT_GAINS
 from pipeline.nav.rotations import attitude_error, quat_from_dcm
 from pipeline.nav.settings import CalibrationSettings
-from pipeline.process.spans import assess_motion, choose_span
 from pipeline.process.stage import ProcessOptions, process
 from pipeline.sim.simulate import SimConfig, simulate_record
 

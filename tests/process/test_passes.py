@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from support.imu_archive import write_imu_archive
+from support.oracles import choose_span
 
 from pipeline.archive.reader import ArchiveReader, read_imu_record
 from pipeline.core.errors import PipelineError
 from pipeline.nav.blocks import collect
 from pipeline.process.passes import ArchiveRecord, SpanRecord, plan_span
-from pipeline.process.spans import choose_span
 from pipeline.sim.simulate import SimConfig, simulate_record
 
 

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from support.oracles import assess_motion, choose_span
 
 from pipeline.archive import schemas as sch
 from pipeline.archive.reader import read_imu_record
@@ -26,7 +27,6 @@ from pipeline.nav.calibration import calibrate
 from pipeline.nav.gains import DEFAULT_GAINS
 from pipeline.nav.settings import CalibrationSettings
 from pipeline.process.passport import blank_passport, dumps_passport
-from pipeline.process.spans import assess_motion, choose_span
 from pipeline.process.stage import ProcessOptions, process
 from pipeline.sim.simulate import FaultSpec, SimConfig, simulate_record, simulate_to_file, write_bin
 
@@ -314,7 +314,7 @@ def test_heading_sigma_is_a_floor_of_the_east_gyro_sigma(processed, tmp_path) ->
     archive, _, _, _, plain = processed
     out = tmp_path / "h.processed.mcap"
     result = process(archive, out, ProcessOptions(
-        session=Session(heading_ref_sigma_deg=1.0), report=False))
+        session=Session(heading_ref_sigma_deg=1.0)))
     floor = 7.292115e-5 * math.cos(math.radians(55.75)) * math.radians(1.0) * 180 / math.pi * 3600
     meta = _metadata(out)["processing"]
     assert float(meta["heading_ref_sigma_deg"]) == 1.0

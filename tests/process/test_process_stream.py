@@ -15,6 +15,7 @@ import math
 import numpy as np
 import pytest
 from support.imu_archive import write_imu_archive
+from support.oracles import assess_motion, choose_span
 
 from pipeline.archive.reader import ArchiveReader, read_imu_record
 from pipeline.core.session import Session
@@ -24,7 +25,7 @@ from pipeline.nav.gains import DEFAULT_GAINS
 from pipeline.nav.settings import CalibrationSettings
 from pipeline.process import passes as recordsource
 from pipeline.process.passes import ArchiveRecord, SpanRecord, plan_span
-from pipeline.process.spans import assess_motion, assess_motion_sums, choose_span
+from pipeline.process.spans import assess_motion_sums
 from pipeline.process.stage import ProcessOptions, process
 from pipeline.sim.simulate import SimConfig, simulate_record
 from pipeline.view.load import imu_plan, load_view_data
