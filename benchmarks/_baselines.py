@@ -216,16 +216,17 @@ def nav_reference_s_per_sample_run(dtheta_rad: np.ndarray, dv_mps: np.ndarray,
     + controlled, control on throughout) on the first ``n_slice`` samples."""
     import math
 
+    from pipeline.core.site import Position
     from pipeline.nav.alignment import level
     from pipeline.nav.gains import DEFAULT_GAINS, FREE
-    from pipeline.nav.strapdown import navigate
+    from pipeline.nav.strapdown import NavConfig, navigate
 
     c0 = level(dv_mps[:6000], heading_ref_rad=0.0)
     gains = np.stack([FREE.as_array(), DEFAULT_GAINS.as_array()])
     t0 = time.perf_counter()
     navigate(dtheta_rad[:n_slice], dv_mps[:n_slice], period_s=period_s,
-             lat_rad=math.radians(55.75), lon_rad=math.radians(37.62), height_m=156.0, c_b_n0=c0,
-             heading_ref_rad=0.0, gains=gains, reference=True)
+             position=Position(math.radians(55.75), math.radians(37.62), 156.0), c_b_n0=c0,
+             heading_ref_rad=0.0, config=NavConfig(gains=gains), reference=True)
     return (time.perf_counter() - t0) / (2 * n_slice)
 
 

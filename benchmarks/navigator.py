@@ -23,9 +23,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._baselines import best_of as shared_best_of  # noqa: E402
+from pipeline.core.site import Position  # noqa: E402
 from pipeline.nav import strapdown  # noqa: E402
 from pipeline.nav.gains import DEFAULT_GAINS, FREE  # noqa: E402
-from pipeline.nav.strapdown import navigate  # noqa: E402
+from pipeline.nav.strapdown import NavConfig, navigate  # noqa: E402
 from pipeline.sim.simulate import PRESETS, simulate_record  # noqa: E402
 
 REF_SLICE = 5000  # samples for the plain-Python reference (scaled to the full record)
@@ -49,9 +50,9 @@ def main() -> None:
     control = np.array([[0.0, 0.0], [0.0, 60.0]])
 
     def run(dtheta, dv, reference=False):
-        return navigate(dtheta, dv, period_s=rec.period_s, lat_rad=lat, lon_rad=lon,
-                        height_m=cfg.height_m, c_b_n0=c0, heading_ref_rad=0.0, gains=gains,
-                        control_s=control, reference=reference)
+        return navigate(dtheta, dv, period_s=rec.period_s,
+                        position=Position(lat, lon, cfg.height_m), c_b_n0=c0, heading_ref_rad=0.0,
+                        config=NavConfig(gains=gains, control_s=control), reference=reference)
 
     # Compile cost: cached load (first call in this process) and a fresh uncached compile.
     t0 = time.perf_counter()

@@ -2,13 +2,24 @@
 
 Conventions: package docstring (:mod:`pipeline`). The session holds these facts optional
 (:class:`pipeline.core.session.Session`); a :class:`Site` holds them known, in degrees and
-metres as the operator gives them, and converts to radians at one place for the science.
+metres as the operator gives them, and converts to radians at one place for the science
+(:class:`Position`, what the navigator and the estimators take).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Position:
+    """Geodetic position of a navigator's start in SI: latitude and longitude [rad], height
+    above the ellipsoid [m]."""
+
+    lat_rad: float
+    lon_rad: float = 0.0
+    height_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -36,6 +47,11 @@ class Site:
     def lon_rad(self) -> float:
         """Longitude [rad]."""
         return math.radians(self.longitude_deg)
+
+    @property
+    def position(self) -> Position:
+        """The site's position in radians and metres."""
+        return Position(self.lat_rad, self.lon_rad, self.height_m)
 
     @property
     def heading_ref_rad(self) -> float | None:

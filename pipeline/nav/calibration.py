@@ -31,6 +31,7 @@ from pipeline.nav.estimators import (
     BiasEstimate,
     ControlledPrediction,
     DirectSums,
+    FitSettings,
     LoopErrorModel,
     controlled_coloured_sigma,
     controlled_estimate,
@@ -49,6 +50,7 @@ from pipeline.nav.noise import (
 )
 from pipeline.nav.settings import CalibrationSettings
 from pipeline.nav.strapdown import (
+    NavConfig,
     Navigator,
     NavOutputs,
     NavResult,
@@ -387,10 +389,9 @@ def _level_record(plan: _Plan, warn: list[str]) -> tuple[np.ndarray, float]:
 def _nav_feed(plan: _Plan, c_ref: np.ndarray, h_ref: float, gains: LoopGains) -> _Feed:
     """Both navigator modes (free, controlled over the control span) fed the record after
     alignment; with a sink, only what the controlled estimate reads is kept."""
-    site, dec = plan.site, plan.dec
-    nav = Navigator(plan.period_s, site.lat_rad, site.lon_rad, site.height_m, c_ref, h_ref,
-                    np.stack([np.zeros(3), gains.as_array()]),
-                    control_s=np.array([[0.0, 0.0], [0.0, plan.ctrl_s]]), decimation=dec)
+    config = NavConfig(np.stack([np.zeros(3), gains.as_array()]),
+                       control_s=np.array([[0.0, 0.0], [0.0, plan.ctrl_s]]), decimation=plan.dec)
+    nav = Navigator(plan.period_s, plan.site.position, c_ref, h_ref, config)
     return _Feed(nav, plan.na, plan.na + plan.nav_samples, sink=plan.nav_sink, keep=plan.keep,
                  c_ref=c_ref, nav_start_s=plan.nav_start_s,
                  convert=None if plan.nav_sink is None else
@@ -425,8 +426,8 @@ def _first_pass(plan: _Plan, c_ref: np.ndarray, h_ref: float) -> _FirstPass:
     trad_first: _Feed | None = None
     if plan.nav_len_s >= TRADITIONAL_MIN_S:
         trad_nav, trad_samples = traditional_first_pass(
-            n_samples=n - na, period_s=period_s, lat_rad=site.lat_rad, lon_rad=site.lon_rad,
-            height_m=site.height_m, c_ref=c_ref, heading_ref_rad=h_ref, decimation=plan.dec)
+            n_samples=n - na, period_s=period_s, position=site.position, c_ref=c_ref,
+            heading_ref_rad=h_ref, decimation=plan.dec)
         # only the fit's residuals of each feed are kept (3 of the 19 numbers an output)
         trad_first = _Feed(trad_nav, na, na + trad_samples,
                            convert=lambda out: free_residuals(out, c_ref))
@@ -558,15 +559,14 @@ def _traditional(plan: _Plan, c_ref: np.ndarray, h_ref: float, first: _FirstPass
                     "expected at least 120 s")
         return None
     site, period_s = plan.site, plan.period_s
+    fit = FitSettings(passes=plan.settings.traditional_passes, decimation=plan.dec,
+                      quiet_s=_quiet_seconds(plan.flags, plan.per_q, plan.na, plan.n,
+                                             samples_in(1.0, period_s)))
     return traditional_estimate(WindowBlocks(plan.source, plan.na), None, period_s=period_s,
-                                lat_rad=site.lat_rad, lon_rad=site.lon_rad,
-                                height_m=site.height_m, c_ref=c_ref, heading_ref_rad=h_ref,
+                                position=site.position, c_ref=c_ref, heading_ref_rad=h_ref,
                                 arw_radpss=first.noise.arw_radpss,
                                 vrw_mpss=first.noise.vrw_mpss, nav_start_s=plan.nav_start_s,
-                                passes=plan.settings.traditional_passes, decimation=plan.dec,
-                                quiet_s=_quiet_seconds(plan.flags, plan.per_q, plan.na, plan.n,
-                                                       samples_in(1.0, period_s)),
-                                coloured_radps=coloured, first_pass=first_pass)
+                                fit=fit, coloured_radps=coloured, first_pass=first_pass)
 
 
 def _budgeted(plan: _Plan, c_ref: np.ndarray, made: dict[str, BiasEstimate | None],
@@ -589,18 +589,17 @@ def _verifications(plan: _Plan, c_ref: np.ndarray, h_ref: float,
     given, over an independent record aligned over its own first ``align_s``."""
     site, period_s, na, dec = plan.site, plan.period_s, plan.na, plan.dec
     comp = {k: v.bias_dph for k, v in ests.items() if v is not None}
-    ver = verify(WindowBlocks(plan.source, na), None, period_s=period_s, lat_rad=site.lat_rad,
-                 lon_rad=site.lon_rad, height_m=site.height_m, c_ref=c_ref,
-                 heading_ref_rad=h_ref, estimates_dph=comp, decimation=dec)
+    ver = verify(WindowBlocks(plan.source, na), None, period_s=period_s, position=site.position,
+                 c_ref=c_ref, heading_ref_rad=h_ref, estimates_dph=comp, decimation=dec)
     if other_record is None:
         return ver, None
     other = (other_record if isinstance(other_record, ImuBlocks)
              else as_blocks(other_record[0], other_record[1], period_s))
     o_dth, o_dv = collect(other, 0, na)
     o_c, o_h = _align(o_dth, o_dv, site.heading_ref_rad, site.lat_rad, [])
-    return ver, verify(WindowBlocks(other, na), None, period_s=period_s, lat_rad=site.lat_rad,
-                       lon_rad=site.lon_rad, height_m=site.height_m, c_ref=o_c,
-                       heading_ref_rad=o_h, estimates_dph=comp, decimation=dec)
+    return ver, verify(WindowBlocks(other, na), None, period_s=period_s,
+                       position=site.position, c_ref=o_c, heading_ref_rad=o_h,
+                       estimates_dph=comp, decimation=dec)
 
 
 @timing.timed("calibrate rest")

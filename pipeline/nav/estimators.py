@@ -31,13 +31,14 @@ import numpy as np
 
 from pipeline.core import timing
 from pipeline.core.errors import PipelineError
+from pipeline.core.site import Position
 from pipeline.core.units import DPH_PER_RADPS, SQRTS_PER_SQRTH, samples_in
 from pipeline.core.vocabulary import Method
 from pipeline.nav.blocks import ImuBlocks, as_blocks
 from pipeline.nav.coloured import adjoint_gains, coloured_sigma
 from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, gravity_mps2, radii_m
 from pipeline.nav.rotations import skew
-from pipeline.nav.strapdown import Navigator, NavResult, attitude_errors
+from pipeline.nav.strapdown import NavConfig, Navigator, NavResult, attitude_errors
 
 
 @dataclass(frozen=True)
@@ -475,9 +476,11 @@ _D_BIAS_RADPS = 0.05 / DPH_PER_RADPS
 _D_TILT_RAD = 5e-6
 
 
-def _pass_configurations(p: np.ndarray, c_ref: np.ndarray) -> dict[str, np.ndarray]:
-    """navigate() arguments of one Gauss-Newton pass at the fit state ``p`` (5,): the nominal
-    run and one run per parameter stepped (gyro biases [rad/s], initial attitudes, gains)."""
+def _pass_configurations(p: np.ndarray, c_ref: np.ndarray, decimation: int
+                         ) -> tuple[np.ndarray, NavConfig]:
+    """The initial attitudes (6, 3, 3) and navigator configurations of one Gauss-Newton pass at
+    the fit state ``p`` (5,): the nominal run and one run per parameter stepped (gyro biases
+    [rad/s], initial attitudes), free, outputs every ``decimation`` samples."""
     gb = np.tile(p[:3], (6, 1))
     gb[1:4] += np.eye(3) * _D_BIAS_RADPS
     tilt = np.zeros((6, 3))
@@ -485,7 +488,8 @@ def _pass_configurations(p: np.ndarray, c_ref: np.ndarray) -> dict[str, np.ndarr
     tilt[4, 0] += _D_TILT_RAD
     tilt[5, 1] += _D_TILT_RAD
     c0 = (np.eye(3)[None] - skew(tilt)) @ np.asarray(c_ref, float)
-    return {"c_b_n0": c0, "gains": np.zeros((6, 3)), "gyro_bias_radps": gb}
+    return c0, NavConfig(np.zeros((6, 3)), control_s=None, gyro_bias_radps=gb,
+                         decimation=decimation)
 
 
 #: Most residual epochs the traditional fit holds. Its arrays are per epoch (covariances,
@@ -508,20 +512,17 @@ def fit_epoch_outputs(n_samples: int, period_s: float, decimation: int,
     return per_s * max(1, -(-seconds // max(1, max_epochs)))
 
 
-def traditional_first_pass(*, n_samples: int, period_s: float, lat_rad: float, lon_rad: float,
-                           height_m: float, c_ref: np.ndarray, heading_ref_rad: float,
-                           decimation: int = 10, max_epochs: int = MAX_FIT_EPOCHS
-                           ) -> tuple[Navigator, int]:
+def traditional_first_pass(*, n_samples: int, period_s: float, position: Position,
+                           c_ref: np.ndarray, heading_ref_rad: float, decimation: int = 10,
+                           max_epochs: int = MAX_FIT_EPOCHS) -> tuple[Navigator, int]:
     """The navigator of the traditional fit's first pass (no compensation yet, so it needs
     nothing the fit learns) and how many of the ``n_samples`` after alignment to feed it:
     a caller that reads the record anyway feeds it alongside and gives its outputs to
     :func:`traditional_estimate` (same ``max_epochs``) as ``first_pass`` (one pass over the
     record less)."""
     every = fit_epoch_outputs(n_samples, period_s, decimation, max_epochs)
-    cfg = _pass_configurations(np.zeros(5), c_ref)
-    nav = Navigator(period_s, lat_rad, lon_rad, height_m, cfg["c_b_n0"], heading_ref_rad,
-                    cfg["gains"], control_s=None, gyro_bias_radps=cfg["gyro_bias_radps"],
-                    decimation=decimation * every)
+    c0, config = _pass_configurations(np.zeros(5), c_ref, decimation * every)
+    nav = Navigator(period_s, position, c0, heading_ref_rad, config)
     return nav, n_samples // (decimation * every) * (decimation * every)
 
 
@@ -538,16 +539,87 @@ def _quiet_epochs(quiet_s: np.ndarray, n_epochs: int, epoch_samples: int,
     return (disturbed[last + 1] - disturbed[first] == 0).astype(float)
 
 
+@dataclass(frozen=True)
+class FitSettings:
+    """How :func:`traditional_estimate` fits: Gauss-Newton ``passes``, samples per navigator
+    output (``decimation``), the most residual epochs (``max_epochs``, :data:`MAX_FIT_EPOCHS`)
+    and ``quiet_s``, a bool per second of navigation (None: all quiet)."""
+
+    passes: int = 3
+    decimation: int = 10
+    quiet_s: np.ndarray | None = None
+    max_epochs: int = MAX_FIT_EPOCHS
+
+
+#: The residual channels V_E, V_N, Phi_U (heading error) of the error model's state.
+_RESIDUALS = [0, 1, 4]
+
+
+def _fit_weights(model: LoopErrorModel, n_out: int, epoch_samples: int, period_s: float,
+                 quiet_s: np.ndarray | None) -> np.ndarray:
+    """(K, 3) weights of the residuals V_E, V_N, heading error: 1 / the model's noise std of
+    each channel and epoch, zero for epochs holding a disturbed second."""
+    p_x = model.covariance(n_out)[1:]  # (K, 8, 8) at x_1 .. x_K, from x_0 = 0
+    std = np.sqrt(np.maximum(np.diagonal(p_x, axis1=1, axis2=2)[:, _RESIDUALS], 0.0))  # (K, 3)
+    std = np.maximum(std, 1e-3 * std.max(axis=0))
+    wts = 1.0 / std  # (K, 3)
+    if quiet_s is not None:
+        wts = wts * _quiet_epochs(np.asarray(quiet_s, bool), n_out, epoch_samples,
+                                  max(1, samples_in(1.0, period_s)))[:, None]
+    return wts
+
+
+@dataclass(frozen=True)
+class _GaussNewton:
+    """The fit after its passes: state p (5,), the steps [deg/h] of each pass, the last pass's
+    residuals y0 (K, 3) and Jacobian (K, 3, 5) and its step dp (5,)."""
+
+    p: np.ndarray
+    steps: list[list[float]]
+    y0: np.ndarray
+    jac: np.ndarray
+    dp: np.ndarray
+
+
+def _gauss_newton(source: ImuBlocks, n_out: int, every: int, wts: np.ndarray, *,
+                  period_s: float, position: Position, c_ref: np.ndarray,
+                  heading_ref_rad: float, fit: FitSettings,
+                  first_pass: NavResult | np.ndarray | None) -> _GaussNewton:
+    """``fit.passes`` Gauss-Newton passes, each one batched navigator over the record."""
+    d_bias, d_tilt = _D_BIAS_RADPS, _D_TILT_RAD
+    p = np.zeros(5)
+    steps: list[list[float]] = []
+    jac = y0 = None
+    for i in range(max(1, fit.passes)):
+        # Outputs only at the 1 Hz residuals (decimation * every samples): the attitude and
+        # velocity there are those of the 10 Hz run bit for bit, at a tenth of its memory.
+        if i == 0 and first_pass is not None:
+            y = (first_pass if isinstance(first_pass, np.ndarray)
+                 else free_residuals(first_pass, c_ref))[:, :n_out]
+        else:
+            c0, config = _pass_configurations(p, c_ref, fit.decimation * every)
+            y = _residual_pass(source, n_out, c_ref,
+                               Navigator(period_s, position, c0, heading_ref_rad, config))
+        y0 = y[0]
+        jac = np.stack([(y[k + 1] - y0) / (d_bias if k < 3 else d_tilt) for k in range(5)],
+                       axis=-1)  # (K, 3, 5)
+        jw = jac * wts[..., None]
+        a_mat = np.einsum("kci,kcj->ij", jw, jw)
+        b_vec = np.einsum("kci,kc->i", jw, y0 * wts)
+        dp = -np.linalg.solve(a_mat, b_vec)
+        p = p + dp
+        steps.append((dp[:3] * DPH_PER_RADPS).tolist())
+    assert jac is not None and y0 is not None
+    return _GaussNewton(p, steps, y0, jac, dp)
+
+
 @timing.timed("estimators")
 def traditional_estimate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *,
-                         period_s: float,
-                         lat_rad: float, lon_rad: float, height_m: float, c_ref: np.ndarray,
+                         period_s: float, position: Position, c_ref: np.ndarray,
                          heading_ref_rad: float, arw_radpss: np.ndarray, vrw_mpss: np.ndarray,
-                         nav_start_s: float, passes: int = 3, decimation: int = 10,
-                         quiet_s: np.ndarray | None = None,
+                         nav_start_s: float, fit: FitSettings | None = None,
                          coloured_radps: tuple[np.ndarray, np.ndarray] | None = None,
-                         first_pass: NavResult | np.ndarray | None = None,
-                         max_epochs: int = MAX_FIT_EPOCHS) -> BiasEstimate:
+                         first_pass: NavResult | np.ndarray | None = None) -> BiasEstimate:
     """Traditional estimate: fit the gyro biases to the free-mode errors of the whole record.
 
     dtheta_rad, dv_mps (N, 3): the record after alignment (navigation starts at sample 0,
@@ -560,8 +632,8 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray 
     navigator (fed block by block, only its residuals kept): the nominal run with the current
     compensation and one perturbed run per parameter (finite-difference Jacobian through the
     navigator itself), solves the weighted normal equations of the 1-Hz residuals (V_E, V_N,
-    heading error) and compensates; ``passes`` passes (3 converge at 1-10 deg/h). The residual
-    epochs are seconds, or whole numbers of seconds beyond ``max_epochs`` of them
+    heading error) and compensates; ``fit.passes`` passes (3 converge at 1-10 deg/h). The residual
+    epochs are seconds, or whole numbers of seconds beyond ``fit.max_epochs`` of them
     (:data:`MAX_FIT_EPOCHS`, :func:`fit_epoch_outputs`); the running estimate is at the epochs.
 
     Weights: 1 / (noise std of each channel and second), from the covariance of the linear
@@ -570,7 +642,7 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray 
     exactly from the model's (:meth:`LoopErrorModel.prefix_sum_covariance`; the first form used 200
     realisations, 1.3 s of the paper record and 5 % scatter). Running estimate and its sigma at
     1 Hz: prefix sums of the final pass's normal equations (NaN for the first 60 s).
-    ``quiet_s`` bool per second of navigation (``samples_in(1.0, period_s)`` samples): an epoch
+    ``fit.quiet_s`` bool per second of navigation (``samples_in(1.0, period_s)`` samples): an epoch
     that holds any disturbed second gets zero weight (the navigator tracks a real rotation; a
     real displacement shows only while it happens).
     ``coloured_radps``: (B [rad/s], K [rad/s/sqrt(s)]) per body axis, the record's bias
@@ -579,51 +651,31 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray 
     white part). ``first_pass``: the outputs of :func:`traditional_first_pass`'s navigator fed
     the record, or their :func:`free_residuals` (the first pass is then not run here).
     """
+    fit = fit or FitSettings()
+    decimation = fit.decimation
     source = as_blocks(dtheta_rad, dv_mps, period_s, None)
     c_ref = np.asarray(c_ref, float)
-    every = fit_epoch_outputs(source.n_samples, period_s, decimation, max_epochs)
+    every = fit_epoch_outputs(source.n_samples, period_s, decimation, fit.max_epochs)
     n_out = source.n_samples // decimation // every
     if n_out * every * decimation * period_s < 120.0 - 1e-9:
         raise PipelineError(f"traditional estimate: {source.n_samples * period_s:g} s of "
                             "navigation: expected at least 120 s")
-    model = LoopErrorModel((0.0, 0.0, 0.0), lat_rad=lat_rad, height_m=height_m, c_ref=c_ref,
-                           arw_radpss=arw_radpss, vrw_mpss=vrw_mpss,
-                           step_s=every * decimation * period_s)
-    resid = [0, 1, 4]  # the residual channels V_E, V_N, Phi_U (heading error) of the state
-    p_x = model.covariance(n_out)[1:]  # (K, 8, 8) at x_1 .. x_K, from x_0 = 0
-    std = np.sqrt(np.maximum(np.diagonal(p_x, axis1=1, axis2=2)[:, resid], 0.0))  # (K, 3)
-    std = np.maximum(std, 1e-3 * std.max(axis=0))
-    wts = 1.0 / std  # (K, 3)
-    if quiet_s is not None:
-        wts = wts * _quiet_epochs(np.asarray(quiet_s, bool), n_out, every * decimation,
-                                  max(1, samples_in(1.0, period_s)))[:, None]
+    model = LoopErrorModel((0.0, 0.0, 0.0), lat_rad=position.lat_rad,
+                           height_m=position.height_m, c_ref=c_ref, arw_radpss=arw_radpss,
+                           vrw_mpss=vrw_mpss, step_s=every * decimation * period_s)
+    wts = _fit_weights(model, n_out, every * decimation, period_s, fit.quiet_s)
+    gn = _gauss_newton(source, n_out, every, wts, period_s=period_s, position=position,
+                       c_ref=c_ref, heading_ref_rad=heading_ref_rad, fit=fit,
+                       first_pass=first_pass)
+    return _fit_result(model, gn, wts, n_out, c_ref, nav_start_s, coloured_radps)
 
-    d_bias, d_tilt = _D_BIAS_RADPS, _D_TILT_RAD
-    p = np.zeros(5)
-    steps: list[list[float]] = []
-    jac = y0 = None
-    for i in range(max(1, passes)):
-        # Outputs only at the 1 Hz residuals (decimation * every samples): the attitude and
-        # velocity there are those of the 10 Hz run bit for bit, at a tenth of its memory.
-        if i == 0 and first_pass is not None:
-            y = (first_pass if isinstance(first_pass, np.ndarray)
-                 else free_residuals(first_pass, c_ref))[:, :n_out]
-        else:
-            cfg = _pass_configurations(p, c_ref)
-            y = _residual_pass(source, n_out, c_ref, Navigator(
-                period_s, lat_rad, lon_rad, height_m, cfg["c_b_n0"], heading_ref_rad,
-                cfg["gains"], control_s=None, gyro_bias_radps=cfg["gyro_bias_radps"],
-                accel_bias_mps2=None, decimation=decimation * every))
-        y0 = y[0]
-        jac = np.stack([(y[k + 1] - y0) / (d_bias if k < 3 else d_tilt) for k in range(5)],
-                       axis=-1)  # (K, 3, 5)
-        jw = jac * wts[..., None]
-        a_mat = np.einsum("kci,kcj->ij", jw, jw)
-        b_vec = np.einsum("kci,kc->i", jw, y0 * wts)
-        dp = -np.linalg.solve(a_mat, b_vec)
-        p = p + dp
-        steps.append((dp[:3] * DPH_PER_RADPS).tolist())
-    assert jac is not None and y0 is not None
+
+def _fit_result(model: LoopErrorModel, gn: _GaussNewton, wts: np.ndarray, n_out: int,
+                c_ref: np.ndarray, nav_start_s: float,
+                coloured_radps: tuple[np.ndarray, np.ndarray] | None) -> BiasEstimate:
+    """The traditional BiasEstimate of the fit: running estimate and sigma at the epochs, the
+    model's exact sigma and the coloured terms' share (:func:`traditional_estimate`)."""
+    p, steps, y0, jac, dp = gn.p, gn.steps, gn.y0, gn.jac, gn.dp
     # y0 is at the compensation before the last step; linearised residual at the final p:
     y_fin = y0 + np.einsum("kci,i->kc", jac, dp)
     jw = jac * wts[..., None]
@@ -638,7 +690,7 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray 
     # The fit's error is linear in the model's noise state: rhs_k = sum_(i<=k) M_i x_i with
     # M_i = jw_i^T diag(wts_i) H (H picks the residual channels); sigma from its covariance.
     m_k = np.zeros((n_out, 5, 8))
-    m_k[:, :, resid] = np.swapaxes(jw * wts[..., None], 1, 2)
+    m_k[:, :, _RESIDUALS] = np.swapaxes(jw * wts[..., None], 1, 2)
     a_full = a_k[-1]
     cov_rhs = model.prefix_sum_covariance(m_k)  # (K, 5, 5)
     inv_a = np.linalg.inv(a_k[idx])

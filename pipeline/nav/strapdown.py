@@ -76,6 +76,7 @@ import numpy as np
 
 from pipeline.core import timing
 from pipeline.core.errors import PipelineError
+from pipeline.core.site import Position
 from pipeline.nav.blocks import ImuBlocks, as_blocks
 from pipeline.nav.earth import A_M, E2, RATE_RADPS
 from pipeline.nav.rotations import attitude_error, quat_from_dcm
@@ -512,20 +513,33 @@ def _increments(dtheta_rad: np.ndarray, dv_mps: np.ndarray) -> tuple[np.ndarray,
     return dtheta, dv
 
 
+@dataclass(frozen=True)
+class NavConfig:
+    """What B configurations of the navigator run (arguments as :func:`navigate`): gains (B, 3)
+    rows [K1 1/s, K2 1/m, K3 1/s] (zeros = free; (3,) is one row), control_s (B, 2) start, end
+    of control [s] (None: always), gyro_bias_radps and accel_bias_mps2 (B, 3) body biases
+    subtracted from the increments (None: none), decimation: samples per output."""
+
+    gains: np.ndarray
+    control_s: np.ndarray | None = None
+    gyro_bias_radps: np.ndarray | None = None
+    accel_bias_mps2: np.ndarray | None = None
+    decimation: int = 10
+
+
 class Navigator:
     """The navigator of :func:`navigate` fed chunk by chunk: the state (attitude, velocity,
     position, the output block under way, the last sample for the coning and sculling terms)
     is carried from one :meth:`feed` to the next, so any split of a record into chunks gives
     the outputs of the whole record bit for bit. Arguments as :func:`navigate`
-    (``control_s`` None: control on from sample 0 to the end of whatever is fed).
+    (``config.control_s`` None: control on from sample 0 to the end of whatever is fed).
     """
 
-    def __init__(self, period_s: float, lat_rad: float, lon_rad: float, height_m: float,
-                 c_b_n0: np.ndarray, heading_ref_rad: float, gains: np.ndarray, *,
-                 control_s: np.ndarray | None = None,
-                 gyro_bias_radps: np.ndarray | None = None,
-                 accel_bias_mps2: np.ndarray | None = None, decimation: int = 10,
-                 reference: bool = False) -> None:
+    def __init__(self, period_s: float, position: Position, c_b_n0: np.ndarray,
+                 heading_ref_rad: float, config: NavConfig, *, reference: bool = False) -> None:
+        lat_rad, lon_rad, height_m = position.lat_rad, position.lon_rad, position.height_m
+        gains, control_s, decimation = config.gains, config.control_s, config.decimation
+        gyro_bias_radps, accel_bias_mps2 = config.gyro_bias_radps, config.accel_bias_mps2
         if not (period_s > 0.0 and math.isfinite(period_s)):
             raise PipelineError(f"navigate: period_s={period_s!r}: expected a positive period")
         if not (isinstance(decimation, int | np.integer) and decimation >= 1):
@@ -626,10 +640,7 @@ class Navigator:
 
 
 def navigate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, period_s: float,
-             lat_rad: float, lon_rad: float, height_m: float, c_b_n0: np.ndarray,
-             heading_ref_rad: float, gains: np.ndarray, control_s: np.ndarray | None = None,
-             gyro_bias_radps: np.ndarray | None = None,
-             accel_bias_mps2: np.ndarray | None = None, decimation: int = 10,
+             position: Position, c_b_n0: np.ndarray, heading_ref_rad: float, config: NavConfig,
              reference: bool = False, chunk_samples: int | None = None) -> NavResult:
     """Run B configurations of the strapdown navigator over one stationary record.
 
@@ -639,15 +650,15 @@ def navigate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, p
             :class:`pipeline.nav.blocks.ImuBlocks` and ``dv_mps`` None: its blocks are fed one
             after the other (same outputs bit for bit).
         period_s: sample period T [s].
-        lat_rad, lon_rad, height_m: initial position [rad], [rad], and the known height [m].
+        position: initial latitude, longitude [rad] and the known height [m].
         c_b_n0: initial attitude C_b^n, (3, 3) for all or (B, 3, 3).
         heading_ref_rad: the known heading H_ref [rad] the heading control drives to.
-        gains: (B, 3) rows [K1 1/s, K2 1/m, K3 1/s] (zeros = free); (3,) is one row.
-        control_s: (B, 2) start, end of control [s from the start of sample 0]; sample k
-            (spanning k T .. (k+1) T) is controlled when start <= k T < end. None: always.
-        gyro_bias_radps, accel_bias_mps2: (B, 3) body biases subtracted from the increments
-            before navigating [rad/s], [m/s^2]; None: none.
-        decimation: samples per output (10 gives 10 Hz outputs at 100 Hz).
+        config: the B configurations (:class:`NavConfig`): gains (B, 3) rows [K1 1/s, K2 1/m,
+            K3 1/s] (zeros = free; (3,) is one row); control_s (B, 2) start, end of control
+            [s from the start of sample 0], sample k (spanning k T .. (k+1) T) controlled when
+            start <= k T < end (None: always); gyro_bias_radps, accel_bias_mps2 (B, 3) body
+            biases subtracted from the increments before navigating [rad/s], [m/s^2] (None:
+            none); decimation: samples per output (10 gives 10 Hz outputs at 100 Hz).
         reference: run the same kernel as plain Python (``_kernel.py_func``), the per-sample
             reference of the benchmark and the equivalence test (about 1e3 times slower).
         chunk_samples: feed arrays to a :class:`Navigator` in chunks of this many samples
@@ -658,10 +669,8 @@ def navigate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, p
         full output block are not navigated).
     """
     source = as_blocks(dtheta_rad, dv_mps, period_s, chunk_samples)
-    nav = Navigator(period_s, lat_rad, lon_rad, height_m, c_b_n0, heading_ref_rad, gains,
-                    control_s=control_s, gyro_bias_radps=gyro_bias_radps,
-                    accel_bias_mps2=accel_bias_mps2, decimation=decimation,
-                    reference=reference)
+    nav = Navigator(period_s, position, c_b_n0, heading_ref_rad, config, reference=reference)
+    decimation = config.decimation
     n = source.n_samples
     if n < decimation:
         raise PipelineError(

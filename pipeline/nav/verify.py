@@ -13,11 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.core import timing
+from pipeline.core.site import Position
 from pipeline.core.units import DPH_PER_RADPS
 from pipeline.nav.blocks import ImuBlocks, as_blocks
 from pipeline.nav.earth import radii_m
 from pipeline.nav.rotations import attitude_error
-from pipeline.nav.strapdown import Navigator
+from pipeline.nav.strapdown import NavConfig, Navigator
 
 
 @dataclass(frozen=True)
@@ -55,12 +56,12 @@ class Verification:
 
 @timing.timed("verification")
 def verify(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, period_s: float,
-           lat_rad: float, lon_rad: float, height_m: float, c_ref: np.ndarray,
-           heading_ref_rad: float, estimates_dph: dict[str, np.ndarray], decimation: int = 10,
+           position: Position, c_ref: np.ndarray, heading_ref_rad: float,
+           estimates_dph: dict[str, np.ndarray], decimation: int = 10,
            chunk_samples: int = 1 << 18) -> Verification:
     """Run free mode over (dtheta_rad, dv_mps) (N, 3), the record after its alignment, from
-    c_ref, without and with each estimate (body deg/h) removed, in one batched navigator run
-    fed ``chunk_samples`` at a time (or the blocks of ``dtheta_rad`` when it is a
+    c_ref at ``position``, without and with each estimate (body deg/h) removed, in one batched
+    navigator run fed ``chunk_samples`` at a time (or the blocks of ``dtheta_rad`` when it is a
     :class:`pipeline.nav.blocks.ImuBlocks`, ``dv_mps`` None); maxima over its outputs every
     ``decimation`` samples."""
     source = as_blocks(dtheta_rad, dv_mps, period_s, chunk_samples)
@@ -71,8 +72,9 @@ def verify(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, per
     n_b = len(gb)
     # Maxima taken chunk by chunk as the navigator runs (exact: a maximum does not depend on
     # the split), so memory is one chunk's outputs whatever the record's length.
-    nav = Navigator(period_s, lat_rad, lon_rad, height_m, c_ref, heading_ref_rad,
-                    np.zeros((n_b, 3)), gyro_bias_radps=gb, decimation=decimation)
+    nav = Navigator(period_s, position, c_ref, heading_ref_rad,
+                    NavConfig(np.zeros((n_b, 3)), gyro_bias_radps=gb, decimation=decimation))
+    lat_rad, lon_rad, height_m = position.lat_rad, position.lon_rad, position.height_m
     r_m, r_n = (float(r) + height_m for r in radii_m(lat_rad))
     speed = np.zeros(n_b)
     head = np.zeros(n_b)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from pipeline.core.errors import PipelineError
+from pipeline.core.site import Position
 from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG, RADPSS_PER_DPSH
 from pipeline.nav.alignment import (
     EastBiasUnobservableWarning,
@@ -20,7 +21,7 @@ from pipeline.nav.alignment import (
 from pipeline.nav.earth import RATE_RADPS
 from pipeline.nav.gains import FREE
 from pipeline.nav.rotations import euler_from_dcm
-from pipeline.nav.strapdown import navigate
+from pipeline.nav.strapdown import NavConfig, navigate
 from pipeline.sim.simulate import SimConfig, simulate_record
 
 LAT = math.radians(55.75)
@@ -84,9 +85,9 @@ def test_levelled_accelerometer_biases_leave_only_the_earth_rate_leakage():
     for rec in (rec_a, rec_b):
         c_lev = level(rec.dv_mps[:6000], heading_ref_rad=0.0)
         nav = rec.slice(slice(6000, None))
-        res = navigate(nav.dtheta_rad, nav.dv_mps, period_s=T_S, lat_rad=LAT, lon_rad=LON,
-                       height_m=H_M, c_b_n0=np.stack([c_lev, c_true]), heading_ref_rad=0.0,
-                       gains=np.stack([FREE.as_array()] * 2))
+        res = navigate(nav.dtheta_rad, nav.dv_mps, period_s=T_S, position=Position(LAT, LON, H_M),
+                       c_b_n0=np.stack([c_lev, c_true]), heading_ref_rad=0.0,
+                       config=NavConfig(gains=np.stack([FREE.as_array()] * 2)))
         velocities.append(res.velocity_enu_mps)
     v_a, v_b = velocities
     assert np.abs(v_a[0]).max() > 1e-2

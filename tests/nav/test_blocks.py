@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pipeline.core.errors import PipelineError
-from pipeline.core.site import Site
+from pipeline.core.site import Position, Site
 from pipeline.core.units import DPH_PER_RADPS
 from pipeline.nav.blocks import (
     ArrayBlocks,
@@ -20,11 +20,11 @@ from pipeline.nav.blocks import (
 )
 from pipeline.nav.calibration import Calibration, calibrate
 from pipeline.nav.earth import earth_rate_enu
-from pipeline.nav.estimators import traditional_estimate
+from pipeline.nav.estimators import FitSettings, traditional_estimate
 from pipeline.nav.gains import DEFAULT_GAINS
 from pipeline.nav.noise import noise_levels
 from pipeline.nav.settings import CalibrationSettings
-from pipeline.nav.strapdown import navigate
+from pipeline.nav.strapdown import NavConfig, navigate
 from pipeline.sim.simulate import SimConfig, simulate_record
 
 LAT = math.radians(45.0)
@@ -98,11 +98,11 @@ def test_calibration_parts_equal_their_whole_array_forms(record) -> None:
     rec, quiet = record
     cal = _calibrate(rec, quiet, 977)
     # Both navigator modes: the whole-array navigate() of the record after alignment.
-    ref = navigate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], period_s=rec.period_s, lat_rad=LAT,
-                   lon_rad=0.0, height_m=0.0, c_b_n0=cal.c_ref,
+    ref = navigate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], period_s=rec.period_s,
+                   position=Position(LAT, 0.0, 0.0), c_b_n0=cal.c_ref,
                    heading_ref_rad=math.radians(CFG.heading_deg),
-                   gains=np.stack([np.zeros(3), DEFAULT_GAINS.as_array()]),
-                   control_s=np.array([[0.0, 0.0], [0.0, 60.0]]), decimation=10)
+                   config=NavConfig(gains=np.stack([np.zeros(3), DEFAULT_GAINS.as_array()]),
+                                    control_s=np.array([[0.0, 0.0], [0.0, 60.0]]), decimation=10))
     assert np.array_equal(ref.c_b_n, cal.nav.c_b_n)
     assert np.array_equal(ref.nav_rate_body_radps, cal.nav.nav_rate_body_radps)
     # Direct: the window's mean rate minus the Earth rate in body axes (numpy reduces along
@@ -115,10 +115,10 @@ def test_calibration_parts_equal_their_whole_array_forms(record) -> None:
     # all its passes itself over the arrays.
     quiet_nav = quiet[60:]
     trad = traditional_estimate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], period_s=rec.period_s,
-                                lat_rad=LAT, lon_rad=0.0, height_m=0.0, c_ref=cal.c_ref,
+                                position=Position(LAT, 0.0, 0.0), c_ref=cal.c_ref,
                                 heading_ref_rad=math.radians(CFG.heading_deg),
                                 arw_radpss=cal.noise.arw_radpss, vrw_mpss=cal.noise.vrw_mpss,
-                                nav_start_s=60.0, quiet_s=quiet_nav)
+                                nav_start_s=60.0, fit=FitSettings(quiet_s=quiet_nav))
     got = cal.estimates["traditional"]
     assert got is not None
     assert np.array_equal(trad.bias_dph, got.bias_dph)

@@ -7,11 +7,13 @@ import math
 import numpy as np
 import pytest
 
+from pipeline.core.site import Position
 from pipeline.core.units import DPH_PER_RADPS, RADPSS_PER_DPSH
 from pipeline.nav.alignment import level
 from pipeline.nav.earth import gravity_mps2
 from pipeline.nav.estimators import (
     MAX_FIT_EPOCHS,
+    FitSettings,
     LoopErrorModel,
     controlled_estimate,
     direct_estimate,
@@ -22,7 +24,7 @@ from pipeline.nav.estimators import (
     traditional_first_pass,
 )
 from pipeline.nav.gains import DEFAULT_GAINS
-from pipeline.nav.strapdown import nav_result, navigate
+from pipeline.nav.strapdown import NavConfig, nav_result, navigate
 from pipeline.sim.simulate import SimConfig, simulate_record
 
 LAT = math.radians(55.75)
@@ -46,9 +48,10 @@ def _controlled(cfg: SimConfig, control_s: float = 60.0):
                              window_s=(60.0, 60.0 + control_s), arw_radpss=ARW)
     pred = predict_controlled(model, control_nav_s=(0.0, control_s),
                               bias_guess_radps=direct.bias_dph / DPH_PER_RADPS)
-    nav = navigate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], period_s=rec.period_s, lat_rad=LAT,
-                   lon_rad=LON, height_m=H_M, c_b_n0=c_ref, heading_ref_rad=heading,
-                   gains=DEFAULT_GAINS.as_array(), control_s=np.array([[0.0, control_s]]))
+    nav = navigate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], period_s=rec.period_s,
+                   position=Position(LAT, LON, H_M), c_b_n0=c_ref, heading_ref_rad=heading,
+                   config=NavConfig(gains=DEFAULT_GAINS.as_array(),
+                                    control_s=np.array([[0.0, control_s]])))
     est = controlled_estimate(nav.time_s, nav.nav_rate_body_radps[0], nav.velocity_enu_mps[0],
                               nav.attitude_error_rad(c_ref)[0, :, 2], c_ref=c_ref, lat_rad=LAT,
                               height_m=H_M, gains=tuple(DEFAULT_GAINS.as_array()),
@@ -70,9 +73,9 @@ def test_controlled_steady_state_signs_method_s7() -> None:
     k2 = DEFAULT_GAINS.k2_per_m
     rec, _ = simulate_record(cfg)
     c_ref = level(rec.dv_mps[:NA], heading_ref_rad=0.0)
-    nav = navigate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], period_s=rec.period_s, lat_rad=LAT,
-                   lon_rad=LON, height_m=H_M, c_b_n0=c_ref, heading_ref_rad=0.0,
-                   gains=DEFAULT_GAINS.as_array())
+    nav = navigate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], period_s=rec.period_s,
+                   position=Position(LAT, LON, H_M), c_b_n0=c_ref, heading_ref_rad=0.0,
+                   config=NavConfig(gains=DEFAULT_GAINS.as_array()))
     v = nav.velocity_enu_mps[0, -1]
     dh = nav.attitude_error_rad(c_ref)[0, -1, 2]
     steady = np.array([k2 * v[0], k2 * v[1], DEFAULT_GAINS.k3_per_s * dh]) * DPH_PER_RADPS
@@ -148,7 +151,7 @@ def test_traditional_converges_and_recovers_truth(bias_scale: float) -> None:
     rec, truth = simulate_record(cfg)
     c_ref = level(rec.dv_mps[:NA], heading_ref_rad=math.radians(30.0))
     est = traditional_estimate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], period_s=rec.period_s,
-                               lat_rad=LAT, lon_rad=LON, height_m=H_M, c_ref=c_ref,
+                               position=Position(LAT, LON, H_M), c_ref=c_ref,
                                heading_ref_rad=math.radians(30.0), arw_radpss=ARW, vrw_mpss=VRW,
                                nav_start_s=60.0)
     true_b = np.asarray(truth["effective_gyro_bias_dph"])
@@ -189,11 +192,12 @@ def test_traditional_fit_on_coarser_epochs_gives_the_same_estimate() -> None:
     c_ref = level(rec.dv_mps[:NA], heading_ref_rad=heading)
     quiet = np.ones(1200, bool)
     quiet[300:310] = False  # one whole 10-s epoch disturbed
-    kw = dict(period_s=rec.period_s, lat_rad=LAT, lon_rad=LON, height_m=H_M, c_ref=c_ref,
-              heading_ref_rad=heading, arw_radpss=ARW, vrw_mpss=VRW, nav_start_s=60.0,
-              quiet_s=quiet)
-    fine = traditional_estimate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], **kw)
-    coarse = traditional_estimate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], max_epochs=120, **kw)
+    kw = dict(period_s=rec.period_s, position=Position(LAT, LON, H_M), c_ref=c_ref,
+              heading_ref_rad=heading, arw_radpss=ARW, vrw_mpss=VRW, nav_start_s=60.0)
+    fine = traditional_estimate(rec.dtheta_rad[NA:], rec.dv_mps[NA:],
+                                fit=FitSettings(quiet_s=quiet), **kw)
+    coarse = traditional_estimate(rec.dtheta_rad[NA:], rec.dv_mps[NA:],
+                                  fit=FitSettings(quiet_s=quiet, max_epochs=120), **kw)
     assert fine.details["epoch_s"] == pytest.approx(1.0)
     assert coarse.details["epoch_s"] == pytest.approx(10.0)
     np.testing.assert_allclose(np.diff(coarse.running_time_s), 10.0)
@@ -234,10 +238,10 @@ def test_traditional_first_pass_as_residuals_fed_in_blocks_is_the_same_fit() -> 
     heading = math.radians(30.0)
     c_ref = level(rec.dv_mps[:NA], heading_ref_rad=heading)
     dth, dv = rec.dtheta_rad[NA:], rec.dv_mps[NA:]
-    kw = dict(period_s=rec.period_s, lat_rad=LAT, lon_rad=LON, height_m=H_M, c_ref=c_ref,
+    kw = dict(period_s=rec.period_s, position=Position(LAT, LON, H_M), c_ref=c_ref,
               heading_ref_rad=heading, arw_radpss=ARW, vrw_mpss=VRW, nav_start_s=60.0)
     nav, n_feed = traditional_first_pass(n_samples=len(dth), period_s=rec.period_s,
-                                         lat_rad=LAT, lon_rad=LON, height_m=H_M, c_ref=c_ref,
+                                         position=Position(LAT, LON, H_M), c_ref=c_ref,
                                          heading_ref_rad=heading)
     edges = [0, 3000, 3001, 12_345, n_feed]  # feeds that cut output blocks of 100 samples
     feeds = [nav.feed(dth[a:b], dv[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)]

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from pipeline.core.errors import PipelineError
+from pipeline.core.site import Position
 from pipeline.core.units import DPH_PER_RADPS
 from pipeline.nav.earth import gravity_mps2, radii_m
 from pipeline.nav.gains import (
@@ -20,7 +21,7 @@ from pipeline.nav.gains import (
     loop_from_gains,
     stack_gains,
 )
-from pipeline.nav.strapdown import navigate
+from pipeline.nav.strapdown import NavConfig, navigate
 from pipeline.sim.simulate import SimConfig, simulate_record
 
 LAT = math.radians(55.75)
@@ -100,9 +101,10 @@ def test_navigator_loop_has_the_designed_dynamics(omega0, zeta):
                     arw_dpsh=0.0, vrw_mpsh=0.0)
     rec, truth = simulate_record(cfg)
     gains = gains_from_loop(omega0, zeta, 5.0, lat_rad=LAT, height_m=H_M)
-    res = navigate(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s, lat_rad=LAT, lon_rad=LON,
-                   height_m=H_M, c_b_n0=np.array(truth["C_b_n"]), heading_ref_rad=0.0,
-                   gains=gains.as_array(), decimation=1)
+    res = navigate(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s,
+                   position=Position(LAT, LON, H_M), c_b_n0=np.array(truth["C_b_n"]),
+                   heading_ref_rad=0.0,
+                   config=NavConfig(gains=gains.as_array(), decimation=1))
     ve = res.velocity_enu_mps[0, :, 0]
     r_m, r_n = radii_m(LAT)
     steady = (1.0 / DPH_PER_RADPS) / (gains.k2_per_m + 1.0 / (math.sqrt(r_m * r_n) + H_M))

@@ -14,12 +14,13 @@ import numpy as np
 import pytest
 
 from pipeline.core.errors import PipelineError
+from pipeline.core.site import Position
 from pipeline.core.units import DPH_PER_RADPS
 from pipeline.nav import strapdown
 from pipeline.nav.earth import RATE_RADPS, earth_rate_enu, radii_m
 from pipeline.nav.gains import DEFAULT_GAINS, FREE
 from pipeline.nav.rotations import attitude_error, dcm_from_quat, dcm_from_rotvec, quat_from_dcm
-from pipeline.nav.strapdown import Navigator, NavResult, navigate
+from pipeline.nav.strapdown import NavConfig, Navigator, NavResult, navigate
 from pipeline.sim.simulate import SimConfig, simulate_record
 
 LAT_DEG = 55.75
@@ -40,10 +41,14 @@ def sim(duration_s: float, bias_dph=(0.0, 0.0, 0.0), heading_deg=0.0, pitch_deg=
     return rec, truth, np.array(truth["C_b_n"])
 
 
-def run(rec, c0, gains, heading_ref_rad=0.0, **kw) -> NavResult:
-    """navigate() on a simulator record (sensor increments, the default dv_frame)."""
-    return navigate(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s, lat_rad=LAT, lon_rad=LON,
-                    height_m=H_M, c_b_n0=c0, heading_ref_rad=heading_ref_rad, gains=gains, **kw)
+def run(rec, c0, gains, heading_ref_rad=0.0, reference=False, chunk_samples=None,
+        **kw) -> NavResult:
+    """navigate() on a simulator record (sensor increments, the default dv_frame); ``kw``
+    are the NavConfig's besides the gains."""
+    return navigate(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s,
+                    position=Position(LAT, LON, H_M), c_b_n0=c0, heading_ref_rad=heading_ref_rad,
+                    config=NavConfig(gains, **kw), reference=reference,
+                    chunk_samples=chunk_samples)
 
 
 def r_mean_m() -> float:
@@ -268,7 +273,8 @@ def test_navigator_feeds_of_any_length_give_the_outputs_of_their_samples():
     # Feeding uneven chunks (including an empty one) returns, per feed, exactly the outputs
     # that end inside it: 10 Hz at 100 Hz, so 35 + 0 + 65 + 100 samples give 3, 0, 7, 10.
     rec, _, c0 = sim(3.0, bias_dph=(1.0, -0.8, 1.2), arw=0.01, vrw=0.03)
-    nav = Navigator(rec.period_s, LAT, LON, H_M, c0, 0.0, DEFAULT_GAINS.as_array())
+    nav = Navigator(rec.period_s, Position(LAT, LON, H_M), c0, 0.0,
+                    NavConfig(DEFAULT_GAINS.as_array()))
     whole = run(rec, c0, DEFAULT_GAINS.as_array())
     got, start = [], 0
     for n in (35, 0, 65, 100):
@@ -325,8 +331,9 @@ def test_coning_compensation_residual_matches_closed_form():
                        math.sin(alpha) * np.diff(np.cos(w_cone * tk)),
                        math.sin(alpha) * np.diff(np.sin(w_cone * tk))], axis=-1)
     c0 = dcm_from_quat(quat(tk[:1]))[0]
-    res = navigate(dtheta, np.zeros((n, 3)), period_s=t, lat_rad=0.0, lon_rad=0.0, height_m=0.0,
-                   c_b_n0=c0, heading_ref_rad=0.0, gains=np.zeros(3), decimation=n)
+    res = navigate(dtheta, np.zeros((n, 3)), period_s=t, position=Position(0.0, 0.0, 0.0),
+                   c_b_n0=c0, heading_ref_rad=0.0,
+                   config=NavConfig(gains=np.zeros(3), decimation=n))
     # dv = 0: velocity and position stay 0, so the nav-frame rotation is the constant Earth
     # rate, applied from the left; it commutes with the body-side products.
     truth = dcm_from_rotvec(-earth_rate_enu(0.0) * t * n) @ dcm_from_quat(quat(tk[-1:]))[0]
@@ -353,8 +360,9 @@ def test_coning_compensation_residual_matches_closed_form():
 )
 def test_bad_input_names_the_field(kwargs, field):
     args = dict(dtheta_rad=np.zeros((100, 3)), dv_mps=np.zeros((100, 3)), period_s=0.01,
-                lat_rad=LAT, lon_rad=LON, height_m=H_M, c_b_n0=np.eye(3), heading_ref_rad=0.0,
-                gains=np.zeros((1, 3)))
-    args.update(kwargs)
+                position=Position(LAT, LON, H_M), c_b_n0=np.eye(3), heading_ref_rad=0.0)
+    config = dict(gains=np.zeros((1, 3)))
+    for name, value in kwargs.items():
+        (config if name in NavConfig.__dataclass_fields__ else args)[name] = value
     with pytest.raises(PipelineError, match=field):
-        navigate(**args)
+        navigate(**args, config=NavConfig(**config))

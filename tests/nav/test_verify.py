@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from pipeline.core.site import Position
 from pipeline.nav.alignment import level
 from pipeline.nav.verify import verify
 from pipeline.sim.simulate import SimConfig, simulate_record
@@ -18,8 +19,8 @@ def test_true_bias_gives_large_ratio_and_wrong_sign_makes_it_worse() -> None:
     rec, truth = simulate_record(cfg)
     c_ref = level(rec.dv_mps[:6000], heading_ref_rad=0.0)
     true_b = np.asarray(truth["effective_gyro_bias_dph"])
-    ver = verify(rec.dtheta_rad[6000:], rec.dv_mps[6000:], period_s=rec.period_s, lat_rad=LAT,
-                 lon_rad=LON, height_m=H_M, c_ref=c_ref, heading_ref_rad=0.0,
+    ver = verify(rec.dtheta_rad[6000:], rec.dv_mps[6000:], period_s=rec.period_s,
+                 position=Position(LAT, LON, H_M), c_ref=c_ref, heading_ref_rad=0.0,
                  estimates_dph={"truth": true_b, "flipped": -true_b, "tenth_off": 0.9 * true_b})
     # Before: free mode with ~1 deg/h: dV ~ R eps (1 - cos nu t) reaches ~20-30 m/s by 1200 s
     # (a quarter of the Schuler period); after removing the truth only noise is left
