@@ -92,7 +92,6 @@ def process_options(o: Values, session: Session) -> ProcessOptions:
         allow_motion=o.allow_motion,
         gaps=GapPolicy(o.gaps).value,
         overwrite=o.overwrite,
-        spec=o.get("spec"),
         target_sigma_dph=o.get("target_sigma_dph"),
     )
 
@@ -120,7 +119,11 @@ def process_command(**options: Any) -> None:
 
     freeze_imports()
 
-    opts = dataclasses.replace(process_options(o, operator_session(o)), report=True)
+    from pipeline.run import certificate_attachment
+
+    opts = dataclasses.replace(
+        process_options(o, operator_session(o)),
+        attach=certificate_attachment(o.get("spec"), o.get("target_sigma_dph")))
     result = process(o.archive, o.output or default_processed_path(o.archive), opts)
     if o.json_out:
         typer.echo(json.dumps(result.to_json(), indent=2))

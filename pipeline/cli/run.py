@@ -82,16 +82,17 @@ def run_command(**options: Any) -> None:
 
     o = Values(options)
     check_input_file(o.dump, RUN_KINDS, directory_hint=RUN_DIRECTORY_HINT)  # before slow imports
-    from pipeline.run import run
+    from pipeline.run import RunOptions, run
 
     freeze_imports()
     operator = operator_session(o)
     opts = process_options(o, operator)
 
     def run_with(progress: Callable[[str], None] | None) -> RunResult:
-        return run(o.dump, o.outdir, session=operator, session_file=o.session, truth=o.truth,
-                   start_utc=o.start_utc, process_options=opts, raw_rate_hz=o.raw_rate_hz,
-                   magnify=o.magnify, overwrite=o.overwrite, pdf=o.pdf, progress=progress)
+        return run(o.dump, o.outdir, RunOptions(
+            session=operator, session_file=o.session, truth=o.truth, start_utc=o.start_utc,
+            process_options=opts, raw_rate_hz=o.raw_rate_hz, magnify=o.magnify,
+            overwrite=o.overwrite, pdf=o.pdf, spec=o.get("spec")), progress=progress)
 
     result = with_progress(o, run_with)
     if o.json_out:

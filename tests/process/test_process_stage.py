@@ -14,17 +14,19 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from support.oracles import assess_motion, choose_span
 
 from pipeline.archive import schemas as sch
 from pipeline.archive.reader import read_imu_record
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.core.errors import PipelineError
 from pipeline.core.session import Session
+from pipeline.core.site import Site
 from pipeline.ingest.stage import ingest
 from pipeline.nav.calibration import calibrate
 from pipeline.nav.gains import DEFAULT_GAINS
+from pipeline.nav.settings import CalibrationSettings
 from pipeline.process.passport import blank_passport, dumps_passport
-from pipeline.process.spans import assess_motion, choose_span
 from pipeline.process.stage import ProcessOptions, process
 from pipeline.sim.config import SimConfig
 from pipeline.sim.encode import write_bin
@@ -142,10 +144,9 @@ def test_processed_archive_is_self_contained_and_decodes_with_mcap_ros2(processe
     whole, _ = choose_span(full, "fill", 1.0)
     motion, _ = assess_motion(whole)
     want = calibrate(whole.dtheta_rad, whole.dv_mps, period_s=whole.period_s,
-                     lat_rad=math.radians(SESSION.latitude_deg or 0.0),
-                     lon_rad=math.radians(SESSION.longitude_deg or 0.0),
-                     height_m=SESSION.height_m or 0.0, heading_ref_rad=0.0,
-                     gains=DEFAULT_GAINS, quiet_blocks=motion.quiet)
+                     site=Site(SESSION.latitude_deg or 0.0, SESSION.longitude_deg or 0.0,
+                               SESSION.height_m or 0.0, heading_ref_deg=0.0),
+                     settings=CalibrationSettings(gains=DEFAULT_GAINS), quiet_blocks=motion.quiet)
     assert want.nav is not None
     v = np.array([[vec.x, vec.y, vec.z] for _, vec in velocity])
     np.testing.assert_array_equal(v[:, :2], want.nav.velocity_enu_mps[1])
@@ -317,7 +318,7 @@ def test_heading_sigma_is_a_floor_of_the_east_gyro_sigma(processed, tmp_path) ->
     archive, _, _, _, plain = processed
     out = tmp_path / "h.processed.mcap"
     result = process(archive, out, ProcessOptions(
-        session=Session(heading_ref_sigma_deg=1.0), report=False))
+        session=Session(heading_ref_sigma_deg=1.0)))
     floor = 7.292115e-5 * math.cos(math.radians(55.75)) * math.radians(1.0) * 180 / math.pi * 3600
     meta = _metadata(out)["processing"]
     assert float(meta["heading_ref_sigma_deg"]) == 1.0
