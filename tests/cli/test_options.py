@@ -8,12 +8,12 @@ import dataclasses
 
 import pytest
 import typer
+from support.oracles import choose_span
 
 from pipeline.cli.app import app, flag_message
 from pipeline.cli.options import FLAGS
 from pipeline.core.errors import PipelineError
 from pipeline.core.fields import field_doc
-from pipeline.process.spans import choose_span
 from pipeline.sim.config import SimConfig
 from pipeline.sim.faults import FaultSpec
 from pipeline.sim.record import simulate_record

@@ -31,7 +31,7 @@ def choose_span(record: ImuRecord, gaps: str, max_fill_s: float) -> tuple[ImuRec
     and then, like "span", keeps the longest run without remaining gaps; "refuse" raises.
     """
     if gaps not in tuple(GapPolicy):
-        raise PipelineError(f"--gaps {gaps!r}: expected fill, span or refuse")
+        raise PipelineError(f"gaps {gaps!r}: expected fill, span or refuse", field="gaps")
     n = len(record)
     if n == 0:
         raise PipelineError(f"{IMU_DATA_TOPIC} has no samples")
