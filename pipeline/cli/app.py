@@ -22,6 +22,7 @@ import typer
 
 from pipeline.cli.collector import freeze_imports, skip_exit_collections
 from pipeline.cli.memory import prompt_purge, small_pages
+from pipeline.cli.stopping import stopped_exit_code
 from pipeline.core.errors import (
     EXIT_INTERRUPTED,
     EXIT_OK,
@@ -38,6 +39,7 @@ from pipeline.core.fileio import (
     check_output_path,
     remove_created_dirs,
 )
+from pipeline.core.signals import handle_stop_signals
 from pipeline.core.vocabulary import GapPolicy
 
 if TYPE_CHECKING:  # for annotations only: the commands import the stages when they run
@@ -1067,13 +1069,15 @@ def main(argv: list[str] | None = None) -> None:
     A usage error (unknown option, a value the parser refuses: choices, ranges, NaN) names the
     option as typed, exit 2; a PipelineError its own code (2, or 1 for a calibration that
     failed or a failed batch row); any OSError the path and the OS's reason, exit 2; Ctrl-C
-    exits 130. Directories made for the outputs of a failed command are removed if empty.
+    exits 130, SIGTERM 143, SIGHUP 129 (:mod:`pipeline.cli.stopping`). Directories made for
+    the outputs of a failed command are removed if empty.
     Start-up sets the allocators' page policy (:mod:`pipeline.cli.memory`); at exit every object is
     frozen, so the shutdown collects nothing (:mod:`pipeline.cli.collector`).
     A traceback is left only for a bug (any other exception).
     """
     code = EXIT_OK
     small_pages()
+    handle_stop_signals()
     prompt_purge()
     skip_exit_collections()
     try:
@@ -1100,8 +1104,8 @@ def main(argv: list[str] | None = None) -> None:
         _error(os_error_message(exc))
         code = EXIT_USAGE
     except (KeyboardInterrupt, typer.Abort):
-        print("pipeline: interrupted", file=sys.stderr)
         code = EXIT_INTERRUPTED
+    code = stopped_exit_code(code)
     if code != EXIT_OK:
         remove_created_dirs()
     sys.exit(code)
