@@ -29,6 +29,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import logging
 import multiprocessing
+import time
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -36,10 +37,13 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.core.errors import PipelineError
+from pipeline.core.signals import handle_stop_signals, raise_if_stopped
 
 ENGINES = ("local", "dask")
 #: How many deaths of its worker a dask task survives before it becomes an error row.
 ALLOWED_WORKER_DEATHS = 1
+#: Seconds a local worker sent SIGTERM has to remove what its unit wrote before it is killed.
+WORKER_GRACE_S = 30.0
 #: Dask settings of a batch on the dask engine; those of the workers apply to the local
 #: cluster it starts (module docstring: why).
 DASK_CONFIG: dict[str, Any] = {
@@ -71,6 +75,7 @@ def run_job(job: Job) -> dict[str, Any]:
     from pipeline.fleet.table import error_row, result_row
     from pipeline.run import run
 
+    raise_if_stopped()  # a worker sent SIGTERM starts no unit queued to it already
     numba.set_num_threads(1)  # one thread per worker process: the workers already fill the cores
     try:
         result = run(job.source, job.outdir, stem=job.stem, **job.run_kwargs)
@@ -105,17 +110,42 @@ def _run_local(jobs: list[Job], workers: int, progress: Progress | None
 
     rows: dict[int, dict[str, Any]] = {}
     ctx = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                                initializer=handle_stop_signals) as pool:
         futures = {pool.submit(run_job, job): job for job in jobs}
-        for done, fut in enumerate(cf.as_completed(futures), start=1):
-            job = futures[fut]
-            try:
-                rows[job.index] = fut.result()
-            except Exception as exc:  # noqa: BLE001 - a worker that died
-                rows[job.index] = error_row(job.source, job.sha256, f"worker failed: {exc}")
-            if progress is not None:
-                progress(done, len(jobs), rows[job.index])
+        try:
+            for done, fut in enumerate(cf.as_completed(futures), start=1):
+                job = futures[fut]
+                try:
+                    rows[job.index] = fut.result()
+                except Exception as exc:  # noqa: BLE001 - a worker that died
+                    rows[job.index] = error_row(job.source, job.sha256, f"worker failed: {exc}")
+                if progress is not None:
+                    progress(done, len(jobs), rows[job.index])
+        except KeyboardInterrupt:  # Ctrl-C, SIGTERM, SIGHUP: stop the workers, then stop
+            stop_workers(pool, list(futures))
+            raise
     return [rows[job.index] for job in jobs]
+
+
+def stop_workers(pool: cf.ProcessPoolExecutor, futures: list[cf.Future],
+                 grace_s: float = WORKER_GRACE_S) -> None:
+    """Stop a local batch at once: no unit starts, the running ones are sent SIGTERM (they
+    remove what they wrote, :mod:`pipeline.core.signals`) and killed if still there after
+    ``grace_s`` seconds."""
+    for fut in futures:
+        fut.cancel()
+    processes = list(getattr(pool, "_processes", {}).values())  # no public accessor in 3.11
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+    deadline = time.monotonic() + grace_s
+    for proc in processes:
+        proc.join(max(0.0, deadline - time.monotonic()))
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
 
 
 def task_key(job: Job, batch_id: str) -> str:
