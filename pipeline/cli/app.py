@@ -22,6 +22,7 @@ import typer
 
 from pipeline.cli.collector import freeze_imports, skip_exit_collections
 from pipeline.cli.memory import prompt_purge, small_pages
+from pipeline.cli.notices import show_notes_on_stderr
 from pipeline.cli.stopping import stopped_exit_code
 from pipeline.core.errors import (
     EXIT_INTERRUPTED,
@@ -1078,6 +1079,7 @@ def main(argv: list[str] | None = None) -> None:
     code = EXIT_OK
     small_pages()
     handle_stop_signals()
+    show_notes_on_stderr()
     prompt_purge()
     skip_exit_collections()
     try:

@@ -13,6 +13,7 @@ from pathlib import Path
 from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
 from pipeline.core.errors import PipelineError, os_error_message
+from pipeline.core.stale import remove_stale, temp_prefix
 
 #: Directories this process created for its outputs, in creation order; the CLI removes the
 #: ones left empty when a command fails (:func:`remove_created_dirs`).
@@ -110,10 +111,10 @@ def _pid_alive(pid: int) -> bool:
 
 
 def remove_stale_parts(path: Path) -> list[Path]:
-    """Remove the temporary files of ``path`` left by writers that were killed.
-
-    Temporary files are ``.<name>.<pid>.<random>.part``; one whose process no longer exists
-    can never be completed. Returns the files removed.
+    """Remove the temporary files of ``path`` left by writers that were killed, in the name
+    an older version gave them (``.<name>.<pid>.<random>.part``, without the host; those of
+    today's names go through :func:`pipeline.core.stale.remove_stale`). Returns the files
+    removed.
     """
     path = Path(path)
     prefix = f".{path.name}."
@@ -185,7 +186,7 @@ def atomic_output(path: Path) -> Iterator[Path]:
 
     An interrupted or failed write leaves ``path`` as it was (absent or the old complete file)
     and removes the temporary file. A writer killed outright (SIGKILL) cannot remove it: the
-    next write of the same ``path`` does (:func:`remove_stale_parts`).
+    next write into the same directory does (:mod:`pipeline.core.stale`).
     An OSError of the output itself (not of an input read meanwhile) becomes a PipelineError
     naming ``path``. Once synced, the file's pages leave the page cache (:func:`forget_cached`,
     for the reason :class:`DropBehind` gives).
@@ -193,10 +194,9 @@ def atomic_output(path: Path) -> Iterator[Path]:
     path = Path(path)
     ensure_dir(path.parent)
     remove_stale_parts(path)
+    remove_stale(path.parent)
     try:
-        fd, tmp_name = tempfile.mkstemp(
-            prefix=f".{path.name}.{os.getpid()}.", suffix=".part", dir=path.parent
-        )
+        fd, tmp_name = tempfile.mkstemp(prefix=temp_prefix(path), suffix=".part", dir=path.parent)
     except OSError as exc:
         raise PipelineError(os_error_message(exc, path, own_path=False)) from None
     os.close(fd)
