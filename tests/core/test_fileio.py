@@ -37,7 +37,7 @@ def test_stale_parts_of_dead_writers_are_removed_live_ones_kept(tmp_path) -> Non
         p.write_bytes(b"partial")
     assert remove_stale_parts(out) == [dead]
     with atomic_output(out) as tmp:
-        assert tmp.name.startswith(f".a.mcap.{os.getpid()}.") and tmp.suffix == ".part"
+        assert tmp.name.startswith(f".a.mcap.{os.getpid()}@") and tmp.suffix == ".part"
         tmp.write_bytes(b"new")
     assert out.read_bytes() == b"new"
     assert live.exists() and other.exists() and not dead.exists()
