@@ -26,6 +26,7 @@ from pipeline.batch.engines import Job, Progress, run_jobs
 from pipeline.core.errors import PipelineError
 from pipeline.core.fileio import check_output_path, is_mcap, sha256_file
 from pipeline.core.session import Session, default_session_path, load_session_file
+from pipeline.core.sidecar import note_misnamed_session_files
 from pipeline.core.vocabulary import METHODS, PROCESSED_SUFFIX, TRUTH_SUFFIX
 from pipeline.fleet.table import combine, read_fleet, rows_to_frame, write_fleet
 from pipeline.process.stage import ProcessOptions
@@ -176,6 +177,8 @@ def batch(
             continue
         try:
             own = unit_session_path(source)
+            if own is None:
+                note_misnamed_session_files(source, session_file)
             session = shared if own is None else shared.merged(load_session_file(own))
         except PipelineError as exc:
             from pipeline.fleet.table import error_row

@@ -31,6 +31,7 @@ from pipeline.core.session import (
     load_session_file,
     load_truth,
 )
+from pipeline.core.sidecar import note_misnamed_session_files
 from pipeline.core.vocabulary import (
     IMU_DATA_TOPIC,
     IMU_STATUS_TOPIC,
@@ -218,6 +219,8 @@ def _ingest(
     found = False
     if session_file is None and default_session_path(dump).exists():
         session_file, found = default_session_path(dump), True
+    elif session_file is None:
+        note_misnamed_session_files(dump)
     layers: list[tuple[Session, str | None]] = [(src.header, "dump header")]
     if session_file is not None:
         layers.append((load_session_file(session_file),
