@@ -24,6 +24,7 @@ from pipeline.cli.collector import freeze_imports, skip_exit_collections
 from pipeline.cli.memory import prompt_purge, small_pages
 from pipeline.cli.notices import show_notes_on_stderr
 from pipeline.cli.stopping import stopped_exit_code
+from pipeline.cli.usage import bad_value_message
 from pipeline.core.errors import (
     EXIT_INTERRUPTED,
     EXIT_OK,
@@ -1093,7 +1094,8 @@ def main(argv: list[str] | None = None) -> None:
         else:
             hint = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
             show = getattr(exc, "format_message", None)
-            _error((show() if show else str(exc)) + hint)
+            typed = bad_value_message(exc, sys.argv[1:] if argv is None else argv)
+            _error((typed or (show() if show else str(exc))) + hint)
             code = getattr(exc, "exit_code", EXIT_USAGE) or EXIT_USAGE
     except PipelineError as exc:
         _error(exc)
