@@ -34,3 +34,9 @@ Time
 """
 
 __version__ = "0.1.0"
+
+# Before any kernel is defined: a read-only install still caches them, or compiles them
+# without a cache, instead of raising at import (pipeline/core/jitcache.py).
+from pipeline.core.jitcache import choose_numba_cache as _choose_numba_cache  # noqa: E402
+
+_choose_numba_cache()
