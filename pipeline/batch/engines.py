@@ -187,12 +187,11 @@ def _run_dask(jobs: list[Job], workers: int, scheduler: str | None,
         except OSError as exc:
             raise PipelineError(f"--scheduler {scheduler}: cannot reach the Dask scheduler "
                                 f"({exc})") from None
+        futures: dict[Any, Job] = {}
         try:
-            futures = {
-                client.submit(run_job, job, key=task_key(job, batch_id), retries=1,
-                              pure=False): job
-                for job in jobs
-            }
+            for job in jobs:
+                futures[client.submit(run_job, job, key=task_key(job, batch_id), retries=1,
+                                      pure=False)] = job
             rows: dict[int, dict[str, Any]] = {}
             for done, fut in enumerate(as_completed(list(futures)), start=1):
                 job = futures[fut]
@@ -206,6 +205,9 @@ def _run_dask(jobs: list[Job], workers: int, scheduler: str | None,
                 fut.release()
                 if progress is not None:
                     progress(done, len(jobs), rows[job.index])
+        except KeyboardInterrupt:  # Ctrl-C, SIGTERM, SIGHUP: no unit of this batch starts
+            client.cancel(list(futures))
+            raise
         finally:
             client.close()
             if cluster is not None:

@@ -2,7 +2,7 @@
 writes; the destination is then absent or complete and valid, never partial.
 
 How outputs are written (pipeline/core/fileio.py ``atomic_output``): into a temporary file made by
-``tempfile.mkstemp`` in the destination's directory, named ``.<name>.<pid>.<random>.part``
+``tempfile.mkstemp`` in the destination's directory, named ``.<name>.<pid>@<host>.<random>.part``
 (hidden, and ending in ``.part``, never ``.mcap``), fsync'ed and renamed onto the destination
 with ``os.replace`` only when complete. SIGKILL skips the cleanup, so such a ``.part`` file may
 be left behind; these tests check every leftover has that name, and that a later run is not
