@@ -111,7 +111,7 @@ def _run_local(jobs: list[Job], workers: int, progress: Progress | None
     rows: dict[int, dict[str, Any]] = {}
     ctx = multiprocessing.get_context("spawn")
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                initializer=handle_stop_signals) as pool:
+                                initializer=handle_stop_signals, initargs=(True,)) as pool:
         futures = {pool.submit(run_job, job): job for job in jobs}
         try:
             for done, fut in enumerate(cf.as_completed(futures), start=1):

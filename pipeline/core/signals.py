@@ -46,19 +46,24 @@ _received: list[int] = []
 def _stop(signum: int, _frame: FrameType | None) -> None:
     if not _received:
         _received.append(signum)
-        # Once: a second signal must not interrupt the clean-up the first one started.
-        for s in STOP_SIGNALS:
+        # Once: a second signal (or Ctrl-C) must not interrupt the clean-up the first started.
+        for s in (*STOP_SIGNALS, signal.SIGINT):
             signal.signal(s, signal.SIG_IGN)
         raise Stopped(signum)
 
 
-def handle_stop_signals() -> None:
-    """Make SIGTERM and SIGHUP raise :class:`Stopped` in this process (from the main thread
-    only; elsewhere nothing changes). A signal the process was started with ignored (``nohup``
-    ignores SIGHUP) stays ignored."""
+def handle_stop_signals(with_sigint: bool = False) -> None:
+    """Make SIGTERM and SIGHUP (and SIGINT if ``with_sigint``) raise :class:`Stopped` in this
+    process, from the main thread only (elsewhere nothing changes). A signal the process was
+    started with ignored (``nohup`` ignores SIGHUP) stays ignored.
+
+    ``with_sigint`` is for a batch worker: Ctrl-C reaches it and its batch, which then sends it
+    SIGTERM; whichever comes first stops it and the other cannot interrupt its clean-up. The
+    CLI's own process keeps Python's SIGINT, which typer turns into exit code 130.
+    """
     if threading.current_thread() is not threading.main_thread():
         return
-    for s in STOP_SIGNALS:
+    for s in (*STOP_SIGNALS, signal.SIGINT) if with_sigint else STOP_SIGNALS:
         if signal.getsignal(s) is not signal.SIG_IGN:
             signal.signal(s, _stop)
 
