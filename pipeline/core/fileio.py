@@ -13,7 +13,7 @@ from pathlib import Path
 from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
 from pipeline.core.errors import PipelineError, os_error_message
-from pipeline.core.stale import remove_stale, temp_prefix
+from pipeline.core.stale import pid_alive, remove_stale, temp_prefix
 
 #: Directories this process created for its outputs, in creation order; the CLI removes the
 #: ones left empty when a command fails (:func:`remove_created_dirs`).
@@ -100,16 +100,6 @@ def check_output_path(
         raise PipelineError(f"{out}: exists; pass --overwrite to replace it")
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def remove_stale_parts(path: Path) -> list[Path]:
     """Remove the temporary files of ``path`` left by writers that were killed, in the name
     an older version gave them (``.<name>.<pid>.<random>.part``, without the host; those of
@@ -121,7 +111,7 @@ def remove_stale_parts(path: Path) -> list[Path]:
     removed = []
     for part in path.parent.glob(f"{glob.escape(prefix)}*.part"):
         pid = part.name[len(prefix):].split(".", 1)[0]
-        if pid.isdigit() and not _pid_alive(int(pid)):
+        if pid.isdigit() and not pid_alive(int(pid)):
             with contextlib.suppress(OSError):
                 part.unlink()
                 removed.append(part)
