@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.core.errors import PipelineError
-from pipeline.core.signals import handle_stop_signals, raise_if_stopped
+from pipeline.core.signals import handle_worker_stop_signals, raise_if_stopped, running_task
 
 ENGINES = ("local", "dask")
 #: How many deaths of its worker a dask task survives before it becomes an error row.
@@ -78,7 +78,8 @@ def run_job(job: Job) -> dict[str, Any]:
     raise_if_stopped()  # a worker sent SIGTERM starts no unit queued to it already
     numba.set_num_threads(1)  # one thread per worker process: the workers already fill the cores
     try:
-        result = run(job.source, job.outdir, stem=job.stem, **job.run_kwargs)
+        with running_task():  # a stop signal now lets the run remove what it wrote
+            result = run(job.source, job.outdir, stem=job.stem, **job.run_kwargs)
         return result_row(job.source, job.sha256, result)
     except PipelineError as exc:
         return error_row(job.source, job.sha256, str(exc))
@@ -111,7 +112,7 @@ def _run_local(jobs: list[Job], workers: int, progress: Progress | None
     rows: dict[int, dict[str, Any]] = {}
     ctx = multiprocessing.get_context("spawn")
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                initializer=handle_stop_signals, initargs=(True,)) as pool:
+                                initializer=handle_worker_stop_signals) as pool:
         futures = {pool.submit(run_job, job): job for job in jobs}
         try:
             for done, fut in enumerate(cf.as_completed(futures), start=1):

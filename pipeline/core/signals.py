@@ -11,8 +11,10 @@ reports a process killed by that signal.
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import threading
+from collections.abc import Iterator
 from types import FrameType
 
 #: The signals handled as Ctrl-C is, beside SIGINT itself (SIGHUP does not exist on Windows).
@@ -41,6 +43,11 @@ class Stopped(KeyboardInterrupt):
 #: The first stop signal this process received (None: none yet); a batch worker checks it
 #: before it starts a unit (:func:`raise_if_stopped`).
 _received: list[int] = []
+#: Set in a batch worker (:func:`handle_worker_stop_signals`): between tasks, a stop signal
+#: ends the process quietly.
+_exit_when_idle: list[bool] = [False]
+#: How many tasks this process runs now (:func:`running_task`).
+_tasks: list[int] = [0]
 
 
 def _stop(signum: int, _frame: FrameType | None) -> None:
@@ -49,23 +56,47 @@ def _stop(signum: int, _frame: FrameType | None) -> None:
         # Once: a second signal (or Ctrl-C) must not interrupt the clean-up the first started.
         for s in (*STOP_SIGNALS, signal.SIGINT):
             signal.signal(s, signal.SIG_IGN)
+        if _exit_when_idle[0] and not _tasks[0]:
+            raise SystemExit(128 + signum)  # nothing to clean up, and no traceback
         raise Stopped(signum)
 
 
-def handle_stop_signals(with_sigint: bool = False) -> None:
-    """Make SIGTERM and SIGHUP (and SIGINT if ``with_sigint``) raise :class:`Stopped` in this
-    process, from the main thread only (elsewhere nothing changes). A signal the process was
-    started with ignored (``nohup`` ignores SIGHUP) stays ignored.
-
-    ``with_sigint`` is for a batch worker: Ctrl-C reaches it and its batch, which then sends it
-    SIGTERM; whichever comes first stops it and the other cannot interrupt its clean-up. The
-    CLI's own process keeps Python's SIGINT, which typer turns into exit code 130.
-    """
+def _install(signals: tuple[signal.Signals, ...]) -> None:
     if threading.current_thread() is not threading.main_thread():
         return
-    for s in (*STOP_SIGNALS, signal.SIGINT) if with_sigint else STOP_SIGNALS:
+    for s in signals:
         if signal.getsignal(s) is not signal.SIG_IGN:
             signal.signal(s, _stop)
+
+
+def handle_stop_signals() -> None:
+    """Make SIGTERM and SIGHUP raise :class:`Stopped` in this process, from the main thread
+    only (elsewhere nothing changes). A signal the process was started with ignored (``nohup``
+    ignores SIGHUP) stays ignored. SIGINT stays Python's own, which typer turns into exit
+    code 130."""
+    _install(STOP_SIGNALS)
+
+
+def handle_worker_stop_signals() -> None:
+    """In a batch worker process: SIGTERM, SIGHUP and SIGINT raise :class:`Stopped` while a
+    task runs (:func:`running_task`) and end the process quietly between tasks.
+
+    Ctrl-C reaches the worker and its batch, which then sends it SIGTERM: whichever comes
+    first stops it, and the other cannot interrupt its clean-up.
+    """
+    _exit_when_idle[0] = True
+    _install((*STOP_SIGNALS, signal.SIGINT))
+
+
+@contextlib.contextmanager
+def running_task() -> Iterator[None]:
+    """Mark a task running in this process: a stop signal now raises :class:`Stopped`, so the
+    task removes what it wrote (:func:`handle_worker_stop_signals`)."""
+    _tasks[0] += 1
+    try:
+        yield
+    finally:
+        _tasks[0] -= 1
 
 
 def received() -> int | None:
