@@ -26,11 +26,14 @@ from pipeline.cli.collector import skip_exit_collections
 from pipeline.cli.fleet import fleet_command
 from pipeline.cli.ingest import ingest_command, inspect_command
 from pipeline.cli.memory import prompt_purge, small_pages
+from pipeline.cli.notices import show_notes_on_stderr
 from pipeline.cli.options import FLAGS
 from pipeline.cli.process import process_command
 from pipeline.cli.report import report_command
 from pipeline.cli.run import run_command
 from pipeline.cli.simulate import simulate_command
+from pipeline.cli.stopping import stopped_exit_code
+from pipeline.cli.usage import bad_value_message
 from pipeline.cli.view import view_command
 from pipeline.core.errors import (
     EXIT_INTERRUPTED,
@@ -40,6 +43,7 @@ from pipeline.core.errors import (
     os_error_message,
 )
 from pipeline.core.fileio import remove_created_dirs
+from pipeline.core.signals import handle_stop_signals
 
 app = typer.Typer(
     name="pipeline",
@@ -86,14 +90,17 @@ def main(argv: list[str] | None = None) -> None:
     A usage error (unknown option, a value the parser refuses: choices, ranges, NaN) names the
     option as typed, exit 2; a PipelineError its own code (2, or 1 for a calibration that
     failed or a failed batch row), its field shown as the flag (:func:`flag_message`); any
-    OSError the path and the OS's reason, exit 2; Ctrl-C exits 130. Directories made for the
-    outputs of a failed command are removed if empty. Start-up sets the allocators' page policy
-    (:mod:`pipeline.cli.memory`); at exit every object is frozen, so the shutdown collects
-    nothing (:mod:`pipeline.cli.collector`).
+    OSError the path and the OS's reason, exit 2; Ctrl-C exits 130, SIGTERM 143, SIGHUP 129
+    (:mod:`pipeline.cli.stopping`). Directories made for the outputs of a failed command are
+    removed if empty. Start-up sets the allocators' page policy (:mod:`pipeline.cli.memory`);
+    at exit every object is frozen, so the shutdown collects nothing
+    (:mod:`pipeline.cli.collector`).
     A traceback is left only for a bug (any other exception).
     """
     code = EXIT_OK
     small_pages()
+    handle_stop_signals()
+    show_notes_on_stderr()
     prompt_purge()
     skip_exit_collections()
     try:
@@ -107,7 +114,8 @@ def main(argv: list[str] | None = None) -> None:
         else:
             hint = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
             show = getattr(exc, "format_message", None)
-            _error((show() if show else str(exc)) + hint)
+            typed = bad_value_message(exc, sys.argv[1:] if argv is None else argv)
+            _error((typed or (show() if show else str(exc))) + hint)
             code = getattr(exc, "exit_code", EXIT_USAGE) or EXIT_USAGE
     except PipelineError as exc:
         _error(flag_message(exc))
@@ -120,8 +128,8 @@ def main(argv: list[str] | None = None) -> None:
         _error(os_error_message(exc))
         code = EXIT_USAGE
     except (KeyboardInterrupt, typer.Abort):
-        print("pipeline: interrupted", file=sys.stderr)
         code = EXIT_INTERRUPTED
+    code = stopped_exit_code(code)
     if code != EXIT_OK:
         remove_created_dirs()
     sys.exit(code)
