@@ -57,6 +57,9 @@ class DumpForm(StrEnum):
     BIN = "bin"
     TEXT = "text"
     PSINS = "psins"
+    ROS2_MCAP = "ros2-mcap"
+    ROS2_BAG = "ros2-bag"
+    ROS1_BAG = "ros1-bag"
 
 
 # --- MCAP topics (the archive's channel table) ---------------------------------------------------
@@ -105,6 +108,8 @@ SESSION_RECORD = "session"
 SESSION_SOURCE_RECORD = "session_source"
 TRUTH_RECORD = "truth"
 INGEST_RECORD = "ingest"
+#: The source of an archive ingested from a ROS bag: format, topic, frame, map, sha256.
+SOURCE_RECORD = "source"
 PROCESSING_RECORD = "processing"
 #: The record's noise terms (IEEE 952) with their confidence intervals.
 NOISE_RECORD = "noise"
@@ -203,6 +208,9 @@ class FaultKind(StrEnum):
     BAD_VALUE = "bad_value"
     OTHER_FRAME_TYPE = "other_frame_type"
     UNKNOWN_VERSION = "unknown_version"
+    OUT_OF_ORDER = "out_of_order"
+    JITTER = "jitter"
+    RATE_CHANGE = "rate_change"
 
 
 #: Fault kinds that cost samples or mean the data are wrong (logged as ERROR); the rest WARN.

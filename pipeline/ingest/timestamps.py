@@ -1,0 +1,185 @@
+"""Time faults of a stamped sample stream (a ROS bag's IMU topic): the period and the findings.
+
+The stamps come in the order the source stores them. :func:`examine_stamps` finds, each with
+its time: stamps out of order (the samples are then sorted by a permutation of indices, and
+the finding says so), duplicates (the later dropped), gaps (missing whole periods), jitter
+(the spread of the steps about the period) and a rate that changes. The sample period is
+estimated from all the steps, robustly: the mean of the steps within a quarter period of the
+median step, so that no single pair of stamps, gap or duplicate sets it.
+
+Memory: the stamps (8 bytes a sample) and, only when some are out of order, the permutation
+(8 more); never the samples themselves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.core.model import Diagnostics, Fault
+from pipeline.core.vocabulary import FaultKind
+
+NS_PER_S = 1_000_000_000
+#: A step below this fraction of the period is a duplicate stamp.
+DUPLICATE_FRACTION = 0.25
+#: Jitter is reported when the robust spread of the steps exceeds this fraction of the period.
+JITTER_FRACTION = 0.01
+#: Steps per window when looking for a rate that changes, and the relative change reported.
+RATE_WINDOW_STEPS = 1000
+RATE_CHANGE_FRACTION = 0.02
+
+
+@dataclass(frozen=True)
+class TimeFindings:
+    """The kept samples in time order, the period and what was found.
+
+    Attributes:
+        period_s: the estimated sample period [s].
+        stamps_ns: (N,) int64 stamps of the kept samples, increasing [ns].
+        order: (N,) int64 index (in stored order) of each kept sample, or None when the
+            stored order is already the time order and nothing was dropped.
+        sequence: (N,) int64 sample numbers, 0 at the first, advanced over gaps.
+        faults: the findings, in time order of their stamps.
+        fault_stamps_ns: (len(faults),) stamp of the sample each finding is stamped at.
+        duplicates_dropped, gaps, samples_missing: the counters of the ``ingest`` record.
+    """
+
+    period_s: float
+    stamps_ns: np.ndarray
+    order: np.ndarray | None
+    sequence: np.ndarray
+    faults: list[Fault] = field(default_factory=list)
+    fault_stamps_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    duplicates_dropped: int = 0
+    gaps: int = 0
+    samples_missing: int = 0
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.stamps_ns.size)
+
+    def diagnostics(self, messages_read: int) -> Diagnostics:
+        """The :class:`Diagnostics` of the stream (frames = messages of the topic)."""
+        return Diagnostics(frames_read=messages_read, frames_valid=self.n_samples,
+                           gaps=self.gaps, samples_missing=self.samples_missing,
+                           duplicates_dropped=self.duplicates_dropped,
+                           faults=list(self.faults))
+
+
+def robust_period_s(steps_ns: np.ndarray) -> float:
+    """The mean of the positive steps within a quarter of the median positive step [s].
+
+    Raises:
+        ValueError: no positive step.
+    """
+    positive = steps_ns[steps_ns > 0].astype(np.float64)
+    if positive.size == 0:
+        raise ValueError("no positive time step")
+    median = float(np.median(positive))
+    near = positive[np.abs(positive - median) <= 0.25 * median]
+    return float(near.mean()) / NS_PER_S
+
+
+def _s(stamp_ns: int | np.integer) -> str:
+    return f"{int(stamp_ns) / NS_PER_S:.6f} s"
+
+
+def examine_stamps(stamps_ns: np.ndarray, *, name: str = "source") -> TimeFindings:
+    """Sort, de-duplicate and examine the stamps ``stamps_ns`` (int64 ns, stored order).
+
+    Raises:
+        ValueError: fewer than two distinct stamps (no period to estimate).
+    """
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    found: list[tuple[int, Fault]] = []
+    order: np.ndarray | None = None
+    back = np.flatnonzero(np.diff(stamps) < 0)
+    if back.size:
+        order = np.argsort(stamps, kind="stable")
+        stamps = stamps[order]
+        found.append((int(stamps_ns[back[0] + 1]), Fault(
+            FaultKind.OUT_OF_ORDER,
+            f"{back.size} stamp(s) earlier than the one before, the first at "
+            f"{_s(stamps_ns[back[0] + 1])}; the samples were sorted by their stamps",
+            count=int(back.size))))
+    steps = np.diff(stamps)
+    try:
+        period_s = robust_period_s(steps)
+    except ValueError:
+        raise ValueError(f"{name}: fewer than two distinct stamps: no sample period") from None
+    period_ns = period_s * NS_PER_S
+    dup = np.flatnonzero(steps < DUPLICATE_FRACTION * period_ns) + 1
+    if dup.size:
+        keep = np.ones(stamps.size, dtype=bool)
+        keep[dup] = False
+        found += [(int(stamps[k]), Fault(
+            FaultKind.DUPLICATE,
+            f"duplicate stamp at {_s(stamps[k])} (within {DUPLICATE_FRACTION:g} period of the "
+            "one before); the later dropped")) for k in dup.tolist()]
+        order = (np.arange(stamps.size) if order is None else order)[keep]
+        stamps = stamps[keep]
+        steps = np.diff(stamps)
+    whole = np.maximum(np.rint(steps / period_ns).astype(np.int64), 1)
+    sequence = np.concatenate([[0], np.cumsum(whole)]).astype(np.int64)
+    gaps = np.flatnonzero(whole > 1)
+    found += [(int(stamps[k + 1]), Fault(
+        FaultKind.GAP,
+        f"{int(whole[k]) - 1} sample(s) missing before {_s(stamps[k + 1])}",
+        seq_first=int(sequence[k]) + 1, seq_last=int(sequence[k + 1]) - 1,
+        count=int(whole[k]) - 1)) for k in gaps.tolist()]
+    found += _jitter(stamps, steps, whole, period_ns)
+    found += _rate_changes(stamps, steps, period_ns)
+    found.sort(key=lambda x: x[0])
+    return TimeFindings(
+        period_s=period_s,
+        stamps_ns=stamps,
+        order=order,
+        sequence=sequence,
+        faults=[f for _, f in found],
+        fault_stamps_ns=np.array([t for t, _ in found], dtype=np.int64),
+        duplicates_dropped=int(dup.size),
+        gaps=int(gaps.size),
+        samples_missing=int((whole[gaps] - 1).sum()),
+    )
+
+
+def _jitter(stamps: np.ndarray, steps: np.ndarray, whole: np.ndarray, period_ns: float
+            ) -> list[tuple[int, Fault]]:
+    """One finding when the steps of one period spread more than :data:`JITTER_FRACTION` of
+    it (robust spread: 1.4826 median absolute deviation), stamped at the largest deviation."""
+    dev = steps[whole == 1] - period_ns
+    if dev.size < 2:
+        return []
+    spread = 1.4826 * float(np.median(np.abs(dev - np.median(dev))))
+    if spread <= JITTER_FRACTION * period_ns:
+        return []
+    err_ns = steps - whole * period_ns
+    k = int(np.argmax(np.abs(err_ns)))
+    return [(int(stamps[k + 1]), Fault(
+        FaultKind.JITTER,
+        f"stamps jitter: spread {spread / 1e3:.1f} us ({spread / period_ns:.1%} of the period "
+        f"{period_ns / 1e3:.1f} us), largest step error {float(err_ns[k]) / 1e3:.1f} us at "
+        f"{_s(stamps[k + 1])}",
+        count=int(dev.size)))]
+
+
+def _rate_changes(stamps: np.ndarray, steps: np.ndarray, period_ns: float
+                  ) -> list[tuple[int, Fault]]:
+    """A finding where the median step of a window of :data:`RATE_WINDOW_STEPS` departs from
+    that of the window before by more than :data:`RATE_CHANGE_FRACTION` (and from the period)."""
+    n_win = steps.size // RATE_WINDOW_STEPS
+    if n_win < 2:
+        return []
+    medians = np.median(
+        steps[:n_win * RATE_WINDOW_STEPS].reshape(n_win, RATE_WINDOW_STEPS), axis=1)
+    rel = np.abs(np.diff(medians)) / np.minimum(medians[1:], medians[:-1])
+    out = []
+    for w in np.flatnonzero(rel > RATE_CHANGE_FRACTION).tolist():
+        k = (w + 1) * RATE_WINDOW_STEPS
+        out.append((int(stamps[k]), Fault(
+            FaultKind.RATE_CHANGE,
+            f"the rate changes from {NS_PER_S / medians[w]:.6g} Hz to "
+            f"{NS_PER_S / medians[w + 1]:.6g} Hz near {_s(stamps[k])} (the period used: "
+            f"{period_ns / 1e3:.1f} us)")))
+    return out
