@@ -1,7 +1,8 @@
 """Which dump form a file holds, decided from its content (the name is only a hint).
 
 Forms: ``bin`` (binary frames, docs/formats.md §1), ``text`` (vendor text export, §2),
-``psins`` (PSINS compact text IMU file, docs/formats.md §3).
+``psins`` (PSINS compact text IMU file, docs/formats.md §3); ROS bags
+(:func:`detect_ros_form`): ``ros2-mcap``, ``ros2-bag`` (a rosbag2 folder), ``ros1-bag``.
 """
 
 from __future__ import annotations
@@ -10,11 +11,39 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
+from pipeline.archive.writer import LIBRARY
 from pipeline.core.errors import DumpFormatError
 from pipeline.core.vocabulary import SYNC, DumpForm
 
 _SNIFF_BYTES = 1 << 16
+ROS1_MAGIC = b"#ROSBAG V2.0"
+#: The MCAP header's library of the archives this project writes (ours are not sources).
+OWN_LIBRARY_PREFIX = LIBRARY.split("/")[0] + "/"
+
+
+def detect_ros_form(path: Path) -> DumpForm | None:
+    """``ros2-bag`` for a folder holding ``metadata.yaml``, ``ros1-bag`` for a file starting
+    ``#ROSBAG V2.0``, ``ros2-mcap`` for an MCAP that is not one of our archives; else None
+    (a unit dump, one of our archives, or what is not there: the caller's checks say so)."""
+    path = Path(path)
+    try:
+        if path.is_dir():
+            return DumpForm.ROS2_BAG if (path / "metadata.yaml").is_file() else None
+        with open(path, "rb") as fh:
+            head = fh.read(len(ROS1_MAGIC))
+            if head.startswith(ROS1_MAGIC):
+                return DumpForm.ROS1_BAG
+            if not head.startswith(MCAP_MAGIC):
+                return None
+            fh.seek(0)
+            library = make_reader(fh).get_header().library
+    except (OSError, McapError, ValueError):
+        return None
+    return None if library.startswith(OWN_LIBRARY_PREFIX) else DumpForm.ROS2_MCAP
 
 
 def _looks_like_text(head: bytes) -> bool:

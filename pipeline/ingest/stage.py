@@ -38,6 +38,7 @@ from pipeline.core.vocabulary import (
     INGEST_LOG_TOPIC,
     INGEST_RECORD,
     SESSION_RECORD,
+    SOURCE_RECORD,
     TRUTH_RECORD,
     DumpForm,
     FaultKind,
@@ -46,9 +47,10 @@ from pipeline.core.vocabulary import (
 )
 from pipeline.ingest import channels
 from pipeline.ingest.binary import BLOCK_BYTES, BLOCK_FRAMES, decode_frames
-from pipeline.ingest.detect import detect_form
+from pipeline.ingest.detect import detect_form, detect_ros_form
 from pipeline.ingest.dump import DumpSamples, open_dump
 from pipeline.ingest.psins import decode_psins
+from pipeline.ingest.rosbag import RosbagSamples, SourceOptions
 from pipeline.ingest.text import decode_text
 
 MEDIA_TYPES = {
@@ -175,8 +177,13 @@ def ingest(
     overwrite: bool = False,
     block_bytes: int = BLOCK_BYTES,
     block_frames: int = BLOCK_FRAMES,
+    source: SourceOptions | None = None,
 ) -> IngestResult:
     """Decode ``dump`` and write the archive ``output`` atomically.
+
+    ``dump`` may also be a ROS bag (:mod:`pipeline.ingest.rosbag`: an ``.mcap`` that is not
+    one of our archives, a rosbag2 folder, a ROS 1 ``.bag``), read as ``source`` says (topic,
+    temperature topic, time, frame); its ``source`` metadata record says how.
 
     The dump is decoded and written block by block (``block_bytes`` of the file read at a
     time, ``block_frames`` samples written at a time; the archive is the same for any sizes):
@@ -194,9 +201,12 @@ def ingest(
     """
     dump = Path(dump)
     output = Path(output)
-    check_dump_input(dump)
+    ros_form = detect_ros_form(dump)
+    if ros_form is None:
+        check_dump_input(dump)
     check_output_path(output, inputs=(dump,), overwrite=overwrite, suffix=".mcap", option="-o")
-    src = open_dump(dump, block_bytes=block_bytes, block_frames=block_frames)
+    src = (RosbagSamples(dump, ros_form, source, block_samples=block_frames) if ros_form
+           else open_dump(dump, block_bytes=block_bytes, block_frames=block_frames))
     try:
         return _ingest(src, dump, output, session=session, session_file=session_file,
                        truth=truth, start_utc=start_utc, overwrite=overwrite)
@@ -296,5 +306,10 @@ def _ingest(
         counters = {k: str(v) for k, v in result.counters().items()}
         counters["software_version"] = __version__
         w.add_metadata(INGEST_RECORD, counters)
-        w.add_attachment_file(dump.name, dump, MEDIA_TYPES[src.form])
+        if isinstance(src, RosbagSamples):
+            w.add_metadata(SOURCE_RECORD, src.source_record())
+            for name, path in src.attachments():
+                w.add_attachment_file(name, path, "application/octet-stream")
+        else:
+            w.add_attachment_file(dump.name, dump, MEDIA_TYPES[src.form])
     return result
