@@ -13,6 +13,7 @@ from pipeline.core.vocabulary import (
     PROCESSING_RECORD,
     SESSION_RECORD,
     SESSION_SOURCE_RECORD,
+    SOURCE_RECORD,
 )
 
 #: Session facts the processing uses, as (processing record key, label, unit).
@@ -50,6 +51,7 @@ class Inspection(TypedDict):
     time: TimeSpan
     session: dict[str, str]
     session_source: dict[str, str]
+    source: dict[str, str]
     used: dict[str, UsedFact]
     faults: dict[str, int]
     metadata: list[str]
@@ -62,8 +64,9 @@ def inspect_archive(path: Path | str) -> Inspection:
     Keys: ``path``, ``channels`` (topic -> {schema, count}), ``time`` (first/last log time in
     ns and the span in s), ``session`` (the metadata record), ``faults`` (kind -> count from
     ``/ingest/log``, where ``function`` holds the kind), ``session_source`` (field -> where
-    ingest took it from), ``used`` (processed archives: the latitude, heading, height and
-    longitude the processing used, each {value, source}), ``metadata`` (record names) and
+    ingest took it from), ``source`` (a ROS bag's ``source`` record, else empty), ``used``
+    (processed archives: the latitude, heading, height and longitude the processing used,
+    each {value, source}), ``metadata`` (record names) and
     ``attachments`` (name, media type, size in bytes).
     """
     reader = ArchiveReader(path)
@@ -92,6 +95,7 @@ def inspect_archive(path: Path | str) -> Inspection:
         "time": {"first_ns": first, "last_ns": last, "span_s": (last - first) * S_PER_NS},
         "session": dict(next((d for n, d in metadata if n == SESSION_RECORD), {})),
         "session_source": dict(by_name.get(SESSION_SOURCE_RECORD, {})),
+        "source": dict(by_name.get(SOURCE_RECORD, {})),
         "used": used,
         "faults": dict(sorted(faults.items())),
         "metadata": [name for name, _ in metadata],
@@ -125,6 +129,8 @@ def format_inspection(info: Inspection) -> str:
             by_source.setdefault(where, []).append(name)
         lines.append("         from " + "; ".join(
             f"{where}: {', '.join(names)}" for where, names in by_source.items()))
+    if info["source"]:  # a ROS bag's format, topic, frame, axis map and sha256
+        lines.append("source   " + ", ".join(f"{k}={v}" for k, v in info["source"].items()))
     used = info["used"]
     if used:
         lines.append("used     " + ", ".join(

@@ -125,7 +125,7 @@ def _temperature_value(raw: bytes | memoryview, is2: bool) -> float:
 class _Bag:
     """The connections and the raw messages of a bag, in stored order.
 
-    ROS 2 (folder or bare ``.mcap``) through rosbags' ``AnyReader``; ROS 1 through its
+    ROS 2 (folder or bare ``.mcap``) through rosbags' ``rosbag2.Reader``; ROS 1 through its
     ``rosbag1.Reader`` without the per-message index it keeps (about 140 bytes a message,
     1.6 GB for 8 h at 400 Hz): the chunks are read one at a time in file order instead.
     """
@@ -133,13 +133,12 @@ class _Bag:
     def __init__(self, path: Path, form: DumpForm) -> None:
         self.name = f"{path.name}: {form}"
         self.is2 = form != DumpForm.ROS1_BAG
-        if self.is2:
-            from rosbags.highlevel import AnyReader
-            from rosbags.typesys import Stores, get_typestore
+        if self.is2:  # (not AnyReader: it takes any folder named *.bag for ROS 1)
+            from rosbags.rosbag2 import Reader
 
-            self._any = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
-            self._any.open()
-            self.connections = list(self._any.connections)
+            self._ros2 = Reader(path)
+            self._ros2.open()
+            self.connections = list(self._ros2.connections)
         else:
             self._ros1 = _lean_ros1_reader(path)
             self.connections = list(self._ros1.connections)
@@ -152,7 +151,7 @@ class _Bag:
         """
         try:
             if self.is2:
-                for _conn, log_ns, raw in self._any.messages(connections=connections):
+                for _conn, log_ns, raw in self._ros2.messages(connections=connections):
                     yield log_ns, raw
             else:
                 yield from self._ros1_messages(connections)
@@ -185,8 +184,8 @@ class _Bag:
 
     def close(self) -> None:
         if self.is2:
-            if self._any.stack is not None:
-                self._any.close()
+            if self._ros2.is_open:
+                self._ros2.close()
         elif self._ros1.bio is not None:
             self._ros1.close()
 

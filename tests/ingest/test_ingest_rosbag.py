@@ -5,6 +5,7 @@ the biases of the simulated dump; the axis maps, the time faults and every bad i
 from __future__ import annotations
 
 import shutil
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_typestore
 
+from pipeline.archive.inspect import format_inspection, inspect_archive
 from pipeline.archive.reader import read_imu_record
 from pipeline.core.errors import PipelineError
 from pipeline.core.model import ImuRecord
@@ -216,6 +218,9 @@ def test_ingested_bag_reads_back_in_the_project_frame(short, tmp_path) -> None:
         assert [a.name for a in reader.iter_attachments()] == []
         meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
     assert meta["source"]["time"] == "log" and meta["source"]["attached"] == "false"
+    info = inspect_archive(archive)
+    assert info["source"] == meta["source"]
+    assert "source   format=ros1-bag, name=unit.bag, topic=/imu/data_raw" in format_inspection(info)
 
 
 # --- axis maps ----------------------------------------------------------------------------
@@ -367,19 +372,43 @@ def test_our_own_archive_keeps_its_message(short, tmp_path) -> None:
               "is an MCAP archive, not a unit dump")
 
 
-def test_memory_of_the_blocks_does_not_grow_with_the_bag(record, tmp_path) -> None:
-    """Pass 2 holds one block and the messages read ahead of their place, not the bag: the
-    peak of Python allocations while reading 4x the samples grows by the stamps alone."""
+def _write_same_messages(path: Path, form: str, stamps_ns: np.ndarray) -> Path:
+    """A bag of one Imu message repeated with the stamps ``stamps_ns`` patched in (sec and
+    nanosec at bytes 4..12 in both serializations): quick to write, for the memory test."""
+    ros1 = form == "ros1"
+    ts = TS1 if ros1 else TS2
+    serialize = ts.serialize_ros1 if ros1 else ts.serialize_cdr
+    template = bytearray(serialize(_imu_message(ros1, 0, np.ones(3), np.ones(3), 0),
+                                   "sensor_msgs/msg/Imu"))
+    if ros1:
+        writer: Writer1 | Writer2 = Writer1(path)
+    else:
+        plugin = StoragePlugin.MCAP if form == "ros2-mcap" else StoragePlugin.SQLITE3
+        writer = Writer2(path, version=9, storage_plugin=plugin)
+    with writer:
+        conn = writer.add_connection("/imu", "sensor_msgs/msg/Imu", typestore=ts)
+        for k, s in enumerate(stamps_ns.tolist()):
+            struct.pack_into("<II", template, 4, s // NS_PER_S, s % NS_PER_S)
+            writer.write(conn, 10**9 + k, bytes(template))
+    return path
+
+
+@pytest.mark.parametrize("form", FORMS)
+def test_memory_of_the_blocks_does_not_grow_with_the_bag(form, tmp_path) -> None:
+    """Pass 2 holds one block, one chunk of the bag and the messages read ahead of their
+    place, not the bag: past the first chunks, the peak of Python allocations grows by the
+    per-sample arrays alone (stamps, permutation, sequence, mask: 25 B a sample) and what the
+    storage keeps (sqlite3's cursor: about 30 B)."""
     import tracemalloc
 
-    def peak(n: int, name: str) -> int:
-        part = record.slice(slice(0, n))
-        stamps = np.rint(part.time_s * NS_PER_S).astype(np.int64)
-        stored = np.arange(n)
-        stored[1::50], stored[0::50] = stored[0::50], stored[1::50].copy()
-        bag = write_bag(tmp_path / name, "ros1", part.slice(stored), stamps_ns=stamps[stored])
+    def peak(n: int) -> int:
+        stamps = 10**18 + np.arange(n, dtype=np.int64) * 2_500_000
+        stamps[1::50], stamps[0::50] = stamps[0::50], stamps[1::50].copy()  # out of order
+        folder = tmp_path / str(n)
+        folder.mkdir()
+        bag = _write_same_messages(_bag_path(folder, form), form, stamps)
         tracemalloc.start()
-        src = RosbagSamples(bag, DumpForm.ROS1_BAG, block_samples=512)
+        src = RosbagSamples(bag, detect_ros_form(bag), block_samples=512)
         try:
             for _ in src.blocks():
                 pass
@@ -389,6 +418,5 @@ def test_memory_of_the_blocks_does_not_grow_with_the_bag(record, tmp_path) -> No
         tracemalloc.stop()
         return top
 
-    small, large = peak(5000, "small.bag"), peak(20000, "large.bag")
-    # 15000 more samples: 8 B of stamp, 8 of permutation, 8 of sequence, 1 of mask each
-    assert large - small < 15000 * 40 + 200_000, (small, large)
+    small, large = peak(12_000), peak(36_000)
+    assert large - small < 24_000 * 64 + 200_000, (small, large)
