@@ -333,7 +333,8 @@ class RosbagSamples:
         read = 0
         for a in range(0, n, b):
             need = order[a:a + b]
-            while read <= int(need.max()):
+            last = int(need.max())
+            while read <= last:
                 row = next(rows)
                 if wanted[read]:
                     pending[read] = row

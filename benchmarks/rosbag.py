@@ -1,0 +1,108 @@
+"""`pipeline ingest` of a ROS bag at 400 Hz: wall time and peak memory against the bag's length.
+
+    .venv/bin/python benchmarks/rosbag.py [--hours 0.25 1] [--rate-hz 400]
+                                          [--form ros2-mcap|ros2-sqlite3|ros1]
+
+Each bag is written once (one ``sensor_msgs/msg/Imu`` serialized by rosbags, its header stamp
+patched per message, 1 % of the stamps swapped out of order), then ingested in a fresh
+interpreter whose peak resident memory (``ru_maxrss``) is read after it exits. Bounded memory
+means the peak stays flat while the bag grows: only the stamps, the permutation and the sample
+numbers (about 25 bytes a sample) grow with it. Not a test: nothing is asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+NS_PER_S = 1_000_000_000
+ROOT = Path(__file__).resolve().parents[1]
+
+INGEST = """
+import sys
+from pathlib import Path
+from pipeline.core.session import Session
+from pipeline.ingest.stage import ingest
+ingest(Path(sys.argv[1]), Path(sys.argv[2]), session=Session(latitude_deg=55.75),
+       overwrite=True)
+"""
+
+
+def write_bag(path: Path, form: str, n: int, rate_hz: float) -> Path:
+    """A bag of ``n`` Imu messages at ``rate_hz`` (one message, its stamp patched)."""
+    from rosbags.rosbag1 import Writer as Writer1
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2 import Writer as Writer2
+    from rosbags.typesys import Stores, get_typestore
+
+    ros1 = form == "ros1"
+    ts = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    t = ts.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0)
+    hdr = ts.types["std_msgs/msg/Header"]
+    v = ts.types["geometry_msgs/msg/Vector3"]
+    msg = ts.types["sensor_msgs/msg/Imu"](
+        header=hdr(seq=0, stamp=t, frame_id="imu") if ros1 else hdr(stamp=t, frame_id="imu"),
+        orientation=ts.types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+        orientation_covariance=np.zeros(9), angular_velocity=v(x=1e-5, y=2e-5, z=3e-5),
+        angular_velocity_covariance=np.zeros(9), linear_acceleration=v(x=0.0, y=0.0, z=9.8),
+        linear_acceleration_covariance=np.zeros(9))
+    serialize = ts.serialize_ros1 if ros1 else ts.serialize_cdr
+    template = bytearray(serialize(msg, "sensor_msgs/msg/Imu"))
+    stamps = 1_700_000_000 * NS_PER_S + np.rint(
+        np.arange(1, n + 1) * (NS_PER_S / rate_hz)).astype(np.int64)
+    stamps[1::100], stamps[0::100] = stamps[0::100], stamps[1::100].copy()
+    if ros1:
+        writer: Writer1 | Writer2 = Writer1(path)
+    else:
+        plugin = StoragePlugin.MCAP if form == "ros2-mcap" else StoragePlugin.SQLITE3
+        writer = Writer2(path, version=9, storage_plugin=plugin)
+    with writer:
+        conn = writer.add_connection("/imu/data", "sensor_msgs/msg/Imu", typestore=ts)
+        for k, s in enumerate(stamps.tolist()):
+            struct.pack_into("<II", template, 4, s // NS_PER_S, s % NS_PER_S)
+            writer.write(conn, int(stamps[0]) + k * 2_500_000, bytes(template))
+    return path
+
+
+def ingest_peak(bag: Path, out: Path) -> tuple[float, float]:
+    """(wall s, peak RSS MB) of ingesting ``bag`` in a fresh interpreter."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", INGEST, str(bag), str(out)], check=True, cwd=ROOT)
+    wall = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return wall, max(peak, before) / 1024
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--hours", type=float, nargs="+", default=[0.25, 1.0])
+    ap.add_argument("--rate-hz", type=float, default=400.0)
+    ap.add_argument("--form", default="ros2-mcap", choices=("ros2-mcap", "ros2-sqlite3", "ros1"))
+    args = ap.parse_args()
+    print(f"{'hours':>6} {'samples':>10} {'write s':>8} {'ingest s':>9} {'us/sample':>10} "
+          f"{'peak MB':>8}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for hours in sorted(args.hours):  # ru_maxrss of children only grows: shortest first
+            n = int(hours * 3600 * args.rate_hz)
+            name = "unit.bag" if args.form == "ros1" else "unit"
+            t0 = time.perf_counter()
+            bag = write_bag(Path(tmp) / f"{hours:g}h-{name}", args.form, n, args.rate_hz)
+            if args.form == "ros2-mcap":
+                bag = next(bag.glob("*.mcap"))
+            written = time.perf_counter() - t0
+            wall, peak = ingest_peak(bag, Path(tmp) / "out.mcap")
+            print(f"{hours:>6g} {n:>10} {written:>8.1f} {wall:>9.1f} {wall / n * 1e6:>10.2f} "
+                  f"{peak:>8.0f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
