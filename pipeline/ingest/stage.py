@@ -183,7 +183,8 @@ def ingest(
 
     ``dump`` may also be a ROS bag (:mod:`pipeline.ingest.rosbag`: an ``.mcap`` that is not
     one of our archives, a rosbag2 folder, a ROS 1 ``.bag``), read as ``source`` says (topic,
-    temperature topic, time, frame); its ``source`` metadata record says how.
+    temperature topic, time, frame); its ``source`` metadata record says how. Any input is
+    attached unless ``source.attach`` is off (its sha256 is in the ``session`` record).
 
     The dump is decoded and written block by block (``block_bytes`` of the file read at a
     time, ``block_frames`` samples written at a time; the archive is the same for any sizes):
@@ -209,7 +210,8 @@ def ingest(
            else open_dump(dump, block_bytes=block_bytes, block_frames=block_frames))
     try:
         return _ingest(src, dump, output, session=session, session_file=session_file,
-                       truth=truth, start_utc=start_utc, overwrite=overwrite)
+                       truth=truth, start_utc=start_utc, overwrite=overwrite,
+                       attach=source is None or source.attach)
     finally:
         src.close()
 
@@ -224,6 +226,7 @@ def _ingest(
     truth: Path | None,
     start_utc: str | None,
     overwrite: bool,
+    attach: bool = True,
 ) -> IngestResult:
     found = False
     if session_file is None and default_session_path(dump).exists():
@@ -310,6 +313,6 @@ def _ingest(
             w.add_metadata(SOURCE_RECORD, src.source_record())
             for name, path in src.attachments():
                 w.add_attachment_file(name, path, "application/octet-stream")
-        else:
+        elif attach:
             w.add_attachment_file(dump.name, dump, MEDIA_TYPES[src.form])
     return result

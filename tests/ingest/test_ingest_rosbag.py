@@ -420,3 +420,14 @@ def test_memory_of_the_blocks_does_not_grow_with_the_bag(form, tmp_path) -> None
 
     small, large = peak(12_000), peak(36_000)
     assert large - small < 24_000 * 64 + 200_000, (small, large)
+
+
+def test_no_attach_leaves_a_unit_dump_out_and_keeps_its_sha256(tmp_path) -> None:
+    dump = tmp_path / "unit.bin"
+    simulate_to_file(SimConfig(duration_s=5.0, seed=2), dump)
+    out = tmp_path / "unit.mcap"
+    result = ingest(dump, out, source=SourceOptions(attach=False))
+    with open(out, "rb") as fh:
+        reader = make_reader(fh)
+        assert [a.name for a in reader.iter_attachments()] == []
+    assert len(result.session.source_sha256 or "") == 64
