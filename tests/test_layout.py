@@ -21,6 +21,7 @@ STAGES = {"ingest", "process", "view", "certificate", "fleet", "sim"}
 SHARED = {"core", "nav", "archive", "htmldoc"}
 COMPOSERS = {"run", "cli", "batch", "__main__"}
 MAY_IMPORT = {
+    "__init__": {"core"},  # the package sets numba's cache before any kernel is defined
     "core": set(),
     "nav": {"core"},
     "archive": {"core", "nav"},

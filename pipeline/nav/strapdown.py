@@ -51,7 +51,7 @@ over the batch axis, same numbers); the attitude lives in nine scalars, not a (3
 array (figures: benchmarks/README.md).
 
 Velocity increments: a real integrating accelerometer (and the simulator,
-:mod:`pipeline.sim.simulate`) reports the integral of the specific force along its own moving axes;
+:mod:`pipeline.sim.record`) reports the integral of the specific force along its own moving axes;
 the rotation term a x u / 2 turns it into the body frame at the interval start. Without it a
 unit at rest sees 0.5 T (w_ie x f) ~ 2e-6 m/s^2 at 100 Hz: negligible for any bias estimate
 (0.2 ug), but a 1.6e-3 m/s Schuler oscillation in the perfect-IMU rest test.

@@ -24,10 +24,11 @@ import time
 from pathlib import Path
 
 import pytest
-from pipeline.sim.simulate import SimConfig, simulate_to_file
 
 from pipeline.core.stale import HOST_TAG
 from pipeline.fleet.table import error_row, rows_to_frame, write_fleet
+from pipeline.sim.config import SimConfig
+from pipeline.sim.stage import simulate_to_file
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE = REPO / "sample_logs" / "static-900s-faults.bin"
