@@ -17,10 +17,10 @@ Worker settings of the local cluster that ``--engine dask`` starts itself (measu
 paper-length unit in a warm worker: CPU time of the task's thread and its minor page faults;
 docs/scale.md has the numbers): Dask's nanny starts every worker process with
 ``MALLOC_TRIM_THRESHOLD_=65536``, which turns off glibc's dynamic mmap threshold, so every
-array above 128 kB is a fresh mmap and every page of it a page fault (748,000 faults per unit
-against 58,000 without it, and 35 % more CPU time in the task); our cluster's workers start
-without it. The worker's statistical profiler (a stack sample every 10 ms, for the dashboard
-we do not open) is turned off too (about 0.8 s of CPU per unit). A real cluster's workers are
+array above 128 kB is a fresh mmap and every page of it a page fault (many times the faults and
+a third more CPU time in the task); our cluster's workers start without it. The worker's
+statistical profiler (a stack sample every 10 ms, for the dashboard we do not open) is turned
+off too. A real cluster's workers are
 started with the same settings by the environment docs/scale.md gives.
 """
 

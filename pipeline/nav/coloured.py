@@ -12,9 +12,9 @@ functional of the coloured rate on the estimator's 1-s grid, through the same li
 model (:class:`pipeline.nav.estimators.LoopErrorModel`) and the same fit as the white noise,
 minus the window mean: its gains come from one adjoint pass (:func:`adjoint_gains`) and its
 variance exactly from the processes' covariances (:func:`coloured_sigma`), O(K) each. (The
-first form pushed 200 realisations per term through the model: 1.7 of the paper record's
-2.3 s of estimators, with 5 % Monte Carlo scatter; tests/nav/test_coloured.py checks the
-exact variances against such realisations.)
+first form pushed 200 realisations per term through the model: most of the estimators' time,
+with 5 % Monte Carlo scatter; tests/nav/test_coloured.py checks the exact variances against
+such realisations.)
 
 Systematic floors of a single-position test (ENU Earth rate w = (0, W cos L, W sin L)): an
 attitude error Phi of the reference moves the Earth rate the estimate subtracts by

@@ -68,9 +68,9 @@ class BiasEstimate:
 def _expm_taylor(a: np.ndarray, order: int = 12) -> np.ndarray:
     """Matrix exponential by scaling and squaring of a Taylor series ((..., n, n)).
 
-    Kept instead of scipy.linalg.expm for speed: on the 16 x 16 Van Loan blocks of
-    LoopErrorModel (built for every candidate gain set) it took ~0.6 ms against scipy's ~8 ms
-    on this machine; tests/nav/test_scipy_oracles.py checks it against scipy's expm.
+    Kept instead of scipy.linalg.expm for speed on the 16 x 16 Van Loan blocks of
+    LoopErrorModel (built for every candidate gain set; figures: benchmarks/README.md);
+    tests/nav/test_scipy_oracles.py checks it against scipy's expm.
     """
     norm = float(np.max(np.abs(a).sum(axis=-1)))
     s = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0.5 else 0
@@ -640,7 +640,7 @@ def traditional_estimate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray 
     free-mode error model driven by the record's ARW/VRW. sigma: the fitted biases' error is
     linear in the model's (integrated, non-white) noise state, so its covariance follows
     exactly from the model's (:meth:`LoopErrorModel.prefix_sum_covariance`; the first form used 200
-    realisations, 1.3 s of the paper record and 5 % scatter). Running estimate and its sigma at
+    realisations, slower and with 5 % scatter). Running estimate and its sigma at
     1 Hz: prefix sums of the final pass's normal equations (NaN for the first 60 s).
     ``fit.quiet_s`` bool per second of navigation (``samples_in(1.0, period_s)`` samples): an epoch
     that holds any disturbed second gets zero weight (the navigator tracks a real rotation; a

@@ -3,8 +3,8 @@
 The navigation series come at 10 Hz and the running estimates at 1 Hz whatever the IMU rate,
 so an 8 h record holds 288,000 navigation samples per series, about 6 times more points than
 a plot has pixels across, and every point costs the ``.rrd`` about 8 B per value plus 8 B of
-time (the 8 h record at 400 Hz made a 117.7 MB recording, about half of its values those of
-the navigation series). A series of more than :data:`SHOWN_POINTS_MAX` points is shown
+time (about half of a long record's recording was the navigation series' values;
+benchmarks/README.md). A series of more than :data:`SHOWN_POINTS_MAX` points is shown
 reduced, as the raw ``/imu/data`` rates are (:mod:`pipeline.view.envelope`):
 
 * the navigation series (velocity and attitude errors, control rates) and the temperature as
