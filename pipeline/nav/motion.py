@@ -2,22 +2,30 @@
 
 Each block's mean angular rate [rad/s] and mean specific force [m/s^2] (body axes) are compared
 with the record's per-axis medians (robust to the disturbed minority). A block is disturbed when
-the norm of its deviation vector exceeds a threshold:
+the norm of its deviation vector exceeds a threshold, the larger of a fixed floor and a multiple
+of the record's own 1-s block noise:
 
-* rate: 7.9 deg/h (3.8e-5 rad/s, about half the Earth rate) by default. A disturbance that moves
+* rate floor: 7.9 deg/h (3.8e-5 rad/s, about half the Earth rate). A disturbance that moves
   the unit by more than 8 arcsec within a second is one that a 1-s block mean would confuse with
   a different Earth-rate projection; real disturbances (gusts, people on a parked vehicle) reach
   100-1000 deg/h, and a FOG's 1-s block noise is ~0.6 deg/h per axis (ARW 0.01 deg/sqrt(h)) or
-  ~1 deg/h as a norm, so 7.9 deg/h is > 7 sigma of noise. A tilt change (the PSINS record's
-  0.1 deg) is caught here, while it happens: 0.1 deg in a few seconds is > 100 deg/h.
-* specific force: 5000 ug (0.049 m/s^2) by default: a unit being moved or carried, or a tilt
-  step of 0.29 deg. It must stay above the accelerometer quantum of real units' 1-s sums
-  (PSINS record: 500 ug per block, deviations of 2-4 quanta are common at rest) and above the
-  slow settling of a parked vehicle (~1000 ug over minutes); a 1-s block of VRW 0.03 m/s/sqrt(h)
-  is 51 ug per axis.
+  ~1 deg/h as a norm, so the floor is > 7 sigma of such a unit's noise. A tilt change (the
+  PSINS record's 0.1 deg) is caught here, while it happens: 0.1 deg in a few seconds is > 100
+  deg/h.
+* specific-force floor: 5000 ug (0.049 m/s^2): a unit being moved or carried, or a tilt step of
+  0.29 deg. It stays above the accelerometer quantum of real units' 1-s sums (PSINS record: 500
+  ug per block, deviations of 2-4 quanta are common at rest) and above the slow settling of a
+  parked vehicle (~1000 ug over minutes); a 1-s block of VRW 0.03 m/s/sqrt(h) is 51 ug per axis.
+* noise-relative: :data:`FALSE_ALARM_NORM` times the noisiest axis's 1-s block noise, so that a
+  still unit of any grade has at most :data:`FALSE_ALARM_PER_BLOCK` of its seconds called
+  disturbed (a tactical unit's 1-s rate noise is ~6 deg/h per axis, a MEMS unit's 20-60). The
+  block noise is estimated from the record itself, robustly (:func:`block_noise`: the
+  quietest half-minute's), so that neither slow drift nor the disturbances it is to find raise
+  it. The sensitivity left is the threshold itself (``rate_threshold_dph``,
+  ``force_threshold_ug``): a motion whose 1-s mean rate stays below it is not seen.
 
-``noise_sigmas`` (optional) raises either threshold to that many times the robust block noise
-(1.4826 x the median absolute deviation of the deviation norm), for noisier units.
+``noise_sigmas`` (optional) raises either threshold further to that many times the robust spread
+of the deviation norm (1.4826 x its median absolute deviation).
 """
 
 from __future__ import annotations
@@ -29,6 +37,20 @@ import numpy as np
 from pipeline.core.errors import PipelineError
 from pipeline.core.runlength import runs
 from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG, samples_in
+from pipeline.nav.noise_terms import chi2_ppf
+
+#: Fixed floors of the thresholds (module docstring).
+RATE_FLOOR_DPH = 7.9
+FORCE_FLOOR_UG = 5000.0
+#: Share of a still unit's 1-s blocks that may be called disturbed by noise alone.
+FALSE_ALARM_PER_BLOCK = 1e-4
+#: The deviation norm's threshold in units of the root-sum-square block noise: the chi
+#: distribution of 3 degrees of freedom exceeds sqrt(chi2_3.ppf(1 - 1e-4)) = 4.594 with
+#: probability 1e-4 (isotropic noise; an axis that dominates exceeds it less often).
+FALSE_ALARM_NORM = 4.594
+#: Blocks per window of the noise estimate (:func:`block_noise`): long enough for a stable
+#: estimate, short enough that a real record has a quiet one.
+NOISE_WINDOW_BLOCKS = 32
 
 
 @dataclass(frozen=True)
@@ -68,6 +90,42 @@ class MotionReport:
         return max(self.spans_s, key=lambda s: s[1] - s[0])
 
 
+def block_noise(block_means: np.ndarray) -> np.ndarray:
+    """Robust per-axis noise of the 1-s block means (K, 3), in their unit: the unit's own noise,
+    not its surroundings'.
+
+    The record is cut into windows of :data:`NOISE_WINDOW_BLOCKS` blocks; in each, the noise of
+    an axis is the standard deviation of the differences of consecutive block means over
+    sqrt(2) (slow drift adds nothing to a difference). The quietest window (the smallest
+    noise of its noisiest axis) gives the estimate, divided by the median of the smallest of
+    that many chi-distributed window estimates of a still unit, so that a still unit's
+    estimate is unbiased while gusts, people and a disturbed majority of the windows do not
+    raise it. A record shorter than two windows is one window. Zeros for fewer than 3 blocks.
+    """
+    x = np.asarray(block_means, float)
+    k = len(x)
+    if k < 3:
+        return np.zeros(x.shape[1:])
+    n_windows = max(k // NOISE_WINDOW_BLOCKS, 1)
+    width = k // n_windows
+    windows = x[: n_windows * width].reshape(n_windows, width, -1)
+    sigma = np.diff(windows, axis=1).std(axis=1, ddof=1) / np.sqrt(2.0)
+    quietest = sigma[int(np.argmin(sigma.max(axis=1)))]
+    # chi-square degrees of freedom of a window's variance: the differences of white noise are
+    # correlated (-1/2 at lag 1), which makes the variance estimate 1.5 times as variable
+    dof = (width - 2) / 1.5
+    q = 1.0 - 0.5 ** (1.0 / n_windows)  # median of the smallest of n_windows
+    return quietest / np.sqrt(chi2_ppf(q, dof) / dof)
+
+
+def noise_threshold(block_means: np.ndarray) -> float:
+    """The deviation-norm threshold that a still unit's blocks exceed with probability at most
+    :data:`FALSE_ALARM_PER_BLOCK` (block means (K, 3), their unit): FALSE_ALARM_NORM times the
+    noisiest axis's block noise (the norm squared is at most that axis's variance times a
+    chi-square of 3 degrees of freedom)."""
+    return FALSE_ALARM_NORM * float(np.max(block_noise(block_means), initial=0.0))
+
+
 def _block_means(x: np.ndarray, per_block: int) -> np.ndarray:
     k = x.shape[0] // per_block
     return x[: k * per_block].reshape(k, per_block, x.shape[1]).sum(axis=1)
@@ -84,8 +142,8 @@ def quiet_spans(quiet: np.ndarray, block_s: float, min_blocks: int = 1) -> list[
 
 
 def detect_motion(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float,
-                  block_s: float = 1.0, rate_threshold_dph: float = 7.9,
-                  force_threshold_ug: float = 5000.0, noise_sigmas: float | None = None,
+                  block_s: float = 1.0, rate_threshold_dph: float = RATE_FLOOR_DPH,
+                  force_threshold_ug: float = FORCE_FLOOR_UG, noise_sigmas: float | None = None,
                   pad_blocks: int = 0) -> MotionReport:
     """Find disturbed 1-s blocks and the quiet spans of a record (body-axis increments).
 
@@ -108,7 +166,8 @@ def detect_motion(dtheta_rad: np.ndarray, dv_mps: np.ndarray, *, period_s: float
 
 def detect_motion_sums(dtheta_sums_rad: np.ndarray, dv_sums_mps: np.ndarray, *,
                        period_s: float, n_samples: int, block_s: float = 1.0,
-                       rate_threshold_dph: float = 7.9, force_threshold_ug: float = 5000.0,
+                       rate_threshold_dph: float = RATE_FLOOR_DPH,
+                       force_threshold_ug: float = FORCE_FLOOR_UG,
                        noise_sigmas: float | None = None,
                        pad_blocks: int = 0) -> MotionReport:
     """:func:`detect_motion` from the (K, 3) sums of the increments [rad], [m/s] over each
@@ -125,7 +184,8 @@ def detect_motion_sums(dtheta_sums_rad: np.ndarray, dv_sums_mps: np.ndarray, *,
     force = np.asarray(dv_sums_mps, float) / dur / MPS2_PER_UG
     rate_dev = np.linalg.norm(rate - np.median(rate, axis=0), axis=1)
     force_dev = np.linalg.norm(force - np.median(force, axis=0), axis=1)
-    rate_thr, force_thr = float(rate_threshold_dph), float(force_threshold_ug)
+    rate_thr = max(float(rate_threshold_dph), noise_threshold(rate))
+    force_thr = max(float(force_threshold_ug), noise_threshold(force))
     if noise_sigmas is not None:
         rate_thr = max(rate_thr, noise_sigmas * 1.4826 * float(np.median(rate_dev)))
         force_thr = max(force_thr, noise_sigmas * 1.4826 * float(np.median(force_dev)))

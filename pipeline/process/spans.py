@@ -18,14 +18,22 @@ from pipeline.core.model import ImuRecord
 from pipeline.core.runlength import runs
 from pipeline.core.units import samples_in
 from pipeline.core.vocabulary import IMU_DATA_TOPIC, GapPolicy
-from pipeline.nav.motion import MotionReport, detect_motion, detect_motion_sums
+from pipeline.nav.motion import (
+    FALSE_ALARM_NORM,
+    MotionReport,
+    block_noise,
+    detect_motion,
+    detect_motion_sums,
+)
 
 #: A disturbed record counts as "moved" (refused without --allow-motion) when fewer than this
 #: share of its 1-s blocks are quiet, or its attitude differs between quiet spans by more than
-#: MOVED_TILT_DEG (tilt) or its net rotation exceeds MOVED_ROTATION_DEG.
+#: MOVED_TILT_DEG (tilt) or its net rotation exceeds MOVED_ROTATION_DEG, each raised to what the
+#: record's own noise reaches with probability MOVED_FALSE_ALARM (:func:`moved_thresholds_deg`).
 MOVED_QUIET_FRACTION = 0.5
 MOVED_TILT_DEG = 0.5
 MOVED_ROTATION_DEG = 1.0
+MOVED_FALSE_ALARM = 1e-3
 
 
 @dataclass(frozen=True)
@@ -152,6 +160,29 @@ def assess_motion_sums(dtheta_sums_rad: np.ndarray, dv_sums_mps: np.ndarray, *,
     return report, _moved(report, dtheta_sums_rad, dv_sums_mps)
 
 
+def moved_thresholds_deg(rate: np.ndarray, force: np.ndarray, quiet: np.ndarray
+                         ) -> tuple[float, float]:
+    """(tilt, net rotation) thresholds [deg] of the "moved" verdict for per-block sums of the
+    increments (K, 3) [rad], [m/s] and the quiet blocks (K,).
+
+    Each is the fixed floor (MOVED_TILT_DEG, MOVED_ROTATION_DEG) or what a still unit's noise
+    reaches with probability MOVED_FALSE_ALARM, whichever is larger. Tilt: a quiet block's
+    force direction differs from the median's by a Rayleigh angle of scale sigma_f / |f| (sigma_f
+    the root-sum-square block noise over sqrt(2), conservative for the two perpendicular axes);
+    the largest of K such angles exceeds s sqrt(2 ln(K / p)) with probability p at most. Net
+    rotation: the sum of K block angles of root-sum-square noise sigma_r is a random walk of
+    sigma_r sqrt(K); FALSE_ALARM_NORM of those is exceeded with probability 1e-4 (ARW 1
+    deg/sqrt(h) alone walks 1 deg in an hour).
+    """
+    k = max(int(np.count_nonzero(quiet)), 1)
+    f_norm = float(np.linalg.norm(np.median(force[quiet], axis=0))) if quiet.any() else 0.0
+    sigma_f = float(np.linalg.norm(block_noise(force))) / np.sqrt(2.0)
+    tilt_rad = sigma_f / f_norm * np.sqrt(2.0 * np.log(k / MOVED_FALSE_ALARM)) if f_norm else 0.0
+    rot_rad = FALSE_ALARM_NORM * float(np.linalg.norm(block_noise(rate))) * np.sqrt(len(rate))
+    return (max(MOVED_TILT_DEG, float(np.degrees(tilt_rad))),
+            max(MOVED_ROTATION_DEG, float(np.degrees(rot_rad))))
+
+
 def _moved(report: MotionReport, rate: np.ndarray, force: np.ndarray) -> str | None:
     """Why the unit *moved* (assess_motion's rules) from the per-block sums, else None."""
     if report.quiet_fraction < MOVED_QUIET_FRACTION:
@@ -160,21 +191,22 @@ def _moved(report: MotionReport, rate: np.ndarray, force: np.ndarray) -> str | N
             f"(rate within {report.rate_threshold_dph:g} deg/h and specific force within "
             f"{report.force_threshold_ug:g} ug of the record's medians)"
         )
+    tilt_thr, rot_thr = moved_thresholds_deg(rate, force, report.quiet)
     quiet_force = force[report.quiet]
     ref = np.median(quiet_force, axis=0)
     cosang = quiet_force @ ref / (np.linalg.norm(quiet_force, axis=1) * np.linalg.norm(ref))
     tilt_deg = float(np.degrees(np.arccos(np.clip(cosang.min(), -1.0, 1.0))))
-    if tilt_deg > MOVED_TILT_DEG:
+    if tilt_deg > tilt_thr:
         return (
             f"the specific force direction changed by {tilt_deg:.2f} deg between quiet "
-            f"seconds (more than {MOVED_TILT_DEG} deg): the unit was tilted or moved"
+            f"seconds (more than {tilt_thr:g} deg): the unit was tilted or moved"
         )
     net = (rate - np.median(rate[report.quiet], axis=0)).sum(axis=0)
     rot_deg = float(np.degrees(np.linalg.norm(net)))
-    if rot_deg > MOVED_ROTATION_DEG:
+    if rot_deg > rot_thr:
         return (
             f"the unit turned by {rot_deg:.2f} deg net over the record (more than "
-            f"{MOVED_ROTATION_DEG} deg beyond Earth rate)"
+            f"{rot_thr:g} deg beyond Earth rate)"
         )
     return None
 

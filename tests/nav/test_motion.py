@@ -45,10 +45,14 @@ def test_quiet_record_is_all_quiet() -> None:
 
 
 def test_psins_record_quiet_spans() -> None:
-    # SOURCE.md: 1-s blocks, 7.9 deg/h from the median: 73 % quiet, longest quiet runs
-    # 720-775 s and 1460-1512 s.
+    # SOURCE.md: 1-s blocks against the median; the record's own quietest half-minute has a
+    # 1-s rate noise of 2.0 deg/h on its noisiest axis (Y), so the threshold is 4.594 x 2.0 =
+    # 9.2 deg/h (above the 7.9 deg/h floor): 75 % quiet, longest quiet runs 720-775 s and
+    # 1458-1513 s.
     dth, dv = load_psins(PSINS)
     rep = detect_motion(dth, dv, period_s=0.01)
-    assert rep.quiet_fraction == pytest.approx(0.73, abs=0.02)
+    assert rep.rate_threshold_dph == pytest.approx(9.16, abs=0.01)
+    assert rep.force_threshold_ug == 5000.0
+    assert rep.quiet_fraction == pytest.approx(0.75, abs=0.01)
     longest = sorted(rep.spans_s, key=lambda s: s[0] - s[1])[:2]
-    assert longest == [(720.0, 775.0), (1460.0, 1512.0)]
+    assert longest == [(720.0, 775.0), (1458.0, 1513.0)]
