@@ -65,7 +65,9 @@ from benchmarks._baselines import (  # noqa: E402
     memory_yardstick_gbps,
     run_pipeline,
 )
-from pipeline.sim.simulate import SimConfig, fill_crc, record_to_frames, simulate_record  # noqa: E402
+from pipeline.sim.config import SimConfig  # noqa: E402
+from pipeline.sim.encode import fill_crc, record_to_frames  # noqa: E402
+from pipeline.sim.record import simulate_record  # noqa: E402
 
 PIECE_S = 600.0
 FULL = [("paper 4250 s @ 100 Hz", 4250.0, 100.0), ("8 h @ 400 Hz", 8 * 3600.0, 400.0),
@@ -78,7 +80,7 @@ FLOOR = ("floor 600 s @ 100 Hz", 600.0, 100.0)
 FLOOR_REPEAT = 3
 #: What ``pipeline run`` imports (the certificate brings matplotlib; the view, Rerun).
 RUN_IMPORTS = "import pipeline.cli.app, pipeline.run, pipeline.certificate.stage, " \
-    "pipeline.certificate.build"
+    "pipeline.certificate.build, pipeline.view.stage"
 
 
 def write_long_dump(path: Path, duration_s: float, rate_hz: float, seed: int = 1) -> int:

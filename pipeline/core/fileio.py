@@ -13,6 +13,7 @@ from pathlib import Path
 from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
 from pipeline.core.errors import PipelineError, os_error_message
+from pipeline.core.stale import pid_alive, remove_stale, temp_prefix
 
 #: Directories this process created for its outputs, in creation order; the CLI removes the
 #: ones left empty when a command fails (:func:`remove_created_dirs`).
@@ -99,28 +100,18 @@ def check_output_path(
         raise PipelineError(f"{out}: exists; pass --overwrite to replace it")
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def remove_stale_parts(path: Path) -> list[Path]:
-    """Remove the temporary files of ``path`` left by writers that were killed.
-
-    Temporary files are ``.<name>.<pid>.<random>.part``; one whose process no longer exists
-    can never be completed. Returns the files removed.
+    """Remove the temporary files of ``path`` left by writers that were killed, in the name
+    an older version gave them (``.<name>.<pid>.<random>.part``, without the host; those of
+    today's names go through :func:`pipeline.core.stale.remove_stale`). Returns the files
+    removed.
     """
     path = Path(path)
     prefix = f".{path.name}."
     removed = []
     for part in path.parent.glob(f"{glob.escape(prefix)}*.part"):
         pid = part.name[len(prefix):].split(".", 1)[0]
-        if pid.isdigit() and not _pid_alive(int(pid)):
+        if pid.isdigit() and not pid_alive(int(pid)):
             with contextlib.suppress(OSError):
                 part.unlink()
                 removed.append(part)
@@ -181,7 +172,7 @@ def atomic_output(path: Path) -> Iterator[Path]:
 
     An interrupted or failed write leaves ``path`` as it was (absent or the old complete file)
     and removes the temporary file. A writer killed outright (SIGKILL) cannot remove it: the
-    next write of the same ``path`` does (:func:`remove_stale_parts`).
+    next write into the same directory does (:mod:`pipeline.core.stale`).
     An OSError of the output itself (not of an input read meanwhile) becomes a PipelineError
     naming ``path``. Once synced, the file's pages leave the page cache (:func:`forget_cached`,
     for the reason :class:`DropBehind` gives).
@@ -189,10 +180,9 @@ def atomic_output(path: Path) -> Iterator[Path]:
     path = Path(path)
     ensure_dir(path.parent)
     remove_stale_parts(path)
+    remove_stale(path.parent)
     try:
-        fd, tmp_name = tempfile.mkstemp(
-            prefix=f".{path.name}.{os.getpid()}.", suffix=".part", dir=path.parent
-        )
+        fd, tmp_name = tempfile.mkstemp(prefix=temp_prefix(path), suffix=".part", dir=path.parent)
     except OSError as exc:
         raise PipelineError(os_error_message(exc, path, own_path=False)) from None
     os.close(fd)

@@ -57,6 +57,50 @@ class DumpForm(StrEnum):
     BIN = "bin"
     TEXT = "text"
     PSINS = "psins"
+    ROS2_MCAP = "ros2-mcap"
+    ROS2_BAG = "ros2-bag"
+    ROS1_BAG = "ros1-bag"
+
+
+class PassportMethod(StrEnum):
+    """The estimate folded into the passport (``--passport-method``): PASSPORT_AUTO (the
+    smallest 1 sigma) or one of METHODS (tests/cli/test_cli_mistakes.py checks they agree)."""
+
+    AUTO = "auto"
+    CONTROLLED = "controlled"
+    TRADITIONAL = "traditional"
+    DIRECT = "direct"
+
+
+# --- the simulator's choices (pipeline simulate) ------------------------------------------------
+
+
+class SimPreset(StrEnum):
+    """Base configuration of the simulator (``pipeline.sim.config.PRESETS``)."""
+
+    DEFAULT = "default"
+    PAPER = "paper"
+
+
+class SimulatedForm(StrEnum):
+    """Form of a simulated dump: binary frames or the vendor text export."""
+
+    BIN = "bin"
+    CSV = "csv"
+
+
+class Separator(StrEnum):
+    """Column separator of the text export."""
+
+    SEMICOLON = ";"
+    COMMA = ","
+
+
+class DecimalMark(StrEnum):
+    """Decimal mark of the text export."""
+
+    COMMA = ","
+    POINT = "."
 
 
 # --- MCAP topics (the archive's channel table) ---------------------------------------------------
@@ -105,6 +149,8 @@ SESSION_RECORD = "session"
 SESSION_SOURCE_RECORD = "session_source"
 TRUTH_RECORD = "truth"
 INGEST_RECORD = "ingest"
+#: The source of an archive ingested from a ROS bag: format, topic, frame, map, sha256.
+SOURCE_RECORD = "source"
 PROCESSING_RECORD = "processing"
 #: The record's noise terms (IEEE 952) with their confidence intervals.
 NOISE_RECORD = "noise"
@@ -145,10 +191,15 @@ def truth_path_for(dump_path: Path) -> Path:
     dump_path = Path(dump_path)
     return dump_path.with_name(dump_path.name + TRUTH_SUFFIX)
 
+# --- body axes ---------------------------------------------------------------------------------
+
+#: The body axes X right, Y forward, Z up, as the viewer and the reports name them.
+AXES: tuple[str, ...] = ("X", "Y", "Z")
+#: The same axes as metadata keys, table columns and record fields spell them (``x_dph``).
+AXIS_KEYS: tuple[str, ...] = tuple(a.lower() for a in AXES)
+
 # --- Rerun entity paths (what the recording logs and the blueprint shows) -----------------------
 
-#: The body axes as the viewer names them.
-AXES = ("X", "Y", "Z")
 INGEST_LOG_ENTITY = INGEST_LOG_TOPIC
 FINAL_ESTIMATES_ENTITY = "/estimates/final"
 GYRO_RATE_ENTITY = "/imu/gyro_rate_dph"
@@ -203,6 +254,9 @@ class FaultKind(StrEnum):
     BAD_VALUE = "bad_value"
     OTHER_FRAME_TYPE = "other_frame_type"
     UNKNOWN_VERSION = "unknown_version"
+    OUT_OF_ORDER = "out_of_order"
+    JITTER = "jitter"
+    RATE_CHANGE = "rate_change"
 
 
 #: Fault kinds that cost samples or mean the data are wrong (logged as ERROR); the rest WARN.

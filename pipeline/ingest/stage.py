@@ -16,6 +16,7 @@ import numpy as np
 
 from pipeline import __version__
 from pipeline.archive import schemas as sch
+from pipeline.archive.metadata.ingest import ingest_record
 from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter, ChannelStream
 from pipeline.core.errors import PipelineError
@@ -31,6 +32,7 @@ from pipeline.core.session import (
     load_session_file,
     load_truth,
 )
+from pipeline.core.sidecar import note_misnamed_session_files
 from pipeline.core.vocabulary import (
     IMU_DATA_TOPIC,
     IMU_STATUS_TOPIC,
@@ -38,6 +40,7 @@ from pipeline.core.vocabulary import (
     INGEST_LOG_TOPIC,
     INGEST_RECORD,
     SESSION_RECORD,
+    SOURCE_RECORD,
     TRUTH_RECORD,
     DumpForm,
     FaultKind,
@@ -46,9 +49,10 @@ from pipeline.core.vocabulary import (
 )
 from pipeline.ingest import channels
 from pipeline.ingest.binary import BLOCK_BYTES, BLOCK_FRAMES, decode_frames
-from pipeline.ingest.detect import detect_form
+from pipeline.ingest.detect import detect_form, detect_ros_form
 from pipeline.ingest.dump import DumpSamples, open_dump
 from pipeline.ingest.psins import decode_psins
+from pipeline.ingest.rosbag import RosbagSamples, SourceOptions
 from pipeline.ingest.text import decode_text
 
 MEDIA_TYPES = {
@@ -175,8 +179,14 @@ def ingest(
     overwrite: bool = False,
     block_bytes: int = BLOCK_BYTES,
     block_frames: int = BLOCK_FRAMES,
+    source: SourceOptions | None = None,
 ) -> IngestResult:
     """Decode ``dump`` and write the archive ``output`` atomically.
+
+    ``dump`` may also be a ROS bag (:mod:`pipeline.ingest.rosbag`: an ``.mcap`` that is not
+    one of our archives, a rosbag2 folder, a ROS 1 ``.bag``), read as ``source`` says (topic,
+    temperature topic, time, frame); its ``source`` metadata record says how. Any input is
+    attached unless ``source.attach`` is off (its sha256 is in the ``session`` record).
 
     The dump is decoded and written block by block (``block_bytes`` of the file read at a
     time, ``block_frames`` samples written at a time; the archive is the same for any sizes):
@@ -194,12 +204,16 @@ def ingest(
     """
     dump = Path(dump)
     output = Path(output)
-    check_dump_input(dump)
+    ros_form = detect_ros_form(dump)
+    if ros_form is None:
+        check_dump_input(dump)
     check_output_path(output, inputs=(dump,), overwrite=overwrite, suffix=".mcap", option="-o")
-    src = open_dump(dump, block_bytes=block_bytes, block_frames=block_frames)
+    src = (RosbagSamples(dump, ros_form, source, block_samples=block_frames) if ros_form
+           else open_dump(dump, block_bytes=block_bytes, block_frames=block_frames))
     try:
         return _ingest(src, dump, output, session=session, session_file=session_file,
-                       truth=truth, start_utc=start_utc, overwrite=overwrite)
+                       truth=truth, start_utc=start_utc, overwrite=overwrite,
+                       attach=source is None or source.attach)
     finally:
         src.close()
 
@@ -214,10 +228,13 @@ def _ingest(
     truth: Path | None,
     start_utc: str | None,
     overwrite: bool,
+    attach: bool = True,
 ) -> IngestResult:
     found = False
     if session_file is None and default_session_path(dump).exists():
         session_file, found = default_session_path(dump), True
+    elif session_file is None:
+        note_misnamed_session_files(dump)
     layers: list[tuple[Session, str | None]] = [(src.header, "dump header")]
     if session_file is not None:
         layers.append((load_session_file(session_file),
@@ -293,8 +310,11 @@ def _ingest(
             w.add_metadata(SESSION_SOURCE_RECORD, sources)
         if truth_meta is not None:
             w.add_metadata(TRUTH_RECORD, truth_meta)
-        counters = {k: str(v) for k, v in result.counters().items()}
-        counters["software_version"] = __version__
-        w.add_metadata(INGEST_RECORD, counters)
-        w.add_attachment_file(dump.name, dump, MEDIA_TYPES[src.form])
+        w.add_metadata(INGEST_RECORD, ingest_record(result.counters(), __version__))
+        if isinstance(src, RosbagSamples):
+            w.add_metadata(SOURCE_RECORD, src.source_record())
+            for name, path in src.attachments():
+                w.add_attachment_file(name, path, "application/octet-stream")
+        elif attach:
+            w.add_attachment_file(dump.name, dump, MEDIA_TYPES[src.form])
     return result

@@ -16,7 +16,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import datetime as dt
-import json
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -29,6 +28,14 @@ from pipeline import __version__
 from pipeline.archive import codec
 from pipeline.archive import schemas as sch
 from pipeline.archive.metadata import allan_record, noise_record, noise_values, thermal_keys
+from pipeline.archive.metadata.gyro_bias import GyroBiasRecord
+from pipeline.archive.metadata.processing import (
+    ProcessingSettings,
+    ProcessingSpan,
+    checks,
+    processing_record,
+    verification_summary,
+)
 from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter, ChannelStream
@@ -36,6 +43,7 @@ from pipeline.core import timing
 from pipeline.core.errors import CalibrationError, PipelineError
 from pipeline.core.fileio import atomic_output, check_archive_input, check_output_path, nearest_dir
 from pipeline.core.session import OPTION_OF_FIELD, SESSION_SOURCE_RECORD, Session
+from pipeline.core.site import Site
 from pipeline.core.units import samples_in
 from pipeline.core.vocabulary import (
     ALLAN_RECORD,
@@ -58,7 +66,6 @@ from pipeline.core.vocabulary import (
     attitude_topic,
     gyro_bias_record,
     gyro_bias_topic,
-    sigma_dominant_key,
     velocity_topic,
 )
 from pipeline.nav.blocks import WindowBlocks
@@ -66,18 +73,16 @@ from pipeline.nav.calibration import Calibration, NavBlock, calibrate
 from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.gains import DEFAULT_GAINS, LoopGains, gains_from_loop
 from pipeline.nav.motion import MotionReport
+from pipeline.nav.settings import CalibrationSettings
 from pipeline.nav.strapdown import quaternions
 from pipeline.nav.thermal import ThermalSums
 from pipeline.process.passes import ArchiveRecord, Groups, SpanPlan, SpanRecord, plan_span
 from pipeline.process.passport import blank_passport, dumps_passport, fold_gyro_bias, load_passport
 from pipeline.process.spans import SpanChoice, assess_motion_sums, quietest_start
-from pipeline.process.summary import (
-    available_estimates,
-    calibration_lines,
-    checks,
-    estimate_record,
-    verification_summary,
-)
+from pipeline.process.summary import available_estimates, calibration_lines
+
+#: What adds an attachment to the processed archive as it is being written (writer, output).
+Attach = Callable[[ArchiveWriter, Path], object]
 
 
 @dataclass
@@ -107,12 +112,21 @@ class ProcessOptions:
     max_fill_s: float = 1.0
     overwrite: bool = False
     traditional_passes: int = 3
-    #: Attach the calibration certificate (``report.html``) to the processed archive, checked
-    #: against ``spec`` (TOML, docs/spec.md) when given, with ``target_sigma_dph`` for its
-    #: data-sufficiency section.
-    report: bool = False
-    spec: Path | None = None
+    #: The data-sufficiency target of the processing record's thermal keys [deg/h] (and of the
+    #: certificate, which the composer's ``attach`` makes).
     target_sigma_dph: float | None = None
+    #: Called with the writer and the output path once everything else is written, to add an
+    #: attachment made from the archive as written (``pipeline run`` and ``pipeline process``
+    #: give the calibration certificate's, :func:`pipeline.run.certificate_attachment`); what it
+    #: returns is ``ProcessResult.report``. None: nothing more is attached.
+    attach: Attach | None = None
+
+    def __post_init__(self) -> None:
+        if self.passport_method not in (PASSPORT_AUTO, *METHODS):
+            raise PipelineError(
+                f"passport_method {self.passport_method!r}: expected auto, controlled, "
+                "traditional or direct", field="passport_method"
+            )
 
 
 @dataclass(frozen=True)
@@ -128,8 +142,8 @@ class ProcessResult:
     passport_method: str
     passport_after: dict[str, Any]
     notes: list[str]
-    #: The certificate attached to the archive (pipeline.certificate.stage.ReportResult), or
-    #: None when ``ProcessOptions.report`` is off.
+    #: What ``ProcessOptions.attach`` returned (the certificate's ReportResult for ``pipeline
+    #: run``), or None without it.
     report: Any = None
 
     def estimates(self) -> dict[str, BiasEstimate]:
@@ -194,20 +208,6 @@ def default_processed_path(archive: Path) -> Path:
 # --- session ---------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class Site:
-    """Where the unit stood and where it pointed: the session facts the method needs, all known
-    (:class:`pipeline.core.session.Session` holds them optional). Degrees and metres; the heading is
-    the body Y axis clockwise from true north, heading_ref_sigma_deg its 1 sigma (0 when not
-    given)."""
-
-    latitude_deg: float
-    longitude_deg: float
-    height_m: float
-    heading_ref_deg: float
-    heading_ref_sigma_deg: float = 0.0
-
-
 def required_site(session: Session, archive: Path) -> Site:
     """The site facts of ``session``; PipelineError saying which option sets what is missing.
     Longitude and height default to 0 (the caller notes the assumed height)."""
@@ -221,11 +221,12 @@ def required_site(session: Session, archive: Path) -> Site:
             "give it with --heading-deg"
         )
     if not -90.0 <= session.latitude_deg <= 90.0:
-        raise PipelineError(f"--latitude-deg {session.latitude_deg}: expected -90..90 deg")
+        raise PipelineError(f"latitude_deg {session.latitude_deg}: expected -90..90 deg",
+                            field="latitude_deg")
     if abs(session.latitude_deg) > 89.0:
         raise PipelineError(
-            f"--latitude-deg {session.latitude_deg}: the method needs a known north; "
-            "latitudes beyond 89 deg are not supported"
+            f"latitude_deg {session.latitude_deg}: the method needs a known north; "
+            "latitudes beyond 89 deg are not supported", field="latitude_deg"
         )
     return Site(
         latitude_deg=float(session.latitude_deg),
@@ -257,6 +258,32 @@ def session_sources(archive: Path, stored: Session, options: Session) -> dict[st
 # --- the stage -------------------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class _Plan:
+    """What the process stage decided before calibrating: the inputs, the session and site
+    with where each fact came from, the span and its motion, the samples the calibration starts
+    at (``start_block`` blocks of ``motion.block_s``, ``start_sample`` samples into the span),
+    the optional verification record and the notes so far (appended to as it goes on)."""
+
+    archive: Path
+    output: Path
+    inputs: tuple[Path, ...]
+    passport_before: dict[str, Any] | None
+    raw: ArchiveRecord
+    span_plan: SpanPlan
+    record: SpanRecord
+    session: Session
+    site: Site
+    sources: dict[str, str]
+    span: SpanChoice
+    motion: MotionReport
+    start_block: int
+    start_sample: int
+    quiet_blocks: np.ndarray
+    verify_record: SpanRecord | None
+    notes: list[str]
+
+
 def process(
     archive: Path,
     output: Path,
@@ -278,7 +305,35 @@ def process(
     """
     opts = options or ProcessOptions()
     say = progress or (lambda _msg: None)
-    archive, output = Path(archive), Path(output)
+    plan = _plan(Path(archive), Path(output), opts, say, imu_blocks)
+    # The archive is opened before calibrating, so the /nav channels are written as the
+    # navigator produces them (_NavWriter); a failed calibration still leaves no file (the
+    # writer's temporary is removed when the block exits with the error).
+    with ArchiveWriter(plan.output, overwrite=opts.overwrite, inputs=plan.inputs) as w:
+        _copy_inputs(w, plan.archive)
+        cal = _calibrate(w, plan, opts)
+        method, after, report = _write(w, plan, cal, opts, say)
+    if opts.passport_out is not None:
+        with atomic_output(opts.passport_out) as tmp:
+            tmp.write_text(dumps_passport(after), encoding="utf-8")
+
+    return ProcessResult(
+        output=plan.output,
+        passport_out=opts.passport_out,
+        calibration=cal,
+        session=plan.session,
+        span=plan.span,
+        motion=plan.motion,
+        passport_method=method,
+        passport_after=after,
+        notes=plan.notes,
+        report=report,
+    )
+
+
+def _checked_inputs(archive: Path, output: Path, opts: ProcessOptions) -> tuple[Path, ...]:
+    """The files read (archive, verification record, passport in), after checking them and
+    the outputs (PipelineError before any work)."""
     inputs = tuple(p for p in (archive, opts.verify, opts.passport_in) if p is not None)
     check_archive_input(archive)
     check_output_path(output, inputs=inputs, overwrite=opts.overwrite, suffix=".mcap",
@@ -286,18 +341,17 @@ def process(
     if opts.passport_out is not None:
         check_output_path(opts.passport_out, inputs=(*inputs, output), overwrite=opts.overwrite,
                           suffix=".toml", option="--passport-out")
-    if opts.passport_method not in (PASSPORT_AUTO, *METHODS):
-        raise PipelineError(
-            f"--passport-method {opts.passport_method!r}: expected auto, controlled, "
-            "traditional or direct"
-        )
+    return inputs
+
+
+def _plan(archive: Path, output: Path, opts: ProcessOptions, say: Callable[[str], None],
+          imu_blocks: Callable[[dict[str, np.ndarray]], None] | None) -> _Plan:
+    """Check the inputs, read the record's first pass, and choose the span, the session facts
+    and the start of the calibration (:class:`_Plan`)."""
+    inputs = _checked_inputs(archive, output, opts)
     passport_before = (
         load_passport(opts.passport_in) if opts.passport_in is not None else None
     )
-    if opts.spec is not None:  # a bad spec is refused before any work
-        from pipeline.core.spec import load_spec
-
-        load_spec(opts.spec)
 
     say(f"reading {IMU_DATA_TOPIC}")
     spill_dir = nearest_dir(output.parent)  # the output's directory, made later if new
@@ -320,50 +374,24 @@ def process(
         )
 
     with _calibration_failure(archive):
-        plan, span = plan_span(raw, opts.gaps, opts.max_fill_s)
-    record = SpanRecord(raw, plan)
-    period_s = record.period_s
+        span_plan, span = plan_span(raw, opts.gaps, opts.max_fill_s)
+    record = SpanRecord(raw, span_plan)
     notes += span.notes
     needed_s = opts.align_s + (opts.control_s or 0.0)
-    have_s = record.n_samples * period_s
-    if have_s < needed_s - 0.5 * period_s:
+    have_s = record.n_samples * record.period_s
+    if have_s < needed_s - 0.5 * record.period_s:
         raise CalibrationError(
             f"{archive}: record (span used) is {have_s:.1f} s; alignment {opts.align_s:g} s + "
             f"control {opts.control_s or 0:g} s need {needed_s:g} s (--align-s, --control-s)"
         )
-
     say("detecting motion")
-    motion, moved = assess_motion_sums(*_second_sums(raw, plan, record), period_s=period_s,
-                                       n_samples=record.n_samples)
-    if moved and not opts.allow_motion:
-        raise CalibrationError(f"{archive}: the unit moved: {moved}; --allow-motion to go on")
-    if moved:
-        notes.append(f"unit moved ({moved}); going on as --allow-motion asks")
-    if motion.moved:
-        notes.append(
-            f"{int((~motion.quiet).sum())} disturbed 1-s block(s) "
-            f"({100 * (1 - motion.quiet_fraction):.1f} % of the record): the estimators use the "
-            "quiet ones (levelling, noise levels, the traditional fit); the direct and controlled "
-            "means keep their whole window, as a motion that comes back integrates to nothing"
-        )
-
+    motion = _motion(archive, raw, span_plan, record, opts, notes)
     start_block = quietest_start(motion, opts.align_s, opts.control_s)
     start_sample = 0
     if start_block > 0:
-        per_block = samples_in(motion.block_s, period_s)
-        need = int(math.ceil(needed_s / motion.block_s))
-        share = float(motion.quiet[start_block : start_block + need].mean())
-        notes.append(
-            f"calibration starts at {start_block * motion.block_s:.0f} s of the span: the "
-            f"quietest {needed_s:g} s for alignment + control ({100 * share:.0f} % quiet "
-            "seconds); the samples before it are not used"
-        )
-        start_sample = start_block * per_block
+        _start_note(motion, start_block, needed_s, notes)
+        start_sample = start_block * samples_in(motion.block_s, record.period_s)
         span = SpanChoice(span.first + start_sample, span.end, span.filled_samples, span.notes)
-        quiet_blocks = motion.quiet[start_block:]
-    else:
-        quiet_blocks = motion.quiet
-    cal_record = WindowBlocks(record, start_sample)
 
     say("navigating (free and controlled) and estimating")
     verify_record = None
@@ -373,112 +401,126 @@ def process(
             verify_plan, vspan = plan_span(verify_raw, opts.gaps, opts.max_fill_s)
         verify_record = SpanRecord(verify_raw, verify_plan)
         notes += [f"verification record {opts.verify.name}: {n}" for n in vspan.notes]
-    lat = math.radians(site.latitude_deg)
-    lon = math.radians(site.longitude_deg)
+    return _Plan(archive, output, inputs, passport_before, raw, span_plan, record, session, site,
+                 sources, span, motion, start_block, start_sample,
+                 motion.quiet[start_block:] if start_block > 0 else motion.quiet,
+                 verify_record, notes)
+
+
+def _motion(archive: Path, raw: ArchiveRecord, span_plan: SpanPlan, record: SpanRecord,
+            opts: ProcessOptions, notes: list[str]) -> MotionReport:
+    """The span's motion report; CalibrationError when the unit moved (without
+    ``allow_motion``), else notes on what moved."""
+    motion, moved = assess_motion_sums(*_second_sums(raw, span_plan, record),
+                                       period_s=record.period_s, n_samples=record.n_samples)
+    if moved and not opts.allow_motion:
+        raise CalibrationError(f"{archive}: the unit moved: {moved}; allow_motion to go on",
+                               field="allow_motion")
+    if moved:
+        notes.append(f"unit moved ({moved}); going on as --allow-motion asks")
+    if motion.moved:
+        notes.append(
+            f"{int((~motion.quiet).sum())} disturbed 1-s block(s) "
+            f"({100 * (1 - motion.quiet_fraction):.1f} % of the record): the estimators use the "
+            "quiet ones (levelling, noise levels, the traditional fit); the direct and controlled "
+            "means keep their whole window, as a motion that comes back integrates to nothing"
+        )
+    return motion
+
+
+def _start_note(motion: MotionReport, start_block: int, needed_s: float,
+                notes: list[str]) -> None:
+    """Note where the calibration starts (the quietest ``needed_s`` of the span)."""
+    need = int(math.ceil(needed_s / motion.block_s))
+    share = float(motion.quiet[start_block : start_block + need].mean())
+    notes.append(
+        f"calibration starts at {start_block * motion.block_s:.0f} s of the span: the "
+        f"quietest {needed_s:g} s for alignment + control ({100 * share:.0f} % quiet "
+        "seconds); the samples before it are not used"
+    )
+
+
+def _calibrate(w: ArchiveWriter, plan: _Plan, opts: ProcessOptions) -> Calibration:
+    """Calibrate the span from its start, the /nav channels written into ``w`` as they come;
+    the estimate windows in record seconds of the archive."""
+    site, record, period_s = plan.site, plan.record, plan.record.period_s
     gains = opts.gains
     if opts.loop is not None:
-        gains = gains_from_loop(*opts.loop, lat_rad=lat, height_m=site.height_m)
-    # The archive is opened before calibrating, so the /nav channels are written as the
-    # navigator produces them (_NavWriter); a failed calibration still leaves no file (the
-    # writer's temporary is removed when the block exits with the error).
-    cal_t0_s = record.time_at(start_sample)
-    with ArchiveWriter(output, overwrite=opts.overwrite, inputs=inputs) as w:
-        _copy_inputs(w, archive)
-        nav_writer = _NavWriter(w, float(cal_t0_s - period_s), session.start_utc)
-        with _calibration_failure(archive):
-            cal = calibrate(
-                cal_record,
-                None,
-                period_s=period_s,
-                lat_rad=lat,
-                lon_rad=lon,
-                height_m=site.height_m,
-                heading_ref_rad=math.radians(site.heading_ref_deg),
-                align_s=opts.align_s,
-                control_s=opts.control_s,
-                gains=gains,
-                traditional_passes=opts.traditional_passes,
-                other_record=verify_record,
-                quiet_blocks=quiet_blocks,
-                block_s=motion.block_s,
-                heading_sigma_rad=math.radians(site.heading_ref_sigma_deg),
-                nav_sink=nav_writer,
-            )
-        nav_writer.close()
-        notes += list(cal.warnings)
-        # Estimate windows in record seconds of the archive (0 at the start of its first sample),
-        # whichever span the calibration used.
-        offset_s = float(cal_t0_s - raw.first_time_s)
-        cal = dataclasses.replace(cal, estimates={
-            m: None if est is None else dataclasses.replace(
-                est,
-                window_start_s=est.window_start_s + offset_s,
-                window_end_s=est.window_end_s + offset_s,
-                running_time_s=est.running_time_s + offset_s,
-            )
-            for m, est in cal.estimates.items()
-        })
-        thermal = raw.thermal if _is_raw(raw, plan) and start_sample == 0 else None
-        if thermal is None:  # a span or start of its own: a pass over it
-            thermal = ThermalSums(period_s)
-            for dth, temp in record.thermal_blocks(start_sample):
-                thermal.update(dth, temp)
-        sensitivity, warmup = thermal.result()
-        raw.drop_cache()  # the samples are not read again (the certificate reads the archive)
-        if verify_record is not None:
-            verify_record.record.drop_cache()
-
-        method = _passport_method(cal, opts.passport_method)
-        before = passport_before or blank_passport(session.serial, session.unit)
-        after = fold_gyro_bias(
-            before,
-            available_estimates(cal)[method].bias_dph,
-            method=f"{method} (static, {_method_text(method)})",
-            sigma_dph=available_estimates(cal)[method].sigma_dph,
-            source_sha256=session.source_sha256,
-            record=session.source_name,
-            date=record_date(session),
+        gains = gains_from_loop(*opts.loop, lat_rad=site.lat_rad, height_m=site.height_m)
+    cal_t0_s = record.time_at(plan.start_sample)
+    nav_writer = _NavWriter(w, float(cal_t0_s - period_s), plan.session.start_utc)
+    with _calibration_failure(plan.archive):
+        settings = CalibrationSettings(align_s=opts.align_s, control_s=opts.control_s,
+                                       gains=gains, traditional_passes=opts.traditional_passes,
+                                       block_s=plan.motion.block_s)
+        cal = calibrate(WindowBlocks(record, plan.start_sample), None, period_s=period_s,
+                        site=site, settings=settings, other_record=plan.verify_record,
+                        quiet_blocks=plan.quiet_blocks, nav_sink=nav_writer)
+    nav_writer.close()
+    plan.notes.extend(cal.warnings)
+    # Estimate windows in record seconds of the archive (0 at the start of its first sample),
+    # whichever span the calibration used.
+    offset_s = float(cal_t0_s - plan.raw.first_time_s)
+    return dataclasses.replace(cal, estimates={
+        m: None if est is None else dataclasses.replace(
+            est,
+            window_start_s=est.window_start_s + offset_s,
+            window_end_s=est.window_end_s + offset_s,
+            running_time_s=est.running_time_s + offset_s,
         )
+        for m, est in cal.estimates.items()
+    })
 
-        say("writing the processed archive")
-        _write_estimates(w, cal, float(raw.first_time_s - period_s), session.start_utc)
-        processing = processing_record(cal, opts, span, motion, site, notes,
-                                       start_block * motion.block_s, sources)
-        processing.update(thermal_keys(sensitivity, warmup, available_estimates(cal),
-                                       opts.target_sigma_dph))
-        w.add_metadata(PROCESSING_RECORD, processing)
-        for m, est in available_estimates(cal).items():
-            w.add_metadata(gyro_bias_record(m), estimate_record(est))
-        if cal.noise_terms is not None:
-            w.add_metadata(NOISE_RECORD, noise_record(cal.noise_terms))
-            w.add_metadata(ALLAN_RECORD, allan_record(cal.noise_terms))
-        w.add_attachment(PASSPORT_BEFORE_ATTACHMENT, dumps_passport(before).encode(),
-                         "application/toml")
-        w.add_attachment(PASSPORT_AFTER_ATTACHMENT, dumps_passport(after).encode(),
-                         "application/toml")
-        report = None
-        if opts.report:
-            from pipeline.certificate.stage import attach_certificate
 
-            say("writing the certificate")
-            report = attach_certificate(w, output, spec=opts.spec,
-                                        target_sigma_dph=opts.target_sigma_dph)
-    if opts.passport_out is not None:
-        with atomic_output(opts.passport_out) as tmp:
-            tmp.write_text(dumps_passport(after), encoding="utf-8")
+def _write(w: ArchiveWriter, plan: _Plan, cal: Calibration, opts: ProcessOptions,
+           say: Callable[[str], None]) -> tuple[str, dict[str, Any], Any]:
+    """Write the estimates, the records and the passports (and ``opts.attach``'s attachment);
+    returns the passport's method, the passport after and what ``attach`` returned."""
+    raw, record, period_s = plan.raw, plan.record, plan.record.period_s
+    thermal = raw.thermal if _is_raw(raw, plan.span_plan) and plan.start_sample == 0 else None
+    if thermal is None:  # a span or start of its own: a pass over it
+        thermal = ThermalSums(period_s)
+        for dth, temp in record.thermal_blocks(plan.start_sample):
+            thermal.update(dth, temp)
+    sensitivity, warmup = thermal.result()
+    raw.drop_cache()  # the samples are not read again (the certificate reads the archive)
+    if plan.verify_record is not None:
+        plan.verify_record.record.drop_cache()
 
-    return ProcessResult(
-        output=output,
-        passport_out=opts.passport_out,
-        calibration=cal,
-        session=session,
-        span=span,
-        motion=motion,
-        passport_method=method,
-        passport_after=after,
-        notes=notes,
-        report=report,
+    session = plan.session
+    method = _passport_method(cal, opts.passport_method)
+    before = plan.passport_before or blank_passport(session.serial, session.unit)
+    after = fold_gyro_bias(
+        before,
+        available_estimates(cal)[method].bias_dph,
+        method=f"{method} (static, {_method_text(method)})",
+        sigma_dph=available_estimates(cal)[method].sigma_dph,
+        source_sha256=session.source_sha256,
+        record=session.source_name,
+        date=record_date(session),
     )
+
+    say("writing the processed archive")
+    _write_estimates(w, cal, float(raw.first_time_s - period_s), session.start_utc)
+    processing = _processing_record(cal, opts, plan.span, plan.motion, plan.site, plan.notes,
+                                    plan.start_block * plan.motion.block_s, plan.sources)
+    processing.update(thermal_keys(sensitivity, warmup, available_estimates(cal),
+                                   opts.target_sigma_dph))
+    w.add_metadata(PROCESSING_RECORD, processing)
+    for m, est in available_estimates(cal).items():
+        w.add_metadata(gyro_bias_record(m), GyroBiasRecord.of_estimate(est).to_record())
+    if cal.noise_terms is not None:
+        w.add_metadata(NOISE_RECORD, noise_record(cal.noise_terms))
+        w.add_metadata(ALLAN_RECORD, allan_record(cal.noise_terms))
+    w.add_attachment(PASSPORT_BEFORE_ATTACHMENT, dumps_passport(before).encode(),
+                     "application/toml")
+    w.add_attachment(PASSPORT_AFTER_ATTACHMENT, dumps_passport(after).encode(),
+                     "application/toml")
+    report = None
+    if opts.attach is not None:
+        say("writing the certificate")
+        report = opts.attach(w, plan.output)
+    return method, after, report
 
 
 def _is_raw(raw: ArchiveRecord, plan: SpanPlan) -> bool:
@@ -531,8 +573,8 @@ def _passport_method(cal: Calibration, wanted: str) -> str:
         return min(ests, key=lambda m: float(np.mean(ests[m].sigma_dph)))
     if wanted not in ests:
         raise CalibrationError(
-            f"--passport-method {wanted}: no {wanted} estimate for this record "
-            f"(available: {', '.join(ests)})"
+            f"passport_method {wanted}: no {wanted} estimate for this record "
+            f"(available: {', '.join(ests)})", field="passport_method"
         )
     return wanted
 
@@ -645,21 +687,7 @@ def _write_estimates(
         )
 
 
-def sigma_budget_record(method: str, est: BiasEstimate) -> dict[str, str]:
-    """``sigma.<method>.<term>_<axis>_dph`` (each 1 sigma contribution, :mod:`pipeline.nav.
-    coloured`) and ``sigma.<method>.dominant_<axis>`` (the largest) of one estimate."""
-    out: dict[str, str] = {}
-    terms = est.details.get("sigma_terms_dph", {})
-    dominant = est.details.get("sigma_dominant", [])
-    for i, axis in enumerate("xyz"):
-        for term, values in terms.items():
-            out[f"sigma.{method}.{term}_{axis}_dph"] = repr(float(values[i]))
-        if dominant:
-            out[sigma_dominant_key(method, axis)] = str(dominant[i])
-    return out
-
-
-def processing_record(
+def _processing_record(
     cal: Calibration,
     opts: ProcessOptions,
     span: SpanChoice,
@@ -669,47 +697,22 @@ def processing_record(
     cal_start_s: float = 0.0,
     sources: dict[str, str] | None = None,
 ) -> dict[str, str]:
-    """The ``processing`` metadata record: software, gains, windows, passes, span, checks, the
-    session facts used (``latitude_deg``, ...) and where each came from (``source.latitude_deg``:
-    "dump header", "session file NAME", "option --latitude-deg", ...)."""
-    g = cal.gains
-    rec: dict[str, str] = {
-        "software": f"pipeline {__version__}",
-        "k1_per_s": repr(g.k1_per_s),
-        "k2_per_m": repr(g.k2_per_m),
-        "k3_per_s": repr(g.k3_per_s),
-        "omega0_radps": repr(g.omega0_radps),
-        "zeta": repr(g.zeta),
-        "tau_s": repr(g.tau_s),
-        "gains_source": "loop" if opts.loop else ("auto" if opts.gains is None else "given"),
-        "align_s": repr(float(opts.align_s)),
-        "control_s": "all" if opts.control_s is None else repr(float(opts.control_s)),
-        "traditional_passes": str(opts.traditional_passes),
-        "gaps": opts.gaps,
-        "span_first_sample": str(span.first),
-        "span_end_sample": str(span.end),
-        "filled_samples": str(span.filled_samples),
-        "quiet_fraction": repr(motion.quiet_fraction),
-        "calibration_start_s": repr(float(cal_start_s)),
-        "disturbed_blocks": str(int((~motion.quiet).sum())),
-        "latitude_deg": repr(site.latitude_deg),
-        "heading_ref_deg": repr(site.heading_ref_deg),
-        "heading_ref_sigma_deg": repr(site.heading_ref_sigma_deg),
-        "height_m": repr(site.height_m),
-        "longitude_deg": repr(site.longitude_deg),
-        "notes": json.dumps(notes),
-    }
-    for name, where in (sources or {}).items():
-        rec[f"source.{name}"] = where
-    for i, axis in enumerate("xyz"):
-        rec[f"predicted_sigma_{axis}_dph"] = repr(float(cal.prediction.total_dph[i]))
-    for m, est in available_estimates(cal).items():
-        rec[f"window.{m}"] = f"{est.window_start_s:.2f}..{est.window_end_s:.2f}"
-        if "epoch_s" in est.details:  # the traditional fit's residual epoch
-            rec[f"epoch_s.{m}"] = repr(float(est.details["epoch_s"]))
-        rec.update(sigma_budget_record(m, est))
-    for key, value in checks(cal).items():
-        rec[f"check.{key}"] = repr(float(value))
-    for key, value in verification_summary(cal).items():
-        rec[f"verify.{key}"] = repr(float(value))
-    return rec
+    """The ``processing`` metadata record (:func:`pipeline.archive.metadata.processing.
+    processing_record`) of this run: its options, span and site."""
+    settings = ProcessingSettings(
+        gains_source="loop" if opts.loop else ("auto" if opts.gains is None else "given"),
+        align_s=float(opts.align_s),
+        control_s=None if opts.control_s is None else float(opts.control_s),
+        traditional_passes=opts.traditional_passes,
+        gaps=opts.gaps,
+    )
+    used = ProcessingSpan(
+        first_sample=span.first,
+        end_sample=span.end,
+        filled_samples=span.filled_samples,
+        quiet_fraction=motion.quiet_fraction,
+        calibration_start_s=float(cal_start_s),
+        disturbed_blocks=int((~motion.quiet).sum()),
+    )
+    return processing_record(cal, available_estimates(cal), settings, used, site, notes,
+                             sources or {}, f"pipeline {__version__}")

@@ -27,7 +27,8 @@ from pipeline.core.vocabulary import ALLAN_RECORD, NOISE_RECORD
 from pipeline.ingest.stage import ingest
 from pipeline.nav.noise import analyse_noise
 from pipeline.process.stage import ProcessOptions, process
-from pipeline.sim.simulate import SimConfig, simulate_to_file
+from pipeline.sim.config import SimConfig
+from pipeline.sim.stage import simulate_to_file
 
 RTOL = 1e-9  # chunked vs whole-record sums: reassociation only (module docstring)
 
@@ -177,7 +178,7 @@ def test_a_damaged_allan_record_is_one_clear_error(clean, tmp_path) -> None:
         w.add_metadata(ALLAN_RECORD, rec)
     from pipeline.core.errors import ArchiveError
 
-    with pytest.raises(ArchiveError, match="gyro_adev_y_dph: expected a JSON array"):
+    with pytest.raises(ArchiveError, match="'allan': key 'gyro_adev_y_dph': expected a JSON array"):
         load_certificate_data(bad)
 
 

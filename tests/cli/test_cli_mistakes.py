@@ -23,11 +23,12 @@ import polars as pl
 import pytest
 import typer
 
-from pipeline.cli.app import PassportMethod, app
-from pipeline.core.vocabulary import METHODS, PASSPORT_AUTO
+from pipeline.cli.app import app
+from pipeline.core.vocabulary import METHODS, PASSPORT_AUTO, PassportMethod
 from pipeline.ingest.stage import ingest
 from pipeline.process.stage import ProcessOptions, process
-from pipeline.sim.simulate import SimConfig, simulate_to_file
+from pipeline.sim.config import SimConfig
+from pipeline.sim.stage import simulate_to_file
 
 PIPELINE = [sys.executable, "-m", "pipeline"]
 RERUN = Path(sys.executable).with_name("rerun")
@@ -101,7 +102,8 @@ CASES = [
          ("ingest", "{i}/u.bin", "-o", "{i}/dir", "--overwrite"),
          ("-o", "/dir: is a directory",)),
     Case("web port out of range",
-         ("view", "{i}/u.processed.mcap", "--serve", "--web-port", "80000"), ("'--web-port'",)),
+         ("view", "{i}/u.processed.mcap", "--serve", "--web-port", "80000"),
+         ("--web-port 80000: ",)),
     Case("ingest to a .bin name", ("ingest", "{i}/u.bin", "-o", "{o}/a.bin"),
          ("-o", "a.bin: expected a file name ending in .mcap")),
     Case("process to a .bin name", ("process", "{i}/u.mcap", "-o", "{o}/a.bin"),
@@ -131,9 +133,9 @@ CASES = [
          ("'--duration-s'",)),
     Case("simulate gyro bias of two", ("simulate", "{o}/s.bin", "--gyro-bias-dph", "1,2"),
          ("'--gyro-bias-dph'", "X,Y,Z", "deg/h")),
-    Case("jobs zero", ("batch", "{i}", "-o", "{o}/fleet", "--jobs", "0"), ("'--jobs'",)),
+    Case("jobs zero", ("batch", "{i}", "-o", "{o}/fleet", "--jobs", "0"), ("--jobs 0: ",)),
     Case("grpc port zero", ("run", "{i}/u.bin", "-o", "{o}/out", "--grpc-port", "0"),
-         ("'--grpc-port'",)),
+         ("--grpc-port 0: ",)),
     Case("gaps typo", ("process", "{i}/u.mcap", "--gaps", "fil"), ("'--gaps'", "'fil'")),
     Case("format typo", ("simulate", "{o}/s.bin", "--format", "txt"), ("'--format'",)),
     Case("preset typo", ("simulate", "{o}/s.bin", "--preset", "fast"), ("'--preset'",)),

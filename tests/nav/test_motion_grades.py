@@ -19,7 +19,8 @@ import pytest
 
 from pipeline.nav.motion import FALSE_ALARM_PER_BLOCK, detect_motion
 from pipeline.process.spans import assess_motion_sums
-from pipeline.sim.simulate import SimConfig, simulate_record
+from pipeline.sim.config import SimConfig
+from pipeline.sim.record import simulate_record
 
 GRADES = {
     "navigation": dict(arw_dpsh=0.002, vrw_mpsh=0.005, gyro_bias_dph=(0.01, -0.008, 0.012),
