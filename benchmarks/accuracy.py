@@ -14,10 +14,18 @@ Coloured noise (issue 13): ``benchmarks/accuracy.py --coloured [N]`` simulates N
 each estimate against the true bias averaged over its own window: RMS error over the N x 3
 axes against the mean reported 1 sigma, before (white part alone, what the estimators
 reported until now) and after (the full budget: coloured terms and floors).
+
+Grades (issue 29): ``benchmarks/accuracy.py --grade navigation|tactical|mems [N]`` runs N
+(default 12) still records of the simulator's grade preset (900 s each, its ARW, VRW and
+biases; the biases' signs and sizes drawn per seed within 0.8-1.2 of the preset's) through
+``calibrate`` and prints, per method and axis, RMS error over mean 1 sigma and the largest
+|error| / sigma; PASS when every error is within 4 sigma and every RMS/sigma within 0.7-1.3
+(N = 12 leaves RMS/sigma itself uncertain by 1/sqrt(2N) = 20 %: a PASS needs N >= 12).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -30,7 +38,7 @@ from pipeline.core.site import Site  # noqa: E402
 from pipeline.nav.calibration import calibrate  # noqa: E402
 from pipeline.nav.gains import DEFAULT_GAINS  # noqa: E402
 from pipeline.nav.settings import CalibrationSettings  # noqa: E402
-from pipeline.sim.config import SimConfig  # noqa: E402
+from pipeline.sim.config import PRESETS, SimConfig  # noqa: E402
 from pipeline.sim.record import simulate_record  # noqa: E402
 
 TARGET_RMS = {"controlled": 0.16, "direct": 0.09, "traditional": 0.02}
@@ -138,7 +146,59 @@ def coloured(n_seeds: int = 8) -> int:
     return 0 if ok_all else 1
 
 
+GRADE_RATIO = (0.7, 1.3)
+GRADE_MAX_SIGMAS = 4.0
+
+
+def grade(name: str, n_seeds: int = 12) -> int:
+    """Monte Carlo of the three estimators at one grade preset (module docstring)."""
+    base = PRESETS[name]
+    errs: dict[str, list[np.ndarray]] = {k: [] for k in TARGET_RMS}
+    sigs: dict[str, list[np.ndarray]] = {k: [] for k in TARGET_RMS}
+    t0 = time.perf_counter()
+    for seed in range(n_seeds):
+        rng = np.random.default_rng(2000 + seed)
+        scale = rng.choice([-1.0, 1.0], 3) * rng.uniform(0.8, 1.2, 3)
+        bias = tuple(float(b) for b in np.asarray(base.gyro_bias_dph) * scale)
+        cfg = dataclasses.replace(base, seed=3 * seed + 1, gyro_bias_dph=bias)
+        rec, truth = simulate_record(cfg)
+        cal = calibrate(rec.dtheta_rad, rec.dv_mps, period_s=rec.period_s,
+                        site=Site(cfg.latitude_deg, cfg.longitude_deg, cfg.height_m, 0.0),
+                        settings=CalibrationSettings(align_s=60.0, control_s=60.0,
+                                                     gains=DEFAULT_GAINS))
+        true_b = np.asarray(truth["effective_gyro_bias_dph"])
+        for k in TARGET_RMS:
+            est = cal.estimates[k]
+            if est is not None:
+                errs[k].append(est.bias_dph - true_b)
+                sigs[k].append(est.sigma_dph)
+        print(f"seed {seed:2d} done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    print(f"\n{name}: {n_seeds} seeds, {base.duration_s:g} s, ARW {base.arw_dpsh:g} deg/sqrt(h), "
+          f"VRW {base.vrw_mpsh:g} m/s/sqrt(h), gyro biases ~{np.abs(base.gyro_bias_dph).max():g} "
+          "deg/h")
+    print(f"{'estimator':12s} {'axis':4s} {'RMS err':>9s} {'mean 1sig':>9s} {'RMS/sig':>8s}"
+          f" {'max|e|/s':>8s}  [deg/h]")
+    ok_all = True
+    for k in TARGET_RMS:
+        e, s = np.array(errs[k]), np.array(sigs[k])
+        if e.size == 0:
+            print(f"{k:12s} (no estimate)")
+            continue
+        rms, mean_s = np.sqrt(np.mean(e**2, axis=0)), s.mean(axis=0)
+        worst = np.max(np.abs(e) / s, axis=0)
+        for i, ax in enumerate("XYZ"):
+            ratio = rms[i] / mean_s[i]
+            ok = GRADE_RATIO[0] <= ratio <= GRADE_RATIO[1] and worst[i] <= GRADE_MAX_SIGMAS
+            ok_all &= bool(ok)
+            print(f"{k:12s} {ax:4s} {rms[i]:9.4f} {mean_s[i]:9.4f} {ratio:8.2f} {worst[i]:8.2f}"
+                  f"  {'PASS' if ok else 'FAIL'}")
+    print("PASS" if ok_all else "FAIL")
+    return 0 if ok_all else 1
+
+
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--coloured":
         sys.exit(coloured(int(sys.argv[2]) if len(sys.argv) > 2 else 8))
+    if len(sys.argv) > 2 and sys.argv[1] == "--grade":
+        sys.exit(grade(sys.argv[2], int(sys.argv[3]) if len(sys.argv) > 3 else 12))
     sys.exit(main(int(sys.argv[1]) if len(sys.argv) > 1 else 40))

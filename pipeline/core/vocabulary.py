@@ -80,6 +80,9 @@ class SimPreset(StrEnum):
 
     DEFAULT = "default"
     PAPER = "paper"
+    NAVIGATION = "navigation"
+    TACTICAL = "tactical"
+    MEMS = "mems"
 
 
 class SimulatedForm(StrEnum):

@@ -20,7 +20,7 @@ import numpy as np
 from pipeline.core import timing
 from pipeline.core.errors import PipelineError
 from pipeline.core.site import Site
-from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG, samples_in
+from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG, S_PER_H, samples_in
 from pipeline.core.vocabulary import Method
 from pipeline.nav.alignment import gyrocompass, heading_rad, level
 from pipeline.nav.autogains import choose_gains
@@ -328,6 +328,10 @@ class _Plan:
 
 #: Seconds after alignment the traditional fit needs.
 TRADITIONAL_MIN_S = 120.0
+#: The traditional fit starts from the direct estimate when that bias would turn the free run
+#: by more than this over the record [deg] (the paper's 1.7 deg/h over 70 min: 2 deg; a MEMS
+#: unit's 250 deg/h over 15 min: 60 deg).
+LARGE_BIAS_TURN_DEG = 5.0
 
 
 def _plan(source: ImuBlocks, period_s: float, site: Site, settings: CalibrationSettings,
@@ -546,10 +550,12 @@ def _controlled(plan: _Plan, c_ref: np.ndarray, h_ref: float, first: _FirstPass,
 
 
 def _traditional(plan: _Plan, c_ref: np.ndarray, h_ref: float, first: _FirstPass,
-                 coloured: tuple[np.ndarray, np.ndarray] | None,
+                 coloured: tuple[np.ndarray, np.ndarray] | None, direct: BiasEstimate,
                  warn: list[str]) -> BiasEstimate | None:
     """The traditional fit over the record after alignment (None, with a warning, when it is
-    shorter than ``TRADITIONAL_MIN_S``)."""
+    shorter than ``TRADITIONAL_MIN_S``). A bias that would turn the uncompensated free run by
+    more than ``LARGE_BIAS_TURN_DEG`` over the record is fitted from the direct estimate: the
+    navigator's errors are linear in the bias only for small turns."""
     first_pass = None
     if first.trad_first is not None:  # its feeds' residuals, the parts dropped once joined
         first_pass = np.concatenate(first.trad_first.parts, axis=1)
@@ -559,9 +565,12 @@ def _traditional(plan: _Plan, c_ref: np.ndarray, h_ref: float, first: _FirstPass
                     "expected at least 120 s")
         return None
     site, period_s = plan.site, plan.period_s
+    turn_deg = float(np.linalg.norm(direct.bias_dph)) * plan.nav_len_s / S_PER_H
+    start = direct.bias_dph / DPH_PER_RADPS if turn_deg > LARGE_BIAS_TURN_DEG else None
     fit = FitSettings(passes=plan.settings.traditional_passes, decimation=plan.dec,
                       quiet_s=_quiet_seconds(plan.flags, plan.per_q, plan.na, plan.n,
-                                             samples_in(1.0, period_s)))
+                                             samples_in(1.0, period_s)),
+                      start_bias_radps=start)
     return traditional_estimate(WindowBlocks(plan.source, plan.na), None, period_s=period_s,
                                 position=site.position, c_ref=c_ref, heading_ref_rad=h_ref,
                                 arw_radpss=first.noise.arw_radpss,
@@ -653,7 +662,7 @@ def calibrate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, 
     loop = _loop(plan, c_ref, noise, direct.bias_dph / DPH_PER_RADPS)
     ctl, nav = _controlled(plan, c_ref, h_ref, first, loop)
     coloured = _coloured_terms(first.terms)
-    trad = _traditional(plan, c_ref, h_ref, first, coloured, warn)
+    trad = _traditional(plan, c_ref, h_ref, first, coloured, direct, warn)
     ests = _budgeted(plan, c_ref, {Method.CONTROLLED: ctl, Method.TRADITIONAL: trad,
                                    Method.DIRECT: direct}, {
         Method.CONTROLLED: (controlled_coloured_sigma(loop.model, loop.prediction.window_nav_s,

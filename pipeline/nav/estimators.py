@@ -543,12 +543,15 @@ def _quiet_epochs(quiet_s: np.ndarray, n_epochs: int, epoch_samples: int,
 class FitSettings:
     """How :func:`traditional_estimate` fits: Gauss-Newton ``passes``, samples per navigator
     output (``decimation``), the most residual epochs (``max_epochs``, :data:`MAX_FIT_EPOCHS`)
-    and ``quiet_s``, a bool per second of navigation (None: all quiet)."""
+    and ``quiet_s``, a bool per second of navigation (None: all quiet); ``start_bias_radps``
+    (3,) body [rad/s]: the compensation the first pass starts from (None: zero), so that a
+    large bias is fitted from near its value, where the navigator's errors are linear in it."""
 
     passes: int = 3
     decimation: int = 10
     quiet_s: np.ndarray | None = None
     max_epochs: int = MAX_FIT_EPOCHS
+    start_bias_radps: np.ndarray | None = None
 
 
 #: The residual channels V_E, V_N, Phi_U (heading error) of the error model's state.
@@ -588,6 +591,9 @@ def _gauss_newton(source: ImuBlocks, n_out: int, every: int, wts: np.ndarray, *,
     """``fit.passes`` Gauss-Newton passes, each one batched navigator over the record."""
     d_bias, d_tilt = _D_BIAS_RADPS, _D_TILT_RAD
     p = np.zeros(5)
+    if fit.start_bias_radps is not None:
+        p[:3] = fit.start_bias_radps
+        first_pass = None  # the uncompensated first pass is not the start's
     steps: list[list[float]] = []
     jac = y0 = None
     for i in range(max(1, fit.passes)):

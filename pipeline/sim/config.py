@@ -208,6 +208,19 @@ class SimConfig:
 PRESETS: dict[str, SimConfig] = {
     SimPreset.DEFAULT: SimConfig(),
     SimPreset.PAPER: SimConfig(duration_s=4250.0),
+    # Grades of unit standing still, 900 s each (the 1-s block noise of the rate is ARW x 60
+    # deg/h a axis): a near-navigation ring-laser unit, a tactical fibre-optic unit and a
+    # MEMS unit, with the biases of their class.
+    SimPreset.NAVIGATION: SimConfig(arw_dpsh=0.002, vrw_mpsh=0.005,
+                                    gyro_bias_dph=(0.01, -0.008, 0.012),
+                                    accel_bias_ug=(20.0, -10.0, 30.0),
+                                    serial="SIM-NAV-0001", unit="SIM-RLG"),
+    SimPreset.TACTICAL: SimConfig(arw_dpsh=0.1, vrw_mpsh=0.05, gyro_bias_dph=(3.0, -2.0, 4.0),
+                                  accel_bias_ug=(500.0, -300.0, 800.0),
+                                  serial="SIM-TAC-0001", unit="SIM-FOG-T"),
+    SimPreset.MEMS: SimConfig(arw_dpsh=0.3, vrw_mpsh=0.2, gyro_bias_dph=(200.0, -150.0, 250.0),
+                              accel_bias_ug=(5000.0, -3000.0, 4000.0),
+                              serial="SIM-MEMS-0001", unit="SIM-MEMS"),
 }
 
 

@@ -1,13 +1,12 @@
 """Motion detection at every grade of unit: a still unit is never called moved, and no more of
 its seconds are called disturbed than the false-alarm rate allows; real motion is found.
 
-Grades (1-s block noise of the rate = ARW [deg/sqrt(h)] x 60 deg/h per axis):
-
-* near-navigation: ARW 0.002 deg/sqrt(h), VRW 0.005 m/s/sqrt(h), biases 0.01 deg/h, 20 ug;
-* tactical: ARW 0.1, VRW 0.05, biases of a few deg/h and a few hundred ug;
-* MEMS: ARW 0.3, VRW 0.2, gyro biases 200 deg/h, accelerometer biases 5 mg;
-* the issue's extremes: ARW 1 deg/sqrt(h) (60 deg/h a second), VRW 0.5 m/s/sqrt(h) (850 ug a
-  second), gyro biases 1000 deg/h and accelerometer biases 10 mg.
+Grades (1-s block noise of the rate = ARW [deg/sqrt(h)] x 60 deg/h per axis): the simulator's
+presets ``navigation`` (ARW 0.002 deg/sqrt(h), VRW 0.005 m/s/sqrt(h), biases 0.01 deg/h, 20
+ug), ``tactical`` (ARW 0.1, VRW 0.05, biases of a few deg/h and a few hundred ug) and ``mems``
+(ARW 0.3, VRW 0.2, gyro biases 200 deg/h, accelerometer biases 5 mg), and the issue's
+extremes: ARW 1 deg/sqrt(h) (60 deg/h a second), VRW 0.5 m/s/sqrt(h) (850 ug a second), gyro
+biases 1000 deg/h and accelerometer biases 10 mg.
 """
 
 from __future__ import annotations
@@ -19,24 +18,20 @@ import pytest
 
 from pipeline.nav.motion import FALSE_ALARM_PER_BLOCK, detect_motion
 from pipeline.process.spans import assess_motion_sums
-from pipeline.sim.config import SimConfig
+from pipeline.sim.config import PRESETS
 from pipeline.sim.record import simulate_record
 
 GRADES = {
-    "navigation": dict(arw_dpsh=0.002, vrw_mpsh=0.005, gyro_bias_dph=(0.01, -0.008, 0.012),
-                       accel_bias_ug=(20.0, -10.0, 30.0)),
-    "tactical": dict(arw_dpsh=0.1, vrw_mpsh=0.05, gyro_bias_dph=(3.0, -2.0, 4.0),
-                     accel_bias_ug=(500.0, -300.0, 800.0)),
-    "mems": dict(arw_dpsh=0.3, vrw_mpsh=0.2, gyro_bias_dph=(200.0, -150.0, 250.0),
-                 accel_bias_ug=(5000.0, -3000.0, 4000.0)),
-    "extreme": dict(arw_dpsh=1.0, vrw_mpsh=0.5, gyro_bias_dph=(1000.0, -1000.0, 1000.0),
-                    accel_bias_ug=(10000.0, -10000.0, 10000.0)),
+    **{grade: PRESETS[grade] for grade in ("navigation", "tactical", "mems")},
+    "extreme": dataclasses.replace(PRESETS["mems"], arw_dpsh=1.0, vrw_mpsh=0.5,
+                                   gyro_bias_dph=(1000.0, -1000.0, 1000.0),
+                                   accel_bias_ug=(10000.0, -10000.0, 10000.0)),
 }
 DURATION_S = 900.0
 
 
 def _record(grade: str, seed: int) -> tuple[np.ndarray, np.ndarray, float]:
-    cfg = dataclasses.replace(SimConfig(duration_s=DURATION_S, seed=seed), **GRADES[grade])
+    cfg = dataclasses.replace(GRADES[grade], duration_s=DURATION_S, seed=seed)
     rec, _ = simulate_record(cfg)
     return rec.dtheta_rad.copy(), rec.dv_mps.copy(), rec.period_s
 
