@@ -18,6 +18,7 @@ from pipeline.core.palette import (
     AXIS_COLORS,
     SERIES_COLORS,
     TRUTH_COLOR,
+    method_color,
     mode_color,
 )
 from pipeline.core.units import (
@@ -190,11 +191,8 @@ def running_figure(data: CertificateData) -> bytes | None:
     truth = data.biases.truth_dph
     for i, axis in enumerate(AXES):
         ax = axes[0, i]
-        # Methods take the series colours in the order drawn (not method_color): an archive
-        # without the traditional estimate draws direct in the second colour, as every
-        # certificate made so far does.
-        for k, (method, (t, b, sig)) in enumerate(s.running.items()):
-            color = SERIES_COLORS[k]
+        for method, (t, b, sig) in s.running.items():
+            color = method_color(method)
             tt, bb = thin(t, b[:, i])
             ax.plot(tt, bb, color=color, label=method)
             ok = np.isfinite(sig[:, i])
@@ -232,8 +230,8 @@ def temperature_figure(data: CertificateData) -> bytes | None:
     ax.set_ylabel("degC")
     ax.set_title("sensor temperature and estimate windows")
     windows = list(data.conditions.windows.items())
-    for k, (_method, (w0, w1)) in enumerate(windows):  # colours as in running_figure
-        lanes.broken_barh([(w0, w1 - w0)], (k - 0.35, 0.7), color=SERIES_COLORS[k])
+    for k, (method, (w0, w1)) in enumerate(windows):  # colours as in running_figure
+        lanes.broken_barh([(w0, w1 - w0)], (k - 0.35, 0.7), color=method_color(method))
     warm = data.conditions.warmup_s
     for axis in (ax, lanes):
         if warm is not None:
