@@ -27,10 +27,12 @@ from pipeline.core.fileio import (
     check_output_path,
     ensure_dir,
     is_mcap,
+    is_rosbag2_folder,
 )
 from pipeline.core.session import Session
 from pipeline.core.vocabulary import INGEST_RECORD, PROCESSED_SUFFIX
-from pipeline.ingest.stage import IngestResult, ingest
+from pipeline.ingest.rosbag import SourceOptions
+from pipeline.ingest.stage import IngestResult, ingest, ros_form_of
 from pipeline.process.stage import Attach, ProcessOptions, ProcessResult, process
 from pipeline.process.summary import calibration_lines
 
@@ -48,7 +50,8 @@ class RunOptions:
     view's raw-sample rate [Hz] (None: the view stage's default); magnify: the view's 3-D
     magnification (None: automatic); overwrite: replace existing outputs; stem: the outputs'
     name (None: the input's stem); pdf: also write the certificate as PDF there; spec: the
-    unit specification (TOML, docs/spec.md) the certificate checks against.
+    unit specification (TOML, docs/spec.md) the certificate checks against; source: how a ROS
+    bag is read and whether the input is attached, the input's form forced (None: defaults).
     """
 
     session: Session | None = None
@@ -62,6 +65,20 @@ class RunOptions:
     stem: str | None = None
     pdf: Path | None = None
     spec: Path | None = None
+    source: SourceOptions | None = None
+
+
+def is_archive_input(source: Path, options: SourceOptions | None = None) -> bool:
+    """True when ``source`` is one of our MCAP archives (processed from the start), not a dump
+    or a ROS bag (an MCAP of ROS messages, a rosbag2 folder) to ingest first.
+
+    Raises:
+        PipelineError: an unreadable file.
+    """
+    forced = options.form if options is not None else None
+    if forced is not None or is_rosbag2_folder(source):
+        return False
+    return is_mcap(source) and ros_form_of(source) is None
 
 
 def certificate_attachment(spec: Path | None = None,
@@ -181,11 +198,12 @@ def run(source: Path, outdir: Path, options: RunOptions | None = None,
     opts = options or RunOptions()
     source = Path(source)
     say = progress or (lambda _msg: None)
-    check_input_file(source, RUN_KINDS, directory_hint=RUN_DIRECTORY_HINT)
+    if not is_rosbag2_folder(source):
+        check_input_file(source, RUN_KINDS, directory_hint=RUN_DIRECTORY_HINT)
     paths = run_paths(source, outdir, opts.stem)
     if opts.pdf is not None:
         paths = dataclasses.replace(paths, pdf=Path(opts.pdf))
-    archive_input = is_mcap(source)
+    archive_input = is_archive_input(source, opts.source)
     outputs = [paths.processed, paths.rrd, paths.passport, paths.report]
     if paths.pdf is not None:
         outputs.append(paths.pdf)
@@ -238,6 +256,7 @@ def _run_stages(source: Path, paths: RunPaths, archive_input: bool,
             truth=run_opts.truth,
             start_utc=run_opts.start_utc,
             overwrite=overwrite,
+            source=run_opts.source,
         )
         archive = paths.archive
         counters = ingested.counters()

@@ -24,29 +24,34 @@ import polars as pl
 
 from pipeline.batch.engines import Job, Progress, run_jobs
 from pipeline.core.errors import PipelineError
-from pipeline.core.fileio import check_output_path, is_mcap, sha256_file
+from pipeline.core.fileio import check_output_path, is_mcap, is_rosbag2_folder, sha256_file
 from pipeline.core.session import Session, default_session_path, load_session_file
 from pipeline.core.sidecar import note_misnamed_session_files
 from pipeline.core.vocabulary import METHODS, PROCESSED_SUFFIX, TRUTH_SUFFIX
 from pipeline.fleet.table import combine, read_fleet, rows_to_frame, write_fleet
+from pipeline.ingest.rosbag import SourceOptions, source_sha256
+from pipeline.ingest.stage import ros_form_of
 from pipeline.process.stage import ProcessOptions
 
-#: File names a directory scan picks up as inputs (dumps and raw archives).
-INPUT_SUFFIXES = (".bin", ".csv", ".txt", ".imu", ".mcap")
+#: File names a directory scan picks up as inputs (dumps, raw archives, ROS bags).
+INPUT_SUFFIXES = (".bin", ".csv", ".txt", ".imu", ".mcap", ".bag")
 FLEET_CSV = "fleet.csv"
 FLEET_PARQUET = "fleet.parquet"
 
 
 def find_inputs(spec: str) -> list[Path]:
-    """Inputs of a directory (its dumps and raw archives, not our own outputs) or a glob."""
+    """Inputs of a directory (its dumps, raw archives and ROS bags: ``.bag``, ``.mcap`` of ROS
+    messages, rosbag2 folders; not our own outputs) or a glob."""
     path = Path(spec)
-    if path.is_dir():
-        found = [p for p in sorted(path.iterdir()) if p.is_file() and _is_input(p)]
+    if path.is_dir() and not is_rosbag2_folder(path):
+        found = [p for p in sorted(path.iterdir())
+                 if (p.is_file() and _is_input(p)) or is_rosbag2_folder(p)]
     else:
-        found = [Path(p) for p in sorted(glob.glob(spec)) if Path(p).is_file()]
+        found = [Path(p) for p in sorted(glob.glob(spec))
+                 if Path(p).is_file() or is_rosbag2_folder(Path(p))]
     if not found:
-        raise PipelineError(f"{spec}: no dumps or archives found (looked for "
-                            f"{', '.join(INPUT_SUFFIXES)} files)")
+        raise PipelineError(f"{spec}: no dumps, archives or bags found (looked for "
+                            f"{', '.join(INPUT_SUFFIXES)} files and rosbag2 folders)")
     return found
 
 
@@ -55,6 +60,14 @@ def _is_input(path: Path) -> bool:
     if name.endswith((PROCESSED_SUFFIX, TRUTH_SUFFIX, ".session.toml")):
         return False
     return path.suffix.lower() in INPUT_SUFFIXES
+
+
+def unit_source(path: Path, options: SourceOptions | None) -> SourceOptions | None:
+    """The source options of one input: all of them for a ROS bag (topic, time, frame); for a
+    unit dump or an archive only whether the input is attached."""
+    if options is None or is_rosbag2_folder(path) or ros_form_of(path) is not None:
+        return options
+    return SourceOptions(attach=options.attach)
 
 
 def unique_stems(inputs: list[Path]) -> list[str]:
@@ -78,6 +91,8 @@ def input_sha256(path: Path) -> str | None:
     from pipeline.archive.reader import ArchiveReader
 
     try:
+        if is_rosbag2_folder(path):
+            return source_sha256(path)
         if is_mcap(path):
             try:
                 sha = ArchiveReader(path).session().source_sha256
@@ -92,12 +107,12 @@ def input_sha256(path: Path) -> str | None:
 def _check_outputs(source: Path, outdir: Path, stem: str, overwrite: bool) -> None:
     """Refuse before any work when a unit's outputs exist without ``overwrite`` (left by a batch
     that was stopped before it wrote the table, or by another command)."""
-    from pipeline.run import run_paths
+    from pipeline.run import is_archive_input, run_paths
 
     paths = run_paths(source, outdir, stem)
     outputs = [paths.processed, paths.rrd, paths.passport, paths.report]
     try:
-        if not is_mcap(source):
+        if not is_archive_input(source):
             outputs.insert(0, paths.archive)
     except PipelineError:
         return  # unreadable input: its run gives the error row
@@ -146,9 +161,11 @@ def batch(
     session_file: Path | None = None,
     overwrite: bool = False,
     progress: Progress | None = None,
+    source_options: SourceOptions | None = None,
 ) -> BatchResult:
     """Run every new input of ``spec`` into ``outdir`` and add its row to the fleet table
-    ``fleet`` (default ``outdir/fleet.parquet``, with a CSV copy beside it)."""
+    ``fleet`` (default ``outdir/fleet.parquet``, with a CSV copy beside it);
+    ``source_options``: how each ROS bag is read (:func:`unit_source`)."""
     inputs = find_inputs(spec)
     outdir = Path(outdir)
     fleet_path = Path(fleet) if fleet is not None else outdir / FLEET_PARQUET

@@ -9,7 +9,9 @@ from typing import Any
 import typer
 
 from pipeline.cli.collector import freeze_imports
+from pipeline.cli.ingest import source_options
 from pipeline.cli.options import (
+    BATCH_SOURCE_OPTIONS,
     GAPS,
     MOTION,
     OUTPUT_FORMS,
@@ -48,7 +50,8 @@ def echo_batch(result: Any, json_out: bool, quiet: bool) -> None:
 
 
 @command(
-    argument("inputs", str, "A directory of dumps/archives, or a glob (quote it)."),
+    argument("inputs", str, "A directory of dumps, archives and ROS bags, or a glob (quote "
+                            "it)."),
     option("outdir", Path, REQUIRED, "-o", "--outdir",
            help="Directory for the outputs and the fleet table.", show_default=False),
     option("fleet", Path | None, None, "--fleet", help="Fleet table to add the rows to "
@@ -62,7 +65,7 @@ def echo_batch(result: Any, json_out: bool, quiet: bool) -> None:
            "processes).", show_default=False),
     option("jobs", int | None, None, "--jobs", "-j",
            help="Parallel processes (default: one per core).", min=1, show_default=False),
-    SESSION_FILE, METHOD_OPTIONS, MOTION, GAPS,
+    SESSION_FILE, BATCH_SOURCE_OPTIONS, METHOD_OPTIONS, MOTION, GAPS,
     overwrite("Replace existing outputs, and process again inputs already in the fleet table."),
     OUTPUT_FORMS,
 )
@@ -92,7 +95,8 @@ def batch_command(**options: Any) -> None:
 
     result = batch(o.inputs, o.outdir, fleet=o.fleet, jobs=o.jobs, engine=o.engine,
                    scheduler=o.scheduler, process_options=opts, session_file=o.session,
-                   overwrite=o.overwrite, progress=report)
+                   overwrite=o.overwrite, progress=report,
+                   source_options=source_options(o))
     echo_batch(result, o.json_out, o.quiet)
     if result.failed:
         raise PipelineError(f"{result.failed} of {result.rows.height} input(s) of this batch "

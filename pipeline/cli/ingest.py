@@ -16,6 +16,7 @@ from pipeline.cli.options import (
     SERIAL,
     SESSION_FILE,
     SITE,
+    SOURCE_OPTIONS,
     START_UTC,
     TRUTH,
     Values,
@@ -28,6 +29,7 @@ from pipeline.core.fileio import check_archive_input, check_dump_input, check_ou
 
 if TYPE_CHECKING:  # for annotations only: the commands import the stages when they run
     from pipeline.core.session import Session
+    from pipeline.ingest.rosbag import SourceOptions
 
 
 def operator_session(o: Values) -> Session:
@@ -40,20 +42,39 @@ def operator_session(o: Values) -> Session:
                    heading_ref_sigma_deg=o.get("heading_sigma_deg"))
 
 
+def source_options(o: Values) -> SourceOptions:
+    """How the input is read (``--format``, ``--topic``, ``--temperature-topic``, ``--time``,
+    ``--frame``, ``--no-attach``; those a command has)."""
+    from pipeline.ingest.rosbag import SourceOptions
+
+    return SourceOptions(topic=o.get("topic"), temperature_topic=o.get("temperature_topic"),
+                         time=o.get("time", "header"), frame=o.get("frame"),
+                         attach=not o.get("no_attach", False), form=o.get("input_format"))
+
+
+def check_source_input(path: Path, o: Values) -> None:
+    """Refuse early what is neither a unit dump nor a ROS bag (unless ``--format`` says)."""
+    from pipeline.ingest.detect import detect_ros_form
+
+    if o.get("input_format") is None and detect_ros_form(path) is None:
+        check_dump_input(path)
+
+
 @command(
     argument("dump", Path, "Unit dump: binary frames (.bin), vendor text export (.csv/.txt) or "
-                           "PSINS .imu; the form is detected from the content."),
+                           "PSINS .imu; or a ROS bag: ROS 2 .mcap, rosbag2 folder, ROS 1 .bag. "
+                           "The form is detected from the content."),
     option("output", Path, REQUIRED, "-o", "--output", help="Archive to write (.mcap).",
            show_default=False),
-    SERIAL, SITE, SESSION_FILE, TRUTH, START_UTC,
+    SERIAL, SITE, SESSION_FILE, TRUTH, START_UTC, SOURCE_OPTIONS,
     overwrite("Replace an existing archive."), OUTPUT_FORMS,
 )
 def ingest_command(**options: Any) -> None:
-    """Decode a unit dump into an MCAP archive, reporting every fault found."""
+    """Decode a unit dump or a ROS bag into an MCAP archive, reporting every fault found."""
     import json
 
     o = Values(options)
-    check_dump_input(o.dump)
+    check_source_input(o.dump, o)
     check_output_path(o.output, inputs=(o.dump,), overwrite=o.overwrite, suffix=".mcap",
                       option="-o")
     from pipeline.ingest.stage import ingest
@@ -61,7 +82,8 @@ def ingest_command(**options: Any) -> None:
     freeze_imports()
 
     result = ingest(o.dump, o.output, session=operator_session(o), session_file=o.session,
-                    truth=o.truth, start_utc=o.start_utc, overwrite=o.overwrite)
+                    truth=o.truth, start_utc=o.start_utc, overwrite=o.overwrite,
+                    source=source_options(o))
     if o.json_out:
         typer.echo(json.dumps(result.to_json(), indent=2))
     elif not o.quiet:

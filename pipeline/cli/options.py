@@ -22,7 +22,7 @@ import typer
 
 from pipeline.core.errors import PipelineError
 from pipeline.core.fields import field_doc
-from pipeline.core.vocabulary import GapPolicy, PassportMethod
+from pipeline.core.vocabulary import DumpForm, GapPolicy, PassportMethod
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -110,6 +110,26 @@ def parse_triplet(text: str, option: str, names: str = "X,Y,Z",
     except PipelineError as exc:
         raise PipelineError(f"{option}: {exc}") from None
     return (x, y, z)
+
+
+def time_source(text: str) -> str:
+    """``--time``: header or log."""
+    value = str(text).strip().lower()
+    if value not in ("header", "log"):
+        raise typer.BadParameter(f"{text!r}: expected header (the IMU messages' header stamps) "
+                                 "or log (the times the bag logged them)")
+    return value
+
+
+def body_frame(text: str) -> str:
+    """``--frame``: rfu, flu, frd or an explicit map AXES such as y,-x,z (checked here, so a
+    bad one is refused before any work)."""
+    from pipeline.ingest.frames import parse_frame
+
+    try:
+        return parse_frame(str(text), option="").frame
+    except PipelineError as exc:
+        raise typer.BadParameter(str(exc).strip()) from None
 
 
 def control_s(text: str) -> str:
@@ -329,3 +349,29 @@ WEB_PORT = option("web_port", int, 9090, help="--serve: HTTP port of the web vie
                   max=65535)
 GRPC_PORT = option("grpc_port", int, 9876, help="--serve: gRPC port of the data server.", min=1,
                    max=65535)
+
+SOURCE = "Source (ROS bags)"
+INPUT_FORMAT = option(
+    "input_format", DumpForm | None, None, "--format", help="The input's form (default: "
+    "detected from the content): bin, text, psins (unit dumps), ros2-mcap, ros2-bag (a rosbag2 "
+    "folder), ros1-bag.", rich_help_panel=SOURCE, show_default=False)
+TOPIC = option("topic", str | None, None, "--topic", help="ROS bag: the sensor_msgs/msg/Imu "
+               "topic (default: the only one).", rich_help_panel=SOURCE, show_default=False)
+TEMPERATURE_TOPIC = option(
+    "temperature_topic", str | None, None, "--temperature-topic",
+    help="ROS bag: a sensor_msgs/msg/Temperature topic giving the samples' temperature.",
+    rich_help_panel=SOURCE, show_default=False)
+TIME = option("time", str, "header", "--time", help="ROS bag: sample times from the IMU "
+              "messages' header stamps (header) or the bag's log times (log).",
+              rich_help_panel=SOURCE, parser=time_source)
+FRAME = option(
+    "frame", str | None, None, "--frame", help="Body axes of the input: rfu, flu, frd or a map "
+    "AXES such as y,-x,z (the project's X,Y,Z in the input's axes). Default: flu for ROS bags "
+    "(REP 103), rfu for unit dumps.", rich_help_panel=SOURCE, show_default=False,
+    parser=body_frame)
+NO_ATTACH = option("no_attach", bool, False, "--no-attach", help="Do not attach the original "
+                   "file to the archive (its sha256 is still recorded).",
+                   rich_help_panel=SOURCE)
+#: How a ROS bag is read (ingest, run); batch takes them but --format (its inputs are mixed).
+SOURCE_OPTIONS = (INPUT_FORMAT, TOPIC, TEMPERATURE_TOPIC, TIME, FRAME, NO_ATTACH)
+BATCH_SOURCE_OPTIONS = SOURCE_OPTIONS[1:]

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import typer
 
 from pipeline.cli.collector import freeze_imports
-from pipeline.cli.ingest import operator_session
+from pipeline.cli.ingest import operator_session, source_options
 from pipeline.cli.options import (
     GAPS,
     GRPC_PORT,
@@ -23,6 +23,7 @@ from pipeline.cli.options import (
     PDF,
     RAW_RATE,
     SESSION_FILE,
+    SOURCE_OPTIONS,
     SPEC,
     START_UTC,
     TARGET_SIGMA,
@@ -37,7 +38,12 @@ from pipeline.cli.options import (
 )
 from pipeline.cli.process import METHOD_OPTIONS, process_options
 from pipeline.cli.report import spec_failed
-from pipeline.core.fileio import RUN_DIRECTORY_HINT, RUN_KINDS, check_input_file
+from pipeline.core.fileio import (
+    RUN_DIRECTORY_HINT,
+    RUN_KINDS,
+    check_input_file,
+    is_rosbag2_folder,
+)
 
 if TYPE_CHECKING:  # for annotations only: the commands import the stages when they run
     from pipeline.run import RunResult
@@ -62,10 +68,11 @@ def with_progress(o: Values, work: Callable[[Callable[[str], None] | None], RunR
 
 
 @command(
-    argument("dump", Path, "Unit dump (.bin, .csv/.txt, .imu) or a raw archive (.mcap)."),
+    argument("dump", Path, "Unit dump (.bin, .csv/.txt, .imu), a raw archive (.mcap) or a ROS "
+                           "bag (ROS 2 .mcap, rosbag2 folder, ROS 1 .bag)."),
     option("outdir", Path, Path("."), "-o", "--outdir", help="Directory for the outputs."),
-    SESSION_FILE, TRUTH, START_UTC, METHOD_OPTIONS, PASSPORT_IN, PASSPORT_METHOD, VERIFY, SPEC,
-    PDF, TARGET_SIGMA, MOTION, GAPS, RAW_RATE, MAGNIFY,
+    SESSION_FILE, TRUTH, START_UTC, SOURCE_OPTIONS, METHOD_OPTIONS, PASSPORT_IN,
+    PASSPORT_METHOD, VERIFY, SPEC, PDF, TARGET_SIGMA, MOTION, GAPS, RAW_RATE, MAGNIFY,
     option("spawn", bool, False, help="Then open the recording in a native viewer."),
     option("serve", bool, False, help="Then host the web viewer on localhost, print its "
                                       "address, stop on Ctrl-C."),
@@ -81,7 +88,8 @@ def run_command(**options: Any) -> None:
     import json
 
     o = Values(options)
-    check_input_file(o.dump, RUN_KINDS, directory_hint=RUN_DIRECTORY_HINT)  # before slow imports
+    if not is_rosbag2_folder(o.dump):  # before slow imports
+        check_input_file(o.dump, RUN_KINDS, directory_hint=RUN_DIRECTORY_HINT)
     from pipeline.run import RunOptions, run
 
     freeze_imports()
@@ -92,7 +100,8 @@ def run_command(**options: Any) -> None:
         return run(o.dump, o.outdir, RunOptions(
             session=operator, session_file=o.session, truth=o.truth, start_utc=o.start_utc,
             process_options=opts, raw_rate_hz=o.raw_rate_hz, magnify=o.magnify,
-            overwrite=o.overwrite, pdf=o.pdf, spec=o.get("spec")), progress=progress)
+            overwrite=o.overwrite, pdf=o.pdf, spec=o.get("spec"), source=source_options(o)),
+            progress=progress)
 
     result = with_progress(o, run_with)
     if o.json_out:

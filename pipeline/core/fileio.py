@@ -260,6 +260,13 @@ def check_input_file(path: Path, what: str, option: str | None = None,
         raise PipelineError(f"{given}: not a regular file (expected {what})")
 
 
+def is_rosbag2_folder(path: Path) -> bool:
+    """True for a directory holding ``metadata.yaml``: a rosbag2 folder, an input of ingest and
+    run (another directory is not)."""
+    path = Path(path)
+    return path.is_dir() and (path / "metadata.yaml").is_file()
+
+
 def is_mcap(path: Path) -> bool:
     """True when the file starts with the MCAP magic (PipelineError if it cannot be read)."""
     try:

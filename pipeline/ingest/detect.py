@@ -23,6 +23,8 @@ _SNIFF_BYTES = 1 << 16
 ROS1_MAGIC = b"#ROSBAG V2.0"
 #: The MCAP header's library of the archives this project writes (ours are not sources).
 OWN_LIBRARY_PREFIX = LIBRARY.split("/")[0] + "/"
+#: The forms read by :mod:`pipeline.ingest.rosbag`.
+ROS_FORMS = (DumpForm.ROS2_MCAP, DumpForm.ROS2_BAG, DumpForm.ROS1_BAG)
 
 
 def detect_ros_form(path: Path) -> DumpForm | None:

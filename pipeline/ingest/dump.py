@@ -157,9 +157,10 @@ class TextSamples:
         pass
 
 
-def open_dump(path: Path, *, block_bytes: int = BLOCK_BYTES,
-              block_frames: int = BLOCK_FRAMES) -> DumpSamples:
-    """Detect the form of the dump file ``path`` and decode it (pass 1 for binary frames).
+def open_dump(path: Path, *, block_bytes: int = BLOCK_BYTES, block_frames: int = BLOCK_FRAMES,
+              form: DumpForm | None = None) -> DumpSamples:
+    """Detect the form of the dump file ``path`` (unless ``form`` is given: ``--format``) and
+    decode it (pass 1 for binary frames).
 
     Raises:
         PipelineError: unreadable file; DumpFormatError for a bad dump.
@@ -167,7 +168,7 @@ def open_dump(path: Path, *, block_bytes: int = BLOCK_BYTES,
     path = Path(path)
     name = path.name
     try:
-        form = detect_form_file(path, name=name)
+        form = form or detect_form_file(path, name=name)
         if form == DumpForm.BIN:
             return BinarySamples(path, block_bytes=block_bytes, block_frames=block_frames)
         return TextSamples(path, block_bytes=block_bytes, psins=form == DumpForm.PSINS)

@@ -57,6 +57,7 @@ class SourceOptions:
         time: ``header`` (the messages' header stamps) or ``log`` (``--time``).
         frame: the source's body axes (``--frame``: rfu, flu, frd or AXES); None: flu.
         attach: attach the original file(s) to the archive (``--no-attach``: only the sha256).
+        form: the input's form (``--format``); None: detected from the content.
     """
 
     topic: str | None = None
@@ -64,16 +65,17 @@ class SourceOptions:
     time: str = "header"
     frame: str | None = None
     attach: bool = True
+    form: DumpForm | None = None
 
 
-def _sha256(path: Path) -> str:
+def source_sha256(path: Path) -> str:
     """sha256 of a file; of a folder, that of its files' names and sha256 in name order."""
     if path.is_file():
         with open(path, "rb") as fh:
             return hashlib.file_digest(fh, "sha256").hexdigest()
     digest = hashlib.sha256()
     for p in sorted(q for q in path.iterdir() if q.is_file()):
-        digest.update(f"{p.name}\0{_sha256(p)}\n".encode())
+        digest.update(f"{p.name}\0{source_sha256(p)}\n".encode())
     return digest.hexdigest()
 
 
@@ -219,7 +221,7 @@ class RosbagSamples:
         if opts.time not in TIME_SOURCES:
             raise PipelineError(f"--time {opts.time!r}: expected header or log")
         self.axes: AxisMap = parse_frame(opts.frame or ROS_DEFAULT_FRAME)
-        self.sha256 = _sha256(self.path)
+        self.sha256 = source_sha256(self.path)
         try:
             self._bag = _Bag(self.path, form)
         except Exception as exc:  # rosbags raises its own errors, and KeyError, for bad bags

@@ -49,8 +49,9 @@ from pipeline.core.vocabulary import (
 )
 from pipeline.ingest import channels
 from pipeline.ingest.binary import BLOCK_BYTES, BLOCK_FRAMES, decode_frames
-from pipeline.ingest.detect import detect_form, detect_ros_form
+from pipeline.ingest.detect import ROS_FORMS, detect_form, detect_ros_form
 from pipeline.ingest.dump import DumpSamples, open_dump
+from pipeline.ingest.frames import NAMED_FRAMES, parse_frame
 from pipeline.ingest.psins import decode_psins
 from pipeline.ingest.rosbag import RosbagSamples, SourceOptions
 from pipeline.ingest.text import decode_text
@@ -168,6 +169,36 @@ def decode_dump(
     return form, record, diag, header, None
 
 
+def ros_form_of(path: Path, forced: DumpForm | None = None) -> DumpForm | None:
+    """The ROS form ``path`` is read as: ``forced`` (``--format``) when it is one, None when
+    ``forced`` is a unit dump's form, else the detected one (None: not a ROS bag)."""
+    if forced is not None:
+        return forced if forced in ROS_FORMS else None
+    return detect_ros_form(path)
+
+
+def check_dump_source(source: SourceOptions | None) -> None:
+    """Refuse the options of a ROS bag given with a unit dump (its axes are RFU, its times
+    the unit's own).
+
+    Raises:
+        PipelineError: ``--topic``, ``--temperature-topic``, ``--time log`` or a ``--frame``
+            other than rfu.
+    """
+    if source is None:
+        return
+    given = [flag for flag, value in (("--topic", source.topic),
+                                      ("--temperature-topic", source.temperature_topic))
+             if value is not None]
+    if source.time != "header":
+        given.append(f"--time {source.time}")
+    if source.frame is not None and parse_frame(source.frame).axes != NAMED_FRAMES["rfu"]:
+        given.append(f"--frame {source.frame}")
+    if given:
+        raise PipelineError(f"{', '.join(given)}: only for a ROS bag; a unit dump has no "
+                            "topics, its times are the unit's and its axes the project's (rfu)")
+
+
 def ingest(
     dump: Path,
     output: Path,
@@ -204,12 +235,14 @@ def ingest(
     """
     dump = Path(dump)
     output = Path(output)
-    ros_form = detect_ros_form(dump)
+    forced = source.form if source is not None else None
+    ros_form = ros_form_of(dump, forced)
     if ros_form is None:
         check_dump_input(dump)
+        check_dump_source(source)
     check_output_path(output, inputs=(dump,), overwrite=overwrite, suffix=".mcap", option="-o")
     src = (RosbagSamples(dump, ros_form, source, block_samples=block_frames) if ros_form
-           else open_dump(dump, block_bytes=block_bytes, block_frames=block_frames))
+           else open_dump(dump, block_bytes=block_bytes, block_frames=block_frames, form=forced))
     try:
         return _ingest(src, dump, output, session=session, session_file=session_file,
                        truth=truth, start_utc=start_utc, overwrite=overwrite,

@@ -4,7 +4,6 @@ the biases of the simulated dump; the axis maps, the time faults and every bad i
 
 from __future__ import annotations
 
-import shutil
 import struct
 from pathlib import Path
 
@@ -14,7 +13,15 @@ from mcap.reader import make_reader
 from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
-from rosbags.typesys import Stores, get_typestore
+from support.ros_bags import (
+    FORMS,
+    TS1,
+    TS2,
+    bag_path,
+    imu_message,
+    stamp,
+    write_bag,
+)
 
 from pipeline.archive.inspect import format_inspection, inspect_archive
 from pipeline.archive.reader import read_imu_record
@@ -36,87 +43,6 @@ SESSION = Session(latitude_deg=55.75, longitude_deg=37.62, height_m=156.0, headi
                   serial="SN-17")
 #: 600 s at 100 Hz: alignment, control and a free run long enough for the traditional fit.
 CFG = SimConfig(duration_s=600.0, gyro_bias_dph=(1.0, -0.8, 1.2), seed=11)
-FORMS = ("ros2-mcap", "ros2-sqlite3", "ros1")
-TS2 = get_typestore(Stores.ROS2_HUMBLE)
-TS1 = get_typestore(Stores.ROS1_NOETIC)
-#: The project's RFU -> REP 103's FLU (x forward = Y, y left = -X, z up = Z).
-RFU_TO_FLU = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _imu_message(ros1: bool, stamp_ns: int, w: np.ndarray, f: np.ndarray, seq: int) -> object:
-    ts = TS1 if ros1 else TS2
-    t = ts.types["builtin_interfaces/msg/Time"](sec=stamp_ns // NS_PER_S,
-                                                nanosec=stamp_ns % NS_PER_S)
-    header_type = ts.types["std_msgs/msg/Header"]
-    header = (header_type(seq=seq, stamp=t, frame_id="imu_link") if ros1
-              else header_type(stamp=t, frame_id="imu_link"))
-    v = ts.types["geometry_msgs/msg/Vector3"]
-    return ts.types["sensor_msgs/msg/Imu"](
-        header=header,
-        orientation=ts.types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
-        orientation_covariance=np.full(9, -1.0),
-        angular_velocity=v(x=float(w[0]), y=float(w[1]), z=float(w[2])),
-        angular_velocity_covariance=np.zeros(9),
-        linear_acceleration=v(x=float(f[0]), y=float(f[1]), z=float(f[2])),
-        linear_acceleration_covariance=np.zeros(9),
-    )
-
-
-def write_bag(path: Path, form: str, record: ImuRecord, *, stamps_ns: np.ndarray | None = None,
-              topic: str = "/imu/data_raw", extra_imu_topic: str | None = None,
-              temperature_topic: str | None = None) -> Path:
-    """Write ``record`` (RFU increments) as a bag of ``form`` in FLU with rosbags; the stored
-    (log) order is that of ``stamps_ns`` as given (default: the record's own times)."""
-    ros1 = form == "ros1"
-    ts = TS1 if ros1 else TS2
-    serialize = ts.serialize_ros1 if ros1 else ts.serialize_cdr
-    if stamps_ns is None:
-        stamps_ns = np.rint(record.time_s * NS_PER_S).astype(np.int64)
-    w_flu = record.gyro_rate_radps @ RFU_TO_FLU.T
-    f_flu = record.specific_force_mps2 @ RFU_TO_FLU.T
-    imu_type, temp_type = "sensor_msgs/msg/Imu", "sensor_msgs/msg/Temperature"
-    if ros1:
-        writer: Writer1 | Writer2 = Writer1(path)
-    else:
-        plugin = StoragePlugin.MCAP if form == "ros2-mcap" else StoragePlugin.SQLITE3
-        writer = Writer2(path, version=9, storage_plugin=plugin)
-    with writer:
-        conn = writer.add_connection(topic, imu_type, typestore=ts)
-        extra = (writer.add_connection(extra_imu_topic, imu_type, typestore=ts)
-                 if extra_imu_topic else None)
-        temp = (writer.add_connection(temperature_topic, temp_type, typestore=ts)
-                if temperature_topic else None)
-        log_ns = np.sort(stamps_ns) + 10**6  # logged 1 ms after, in stored order
-        for k in range(len(record)):
-            s = int(stamps_ns[k])
-            raw = serialize(_imu_message(ros1, s, w_flu[k], f_flu[k], k), imu_type)
-            writer.write(conn, int(log_ns[k]), raw)
-            if extra is not None:
-                writer.write(extra, int(log_ns[k]), raw)
-            if temp is not None and k % 100 == 0:
-                header = (ts.types["std_msgs/msg/Header"](seq=k, stamp=_time(ts, s), frame_id="")
-                          if ros1 else ts.types["std_msgs/msg/Header"](stamp=_time(ts, s),
-                                                                       frame_id=""))
-                msg = ts.types[temp_type](header=header,
-                                          temperature=float(record.temperature_c[k]),
-                                          variance=0.0)
-                writer.write(temp, int(log_ns[k]), serialize(msg, temp_type))
-    if form == "ros2-mcap":  # a bare .mcap, as a recorder leaves it, without the folder
-        mcap = next(path.glob("*.mcap"))
-        bare = path.with_suffix(".mcap")
-        shutil.move(mcap, bare)
-        shutil.rmtree(path)
-        return bare
-    return path
-
-
-def _time(ts, stamp_ns: int) -> object:
-    return ts.types["builtin_interfaces/msg/Time"](sec=stamp_ns // NS_PER_S,
-                                                   nanosec=stamp_ns % NS_PER_S)
-
-
-def _bag_path(tmp: Path, form: str) -> Path:
-    return tmp / ("unit.bag" if form == "ros1" else f"unit-{form}")
 
 
 def _jittered(record: ImuRecord, seed: int = 4) -> np.ndarray:
@@ -158,7 +84,7 @@ def record() -> ImuRecord:
 @pytest.mark.parametrize("form", FORMS)
 def test_bag_gives_the_biases_of_the_simulated_dump(form, reference, record, tmp_path) -> None:
     _, expected = reference
-    bag = write_bag(_bag_path(tmp_path, form), form, record, stamps_ns=_jittered(record),
+    bag = write_bag(bag_path(tmp_path, form), form, record, stamps_ns=_jittered(record),
                     temperature_topic="/imu/temperature")
     archive = tmp_path / "bag.mcap"
     result = ingest(bag, archive, session=SESSION,
@@ -192,7 +118,7 @@ def test_samples_map_from_flu_to_rfu_and_sort_by_header_stamp(form, short, tmp_p
     stamps = np.rint(short.time_s * NS_PER_S).astype(np.int64)
     stored = np.arange(len(short))
     stored[[10, 11]] = stored[[11, 10]]  # stored out of order: sorted back by header stamps
-    bag = write_bag(_bag_path(tmp_path, form), form, short.slice(stored),
+    bag = write_bag(bag_path(tmp_path, form), form, short.slice(stored),
                     stamps_ns=stamps[stored])
     src = RosbagSamples(bag, detect_ros_form(bag), SourceOptions(), block_samples=64)
     try:
@@ -323,7 +249,7 @@ def _one_line(call, words: str) -> None:
 
 @pytest.mark.parametrize("form", FORMS)
 def test_bad_bag_inputs_are_one_line_each(form, tiny, tmp_path) -> None:
-    two = write_bag(_bag_path(tmp_path, form), form, tiny, extra_imu_topic="/imu2",
+    two = write_bag(bag_path(tmp_path, form), form, tiny, extra_imu_topic="/imu2",
                     temperature_topic="/temp")
     out = tmp_path / "out.mcap"
     _one_line(lambda: ingest(two, out), r"several sensor_msgs/msg/Imu topics \(/imu/data_raw, "
@@ -347,7 +273,7 @@ def test_a_bag_without_imu_or_with_one_message_is_one_line(tiny, tmp_path) -> No
     with Writer1(bag) as w:
         conn = w.add_connection("/t", "sensor_msgs/msg/Temperature", typestore=TS1)
         msg = TS1.types["sensor_msgs/msg/Temperature"](
-            header=TS1.types["std_msgs/msg/Header"](seq=0, stamp=_time(TS1, 5), frame_id=""),
+            header=TS1.types["std_msgs/msg/Header"](seq=0, stamp=stamp(TS1, 5), frame_id=""),
             temperature=20.0, variance=0.0)
         w.write(conn, 5, TS1.serialize_ros1(msg, "sensor_msgs/msg/Temperature"))
     out = tmp_path / "out.mcap"
@@ -380,7 +306,7 @@ def _write_same_messages(path: Path, form: str, stamps_ns: np.ndarray) -> Path:
     ros1 = form == "ros1"
     ts = TS1 if ros1 else TS2
     serialize = ts.serialize_ros1 if ros1 else ts.serialize_cdr
-    template = bytearray(serialize(_imu_message(ros1, 0, np.ones(3), np.ones(3), 0),
+    template = bytearray(serialize(imu_message(ros1, 0, np.ones(3), np.ones(3), 0),
                                    "sensor_msgs/msg/Imu"))
     if ros1:
         writer: Writer1 | Writer2 = Writer1(path)
@@ -408,7 +334,7 @@ def test_memory_of_the_blocks_does_not_grow_with_the_bag(form, tmp_path) -> None
         stamps[1::50], stamps[0::50] = stamps[0::50], stamps[1::50].copy()  # out of order
         folder = tmp_path / str(n)
         folder.mkdir()
-        bag = _write_same_messages(_bag_path(folder, form), form, stamps)
+        bag = _write_same_messages(bag_path(folder, form), form, stamps)
         tracemalloc.start()
         src = RosbagSamples(bag, detect_ros_form(bag), block_samples=512)
         try:
