@@ -205,7 +205,8 @@ def batch(
         _check_outputs(source, outdir, stem, overwrite)
         # Outputs checked above, before any work: the task may replace what an attempt of its
         # own left (a worker killed mid-task is retried on the same outputs).
-        kwargs = {"session": session, "process_options": process_options, "overwrite": True}
+        kwargs = {"session": session, "process_options": process_options, "overwrite": True,
+                  "source": unit_source(source, source_options)}
         todo.append(Job(len(todo), source, outdir, stem, sha, kwargs))
     if todo:
         outdir.mkdir(parents=True, exist_ok=True)
