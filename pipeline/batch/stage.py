@@ -50,7 +50,7 @@ def find_inputs(spec: str) -> list[Path]:
         found = [Path(p) for p in sorted(glob.glob(spec))
                  if Path(p).is_file() or is_rosbag2_folder(Path(p))]
     if not found:
-        raise PipelineError(f"{spec}: no dumps, archives or bags found (looked for "
+        raise PipelineError(f"{spec}: no dumps or archives found (looked for "
                             f"{', '.join(INPUT_SUFFIXES)} files and rosbag2 folders)")
     return found
 
