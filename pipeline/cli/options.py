@@ -350,7 +350,7 @@ WEB_PORT = option("web_port", int, 9090, help="--serve: HTTP port of the web vie
 GRPC_PORT = option("grpc_port", int, 9876, help="--serve: gRPC port of the data server.", min=1,
                    max=65535)
 
-SOURCE = "Source (ROS bags)"
+SOURCE = "Input"
 INPUT_FORMAT = option(
     "input_format", DumpForm | None, None, "--format", help="The input's form (default: "
     "detected from the content): bin, text, psins (unit dumps), ros2-mcap, ros2-bag (a rosbag2 "

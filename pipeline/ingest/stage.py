@@ -217,7 +217,9 @@ def ingest(
     ``dump`` may also be a ROS bag (:mod:`pipeline.ingest.rosbag`: an ``.mcap`` that is not
     one of our archives, a rosbag2 folder, a ROS 1 ``.bag``), read as ``source`` says (topic,
     temperature topic, time, frame); its ``source`` metadata record says how. Any input is
-    attached unless ``source.attach`` is off (its sha256 is in the ``session`` record).
+    attached unless ``source.attach`` is off (its sha256 is in the ``session`` record);
+    ``source.form`` forces the form instead of detecting it. A unit dump refuses the options
+    of a bag (:func:`check_dump_source`).
 
     The dump is decoded and written block by block (``block_bytes`` of the file read at a
     time, ``block_frames`` samples written at a time; the archive is the same for any sizes):
