@@ -88,11 +88,16 @@ def _interrupt(_signum: int, _frame: object) -> None:
 @contextlib.contextmanager
 def _stop_signals() -> Iterator[None]:
     """SIGINT and SIGTERM raise KeyboardInterrupt while serving, even where the parent shell
-    started us with SIGINT ignored (background jobs); the previous handlers come back after."""
+    started us with SIGINT ignored (background jobs); the previous handlers come back after.
+    A SIGTERM handler already installed (the command's, :mod:`pipeline.core.signals`, which
+    makes the command exit 143) is kept: it raises a KeyboardInterrupt too."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = {s: signal.signal(s, _interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    mine = [signal.SIGINT]
+    if signal.getsignal(signal.SIGTERM) in (signal.SIG_DFL, None):
+        mine.append(signal.SIGTERM)
+    previous = {s: signal.signal(s, _interrupt) for s in mine}
     try:
         yield
     finally:

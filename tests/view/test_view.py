@@ -403,23 +403,30 @@ def _listen_addresses(port: int) -> set[str]:
     return found
 
 
+def _serving(cmd: list[str]) -> tuple[subprocess.Popen, str]:
+    """Start ``cmd`` (a web-viewer server) and wait for its address line: (process, line)."""
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 40.0
+    line = ""
+    while time.monotonic() < deadline and "web viewer:" not in line:
+        ready, _, _ = select.select([proc.stdout], [], [], 1.0)
+        if ready:
+            line = proc.stdout.readline()
+        if proc.poll() is not None:
+            break
+    return proc, line
+
+
 def test_serve_prints_address_listens_on_loopback_and_stops_on_sigint(archive: Path) -> None:
     web, grpc = _free_port(), _free_port()
     # The stage function in a child process (the CLI's --serve calls exactly this).
     script = ("import sys; from pipeline.view import view; "
               "view(sys.argv[1], serve=True, web_port=int(sys.argv[2]), grpc_port=int(sys.argv[3]),"
               " announce=lambda line: print(line, flush=True))")
-    proc = subprocess.Popen(
-        [sys.executable, "-c", script, str(archive), str(web), str(grpc)],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc, line = _serving([sys.executable, "-c", script, str(archive), str(web), str(grpc)])
     try:
-        deadline = time.monotonic() + 40.0
-        line = ""
-        while time.monotonic() < deadline and "web viewer:" not in line:
-            ready, _, _ = select.select([proc.stdout], [], [], 1.0)
-            if ready:
-                line = proc.stdout.readline()
-            assert proc.poll() is None, proc.stderr.read()
+        assert proc.poll() is None, proc.stderr.read()
         grpc_url = f"rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}%2Fproxy"
         assert f"http://127.0.0.1:{web}/?url={grpc_url}" in line
         with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=10) as resp:
@@ -437,6 +444,26 @@ def test_serve_prints_address_listens_on_loopback_and_stops_on_sigint(archive: P
     assert _listen_addresses(web) == set() and _listen_addresses(grpc) == set()
     # No --save: the recording lived in a temporary file only.
     assert not archive.with_name("unit.processed.rrd.part").exists()
+
+
+def test_the_command_serving_stops_on_sigterm_with_143(archive: Path) -> None:
+    """``pipeline view --serve`` stopped by SIGTERM (a process manager) stops the server, says
+    so in one line and exits 143, as every other command does."""
+    web, grpc = _free_port(), _free_port()
+    proc, line = _serving([str(ROOT / ".venv" / "bin" / "pipeline"), "view", str(archive),
+                           "--serve", "--web-port", str(web), "--grpc-port", str(grpc)])
+    try:
+        assert "web viewer:" in line, proc.stderr.read() if proc.poll() is not None else line
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 143, err
+    assert "web viewer stopped" in out
+    assert err.strip().splitlines()[-1] == "pipeline: stopped by SIGTERM"
+    assert _listen_addresses(web) == set() and _listen_addresses(grpc) == set()
 
 
 def test_automatic_magnification_shows_the_largest_error_as_about_20_deg(archive, tmp_path):
