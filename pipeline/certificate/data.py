@@ -41,6 +41,7 @@ from pipeline.archive.metadata.processing import (
 )
 from pipeline.archive.reader import ArchiveReader, TopicInfo
 from pipeline.core.errors import ArchiveError
+from pipeline.core.session import Session
 from pipeline.core.units import DPH_PER_RADPS, S_PER_H, S_PER_NS
 from pipeline.core.vocabulary import (
     ALLAN_RECORD,
@@ -303,16 +304,17 @@ def load_certificate_data(archive: Path, *, target_sigma_dph: float | None = Non
 
 def _identification(session: dict[str, str], processing: ProcessingView,
                     ingest: dict[str, str], archive_name: str) -> Identification:
-    start = session.get("start_utc")
+    facts = Session.text_facts(session)
+    start = facts.start_utc
     return Identification(
-        unit=session.get("unit"),
-        serial=session.get("serial"),
-        record_file=session.get("source_name"),
-        record_sha256=session.get("source_sha256"),
+        unit=facts.unit,
+        serial=facts.serial,
+        record_file=facts.source_name,
+        record_sha256=facts.source_sha256,
         software=processing.software,
-        procedure=session.get("procedure"),
-        procedure_revision=session.get("procedure_revision") or session.get("revision"),
-        operator=session.get("operator"),
+        procedure=facts.procedure,
+        procedure_revision=facts.procedure_revision,
+        operator=facts.operator,
         record_date=start,
         archive_name=archive_name,
     )

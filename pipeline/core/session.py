@@ -27,6 +27,7 @@ import dataclasses
 import json
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -84,6 +85,18 @@ class Session:
                 continue
             raw = data[f.name]
             kwargs[f.name] = float(raw) if "float" in str(f.type) else raw
+        return cls(**kwargs)
+
+    @classmethod
+    def text_facts(cls, data: Mapping[str, str]) -> Session:
+        """The text fields of a ``session`` record (identification: unit, serial, source,
+        procedure, operator, start time), its numbers left None, so that what a certificate or
+        a recording names a record by is read even from an archive whose numbers are damaged.
+        An archive of an earlier version wrote ``revision`` for ``procedure_revision``."""
+        kwargs: dict[str, Any] = {f.name: data[f.name] for f in dataclasses.fields(cls)
+                                  if "float" not in str(f.type) and f.name in data}
+        if "procedure_revision" not in kwargs and "revision" in data:
+            kwargs["procedure_revision"] = data["revision"]
         return cls(**kwargs)
 
     def merged(self, override: Session) -> Session:

@@ -19,6 +19,7 @@ import numpy as np
 from pipeline.archive.metadata.gyro_bias import GyroBiasRecord
 from pipeline.core.errors import ArchiveError, PipelineError
 from pipeline.core.fileio import sha256_file
+from pipeline.core.session import Session
 from pipeline.core.units import ARCSEC_PER_RAD, DPH_PER_RADPS, NS_PER_S, S_PER_NS
 from pipeline.core.vocabulary import (
     AXIS_KEYS,
@@ -164,7 +165,7 @@ def load_view_data(path: Path, raw_rate_hz: float,
         if imu_envelope is None or not plan.matches(imu_envelope):
             imu_envelope = reduce_imu(src.iter_imu(), t0, plan.block)
         data = ViewData(
-            recording_id=session.get("source_sha256") or sha256_file(path),
+            recording_id=Session.text_facts(session).source_sha256 or sha256_file(path),
             period_s=plan.period_s,
             imu_envelope=imu_envelope,
             session=session,

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import rerun as rr
 
+from pipeline.core.session import Session
 from pipeline.view.blueprint import default_blueprint
 from pipeline.view.data import ViewData
 from pipeline.view.text import log_final_estimates, log_ingest_log
@@ -28,7 +29,8 @@ def new_recording(data: ViewData) -> rr.RecordingStream:
 
 def log_everything(rec: rr.RecordingStream, data: ViewData, magnify: float) -> None:
     """Send every entity of the recording (see the entity modules for paths and units)."""
-    rec.send_recording_name(data.session.get("source_name", data.recording_id[:12]))
+    rec.send_recording_name(Session.text_facts(data.session).source_name
+                            or data.recording_id[:12])
     log_velocity_errors(rec, data)
     log_attitude_errors(rec, data)
     log_control_rates(rec, data)

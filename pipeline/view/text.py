@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from pipeline.core.session import Session
 from pipeline.core.vocabulary import (
     FINAL_ESTIMATES_ENTITY,
     INGEST_LOG_ENTITY,
@@ -34,7 +35,7 @@ def log_ingest_log(rec: rr.RecordingStream, data: ViewData) -> None:
     summary line at time 0. (Temporal rows only: static rows would shadow them in Rerun.)"""
     log = data.log
     count = 0 if log is None else len(log.text)
-    source = data.session.get("source_name", "record")
+    source = Session.text_facts(data.session).source_name or "record"
     times = [0]
     texts = [f"{source}: {count} ingest finding(s)"]
     levels = ["INFO" if count == 0 else "WARN"]

@@ -57,29 +57,16 @@ IN_SAMPLE, OTHER = "in_sample", "other"
 BEFORE = "before"
 
 
-def source_key(fact: str) -> str:
-    """``source.<fact>``: where a session fact came from."""
-    return f"source.{fact}"
+#: Prefixes of the dotted keys: ``source.<fact>`` (where a session fact came from),
+#: ``window.<method>`` (the estimate's window "a..b" [s]), ``check.<name>`` (one of
+#: :func:`checks`), ``verify.<name>`` (one of :func:`verification_summary`) and
+#: ``sufficiency.<method>_s`` (the window the method needs for the target [s]).
+SOURCE, WINDOW, CHECK, VERIFY, SUFFICIENCY = "source", "window", "check", "verify", "sufficiency"
 
 
-def window_key(method: str) -> str:
-    """``window.<method>``: the estimate's window "a..b" [s]."""
-    return f"window.{method}"
-
-
-def check_key(name: str) -> str:
-    """``check.<name>``: one of :func:`checks`."""
-    return f"check.{name}"
-
-
-def verify_key(name: str) -> str:
-    """``verify.<name>``: one of :func:`verification_summary`."""
-    return f"verify.{name}"
-
-
-def sufficiency_key(method: str) -> str:
-    """``sufficiency.<method>_s``: the window the method needs for the target [s]."""
-    return f"sufficiency.{method}_s"
+def dotted_key(prefix: str, name: str) -> str:
+    """``<prefix>.<name>``, a key of the ``processing`` record (prefixes above)."""
+    return f"{prefix}.{name}"
 
 
 def sigma_term_key(method: str, term: str, axis: str) -> str:
@@ -229,19 +216,19 @@ def processing_record(cal: Calibration, estimates: Mapping[str, BiasEstimate],
         rec[key] = repr(getattr(site, key))
     rec[NOTES_KEY] = json.dumps(notes)
     for name, where in sources.items():
-        rec[source_key(name)] = where
+        rec[dotted_key(SOURCE, name)] = where
     for key, value in zip(axis_keys("predicted_sigma_{axis}_dph"), cal.prediction.total_dph,
                           strict=True):
         rec[key] = number_text(value)
     for m, est in estimates.items():
-        rec[window_key(m)] = f"{est.window_start_s:.2f}..{est.window_end_s:.2f}"
+        rec[dotted_key(WINDOW, m)] = f"{est.window_start_s:.2f}..{est.window_end_s:.2f}"
         if "epoch_s" in est.details:  # the traditional fit's residual epoch
             rec[f"epoch_s.{m}"] = number_text(est.details["epoch_s"])
         rec.update(sigma_budget_record(m, est))
     for key, value in checks(cal).items():
-        rec[check_key(key)] = number_text(value)
+        rec[dotted_key(CHECK, key)] = number_text(value)
     for key, value in verification_summary(cal).items():
-        rec[verify_key(key)] = number_text(value)
+        rec[dotted_key(VERIFY, key)] = number_text(value)
     return rec
 
 
@@ -268,7 +255,7 @@ def thermal_keys(ts: TempSensitivity, warmup: float, estimates: Mapping[str, Bia
     if target_sigma_dph is not None:
         out[TARGET_SIGMA_KEY] = number_text(target_sigma_dph)
         for m, est in estimates.items():
-            out[sufficiency_key(m)] = repr(_needed_window_s(est, target_sigma_dph))
+            out[dotted_key(SUFFICIENCY, f"{m}_s")] = repr(_needed_window_s(est, target_sigma_dph))
     return out
 
 
@@ -333,11 +320,11 @@ class ProcessingView:
 
     def check(self, name: str) -> float | None:
         """One of :func:`checks`."""
-        return self.number(check_key(name))
+        return self.number(dotted_key(CHECK, name))
 
     def verification(self, name: str) -> float | None:
         """One of :func:`verification_summary`."""
-        return self.number(verify_key(name))
+        return self.number(dotted_key(VERIFY, name))
 
     def verification_maxima(self, who: str, prefix: str = IN_SAMPLE
                             ) -> tuple[float | None, float | None, float | None]:
@@ -357,7 +344,7 @@ class ProcessingView:
 
     def sufficiency_s(self, method: str) -> float | None:
         """The window ``method`` needs for the target [s] (:func:`thermal_keys`)."""
-        return self.number(sufficiency_key(method))
+        return self.number(dotted_key(SUFFICIENCY, f"{method}_s"))
 
     def warmup_s(self) -> float | None:
         """The warm-up time [s]."""
