@@ -35,6 +35,25 @@ def _writable(directory: Path) -> bool:
     return True
 
 
+def _source_dirs(package_dir: Path) -> list[str]:
+    """The package's folders (``__pycache__`` and data folders without sources left out)."""
+    out = []
+    for root, dirs, files in os.walk(package_dir):
+        dirs[:] = [d for d in dirs if d != "__pycache__"]
+        if any(f.endswith(".py") for f in files):
+            out.append(root)
+    return out
+
+
+def _may_write_beside(source_dir: Path) -> bool:
+    """True if this process may create files in ``source_dir/__pycache__`` (or create that
+    directory): asked of the file system's permissions, without writing, because it is asked
+    at every import of the package, for each of its folders."""
+    cache = source_dir / "__pycache__"
+    target = cache if cache.is_dir() else source_dir
+    return os.access(target, os.W_OK | os.X_OK)
+
+
 def _numba_user_cache_dir() -> Path:
     """numba's own user-wide cache directory (``$XDG_CACHE_HOME/numba``, ``~/.cache/numba``
     on Linux)."""
@@ -77,8 +96,7 @@ def choose_numba_cache(package_dir: Path | None = None) -> str:
     if os.environ.get("NUMBA_CACHE_DIR"):
         return "given"
     package_dir = Path(package_dir or Path(__file__).resolve().parents[1])
-    sources = {p.parent for p in package_dir.rglob("*.py")}
-    if all(_writable(d / "__pycache__") for d in sources):
+    if all(_may_write_beside(Path(d)) for d in _source_dirs(package_dir)):
         return "beside the package"
     if _writable(_numba_user_cache_dir()):
         return "user cache"
