@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import resource
-import struct
 import subprocess
 import sys
 import tempfile
@@ -25,6 +24,7 @@ import numpy as np
 
 NS_PER_S = 1_000_000_000
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # tests.support: the bag writer the tests use
 
 INGEST = """
 import sys
@@ -37,39 +37,16 @@ ingest(Path(sys.argv[1]), Path(sys.argv[2]), session=Session(latitude_deg=55.75)
 
 
 def write_bag(path: Path, form: str, n: int, rate_hz: float) -> Path:
-    """A bag of ``n`` Imu messages at ``rate_hz`` (one message, its stamp patched)."""
-    from rosbags.rosbag1 import Writer as Writer1
-    from rosbags.rosbag2 import StoragePlugin
-    from rosbags.rosbag2 import Writer as Writer2
-    from rosbags.typesys import Stores, get_typestore
+    """A bag of ``n`` Imu messages at ``rate_hz`` (one message, its stamp patched; 1 % of the
+    stamps swapped out of order), logged every 2.5 ms."""
+    from tests.support.ros_bags import write_same_messages
 
-    ros1 = form == "ros1"
-    ts = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
-    t = ts.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0)
-    hdr = ts.types["std_msgs/msg/Header"]
-    v = ts.types["geometry_msgs/msg/Vector3"]
-    msg = ts.types["sensor_msgs/msg/Imu"](
-        header=hdr(seq=0, stamp=t, frame_id="imu") if ros1 else hdr(stamp=t, frame_id="imu"),
-        orientation=ts.types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
-        orientation_covariance=np.zeros(9), angular_velocity=v(x=1e-5, y=2e-5, z=3e-5),
-        angular_velocity_covariance=np.zeros(9), linear_acceleration=v(x=0.0, y=0.0, z=9.8),
-        linear_acceleration_covariance=np.zeros(9))
-    serialize = ts.serialize_ros1 if ros1 else ts.serialize_cdr
-    template = bytearray(serialize(msg, "sensor_msgs/msg/Imu"))
     stamps = 1_700_000_000 * NS_PER_S + np.rint(
         np.arange(1, n + 1) * (NS_PER_S / rate_hz)).astype(np.int64)
     stamps[1::100], stamps[0::100] = stamps[0::100], stamps[1::100].copy()
-    if ros1:
-        writer: Writer1 | Writer2 = Writer1(path)
-    else:
-        plugin = StoragePlugin.MCAP if form == "ros2-mcap" else StoragePlugin.SQLITE3
-        writer = Writer2(path, version=9, storage_plugin=plugin)
-    with writer:
-        conn = writer.add_connection("/imu/data", "sensor_msgs/msg/Imu", typestore=ts)
-        for k, s in enumerate(stamps.tolist()):
-            struct.pack_into("<II", template, 4, s // NS_PER_S, s % NS_PER_S)
-            writer.write(conn, int(stamps[0]) + k * 2_500_000, bytes(template))
-    return path
+    log_ns = int(stamps[0]) + np.arange(n, dtype=np.int64) * 2_500_000
+    return write_same_messages(path, form, stamps, topic="/imu/data", w=(1e-5, 2e-5, 3e-5),
+                               f=(0.0, 0.0, 9.8), log_ns=log_ns)
 
 
 def ingest_peak(bag: Path, out: Path) -> tuple[float, float]:

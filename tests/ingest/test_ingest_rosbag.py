@@ -4,23 +4,19 @@ the biases of the simulated dump; the axis maps, the time faults and every bad i
 
 from __future__ import annotations
 
-import struct
 from pathlib import Path
 
 import numpy as np
 import pytest
 from mcap.reader import make_reader
 from rosbags.rosbag1 import Writer as Writer1
-from rosbags.rosbag2 import StoragePlugin
-from rosbags.rosbag2 import Writer as Writer2
 from support.ros_bags import (
     FORMS,
     TS1,
-    TS2,
     bag_path,
-    imu_message,
     stamp,
     write_bag,
+    write_same_messages,
 )
 
 from pipeline.archive.inspect import format_inspection, inspect_archive
@@ -300,27 +296,6 @@ def test_our_own_archive_keeps_its_message(short, tmp_path) -> None:
               "is an MCAP archive, not a unit dump")
 
 
-def _write_same_messages(path: Path, form: str, stamps_ns: np.ndarray) -> Path:
-    """A bag of one Imu message repeated with the stamps ``stamps_ns`` patched in (sec and
-    nanosec at bytes 4..12 in both serializations): quick to write, for the memory test."""
-    ros1 = form == "ros1"
-    ts = TS1 if ros1 else TS2
-    serialize = ts.serialize_ros1 if ros1 else ts.serialize_cdr
-    template = bytearray(serialize(imu_message(ros1, 0, np.ones(3), np.ones(3), 0),
-                                   "sensor_msgs/msg/Imu"))
-    if ros1:
-        writer: Writer1 | Writer2 = Writer1(path)
-    else:
-        plugin = StoragePlugin.MCAP if form == "ros2-mcap" else StoragePlugin.SQLITE3
-        writer = Writer2(path, version=9, storage_plugin=plugin)
-    with writer:
-        conn = writer.add_connection("/imu", "sensor_msgs/msg/Imu", typestore=ts)
-        for k, s in enumerate(stamps_ns.tolist()):
-            struct.pack_into("<II", template, 4, s // NS_PER_S, s % NS_PER_S)
-            writer.write(conn, 10**9 + k, bytes(template))
-    return path
-
-
 @pytest.mark.parametrize("form", FORMS)
 def test_memory_of_the_blocks_does_not_grow_with_the_bag(form, tmp_path) -> None:
     """Pass 2 holds one block, one chunk of the bag and the messages read ahead of their
@@ -334,7 +309,7 @@ def test_memory_of_the_blocks_does_not_grow_with_the_bag(form, tmp_path) -> None
         stamps[1::50], stamps[0::50] = stamps[0::50], stamps[1::50].copy()  # out of order
         folder = tmp_path / str(n)
         folder.mkdir()
-        bag = _write_same_messages(bag_path(folder, form), form, stamps)
+        bag = write_same_messages(bag_path(folder, form), form, stamps)
         tracemalloc.start()
         src = RosbagSamples(bag, detect_ros_form(bag), block_samples=512)
         try:

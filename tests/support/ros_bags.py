@@ -5,6 +5,7 @@ in REP 103's FLU, in each of the forms ingest reads (ROS 2 MCAP, rosbag2 sqlite3
 from __future__ import annotations
 
 import shutil
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +26,7 @@ RFU_TO_FLU = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 
 def imu_message(ros1: bool, stamp_ns: int, w: np.ndarray, f: np.ndarray, seq: int) -> object:
     ts = TS1 if ros1 else TS2
-    t = ts.types["builtin_interfaces/msg/Time"](sec=stamp_ns // NS_PER_S,
-                                                nanosec=stamp_ns % NS_PER_S)
+    t = stamp(ts, stamp_ns)
     header_type = ts.types["std_msgs/msg/Header"]
     header = (header_type(seq=seq, stamp=t, frame_id="imu_link") if ros1
               else header_type(stamp=t, frame_id="imu_link"))
@@ -55,12 +55,7 @@ def write_bag(path: Path, form: str, record: ImuRecord, *, stamps_ns: np.ndarray
     w_flu = record.gyro_rate_radps @ RFU_TO_FLU.T
     f_flu = record.specific_force_mps2 @ RFU_TO_FLU.T
     imu_type, temp_type = "sensor_msgs/msg/Imu", "sensor_msgs/msg/Temperature"
-    if ros1:
-        writer: Writer1 | Writer2 = Writer1(path)
-    else:
-        plugin = StoragePlugin.MCAP if form == "ros2-mcap" else StoragePlugin.SQLITE3
-        writer = Writer2(path, version=9, storage_plugin=plugin)
-    with writer:
+    with open_writer(path, form) as writer:
         conn = writer.add_connection(topic, imu_type, typestore=ts)
         extra = (writer.add_connection(extra_imu_topic, imu_type, typestore=ts)
                  if extra_imu_topic else None)
@@ -87,6 +82,38 @@ def write_bag(path: Path, form: str, record: ImuRecord, *, stamps_ns: np.ndarray
         shutil.move(mcap, bare)
         shutil.rmtree(path)
         return bare
+    return path
+
+
+def open_writer(path: Path, form: str) -> Writer1 | Writer2:
+    """A rosbags writer of ``form`` at ``path`` (ROS 1 bag, or a rosbag2 folder in MCAP or
+    sqlite3 storage), to be used as a context manager."""
+    if form == "ros1":
+        return Writer1(path)
+    plugin = StoragePlugin.MCAP if form == "ros2-mcap" else StoragePlugin.SQLITE3
+    return Writer2(path, version=9, storage_plugin=plugin)
+
+
+def write_same_messages(path: Path, form: str, stamps_ns: np.ndarray, *, topic: str = "/imu",
+                        w: tuple[float, ...] = (1.0, 1.0, 1.0),
+                        f: tuple[float, ...] = (1.0, 1.0, 1.0),
+                        log_ns: np.ndarray | None = None) -> Path:
+    """A bag of one Imu message (rates ``w``, specific force ``f``, FLU) repeated with the
+    stamps ``stamps_ns`` patched in (sec and nanosec at bytes 4..12 in both serializations):
+    quick to write, for memory tests and benchmarks. ``log_ns``: the log times (default
+    1 s plus the message's index in ns)."""
+    ros1 = form == "ros1"
+    ts = TS1 if ros1 else TS2
+    serialize = ts.serialize_ros1 if ros1 else ts.serialize_cdr
+    template = bytearray(serialize(imu_message(ros1, 0, np.asarray(w), np.asarray(f), 0),
+                                   "sensor_msgs/msg/Imu"))
+    if log_ns is None:
+        log_ns = 10**9 + np.arange(len(stamps_ns))
+    with open_writer(path, form) as writer:
+        conn = writer.add_connection(topic, "sensor_msgs/msg/Imu", typestore=ts)
+        for s, t_log in zip(stamps_ns.tolist(), log_ns.tolist(), strict=True):
+            struct.pack_into("<II", template, 4, s // NS_PER_S, s % NS_PER_S)
+            writer.write(conn, t_log, bytes(template))
     return path
 
 
