@@ -172,20 +172,28 @@ def dumps_session(session: Session, comment: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
+def _read_text(path: Path, what: str, form: str) -> str:
+    """The UTF-8 text of a ``what`` file (session, truth) in ``form`` (TOML, JSON), or a
+    PipelineError naming the file and what is wrong with it."""
+    if path.is_dir():
+        raise PipelineError(f"{path}: is a directory; expected a {what} {form} file")
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise PipelineError(f"{path}: {what} file not found") from None
+    except UnicodeDecodeError as exc:
+        raise PipelineError(f"{path}: byte {exc.start}: not UTF-8 text; expected a {what} "
+                            f"{form} file") from None
+    except OSError as exc:
+        raise PipelineError(f"{path}: cannot read the {what} file: {exc.strerror}") from None
+
+
 def load_session_file(path: Path) -> Session:
     """Read a session TOML file into a Session (unset fields None)."""
     path = Path(path)
-    if path.is_dir():
-        raise PipelineError(f"{path}: is a directory; expected a session TOML file")
+    text = _read_text(path, "session", "TOML")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise PipelineError(f"{path}: session file not found") from None
-    except UnicodeDecodeError as exc:
-        raise PipelineError(f"{path}: byte {exc.start}: not UTF-8 text; expected a session "
-                            "TOML file") from None
-    except OSError as exc:
-        raise PipelineError(f"{path}: cannot read the session file: {exc.strerror}") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise PipelineError(f"{path}: not valid TOML: {exc}") from None
     if isinstance(data.get("session"), dict):
@@ -245,17 +253,9 @@ def flatten_truth(truth: dict, prefix: str = "") -> dict[str, str]:
 def load_truth(path: Path) -> dict:
     """Read a simulator truth JSON file (an object)."""
     path = Path(path)
-    if path.is_dir():
-        raise PipelineError(f"{path}: is a directory; expected a truth JSON file")
+    text = _read_text(path, "truth", "JSON")
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise PipelineError(f"{path}: truth file not found") from None
-    except UnicodeDecodeError as exc:
-        raise PipelineError(f"{path}: byte {exc.start}: not UTF-8 text; expected a truth "
-                            "JSON file") from None
-    except OSError as exc:
-        raise PipelineError(f"{path}: cannot read the truth file: {exc.strerror}") from None
+        data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise PipelineError(
             f"{path}: line {exc.lineno}: not valid JSON ({exc.msg}); expected a truth object"
