@@ -26,7 +26,9 @@ _ZERO33: Mat3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 RECORD = "Unit and record"
 SENSOR = "Sensor errors (body X right, Y forward, Z up)"
 _XYZ = "X,Y,Z"
-_OFF_DIAGONAL = "XY,XZ,YX,YZ,ZX,ZY"
+#: Off-diagonal order of a misalignment given as six numbers (row = sensor axis).
+MISALIGN_ORDER = ("XY", "XZ", "YX", "YZ", "ZX", "ZY")
+_OFF_DIAGONAL = ",".join(MISALIGN_ORDER)
 _POSITIVE: dict[str, Any] = {"lo": 0.0, "lo_open": True}
 _NONNEG: dict[str, Any] = {"lo": 0.0}
 _TEMPERATURE: dict[str, Any] = {"lo": -299.0, "hi": 299.0}
@@ -224,19 +226,16 @@ PRESETS: dict[str, SimConfig] = {
 }
 
 
-#: Off-diagonal order of a misalignment given as six numbers.
-MISALIGN_ORDER = ("XY", "XZ", "YX", "YZ", "ZX", "ZY")
-
 
 def parse_misalign(text: str, option: str) -> Mat3:
-    """'XY,XZ,YX,YZ,ZX,ZY' [rad] (six off-diagonal terms, row = sensor axis) -> 3x3 tuple."""
+    """The six off-diagonal terms in :data:`MISALIGN_ORDER` [rad] -> 3x3 tuple."""
     parts = [p.strip() for p in text.split(",")]
     try:
         values = [float(p) for p in parts]
     except ValueError:
         values = []
     if len(values) != 6:
-        raise PipelineError(f"{option}: expected six comma-separated numbers XY,XZ,YX,YZ,ZX,ZY "
+        raise PipelineError(f"{option}: expected six comma-separated numbers {_OFF_DIAGONAL} "
                             f"[rad], got {text!r}")
     xy, xz, yx, yz, zx, zy = values
     return ((0.0, xy, xz), (yx, 0.0, yz), (zx, zy, 0.0))
