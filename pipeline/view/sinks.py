@@ -70,9 +70,9 @@ def serve_web(rrd: Path, *, web_port: int, grpc_port: int,
                     raise PipelineError(f"{rrd}: web viewer did not start: "
                                         f"{lines[-1] if lines else 'no output'}")
                 time.sleep(0.05)
-            announce(f"web viewer: {web_address(web_port, grpc_port)}  (Ctrl-C to stop)")
             with _stop_signals():
-                try:
+                try:  # a stop that comes as soon as the address is out is a stop too
+                    announce(f"web viewer: {web_address(web_port, grpc_port)}  (Ctrl-C to stop)")
                     child.wait()
                 except KeyboardInterrupt:
                     pass
