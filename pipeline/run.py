@@ -35,7 +35,7 @@ from pipeline.core.vocabulary import INGEST_RECORD, PROCESSED_SUFFIX, Procedure
 from pipeline.ingest.rosbag import SourceOptions
 from pipeline.ingest.stage import IngestResult, ingest, source_form_of
 from pipeline.process.error_model import ErrorModelResult, process_error_model, record_kind
-from pipeline.process.stage import Attach, ProcessOptions, ProcessResult, process
+from pipeline.process.stage import Attach, ProcessOptions, ProcessResult, open_record, process
 from pipeline.process.summary import calibration_lines
 
 # The view stage (and the certificate's) are imported where they run: ``pipeline process``
@@ -291,11 +291,15 @@ def _run_stages(source: Path, paths: RunPaths, archive_input: bool,
     )
     if archive_input and session is not None:
         opts = dataclasses.replace(opts, session=opts.session.merged(session))
-    # The view's reduction of /imu/data made during the process stage's first pass, which
-    # reads the same samples (the processed archive copies /imu/data): one pass over the
-    # record fewer (8 h at 400 Hz: 2.7-2.9 s; the view checks the plan before using it).
-    if record_kind(archive, opts) == Procedure.MULTIPOSITION:
-        modelled = process_error_model(archive, paths.processed, opts)
+    # One first pass over /imu/data serves the record's kind, the process stage and the
+    # view's reduction (the processed archive copies /imu/data; the view checks the plan
+    # before using it): two passes fewer (8 h at 400 Hz: 2.7-2.9 s the view's).
+    plan = imu_plan(archive, raw_rate_hz)
+    reducer = plan.reducer() if plan is not None else None
+    raw = open_record(archive, paths.processed, opts,
+                      imu_blocks=reducer.add if reducer is not None else None)
+    if record_kind(raw, opts) == Procedure.MULTIPOSITION:
+        modelled = process_error_model(archive, paths.processed, opts, record=raw)
         from pipeline.certificate.stage import write_outputs
 
         with timing.part("write"):
@@ -303,13 +307,11 @@ def _run_stages(source: Path, paths: RunPaths, archive_input: bool,
         say("view")
         with timing.part("view"):
             view(paths.processed, save=paths.rrd, raw_rate_hz=raw_rate_hz,
-                 overwrite=overwrite, announce=lambda _msg: None)
+                 overwrite=overwrite, announce=lambda _msg: None,
+                 imu_envelope=reducer.result() if reducer is not None else None)
         return RunResult(source=source, paths=paths, ingest=ingested, processed=modelled,
                          ingest_counters=counters)
-    plan = imu_plan(archive, raw_rate_hz)
-    reducer = plan.reducer() if plan is not None else None
-    processed = process(archive, paths.processed, opts,
-                        imu_blocks=reducer.add if reducer is not None else None)
+    processed = process(archive, paths.processed, opts, record=raw)
     from pipeline.certificate.stage import write_outputs
 
     with timing.part("write"):

@@ -117,7 +117,7 @@ def process_command(**options: Any) -> None:
 
     o = Values(options)
     check_archive_input(o.archive)  # before the navigator's (slow) import
-    from pipeline.process.stage import default_processed_path, process
+    from pipeline.process.stage import default_processed_path, open_record, process
 
     freeze_imports()
 
@@ -129,9 +129,10 @@ def process_command(**options: Any) -> None:
     from pipeline.process.error_model import process_error_model, record_kind
 
     output = o.output or default_processed_path(o.archive)
-    result: Any = (process_error_model(o.archive, output, opts)
-                   if record_kind(o.archive, opts) == Procedure.MULTIPOSITION
-                   else process(o.archive, output, opts))
+    raw = open_record(o.archive, output, opts)
+    result: Any = (process_error_model(o.archive, output, opts, record=raw)
+                   if record_kind(raw, opts) == Procedure.MULTIPOSITION
+                   else process(o.archive, output, opts, record=raw))
     if o.json_out:
         typer.echo(json.dumps(result.to_json(), indent=2))
     elif not o.quiet:

@@ -45,14 +45,14 @@ from pipeline.process.passport import (
     fold_error_model,
     load_passport,
 )
-from pipeline.process.stage import ProcessOptions, _calibration_failure, _checked_inputs
+from pipeline.process.stage import ProcessOptions, _calibration_failure, _inputs, open_record
 from pipeline.process.stage import _copy_inputs as copy_inputs
 
 
-def record_kind(archive: Path, opts: ProcessOptions) -> str:
-    """"static" or "multiposition" for ``archive`` (module docstring). Auto reads the
-    record's 1-s sums (one scan of ``/imu/data``)."""
-    raw = ArchiveRecord(archive)
+def record_kind(raw: ArchiveRecord, opts: ProcessOptions) -> str:
+    """"static" or "multiposition" for the record ``raw`` (module docstring; auto looks at
+    the 1-s sums of its first pass). The caller then hands ``raw`` to :func:`process` or
+    :func:`process_error_model`, so the record is scanned once whatever its kind."""
     kind = procedure_kind(opts.procedure, raw.session.merged(opts.session))
     if kind != Procedure.AUTO:
         return kind
@@ -130,16 +130,19 @@ def _increments(raw: ArchiveRecord, opts: ProcessOptions, notes: list[str]
 
 
 def process_error_model(archive: Path, output: Path, opts: ProcessOptions,
-                        sequence: Sequence | None = None) -> ErrorModelResult:
+                        sequence: Sequence | None = None, *,
+                        record: ArchiveRecord | None = None) -> ErrorModelResult:
     """Fit the error model of the multi-position ``archive`` into ``output`` (atomic).
+
+    ``record``: the archive already opened by :func:`pipeline.process.stage.open_record`.
 
     Raises:
         PipelineError: bad archive, no latitude, gaps with ``gaps="refuse"``, fewer than three
             static positions, an output that exists without ``overwrite``.
     """
     archive, output = Path(archive), Path(output)
-    inputs = _checked_inputs(archive, output, opts)
-    raw = ArchiveRecord(archive, spill_dir=nearest_dir(output.parent))
+    raw = record if record is not None else open_record(archive, output, opts)
+    inputs = _inputs(archive, opts)
     session = raw.session.merged(opts.session)
     site = multiposition_site(session, archive)
     notes: list[str] = []

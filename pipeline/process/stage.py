@@ -304,12 +304,16 @@ def process(
     progress: Callable[[str], None] | None = None,
     *,
     imu_blocks: Callable[[dict[str, np.ndarray]], None] | None = None,
+    record: ArchiveRecord | None = None,
 ) -> ProcessResult:
     """Process ``archive`` into ``output`` (atomic); see the module docstring.
 
     ``imu_blocks``: called with each block of the archive's ``/imu/data`` as the first pass
     reads it (``ArchiveRecord``'s ``on_block``), so that a caller reduces the same samples
     without reading them again (``pipeline run``'s view); it must not change the block.
+    ``record``: the archive already opened by :func:`open_record` (its first pass done, with
+    its own ``imu_blocks``), so that a caller that looked at the record first (the record's
+    kind, :func:`pipeline.process.error_model.record_kind`) does not scan it twice.
 
     Raises:
         PipelineError: bad archive, missing session facts, too short a record, a unit that
@@ -318,7 +322,10 @@ def process(
     """
     opts = options or ProcessOptions()
     say = progress or (lambda _msg: None)
-    plan = _plan(Path(archive), Path(output), opts, say, imu_blocks)
+    if record is None:
+        say(f"reading {IMU_DATA_TOPIC}")
+        record = open_record(archive, output, opts, imu_blocks)
+    plan = _plan(Path(archive), Path(output), opts, say, record)
     # The archive is opened before calibrating, so the /nav channels are written as the
     # navigator produces them (_NavWriter); a failed calibration still leaves no file (the
     # writer's temporary is removed when the block exits with the error).
@@ -344,10 +351,25 @@ def process(
     )
 
 
+def open_record(archive: Path, output: Path, opts: ProcessOptions,
+                imu_blocks: Callable[[dict[str, np.ndarray]], None] | None = None
+                ) -> ArchiveRecord:
+    """The raw record of ``archive`` after its first pass (:class:`ArchiveRecord`, spilling
+    beside ``output``), the inputs and outputs checked first (PipelineError before any work).
+    What the record's kind, the static and the multi-position process share: one scan."""
+    _checked_inputs(archive, output, opts)
+    return ArchiveRecord(archive, spill_dir=nearest_dir(Path(output).parent), on_block=imu_blocks)
+
+
+def _inputs(archive: Path, opts: ProcessOptions) -> tuple[Path, ...]:
+    """The files a process reads: the archive, the verification record, the passport in."""
+    return tuple(p for p in (archive, opts.verify, opts.passport_in) if p is not None)
+
+
 def _checked_inputs(archive: Path, output: Path, opts: ProcessOptions) -> tuple[Path, ...]:
-    """The files read (archive, verification record, passport in), after checking them and
-    the outputs (PipelineError before any work)."""
-    inputs = tuple(p for p in (archive, opts.verify, opts.passport_in) if p is not None)
+    """The files read (:func:`_inputs`), after checking them and the outputs (PipelineError
+    before any work)."""
+    inputs = _inputs(archive, opts)
     check_archive_input(archive)
     check_output_path(output, inputs=inputs, overwrite=opts.overwrite, suffix=".mcap",
                       option="-o")
@@ -358,17 +380,15 @@ def _checked_inputs(archive: Path, output: Path, opts: ProcessOptions) -> tuple[
 
 
 def _plan(archive: Path, output: Path, opts: ProcessOptions, say: Callable[[str], None],
-          imu_blocks: Callable[[dict[str, np.ndarray]], None] | None) -> _Plan:
-    """Check the inputs, read the record's first pass, and choose the span, the session facts
-    and the start of the calibration (:class:`_Plan`)."""
-    inputs = _checked_inputs(archive, output, opts)
+          raw: ArchiveRecord) -> _Plan:
+    """From the record after its first pass (:func:`open_record`), choose the span, the
+    session facts and the start of the calibration (:class:`_Plan`)."""
+    inputs = _inputs(archive, opts)
     passport_before = (
         load_passport(opts.passport_in) if opts.passport_in is not None else None
     )
 
-    say(f"reading {IMU_DATA_TOPIC}")
     spill_dir = nearest_dir(output.parent)  # the output's directory, made later if new
-    raw = ArchiveRecord(archive, spill_dir=spill_dir, on_block=imu_blocks)
     stored_session = raw.session
     session = stored_session.merged(opts.session)
     site = required_site(session, archive)

@@ -19,6 +19,7 @@ from pipeline.core.session import Session, procedure_kind
 from pipeline.core.vocabulary import ERROR_MODEL_RECORD, GYRO_BIAS_RECORD_PREFIX
 from pipeline.nav.multiposition import to_accel_gauge
 from pipeline.process.error_model import record_kind
+from pipeline.process.passes import ArchiveRecord
 from pipeline.process.stage import ProcessOptions, process
 from pipeline.run import RunOptions, run
 from pipeline.sim.config import PRESETS
@@ -100,7 +101,7 @@ def test_static_record_keeps_todays_path(tmp_path):
     dump = _simulate(tmp_path, duration_s=200.0, seed=3)
     result = run(dump, tmp_path / "out", RunOptions())
     archive = result.paths.archive
-    assert record_kind(archive, ProcessOptions()) == "static"
+    assert record_kind(ArchiveRecord(archive), ProcessOptions()) == "static"
     direct = process(archive, tmp_path / "direct.mcap", ProcessOptions(procedure="static"))
     ours = ArchiveReader(result.paths.processed).metadata()
     theirs = ArchiveReader(direct.output).metadata()
