@@ -107,3 +107,36 @@ def test_functions_fit_on_a_screen() -> None:
                 where = f"{path.relative_to(PACKAGE.parent)}:{node.lineno} {node.name}"
                 long.append(f"{where}: {lines} lines, {params} parameters")
     assert not long, "\n".join(long)
+
+
+def _drawn_tree() -> dict[str, set[str]]:
+    """The words under each package of docs/design.md's "### Layout" tree (package -> words)."""
+    text = (PACKAGE.parent / "docs" / "design.md").read_text(encoding="utf-8")
+    block = text.split("### Layout", 1)[1].split("```", 2)[1]
+    words: dict[str, set[str]] = {}
+    room = ""
+    for line in block.splitlines():
+        head = line[2:].split(" ", 1)[0] if line.startswith("  ") and line[2:3] != " " else ""
+        if head.endswith("/"):
+            room = head.rstrip("/")
+        elif head:
+            room = ""
+        if room:
+            words.setdefault(room, set()).update(
+                w.strip(",.:;()") for w in line.replace("/", " ").split())
+    return words
+
+
+def test_the_design_document_draws_every_module() -> None:
+    # "docs/design.md §1 shows the tree as it is" (issue 28): every module of every package is
+    # named under its package in the drawn tree, so a module added without its line fails here.
+    drawn = _drawn_tree()
+    missing = []
+    for path in _modules():
+        parts = path.relative_to(PACKAGE).parts
+        if len(parts) < 2 or path.stem == "__init__":
+            continue
+        stem = path.stem if len(parts) == 2 else parts[1]  # archive/metadata/x.py: "metadata"
+        if stem not in drawn.get(parts[0], set()):
+            missing.append(str(path.relative_to(PACKAGE)))
+    assert not missing, f"modules not drawn in docs/design.md §1: {missing}"
