@@ -16,11 +16,14 @@ axes against the mean reported 1 sigma, before (white part alone, what the estim
 reported until now) and after (the full budget: coloured terms and floors).
 
 Grades (issue 29): ``benchmarks/accuracy.py --grade navigation|tactical|mems [N]`` runs N
-(default 12) still records of the simulator's grade preset (900 s each, its ARW, VRW and
+(default 40) still records of the simulator's grade preset (900 s each, its ARW, VRW and
 biases; the biases' signs and sizes drawn per seed within 0.8-1.2 of the preset's) through
 ``calibrate`` and prints, per method and axis, RMS error over mean 1 sigma and the largest
-|error| / sigma; PASS when every error is within 4 sigma and every RMS/sigma within 0.7-1.3
-(N = 12 leaves RMS/sigma itself uncertain by 1/sqrt(2N) = 20 %: a PASS needs N >= 12).
+|error| / sigma; PASS when every error is within 4 sigma and every RMS/sigma within 0.7-1.3.
+N seeds leave RMS/sigma itself uncertain by 1/sqrt(2N): at N = 12 (20 %) one of the nine
+ratios falls outside 0.7-1.3 by chance in most runs with honest sigmas (at N = 40, 11 %: in
+about one run in fifteen). Seed k draws the same noise sequences at every grade (scaled by
+the preset), so the grades' ratios are not independent draws of each other.
 
 Multi-position (issue 31): ``benchmarks/accuracy.py --procedure multiposition [N]``, the
 24-coefficient fit at the three grades (:mod:`benchmarks.accuracy_multiposition`).
@@ -153,7 +156,7 @@ GRADE_RATIO = (0.7, 1.3)
 GRADE_MAX_SIGMAS = 4.0
 
 
-def grade(name: str, n_seeds: int = 12) -> int:
+def grade(name: str, n_seeds: int = 40) -> int:
     """Monte Carlo of the three estimators at one grade preset (module docstring)."""
     base = PRESETS[name]
     errs: dict[str, list[np.ndarray]] = {k: [] for k in TARGET_RMS}
@@ -207,5 +210,5 @@ if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--coloured":
         sys.exit(coloured(int(sys.argv[2]) if len(sys.argv) > 2 else 8))
     if len(sys.argv) > 2 and sys.argv[1] == "--grade":
-        sys.exit(grade(sys.argv[2], int(sys.argv[3]) if len(sys.argv) > 3 else 12))
+        sys.exit(grade(sys.argv[2], int(sys.argv[3]) if len(sys.argv) > 3 else 40))
     sys.exit(main(int(sys.argv[1]) if len(sys.argv) > 1 else 40))
