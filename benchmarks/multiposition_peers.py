@@ -1,4 +1,5 @@
-"""The multi-position calibration's peers, run here on their public data (issue 31 §3).
+"""The multi-position calibration's peers, run here on their public data beside ours (issue 31
+§3).
 
     .venv/bin/python benchmarks/multiposition_peers.py [--psins-root DIR] [--octave octave-cli]
         [--psins-json SAVED] [--imucal-data DIR] [--imu-tk-build DIR]
@@ -7,22 +8,26 @@
 - **PSINS** ``sysclbt`` (Octave, ``benchmarks/peers/psins_sysclbt.m``) on
   ``sample_logs/psins-sysclbt/imusysclbt.bin``, against the file's true errors (the defaults of
   PSINS's ``imuclbt.m``) and the issue's tolerance. Needs a PSINS checkout (``--psins-root`` or
-  ``PSINS_ROOT``) and Octave with its signal package.
+  ``PSINS_ROOT``) and Octave with its signal package, or the driver's saved output
+  (``--psins-json``). Ours on the samples the format engine reads.
 - **imucal** ``FerrarisCalibration`` on ``example_ferraris_session.csv`` with its section list
-  (``--imucal-data``: a folder holding both; default ``sample_logs/imucal-ferraris`` if it holds
-  them, else ``IMUCAL_ROOT``/example_data of an imucal checkout). No truth: the unit is real.
+  (``--imucal-data``: a folder holding both; default ``sample_logs/imucal-ferraris``, else
+  ``IMUCAL_ROOT``/example_data of an imucal checkout). No truth: the unit is real. Ours on the
+  same data, and the figures that explain the differences
+  (:mod:`benchmarks.peers.imucal_compare`).
 - **imu_tk** ``test_imu_calib`` (built by ``benchmarks/peers/imu_tk/CMakeLists.txt``;
   ``--imu-tk-build`` or ``IMU_TK_BUILD``) on ``sample_logs/imu_tk-xsens``. No truth either.
+  Ours on the same counts, given physical units by a closed-form first step
+  (:mod:`benchmarks.peers.imu_tk_units`), in imu_tk's relative form.
 
 Every result is put in the issue's convention (gyro ``dw_i = b_i + sum_j B_ij w_j``,
 accelerometer ``df_i = a_i + sum_j A_ij f_j``, row i column j; deg/h, pipeline micro-g
 (1e-6 x 9.80665 m/s^2), ppm) under the keys of the ``error_model`` record
 (``gyro_bias_x_dph``, ``gyro_matrix_xy_ppm``, ``accel_bias_x_ug``, ``accel_matrix_xy_ppm``), and
 in PSINS's gauge (the accelerometer triad defines the body: ``A_xy = A_xz = A_yz = 0``) so that
-the peers line up. Ours runs beside PSINS on the same record (:func:`our_error_model`, the one
-call). A peer whose
-tool is missing is skipped with the reason. Not a test: nothing is asserted. Figures:
-``benchmarks/README.md``, *Peers of the multi-position calibration*.
+the peers line up. A peer whose tool is missing is skipped with the reason (ours still runs).
+Every table is printed as Markdown, the README's tables are this output. Not a test: nothing is
+asserted. Figures: ``benchmarks/README.md``, *Peers of the multi-position calibration*.
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -51,11 +57,15 @@ from pipeline.core.units import (  # noqa: E402
     ARCSEC_PER_RAD,
     DEG_PER_RAD,
     DPH_PER_RADPS,
-    S_PER_H,
+    RAD_PER_DEG,
     STANDARD_GRAVITY_MPS2,
     UG_PER_MPS2,
 )
 from pipeline.core.vocabulary import STATUS_ALL_VALID  # noqa: E402
+from pipeline.nav import multiposition as mp  # noqa: E402
+
+if TYPE_CHECKING:
+    from benchmarks.peers.imucal_compare import Ferraris
 
 PEERS = ROOT / "benchmarks" / "peers"
 PSINS_RECORD = ROOT / "sample_logs" / "psins-sysclbt" / "imusysclbt.bin"
@@ -301,6 +311,7 @@ def psins_result(out: dict, run_note: str) -> PeerResult:
     return PeerResult("PSINS sysclbt (Octave)", model, extra, out["wall_s"], out["cpu_s"], notes)
 
 
+
 def _imucal_files(folder: Path | None) -> tuple[Path, Path] | None:
     candidates = [folder] if folder else [IMUCAL_SHIPPED]
     if folder is None and os.environ.get("IMUCAL_ROOT"):
@@ -311,36 +322,21 @@ def _imucal_files(folder: Path | None) -> tuple[Path, Path] | None:
     return None
 
 
-def imucal_peer(csv: Path, sections: Path) -> PeerResult:
-    """imucal's FerrarisCalibration as its example calls it, in the issue's convention.
-
-    imucal calibrates ``a = R_a^-1 K_a^-1 (raw - b_a)`` and ``w = R_g^-1 K_g^-1 (raw - K_ga a -
-    b_g)``, so ``raw = K_a R_a a + b_a``: ``A = K_a R_a - I``, ``a = b_a``; ``B = K_g R_g - I``,
-    ``b = b_g``; ``K_ga`` (a g-sensitivity of the gyros) is outside the 24 coefficients. Its
-    frame is the one its six positions define (not a sensor's), so ``A`` is full.
-    """
-    import pandas as pd
-    from imucal import FerrarisCalibration, ferraris_regions_from_section_list
-
-    data = pd.read_csv(csv, header=0, index_col=0)
-    section_list = pd.read_json(sections).T
-    cpu0, t0 = time.process_time(), time.perf_counter()
-    regions = ferraris_regions_from_section_list(data, section_list)
-    cal = FerrarisCalibration().compute(regions, sampling_rate_hz=IMUCAL_RATE_HZ,
-                                        from_acc_unit="m/s^2", from_gyr_unit="deg/s")
-    wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
-    dph_per_dps = S_PER_H
+def imucal_peer(ferraris: Ferraris, wall: float, cpu: float) -> PeerResult:
+    """imucal's FerrarisCalibration (:func:`benchmarks.peers.imucal_compare.run_imucal`) in the
+    issue's convention: ``A = K_a R_a - I``, ``a = b_a``; ``B = K_g R_g - I``, ``b = b_g``;
+    ``K_ga`` (a g-sensitivity of the gyros) is outside the 24 coefficients. Its frame is the one
+    its six positions define (not a sensor's), so ``A`` is full."""
+    eye = np.eye(3)
     model = ErrorModel(
-        gyro_bias_dph=np.asarray(cal.b_g) * dph_per_dps,
-        gyro_matrix_ppm=(np.asarray(cal.K_g) @ np.asarray(cal.R_g) - np.eye(3)) * PPM_PER_RATIO,
-        accel_bias_ug=np.asarray(cal.b_a) * UG_PER_MPS2,
-        accel_matrix_ppm=(np.asarray(cal.K_a) @ np.asarray(cal.R_a) - np.eye(3)) * PPM_PER_RATIO,
-    )
-    k_ga = np.asarray(cal.K_ga) * dph_per_dps * STANDARD_GRAVITY_MPS2  # deg/h per g
+        gyro_bias_dph=ferraris.gyro_bias_radps * DPH_PER_RADPS,
+        gyro_matrix_ppm=(ferraris.gyro_matrix - eye) * PPM_PER_RATIO,
+        accel_bias_ug=ferraris.accel_bias_mps2 * UG_PER_MPS2,
+        accel_matrix_ppm=(ferraris.accel_matrix - eye) * PPM_PER_RATIO)
+    k_ga = ferraris.g_sens * DPH_PER_RADPS * STANDARD_GRAVITY_MPS2  # deg/h per g
     extra = {f"gyro_gsens_{AXES[i]}{AXES[j]}_dphpg": float(k_ga[i, j])
              for i in range(3) for j in range(3)}
-    notes = (f"{len(data)} samples at {IMUCAL_RATE_HZ} Hz, 6 static holds + 3 rotations "
-             f"from {sections.name}",)
+    notes = (f"6 static holds + 3 rotations from {IMUCAL_SECTIONS}, {IMUCAL_RATE_HZ} Hz",)
     return PeerResult("imucal FerrarisCalibration", model, extra, wall, cpu, notes)
 
 
@@ -351,14 +347,14 @@ def _read_calib(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _counts_model(t: np.ndarray, k: np.ndarray, bias: np.ndarray,
-                  si_per_unit: float) -> tuple[np.ndarray, np.ndarray]:
+                  si_per_unit: float) -> tuple[np.ndarray, np.ndarray, float]:
     """imu_tk's ``X' = T K (X - B)`` (X counts, X' SI) as ``raw = (I + M) x + m`` in counts
     scaled by the triad's mean nominal count (the mean of diag((T K)^-1)): (M in ppm, m in
-    the unit ``si_per_unit`` converts SI to)."""
+    the unit ``si_per_unit`` converts SI to, that mean in counts per SI unit)."""
     counts_per_si = np.linalg.inv(t @ k)
     nominal = float(np.mean(np.diag(counts_per_si)))
     matrix_ppm = (counts_per_si / nominal - np.eye(3)) * PPM_PER_RATIO
-    return matrix_ppm, (bias - IMU_TK_ZERO_COUNT) / nominal * si_per_unit
+    return matrix_ppm, (bias - IMU_TK_ZERO_COUNT) / nominal * si_per_unit, nominal
 
 
 def imu_tk_peer(build: Path) -> PeerResult:
@@ -382,12 +378,11 @@ def imu_tk_peer(build: Path) -> PeerResult:
             raise RuntimeError(f"test_imu_calib: exit {run.returncode}")
         acc = _read_calib(Path(tmp) / "test_imu_acc.calib")
         gyro = _read_calib(Path(tmp) / "test_imu_gyro.calib")
-    a_ppm, a_ug = _counts_model(*acc, si_per_unit=UG_PER_MPS2)
-    g_ppm, g_dph = _counts_model(*gyro, si_per_unit=DPH_PER_RADPS)
+    a_ppm, a_ug, a_nominal = _counts_model(*acc, si_per_unit=UG_PER_MPS2)
+    g_ppm, g_dph, g_nominal = _counts_model(*gyro, si_per_unit=DPH_PER_RADPS)
     model = ErrorModel(g_dph, g_ppm, a_ug, a_ppm)
-    extra = {f"accel_scale_{a}_count_per_mps2": 1.0 / acc[1][i, i] for i, a in enumerate(AXES)}
-    extra |= {f"gyro_scale_{a}_count_per_dps": 1.0 / gyro[1][i, i] / DEG_PER_RAD
-              for i, a in enumerate(AXES)}
+    extra = {"accel_nominal_count_per_mps2": a_nominal,
+             "gyro_nominal_count_per_dps": g_nominal / DEG_PER_RAD}
     intervals = [ln for ln in run.stdout.splitlines() if "Better calibration" in ln]
     cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
     return PeerResult("imu_tk test_imu_calib", model, extra, wall, cpu, tuple(intervals))
@@ -416,54 +411,63 @@ def our_error_model(record: ImuRecord, latitude_deg: float) -> dict[str, tuple[f
     return out
 
 
-def print_table(peer: PeerResult, truth: ErrorModel | None,
-                ours: dict[str, tuple[float, float]]) -> None:
-    """coefficient x truth x peer x (ours x sigma); the peer also in PSINS's gauge (accelerometer
-    triad = body) where its own differs, and the issue's tolerance check where there is truth."""
-    own = peer.model.keys()
-    gauged = peer.model.in_accel_gauge().keys()
-    true_values = truth.keys() if truth is not None else {}
-    print(f"\n{peer.tool}: wall {peer.wall_s:.2f} s, CPU {peer.cpu_s:.2f} s")
-    for note in peer.notes:
-        print(f"  {note}")
-    print(f"  {'coefficient':24s} {'truth':>11s} {'peer':>11s} {'peer, acc':>11s} "
-          f"{'ours':>11s} {'sigma':>9s}" + ("  peer-truth  tol" if truth is not None else ""))
-    failed = 0
-    for key, value in own.items():
-        t = true_values.get(key, float("nan"))
+
+
+def from_ours(model: mp.ErrorModel) -> tuple[ErrorModel, ErrorModel]:
+    """Ours (``pipeline.nav.multiposition.ErrorModel``) as values and 1 sigma (not observable:
+    NaN)."""
+    return (ErrorModel(model.gyro_bias_dph, model.gyro_matrix_ppm, model.accel_bias_ug,
+                       model.accel_matrix_ppm),
+            ErrorModel(model.gyro_bias_sigma_dph, model.gyro_matrix_sigma_ppm,
+                       model.accel_bias_sigma_ug, model.accel_matrix_sigma_ppm))
+
+
+def markdown(headers: list[str], rows: list[list[str]]) -> None:
+    """Print a Markdown table (the README's tables are this output)."""
+    print("| " + " | ".join(headers) + " |")
+    print("|" + "|".join("---" for _ in headers) + "|")
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+
+
+def fmt(x: float, digits: int = 1) -> str:
+    """A figure, or "n/o" (not observable, not given)."""
+    return f"{x:.{digits}f}" if np.isfinite(x) else "n/o"
+
+
+def _mark(value: float, truth: float, key: str) -> str:
+    ok = abs(value - truth) <= tolerance(key, truth)
+    return f"{value - truth:.4f}" + ("" if ok else " (out)")
+
+
+def print_psins(peer: PeerResult | None, ours: dict[str, tuple[float, float]],
+                ours_cpu_s: float) -> None:
+    """coefficient x truth x PSINS x ours x sigma, each against the issue's tolerance."""
+    truth = psins_truth().keys()
+    theirs = peer.model.keys() if peer is not None else {}
+    print(f"\n#### PSINS sysclbt and ours on imusysclbt.bin (ours: {ours_cpu_s:.1f} s CPU)")
+    for note in peer.notes if peer is not None else ("PSINS skipped",):
+        print(f"\n{note}")
+    print()
+    rows, inside_p, inside_o = [], 0, 0
+    for key, t in truth.items():
+        p = theirs.get(key, float("nan"))
         o, s = ours.get(key, (float("nan"), float("nan")))
-        line = f"  {key:24s} {t:11.4f} {value:11.4f} {gauged[key]:11.4f} {o:11.4f} {s:9.4f}"
-        if truth is not None:
-            tol = tolerance(key, t)
-            ok = abs(value - t) <= tol
-            failed += not ok
-            line += f"  {value - t:10.4f} {tol:5.2f}{'' if ok else '  OUTSIDE'}"
-        print(line)
-    if truth is not None:
-        print(f"  {len(own) - failed}/{len(own)} within the issue's tolerance")
-    if truth is None:
-        for key, value in peer.extra.items():
-            print(f"  {key:32s} {value:11.4f}")
-
-
-def print_ours(truth: ErrorModel, ours: dict[str, tuple[float, float]]) -> None:
-    """Ours alone against the truth (when PSINS itself was skipped), with the tolerance."""
-    print("\nours (the format engine's samples): coefficient, truth, ours, sigma, ours-truth, tol")
-    inside = 0
-    for key, t in truth.keys().items():
-        o, sd = ours[key]
         tol = tolerance(key, t)
-        inside += abs(o - t) <= tol
-        print(f"  {key:24s} {t:11.4f} {o:11.4f} {sd:9.4f} {o - t:10.4f} {tol:5.2f}"
-              f"{'' if abs(o - t) <= tol else '  OUTSIDE'}")
-    print(f"  {inside}/{len(truth.keys())} within the issue's tolerance")
-
-
-def _psins_extras(peer: PeerResult) -> None:
-    truth = psins_truth_extra()
-    print("  terms outside the model (error convention): truth, PSINS")
-    for key, value in peer.extra.items():
-        print(f"    {key:32s} {truth.get(key, float('nan')):9.4f} {value:11.4f}")
+        inside_p += abs(p - t) <= tol
+        inside_o += abs(o - t) <= tol
+        rows.append([f"`{key}`", f"{t:.4f}", fmt(p, 4), _mark(p, t, key) if peer else "",
+                     fmt(o, 4), fmt(s, 4), _mark(o, t, key), f"{tol:.3f}"])
+    markdown(["coefficient", "truth", "PSINS", "PSINS - truth", "ours", "ours 1σ",
+              "ours - truth", "tolerance"], rows)
+    print(f"\nWithin the issue's tolerance: PSINS {inside_p if peer else '-'}/{len(truth)}, "
+          f"ours {inside_o}/{len(truth)}.")
+    if peer is not None:
+        print()
+        extra_truth = psins_truth_extra()
+        markdown(["term outside the model (as an error)", "truth", "PSINS"],
+                 [[f"`{k}`", f"{extra_truth.get(k, float('nan')):.2f}", f"{v:.3f}"]
+                  for k, v in peer.extra.items()])
 
 
 def _run_peer(name: str, make: Callable[[], PeerResult | str]) -> PeerResult | None:
@@ -476,6 +480,223 @@ def _run_peer(name: str, make: Callable[[], PeerResult | str]) -> PeerResult | N
         print(f"\n{name}: skipped: {result}")
         return None
     return result
+
+
+def psins_section(args: argparse.Namespace, results: dict[str, dict]) -> None:
+    """PSINS's record: the readers checked, PSINS (run or read back) and ours."""
+    record = read_psins_bin(PSINS_RECORD)
+    t_f, g_f, a_f = read_by_format(PSINS_RECORD, PSINS_FORMAT)
+    same = (np.array_equal(t_f, record.time_s) and np.array_equal(g_f, record.dtheta_rad)
+            and np.array_equal(a_f, record.dv_mps))
+    print(f"imusysclbt.bin: {len(record.time_s)} samples; format file decodes the same "
+          f"values as np.fromfile: {same}")
+    print(check_format_engine(record))
+
+    def make_psins() -> PeerResult | str:
+        if args.psins_json is not None:
+            lines = [ln for ln in args.psins_json.read_text().splitlines()
+                     if ln.startswith("{")]
+            return psins_result(json.loads(lines[-1]), f"read from {args.psins_json.name}")
+        if args.psins_root is None:
+            return "no PSINS checkout (--psins-root or PSINS_ROOT)"
+        if shutil.which(args.octave) is None:
+            return f"{args.octave} not found (Octave with octave-signal)"
+        return psins_peer(args.psins_root, args.octave)
+
+    peer = _run_peer("PSINS", make_psins)
+    cpu0 = time.process_time()
+    ours = our_error_model(engine_record(), PSINS_LAT_DEG)
+    print_psins(peer, ours, time.process_time() - cpu0)
+    results["psins"] = {"ours": ours, **(_as_json(peer, psins_truth()) if peer else {})}
+
+
+def coefficient_table(columns: dict[str, ErrorModel]) -> None:
+    """coefficient x each column's model (key order of the ``error_model`` record)."""
+    keyed = {name: m.keys() for name, m in columns.items()}
+    keys = next(iter(keyed.values())).keys()
+    markdown(["coefficient", *columns], [[f"`{k}`", *(fmt(v[k]) for v in keyed.values())]
+                                         for k in keys])
+
+
+def _ours_line(name: str, model: mp.ErrorModel, cpu_s: float,
+               returned_chi2: float | None = None) -> str:
+    seq = model.sequence
+    at = f" ({returned_chi2:.1f} at the returned model)" if returned_chi2 is not None else ""
+    return (f"{name}: {len(seq.static)} static positions, {len(seq.rotations)} rotations, "
+            f"chi2/dof {model.chi2_per_dof:.1f}{at}, {model.passes} passes of at most "
+            f"{mp.MAX_PASSES}" + (f", {cpu_s:.1f} s CPU" if cpu_s else ""))
+
+
+def imucal_section(folder: Path | None, results: dict[str, dict]) -> None:
+    """imucal's session: imucal's FerrarisCalibration and ours, and what explains the
+    differences (:mod:`benchmarks.peers.imucal_compare`)."""
+    from benchmarks.peers import imucal_compare as ic
+
+    files = _imucal_files(folder)
+    if files is None:
+        print(f"\nimucal: skipped: no {IMUCAL_CSV} with {IMUCAL_SECTIONS} (--imucal-data, "
+              "sample_logs/imucal-ferraris or IMUCAL_ROOT)")
+        return
+    session = ic.read_session(*files)
+    print(f"\n#### imucal FerrarisCalibration and ours on {IMUCAL_CSV}\n")
+    cpu0 = time.process_time()
+    mine = ic.ours(session)
+    cpu_ours = time.process_time() - cpu0
+    print(_ours_line("ours", mine, cpu_ours, ic.returned_chi2_per_dof(session, mine)))
+    try:
+        ferraris, wall, cpu = ic.run_imucal(*files)
+    except ImportError as exc:
+        print(f"\nimucal: skipped: {exc}; ours alone\n")
+        coefficient_table({"ours": from_ours(mine)[0], "ours 1σ": from_ours(mine)[1]})
+        return
+    peer = imucal_peer(ferraris, wall, cpu)
+    print(f"imucal: {wall:.2f} s wall, {cpu:.2f} s CPU; {peer.notes[0]}")
+    rate_ng = ferraris.rate_without_g_sens(session)
+    no_gsens = ic.ours(session, rate_ng)
+    print(_ours_line("ours, imucal's K_ga removed from the gyros first", no_gsens, 0.0,
+                     ic.returned_chi2_per_dof(session, no_gsens, rate_ng)))
+    on_holds = ic.ours(session, sequence=ic.holds_sequence(session))
+    print(_ours_line("ours, imucal's six holds as the sequence", on_holds, 0.0,
+                     ic.returned_chi2_per_dof(session, on_holds)))
+    print("ours' static positions (s): " + ", ".join(
+        f"{iv.start_s:.1f}-{iv.end_s:.1f}" for iv in mine.sequence.static))
+    print("imucal's sections (s): " + ", ".join(
+        f"{k} {s * session.period_s:.1f}-{e * session.period_s:.1f}"
+        for k, (s, e) in session.sections.items()))
+    print("\nAll in the accelerometer gauge but the first column:\n")
+    coefficient_table({"imucal, own frame": peer.model,
+                       "imucal": peer.model.in_accel_gauge(),
+                       "ours": from_ours(mine)[0], "ours 1σ": from_ours(mine)[1],
+                       "ours, K_ga removed": from_ours(no_gsens)[0],
+                       "ours, imucal's holds": from_ours(on_holds)[0],
+                       "1σ": from_ours(on_holds)[1]})
+    _imucal_explained(ic, session, ferraris, mine, no_gsens, rate_ng)
+    results["imucal"] = {**_as_json(peer, None), "ours": from_ours(mine)[0].keys(),
+                         "ours_sigma": from_ours(mine)[1].keys(),
+                         "ours_chi2_per_dof": mine.chi2_per_dof,
+                         "ours_no_gsens": from_ours(no_gsens)[0].keys(),
+                         "ours_on_holds": from_ours(on_holds)[0].keys()}
+
+
+def _imucal_explained(ic: Any, session: Any, ferraris: Any, mine: mp.ErrorModel,
+                      no_gsens: mp.ErrorModel, rate_ng: np.ndarray) -> None:
+    """The tables that explain the differences (README, imucal)."""
+    gs = ic.g_sensitivity(session, ferraris)
+    print(f"\nimucal's K_ga (deg/h per g; row gyro, column the axis held up and down), the "
+          f"Earth rate's vertical part {gs.earth_dphpg:.2f} (diagonal; off it up to "
+          f"±{gs.earth_horizontal_dphpg:.2f}), and the 1 sigma of each entry:\n")
+    markdown(["entry", "imucal K_ga", "K_ga - Earth (diagonal)", "1σ white", "1σ 1-s means"],
+             [[f"`{AXES[i]}{AXES[j]}`", f"{gs.imucal[i, j]:.2f}",
+               f"{gs.imucal[i, j] - gs.earth_dphpg:.2f}" if i == j else "",
+               f"{gs.white_sigma[i, j]:.2f}", f"{gs.block_sigma[i, j]:.2f}"]
+              for i in range(3) for j in range(3)])
+    print("\nimucal's holds: how still they are\n")
+    markdown(["hold", "length (s)", "tilt, first to last second (deg)",
+              "gyro-integrated turn (deg)", "force sd (m/s²)"],
+             [[h.name, f"{h.length_s:.2f}", f"{h.tilt_deg:.3f}", f"{h.gyro_turn_deg:.3f}",
+               f"{h.force_sd_mps2:.3f}"] for h in ic.hold_stillness(session, ferraris)])
+    print("\nimucal's turns: the summed compensated rate (deg, body x y z) under imucal's "
+          "model (its W_s column, 360 deg long by construction) and ours, ours' integrated "
+          "rotation net of one whole turn, and the tilt from the second before to the second "
+          "after\n")
+    markdown(["turn", "imucal (x, y, z)", "ours (x, y, z)", "ours: |turn| - 360", "tilt (deg)"],
+             [[t.name, ", ".join(f"{v:.2f}" for v in t.imucal_sum_deg),
+               ", ".join(f"{v:.2f}" for v in t.ours_sum_deg),
+               f"{float(np.linalg.norm(t.ours_sum_deg)) - 360.0:.2f}", f"{t.tilt_deg:.3f}"]
+              for t in ic.turn_angles(session, ferraris, mine)])
+    seq = mine.sequence
+    cases = [("ours", ic.ours_theta(mine), None),
+             ("imucal (its K_ga removed from the data)", ferraris.theta(), rate_ng),
+             ("imucal without its K_ga", ferraris.theta(), None),
+             ("ours fitted with K_ga removed", ic.ours_theta(no_gsens), rate_ng)]
+    print(f"\nEach model on ours' {len(seq.static)} positions and {len(seq.rotations)} "
+          "rotations, only the attitudes fitted (the fit's whitened residuals; chi2 per "
+          "measurement) and each rotation's misclosure (deg):\n")
+    rows = []
+    for name, theta, rate in cases:
+        r = ic.residuals_under(session, theta, seq, rate)
+        rows.append([name, f"{r.chi2_per_measurement:.1f}", f"{r.force_rms_ug:.0f}",
+                     f"{r.rate_rms_dph:.1f}", ", ".join(f"{v:.3f}" for v in r.rotation_deg)])
+    rows.append(["1σ of the rotation (white noise)", "", "", "", ", ".join(
+        f"{v:.3f}" for v in ic.rotation_sigma_deg(session, seq))])
+    rows.append(["spread of the integration (rectangles vs trapezoids)", "", "", "", ", ".join(
+        f"{v:.3f}" for v in ic.integration_spread_deg(session, ferraris, seq))])
+    markdown(["model", "chi2", "force RMS (µg)", "rate RMS (deg/h)",
+              "rotations (deg): " + ", ".join(f"{a:.0f}" for a in seq.angle_deg)], rows)
+    peaks = [float(np.max(np.abs(session.rate_radps[r.first:r.end]))) / RAD_PER_DEG
+             for r in seq.rotations]
+    print("\nlargest rate in each rotation (deg/s): " + ", ".join(f"{v:.0f}" for v in peaks))
+    print("\n|compensated mean force| - g at imucal's holds (µg):\n")
+    ours_m, ours_a = ic.ours_accel(mine)
+    imu_n = ic.norm_residuals_ug(session, ferraris.accel_matrix, ferraris.accel_bias_mps2)
+    our_n = ic.norm_residuals_ug(session, ours_m, ours_a)
+    markdown(["model", *ic.HOLDS, "RMS"],
+             [[name, *(f"{v:.0f}" for v in n), f"{float(np.sqrt(np.mean(n**2))):.0f}"]
+              for name, n in (("imucal", imu_n), ("ours", our_n))])
+
+
+def imu_tk_section(build: Path | None, results: dict[str, dict]) -> None:
+    """imu_tk's Xsens record: imu_tk's test_imu_calib and ours in physical units
+    (:mod:`benchmarks.peers.imu_tk_units`), both in imu_tk's relative form."""
+    from benchmarks.peers import imu_tk_units as tk
+    from benchmarks.peers import imucal_compare as ic
+
+    print("\n#### imu_tk test_imu_calib and ours on xsens_acc.mat / xsens_gyro.mat\n")
+    x = tk.read_xsens(IMU_TK_DATA)
+    cpu0 = time.process_time()
+    scale, _seq = tk.count_scale(x)
+    cpu_step = time.process_time() - cpu0
+    print(f"physical units, the closed-form step ({cpu_step:.1f} s CPU; {scale.positions} "
+          f"positions, {scale.turns} turns): accelerometer zero "
+          + ", ".join(f"{v:.1f}" for v in scale.accel_zero_count)
+          + f" counts, {scale.accel_count_per_mps2:.3f} counts per m/s² (|f|/g - 1 RMS "
+          f"{scale.sphere_rms_ppm:.0f} ppm); gyro zero "
+          + ", ".join(f"{v:.1f}" for v in scale.gyro_zero_count)
+          + f" counts, {scale.gyro_count_per_radps / DEG_PER_RAD:.3f} counts per deg/s "
+          f"(turn misclosure RMS {scale.turn_rms_deg:.3f} deg)")
+    cpu0 = time.process_time()
+    mine = tk.ours(x, scale)
+    cpu_ours = time.process_time() - cpu0
+    print(_ours_line("ours", mine, cpu_ours, ic.chi2_at_returned(
+        *scale.increments(x), x.period_s, tk.SITE, mine)))
+    gyro, accel = tk.relative_form(mine, scale)
+    ours_rel = ErrorModel(gyro.bias, gyro.matrix_ppm, accel.bias, accel.matrix_ppm)
+
+    def make() -> PeerResult | str:
+        if build is None or not (build / "test_imu_calib").is_file():
+            return "no test_imu_calib build (--imu-tk-build or IMU_TK_BUILD)"
+        return imu_tk_peer(build)
+
+    peer = _run_peer("imu_tk", make)
+    columns: dict[str, ErrorModel] = {}
+    if peer is not None:
+        print(f"imu_tk: {peer.wall_s:.2f} s wall, {peer.cpu_s:.2f} s CPU; "
+              + "; ".join(peer.notes))
+        columns = {"imu_tk, own frame": peer.model, "imu_tk": peer.model.in_accel_gauge()}
+    print("\nRelative form (each triad relative to its own mean scale, biases from the 16-bit "
+          "zero), all in the accelerometer gauge but the first column:\n")
+    coefficient_table(columns | {"ours": ours_rel.in_accel_gauge(),
+                                 "ours 1σ (SI fit)": from_ours(mine)[1]})
+    print("\nMean scale of each triad (counts per m/s², counts per deg/s):\n")
+    rows = [["closed-form step", f"{scale.accel_count_per_mps2:.3f}",
+             f"{scale.gyro_count_per_radps / DEG_PER_RAD:.3f}"],
+            ["ours", f"{float(np.mean(accel.count_per_unit)):.3f}",
+             f"{float(np.mean(gyro.count_per_unit)):.3f}"]]
+    if peer is not None:
+        rows.append(["imu_tk", f"{peer.extra['accel_nominal_count_per_mps2']:.3f}",
+                     f"{peer.extra['gyro_nominal_count_per_dps']:.3f}"])
+        at_our_g = (peer.extra["accel_nominal_count_per_mps2"] * tk.IMU_TK_G_MPS2
+                    / scale.gravity_mps2)
+        rows.append([f"imu_tk at our g ({scale.gravity_mps2:.5f} for its {tk.IMU_TK_G_MPS2})",
+                     f"{at_our_g:.3f}", ""])
+    markdown(["", "accelerometers", "gyros"], rows)
+    results["imu_tk"] = {**(_as_json(peer, None) if peer else {}),
+                         "ours_relative": ours_rel.in_accel_gauge().keys(),
+                         "ours_sigma": from_ours(mine)[1].keys(),
+                         "ours_chi2_per_dof": mine.chi2_per_dof,
+                         "count_scale": {k: getattr(scale, k) for k in (
+                             "accel_count_per_mps2", "gyro_count_per_radps", "positions",
+                             "turns", "sphere_rms_ppm", "turn_rms_deg")}}
 
 
 def main() -> None:
@@ -492,61 +713,24 @@ def main() -> None:
     ap.add_argument("--json", type=Path, help="also write every figure to this JSON file")
     args = ap.parse_args()
     results: dict[str, dict] = {}
-
     if "psins" in args.only:
-        record = read_psins_bin(PSINS_RECORD)
-        t_f, g_f, a_f = read_by_format(PSINS_RECORD, PSINS_FORMAT)
-        same = (np.array_equal(t_f, record.time_s) and np.array_equal(g_f, record.dtheta_rad)
-                and np.array_equal(a_f, record.dv_mps))
-        print(f"imusysclbt.bin: {len(record.time_s)} samples; format file decodes the same "
-              f"values as np.fromfile: {same}")
-        print(check_format_engine(record))
-
-        def make_psins() -> PeerResult | str:
-            if args.psins_json is not None:
-                lines = [ln for ln in args.psins_json.read_text().splitlines()
-                         if ln.startswith("{")]
-                return psins_result(json.loads(lines[-1]), f"read from {args.psins_json.name}")
-            if args.psins_root is None:
-                return "no PSINS checkout (--psins-root or PSINS_ROOT)"
-            if shutil.which(args.octave) is None:
-                return f"{args.octave} not found (Octave with octave-signal)"
-            return psins_peer(args.psins_root, args.octave)
-
-        peer = _run_peer("PSINS", make_psins)
-        ours = our_error_model(engine_record(), PSINS_LAT_DEG)
-        if peer is not None:
-            print_table(peer, psins_truth(), ours)
-            _psins_extras(peer)
-            results["psins"] = _as_json(peer, psins_truth())
-        elif ours:
-            print_ours(psins_truth(), ours)
+        psins_section(args, results)
     if "imucal" in args.only:
-        def make_imucal() -> PeerResult | str:
-            files = _imucal_files(args.imucal_data)
-            if files is None:
-                return (f"no {IMUCAL_CSV} with {IMUCAL_SECTIONS} (--imucal-data, "
-                        "sample_logs/imucal-ferraris or IMUCAL_ROOT)")
-            return imucal_peer(*files)
-
-        peer = _run_peer("imucal", make_imucal)
-        if peer is not None:
-            print_table(peer, None, {})
-            results["imucal"] = _as_json(peer, None)
+        imucal_section(args.imucal_data, results)
     if "imu_tk" in args.only:
-        def make_imu_tk() -> PeerResult | str:
-            if args.imu_tk_build is None or not (args.imu_tk_build / "test_imu_calib").is_file():
-                return "no test_imu_calib build (--imu-tk-build or IMU_TK_BUILD)"
-            return imu_tk_peer(args.imu_tk_build)
-
-        peer = _run_peer("imu_tk", make_imu_tk)
-        if peer is not None:
-            print_table(peer, None, {})
-            results["imu_tk"] = _as_json(peer, None)
+        imu_tk_section(args.imu_tk_build, results)
     if args.json:
         tmp = args.json.with_name(args.json.name + ".tmp")
-        tmp.write_text(json.dumps(results, indent=1))
+        tmp.write_text(json.dumps(results, indent=1, default=_jsonable))
         tmp.replace(args.json)
+
+
+def _jsonable(x: object) -> object:
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(type(x).__name__)
 
 
 def _as_json(peer: PeerResult, truth: ErrorModel | None) -> dict:
