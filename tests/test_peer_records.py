@@ -18,6 +18,9 @@ import numpy as np
 import pytest
 
 from benchmarks.multiposition_peers import (
+    IMU_TK_ZERO_COUNT as ZERO_COUNT,
+)
+from benchmarks.multiposition_peers import (
     PSINS_FORMAT,
     PSINS_G0_MPS2,
     PSINS_LAT_DEG,
@@ -35,6 +38,25 @@ PSINS_WIE_RADPS = 7.2921151467e-5  # PSINS glvf.m
 PSINS_UG_MPS2 = 1e-6 * PSINS_G0_MPS2
 STATIC_DPH = 20.0  # sysclbt's own static threshold
 EDGE_SAMPLES = 100  # 1 s off each end of a static span: the turn's smoothed tail
+# Ours beside imucal on its session (deg/h): imucal leaves the Earth rate in its gyro bias; its
+# horizontal part, Omega cos(49.6 deg) = 9.75 deg/h, need not cancel over the six holds; plus
+# 4 sigma of ours (2.2-2.5 deg/h a bias). Measured: 1-14 deg/h.
+TOL_GYRO_DPH = 20.0
+# (micro-g): imucal's half sum of an axis up and down is exact for an antiparallel pair; its
+# pairs are 0.17-0.48 deg from that (imucal-calibrated means), which with cross-couplings of up
+# to 5 % moves a half sum by up to g x 0.05 x 0.0083 / 2 = 200 micro-g; plus 3 sigma of ours
+# (30-45 micro-g). Measured: 5-141 micro-g.
+TOL_ACCEL_UG = 350.0
+# Ours beside imu_tk's gyro bias on the Xsens counts (counts; 1 count = 43 deg/h): imu_tk's is
+# the first 50 s, ours one bias for the whole record, and the unit's bias moves by up to
+# DRIFT_COUNTS between the first 50 s and the later static poses (checked in the test: 3.8,
+# 2.7, 0.1 counts in the first 200 s); plus 4 sigma of ours (0.3 count), the Earth rate's
+# projection (0.35 count at most) and the turns' share in ours' bias, rounded up.
+DRIFT_COUNTS = 5.0
+TOL_GYRO_COUNTS = 8.0
+# The test fits the Xsens record's first 200 s (50 s at rest, then 12 poses; the whole 512 s
+# with 37 poses is the benchmark's): a few seconds, and imu_tk's bias still comes from it.
+XSENS_HEAD_S = 200.0
 
 
 def _psins_gravity_mps2(lat_deg: float) -> float:
@@ -162,3 +184,54 @@ def _rotation(rotvec: list[float]) -> np.ndarray:
     angle = float(np.linalg.norm(v))
     k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]]) / angle
     return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+
+
+def test_ours_on_imucals_session_gives_imucals_biases() -> None:
+    """Ours and imucal's FerrarisCalibration on imucal's own session (a MEMS unit turned by
+    hand), run here. Only the biases are compared, the one part both estimate from the same
+    facts: the gyro biases are the holds' mean rates in both (imucal's plain mean over the six
+    holds; ours fits them with the Earth rate of each position, which imucal leaves in: its
+    horizontal part, up to 9.7 deg/h at 49.6 N, need not cancel over the holds), the
+    accelerometer biases the centre of the six holds' mean forces (imucal's half sum of each axis
+    up and down). The matrices are not compared: imucal takes every hold as exactly along an
+    axis and every turn as exactly 360 deg, ours measures both (benchmarks/README.md, imucal).
+    Ours does not converge on this record within its passes (the README says why); its biases
+    move by under 6 deg/h and 200 micro-g between its last pass and a damped solution, inside
+    the tolerances TOL_GYRO_DPH, TOL_ACCEL_UG above (why there)."""
+    from benchmarks.peers import imucal_compare as ic
+
+    folder = ROOT / "sample_logs" / "imucal-ferraris"
+    csv = folder / "example_ferraris_session.csv"
+    sections = folder / "example_ferraris_session_list.json"
+    session = ic.read_session(csv, sections)
+    theirs, _, _ = ic.run_imucal(csv, sections)
+    ours = ic.ours(session)
+    gyro_dph = theirs.gyro_bias_radps * DPH_PER_RADPS
+    accel_ug = theirs.accel_bias_mps2 * UG_PER_MPS2
+    assert np.all(np.abs(gyro_dph) > 200.0)  # a MEMS unit: the comparison is not of zeros
+    assert np.max(np.abs(ours.gyro_bias_dph - gyro_dph)) < TOL_GYRO_DPH
+    assert np.max(np.abs(ours.accel_bias_ug - accel_ug)) < TOL_ACCEL_UG
+
+
+def test_ours_on_imu_tks_xsens_counts_gives_imu_tks_gyro_biases() -> None:
+    """Ours on imu_tk's Xsens counts (their first XSENS_HEAD_S), given physical units by the
+    closed-form step
+    (benchmarks/peers/imu_tk_units.py). imu_tk's gyro bias is by its code the mean count of the
+    first 50 s (calibration.cpp, calibrateAccGyro: dataMean over the initial interval; not
+    refined unless asked), so it is computed here from the data, no build needed; ours fits the
+    biases from all positions and turns. Compared in counts, free of any scale. Tolerance
+    TOL_GYRO_COUNTS above. imu_tk's accelerometer biases come from its Ceres fit and need its
+    build: the benchmark compares them."""
+    from benchmarks.peers import imu_tk_units as tk
+
+    x = tk.read_xsens(IMU_TK).head(XSENS_HEAD_S)
+    scale, _ = tk.count_scale(x)
+    ours = tk.ours(x, scale)
+    first = x.time_s < x.time_s[0] + tk.INIT_STATIC_S
+    theirs = x.gyro_counts[first].mean(axis=0)
+    b, _, _, _ = ours.compensation()
+    ours_counts = scale.gyro_zero_count + b * scale.gyro_count_per_radps
+    drift = np.abs(scale.gyro_zero_count - theirs)  # the static poses' mean, less theirs
+    assert np.max(drift) < DRIFT_COUNTS  # the tolerance's premise
+    assert np.max(np.abs(scale.gyro_zero_count - ZERO_COUNT)) > 250.0  # biases, not zeros
+    assert np.max(np.abs(ours_counts - theirs)) < TOL_GYRO_COUNTS

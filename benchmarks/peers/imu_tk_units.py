@@ -61,6 +61,12 @@ class Xsens:
     gyro_counts: np.ndarray
     period_s: float
 
+    def head(self, seconds: float) -> Xsens:
+        """The record's first ``seconds``."""
+        n = int(np.searchsorted(self.time_s, self.time_s[0] + seconds))
+        return Xsens(self.time_s[:n], self.accel_counts[:n], self.gyro_counts[:n],
+                     self.period_s)
+
 
 def read_xsens(folder: Path) -> Xsens:
     """``xsens_acc.mat`` and ``xsens_gyro.mat`` (text, ``t x y z`` per line)."""
