@@ -456,7 +456,8 @@ def print_psins(peer: PeerResult | None, ours: dict[str, tuple[float, float]],
         tol = tolerance(key, t)
         inside_p += abs(p - t) <= tol
         inside_o += abs(o - t) <= tol
-        rows.append([f"`{key}`", f"{t:.4f}", fmt(p, 4), _mark(p, t, key) if peer else "",
+        rows.append([f"`{key}`", f"{t:.4f}", fmt(p, 4) if peer else "-",
+                     _mark(p, t, key) if peer else "-",
                      fmt(o, 4), fmt(s, 4), _mark(o, t, key), f"{tol:.3f}"])
     markdown(["coefficient", "truth", "PSINS", "PSINS - truth", "ours", "ours 1σ",
               "ours - truth", "tolerance"], rows)
