@@ -26,10 +26,13 @@ class ArchiveChannels:
         self.path = Path(path)
         self._reader = ArchiveReader(self.path)
         self.topics = self._reader.topics()
+        self._metadata: dict[str, dict[str, str]] | None = None
 
     def metadata(self) -> dict[str, dict[str, str]]:
-        """Every metadata record by name."""
-        return self._reader.metadata()
+        """Every metadata record by name (read once; an archive is written once)."""
+        if self._metadata is None:
+            self._metadata = self._reader.metadata()
+        return self._metadata
 
     def read_topic(self, topic: str) -> Columns | None:
         """Decoded columns of one topic plus ``log_time_ns``; None if the topic is absent."""

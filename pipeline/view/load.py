@@ -14,6 +14,7 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -139,17 +140,42 @@ def imu_plan(path: Path, raw_rate_hz: float,
         return None
 
 
+class ImuSink(Protocol):
+    """What takes ``/imu/data`` block by block beside the view's envelope, in the reducer's
+    thread (:func:`load_archive_view`): told the plan first, then every block in order."""
+
+    def start(self, plan: ImuPlan) -> None:
+        """The plan of the record about to be read (its start, period and sample count)."""
+
+    def add(self, cols: dict[str, np.ndarray]) -> None:
+        """The next block of ``/imu/data`` (columns of ``iter_imu``; not to be changed)."""
+
+
 def load_view_data(path: Path, raw_rate_hz: float,
                    max_points: int = SHOWN_POINTS_MAX,
                    raw_points_max: int = RAW_POINTS_MAX,
                    imu_envelope: ImuEnvelope | None = None) -> ViewData:
-    """Everything the viewer shows, from the processed archive at ``path``, reduced as it is
+    """Everything the viewer shows, from the processed archive at ``path``
+    (:func:`load_archive_view` of the archive opened here)."""
+    with open_archive(Path(path)) as src:
+        return load_archive_view(src, raw_rate_hz, max_points, raw_points_max, imu_envelope)
+
+
+def load_archive_view(src: ArchiveChannels, raw_rate_hz: float,
+                      max_points: int = SHOWN_POINTS_MAX,
+                      raw_points_max: int = RAW_POINTS_MAX,
+                      imu_envelope: ImuEnvelope | None = None,
+                      imu_sink: ImuSink | None = None) -> ViewData:
+    """Everything the viewer shows, from the open processed archive ``src``, reduced as it is
     read (:mod:`pipeline.view.decimate`): memory one archive chunk plus the shown points,
     whatever the record's length.
 
     ``imu_envelope``: ``/imu/data`` already reduced by a pass of another stage over the same
     samples (``pipeline run``: the process stage's first pass, :class:`ImuPlan`); used when it
-    is this archive's plan (start, block, sample count), else ``/imu/data`` is read here.
+    is this archive's plan (start, block, sample count) and no ``imu_sink`` wants the
+    samples, else ``/imu/data`` is read here. ``imu_sink``: also given every block of that
+    read (:class:`ImuSink`), so that what else a view makes of the samples costs no second
+    pass.
 
     ``/imu/data`` becomes blocks of ``raw_rate_hz`` points per second with their min/max
     envelopes (ViewData.imu_envelope; fewer a second for a record that would give more than
@@ -157,8 +183,8 @@ def load_view_data(path: Path, raw_rate_hz: float,
     channel of more than ``max_points`` messages (the count in the archive's summary) becomes
     at most that many points, a shorter one is held sample for sample.
     """
-    path = Path(path)
-    with open_archive(path) as src, ThreadPoolExecutor(1, "view-imu") as pool:
+    path = src.path
+    with ThreadPoolExecutor(1, "view-imu") as pool:
         meta = src.metadata()
         session = dict(meta.get(SESSION_RECORD, {}))
         plan = _imu_plan(src, session, path, raw_rate_hz, raw_points_max)
@@ -166,8 +192,11 @@ def load_view_data(path: Path, raw_rate_hz: float,
         # /imu/data, most of the archive's bytes, is reduced in a thread of its own while this
         # one reads the other channels (decompression and numpy run without the GIL).
         imu: Future[ImuEnvelope] | None = None
-        if imu_envelope is None or not plan.matches(imu_envelope):
-            imu = pool.submit(reduce_imu, src.iter_imu(), t0, plan.block)
+        if imu_sink is not None:
+            imu_sink.start(plan)
+        if imu_sink is not None or imu_envelope is None or not plan.matches(imu_envelope):
+            blocks = src.iter_imu() if imu_sink is None else _teed(src.iter_imu(), imu_sink)
+            imu = pool.submit(reduce_imu, blocks, t0, plan.block)
             imu_envelope = plan.reducer().result()  # empty: the thread's result replaces it
         data = ViewData(
             recording_id=Session.text_facts(session).source_sha256 or sha256_file(path),
@@ -209,6 +238,14 @@ def load_view_data(path: Path, raw_rate_hz: float,
         if imu is not None:
             data.imu_envelope = imu.result()
     return data
+
+
+def _teed(blocks: Iterator[dict[str, np.ndarray]], sink: ImuSink
+          ) -> Iterator[dict[str, np.ndarray]]:
+    """``blocks`` as they are, each handed to ``sink`` first."""
+    for cols in blocks:
+        sink.add(cols)
+        yield cols
 
 
 class _ChannelReader:
