@@ -30,6 +30,8 @@ MODE_COLORS: dict[str, str] = {Mode.FREE: SERIES_COLORS[0], Mode.CONTROLLED: SER
 OTHER_METHOD_COLOR = "#a064c8"
 #: A mode not in :data:`MODE_COLORS`.
 OTHER_MODE_COLOR = "#969696"
+#: The unit's case in a 3D view of no navigator mode (a multi-position record's attitude).
+CASE_COLOR = "#b4b4b4"
 #: The simulator's truth on a white page (the certificate) and on the viewer's dark one.
 TRUTH_COLOR = "#333333"
 TRUTH_COLOR_ON_DARK = "#c8c8c8"

@@ -7,13 +7,13 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-from pipeline.archive.reader import ArchiveReader
 from pipeline.core.errors import PipelineError
 from pipeline.core.fileio import atomic_output, check_archive_input, check_output_path
 from pipeline.core.vocabulary import ERROR_MODEL_RECORD
+from pipeline.view.archive import open_archive
 from pipeline.view.envelope import ImuEnvelope
 from pipeline.view.load import imu_plan as imu_plan
-from pipeline.view.load import load_view_data
+from pipeline.view.load import load_archive_view
 from pipeline.view.recording import write_rrd
 from pipeline.view.sinks import serve_web, spawn_viewer
 from pipeline.view.unit3d import auto_magnify
@@ -56,7 +56,8 @@ def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bo
     ``save`` is given). ``raw_rate_hz`` is how many points per second of ``/imu/data`` to show
     (block means); ``magnify`` the factor on the attitude error in the 3D view (None: the
     largest error of the record shown as about 20 deg, a 1-2-5 factor, stated in the view).
-    ``imu_envelope``: ``/imu/data`` already reduced (:func:`pipeline.view.load.load_view_data`).
+    ``imu_envelope``: ``/imu/data`` already reduced
+    (:func:`pipeline.view.load.load_archive_view`).
     """
     archive = Path(archive)
     _check_options(raw_rate_hz, magnify)
@@ -90,11 +91,14 @@ def view(archive: Path, save: Path | None = None, spawn: bool = False, serve: bo
 def _recording_writer(archive: Path, raw_rate_hz: float, magnify: float | None,
                       imu_envelope: ImuEnvelope | None) -> Callable[[Path], None]:
     """What writes the recording of ``archive`` to a path: a multi-position record's view
-    (:mod:`pipeline.view.error_model`) or the static calibration's, its data loaded once."""
-    if ERROR_MODEL_RECORD in ArchiveReader(archive).metadata():
-        from pipeline.view.error_model import write_error_model_rrd
+    (:mod:`pipeline.view.error_model`) or the static calibration's, the archive opened once
+    and its data loaded once."""
+    with open_archive(archive) as src:
+        if ERROR_MODEL_RECORD in src.metadata():
+            from pipeline.view.error_model import load_sequence_view, write_sequence_rrd
 
-        return lambda path: write_error_model_rrd(archive, path, raw_rate_hz, imu_envelope)
-    data = load_view_data(archive, raw_rate_hz=raw_rate_hz, imu_envelope=imu_envelope)
+            sequence = load_sequence_view(src, raw_rate_hz, imu_envelope)
+            return lambda path: write_sequence_rrd(sequence, path)
+        data = load_archive_view(src, raw_rate_hz=raw_rate_hz, imu_envelope=imu_envelope)
     shown = auto_magnify(data) if magnify is None else magnify
     return lambda path: write_rrd(data, path, magnify=shown)

@@ -76,29 +76,49 @@ def shown_attitudes(data: ViewData, magnify: float) -> dict[str, tuple[np.ndarra
     return out
 
 
+def log_enu_frame(rec: rr.RecordingStream) -> None:
+    """The scene ``/unit``: z up, and the E, N, U axes at its origin (static)."""
+    rec.log(UNIT_ENTITY, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log(f"{UNIT_ENTITY}/enu", rr.Arrows3D(vectors=np.eye(3) * 0.4, colors=list(AXIS_COLORS),
+                                     labels=["E", "N", "U"]), static=True)
+
+
+def log_case(rec: rr.RecordingStream, body: str, color: tuple[int, int, int],
+             label: str | None) -> None:
+    """The unit's case at ``body`` (``<body>/case``, :data:`CASE_HALF_SIZES_M`) and its body
+    axes X, Y, Z (``<body>/axes``, the palette's axis colours), static; ``label`` on the case
+    (None: none static, e.g. one that changes along the record)."""
+    case = rr.Boxes3D(half_sizes=[CASE_HALF_SIZES_M], colors=[color],
+                      labels=[label] if label is not None else None,
+                      fill_mode=rr.components.FillMode.TransparentFillMajorWireframe)
+    rec.log(f"{body}/case", case, static=True)
+    rec.log(f"{body}/axes", rr.Arrows3D(
+        vectors=np.diag([0.3, 0.4, 0.2]), colors=list(AXIS_COLORS),
+        labels=["X", "Y", "Z"]), static=True)
+
+
+def send_attitude(rec: rr.RecordingStream, body: str, time_ns: np.ndarray,
+                  quat_wxyz: np.ndarray) -> None:
+    """Turn ``body`` by the (K, 4) scalar-first quaternions at record times ``time_ns`` (K,):
+    one ``Transform3D`` column, sent whole."""
+    xyzw = np.ascontiguousarray(np.asarray(quat_wxyz, dtype=np.float64)[:, [1, 2, 3, 0]])
+    rec.send_columns(body, indexes=[time_column(time_ns)],
+                     columns=rr.Transform3D.columns(quaternion=xyzw))
+
+
 def log_unit_scene(rec: rr.RecordingStream, data: ViewData, magnify: float,
                    shown: dict[str, tuple[np.ndarray, str]] | None = None) -> None:
     """The ENU axes, and per mode a case with its axes turned by the magnified attitude
     (``shown``: :func:`shown_attitudes` of ``data`` and ``magnify``, computed here if None)."""
     if shown is None:
         shown = shown_attitudes(data, magnify)
-    rec.log(UNIT_ENTITY, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    rec.log(f"{UNIT_ENTITY}/enu", rr.Arrows3D(vectors=np.eye(3) * 0.4, colors=list(AXIS_COLORS),
-                                     labels=["E", "N", "U"]), static=True)
+    log_enu_frame(rec)
     for mode, att in data.attitude.items():
         q, label = shown[mode]
         rec.log(unit_entity(mode), rr.Transform3D(translation=MODE_OFFSET_M.get(mode, (0, 0, 0))),
                 static=True)
         body = f"{unit_entity(mode)}/body"
-        case = rr.Boxes3D(half_sizes=[CASE_HALF_SIZES_M],
-                          colors=[rgb(mode_color(mode))], labels=[label],
-                          fill_mode=rr.components.FillMode.TransparentFillMajorWireframe)
-        rec.log(f"{body}/case", case, static=True)
-        rec.log(f"{body}/axes", rr.Arrows3D(
-            vectors=np.diag([0.3, 0.4, 0.2]), colors=list(AXIS_COLORS),
-            labels=["X", "Y", "Z"]), static=True)
+        log_case(rec, body, rgb(mode_color(mode)), label)
         if len(att) == 0:
             continue
-        xyzw = np.ascontiguousarray(q[:, [1, 2, 3, 0]])
-        rec.send_columns(body, indexes=[time_column(att.time_ns)],
-                         columns=rr.Transform3D.columns(quaternion=xyzw))
+        send_attitude(rec, body, att.time_ns, q)
