@@ -34,10 +34,9 @@ from pipeline.core.errors import PipelineError
 from pipeline.core.fileio import atomic_output, nearest_dir
 from pipeline.core.session import Session, procedure_kind
 from pipeline.core.site import Site
-from pipeline.core.units import samples_in
 from pipeline.core.vocabulary import ERROR_MODEL_RECORD, Procedure
 from pipeline.nav.multiposition import ErrorModel, calibrate_error_model, verify_error_model
-from pipeline.nav.sequence_detect import Sequence, detect_sequence_sums, is_multiposition
+from pipeline.nav.sequence_detect import Sequence
 from pipeline.process.passes import ArchiveRecord, SpanRecord, plan_span
 from pipeline.process.passport import (
     blank_passport,
@@ -45,7 +44,12 @@ from pipeline.process.passport import (
     fold_error_model,
     load_passport,
 )
-from pipeline.process.stage import ProcessOptions, _calibration_failure, _checked_inputs
+from pipeline.process.stage import (
+    ProcessOptions,
+    _calibration_failure,
+    _checked_inputs,
+    multiposition_sequence,
+)
 from pipeline.process.stage import _copy_inputs as copy_inputs
 
 
@@ -56,12 +60,8 @@ def record_kind(archive: Path, opts: ProcessOptions) -> str:
     kind = procedure_kind(opts.procedure, raw.session.merged(opts.session))
     if kind != Procedure.AUTO:
         return kind
-    th, dv = raw.second_sums
-    if len(th) < 3:
-        return Procedure.STATIC.value
-    per = samples_in(raw.motion_block_s, raw.period_s)
-    seq = detect_sequence_sums(th, dv, period_s=raw.period_s, per_block=per)
-    return (Procedure.MULTIPOSITION if is_multiposition(seq) else Procedure.STATIC).value
+    seq = multiposition_sequence(raw.second_sums, raw.period_s, raw.motion_block_s)
+    return (Procedure.STATIC if seq is None else Procedure.MULTIPOSITION).value
 
 
 @dataclass(frozen=True)

@@ -75,6 +75,7 @@ from pipeline.nav.calibration import Calibration, NavBlock, calibrate
 from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.gains import DEFAULT_GAINS, LoopGains, gains_from_loop
 from pipeline.nav.motion import MotionReport
+from pipeline.nav.sequence_detect import Sequence, detect_sequence_sums, is_multiposition
 from pipeline.nav.settings import ACCEL_BIAS_SIGMA_UG, CalibrationSettings
 from pipeline.nav.strapdown import quaternions
 from pipeline.nav.thermal import ThermalSums
@@ -428,7 +429,8 @@ def _motion(archive: Path, raw: ArchiveRecord, span_plan: SpanPlan, record: Span
     motion, moved = assess_motion_sums(*sums, period_s=record.period_s,
                                        n_samples=record.n_samples)
     if moved and not opts.allow_motion:
-        raise CalibrationError(f"{archive}: the unit moved: {moved}; allow_motion to go on",
+        raise CalibrationError(f"{archive}: the unit moved: {moved}; allow_motion to go on"
+                               f"{_multiposition_hint(sums, record.period_s, raw.motion_block_s)}",
                                field="allow_motion")
     if moved:
         notes.append(f"unit moved ({moved}); going on as --allow-motion asks")
@@ -440,6 +442,29 @@ def _motion(archive: Path, raw: ArchiveRecord, span_plan: SpanPlan, record: Span
             "means keep their whole window, as a motion that comes back integrates to nothing"
         )
     return motion, motion_sensitivity(motion, *sums)
+
+
+def multiposition_sequence(sums: tuple[np.ndarray, np.ndarray], period_s: float,
+                           block_s: float) -> Sequence | None:
+    """The sequence found in a record's (K, 3) sums of dtheta [rad] and dv [m/s] over blocks of
+    ``block_s`` [s] when it is a multi-position record
+    (:func:`pipeline.nav.sequence_detect.is_multiposition`), else None."""
+    if len(sums[0]) < 3:
+        return None
+    seq = detect_sequence_sums(*sums, period_s=period_s,
+                               per_block=samples_in(block_s, period_s))
+    return seq if is_multiposition(seq) else None
+
+
+def _multiposition_hint(sums: tuple[np.ndarray, np.ndarray], period_s: float,
+                        block_s: float) -> str:
+    """What "the unit moved" adds for a multi-position record (:func:`multiposition_sequence`):
+    that it looks like one and which procedure calibrates it; "" for any other."""
+    seq = multiposition_sequence(sums, period_s, block_s)
+    if seq is None:
+        return ""
+    return (f"; it looks like a multi-position record ({len(seq.static)} static positions, "
+            f"{seq.turns} rotations): --procedure multiposition (or auto) calibrates it")
 
 
 def _start_note(motion: MotionReport, start_block: int, needed_s: float,

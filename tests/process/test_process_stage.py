@@ -243,6 +243,10 @@ def short_archives(tmp_path_factory) -> dict[str, Path]:
     write_bin(rec, tmp / "moved.bin")
     out["moved"] = tmp / "moved.mcap"
     ingest(tmp / "moved.bin", out["moved"], session=SESSION)
+    # A multi-position record (18 positions, 17 quarter turns at 30 deg/s) in 240 s.
+    out["multiposition"] = _ingest(
+        tmp, SimConfig(duration_s=240.0, seed=2, procedure="multiposition", turn_rate_dps=30.0,
+                       turn_accel_dps2=60.0), name="mp.bin")
     # An archive of ours without /imu/data.
     out["no_imu"] = tmp / "no_imu.mcap"
     with ArchiveWriter(out["no_imu"]) as w:
@@ -264,6 +268,20 @@ def test_bad_input_is_one_clear_error_and_leaves_no_file(short_archives, tmp_pat
     proc = _run_cli("process", str(short_archives[case]), "-o", str(tmp_path / "out.mcap"),
                     "--passport-out", str(tmp_path / "out.toml"), *extra)
     _assert_clean_failure(proc, pattern, tmp_path, before)
+
+
+def test_a_multiposition_record_processed_as_static_says_what_it_is(short_archives,
+                                                                     tmp_path) -> None:
+    """--procedure static on a multi-position record: "the unit moved", and that the record
+    looks like a multi-position one, which --procedure multiposition (or auto) calibrates (a
+    static record is not one: record_kind's tests, the same recognition)."""
+    before = {p.name for p in tmp_path.iterdir()}
+    proc = _run_cli("process", str(short_archives["multiposition"]), "-o",
+                    str(tmp_path / "out.mcap"), "--procedure", "static")
+    _assert_clean_failure(proc, "the unit moved", tmp_path, before)
+    assert proc.returncode == 1
+    assert ("; it looks like a multi-position record (18 static positions, 17 rotations): "
+            "--procedure multiposition (or auto) calibrates it") in proc.stderr
 
 
 def test_moved_unit_goes_on_with_allow_motion(short_archives, tmp_path) -> None:
