@@ -36,23 +36,40 @@ from pipeline.process.stage import ProcessOptions
 
 #: File names a directory scan picks up as inputs (dumps, raw archives, ROS bags).
 INPUT_SUFFIXES = (".bin", ".csv", ".txt", ".imu", ".mcap", ".bag", ".ulg", ".mat")
+#: With ``--format-spec`` a directory's dumps may have any name (a unit's ``.dat``, ``.raw``):
+#: every regular file is an input but hidden ones, a fleet table's CSV copy (beside its
+#: ``.parquet``) and those of these suffixes: format, session and passport files (``.toml``),
+#: truth files and other sidecars, archives (``.mcap``), the pipeline's outputs, documents.
+DESCRIBED_NON_INPUT_SUFFIXES = (".toml", ".json", ".yaml", ".yml", ".mcap", ".rrd", ".rbl",
+                                ".html", ".pdf", ".parquet", ".md", ".rst")
+#: ... and a folder's documents named without a suffix of their own (``LICENSE``,
+#: ``README.txt``), by their stem in capitals.
+DOCUMENT_STEMS = ("LICENSE", "LICENCE", "README", "COPYING", "NOTICE", "AUTHORS")
 FLEET_CSV = "fleet.csv"
 FLEET_PARQUET = "fleet.parquet"
 
 
-def find_inputs(spec: str) -> list[Path]:
+def find_inputs(spec: str, format_spec: Path | None = None) -> list[Path]:
     """Inputs of a directory (its dumps, raw archives and ROS bags: ``.bag``, ``.mcap`` of ROS
-    messages, rosbag2 folders; not our own outputs) or a glob."""
+    messages, rosbag2 folders; not our own outputs) or a glob (every file or rosbag2 folder
+    it matches). With ``format_spec`` (``--format-spec``), a directory's inputs are the dumps
+    it describes, whatever their names: every regular file but the known non-inputs
+    (:func:`is_described_input`)."""
     path = Path(spec)
     if path.is_dir() and not is_rosbag2_folder(path):
-        found = [p for p in sorted(path.iterdir())
-                 if (p.is_file() and _is_input(p)) or is_rosbag2_folder(p)]
+        if format_spec is not None:
+            found = [p for p in sorted(path.iterdir()) if is_described_input(p, format_spec)]
+        else:
+            found = [p for p in sorted(path.iterdir())
+                     if (p.is_file() and _is_input(p)) or is_rosbag2_folder(p)]
     else:
         found = [Path(p) for p in sorted(glob.glob(spec))
                  if Path(p).is_file() or is_rosbag2_folder(Path(p))]
     if not found:
-        raise PipelineError(f"{spec}: no dumps or archives found (looked for "
-                            f"{', '.join(INPUT_SUFFIXES)} files and rosbag2 folders)")
+        looked = (f"every file but {', '.join(DESCRIBED_NON_INPUT_SUFFIXES)} files, hidden "
+                  "ones and documents, as --format-spec takes" if format_spec is not None else
+                  f"{', '.join(INPUT_SUFFIXES)} files and rosbag2 folders")
+        raise PipelineError(f"{spec}: no dumps or archives found (looked for {looked})")
     return found
 
 
@@ -61,6 +78,21 @@ def _is_input(path: Path) -> bool:
     if name.endswith((PROCESSED_SUFFIX, TRUTH_SUFFIX, ".session.toml")):
         return False
     return path.suffix.lower() in INPUT_SUFFIXES
+
+
+def is_described_input(path: Path, format_spec: Path) -> bool:
+    """Whether a directory's ``path`` is a dump for ``--format-spec`` (:func:`find_inputs`):
+    a regular file, not hidden, not the format file, not of
+    :data:`DESCRIBED_NON_INPUT_SUFFIXES`, not a document of :data:`DOCUMENT_STEMS`, not a
+    fleet table's CSV copy."""
+    if not path.is_file() or path.name.startswith("."):
+        return False
+    if path.resolve() == Path(format_spec).resolve():
+        return False
+    suffix = path.suffix.lower()
+    if suffix in DESCRIBED_NON_INPUT_SUFFIXES or path.stem.upper() in DOCUMENT_STEMS:
+        return False
+    return not (suffix == ".csv" and path.with_suffix(".parquet").is_file())
 
 
 def unit_source(path: Path, options: SourceOptions | None) -> SourceOptions | None:
@@ -171,7 +203,7 @@ def batch(
     """Run every new input of ``spec`` into ``outdir`` and add its row to the fleet table
     ``fleet`` (default ``outdir/fleet.parquet``, with a CSV copy beside it);
     ``source_options``: how each ROS bag is read (:func:`unit_source`)."""
-    inputs = find_inputs(spec)
+    inputs = find_inputs(spec, source_options.format_spec if source_options else None)
     outdir = Path(outdir)
     fleet_path = Path(fleet) if fleet is not None else outdir / FLEET_PARQUET
     if fleet_path.suffix.lower() != ".parquet":

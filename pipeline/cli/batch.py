@@ -51,7 +51,12 @@ def echo_batch(result: Any, json_out: bool, quiet: bool) -> None:
 
 @command(
     argument("inputs", str, "A directory of dumps, archives and ROS bags, or a glob (quote "
-                            "it)."),
+                            "it). With --format-spec a directory gives every regular file but "
+                            "the known non-inputs (format, session and passport .toml files, "
+                            ".json sidecars, archives, the pipeline's outputs, documents, "
+                            "hidden files; docs/formats.md section 7): a unit's .dat dumps "
+                            "are found whatever their suffix; a glob ('DIR/*.dat') takes "
+                            "exactly the files it matches."),
     option("outdir", Path, REQUIRED, "-o", "--outdir",
            help="Directory for the outputs and the fleet table.", show_default=False),
     option("fleet", Path | None, None, "--fleet", help="Fleet table to add the rows to "
