@@ -12,7 +12,7 @@ where w_k is the sample's mean rate, T the period and t_k the record time of its
 Earth turns under the unit (the fit's own model of a rotation, docs/method.md §8; exp(-[w_ie t
 x]) commutes out of the product because w_ie^n is constant). The body product is formed
 ``block`` samples at a time (a product tree over each block, a prefix product over the
-blocks, numpy throughout) and kept at each block's last sample, so every sample is
+blocks, in quaternions, numpy throughout) and kept at each block's last sample, so every sample is
 integrated and the attitude is shown at :data:`ATTITUDE_RATE_HZ` (an incomplete last block is
 dropped, as for the raw rates' block means). The samples are taken as they are: a gap's lost
 samples add no turn.
@@ -41,7 +41,7 @@ from pipeline.core.errors import PipelineError
 from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG, NS_PER_S, RATIO_PER_PPM
 from pipeline.nav.alignment import gyrocompass, level
 from pipeline.nav.earth import earth_rate_enu
-from pipeline.nav.rotations import dcm_from_rotvec, quat_from_dcm
+from pipeline.nav.rotations import dcm_from_quat, dcm_from_rotvec, quat_from_dcm
 from pipeline.view.decimate import RAW_POINTS_MAX
 from pipeline.view.load import ImuPlan
 from pipeline.view.timeseries import raw_block
@@ -64,9 +64,12 @@ class Compensation:
     matrix: np.ndarray
 
     def apply(self, measured: np.ndarray) -> np.ndarray:
-        """(N, 3) measured rates or forces with the model removed: (I + M)^-1 (x - b)."""
-        return (np.asarray(measured, float) - self.bias) @ np.linalg.inv(
-            np.eye(3) + self.matrix).T
+        """(N, 3) measured rates or forces with the model removed: (I + M)^-1 (x - b), as
+        three column products (a (N, 3) @ (3, 3) product through BLAS took 50-80 ms a block
+        on the shared machine, these take under 1)."""
+        x = np.asarray(measured, float) - self.bias
+        inverse = np.linalg.inv(np.eye(3) + self.matrix)
+        return x[:, :1] * inverse[:, 0] + x[:, 1:2] * inverse[:, 1] + x[:, 2:] * inverse[:, 2]
 
     @classmethod
     def of_record(cls, model: ErrorModelRecord, sensor: str) -> Compensation:
@@ -96,21 +99,43 @@ class AttitudeTrack:
         return len(self.time_ns)
 
 
-def _block_products(r: np.ndarray) -> np.ndarray:
-    """(G, D, 3, 3) -> (G, 3, 3): r[:, 0] @ r[:, 1] @ ... @ r[:, D - 1], a pairwise tree."""
-    while r.shape[1] > 1:
-        if r.shape[1] % 2:
-            r = np.concatenate([r, np.broadcast_to(np.eye(3), (len(r), 1, 3, 3))], axis=1)
-        r = r[:, 0::2] @ r[:, 1::2]
-    return r[:, 0]
+def _quat_of_rotvec(phi: np.ndarray) -> np.ndarray:
+    """(..., 3) rotation vectors [rad] -> (..., 4) scalar-first unit quaternions of
+    exp([phi x]) (:func:`pipeline.nav.rotations.dcm_from_rotvec`'s rotation), elementwise."""
+    th2 = np.sum(phi * phi, axis=-1, keepdims=True)
+    th = np.sqrt(th2)
+    small = th2 < 1e-12
+    half_sinc = np.where(small, 0.5 - th2 / 48.0, np.sin(0.5 * th) / np.where(small, 1.0, th))
+    return np.concatenate([np.cos(0.5 * th), phi * half_sinc], axis=-1)
 
 
-def _prefix_products(r: np.ndarray) -> np.ndarray:
-    """(G, 3, 3) -> (G, 3, 3) with row k = r[0] @ ... @ r[k] (doubling: log2 G products)."""
-    out = np.array(r, dtype=float)
+def _quat_product(q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """(..., 4) Hamilton products q p of scalar-first quaternions: the rotation C(q) C(p)."""
+    w1, x1, y1, z1 = np.moveaxis(q, -1, 0)
+    w2, x2, y2, z2 = np.moveaxis(p, -1, 0)
+    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=-1)
+
+
+def _block_products(q: np.ndarray) -> np.ndarray:
+    """(G, D, 4) -> (G, 4): q[:, 0] q[:, 1] ... q[:, D - 1], a pairwise tree."""
+    while q.shape[1] > 1:
+        if q.shape[1] % 2:
+            unit = np.zeros((len(q), 1, 4))
+            unit[..., 0] = 1.0
+            q = np.concatenate([q, unit], axis=1)
+        q = _quat_product(q[:, 0::2], q[:, 1::2])
+    return q[:, 0]
+
+
+def _prefix_products(q: np.ndarray) -> np.ndarray:
+    """(G, 4) -> (G, 4) with row k = q[0] ... q[k] (doubling: log2 G products)."""
+    out = np.array(q, dtype=float)
     shift = 1
     while shift < len(out):
-        out[shift:] = out[:-shift] @ out[shift:]
+        out[shift:] = _quat_product(out[:-shift], out[shift:])
         shift *= 2
     return out
 
@@ -139,10 +164,10 @@ class AttitudeIntegrator:
         self._first_count = 0
         self.plan: ImuPlan | None = None
         self.block = 1
-        self._pending_r = np.zeros((0, 3, 3))
+        self._pending_q = np.zeros((0, 4))
         self._pending_t = np.zeros(0, dtype=np.int64)
         self._a_prev = np.zeros(3)
-        self._carry = np.eye(3)
+        self._carry = np.array([1.0, 0.0, 0.0, 0.0])
         self._times: list[np.ndarray] = []
         self._products: list[np.ndarray] = []
 
@@ -164,15 +189,16 @@ class AttitudeIntegrator:
         a = self.gyro.apply(rate) * self.plan.period_s
         before = np.vstack([self._a_prev[None], a[:-1]])
         self._a_prev = a[-1].copy()
-        r = dcm_from_rotvec(a + np.cross(before, a) / 12.0)
-        r = np.concatenate([self._pending_r, r])
+        q = _quat_of_rotvec(a + np.cross(before, a) / 12.0)
+        q = np.concatenate([self._pending_q, q])
         t = np.concatenate([self._pending_t, t])
-        whole = len(r) // self.block * self.block
-        self._pending_r, self._pending_t = r[whole:], t[whole:]
+        whole = len(q) // self.block * self.block
+        self._pending_q, self._pending_t = q[whole:], t[whole:]
         if whole == 0:
             return
-        groups = _block_products(r[:whole].reshape(-1, self.block, 3, 3))
-        body = self._carry @ _prefix_products(groups)
+        groups = _block_products(q[:whole].reshape(-1, self.block, 4))
+        body = _quat_product(self._carry, _prefix_products(groups))
+        body /= np.linalg.norm(body, axis=1, keepdims=True)
         self._carry = body[-1]
         self._times.append(t[self.block - 1:whole:self.block])
         self._products.append(body)
@@ -207,16 +233,16 @@ class AttitudeIntegrator:
         if not self._times:
             return AttitudeTrack(np.zeros(0, dtype=np.int64), np.zeros((0, 4)), self.block)
         time_ns = np.concatenate(self._times)
-        body = np.concatenate(self._products)
+        body = np.concatenate(self._products)  # (K, 4): R_1 ... R_k at each kept sample
         time_s = time_ns / NS_PER_S
         # C(t) = E(t) C_0 P(t) equal to the levelled attitude at the row nearest the middle
         mid_ns = 0.5 * (self._first_ns[0] + self._first_ns[1])
         k = int(np.argmin(np.abs(time_ns - mid_ns)))
         earth_k = dcm_from_rotvec(-self.w_ie * time_s[k])
-        c_0 = earth_k.T @ self.first_attitude() @ body[k].T
+        c_0 = earth_k.T @ self.first_attitude() @ dcm_from_quat(body[k]).T
         quat = np.empty((len(time_ns), 4))
         for a in range(0, len(time_ns), COMPOSE_ROWS):
             b = a + COMPOSE_ROWS
             earth = dcm_from_rotvec(-self.w_ie[None] * time_s[a:b, None])
-            quat[a:b] = quat_from_dcm(earth @ c_0 @ body[a:b])
+            quat[a:b] = quat_from_dcm(earth @ c_0 @ dcm_from_quat(body[a:b]))
         return AttitudeTrack(time_ns, quat, self.block)

@@ -17,7 +17,7 @@ import pytest
 import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 
-from pipeline.archive.metadata.error_model import ErrorModelRecord
+from pipeline.archive.metadata.error_model import ErrorModelRecord, coefficient_keys
 from pipeline.archive.reader import ArchiveReader
 from pipeline.core.units import (
     DPH_PER_RADPS,
@@ -46,7 +46,7 @@ from pipeline.view.error_model import (
     ROTATION_ENTITY,
     STATIC_ENTITY,
 )
-from pipeline.view.load import imu_plan
+from pipeline.view.load import ImuPlan, imu_plan
 
 
 def _series(rrd) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -300,3 +300,42 @@ def test_the_blueprint_shows_the_unit_in_3d_beside_the_sequence(ran):
     names = [views[c]["ViewBlueprint:display_name"][0] for c in top]
     assert names[:2] == ["gyro rates [deg/h]", "sequence: static intervals, rotations"]
     assert names[2].startswith("unit attitude") and len(names) == 3
+
+
+def _turning_blocks(n: int, cut: int, rate_radps: float) -> list[dict[str, np.ndarray]]:
+    """``n`` samples at 100 Hz, still for the first second, then turning at ``rate_radps``
+    about body Z, gravity along Z, as ``iter_imu`` blocks of ``cut`` samples."""
+    k = np.arange(n)
+    rate = np.zeros((n, 3))
+    rate[k >= 100, 2] = rate_radps
+    force = np.tile([0.0, 0.0, 9.81], (n, 1))
+    time_ns = (k + 1) * 10_000_000
+    return [{"log_time_ns": time_ns[a:a + cut], "angular_velocity_radps": rate[a:a + cut],
+             "linear_acceleration_mps2": force[a:a + cut]} for a in range(0, n, cut)]
+
+
+def test_a_constant_turn_integrates_exactly_whatever_the_blocks():
+    """Without Earth rate and compensation, a unit still for 1 s (its first position) and then
+    turning at 0.2 rad/s about its vertical axis stands at exp([(0, 0, 0.2 (t - 1)) x]) at
+    every shown row (one axis: no coning; float products: 1e-12 rad), whatever the blocks the
+    samples come in (an odd cut carries part of a 5-sample group from block to block)."""
+    n, zeros = 1003, (0.0,) * len(coefficient_keys())
+    record = ErrorModelRecord(zeros, zeros, (True,) * len(zeros), "gauge", ((0.0, 1.0),),
+                              (), (), (), 1.0, 1)
+    tracks = []
+    for cut in (n, 7, 64):
+        integ = AttitudeIntegrator(record, None, 0.0)
+        integ.start(ImuPlan(0, 0.01, 10, n))
+        for cols in _turning_blocks(n, cut, 0.2):
+            integ.add(cols)
+        tracks.append(integ.result())
+    whole = tracks[0]
+    assert whole.block == 5 and len(whole) == n // 5
+    t_s = whole.time_ns / NS_PER_S
+    rv = np.zeros((len(t_s), 3))
+    rv[:, 2] = 0.2 * np.maximum(t_s - 1.0, 0.0)
+    expected = dcm_from_rotvec(rv)
+    np.testing.assert_allclose(dcm_from_quat(whole.quat_wxyz), expected, rtol=0, atol=1e-12)
+    for other in tracks[1:]:
+        assert np.array_equal(other.time_ns, whole.time_ns)
+        np.testing.assert_allclose(other.quat_wxyz, whole.quat_wxyz, rtol=0, atol=1e-13)
