@@ -19,6 +19,7 @@ from pipeline.archive.metadata.error_model import (
     VERIFY_KEYS,
     ErrorModelRecord,
     coefficient_keys,
+    nuisance_keys,
 )
 from pipeline.archive.reader import ArchiveReader
 from pipeline.certificate.build import (
@@ -39,7 +40,8 @@ from pipeline.htmldoc.document import Cell, Document, KeyValues, Paragraph, Sect
 _GROUPS = (("gyro_bias_", "gyro bias b", "deg/h"),
            ("gyro_matrix_", "gyro matrix B", "ppm"),
            ("accel_bias_", "accelerometer bias a", "ug"),
-           ("accel_matrix_", "accelerometer matrix A", "ppm"))
+           ("accel_matrix_", "accelerometer matrix A", "ppm"),
+           ("accel_quadratic_", "accelerometer quadratic k", "ug/g^2"))
 
 
 @dataclass(frozen=True)
@@ -165,7 +167,7 @@ def _value_cells(m: ErrorModelRecord, key: str) -> list[Cell]:
 def model_section(m: ErrorModelRecord) -> Section:
     """The 24 coefficients with their 1 sigma and whether the sequence observes them."""
     rows = []
-    for key in coefficient_keys():
+    for key in coefficient_keys() + (nuisance_keys() if m.nuisance_values else ()):
         prefix, label, unit = next(g for g in _GROUPS if key.startswith(g[0]))
         index = key[len(prefix):].split("_")[0].upper()
         rows.append([Cell(f"{label} {index}"), Cell(key), Cell(unit), *_value_cells(m, key)])
@@ -173,7 +175,8 @@ def model_section(m: ErrorModelRecord) -> Section:
         Paragraph("dw_i = b_i + sum_j B_ij w_j (gyros), df_i = a_i + sum_j A_ij f_j "
                   "(accelerometers): row i the sensor axis, column j the input axis; the "
                   "diagonal of B and A is the scale-factor error, the off-diagonals the "
-                  "cross-couplings."),
+                  "cross-couplings. Beside the 24, the accelerometers' quadratic term k "
+                  "(df_i += k_i f_i^2) is estimated with them where the record holds it."),
         KeyValues([("gauge", Cell(m.gauge)),
                    ("fit", Cell(f"{m.passes} Gauss-Newton passes, chi-square / dof "
                                 f"{m.chi2_per_dof:.2f}"))]),

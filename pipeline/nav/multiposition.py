@@ -2,18 +2,22 @@
 
 Model (the seed's equation 1; row i = sensor axis, column j = input axis, body X, Y, Z):
 
-    gyro            w_meas_i = w_i + b_i + sum_j B_ij w_j        [rad/s]
-    accelerometer   f_meas_i = f_i + a_i + sum_j A_ij f_j        [m/s^2]
+    gyro            w_meas_i = w_i + b_i + sum_j B_ij w_j                [rad/s]
+    accelerometer   f_meas_i = f_i + a_i + sum_j A_ij f_j + k_i f_i^2    [m/s^2]
 
-so the compensation is w = (I + B)^-1 (w_meas - b), f = (I + A)^-1 (f_meas - a). The diagonals
-of B and A are the scale-factor errors, the off-diagonals the cross-couplings.
+so the compensation is w = (I + B)^-1 (w_meas - b), f = (I + A)^-1 (f_meas - a - k f^2). The
+diagonals of B and A are the scale-factor errors, the off-diagonals the cross-couplings; k is
+the accelerometers' quadratic term (a nuisance beside the 24: -k_i g^2 along the vertical axis
+of every position is otherwise read as bias, and the tilt it leaves in the others as gyro
+cross-coupling; PSINS simulates it, docs/method.md §8).
 
 The fit (docs/method.md §8). The record is cut into static positions p = 1..P joined by
 rotations (:mod:`pipeline.nav.sequence_detect`). The unknowns are the 24 coefficients and the
 attitude C_p (C_b^n, ENU / RFU) of every position. The measurements, each with the white noise
 of the record's own samples:
 
-* each position's mean specific force, in body axes: (I + A)^-1 (f_p - a) = C_p^T (0, 0, g);
+* each position's mean specific force, in body axes: (I + A)^-1 (f_p - a - k f_e^2) = f_e,
+  f_e = C_p^T (0, 0, g);
 * each position's mean rate: (I + B)^-1 (w_p - b) = C_p^T w_ie^n (gyrocompassing per position);
 * each rotation k, from the end of position k to the start of position k + 1: the attitude the
   compensated gyro increments integrate to, R_k = prod exp([phi x]) (the navigator's coning
@@ -40,14 +44,21 @@ observable and held at zero while the others are fitted.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numba
 import numpy as np
 
 from pipeline.core.errors import CalibrationError
 from pipeline.core.site import Site
-from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG, RATIO_PER_PPM
+from pipeline.core.units import (
+    DPH_PER_RADPS,
+    MPS2_PER_UG,
+    MPSS_PER_MPSH,
+    RADPSS_PER_DPSH,
+    RATIO_PER_PPM,
+    STANDARD_GRAVITY_MPS2,
+)
 from pipeline.nav.earth import earth_rate_enu, gravity_mps2
 from pipeline.nav.rotations import dcm_from_rotvec, rotvec_from_dcm
 from pipeline.nav.sequence_detect import Sequence, detect_sequence
@@ -59,19 +70,33 @@ GAUGE_FIXED = ((0, 1), (0, 2), (1, 2))
 #: 1 sigma beyond which a coefficient counts as not observable, in the record's units:
 #: biases deg/h and micro-g, matrices ppm (1 %, the largest errors a plant sees).
 UNOBSERVABLE_SIGMA = {"gyro_bias": 1.0e3, "gyro_matrix": 1.0e4, "accel_bias": 1.0e4,
-                      "accel_matrix": 1.0e4}
+                      "accel_matrix": 1.0e4, "accel_quadratic": 1.0e4}
 #: Block length of the fit's own sequence detection [s]: a quarter second keeps 80 % of the
 #: dwell of a turntable's positions where 1-s blocks kept a third (a turn's first quarter
 #: second at 20 deg/s^2 is 0.6 deg, 10000 ug of gravity: still seen; docs/method.md §8).
 FIT_BLOCK_S = 0.25
 #: Fewest static positions the fit takes.
 MIN_POSITIONS = 3
+#: Floors of the white levels that weight the fit: ARW 1e-5 deg/sqrt(h), VRW 1e-4 m/s/sqrt(h),
+#: 50-100 times below the quietest inertial sensors (ring-laser gyros 5e-4 deg/sqrt(h), a
+#: 1 micro-g/sqrt(Hz) accelerometer 6e-4 m/s/sqrt(h)), so no real record meets them. A
+#: noise-free simulation does: PSINS's static samples differ by float32 rounding alone (3e-6
+#: deg/sqrt(h), 6e-8 m/s/sqrt(h); exactly 0 inside a position), which weighted the forces 100
+#: times more than any real pair of sensors does (against the gyros) and left 0.1-micro-g
+#: inconsistencies (PSINS's gravity model against ours, its time offset's 0.07 micro-g) 0.5 ppm
+#: in the cross-couplings; at 0 the fit divided by zero (docs/method.md §8).
+ARW_FLOOR_DPSH = 1e-5
+VRW_FLOOR_MPSH = 1e-4
 #: Gauss-Newton passes at most, and the step (in sigmas) that ends them.
 MAX_PASSES = 12
 STEP_SIGMAS = 1e-3
 
 _N_COEF = 24  # gyro bias 3, B 9 (row-major), accel bias 3, A 9 (row-major)
+_N_MODEL = 27  # and the accelerometers' quadratic term k 3; then 3 angles per position
 _MATRIX_INDEX = np.r_[3:12, 15:24]
+_QUADRATIC_INDEX = np.r_[24:27]
+#: micro-g per g^2 of one m/s^2 per (m/s^2)^2 (the record's unit of k, standard gravity).
+_UGPG2_PER_SI = STANDARD_GRAVITY_MPS2**2 / MPS2_PER_UG
 
 
 @dataclass(frozen=True)
@@ -103,6 +128,9 @@ class ErrorModel:
         chi2_per_dof: the whitened residual's mean square (about 1 for white noise);
         passes: Gauss-Newton passes made; arw_radps_sqrts, vrw_mps_sqrts: (3,) the white
             noise levels used [rad/sqrt(s)], [m/s/sqrt(s)].
+        accel_quadratic_ugpg2: (3,) k, micro-g per g^2 (standard gravity), body X, Y, Z: the
+            nuisance term beside the 24 (module docstring), with its ``_sigma_`` and
+            ``_observable`` (default: none, not observable).
     """
 
     gyro_bias_dph: np.ndarray
@@ -126,6 +154,9 @@ class ErrorModel:
     passes: int
     arw_radps_sqrts: np.ndarray
     vrw_mps_sqrts: np.ndarray
+    accel_quadratic_ugpg2: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    accel_quadratic_sigma_ugpg2: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    accel_quadratic_observable: np.ndarray = field(default_factory=lambda: np.zeros(3, bool))
 
     def compensation(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(b [rad/s], B, a [m/s^2], A) with what is not observable as zero: the inputs of
@@ -135,13 +166,29 @@ class ErrorModel:
         return (z(self.gyro_bias_dph) / DPH_PER_RADPS, z(self.gyro_matrix_ppm) * RATIO_PER_PPM,
                 z(self.accel_bias_ug) * MPS2_PER_UG, z(self.accel_matrix_ppm) * RATIO_PER_PPM)
 
+    def quadratic_per_mps2(self) -> np.ndarray:
+        """(3,) k [1/(m/s^2)], zero where not observable: df_i = k_i f_i^2."""
+        k = self.accel_quadratic_ugpg2
+        return np.where(np.isfinite(k), k, 0.0) / _UGPG2_PER_SI
+
+    def theta(self, n_positions: int) -> np.ndarray:
+        """The fit's parameter row (SI; the attitudes' angles zero) of this model's
+        compensation."""
+        b, bm, a, am = self.compensation()
+        return np.concatenate([b, bm.ravel(), a, am.ravel(), self.quadratic_per_mps2(),
+                               np.zeros(3 * n_positions)])
+
 
 def compensate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float,
                model: ErrorModel) -> tuple[np.ndarray, np.ndarray]:
-    """The increments with the whole model removed: (I + B)^-1 (dtheta - b T), likewise dv."""
+    """The increments with the whole model removed: (I + B)^-1 (dtheta - b T), likewise dv,
+    less the quadratic term (I + A)^-1 k (dv / T)^2 T of the once-compensated dv (the error of
+    using it for the true force is k^2 f^3, 1e-10 of g for 30 micro-g/g^2)."""
     b, bm, a, am = model.compensation()
+    inv_a = np.linalg.inv(np.eye(3) + am)
     dth = (np.asarray(dtheta_rad, float) - b * period_s) @ np.linalg.inv(np.eye(3) + bm).T
-    dv = (np.asarray(dv_mps, float) - a * period_s) @ np.linalg.inv(np.eye(3) + am).T
+    dv = (np.asarray(dv_mps, float) - a * period_s) @ inv_a.T
+    dv = dv - (model.quadratic_per_mps2() * dv**2 / period_s) @ inv_a.T
     return dth, dv
 
 
@@ -157,6 +204,18 @@ def to_accel_gauge(gyro_matrix: np.ndarray, accel_matrix: np.ndarray
     return (np.eye(3) + np.asarray(gyro_matrix, float)) @ q - np.eye(3), r.T - np.eye(3)
 
 
+@numba.njit(cache=True, inline="always")
+def _compensated(dth, i, m, bias):  # pragma: no cover - compiled
+    """The compensated increment m (dth[i] - bias) [rad] as three scalars (m (3, 3), bias
+    (3,)); inlined into :func:`_chain`."""
+    x0 = dth[i, 0] - bias[0]
+    x1 = dth[i, 1] - bias[1]
+    x2 = dth[i, 2] - bias[2]
+    return (m[0, 0] * x0 + m[0, 1] * x1 + m[0, 2] * x2,
+            m[1, 0] * x0 + m[1, 1] * x1 + m[1, 2] * x2,
+            m[2, 0] * x0 + m[2, 1] * x1 + m[2, 2] * x2)
+
+
 @numba.njit(cache=True, parallel=True)
 def _chain(dth, seg_first, seg_end, comp, bias_inc):  # pragma: no cover - compiled
     """(C, K, 3, 3) attitude change over each segment k (samples seg_first[k]..seg_end[k]) for
@@ -166,22 +225,11 @@ def _chain(dth, seg_first, seg_end, comp, bias_inc):  # pragma: no cover - compi
     out = np.empty((n_c, n_k, 3, 3))
     for job in numba.prange(n_c * n_k):
         c, k = job // n_k, job % n_k
-        m = comp[c]
-        i0 = max(seg_first[k] - 1, 0)
-        x0 = dth[i0, 0] - bias_inc[c, 0]
-        x1 = dth[i0, 1] - bias_inc[c, 1]
-        x2 = dth[i0, 2] - bias_inc[c, 2]
-        p0 = m[0, 0] * x0 + m[0, 1] * x1 + m[0, 2] * x2
-        p1 = m[1, 0] * x0 + m[1, 1] * x1 + m[1, 2] * x2
-        p2 = m[2, 0] * x0 + m[2, 1] * x1 + m[2, 2] * x2
+        m, bias = comp[c], bias_inc[c]
+        p0, p1, p2 = _compensated(dth, max(seg_first[k] - 1, 0), m, bias)
         r = np.eye(3)
         for i in range(seg_first[k], seg_end[k]):
-            x0 = dth[i, 0] - bias_inc[c, 0]
-            x1 = dth[i, 1] - bias_inc[c, 1]
-            x2 = dth[i, 2] - bias_inc[c, 2]
-            a0 = m[0, 0] * x0 + m[0, 1] * x1 + m[0, 2] * x2
-            a1 = m[1, 0] * x0 + m[1, 1] * x1 + m[1, 2] * x2
-            a2 = m[2, 0] * x0 + m[2, 1] * x1 + m[2, 2] * x2
+            a0, a1, a2 = _compensated(dth, i, m, bias)
             f0 = a0 + (p1 * a2 - p2 * a1) / 12.0
             f1 = a1 + (p2 * a0 - p0 * a2) / 12.0
             f2 = a2 + (p0 * a1 - p1 * a0) / 12.0
@@ -231,7 +279,8 @@ class _Problem:
 def _positions(dth: np.ndarray, dv: np.ndarray, period_s: float, seq: Sequence
                ) -> tuple[tuple[Position, ...], np.ndarray, np.ndarray]:
     """The positions' means and their white-noise 1 sigma, and the per-axis white levels
-    [rad/sqrt(s)], [m/s/sqrt(s)] (sample std about each interval's mean, pooled)."""
+    [rad/sqrt(s)], [m/s/sqrt(s)] (sample std about each interval's mean, pooled; not below
+    :data:`ARW_FLOOR_DPSH`, :data:`VRW_FLOOR_MPSH`)."""
     resid_g, resid_a = [], []
     for iv in seq.static:
         resid_g.append(dth[iv.first:iv.end] - dth[iv.first:iv.end].mean(axis=0))
@@ -239,6 +288,8 @@ def _positions(dth: np.ndarray, dv: np.ndarray, period_s: float, seq: Sequence
     n_dof = sum(len(r) - 1 for r in resid_g)
     sd_g = np.sqrt(sum((r**2).sum(axis=0) for r in resid_g) / n_dof)
     sd_a = np.sqrt(sum((r**2).sum(axis=0) for r in resid_a) / n_dof)
+    sd_g = np.maximum(sd_g, ARW_FLOOR_DPSH * RADPSS_PER_DPSH * math.sqrt(period_s))
+    sd_a = np.maximum(sd_a, VRW_FLOOR_MPSH * MPSS_PER_MPSH * math.sqrt(period_s))
     out = []
     for iv in seq.static:
         n = iv.end - iv.first
@@ -250,18 +301,19 @@ def _positions(dth: np.ndarray, dv: np.ndarray, period_s: float, seq: Sequence
 
 
 def _unpack(theta: np.ndarray) -> tuple[np.ndarray, ...]:
-    """(..., 24 + 3P) -> gyro bias (..., 3), B (..., 3, 3), accel bias, A, psi (..., P, 3)."""
+    """(..., 27 + 3P) -> gyro bias (..., 3), B (..., 3, 3), accel bias, A, k (..., 3),
+    psi (..., P, 3)."""
     lead = theta.shape[:-1]
     return (theta[..., 0:3], theta[..., 3:12].reshape(lead + (3, 3)), theta[..., 12:15],
-            theta[..., 15:24].reshape(lead + (3, 3)),
-            theta[..., _N_COEF:].reshape(lead + (-1, 3)))
+            theta[..., 15:24].reshape(lead + (3, 3)), theta[..., 24:27],
+            theta[..., _N_MODEL:].reshape(lead + (-1, 3)))
 
 
 def _residuals(prob: _Problem, theta: np.ndarray, c0: np.ndarray,
                chains: np.ndarray) -> np.ndarray:
-    """(C, R) whitened residuals of C parameter rows ``theta`` (C, 24 + 3P) about the
+    """(C, R) whitened residuals of C parameter rows ``theta`` (C, 27 + 3P) about the
     attitudes ``c0`` (P, 3, 3) (C_p = exp(-[psi_p x]) c0_p), with the chains (C, K, 3, 3)."""
-    bg, bm, ba, am, psi = _unpack(theta)
+    bg, bm, ba, am, k2, psi = _unpack(theta)
     c_p = dcm_from_rotvec(-psi) @ c0  # (C, P, 3, 3)
     w = np.stack([p.rate_radps for p in prob.positions])
     f = np.stack([p.force_mps2 for p in prob.positions])
@@ -269,10 +321,10 @@ def _residuals(prob: _Problem, theta: np.ndarray, c0: np.ndarray,
     sf = np.stack([p.force_sigma_mps2 for p in prob.positions])
     inv_g = np.linalg.inv(np.eye(3) + bm)[:, None]
     inv_a = np.linalg.inv(np.eye(3) + am)[:, None]
-    w_c = np.einsum("cpij,cpj->cpi", inv_g, w[None] - bg[:, None])
-    f_c = np.einsum("cpij,cpj->cpi", inv_a, f[None] - ba[:, None])
     w_exp = np.einsum("cpji,j->cpi", c_p, prob.w_ie)
     f_exp = np.einsum("cpji,j->cpi", c_p, prob.g_n)
+    w_c = np.einsum("cpij,cpj->cpi", inv_g, w[None] - bg[:, None])
+    f_c = np.einsum("cpij,cpj->cpi", inv_a, f[None] - ba[:, None] - k2[:, None] * f_exp**2)
     r_w = (w_c - w_exp) / sw
     r_f = (f_c - f_exp) / sf
     # rotation k: R_k^T C_k^T E_k^T C_(k+1) = I
@@ -286,10 +338,12 @@ def _residuals(prob: _Problem, theta: np.ndarray, c0: np.ndarray,
 
 
 def _steps(n_par: int) -> np.ndarray:
-    """Forward-difference step of each parameter (SI): 0.002 deg/h, 0.1 ppm, 0.1 ug, 0.1 urad."""
+    """Forward-difference step of each parameter (SI): 0.002 deg/h, 0.1 ppm, 0.1 ug,
+    0.1 ug/g^2, 0.1 urad."""
     h = np.full(n_par, 1e-7)
     h[0:3] = 1e-8
     h[12:15] = 1e-6
+    h[_QUADRATIC_INDEX] = 1e-8
     return h
 
 
@@ -371,14 +425,16 @@ def _problem(dth: np.ndarray, dv: np.ndarray, period_s: float, site: Site,
 
 
 def _kinds() -> list[str]:
-    """The kind of each of the 24 coefficients (the keys of :data:`UNOBSERVABLE_SIGMA`)."""
-    return ["gyro_bias"] * 3 + ["gyro_matrix"] * 9 + ["accel_bias"] * 3 + ["accel_matrix"] * 9
+    """The kind of each of the 27 model parameters (the keys of :data:`UNOBSERVABLE_SIGMA`)."""
+    return (["gyro_bias"] * 3 + ["gyro_matrix"] * 9 + ["accel_bias"] * 3
+            + ["accel_matrix"] * 9 + ["accel_quadratic"] * 3)
 
 
 def _to_record_units(x: np.ndarray) -> np.ndarray:
-    """(24,) SI -> deg/h, ppm, micro-g, ppm."""
+    """(27,) SI -> deg/h, ppm, micro-g, ppm, micro-g/g^2."""
     scale = np.concatenate([np.full(3, DPH_PER_RADPS), np.full(9, 1 / RATIO_PER_PPM),
-                            np.full(3, 1 / MPS2_PER_UG), np.full(9, 1 / RATIO_PER_PPM)])
+                            np.full(3, 1 / MPS2_PER_UG), np.full(9, 1 / RATIO_PER_PPM),
+                            np.full(3, _UGPG2_PER_SI)])
     return x * scale
 
 
@@ -408,9 +464,9 @@ def _fit(prob: _Problem, c0: np.ndarray, free: np.ndarray
         r, jac = _jacobian(prob, theta, c0, free)
         step, cov, _ = _solve(jac, r)
         theta[free] += step
-        psi = theta[_N_COEF:].reshape(-1, 3)
+        psi = theta[_N_MODEL:].reshape(-1, 3)
         c0 = dcm_from_rotvec(-psi) @ c0
-        theta[_N_COEF:] = 0.0
+        theta[_N_MODEL:] = 0.0
         chi2 = float(np.sum((r + jac @ step) ** 2) / max(len(r) - len(step), 1))
         if np.all(np.abs(step) <= STEP_SIGMAS * np.sqrt(np.diag(cov))):
             break
@@ -418,7 +474,7 @@ def _fit(prob: _Problem, c0: np.ndarray, free: np.ndarray
 
 
 def _unobservable(jac: np.ndarray, free: np.ndarray) -> np.ndarray:
-    """(24,) True for the coefficients the sequence does not determine: drop the one whose 1
+    """(27,) True for the parameters the sequence does not determine: drop the one whose 1
     sigma (from the whitened Jacobian ``jac`` over the ``free`` parameters) is furthest beyond
     :data:`UNOBSERVABLE_SIGMA`, recompute, until every kept one is within it. One at a time:
     a single degenerate direction inflates every coefficient it touches, and dropping one of
@@ -426,25 +482,27 @@ def _unobservable(jac: np.ndarray, free: np.ndarray) -> np.ndarray:
     limit = np.array([UNOBSERVABLE_SIGMA[k] for k in _kinds()])
     idx = np.flatnonzero(free)
     keep = np.ones(len(idx), bool)
-    scale = _to_record_units(np.ones(_N_COEF))
+    scale = _to_record_units(np.ones(_N_MODEL))
     while True:
         _, cov, null = _solve(jac[:, keep], np.zeros(len(jac)))
         sigma = np.sqrt(np.maximum(np.diag(cov), 0.0))
         kept = idx[keep]
-        coef = kept < _N_COEF
+        coef = kept < _N_MODEL
         ratio = np.zeros(len(kept))
         ratio[coef] = sigma[coef] * scale[kept[coef]] / limit[kept[coef]]
-        # a null direction: drop a matrix entry before a bias (a bias is what every
-        # position loads; a matrix entry needs the sequence to)
-        is_matrix = coef & np.isin(kept, _MATRIX_INDEX)
-        ratio[coef & null] = np.where(is_matrix[coef & null], np.inf, 1e300)
+        # a null direction: drop the quadratic term first (a nuisance), then a matrix entry,
+        # then a bias (a bias is what every position loads; a matrix entry needs the sequence
+        # to)
+        rank = np.where(np.isin(kept, _QUADRATIC_INDEX), np.inf,
+                        np.where(np.isin(kept, _MATRIX_INDEX), 1e301, 1e300))
+        ratio[coef & null] = rank[coef & null]
         worst = int(np.argmax(ratio))
         if ratio[worst] <= 1.0:
             break
         keep[np.flatnonzero(keep)[worst]] = False
-    out = np.zeros(_N_COEF, bool)
+    out = np.zeros(_N_MODEL, bool)
     dropped = idx[~keep]
-    out[dropped[dropped < _N_COEF]] = True
+    out[dropped[dropped < _N_MODEL]] = True
     return out
 
 
@@ -475,12 +533,12 @@ def calibrate_error_model(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: 
     prob, arw, vrw = _problem(dth, dv, period_s, site, seq)
     c_init = _initial_attitudes(prob, site.heading_ref_rad)
     n_pos = len(prob.positions)
-    free = np.ones(_N_COEF + 3 * n_pos, bool)
+    free = np.ones(_N_MODEL + 3 * n_pos, bool)
     for i, j in GAUGE_FIXED:
         free[15 + 3 * i + j] = False
     _, jac = _jacobian(prob, np.zeros(len(free)), c_init, free)
     bad = _unobservable(jac, free)
-    free[:_N_COEF] &= ~bad
+    free[:_N_MODEL] &= ~bad
     theta, cov, c_fit, passes, chi2, _ = _fit(prob, c_init, free)
     sigma = np.zeros(len(free))
     sigma[free] = np.sqrt(np.maximum(np.diag(cov), 0.0))
@@ -493,9 +551,9 @@ def _model(prob: _Problem, seq: Sequence, theta: np.ndarray, sigma: np.ndarray,
     gauge = np.zeros(_N_COEF, bool)
     for i, j in GAUGE_FIXED:
         gauge[15 + 3 * i + j] = True
-    observable = free[:_N_COEF] | gauge
-    value = np.where(observable, _to_record_units(theta[:_N_COEF]), np.nan)
-    sig = np.where(observable, _to_record_units(sigma[:_N_COEF]), np.nan)
+    observable = free[:_N_MODEL] | np.concatenate([gauge, np.zeros(_N_MODEL - _N_COEF, bool)])
+    value = np.where(observable, _to_record_units(theta[:_N_MODEL]), np.nan)
+    sig = np.where(observable, _to_record_units(sigma[:_N_MODEL]), np.nan)
     before = _position_residuals(prob, np.zeros_like(theta), c_fit)
     after = _position_residuals(prob, theta, c_fit)
     return ErrorModel(
@@ -507,18 +565,20 @@ def _model(prob: _Problem, seq: Sequence, theta: np.ndarray, sigma: np.ndarray,
         gyro_matrix_observable=observable[3:12].reshape(3, 3),
         accel_bias_observable=observable[12:15],
         accel_matrix_observable=observable[15:24].reshape(3, 3),
-        gauge=GAUGE, sequence=seq, attitudes_c_b_n=c_fit, residual_before=before,
-        residual_after=after, chi2_per_dof=chi2, passes=passes, arw_radps_sqrts=arw,
-        vrw_mps_sqrts=vrw)
+        accel_quadratic_ugpg2=value[24:27], accel_quadratic_sigma_ugpg2=sig[24:27],
+        accel_quadratic_observable=observable[24:27], gauge=GAUGE, sequence=seq,
+        attitudes_c_b_n=c_fit, residual_before=before, residual_after=after,
+        chi2_per_dof=chi2, passes=passes, arw_radps_sqrts=arw, vrw_mps_sqrts=vrw)
 
 
 def _position_residuals(prob: _Problem, theta: np.ndarray, c_p: np.ndarray) -> np.ndarray:
     """(P, 6) body force [micro-g] and rate [deg/h] residual of each position against the
     attitudes ``c_p`` with the coefficients of ``theta`` removed."""
-    bg, bm, ba, am, _ = _unpack(theta)
+    bg, bm, ba, am, k2, _ = _unpack(theta)
     out = []
     for p, c in zip(prob.positions, c_p, strict=True):
-        f = np.linalg.solve(np.eye(3) + am, p.force_mps2 - ba) - c.T @ prob.g_n
+        f_e = c.T @ prob.g_n
+        f = np.linalg.solve(np.eye(3) + am, p.force_mps2 - ba - k2 * f_e**2) - f_e
         w = np.linalg.solve(np.eye(3) + bm, p.rate_radps - bg) - c.T @ prob.w_ie
         out.append(np.concatenate([f / MPS2_PER_UG, w * DPH_PER_RADPS]))
     return np.array(out)
@@ -553,8 +613,7 @@ def verify_error_model(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: flo
     own = calibrate_error_model(dtheta_rad, dv_mps, period_s, site)
     prob, _, _ = _problem(np.asarray(dtheta_rad, float), np.asarray(dv_mps, float), period_s,
                           site, own.sequence)
-    b, bm, a, am = model.compensation()
-    theta = np.concatenate([b, bm.ravel(), a, am.ravel(), np.zeros(3 * len(prob.positions))])
+    theta = model.theta(len(prob.positions))
     return Verification(_position_residuals(prob, np.zeros_like(theta), own.attitudes_c_b_n),
                         _position_residuals(prob, theta, own.attitudes_c_b_n), own)
 

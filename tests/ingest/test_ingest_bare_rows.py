@@ -3,8 +3,9 @@ time (issues 30 and 31).
 
 * PSINS's imusysclbt.bin through its format file gives the numpy reader's samples, value for
   value, with no finding, and the archive's ``source`` record says it had no sync;
-* the multi-position fit on those samples recovers PSINS's stated true errors where the
-  24-coefficient model can (the issue's tolerance);
+* the multi-position fit on those samples recovers every one of PSINS's 24 stated true
+  errors within the issue's tolerance, and its quadratic accelerometer term; the lever arms and
+  the time offset act only where the fit does not read the accelerometers;
 * rows of a simulated record with a float64 time column and faults injected: gaps, repeats
   (exact and with other content), rows out of order, a NaN time and a truncated last row are
   found from the time column, whatever the block sizes, and the samples are the simulator's;
@@ -34,13 +35,13 @@ from benchmarks.multiposition_peers import (
 from pipeline.core.errors import DumpFormatError
 from pipeline.core.model import ImuRecord
 from pipeline.core.site import Site
-from pipeline.core.units import STANDARD_GRAVITY_MPS2
+from pipeline.core.units import MPS2_PER_UG, STANDARD_GRAVITY_MPS2
 from pipeline.core.vocabulary import SOURCE_RECORD
 from pipeline.ingest.binary import decode_frames
 from pipeline.ingest.formatspec import load_format_spec
 from pipeline.ingest.rosbag import SourceOptions
 from pipeline.ingest.stage import ingest
-from pipeline.nav.multiposition import calibrate_error_model
+from pipeline.nav.multiposition import ErrorModel, calibrate_error_model
 from pipeline.sim.config import SimConfig
 from pipeline.sim.record import simulate_record
 
@@ -58,6 +59,18 @@ gyro = { offset = [0, 4, 8], type = "f32", unit = "rad" }
 accel = { offset = [12, 16, 20], type = "f32", unit = "m/s" }
 """
 ROWS_DTYPE = np.dtype([("gyro", "<f4", 3), ("accel", "<f4", 3), ("time", "<f8")])
+#: PSINS's lever-arm and timing error inside the static intervals the fit finds: the 1 ms
+#: time offset times the Earth rate times g is 0.06 micro-g (and the lever arms' Earth-rate
+#: term 3e-5 micro-g); 0.1 leaves room for the turns' smoothed tails, over a second away.
+LEVER_IN_STATIC_UG = 0.1
+#: ... and in the turns: 10 deg/s, 20 deg/s^2 over 1-6 cm and 1 ms of g x rate reach thousands.
+LEVER_IN_TURNS_UG = 1000.0
+#: What the compensation leaves of a position's mean force: float32's rounding of a 10 ms dv
+#: (half a step, 0.04 micro-g, the same in every sample of a noise-free position) and the
+#: time offset's 0.06 micro-g are below it; the unmodelled quadratic term left 10-30.
+FORCE_AFTER_UG = 0.1
+#: ... and of its mean rate: well under the issue's 0.005 deg/h.
+RATE_AFTER_DPH = 0.002
 
 
 def _spec(tmp_path: Path, text: str, name: str = "rows.toml") -> Path:
@@ -111,35 +124,76 @@ def test_psins_record_ingests_with_its_source_record(tmp_path: Path) -> None:
     assert n_imu == 98_200
 
 
-def test_multiposition_fit_recovers_psins_truth_where_the_model_can() -> None:
-    """The fit on the samples the format file decodes, against the README's true errors.
-
-    Recovered within issue 31 §3's tolerance: the gyro biases, the gyro matrix below its
-    diagonal and the accelerometer diagonal (the gauge fixes the accelerometer's upper
-    triangle at 0, as the truth has it). The accelerometer biases hold the quadratic error too:
-    ``-K2_i f_i^2`` with K2 = 10, 20, 30 micro-g/g^2 (PSINS's) is -K2_i at 1 g along the axis
-    in every position that has the axis vertical, a constant the 24-coefficient model can only
-    put in the bias; so the bias is the true one minus K2 (in pipeline micro-g), to the same
-    5 micro-g. The rest (the gyro matrix's diagonal and upper triangle, the accelerometer's
-    lower triangle) are off by 9 to 28 ppm on this record, which also holds the lever-arm and
-    timing terms outside the model (benchmarks/README.md, PSINS's record): not asserted.
-    """
+@pytest.fixture(scope="module")
+def psins_fit() -> tuple[ImuRecord, ErrorModel]:
+    """PSINS's record as the format file decodes it, and the multi-position fit on it."""
     spec = load_format_spec(PSINS_FORMAT)
     assert spec.layout is not None
     rec = decode_frames(PSINS_RECORD.read_bytes(), name="psins", layout=spec.layout).record
-    model = calibrate_error_model(rec.dtheta_rad, rec.dv_mps, rec.period_s,
-                                  Site(latitude_deg=PSINS_LAT_DEG))
-    truth = psins_truth()
-    for k in range(3):
-        t = truth.gyro_bias_dph[k]
-        assert abs(model.gyro_bias_dph[k] - t) <= tolerance("gyro_bias_x_dph", t)
-        t = truth.accel_matrix_ppm[k, k]
-        assert abs(model.accel_matrix_ppm[k, k] - t) <= tolerance("accel_matrix_xx_ppm", t)
-        k2_ug = (10.0, 20.0, 30.0)[k] * PSINS_G0_MPS2 / STANDARD_GRAVITY_MPS2
-        assert abs(model.accel_bias_ug[k] - (truth.accel_bias_ug[k] - k2_ug)) <= 5.0
-    for i, j in ((1, 0), (2, 0), (2, 1)):
-        t = truth.gyro_matrix_ppm[i, j]
-        assert abs(model.gyro_matrix_ppm[i, j] - t) <= tolerance("gyro_matrix_yx_ppm", t)
+    return rec, calibrate_error_model(rec.dtheta_rad, rec.dv_mps, rec.period_s,
+                                      Site(latitude_deg=PSINS_LAT_DEG))
+
+
+def test_multiposition_fit_recovers_every_psins_coefficient(
+        psins_fit: tuple[ImuRecord, ErrorModel]) -> None:
+    """The fit on the samples the format file decodes, against the README's true errors:
+    all 24 coefficients within issue 31 §3's tolerance (1 % or 1 ppm, 1 arcsec, 0.005 deg/h,
+    5 micro-g), and the accelerometers' quadratic term within 1 % of PSINS's ``Ka2``.
+
+    ``Ka2`` = 10, 20, 30 PSINS micro-g/g^2 enters as ``-Ka2_i f_i^2`` (PSINS's micro-g is 1e-6
+    of its g0, 9.7803267715 m/s^2): in the record's unit (standard gravity) k = -Ka2 x
+    9.80665 / 9.7803267715. Left out of the model it lands in the biases (-Ka2 at 1 g) and,
+    through the tilt it leaves in the positions with the axis horizontal, in the gyro matrix
+    (9-28 ppm) and the accelerometers' lower triangle.
+    """
+    _, model = psins_fit
+    truth = psins_truth().keys()
+    ours = {f"gyro_bias_{a}_dph": model.gyro_bias_dph[i] for i, a in enumerate("xyz")}
+    ours |= {f"accel_bias_{a}_ug": model.accel_bias_ug[i] for i, a in enumerate("xyz")}
+    for name, matrix in (("gyro", model.gyro_matrix_ppm), ("accel", model.accel_matrix_ppm)):
+        ours |= {f"{name}_matrix_{a}{b}_ppm": matrix[i, j] for i, a in enumerate("xyz")
+                 for j, b in enumerate("xyz")}
+    off = {k: (ours[k] - t, tolerance(k, t)) for k, t in truth.items()}
+    assert len(off) == 24
+    assert all(abs(d) <= tol for d, tol in off.values()), {
+        k: v for k, v in off.items() if abs(v[0]) > v[1]}
+    k_true = -np.array([10.0, 20.0, 30.0]) * STANDARD_GRAVITY_MPS2 / PSINS_G0_MPS2
+    assert model.accel_quadratic_observable.all()
+    np.testing.assert_allclose(model.accel_quadratic_ugpg2, k_true, rtol=0.01)
+
+
+def _lever_and_timing_ug(rec: ImuRecord) -> np.ndarray:
+    """(N,) |specific-force error| [micro-g] of PSINS's lever arms and gyro-accelerometer time
+    offset in each sample, as ``imuclbt.m`` makes it from the raw gyro: sensor i reads
+    ``e_i . (dw/dt x r_i + w x (w x r_i))`` and ``tGA w x f`` less (README: r_x = 1, 2, 3 cm,
+    r_y = 4, 5, 6 cm, r_z = 0, tGA = 1 ms)."""
+    t = rec.period_s
+    w = rec.dtheta_rad / t
+    dw = np.vstack([np.zeros((1, 3)), np.diff(rec.dtheta_rad, axis=0) / t / t])
+    arms = np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [0.0, 0.0, 0.0]]) / 100.0
+    lever = np.stack([(np.cross(dw, r) + np.cross(w, np.cross(w, r)))[:, i]
+                      for i, r in enumerate(arms)], axis=1)
+    timing = 1e-3 * np.cross(w, rec.dv_mps / t)
+    return np.linalg.norm(lever + timing, axis=1) / MPS2_PER_UG
+
+
+def test_psins_lever_arms_and_time_offset_act_outside_what_the_fit_reads(
+        psins_fit: tuple[ImuRecord, ErrorModel]) -> None:
+    """The terms PSINS simulates that the model lacks: the lever arms and the 1 ms time offset
+    act on the accelerometers only while the table turns (rate and angular acceleration), and
+    the fit reads the accelerometers only in the static intervals it finds. Inside those they
+    stay below LEVER_IN_STATIC_UG (the Earth rate and the turns' smoothed tails), in the turns
+    they reach LEVER_IN_TURNS_UG; and with the quadratic term modelled each position's
+    residual after the compensation is what float32 storage leaves."""
+    rec, model = psins_fit
+    term = _lever_and_timing_ug(rec)
+    static = np.zeros(len(term), bool)
+    for iv in model.sequence.static:
+        static[iv.first:iv.end] = True
+    assert term[static].max() < LEVER_IN_STATIC_UG
+    assert term[~static].max() > LEVER_IN_TURNS_UG
+    assert np.abs(model.residual_after[:, :3]).max() < FORCE_AFTER_UG
+    assert np.abs(model.residual_after[:, 3:]).max() < RATE_AFTER_DPH
 
 
 # --- faults found from the time column -------------------------------------------------------

@@ -87,6 +87,24 @@ def test_every_coefficient_within_4_sigma_at_the_default_grade(seed):
     assert np.abs(model.residual_before[:, :3]).max() > 10.0 * sigma_ug
 
 
+def test_the_accelerometers_quadratic_term_is_fitted_beside_the_24():
+    """A quadratic accelerometer term k_i f_i^2 (k = 300, -200, 500 micro-g/g^2, added to the
+    simulated increments as k (dv / T)^2 T: the noise's own square adds k sigma_f^2, 1e-5
+    micro-g here) is recovered within 4 sigma and the 24 coefficients stay within 4 sigma:
+    without it the bias would hold -k at 1 g (hundreds of sigma)."""
+    rec, truth, site = _record("default", 6, SMALL, 300.0)
+    k_ugpg2 = np.array([300.0, -200.0, 500.0])
+    k_si = k_ugpg2 * 9.80665e-6 / 9.80665**2
+    dv = rec.dv_mps + k_si * rec.dv_mps**2 / rec.period_s
+    model = calibrate_error_model(rec.dtheta_rad, dv, rec.period_s, site)
+    assert model.accel_quadratic_observable.all()
+    z_k = (model.accel_quadratic_ugpg2 - k_ugpg2) / model.accel_quadratic_sigma_ugpg2
+    assert np.all(np.abs(z_k) < 4.0), np.round(z_k, 2)
+    assert np.all(model.accel_quadratic_sigma_ugpg2 < 0.1 * np.abs(k_ugpg2))
+    z = _z_scores(model, truth)
+    assert np.all(np.abs(z) < 4.0), np.round(z, 2)
+
+
 def test_large_errors_converge_at_mems_grade_without_a_heading():
     """Scale errors of 1 %, cross-couplings of 1 deg, MEMS biases (200 deg/h, 5000 ug) and
     no reference heading (the first position gyrocompassed over the sequence): the fit still

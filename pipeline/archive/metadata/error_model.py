@@ -9,6 +9,10 @@ Y forward, Z up; row i = sensor axis, column j = input axis):
   ``df_i = a_i + sum_j A_ij f_j``), each with ``<key>_sigma`` (its 1 sigma, same unit) and
   ``<key>_observable`` ("true"/"false"). A coefficient that is not observable has an empty value
   and sigma: it is not a number;
+- ``accel_quadratic_<i>_ugpg2``: the accelerometers' quadratic term beside the 24
+  (``df_i += k_i f_i^2``, micro-g per g^2 of standard gravity), a nuisance the fit estimates
+  with them, with ``_sigma`` and ``_observable`` as above. Records written before these keys
+  read as no quadratic term;
 - ``gauge``: how the common rotation of both triads against the case is fixed;
 - ``static_intervals`` and ``rotations``: the sequence found, "start_s..end_s" record seconds
   separated by ";" (rotations also "@angle_deg about axis"), ``positions`` their count;
@@ -34,15 +38,33 @@ from pipeline.nav.multiposition import ErrorModel
 
 _AXES = "xyz"
 
+#: The record's value keys, group by group in the record's order: the 24 coefficients of the
+#: seed's model (a matrix row-major, row i sensor axis, column j input axis), then the nuisance
+#: terms the fit estimates beside them. The one home of these names.
+COEFFICIENT_TABLE = ("gyro_bias_{i}_dph", "gyro_matrix_{i}{j}_ppm", "accel_bias_{i}_ug",
+                     "accel_matrix_{i}{j}_ppm")
+NUISANCE_TABLE = ("accel_quadratic_{i}_ugpg2",)
+
+
+def _expand(table: tuple[str, ...]) -> tuple[str, ...]:
+    keys: list[str] = []
+    for pattern in table:
+        if "{j}" in pattern:
+            keys += [pattern.format(i=i, j=j) for i in _AXES for j in _AXES]
+        else:
+            keys += [pattern.format(i=i) for i in _AXES]
+    return tuple(keys)
+
 
 def coefficient_keys() -> tuple[str, ...]:
     """The 24 value keys in the record's order: gyro bias, gyro matrix, accel bias, accel
     matrix (row-major)."""
-    keys = [f"gyro_bias_{i}_dph" for i in _AXES]
-    keys += [f"gyro_matrix_{i}{j}_ppm" for i in _AXES for j in _AXES]
-    keys += [f"accel_bias_{i}_ug" for i in _AXES]
-    keys += [f"accel_matrix_{i}{j}_ppm" for i in _AXES for j in _AXES]
-    return tuple(keys)
+    return _expand(COEFFICIENT_TABLE)
+
+
+def nuisance_keys() -> tuple[str, ...]:
+    """The nuisance terms' value keys: ``accel_quadratic_x_ugpg2`` .. ``_z_``."""
+    return _expand(NUISANCE_TABLE)
 
 
 @dataclass(frozen=True)
@@ -59,6 +81,8 @@ class ErrorModelRecord:
         residual_before, residual_after: per static position, (fx, fy, fz) [micro-g] and
             (wx, wy, wz) [deg/h] in body axes against its fitted attitude, raw and compensated
             (empty for a record written before them).
+        nuisance_values, nuisance_sigmas, nuisance_observable: (3,) each in
+            :func:`nuisance_keys` order (empty for a record written before them).
     """
 
     values: tuple[float, ...]
@@ -73,6 +97,9 @@ class ErrorModelRecord:
     passes: int
     residual_before: tuple[tuple[float, ...], ...] = ()
     residual_after: tuple[tuple[float, ...], ...] = ()
+    nuisance_values: tuple[float, ...] = ()
+    nuisance_sigmas: tuple[float, ...] = ()
+    nuisance_observable: tuple[bool, ...] = ()
 
     @classmethod
     def of_model(cls, model: ErrorModel, time_offset_s: float = 0.0) -> ErrorModelRecord:
@@ -92,13 +119,16 @@ class ErrorModelRecord:
                    tuple((iv.start_s + off, iv.end_s + off) for iv in seq.rotations),
                    tuple(map(float, seq.angle_deg)), tuple("XYZ"[a] for a in seq.axis),
                    float(m.chi2_per_dof), int(m.passes), _rows(m.residual_before),
-                   _rows(m.residual_after))
+                   _rows(m.residual_after), tuple(map(float, m.accel_quadratic_ugpg2)),
+                   tuple(map(float, m.accel_quadratic_sigma_ugpg2)),
+                   tuple(bool(o) for o in m.accel_quadratic_observable))
 
     def to_record(self) -> dict[str, str]:
         """The record's string map, keys in the documented order."""
         out: dict[str, str] = {}
-        for key, v, s, o in zip(coefficient_keys(), self.values, self.sigmas, self.observable,
-                                strict=True):
+        for key, v, s, o in zip(self._keys(), self.values + self.nuisance_values,
+                                self.sigmas + self.nuisance_sigmas,
+                                self.observable + self.nuisance_observable, strict=True):
             out[key] = number_text(v) if o else ""
             out[f"{key}_sigma"] = number_text(s) if o else ""
             out[f"{key}_observable"] = flag_text(o)
@@ -125,12 +155,9 @@ class ErrorModelRecord:
             ArchiveError: a key missing or malformed (naming archive, record, key).
         """
         f = RecordFields(record, ERROR_MODEL_RECORD, archive)
-        values, sigmas, obs = [], [], []
-        for key in coefficient_keys():
-            o = f.flag(f"{key}_observable")
-            obs.append(o)
-            values.append(f.number(key) if o else float("nan"))
-            sigmas.append(f.number(f"{key}_sigma") if o else float("nan"))
+        values, sigmas, obs = _coefficients(f, coefficient_keys())
+        nuisance = (_coefficients(f, nuisance_keys())
+                    if f"{nuisance_keys()[0]}_observable" in record else ((), (), ()))
         static = _spans(f.text("static_intervals"))
         rot_items = [r for r in f.text("rotations").split(";") if r]
         rotations = _spans(";".join(r.split("@")[0] for r in rot_items))
@@ -139,12 +166,37 @@ class ErrorModelRecord:
         return cls(tuple(values), tuple(sigmas), tuple(obs), f.text("gauge"), static,
                    rotations, deg, axis, f.number("chi2_per_dof"), f.integer("passes"),
                    _residuals(f, "residual_before", len(static)),
-                   _residuals(f, "residual_after", len(static)))
+                   _residuals(f, "residual_after", len(static)), *nuisance)
+
+    def _keys(self) -> tuple[str, ...]:
+        """The value keys this record holds: the 24, and the nuisance terms if it has them."""
+        return coefficient_keys() + (nuisance_keys() if self.nuisance_values else ())
 
     def value(self, key: str) -> tuple[float, float, bool]:
-        """(value, sigma, observable) of one coefficient key."""
-        i = coefficient_keys().index(key)
-        return self.values[i], self.sigmas[i], self.observable[i]
+        """(value, sigma, observable) of one coefficient or nuisance key.
+
+        Raises:
+            ValueError: ``key`` is not one the record holds.
+        """
+        i = self._keys().index(key)
+        return ((self.values + self.nuisance_values)[i], (self.sigmas + self.nuisance_sigmas)[i],
+                (self.observable + self.nuisance_observable)[i])
+
+
+def _coefficients(f: RecordFields, keys: tuple[str, ...]
+                  ) -> tuple[tuple[float, ...], tuple[float, ...], tuple[bool, ...]]:
+    """(values, sigmas, observable) of ``keys`` (NaN where not observable).
+
+    Raises:
+        ArchiveError: a key missing or malformed.
+    """
+    values, sigmas, obs = [], [], []
+    for key in keys:
+        o = f.flag(f"{key}_observable")
+        obs.append(o)
+        values.append(f.number(key) if o else float("nan"))
+        sigmas.append(f.number(f"{key}_sigma") if o else float("nan"))
+    return tuple(values), tuple(sigmas), tuple(obs)
 
 
 def _rows(values: np.ndarray) -> tuple[tuple[float, ...], ...]:
