@@ -30,7 +30,8 @@ errors of PSINS's systematic calibration say the same through the velocity). The
 Gauss-Newton; its Jacobian is a forward difference, every perturbed configuration integrated
 in one batched call of the attitude kernel (:func:`_chain`, the batch axis as the
 navigator's). The 1 sigma is that of the whitened normal equations (white noise: ARW and VRW
-from the static samples themselves).
+from the static samples themselves), times sqrt(chi2 per dof) when the residual scatters more
+than the white noise explains (coloured noise; docs/method.md §8).
 
 Gauge: a common rotation of both triads against the case changes no measurement; it is fixed
 as PSINS and imu_tk do: the accelerometer triad defines the body, A_xy = A_xz = A_yz = 0
@@ -541,7 +542,9 @@ def calibrate_error_model(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: 
     free[:_N_MODEL] &= ~bad
     theta, cov, c_fit, passes, chi2, _ = _fit(prob, c_init, free)
     sigma = np.zeros(len(free))
-    sigma[free] = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    # the residuals, not the white levels, set the 1 sigma when they scatter more (coloured
+    # noise: bias instability, random walks)
+    sigma[free] = np.sqrt(np.maximum(np.diag(cov), 0.0) * max(1.0, chi2))
     return _model(prob, seq, theta, sigma, free, c_fit, passes, chi2, arw, vrw)
 
 
