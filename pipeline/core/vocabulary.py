@@ -194,13 +194,6 @@ def gyro_bias_record(method: str) -> str:
     return f"{GYRO_BIAS_RECORD_PREFIX}{Method(method)}"
 
 
-def sigma_dominant_key(method: str, axis: str) -> str:
-    """``sigma.<method>.dominant_<axis>``: the ``processing`` record's key naming the term that
-    dominates one estimate's 1 sigma on one body axis (written by process, read by the
-    certificate)."""
-    return f"sigma.{Method(method)}.dominant_{axis}"
-
-
 PASSPORT_BEFORE_ATTACHMENT = "passport_before.toml"
 PASSPORT_AFTER_ATTACHMENT = "passport_after.toml"
 #: The calibration certificate a processed archive may carry (:mod:`pipeline.certificate`).

@@ -3,7 +3,9 @@ strings the archive holds, and one clear error for a bad value."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 from types import SimpleNamespace
 
 import numpy as np
@@ -13,22 +15,29 @@ from pipeline.archive.metadata.allan import (
     ALLAN_UNITS,
     AllanCurves,
     allan_curves_from_record,
+    allan_keys,
 )
 from pipeline.archive.metadata.fields import RecordFields
 from pipeline.archive.metadata.gyro_bias import GyroBiasRecord
 from pipeline.archive.metadata.noise import FIELDS, NoiseRecord, NoiseTerm, noise_key
 from pipeline.archive.metadata.processing import (
     BEFORE,
+    DOTTED_PREFIXES,
     EARTH_RATE_CHECK,
+    KEYS,
+    ProcessingRecord,
     ProcessingSettings,
     ProcessingSpan,
     ProcessingView,
+    ThermalRecord,
     processing_record,
     sigma_budget_record,
+    sigma_dominant_key,
     thermal_keys,
 )
+from pipeline.archive.metadata.truth import TruthRecord
 from pipeline.core.errors import ArchiveError
-from pipeline.core.vocabulary import AXIS_KEYS, sigma_dominant_key
+from pipeline.core.vocabulary import AXIS_KEYS
 from pipeline.nav.gains import LoopGains
 from pipeline.nav.thermal import TempSensitivity
 
@@ -118,6 +127,7 @@ def test_allan_record_reads_back_and_refuses_a_bad_value() -> None:
     assert isinstance(curves, AllanCurves)
     assert curves.band["gyro"].shape == (3, 4, 3) and curves.n_samples == 1000
     assert curves.bias_instability_tau_s["accel"].tolist() == [0.04, 1.04, 2.04]
+    assert tuple(_allan_record()) == allan_keys()  # the key table is the record's
     bad = _allan_record()
     bad["accel_bias_instability_tau_y_s"] = "soon"
     with pytest.raises(ArchiveError, match="'allan': key 'accel_bias_instability_tau_y_s': "
@@ -148,14 +158,18 @@ def _calibration() -> SimpleNamespace:
         verification=ver, verification_other=None)
 
 
-def test_processing_record_writes_its_keys_and_reads_back() -> None:
+def _direct_record(notes: list[str], sources: dict[str, str]) -> dict[str, str]:
+    """The ``processing`` record of a direct estimate over 30..600 s, without thermal keys."""
     site = SimpleNamespace(latitude_deg=55.75, longitude_deg=37.6, height_m=150.0,
                            heading_ref_deg=12.5, heading_ref_sigma_deg=0.1)
-    record = processing_record(
+    return processing_record(
         _calibration(), {"direct": _estimate((30.0, 600.0))},
         ProcessingSettings("auto", 30.0, None, 3, "fill"),
-        ProcessingSpan(0, 60000, 0, 0.97, 0.0, 2), site, ["a note"],
-        {"latitude_deg": "dump header"}, "pipeline 0.0")
+        ProcessingSpan(0, 60000, 0, 0.97, 0.0, 2), site, notes, sources, "pipeline 0.0")
+
+
+def test_processing_record_writes_its_keys_and_reads_back() -> None:
+    record = _direct_record(["a note"], {"latitude_deg": "dump header"})
     record.update(thermal_keys(TempSensitivity(np.array([0.01, 0.02, 0.03]),
                                                np.array([0.001, 0.001, 0.001]), True, 4.0, ""),
                                120.0, {"direct": _estimate((30.0, 600.0))}, 0.01))
@@ -191,3 +205,91 @@ def test_sigma_budget_keys() -> None:
     assert record["sigma.controlled.bias_instability_z_dph"] == "0.003"
     assert record[sigma_dominant_key("controlled", "z")] == "bias_instability"
     assert len(record) == 3 * 2 + 3
+
+
+def _traditional() -> SimpleNamespace:
+    """An estimate whose window does not fall on hundredths and that has a fit epoch."""
+    est = _estimate((60.004, 899.996))
+    est.details = {**est.details, "epoch_s": 12.5}
+    return est
+
+
+def test_processing_record_round_trips_exactly_both_ways() -> None:
+    site = SimpleNamespace(latitude_deg=55.7558, longitude_deg=37.6173, height_m=156.0,
+                           heading_ref_deg=0.0, heading_ref_sigma_deg=0.05)
+    estimates = {"direct": _estimate((30.0, 600.0)), "traditional": _traditional()}
+    # K3 = 0: the heading time constant is infinite, written "inf" and read back as such.
+    cal = _calibration()
+    cal.gains = LoopGains(0.4, 0.0041, 0.0)
+    value = ProcessingRecord.of_calibration(
+        cal, estimates, ProcessingSettings("given", 60.0, 60.0, 3, "fill", 50.0),
+        ProcessingSpan(10, 90000, 7, 0.98, 12.0, 1, (3.0, 40.0, 0.5, 1.0)), site,
+        ["a note", "another"], {"latitude_deg": "session file"}, "pipeline 0.0")
+    # 1 s of target would need an infinite window on this budget's floors: "inf" too.
+    ts = TempSensitivity(np.zeros(3), np.zeros(3), False, 0.4, "not resolvable: swing 0.4 deg C")
+    value = dataclasses.replace(value, thermal=ThermalRecord.of_sensitivity(
+        ts, 120.0, estimates, 1e-9))
+    record = value.to_record()
+    # What process writes, byte for byte: the same function builds the written record.
+    written = processing_record(cal, estimates, ProcessingSettings("given", 60.0, 60.0, 3, "fill",
+                                                                    50.0),
+                                ProcessingSpan(10, 90000, 7, 0.98, 12.0, 1, (3.0, 40.0, 0.5, 1.0)),
+                                site, ["a note", "another"], {"latitude_deg": "session file"},
+                                "pipeline 0.0")
+    written.update(thermal_keys(ts, 120.0, estimates, 1e-9))
+    assert list(record.items()) == list(written.items())
+    # Every key is in the record's key table or one of its dotted families.
+    assert all(k in KEYS or k.partition(".")[0] in DOTTED_PREFIXES for k in record)
+    assert record["tau_s"] == "inf" and record["control_s"] == "60.0"
+    assert record["window.traditional"] == "60.00..900.00"
+    assert record["sufficiency.direct_s"] == "inf"
+    # Record -> value -> record keeps every key, value and the order.
+    back = ProcessingRecord.from_record(record, "u.mcap")
+    assert list(back.to_record().items()) == list(record.items())
+    # Value -> record -> value: equal once the window is the 2-decimal one the record holds.
+    assert back.methods["traditional"].window_s == (60.0, 900.0)
+    assert back.methods["traditional"].epoch_s == 12.5
+    assert back.methods["direct"].dominant == ("white", "white", "bias_instability")
+    assert ProcessingRecord.from_record(back.to_record()) == back
+    assert back.gains.tau_s == math.inf and back.settings.control_s == 60.0
+
+
+def test_processing_record_refuses_what_it_does_not_hold() -> None:
+    record = _direct_record([], {})
+    value = ProcessingRecord.from_record(record)
+    assert value.settings.control_s is None and value.thermal is None
+    assert list(value.to_record().items()) == list(record.items())
+    with pytest.raises(ArchiveError, match=r"u\.mcap: metadata record 'processing': key "
+                                           r"'window\.direct': expected a window 'a\.\.b'"):
+        ProcessingRecord.from_record({**record, "window.direct": "30..later"}, "u.mcap")
+    with pytest.raises(ArchiveError, match="key 'colour.direct': not a key of this record"):
+        ProcessingRecord.from_record({**record, "colour.direct": "green"})
+    with pytest.raises(ArchiveError, match="key 'notes': expected a JSON list of texts"):
+        ProcessingRecord.from_record({**record, "notes": "[1]"})
+
+
+def test_truth_record_round_trip_and_the_true_bias() -> None:
+    # Shaped as the simulator's truth file: nested objects, 3-vectors, other lists, scalars.
+    truth = {"seed": 7, "gyro_bias_dph": [1.0, -0.8, 1.2],
+             "effective_gyro_bias_dph": [1.0000000000000002, -0.8, 1.2],
+             "noise_terms": {"gyro": {"arw_dpsh": 0.005}}, "injected_faults": [{"kind": "crc"}],
+             "fault_spec": None, "temperature_drift": False}
+    value = TruthRecord.of_truth(truth)
+    record = value.to_record()
+    assert record == {"seed": "7", "gyro_bias_dph.x": "1.0", "gyro_bias_dph.y": "-0.8",
+                      "gyro_bias_dph.z": "1.2", "effective_gyro_bias_dph.x": "1.0000000000000002",
+                      "effective_gyro_bias_dph.y": "-0.8", "effective_gyro_bias_dph.z": "1.2",
+                      "noise_terms.gyro.arw_dpsh": "0.005",
+                      "injected_faults": '[{"kind": "crc"}]', "fault_spec": "null",
+                      "temperature_drift": "false"}
+    back = TruthRecord.from_record(record)
+    assert back == value and list(back.to_record().items()) == list(record.items())
+    # Every digit comes back: the effective bias is the one a static method is scored on.
+    assert back.effective_gyro_bias_dph == (1.0000000000000002, -0.8, 1.2)
+    assert back.bias_dph == back.effective_gyro_bias_dph
+    assert back.gyro_bias_dph == (1.0, -0.8, 1.2)
+    # Without the effective bias the constant one is compared; a damaged one reads as absent.
+    constant = TruthRecord.from_record({k: v for k, v in record.items()
+                                        if not k.startswith("effective")})
+    assert constant.bias_dph == (1.0, -0.8, 1.2)
+    assert TruthRecord.from_record({**record, "effective_gyro_bias_dph.y": "n/a"}).bias_dph is None

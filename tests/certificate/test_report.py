@@ -16,8 +16,8 @@ from mcap.reader import make_reader
 from support.browser import PageText, chromium_dom
 from support.cli_subprocess import pipeline_cli
 
+from pipeline.archive.metadata.processing import sigma_dominant_key
 from pipeline.core.units import DPH_PER_RADPS
-from pipeline.core.vocabulary import sigma_dominant_key
 from pipeline.nav.earth import RATE_RADPS, gravity_mps2
 
 

@@ -78,6 +78,26 @@ _ALLAN_SERIES = (("adev", "band", 0, True), ("adev_lo", "band", 1, True),
                  ("edf", "edf", None, False))
 
 
+def _tau_key(sensor: str, axis: str) -> str:
+    """``<sensor>_bias_instability_tau_<axis>_s``: tau of the fitted minimum [s]."""
+    return f"{sensor}_bias_instability_tau_{axis}_s"
+
+
+#: The keys that are not per sensor and axis, in the record's order.
+SCALAR_KEYS = ("taus_s", "m", "stride", "count", "n_samples", "period_s", "max_tau_s")
+
+
+def allan_keys() -> tuple[str, ...]:
+    """Every key of the record, in its order (:func:`allan_record`)."""
+    keys = list(SCALAR_KEYS)
+    for sensor, unit, _scale in ALLAN_UNITS:
+        for axis in AXIS_KEYS:
+            keys += [_key(sensor, name, axis, unit if has_unit else "")
+                     for name, _field, _row, has_unit in _ALLAN_SERIES]
+            keys.append(_tau_key(sensor, axis))
+    return tuple(keys)
+
+
 def allan_record(analysis: NoiseAnalysis) -> dict[str, str]:
     """The ``allan`` metadata record of ``analysis`` (the one the ``noise`` record is fitted on).
 
@@ -96,19 +116,17 @@ def allan_record(analysis: NoiseAnalysis) -> dict[str, str]:
     def arr(x: np.ndarray) -> str:
         return json.dumps([float(v) for v in np.asarray(x, float)])
 
-    out = {"taus_s": arr(c.taus_s),
-           "m": json.dumps([int(v) for v in a.m]),
-           "stride": json.dumps([int(v) for v in a.stride]),
-           "count": json.dumps([int(v) for v in a.count]),
-           "n_samples": str(c.n_samples), "period_s": repr(c.period_s),
-           "max_tau_s": repr(c.max_tau_s)}
+    out = dict(zip(SCALAR_KEYS, (
+        arr(c.taus_s), json.dumps([int(v) for v in a.m]), json.dumps([int(v) for v in a.stride]),
+        json.dumps([int(v) for v in a.count]), str(c.n_samples), repr(c.period_s),
+        repr(c.max_tau_s)), strict=True))
     for sensor, unit, _scale in ALLAN_UNITS:
         for i, axis in enumerate(AXIS_KEYS):
             for name, field, row, has_unit in _ALLAN_SERIES:
                 data = getattr(c, field)[sensor]
                 out[_key(sensor, name, axis, unit if has_unit else "")] = arr(
                     data[row][:, i] if row is not None else data[:, i])
-            out[f"{sensor}_bias_instability_tau_{axis}_s"] = repr(
+            out[_tau_key(sensor, axis)] = repr(
                 float(c.bias_instability_tau_s[sensor][i]))
     return out
 
@@ -146,8 +164,7 @@ def allan_curves_from_record(record: Mapping[str, str], archive: str = "archive"
         band[sensor] = np.stack([series["adev"], series["adev_lo"], series["adev_hi"]], axis=0)
         model[sensor] = series["model_adev"]
         edf[sensor] = series["edf"]
-        tau_b[sensor] = np.array([number(f"{sensor}_bias_instability_tau_{a}_s")
-                                  for a in AXIS_KEYS])
+        tau_b[sensor] = np.array([number(_tau_key(sensor, a)) for a in AXIS_KEYS])
     return AllanCurves(taus_s=taus, band=band, model=model, bias_instability_tau_s=tau_b,
                        edf=edf, n_samples=int(number("n_samples")),
                        period_s=number("period_s"), max_tau_s=number("max_tau_s"))

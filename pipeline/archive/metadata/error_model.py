@@ -179,6 +179,8 @@ def _spans(text: str) -> tuple[tuple[float, float], ...]:
     return tuple(out)
 
 
+#: The independent record's file name (``--verify``).
+VERIFY_RECORD_KEY = "verify_record"
 #: The keys of a verification on an independent record (``--verify``), added to the record.
 VERIFY_KEYS = ("verify_force_rms_before_ug", "verify_force_rms_after_ug",
                "verify_rate_rms_before_dph", "verify_rate_rms_after_dph")
@@ -189,6 +191,18 @@ def verification_keys(record_name: str, rms: tuple[float, float, float, float]
     """``verify_record`` (the independent record's file name) and :data:`VERIFY_KEYS`: the RMS
     force [micro-g] and rate [deg/h] residual of its positions before and after the model's
     compensation (:class:`pipeline.nav.multiposition.Verification`)."""
-    out = {"verify_record": record_name}
+    out = {VERIFY_RECORD_KEY: record_name}
     out.update({k: number_text(v) for k, v in zip(VERIFY_KEYS, rms, strict=True)})
     return out
+
+
+def verification_from_record(record: Mapping[str, str]
+                             ) -> tuple[str, tuple[float, float, float, float]] | None:
+    """The independent record's name ("?" when not written) and :data:`VERIFY_KEYS`' RMS
+    residuals (force before, after [micro-g], rate before, after [deg/h]); None when the
+    record lacks one or one is not a number (a report says it is not available)."""
+    try:
+        f_b, f_a, r_b, r_a = (float(record[k]) for k in VERIFY_KEYS)
+    except (KeyError, ValueError):
+        return None
+    return record.get(VERIFY_RECORD_KEY, "?"), (f_b, f_a, r_b, r_a)

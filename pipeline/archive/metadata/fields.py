@@ -79,6 +79,22 @@ class RecordFields:
             raise ArchiveError(f"{self.where(key)}: expected a finite number, got {text!r}")
         return value
 
+    def real(self, key: str) -> float:
+        """The number of ``key``, infinity allowed (a time constant of a gain that is 0, a
+        window no noise budget reaches): not a number is refused.
+
+        Raises:
+            ArchiveError: the key is missing or its text is not a number.
+        """
+        text = self.text(key)
+        try:
+            value = float(text)
+        except ValueError:
+            raise ArchiveError(f"{self.where(key)}: expected a number, got {text!r}") from None
+        if math.isnan(value):
+            raise ArchiveError(f"{self.where(key)}: expected a number, got {text!r}")
+        return value
+
     def number_or_none(self, key: str) -> float | None:
         """The finite number of ``key``, None when the key is missing or not a finite number
         (for a reader that says "not available" rather than refuse, the certificate)."""

@@ -19,6 +19,8 @@ BIAS_KEYS = axis_keys("{axis}_dph")
 SIGMA_KEYS = axis_keys("sigma_{axis}_dph")
 WINDOW_START_KEY = "window_start_s"
 WINDOW_END_KEY = "window_end_s"
+#: Every key, in the record's order.
+KEYS = (*BIAS_KEYS, *SIGMA_KEYS, WINDOW_START_KEY, WINDOW_END_KEY)
 
 
 @dataclass(frozen=True)

@@ -36,3 +36,17 @@ def ingest_counts(record: Mapping[str, str], archive: str = "archive") -> dict[s
             except ArchiveError:
                 continue
     return out
+
+
+def ingest_counters(record: Mapping[str, str]) -> dict[str, int]:
+    """Every counter of :class:`~pipeline.core.vocabulary.IngestCounter` the record holds as an
+    integer, in the record's order (a malformed one is left out)."""
+    counters = set(IngestCounter)
+    out: dict[str, int] = {}
+    for key, value in record.items():
+        if key in counters:
+            try:
+                out[key] = int(value)
+            except ValueError:
+                continue
+    return out

@@ -14,6 +14,12 @@ from); ``notes`` (JSON list); ``predicted_sigma_{axis}_dph``; per method ``windo
 ``sigma.<method>.<term>_{axis}_dph`` with ``sigma.<method>.dominant_{axis}``; ``check.<name>``
 (:func:`checks`), ``verify.<name>`` (:func:`verification_summary`); and the temperature, warm-up and
 sufficiency keys of :func:`thermal_keys`. Numbers are ``repr`` of floats.
+
+The whole record is one value, :class:`ProcessingRecord`: what process writes is its
+``to_record`` (:func:`processing_record`, :func:`thermal_keys`), and ``from_record`` reads every
+key back, so that a record read and written again is the same string map, key order included
+(the windows are held as written, to 2 decimals). :class:`ProcessingView` reads the record key
+by key for a reader that says "not available" of what an archive lacks (the certificate).
 """
 
 from __future__ import annotations
@@ -21,11 +27,12 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
 from pipeline.archive.metadata.fields import RecordFields, axis_keys, number_text
-from pipeline.core.vocabulary import AXIS_KEYS, PROCESSING_RECORD, sigma_dominant_key
+from pipeline.core.errors import ArchiveError
+from pipeline.core.vocabulary import AXIS_KEYS, PROCESSING_RECORD
 from pipeline.nav.settings import ACCEL_BIAS_SIGMA_UG
 from pipeline.nav.thermal import TempSensitivity, needed_window_s
 
@@ -81,6 +88,12 @@ def dotted_key(prefix: str, name: str) -> str:
 def sigma_term_key(method: str, term: str, axis: str) -> str:
     """``sigma.<method>.<term>_<axis>_dph``: one 1 sigma contribution [deg/h]."""
     return f"sigma.{method}.{term}_{axis}_dph"
+
+
+def sigma_dominant_key(method: str, axis: str) -> str:
+    """``sigma.<method>.dominant_<axis>``: the term that dominates one estimate's 1 sigma on
+    one body axis (written by process, read by the certificate)."""
+    return f"sigma.{method}.dominant_{axis}"
 
 
 # --- writing -----------------------------------------------------------------------------------
@@ -177,15 +190,7 @@ def verification_summary(cal: Calibration) -> dict[str, float]:
 def sigma_budget_record(method: str, est: BiasEstimate) -> dict[str, str]:
     """``sigma.<method>.<term>_<axis>_dph`` (each 1 sigma contribution, :mod:`pipeline.nav.
     coloured`) and ``sigma.<method>.dominant_<axis>`` (the largest) of one estimate."""
-    out: dict[str, str] = {}
-    terms = est.details.get("sigma_terms_dph", {})
-    dominant = est.details.get("sigma_dominant", [])
-    for i, axis in enumerate(AXIS_KEYS):
-        for term, values in terms.items():
-            out[sigma_term_key(method, term, axis)] = number_text(values[i])
-        if dominant:
-            out[sigma_dominant_key(method, axis)] = str(dominant[i])
-    return out
+    return MethodOutcome.of_estimate(est).budget_record(method)
 
 
 def processing_record(cal: Calibration, estimates: Mapping[str, BiasEstimate],
@@ -193,61 +198,9 @@ def processing_record(cal: Calibration, estimates: Mapping[str, BiasEstimate],
                       notes: list[str], sources: Mapping[str, str], software: str
                       ) -> dict[str, str]:
     """The ``processing`` record but for :func:`thermal_keys` (module docstring), in its
-    key order.
-
-    Args:
-        cal: The calibration (gains, prediction, checks, verification).
-        estimates: The estimates it could make, by method.
-        settings: What process was asked.
-        span: The samples calibrated.
-        site: The session facts used.
-        notes: What the user should know.
-        sources: Where each session fact came from, by fact.
-        software: ``pipeline <version>``.
-    """
-    g = cal.gains
-    rec: dict[str, str] = {
-        SOFTWARE_KEY: software,
-        "k1_per_s": repr(g.k1_per_s),
-        "k2_per_m": repr(g.k2_per_m),
-        "k3_per_s": repr(g.k3_per_s),
-        "omega0_radps": repr(g.omega0_radps),
-        "zeta": repr(g.zeta),
-        "tau_s": repr(g.tau_s),
-        "gains_source": settings.gains_source,
-        "align_s": number_text(settings.align_s),
-        "control_s": "all" if settings.control_s is None else number_text(settings.control_s),
-        "traditional_passes": str(settings.traditional_passes),
-        "gaps": settings.gaps,
-        ACCEL_BIAS_SIGMA_KEY: number_text(settings.accel_bias_sigma_ug),
-        "span_first_sample": str(span.first_sample),
-        "span_end_sample": str(span.end_sample),
-        "filled_samples": str(span.filled_samples),
-        "quiet_fraction": repr(span.quiet_fraction),
-        "calibration_start_s": number_text(span.calibration_start_s),
-        DISTURBED_BLOCKS_KEY: str(span.disturbed_blocks),
-    }
-    if span.sensitivity is not None:
-        rec.update({k: number_text(v) for k, v in zip(MOTION_SENSITIVITY_KEYS,
-                                                         span.sensitivity, strict=True)})
-    for key in SITE_KEYS:
-        rec[key] = repr(getattr(site, key))
-    rec[NOTES_KEY] = json.dumps(notes)
-    for name, where in sources.items():
-        rec[dotted_key(SOURCE, name)] = where
-    for key, value in zip(axis_keys("predicted_sigma_{axis}_dph"), cal.prediction.total_dph,
-                          strict=True):
-        rec[key] = number_text(value)
-    for m, est in estimates.items():
-        rec[dotted_key(WINDOW, m)] = f"{est.window_start_s:.2f}..{est.window_end_s:.2f}"
-        if "epoch_s" in est.details:  # the traditional fit's residual epoch
-            rec[f"epoch_s.{m}"] = number_text(est.details["epoch_s"])
-        rec.update(sigma_budget_record(m, est))
-    for key, value in checks(cal).items():
-        rec[dotted_key(CHECK, key)] = number_text(value)
-    for key, value in verification_summary(cal).items():
-        rec[dotted_key(VERIFY, key)] = number_text(value)
-    return rec
+    key order (:meth:`ProcessingRecord.of_calibration`)."""
+    return ProcessingRecord.of_calibration(cal, estimates, settings, span, site, notes, sources,
+                                           software).to_record()
 
 
 def thermal_keys(ts: TempSensitivity, warmup: float, estimates: Mapping[str, BiasEstimate],
@@ -263,18 +216,7 @@ def thermal_keys(ts: TempSensitivity, warmup: float, estimates: Mapping[str, Bia
     needs for its worst axis to reach it on this record's noise budget
     (:func:`pipeline.nav.thermal.needed_window_s`; "inf" when its floors stay above).
     """
-    out = {TEMP_SWING_KEY: number_text(ts.swing_c), WARMUP_KEY: repr(warmup)}
-    if ts.resolved:
-        for i in range(3):
-            out[TEMP_SENSITIVITY_KEYS[i]] = number_text(ts.dph_per_c[i])
-            out[TEMP_SENSITIVITY_SIGMA_KEYS[i]] = number_text(ts.sigma_dph_per_c[i])
-    else:
-        out[TEMP_NOTE_KEY] = ts.note
-    if target_sigma_dph is not None:
-        out[TARGET_SIGMA_KEY] = number_text(target_sigma_dph)
-        for m, est in estimates.items():
-            out[dotted_key(SUFFICIENCY, f"{m}_s")] = repr(_needed_window_s(est, target_sigma_dph))
-    return out
+    return ThermalRecord.of_sensitivity(ts, warmup, estimates, target_sigma_dph).to_record()
 
 
 def _needed_window_s(est: BiasEstimate, target_sigma_dph: float) -> float:
@@ -289,6 +231,381 @@ def _needed_window_s(est: BiasEstimate, target_sigma_dph: float) -> float:
                              ("bias_instability", "heading_reference", "levelling")))
         need = max(need, needed_window_s(target_sigma_dph, w0, white, rrw, flat))
     return need
+
+
+# --- the record as a value ---------------------------------------------------------------------
+
+#: The gains' keys, in the record's order (:class:`RecordedGains`).
+GAIN_KEYS = ("k1_per_s", "k2_per_m", "k3_per_s", "omega0_radps", "zeta", "tau_s")
+#: The options' and the span's keys, in the record's order.
+SETTINGS_KEYS = ("gains_source", "align_s", "control_s", "traditional_passes", "gaps",
+                 ACCEL_BIAS_SIGMA_KEY)
+SPAN_KEYS = ("span_first_sample", "span_end_sample", "filled_samples", "quiet_fraction",
+             "calibration_start_s", DISTURBED_BLOCKS_KEY)
+PREDICTED_SIGMA_KEYS = axis_keys("predicted_sigma_{axis}_dph")
+#: ``control_s`` of a control span to the end of the record.
+CONTROL_ALL = "all"
+#: Prefixes of the per-method keys that are not :data:`WINDOW`: ``epoch_s.<method>`` and
+#: ``sigma.<method>.<term>_<axis>_dph`` / ``sigma.<method>.dominant_<axis>``.
+EPOCH, SIGMA = "epoch_s", "sigma"
+#: Every key of the record whose name is fixed, in the record's order (the dotted ones are
+#: built from :data:`DOTTED_PREFIXES`).
+KEYS: tuple[str, ...] = (
+    SOFTWARE_KEY, *GAIN_KEYS, *SETTINGS_KEYS, *SPAN_KEYS, *MOTION_SENSITIVITY_KEYS, *SITE_KEYS,
+    NOTES_KEY, *PREDICTED_SIGMA_KEYS, TEMP_SWING_KEY, WARMUP_KEY,
+    *(k for pair in zip(TEMP_SENSITIVITY_KEYS, TEMP_SENSITIVITY_SIGMA_KEYS, strict=True)
+      for k in pair), TEMP_NOTE_KEY, TARGET_SIGMA_KEY)
+DOTTED_PREFIXES = (SOURCE, WINDOW, EPOCH, SIGMA, CHECK, VERIFY, SUFFICIENCY)
+
+Triple = tuple[float, float, float]
+
+
+def _triple(values: Any) -> Triple:
+    return float(values[0]), float(values[1]), float(values[2])
+
+
+def window_text(start_s: float, end_s: float) -> str:
+    """``window.<method>``'s text: "a..b", record time [s] to 2 decimals."""
+    return f"{start_s:.2f}..{end_s:.2f}"
+
+
+@dataclass(frozen=True)
+class RecordedGains:
+    """The control loop's gains as written: K1 [1/s], K2 [1/m], K3 [1/s] and the natural
+    frequency [rad/s], damping ratio and heading time constant [s] they give."""
+
+    k1_per_s: float
+    k2_per_m: float
+    k3_per_s: float
+    omega0_radps: float
+    zeta: float
+    tau_s: float
+
+
+@dataclass(frozen=True)
+class MethodOutcome:
+    """What the record says of one method's estimate.
+
+    Attributes:
+        window_s: Its window, record time [s], as written: to 2 decimals (:func:`window_text`).
+        epoch_s: The traditional fit's residual epoch [s], None for the other methods.
+        sigma_terms_dph: Each 1 sigma contribution by term, body X, Y, Z [deg/h], in the
+            record's order.
+        dominant: The largest term per body axis, None when not written.
+    """
+
+    window_s: tuple[float, float]
+    epoch_s: float | None = None
+    sigma_terms_dph: Mapping[str, Triple] = field(default_factory=dict)
+    dominant: tuple[str, str, str] | None = None
+
+    @classmethod
+    def of_estimate(cls, est: BiasEstimate) -> MethodOutcome:
+        """The outcome of a :class:`pipeline.nav.estimators.BiasEstimate` (its window rounded
+        as the record writes it)."""
+        a, b = window_text(est.window_start_s, est.window_end_s).split("..")
+        epoch = est.details.get("epoch_s")
+        dominant = est.details.get("sigma_dominant", [])
+        return cls((float(a), float(b)), None if epoch is None else float(epoch),
+                   {t: _triple(v) for t, v in est.details.get("sigma_terms_dph", {}).items()},
+                   (str(dominant[0]), str(dominant[1]), str(dominant[2])) if dominant else None)
+
+    def to_record(self, method: str) -> dict[str, str]:
+        """``window.<method>``, ``epoch_s.<method>`` and the 1 sigma budget's keys."""
+        out = {dotted_key(WINDOW, method): window_text(*self.window_s)}
+        if self.epoch_s is not None:
+            out[dotted_key(EPOCH, method)] = number_text(self.epoch_s)
+        out.update(self.budget_record(method))
+        return out
+
+    def budget_record(self, method: str) -> dict[str, str]:
+        """The 1 sigma budget's keys: per body axis each term, then the dominant one."""
+        out: dict[str, str] = {}
+        for i, axis in enumerate(AXIS_KEYS):
+            for term, values in self.sigma_terms_dph.items():
+                out[sigma_term_key(method, term, axis)] = number_text(values[i])
+            if self.dominant is not None:
+                out[sigma_dominant_key(method, axis)] = self.dominant[i]
+        return out
+
+
+@dataclass(frozen=True)
+class ThermalRecord:
+    """The temperature, warm-up and sufficiency keys (:func:`thermal_keys`).
+
+    Attributes:
+        swing_c: Max - min of the 1 s temperature means [deg C].
+        warmup_s: The warm-up time [s].
+        sensitivity_dph_per_c: Gyro-bias temperature sensitivity, body X, Y, Z [deg/h/degC]
+            with its 1 sigma, None when the swing does not resolve it.
+        note: Why it is not resolved ("" when it is).
+        target_sigma_dph: The sufficiency target [deg/h], None when not asked.
+        sufficiency_s: The window each method needs for it [s] (inf: never), by method.
+    """
+
+    swing_c: float
+    warmup_s: float
+    sensitivity_dph_per_c: tuple[Triple, Triple] | None
+    note: str = ""
+    target_sigma_dph: float | None = None
+    sufficiency_s: Mapping[str, float] = field(default_factory=dict)
+
+    @classmethod
+    def of_sensitivity(cls, ts: TempSensitivity, warmup_s: float,
+                       estimates: Mapping[str, BiasEstimate],
+                       target_sigma_dph: float | None = None) -> ThermalRecord:
+        """The keys of :func:`thermal_keys` as a value."""
+        sensitivity = (_triple(ts.dph_per_c), _triple(ts.sigma_dph_per_c)) if ts.resolved else None
+        need = {} if target_sigma_dph is None else {
+            m: _needed_window_s(est, target_sigma_dph) for m, est in estimates.items()}
+        return cls(float(ts.swing_c), float(warmup_s), sensitivity,
+                   "" if ts.resolved else ts.note, target_sigma_dph, need)
+
+    def to_record(self) -> dict[str, str]:
+        """The keys in the record's order."""
+        out = {TEMP_SWING_KEY: number_text(self.swing_c), WARMUP_KEY: number_text(self.warmup_s)}
+        if self.sensitivity_dph_per_c is not None:
+            value, sigma = self.sensitivity_dph_per_c
+            for i in range(3):
+                out[TEMP_SENSITIVITY_KEYS[i]] = number_text(value[i])
+                out[TEMP_SENSITIVITY_SIGMA_KEYS[i]] = number_text(sigma[i])
+        else:
+            out[TEMP_NOTE_KEY] = self.note
+        if self.target_sigma_dph is not None:
+            out[TARGET_SIGMA_KEY] = number_text(self.target_sigma_dph)
+            for m, need_s in self.sufficiency_s.items():
+                out[dotted_key(SUFFICIENCY, f"{m}_s")] = number_text(need_s)
+        return out
+
+
+@dataclass(frozen=True)
+class ProcessingRecord:
+    """The whole ``processing`` record as a value: ``to_record`` writes exactly what process
+    writes, ``from_record`` reads every key back (a round trip both ways, key order included).
+
+    Attributes:
+        software: ``pipeline <version>``.
+        gains: The control loop's gains.
+        settings: What process was asked.
+        span: The samples calibrated.
+        site: The session facts used, by :data:`SITE_KEYS` [deg, m].
+        notes: What the user should know.
+        sources: Where each session fact came from, by fact.
+        predicted_sigma_dph: The predicted controlled 1 sigma, body X, Y, Z [deg/h].
+        methods: Each estimate's window, epoch and 1 sigma budget, by method.
+        checks: :func:`checks`, by name.
+        verification: :func:`verification_summary`, by name.
+        thermal: The temperature keys, None when not written.
+    """
+
+    software: str
+    gains: RecordedGains
+    settings: ProcessingSettings
+    span: ProcessingSpan
+    site: Mapping[str, float]
+    notes: tuple[str, ...]
+    sources: Mapping[str, str]
+    predicted_sigma_dph: Triple
+    methods: Mapping[str, MethodOutcome]
+    checks: Mapping[str, float]
+    verification: Mapping[str, float]
+    thermal: ThermalRecord | None = None
+
+    @classmethod
+    def of_calibration(cls, cal: Calibration, estimates: Mapping[str, BiasEstimate],
+                       settings: ProcessingSettings, span: ProcessingSpan, site: SiteFacts,
+                       notes: list[str], sources: Mapping[str, str], software: str
+                       ) -> ProcessingRecord:
+        """The record of a calibration but for :attr:`thermal`.
+
+        Args:
+            cal: The calibration (gains, prediction, checks, verification).
+            estimates: The estimates it could make, by method.
+            settings: What process was asked.
+            span: The samples calibrated.
+            site: The session facts used.
+            notes: What the user should know.
+            sources: Where each session fact came from, by fact.
+            software: ``pipeline <version>``.
+        """
+        g = cal.gains
+        return cls(software, RecordedGains(g.k1_per_s, g.k2_per_m, g.k3_per_s, g.omega0_radps,
+                                           g.zeta, g.tau_s),
+                   settings, span, {k: float(getattr(site, k)) for k in SITE_KEYS},
+                   tuple(notes), dict(sources), _triple(cal.prediction.total_dph),
+                   {m: MethodOutcome.of_estimate(est) for m, est in estimates.items()},
+                   checks(cal), verification_summary(cal))
+
+    def to_record(self) -> dict[str, str]:
+        """The record's string map, in its key order (module docstring)."""
+        g, s, p = self.gains, self.settings, self.span
+        rec = {SOFTWARE_KEY: self.software}
+        rec.update({k: number_text(getattr(g, k)) for k in GAIN_KEYS})
+        rec.update(zip(SETTINGS_KEYS, (
+            s.gains_source, number_text(s.align_s),
+            CONTROL_ALL if s.control_s is None else number_text(s.control_s),
+            str(s.traditional_passes), s.gaps, number_text(s.accel_bias_sigma_ug)), strict=True))
+        rec.update(zip(SPAN_KEYS, (
+            str(p.first_sample), str(p.end_sample), str(p.filled_samples),
+            number_text(p.quiet_fraction), number_text(p.calibration_start_s),
+            str(p.disturbed_blocks)), strict=True))
+        if p.sensitivity is not None:
+            rec.update({k: number_text(v) for k, v in zip(MOTION_SENSITIVITY_KEYS,
+                                                             p.sensitivity, strict=True)})
+        rec.update({k: number_text(self.site[k]) for k in SITE_KEYS})
+        rec[NOTES_KEY] = json.dumps(list(self.notes))
+        rec.update({dotted_key(SOURCE, k): v for k, v in self.sources.items()})
+        rec.update({k: number_text(v) for k, v in zip(PREDICTED_SIGMA_KEYS,
+                                                         self.predicted_sigma_dph, strict=True)})
+        for m, outcome in self.methods.items():
+            rec.update(outcome.to_record(m))
+        rec.update({dotted_key(CHECK, k): number_text(v) for k, v in self.checks.items()})
+        rec.update({dotted_key(VERIFY, k): number_text(v) for k, v in self.verification.items()})
+        if self.thermal is not None:
+            rec.update(self.thermal.to_record())
+        return rec
+
+    @classmethod
+    def from_record(cls, record: Mapping[str, str], archive: str = "archive"
+                    ) -> ProcessingRecord:
+        """Read every key of a ``processing`` record.
+
+        Raises:
+            ArchiveError: a key is missing, malformed or not one of this record's (naming the
+                archive, the record and the key).
+        """
+        f = RecordFields(record, PROCESSING_RECORD, archive)
+        dotted = _DottedKeys.of(f)
+        control = f.text("control_s")
+        settings = ProcessingSettings(
+            f.text("gains_source"), f.number("align_s"),
+            None if control == CONTROL_ALL else f.number("control_s"),
+            f.integer("traditional_passes"), f.text("gaps"), f.number(ACCEL_BIAS_SIGMA_KEY))
+        sensitivity = None
+        if any(k in record for k in MOTION_SENSITIVITY_KEYS):
+            r, force, t, o = (f.number(k) for k in MOTION_SENSITIVITY_KEYS)
+            sensitivity = (r, force, t, o)
+        span = ProcessingSpan(
+            f.integer("span_first_sample"), f.integer("span_end_sample"),
+            f.integer("filled_samples"), f.number("quiet_fraction"),
+            f.number("calibration_start_s"), f.integer(DISTURBED_BLOCKS_KEY), sensitivity)
+        try:
+            notes: Any = json.loads(f.text(NOTES_KEY))
+        except ValueError:
+            notes = None
+        if not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
+            raise ArchiveError(f"{f.where(NOTES_KEY)}: expected a JSON list of texts")
+        thermal = _thermal_from(f, dotted.sufficiency) if TEMP_SWING_KEY in record else None
+        gx, gy, gz, omega0, zeta, tau = (f.real(k) for k in GAIN_KEYS)
+        return cls(f.text(SOFTWARE_KEY), RecordedGains(gx, gy, gz, omega0, zeta, tau), settings,
+                   span, {k: f.number(k) for k in SITE_KEYS}, tuple(notes), dotted.sources,
+                   f.triple("predicted_sigma_{axis}_dph"), dotted.methods, dotted.checks,
+                   dotted.verification, thermal)
+
+
+def _thermal_from(f: RecordFields, sufficiency: dict[str, float]) -> ThermalRecord:
+    """The temperature keys of a record that holds ``temp_swing_c``."""
+    sensitivity = None
+    if TEMP_NOTE_KEY not in f.record:
+        sensitivity = (_triple([f.number(k) for k in TEMP_SENSITIVITY_KEYS]),
+                       _triple([f.number(k) for k in TEMP_SENSITIVITY_SIGMA_KEYS]))
+    target = f.number(TARGET_SIGMA_KEY) if TARGET_SIGMA_KEY in f.record else None
+    return ThermalRecord(f.number(TEMP_SWING_KEY), f.number(WARMUP_KEY), sensitivity,
+                         f.record.get(TEMP_NOTE_KEY, ""), target, sufficiency)
+
+
+@dataclass
+class _DottedKeys:
+    """The dotted keys of a record, read in its order."""
+
+    sources: dict[str, str] = field(default_factory=dict)
+    methods: dict[str, MethodOutcome] = field(default_factory=dict)
+    checks: dict[str, float] = field(default_factory=dict)
+    verification: dict[str, float] = field(default_factory=dict)
+    sufficiency: dict[str, float] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, f: RecordFields) -> _DottedKeys:
+        """Every key not in :data:`KEYS`, each by its prefix.
+
+        Raises:
+            ArchiveError: a key this record does not have, or a malformed value.
+        """
+        out = cls()
+        budgets: dict[str, dict[str, dict[str, float]]] = {}
+        dominant: dict[str, dict[str, str]] = {}
+        epochs: dict[str, float] = {}
+        for key in f.record:
+            if key in _FIXED:
+                continue
+            prefix, _, name = key.partition(".")
+            if prefix == SOURCE:
+                out.sources[name] = f.text(key)
+            elif prefix == WINDOW:
+                out.methods[name] = MethodOutcome(_window(f, key))
+            elif prefix == EPOCH:
+                epochs[name] = f.number(key)
+            elif prefix == CHECK:
+                out.checks[name] = f.number(key)
+            elif prefix == VERIFY:
+                out.verification[name] = f.number(key)
+            elif prefix == SUFFICIENCY and name.endswith("_s"):
+                out.sufficiency[name.removesuffix("_s")] = f.real(key)
+            elif prefix != SIGMA or not _budget_entry(f, key, budgets, dominant):
+                raise ArchiveError(f"{f.where(key)}: not a key of this record")
+        orphans = (set(epochs) | set(budgets) | set(dominant)) - set(out.methods)
+        if orphans:
+            key = dotted_key(WINDOW, sorted(orphans)[0])
+            raise ArchiveError(f"{f.where(key)} missing")
+        for m, outcome in out.methods.items():
+            terms = {t: _triple([v[a] for a in AXIS_KEYS]) for t, v in budgets.get(m, {}).items()}
+            d = dominant.get(m)
+            out.methods[m] = MethodOutcome(
+                outcome.window_s, epochs.get(m), terms,
+                None if d is None else (d[AXIS_KEYS[0]], d[AXIS_KEYS[1]], d[AXIS_KEYS[2]]))
+        return out
+
+
+_FIXED = frozenset(KEYS)
+
+
+def parse_window(text: str) -> tuple[float, float] | None:
+    """A window's "a..b" [s] (:func:`window_text`), None when it is not two finite numbers
+    with a <= b."""
+    start, sep, end = text.partition("..")
+    try:
+        a, b = float(start), float(end)
+    except ValueError:
+        return None
+    return (a, b) if sep and math.isfinite(a) and math.isfinite(b) and a <= b else None
+
+
+def _window(f: RecordFields, key: str) -> tuple[float, float]:
+    """``window.<method>``'s "a..b" [s].
+
+    Raises:
+        ArchiveError: not a window "a..b" (:func:`parse_window`).
+    """
+    window = parse_window(f.text(key))
+    if window is None:
+        raise ArchiveError(f"{f.where(key)}: expected a window 'a..b' [s], got {f.text(key)!r}")
+    return window
+
+
+def _budget_entry(f: RecordFields, key: str, budgets: dict[str, dict[str, dict[str, float]]],
+                  dominant: dict[str, dict[str, str]]) -> bool:
+    """Read ``sigma.<method>.<term>_<axis>_dph`` or ``sigma.<method>.dominant_<axis>`` into
+    ``budgets`` (method -> term -> axis -> [deg/h]) or ``dominant``; False for another key."""
+    _, method, rest = key.split(".", 2) if key.count(".") >= 2 else ("", "", "")
+    for axis in AXIS_KEYS:
+        if rest == f"dominant_{axis}":
+            dominant.setdefault(method, {})[axis] = f.text(key)
+            return True
+        if rest.endswith(f"_{axis}_dph"):
+            term = rest.removesuffix(f"_{axis}_dph")
+            budgets.setdefault(method, {}).setdefault(term, {})[axis] = f.number(key)
+            return True
+    return False
 
 
 # --- reading -----------------------------------------------------------------------------------
@@ -323,6 +640,10 @@ class ProcessingView:
     def site(self, fact: str) -> float | None:
         """A session fact used (one of :data:`SITE_KEYS`)."""
         return self.number(fact)
+
+    def source(self, fact: str) -> str | None:
+        """``source.<fact>``: where a session fact came from, when the record says."""
+        return self.text(dotted_key(SOURCE, fact))
 
     def motion_sensitivity(self) -> tuple[float, float, float, float] | None:
         """(rate [deg/h], force [micro-g], tilt [deg], rotation [deg]) the motion test finds,
@@ -390,12 +711,7 @@ class ProcessingView:
     def window_s(self, method: str) -> tuple[float, float] | None:
         """``window.<method>``: the record time [s] the method's estimate averaged over, None
         when absent or not "a..b" with a <= b."""
-        start, sep, end = (self.text(dotted_key(WINDOW, method)) or "").partition("..")
-        try:
-            a, b = float(start), float(end)
-        except ValueError:
-            return None
-        return (a, b) if sep and math.isfinite(a) and math.isfinite(b) and a <= b else None
+        return parse_window(self.text(dotted_key(WINDOW, method)) or "")
 
     def spans(self) -> CalibrationSpans | None:
         """Where the calibration ran in record time (:class:`CalibrationSpans`), None when the
