@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pipeline.archive.metadata.ingest import ingest_counters
 from pipeline.archive.reader import ArchiveReader
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.core import timing
@@ -31,7 +32,7 @@ from pipeline.core.fileio import (
     is_rosbag2_folder,
 )
 from pipeline.core.session import Session
-from pipeline.core.vocabulary import INGEST_RECORD, PROCESSED_SUFFIX, Procedure
+from pipeline.core.vocabulary import INGEST_RECORD, PROCESSED_SUFFIX, IngestCounter, Procedure
 from pipeline.ingest.rosbag import SourceOptions
 from pipeline.ingest.stage import IngestResult, ingest, source_form_of
 from pipeline.process.error_model import ErrorModelResult, process_error_model, record_kind
@@ -143,12 +144,12 @@ class RunResult:
         cal = self.processed.calibration
         lines = [f"pipeline run {self.source}"]
         if self.ingest is not None:
-            c = self.ingest_counters
+            c, k = self.ingest_counters, IngestCounter
             lines.append(
-                f"  ingest: {c.get('samples', 0)} samples, {c.get('frames_corrupted', 0)} "
-                f"corrupted, {c.get('gaps', 0)} gaps ({c.get('samples_missing', 0)} samples "
-                f"missing), {c.get('duplicates_dropped', 0)} duplicates dropped, "
-                f"{c.get('resyncs', 0)} resyncs"
+                f"  ingest: {c.get(k.SAMPLES, 0)} samples, {c.get(k.FRAMES_CORRUPTED, 0)} "
+                f"corrupted, {c.get(k.GAPS, 0)} gaps ({c.get(k.SAMPLES_MISSING, 0)} samples "
+                f"missing), {c.get(k.DUPLICATES_DROPPED, 0)} duplicates dropped, "
+                f"{c.get(k.RESYNCS, 0)} resyncs"
             )
         lines += calibration_lines(cal, self.processed.session, self.processed.notes)
         lines += ["", f"passport ({self.processed.passport_method} estimate folded in)", ""]
@@ -328,11 +329,4 @@ def _run_stages(source: Path, paths: RunPaths, archive_input: bool,
 
 def _archive_counters(archive: Path) -> dict[str, int]:
     """The ``ingest`` metadata counters of an archive (empty if it has none)."""
-    meta = ArchiveReader(archive).metadata().get(INGEST_RECORD, {})
-    out: dict[str, int] = {}
-    for key, value in meta.items():
-        try:
-            out[key] = int(value)
-        except ValueError:
-            continue
-    return out
+    return ingest_counters(ArchiveReader(archive).metadata().get(INGEST_RECORD, {}))

@@ -6,6 +6,7 @@ from collections import Counter
 from pathlib import Path
 from typing import TypedDict
 
+from pipeline.archive.metadata.processing import SITE_KEYS, ProcessingView
 from pipeline.archive.reader import ArchiveReader
 from pipeline.core.units import S_PER_NS
 from pipeline.core.vocabulary import (
@@ -16,9 +17,10 @@ from pipeline.core.vocabulary import (
     SOURCE_RECORD,
 )
 
+_LAT, _HEADING, _HEADING_SIGMA, _HEIGHT, _LON = SITE_KEYS
 #: Session facts the processing uses, as (processing record key, label, unit).
-USED_FACTS = (("latitude_deg", "latitude", "deg"), ("heading_ref_deg", "heading_ref", "deg"),
-              ("height_m", "height", "m"), ("longitude_deg", "longitude", "deg"))
+USED_FACTS = ((_LAT, "latitude", "deg"), (_HEADING, "heading_ref", "deg"),
+              (_HEIGHT, "height", "m"), (_LON, "longitude", "deg"))
 
 
 class ChannelSummary(TypedDict):
@@ -82,11 +84,12 @@ def inspect_archive(path: Path | str) -> Inspection:
         faults.update(log["function"])
     metadata = reader.metadata_records()
     by_name = dict(metadata)
-    processing = by_name.get(PROCESSING_RECORD, {})
-    used: dict[str, UsedFact] = {
-        key: {"value": processing[key], "source": processing.get(f"source.{key}", "not recorded")}
-        for key, _, _ in USED_FACTS if key in processing
-    }
+    processing = ProcessingView.of(by_name.get(PROCESSING_RECORD, {}))
+    used: dict[str, UsedFact] = {}
+    for key, _, _ in USED_FACTS:
+        value, source = processing.text(key), processing.source(key)
+        if value is not None:
+            used[key] = {"value": value, "source": "not recorded" if source is None else source}
     return {
         "path": str(reader.path),
         "channels": {

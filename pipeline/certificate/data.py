@@ -38,11 +38,10 @@ from pipeline.archive.metadata.processing import (
     GRAVITY_CHECK,
     LATITUDE_CHECK,
     SITE_KEYS,
-    SOURCE,
     VRW_CHECKS,
     ProcessingView,
-    dotted_key,
 )
+from pipeline.archive.metadata.truth import TruthRecord
 from pipeline.archive.reader import ArchiveReader, TopicInfo
 from pipeline.core.errors import ArchiveError
 from pipeline.core.session import Session
@@ -99,6 +98,12 @@ def _float(meta: dict[str, str], key: str) -> float | None:
     except (KeyError, ValueError, TypeError):
         return None
     return value if math.isfinite(value) else None
+
+
+def _rate_hz(session: dict[str, str]) -> float | None:
+    """The session record's sample rate [Hz] when it is a finite number."""
+    rate = Session.readable(session).rate_hz
+    return rate if rate is not None and math.isfinite(rate) else None
 
 
 # --- sections -----------------------------------------------------------------------------
@@ -290,7 +295,7 @@ def load_certificate_data(archive: Path, *, target_sigma_dph: float | None = Non
     # (today it holds exactly the IEEE 952 keys): read those keys from both, noise first.
     thermal = ProcessingView.of({**meta[PROCESSING_RECORD], **meta.get(NOISE_RECORD, {})},
                                 archive_path)
-    samples, first_ns, period_s = _imu_timing(reader, _float(session, "rate_hz"))
+    samples, first_ns, period_s = _imu_timing(reader, _rate_hz(session))
     t0_ns = first_ns - int(round(period_s * 1e9))
     series = Series()
     temperature = _temperature(reader, t0_ns, series)
@@ -324,7 +329,7 @@ def record_facts(reader: ArchiveReader, archive_name: str | None = None
     meta = reader.metadata()
     session = meta.get(SESSION_RECORD, {})
     processing = ProcessingView.of({}, str(reader.path))
-    samples, first_ns, period_s = _imu_timing(reader, _float(session, "rate_hz"))
+    samples, first_ns, period_s = _imu_timing(reader, _rate_hz(session))
     temperature = _temperature(reader, first_ns - int(round(period_s * 1e9)), Series())
     ingest = meta.get(INGEST_RECORD, {})
     ident = _identification(session, processing, ingest, archive_name or reader.path.name)
@@ -354,7 +359,7 @@ def _identification(session: dict[str, str], processing: ProcessingView,
 def _given(session: dict[str, str], processing: ProcessingView, fact: str) -> bool:
     """Whether a session fact was given: the processing record says where it came from (a
     session file, an option of ingest or process), or the session record holds it."""
-    return (processing.text(dotted_key(SOURCE, fact)) is not None
+    return (processing.source(fact) is not None
             or _float(session, fact) is not None)
 
 
@@ -441,8 +446,6 @@ def _vec3(values: object) -> tuple[float, float, float] | None:
 
 def _biases(meta: dict[str, dict[str, str]], processing: ProcessingView,
             estimates: list[Estimate], atts: dict[str, bytes]) -> Biases:
-    truth = meta.get(TRUTH_RECORD, {})
-    t = [_float(truth, f"effective_gyro_bias_dph.{a}") for a in AXIS_KEYS]
     passports: dict[str, dict] = {}
     for name in ("passport_before.toml", "passport_after.toml"):
         if name in atts:
@@ -462,7 +465,7 @@ def _biases(meta: dict[str, dict[str, str]], processing: ProcessingView,
             ver.append(row)
     return Biases(
         estimates=estimates,
-        truth_dph=_triple(t),
+        truth_dph=TruthRecord.from_record(meta.get(TRUTH_RECORD, {})).effective_gyro_bias_dph,
         passport_before_dph=before,
         passport_after_dph=after,
         passport_method=passport_method,

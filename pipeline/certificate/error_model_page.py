@@ -16,9 +16,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.archive.metadata.error_model import (
-    VERIFY_KEYS,
     ErrorModelRecord,
     coefficient_keys,
+    verification_from_record,
 )
 from pipeline.archive.reader import ArchiveReader
 from pipeline.certificate.build import (
@@ -86,11 +86,11 @@ def load_error_model_data(archive: Path, archive_name: str | None = None) -> Err
 
 
 def _verification(record: dict[str, str]) -> Verification | None:
-    try:
-        f_b, f_a, r_b, r_a = (float(record[k]) for k in VERIFY_KEYS)
-    except (KeyError, ValueError):
+    read = verification_from_record(record)
+    if read is None:
         return None
-    return Verification(record.get("verify_record", "?"), (f_b, f_a), (r_b, r_a))
+    name, (f_b, f_a, r_b, r_a) = read
+    return Verification(name, (f_b, f_a), (r_b, r_a))
 
 
 def spec_measurements(data: ErrorModelData) -> dict[str, list[Measured | None]]:

@@ -1,4 +1,4 @@
-"""Operator facts for ingest: the session TOML file, and the simulator truth as metadata strings.
+"""Operator facts for ingest: the session TOML file, and the simulator truth file.
 
 Session file (TOML, top level or a ``[session]`` table), keys as the Session fields::
 
@@ -109,6 +109,21 @@ class Session:
             kwargs["procedure_revision"] = data["revision"]
         return cls(**kwargs)
 
+    @classmethod
+    def readable(cls, data: Mapping[str, str]) -> Session:
+        """Every fact of a ``session`` record, read without refusing: the text fields as
+        :meth:`text_facts` reads them, a number field as its float (NaN when its text is not a
+        number), so that a reader that says "not available" (the viewer, the certificate) reads
+        the record through its fields rather than by its keys."""
+        kwargs: dict[str, Any] = {}
+        for f in dataclasses.fields(cls):
+            if "float" in str(f.type) and f.name in data:
+                try:
+                    kwargs[f.name] = float(data[f.name])
+                except ValueError:
+                    kwargs[f.name] = math.nan
+        return dataclasses.replace(cls.text_facts(data), **kwargs)
+
     def merged(self, override: Session) -> Session:
         """A copy where every field set in ``override`` replaces this one's."""
         values = {
@@ -120,6 +135,11 @@ class Session:
         return Session(**values)
 
 
+
+#: The facts a summary names a record by, in the order it lists them (the viewer's table of
+#: final estimates).
+SUMMARY_FIELDS = ("unit", "serial", "latitude_deg", "heading_ref_deg", "rate_hz",
+                  "source_name", "source_sha256")
 
 _FLOAT_KEYS = ("latitude_deg", "longitude_deg", "height_m", "heading_ref_deg", "rate_hz",
                "heading_ref_sigma_deg", "accel_bias_sigma_ug")
@@ -228,39 +248,6 @@ def load_session_file(path: Path) -> Session:
     session = Session(**values)
     check_session(session, str(path))
     return session
-
-
-def _scalar(value: object) -> str:
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
-
-
-def flatten_truth(truth: dict, prefix: str = "") -> dict[str, str]:
-    """A truth dict as a string map: nested dicts as dotted keys, 3-vectors of numbers as
-    ``key.x``/``key.y``/``key.z`` (e.g. ``effective_gyro_bias_dph.x`` [deg/h], body X), other
-    lists as JSON text, numbers as repr."""
-    out: dict[str, str] = {}
-    for key, value in truth.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            out.update(flatten_truth(value, f"{name}."))
-        elif (
-            isinstance(value, list)
-            and len(value) == 3
-            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-        ):
-            for axis, v in zip("xyz", value, strict=True):
-                out[f"{name}.{axis}"] = _scalar(float(v))
-        elif isinstance(value, list):
-            out[name] = json.dumps(value)
-        else:
-            out[name] = _scalar(value)
-    return out
 
 
 def load_truth(path: Path) -> dict:

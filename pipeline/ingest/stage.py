@@ -17,6 +17,7 @@ import numpy as np
 from pipeline import __version__
 from pipeline.archive import schemas as sch
 from pipeline.archive.metadata.ingest import ingest_record
+from pipeline.archive.metadata.truth import TruthRecord
 from pipeline.archive.timebase import log_time_ns
 from pipeline.archive.writer import ArchiveWriter, ChannelStream
 from pipeline.core.errors import PipelineError
@@ -28,7 +29,6 @@ from pipeline.core.session import (
     Session,
     check_session,
     default_session_path,
-    flatten_truth,
     load_session_file,
     load_truth,
 )
@@ -120,20 +120,20 @@ class IngestResult:
 
     def summary(self, max_faults: int = 8) -> str:
         """The one-screen summary printed by ``pipeline ingest``."""
-        c = self.counters()
+        c, k = self.counters(), IngestCounter
         s = self.session
         lines = [
             f"ingest {s.source_name} ({self.source_format}) -> {self.output}",
-            f"  samples            {c['samples']} ({self.duration_s:.2f} s at "
+            f"  samples            {c[k.SAMPLES]} ({self.duration_s:.2f} s at "
             f"{s.rate_hz:g} Hz)",
-            f"  frames read        {c['frames_read']}",
-            f"  frames valid       {c['frames_valid']}",
-            f"  frames corrupted   {c['frames_corrupted']}",
-            f"  resyncs            {c['resyncs']}",
-            f"  gaps               {c['gaps']} ({c['samples_missing']} samples missing)",
-            f"  duplicates dropped {c['duplicates_dropped']}",
-            f"  bad values dropped {c['bad_values']}",
-            f"  status problems    {c['status_problems']}",
+            f"  frames read        {c[k.FRAMES_READ]}",
+            f"  frames valid       {c[k.FRAMES_VALID]}",
+            f"  frames corrupted   {c[k.FRAMES_CORRUPTED]}",
+            f"  resyncs            {c[k.RESYNCS]}",
+            f"  gaps               {c[k.GAPS]} ({c[k.SAMPLES_MISSING]} samples missing)",
+            f"  duplicates dropped {c[k.DUPLICATES_DROPPED]}",
+            f"  bad values dropped {c[k.BAD_VALUES]}",
+            f"  status problems    {c[k.STATUS_PROBLEMS]}",
             f"  session            lat {s.latitude_deg} deg, lon {s.longitude_deg} deg, "
             f"h {s.height_m} m, heading_ref {s.heading_ref_deg} deg, serial {s.serial}",
         ]
@@ -354,7 +354,7 @@ def _ingest(
     truth_meta = None
     if truth is not None or candidate.is_file():
         truth_path = candidate
-        truth_meta = flatten_truth(load_truth(truth_path))
+        truth_meta = TruthRecord.of_truth(load_truth(truth_path)).to_record()
 
     with ArchiveWriter(output, overwrite=overwrite, inputs=(dump,)) as w:
         imu = ChannelStream(w, IMU_DATA_TOPIC, sch.IMU)

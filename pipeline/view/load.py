@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.archive.metadata.gyro_bias import GyroBiasRecord
+from pipeline.archive.metadata.truth import TruthRecord
 from pipeline.core.errors import ArchiveError, PipelineError
 from pipeline.core.fileio import sha256_file
 from pipeline.core.session import Session
 from pipeline.core.units import ARCSEC_PER_RAD, DPH_PER_RADPS, NS_PER_S, S_PER_NS
 from pipeline.core.vocabulary import (
-    AXIS_KEYS,
     CONTROL_RATE_TOPIC,
     GYRO_BIAS_RECORD_PREFIX,
     IMU_DATA_TOPIC,
@@ -76,20 +76,11 @@ def final_estimate(meta: dict[str, str], method: str, archive: str) -> FinalEsti
 
 
 def truth_bias_dph(meta: dict[str, str]) -> np.ndarray | None:
-    """The true effective gyro bias X, Y, Z [deg/h] of a ``truth`` record, if it holds one.
-
-    Keys as ingest flattens the simulator's truth: ``effective_gyro_bias_dph.x`` (.y, .z);
-    the constant ``gyro_bias_dph.x`` ... if the effective one is absent.
-    """
-    for base in ("effective_gyro_bias_dph", "gyro_bias_dph"):
-        keys = [f"{base}.{a}" for a in AXIS_KEYS]
-        if all(k in meta for k in keys):
-            try:
-                values = np.array([float(meta[k]) for k in keys])
-            except ValueError:
-                return None
-            return values if np.isfinite(values).all() else None
-    return None
+    """The true effective gyro bias X, Y, Z [deg/h] of a ``truth`` record, if it holds one
+    (:attr:`pipeline.archive.metadata.truth.TruthRecord.bias_dph`: the constant one if the
+    effective one is absent)."""
+    bias = TruthRecord.from_record(meta).bias_dph
+    return None if bias is None else np.array(bias)
 
 
 @dataclass(frozen=True)
@@ -301,16 +292,12 @@ def _largest(a: float, b: float) -> float:
 
 
 def _period_s(session: dict[str, str], t_log: np.ndarray, path: Path) -> float:
-    rate = session.get("rate_hz")
+    rate = Session.readable(session).rate_hz  # NaN: not a number
     if rate is not None:
-        try:
-            value = float(rate)
-        except ValueError:
-            value = math.nan
-        if not (math.isfinite(value) and value > 0):
+        if not (math.isfinite(rate) and rate > 0):
             raise ArchiveError(f"{path}: metadata session.rate_hz: expected a positive rate, "
                                f"got {rate!r}")
-        return 1.0 / value
+        return 1.0 / rate
     if len(t_log) < 2:
         raise ArchiveError(f"{path}: {IMU_DATA_TOPIC}: one message and no session.rate_hz; "
                            "cannot tell the sample period")

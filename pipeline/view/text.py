@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from pipeline.core.session import Session
+from pipeline.core.session import SUMMARY_FIELDS, Session
 from pipeline.core.vocabulary import (
     FINAL_ESTIMATES_ENTITY,
     INGEST_LOG_ENTITY,
@@ -65,9 +65,8 @@ def final_estimates_markdown(data: ViewData) -> str:
         lines.append(f"| truth (simulated) | {' | '.join(cells)} | |")
     if not data.final:
         lines.append("| (no estimates in this archive) | | | | |")
-    session = data.session
-    facts = [(k, session[k]) for k in ("unit", "serial", "latitude_deg", "heading_ref_deg",
-                                       "rate_hz", "source_name", "source_sha256") if k in session]
+    written = Session.readable(data.session).to_metadata()
+    facts = [(k, written[k]) for k in SUMMARY_FIELDS if k in written]
     if facts:
         lines += ["", "## Session", ""] + [f"- {k}: `{v}`" for k, v in facts]
     return "\n".join(lines) + "\n"
