@@ -28,7 +28,7 @@ from pipeline.core.session import Session
 from pipeline.core.units import RAD_PER_ARCSEC, RAD_PER_DEG, S_PER_H, STANDARD_GRAVITY_MPS2
 from pipeline.core.vocabulary import STATUS_ALL_VALID, DumpForm, FaultKind
 from pipeline.ingest.frames import AxisMap
-from pipeline.ingest.timestamps import NS_PER_S, TimeFindings, examine_stamps
+from pipeline.ingest.timestamps import NS_PER_S, TimedSamples, TimeFindings, examine_stamps
 
 #: Samples per block of :meth:`ArraySamples.blocks`.
 BLOCK_SAMPLES = 1 << 16
@@ -157,7 +157,7 @@ def _finite_rows(arrays: StampedArrays, name: str
         f"{name}); dropped", count=int(bad.size)))]
 
 
-class ArraySamples:
+class ArraySamples(TimedSamples):
     """:class:`StampedArrays` as a :class:`pipeline.ingest.dump.DumpSamples`."""
 
     def __init__(self, arrays: StampedArrays, facts: SourceFacts, *, header: Session | None = None,
@@ -193,12 +193,8 @@ class ArraySamples:
         self.findings: TimeFindings = found
 
     @property
-    def period_s(self) -> float:
-        return self.findings.period_s
-
-    @property
-    def n_samples(self) -> int:
-        return self.findings.n_samples
+    def timing(self) -> TimeFindings:
+        return self.findings
 
     def blocks(self) -> Iterator[ImuRecord]:
         a_ = self._arrays

@@ -29,15 +29,8 @@ from pipeline.core.units import (
     STANDARD_GRAVITY_MPS2,
 )
 from pipeline.core.vocabulary import STATUS_ALL_VALID, STATUS_BIT_FAILED, SYNC
+from pipeline.ingest import dumpformat
 from pipeline.ingest.crc import CHECKSUM_BYTES
-from pipeline.ingest.dumpformat import (
-    CRC_SPAN,
-    FRAME_DTYPE,
-    FRAME_SIZE,
-    FRAME_TYPE_INERTIAL,
-    PAYLOAD_VERSION,
-    TEMPERATURE_LSB_C,
-)
 from pipeline.ingest.frames import AxisMap, parse_frame
 
 #: Field types of a format file and their numpy kinds (bits in the name, as in i16, f32).
@@ -319,7 +312,7 @@ def vector_si(frames: np.ndarray, name: str, vec: Vector, axes: AxisMap,
 
 
 def _own_layout() -> FrameLayout:
-    fields = FRAME_DTYPE.fields
+    fields = dumpformat.FRAME_DTYPE.fields
     assert fields is not None
     off = {name: spec[1] for name, spec in fields.items()}
 
@@ -328,9 +321,9 @@ def _own_layout() -> FrameLayout:
                       unit, (1.0, 1.0, 1.0), False)
 
     return FrameLayout(
-        frame_bytes=FRAME_SIZE,
+        frame_bytes=dumpformat.FRAME_SIZE,
         sync=SYNC,
-        checksum=Checksum("crc32", 0, CRC_SPAN, off["crc32"], "<u4"),
+        checksum=Checksum("crc32", 0, dumpformat.CRC_SPAN, off["crc32"], "<u4"),
         counter=Field(off["sequence"], "<u4"),
         gyro=vec("dtheta_rad", "rad"),
         accel=vec("dv_mps", "m/s"),
@@ -339,10 +332,10 @@ def _own_layout() -> FrameLayout:
         tick_s=1e-6,
         time_unit="us",
         rate_hz=100.0,
-        temperature=Field(off["temperature_centi_c"], "<i2", TEMPERATURE_LSB_C),
+        temperature=Field(off["temperature_centi_c"], "<i2", dumpformat.TEMPERATURE_LSB_C),
         status=Status(Field(off["status"], "<u2"), STATUS_ALL_VALID, STATUS_BIT_FAILED, True),
-        frame_type=Constant(Field(off["frame_type"], "<u1"), FRAME_TYPE_INERTIAL),
-        version=Constant(Field(off["version"], "<u1"), PAYLOAD_VERSION),
+        frame_type=Constant(Field(off["frame_type"], "<u1"), dumpformat.FRAME_TYPE_INERTIAL),
+        version=Constant(Field(off["version"], "<u1"), dumpformat.PAYLOAD_VERSION),
     )
 
 

@@ -34,6 +34,7 @@ from pipeline.ingest.binaryspec import OWN_LAYOUT, FrameLayout
 from pipeline.ingest.detect import detect_form_file
 from pipeline.ingest.psins import PsinsFile
 from pipeline.ingest.text import TextExport
+from pipeline.ingest.timestamps import TimedSamples
 
 
 class DumpSamples(Protocol):
@@ -58,7 +59,7 @@ class DumpSamples(Protocol):
     def close(self) -> None: ...
 
 
-class BinarySamples:
+class BinarySamples(TimedSamples):
     """A binary frame dump decoded from its file in two passes (bounded memory): the
     project's frames, or (``layout``) the frames a format file describes."""
 
@@ -86,12 +87,8 @@ class BinarySamples:
         return os.pread(self._fd, n, offset)
 
     @property
-    def period_s(self) -> float:
-        return self.plan.period_s
-
-    @property
-    def n_samples(self) -> int:
-        return self.plan.n_samples
+    def timing(self) -> FramePlan:
+        return self.plan
 
     def blocks(self) -> Iterator[ImuRecord]:
         for record, _ in self.plan.blocks(self._read_at, self._block_frames):
@@ -115,7 +112,7 @@ class BinarySamples:
             self._fd = -1
 
 
-class TextSamples:
+class TextSamples(TimedSamples):
     """A vendor text export (or, ``psins``, a PSINS file) decoded from its file block by block
     of lines."""
 
@@ -136,12 +133,8 @@ class TextSamples:
         self.header = self.export.session
 
     @property
-    def period_s(self) -> float:
-        return self.export.period_s
-
-    @property
-    def n_samples(self) -> int:
-        return self.export.n_samples
+    def timing(self) -> TextExport | PsinsFile:
+        return self.export
 
     def blocks(self) -> Iterator[ImuRecord]:
         return self.export.blocks()

@@ -33,6 +33,7 @@ from pipeline.ingest.binaryspec import FrameLayout, parse_binary_table
 from pipeline.ingest.dump import BinarySamples, DumpSamples
 from pipeline.ingest.frames import AxisMap, parse_frame
 from pipeline.ingest.textspec import open_text_spec
+from pipeline.ingest.timestamps import TimedSamples
 
 #: The tables a format file may hold, one of them.
 TABLES = ("binary", "text")
@@ -123,7 +124,7 @@ def _rate_hz(name: str, table: str, value: Any) -> float | None:
     return float(value)
 
 
-class SpecSamples:
+class SpecSamples(TimedSamples):
     """A dump read as its format file says: the reader's samples, plus the ``source`` record
     and the attachments (the dump and the format file)."""
 
@@ -137,12 +138,8 @@ class SpecSamples:
         self.sha256 = inner.sha256
 
     @property
-    def period_s(self) -> float:
-        return self.inner.period_s
-
-    @property
-    def n_samples(self) -> int:
-        return self.inner.n_samples
+    def timing(self) -> DumpSamples:
+        return self.inner
 
     def blocks(self) -> Iterator[ImuRecord]:
         return self.inner.blocks()

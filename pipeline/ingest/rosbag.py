@@ -31,7 +31,7 @@ from pipeline.core.session import Session
 from pipeline.core.vocabulary import STATUS_ALL_VALID, DumpForm
 from pipeline.ingest.arrays import ACCEL_UNITS, GYRO_UNITS, latest_at, source_sha256
 from pipeline.ingest.frames import ROS_DEFAULT_FRAME, AxisMap, parse_frame
-from pipeline.ingest.timestamps import NS_PER_S, TimeFindings, examine_stamps
+from pipeline.ingest.timestamps import NS_PER_S, TimedSamples, TimeFindings, examine_stamps
 
 if TYPE_CHECKING:
     from rosbags.rosbag1 import Reader as Rosbag1Reader
@@ -202,7 +202,7 @@ def _lean_ros1_reader(path: Path) -> Rosbag1Reader:
     return reader
 
 
-class RosbagSamples:
+class RosbagSamples(TimedSamples):
     """A ROS bag's IMU topic as a :class:`pipeline.ingest.dump.DumpSamples` (two passes)."""
 
     def __init__(self, path: Path, form: DumpForm, options: SourceOptions | None = None, *,
@@ -295,12 +295,8 @@ class RosbagSamples:
     # --- the DumpSamples interface ----------------------------------------------------------
 
     @property
-    def period_s(self) -> float:
-        return self.findings.period_s
-
-    @property
-    def n_samples(self) -> int:
-        return self.findings.n_samples
+    def timing(self) -> TimeFindings:
+        return self.findings
 
     def _rows(self) -> Iterator[tuple[float, ...]]:
         """angular velocity and specific force (source axes) of each message, stored order."""

@@ -15,6 +15,7 @@ Memory: the stamps (8 bytes a sample) and, only when some are out of order, the 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -237,3 +238,32 @@ def _rate_changes(stamps: np.ndarray, steps: np.ndarray, period_ns: float
             f"{NS_PER_S / medians[w + 1]:.6g} Hz near {_s(stamps[k])} (the period used: "
             f"{period_ns / 1e3:.1f} us)")))
     return out
+
+
+class Timing(Protocol):
+    """What a source's period and sample count are read from: its stamps' findings, its
+    frame plan, its text export, or the source it wraps."""
+
+    @property
+    def period_s(self) -> float: ...
+
+    @property
+    def n_samples(self) -> int: ...
+
+
+class TimedSamples:
+    """The period [s] and the sample count of a source (a
+    :class:`pipeline.ingest.dump.DumpSamples`): those of its :attr:`timing`."""
+
+    @property
+    def timing(self) -> Timing:
+        """What the source found of its time."""
+        raise NotImplementedError
+
+    @property
+    def period_s(self) -> float:
+        return self.timing.period_s
+
+    @property
+    def n_samples(self) -> int:
+        return self.timing.n_samples
