@@ -361,6 +361,13 @@ WEB_PORT = option("web_port", int, 9090, help="--serve: HTTP port of the web vie
 GRPC_PORT = option("grpc_port", int, 9876, help="--serve: gRPC port of the data server.", min=1,
                    max=65535)
 
+SPAWN = option("spawn", bool, False, help="Open the recording in a native Rerun viewer.")
+SERVE = option("serve", bool, False,
+               help="Host the web viewer on localhost, print its address, stop on Ctrl-C.")
+#: How a command shows the recording it makes (run, view): its sampling, a native or a web
+#: viewer and the web viewer's ports.
+VIEWER_OPTIONS = (RAW_RATE, MAGNIFY, SPAWN, SERVE, WEB_PORT, GRPC_PORT)
+
 SOURCE = "Input"
 INPUT_FORMAT = option(
     "input_format", DumpForm | None, None, "--format", help="The input's form (default: "

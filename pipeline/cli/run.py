@@ -13,8 +13,6 @@ from pipeline.cli.collector import freeze_imports
 from pipeline.cli.ingest import operator_session, source_options
 from pipeline.cli.options import (
     GAPS,
-    GRPC_PORT,
-    MAGNIFY,
     MOTION,
     OPERATOR,
     OUTPUT_FORMS,
@@ -22,7 +20,6 @@ from pipeline.cli.options import (
     PASSPORT_METHOD,
     PDF,
     PROCEDURE,
-    RAW_RATE,
     SESSION_FILE,
     SOURCE_OPTIONS,
     SPEC,
@@ -30,7 +27,7 @@ from pipeline.cli.options import (
     TARGET_SIGMA,
     TRUTH,
     VERIFY,
-    WEB_PORT,
+    VIEWER_OPTIONS,
     Values,
     argument,
     command,
@@ -74,12 +71,8 @@ def with_progress(o: Values, work: Callable[[Callable[[str], None] | None], RunR
                            "bag (ROS 2 .mcap, rosbag2 folder, ROS 1 .bag)."),
     option("outdir", Path, Path("."), "-o", "--outdir", help="Directory for the outputs."),
     SESSION_FILE, TRUTH, START_UTC, SOURCE_OPTIONS, METHOD_OPTIONS, PASSPORT_IN,
-    PASSPORT_METHOD, VERIFY, SPEC, PDF, TARGET_SIGMA, MOTION, GAPS, PROCEDURE, RAW_RATE,
-    MAGNIFY,
-    option("spawn", bool, False, help="Then open the recording in a native viewer."),
-    option("serve", bool, False, help="Then host the web viewer on localhost, print its "
-                                      "address, stop on Ctrl-C."),
-    WEB_PORT, GRPC_PORT, OPERATOR, overwrite("Replace existing outputs."), OUTPUT_FORMS,
+    PASSPORT_METHOD, VERIFY, SPEC, PDF, TARGET_SIGMA, MOTION, GAPS, PROCEDURE, VIEWER_OPTIONS,
+    OPERATOR, overwrite("Replace existing outputs."), OUTPUT_FORMS,
 )
 def run_command(**options: Any) -> None:
     """Ingest, process and view one dump: archive, processed archive, .rrd, passport and the

@@ -8,18 +8,7 @@ from typing import Any
 import typer
 
 from pipeline.cli.collector import freeze_imports
-from pipeline.cli.options import (
-    GRPC_PORT,
-    MAGNIFY,
-    QUIET,
-    RAW_RATE,
-    WEB_PORT,
-    Values,
-    argument,
-    command,
-    option,
-    overwrite,
-)
+from pipeline.cli.options import QUIET, VIEWER_OPTIONS, Values, argument, command, option, overwrite
 from pipeline.core.fileio import check_archive_input
 
 
@@ -28,10 +17,7 @@ from pipeline.core.fileio import check_archive_input
     option("save", Path | None, None, help="Write the recording to this .rrd (default: "
            "<stem>.rrd next to the archive, unless --spawn or --serve is given).",
            show_default=False),
-    option("spawn", bool, False, help="Open a native Rerun viewer."),
-    option("serve", bool, False,
-           help="Host the web viewer on localhost, print its address, stop on Ctrl-C."),
-    RAW_RATE, MAGNIFY, WEB_PORT, GRPC_PORT,
+    VIEWER_OPTIONS,
     overwrite("Replace an existing .rrd."),
     option("json_out", bool, False, "--json", help="Print the .rrd written as JSON."),
     QUIET,
