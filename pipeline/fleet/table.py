@@ -26,8 +26,9 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import polars as pl
@@ -41,6 +42,7 @@ from pipeline.core.errors import ArchiveError, PipelineError
 from pipeline.core.fileio import atomic_output
 from pipeline.core.vocabulary import AXIS_KEYS, ERROR_MODEL_RECORD, NOISE_RECORD
 
+T = TypeVar("T")
 #: Counters of the ``ingest`` metadata record that the fleet table reports (column names).
 FAULT_COUNTERS: tuple[str, ...] = tuple(str(c) for c in vocabulary.FAULT_COUNTERS)
 #: The methods, as plain strings (column name parts).
@@ -161,16 +163,25 @@ def result_row(source: Path, sha256: str | None, result: Any) -> dict[str, Any]:
     return row
 
 
+def _read(read: Callable[[dict[str, str], str], T], record: dict[str, str], archive: str
+          ) -> T | None:
+    """``read(record, archive)``, None for an absent (empty) or malformed record: a fleet row
+    leaves out what it cannot read."""
+    if not record:
+        return None
+    try:
+        return read(record, archive)
+    except ArchiveError:
+        return None
+
+
 def error_model_terms(record: dict[str, str], archive: str = "archive"
                       ) -> dict[str, float | None]:
     """The 24 coefficients of an ``error_model`` record and their 1 sigma, under the record's
     keys (``gyro_bias_x_dph``, ``gyro_bias_x_dph_sigma``, ...; None where not observable);
     none of them without a (well-formed) record."""
-    if not record:
-        return {}
-    try:
-        model = ErrorModelRecord.from_record(record, archive)
-    except ArchiveError:
+    model = _read(ErrorModelRecord.from_record, record, archive)
+    if model is None:
         return {}
     out: dict[str, float | None] = {}
     for key in coefficient_keys():
@@ -185,11 +196,8 @@ def noise_terms(record: dict[str, str], archive: str = "archive") -> dict[str, f
     (:class:`pipeline.archive.metadata.noise.NoiseRecord`): each ``<stem>_<axis>_<unit>`` value
     and ``max_tau_s``; their ``_lo``/``_hi`` intervals and ``_resolved`` flags stay in the
     processed archive. None of them when the archive has no (or a malformed) record."""
-    if not record:
-        return {}
-    try:
-        noise = NoiseRecord.from_record(record, archive)
-    except ArchiveError:
+    noise = _read(NoiseRecord.from_record, record, archive)
+    if noise is None:
         return {}
     out = {key: term.value for key, term in noise.terms.items()}
     out[MAX_TAU_KEY] = noise.max_tau_s
