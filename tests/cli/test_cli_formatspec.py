@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 from support import described_frames as fog
-from support.cli_subprocess import assert_one_line_error, pipeline_cli
+from support.cli_subprocess import assert_inspect_shows_source, assert_one_line_error, pipeline_cli
 
 from pipeline.batch.stage import unit_source
 from pipeline.ingest.rosbag import SourceOptions
@@ -35,13 +35,10 @@ def test_ingest_and_inspect(unit: Path, tmp_path: Path) -> None:
     res = json.loads(done.stdout)
     assert res["source_format"] == "binary-spec"
     assert res["counters"]["samples"] == 15_000 and res["counters"]["faults"] == 0
-    shown = pipeline_cli("inspect", str(out))
-    assert shown.returncode == 0, shown.stderr
-    source = next(ln for ln in shown.stdout.splitlines() if ln.startswith("source"))
-    for part in ("format=binary-spec", "format_spec=fog40.toml", "frame=flu", "axes=-y,x,z",
-                 "checksum=crc16-ccitt", "frame_bytes=40"):
-        assert part in source, source
-    assert "fog40.toml" in shown.stdout.split("attached", 1)[1]
+    shown = assert_inspect_shows_source(out, "format=binary-spec", "format_spec=fog40.toml",
+                                        "frame=flu", "axes=-y,x,z", "checksum=crc16-ccitt",
+                                        "frame_bytes=40")
+    assert "fog40.toml" in shown.split("attached", 1)[1]
 
 
 def test_run_writes_the_outputs(unit: Path, tmp_path: Path) -> None:

@@ -22,6 +22,7 @@ from pathlib import Path
 import polars as pl
 import pytest
 import typer
+from support.cli_subprocess import unprivileged_prefix
 
 from pipeline.cli.app import app
 from pipeline.core.vocabulary import METHODS, PASSPORT_AUTO, PassportMethod
@@ -227,11 +228,7 @@ def test_read_only_output_directory(inputs: Path) -> None:
     """Output into a directory the user may not write: one line with the path and the OS's
     reason, for ingest, simulate and run. As root every directory is writable, so the CLI
     then runs as user nobody (setpriv), in a directory nobody can enter."""
-    prefix: tuple[str, ...] = ()
-    if os.geteuid() == 0:
-        if shutil.which("setpriv") is None:
-            pytest.skip("running as root without setpriv: no directory is read-only")
-        prefix = ("setpriv", "--reuid=65534", "--regid=65534", "--clear-groups")
+    prefix = unprivileged_prefix()
     base = Path(tempfile.mkdtemp(prefix="pipeline-ro-"))
     # numba caches compiled kernels beside the package; user nobody writes them elsewhere.
     cache = Path(tempfile.mkdtemp(prefix="pipeline-ro-numba-"))

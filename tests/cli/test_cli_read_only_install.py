@@ -18,16 +18,13 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from support.cli_subprocess import unprivileged_prefix
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 def test_read_only_install_runs_and_caches_elsewhere() -> None:
-    prefix: tuple[str, ...] = ()
-    if os.geteuid() == 0:
-        if shutil.which("setpriv") is None:
-            pytest.skip("running as root without setpriv: no directory is read-only")
-        prefix = ("setpriv", "--reuid=65534", "--regid=65534", "--clear-groups")
+    prefix = unprivileged_prefix()
     # Not below pytest's own temporary directory, which is 0700: user nobody must reach it.
     base = Path(tempfile.mkdtemp(prefix="pipeline-ro-install-"))
     site, work, tmp, home = (base / n for n in ("site", "work", "tmp", "home"))

@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 
 import pytest
-from support.cli_subprocess import assert_one_line_error, pipeline_cli
+from support.cli_subprocess import assert_inspect_shows_source, assert_one_line_error, pipeline_cli
 from support.ros_bags import write_bag
 
 from pipeline.batch.stage import find_inputs, unit_source
@@ -68,13 +68,10 @@ def test_ingest_a_rosbag2_folder_with_its_options_and_inspect_shows_the_source(
                         "--no-attach", "--json")
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout)["source_format"] == "ros2-bag"
-    shown = pipeline_cli("inspect", str(out))
-    assert shown.returncode == 0, shown.stderr
-    source = next(ln for ln in shown.stdout.splitlines() if ln.startswith("source"))
-    for part in ("format=ros2-bag", "topic=/imu2", "time=log", "frame=y,-x,z",
-                 "attached=false", "temperature_topic=/temp"):
-        assert part in source, source
-    assert "attached (none)" in shown.stdout
+    shown = assert_inspect_shows_source(out, "format=ros2-bag", "topic=/imu2", "time=log",
+                                        "frame=y,-x,z", "attached=false",
+                                        "temperature_topic=/temp")
+    assert "attached (none)" in shown
 
 
 def test_format_forces_the_form(bags, tmp_path) -> None:

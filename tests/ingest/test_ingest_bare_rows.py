@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from support.bare_rows import rows_dtype, rows_toml
 
 from benchmarks.multiposition_peers import (
     PSINS_FORMAT,
@@ -45,19 +46,8 @@ from pipeline.sim.config import SimConfig
 from pipeline.sim.record import simulate_record
 
 #: Rows of 6 little-endian float32 (gyro rad, accel m/s) and a float64 time [s]: 32 bytes.
-ROWS_F64_TOML = """
-[binary]
-frame_bytes = 32
-sync = ""
-endian = "little"
-checksum = "none"
-counter = "none"
-rate_hz = 100.0
-time = { offset = 24, type = "f64", unit = "s" }
-gyro = { offset = [0, 4, 8], type = "f32", unit = "rad" }
-accel = { offset = [12, 16, 20], type = "f32", unit = "m/s" }
-"""
-ROWS_DTYPE = np.dtype([("gyro", "<f4", 3), ("accel", "<f4", 3), ("time", "<f8")])
+ROWS_F64_TOML = rows_toml("f64")
+ROWS_DTYPE = rows_dtype("f64")
 
 
 def _spec(tmp_path: Path, text: str, name: str = "rows.toml") -> Path:

@@ -20,6 +20,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from support import described_frames as fog
+from support.bare_rows import rows_dtype, rows_toml
 
 from pipeline.core.errors import DumpFormatError, PipelineError
 from pipeline.ingest.binary import decode_frames
@@ -118,22 +119,10 @@ def test_frames_in_junk_are_all_recovered(junk: list[bytes]) -> None:
 
 # --- bare arrays of rows (no sync, no counter, float time) -----------------------------------
 
-ROWS_TOML = """
-[binary]
-frame_bytes = 28
-sync = ""
-endian = "little"
-checksum = "none"
-counter = "none"
-rate_hz = 100.0
-time = { offset = 24, type = "f32", unit = "s" }
-gyro = { offset = [0, 4, 8], type = "f32", unit = "rad" }
-accel = { offset = [12, 16, 20], type = "f32", unit = "m/s" }
-"""
+ROWS_TOML = rows_toml("f32")
 ROWS_LAYOUT = parse_binary_table(tomllib.loads(ROWS_TOML)["binary"], Path("rows.toml"),
                                  rate_hz=100.0, axes=parse_frame("rfu"))
-ROWS = np.zeros(len(_RECORD.time_s), np.dtype([("gyro", "<f4", 3), ("accel", "<f4", 3),
-                                               ("time", "<f4")]))
+ROWS = np.zeros(len(_RECORD.time_s), rows_dtype("f32"))
 ROWS["gyro"], ROWS["accel"] = _RECORD.dtheta_rad, _RECORD.dv_mps
 ROWS["time"] = 0.5 + 0.01 * np.arange(ROWS.size)  # float32 stamps, exact to 2e-8 s here
 

@@ -19,6 +19,8 @@ import subprocess
 import sys
 import time
 import urllib.request
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -136,7 +138,7 @@ def _write_processed_archive(path: Path) -> None:
                                    "heading_ref_deg": "0.0", "source_name": "unit.bin",
                                    "source_sha256": SHA,
                                    "start_utc": "2023-11-14T22:13:20Z"})
-        # As ingest flattens the simulator's truth file (pipeline.core.session.flatten_truth).
+        # As ingest flattens the simulator's truth file (archive/metadata/truth.py).
         w.add_metadata("truth", {f"effective_gyro_bias_dph.{a}": repr(float(v))
                                  for a, v in zip("xyz", TRUTH_DPH, strict=True)})
 
@@ -403,19 +405,33 @@ def _listen_addresses(port: int) -> set[str]:
     return found
 
 
-def _serving(cmd: list[str]) -> tuple[subprocess.Popen, str]:
-    """Start ``cmd`` (a web-viewer server) and wait for its address line: (process, line)."""
+@contextmanager
+def _serving(cmd: list[str]) -> Iterator[tuple[subprocess.Popen, str]]:
+    """Start ``cmd`` (a web-viewer server) and wait for its address line: (process, line);
+    the process is killed on leaving if it still runs (a failed assertion)."""
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
-    deadline = time.monotonic() + 40.0
-    line = ""
-    while time.monotonic() < deadline and "web viewer:" not in line:
-        ready, _, _ = select.select([proc.stdout], [], [], 1.0)
-        if ready:
-            line = proc.stdout.readline()
-        if proc.poll() is not None:
-            break
-    return proc, line
+    try:
+        deadline = time.monotonic() + 40.0
+        line = ""
+        while time.monotonic() < deadline and "web viewer:" not in line:
+            ready, _, _ = select.select([proc.stdout], [], [], 1.0)
+            if ready:
+                line = proc.stdout.readline()
+            if proc.poll() is not None:
+                break
+        yield proc, line
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def _stopped(proc: subprocess.Popen, signum: int) -> tuple[str, str]:
+    """Send ``signum`` to the server and wait for it to end: its (stdout, stderr)."""
+    proc.send_signal(signum)
+    out, err = proc.communicate(timeout=20)
+    return out, err
 
 
 def test_serve_prints_address_listens_on_loopback_and_stops_on_sigint(archive: Path) -> None:
@@ -424,8 +440,8 @@ def test_serve_prints_address_listens_on_loopback_and_stops_on_sigint(archive: P
     script = ("import sys; from pipeline.view import view; "
               "view(sys.argv[1], serve=True, web_port=int(sys.argv[2]), grpc_port=int(sys.argv[3]),"
               " announce=lambda line: print(line, flush=True))")
-    proc, line = _serving([sys.executable, "-c", script, str(archive), str(web), str(grpc)])
-    try:
+    with _serving([sys.executable, "-c", script, str(archive), str(web), str(grpc)]) as (
+            proc, line):
         assert proc.poll() is None, proc.stderr.read()
         grpc_url = f"rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}%2Fproxy"
         assert f"http://127.0.0.1:{web}/?url={grpc_url}" in line
@@ -433,12 +449,7 @@ def test_serve_prints_address_listens_on_loopback_and_stops_on_sigint(archive: P
             assert resp.status == 200
         assert _listen_addresses(web) == {"0100007F"}  # 127.0.0.1 only
         assert _listen_addresses(grpc) == {"0100007F"}
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=20)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        out, err = _stopped(proc, signal.SIGINT)
     assert proc.returncode == 0, err
     assert "web viewer stopped" in out
     assert _listen_addresses(web) == set() and _listen_addresses(grpc) == set()
@@ -450,16 +461,10 @@ def test_the_command_serving_stops_on_sigterm_with_143(archive: Path) -> None:
     """``pipeline view --serve`` stopped by SIGTERM (a process manager) stops the server, says
     so in one line and exits 143, as every other command does."""
     web, grpc = _free_port(), _free_port()
-    proc, line = _serving([str(ROOT / ".venv" / "bin" / "pipeline"), "view", str(archive),
-                           "--serve", "--web-port", str(web), "--grpc-port", str(grpc)])
-    try:
+    with _serving([str(ROOT / ".venv" / "bin" / "pipeline"), "view", str(archive), "--serve",
+                   "--web-port", str(web), "--grpc-port", str(grpc)]) as (proc, line):
         assert "web viewer:" in line, proc.stderr.read() if proc.poll() is not None else line
-        proc.send_signal(signal.SIGTERM)
-        out, err = proc.communicate(timeout=20)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        out, err = _stopped(proc, signal.SIGTERM)
     assert proc.returncode == 143, err
     assert "web viewer stopped" in out
     assert err.strip().splitlines()[-1] == "pipeline: stopped by SIGTERM"
