@@ -165,7 +165,8 @@ def count_scale(x: Xsens) -> tuple[CountScale, Sequence]:
 def ours(x: Xsens, scale: CountScale) -> mp.ErrorModel:
     """Our fit on the record in the units of ``scale``."""
     dth, dv = scale.increments(x)
-    return mp.calibrate_error_model(dth, dv, x.period_s, SITE)
+    # imu_tk's model has no quadratic term: ours without it, so that the two compare
+    return mp.calibrate_error_model(dth, dv, x.period_s, SITE, quadratic=False)
 
 
 @dataclass(frozen=True)

@@ -144,7 +144,9 @@ def ours(session: Session, rate_radps: np.ndarray | None = None,
     """Our fit on the session (its rates replaced by ``rate_radps`` if given; its own sequence
     detection unless ``sequence`` is given)."""
     dth, dv = session.increments(rate_radps)
-    return mp.calibrate_error_model(dth, dv, session.period_s, SITE, sequence=sequence)
+    # imucal's model has no quadratic term: ours without it, so that the biases compare
+    return mp.calibrate_error_model(dth, dv, session.period_s, SITE, sequence=sequence,
+                                    quadratic=False)
 
 
 @dataclass(frozen=True)

@@ -89,8 +89,12 @@ MIN_POSITIONS = 3
 ARW_FLOOR_DPSH = 1e-5
 VRW_FLOOR_MPSH = 1e-4
 #: Gauss-Newton passes at most, and the step (in sigmas) that ends them.
-MAX_PASSES = 12
+MAX_PASSES = 40
 STEP_SIGMAS = 1e-3
+#: Damping of a pass whose Gauss-Newton step does not lower the whitened sum of squares: the
+#: first value tried (times the largest singular value squared), and the most retries.
+FIRST_DAMPING = 1e-6
+MAX_RETRIES = 30
 
 _N_COEF = 24  # gyro bias 3, B 9 (row-major), accel bias 3, A 9 (row-major)
 _N_MODEL = 27  # and the accelerometers' quadratic term k 3; then 3 angles per position
@@ -439,38 +443,67 @@ def _to_record_units(x: np.ndarray) -> np.ndarray:
     return x * scale
 
 
-def _solve(jac: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _solve(jac: np.ndarray, r: np.ndarray, damping: float = 0.0
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The least-squares step -J^+ r, its covariance (J^T J)^+ and which parameters touch the
     null space (True: not determined), by the SVD of the column-normalised Jacobian (singular
-    values under 1e-10 of the largest count as zero)."""
+    values under 1e-10 of the largest count as zero). ``damping`` > 0: the Levenberg-Marquardt
+    step instead, each singular value's 1/s replaced by s / (s^2 + damping s_max^2) (the
+    covariance stays the undamped one)."""
     norm = np.linalg.norm(jac, axis=0)
     norm = np.where(norm > 0.0, norm, 1.0)
     u, s, vt = np.linalg.svd(jac / norm, full_matrices=False)
     keep = s > s[0] * 1e-10
-    step = -(vt[keep].T @ ((u[:, keep].T @ r) / s[keep])) / norm
+    gain = s[keep] / (s[keep] ** 2 + damping * s[0] ** 2)
+    step = -(vt[keep].T @ ((u[:, keep].T @ r) * gain)) / norm
     cov = ((vt[keep].T / s[keep] ** 2) @ vt[keep]) / np.outer(norm, norm)
     null = np.sum(vt[~keep] ** 2, axis=0) > 1e-8
     return step, cov, null
 
 
+def _moved(theta: np.ndarray, c0: np.ndarray, free: np.ndarray, step: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """``theta`` with ``step`` added to its free part, the attitude angles folded into the
+    attitudes (C_p <- exp(-[psi_p x]) C_p) and zeroed."""
+    theta = theta.copy()
+    theta[free] += step
+    c = dcm_from_rotvec(-theta[_N_MODEL:].reshape(-1, 3)) @ c0
+    theta[_N_MODEL:] = 0.0
+    return theta, c
+
+
 def _fit(prob: _Problem, c0: np.ndarray, free: np.ndarray
          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float, np.ndarray]:
-    """Gauss-Newton over the ``free`` parameters: (theta, covariance of the free ones, the
-    attitudes, passes, chi2 per degree of freedom, the last Jacobian (R, F))."""
+    """Gauss-Newton over the ``free`` parameters, each step kept only if it lowers the whitened
+    sum of squares, else damped (Levenberg-Marquardt) until it does: (theta, covariance of the
+    free ones, the attitudes, passes, chi2 per degree of freedom at the returned state, the
+    last Jacobian (R, F)). An undamped step that lowers the sum is taken as before, so a
+    well-posed record takes the same steps; a hand-turned one (large errors, fast turns) no
+    longer oscillates away (benchmarks/README.md, imucal's session)."""
     theta = np.zeros(len(free))
-    cov = np.zeros((int(free.sum()),) * 2)
-    chi2, passes = math.nan, 0
+    residual_only = np.zeros(len(free), bool)
+    r, jac = _jacobian(prob, theta, c0, free)
+    cost, damping, passes = float(r @ r), 0.0, 0
+    step = np.zeros(int(free.sum()))
     while passes < MAX_PASSES:
         passes += 1
+        step, cov, _ = _solve(jac, r, damping)
+        for _ in range(MAX_RETRIES):
+            moved, c_moved = _moved(theta, c0, free, step)
+            r_moved, _ = _jacobian(prob, moved, c_moved, residual_only)
+            if float(r_moved @ r_moved) <= cost:
+                break
+            damping = max(4.0 * damping, FIRST_DAMPING)
+            step, _, _ = _solve(jac, r, damping)
+        else:
+            break  # no step lowers the sum: at its minimum to round-off
+        theta, c0, cost = moved, c_moved, float(r_moved @ r_moved)
+        damping = damping / 3.0 if damping > FIRST_DAMPING else 0.0
         r, jac = _jacobian(prob, theta, c0, free)
-        step, cov, _ = _solve(jac, r)
-        theta[free] += step
-        psi = theta[_N_MODEL:].reshape(-1, 3)
-        c0 = dcm_from_rotvec(-psi) @ c0
-        theta[_N_MODEL:] = 0.0
-        chi2 = float(np.sum((r + jac @ step) ** 2) / max(len(r) - len(step), 1))
         if np.all(np.abs(step) <= STEP_SIGMAS * np.sqrt(np.diag(cov))):
             break
+    _, cov, _ = _solve(jac, r)
+    chi2 = cost / max(len(r) - int(free.sum()), 1)
     return theta, cov, c0, passes, chi2, jac
 
 
@@ -508,7 +541,8 @@ def _unobservable(jac: np.ndarray, free: np.ndarray) -> np.ndarray:
 
 
 def calibrate_error_model(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float,
-                          site: Site, *, sequence: Sequence | None = None) -> ErrorModel:
+                          site: Site, *, sequence: Sequence | None = None,
+                          quadratic: bool = True) -> ErrorModel:
     """Estimate the 24 coefficients of a multi-position record (module docstring).
 
     Args:
@@ -518,6 +552,8 @@ def calibrate_error_model(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: 
             given, is the first position's heading guess (the fit determines it).
         sequence: the static intervals and rotations (None: :func:`detect_sequence` with
             blocks of :data:`FIT_BLOCK_S`).
+        quadratic: fit the accelerometers' quadratic term beside the 24 (False: held at zero
+            and reported not observable, the model of a peer that has none, e.g. imucal's).
 
     Returns:
         ErrorModel with each coefficient's value, 1 sigma and observability.
@@ -537,6 +573,7 @@ def calibrate_error_model(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: 
     free = np.ones(_N_MODEL + 3 * n_pos, bool)
     for i, j in GAUGE_FIXED:
         free[15 + 3 * i + j] = False
+    free[_QUADRATIC_INDEX] = quadratic
     _, jac = _jacobian(prob, np.zeros(len(free)), c_init, free)
     bad = _unobservable(jac, free)
     free[:_N_MODEL] &= ~bad
