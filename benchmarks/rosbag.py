@@ -5,15 +5,18 @@
 
 Each bag is written once (one ``sensor_msgs/msg/Imu`` serialized by rosbags, its header stamp
 patched per message, 1 % of the stamps swapped out of order), then ingested in a fresh
-interpreter whose peak resident memory (``ru_maxrss``) is read after it exits. Bounded memory
-means the peak stays flat while the bag grows: only the stamps, the permutation and the sample
+interpreter which prints its own peak resident set at its end (:data:`OWN_PEAK`: ``VmHWM``, the
+high-water mark of the address space it has had since it started). Not ``ru_maxrss``: on Linux
+a child's ``ru_maxrss`` (its own, or the parent's ``RUSAGE_CHILDREN``) starts at the peak of
+the process that spawned it (the peak of the parent's address space is carried over when the
+child execs), and this process has just written the bag, 1.4 GB at 8 h. Bounded memory means
+the peak stays flat while the bag grows: only the stamps, the permutation and the sample
 numbers (about 25 bytes a sample) grow with it. Not a test: nothing is asserted.
 """
 
 from __future__ import annotations
 
 import argparse
-import resource
 import subprocess
 import sys
 import tempfile
@@ -34,6 +37,11 @@ from pipeline.ingest.stage import ingest
 ingest(Path(sys.argv[1]), Path(sys.argv[2]), session=Session(latitude_deg=55.75),
        overwrite=True)
 """
+#: Appended to :data:`INGEST`: print the interpreter's own peak resident set [KiB] (Linux).
+OWN_PEAK = """
+with open("/proc/self/status") as status:
+    print(next(line.split()[1] for line in status if line.startswith("VmHWM:")))
+"""
 
 
 def write_bag(path: Path, form: str, n: int, rate_hz: float) -> Path:
@@ -50,13 +58,13 @@ def write_bag(path: Path, form: str, n: int, rate_hz: float) -> Path:
 
 
 def ingest_peak(bag: Path, out: Path) -> tuple[float, float]:
-    """(wall s, peak RSS MB) of ingesting ``bag`` in a fresh interpreter."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    """(wall s, peak resident set MiB) of ingesting ``bag`` in a fresh interpreter: its own
+    peak (:data:`OWN_PEAK`), whatever this process's was."""
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", INGEST, str(bag), str(out)], check=True, cwd=ROOT)
+    done = subprocess.run([sys.executable, "-c", INGEST + OWN_PEAK, str(bag), str(out)],
+                          check=True, cwd=ROOT, capture_output=True, text=True)
     wall = time.perf_counter() - t0
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return wall, max(peak, before) / 1024
+    return wall, int(done.stdout.split()[-1]) / 1024
 
 
 def main() -> None:
@@ -66,9 +74,9 @@ def main() -> None:
     ap.add_argument("--form", default="ros2-mcap", choices=("ros2-mcap", "ros2-sqlite3", "ros1"))
     args = ap.parse_args()
     print(f"{'hours':>6} {'samples':>10} {'write s':>8} {'ingest s':>9} {'us/sample':>10} "
-          f"{'peak MB':>8}")
+          f"{'peak MiB':>8}")
     with tempfile.TemporaryDirectory() as tmp:
-        for hours in sorted(args.hours):  # ru_maxrss of children only grows: shortest first
+        for hours in sorted(args.hours):
             n = int(hours * 3600 * args.rate_hz)
             name = "unit.bag" if args.form == "ros1" else "unit"
             t0 = time.perf_counter()

@@ -217,25 +217,20 @@ def main() -> None:
 def bag_peak(hours: float, where: Path | None, rate_hz: float = 400.0) -> None:
     """Write a ROS 2 MCAP bag of ``hours`` at ``rate_hz`` and print its ingest's wall and peak
     against :data:`TARGET_PEAK_MB` (issue 30: bounded memory for any source)."""
-    from benchmarks.rosbag import INGEST, write_bag
+    from benchmarks.rosbag import ingest_peak, write_bag
 
     n = int(hours * 3600 * rate_hz)
     with tempfile.TemporaryDirectory(prefix="scale-bag-", dir=where) as tmp:
         t0 = time.perf_counter()
         bag = next(write_bag(Path(tmp) / "unit", "ros2-mcap", n, rate_hz).glob("*.mcap"))
         written = time.perf_counter() - t0
-        # the ingest's own peak (RUSAGE_SELF at its end), not the children's maximum so far,
-        # which holds the records' runs before it
-        code = INGEST + ("import resource\n"
-                         "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
-        t0 = time.perf_counter()
-        done = subprocess.run([sys.executable, "-c", code, str(bag), str(Path(tmp) / "o.mcap")],
-                              check=True, capture_output=True, text=True)
-        wall = time.perf_counter() - t0
-        peak = int(done.stdout.split()[-1]) * 1024 / 1e6  # KiB -> MB
+        # the ingest's own peak, not ru_maxrss: that of a child starts at this process's peak
+        wall, peak_mib = ingest_peak(bag, Path(tmp) / "o.mcap")
+    peak = peak_mib * MB_PER_MIB
     verdict = "PASS" if peak <= TARGET_PEAK_MB else "FAIL"
     print(f"ROS 2 bag {hours:g} h @ {rate_hz:g} Hz: {n / 1e6:.2f} M messages (written in "
-          f"{written:.0f} s), ingest wall {wall:.0f} s, peak {peak:.0f} MB: "
+          f"{written:.0f} s), ingest wall {wall:.0f} s, peak {peak:.0f} MB "
+          f"({peak_mib:.0f} MiB): "
           f"peak <= {TARGET_PEAK_MB:g} MB: {verdict}")
 
 
