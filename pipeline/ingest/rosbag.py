@@ -288,7 +288,7 @@ class RosbagSamples:
         self._messages_read = len(stamps)
         try:
             return examine_stamps(np.frombuffer(stamps, dtype=np.int64),
-                                  name=f"{self.path.name}: {self.topic}")
+                                  name=f"{self.path.name}: {self.topic}", overwrite_input=True)
         except ValueError as exc:
             raise DumpFormatError(str(exc)) from None
 

@@ -9,7 +9,9 @@ estimated from all the steps, robustly: the mean of the steps within a quarter p
 median step, so that no single pair of stamps, gap or duplicate sets it.
 
 Memory: the stamps (8 bytes a sample) and, only when some are out of order, the permutation
-(8 more); never the samples themselves.
+(8 more); never the samples themselves. While examining, at most four more arrays of one
+8-byte value a sample (the permutation, the steps, the whole periods, one float temporary)
+and a mask, when the stamps may be sorted in place (``overwrite_input``).
 """
 
 from __future__ import annotations
@@ -85,8 +87,10 @@ def robust_period_s(steps_ns: np.ndarray) -> float:
     dist = positive.astype(np.float64)
     dist -= median
     np.abs(dist, out=dist)
-    near = positive[dist <= 0.25 * median]
+    near_mask = dist <= 0.25 * median
     del dist
+    near = positive[near_mask]
+    del near_mask
     # (none near: an even count of steps far apart, whose median is between them)
     return (float(near.mean()) if near.size else median) / NS_PER_S
 
@@ -95,8 +99,16 @@ def _s(stamp_ns: int | np.integer) -> str:
     return f"{int(stamp_ns) / NS_PER_S:.6f} s"
 
 
-def examine_stamps(stamps_ns: np.ndarray, *, name: str = "source") -> TimeFindings:
+def examine_stamps(stamps_ns: np.ndarray, *, name: str = "source",
+                   overwrite_input: bool = False) -> TimeFindings:
     """Sort, de-duplicate and examine the stamps ``stamps_ns`` (int64 ns, stored order).
+
+    Args:
+        stamps_ns: the stamps in stored order [ns].
+        name: the source, for the error message.
+        overwrite_input: sort an int64 ``stamps_ns`` in place when it is out of order (it then
+            becomes the findings' ``stamps_ns``, without a sorted copy beside it: a caller
+            that needs the stored order no more saves 8 bytes a sample at the peak).
 
     Raises:
         ValueError: fewer than two distinct stamps (no period to estimate).
@@ -106,12 +118,16 @@ def examine_stamps(stamps_ns: np.ndarray, *, name: str = "source") -> TimeFindin
     order: np.ndarray | None = None
     back = np.flatnonzero(np.diff(stamps) < 0)
     if back.size:
+        first_back = int(stamps[back[0] + 1])
         order = np.argsort(stamps, kind="stable")
-        stamps = stamps[order]
-        found.append((int(stamps_ns[back[0] + 1]), Fault(
+        if overwrite_input:  # the sorted values are those of stamps[order]
+            stamps.sort()
+        else:
+            stamps = stamps[order]
+        found.append((first_back, Fault(
             FaultKind.OUT_OF_ORDER,
             f"{back.size} stamp(s) earlier than the one before, the first at "
-            f"{_s(stamps_ns[back[0] + 1])}; the samples were sorted by their stamps",
+            f"{_s(first_back)}; the samples were sorted by their stamps",
             count=int(back.size))))
     steps = np.diff(stamps)
     try:
@@ -141,6 +157,7 @@ def examine_stamps(stamps_ns: np.ndarray, *, name: str = "source") -> TimeFindin
             "no sample missing there", count=int(late.size))))
     found += _jitter(stamps, steps, whole, period_ns)
     found += _rate_changes(stamps, steps, period_ns)
+    del steps
     sequence = np.empty(whole.size + 1, dtype=np.int64)  # 0, then the running sum, in place
     sequence[0] = 0
     np.cumsum(whole, out=sequence[1:])

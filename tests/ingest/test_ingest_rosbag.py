@@ -229,6 +229,36 @@ def test_out_of_order_jitter_and_rate_change_are_found_with_their_times() -> Non
     assert len(change) == 1 and "400 Hz to 200 Hz" in change[0].message
 
 
+def test_examining_stamps_in_place_keeps_four_arrays_a_sample_and_the_same_findings() -> None:
+    """With ``overwrite_input`` the stamps are sorted in place: the examination's traced peak
+    above its input grows by four 8-byte arrays a sample (the permutation, the steps, the
+    whole periods, one float temporary) and a 1-byte mask, 33 B; the sorted copy beside the
+    input would make it 41. The slope between two lengths drops numpy's fixed overheads; the
+    0.5 B of slack is for the findings' few small objects."""
+    import tracemalloc
+
+    def swapped(n: int) -> np.ndarray:
+        s = _stamps(n)
+        s[1::100], s[0::100] = s[0::100], s[1::100].copy()  # 1 % out of order
+        return s
+
+    def peak(n: int) -> int:
+        s = swapped(n)
+        tracemalloc.start()
+        examine_stamps(s, overwrite_input=True)
+        top = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        return top
+
+    small, large = peak(100_000), peak(300_000)
+    assert (large - small) / 200_000 < 33.5, (small, large)
+    kept, in_place = examine_stamps(swapped(5000)), examine_stamps(swapped(5000),
+                                                                    overwrite_input=True)
+    for name in ("stamps_ns", "order", "sequence", "fault_stamps_ns"):
+        assert np.array_equal(getattr(kept, name), getattr(in_place, name)), name
+    assert (kept.period_s, kept.faults) == (in_place.period_s, in_place.faults)
+
+
 # --- bad inputs: one line each ------------------------------------------------------------
 
 
