@@ -177,7 +177,8 @@ class ArraySamples:
         self._rows_read = n
         finite, bad = _finite_rows(arrays, name)
         try:
-            found = examine_stamps(arrays.stamps_ns[finite], name=name)
+            # (indexing made a copy of the stamps: it may be sorted in place)
+            found = examine_stamps(arrays.stamps_ns[finite], name=name, overwrite_input=True)
         except ValueError as exc:
             raise DumpFormatError(str(exc)) from None
         self._index = finite if found.order is None else finite[found.order]
