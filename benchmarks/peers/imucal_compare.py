@@ -282,7 +282,7 @@ def _damped_attitudes(prob: object, theta: np.ndarray, c0: np.ndarray
     attitudes)."""
     n_par = len(theta)
     free = np.zeros(n_par, bool)
-    free[24:] = True
+    free[mp._N_MODEL:] = True  # the attitudes' angles
     none = np.zeros(n_par, bool)
     r, jac = mp._jacobian(prob, theta, c0, free)
     cost, lam = float(r @ r), 1e-3
@@ -326,7 +326,9 @@ def residuals_under(session: Session, theta24: np.ndarray, sequence: Sequence,
             session.period_s, SITE, sequence)
         start_c_b_n = mp._initial_attitudes(comp, None)
     n_p = len(prob.positions)
-    theta = np.concatenate([theta24, np.zeros(3 * n_p)])
+    coef = np.zeros(mp._N_MODEL)  # the 24, and the quadratic term where given (else zero)
+    coef[:len(theta24)] = theta24
+    theta = np.concatenate([coef, np.zeros(3 * n_p)])
     r, _ = _damped_attitudes(prob, theta, np.array(start_c_b_n, float))
     sf = np.stack([p.force_sigma_mps2 for p in prob.positions])
     sw = np.stack([p.rate_sigma_radps for p in prob.positions])
@@ -356,7 +358,8 @@ def chi2_at_returned(dth: np.ndarray, dv: np.ndarray, period_s: float, site: Sit
     theta = np.concatenate([ours_theta(model), np.zeros(3 * n_p)])
     r, _ = mp._jacobian(prob, theta, model.attitudes_c_b_n, np.zeros(len(theta), bool))
     n_free = 21 + 3 * n_p - int(np.sum(~np.isfinite(model.gyro_matrix_ppm))) - int(
-        np.sum(~np.isfinite(model.accel_matrix_ppm)))
+        np.sum(~np.isfinite(model.accel_matrix_ppm))) + int(
+        np.sum(np.isfinite(model.accel_quadratic_ugpg2)))
     return float(r @ r / max(len(r) - n_free, 1))
 
 
@@ -398,9 +401,9 @@ def norm_residuals_ug(session: Session, accel_matrix: np.ndarray,
 
 
 def ours_theta(model: mp.ErrorModel) -> np.ndarray:
-    """(24,) ours' coefficients in SI, the fit's order (what is not observable as zero)."""
-    b, bm, a, am = model.compensation()
-    return np.concatenate([b, bm.ravel(), a, am.ravel()])
+    """(27,) ours' coefficients in SI, the fit's order (the 24 and the quadratic term; what is
+    not observable as zero)."""
+    return model.theta(0)
 
 
 def ours_accel(model: mp.ErrorModel) -> tuple[np.ndarray, np.ndarray]:
