@@ -188,6 +188,17 @@ class LoopErrorModel:
         dphi = x_det[i2, 2:5] - x_det[i1, 2:5]
         return dphi / ((i2 - i1) * self.step_s)[:, None] @ self.c_ref
 
+    def transient_matrix(self, i1: np.ndarray, i2: np.ndarray) -> np.ndarray:
+        """(P, 3, 3) T of the windows [i1, i2] (grid steps): the window mean's error from the
+        loop's response to a constant body bias b, started from x = 0 at t = 0, is T b
+        (column j: :meth:`window_bias_body` of the response to the unit bias on body axis j).
+        The estimate of a bias b is (I + T) b plus noise: linear, so it can be undone."""
+        i1, i2 = np.asarray(i1, int), np.asarray(i2, int)
+        n = int(i2.max())
+        cols = [self.window_bias_body(self.transient(self.c_ref[:, j], n), i1, i2)
+                for j in range(3)]
+        return np.stack(cols, axis=-1)
+
     def prefix_sum_covariance(self, m: np.ndarray) -> np.ndarray:
         """(K, J, J) covariance of r_k = sum_(i<=k) M_i x_i, i = 1 .. K, of the noise state
         (x_(i+1) = A x_i + w_i from x_0 ~ P0, Cov w = Q), m (K, J, 8): a forward recursion of
@@ -423,23 +434,29 @@ def controlled_estimate(nav_time_s: np.ndarray, nav_rate_body_radps: np.ndarray,
     n_grid = int(max(i2.max(), i_full))
     p = model.covariance(n_grid)
     a_pow = model.powers(n_grid)
-    cov = model.window_cov_body(p, a_pow, np.full(n_run + 1, i1),
-                                np.concatenate([i2, [i_full]]))
+    i1s, i2s = np.full(n_run + 1, i1), np.concatenate([i2, [i_full]])
+    # Each window mean is (I + T) b + noise (T: the loop's transient, LoopErrorModel.
+    # transient_matrix); solved for b, the noise's covariance goes through (I + T)^-1 too.
+    undo = np.linalg.inv(np.eye(3) + model.transient_matrix(i1s, i2s))
+    means = np.einsum("pij,pj->pi", undo, np.concatenate([run_b, bias[None]]))
+    cov = undo @ model.window_cov_body(p, a_pow, i1s, i2s) @ np.swapaxes(undo, -1, -2)
     sig = np.sqrt(np.maximum(np.diagonal(cov, axis1=-2, axis2=-1), 0.0)) * DPH_PER_RADPS
     win_rec = (nav_start_s + float(t_start[sel][0]), nav_start_s + float(t[sel][-1]))
     return BiasEstimate(
         method=Method.CONTROLLED,
-        bias_dph=bias * DPH_PER_RADPS,
+        bias_dph=means[-1] * DPH_PER_RADPS,
         sigma_dph=sig[-1],
         window_start_s=win_rec[0],
         window_end_s=win_rec[1],
         running_time_s=win_rec[0] + idx * dt,
-        running_bias_dph=run_b * DPH_PER_RADPS,
+        running_bias_dph=means[:-1] * DPH_PER_RADPS,
         running_sigma_dph=sig[:-1],
         details={
             "gains": {"k1_per_s": k1, "k2_per_m": k2, "k3_per_s": k3},
             "eq14_bias_dph": (bias14 * DPH_PER_RADPS).tolist(),
-            "form": "exact: mean(C_hat^T (w_ie(L_hat) + w_en + w_c)) - C_ref^T w_ie(L)",
+            "transient_correction_dph": ((means[-1] - bias) * DPH_PER_RADPS).tolist(),
+            "form": "exact: mean(C_hat^T (w_ie(L_hat) + w_en + w_c)) - C_ref^T w_ie(L), "
+                    "the loop's transient undone: (I + T)^-1",
             "sigma_model": "linear loop error model, white ARW/VRW of the record, Van Loan",
         },
     )

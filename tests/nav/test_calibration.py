@@ -34,9 +34,8 @@ def test_calibrate_heading_30_with_tilt_auto_gains() -> None:
     assert set(cal.estimates) == {"controlled", "traditional", "direct"}
     for name, est in cal.estimates.items():
         assert est is not None
-        # 4 sigma (+ the controlled estimate's predicted transient residual).
-        extra = np.asarray(est.details.get("predicted_transient_dph", np.zeros(3)))
-        assert np.all(np.abs(est.bias_dph - truth) < 4 * np.hypot(est.sigma_dph, extra)), name
+        # 4 sigma (the controlled estimate's transient undone, so its sigma alone).
+        assert np.all(np.abs(est.bias_dph - truth) < 4 * est.sigma_dph), name
     # Auto gains stay in docs/method.md §4's usable range.
     om, zeta, tau = cal.loop
     assert cal.gains_auto and 0.1 - 1e-3 <= om <= 0.5 + 1e-3 and 0.7 <= zeta <= 1.0

@@ -84,6 +84,63 @@ def test_controlled_steady_state_signs_method_s7() -> None:
     np.testing.assert_allclose(steady, [-0.200, -0.100, -0.300], atol=2e-3)
 
 
+def _controlled_from_start(cfg: SimConfig, start_s: float, model_noise: bool):
+    """Controlled estimate over nav [start_s, 60] s of a 60 s control span (the window forced
+    early, inside the loop's transient), the model at the simulator's noise (or none)."""
+    rec, truth = simulate_record(cfg)
+    c_ref = level(rec.dv_mps[:NA], heading_ref_rad=0.0)
+    scale = 1.0 if model_noise else 0.0
+    model = LoopErrorModel(DEFAULT_GAINS.as_array(), lat_rad=LAT, height_m=H_M, c_ref=c_ref,
+                           arw_radpss=np.full(3, cfg.arw_dpsh * RADPSS_PER_DPSH * scale),
+                           vrw_mpss=np.full(3, cfg.vrw_mpsh / 60.0 * scale))
+    nav = navigate(rec.dtheta_rad[NA:], rec.dv_mps[NA:], period_s=rec.period_s,
+                   position=Position(LAT, LON, H_M), c_b_n0=c_ref, heading_ref_rad=0.0,
+                   config=NavConfig(gains=DEFAULT_GAINS.as_array(),
+                                    control_s=np.array([[0.0, 60.0]])))
+    est = controlled_estimate(nav.time_s, nav.nav_rate_body_radps[0], nav.velocity_enu_mps[0],
+                              nav.attitude_error_rad(c_ref)[0, :, 2], c_ref=c_ref, lat_rad=LAT,
+                              height_m=H_M, gains=tuple(DEFAULT_GAINS.as_array()),
+                              window_nav_s=(start_s, 60.0), model=model, nav_start_s=60.0)
+    return est, np.asarray(truth["effective_gyro_bias_dph"])
+
+
+def test_controlled_transient_undone_against_the_navigator() -> None:
+    # No noise, a tactical unit's biases (3, -2, 4 deg/h), the window from the start of
+    # control: the navigator's window mean is off by the loop's transient, 5-20 % of each bias
+    # (the tilt and heading the loop builds to cancel it, over 60 s), and the linear model's
+    # (I + T)^-1 takes it back to the bias. The navigator is the full nonlinear strapdown, the
+    # model a linearisation: what is left is second order in the attitude errors (~1e-4 rad,
+    # so ~1e-4 of the bias; measured 1e-4 deg/h): 1e-3 deg/h.
+    cfg = SimConfig(duration_s=130.0, gyro_bias_dph=(3.0, -2.0, 4.0), arw_dpsh=0.0,
+                    vrw_mpsh=0.0, accel_bias_ug=(0.0, 0.0, 0.0))
+    est, truth = _controlled_from_start(cfg, 0.0, model_noise=False)
+    raw = est.bias_dph - np.asarray(est.details["transient_correction_dph"])
+    assert np.all(np.abs(raw - truth) > 0.05 * np.abs(truth))  # the transient is there
+    np.testing.assert_allclose(est.bias_dph, truth, atol=1e-3)
+    np.testing.assert_allclose(est.running_bias_dph[-1], est.bias_dph, atol=1e-9)
+    # The running estimate from a window of 10 s on is undone as well (its windows end on
+    # whole navigator outputs, the model's on its 1-s grid: measured 9e-4 deg/h).
+    np.testing.assert_allclose(est.running_bias_dph[9:], np.broadcast_to(truth, (51, 3)),
+                               atol=3e-3)
+
+
+def test_controlled_sigma_from_an_early_window_agrees_with_scatter() -> None:
+    # A tactical unit (ARW 0.1 deg/sqrt(h), VRW 0.05 m/s/sqrt(h), biases 3, -2, 4 deg/h), the
+    # window from the start of control (issue 29: there the loop's transient, not in the
+    # sigma, made the east error 1.4x its sigma). 16 seeds x 3 axes = 48 normalised errors:
+    # their RMS lies within (0.75, 1.25) of 1 with ~99 % probability (chi^2 of 48 dof, sd of the RMS
+    # 1/sqrt(96) = 0.10), the X axis alone (16 values, sd 0.18) within (0.55, 1.45).
+    z = []
+    for seed in range(16):
+        cfg = SimConfig(duration_s=130.0, seed=500 + seed, arw_dpsh=0.1, vrw_mpsh=0.05,
+                        gyro_bias_dph=(3.0, -2.0, 4.0), accel_bias_ug=(0.0, 0.0, 0.0))
+        est, truth = _controlled_from_start(cfg, 0.0, model_noise=True)
+        z.append((est.bias_dph - truth) / est.sigma_dph)
+    zz = np.array(z)
+    assert 0.75 < float(np.sqrt(np.mean(zz**2))) < 1.25
+    assert 0.55 < float(np.sqrt(np.mean(zz[:, 0] ** 2))) < 1.45
+
+
 def test_direct_estimate_closed_form() -> None:
     # No noise: mean(gyro) - C^T w_ie is the effective bias to float precision; sigma is
     # ARW / sqrt(W) exactly.
@@ -116,12 +173,11 @@ def test_loop_sigma_matches_closed_form_accel_term() -> None:
 @pytest.mark.parametrize("heading_deg,pitch_deg,roll_deg", [(0.0, 0.0, 0.0), (30.0, 3.0, -2.0)])
 def test_controlled_and_direct_recover_truth(heading_deg: float, pitch_deg: float,
                                              roll_deg: float) -> None:
-    # Within 4 of their own sigma (the controlled one plus its predicted transient residual).
+    # Within 4 of their own sigma (the controlled estimate's transient undone).
     cfg = SimConfig(duration_s=120.0, seed=11, heading_deg=heading_deg, pitch_deg=pitch_deg,
                     roll_deg=roll_deg)
-    est, direct, pred, truth = _controlled(cfg)
-    tol = 4 * np.hypot(est.sigma_dph, pred.transient_dph)
-    assert np.all(np.abs(est.bias_dph - truth) < tol)
+    est, direct, _, truth = _controlled(cfg)
+    assert np.all(np.abs(est.bias_dph - truth) < 4 * est.sigma_dph)
     assert np.all(np.abs(direct.bias_dph - truth) < 4 * direct.sigma_dph)
     # The sigma is the record's: 0.06-0.2 deg/h for 60 s of control at these noise levels.
     assert np.all((est.sigma_dph > 0.06) & (est.sigma_dph < 0.2))
@@ -133,8 +189,8 @@ def test_reported_sigma_agrees_with_scatter_over_seeds() -> None:
     # to (0.65, 1.4).
     errs_c, errs_d = [], []
     for seed in range(8):
-        est, direct, pred, truth = _controlled(SimConfig(duration_s=120.0, seed=100 + seed))
-        errs_c.append((est.bias_dph - truth - 0.0) / np.hypot(est.sigma_dph, pred.transient_dph))
+        est, direct, _, truth = _controlled(SimConfig(duration_s=120.0, seed=100 + seed))
+        errs_c.append((est.bias_dph - truth) / est.sigma_dph)
         errs_d.append((direct.bias_dph - truth) / direct.sigma_dph)
     for errs in (errs_c, errs_d):
         rms = float(np.sqrt(np.mean(np.square(errs))))
