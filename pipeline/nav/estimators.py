@@ -393,9 +393,13 @@ def controlled_estimate(nav_time_s: np.ndarray, nav_rate_body_radps: np.ndarray,
 
     nav_time_s (M,): end of each output block [nav s]; nav_rate_body_radps (M, 3) block means of
     C_hat^T (w_ie(L_hat) + w_en + w_c); velocity_enu_mps (M, 2); heading_error_rad (M,)
-    H_hat - H_ref. bias = mean over the window of nav_rate_body - C_ref^T w_ie(L); the eq. 14
-    form C_ref^T (-(K2 + 1/R) V_N, (K2 + 1/R) V_E, -K3 dH) is in details. sigma and the running
-    sigma come from ``model`` (the record's noise through the loop and the window).
+    H_hat - H_ref. bias = mean over the window of nav_rate_body - C_ref^T w_ie(L), which is
+    (I + T) b plus noise in a window that starts before the loop has settled: T
+    (:meth:`LoopErrorModel.transient_matrix`) is undone, in the final and every running
+    estimate (details["transient_correction_dph"]: what that changed). The eq. 14 form
+    C_ref^T (-(K2 + 1/R) V_N, (K2 + 1/R) V_E, -K3 dH) is in details, not undone. sigma and the
+    running sigma come from ``model`` (the record's noise through the loop and the window, and
+    through (I + T)^-1).
     """
     t = np.asarray(nav_time_s, float)
     dt = t[1] - t[0] if len(t) > 1 else t[0]
