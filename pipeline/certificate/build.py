@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from pipeline import __version__
+from pipeline.archive.metadata.noise import MARKOV_FIELDS, MARKOV_NAMES, markov_keys
 from pipeline.certificate import plots
 from pipeline.certificate.data import (
     NOISE_TERMS,
@@ -239,7 +240,25 @@ def biases_section(b: Biases, c: Conditions, data: CertificateData) -> Section:
 
 #: Short names of the IEEE 952 terms in the fit table (the record's full names in TERMS order).
 _TERM_SHORT = {"quantization": "Q", "white": "N", "bias_instability": "B",
-               "rate_random_walk": "K", "rate_ramp": "R"}
+               "rate_random_walk": "K", "rate_ramp": "R", "angle_markov": "bounded angle",
+               "markov": "Markov rate"}
+
+
+def _markov_cell(n: Noise, sensor: str, axis: str) -> Cell:
+    """The correlated terms of one axis's fit: sigma (68 % interval) and correlation time."""
+    parts = []
+    for f_sensor, name, stem, unit, _factor in MARKOV_FIELDS:
+        if f_sensor != sensor:
+            continue
+        m = n.markov.get(markov_keys(stem, axis, unit)[0])
+        if m is None:
+            continue
+        t = m.sigma
+        value = (f"{sig(t.value)} ({sig(t.lo)} .. {sig(t.hi)})" if t.resolved
+                 else f"< {sig(t.value)}")
+        parts.append(f"{_TERM_SHORT[name]} {value} {UNIT_TEXT.get(unit, unit)}, "
+                     f"T {sig(m.tau_s)} s")
+    return Cell("; ".join(parts) or "none")
 
 
 def fit_table(n: Noise) -> Table:
@@ -264,12 +283,17 @@ def fit_table(n: Noise) -> Table:
         rows += [[Cell(name), Cell("taus fitted"), *taus],
                  [Cell(name), Cell("terms fitted"), *terms],
                  [Cell(name), Cell("chi-square / dof"), *chi2]]
+        if any(f is not None and set(f.terms) & set(MARKOV_NAMES) for f in fits):
+            rows.append([Cell(name), Cell("correlated terms (sigma, T)"),
+                         *[_markov_cell(n, sensor, a) for a in AXIS_KEYS]])
     return Table(["sensor", "IEEE 952 fit", "X", "Y", "Z"], rows,
                  "The terms are fitted (non-negative least squares) to the octave taus from the "
                  "shortest one at which the five-term model passes a chi-square test at the 95 % "
                  "level against the Allan estimates' covariance; shorter taus, dominated by "
-                 "structure the model lacks (dither, filters), are left out. Where no start "
-                 "passes, the intervals are widened by chi-square / dof.")
+                 "structure the model lacks (dither, filters), are left out. IEEE 952 Annex C's "
+                 "correlated terms (a bounded angle, a first-order Markov rate) join only where "
+                 "they lower the chi-square significantly (99 %, two parameters each). Where no "
+                 "start passes, the intervals are widened by chi-square / dof.")
 
 
 def noise_section(n: Noise, series: Series) -> Section:

@@ -29,7 +29,13 @@ from pipeline.archive.metadata import allan_curves, allan_curves_from_record
 from pipeline.archive.metadata.allan import AllanCurves
 from pipeline.archive.metadata.gyro_bias import GyroBiasRecord
 from pipeline.archive.metadata.ingest import ingest_counts
-from pipeline.archive.metadata.noise import FIELDS, AxisFit, NoiseRecord, noise_key
+from pipeline.archive.metadata.noise import (
+    FIELDS,
+    AxisFit,
+    MarkovTerm,
+    NoiseRecord,
+    noise_key,
+)
 from pipeline.archive.metadata.processing import (
     ACCEL_BIAS_SIGMA_KEY,
     ARW_CHECKS,
@@ -207,14 +213,17 @@ class NoiseTerm:
 @dataclass(frozen=True)
 class Noise:
     """The noise record's terms (empty when the archive has none), its fits by (sensor, axis)
-    (taus, terms, chi-square; empty for a record written before them) and the white levels the
-    processing used (``check.arw_*``, ``check.vrw_*`` of ``processing``)."""
+    (taus, terms, chi-square; empty for a record written before them), the correlated terms
+    the fits took (by their sigma key, :func:`pipeline.archive.metadata.noise.markov_keys`)
+    and the white levels the processing used (``check.arw_*``, ``check.vrw_*`` of
+    ``processing``)."""
 
     terms: list[NoiseTerm]
     max_tau_s: float | None
     arw_dpsh: tuple[float, float, float] | None
     vrw_mpsh: tuple[float, float, float] | None
     fits: dict[tuple[str, str], AxisFit] = field(default_factory=dict)
+    markov: dict[str, MarkovTerm] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -501,6 +510,7 @@ def _noise(record: dict[str, str] | None, processing: ProcessingView, archive: s
         arw_dpsh=_triple([processing.check(k) for k in ARW_CHECKS]),
         vrw_mpsh=_triple([processing.check(k) for k in VRW_CHECKS]),
         fits={} if noise is None else dict(noise.fits),
+        markov={} if noise is None else dict(noise.markov),
     )
 
 

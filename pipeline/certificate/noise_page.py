@@ -27,7 +27,7 @@ def noise_document(analysis: NoiseAnalysis, *, title: str, subtitle: str,
     series = Series()
     allan_series(series, allan_curves(analysis))
     noise = Noise(terms=noise_terms(record), max_tau_s=record.max_tau_s, arw_dpsh=None,
-                  vrw_mpsh=None)
+                  vrw_mpsh=None, fits=dict(record.fits), markov=dict(record.markov))
     return Document(title=title, subtitle=subtitle,
                     sections=[*before, noise_section(noise, series), *after],
                     footer=f"sins-calibration-pipeline {__version__}; body axes X right, "

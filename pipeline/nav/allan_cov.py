@@ -21,7 +21,20 @@ samples):
 
 and kappa_j fixed by Var(d_1) = 2 T^2 g_j(T) (the model at one sample). The rate ramp is
 deterministic: it adds no variance. Hence Cov(AVAR_a, AVAR_b) = sum_jk c_j c_k B[a, b, j, k],
-B from :func:`cov_basis` once per record (shared by its axes). The number of position pairs
+B from :func:`cov_basis` once per record (shared by its axes).
+
+IEEE 952 Annex C's correlated terms, when a fit takes them (:mod:`pipeline.nav.markov_terms`),
+come in through :func:`cov_basis_markov` with two more kernels for correlation times Tn
+[samples] (the basis then depends on Tn, so it is made per axis, for the fitted times):
+
+- bounded (first-order Markov) angle: k(t) = e^{-|t|/Tn} - 1;
+- first-order Markov rate: k(t) = -(Tn |t| + Tn^2 e^{-|t|/Tn}), summed as
+  -Tn^2 (e^{-a} - 1 + a - a^2 / 2), a = |t| / Tn (the constant and t^2 / 2 added cancel in
+  the double second difference, and so does the loss of digits of the first form for Tn >> t).
+
+Their second differences' cross-covariance is not confined to the windows' overlap: it falls as
+e^{-lag/Tn} beyond it, summed to ``MARKOV_TAIL`` Tn. Pairs more than ``BAND`` octaves apart take
+them as the power laws they follow there (:func:`cov_basis_markov`). The number of position pairs
 at each lag is counted exactly (the record's ends included), so the diagonal equals
 Greenhall's EDF where his continuous-time model matches the sampled angle
 (``tests/nav/test_allan_cov.py``: the EDF 2 AVAR^2 / Var within 0.5 % for m >= 64; below it
@@ -50,6 +63,14 @@ BAND = 6
 #: Lags beyond the windows' overlap summed for the flicker term's tail (times m_b): its
 #: cross-covariance falls as 1 / lag^2, so the squares left out are below 1e-3 of the sum.
 FLICKER_MARGIN = 2
+
+
+#: Terms of :func:`cov_basis_markov`: the four random IEEE terms, then the bounded angle and the
+#: Markov rate.
+N_MARKOV_BASIS = 6
+#: Correlation times beyond the windows' overlap summed for the Markov terms: e^{-24} of the
+#: product left out.
+MARKOV_TAIL = 12.0
 
 
 @numba.njit(cache=True)
@@ -124,6 +145,87 @@ def _phi(ma: int, sa: int, na: int, mb: int, sb: int, nb: int, near: bool) -> np
     return out
 
 
+@numba.njit(cache=True)
+def _kernel_markov(t: float, term: int, tn: float) -> float:
+    """Unit kernels of the Markov terms (module docstring): 4 bounded angle, 5 Markov rate."""
+    a = abs(t) / tn
+    if term == 4:
+        return math.expm1(-a)
+    if a < 0.05:  # e^{-a} - 1 + a - a^2 / 2 by its series (terms to a^8: rounding-exact)
+        phi = 0.0
+        term_k = a * a * a / 6.0
+        for k in range(3, 9):
+            phi += -term_k if k % 2 == 1 else term_k
+            term_k *= a / (k + 1)
+    else:
+        phi = math.expm1(-a) + a - 0.5 * a * a
+    return -tn * tn * phi
+
+
+@numba.njit(cache=True)
+def _cross_any(lag: float, ma: float, mb: float, term: int, tn_angle: float,
+               tn_rate: float) -> float:
+    s = 0.0
+    for p in range(3):
+        wp = -2.0 if p == 1 else 1.0
+        for q in range(3):
+            wq = -2.0 if q == 1 else 1.0
+            t = lag + mb * q - ma * p
+            if term < 4:
+                k = _kernel(t, term)
+            else:
+                k = _kernel_markov(t, term, tn_angle if term == 4 else tn_rate)
+            s += wp * wq * k
+    return s
+
+
+@numba.njit(cache=True)
+def _add_lags(out: np.ndarray, first: int, last: int, step: int, sa: int, na: int, sb: int,
+              nb: int, ma: int, mb: int, terms: np.ndarray, tn_angle: float,
+              tn_rate: float) -> None:
+    """Add sum over lags first, first + step, .. <= last (``first`` rounded up to a multiple
+    of sa) of pairs x C^j C^k (x step / sa: each lag stands for the step / sa lags around it)
+    for the ``terms`` listed."""
+    c = np.zeros(N_MARKOV_BASIS)
+    start = -((-first) // sa) * sa
+    for lag in range(start, last + 1, step):
+        cnt = _pairs(lag, sa, na, sb, nb)
+        if cnt == 0:
+            continue
+        for j in terms:
+            c[j] = _cross_any(float(lag), float(ma), float(mb), j, tn_angle, tn_rate)
+        w = cnt * (step // sa)
+        for j in terms:
+            for k in terms:
+                out[j, k] += w * c[j] * c[k]
+
+
+@numba.njit(cache=True)
+def _phi_markov(ma: int, sa: int, na: int, mb: int, sb: int, nb: int, tn_angle: float,
+                tn_rate: float) -> np.ndarray:
+    """Phi[j, k] of :func:`_phi` for the six terms of :func:`cov_basis_markov`, a pair of taus
+    at most ``BAND`` octaves apart: every lag within the windows' overlap, and beyond it the
+    Markov (and flicker) tails every h-th lag (the other kernels' cross-covariance is 0
+    there), h = 1/16 of the shorter correlation time, to ``MARKOV_TAIL`` of the longer."""
+    out = np.zeros((N_MARKOV_BASIS, N_MARKOV_BASIS))
+    reach = int(MARKOV_TAIL * max(tn_angle, tn_rate)) + 1
+    lo_all = max(-(2 * mb + reach), -sa * (na - 1))  # no position pairs beyond these
+    hi_all = min(2 * ma + reach, sb * (nb - 1))
+    tail_step = sa * max(1, int(min(tn_angle, tn_rate) / 16.0) // sa)
+    _add_lags(out, -2 * mb, 2 * ma, sa, sa, na, sb, nb, ma, mb, np.arange(N_MARKOV_BASIS),
+              tn_angle, tn_rate)
+    tails = np.array([2, 4, 5])
+    half = (tail_step // 2 // sa) * sa  # each tail lag the middle of the step / sa it stands for
+    _add_lags(out, 2 * ma + sa + half, hi_all, tail_step, sa, na, sb, nb, ma, mb, tails,
+              tn_angle, tn_rate)
+    # the left tail, walked from the window outwards: lags -2 mb - sa - half, .. >= lo_all
+    n_left = (-2 * mb - sa - half - lo_all) // tail_step
+    if n_left >= 0:
+        _add_lags(out, -2 * mb - sa - half - n_left * tail_step, -2 * mb - sa - half,
+                  tail_step, sa, na, sb, nb, ma, mb, tails, tn_angle, tn_rate)
+    return out
+
+
 def cov_basis(m: np.ndarray, stride: np.ndarray, count: np.ndarray, period_s: float,
               g_one_sample: np.ndarray) -> np.ndarray:
     """(T, T, 4, 4) B with Cov(AVAR_a, AVAR_b) = sum_jk c_j c_k B[a, b, j, k] (module
@@ -142,4 +244,59 @@ def cov_basis(m: np.ndarray, stride: np.ndarray, count: np.ndarray, period_s: fl
             v = 2.0 * phi * kk / (4.0 * taus[a] ** 2 * taus[b] ** 2 * count[a] * count[b])
             out[a, b] = v
             out[b, a] = v.T
+    return out
+
+
+def cov_basis_markov(m: np.ndarray, stride: np.ndarray, count: np.ndarray, period_s: float,
+                     g_one_sample: np.ndarray, tau_angle_s: float, tau_rate_s: float,
+                     base: np.ndarray) -> np.ndarray:
+    """(T, T, 6, 6) B as :func:`cov_basis` for the four random IEEE terms, the bounded angle
+    and the Markov rate of correlation times ``tau_angle_s``, ``tau_rate_s`` [s] (module
+    docstring); g_one_sample (6,): the model's columns at tau = T in that order; ``base``: the
+    record's :func:`cov_basis`, whose 4 x 4 part this keeps.
+
+    Pairs more than ``BAND`` octaves apart take the Markov terms as the power laws they
+    follow there (their near-pair cross-covariances are exact): the bounded angle as white
+    angle (quantization of Q^2 = s^2) in the share rho(tau) = AVAR_angle / (3 s^2 / tau^2)
+    of its Allan variance, the Markov rate as a rate random walk of K^2 = 2 sigma^2 / T in
+    the share AVAR_rate / (K^2 tau / 3); their white-rate parts, like the white and flicker
+    terms', are not correlated that far apart."""
+    n_tau = len(m)
+    tn_angle = max(float(tau_angle_s) / period_s, 1e-3)
+    tn_rate = max(float(tau_rate_s) / period_s, 1e-3)
+    unit = np.array([_cross_any(0.0, 1.0, 1.0, j, tn_angle, tn_rate)
+                     for j in range(N_MARKOV_BASIS)])
+    kappa = 2.0 * period_s**2 * np.asarray(g_one_sample, float) / unit
+    kk = np.outer(kappa, kappa)
+    taus = np.asarray(m, float) * period_s
+    out = np.zeros((n_tau, n_tau, N_MARKOV_BASIS, N_MARKOV_BASIS))
+    x_a = taus / float(tau_angle_s)
+    rho_angle = (-4.0 * np.expm1(-x_a) + np.expm1(-2.0 * x_a)) / 3.0
+    k2_per_var = 2.0 / float(tau_rate_s)
+    x_r = taus / float(tau_rate_s)
+    rho_rate = np.where(x_r < 1e-2, 1.0 - 0.75 * x_r,
+                        (1.0 - (-4.0 * np.expm1(-x_r) + np.expm1(-2.0 * x_r))
+                         / (2.0 * np.maximum(x_r, 1e-2))) * 3.0 / np.maximum(x_r, 1e-2) ** 2)
+    for a in range(n_tau):
+        for b in range(a, n_tau):
+            if b - a <= BAND:
+                phi = _phi_markov(int(m[a]), int(stride[a]), int(count[a]), int(m[b]),
+                                  int(stride[b]), int(count[b]), tn_angle, tn_rate)
+                v = 2.0 * phi * kk / (4.0 * taus[a] ** 2 * taus[b] ** 2 * count[a] * count[b])
+                v[:N_RANDOM, :N_RANDOM] = base[a, b]
+            else:
+                v = np.zeros((N_MARKOV_BASIS, N_MARKOV_BASIS))
+                v[:N_RANDOM, :N_RANDOM] = base[a, b]
+                sa_ = math.sqrt(rho_angle[a] * rho_angle[b])
+                sr_ = math.sqrt(rho_rate[a] * rho_rate[b]) * k2_per_var
+                v[4, 4] = sa_ * sa_ * base[a, b, 0, 0]
+                v[0, 4] = v[4, 0] = sa_ * base[a, b, 0, 0]
+                v[3, 4] = v[4, 3] = sa_ * base[a, b, 0, 3]
+                v[5, 5] = sr_ * sr_ * base[a, b, 3, 3]
+                v[3, 5] = v[5, 3] = sr_ * base[a, b, 3, 3]
+                v[0, 5] = v[5, 0] = sr_ * base[a, b, 0, 3]
+                v[4, 5] = v[5, 4] = sa_ * sr_ * base[a, b, 0, 3]
+            out[a, b] = v
+            out[b, a] = v.T
+    out[:, :, :N_RANDOM, :N_RANDOM] = base
     return out

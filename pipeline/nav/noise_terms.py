@@ -38,13 +38,15 @@ single tau gives bounds, a noise-free record gives zeros.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.special import gammaincinv
 
+from pipeline.core.errors import PipelineError
 from pipeline.nav.allan import ALPHA, edf_oadev
-from pipeline.nav.allan_cov import N_RANDOM, cov_basis
+from pipeline.nav.allan_cov import N_RANDOM, cov_basis, cov_basis_markov
+from pipeline.nav.markov_terms import MARKOV_TERMS, markov_alpha, markov_column
 from pipeline.nav.nnls import nnls
 
 #: Term names in the order of the coefficient vector.
@@ -63,6 +65,17 @@ FIT_LEVEL = 0.95
 DROP_LEVEL = 0.99
 #: Fewest octave taus a fit keeps: the search for the first tau stops this many before the end.
 MIN_FIT_TAUS = 5
+#: Correlation times tried for a Markov term, per octave of the taus fitted.
+MARKOV_GRID_PER_OCTAVE = 2
+#: Golden-section steps refining each correlation time within half a grid step (0.62^12 of
+#: it: below 0.1 % of T).
+REFINE_STEPS = 12
+#: Parameters each Markov term adds to a fit (its variance and its correlation time): the
+#: degrees of freedom of the chi-square drop that must pay for it (:func:`_with_markov`).
+MARKOV_PARAMETERS = 2
+#: Indices of the random terms' coefficients among TERMS + MARKOV_TERMS, in the order of the
+#: Markov covariance basis (:func:`pipeline.nav.allan_cov.cov_basis_markov`).
+MARKOV_RANDOM = np.array([0, 1, 2, 3, 5, 6])
 
 
 def design(taus_s: np.ndarray) -> np.ndarray:
@@ -105,6 +118,27 @@ class NoiseTerm:
 
 
 @dataclass(frozen=True)
+class MarkovTerm:
+    """One IEEE 952 Annex C correlated term of a fit (:mod:`pipeline.nav.markov_terms`).
+
+    name: of MARKOV_TERMS; sigma: its standard deviation (rad or m/s for the bounded angle,
+    rad/s or m/s^2 for the Markov rate) with its 68 % interval for the fitted correlation
+    time (the upper bound when not resolved); corr_s: the correlation time T [s] (the grid
+    point of least misfit); variance: the fitted coefficient (sigma^2 as fitted, also when
+    sigma reports a bound).
+    """
+
+    name: str
+    sigma: NoiseTerm
+    corr_s: float
+    variance: float
+
+    def avar(self, taus_s: np.ndarray) -> np.ndarray:
+        """Its fitted AVAR at ``taus_s`` [unit^2/s^2]."""
+        return self.variance * markov_column(self.name, taus_s, self.corr_s)
+
+
+@dataclass(frozen=True)
 class FitRange:
     """Which taus the fit of one axis used and how well the model fits them.
 
@@ -112,7 +146,7 @@ class FitRange:
     used); chi2_dof: chi-square per degree of freedom of the residuals against the Allan
     estimates' covariance (:func:`goodness`; 0 when dof is 0); dof: its degrees of freedom
     (taus fitted minus coefficients fitted); ok: the test at :data:`FIT_LEVEL` passes;
-    terms: the names (of TERMS) of the terms with a non-zero coefficient.
+    terms: the names (of TERMS, then MARKOV_TERMS) of the terms with a non-zero coefficient.
     """
 
     tau_min_s: float
@@ -131,7 +165,9 @@ class AxisNoise:
     bias_instability_tau_s: tau of the fitted ADEV minimum [s]; edf (T,): degrees of freedom
     used per tau; dominant (T,): index into TERMS of the term dominating the fit per tau;
     avar_lo, avar_hi (T,): 68 % chi-square interval of the measured AVAR per tau; fit: the
-    taus fitted and the goodness of the fit (:class:`FitRange`).
+    taus fitted and the goodness of the fit (:class:`FitRange`); markov: the correlated terms
+    the fit took (empty unless the chi-square rule asked for them, :func:`_with_markov`).
+    dominant indexes TERMS + MARKOV_TERMS.
     """
 
     quantization: NoiseTerm
@@ -146,6 +182,7 @@ class AxisNoise:
     avar_lo: np.ndarray
     avar_hi: np.ndarray
     fit: FitRange
+    markov: tuple[MarkovTerm, ...] = ()
 
     def term(self, name: str) -> NoiseTerm:
         """The term by its name in TERMS."""
@@ -153,7 +190,11 @@ class AxisNoise:
 
     def model_avar(self, taus_s: np.ndarray) -> np.ndarray:
         """Fitted AVAR at ``taus_s`` [unit^2/s^2]."""
-        return design(np.asarray(taus_s, float)) @ self.coefficients
+        taus = np.asarray(taus_s, float)
+        out = design(taus) @ self.coefficients
+        for term in self.markov:
+            out = out + term.avar(taus)
+        return out
 
 
 def _zero_axis(taus_s: np.ndarray) -> AxisNoise:
@@ -199,15 +240,68 @@ def covariance_basis(taus_s: np.ndarray, m: np.ndarray, stride: np.ndarray,
                      design(np.array([period_s]))[0, :N_RANDOM])
 
 
+def covariance_basis_markov(taus_s: np.ndarray, m: np.ndarray, stride: np.ndarray,
+                            n_samples: int, markov: tuple[tuple[str, float], ...],
+                            base: np.ndarray) -> np.ndarray:
+    """(T, T, 6, 6) basis of the octave estimates' covariance with the Markov terms of
+    correlation times ``markov`` ((name, T [s]) of MARKOV_TERMS, one axis's:
+    :func:`pipeline.nav.allan_cov.cov_basis_markov`); ``base``: :func:`covariance_basis`."""
+    taus = np.asarray(taus_s, float)
+    period_s = float(taus[0] / m[0])
+    corr = dict(markov)
+    t_any = next(iter(corr.values()))
+    t_angle = corr.get(MARKOV_TERMS[0], t_any)
+    t_rate = corr.get(MARKOV_TERMS[1], t_any)
+    one = np.array([period_s])
+    g = np.concatenate([design(one)[0, :N_RANDOM], markov_column(MARKOV_TERMS[0], one, t_angle),
+                        markov_column(MARKOV_TERMS[1], one, t_rate)])
+    count = np.maximum(position_counts(m, stride, n_samples), 1)
+    return cov_basis_markov(np.asarray(m), np.asarray(stride), count, period_s, g, t_angle,
+                            t_rate, base)
+
+
+@dataclass(frozen=True)
+class _Model:
+    """The columns of a fit at every tau of the record: the design ``a`` (T, J), the noise
+    exponent of each column at each tau ``alpha`` (T, J) (for the EDF), the indices of the
+    random terms' coefficients in the covariance basis's order, and the Markov terms
+    ((name, correlation time [s])) of columns 5 and 6 (a zero column for one not taken)."""
+
+    a: np.ndarray
+    alpha: np.ndarray
+    random: np.ndarray
+    markov: tuple[tuple[str, float], ...] = ()
+
+
+def _five_term_model(taus_s: np.ndarray) -> _Model:
+    alpha = np.array([ALPHA[t] for t in TERMS])
+    return _Model(design(taus_s), np.tile(alpha, (len(taus_s), 1)), np.arange(N_RANDOM))
+
+
+def _markov_model(taus_s: np.ndarray, markov: tuple[tuple[str, float], ...]) -> _Model:
+    """The five terms and both Markov columns (zero where ``markov`` lacks the term)."""
+    base = _five_term_model(taus_s)
+    corr = dict(markov)
+    cols, alphas = [base.a], [base.alpha]
+    for name in MARKOV_TERMS:
+        if name in corr:
+            cols.append(markov_column(name, taus_s, corr[name])[:, None])
+            alphas.append(markov_alpha(name, taus_s, corr[name])[:, None])
+        else:
+            cols.append(np.zeros((len(taus_s), 1)))
+            alphas.append(np.zeros((len(taus_s), 1), dtype=np.int64))
+    return _Model(np.hstack(cols), np.hstack(alphas), MARKOV_RANDOM, markov)
+
+
 def _fit_weighted(a: np.ndarray, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
-                  rows: slice) -> np.ndarray:
-    """Coefficients (5,) of the reweighted non-negative fit to the taus ``rows`` of the design
-    ``a`` (T, 5) and the Allan variance ``y`` (T,) (module docstring)."""
-    a, y = a[rows], y[rows]
-    alpha_of = np.array([ALPHA[t] for t in TERMS])
+                  rows: slice, alpha: np.ndarray) -> np.ndarray:
+    """Coefficients (J,) of the reweighted non-negative fit to the taus ``rows`` of the design
+    ``a`` (T, J) and the Allan variance ``y`` (T,) (module docstring); ``alpha`` (T, J): the
+    noise exponent of each column at each tau."""
+    a, y, alpha = a[rows], y[rows], alpha[rows]
     edf = edf_by_alpha[0][rows].copy()
     model = np.maximum(y, 1e-3 * y.max())
-    c = np.zeros(5)
+    c = np.zeros(a.shape[1])
     for _ in range(4):
         c_new = _weighted_nnls(a, y, 1.0 / (model * np.sqrt(2.0 / edf)))
         fitted = (a * c_new).sum(axis=1)
@@ -215,16 +309,16 @@ def _fit_weighted(a: np.ndarray, y: np.ndarray, edf_by_alpha: dict[int, np.ndarr
         if not np.all(fitted > 0):
             break
         model = fitted
-        edf = _edf_of(a, c, edf_by_alpha, alpha_of, rows)
+        edf = _edf_of(a, c, edf_by_alpha, alpha, rows)
     return c
 
 
 def _edf_of(a: np.ndarray, c: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
-            alpha_of: np.ndarray, rows: slice) -> np.ndarray:
+            alpha: np.ndarray, rows: slice) -> np.ndarray:
     """EDF per tau of the term dominating the model ``a @ c`` there (taus ``rows`` of the
-    record's :func:`edf_table`)."""
+    record's :func:`edf_table`; ``alpha`` the exponents of those rows)."""
     dominant = np.argmax(a * c, axis=1)
-    return np.array([edf_by_alpha[alpha_of[d]][rows][i] for i, d in enumerate(dominant)])
+    return np.array([edf_by_alpha[int(alpha[i, d])][rows][i] for i, d in enumerate(dominant)])
 
 
 @dataclass(frozen=True)
@@ -237,17 +331,18 @@ class _Linear:
     cov_y: np.ndarray
 
 
-def _linear(a: np.ndarray, c: np.ndarray, edf: np.ndarray, cov_by_term: np.ndarray
-            ) -> _Linear:
-    """:class:`_Linear` of coefficients ``c`` fitted to the design rows ``a`` (T, 5) with EDFs
-    ``edf`` (T,) (the last pass's weights) and the covariance basis of those taus."""
+def _linear(a: np.ndarray, c: np.ndarray, edf: np.ndarray, cov_by_term: np.ndarray,
+            random: np.ndarray) -> _Linear:
+    """:class:`_Linear` of coefficients ``c`` fitted to the design rows ``a`` (T, J) with EDFs
+    ``edf`` (T,) (the last pass's weights) and the covariance basis of those taus, whose terms
+    are the coefficients ``random`` of ``c``."""
     w = 1.0 / ((a @ c) * np.sqrt(2.0 / edf))
     active = np.flatnonzero(c > 0)
     aw = a[:, active] * w[:, None]
     scale = np.linalg.norm(aw, axis=0)
     scale[scale == 0] = 1.0
     g = np.linalg.pinv(aw / scale) / scale[:, None] * w[None, :]  # (J, T)
-    cr = c[:N_RANDOM]
+    cr = c[random]
     return _Linear(active, g, np.einsum("abjk,j,k->ab", cov_by_term, cr, cr))
 
 
@@ -274,13 +369,15 @@ def goodness(a: np.ndarray, y: np.ndarray, c: np.ndarray, lin: _Linear) -> tuple
 
 @dataclass(frozen=True)
 class _Choice:
-    """A fit over the taus from index ``first`` on: coefficients, chi-square and its dof."""
+    """A fit of ``model`` over the taus from index ``first`` on: coefficients, chi-square and
+    its dof."""
 
     first: int
     c: np.ndarray
     lin: _Linear
     chi2: float
     dof: int
+    model: _Model
 
     @property
     def ok(self) -> bool:
@@ -288,7 +385,23 @@ class _Choice:
         return self.dof >= 1 and self.chi2 <= float(chi2_ppf(FIT_LEVEL, self.dof))
 
 
-def _choose_taus(a: np.ndarray, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
+def _fit_from(model: _Model, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
+              cov_rows: np.ndarray, first: int) -> _Choice | None:
+    """The fit of ``model`` to the taus from ``first`` on (``cov_rows``: the covariance basis
+    of those taus), or None when every coefficient comes out 0. Each Markov term taken counts
+    one more fitted parameter (its correlation time) in the degrees of freedom."""
+    rows = slice(first, None)
+    c = _fit_weighted(model.a, y, edf_by_alpha, rows, model.alpha)
+    if not np.any(c > 0):
+        return None
+    edf = _edf_of(model.a[rows], c, edf_by_alpha, model.alpha[rows], rows)
+    lin = _linear(model.a[rows], c, edf, cov_rows, model.random)
+    chi2, dof = goodness(model.a[rows], y[rows], c, lin)
+    times = int(np.count_nonzero(c[len(TERMS):] > 0))
+    return _Choice(first, c, lin, chi2, max(dof - times, 0), model)
+
+
+def _choose_taus(model: _Model, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
                  cov_by_term: np.ndarray) -> _Choice:
     """The fit from the shortest tau at which the five terms pass the chi-square test
     (:data:`FIT_LEVEL`), trying each octave from the first on while :data:`MIN_FIT_TAUS`
@@ -301,19 +414,14 @@ def _choose_taus(a: np.ndarray, y: np.ndarray, edf_by_alpha: dict[int, np.ndarra
     approximation) then keeps every tau and widens the intervals instead of discarding the
     taus that resolve the white noise."""
     n_tau = len(y)
-    alpha_of = np.array([ALPHA[t] for t in TERMS])
     tried: list[_Choice] = []
     for first in range(max(1, n_tau - MIN_FIT_TAUS + 1)):
         rows = slice(first, None)
         if not np.any(y[rows] > 0):
             break
-        c = _fit_weighted(a, y, edf_by_alpha, rows)
-        if not np.any(c > 0):
+        choice = _fit_from(model, y, edf_by_alpha, cov_by_term[rows, rows], first)
+        if choice is None:
             continue
-        edf = _edf_of(a[rows], c, edf_by_alpha, alpha_of, rows)
-        lin = _linear(a[rows], c, edf, cov_by_term[rows, rows])
-        chi2, dof = goodness(a[rows], y[rows], c, lin)
-        choice = _Choice(first, c, lin, chi2, dof)
         if choice.ok and (not tried or _drop_pays(tried[0], choice)):
             return choice
         tried.append(choice)
@@ -332,11 +440,164 @@ def _drop_pays(base: _Choice, later: _Choice) -> bool:
     return base.chi2 - later.chi2 > float(chi2_ppf(DROP_LEVEL, dropped))
 
 
+@dataclass(frozen=True)
+class _Taus:
+    """The record's octave taus [s], cluster sizes, strides, increments and its
+    :func:`covariance_basis`, for the Markov terms' covariance bases (made per axis, kept by
+    correlation times in ``bases``)."""
+
+    taus_s: np.ndarray
+    m: np.ndarray
+    stride: np.ndarray
+    n_samples: int
+    base: np.ndarray
+    bases: dict[tuple[tuple[str, float], ...], np.ndarray] = field(default_factory=dict)
+
+    def markov_basis(self, times: tuple[tuple[str, float], ...]) -> np.ndarray:
+        """:func:`covariance_basis_markov` of every tau for these correlation times."""
+        if times not in self.bases:
+            self.bases[times] = covariance_basis_markov(self.taus_s, self.m, self.stride,
+                                                        self.n_samples, times, self.base)
+        return self.bases[times]
+
+
+def _markov_grid(taus_s: np.ndarray, first: int) -> np.ndarray:
+    """Correlation times tried: the record's first tau times 2^(k / MARKOV_GRID_PER_OCTAVE),
+    from the first tau fitted (index ``first``) to the last (shorter or longer ones make a
+    Markov term the white or the walk term the five already have); one grid for every start,
+    so that the starts share their covariance bases."""
+    k = np.arange(int(math.floor(math.log2(taus_s[-1] / taus_s[0]) * MARKOV_GRID_PER_OCTAVE
+                                 + 1e-9)) + 1)
+    grid = taus_s[0] * 2.0 ** (k / MARKOV_GRID_PER_OCTAVE)
+    return grid[grid >= taus_s[first] * (1.0 - 1e-9)]
+
+
+def _markov_cost(a5: np.ndarray, y: np.ndarray, w: np.ndarray, taus_s: np.ndarray,
+                 times: tuple[tuple[str, float], ...]) -> float:
+    """Weighted square misfit of the five terms plus the Markov ones of ``times`` (inf when
+    one of those comes out 0 or the solver fails)."""
+    a = np.hstack([a5] + [markov_column(n, taus_s, t)[:, None] for n, t in times])
+    try:
+        c = _weighted_nnls(a, y, w)
+    except PipelineError:  # a column all but collinear with the others: not this point
+        return math.inf
+    if not np.all(c[len(TERMS):] > 0):
+        return math.inf
+    return float(np.sum(((a @ c - y) * w) ** 2))
+
+
+def _best_times(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
+                rec: _Taus, names: tuple[str, ...]) -> tuple[tuple[str, float], ...] | None:
+    """The correlation times of the Markov terms ``names`` whose fit, weighted as the
+    five-term fit ``base`` was, leaves the least weighted square misfit at its taus: the best
+    point of :func:`_markov_grid`, then each time refined within half a grid step by a golden
+    section search on log T (:data:`REFINE_STEPS`); None when no grid point gives every term a
+    share of the fit."""
+    rows = slice(base.first, None)
+    taus = rec.taus_s[rows]
+    grid = _markov_grid(rec.taus_s, base.first)
+    base_model = base.model.a[rows] @ base.c
+    edf = _edf_of(base.model.a[rows], base.c, edf_by_alpha, base.model.alpha[rows], rows)
+    w = 1.0 / (base_model * np.sqrt(2.0 / edf))
+    a5, yr = base.model.a[rows], y[rows]
+    best, best_cost = None, math.inf
+    for idx in np.ndindex(*(len(grid),) * len(names)):
+        times = tuple((n, float(grid[i])) for n, i in zip(names, idx, strict=True))
+        cost = _markov_cost(a5, yr, w, taus, times)
+        if cost < best_cost:
+            best, best_cost = times, cost
+    if best is None:
+        return None
+    half = 0.5 / MARKOV_GRID_PER_OCTAVE * math.log(2.0)
+    current = dict(best)
+    for name in names:
+        def cost_of(log_t: float, name: str = name) -> float:
+            trial = dict(current)
+            trial[name] = math.exp(log_t)
+            return _markov_cost(a5, yr, w, taus, tuple(trial.items()))
+        lo, hi = math.log(current[name]) - half, math.log(current[name]) + half
+        golden = (math.sqrt(5.0) - 1.0) / 2.0
+        x1, x2 = hi - golden * (hi - lo), lo + golden * (hi - lo)
+        f1, f2 = cost_of(x1), cost_of(x2)
+        for _ in range(REFINE_STEPS):
+            if f1 < f2:
+                hi, x2, f2 = x2, x1, f1
+                x1 = hi - golden * (hi - lo)
+                f1 = cost_of(x1)
+            else:
+                lo, x1, f1 = x1, x2, f2
+                x2 = lo + golden * (hi - lo)
+                f2 = cost_of(x2)
+        x_best, f_best = (x1, f1) if f1 < f2 else (x2, f2)
+        if f_best < best_cost:
+            current[name], best_cost = math.exp(x_best), f_best
+    return tuple((n, float(current[n])) for n in names)
+
+
+def _with_markov(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
+                 rec: _Taus) -> _Choice:
+    """The five-term fit ``base`` (:func:`_choose_taus`), or, over its taus, a fit with IEEE
+    952 Annex C's correlated terms where they pay (:func:`_markov_over`). A fit of the five
+    terms that passes its test from the first tau is a record they describe: no correlated
+    term is tried (the search over T would find chance improvements)."""
+    if base.ok and base.first == 0:
+        return base
+    return _markov_over(base, y, edf_by_alpha, rec)
+
+
+def _markov_over(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
+                 rec: _Taus) -> _Choice:
+    """The five-term fit ``base``, or that fit with IEEE 952 Annex C's correlated terms (a
+    bounded angle, a Markov rate, or both; :mod:`pipeline.nav.markov_terms`) over the same
+    taus when they lower its chi-square significantly: by more than the :data:`DROP_LEVEL`
+    quantile of chi-square with :data:`MARKOV_PARAMETERS` degrees of freedom per term added
+    (the same rule that leaves short taus out), and both only when they beat the better single
+    one by that margin too. A record the five terms describe keeps them alone."""
+    n_fit = len(y) - base.first
+    if (base.dof < 1 or n_fit < MIN_FIT_TAUS or _markov_cannot_pay(base)
+            or np.any(base.model.a[base.first:] @ base.c <= 0)):
+        return base
+    rows = slice(base.first, None)
+    fits: list[_Choice] = []
+    for names in ((MARKOV_TERMS[0],), (MARKOV_TERMS[1],), MARKOV_TERMS):
+        times = _best_times(base, y, edf_by_alpha, rec, names)
+        if times is None:
+            continue
+        model = _markov_model(rec.taus_s, times)
+        try:
+            fit = _fit_from(model, y, edf_by_alpha, rec.markov_basis(times)[rows, rows],
+                            base.first)
+        except PipelineError:  # the solver did not converge on these columns: not taken
+            continue
+        if fit is None or fit.dof < 1 or not np.all(fit.c[len(TERMS):][
+                [MARKOV_TERMS.index(n) for n in names]] > 0):
+            continue
+        if _markov_pays(base, fit, len(names)):
+            fits.append(fit)
+    singles = [f for f in fits if len(f.model.markov) == 1]
+    best = min(singles, key=lambda f: f.chi2) if singles else base
+    both = [f for f in fits if len(f.model.markov) == 2]
+    if both and (best is base or _markov_pays(best, both[0], 1)):
+        best = both[0]
+    return best
+
+
+def _markov_cannot_pay(base: _Choice) -> bool:
+    """Whether the chi-square of ``base`` is too small for any Markov term to lower it
+    significantly (then none is tried)."""
+    return base.chi2 <= float(chi2_ppf(DROP_LEVEL, MARKOV_PARAMETERS))
+
+
+def _markov_pays(smaller: _Choice, larger: _Choice, added: int) -> bool:
+    """Whether ``added`` Markov terms lower the chi-square of ``smaller`` significantly."""
+    return smaller.chi2 - larger.chi2 > float(chi2_ppf(DROP_LEVEL, MARKOV_PARAMETERS * added))
+
+
 def _term(j: int, choice: _Choice, a: np.ndarray, dominant: np.ndarray,
           hi_y: np.ndarray) -> NoiseTerm:
-    """Term ``j`` of a fit: resolved with its interval, or the upper bound (module
-    docstring); the coefficient's variance times chi-square / dof when the fit fails the
-    test and that ratio exceeds 1 (the residuals then say the model is short)."""
+    """Term ``j`` (of TERMS + MARKOV_TERMS) of a fit: resolved with its interval, or the upper
+    bound (module docstring); the coefficient's variance times chi-square / dof when the fit
+    fails the test and that ratio exceeds 1 (the residuals then say the model is short)."""
     c = choice.c
     nu = 0.0
     var = 0.0
@@ -354,7 +615,9 @@ def _term(j: int, choice: _Choice, a: np.ndarray, dominant: np.ndarray,
     # the measured deviation's upper band at the tau where it binds the term, or, for a term
     # the fit holds but cannot resolve, its coefficient plus two of its (widened) sd, whichever
     # is larger: the band alone, a minimum over many taus, falls below a term the fit sees
-    bound_c = max(float(np.min(hi_y / a[:, j])), c[j] + 2.0 * math.sqrt(var))
+    col = a[:, j]
+    band = float(np.min(hi_y[col > 0] / col[col > 0])) if np.any(col > 0) else 0.0
+    bound_c = max(band, c[j] + 2.0 * math.sqrt(var))
     bound = math.sqrt(bound_c)
     return NoiseTerm(bound, 0.0, bound, False, float(nu))
 
@@ -364,35 +627,43 @@ def fit_axis(taus_s: np.ndarray, m: np.ndarray, stride: np.ndarray, avar: np.nda
              cov_by_term: np.ndarray | None = None) -> AxisNoise:
     """Fit the five terms of one axis to its Allan variance (T,) at taus_s with cluster sizes
     m and strides (for the EDF) over ``n_samples`` increments, from the shortest tau at which
-    they pass the chi-square test on; see the module docstring. ``edf_by_alpha``:
-    :func:`edf_table` of these taus; ``cov_by_term``: :func:`covariance_basis` of them (each
-    computed when not given)."""
+    they pass the chi-square test on, with the correlated terms where the chi-square asks for
+    them (:func:`_with_markov`); see the module docstring. ``edf_by_alpha``: :func:`edf_table`
+    of these taus; ``cov_by_term``: :func:`covariance_basis` of them (each computed when not
+    given)."""
     taus = np.asarray(taus_s, float)
     y = np.asarray(avar, float)
     n_tau = len(taus)
     if n_tau == 0 or not np.any(y > 0):
         return _zero_axis(taus)
-    a = design(taus)
     if edf_by_alpha is None:
         edf_by_alpha = edf_table(m, stride, n_samples)
     if cov_by_term is None:
         cov_by_term = covariance_basis(taus, m, stride, n_samples)
-    choice = _choose_taus(a, y, edf_by_alpha, cov_by_term)
-    c = choice.c
-    alpha_of = np.array([ALPHA[t] for t in TERMS])
+    choice = _choose_taus(_five_term_model(taus), y, edf_by_alpha, cov_by_term)
+    choice = _with_markov(choice, y, edf_by_alpha,
+                          _Taus(taus, np.asarray(m), np.asarray(stride), int(n_samples),
+                                cov_by_term))
+    c, a, alpha = choice.c, choice.model.a, choice.model.alpha
     dominant = np.argmax(a * c, axis=1) if np.any(c > 0) else np.ones(n_tau, dtype=np.int64)
-    edf = np.array([edf_by_alpha[alpha_of[d]][i] for i, d in enumerate(dominant)])
+    edf = np.array([edf_by_alpha[int(alpha[i, d])][i] for i, d in enumerate(dominant)])
     lo_y, hi_y = chi2_bounds(y, edf)
     quantization, white, bias_instability, rate_random_walk, rate_ramp = (
-        _term(j, choice, a, dominant, hi_y) for j in range(5))
+        _term(j, choice, a, dominant, hi_y) for j in range(len(TERMS)))
+    markov = tuple(MarkovTerm(name, _term(len(TERMS) + MARKOV_TERMS.index(name), choice, a,
+                                          dominant, hi_y), corr_s,
+                              float(c[len(TERMS) + MARKOV_TERMS.index(name)]))
+                   for name, corr_s in choice.model.markov
+                   if c[len(TERMS) + MARKOV_TERMS.index(name)] > 0)
     grid = np.geomspace(taus[0], taus[-1], 256) if n_tau > 1 else taus
-    model_grid = design(grid) @ c
+    model_grid = _markov_model(grid, choice.model.markov).a @ c if markov else design(grid) @ c
     tau_min = float(grid[int(np.argmin(model_grid))]) if np.any(model_grid > 0) else float(
         taus[int(np.argmin(y))])
+    names = TERMS + MARKOV_TERMS
     fit = FitRange(tau_min_s=float(taus[choice.first]), tau_max_s=float(taus[-1]),
                    chi2_dof=choice.chi2 / choice.dof if choice.dof else 0.0, dof=choice.dof,
-                   ok=choice.ok, terms=tuple(TERMS[j] for j in np.flatnonzero(c > 0)))
+                   ok=choice.ok, terms=tuple(names[j] for j in np.flatnonzero(c > 0)))
     return AxisNoise(quantization=quantization, white=white, bias_instability=bias_instability,
                      rate_random_walk=rate_random_walk, rate_ramp=rate_ramp,
-                     bias_instability_tau_s=tau_min, coefficients=c, edf=edf,
-                     dominant=dominant, avar_lo=lo_y, avar_hi=hi_y, fit=fit)
+                     bias_instability_tau_s=tau_min, coefficients=c[:len(TERMS)], edf=edf,
+                     dominant=dominant, avar_lo=lo_y, avar_hi=hi_y, fit=fit, markov=markov)

@@ -26,7 +26,23 @@ record supports. The fit of each sensor (``gyro``, ``accel``) and axis (issue 29
     <sensor>_fit_tau_max_s_<axis>    the longest tau fitted [s]
     <sensor>_fit_terms_<axis>        the terms with a non-zero coefficient, comma-separated
                                      names (quantization, white, bias_instability,
-                                     rate_random_walk, rate_ramp)
+                                     rate_random_walk, rate_ramp, then angle_markov and
+                                     markov when the fit took them)
+
+IEEE 952 Annex C's correlated terms (:mod:`pipeline.nav.markov_terms`), only for the axes whose
+fit took them (so a record the five terms describe holds none of these keys):
+
+    gyro_markov_sigma_{axis}_dph            Markov rate: its standard deviation [deg/h]
+    gyro_markov_tau_s_{axis}                its correlation time [s]
+    gyro_angle_markov_sigma_{axis}_urad     bounded angle: its standard deviation [urad]
+    gyro_angle_markov_tau_s_{axis}          its correlation time [s]
+    accel_markov_sigma_{axis}_ug            Markov rate [micro-g]
+    accel_markov_tau_s_{axis}               [s]
+    accel_angle_markov_sigma_{axis}_mps     bounded velocity [m/s]
+    accel_angle_markov_tau_s_{axis}         [s]
+
+each sigma with ``_lo``, ``_hi`` and ``_resolved`` as the terms above (the interval for the
+fitted correlation time).
 
 Values are ``repr`` of floats (metadata records hold strings). A record written before the
 fit keys existed reads with no fits (:attr:`NoiseRecord.fits` empty).
@@ -62,6 +78,16 @@ FIELDS: tuple[tuple[str, str, str, str, float], ...] = (
 MAX_TAU_KEY = "max_tau_s"
 #: Suffixes of the interval and flag keys beside each term's value.
 LO, HI, RESOLVED = "_lo", "_hi", "_resolved"
+#: Correlated terms: (sensor, term of pipeline.nav.markov_terms.MARKOV_TERMS, key stem, unit
+#: suffix of the sigma, factor from SI to it).
+MARKOV_FIELDS: tuple[tuple[str, str, str, str, float], ...] = (
+    ("gyro", "angle_markov", "gyro_angle_markov", "urad", 1e6),
+    ("gyro", "markov", "gyro_markov", "dph", DPH_PER_RADPS),
+    ("accel", "angle_markov", "accel_angle_markov", "mps", 1.0),
+    ("accel", "markov", "accel_markov", "ug", 1.0 / MPS2_PER_UG),
+)
+#: The correlated terms' names as ``_fit_terms_`` lists them.
+MARKOV_NAMES = ("angle_markov", "markov")
 #: Sensors of the fit keys, in the record's order.
 FIT_SENSORS = ("gyro", "accel")
 #: Separator of the term names in ``<sensor>_fit_terms_<axis>``.
@@ -88,6 +114,12 @@ def term_keys() -> Iterator[tuple[int, tuple[str, str, str, str, float], str]]:
     for row in FIELDS:
         for i, axis in enumerate(AXIS_KEYS):
             yield i, row, noise_key(row[2], axis, row[3])
+
+
+def markov_keys(stem: str, axis: str, unit: str) -> tuple[str, str]:
+    """(sigma key, correlation time key) of a correlated term, e.g. gyro_markov_sigma_x_dph,
+    gyro_markov_tau_s_x."""
+    return f"{stem}_sigma_{axis}_{unit}", f"{stem}_tau_s_{axis}"
 
 
 @dataclass(frozen=True)
@@ -135,14 +167,25 @@ class AxisFit:
 
 
 @dataclass(frozen=True)
+class MarkovTerm:
+    """A correlated term of one axis: its sigma in the key's unit (:class:`NoiseTerm`) and its
+    correlation time [s]."""
+
+    sigma: NoiseTerm
+    tau_s: float
+
+
+@dataclass(frozen=True)
 class NoiseRecord:
     """The ``noise`` record: ``terms`` by key (:func:`noise_key`, in the key's unit), the
-    longest tau the record supports [s] and ``fits`` by (sensor, axis) (empty for a record
-    written before they existed)."""
+    longest tau the record supports [s], ``fits`` by (sensor, axis) (empty for a record
+    written before they existed) and the correlated terms the fits took, ``markov`` by their
+    sigma key (:func:`markov_keys`)."""
 
     terms: dict[str, NoiseTerm]
     max_tau_s: float
     fits: dict[tuple[str, str], AxisFit] = field(default_factory=dict)
+    markov: dict[str, MarkovTerm] = field(default_factory=dict)
 
     @classmethod
     def of_analysis(cls, analysis: NoiseAnalysis) -> NoiseRecord:
@@ -159,7 +202,16 @@ class NoiseRecord:
                 fits[(sensor, axis)] = AxisFit(float(r.chi2_dof), int(r.dof), bool(r.ok),
                                                float(r.tau_min_s), float(r.tau_max_s),
                                                tuple(r.terms))
-        return cls(terms, float(analysis.max_tau_s), fits)
+        markov = {}
+        for sensor, name, stem, unit, factor in MARKOV_FIELDS:
+            for i, axis in enumerate(AXIS_KEYS):
+                for m in analysis.axes(sensor)[i].markov:
+                    if m.name == name:
+                        t = m.sigma
+                        markov[markov_keys(stem, axis, unit)[0]] = MarkovTerm(
+                            NoiseTerm(float(t.value) * factor, float(t.lo) * factor,
+                                      float(t.hi) * factor, bool(t.resolved)), float(m.corr_s))
+        return cls(terms, float(analysis.max_tau_s), fits, markov)
 
     def values(self) -> dict[str, float | bool | str]:
         """The record's keys with numbers (bools for ``_resolved`` and ``_fit_ok_``, the
@@ -173,6 +225,12 @@ class NoiseRecord:
         out[MAX_TAU_KEY] = self.max_tau_s
         for (sensor, axis), fit in self.fits.items():
             out.update(fit.values(sensor, axis))
+        for key, m in self.markov.items():
+            out[key] = m.sigma.value
+            out[key + LO] = m.sigma.lo
+            out[key + HI] = m.sigma.hi
+            out[key + RESOLVED] = m.sigma.resolved
+            out[_tau_key_of(key)] = m.tau_s
         return out
 
     def to_record(self) -> dict[str, str]:
@@ -196,7 +254,26 @@ class NoiseRecord:
         if fit_key(FIT_SENSORS[0], "chi2_dof", AXIS_KEYS[0]) in record:
             fits = {(sensor, axis): AxisFit.read(f, sensor, axis)
                     for sensor in FIT_SENSORS for axis in AXIS_KEYS}
-        return cls(terms, f.number(MAX_TAU_KEY), fits)
+        markov = {}
+        for _sensor, _name, stem, unit, _factor in MARKOV_FIELDS:
+            for axis in AXIS_KEYS:
+                key, tau_key = markov_keys(stem, axis, unit)
+                if key in record:
+                    markov[key] = MarkovTerm(NoiseTerm(f.number(key), f.number(key + LO),
+                                                       f.number(key + HI),
+                                                       f.flag(key + RESOLVED)),
+                                             f.number(tau_key))
+        return cls(terms, f.number(MAX_TAU_KEY), fits, markov)
+
+
+def _tau_key_of(sigma_key: str) -> str:
+    """The correlation time key beside a correlated term's sigma key."""
+    for _sensor, _name, stem, unit, _factor in MARKOV_FIELDS:
+        for axis in AXIS_KEYS:
+            key, tau_key = markov_keys(stem, axis, unit)
+            if key == sigma_key:
+                return tau_key
+    raise KeyError(sigma_key)
 
 
 def noise_values(analysis: NoiseAnalysis) -> dict[str, float | bool | str]:
