@@ -13,8 +13,9 @@ Columns (units in the names, :mod:`pipeline`; also in the Parquet metadata ``uni
 - ``passport_method``, the output paths, ``software_version``;
 - every numeric key of the processed archive's ``noise`` metadata record when it has one
   (e.g. ``gyro_arw_x_dpsh``), as Float64 columns after the fixed ones;
-- of a multi-position record, the 24 coefficients of its ``error_model`` record and their
-  1 sigma under the record's keys (``gyro_matrix_xy_ppm``, ``gyro_matrix_xy_ppm_sigma``; empty
+- of a multi-position record, the 24 coefficients of its ``error_model`` record and the
+  accelerometers' quadratic term, each with its 1 sigma, under the record's keys
+  (``gyro_matrix_xy_ppm``, ``gyro_matrix_xy_ppm_sigma``, ``accel_quadratic_x_ugpg2``; empty
   where not observable), likewise after the fixed ones; its method columns stay empty.
 
 The Parquet file carries ``units`` (JSON: column -> unit) and ``software_version`` in its
@@ -34,7 +35,11 @@ import numpy as np
 import polars as pl
 
 from pipeline import __version__
-from pipeline.archive.metadata.error_model import ErrorModelRecord, coefficient_keys
+from pipeline.archive.metadata.error_model import (
+    ErrorModelRecord,
+    coefficient_keys,
+    nuisance_keys,
+)
 from pipeline.archive.metadata.noise import MAX_TAU_KEY, NoiseRecord
 from pipeline.archive.reader import ArchiveReader
 from pipeline.core import vocabulary
@@ -96,6 +101,7 @@ def column_unit(name: str) -> str:
         ("_ug", "micro-g"),
         ("_ugpsh", "micro-g/sqrt(h)"),
         ("_ugph", "micro-g/h"),
+        ("_ugpg2", "micro-g/g^2"),
         ("_mps2", "m/s^2"),
         ("_s", "s"),
         ("_c", "deg C"),
@@ -177,14 +183,15 @@ def _read(read: Callable[[dict[str, str], str], T], record: dict[str, str], arch
 
 def error_model_terms(record: dict[str, str], archive: str = "archive"
                       ) -> dict[str, float | None]:
-    """The 24 coefficients of an ``error_model`` record and their 1 sigma, under the record's
-    keys (``gyro_bias_x_dph``, ``gyro_bias_x_dph_sigma``, ...; None where not observable);
+    """The 24 coefficients of an ``error_model`` record and the accelerometers' quadratic term,
+    each with its 1 sigma, under the record's keys (``gyro_bias_x_dph``,
+    ``gyro_bias_x_dph_sigma``, ..., ``accel_quadratic_z_ugpg2``; None where not observable);
     none of them without a (well-formed) record."""
     model = _read(ErrorModelRecord.from_record, record, archive)
     if model is None:
         return {}
     out: dict[str, float | None] = {}
-    for key in coefficient_keys():
+    for key in (*coefficient_keys(), *nuisance_keys()):
         value, sigma, observable = model.value(key)
         out[key] = value if observable else None
         out[f"{key}_sigma"] = sigma if observable else None

@@ -84,6 +84,11 @@ def test_multiposition_record_runs_with_only_the_site_and_writes_error_model(tmp
     table = rows_to_frame([row])
     assert table["gyro_bias_y_dph"][0] == model.value("gyro_bias_y_dph")[0]
     assert column_unit("gyro_matrix_xy_ppm_sigma") == "ppm"
+    # ... and the accelerometers' quadratic term beside them (issue 31: the fit's nuisance)
+    k, k_sigma, k_observable = model.value("accel_quadratic_z_ugpg2")
+    assert row["accel_quadratic_z_ugpg2"] == (k if k_observable else None)
+    assert row["accel_quadratic_z_ugpg2_sigma"] == (k_sigma if k_observable else None)
+    assert column_unit("accel_quadratic_x_ugpg2") == "micro-g/g^2"
 
 
 def test_session_procedure_kind_and_test_procedure_id():
