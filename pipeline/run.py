@@ -293,8 +293,9 @@ def _run_stages(source: Path, paths: RunPaths, archive_input: bool,
     if archive_input and session is not None:
         opts = dataclasses.replace(opts, session=opts.session.merged(session))
     # One first pass over /imu/data serves the record's kind, the process stage and the
-    # view's reduction (the processed archive copies /imu/data; the view checks the plan
-    # before using it): two passes fewer (8 h at 400 Hz: 2.7-2.9 s the view's).
+    # static view's reduction (the processed archive copies /imu/data; the view checks the
+    # plan before using it): two passes fewer (8 h at 400 Hz: 2.7-2.9 s the view's). The
+    # kind is known only after that pass, so a multi-position record is reduced too, unused.
     plan = imu_plan(archive, raw_rate_hz)
     reducer = plan.reducer() if plan is not None else None
     raw = open_record(archive, paths.processed, opts,
@@ -307,9 +308,10 @@ def _run_stages(source: Path, paths: RunPaths, archive_input: bool,
             write_outputs(modelled.report, paths.report, paths.pdf)
         say("view")
         with timing.part("view"):
+            # no envelope handed on: the sequence view reads /imu/data itself for the
+            # unit's attitude and reduces the raw rates in the same pass
             view(paths.processed, save=paths.rrd, raw_rate_hz=raw_rate_hz,
-                 overwrite=overwrite, announce=lambda _msg: None,
-                 imu_envelope=reducer.result() if reducer is not None else None)
+                 overwrite=overwrite, announce=lambda _msg: None)
         return RunResult(source=source, paths=paths, ingest=ingested, processed=modelled,
                          ingest_counters=counters)
     processed = process(archive, paths.processed, opts, record=raw)
