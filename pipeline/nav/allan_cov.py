@@ -56,6 +56,8 @@ import math
 import numba
 import numpy as np
 
+from pipeline.nav.markov_terms import decay_shape
+
 #: Random terms (the first four of :data:`pipeline.nav.noise_terms.TERMS`).
 N_RANDOM = 4
 #: Octaves apart up to which every term's covariance is summed over every lag.
@@ -271,11 +273,11 @@ def cov_basis_markov(m: np.ndarray, stride: np.ndarray, count: np.ndarray, perio
     taus = np.asarray(m, float) * period_s
     out = np.zeros((n_tau, n_tau, N_MARKOV_BASIS, N_MARKOV_BASIS))
     x_a = taus / float(tau_angle_s)
-    rho_angle = (-4.0 * np.expm1(-x_a) + np.expm1(-2.0 * x_a)) / 3.0
+    rho_angle = decay_shape(x_a) / 3.0
     k2_per_var = 2.0 / float(tau_rate_s)
     x_r = taus / float(tau_rate_s)
     rho_rate = np.where(x_r < 1e-2, 1.0 - 0.75 * x_r,
-                        (1.0 - (-4.0 * np.expm1(-x_r) + np.expm1(-2.0 * x_r))
+                        (1.0 - decay_shape(x_r)
                          / (2.0 * np.maximum(x_r, 1e-2))) * 3.0 / np.maximum(x_r, 1e-2) ** 2)
     for a in range(n_tau):
         for b in range(a, n_tau):

@@ -33,8 +33,9 @@ MARKOV_TERMS = ("angle_markov", "markov")
 SERIES_BELOW = 1e-2
 
 
-def _h(x: np.ndarray) -> np.ndarray:
-    """3 - 4 e^{-x} + e^{-2x}, without the loss of digits at small x."""
+def decay_shape(x: np.ndarray) -> np.ndarray:
+    """3 - 4 e^{-x} + e^{-2x}, without the loss of digits at small x (x = tau / T): the shape
+    both terms' Allan variances share."""
     return -4.0 * np.expm1(-x) + np.expm1(-2.0 * x)
 
 
@@ -44,11 +45,11 @@ def markov_column(term: str, taus_s: np.ndarray, corr_s: float) -> np.ndarray:
     t = np.asarray(taus_s, float)
     x = t / float(corr_s)
     if term == "angle_markov":
-        return _h(x) / t**2
+        return decay_shape(x) / t**2
     if term != "markov":
         raise ValueError(f"unknown Markov term {term!r}")
     safe = np.maximum(x, SERIES_BELOW)
-    closed = 1.0 - _h(safe) / (2.0 * safe)
+    closed = 1.0 - decay_shape(safe) / (2.0 * safe)
     series = x**2 / 3.0 - x**3 / 4.0 + 7.0 * x**4 / 60.0 - x**5 / 24.0
     return 2.0 * corr_s / t * np.where(x < SERIES_BELOW, series, closed)
 

@@ -484,7 +484,6 @@ def _fit(prob: _Problem, c0: np.ndarray, free: np.ndarray
     residual_only = np.zeros(len(free), bool)
     r, jac = _jacobian(prob, theta, c0, free)
     cost, damping, passes = float(r @ r), 0.0, 0
-    step = np.zeros(int(free.sum()))
     while passes < MAX_PASSES:
         passes += 1
         step, cov, _ = _solve(jac, r, damping)
