@@ -205,13 +205,14 @@ def dumps_session(session: Session, comment: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
-def _read_text(path: Path, what: str, form: str) -> str:
-    """The UTF-8 text of a ``what`` file (session, truth) in ``form`` (TOML, JSON), or a
-    PipelineError naming the file and what is wrong with it."""
+def _load_document(path: Path, what: str, form: str) -> Any:
+    """The parsed document of a ``what`` file (session, truth) in ``form`` ("TOML" or "JSON"),
+    or a PipelineError naming the file and what is wrong with it (where the form says the
+    line)."""
     if path.is_dir():
         raise PipelineError(f"{path}: is a directory; expected a {what} {form} file")
     try:
-        return path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise PipelineError(f"{path}: {what} file not found") from None
     except UnicodeDecodeError as exc:
@@ -219,16 +220,19 @@ def _read_text(path: Path, what: str, form: str) -> str:
                             f"{form} file") from None
     except OSError as exc:
         raise PipelineError(f"{path}: cannot read the {what} file: {exc.strerror}") from None
+    try:
+        return tomllib.loads(text) if form == "TOML" else json.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise PipelineError(f"{path}: not valid TOML: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise PipelineError(f"{path}: line {exc.lineno}: not valid JSON ({exc.msg}); expected "
+                            f"a {what} object") from None
 
 
 def load_session_file(path: Path) -> Session:
     """Read a session TOML file into a Session (unset fields None)."""
     path = Path(path)
-    text = _read_text(path, "session", "TOML")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise PipelineError(f"{path}: not valid TOML: {exc}") from None
+    data = _load_document(path, "session", "TOML")
     if isinstance(data.get("session"), dict):
         data = data["session"]
     values: dict[str, Any] = {}  # a float or a str per Session field, as its annotation says
@@ -253,13 +257,7 @@ def load_session_file(path: Path) -> Session:
 def load_truth(path: Path) -> dict:
     """Read a simulator truth JSON file (an object)."""
     path = Path(path)
-    text = _read_text(path, "truth", "JSON")
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise PipelineError(
-            f"{path}: line {exc.lineno}: not valid JSON ({exc.msg}); expected a truth object"
-        ) from None
+    data = _load_document(path, "truth", "JSON")
     if not isinstance(data, dict):
         raise PipelineError(f"{path}: expected a JSON object at the top level")
     return data
