@@ -297,7 +297,8 @@ class NavState(NamedTuple):
 
 
 class NavOutputs(NamedTuple):
-    """(B, M, ...) outputs of one chunk: M = outputs that end inside it (NavResult fields)."""
+    """(B, M, ...) outputs of one chunk: M = outputs that end inside it (the NavResult fields
+    of the same names, which :func:`nav_result` fills from these by name)."""
 
     c_b_n: np.ndarray
     velocity_enu_mps: np.ndarray
@@ -687,14 +688,5 @@ def nav_result(parts: list[NavOutputs], period_s: float, decimation: int,
     out = parts[0] if len(parts) == 1 else NavOutputs(
         *(np.concatenate(field_parts, axis=1) for field_parts in zip(*parts, strict=True)))
     m = out.c_b_n.shape[1]
-    return NavResult(
-        time_s=output_times(first, m, period_s, decimation),
-        c_b_n=out.c_b_n,
-        velocity_enu_mps=out.velocity_enu_mps,
-        lat_rad=out.lat_rad,
-        lon_rad=out.lon_rad,
-        control_rate_radps=out.control_rate_radps,
-        nav_rate_body_radps=out.nav_rate_body_radps,
-        period_s=float(period_s),
-        decimation=int(decimation),
-    )
+    return NavResult(time_s=output_times(first, m, period_s, decimation), **out._asdict(),
+                     period_s=float(period_s), decimation=int(decimation))
