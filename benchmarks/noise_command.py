@@ -34,9 +34,10 @@ def _read_once(path: Path) -> int:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--hours", type=float, default=1.0)
-    parser.add_argument("--rate", type=float, default=100.0)
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--hours", type=float, default=1.0, help="record length [h]")
+    parser.add_argument("--rate", type=float, default=100.0, help="output rate [Hz]")
+    parser.add_argument("--repeat", type=int, default=3, help="timed runs of each; the best "
+                        "counts")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         dump, archive = Path(tmp) / "u.bin", Path(tmp) / "u.mcap"
