@@ -49,9 +49,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks._baselines import ROOT  # noqa: E402
 from pipeline.core.model import ImuRecord  # noqa: E402
 from pipeline.core.units import (  # noqa: E402
     ARCSEC_PER_RAD,

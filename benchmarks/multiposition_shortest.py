@@ -30,8 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pipeline.core.site import Site  # noqa: E402
 from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG, RAD_PER_DEG  # noqa: E402

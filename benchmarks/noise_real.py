@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks._baselines import ROOT  # noqa: E402
 from pipeline.core.errors import PipelineError  # noqa: E402
 from pipeline.ingest.rosbag import SourceOptions  # noqa: E402
 from pipeline.ingest.stage import ingest  # noqa: E402
