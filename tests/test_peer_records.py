@@ -229,7 +229,7 @@ def test_ours_on_imu_tks_xsens_counts_gives_imu_tks_gyro_biases() -> None:
     ours = tk.ours(x, scale)
     first = x.time_s < x.time_s[0] + tk.INIT_STATIC_S
     theirs = x.gyro_counts[first].mean(axis=0)
-    b, _, _, _ = ours.compensation()
+    b = ours.compensation().gyro_bias_radps
     ours_counts = scale.gyro_zero_count + b * scale.gyro_count_per_radps
     drift = np.abs(scale.gyro_zero_count - theirs)  # the static poses' mean, less theirs
     assert np.max(drift) < DRIFT_COUNTS  # the tolerance's premise

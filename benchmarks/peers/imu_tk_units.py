@@ -184,7 +184,8 @@ class RelativeForm:
 def relative_form(model: mp.ErrorModel, scale: CountScale) -> tuple[RelativeForm, RelativeForm]:
     """(gyro, accelerometer) of ours in imu_tk's relative form: ``counts = s (I + X) x + s m +
     zero`` with our X, m and the step's s, zero."""
-    b, bm, a, am = model.compensation()
+    c = model.compensation()
+    b, bm, a, am = c.gyro_bias_radps, c.gyro_matrix, c.accel_bias_mps2, c.accel_matrix
     out = []
     for m_si, x_matrix, s, zero, unit, per in (
             (b, bm, scale.gyro_count_per_radps, scale.gyro_zero_count, DPH_PER_RADPS,

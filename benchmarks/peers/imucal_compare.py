@@ -408,5 +408,5 @@ def ours_theta(model: mp.ErrorModel) -> np.ndarray:
 
 def ours_accel(model: mp.ErrorModel) -> tuple[np.ndarray, np.ndarray]:
     """(I + A, a [m/s^2]) of ours."""
-    _, _, a, am = model.compensation()
-    return np.eye(3) + am, a
+    c = model.compensation()
+    return np.eye(3) + c.accel_matrix, c.accel_bias_mps2

@@ -5,8 +5,9 @@ in X, and a value in X divided by it is in Y: ``bias_dph = bias_radps * DPH_PER_
 ``bias_radps = bias_dph / DPH_PER_RADPS``. The unit abbreviations are the name suffixes of
 the package docstring (:mod:`pipeline`): ``RAD``, ``DEG``, ``ARCSEC``, ``RADPS`` (rad/s),
 ``DPH`` (deg/h), ``DPSH`` (deg/sqrt(h)), ``RADPSS`` (rad/sqrt(s)), ``MPSH`` (m/s/sqrt(h)),
-``MPSS`` (m/s/sqrt(s)), ``MPS2`` (m/s^2), ``UG`` (micro-g), ``G`` (standard gravity), ``S``,
-``H``, ``US``, ``NS``; ``SQRTS_PER_SQRTH`` is 60 (sqrt(1 h) = 60 sqrt(1 s)).
+``MPSS`` (m/s/sqrt(s)), ``MPS2`` (m/s^2), ``UG`` (micro-g), ``UGPG2`` (micro-g/g^2),
+``S2PM`` (s^2/m), ``G`` (standard gravity), ``S``, ``H``, ``US``, ``NS``; ``SQRTS_PER_SQRTH``
+is 60 (sqrt(1 h) = 60 sqrt(1 s)).
 
 Each constant keeps the exact expression the modules used before it moved here, so that
 converted numbers stay bit for bit what they were. Pure Python: this module imports nothing
@@ -68,6 +69,9 @@ MPS2_PER_UG = 9.80665e-6
 UG_PER_MPS2 = 1e6 / STANDARD_GRAVITY_MPS2
 #: micro-g in g (of whatever gravity the source scales with, e.g. PSINS' local g).
 G_PER_UG = 1e-6
+#: The accelerometers' quadratic term: micro-g per g^2 (standard gravity) in one s^2/m, i.e.
+#: in one 1/(m/s^2) (``k_ugpg2 = k_s2pm * UGPG2_PER_S2PM``).
+UGPG2_PER_S2PM = STANDARD_GRAVITY_MPS2**2 / MPS2_PER_UG
 
 # --- dimensionless -------------------------------------------------------------------------------
 

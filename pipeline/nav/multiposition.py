@@ -58,8 +58,9 @@ from pipeline.core.units import (
     MPSS_PER_MPSH,
     RADPSS_PER_DPSH,
     RATIO_PER_PPM,
-    STANDARD_GRAVITY_MPS2,
+    UGPG2_PER_S2PM,
 )
+from pipeline.nav.compensation import Compensation
 from pipeline.nav.earth import earth_rate_enu, gravity_mps2
 from pipeline.nav.rotations import dcm_from_rotvec, rotvec_from_dcm
 from pipeline.nav.sequence_detect import Sequence, detect_sequence
@@ -100,8 +101,6 @@ _N_COEF = 24  # gyro bias 3, B 9 (row-major), accel bias 3, A 9 (row-major)
 _N_MODEL = 27  # and the accelerometers' quadratic term k 3; then 3 angles per position
 _MATRIX_INDEX = np.r_[3:12, 15:24]
 _QUADRATIC_INDEX = np.r_[24:27]
-#: micro-g per g^2 of one m/s^2 per (m/s^2)^2 (the record's unit of k, standard gravity).
-_UGPG2_PER_SI = STANDARD_GRAVITY_MPS2**2 / MPS2_PER_UG
 
 
 @dataclass(frozen=True)
@@ -163,38 +162,30 @@ class ErrorModel:
     accel_quadratic_sigma_ugpg2: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     accel_quadratic_observable: np.ndarray = field(default_factory=lambda: np.zeros(3, bool))
 
-    def compensation(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(b [rad/s], B, a [m/s^2], A) with what is not observable as zero: the inputs of
-        :func:`compensate`."""
-        def z(x: np.ndarray) -> np.ndarray:
-            return np.where(np.isfinite(x), x, 0.0)
-        return (z(self.gyro_bias_dph) / DPH_PER_RADPS, z(self.gyro_matrix_ppm) * RATIO_PER_PPM,
-                z(self.accel_bias_ug) * MPS2_PER_UG, z(self.accel_matrix_ppm) * RATIO_PER_PPM)
-
-    def quadratic_per_mps2(self) -> np.ndarray:
-        """(3,) k [1/(m/s^2)], zero where not observable: df_i = k_i f_i^2."""
-        k = self.accel_quadratic_ugpg2
-        return np.where(np.isfinite(k), k, 0.0) / _UGPG2_PER_SI
+    def compensation(self) -> Compensation:
+        """The whole model in SI, the quadratic term included, what is not observable as
+        zero (:class:`pipeline.nav.compensation.Compensation`)."""
+        return Compensation.of_record_units(self.gyro_bias_dph, self.gyro_matrix_ppm,
+                                            self.accel_bias_ug, self.accel_matrix_ppm,
+                                            self.accel_quadratic_ugpg2)
 
     def theta(self, n_positions: int) -> np.ndarray:
         """The fit's parameter row (SI; the attitudes' angles zero) of this model's
         compensation."""
-        b, bm, a, am = self.compensation()
-        return np.concatenate([b, bm.ravel(), a, am.ravel(), self.quadratic_per_mps2(),
+        c = self.compensation()
+        return np.concatenate([c.gyro_bias_radps, c.gyro_matrix.ravel(), c.accel_bias_mps2,
+                               c.accel_matrix.ravel(), c.accel_quadratic_s2pm,
                                np.zeros(3 * n_positions)])
 
 
 def compensate(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float,
                model: ErrorModel) -> tuple[np.ndarray, np.ndarray]:
-    """The increments with the whole model removed: (I + B)^-1 (dtheta - b T), likewise dv,
-    less the quadratic term (I + A)^-1 k (dv / T)^2 T of the once-compensated dv (the error of
-    using it for the true force is k^2 f^3, 1e-10 of g for 30 micro-g/g^2)."""
-    b, bm, a, am = model.compensation()
-    inv_a = np.linalg.inv(np.eye(3) + am)
-    dth = (np.asarray(dtheta_rad, float) - b * period_s) @ np.linalg.inv(np.eye(3) + bm).T
-    dv = (np.asarray(dv_mps, float) - a * period_s) @ inv_a.T
-    dv = dv - (model.quadratic_per_mps2() * dv**2 / period_s) @ inv_a.T
-    return dth, dv
+    """The increments [rad], [m/s] with the whole model removed: each sample's mean rate and
+    force compensated (:meth:`pipeline.nav.compensation.Compensation.rates`, ``.forces``, the
+    quadratic term included) times the period."""
+    c = model.compensation()
+    return (c.rates(np.asarray(dtheta_rad, float) / period_s) * period_s,
+            c.forces(np.asarray(dv_mps, float) / period_s) * period_s)
 
 
 def to_accel_gauge(gyro_matrix: np.ndarray, accel_matrix: np.ndarray
@@ -439,7 +430,7 @@ def _to_record_units(x: np.ndarray) -> np.ndarray:
     """(27,) SI -> deg/h, ppm, micro-g, ppm, micro-g/g^2."""
     scale = np.concatenate([np.full(3, DPH_PER_RADPS), np.full(9, 1 / RATIO_PER_PPM),
                             np.full(3, 1 / MPS2_PER_UG), np.full(9, 1 / RATIO_PER_PPM),
-                            np.full(3, _UGPG2_PER_SI)])
+                            np.full(3, UGPG2_PER_S2PM)])
     return x * scale
 
 

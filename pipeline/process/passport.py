@@ -183,10 +183,10 @@ def fold_error_model(passport: Mapping[str, Any], model: Any, *,
     :class:`pipeline.nav.multiposition.ErrorModel`. Comments are kept.
     """
     out = _document(passport)
-    b, bm, a, am = model.compensation()
+    c = model.compensation()
     for section, bias_key, bias, matrix, unit in (
-            ("gyro", "bias_dph", b, bm, DPH_PER_RADPS),
-            ("accelerometer", "bias_ug", a, am, UG_PER_MPS2)):
+            ("gyro", "bias_dph", c.gyro_bias_radps, c.gyro_matrix, DPH_PER_RADPS),
+            ("accelerometer", "bias_ug", c.accel_bias_mps2, c.accel_matrix, UG_PER_MPS2)):
         if not isinstance(out.get(section), Table):
             out[section] = tomlkit.table()
         old_bias, old_m = _sensor(out[section], bias_key)

@@ -21,9 +21,10 @@ C_0 follows from the first static position: levelled by its mean compensated spe
 (:func:`pipeline.nav.alignment.level`), its heading the session's reference heading when the
 archive has one, else gyrocompassed from the position's mean compensated rate
 (:func:`pipeline.nav.alignment.gyrocompass`); that attitude is the one shown at the kept sample
-nearest the position's middle. The model's compensation is the record's coefficients, a
-coefficient that is not observable taken as zero (as the fit's own compensation,
-:meth:`pipeline.nav.multiposition.ErrorModel.compensation`).
+nearest the position's middle. The model's compensation is the record's whole model, the
+accelerometers' quadratic term included where the record has it, a coefficient that is not
+observable taken as zero (``ErrorModelRecord.compensation``, the one record -> SI conversion,
+as the fit's own :meth:`pipeline.nav.multiposition.ErrorModel.compensation`).
 
 Memory: one block of ``/imu/data`` and the kept attitudes (at most
 :data:`pipeline.view.decimate.RAW_POINTS_MAX`, as the raw rates' points).
@@ -38,7 +39,7 @@ import numpy as np
 
 from pipeline.archive.metadata.error_model import ErrorModelRecord
 from pipeline.core.errors import PipelineError
-from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG, NS_PER_S, RATIO_PER_PPM
+from pipeline.core.units import NS_PER_S
 from pipeline.nav.alignment import gyrocompass, level
 from pipeline.nav.earth import earth_rate_enu
 from pipeline.nav.rotations import dcm_from_quat, dcm_from_rotvec, quat_from_dcm
@@ -51,40 +52,6 @@ from pipeline.view.timeseries import raw_block
 ATTITUDE_RATE_HZ = 20.0
 #: Rows of the final composition taken at a time (its (rows, 3, 3) temporaries: a few MB).
 COMPOSE_ROWS = 8192
-
-_AXES = "xyz"
-
-
-@dataclass(frozen=True)
-class Compensation:
-    """A sensor triad's model as the record holds it, in SI: bias (3,) [rad/s] or [m/s^2] and
-    the matrix (3, 3) (row i sensor axis, column j input axis); not observable: zero."""
-
-    bias: np.ndarray
-    matrix: np.ndarray
-
-    def apply(self, measured: np.ndarray) -> np.ndarray:
-        """(N, 3) measured rates or forces with the model removed: (I + M)^-1 (x - b), as
-        three column products (a (N, 3) @ (3, 3) product through BLAS took 50-80 ms a block
-        on the shared machine, these take under 1)."""
-        x = np.asarray(measured, float) - self.bias
-        inverse = np.linalg.inv(np.eye(3) + self.matrix)
-        return x[:, :1] * inverse[:, 0] + x[:, 1:2] * inverse[:, 1] + x[:, 2:] * inverse[:, 2]
-
-    @classmethod
-    def of_record(cls, model: ErrorModelRecord, sensor: str) -> Compensation:
-        """The ``gyro`` or ``accel`` part of an ``error_model`` record."""
-        bias_unit = {"gyro": ("dph", 1.0 / DPH_PER_RADPS), "accel": ("ug", MPS2_PER_UG)}[sensor]
-        bias = np.array([_value(model, f"{sensor}_bias_{i}_{bias_unit[0]}") for i in _AXES])
-        matrix = np.array([[_value(model, f"{sensor}_matrix_{i}{j}_ppm") for j in _AXES]
-                           for i in _AXES])
-        return cls(bias * bias_unit[1], matrix * RATIO_PER_PPM)
-
-
-def _value(model: ErrorModelRecord, key: str) -> float:
-    value, _sigma, observable = model.value(key)
-    return value if observable and math.isfinite(value) else 0.0
-
 
 @dataclass(frozen=True)
 class AttitudeTrack:
@@ -153,8 +120,7 @@ class AttitudeIntegrator:
 
     def __init__(self, model: ErrorModelRecord, latitude_deg: float | None,
                  heading_ref_deg: float | None) -> None:
-        self.gyro = Compensation.of_record(model, "gyro")
-        self.accel = Compensation.of_record(model, "accel")
+        self.compensation = model.compensation()
         self.lat_rad = None if latitude_deg is None else math.radians(latitude_deg)
         self.heading_ref_deg = heading_ref_deg
         self.w_ie = np.zeros(3) if self.lat_rad is None else earth_rate_enu(self.lat_rad)
@@ -186,7 +152,7 @@ class AttitudeIntegrator:
             return
         rate = np.asarray(cols["angular_velocity_radps"], dtype=float)
         self._add_first_position(t, rate, cols["linear_acceleration_mps2"])
-        a = self.gyro.apply(rate) * self.plan.period_s
+        a = self.compensation.rates(rate) * self.plan.period_s
         before = np.vstack([self._a_prev[None], a[:-1]])
         self._a_prev = a[-1].copy()
         q = _quat_of_rotvec(a + np.cross(before, a) / 12.0)
@@ -219,8 +185,8 @@ class AttitudeIntegrator:
         if self._first_count == 0:
             return np.eye(3)
         mean = self._first_sums / self._first_count
-        rate = self.gyro.apply(mean[None, :3])
-        force = self.accel.apply(mean[None, 3:])
+        rate = self.compensation.rates(mean[None, :3])
+        force = self.compensation.forces(mean[None, 3:])
         if self.heading_ref_deg is None and self.lat_rad is not None:
             try:
                 return gyrocompass(rate, force, lat_rad=self.lat_rad, warn=False)

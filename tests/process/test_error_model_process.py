@@ -170,7 +170,8 @@ def test_passport_folds_the_whole_model_exactly_and_keeps_comments(tmp_path):
 
     raw = np.array([3e-4, -1e-4, 5e-4])
     dph, ug = 180.0 / np.pi * 3600.0, 1e6 / 9.80665
-    b, bm, a, amat = model.compensation()
+    c = model.compensation()
+    b, bm, a, amat = c.gyro_bias_radps, c.gyro_matrix, c.accel_bias_mps2, c.accel_matrix
     for section, key, unit, x, bias, matrix in (
             ("gyro", "bias_dph", dph, raw, b, bm),
             ("accelerometer", "bias_ug", ug, raw * 3e4, a, amat)):

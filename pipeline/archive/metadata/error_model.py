@@ -34,6 +34,7 @@ import numpy as np
 from pipeline.archive.metadata.fields import RecordFields, flag_text, number_text
 from pipeline.core.errors import ArchiveError
 from pipeline.core.vocabulary import ERROR_MODEL_RECORD
+from pipeline.nav.compensation import Compensation
 from pipeline.nav.multiposition import ErrorModel
 
 _AXES = "xyz"
@@ -171,6 +172,25 @@ class ErrorModelRecord:
     def _keys(self) -> tuple[str, ...]:
         """The value keys this record holds: the 24, and the nuisance terms if it has them."""
         return coefficient_keys() + (nuisance_keys() if self.nuisance_values else ())
+
+    def compensation(self) -> Compensation:
+        """The record's model in SI, the quadratic term included where the record has it; a
+        coefficient that is not observable is zero (the record -> SI conversion of the view's
+        attitude and of the passport: :meth:`Compensation.of_record_units`, as the fit's own
+        :meth:`~pipeline.nav.multiposition.ErrorModel.compensation`)."""
+        def array(pattern: str) -> np.ndarray:
+            keys = _expand((pattern,))
+            return np.array([self._observed(k) for k in keys])
+
+        gyro_bias, gyro_matrix, accel_bias, accel_matrix = map(array, COEFFICIENT_TABLE)
+        quadratic = array(NUISANCE_TABLE[0]) if self.nuisance_values else None
+        return Compensation.of_record_units(gyro_bias, gyro_matrix, accel_bias, accel_matrix,
+                                            quadratic)
+
+    def _observed(self, key: str) -> float:
+        """The value of ``key``, NaN when it is not observable."""
+        value, _sigma, observable = self.value(key)
+        return value if observable else float("nan")
 
     def value(self, key: str) -> tuple[float, float, bool]:
         """(value, sigma, observable) of one coefficient or nuisance key.
