@@ -11,8 +11,9 @@ and its compensation, what removes it from the measured rate and specific force:
     w = (I + B)^-1 (w_meas - b)
     f = f1 - (I + A)^-1 k f1^2,   f1 = (I + A)^-1 (f_meas - a)
 
-The quadratic term is evaluated at the once-compensated force f1 instead of the true f: the
-difference is 2 k^2 f^3 and k A f^2 terms, 1e-9 of g for k = 30 micro-g/g^2 and A = 1e-3.
+The quadratic term is evaluated at the once-compensated force f1 instead of the true f: what
+that leaves is (I + A)^-1 k (f1^2 - f^2), about 2 k^2 f^3, 2e-9 of g for k = 30 micro-g/g^2 at
+1 g (tests/nav/test_compensation.py).
 
 :meth:`Compensation.of_record_units` is the one place the model's record units (deg/h, ppm,
 micro-g, micro-g/g^2; :mod:`pipeline.archive.metadata.error_model`) become SI, a coefficient

@@ -8,7 +8,15 @@ Layout (body axes X right, Y forward, Z up; see :mod:`pipeline` for conventions)
     [gyro]          bias_dph = [x, y, z], scale_factor_ppm = [x, y, z],
                     misalignment_rad = [[3 x 3]]
     [accelerometer] bias_ug = [x, y, z], scale_factor_ppm = [x, y, z],
-                    misalignment_rad = [[3 x 3]]
+                    misalignment_rad = [[3 x 3]],
+                    quadratic_ugpg2 = [x, y, z] (only where a model has it)
+
+``quadratic_ugpg2`` is the accelerometers' quadratic term k (the ``error_model`` record's
+``accel_quadratic_<i>_ugpg2``), micro-g per g^2 of standard gravity: ``df_i = k_i f_i^2``
+beside the bias and the matrix, which the unit's compensation removes as
+:class:`pipeline.nav.compensation.Compensation` does. A passport without it has no quadratic
+term (k = 0), and a fold that has none to add leaves it out, so such a passport is written as
+before the key existed.
 
 The unit's increments are already compensated by its current passport, so an estimated gyro
 error beta (measured - true) folds in as ``bias_new = bias_old + beta``. Every other field,
@@ -39,7 +47,11 @@ from tomlkit.toml_document import TOMLDocument
 
 from pipeline import __version__
 from pipeline.core.errors import PipelineError
-from pipeline.core.units import DPH_PER_RADPS, RATIO_PER_PPM, UG_PER_MPS2
+from pipeline.core.units import DPH_PER_RADPS, RATIO_PER_PPM, UG_PER_MPS2, UGPG2_PER_S2PM
+
+#: The [accelerometer] key of the quadratic term, and the comment a new one is written with.
+QUADRATIC_KEY = "quadratic_ugpg2"
+QUADRATIC_COMMENT = "micro-g/g^2 (standard gravity): df_i = k_i f_i^2"
 
 
 def _rows(matrix: list[list[float]]) -> Array:
@@ -81,16 +93,24 @@ def load_passport(path: Path) -> TOMLDocument:
     gyro = plain.get("gyro")
     if not isinstance(gyro, dict) or "bias_dph" not in gyro:
         raise PipelineError(f"{path}: passport lacks [gyro] bias_dph = [x, y, z] (deg/h)")
-    bias = gyro["bias_dph"]
+    _check_vector(path, "[gyro] bias_dph", gyro["bias_dph"], "deg/h")
+    accel = plain.get("accelerometer")
+    if isinstance(accel, dict) and QUADRATIC_KEY in accel:
+        _check_vector(path, f"[accelerometer] {QUADRATIC_KEY}", accel[QUADRATIC_KEY],
+                      "micro-g/g^2")
+    return document
+
+
+def _check_vector(path: Path, field: str, value: Any, unit: str) -> None:
+    """Raises PipelineError unless ``value`` is three numbers."""
     if (
-        not isinstance(bias, list)
-        or len(bias) != 3
-        or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in bias)
+        not isinstance(value, list)
+        or len(value) != 3
+        or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
     ):
         raise PipelineError(
-            f"{path}: [gyro] bias_dph: expected three numbers [x, y, z] in deg/h, got {bias!r}"
+            f"{path}: {field}: expected three numbers [x, y, z] in {unit}, got {value!r}"
         )
-    return document
 
 
 def _document(passport: Mapping[str, Any]) -> TOMLDocument:
@@ -169,6 +189,32 @@ def _set_sensor(table: Any, bias_key: str, bias: np.ndarray, matrix: np.ndarray)
     table["misalignment_rad"] = _rows([_floats(row) for row in off])
 
 
+def _fold_quadratic(table: Any, k_ugpg2: np.ndarray) -> None:
+    """Fold the model's quadratic term k [micro-g/g^2] (zero where it has none) into the
+    [accelerometer] ``table``: k_new = k0 + k.
+
+    The unit compensates with its passport (a0, I + A0, k0), so the raw force is
+    (I + A0) f_c + a0 + k0 f_c^2 of its output f_c, and the fit finds f_c = (I + A) f + a + k f^2.
+    Substituted, the raw force's quadratic part is k0 f^2 + k f^2 up to A0 k f^2 and
+    2 k0 f (A f + a): products of two small terms, below 0.2 micro-g for matrices of 1e-3,
+    biases of 1000 micro-g and k up to 50 micro-g/g^2 (a plant's worst), where the model's own
+    form has no room for them (A0 k f^2 couples one axis' term into another's). Written only
+    when the model has a term or the passport had one, so that a passport without it and a
+    model without it give the passport of before.
+    """
+    k = np.asarray(k_ugpg2, dtype=float)
+    if QUADRATIC_KEY not in table and not np.any(k != 0.0):
+        return
+    new = _floats(np.asarray(table.get(QUADRATIC_KEY, [0.0] * 3), dtype=float) + k)
+    if QUADRATIC_KEY in table:
+        table[QUADRATIC_KEY] = new  # its comment, if any, stays beside the new value
+    else:
+        item = tomlkit.item(new)
+        item.comment(QUADRATIC_COMMENT)
+        item.trivia.comment_ws = "  "
+        table[QUADRATIC_KEY] = item
+
+
 def fold_error_model(passport: Mapping[str, Any], model: Any, *,
                      not_observable: Sequence[str] = (), source_sha256: str | None = None,
                      record: str | None = None, date: dt.date | None = None) -> TOMLDocument:
@@ -177,7 +223,8 @@ def fold_error_model(passport: Mapping[str, Any], model: Any, *,
     The unit's increments are compensated by the old passport (bias b0, matrix I + B0), so the
     fitted model (b, I + B) is of what that leaves: the measured rate is
     (I + B0)((I + B) w + b) + b0, i.e. I + B_new = (I + B0)(I + B), b_new = b0 + (I + B0) b
-    (likewise the accelerometers; exact, not to first order). A coefficient that is not
+    (likewise the accelerometers; exact, not to first order). The accelerometers' quadratic
+    term adds, k_new = k0 + k (:func:`_fold_quadratic`). A coefficient that is not
     observable adds nothing (its old value stays); the calibration section lists them
     (``not_observable``, the ``error_model`` record's keys) and the gauge. ``model``: a
     :class:`pipeline.nav.multiposition.ErrorModel`. Comments are kept.
@@ -193,6 +240,7 @@ def fold_error_model(passport: Mapping[str, Any], model: Any, *,
         new_m = old_m @ (np.eye(3) + matrix)
         new_bias = old_bias + old_m @ (bias * unit)
         _set_sensor(out[section], bias_key, new_bias, new_m)
+    _fold_quadratic(out["accelerometer"], c.accel_quadratic_s2pm * UGPG2_PER_S2PM)
     if not isinstance(out.get("calibration"), Table):
         out["calibration"] = tomlkit.table()
     cal = out["calibration"]
