@@ -339,3 +339,38 @@ def test_a_constant_turn_integrates_exactly_whatever_the_blocks():
     for other in tracks[1:]:
         assert np.array_equal(other.time_ns, whole.time_ns)
         np.testing.assert_allclose(other.quat_wxyz, whole.quat_wxyz, rtol=0, atol=1e-13)
+
+
+def test_the_first_position_is_levelled_with_the_quadratic_term_removed():
+    """A unit standing tilted (roll 30 deg, pitch 20 deg) whose accelerometers carry a quadratic
+    term k (300, -200, 500 micro-g/g^2): with the record's k the levelled up axis is the true
+    one to the compensation's 2 k^2 f^3 (at most 2 (500e-6)^2 = 5e-7 of g, so 5e-7 rad); a
+    record without the term (written before its keys) tilts it by the angle between f and
+    f + k f^2, 2.5e-4 rad here."""
+    from pipeline.core.units import UGPG2_PER_S2PM
+    from pipeline.nav.rotations import dcm_from_euler
+
+    c_true = dcm_from_euler(0.0, np.radians(20.0), np.radians(30.0))
+    f_true = c_true.T @ np.array([0.0, 0.0, STANDARD_GRAVITY_MPS2])
+    k_ugpg2 = (300.0, -200.0, 500.0)
+    f_meas = f_true + np.asarray(k_ugpg2) / UGPG2_PER_S2PM * f_true**2
+    n, zeros = 100, (0.0,) * len(coefficient_keys())
+    cols = {"log_time_ns": (np.arange(n) + 1) * 10_000_000,
+            "angular_velocity_radps": np.zeros((n, 3)),
+            "linear_acceleration_mps2": np.tile(f_meas, (n, 1))}
+    older = ErrorModelRecord(zeros, zeros, (True,) * len(zeros), "gauge", ((0.0, 1.0),),
+                             (), (), (), 1.0, 1)
+    with_k = dataclasses.replace(older, nuisance_values=k_ugpg2, nuisance_sigmas=(1.0,) * 3,
+                                 nuisance_observable=(True,) * 3)
+
+    def up_error_rad(record: ErrorModelRecord) -> float:
+        integ = AttitudeIntegrator(record, None, 0.0)
+        integ.start(ImuPlan(0, 0.01, 10, n))
+        integ.add(cols)
+        up = integ.first_attitude()[2]  # C^T Up: the body's up axis
+        return float(np.arccos(np.clip(up @ f_true / np.linalg.norm(f_true), -1.0, 1.0)))
+
+    assert up_error_rad(with_k) < 2.0 * (max(np.abs(k_ugpg2)) * G_PER_UG) ** 2
+    tilt = np.arccos(f_true @ f_meas / np.linalg.norm(f_true) / np.linalg.norm(f_meas))
+    assert tilt > 1e-4
+    assert up_error_rad(older) == pytest.approx(tilt, rel=1e-3)
