@@ -8,10 +8,11 @@ static path of :mod:`pipeline.process.stage` unchanged. :func:`process_error_mod
 and writes a processed archive: the input channels, metadata and attachments, plus the
 ``error_model`` record (:mod:`pipeline.archive.metadata.error_model`) and ``opts.attach``'s
 attachment (``pipeline run``: the certificate), and the passport with
-the whole model folded in (:func:`pipeline.process.passport.fold_error_model`). With
-``--verify OTHER.mcap`` (another multi-position record of the same unit) the whole compensation
-is applied to OTHER's positions and their residuals before and after are noted and written
-(:func:`pipeline.nav.multiposition.verify_error_model`). Nothing is written on failure. A
+the whole model folded in (:func:`pipeline.process.passport.fold_error_model`, the
+accelerometers' quadratic term included where the fit has it). With ``--verify OTHER.mcap``
+(another multi-position record of the same unit) the whole compensation, the quadratic term
+included, is applied to OTHER's positions and their residuals before and after are noted and
+written (:func:`pipeline.nav.multiposition.verify_error_model`). Nothing is written on failure. A
 multi-position record needs the latitude (and height); no reference heading.
 """
 
