@@ -34,6 +34,7 @@ def input_section(result: NoiseResult) -> Section:
              ("rate", Cell(f"{result.rate_hz:g} Hz")),
              ("samples analysed", Cell(f"{result.span.used_samples}")),
              ("still seconds", Cell(result.span.summary())),
+             ("still spans used", Cell(result.span.spans_used())),
              ("longest tau the still seconds support", Cell(f"{result.analysis.max_tau_s:.0f} s"))]
     return Section("Input and its still seconds", [KeyValues(items)], anchor="input")
 

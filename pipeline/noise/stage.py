@@ -19,16 +19,24 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.core.errors import PipelineError
+from pipeline.core.runlength import runs
 from pipeline.core.units import S_PER_NS, samples_in
 from pipeline.core.vocabulary import IMU_DATA_TOPIC, SOURCE_RECORD
+from pipeline.nav.allan_spans import SpansAccumulator
 from pipeline.nav.motion import MotionReport, detect_motion_sums
 from pipeline.nav.noise import NoiseAccumulator, NoiseAnalysis
+from pipeline.nav.pose_motion import pose_motion_sums
+from pipeline.nav.sequence_detect import Sequence, detect_sequence_sums
 
 #: Block of the motion detection [s] (the process stage's).
 BLOCK_S = 1.0
 #: The fewest still seconds the analysis accepts: 2 tau <= their length gives taus up to
 #: 5 s, the least that separates white noise from the rest.
 MIN_SPAN_BLOCKS = 10
+#: Allan deviation [rad/s, m/s^2] at or below which an axis holds no noise, only the rounding
+#: of the running sum of constant increments (1e-16 .. 1e-15 in a noise-free record); the
+#: quietest real units reach 1e-8 at one sample (ARW 1e-4 deg/sqrt(h) at 100 Hz).
+ROUNDING_ADEV = 1e-12
 #: Steps of the unit's sequence counter are compared modulo its wire width (u32).
 SEQUENCE_MODULO = 1 << 32
 #: Gaps of the counter up to this long are filled (:class:`_Filler`) [s].
@@ -60,8 +68,13 @@ class NoiseInput:
 class StillSpan:
     """The still seconds analysed: ``used`` (K,) bool per 1-s block of ``per_block`` samples
     (quiet and not broken by a counter gap), of ``n_samples`` at ``period_s`` [s] (fillers
-    counted); the motion report of the blocks; ``broken_blocks`` seconds holding a gap of the
-    counter too long to fill; ``filled_samples`` in ``filled_gaps`` short gaps filled."""
+    counted); the motion report of the blocks tested (a record that changes pose: its static
+    blocks, each less its pose's medians, :mod:`pipeline.nav.pose_motion`); ``broken_blocks``
+    seconds holding a gap of the counter too long to fill; ``filled_samples`` in
+    ``filled_gaps`` short gaps filled; ``spans`` the block ranges [first, end) analysed each
+    alone, their Allan variances combined (:mod:`pipeline.nav.allan_spans`), in a record of
+    ``poses`` static positions whose ``rotation_blocks`` are left out; no spans: a record of
+    one pose, its still seconds joined."""
 
     used: np.ndarray
     per_block: int
@@ -71,6 +84,9 @@ class StillSpan:
     broken_blocks: int
     filled_samples: int = 0
     filled_gaps: int = 0
+    spans: tuple[tuple[int, int], ...] = ()
+    poses: int = 1
+    rotation_blocks: int = 0
 
     @property
     def used_samples(self) -> int:
@@ -87,17 +103,42 @@ class StillSpan:
         """The whole record's length [s]."""
         return self.n_samples * self.period_s
 
+    def span_s(self) -> np.ndarray:
+        """(S,) length of each span analysed alone [s] (empty: the still seconds joined)."""
+        return np.array([(e - f) * self.per_block * self.period_s for f, e in self.spans])
+
     def summary(self) -> str:
         """One line: what was analysed and why the rest was left out."""
         disturbed = int(np.count_nonzero(~self.motion.quiet))
         filled = (f"; {self.filled_samples} lost sample(s) in {self.filled_gaps} gap(s) of at "
                   "most 1 s filled with the mean increment of the second before"
                   if self.filled_gaps else "")
-        return (f"{self.used_s:.0f} s of {self.record_s:.0f} s analysed, the still seconds "
-                f"joined ({disturbed} disturbed and {self.broken_blocks} gap-broken 1-s blocks "
-                f"left out; disturbed: the rate beyond {self.motion.rate_threshold_dph:.3g} "
-                f"deg/h or the specific force beyond {self.motion.force_threshold_ug:.4g} ug of "
-                f"the medians{filled})")
+        why = (f"disturbed: the rate beyond {self.motion.rate_threshold_dph:.3g} deg/h or the "
+               f"specific force beyond {self.motion.force_threshold_ug:.4g} ug of the medians")
+        if not self.spans:
+            return (f"{self.used_s:.0f} s of {self.record_s:.0f} s analysed, the still seconds "
+                    f"joined ({disturbed} disturbed and {self.broken_blocks} gap-broken 1-s "
+                    f"blocks left out; {why}{filled})")
+        rotations_s = self.rotation_blocks * self.per_block * self.period_s
+        return (f"{self.used_s:.0f} s of {self.record_s:.0f} s analysed in {len(self.spans)} "
+                f"still spans of {self.poses} poses, each alone ({rotations_s:.0f} s of "
+                f"rotations, {disturbed} disturbed and {self.broken_blocks} gap-broken 1-s "
+                f"blocks left out; {why} of each pose{filled})")
+
+    def spans_used(self) -> str:
+        """The page's "still spans used": which seconds went into the fit, and how."""
+        if not self.spans:
+            return ("one: the record stands in one pose; its still seconds joined, one Allan "
+                    "variance, one fit; Kalibr's values are that fit's worst axis")
+        lengths = np.sort(self.span_s())
+        shared_s = (lengths[-2] if len(lengths) > 1 else lengths[-1]) / 2.0
+        return (f"{len(self.spans)} spans of {self.poses} poses, {lengths[0]:.0f} to "
+                f"{lengths[-1]:.0f} s ({lengths.sum():.0f} s in all): the Allan variance of each "
+                "span alone (never across a rotation or a disturbance), combined per tau "
+                "weighted by its count of terms, and one fit to the combination; taus up to "
+                f"{shared_s:.0f} s hold several spans, the longer ones the longest span's alone. "
+                "Kalibr's values are this fit's worst axis: the noise densities from every "
+                "span, the random walks from the longest taus")
 
 
 @dataclass(frozen=True)
@@ -198,10 +239,14 @@ class _BlockSums:
 
 
 def find_still_span(source: NoiseInput) -> StillSpan:
-    """Pass 1 over ``source``: its quiet 1-s blocks without a counter gap.
+    """Pass 1 over ``source``: its quiet 1-s blocks without a counter gap. A record that turns
+    between poses (a rotation of :data:`pipeline.nav.sequence_detect.MIN_TURN_DEG` or more
+    between two static intervals) is judged pose by pose and analysed in still spans
+    (:func:`_pose_spans`); any other against its medians, its still seconds joined.
 
     Raises:
-        PipelineError: fewer than 3 blocks, or fewer than :data:`MIN_SPAN_BLOCKS` still ones.
+        PipelineError: fewer than 3 blocks, or fewer than :data:`MIN_SPAN_BLOCKS` still ones
+            (a record that changes pose: in its longest still span).
     """
     acc = _BlockSums()
     filler = _Filler()
@@ -211,9 +256,12 @@ def find_still_span(source: NoiseInput) -> StillSpan:
     if acc.per_block == 0 or len(dtheta) < 3:
         raise PipelineError(f"{source.name}: {acc.n} samples: expected at least 3 s of record "
                             "for the noise analysis")
+    broken = acc.broken(len(dtheta))
+    seq = detect_sequence_sums(dtheta, dv, period_s=acc.period_s, per_block=acc.per_block)
+    if seq.turns >= 1:
+        return _pose_spans(source.name, (dtheta, dv), seq, broken, acc, filler)
     motion = detect_motion_sums(dtheta, dv, period_s=acc.period_s, n_samples=acc.n,
                                 block_s=BLOCK_S)
-    broken = acc.broken(len(dtheta))
     used = motion.quiet & ~broken
     if np.count_nonzero(used) < MIN_SPAN_BLOCKS:
         raise PipelineError(
@@ -227,9 +275,54 @@ def find_still_span(source: NoiseInput) -> StillSpan:
                      filled_samples=filler.filled_samples, filled_gaps=filler.filled_gaps)
 
 
+def _pose_spans(name: str, sums: tuple[np.ndarray, np.ndarray], seq: Sequence,
+                broken: np.ndarray, acc: _BlockSums, filler: _Filler) -> StillSpan:
+    """The still spans of a record that changes pose: each pose's blocks against its own
+    medians (:func:`pipeline.nav.pose_motion.pose_motion_sums`), the runs of quiet, gap-free
+    blocks of one pose (module docstring of :mod:`pipeline.nav.allan_spans`)."""
+    poses = pose_motion_sums(*sums, seq, period_s=acc.period_s, block_s=BLOCK_S)
+    used = poses.quiet & ~broken
+    first, last = runs(np.where(used, poses.pose, -1))
+    spans = tuple((int(f), int(e)) for f, e in zip(first, last + 1, strict=True) if used[f])
+    longest = max((e - f for f, e in spans), default=0)
+    if poses.motion is None or longest < MIN_SPAN_BLOCKS:
+        raise PipelineError(
+            f"{name}: {len(seq.static)} poses, {seq.turns} rotations: the longest still, "
+            f"gap-free span is {longest} s ({int(np.count_nonzero(used))} such seconds of "
+            f"{len(used)} in {len(spans)} spans): expected at least {MIN_SPAN_BLOCKS} s in one "
+            f"pose ({poses.disturbed_blocks} disturbed, {int(np.count_nonzero(broken))} "
+            "gap-broken seconds)")
+    return StillSpan(used=used, per_block=acc.per_block, n_samples=acc.n,
+                     period_s=acc.period_s, motion=poses.motion,
+                     broken_blocks=int(np.count_nonzero(broken)), spans=spans,
+                     poses=len(seq.static), rotation_blocks=poses.rotation_blocks,
+                     filled_samples=filler.filled_samples, filled_gaps=filler.filled_gaps)
+
+
+def _span_slices(span: StillSpan, at: int, n: int) -> Iterator[tuple[int, slice]]:
+    """(index into ``span.spans``, slice of the chunk) of the samples ``at .. at + n`` of the
+    record that lie in a span analysed alone, in order."""
+    per = span.per_block
+    for i, (f, e) in enumerate(span.spans):
+        lo, hi = max(f * per, at), min(e * per, at + n)
+        if lo < hi:
+            yield i, slice(lo - at, hi - at)
+
+
 def analyse_span(source: NoiseInput, span: StillSpan) -> NoiseAnalysis:
     """Pass 2: the noise analysis of the still seconds of ``source``, joined (the samples
-    past the last whole second are left out)."""
+    past the last whole second are left out), or of each of its spans alone, combined."""
+    if span.spans:
+        spans = SpansAccumulator(span.period_s, [(e - f) * span.per_block
+                                                 for f, e in span.spans])
+        at = 0
+        for chunk in _Filler().chunks(source):
+            n = len(chunk.dtheta_rad)
+            for i, part in _span_slices(span, at, n):
+                spans.update(i, np.asarray(chunk.dtheta_rad[part], float),
+                             np.asarray(chunk.dv_mps[part], float))
+            at += n
+        return spans.result()
     acc = NoiseAccumulator(span.period_s, span.used_samples)
     at = 0
     k = len(span.used)
@@ -247,10 +340,28 @@ def analyse_span(source: NoiseInput, span: StillSpan) -> NoiseAnalysis:
     return acc.result()
 
 
+def check_noise(name: str, analysis: NoiseAnalysis) -> None:
+    """Refuse an analysis with no noise in it: every axis's Allan deviation at or below
+    :data:`ROUNDING_ADEV` at every tau (a noise-free simulation, whose increments are constant
+    within each still span, leaves only the rounding of the running sums: a fit of it would
+    be a fit of nothing).
+
+    Raises:
+        PipelineError: no axis above the floor.
+    """
+    if np.all(np.sqrt(analysis.allan.avar) <= ROUNDING_ADEV):
+        raise PipelineError(
+            f"{name}: no noise to analyse: the Allan deviation of every axis is at most "
+            f"{ROUNDING_ADEV:g} rad/s, m/s^2 at every tau (a noise-free record: its increments "
+            "are constant within each still span up to rounding)")
+
+
 def analyse_input(source: NoiseInput) -> NoiseResult:
-    """Find the still seconds of ``source`` and analyse their noise (two passes)."""
+    """Find the still seconds of ``source`` and analyse their noise (two passes); a record
+    with no noise is refused (:func:`check_noise`)."""
     span = find_still_span(source)
     analysis = analyse_span(source, span)
+    check_noise(source.name, analysis)
     return NoiseResult(name=source.name, topic=source.topic, rate_hz=1.0 / span.period_s,
                        span=span, analysis=analysis)
 

@@ -1,0 +1,148 @@
+"""The Allan variance of several still spans of one record, combined, and its IEEE 952 fit.
+
+A record that changes pose (a turntable sequence, a unit turned by hand) stands still in
+pieces. The overlapping estimator (:mod:`pipeline.nav.allan`) runs on each span alone, never
+across a rotation or a disturbance (a second difference across one would hold the step between
+two poses' Earth-rate and gravity projections); at each tau the spans' estimates are averaged,
+each weighted by its count of terms (the positions it summed, M_i):
+
+    AVAR(tau) = sum_i M_i(tau) AVAR_i(tau) / M(tau),   M = sum_i M_i,
+
+the mean square second difference over every position of every span. The spans are
+independent, so with w_i = M_i / M the combined estimate's variance is sum_i w_i^2 Var_i: its
+equivalent degrees of freedom per noise exponent are 1 / sum_i (w_i^2 / EDF_i) and its
+covariance across taus a, b is sum_i w_ia w_ib Cov_i(a, b), from each span's
+:func:`pipeline.nav.noise_terms.edf_table` and :func:`~pipeline.nav.noise_terms.
+covariance_basis`. A tau a span is too short for has no term of it (w = 0), so the longest
+taus are the longest span's alone. These go into the fit of one record,
+:func:`pipeline.nav.noise_terms.fit_axis`, per axis; a single span gives exactly
+:func:`pipeline.nav.noise.analysis_from_allan` of it.
+
+The one approximation: when the fit tries the correlated (Markov) terms it makes their share of
+the covariance from one record length; it is given the longest span's, whose positions are a
+subset of the combined ones at every tau, so those entries come out too large (wider
+intervals), never too small.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.core.errors import PipelineError
+from pipeline.nav.allan import DEFAULT_OVERLAP, AllanAccumulator, AllanVariance, octave_max_m
+from pipeline.nav.allan_cov import N_RANDOM
+from pipeline.nav.noise import NoiseAnalysis
+from pipeline.nav.noise_terms import covariance_basis, edf_table, fit_axis
+
+#: Columns of a noise analysis: gyro X, Y, Z, accelerometer X, Y, Z.
+N_COLUMNS = 6
+
+
+@dataclass(frozen=True)
+class CombinedAllan:
+    """The spans' Allan variances combined (module docstring).
+
+    allan: the combined estimate (``count`` the positions of every span, ``n_samples`` the
+    increments of every span); edf_by_alpha: its EDF per noise exponent (as
+    :func:`pipeline.nav.noise_terms.edf_table`); cov_by_term: its covariance basis (as
+    :func:`~pipeline.nav.noise_terms.covariance_basis`); longest_samples: the longest span's
+    increments; spans: how many were combined.
+    """
+
+    allan: AllanVariance
+    edf_by_alpha: dict[int, np.ndarray]
+    cov_by_term: np.ndarray
+    longest_samples: int
+    spans: int
+
+
+def _check(parts: Sequence[AllanVariance], longest: AllanVariance) -> None:
+    for p in parts:
+        t = len(p.taus_s)
+        if (p.period_s != longest.period_s or p.avar.shape[1] != longest.avar.shape[1]
+                or not np.array_equal(p.m, longest.m[:t])
+                or not np.array_equal(p.stride, longest.stride[:t])):
+            raise PipelineError("Allan variance of spans: expected one period, one set of "
+                                "columns and the same octave taus and strides in every span")
+
+
+def combine_allan(parts: Sequence[AllanVariance]) -> CombinedAllan:
+    """The Allan variances of still spans of one record (same period, columns and octaves),
+    combined per tau weighted by their counts of terms, with the EDF and covariance of the
+    combination (module docstring).
+
+    Raises:
+        PipelineError: no span with a tau, or spans of different periods, columns or octaves.
+    """
+    parts = [p for p in parts if len(p.taus_s)]
+    if not parts:
+        raise PipelineError("Allan variance of spans: no span long enough for one tau")
+    longest = max(parts, key=lambda p: (len(p.taus_s), p.n_samples))
+    _check(parts, longest)
+    if len(parts) == 1:  # the record's own tables, bit for bit
+        return CombinedAllan(longest, edf_table(longest.m, longest.stride, longest.n_samples),
+                             covariance_basis(longest.taus_s, longest.m, longest.stride,
+                                              longest.n_samples), int(longest.n_samples), 1)
+    n_tau = len(longest.taus_s)
+    counts = np.zeros((len(parts), n_tau))
+    sums = np.zeros((n_tau, longest.avar.shape[1]))
+    for i, p in enumerate(parts):
+        t = len(p.taus_s)
+        counts[i, :t] = p.count
+        sums[:t] += p.count[:, None] * p.avar
+    total = counts.sum(axis=0)
+    w = counts / total
+    inv_edf: dict[int, np.ndarray] = {}
+    cov = np.zeros((n_tau, n_tau, N_RANDOM, N_RANDOM))
+    made: dict[int, tuple[dict[int, np.ndarray], np.ndarray]] = {}
+    for i, p in enumerate(parts):
+        t = len(p.taus_s)
+        if p.n_samples not in made:  # spans of one length share their tables
+            made[p.n_samples] = (edf_table(p.m, p.stride, p.n_samples),
+                                 covariance_basis(p.taus_s, p.m, p.stride, p.n_samples))
+        edf_i, cov_i = made[p.n_samples]
+        for alpha, e in edf_i.items():
+            inv_edf.setdefault(alpha, np.zeros(n_tau))[:t] += w[i, :t] ** 2 / e
+        cov[:t, :t] += np.einsum("a,b,abjk->abjk", w[i, :t], w[i, :t], cov_i)
+    allan = AllanVariance(taus_s=longest.taus_s, m=longest.m, stride=longest.stride,
+                          count=total.astype(np.int64), avar=sums / total[:, None],
+                          n_samples=int(sum(p.n_samples for p in parts)),
+                          period_s=longest.period_s)
+    return CombinedAllan(allan, {a: 1.0 / v for a, v in inv_edf.items()}, cov,
+                         int(longest.n_samples), len(parts))
+
+
+def analysis_of_spans(parts: Sequence[AllanVariance]) -> NoiseAnalysis:
+    """The IEEE 952 terms of the six columns (gyro X, Y, Z, accelerometer X, Y, Z) fitted to
+    the spans' Allan variances combined (:func:`combine_allan`)."""
+    comb = combine_allan(parts)
+    a = comb.allan
+    if a.avar.shape[1] != N_COLUMNS:
+        raise PipelineError(f"noise analysis: {a.avar.shape[1]} columns: expected 6 "
+                            "(gyro X, Y, Z, accelerometer X, Y, Z)")
+    fits = [fit_axis(a.taus_s, a.m, a.stride, a.avar[:, j], comb.longest_samples,
+                     comb.edf_by_alpha, comb.cov_by_term) for j in range(N_COLUMNS)]
+    return NoiseAnalysis(allan=a, gyro=(fits[0], fits[1], fits[2]),
+                         accel=(fits[3], fits[4], fits[5]), max_tau_s=float(a.taus_s[-1]))
+
+
+class SpansAccumulator:
+    """Chunk-by-chunk noise analysis of several still spans: one Allan accumulator per span
+    (its length known in advance, ``span_samples``), fed (dtheta_rad, dv_mps) chunks (n, 3)
+    of span ``i`` in its record order; :meth:`result` combines them."""
+
+    def __init__(self, period_s: float, span_samples: Sequence[int],
+                 overlap: int | None = DEFAULT_OVERLAP) -> None:
+        self._accs = [AllanAccumulator(N_COLUMNS, period_s, octave_max_m(n), overlap)
+                      for n in span_samples]
+
+    def update(self, span: int, dtheta_rad: np.ndarray, dv_mps: np.ndarray) -> None:
+        """Add the next increments (n, 3) [rad], [m/s] of span ``span``."""
+        self._accs[span].update(dtheta_rad, dv_mps)
+
+    def result(self) -> NoiseAnalysis:
+        """The analysis of the spans fed so far, combined."""
+        return analysis_of_spans([acc.result() for acc in self._accs])
