@@ -1,8 +1,9 @@
-"""The noise analysis on every real record the project ships (issue 29): on the still span the
-noise stage finds, the fitted Allan deviation follows the measured one from 1 s to the longest
-tau, for gyros and accelerometers; a record with no still span long enough, or no noise, is
-refused in one line. The table of these ratios comes from ``benchmarks/noise_real.py``
-(``benchmarks/README.md``), whose test this is."""
+"""The noise analysis on every real record the project ships (issue 29): on the still seconds
+the noise stage finds (a record that changes pose: its still spans, pose by pose), the fitted
+Allan deviation follows the measured one from 1 s to the longest tau, for gyros and
+accelerometers; a record with no still span long enough, or no noise, is refused in one line.
+The table of these ratios comes from ``benchmarks/noise_real.py`` (``benchmarks/README.md``),
+whose test this is."""
 
 from __future__ import annotations
 
@@ -14,17 +15,18 @@ from pipeline.core.errors import PipelineError
 from pipeline.core.units import MPS2_PER_UG
 from pipeline.noise.stage import NoiseResult, analyse_input
 
-#: Records with no still span the noise stage accepts (at least 10 still, gap-free seconds):
-#: the PX4 log is 6.5 s long; the hand-turned and turntable records change pose every few tens
-#: of seconds, and the disturbed seconds are found against the whole record's medians, so no
-#: pose's seconds are quiet (imu_tk-xsens's first 50 s are still: a still span found per pose
-#: would give them).
-REFUSED = ("px4-sample", "imucal-ferraris", "imu_tk-xsens", "psins-sysclbt")
+#: Records the noise stage refuses, and the words of the reason: the PX4 log is 6.5 s long and
+#: the Ferraris session's poses hold 3-5 still seconds each (at least 10 in one piece give the
+#: taus up to 5 s that separate white noise from the rest); PSINS's turntable record is a
+#: noise-free simulation.
+REFUSED = {"px4-sample": "expected at least 10", "imucal-ferraris": "expected at least 10 s in "
+           "one pose", "psins-sysclbt": "no noise to analyse"}
 #: (record, sensor, axis) where the fit does not yet follow the measured deviation within
 #: 25 % (benchmarks/README.md gives the ratios): held to the worst ratio measured instead.
 NOT_YET = {("psins-lasergyro", "gyro", "y"): 1.30, ("psins-lasergyro", "accel", "y"): 1.40,
            ("psins-lasergyro", "accel", "z"): 1.60, ("psins-insgpseo", "accel", "y"): 5.5,
-           ("psins-insgpseo", "accel", "z"): 2.6}
+           ("psins-insgpseo", "accel", "z"): 2.6, ("imu_tk-xsens", "gyro", "x"): 1.55,
+           ("imu_tk-xsens", "accel", "z"): 5.5}
 
 
 @pytest.fixture(scope="module")
@@ -38,11 +40,12 @@ def results(tmp_path_factory) -> dict[str, NoiseResult | str]:
     return out
 
 
-@pytest.mark.parametrize("name", ["psins-lasergyro", "psins-insgpseo"])
+@pytest.mark.parametrize("name", ["psins-lasergyro", "psins-insgpseo", "imu_tk-xsens"])
 def test_the_fit_follows_the_measured_deviation(results, name: str) -> None:
     # Issue 29's test: within 25 % of the measured deviation, or inside its 68 % band where
     # that band is wider, at every tau from 1 s to the longest supported, every axis (the
-    # lasergyro's 1390 still seconds give 10 such taus, the insgpseo's 62 give 5).
+    # lasergyro's 1390 still seconds give 10 such taus, the insgpseo's 62 give 5, the Xsens
+    # unit's longest pose, 49 s, gives 5).
     result = results[name]
     assert isinstance(result, NoiseResult), result
     for r in axis_results(result.analysis):
@@ -57,10 +60,26 @@ def test_the_fit_follows_the_measured_deviation(results, name: str) -> None:
 @pytest.mark.parametrize("name", REFUSED)
 def test_a_record_with_no_still_span_is_refused_in_one_line(results, name: str) -> None:
     # no fit of nonsense: one line naming the record, the still seconds found and the least
-    # the analysis takes
+    # the analysis takes (or that there is no noise)
     result = results[name]
     assert isinstance(result, str), name
-    assert "\n" not in result and "expected at least 10" in result, result
+    assert "\n" not in result and REFUSED[name] in result, result
+
+
+def test_the_hand_turned_record_is_analysed_pose_by_pose(results) -> None:
+    # imu_tk's Xsens unit, turned by hand through 33 poses: against the whole record's medians
+    # none of its seconds was quiet; pose by pose every static interval's seconds are (a MEMS
+    # unit's own noise sets the rate threshold, hundreds of deg/h), its first pose's 50 s
+    # (less a second at its end) the longest span, and the longest tau is that span's
+    result = results["imu_tk-xsens"]
+    assert isinstance(result, NoiseResult), result
+    span = result.span
+    assert span.poses == 33 and len(span.spans) == 33
+    lengths = span.span_s()
+    assert lengths.max() == pytest.approx(49.0) and lengths.argmax() == 0
+    assert 170.0 <= span.used_s <= 190.0
+    assert result.analysis.max_tau_s <= lengths.max() / 2.0
+    assert span.motion.rate_threshold_dph > 100.0
 
 
 def test_a_correlated_term_where_the_five_cannot_follow_and_its_keys(results) -> None:
