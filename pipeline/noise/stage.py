@@ -8,6 +8,14 @@ input and 48 bytes a second) and finds the disturbed seconds with the motion det
 most 1 s are filled first, as the process stage fills them). Pass 2 feeds the quiet, unbroken
 seconds, joined, to :class:`pipeline.nav.noise.NoiseAccumulator`: the analysis of the
 certificate's noise section, which the process stage makes of the quiet samples alike.
+
+A record that turns between poses (the sequence detection of
+:mod:`pipeline.nav.sequence_detect` finds a rotation of 10 deg or more) has no seconds quiet
+against its medians; its disturbed seconds are found pose by pose
+(:mod:`pipeline.nav.pose_motion`), and pass 2 feeds each still span (the quiet, unbroken
+seconds of one pose in a row) to its own Allan accumulator, the spans combined per tau by their
+counts of terms (:mod:`pipeline.nav.allan_spans`; docs/method.md section 5b). A record of one
+pose is analysed as before, bit for bit.
 """
 
 from __future__ import annotations
