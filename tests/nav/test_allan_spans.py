@@ -6,6 +6,8 @@ increments of standard deviation N sqrt(T)), whose Allan variance is N^2 / tau e
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -59,27 +61,26 @@ def test_the_combination_is_the_mean_square_difference_over_every_span() -> None
 
 
 def test_the_spread_of_the_combination_is_its_stated_covariance() -> None:
-    # 600 draws of four spans of unequal length of white rate noise (N = 1, T = 1): the sample
-    # variance of the combined estimate at the first four taus against the diagonal of the
-    # combined covariance (each span's exact covariance, weighted by its share of the terms),
-    # within 20 % (the sample variance of 600 near-Gaussian values scatters by
-    # sqrt(2 / 600) = 6 %: about 3 sd), and the correlation of neighbouring taus within 0.15
-    # (its own scatter about 1 / sqrt(600) = 0.04)
+    # 4000 draws of four spans of unequal length of white rate noise (N = 1, T = 1): the
+    # sample variance of the combined estimate at the first four taus against the diagonal of
+    # the combined covariance (each span's exact covariance, weighted by its share of the
+    # terms squared), within 8 % (the sample variance of 4000 near-Gaussian values scatters by
+    # sqrt(2 / 4000) = 2.2 %: 3.6 sd), and the correlation of neighbouring taus within 0.06
+    # (its own scatter about 1 / sqrt(4000) = 0.016)
     rng = np.random.default_rng(3)
     lengths = (2000, 900, 500, 300)
-    draws = []
-    for _ in range(600):
-        parts = [allan_variance(rng.normal(0.0, 1.0, (n, 1)), period_s=1.0) for n in lengths]
-        draws.append(sum(p.count[:4] * p.avar[:4, 0] for p in parts)
-                     / sum(p.count[:4] for p in parts))
-    comb = combine_allan(parts)
+    # the draws as 4000 columns of each span (every column its own record)
+    parts = [allan_variance(rng.normal(0.0, 1.0, (n, 4000)), period_s=1.0) for n in lengths]
+    draws = (sum(p.count[:4, None] * p.avar[:4] for p in parts)
+             / sum(p.count[:4, None] for p in parts)).T
+    comb = combine_allan([dataclasses.replace(p, avar=p.avar[:, :1]) for p in parts])
     white = np.array([0.0, 1.0, 0.0, 0.0])  # the basis's coefficients: N^2 = 1 alone
     cov = np.einsum("abjk,j,k->ab", comb.cov_by_term[:4, :4], white, white)
-    measured = np.cov(np.array(draws), rowvar=False)
-    assert np.diag(measured) == pytest.approx(np.diag(cov), rel=0.2)
+    measured = np.cov(draws, rowvar=False)
+    assert np.diag(measured) == pytest.approx(np.diag(cov), rel=0.08)
     corr = measured / np.sqrt(np.outer(np.diag(measured), np.diag(measured)))
     stated = cov / np.sqrt(np.outer(np.diag(cov), np.diag(cov)))
-    assert np.abs(np.diag(corr, 1) - np.diag(stated, 1)).max() < 0.15
+    assert np.abs(np.diag(corr, 1) - np.diag(stated, 1)).max() < 0.06
     # the EDF follows the same weights: with equal shares it is the spans' EDF summed
     half = combine_allan([allan_variance(rng.normal(0.0, 1.0, (1000, 1)), period_s=1.0)
                           for _ in range(2)])
