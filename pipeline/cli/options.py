@@ -409,5 +409,7 @@ KALIBR_BOUND = option(
     "kalibr_bound", KalibrBound, KalibrBound.ESTIMATE, "--kalibr-bound",
     help="Which value --kalibr writes: the estimate, or the upper end of its 68 % (upper68) or "
          "95 % (upper95) interval, instead of an inflation factor.", rich_help_panel=KALIBR)
-#: How ``pipeline noise`` reads its input: those of ingest but --no-attach (nothing is written).
-NOISE_SOURCE_OPTIONS = SOURCE_OPTIONS[:-1]
+#: How ``pipeline noise`` reads its input: those of ingest but --no-attach (nothing is written);
+#: --format-spec kept, so that a unit's own dump described by a format file is read as ingest
+#: reads it.
+NOISE_SOURCE_OPTIONS = tuple(o for o in SOURCE_OPTIONS if o is not NO_ATTACH)

@@ -7,6 +7,8 @@ whose test this is."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from benchmarks.noise_real import TAU_MIN_S, TOLERANCE, axis_results, records
@@ -99,3 +101,18 @@ def test_a_correlated_term_where_the_five_cannot_follow_and_its_keys(results) ->
     assert "markov" in str(back["accel_fit_terms_x"])
     assert not any(result.analysis.gyro[i].markov for i in range(3))  # five terms do there
     assert not any(k.startswith(("gyro_markov", "gyro_angle_markov")) for k in back)
+
+
+def test_the_command_reads_a_dump_its_format_file_describes(tmp_path) -> None:
+    # --format-spec, as ingest takes it: the PSINS turntable record read straight from its
+    # float32 file and refused in one line for what it is (noise-free), nothing written
+    from tests.support.cli_subprocess import pipeline_cli
+
+    logs = Path(__file__).resolve().parents[2] / "sample_logs" / "psins-sysclbt"
+    page = tmp_path / "n.html"
+    done = pipeline_cli("noise", str(logs / "imusysclbt.bin"), "--format-spec",
+                        str(logs / "imusysclbt.format.toml"), "-o", str(page))
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "imusysclbt.bin: no noise to analyse" in lines[0], done.stderr
+    assert not page.exists()
