@@ -20,6 +20,7 @@ import pytest
 
 from pipeline.core.errors import PipelineError
 from pipeline.core.units import DPH_PER_RADPS
+from pipeline.nav.allan import edf_oadev
 from pipeline.nav.earth import RATE_RADPS, gravity_mps2
 from pipeline.nav.rotations import dcm_from_euler
 from pipeline.sim.config import PRESETS, SimConfig, config_from_options, parse_misalign
@@ -142,6 +143,40 @@ def test_bias_random_walk_grows_as_sqrt_time():
                                    rtol=1e-9, atol=1e-9)
     rms = np.sqrt(np.mean(np.square(ends)))
     assert rms == pytest.approx(3600.0 * math.sqrt(100 / 3600), rel=0.5)
+
+
+@pytest.mark.parametrize("sensor", ["gyro", "accel"])
+def test_bias_random_walk_allan_variance_is_the_closed_form(sensor):
+    # The walk alone (IEEE 952 rate random walk K) against its closed form at every octave
+    # tau = m T from 1 s to 1024 s, 8 records x 3 axes of 20,000 s at 1 Hz pooled. A bias held
+    # over each sample and stepped by K sqrt(T) between samples has the Allan variance
+    # K^2 T (2 m^2 + 1) / (6 m) exactly (each step enters the difference of the two cluster
+    # means with weight (p - 1) / m in the first cluster and (m - p + 1) / m in the second),
+    # which is K^2 tau / 3 + K^2 T^2 / (6 tau): the continuous sigma^2 = K^2 tau / 3 to 1 / (2
+    # m^2). Tolerance: 4 sigma of the pooled mean, sigma = sqrt(2 / EDF) with EDF the sum of
+    # the 24 columns' (Greenhall, alpha = -2): 0.9 % at 1 s, 28 % at 1024 s. A K off by 1 %,
+    # a walk filtered or held over the wrong sample, or entering the increment integrated
+    # twice (slope tau^3) fails the short taus.
+    n, period_s = 20_000, 1.0
+    m = 2 ** np.arange(11)
+    if sensor == "gyro":
+        kw = dict(gyro_bias_rw_dph_per_sqrt_h=1.0)
+        k_si = 1.0 / DPH_PER_RADPS / 60.0  # rad/s per sqrt(s)
+    else:
+        kw = dict(accel_bias_rw_ug_per_sqrt_h=1000.0)
+        k_si = 1000.0 * 9.80665e-6 / 60.0  # m/s^2 per sqrt(s)
+    avar = []
+    for seed in range(8):
+        cfg = SimConfig(duration_s=n * period_s, rate_hz=1.0 / period_s, seed=seed, **kw,
+                        **QUIET)
+        rec, _ = simulate_record(cfg)
+        inc = rec.dtheta_rad if sensor == "gyro" else rec.dv_mps
+        avar.append([overlapping_adev(inc - inc[0], period_s, float(mi) * period_s) ** 2
+                     for mi in m])
+    pooled = np.asarray(avar).mean(axis=(0, 2))  # (taus,) over seeds and axes
+    closed = k_si**2 * period_s * (2.0 * m**2 + 1.0) / (6.0 * m)
+    edf = edf_oadev(-2, m, np.ones_like(m), n) * 24
+    np.testing.assert_array_less(np.abs(pooled / closed - 1.0), 4.0 * np.sqrt(2.0 / edf))
 
 
 def test_time_sequence_status_temperature():
