@@ -61,12 +61,15 @@ def nnls(a: np.ndarray, b: np.ndarray, maxiter: int | None = None) -> tuple[np.n
                 z = y
                 break
             # step from y (feasible) towards z until the first coefficient that z would make
-            # negative reaches 0 (y - z > 0 there unless both are 0: then no step); it leaves
+            # negative reaches 0 (y - z > 0 there unless both are 0: then no step); it leaves,
+            # set to 0 exactly: y + alpha (z - y) leaves it at rounding (2e-16), still > 0, and
+            # the loop would take the same step again and again until the step limit
             bad = passive & (z <= 0.0)
             gap = y[bad] - z[bad]
-            alpha = float(np.min(np.where(gap > 0.0, y[bad] / np.where(gap > 0.0, gap, 1.0),
-                                          0.0)))
-            y = y + alpha * (z - y)
+            steps = np.where(gap > 0.0, y[bad] / np.where(gap > 0.0, gap, 1.0), 0.0)
+            first_out = int(np.flatnonzero(bad)[np.argmin(steps)])
+            y = y + float(steps.min()) * (z - y)
+            y[first_out] = 0.0
             passive &= y > 0.0
             y[~passive] = 0.0
             first = False

@@ -106,3 +106,31 @@ def test_nnls_equals_scipy_nnls_on_random_and_noise_fit_problems():
         np.testing.assert_allclose(x, want, rtol=0, atol=1e-10 * max(1.0, np.abs(want).max()))
         assert r == pytest.approx(r_want, rel=1e-10, abs=1e-14)
     assert active > 50  # the bounds bind in many of them: the active set is exercised
+
+
+def test_nnls_solves_every_short_weighted_noise_design():
+    """The noise fit's problems over few taus (a fit's tail, a short record): 1300 weighted
+    IEEE 952 designs of 4-9 octaves with random coefficients spanning 4 decades and 30 %
+    scatter, each solved (no step limit reached) and equal to scipy's. Here a step that
+    brought a coefficient to its bound left it at rounding (2e-16) instead of 0, and the loop
+    repeated that step until the limit: 1 of these 1300 problems (2 of 12,000) and 2 of 100
+    long simulated records (200,000 s at 1 Hz, one accelerometer axis each) raised "nnls: no
+    solution in 200 steps"; the problems are drawn once from a fixed seed."""
+    from scipy.optimize import nnls as scipy_nnls
+
+    from pipeline.nav.nnls import nnls
+    from pipeline.nav.noise_terms import design
+
+    rng = np.random.default_rng(0)
+    for _ in range(1300):
+        k = int(rng.integers(4, 10))
+        taus = 2.0 ** (np.arange(k) + rng.integers(0, 12))
+        g = design(taus)
+        c = (np.abs(rng.normal(size=5)) * 10.0 ** rng.uniform(-2, 2, size=5)
+             * np.array([1.0, 1.0, 1.0, 1e-4, 1e-8]))
+        y = g @ c * np.exp(0.3 * rng.normal(size=k))
+        aw = g / y[:, None]  # weights 1 / AVAR, as the fit's first pass
+        aw /= np.linalg.norm(aw, axis=0)
+        x, _ = nnls(aw, np.ones(k), maxiter=200)
+        want, _ = scipy_nnls(aw, np.ones(k))
+        np.testing.assert_allclose(x, want, rtol=0, atol=1e-9 * max(1.0, np.abs(want).max()))
