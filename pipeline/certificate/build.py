@@ -241,11 +241,12 @@ def biases_section(b: Biases, c: Conditions, data: CertificateData) -> Section:
 #: Short names of the IEEE 952 terms in the fit table (the record's full names in TERMS order).
 _TERM_SHORT = {"quantization": "Q", "white": "N", "bias_instability": "B",
                "rate_random_walk": "K", "rate_ramp": "R", "angle_markov": "bounded angle",
-               "markov": "Markov rate"}
+               "markov": "Markov rate", "sine": "sinusoid"}
 
 
 def _markov_cell(n: Noise, sensor: str, axis: str) -> Cell:
-    """The correlated terms of one axis's fit: sigma (68 % interval) and correlation time."""
+    """The correlated and sinusoidal terms of one axis's fit: sigma or amplitude (68 %
+    interval) and correlation time T or period P."""
     parts = []
     for f_sensor, name, stem, unit, _factor in MARKOV_FIELDS:
         if f_sensor != sensor:
@@ -256,8 +257,9 @@ def _markov_cell(n: Noise, sensor: str, axis: str) -> Cell:
         t = m.sigma
         value = (f"{sig(t.value)} ({sig(t.lo)} .. {sig(t.hi)})" if t.resolved
                  else f"< {sig(t.value)}")
+        time = "P" if name == "sine" else "T"
         parts.append(f"{_TERM_SHORT[name]} {value} {UNIT_TEXT.get(unit, unit)}, "
-                     f"T {sig(m.tau_s)} s")
+                     f"{time} {sig(m.tau_s)} s")
     return Cell("; ".join(parts) or "none")
 
 
@@ -284,7 +286,8 @@ def fit_table(n: Noise) -> Table:
                  [Cell(name), Cell("terms fitted"), *terms],
                  [Cell(name), Cell("chi-square / dof"), *chi2]]
         if any(f is not None and set(f.terms) & set(MARKOV_NAMES) for f in fits):
-            rows.append([Cell(name), Cell("correlated terms (sigma, T)"),
+            rows.append([Cell(name), Cell("correlated terms (sigma, T), sinusoid (amplitude, "
+                                          "period P)"),
                          *[_markov_cell(n, sensor, a) for a in AXIS_KEYS]])
     return Table(["sensor", "IEEE 952 fit", "X", "Y", "Z"], rows,
                  "The terms are fitted (non-negative least squares) to the octave taus from the "
@@ -292,8 +295,10 @@ def fit_table(n: Noise) -> Table:
                  "level against the Allan estimates' covariance; shorter taus, dominated by "
                  "structure the model lacks (dither, filters), are left out. IEEE 952 Annex C's "
                  "correlated terms (a bounded angle, a first-order Markov rate) join only where "
-                 "they lower the chi-square significantly (99 %, two parameters each). Where no "
-                 "start passes, the intervals are widened by chi-square / dof.")
+                 "they lower the chi-square significantly (99 %, two parameters each); so does "
+                 "its sinusoid (a vibration line, amplitude and period), which may bring back "
+                 "shorter taus that the five terms alone could not fit. Where no start passes, "
+                 "the intervals are widened by chi-square / dof.")
 
 
 def noise_section(n: Noise, series: Series) -> Section:

@@ -26,8 +26,8 @@ record supports. The fit of each sensor (``gyro``, ``accel``) and axis (issue 29
     <sensor>_fit_tau_max_s_<axis>    the longest tau fitted [s]
     <sensor>_fit_terms_<axis>        the terms with a non-zero coefficient, comma-separated
                                      names (quantization, white, bias_instability,
-                                     rate_random_walk, rate_ramp, then angle_markov and
-                                     markov when the fit took them)
+                                     rate_random_walk, rate_ramp, then angle_markov,
+                                     markov and sine when the fit took them)
 
 IEEE 952 Annex C's correlated terms (:mod:`pipeline.nav.markov_terms`), only for the axes whose
 fit took them (so a record the five terms describe holds none of these keys):
@@ -41,8 +41,15 @@ fit took them (so a record the five terms describe holds none of these keys):
     accel_angle_markov_sigma_{axis}_mps     bounded velocity [m/s]
     accel_angle_markov_tau_s_{axis}         [s]
 
-each sigma with ``_lo``, ``_hi`` and ``_resolved`` as the terms above (the interval for the
-fitted correlation time).
+and its sinusoid (a vibration line, IEEE 952 Annex C), likewise only where the fit took one:
+
+    gyro_sine_amplitude_{axis}_dph          the rate's amplitude A [deg/h]
+    gyro_sine_period_s_{axis}               its period 1 / f0 [s]
+    accel_sine_amplitude_{axis}_ug          [micro-g]
+    accel_sine_period_s_{axis}              [s]
+
+each sigma and amplitude with ``_lo``, ``_hi`` and ``_resolved`` as the terms above (the
+interval for the fitted correlation time or period).
 
 Values are ``repr`` of floats (metadata records hold strings). A record written before the
 fit keys existed reads with no fits (:attr:`NoiseRecord.fits` empty).
@@ -78,16 +85,20 @@ FIELDS: tuple[tuple[str, str, str, str, float], ...] = (
 MAX_TAU_KEY = "max_tau_s"
 #: Suffixes of the interval and flag keys beside each term's value.
 LO, HI, RESOLVED = "_lo", "_hi", "_resolved"
-#: Correlated terms: (sensor, term of pipeline.nav.markov_terms.MARKOV_TERMS, key stem, unit
-#: suffix of the sigma, factor from SI to it).
+#: Correlated and sinusoidal terms: (sensor, term of pipeline.nav.markov_terms.EXTRA_TERMS,
+#: key stem, unit suffix of the sigma or amplitude, factor from SI to it).
 MARKOV_FIELDS: tuple[tuple[str, str, str, str, float], ...] = (
     ("gyro", "angle_markov", "gyro_angle_markov", "urad", 1e6),
     ("gyro", "markov", "gyro_markov", "dph", DPH_PER_RADPS),
+    ("gyro", "sine", "gyro_sine", "dph", DPH_PER_RADPS),
     ("accel", "angle_markov", "accel_angle_markov", "mps", 1.0),
     ("accel", "markov", "accel_markov", "ug", 1.0 / MPS2_PER_UG),
+    ("accel", "sine", "accel_sine", "ug", 1.0 / MPS2_PER_UG),
 )
-#: The correlated terms' names as ``_fit_terms_`` lists them.
-MARKOV_NAMES = ("angle_markov", "markov")
+#: The correlated and sinusoidal terms' names as ``_fit_terms_`` lists them.
+MARKOV_NAMES = ("angle_markov", "markov", "sine")
+#: Key stems' ending of the sinusoid, whose keys name an amplitude and a period.
+SINE_STEM = "_sine"
 #: Sensors of the fit keys, in the record's order.
 FIT_SENSORS = ("gyro", "accel")
 #: Separator of the term names in ``<sensor>_fit_terms_<axis>``.
@@ -118,7 +129,10 @@ def term_keys() -> Iterator[tuple[int, tuple[str, str, str, str, float], str]]:
 
 def markov_keys(stem: str, axis: str, unit: str) -> tuple[str, str]:
     """(sigma key, correlation time key) of a correlated term, e.g. gyro_markov_sigma_x_dph,
-    gyro_markov_tau_s_x."""
+    gyro_markov_tau_s_x; for the sinusoid (amplitude key, period key), e.g.
+    gyro_sine_amplitude_x_dph, gyro_sine_period_s_x."""
+    if stem.endswith(SINE_STEM):
+        return f"{stem}_amplitude_{axis}_{unit}", f"{stem}_period_s_{axis}"
     return f"{stem}_sigma_{axis}_{unit}", f"{stem}_tau_s_{axis}"
 
 
@@ -169,7 +183,7 @@ class AxisFit:
 @dataclass(frozen=True)
 class MarkovTerm:
     """A correlated term of one axis: its sigma in the key's unit (:class:`NoiseTerm`) and its
-    correlation time [s]."""
+    correlation time [s]; for the sinusoid its amplitude and its period [s]."""
 
     sigma: NoiseTerm
     tau_s: float
@@ -179,8 +193,8 @@ class MarkovTerm:
 class NoiseRecord:
     """The ``noise`` record: ``terms`` by key (:func:`noise_key`, in the key's unit), the
     longest tau the record supports [s], ``fits`` by (sensor, axis) (empty for a record
-    written before they existed) and the correlated terms the fits took, ``markov`` by their
-    sigma key (:func:`markov_keys`)."""
+    written before they existed) and the correlated and sinusoidal terms the fits took,
+    ``markov`` by their sigma or amplitude key (:func:`markov_keys`)."""
 
     terms: dict[str, NoiseTerm]
     max_tau_s: float
