@@ -19,6 +19,12 @@ overlapping estimator for the term that dominates the model at that tau (Greenha
 :func:`pipeline.nav.allan.edf_oadev`); four reweighting passes put the fitted model, not the
 noisy data, in the weights (no downward bias).
 
+IEEE 952 Annex C's further terms (:mod:`pipeline.nav.markov_terms`) join where the chi-square
+asks for them: the correlated ones (a bounded angle, a first-order Markov rate) over the taus
+chosen (:func:`_with_markov`), and a sinusoid (a vibration line, deterministic: no variance of
+its own in the estimates' covariance) from the shortest start at which it makes the fit pass
+(:func:`_with_sine`), which brings back taus the five terms had to leave out.
+
 68 % interval of a coefficient: its estimate is a weighted sum of the per-tau Allan variances,
 c = G y, so Cov(c) = G Cov(y) G^T with Cov(y) the exact covariance of the octave estimates for
 the fitted model (:mod:`pipeline.nav.allan_cov`: they share samples, so neighbouring octaves
@@ -27,17 +33,18 @@ the Satterthwaite degrees of freedom nu = 2 c^2 / var(c), and the interval is
 nu c / chi2_{0.841}(nu) .. nu c / chi2_{0.159}(nu), square-rooted for the term;
 ``benchmarks/noise.py`` measures the coverage this gives by Monte Carlo.
 
-A term is *resolved* when it is in the fit, dominates the fitted model at one tau at least,
-and its coefficient is at least twice its standard error (nu >= 8). Otherwise it is reported
-as an upper bound: every term only adds to the Allan variance, so at each tau c_j g_j(tau) is
-below the 84 % chi-square upper bound of the measured AVAR; the bound is the smallest of
-these over the taus (value = hi = bound, lo = 0). Nothing here returns NaN: a record with a
-single tau gives bounds, a noise-free record gives zeros.
+A term is *resolved* when it is in the fit, dominates the fitted model at one tau at least
+(the sinusoid need not), and its coefficient is at least twice its standard error (nu >= 8).
+Otherwise it is reported as an upper bound: every term only adds to the Allan variance, so
+at each tau c_j g_j(tau) is below the 84 % chi-square upper bound of the measured AVAR; the
+bound is the smallest of these over the taus (value = hi = bound, lo = 0). Nothing here
+returns NaN: a record with a single tau gives bounds, a noise-free record gives zeros.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,7 +53,14 @@ from scipy.special import gammaincinv
 from pipeline.core.errors import PipelineError
 from pipeline.nav.allan import ALPHA, edf_oadev
 from pipeline.nav.allan_cov import N_RANDOM, cov_basis, cov_basis_markov
-from pipeline.nav.markov_terms import MARKOV_TERMS, markov_alpha, markov_column
+from pipeline.nav.markov_terms import (
+    EXTRA_TERMS,
+    MARKOV_TERMS,
+    SINE_PEAK,
+    SINE_TERM,
+    markov_alpha,
+    markov_column,
+)
 from pipeline.nav.nnls import nnls
 
 #: Term names in the order of the coefficient vector.
@@ -73,9 +87,13 @@ REFINE_STEPS = 12
 #: Parameters each Markov term adds to a fit (its variance and its correlation time): the
 #: degrees of freedom of the chi-square drop that must pay for it (:func:`_with_markov`).
 MARKOV_PARAMETERS = 2
-#: Indices of the random terms' coefficients among TERMS + MARKOV_TERMS, in the order of the
-#: Markov covariance basis (:func:`pipeline.nav.allan_cov.cov_basis_markov`).
+#: Indices of the random terms' coefficients among TERMS + EXTRA_TERMS, in the order of the
+#: Markov covariance basis (:func:`pipeline.nav.allan_cov.cov_basis_markov`); the sinusoid
+#: (index 7) is deterministic and in no basis.
 MARKOV_RANDOM = np.array([0, 1, 2, 3, 5, 6])
+#: Periods tried for a sinusoid, per octave: its Allan variance's zeros make the misfit vary
+#: within an octave, so the grid is finer than the Markov terms'.
+SINE_GRID_PER_OCTAVE = 8
 
 
 def design(taus_s: np.ndarray) -> np.ndarray:
@@ -119,13 +137,15 @@ class NoiseTerm:
 
 @dataclass(frozen=True)
 class MarkovTerm:
-    """One IEEE 952 Annex C correlated term of a fit (:mod:`pipeline.nav.markov_terms`).
+    """One IEEE 952 Annex C correlated or sinusoidal term of a fit
+    (:mod:`pipeline.nav.markov_terms`).
 
-    name: of MARKOV_TERMS; sigma: its standard deviation (rad or m/s for the bounded angle,
-    rad/s or m/s^2 for the Markov rate) with its 68 % interval for the fitted correlation
-    time (the upper bound when not resolved); corr_s: the correlation time T [s] (the grid
-    point of least misfit); variance: the fitted coefficient (sigma^2 as fitted, also when
-    sigma reports a bound).
+    name: of EXTRA_TERMS; sigma: its standard deviation (rad or m/s for the bounded angle,
+    rad/s or m/s^2 for the Markov rate), for the sinusoid its amplitude A (rad/s or m/s^2),
+    with its 68 % interval for the fitted time (the upper bound when not resolved); corr_s:
+    the correlation time T [s], for the sinusoid its period 1 / f0 [s] (the point of least
+    misfit); variance: the fitted coefficient (sigma^2 or A^2 as fitted, also when sigma
+    reports a bound).
     """
 
     name: str
@@ -146,7 +166,7 @@ class FitRange:
     used); chi2_dof: chi-square per degree of freedom of the residuals against the Allan
     estimates' covariance (:func:`goodness`; 0 when dof is 0); dof: its degrees of freedom
     (taus fitted minus coefficients fitted); ok: the test at :data:`FIT_LEVEL` passes;
-    terms: the names (of TERMS, then MARKOV_TERMS) of the terms with a non-zero coefficient.
+    terms: the names (of TERMS, then EXTRA_TERMS) of the terms with a non-zero coefficient.
     """
 
     tau_min_s: float
@@ -165,9 +185,9 @@ class AxisNoise:
     bias_instability_tau_s: tau of the fitted ADEV minimum [s]; edf (T,): degrees of freedom
     used per tau; dominant (T,): index into TERMS of the term dominating the fit per tau;
     avar_lo, avar_hi (T,): 68 % chi-square interval of the measured AVAR per tau; fit: the
-    taus fitted and the goodness of the fit (:class:`FitRange`); markov: the correlated terms
-    the fit took (empty unless the chi-square rule asked for them, :func:`_with_markov`).
-    dominant indexes TERMS + MARKOV_TERMS.
+    taus fitted and the goodness of the fit (:class:`FitRange`); markov: the correlated and
+    sinusoidal terms the fit took (empty unless the chi-square rule asked for them,
+    :func:`_with_markov`, :func:`_with_sine`). dominant indexes TERMS + EXTRA_TERMS.
     """
 
     quantization: NoiseTerm
@@ -264,8 +284,9 @@ def covariance_basis_markov(taus_s: np.ndarray, m: np.ndarray, stride: np.ndarra
 class _Model:
     """The columns of a fit at every tau of the record: the design ``a`` (T, J), the noise
     exponent of each column at each tau ``alpha`` (T, J) (for the EDF), the indices of the
-    random terms' coefficients in the covariance basis's order, and the Markov terms
-    ((name, correlation time [s])) of columns 5 and 6 (a zero column for one not taken)."""
+    random terms' coefficients in the covariance basis's order, and the extra terms
+    ((name, correlation time or period [s])) of columns 5, 6 and 7 (a zero column for one not
+    taken)."""
 
     a: np.ndarray
     alpha: np.ndarray
@@ -279,18 +300,21 @@ def _five_term_model(taus_s: np.ndarray) -> _Model:
 
 
 def _markov_model(taus_s: np.ndarray, markov: tuple[tuple[str, float], ...]) -> _Model:
-    """The five terms and both Markov columns (zero where ``markov`` lacks the term)."""
+    """The five terms, both Markov columns and the sinusoid's (zero where ``markov`` lacks the
+    term); the random terms those of the Markov basis when a Markov term is taken, else the
+    four of the record's basis (the sinusoid adds none)."""
     base = _five_term_model(taus_s)
     corr = dict(markov)
     cols, alphas = [base.a], [base.alpha]
-    for name in MARKOV_TERMS:
+    for name in EXTRA_TERMS:
         if name in corr:
             cols.append(markov_column(name, taus_s, corr[name])[:, None])
             alphas.append(markov_alpha(name, taus_s, corr[name])[:, None])
         else:
             cols.append(np.zeros((len(taus_s), 1)))
             alphas.append(np.zeros((len(taus_s), 1), dtype=np.int64))
-    return _Model(np.hstack(cols), np.hstack(alphas), MARKOV_RANDOM, markov)
+    random = MARKOV_RANDOM if set(corr) & set(MARKOV_TERMS) else np.arange(N_RANDOM)
+    return _Model(np.hstack(cols), np.hstack(alphas), random, markov)
 
 
 def _fit_weighted(a: np.ndarray, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
@@ -460,6 +484,12 @@ class _Taus:
                                                         self.n_samples, times, self.base)
         return self.bases[times]
 
+    def basis_of(self, model: _Model) -> np.ndarray:
+        """The covariance basis a model's random terms index: the Markov basis of its Markov
+        terms' times, or the record's own when it has none (the sinusoid needs none)."""
+        times = tuple((n, t) for n, t in model.markov if n in MARKOV_TERMS)
+        return self.markov_basis(times) if times else self.base
+
 
 def _markov_grid(taus_s: np.ndarray, first: int) -> np.ndarray:
     """Correlation times tried: the record's first tau times 2^(k / MARKOV_GRID_PER_OCTAVE),
@@ -474,14 +504,15 @@ def _markov_grid(taus_s: np.ndarray, first: int) -> np.ndarray:
 
 def _markov_cost(a5: np.ndarray, y: np.ndarray, w: np.ndarray, taus_s: np.ndarray,
                  times: tuple[tuple[str, float], ...]) -> float:
-    """Weighted square misfit of the five terms plus the Markov ones of ``times`` (inf when
-    one of those comes out 0 or the solver fails)."""
+    """Weighted square misfit of the columns ``a5`` (the five terms, and any extra ones kept)
+    plus the extra terms of ``times`` (inf when one of those comes out 0 or the solver
+    fails)."""
     a = np.hstack([a5] + [markov_column(n, taus_s, t)[:, None] for n, t in times])
     try:
         c = _weighted_nnls(a, y, w)
     except PipelineError:  # a column all but collinear with the others: not this point
         return math.inf
-    if not np.all(c[len(TERMS):] > 0):
+    if not np.all(c[a5.shape[1]:] > 0):
         return math.inf
     return float(np.sum(((a @ c - y) * w) ** 2))
 
@@ -499,7 +530,8 @@ def _best_times(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray
     base_model = base.model.a[rows] @ base.c
     edf = _edf_of(base.model.a[rows], base.c, edf_by_alpha, base.model.alpha[rows], rows)
     w = 1.0 / (base_model * np.sqrt(2.0 / edf))
-    a5, yr = base.model.a[rows], y[rows]
+    kept = np.flatnonzero(np.any(base.model.a[rows] != 0.0, axis=0))
+    a5, yr = base.model.a[rows][:, kept], y[rows]
     best, best_cost = None, math.inf
     for idx in np.ndindex(*(len(grid),) * len(names)):
         times = tuple((n, float(grid[i])) for n, i in zip(names, idx, strict=True))
@@ -515,23 +547,30 @@ def _best_times(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray
             trial = dict(current)
             trial[name] = math.exp(log_t)
             return _markov_cost(a5, yr, w, taus, tuple(trial.items()))
-        lo, hi = math.log(current[name]) - half, math.log(current[name]) + half
-        golden = (math.sqrt(5.0) - 1.0) / 2.0
-        x1, x2 = hi - golden * (hi - lo), lo + golden * (hi - lo)
-        f1, f2 = cost_of(x1), cost_of(x2)
-        for _ in range(REFINE_STEPS):
-            if f1 < f2:
-                hi, x2, f2 = x2, x1, f1
-                x1 = hi - golden * (hi - lo)
-                f1 = cost_of(x1)
-            else:
-                lo, x1, f1 = x1, x2, f2
-                x2 = lo + golden * (hi - lo)
-                f2 = cost_of(x2)
-        x_best, f_best = (x1, f1) if f1 < f2 else (x2, f2)
+        x_best, f_best = _golden(cost_of, math.log(current[name]), half)
         if f_best < best_cost:
             current[name], best_cost = math.exp(x_best), f_best
     return tuple((n, float(current[n])) for n in names)
+
+
+def _golden(cost_of: Callable[[float], float], centre: float,
+            half: float) -> tuple[float, float]:
+    """(x, cost) of least ``cost_of`` in centre +- half by a golden-section search of
+    :data:`REFINE_STEPS` steps."""
+    lo, hi = centre - half, centre + half
+    golden = (math.sqrt(5.0) - 1.0) / 2.0
+    x1, x2 = hi - golden * (hi - lo), lo + golden * (hi - lo)
+    f1, f2 = cost_of(x1), cost_of(x2)
+    for _ in range(REFINE_STEPS):
+        if f1 < f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - golden * (hi - lo)
+            f1 = cost_of(x1)
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + golden * (hi - lo)
+            f2 = cost_of(x2)
+    return (x1, f1) if f1 < f2 else (x2, f2)
 
 
 def _with_markov(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
@@ -563,7 +602,8 @@ def _markov_over(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarra
         times = _best_times(base, y, edf_by_alpha, rec, names)
         if times is None:
             continue
-        model = _markov_model(rec.taus_s, times)
+        model = _markov_model(rec.taus_s, (*times, *[(n, t) for n, t in base.model.markov
+                                                      if n == SINE_TERM]))
         try:
             fit = _fit_from(model, y, edf_by_alpha, rec.markov_basis(times)[rows, rows],
                             base.first)
@@ -574,12 +614,96 @@ def _markov_over(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarra
             continue
         if _markov_pays(base, fit, len(names)):
             fits.append(fit)
-    singles = [f for f in fits if len(f.model.markov) == 1]
+    def count(f: _Choice) -> int:
+        return sum(n in MARKOV_TERMS for n, _t in f.model.markov)
+
+    singles = [f for f in fits if count(f) == 1]
     best = min(singles, key=lambda f: f.chi2) if singles else base
-    both = [f for f in fits if len(f.model.markov) == 2]
+    both = [f for f in fits if count(f) == 2]
     if both and (best is base or _markov_pays(best, both[0], 1)):
         best = both[0]
     return best
+
+
+def _with_sine(choice: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
+               rec: _Taus) -> _Choice:
+    """The fit ``choice`` (:func:`_with_markov`), or one with IEEE 952 Annex C's sinusoid (a
+    vibration line) added to its terms, from the shortest start at which that passes the
+    chi-square test and the sinusoid pays: it lowers the chi-square of the same terms without
+    it, from the same start, by more than the :data:`DROP_LEVEL` quantile of chi-square with
+    :data:`MARKOV_PARAMETERS` degrees of freedom (its amplitude and its period), that level
+    holding for the search over every period and start tried as a whole (Bonferroni's bound),
+    and its amplitude is resolved (nu >= :data:`RESOLVED_NU`). A line the fit cannot tell
+    from zero, or that beats the chi-square only as the best of many tries, is a chance
+    improvement of the search, not a line.
+
+    Starts up to the choice's own are tried (all of them when the choice fails its test): a
+    line the five terms lack makes them fail at every start that holds it, so the choice
+    leaves those taus out; with the line, they are fitted again. A fit that passes from the
+    first tau is a record its terms describe: no sinusoid is tried."""
+    if choice.ok and choice.first == 0:
+        return choice
+    last = choice.first if choice.ok else len(y) - MIN_FIT_TAUS
+    for first in range(max(0, last) + 1):
+        rows = slice(first, None)
+        if not np.any(y[rows] > 0):
+            break
+        plain = choice if first == choice.first else _fit_from(
+            choice.model, y, edf_by_alpha, rec.basis_of(choice.model)[rows, rows], first)
+        if plain is None or plain.dof < 1 or _markov_cannot_pay(plain):
+            continue
+        found = _sine_fit(plain, y, edf_by_alpha, rec)
+        if found is None:
+            continue
+        sine, tried = found
+        # the drop the best of ``tried`` periods at each of the starts must beat: DROP_LEVEL
+        # for the search as a whole (Bonferroni), which alone finds a chance improvement
+        level = 1.0 - (1.0 - DROP_LEVEL) / (tried * (last + 1))
+        if (sine.ok and plain.chi2 - sine.chi2 > float(chi2_ppf(level, MARKOV_PARAMETERS))
+                and _nu(sine, len(TERMS) + EXTRA_TERMS.index(SINE_TERM)) >= RESOLVED_NU):
+            return sine
+    return choice
+
+
+def _sine_fit(plain: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
+              rec: _Taus) -> tuple[_Choice, int] | None:
+    """(fit, periods tried): the fit ``plain`` with a sinusoid added over its taus, of the
+    period whose fit (weighted as ``plain`` was) leaves the least weighted square misfit.
+    Periods from the first tau fitted (a shorter line aliases at the octave taus) to the one
+    whose Allan deviation peaks at the last (T = tau / :data:`SINE_PEAK`),
+    :data:`SINE_GRID_PER_OCTAVE` to the octave, the best refined within half a step by a
+    golden-section search on log T. None when no period gives the sinusoid a share of the
+    fit, or the solver fails."""
+    rows = slice(plain.first, None)
+    taus = rec.taus_s[rows]
+    a_rows = plain.model.a[rows]
+    kept = np.flatnonzero(np.any(a_rows != 0.0, axis=0))
+    edf = _edf_of(a_rows, plain.c, edf_by_alpha, plain.model.alpha[rows], rows)
+    w = 1.0 / ((a_rows @ plain.c) * np.sqrt(2.0 / edf))
+    a_fixed, yr = a_rows[:, kept], y[rows]
+    octaves = math.log2(taus[-1] / SINE_PEAK / taus[0])
+    grid = taus[0] * 2.0 ** (np.arange(int(octaves * SINE_GRID_PER_OCTAVE) + 1)
+                             / SINE_GRID_PER_OCTAVE)
+
+    def cost_of(log_t: float) -> float:
+        return _markov_cost(a_fixed, yr, w, taus, ((SINE_TERM, math.exp(log_t)),))
+
+    costs = [cost_of(math.log(t)) for t in grid]
+    if not np.isfinite(np.min(costs)):
+        return None
+    log_t, _ = _golden(cost_of, math.log(grid[int(np.argmin(costs))]),
+                       0.5 / SINE_GRID_PER_OCTAVE * math.log(2.0))
+    if not math.isfinite(cost_of(log_t)):
+        log_t = math.log(grid[int(np.argmin(costs))])
+    model = _markov_model(rec.taus_s, (*[(n, t) for n, t in plain.model.markov
+                                         if n != SINE_TERM], (SINE_TERM, math.exp(log_t))))
+    try:
+        fit = _fit_from(model, y, edf_by_alpha, rec.basis_of(model)[rows, rows], plain.first)
+    except PipelineError:  # the solver did not converge on these columns: not taken
+        return None
+    if fit is None or fit.dof < 1 or fit.c[len(TERMS) + EXTRA_TERMS.index(SINE_TERM)] <= 0:
+        return None
+    return fit, len(grid)
 
 
 def _markov_cannot_pay(base: _Choice) -> bool:
@@ -593,22 +717,40 @@ def _markov_pays(smaller: _Choice, larger: _Choice, added: int) -> bool:
     return smaller.chi2 - larger.chi2 > float(chi2_ppf(DROP_LEVEL, MARKOV_PARAMETERS * added))
 
 
+def _variance(j: int, choice: _Choice) -> float:
+    """The variance of coefficient ``j`` of a fit (0 when it is not in the fit), times
+    chi-square / dof when the fit fails its test and that ratio exceeds 1 (the residuals then
+    say the model is short)."""
+    hit = np.flatnonzero(choice.lin.active == j)
+    if choice.c[j] <= 0 or not hit.size:
+        return 0.0
+    g = choice.lin.g[hit[0]]
+    var = max(float(g @ choice.lin.cov_y @ g), 1e-300 * choice.c[j] ** 2)
+    if not choice.ok and choice.dof >= 1:
+        var *= max(1.0, choice.chi2 / choice.dof)
+    return var
+
+
+def _nu(choice: _Choice, j: int) -> float:
+    """Satterthwaite degrees of freedom 2 c^2 / var(c) of coefficient ``j`` of a fit (0 when
+    it is not in the fit; :func:`_variance`)."""
+    var = _variance(j, choice)
+    return 2.0 * choice.c[j] ** 2 / var if var > 0 else 0.0
+
+
 def _term(j: int, choice: _Choice, a: np.ndarray, dominant: np.ndarray,
           hi_y: np.ndarray) -> NoiseTerm:
     """Term ``j`` (of TERMS + MARKOV_TERMS) of a fit: resolved with its interval, or the upper
     bound (module docstring); the coefficient's variance times chi-square / dof when the fit
     fails the test and that ratio exceeds 1 (the residuals then say the model is short)."""
     c = choice.c
-    nu = 0.0
-    var = 0.0
-    hit = np.flatnonzero(choice.lin.active == j)
-    if c[j] > 0 and hit.size:
-        g = choice.lin.g[hit[0]]
-        var = max(float(g @ choice.lin.cov_y @ g), 1e-300 * c[j] ** 2)
-        if not choice.ok and choice.dof >= 1:
-            var *= max(1.0, choice.chi2 / choice.dof)
-        nu = 2.0 * c[j] ** 2 / var
-    if bool(np.any(dominant[choice.first:] == j)) and c[j] > 0 and nu >= RESOLVED_NU:
+    var = _variance(j, choice)
+    nu = _nu(choice, j)
+    # a line need not dominate a tau: its shape (zeros at the multiples of its period) tells
+    # it from the power laws where it is only a part of the Allan variance
+    shown = bool(np.any(dominant[choice.first:] == j)) or j == len(TERMS) + EXTRA_TERMS.index(
+        SINE_TERM)
+    if shown and c[j] > 0 and nu >= RESOLVED_NU:
         c_lo = nu * c[j] / float(chi2_ppf(TAIL_HI, nu))
         c_hi = nu * c[j] / float(chi2_ppf(TAIL_LO, nu))
         return NoiseTerm(math.sqrt(c[j]), math.sqrt(c_lo), math.sqrt(c_hi), True, float(nu))
@@ -641,25 +783,24 @@ def fit_axis(taus_s: np.ndarray, m: np.ndarray, stride: np.ndarray, avar: np.nda
     if cov_by_term is None:
         cov_by_term = covariance_basis(taus, m, stride, n_samples)
     choice = _choose_taus(_five_term_model(taus), y, edf_by_alpha, cov_by_term)
-    choice = _with_markov(choice, y, edf_by_alpha,
-                          _Taus(taus, np.asarray(m), np.asarray(stride), int(n_samples),
-                                cov_by_term))
+    rec = _Taus(taus, np.asarray(m), np.asarray(stride), int(n_samples), cov_by_term)
+    choice = _with_sine(_with_markov(choice, y, edf_by_alpha, rec), y, edf_by_alpha, rec)
     c, a, alpha = choice.c, choice.model.a, choice.model.alpha
     dominant = np.argmax(a * c, axis=1) if np.any(c > 0) else np.ones(n_tau, dtype=np.int64)
     edf = np.array([edf_by_alpha[int(alpha[i, d])][i] for i, d in enumerate(dominant)])
     lo_y, hi_y = chi2_bounds(y, edf)
     quantization, white, bias_instability, rate_random_walk, rate_ramp = (
         _term(j, choice, a, dominant, hi_y) for j in range(len(TERMS)))
-    markov = tuple(MarkovTerm(name, _term(len(TERMS) + MARKOV_TERMS.index(name), choice, a,
+    markov = tuple(MarkovTerm(name, _term(len(TERMS) + EXTRA_TERMS.index(name), choice, a,
                                           dominant, hi_y), corr_s,
-                              float(c[len(TERMS) + MARKOV_TERMS.index(name)]))
+                              float(c[len(TERMS) + EXTRA_TERMS.index(name)]))
                    for name, corr_s in choice.model.markov
-                   if c[len(TERMS) + MARKOV_TERMS.index(name)] > 0)
+                   if c[len(TERMS) + EXTRA_TERMS.index(name)] > 0)
     grid = np.geomspace(taus[0], taus[-1], 256) if n_tau > 1 else taus
     model_grid = _markov_model(grid, choice.model.markov).a @ c if markov else design(grid) @ c
     tau_min = float(grid[int(np.argmin(model_grid))]) if np.any(model_grid > 0) else float(
         taus[int(np.argmin(y))])
-    names = TERMS + MARKOV_TERMS
+    names = TERMS + EXTRA_TERMS
     fit = FitRange(tau_min_s=float(taus[choice.first]), tau_max_s=float(taus[-1]),
                    chi2_dof=choice.chi2 / choice.dof if choice.dof else 0.0, dof=choice.dof,
                    ok=choice.ok, terms=tuple(names[j] for j in np.flatnonzero(c > 0)))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pipeline.archive.metadata import FIELDS, noise_record, noise_values, noise_values_from_record
-from pipeline.core.units import RADPSS_PER_DPSH
+from pipeline.core.units import DPH_PER_RADPS, RADPSS_PER_DPSH
 from pipeline.nav.noise import analyse_noise
 from pipeline.nav.noise_terms import TERMS
 from pipeline.sim.config import SimConfig
@@ -117,20 +117,33 @@ def test_the_chi_square_of_five_term_noise_is_calibrated() -> None:
 
 
 @pytest.mark.parametrize("seed", [1, 2])
-def test_a_dither_line_is_left_out_and_n_still_found(seed: int) -> None:
-    # A 7.3 Hz dither of 1 urad on every gyro (a sinusoidal angle, IEEE 952 Annex C's
-    # sinusoidal term, which the five terms lack) dominates the Allan variance at 0.01-0.2 s,
-    # where its oscillating sin^4(pi f tau) shape fails the chi-square test. Fitted at every
-    # tau, N comes out 0.0158 deg/sqrt(h) on every axis (+58 %, seeds 1-3); the fit starts
-    # beyond the dither instead (>= 0.16 s) and passes, and N is the simulator's 0.01 within
-    # 10 % (what is left of the dither at 0.32 s moves it by up to 8 % on these seeds: its
-    # 68 % interval, ~2 % wide, does not cover that).
+def test_a_dither_line_is_fitted_as_a_sinusoid_and_n_still_found(seed: int) -> None:
+    # A 7.3 Hz dither of 1 urad on every gyro (a sinusoidal angle: a rate line of amplitude
+    # A = 2 pi 7.3 Hz x 1 urad = 45.9 urad/s) dominates the Allan variance at 0.01-0.2 s.
+    # The five terms alone fail the chi-square test there (fitted at every tau, N came out
+    # +58 %; leaving those taus out, within 8 %); IEEE 952 Annex C's sinusoid joins the fit
+    # from the first tau, which then passes, and gives back the line. Tolerances: the period
+    # within 0.1 % (seeds 1-4: 0.04 % at most; the golden-section search resolves 0.1 % of a
+    # grid step), the amplitude within 2 % (seeds 1-4: 0.9 % at most; its interval, from the
+    # random terms alone, leaves out their cross term with the line, so it is not what is
+    # checked), N within 3 % of the simulator's 0.01 deg/sqrt(h) (seeds 1-4: 1.5 % at most,
+    # about 3 of its 68 % half-widths of 0.5 %).
     rec, _ = simulate_record(SimConfig(duration_s=600.0, seed=seed, arw_dpsh=0.01))
     t = np.arange(len(rec) + 1) * rec.period_s
     dither_rad = 1e-6 * np.sin(2.0 * np.pi * 7.3 * t)
     an = analyse_noise(rec.dtheta_rad + np.diff(dither_rad)[:, None], rec.dv_mps,
                        rec.period_s)
     for ax in an.gyro:
-        assert ax.fit.ok and ax.fit.tau_min_s >= 0.16, ax.fit
+        assert ax.fit.ok and ax.fit.tau_min_s == an.allan.taus_s[0], ax.fit
+        (line,) = [m for m in ax.markov if m.name == "sine"]
+        assert line.corr_s == pytest.approx(1.0 / 7.3, rel=1e-3)
+        assert line.sigma.resolved
+        assert line.sigma.value == pytest.approx(2.0 * math.pi * 7.3 * 1e-6, rel=0.02)
         assert ax.white.resolved
-        assert ax.white.value / RADPSS_PER_DPSH == pytest.approx(0.01, rel=0.10)
+        assert ax.white.value / RADPSS_PER_DPSH == pytest.approx(0.01, rel=0.03)
+    back = noise_values_from_record(noise_record(an))
+    assert back["gyro_sine_period_s_x"] == an.gyro[0].markov[-1].corr_s
+    assert back["gyro_sine_amplitude_x_dph"] == pytest.approx(
+        an.gyro[0].markov[-1].sigma.value * DPH_PER_RADPS, rel=1e-15)
+    assert "sine" in str(back["gyro_fit_terms_x"])
+    assert not any(k.startswith("accel_sine") for k in back)  # no line on the accelerometers

@@ -22,9 +22,7 @@ from pipeline.noise.stage import NoiseResult, analyse_input
 REFUSED = ("px4-sample", "imucal-ferraris", "imu_tk-xsens", "psins-sysclbt")
 #: (record, sensor, axis) where the fit does not yet follow the measured deviation within
 #: 25 % (benchmarks/README.md gives the ratios): held to the worst ratio measured instead.
-NOT_YET = {("psins-lasergyro", "gyro", "y"): 1.30, ("psins-lasergyro", "accel", "y"): 1.40,
-           ("psins-lasergyro", "accel", "z"): 1.60, ("psins-insgpseo", "accel", "y"): 5.5,
-           ("psins-insgpseo", "accel", "z"): 2.6}
+NOT_YET = {("psins-lasergyro", "accel", "y"): 1.40, ("psins-insgpseo", "accel", "y"): 5.5}
 
 
 @pytest.fixture(scope="module")
@@ -66,17 +64,35 @@ def test_a_record_with_no_still_span_is_refused_in_one_line(results, name: str) 
 def test_a_correlated_term_where_the_five_cannot_follow_and_its_keys(results) -> None:
     # The lasergyro's accelerometer X: the five terms pass their test only from 1.28 s, and
     # there a first-order Markov rate (T ~ 30 s) lowers the chi-square by more than its 99 %
-    # share; the noise record names it and carries its sigma and T, and reads back. The axes
-    # the five terms describe carry no such key.
+    # share; the noise record names it and carries its sigma and T, and reads back. No gyro
+    # takes a correlated term (the five terms, with a line on some, describe them).
     result = results["psins-lasergyro"]
     assert isinstance(result, NoiseResult)
     ax = result.analysis.accel[0]
     assert "markov" in ax.fit.terms and ax.fit.ok, ax.fit
-    (m,) = ax.markov
+    (m,) = [t for t in ax.markov if t.name == "markov"]
     assert 5.0 < m.corr_s < 200.0 and m.sigma.value > 0
     back = noise_values_from_record(noise_record(result.analysis))
     assert back["accel_markov_sigma_x_ug"] == pytest.approx(m.sigma.value / MPS2_PER_UG)
     assert back["accel_markov_tau_s_x"] == m.corr_s
     assert "markov" in str(back["accel_fit_terms_x"])
-    assert not any(result.analysis.gyro[i].markov for i in range(3))  # five terms do there
+    assert not any(t.name != "sine" for i in range(3) for t in result.analysis.gyro[i].markov)
     assert not any(k.startswith(("gyro_markov", "gyro_angle_markov")) for k in back)
+
+
+def test_the_lasergyro_accelerometer_z_line(results) -> None:
+    # The lasergyro's accelerometer Z has a vibration line of period ~3 s (0.33 Hz): its
+    # Allan deviation falls by 0.41 from 1.28 to 2.56 s, the sinusoid's first zero, where
+    # white noise would give 0.71. The five terms fail their test from every start before
+    # 20 s (and miss 1.28 s by 35 %); with the line they pass from 1.28 s and follow every
+    # tau >= 1 s within 10 % (the benchmark's table). The record carries the line's amplitude
+    # and period, and reads back.
+    result = results["psins-lasergyro"]
+    assert isinstance(result, NoiseResult)
+    ax = result.analysis.accel[2]
+    assert ax.fit.ok and ax.fit.tau_min_s <= 1.28 and "sine" in ax.fit.terms, ax.fit
+    (line,) = [t for t in ax.markov if t.name == "sine"]
+    assert 2.5 < line.corr_s < 3.5 and line.sigma.resolved
+    back = noise_values_from_record(noise_record(result.analysis))
+    assert back["accel_sine_amplitude_z_ug"] == pytest.approx(line.sigma.value / MPS2_PER_UG)
+    assert back["accel_sine_period_s_z"] == line.corr_s
