@@ -10,8 +10,10 @@ import pytest
 
 from benchmarks.noise_real import TAU_MIN_S, TOLERANCE, axis_results, records
 from pipeline.archive.metadata import noise_record, noise_values_from_record
+from pipeline.certificate.noise_page import noise_document
 from pipeline.core.errors import PipelineError
 from pipeline.core.units import MPS2_PER_UG
+from pipeline.htmldoc.html import render_html
 from pipeline.noise.stage import NoiseResult, analyse_input
 
 #: Records with no still span the noise stage accepts (at least 10 still, gap-free seconds):
@@ -80,7 +82,7 @@ def test_a_correlated_term_where_the_five_cannot_follow_and_its_keys(results) ->
     assert not any(k.startswith(("gyro_markov", "gyro_angle_markov")) for k in back)
 
 
-def test_the_lasergyro_accelerometer_z_line(results) -> None:
+def test_the_lasergyro_accelerometer_z_line(results, tmp_path) -> None:
     # The lasergyro's accelerometer Z has a vibration line of period ~3 s (0.33 Hz): its
     # Allan deviation falls by 0.41 from 1.28 to 2.56 s, the sinusoid's first zero, where
     # white noise would give 0.71. The five terms fail their test from every start before
@@ -96,3 +98,10 @@ def test_the_lasergyro_accelerometer_z_line(results) -> None:
     back = noise_values_from_record(noise_record(result.analysis))
     assert back["accel_sine_amplitude_z_ug"] == pytest.approx(line.sigma.value / MPS2_PER_UG)
     assert back["accel_sine_period_s_z"] == line.corr_s
+    # the page (the certificate's noise section) names the line with its period
+    page = tmp_path / "noise.html"
+    page.write_text(render_html(noise_document(result.analysis, title="t", subtitle="s",
+                                               before=[], after=[])), encoding="utf-8")
+    text = page.read_text(encoding="utf-8")
+    assert "sinusoid (amplitude, period P)" in text
+    assert f"P {line.corr_s:.3g} s" in text
