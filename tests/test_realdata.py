@@ -138,10 +138,13 @@ def test_the_white_noise_of_the_sigmas_is_the_certificates_n(processed) -> None:
 
 def test_the_fit_leaves_out_the_dither_and_follows_the_gyro_deviation(processed) -> None:
     # The record's short taus carry a bump at 0.1-0.2 s and a -1 slope to ~1 s (dither,
-    # resampling filters) the five terms lack; the chi-square rule leaves them out, and the
-    # fit then passes its test on every axis. On gyros X and Y the fitted deviation is then
+    # resampling filters) the five terms lack; the chi-square rule leaves the bump's rise
+    # (0.01-0.08 s) out, and the fit then passes its test on every axis (with IEEE 952 Annex
+    # C's sinusoid where a line makes it pass from a shorter start: gyro Y's from the bump's
+    # peak, 0.16 s). On gyros X and Y and accelerometers X and Y the fitted deviation is then
     # within 25 % of the measured one, or inside its 68 % band, at every tau from 1 s to the
-    # longest (issue 29); before, it was 3x the measured deviation at 10-80 s.
+    # longest (issue 29); before, it was 3x the measured deviation at 10-80 s on the gyros, and
+    # 1.4-1.6x at 1-5 s on these accelerometers before the line.
     _, meta = processed
     noise, allan = meta["noise"], meta["allan"]
     taus = np.array(json.loads(allan["taus_s"]))
@@ -149,11 +152,11 @@ def test_the_fit_leaves_out_the_dither_and_follows_the_gyro_deviation(processed)
         for axis in "xyz":
             assert noise[f"{sensor}_fit_ok_{axis}"] == "true", (sensor, axis)
             assert float(noise[f"{sensor}_fit_chi2_dof_{axis}"]) > 0.0
-            assert float(noise[f"{sensor}_fit_tau_min_s_{axis}"]) > 0.2  # the bump left out
+            assert float(noise[f"{sensor}_fit_tau_min_s_{axis}"]) >= 0.16  # the rise left out
             assert float(noise[f"{sensor}_fit_tau_max_s_{axis}"]) == taus[-1]
-    for axis in "xy":
-        adev, lo, hi, model = (np.array(json.loads(allan[f"gyro_{k}_{axis}_dph"]))
+    for key in ("gyro_{}_x_dph", "gyro_{}_y_dph", "accel_{}_x_ug", "accel_{}_y_ug"):
+        adev, lo, hi, model = (np.array(json.loads(allan[key.format(k)]))
                                for k in ("adev", "adev_lo", "adev_hi", "model_adev"))
         sel = taus >= 1.0
         ok = (np.abs(model / adev - 1.0) <= 0.25) | ((model >= lo) & (model <= hi))
-        assert ok[sel].all(), (axis, taus[sel][~ok[sel]], (model / adev)[sel])
+        assert ok[sel].all(), (key, taus[sel][~ok[sel]], (model / adev)[sel])
