@@ -650,30 +650,38 @@ def _with_sine(choice: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarra
             break
         plain = choice if first == choice.first else _fit_from(
             choice.model, y, edf_by_alpha, rec.basis_of(choice.model)[rows, rows], first)
-        if plain is None or plain.dof < 1 or _markov_cannot_pay(plain):
+        if plain is None or plain.dof < 1:
             continue
-        found = _sine_fit(plain, y, edf_by_alpha, rec)
-        if found is None:
+        # the drop the best of the periods tried at each of the starts must beat: DROP_LEVEL
+        # for the search as a whole (Bonferroni), which alone finds a chance improvement; a
+        # fit whose whole chi-square is below it cannot pay, and is not searched
+        periods = _sine_periods(rec.taus_s[first:])
+        level = 1.0 - (1.0 - DROP_LEVEL) / (len(periods) * (last + 1))
+        bound = float(chi2_ppf(level, MARKOV_PARAMETERS))
+        if plain.chi2 <= bound:
             continue
-        sine, tried = found
-        # the drop the best of ``tried`` periods at each of the starts must beat: DROP_LEVEL
-        # for the search as a whole (Bonferroni), which alone finds a chance improvement
-        level = 1.0 - (1.0 - DROP_LEVEL) / (tried * (last + 1))
-        if (sine.ok and plain.chi2 - sine.chi2 > float(chi2_ppf(level, MARKOV_PARAMETERS))
+        sine = _sine_fit(plain, y, edf_by_alpha, rec, periods)
+        if (sine is not None and sine.ok and plain.chi2 - sine.chi2 > bound
                 and _nu(sine, len(TERMS) + EXTRA_TERMS.index(SINE_TERM)) >= RESOLVED_NU):
             return sine
     return choice
 
 
+def _sine_periods(taus_s: np.ndarray) -> np.ndarray:
+    """Periods [s] tried for a line over the taus ``taus_s`` fitted: from the first (a shorter
+    line aliases at the octave taus) to the one whose Allan deviation peaks at the last
+    (T = tau / :data:`SINE_PEAK`), :data:`SINE_GRID_PER_OCTAVE` to the octave."""
+    octaves = math.log2(taus_s[-1] / SINE_PEAK / taus_s[0])
+    return taus_s[0] * 2.0 ** (np.arange(int(octaves * SINE_GRID_PER_OCTAVE) + 1)
+                               / SINE_GRID_PER_OCTAVE)
+
+
 def _sine_fit(plain: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
-              rec: _Taus) -> tuple[_Choice, int] | None:
-    """(fit, periods tried): the fit ``plain`` with a sinusoid added over its taus, of the
-    period whose fit (weighted as ``plain`` was) leaves the least weighted square misfit.
-    Periods from the first tau fitted (a shorter line aliases at the octave taus) to the one
-    whose Allan deviation peaks at the last (T = tau / :data:`SINE_PEAK`),
-    :data:`SINE_GRID_PER_OCTAVE` to the octave, the best refined within half a step by a
-    golden-section search on log T. None when no period gives the sinusoid a share of the
-    fit, or the solver fails."""
+              rec: _Taus, grid: np.ndarray) -> _Choice | None:
+    """The fit ``plain`` with a sinusoid added over its taus, of the period whose fit
+    (weighted as ``plain`` was) leaves the least weighted square misfit: the best of ``grid``
+    (:func:`_sine_periods`) refined within half a step by a golden-section search on log T.
+    None when no period gives the sinusoid a share of the fit, or the solver fails."""
     rows = slice(plain.first, None)
     taus = rec.taus_s[rows]
     a_rows = plain.model.a[rows]
@@ -681,9 +689,6 @@ def _sine_fit(plain: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray]
     edf = _edf_of(a_rows, plain.c, edf_by_alpha, plain.model.alpha[rows], rows)
     w = 1.0 / ((a_rows @ plain.c) * np.sqrt(2.0 / edf))
     a_fixed, yr = a_rows[:, kept], y[rows]
-    octaves = math.log2(taus[-1] / SINE_PEAK / taus[0])
-    grid = taus[0] * 2.0 ** (np.arange(int(octaves * SINE_GRID_PER_OCTAVE) + 1)
-                             / SINE_GRID_PER_OCTAVE)
 
     def cost_of(log_t: float) -> float:
         return _markov_cost(a_fixed, yr, w, taus, ((SINE_TERM, math.exp(log_t)),))
@@ -703,7 +708,7 @@ def _sine_fit(plain: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray]
         return None
     if fit is None or fit.dof < 1 or fit.c[len(TERMS) + EXTRA_TERMS.index(SINE_TERM)] <= 0:
         return None
-    return fit, len(grid)
+    return fit
 
 
 def _markov_cannot_pay(base: _Choice) -> bool:
