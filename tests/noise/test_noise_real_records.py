@@ -13,8 +13,10 @@ import pytest
 
 from benchmarks.noise_real import TAU_MIN_S, TOLERANCE, axis_results, records
 from pipeline.archive.metadata import noise_record, noise_values_from_record
+from pipeline.certificate.noise_page import noise_document
 from pipeline.core.errors import PipelineError
 from pipeline.core.units import MPS2_PER_UG
+from pipeline.htmldoc.html import render_html
 from pipeline.noise.stage import NoiseResult, analyse_input
 
 #: Records the noise stage refuses, and the words of the reason: the PX4 log is 6.5 s long and
@@ -25,10 +27,8 @@ REFUSED = {"px4-sample": "expected at least 10", "imucal-ferraris": "expected at
            "one pose", "psins-sysclbt": "no noise to analyse"}
 #: (record, sensor, axis) where the fit does not yet follow the measured deviation within
 #: 25 % (benchmarks/README.md gives the ratios): held to the worst ratio measured instead.
-NOT_YET = {("psins-lasergyro", "gyro", "y"): 1.30, ("psins-lasergyro", "accel", "y"): 1.40,
-           ("psins-lasergyro", "accel", "z"): 1.60, ("psins-insgpseo", "accel", "y"): 5.5,
-           ("psins-insgpseo", "accel", "z"): 2.6, ("imu_tk-xsens", "gyro", "x"): 1.55,
-           ("imu_tk-xsens", "accel", "z"): 5.5}
+NOT_YET = {("psins-lasergyro", "accel", "y"): 1.40, ("psins-insgpseo", "accel", "y"): 5.5,
+           ("imu_tk-xsens", "gyro", "x"): 1.55, ("imu_tk-xsens", "accel", "z"): 5.5}
 
 
 @pytest.fixture(scope="module")
@@ -87,19 +87,19 @@ def test_the_hand_turned_record_is_analysed_pose_by_pose(results) -> None:
 def test_a_correlated_term_where_the_five_cannot_follow_and_its_keys(results) -> None:
     # The lasergyro's accelerometer X: the five terms pass their test only from 1.28 s, and
     # there a first-order Markov rate (T ~ 30 s) lowers the chi-square by more than its 99 %
-    # share; the noise record names it and carries its sigma and T, and reads back. The axes
-    # the five terms describe carry no such key.
+    # share; the noise record names it and carries its sigma and T, and reads back. No gyro
+    # takes a correlated term (the five terms, with a line on some, describe them).
     result = results["psins-lasergyro"]
     assert isinstance(result, NoiseResult)
     ax = result.analysis.accel[0]
     assert "markov" in ax.fit.terms and ax.fit.ok, ax.fit
-    (m,) = ax.markov
+    (m,) = [t for t in ax.markov if t.name == "markov"]
     assert 5.0 < m.corr_s < 200.0 and m.sigma.value > 0
     back = noise_values_from_record(noise_record(result.analysis))
     assert back["accel_markov_sigma_x_ug"] == pytest.approx(m.sigma.value / MPS2_PER_UG)
     assert back["accel_markov_tau_s_x"] == m.corr_s
     assert "markov" in str(back["accel_fit_terms_x"])
-    assert not any(result.analysis.gyro[i].markov for i in range(3))  # five terms do there
+    assert not any(t.name != "sine" for i in range(3) for t in result.analysis.gyro[i].markov)
     assert not any(k.startswith(("gyro_markov", "gyro_angle_markov")) for k in back)
 
 
@@ -116,3 +116,28 @@ def test_the_command_reads_a_dump_its_format_file_describes(tmp_path) -> None:
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and "imusysclbt.bin: no noise to analyse" in lines[0], done.stderr
     assert not page.exists()
+
+
+def test_the_lasergyro_accelerometer_z_line(results, tmp_path) -> None:
+    # The lasergyro's accelerometer Z has a vibration line of period ~3 s (0.33 Hz): its
+    # Allan deviation falls by 0.41 from 1.28 to 2.56 s, the sinusoid's first zero, where
+    # white noise would give 0.71. The five terms fail their test from every start before
+    # 20 s (and miss 1.28 s by 35 %); with the line they pass from 1.28 s and follow every
+    # tau >= 1 s within 10 % (the benchmark's table). The record carries the line's amplitude
+    # and period, and reads back.
+    result = results["psins-lasergyro"]
+    assert isinstance(result, NoiseResult)
+    ax = result.analysis.accel[2]
+    assert ax.fit.ok and ax.fit.tau_min_s <= 1.28 and "sine" in ax.fit.terms, ax.fit
+    (line,) = [t for t in ax.markov if t.name == "sine"]
+    assert 2.5 < line.corr_s < 3.5 and line.sigma.resolved
+    back = noise_values_from_record(noise_record(result.analysis))
+    assert back["accel_sine_amplitude_z_ug"] == pytest.approx(line.sigma.value / MPS2_PER_UG)
+    assert back["accel_sine_period_s_z"] == line.corr_s
+    # the page (the certificate's noise section) names the line with its period
+    page = tmp_path / "noise.html"
+    page.write_text(render_html(noise_document(result.analysis, title="t", subtitle="s",
+                                               before=[], after=[])), encoding="utf-8")
+    text = page.read_text(encoding="utf-8")
+    assert "sinusoid (amplitude, period P)" in text
+    assert f"P {line.corr_s:.3g} s" in text
