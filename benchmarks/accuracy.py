@@ -25,8 +25,9 @@ ratios falls outside 0.7-1.3 by chance in most runs with honest sigmas (at N = 4
 about one run in fifteen). Seed k draws the same noise sequences at every grade (scaled by
 the preset), so the grades' ratios are not independent draws of each other.
 
-Multi-position (issue 31): ``benchmarks/accuracy.py --procedure multiposition [N]``, the
-24-coefficient fit at the three grades (:mod:`benchmarks.accuracy_multiposition`).
+Multi-position (issue 31): ``benchmarks/accuracy.py --procedure multiposition [--coloured] [N]``,
+the 24-coefficient fit at the three grades, white or with each grade's coloured terms
+(:mod:`benchmarks.accuracy_multiposition`).
 """
 
 from __future__ import annotations
@@ -206,7 +207,8 @@ if __name__ == "__main__":
     if len(sys.argv) > 2 and sys.argv[1:3] == ["--procedure", "multiposition"]:
         from benchmarks.accuracy_multiposition import main as multiposition
 
-        sys.exit(multiposition(int(sys.argv[3]) if len(sys.argv) > 3 else 12))
+        rest = [a for a in sys.argv[3:] if a != "--coloured"]
+        sys.exit(multiposition(int(rest[0]) if rest else 12, "--coloured" in sys.argv[3:]))
     if len(sys.argv) > 1 and sys.argv[1] == "--coloured":
         sys.exit(coloured(int(sys.argv[2]) if len(sys.argv) > 2 else 8))
     if len(sys.argv) > 2 and sys.argv[1] == "--grade":

@@ -171,6 +171,48 @@ def coloured_sigma(g: np.ndarray, step_s: float, b_radps: np.ndarray,
     return out
 
 
+def _exp_kernel_integral(u: np.ndarray, tau_s: float) -> np.ndarray:
+    """H(u) = tau^2 e^(-|u|/tau) + tau |u|, whose second derivative is e^(-|u|/tau)."""
+    a = np.abs(u)
+    return tau_s * tau_s * np.exp(-a / tau_s) + tau_s * a
+
+
+def _double_integral(h, first_s: np.ndarray, end_s: np.ndarray) -> np.ndarray:
+    """(W, W) int_(window i) int_(window j) h''(s - t) dt ds from an even antiderivative h:
+    H(b_i - a_j) - H(a_i - a_j) - H(b_i - b_j) + H(a_i - b_j) (any overlap)."""
+    a, b = first_s[:, None], end_s[:, None]
+    return h(b - a.T) - h(a - a.T) - h(b - b.T) + h(a - b.T)
+
+
+def window_mean_shapes(first_s: np.ndarray, end_s: np.ndarray, tau_min_s: float,
+                       tau_max_s: float, ratio: float = FLICKER_RATIO
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """(W, W) covariances of the means of W windows [first_s, end_s) (record seconds) of one
+    axis's coloured rate, per unit coefficient: (flicker of B = 1, random walk of K = 1).
+
+    Flicker: the Gauss-Markov sum of :func:`flicker_rate` (correlation times
+    :func:`flicker_poles` from ``tau_min_s`` to ``tau_max_s``, each of variance ln(ratio) / pi,
+    autocorrelation e^(-|s - t| / tau)); random walk: W(t) with var K^2 t from 0 at record
+    second 0, covariance K^2 min(s, t). Both in closed form for continuous time (the rate is
+    held over each sample; the windows here are seconds long against 0.01-s samples):
+    int int e^(-|s-t|/tau) through H(u) = tau^2 e^(-|u|/tau) + tau |u| (H'' the kernel) and
+    min(s, t) = (s + t - |s - t|) / 2 through |u|^3 / 6, divided by the windows' lengths.
+    Multiply by B^2 and K^2 (the units of B and K squared) for the covariance of the means.
+    """
+    a = np.asarray(first_s, float)
+    b = np.asarray(end_s, float)
+    length = b - a
+    flick = np.zeros((len(a), len(a)))
+    for tau in flicker_poles(tau_min_s, tau_min_s, tau_max_s, ratio):
+        flick += _double_integral(lambda u, t=float(tau): _exp_kernel_integral(u, t), a, b)
+    flick *= math.log(ratio) / math.pi
+    sq = b * b - a * a
+    linear = (length[None, :] * sq[:, None] + length[:, None] * sq[None, :]) / 4.0
+    walk = linear - 0.5 * _double_integral(lambda u: np.abs(u) ** 3 / 6.0, a, b)
+    norm = np.outer(length, length)
+    return flick / norm, walk / norm
+
+
 def attitude_floors(c_ref: np.ndarray, lat_rad: float, heading_sigma_rad: float,
                     tilt_sigma_rad: float) -> dict[str, np.ndarray]:
     """1 sigma [rad/s] per body axis of the Earth rate's projection error from a reference

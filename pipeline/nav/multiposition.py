@@ -44,6 +44,7 @@ observable and held at zero while the others are fitted.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -60,9 +61,11 @@ from pipeline.core.units import (
     RATIO_PER_PPM,
     STANDARD_GRAVITY_MPS2,
 )
+from pipeline.nav.coloured import window_mean_shapes
 from pipeline.nav.earth import earth_rate_enu, gravity_mps2
 from pipeline.nav.rotations import dcm_from_rotvec, rotvec_from_dcm
 from pipeline.nav.sequence_detect import Sequence, detect_sequence
+from pipeline.nav.variance_components import reml_components
 
 #: The gauge of the fit, as the record says it.
 GAUGE = "accelerometer triad defines the body: A_xy = A_xz = A_yz = 0"
@@ -95,6 +98,9 @@ STEP_SIGMAS = 1e-3
 #: first value tried (times the largest singular value squared), and the most retries.
 FIRST_DAMPING = 1e-6
 MAX_RETRIES = 30
+#: Shortest correlation time of the flicker the fit's covariance models [s]: the simulator's
+#: default; shorter poles average out within a position of seconds and show as white noise.
+FLICKER_TAU_MIN_S = 1.0
 
 _N_COEF = 24  # gyro bias 3, B 9 (row-major), accel bias 3, A 9 (row-major)
 _N_MODEL = 27  # and the accelerometers' quadratic term k 3; then 3 angles per position
@@ -117,6 +123,39 @@ class Position:
     force_sigma_mps2: np.ndarray
 
 
+def _zero3() -> np.ndarray:
+    return np.zeros(3)
+
+
+@dataclass(frozen=True)
+class ColouredTerms:
+    """The coloured noise the fit's covariance counts beside the white (IEEE 952 terms per
+    axis X, Y, Z, SI): bias instability B as flicker between :data:`FLICKER_TAU_MIN_S` and the
+    record's span (:func:`pipeline.nav.coloured.window_mean_shapes`) and rate random walk K,
+    of the gyros [rad/s], [rad/s/sqrt(s)] and of the accelerometers [m/s^2],
+    [m/s^2/sqrt(s)]. All zero: white noise alone."""
+
+    gyro_bi_radps: np.ndarray = field(default_factory=_zero3)
+    gyro_rrw_radps_sqrts: np.ndarray = field(default_factory=_zero3)
+    accel_bi_mps2: np.ndarray = field(default_factory=_zero3)
+    accel_rrw_mps2_sqrts: np.ndarray = field(default_factory=_zero3)
+
+    def any(self) -> bool:
+        """True when some term is not zero."""
+        return any(np.any(np.asarray(getattr(self, n)) > 0) for n in _TERM_NAMES)
+
+    def covariance(self, shapes: dict[str, np.ndarray]) -> np.ndarray:
+        """(R, R) what these terms add to the whitened residuals' covariance, from the
+        per-axis shapes of :func:`_coloured_shapes` (one unit of each coefficient)."""
+        return sum((np.einsum("a,ars->rs", np.broadcast_to(np.asarray(getattr(self, n),
+                                                                      float), (3,)) ** 2,
+                              shapes[n]) for n in _TERM_NAMES),
+                   np.zeros(shapes[_TERM_NAMES[0]].shape[1:]))
+
+
+_TERM_NAMES = tuple(f.name for f in dataclasses.fields(ColouredTerms))
+
+
 @dataclass(frozen=True)
 class ErrorModel:
     """The estimate: values, 1 sigma and observability of the 24 coefficients.
@@ -136,6 +175,8 @@ class ErrorModel:
         accel_quadratic_ugpg2: (3,) k, micro-g per g^2 (standard gravity), body X, Y, Z: the
             nuisance term beside the 24 (module docstring), with its ``_sigma_`` and
             ``_observable`` (default: none, not observable).
+        coloured: the coloured terms the covariance counted (given, or the record's own,
+            :func:`calibrate_error_model`).
     """
 
     gyro_bias_dph: np.ndarray
@@ -162,6 +203,7 @@ class ErrorModel:
     accel_quadratic_ugpg2: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     accel_quadratic_sigma_ugpg2: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     accel_quadratic_observable: np.ndarray = field(default_factory=lambda: np.zeros(3, bool))
+    coloured: ColouredTerms = field(default_factory=ColouredTerms)
 
     def compensation(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(b [rad/s], B, a [m/s^2], A) with what is not observable as zero: the inputs of
@@ -279,6 +321,9 @@ class _Problem:
     rot_sigma_rad: np.ndarray  # (K,)
     w_ie: np.ndarray
     g_n: np.ndarray
+    #: (R, R) L^-1 of the whitened residuals' covariance V = L L^T with the coloured terms
+    #: (None: white noise alone, V = I)
+    whiten: np.ndarray | None = None
 
 
 def _positions(dth: np.ndarray, dv: np.ndarray, period_s: float, seq: Sequence
@@ -338,8 +383,9 @@ def _residuals(prob: _Problem, theta: np.ndarray, c0: np.ndarray,
                     np.swapaxes(prob.earth_turn, -1, -2)[None] @ ck1)
     r_r = rotvec_from_dcm(lhs) / prob.rot_sigma_rad[None, :, None]
     n_c = theta.shape[0]
-    return np.concatenate([r_f.reshape(n_c, -1), r_w.reshape(n_c, -1),
-                           r_r.reshape(n_c, -1)], axis=1)
+    out = np.concatenate([r_f.reshape(n_c, -1), r_w.reshape(n_c, -1), r_r.reshape(n_c, -1)],
+                         axis=1)
+    return out if prob.whiten is None else out @ prob.whiten.T
 
 
 def _steps(n_par: int) -> np.ndarray:
@@ -472,15 +518,16 @@ def _moved(theta: np.ndarray, c0: np.ndarray, free: np.ndarray, step: np.ndarray
     return theta, c
 
 
-def _fit(prob: _Problem, c0: np.ndarray, free: np.ndarray
-         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float, np.ndarray]:
-    """Gauss-Newton over the ``free`` parameters, each step kept only if it lowers the whitened
-    sum of squares, else damped (Levenberg-Marquardt) until it does: (theta, covariance of the
-    free ones, the attitudes, passes, chi2 per degree of freedom at the returned state, the
-    last Jacobian (R, F)). An undamped step that lowers the sum is taken as before, so a
-    well-posed record takes the same steps; a hand-turned one (large errors, fast turns) no
-    longer oscillates away (benchmarks/README.md, imucal's session)."""
-    theta = np.zeros(len(free))
+def _fit(prob: _Problem, c0: np.ndarray, free: np.ndarray, theta0: np.ndarray | None = None
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float, np.ndarray, np.ndarray]:
+    """Gauss-Newton over the ``free`` parameters from ``theta0`` (None: zero), each step kept
+    only if it lowers the whitened sum of squares, else damped (Levenberg-Marquardt) until it
+    does: (theta, covariance of the free ones, the attitudes, passes, chi2 per degree of
+    freedom at the returned state, the last Jacobian (R, F) and residual (R,)). An undamped
+    step that lowers the sum is taken as before, so a well-posed record takes the same steps;
+    a hand-turned one (large errors, fast turns) no longer oscillates away
+    (benchmarks/README.md, imucal's session)."""
+    theta = np.zeros(len(free)) if theta0 is None else theta0.copy()
     residual_only = np.zeros(len(free), bool)
     r, jac = _jacobian(prob, theta, c0, free)
     cost, damping, passes = float(r @ r), 0.0, 0
@@ -503,7 +550,7 @@ def _fit(prob: _Problem, c0: np.ndarray, free: np.ndarray
             break
     _, cov, _ = _solve(jac, r)
     chi2 = cost / max(len(r) - int(free.sum()), 1)
-    return theta, cov, c0, passes, chi2, jac
+    return theta, cov, c0, passes, chi2, jac, r
 
 
 def _unobservable(jac: np.ndarray, free: np.ndarray) -> np.ndarray:
@@ -541,7 +588,8 @@ def _unobservable(jac: np.ndarray, free: np.ndarray) -> np.ndarray:
 
 def calibrate_error_model(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float,
                           site: Site, *, sequence: Sequence | None = None,
-                          quadratic: bool = True) -> ErrorModel:
+                          quadratic: bool = True,
+                          coloured: ColouredTerms | None = None) -> ErrorModel:
     """Estimate the 24 coefficients of a multi-position record (module docstring).
 
     Args:
@@ -553,6 +601,10 @@ def calibrate_error_model(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: 
             blocks of :data:`FIT_BLOCK_S`).
         quadratic: fit the accelerometers' quadratic term beside the 24 (False: held at zero
             and reported not observable, the model of a peer that has none, e.g. imucal's).
+        coloured: the coloured noise terms the 1 sigma counts (None: the record's own, from
+            what the white fit leaves, :func:`_estimated_terms`; ``ColouredTerms()``: white
+            noise alone). When any is non-zero the fit is generalised least squares with
+            their covariance across positions and rotations (:func:`_coloured_shapes`).
 
     Returns:
         ErrorModel with each coefficient's value, 1 sigma and observability.
@@ -576,17 +628,26 @@ def calibrate_error_model(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: 
     _, jac = _jacobian(prob, np.zeros(len(free)), c_init, free)
     bad = _unobservable(jac, free)
     free[:_N_MODEL] &= ~bad
-    theta, cov, c_fit, passes, chi2, _ = _fit(prob, c_init, free)
+    theta, cov, c_fit, passes, chi2, jac, r = _fit(prob, c_init, free)
+    shapes = _coloured_shapes(prob, jac, free)
+    terms = coloured if coloured is not None else _estimated_terms(jac, r, shapes)
+    if terms.any():
+        # generalised least squares: the same fit whitened by the coloured covariance too,
+        # from the white fit's solution
+        cov_v = np.eye(len(r)) + terms.covariance(shapes)
+        prob = dataclasses.replace(prob, whiten=np.linalg.inv(np.linalg.cholesky(cov_v)))
+        theta, cov, c_fit, more, chi2, _, _ = _fit(prob, c_fit, free, theta)
+        passes += more
     sigma = np.zeros(len(free))
-    # the residuals, not the white levels, set the 1 sigma when they scatter more (coloured
-    # noise: bias instability, random walks)
+    # the residuals, not the noise terms, set the 1 sigma when they scatter more (what the
+    # terms do not model)
     sigma[free] = np.sqrt(np.maximum(np.diag(cov), 0.0) * max(1.0, chi2))
-    return _model(prob, seq, theta, sigma, free, c_fit, passes, chi2, arw, vrw)
+    return _model(prob, seq, theta, sigma, free, c_fit, passes, chi2, arw, vrw, terms)
 
 
 def _model(prob: _Problem, seq: Sequence, theta: np.ndarray, sigma: np.ndarray,
            free: np.ndarray, c_fit: np.ndarray, passes: int, chi2: float,
-           arw: np.ndarray, vrw: np.ndarray) -> ErrorModel:
+           arw: np.ndarray, vrw: np.ndarray, terms: ColouredTerms) -> ErrorModel:
     gauge = np.zeros(_N_COEF, bool)
     for i, j in GAUGE_FIXED:
         gauge[15 + 3 * i + j] = True
@@ -607,7 +668,58 @@ def _model(prob: _Problem, seq: Sequence, theta: np.ndarray, sigma: np.ndarray,
         accel_quadratic_ugpg2=value[24:27], accel_quadratic_sigma_ugpg2=sig[24:27],
         accel_quadratic_observable=observable[24:27], gauge=GAUGE, sequence=seq,
         attitudes_c_b_n=c_fit, residual_before=before, residual_after=after,
-        chi2_per_dof=chi2, passes=passes, arw_radps_sqrts=arw, vrw_mps_sqrts=vrw)
+        chi2_per_dof=chi2, passes=passes, arw_radps_sqrts=arw, vrw_mps_sqrts=vrw,
+        coloured=terms)
+
+
+def _coloured_shapes(prob: _Problem, jac: np.ndarray, free: np.ndarray
+                     ) -> dict[str, np.ndarray]:
+    """Per term of :class:`ColouredTerms`, (3, R, R): the covariance of the white-whitened
+    residuals that one unit of its coefficient on axis a adds.
+
+    The coloured rate is a bias that wanders: over each window w (a position, or a rotation)
+    its mean u_w moves that window's residuals as a change of the bias would, by -J_w (the
+    Jacobian's rows of w, column of that axis's bias; for a rotation the constant-over-the-turn
+    part, its first order). The means' covariance is the closed form of
+    :func:`pipeline.nav.coloured.window_mean_shapes`, taken about their mean over the static
+    samples: the bias the fit estimates, and the one it is scored against, is the unit's bias
+    averaged over the positions (as a static estimate's is over its own window).
+    """
+    n_pos, n_rot = len(prob.positions), len(prob.seg_first)
+    t = prob.period_s
+    first = np.concatenate([[p.first for p in prob.positions], prob.seg_first]) * t
+    end = np.concatenate([[p.end for p in prob.positions], prob.seg_end]) * t
+    flick, walk = window_mean_shapes(first, end, FLICKER_TAU_MIN_S,
+                                     max(float(end.max() - first.min()), FLICKER_TAU_MIN_S))
+    dwell = np.concatenate([[p.end - p.first for p in prob.positions], np.zeros(n_rot)])
+    about_mean = np.eye(len(dwell)) - dwell[None, :] / dwell.sum()
+    flick, walk = (about_mean @ m @ about_mean.T for m in (flick, walk))
+    column = {int(k): i for i, k in enumerate(np.flatnonzero(free))}
+    gyro_rows = ([np.arange(3 * n_pos + 3 * p, 3 * n_pos + 3 * p + 3) for p in range(n_pos)]
+                 + [np.arange(6 * n_pos + 3 * k, 6 * n_pos + 3 * k + 3) for k in range(n_rot)])
+    accel_rows = [np.arange(3 * p, 3 * p + 3) for p in range(n_pos)]
+    out = {}
+    for sensor, bias_index, rows in (("gyro", 0, gyro_rows), ("accel", 12, accel_rows)):
+        sens = np.zeros((3, jac.shape[0], len(dwell)))
+        for a in range(3):
+            if bias_index + a in column:
+                for w, r in enumerate(rows):
+                    sens[a, r, w] = -jac[r, column[bias_index + a]]
+        unit = "radps" if sensor == "gyro" else "mps2"
+        for term, shape in (("bi", flick), ("rrw", walk)):
+            name = f"{sensor}_{term}_{unit}" + ("_sqrts" if term == "rrw" else "")
+            out[name] = np.einsum("arw,wv,asv->ars", sens, shape, sens)
+    return out
+
+
+def _estimated_terms(jac: np.ndarray, r: np.ndarray, shapes: dict[str, np.ndarray]
+                     ) -> ColouredTerms:
+    """The record's own coloured terms: the four coefficients (B and K of each triad, the
+    same on its three axes) that the white fit's residual ``r`` shows, by REML
+    (:func:`pipeline.nav.variance_components.reml_components`)."""
+    comp = reml_components(jac, r, [shapes[n].sum(axis=0) for n in _TERM_NAMES])
+    return ColouredTerms(**{n: np.full(3, math.sqrt(c)) for n, c
+                            in zip(_TERM_NAMES, comp, strict=True)})
 
 
 def _position_residuals(prob: _Problem, theta: np.ndarray, c_p: np.ndarray) -> np.ndarray:
@@ -657,5 +769,5 @@ def verify_error_model(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: flo
                         _position_residuals(prob, theta, own.attitudes_c_b_n), own)
 
 
-__all__ = ["ErrorModel", "Verification", "calibrate_error_model", "compensate",
+__all__ = ["ColouredTerms", "ErrorModel", "Verification", "calibrate_error_model", "compensate",
            "to_accel_gauge", "verify_error_model"]

@@ -17,6 +17,7 @@ from pipeline.nav.coloured import (
     flicker_variance,
     random_walk_variance,
     sigma_budget,
+    window_mean_shapes,
 )
 from pipeline.nav.earth import RATE_RADPS
 from pipeline.nav.rotations import dcm_from_euler
@@ -173,3 +174,44 @@ def test_budget_counts_resolved_terms_whole_and_unresolved_ones_shrunk_by_their_
                            "rate_random_walk": (k2, False, 0.0)})
     white = NoiseAnalysis(allan=None, gyro=(left_out,) * 3, accel=gyro, max_tau_s=1000.0)  # type: ignore[arg-type]
     assert _coloured_terms(white) is None
+
+
+def test_window_means_of_one_pole_and_a_walk_match_their_closed_forms() -> None:
+    # One pole (tau_min = tau_max): the means of e^(-|s-t|/tau) over a window of length L have
+    # variance 2 tau^2 (L/tau - 1 + e^(-L/tau)) / L^2, and over two disjoint windows covariance
+    # tau^2 (1 - e^(-L1/tau)) (1 - e^(-L2/tau)) e^(-gap/tau) / (L1 L2) (times the pole's
+    # ln(ratio) / pi). The walk's mean over [a, b] is W at the midpoint plus the spread within:
+    # variance a + L/3 per unit K^2, and with a later window's mean covariance (a + b) / 2.
+    tau, ratio = 7.0, 3.0
+    first, end = np.array([2.0, 15.0, 40.0]), np.array([9.0, 30.0, 41.5])
+    flick, walk = window_mean_shapes(first, end, tau, tau, ratio)
+    length = end - first
+    c = math.log(ratio) / math.pi
+    var = 2 * tau**2 * (length / tau - 1 + np.exp(-length / tau)) / length**2 * c
+    np.testing.assert_allclose(np.diag(flick), var, rtol=1e-12)
+    cross = (tau**2 * (1 - np.exp(-length[0] / tau)) * (1 - np.exp(-length[2] / tau))
+             * np.exp(-(first[2] - end[0]) / tau) / (length[0] * length[2]) * c)
+    assert flick[0, 2] == pytest.approx(cross, rel=1e-12)
+    assert flick[2, 0] == flick[0, 2]
+    np.testing.assert_allclose(np.diag(walk), first + length / 3, rtol=1e-12)
+    assert walk[0, 1] == pytest.approx((first[0] + end[0]) / 2, rel=1e-12)
+    assert walk[1, 2] == pytest.approx((first[1] + end[1]) / 2, rel=1e-12)
+
+
+def test_window_means_of_the_simulators_flicker_match_its_realisations() -> None:
+    # The simulator's flicker (flicker_rate, ratio 3 from 1 s to the span) at 0.1-s samples:
+    # sample covariance of 400 realisations' window means against the closed form. 400
+    # realisations leave a covariance entry uncertain by about sqrt(2 / 400) = 7 % of the
+    # variances' scale: 25 % bounds fail by chance far less than once in 10^4 runs.
+    period, span = 0.1, 120.0
+    n = int(span / period)
+    first = np.array([0.0, 10.0, 60.0, 100.0])
+    end = np.array([5.0, 20.0, 62.0, 120.0])
+    rng = np.random.default_rng(31)
+    rates = flicker_rate(rng, n, period, 1.0, 1.0, span, leading=(400,))[..., 0]
+    means = np.stack([rates[:, int(a / period):int(b / period)].mean(axis=1)
+                      for a, b in zip(first, end, strict=True)], axis=1)
+    flick, _ = window_mean_shapes(first, end, 1.0, span)
+    sample = np.cov(means, rowvar=False)
+    scale = math.sqrt(np.outer(np.diag(flick), np.diag(flick)).max())
+    np.testing.assert_allclose(sample, flick, atol=0.25 * scale)
