@@ -29,9 +29,12 @@ the accelerometers see at the next position; that is what determines B (the zero
 errors of PSINS's systematic calibration say the same through the velocity). The fit is
 Gauss-Newton; its Jacobian is a forward difference, every perturbed configuration integrated
 in one batched call of the attitude kernel (:func:`_chain`, the batch axis as the
-navigator's). The 1 sigma is that of the whitened normal equations (white noise: ARW and VRW
-from the static samples themselves), times sqrt(chi2 per dof) when the residual scatters more
-than the white noise explains (coloured noise; docs/method.md §8).
+navigator's). The measurements are whitened by the white noise (ARW and VRW from the static
+samples themselves) and by the coloured noise's covariance across positions and rotations
+(bias instability and rate random walk: :class:`ColouredTerms`, the record's own by REML from
+what the white fit leaves, :func:`_coloured_shapes`); the 1 sigma is that of the generalised
+normal equations, times sqrt(chi2 per dof) when the residual still scatters more than the
+model explains (docs/method.md §8).
 
 Gauge: a common rotation of both triads against the case changes no measurement; it is fixed
 as PSINS and imu_tk do: the accelerometer triad defines the body, A_xy = A_xz = A_yz = 0

@@ -173,3 +173,49 @@ def test_verification_on_an_independent_record_leaves_only_noise():
     force_before, force_after, rate_before, rate_after = check.rms()
     assert force_after < 1.5 * 21.0 and rate_after < 1.5 * 0.24
     assert force_before > 3.0 * force_after and rate_before > 3.0 * rate_after
+
+
+def test_coloured_sigma_of_the_scale_factors_matches_the_spread_of_accelerometer_flicker():
+    """A tactical record's accelerometer scale factors: the 1 sigma with the coloured terms
+    given (bias instability 300 micro-g, bias walk 300 micro-g/sqrt(h)) against the spread of
+    the fit's first-order response to 200 realisations of those terms (the simulator's flicker
+    and walk at the record's 100 Hz, their means over the fit's positions taken about their
+    mean there, as the fit scores a bias), plus the white part. 200 realisations leave the
+    spread uncertain by 1/sqrt(400) = 5 %: the 20 % bound is four of those. The white-only 1
+    sigma misses most of it (below 0.7 of the spread: the coloured part, correlated across the
+    positions, is what a scalar chi-square inflation does not see)."""
+    from pipeline.core.units import MPS2_PER_UG, SQRTS_PER_SQRTH
+    from pipeline.nav import multiposition as mp
+    from pipeline.nav.coloured import flicker_rate
+
+    rec, _, site = _record("tactical", 4, SMALL, 500.0)
+    b, k = 300.0 * MPS2_PER_UG, 300.0 * MPS2_PER_UG / SQRTS_PER_SQRTH
+    terms = mp.ColouredTerms(accel_bi_mps2=np.full(3, b), accel_rrw_mps2_sqrts=np.full(3, k))
+    own = calibrate_error_model(rec.dtheta_rad, rec.dv_mps, rec.period_s, site, coloured=terms)
+    white = calibrate_error_model(rec.dtheta_rad, rec.dv_mps, rec.period_s, site,
+                                  coloured=mp.ColouredTerms())
+    # the fit's linear response at its solution, whitened as the coloured fit whitens
+    prob, _, _ = mp._problem(rec.dtheta_rad, rec.dv_mps, rec.period_s, site, own.sequence)
+    free = np.ones(mp._N_MODEL + 3 * len(prob.positions), bool)
+    for i, j in GAUGE_FIXED:
+        free[15 + 3 * i + j] = False
+    _, jac = mp._jacobian(prob, own.theta(len(prob.positions)), own.attitudes_c_b_n, free)
+    cov_v = np.eye(len(jac)) + terms.covariance(mp._coloured_shapes(prob, jac, free))
+    w = np.linalg.inv(np.linalg.cholesky(cov_v))
+    gain = np.linalg.pinv(w @ jac) @ w  # estimate change per unit of white-whitened residual
+    # realisations: each position's mean force moved by the wandering bias, about its mean
+    n, t, reps = len(rec.dv_mps), rec.period_s, 200
+    rng = np.random.default_rng(31)
+    drift = flicker_rate(rng, n, t, b, mp.FLICKER_TAU_MIN_S, n * t, leading=(reps,))
+    drift += np.cumsum(rng.standard_normal((reps, n, 3)), axis=1) * (k * np.sqrt(t))
+    means = np.stack([drift[:, p.first:p.end].mean(axis=1) for p in prob.positions], axis=1)
+    dwell = np.array([p.end - p.first for p in prob.positions], float)
+    means -= np.einsum("p,rpa->ra", dwell / dwell.sum(), means)[:, None]
+    sf = np.stack([p.force_sigma_mps2 for p in prob.positions])
+    dr = np.zeros((reps, len(jac)))
+    dr[:, :3 * len(prob.positions)] = (means / sf).reshape(reps, -1)
+    col = [int(np.flatnonzero(np.flatnonzero(free) == 15 + 4 * i)[0]) for i in range(3)]
+    response = dr @ gain[col].T  # (reps, 3) [1], the scale factors' coloured error
+    spread_ppm = np.sqrt(response.var(axis=0) + np.sum(gain[col] ** 2, axis=1)) * 1e6
+    np.testing.assert_allclose(np.diag(own.accel_matrix_sigma_ppm), spread_ppm, rtol=0.2)
+    assert np.all(np.diag(white.accel_matrix_sigma_ppm) < 0.7 * spread_ppm)
