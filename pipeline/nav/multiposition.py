@@ -29,12 +29,12 @@ the accelerometers see at the next position; that is what determines B (the zero
 errors of PSINS's systematic calibration say the same through the velocity). The fit is
 Gauss-Newton; its Jacobian is a forward difference, every perturbed configuration integrated
 in one batched call of the attitude kernel (:func:`_chain`, the batch axis as the
-navigator's). The measurements are whitened by the white noise (ARW and VRW from the static
-samples themselves) and by the coloured noise's covariance across positions and rotations
-(bias instability and rate random walk: :class:`ColouredTerms`, the record's own by REML from
-what the white fit leaves, :func:`_coloured_shapes`); the 1 sigma is that of the generalised
-normal equations, times sqrt(chi2 per dof) when the residual still scatters more than the
-model explains (docs/method.md §8).
+navigator's). The measurements are weighted by their white noise (ARW and VRW from the static
+samples themselves); their covariance also counts the coloured noise across positions and
+rotations (bias instability and rate random walk: :class:`ColouredTerms`, the record's own by
+REML from what the white fit leaves, :func:`_coloured_shapes`); the estimate is the white one,
+its 1 sigma the sandwich J^+ V J^+T of that covariance V (:func:`_sandwich`), times the square
+root of the residual's scatter against what V explains when it is larger (docs/method.md §8).
 
 Gauge: a common rotation of both triads against the case changes no measurement; it is fixed
 as PSINS and imu_tk do: the accelerometer triad defines the body, A_xy = A_xz = A_yz = 0
@@ -324,9 +324,6 @@ class _Problem:
     rot_sigma_rad: np.ndarray  # (K,)
     w_ie: np.ndarray
     g_n: np.ndarray
-    #: (R, R) L^-1 of the whitened residuals' covariance V = L L^T with the coloured terms
-    #: (None: white noise alone, V = I)
-    whiten: np.ndarray | None = None
 
 
 def _positions(dth: np.ndarray, dv: np.ndarray, period_s: float, seq: Sequence
@@ -386,9 +383,8 @@ def _residuals(prob: _Problem, theta: np.ndarray, c0: np.ndarray,
                     np.swapaxes(prob.earth_turn, -1, -2)[None] @ ck1)
     r_r = rotvec_from_dcm(lhs) / prob.rot_sigma_rad[None, :, None]
     n_c = theta.shape[0]
-    out = np.concatenate([r_f.reshape(n_c, -1), r_w.reshape(n_c, -1), r_r.reshape(n_c, -1)],
-                         axis=1)
-    return out if prob.whiten is None else out @ prob.whiten.T
+    return np.concatenate([r_f.reshape(n_c, -1), r_w.reshape(n_c, -1),
+                           r_r.reshape(n_c, -1)], axis=1)
 
 
 def _steps(n_par: int) -> np.ndarray:
@@ -521,16 +517,15 @@ def _moved(theta: np.ndarray, c0: np.ndarray, free: np.ndarray, step: np.ndarray
     return theta, c
 
 
-def _fit(prob: _Problem, c0: np.ndarray, free: np.ndarray, theta0: np.ndarray | None = None
+def _fit(prob: _Problem, c0: np.ndarray, free: np.ndarray
          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float, np.ndarray, np.ndarray]:
-    """Gauss-Newton over the ``free`` parameters from ``theta0`` (None: zero), each step kept
-    only if it lowers the whitened sum of squares, else damped (Levenberg-Marquardt) until it
-    does: (theta, covariance of the free ones, the attitudes, passes, chi2 per degree of
-    freedom at the returned state, the last Jacobian (R, F) and residual (R,)). An undamped
-    step that lowers the sum is taken as before, so a well-posed record takes the same steps;
-    a hand-turned one (large errors, fast turns) no longer oscillates away
-    (benchmarks/README.md, imucal's session)."""
-    theta = np.zeros(len(free)) if theta0 is None else theta0.copy()
+    """Gauss-Newton over the ``free`` parameters, each step kept only if it lowers the whitened
+    sum of squares, else damped (Levenberg-Marquardt) until it does: (theta, covariance of the
+    free ones, the attitudes, passes, chi2 per degree of freedom at the returned state, the
+    last Jacobian (R, F) and residual (R,)). An undamped step that lowers the sum is taken as
+    before, so a well-posed record takes the same steps; a hand-turned one (large errors, fast
+    turns) no longer oscillates away (benchmarks/README.md, imucal's session)."""
+    theta = np.zeros(len(free))
     residual_only = np.zeros(len(free), bool)
     r, jac = _jacobian(prob, theta, c0, free)
     cost, damping, passes = float(r @ r), 0.0, 0
@@ -606,8 +601,8 @@ def calibrate_error_model(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: 
             and reported not observable, the model of a peer that has none, e.g. imucal's).
         coloured: the coloured noise terms the 1 sigma counts (None: the record's own, from
             what the white fit leaves, :func:`_estimated_terms`; ``ColouredTerms()``: white
-            noise alone). When any is non-zero the fit is generalised least squares with
-            their covariance across positions and rotations (:func:`_coloured_shapes`).
+            noise alone, the 1 sigma of before). Their covariance across positions and
+            rotations (:func:`_coloured_shapes`) sets the 1 sigma; the estimate is the same.
 
     Returns:
         ErrorModel with each coefficient's value, 1 sigma and observability.
@@ -634,18 +629,29 @@ def calibrate_error_model(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: 
     theta, cov, c_fit, passes, chi2, jac, r = _fit(prob, c_init, free)
     shapes = _coloured_shapes(prob, jac, free)
     terms = coloured if coloured is not None else _estimated_terms(jac, r, shapes)
-    if terms.any():
-        # generalised least squares: the same fit whitened by the coloured covariance too,
-        # from the white fit's solution
-        cov_v = np.eye(len(r)) + terms.covariance(shapes)
-        prob = dataclasses.replace(prob, whiten=np.linalg.inv(np.linalg.cholesky(cov_v)))
-        theta, cov, c_fit, more, chi2, _, _ = _fit(prob, c_fit, free, theta)
-        passes += more
+    cov, scatter = _sandwich(jac, r, np.eye(len(r)) + terms.covariance(shapes))
     sigma = np.zeros(len(free))
-    # the residuals, not the noise terms, set the 1 sigma when they scatter more (what the
-    # terms do not model)
-    sigma[free] = np.sqrt(np.maximum(np.diag(cov), 0.0) * max(1.0, chi2))
+    # the residuals, not the noise terms, set the 1 sigma when they scatter more than the
+    # terms explain (what they do not model)
+    sigma[free] = np.sqrt(np.maximum(np.diag(cov), 0.0) * max(1.0, scatter))
     return _model(prob, seq, theta, sigma, free, c_fit, passes, chi2, arw, vrw, terms)
+
+
+def _sandwich(jac: np.ndarray, r: np.ndarray, cov_v: np.ndarray) -> tuple[np.ndarray, float]:
+    """The covariance of the white-weighted estimate when the whitened residuals have
+    covariance V: J^+ V J^+T (the sandwich; J^+ by the SVD of the column-normalised Jacobian,
+    as :func:`_solve`), and the residual's scatter against what V explains, r^T r / tr(M V)
+    with M = I - J J^+ (V = I: chi2 per dof). The estimate stays the white fit's: weighting
+    by V (generalised least squares) moved the estimates of hand-turned records, whose
+    residuals are mostly model error, by more than their 1 sigma (imucal's session)."""
+    norm = np.linalg.norm(jac, axis=0)
+    norm = np.where(norm > 0.0, norm, 1.0)
+    u, s, vt = np.linalg.svd(jac / norm, full_matrices=False)
+    keep = s > s[0] * 1e-10
+    pinv = (vt[keep].T / s[keep]) @ u[:, keep].T / norm[:, None]  # (F, R)
+    left = np.eye(len(r)) - u[:, keep] @ u[:, keep].T
+    explained = float(np.sum(left * cov_v))  # tr(M V), M symmetric
+    return pinv @ cov_v @ pinv.T, float(r @ r) / max(explained, 1e-300)
 
 
 def _model(prob: _Problem, seq: Sequence, theta: np.ndarray, sigma: np.ndarray,

@@ -13,9 +13,10 @@ P = V^-1 - V^-1 X (X^T V^-1 X)^-1 X^T V^-1,
     tr(P Q_i) = r^T P Q_i P r,     i.e.  sum_j tr(P Q_i P Q_j) s_j = r^T P Q_i P r - tr(P Q_i P)
 
 (since P V P = P), are solved by Fisher scoring: the linear system at the current s, solved
-for s >= 0 by non-negative least squares (:func:`pipeline.nav.nnls.nnls`), repeated until s
-settles (Searle, Casella & McCulloch, *Variance Components*, 1992, §6.3 and §11.3: the
-iterated MINQUE is REML's scoring step).
+for s >= 0 as the quadratic model it is the minimum of (non-negative least squares,
+:func:`pipeline.nav.nnls.nnls`, on its Cholesky factor), each step halved until the
+restricted likelihood rises, repeated until s settles (Searle, Casella & McCulloch, *Variance
+Components*, 1992, §6.3 and §11.3: the iterated MINQUE is REML's scoring step).
 """
 
 from __future__ import annotations
@@ -56,6 +57,17 @@ def _covariance(s: np.ndarray, shapes: list[np.ndarray]) -> np.ndarray:
     return out
 
 
+def _scoring_target(fisher: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """argmin over s >= 0 of s^T F s / 2 - s^T rhs, the scoring step's quadratic model kept
+    non-negative: with F = L L^T it is the least-squares problem ||L^T s - L^-1 rhs|| (not
+    ||F s - rhs||, whose constrained minimiser differs once a bound is active). A ridge of
+    1e-12 of F's trace keeps L finite when two shapes are nearly the same."""
+    ridge = 1e-12 * max(float(np.trace(fisher)), 1e-300)
+    low = np.linalg.cholesky(fisher + ridge * np.eye(len(rhs)))
+    target, _ = nnls(low.T, np.linalg.solve(low, rhs))
+    return target
+
+
 def reml_components(x: np.ndarray, r: np.ndarray, shapes: list[np.ndarray]) -> np.ndarray:
     """The s_j >= 0 of V = I + sum_j s_j Q_j (module docstring) that the residual ``r`` of the
     least-squares fit of design ``x`` (R, F) shows, both whitened by the white noise.
@@ -86,20 +98,20 @@ def reml_components(x: np.ndarray, r: np.ndarray, shapes: list[np.ndarray]) -> n
         fisher = np.array([[float(np.sum(a * b.T)) for b in pq] for a in pq])
         rhs = np.array([float(pr @ q @ pr) - float(np.sum(a * p.T)) for a, q
                         in zip(pq, q_unit, strict=True)])
-        target, _ = nnls(fisher, rhs)
+        target = _scoring_target(fisher, rhs)
+        # settled when the full scoring step is below the tolerance (a halved one says nothing)
+        if np.all(np.abs(target - s) <= STEP_TOLERANCE * np.maximum(np.abs(target), 1e-3)):
+            return target / scale
+        trial = target
         for _ in range(MAX_HALVINGS):
-            trial = s + (target - s)
             p_t, half_t = restricted_projector(x, _covariance(trial, q_unit))
             like_t = half_t - 0.5 * float(r @ p_t @ r)
             if like_t >= like:
                 break
-            target = 0.5 * (s + target)
+            trial = 0.5 * (s + trial)
         else:
             break  # no step raises the likelihood: at its maximum to round-off
-        done = np.all(np.abs(trial - s) <= STEP_TOLERANCE * np.maximum(np.abs(trial), 1e-3))
         s, p, like = trial, p_t, like_t
-        if done:
-            break
     return s / scale
 
 

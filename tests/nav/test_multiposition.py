@@ -176,8 +176,9 @@ def test_verification_on_an_independent_record_leaves_only_noise():
 
 
 def test_coloured_sigma_of_the_scale_factors_matches_the_spread_of_accelerometer_flicker():
-    """A tactical record's accelerometer scale factors: the 1 sigma with the coloured terms
-    given (bias instability 300 micro-g, bias walk 300 micro-g/sqrt(h)) against the spread of
+    """A tactical record's accelerometer scale factors: the same estimate, and its 1 sigma with
+    the coloured terms given (bias instability 300 micro-g, bias walk 300 micro-g/sqrt(h))
+    against the spread of
     the fit's first-order response to 200 realisations of those terms (the simulator's flicker
     and walk at the record's 100 Hz, their means over the fit's positions taken about their
     mean there, as the fit scores a bias), plus the white part. 200 realisations leave the
@@ -194,15 +195,14 @@ def test_coloured_sigma_of_the_scale_factors_matches_the_spread_of_accelerometer
     own = calibrate_error_model(rec.dtheta_rad, rec.dv_mps, rec.period_s, site, coloured=terms)
     white = calibrate_error_model(rec.dtheta_rad, rec.dv_mps, rec.period_s, site,
                                   coloured=mp.ColouredTerms())
-    # the fit's linear response at its solution, whitened as the coloured fit whitens
+    np.testing.assert_array_equal(own.accel_matrix_ppm, white.accel_matrix_ppm)
+    # the fit's linear response at its solution
     prob, _, _ = mp._problem(rec.dtheta_rad, rec.dv_mps, rec.period_s, site, own.sequence)
     free = np.ones(mp._N_MODEL + 3 * len(prob.positions), bool)
     for i, j in GAUGE_FIXED:
         free[15 + 3 * i + j] = False
     _, jac = mp._jacobian(prob, own.theta(len(prob.positions)), own.attitudes_c_b_n, free)
-    cov_v = np.eye(len(jac)) + terms.covariance(mp._coloured_shapes(prob, jac, free))
-    w = np.linalg.inv(np.linalg.cholesky(cov_v))
-    gain = np.linalg.pinv(w @ jac) @ w  # estimate change per unit of white-whitened residual
+    gain = np.linalg.pinv(jac)  # estimate change per unit of whitened residual
     # realisations: each position's mean force moved by the wandering bias, about its mean
     n, t, reps = len(rec.dv_mps), rec.period_s, 200
     rng = np.random.default_rng(31)
