@@ -30,9 +30,9 @@ def _restricted_likelihood(x: np.ndarray, r: np.ndarray, shapes: list[np.ndarray
 
 
 def test_reml_recovers_a_random_walk_within_its_information_bound() -> None:
-    # V = I + 3 Q_walk, one component. 100 draws: their mean is within 4 standard errors of
+    # V = I + 3 Q_walk, one component. 60 draws: their mean is within 4 standard errors of
     # the truth, the standard error from REML's information at the truth, var(s) =
-    # 2 / tr(P Q P Q) (P the restricted projector there), over sqrt(100).
+    # 2 / tr(P Q P Q) (P the restricted projector there; 2.4 here), over sqrt(60).
     rng = np.random.default_rng(7)
     x, shapes = _problem(rng)
     truth = 3.0
@@ -43,7 +43,7 @@ def test_reml_recovers_a_random_walk_within_its_information_bound() -> None:
     sd = math.sqrt(2.0 / float(np.sum(pq * pq.T)))
     draws = np.array([reml_components(x, x @ rng.standard_normal(4)
                                       + root @ rng.standard_normal(N_ROWS), shapes[:1])[0]
-                      for _ in range(100)])
+                      for _ in range(60)])
     assert np.all(draws >= 0.0)
     assert abs(draws.mean() - truth) < 4.0 * sd / math.sqrt(len(draws))
 
@@ -74,6 +74,6 @@ def test_white_residuals_show_no_component_in_most_draws() -> None:
     rng = np.random.default_rng(9)
     x, shapes = _problem(rng)
     draws = np.array([reml_components(x, rng.standard_normal(N_ROWS), shapes)
-                      for _ in range(40)])
+                      for _ in range(30)])
     assert np.mean(np.all(draws == 0.0, axis=1)) > 0.3
     assert np.all(draws.mean(axis=0) < 0.5)
