@@ -16,8 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.archive.metadata.error_model import (
+    NOISE_TERMS,
     ErrorModelRecord,
     coefficient_keys,
+    noise_keys,
     nuisance_keys,
     verification_from_record,
 )
@@ -183,7 +185,30 @@ def model_section(m: ErrorModelRecord) -> Section:
         Table(["coefficient", "record key", "unit", "value", "1 sigma", "observable"], rows,
               "1 sigma from the record's own noise; a coefficient the sequence cannot determine "
               "is not observable (no number), one fixed by the gauge has no 1 sigma."),
+        noise_table(m),
     ], anchor="error-model")
+
+
+def noise_table(m: ErrorModelRecord) -> Table | Paragraph:
+    """The noise the 1 sigma counts, per axis (the record's ``noise_*`` keys)."""
+    if not m.noise_levels:
+        return Paragraph("the noise the 1 sigma counts: not stated in this archive (written "
+                         "before the record held it)", "missing")
+    keys = noise_keys()
+    rows = []
+    for n, (sensor, term) in enumerate(NOISE_TERMS):
+        values = m.noise_levels[3 * n:3 * n + 3]
+        unit = keys[3 * n].rsplit("_", 1)[1]
+        rows.append([Cell(f"{sensor} {term.replace('_', ' ')}"),
+                     Cell(keys[3 * n].replace("_x_", "_<i>_")), Cell(unit),
+                     *(Cell(f"{v:.4g}") if math.isfinite(v) else Cell("not known", "missing")
+                       for v in values)])
+    return Table(["noise term", "record key", "unit", "X", "Y", "Z"], rows,
+                 "The noise the 1 sigma counts: the white levels from the scatter of the static "
+                 "samples, and the coloured terms (bias instability as flicker, rate random "
+                 "walk) the record's own, estimated from what the white fit leaves; units as "
+                 "the noise record's (dpsh deg/sqrt(h), mpsph m/s/sqrt(h), ug micro-g, dphpsh "
+                 "deg/h/sqrt(h), ugpsh micro-g/sqrt(h)).")
 
 
 def _norm(row: tuple[float, ...]) -> float:

@@ -15,7 +15,12 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 
-from pipeline.archive.metadata.error_model import ErrorModelRecord, coefficient_keys
+from pipeline.archive.metadata.error_model import (
+    NOISE_TERMS,
+    ErrorModelRecord,
+    coefficient_keys,
+    noise_keys,
+)
 from pipeline.archive.reader import ArchiveReader
 from pipeline.core.spec import OFF_DIAGONAL, SPEC_FAILED_EXIT_CODE
 from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG
@@ -118,6 +123,12 @@ def test_certificate_holds_every_coefficient_as_the_record_does(unit):
         else:
             assert float(row[4]) == pytest.approx(sigma, abs=5e-5), key
     assert "A_xy = A_xz = A_yz = 0" in html
+    # the noise the 1 sigma counts, per axis, as the record states it (4 significant digits)
+    for n, (sensor, _) in enumerate(NOISE_TERMS):
+        row = by_key[noise_keys()[3 * n].replace("_x_", "_<i>_")]
+        assert row[0].startswith(sensor)
+        for shown, level in zip(row[3:], record.noise_levels[3 * n:3 * n + 3], strict=True):
+            assert float(shown) == pytest.approx(level, rel=5e-4, abs=1e-12)
     # the sequence: 18 positions, 17 rotations of 90 or 180 deg about a body axis
     positions = [r for r in _rows(html) if len(r) == 4 and r[0].startswith("position ")]
     rotations = [r for r in _rows(html) if r and r[0].startswith("rotation ")]

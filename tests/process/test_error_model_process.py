@@ -13,7 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.archive.metadata.error_model import ErrorModelRecord, coefficient_keys
+from pipeline.archive.metadata.error_model import (
+    ErrorModelRecord,
+    coefficient_keys,
+    noise_keys,
+)
 from pipeline.archive.reader import ArchiveReader
 from pipeline.core.session import Session, procedure_kind
 from pipeline.core.vocabulary import ERROR_MODEL_RECORD, GYRO_BIAS_RECORD_PREFIX
@@ -67,6 +71,17 @@ def test_multiposition_record_runs_with_only_the_site_and_writes_error_model(tmp
                                             "accel_matrix_yz_ppm")
             continue
         assert abs(value - truth[key]) < 4.0 * sigma, key
+    # the noise the 1 sigma counts is stated: the white levels are the simulator's ARW 0.01
+    # deg/sqrt(h) and VRW 0.03 m/s/sqrt(h) (from ~25,000 still samples an axis the scatter's
+    # level is known to ~0.5 %; 5 % leaves room for the rotations' edges), the coloured terms
+    # the record's own (REML; zero or a small chance term on this white record), never
+    # negative; the reader gives back what was written
+    levels = dict(zip(noise_keys(), model.noise_levels, strict=True))
+    for axis in "xyz":
+        assert levels[f"noise_gyro_arw_{axis}_dpsh"] == pytest.approx(0.01, rel=0.05)
+        assert levels[f"noise_accel_vrw_{axis}_mpsph"] == pytest.approx(0.03, rel=0.05)
+    assert all(np.isfinite(v) and v >= 0.0 for v in model.noise_levels)
+    assert all(float(record[k]) == levels[k] for k in noise_keys())
     # the passport (blank before) now holds the model: the gyro scale factors
     from pipeline.process.passport import load_passport
 

@@ -13,6 +13,12 @@ Y forward, Z up; row i = sensor axis, column j = input axis):
   (``df_i += k_i f_i^2``, micro-g per g^2 of standard gravity), a nuisance the fit estimates
   with them, with ``_sigma`` and ``_observable`` as above. Records written before these keys
   read as no quadratic term;
+- ``noise_<stem>_<i>_<unit>``: the noise the 1 sigma counts, per body axis, under the ``noise``
+  record's stems and units (:data:`pipeline.archive.metadata.noise.FIELDS`): the white levels
+  (``noise_gyro_arw``, ``noise_accel_vrw``) and the coloured terms of the fit's covariance
+  (``noise_gyro_bias_instability``, ``noise_gyro_rrw``, ``noise_accel_bias_instability``,
+  ``noise_accel_rrw``), the record's own or those given; empty where a level is not known.
+  Records written before these keys read as not stating them;
 - ``gauge``: how the common rotation of both triads against the case is fixed;
 - ``static_intervals`` and ``rotations``: the sequence found, "start_s..end_s" record seconds
   separated by ";" (rotations also "@angle_deg about axis"), ``positions`` their count;
@@ -32,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.archive.metadata.fields import RecordFields, flag_text, number_text
+from pipeline.archive.metadata.noise import FIELDS as NOISE_FIELDS
 from pipeline.core.errors import ArchiveError
 from pipeline.core.vocabulary import ERROR_MODEL_RECORD
 from pipeline.nav.compensation import Compensation
@@ -45,6 +52,27 @@ _AXES = "xyz"
 COEFFICIENT_TABLE = ("gyro_bias_{i}_dph", "gyro_matrix_{i}{j}_ppm", "accel_bias_{i}_ug",
                      "accel_matrix_{i}{j}_ppm")
 NUISANCE_TABLE = ("accel_quadratic_{i}_ugpg2",)
+#: The noise terms the 1 sigma counts, (sensor, term of the noise record's FIELDS), each with
+#: the ErrorModel's array of it (SI).
+NOISE_TERMS = (("gyro", "white"), ("gyro", "bias_instability"), ("gyro", "rate_random_walk"),
+               ("accel", "white"), ("accel", "bias_instability"), ("accel", "rate_random_walk"))
+
+
+def _noise_fields() -> tuple[tuple[str, float], ...]:
+    """(key pattern, factor from SI) of each :data:`NOISE_TERMS` entry, from the noise record's
+    table (its stems and units, one home) with ``noise_`` before them."""
+    table = {(sensor, term): (stem, unit, factor)
+             for sensor, term, stem, unit, factor in NOISE_FIELDS}
+    return tuple((f"noise_{table[t][0]}_{{i}}_{table[t][1]}", table[t][2]) for t in NOISE_TERMS)
+
+
+def _model_noise(m: ErrorModel) -> np.ndarray:
+    """(18,) the model's noise levels in :func:`noise_keys` order, each in its key's unit."""
+    c = m.coloured
+    si = (m.arw_radps_sqrts, c.gyro_bi_radps, c.gyro_rrw_radps_sqrts, m.vrw_mps_sqrts,
+          c.accel_bi_mps2, c.accel_rrw_mps2_sqrts)
+    return np.concatenate([np.broadcast_to(np.asarray(v, float), (3,)) * factor
+                           for v, (_, factor) in zip(si, _noise_fields(), strict=True)])
 
 
 def _expand(table: tuple[str, ...]) -> tuple[str, ...]:
@@ -68,6 +96,12 @@ def nuisance_keys() -> tuple[str, ...]:
     return _expand(NUISANCE_TABLE)
 
 
+def noise_keys() -> tuple[str, ...]:
+    """The keys of the noise the 1 sigma counts: ``noise_gyro_arw_x_dpsh`` ..
+    ``noise_accel_rrw_z_ugpsh`` (:data:`NOISE_TERMS` order, axes x, y, z in each)."""
+    return _expand(tuple(pattern for pattern, _ in _noise_fields()))
+
+
 @dataclass(frozen=True)
 class ErrorModelRecord:
     """The record as it holds the model.
@@ -84,6 +118,8 @@ class ErrorModelRecord:
             (empty for a record written before them).
         nuisance_values, nuisance_sigmas, nuisance_observable: (3,) each in
             :func:`nuisance_keys` order (empty for a record written before them).
+        noise_levels: (18,) the noise the 1 sigma counts, in :func:`noise_keys` order and
+            units (empty for a record written before them).
     """
 
     values: tuple[float, ...]
@@ -101,6 +137,7 @@ class ErrorModelRecord:
     nuisance_values: tuple[float, ...] = ()
     nuisance_sigmas: tuple[float, ...] = ()
     nuisance_observable: tuple[bool, ...] = ()
+    noise_levels: tuple[float, ...] = ()
 
     @classmethod
     def of_model(cls, model: ErrorModel, time_offset_s: float = 0.0) -> ErrorModelRecord:
@@ -122,7 +159,8 @@ class ErrorModelRecord:
                    float(m.chi2_per_dof), int(m.passes), _rows(m.residual_before),
                    _rows(m.residual_after), tuple(map(float, m.accel_quadratic_ugpg2)),
                    tuple(map(float, m.accel_quadratic_sigma_ugpg2)),
-                   tuple(bool(o) for o in m.accel_quadratic_observable))
+                   tuple(bool(o) for o in m.accel_quadratic_observable),
+                   tuple(map(float, _model_noise(m))))
 
     def to_record(self) -> dict[str, str]:
         """The record's string map, keys in the documented order."""
@@ -133,6 +171,9 @@ class ErrorModelRecord:
             out[key] = number_text(v) if o else ""
             out[f"{key}_sigma"] = number_text(s) if o else ""
             out[f"{key}_observable"] = flag_text(o)
+        out.update((k, number_text(v) if np.isfinite(v) else "") for k, v in
+                   zip(noise_keys() if self.noise_levels else (), self.noise_levels,
+                       strict=True))
         out["gauge"] = self.gauge
         out["positions"] = str(len(self.static_s))
         n = number_text
@@ -167,7 +208,10 @@ class ErrorModelRecord:
         return cls(tuple(values), tuple(sigmas), tuple(obs), f.text("gauge"), static,
                    rotations, deg, axis, f.number("chi2_per_dof"), f.integer("passes"),
                    _residuals(f, "residual_before", len(static)),
-                   _residuals(f, "residual_after", len(static)), *nuisance)
+                   _residuals(f, "residual_after", len(static)), *nuisance,
+                   noise_levels=(tuple(f.number(k) if record.get(k) != "" else float("nan")
+                                       for k in noise_keys())
+                                 if noise_keys()[0] in record else ()))
 
     def _keys(self) -> tuple[str, ...]:
         """The value keys this record holds: the 24, and the nuisance terms if it has them."""

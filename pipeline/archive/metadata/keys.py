@@ -14,6 +14,7 @@ from pipeline.archive.metadata import allan, gyro_bias, ingest, noise, processin
 from pipeline.archive.metadata.error_model import (
     ErrorModelRecord,
     coefficient_keys,
+    noise_keys,
     verification_keys,
 )
 from pipeline.core.session import Session
@@ -44,7 +45,10 @@ def _error_model_keys() -> tuple[str, ...]:
     """The ``error_model`` record's keys: its writer's, with an independent verification."""
     coefficients = len(coefficient_keys())
     record = ErrorModelRecord((0.0,) * coefficients, (0.0,) * coefficients,
-                              (True,) * coefficients, "", (), (), (), (), 0.0, 0)
+                              (True,) * coefficients, "", (), (), (), (), 0.0, 0,
+                              nuisance_values=(0.0,) * 3, nuisance_sigmas=(0.0,) * 3,
+                              nuisance_observable=(True,) * 3,
+                              noise_levels=(0.0,) * len(noise_keys()))
     return (*record.to_record(), *verification_keys("", (0.0, 0.0, 0.0, 0.0)))
 
 
