@@ -211,6 +211,13 @@ def test_ours_on_imucals_session_gives_imucals_biases() -> None:
     assert np.all(np.abs(gyro_dph) > 200.0)  # a MEMS unit: the comparison is not of zeros
     assert np.max(np.abs(ours.gyro_bias_dph - gyro_dph)) < TOL_GYRO_DPH
     assert np.max(np.abs(ours.accel_bias_ug - accel_ug)) < TOL_ACCEL_UG
+    # the 1 sigma is honest and of use: it covers the two tools' difference (3 sigma), and the
+    # coloured terms it counts are no larger than the holds' own noise allows, so it stays
+    # within 10x the white 1 sigma of a hold's mean (force sd 0.017 m/s^2 at 102.4 Hz over
+    # ~5 s: ~76 micro-g); the residual's REML alone read 2.6 mg of bias instability into
+    # what the model lacks and gave 1.1-1.5 mg
+    assert np.all(np.abs(ours.accel_bias_ug - accel_ug) < 3.0 * ours.accel_bias_sigma_ug)
+    assert np.all(ours.accel_bias_sigma_ug < 800.0), ours.accel_bias_sigma_ug
 
 
 def test_ours_on_imu_tks_xsens_counts_gives_imu_tks_gyro_biases() -> None:

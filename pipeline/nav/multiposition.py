@@ -65,6 +65,7 @@ from pipeline.core.units import (
     UGPG2_PER_S2PM,
 )
 from pipeline.nav.coloured import window_mean_shapes
+from pipeline.nav.coloured_bounds import TermBounds, position_bounds
 from pipeline.nav.compensation import Compensation
 from pipeline.nav.earth import earth_rate_enu, gravity_mps2
 from pipeline.nav.rotations import dcm_from_rotvec, rotvec_from_dcm
@@ -145,6 +146,12 @@ class ColouredTerms:
     def any(self) -> bool:
         """True when some term is not zero."""
         return any(np.any(np.asarray(getattr(self, n)) > 0) for n in _TERM_NAMES)
+
+    def capped(self, bounds: TermBounds) -> ColouredTerms:
+        """Each term, axis by axis, no larger than the positions' own noise allows
+        (:func:`pipeline.nav.coloured_bounds.position_bounds`)."""
+        return ColouredTerms(**{n: np.minimum(np.broadcast_to(getattr(self, n), (3,)),
+                                              getattr(bounds, n)) for n in _TERM_NAMES})
 
     def covariance(self, shapes: dict[str, np.ndarray]) -> np.ndarray:
         """(R, R) what these terms add to the whitened residuals' covariance, from the
@@ -619,7 +626,11 @@ def calibrate_error_model(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: 
     free[:_N_MODEL] &= ~bad
     theta, cov, c_fit, passes, chi2, jac, r = _fit(prob, c_init, free)
     shapes = _coloured_shapes(prob, jac, free)
-    terms = coloured if coloured is not None else _estimated_terms(jac, r, shapes)
+    if coloured is None:  # the record's own, no larger than its still positions allow
+        bounds = position_bounds(dth, dv, period_s, [(p.first, p.end) for p in prob.positions],
+                                 FLICKER_TAU_MIN_S, _flicker_tau_max_s(prob))
+        coloured = _estimated_terms(jac, r, shapes).capped(bounds)
+    terms = coloured
     cov, scatter = _sandwich(jac, r, np.eye(len(r)) + terms.covariance(shapes))
     sigma = np.zeros(len(free))
     # the residuals, not the noise terms, set the 1 sigma when they scatter more than the
@@ -672,6 +683,13 @@ def _model(prob: _Problem, seq: Sequence, theta: np.ndarray, sigma: np.ndarray,
         coloured=terms)
 
 
+def _flicker_tau_max_s(prob: _Problem) -> float:
+    """The flicker's longest correlation time: the span of the positions and rotations [s]."""
+    first = min([p.first for p in prob.positions] + list(prob.seg_first))
+    end = max([p.end for p in prob.positions] + list(prob.seg_end))
+    return max(float(end - first) * prob.period_s, FLICKER_TAU_MIN_S)
+
+
 def _coloured_shapes(prob: _Problem, jac: np.ndarray, free: np.ndarray
                      ) -> dict[str, np.ndarray]:
     """Per term of :class:`ColouredTerms`, (3, R, R): the covariance of the white-whitened
@@ -689,8 +707,7 @@ def _coloured_shapes(prob: _Problem, jac: np.ndarray, free: np.ndarray
     t = prob.period_s
     first = np.concatenate([[p.first for p in prob.positions], prob.seg_first]) * t
     end = np.concatenate([[p.end for p in prob.positions], prob.seg_end]) * t
-    flick, walk = window_mean_shapes(first, end, FLICKER_TAU_MIN_S,
-                                     max(float(end.max() - first.min()), FLICKER_TAU_MIN_S))
+    flick, walk = window_mean_shapes(first, end, FLICKER_TAU_MIN_S, _flicker_tau_max_s(prob))
     dwell = np.concatenate([[p.end - p.first for p in prob.positions], np.zeros(n_rot)])
     about_mean = np.eye(len(dwell)) - dwell[None, :] / dwell.sum()
     flick, walk = (about_mean @ m @ about_mean.T for m in (flick, walk))
