@@ -10,6 +10,15 @@ record's (:func:`pipeline.nav.motion.detect_motion_sums`: the fixed floors, or t
 1-s block noise times :data:`pipeline.nav.motion.FALSE_ALARM_NORM`, whichever is larger), so
 that a unit of any grade is judged against its own noise in every pose. The blocks of the
 rotations, and the block trimmed at each end of a static interval, are never still.
+
+A record of one pose can still change attitude by less than the sequence detection's rotation
+and the motion test's specific-force floor: a parked vehicle that settles or stops, a unit
+bumped on its stand. :func:`attitude_steps` finds, per accelerometer axis, where the mean
+specific force of the still runs (the quiet seconds between two disturbances) moves by more
+than their noise allows: an axis whose still seconds are joined across such a step holds it in
+its Allan variance (a second difference across the join sees the step of the gravity
+projection, not the sensor's noise), the gyros do not (the Earth-rate projection moves by
+15 deg/h times the tilt in radians: 0.07 deg/h for a quarter of a degree).
 """
 
 from __future__ import annotations
@@ -20,7 +29,13 @@ import numpy as np
 
 from pipeline.core.runlength import runs
 from pipeline.core.units import samples_in
-from pipeline.nav.motion import MotionReport, detect_motion_sums
+from pipeline.nav.motion import (
+    FALSE_ALARM_PER_BLOCK,
+    MotionReport,
+    block_noise,
+    detect_motion_sums,
+)
+from pipeline.nav.noise_terms import chi2_ppf
 from pipeline.nav.sequence_detect import Sequence
 
 #: Fewest static blocks the joined test needs (that of :func:`detect_motion_sums`).
@@ -85,3 +100,66 @@ def pose_motion_sums(dtheta_sums_rad: np.ndarray, dv_sums_mps: np.ndarray, seq: 
                                 n_samples=static.size * per_block, block_s=block_s)
     quiet[static] = motion.quiet
     return PoseMotion(pose, quiet, motion, seq)
+
+
+@dataclass(frozen=True)
+class AttitudeSteps:
+    """What :func:`attitude_steps` found over the K blocks of a record of one pose.
+
+    pose (K, 3) int: per accelerometer axis (X, Y, Z), the index of the attitude each still
+    block stands in (0 the first, in record order), -1 for a block not still; step_mps2 (3,):
+    per axis the largest step [m/s^2] between the mean specific force of two consecutive
+    attitudes (0 where the axis has one); noise_mps2 (3,): the 1-s block noise the test used
+    [m/s^2].
+    """
+
+    pose: np.ndarray
+    step_mps2: np.ndarray
+    noise_mps2: np.ndarray
+
+    @property
+    def attitudes(self) -> tuple[int, int, int]:
+        """Attitudes per accelerometer axis (1: its still seconds are of one attitude)."""
+        n = self.pose.max(axis=0, initial=-1) + 1
+        return (int(n[0]), int(n[1]), int(n[2]))
+
+
+def attitude_steps(dv_sums_mps: np.ndarray, still: np.ndarray, *, period_s: float,
+                   block_s: float = 1.0) -> AttitudeSteps:
+    """The attitudes the still blocks of a record of one pose stand in, per accelerometer axis
+    (module docstring), from the (K, 3) sums of the velocity increments [m/s] over blocks of
+    ``block_s`` [s] of samples at ``period_s`` [s] (body axes) and the (K,) bool ``still``.
+
+    The still runs are taken in record order; a run starts a new attitude of an axis when its
+    mean specific force differs from that of the attitude's runs so far, n blocks, by more than
+    white noise allows: (f_run - f_att)^2 / (s^2 (1/k + 1/n)) beyond the chi-square quantile of
+    1 degree of freedom at 1 - :data:`pipeline.nav.motion.FALSE_ALARM_PER_BLOCK` (k the run's
+    blocks, s the axis's 1-s block noise, :func:`pipeline.nav.motion.block_noise` of the still
+    blocks). The slower terms (bias instability, random walk) move the means too, so a step
+    of a few times s / sqrt(n) over minutes is the most this can call an attitude change.
+    """
+    f = np.asarray(dv_sums_mps, float) / block_s
+    still = np.asarray(still, bool)
+    pose = np.full(f.shape, -1, np.int64)
+    step = np.zeros(3)
+    noise = block_noise(f[still]) if np.count_nonzero(still) >= MIN_TEST_BLOCKS else np.zeros(3)
+    bound = float(chi2_ppf(1.0 - FALSE_ALARM_PER_BLOCK, 1))
+    first, last = runs(still.astype(np.int64))
+    spans = [(int(a), int(b)) for a, b in zip(first, last + 1, strict=True) if still[a]]
+    for j in range(3):
+        current, total, count = -1, 0.0, 0
+        for a, b in spans:
+            mean = float(f[a:b, j].mean())
+            k = b - a
+            if current >= 0:
+                d = mean - total / count
+                var = noise[j] ** 2 * (1.0 / k + 1.0 / count)
+                if d * d > bound * var:
+                    step[j] = max(step[j], abs(d))
+                    current, total, count = current + 1, 0.0, 0
+            else:
+                current = 0
+            total += float(f[a:b, j].sum())
+            count += k
+            pose[a:b, j] = current
+    return AttitudeSteps(pose, step, noise)

@@ -15,7 +15,10 @@ against its medians; its disturbed seconds are found pose by pose
 (:mod:`pipeline.nav.pose_motion`), and pass 2 feeds each still span (the quiet, unbroken
 seconds of one pose in a row) to its own Allan accumulator, the spans combined per tau by their
 counts of terms (:mod:`pipeline.nav.allan_spans`; docs/method.md section 5b). A record of one
-pose is analysed as before, bit for bit.
+pose is analysed as before, bit for bit; where its accelerometer's still runs stand in more
+than one attitude (:func:`pipeline.nav.pose_motion.attitude_steps`: a vehicle that settles or
+stops, a unit bumped on its stand) the summary and the page say so, with the largest step per
+axis, since the joined Allan variance of that axis holds those steps.
 """
 
 from __future__ import annotations
@@ -28,12 +31,12 @@ import numpy as np
 
 from pipeline.core.errors import PipelineError
 from pipeline.core.runlength import runs
-from pipeline.core.units import S_PER_NS, samples_in
+from pipeline.core.units import MPS2_PER_UG, S_PER_NS, samples_in
 from pipeline.core.vocabulary import IMU_DATA_TOPIC, SOURCE_RECORD
 from pipeline.nav.allan_spans import SpansAccumulator
 from pipeline.nav.motion import MotionReport, detect_motion_sums
 from pipeline.nav.noise import NoiseAccumulator, NoiseAnalysis
-from pipeline.nav.pose_motion import pose_motion_sums
+from pipeline.nav.pose_motion import attitude_steps, pose_motion_sums
 from pipeline.nav.sequence_detect import Sequence, detect_sequence_sums
 
 #: Block of the motion detection [s] (the process stage's).
@@ -82,7 +85,9 @@ class StillSpan:
     ``filled_gaps`` short gaps filled; ``spans`` the block ranges [first, end) analysed each
     alone, their Allan variances combined (:mod:`pipeline.nav.allan_spans`), in a record of
     ``poses`` static positions whose ``rotation_blocks`` are left out; no spans: a record of
-    one pose, its still seconds joined."""
+    one pose, its still seconds joined, whose accelerometer X, Y, Z still runs stand in
+    ``attitudes`` attitudes each, ``attitude_step_ug`` the largest step between two of them
+    [ug] (:func:`pipeline.nav.pose_motion.attitude_steps`)."""
 
     used: np.ndarray
     per_block: int
@@ -95,6 +100,8 @@ class StillSpan:
     spans: tuple[tuple[int, int], ...] = ()
     poses: int = 1
     rotation_blocks: int = 0
+    attitudes: tuple[int, int, int] = (1, 1, 1)
+    attitude_step_ug: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @property
     def used_samples(self) -> int:
@@ -126,18 +133,32 @@ class StillSpan:
         if not self.spans:
             return (f"{self.used_s:.0f} s of {self.record_s:.0f} s analysed, the still seconds "
                     f"joined ({disturbed} disturbed and {self.broken_blocks} gap-broken 1-s "
-                    f"blocks left out; {why}{filled})")
+                    f"blocks left out; {why}{filled}){self._attitude_note()}")
         rotations_s = self.rotation_blocks * self.per_block * self.period_s
         return (f"{self.used_s:.0f} s of {self.record_s:.0f} s analysed in {len(self.spans)} "
                 f"still spans of {self.poses} poses, each alone ({rotations_s:.0f} s of "
                 f"rotations, {disturbed} disturbed and {self.broken_blocks} gap-broken 1-s "
                 f"blocks left out; {why} of each pose{filled})")
 
+    def _attitude_note(self) -> str:
+        """"" or a sentence naming the accelerometer axes whose still runs stand in more than
+        one attitude (the joined Allan variance of each holds the steps)."""
+        moved = [i for i in range(3) if self.attitudes[i] > 1]
+        if not moved:
+            return ""
+        each = ", ".join(f"{'XYZ'[i]} {self.attitudes[i]} ({self.attitude_step_ug[i]:.0f} ug)"
+                         for i in moved)
+        return (f". The accelerometer's still runs stand in more than one attitude, per axis "
+                f"the attitudes and the largest step of the mean specific force between two: "
+                f"{each}; joined across them, that axis's Allan variance holds the steps as "
+                "well as the sensor's noise")
+
     def spans_used(self) -> str:
         """The page's "still spans used": which seconds went into the fit, and how."""
         if not self.spans:
             return ("one: the record stands in one pose; its still seconds joined, one Allan "
-                    "variance, one fit; Kalibr's values are that fit's worst axis")
+                    "variance, one fit; Kalibr's values are that fit's worst axis"
+                    f"{self._attitude_note()}")
         lengths = np.sort(self.span_s())
         shared_s = (lengths[-2] if len(lengths) > 1 else lengths[-1]) / 2.0
         return (f"{len(self.spans)} spans of {self.poses} poses, {lengths[0]:.0f} to "
@@ -277,10 +298,14 @@ def find_still_span(source: NoiseInput) -> StillSpan:
             f"{len(dtheta)}: expected at least {MIN_SPAN_BLOCKS} "
             f"({int(np.count_nonzero(~motion.quiet))} disturbed, "
             f"{int(np.count_nonzero(broken))} gap-broken seconds)")
+    steps = attitude_steps(dv, used, period_s=acc.period_s, block_s=acc.per_block * acc.period_s)
+    step_ug = steps.step_mps2 / MPS2_PER_UG
     return StillSpan(used=used, per_block=acc.per_block, n_samples=acc.n,
                      period_s=acc.period_s, motion=motion,
                      broken_blocks=int(np.count_nonzero(broken)),
-                     filled_samples=filler.filled_samples, filled_gaps=filler.filled_gaps)
+                     filled_samples=filler.filled_samples, filled_gaps=filler.filled_gaps,
+                     attitudes=steps.attitudes,
+                     attitude_step_ug=(float(step_ug[0]), float(step_ug[1]), float(step_ug[2])))
 
 
 def _pose_spans(name: str, sums: tuple[np.ndarray, np.ndarray], seq: Sequence,

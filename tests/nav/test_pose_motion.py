@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from pipeline.nav.motion import FALSE_ALARM_PER_BLOCK, detect_motion_sums
-from pipeline.nav.pose_motion import pose_motion_sums
+from pipeline.nav.pose_motion import attitude_steps, pose_motion_sums
 from pipeline.nav.sequence_detect import detect_sequence_sums
 from pipeline.sim.config import PRESETS
 from pipeline.sim.record import simulate_record
@@ -76,3 +76,43 @@ def test_a_still_unit_is_quiet_in_every_pose_and_a_creep_inside_one_is_found(rec
     others = np.ones(len(found.quiet), bool)
     others[blocks] = False
     assert np.count_nonzero(found.quiet[others] != clean.quiet[others]) <= 2
+
+
+@pytest.fixture(scope="module")
+def still_record():
+    cfg = dataclasses.replace(PRESETS["mems"], duration_s=600.0, seed=5)
+    rec, _truth = simulate_record(cfg)
+    return rec
+
+
+def test_a_still_unit_stands_in_one_attitude_and_a_settling_step_is_found(still_record) -> None:
+    # A MEMS unit standing still (simulated, one pose, 600 s) whose still seconds are cut into
+    # 20 runs by disturbed seconds: on no axis does a run's mean specific force move beyond
+    # what the noise allows (19 comparisons per axis at 1e-4 each: 0.006 expected false
+    # attitudes over the three axes). Then the unit settles by 0.02 deg about body X after
+    # the 300th second, during a disturbed one, as a parked vehicle does: the Y accelerometer
+    # sees g sin(0.02 deg) = 349 ug, Z 1 - cos of it (6e-8 g, nothing), X nothing; only Y
+    # stands in two attitudes. The first run after the step (29 s) is what is compared with
+    # the 290 still seconds before it: the noise of that difference is s sqrt(1/29 + 1/290)
+    # (63 ug for this unit's s of 322 ug), so the step is found (5.5 sigma; the test's bound
+    # is 3.9 sigma, 245 ug) and measured within 3 of those sigmas.
+    rec = still_record
+    per = int(round(1.0 / rec.period_s))
+    dth, dv = _sums(rec.dtheta_rad, rec.dv_mps, per)
+    still = np.ones(len(dv), bool)
+    still[::30] = False
+    clean = attitude_steps(dv, still, period_s=rec.period_s)
+    assert clean.attitudes == (1, 1, 1), clean.step_mps2
+    tilt_rad = math.radians(0.02)
+    g = float(np.linalg.norm(dv.mean(axis=0)))
+    moved = dv.copy()
+    moved[301:, 1] += g * math.sin(tilt_rad)
+    moved[301:, 2] -= g * (1.0 - math.cos(tilt_rad))
+    still[300] = False
+    steps = attitude_steps(moved, still, period_s=rec.period_s)
+    assert steps.attitudes == (1, 2, 1), steps.step_mps2
+    assert (steps.pose[301:, 1][still[301:]] == 1).all()
+    before, first_run = np.count_nonzero(still[:300]), 29
+    assert still[301:301 + first_run].all() and not still[301 + first_run]
+    sd_diff = steps.noise_mps2[1] * math.sqrt(1.0 / first_run + 1.0 / before)
+    assert steps.step_mps2[1] == pytest.approx(g * math.sin(tilt_rad), abs=3.0 * sd_diff)

@@ -141,3 +141,24 @@ def test_the_lasergyro_accelerometer_z_line(results, tmp_path) -> None:
     text = page.read_text(encoding="utf-8")
     assert "sinusoid (amplitude, period P)" in text
     assert f"P {line.corr_s:.3g} s" in text
+
+
+def test_the_still_runs_of_one_pose_that_change_attitude_are_named(results) -> None:
+    # The insgpseo vehicle, parked then stopped: its Y accelerometer's still runs stand in two
+    # attitudes, the stop (from 60 s) 4.3 mg (0.24 deg of pitch) from the 56 parked seconds;
+    # X in three (0.4 mg after the disturbance at 17-19 s, 2.1 mg at the stop). The lasergyro's
+    # bumps tilt it by up to 0.2 deg: X and Y move by 3-4 mg, Z (cos of the tilt) not at all.
+    # Each step is tens of times the 1-s block noise (300-400 ug) over the runs' lengths, and
+    # the summary and the page say which axes' joined Allan variance holds them.
+    ins = results["psins-insgpseo"]
+    assert isinstance(ins, NoiseResult)
+    assert ins.span.attitudes == (3, 2, 1)
+    assert 4000.0 < ins.span.attitude_step_ug[1] < 4600.0
+    line = ins.span.summary()
+    assert "X 3 (" in line and "Y 2 (4263 ug)" in line and "Z 1" not in line
+    laser = results["psins-lasergyro"]
+    assert isinstance(laser, NoiseResult)
+    assert laser.span.attitudes[0] > 5 and laser.span.attitudes[1] > 5
+    assert laser.span.attitudes[2] == 1
+    assert all(2000.0 < s < 5000.0 for s in laser.span.attitude_step_ug[:2])
+    assert "stand in more than one attitude" in laser.span.spans_used()
