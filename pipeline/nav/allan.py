@@ -328,9 +328,8 @@ def _edf_one(alpha: int, m: int, s_pos: float, n_phase: int) -> float:
     r = m_pos / s_pos
     j_max = 100
     if alpha == 2:
-        if math.ceil(r) <= d:  # Greenhall leaves this case out; NIST SP 1065 Table 5 instead
-            nn = float(n_phase)
-            return max(1.0, (nn + 1.0) * (nn - 2.0 * m) / (2.0 * (nn - m)))
+        if math.ceil(r) <= d:  # Greenhall leaves this case out: the exact count instead
+            return _edf_white_phase(m_pos, s_pos)
         a0 = math.comb(4 * d, 2 * d) / math.comb(2 * d, d) ** 2
         return 1.0 / ((1.0 / m_pos) * (a0 - (d / 2.0) / r))
     if j <= j_max:
@@ -345,6 +344,22 @@ def _edf_one(alpha: int, m: int, s_pos: float, n_phase: int) -> float:
     inv = _basic_sum(j_max, j_max, m_prime, math.inf, alpha) / (
         float(_sz(0.0, math.inf, alpha)) ** 2 * j_max)
     return 1.0 / inv
+
+
+def _edf_white_phase(positions: float, s_pos: float) -> float:
+    """Exact EDF of the Allan variance of white phase noise (the angle quantization) from
+    ``positions`` second differences d_n, ``s_pos`` positions per cluster size m apart.
+
+    d_n = x_{n+2m} - 2 x_{n+m} + x_n of white x (variance s^2): Var d = 6 s^2, and two d share
+    a point only m apart (covariance -4 s^2) or 2m apart (s^2), so for Gaussian x (Cov(d_a^2,
+    d_b^2) = 2 Cov(d_a, d_b)^2) EDF = 2 (M 6)^2 / (2 sum_ab Cov_ab^2) = 36 M^2 / (36 M + 32
+    (M - S)+ + 2 (M - 2S)+). Used where Greenhall's sum leaves the case out (at most 2 S
+    positions: the longest taus), where NIST SP 1065's Table 5 formula counts the fully
+    overlapping positions, not those of a strided estimator (at a stride of 32, 26 positions
+    of the 805 it counts)."""
+    m_pos, s = float(positions), float(s_pos)
+    return 36.0 * m_pos ** 2 / (36.0 * m_pos + 32.0 * max(m_pos - s, 0.0)
+                                + 2.0 * max(m_pos - 2.0 * s, 0.0))
 
 
 def edf_oadev(alpha: int, m: np.ndarray, stride: np.ndarray, n_samples: int) -> np.ndarray:

@@ -106,3 +106,26 @@ def test_three_blocks_and_odd_chunks_equal_one_call() -> None:
 def test_overlap_must_be_a_power_of_two() -> None:
     with pytest.raises(PipelineError, match="power of 2"):
         AllanAccumulator(1, PERIOD_S, 1024, overlap=48)
+
+
+@pytest.mark.parametrize(("n", "overlap"), [(4900, 64), (139_000, 64), (5000, None)])
+def test_the_quantization_edf_at_the_longest_taus_counts_the_positions_used(n, overlap) -> None:
+    # White phase noise (the angle quantization): two second differences share a point only
+    # m or 2m apart, so where fewer than m / stride positions are summed (the longest tau of a
+    # strided estimator: 26 positions of stride 32 in 4900 samples) they are independent and
+    # the EDF is their count. The closed form must also equal the diagonal of the exact
+    # covariance of the octave estimates (pipeline/nav/allan_cov.py, computed independently
+    # from the positions), at stride 1 as well; NIST SP 1065's Table 5 formula, which counts
+    # every overlapping position, gave 691 for those 26.
+    from pipeline.nav.noise_terms import covariance_basis, design
+
+    acc = AllanAccumulator(1, PERIOD_S, octave_max_m(n), overlap)
+    acc.update(np.zeros((n, 1)))
+    r = acc.result()
+    edf = edf_oadev(2, r.m, r.stride, n)
+    basis = covariance_basis(r.taus_s, r.m, r.stride, n)
+    i = np.arange(len(r.m))
+    exact = 2.0 * design(r.taus_s)[:, 0] ** 2 / basis[i, i, 0, 0]
+    np.testing.assert_allclose(edf[-3:], exact[-3:], rtol=1e-9)
+    few = r.count <= r.m // r.stride
+    assert few[-1] and np.array_equal(edf[few], r.count[few].astype(float))
