@@ -2,11 +2,10 @@
 
 The multi-position fit's 1 sigma counts the coloured noise (bias instability B as flicker, rate
 random walk K) that its residual shows across positions (:mod:`pipeline.nav.variance_components`,
-REML). With few positions the residual cannot tell a wandering bias from what the model lacks
-(the six holds of a hand-turned session: REML read 23 mg of accelerometer bias instability into
-a residual of chi-square / dof 1.9, and the 1 sigma of the biases grew to 27 mg where two tools
-agree within 0.14 mg). A term of the rate is in every window's noise, so the Allan variance
-inside the still positions bounds it:
+REML). With few positions the residual cannot tell a wandering bias from what the model lacks,
+and REML can read model error as a coloured term far larger than the sensor's (a hand-turned
+session: docs/method.md §8 gives the figures). A term of the rate is in every window's noise, so
+the Allan variance inside the still positions bounds it:
 
     AVAR(tau) >= B^2 f(tau) and >= K^2 tau / 3,
 
