@@ -146,9 +146,12 @@ def sequence_section(m: ErrorModelRecord) -> Section:
             rows.append([Cell(f"rotation {i + 1}", "note"), Cell(f"{r0:.1f} .. {r1:.1f}", "note"),
                          Cell(f"{r1 - r0:.1f}", "note"),
                          Cell(f"{deg:+.2f} deg about {axis}", "note")])
+    commanded = (f" They are the session's commanded rotations ({m.commanded_rotations}), each "
+                 "on its axis and within its tolerance of the commanded angle."
+                 if m.commanded_rotations else " No commanded sequence was given.")
     return Section("Sequence", [
         Paragraph(f"{len(m.static_s)} static positions joined by {len(m.rotations_s)} "
-                  "rotations, found from the record itself."),
+                  f"rotations, found from the record itself.{commanded}"),
         Table(["interval", "record time [s]", "length [s]", "rotation"], rows,
               "Static intervals (the fit's zero-velocity spans) and the rotations between them; "
               "a rotation's angle is its net angle, its axis the body axis it turns about most."),

@@ -16,6 +16,12 @@ Session file (TOML, top level or a ``[session]`` table), keys as the Session fie
     procedure = "TP-17"         # test procedure id, its revision and the operator: free text,
     procedure_revision = "C"    # shown on the calibration certificate
     operator = "I. Petrova"
+    commanded_rotations = ["X+90", "X+90", "Y-180"]  # a multi-position sequence, optional
+
+``commanded_rotations`` (a list, or one comma-separated string) is the rotation a turntable was
+commanded to make between consecutive static positions, in order: a body axis X, Y or Z and a
+signed angle [deg]. It is never required; given, the multi-position fit checks the rotations it
+found against it (:func:`parse_rotations`; the process stage says where they differ).
 
 ``procedure`` has a second use: the values ``static``, ``multiposition`` and ``auto`` name the
 kind of record (as ``--procedure`` does, which wins) and are not a test procedure id; any other
@@ -55,7 +61,9 @@ class Session:
     ``procedure_revision`` and ``operator`` identify the test procedure and who ran it (free
     text, shown on the calibration certificate); ``accel_bias_sigma_ug`` the 1 sigma of an
     accelerometer bias per axis the levelling carries (a floor of the gyro-bias sigmas; None:
-    not given, the calibration assumes :data:`pipeline.nav.settings.ACCEL_BIAS_SIGMA_UG`).
+    not given, the calibration assumes :data:`pipeline.nav.settings.ACCEL_BIAS_SIGMA_UG`);
+    ``commanded_rotations`` a multi-position sequence's commanded rotations, "X+90, Y-180"
+    (module docstring).
     """
 
     unit: str | None = None
@@ -75,6 +83,7 @@ class Session:
     procedure_revision: str | None = None
     operator: str | None = None
     accel_bias_sigma_ug: float | None = None
+    commanded_rotations: str | None = None
 
     def to_metadata(self) -> dict[str, str]:
         """The MCAP `session` metadata record: every known field as a string (repr for floats)."""
@@ -144,7 +153,7 @@ SUMMARY_FIELDS = ("unit", "serial", "latitude_deg", "heading_ref_deg", "rate_hz"
 _FLOAT_KEYS = ("latitude_deg", "longitude_deg", "height_m", "heading_ref_deg", "rate_hz",
                "heading_ref_sigma_deg", "accel_bias_sigma_ug")
 _STR_KEYS = ("unit", "serial", "site", "start_utc", "procedure", "procedure_revision",
-             "operator")
+             "operator", "commanded_rotations")
 _ALIASES = {"heading_deg": "heading_ref_deg"}
 
 
@@ -181,7 +190,32 @@ OPTION_OF_FIELD = {
 #: The session fields written to a session file (what an operator knows about a record).
 SESSION_FILE_FIELDS = ("unit", "serial", "site", "latitude_deg", "longitude_deg", "height_m",
                        "heading_ref_deg", "heading_ref_sigma_deg", "accel_bias_sigma_ug",
-                       "start_utc", "procedure", "procedure_revision", "operator")
+                       "start_utc", "procedure", "procedure_revision", "operator",
+                       "commanded_rotations")
+#: Body axis letter -> index, of a commanded rotation.
+_AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
+
+
+def parse_rotations(text: str, where: str) -> tuple[tuple[int, float], ...]:
+    """The commanded rotations of ``text`` ("X+90, Y-180"): (body axis 0-2, signed angle [deg])
+    each, in order.
+
+    Raises:
+        PipelineError: naming ``where`` and the item: not an axis X, Y or Z followed by a
+            finite signed angle in degrees.
+    """
+    out = []
+    for i, item in enumerate((t.strip() for t in text.split(",")), start=1):
+        axis, angle = item[:1].upper(), item[1:].strip()
+        try:
+            value = float(angle)
+        except ValueError:
+            value = math.nan
+        if axis not in _AXIS_INDEX or not angle or not math.isfinite(value):
+            raise PipelineError(f"{where}: commanded_rotations: item {i} {item!r}: expected a "
+                                "body axis X, Y or Z and a signed angle in deg, e.g. 'X+90'")
+        out.append((_AXIS_INDEX[axis], value))
+    return tuple(out)
 
 
 def default_session_path(dump: Path) -> Path:
@@ -242,6 +276,13 @@ def load_session_file(path: Path) -> Session:
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise PipelineError(f"{path}: key {key}: expected a number, got {value!r}")
             values[field] = float(value)
+        elif field == "commanded_rotations":
+            items = value if isinstance(value, list) else [value]
+            if not items or not all(isinstance(v, str) for v in items):
+                raise PipelineError(f"{path}: key {key}: expected a list of rotations such as "
+                                    f"[\"X+90\", \"Y-180\"], got {value!r}")
+            values[field] = ", ".join(v.strip() for v in items)
+            parse_rotations(values[field], str(path))
         elif field in _STR_KEYS:
             if isinstance(value, dict | list):
                 raise PipelineError(f"{path}: key {key}: expected a string, got {value!r}")

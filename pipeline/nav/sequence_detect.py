@@ -72,6 +72,31 @@ class Sequence:
         return sum(a >= MIN_TURN_DEG for a in self.angle_deg)
 
 
+#: A found rotation is its commanded one when on the same dominant axis and its net angle is
+#: within COMMANDED_TOL_DEG + COMMANDED_TOL_FRACTION x the commanded angle: scale errors up to
+#: 1 % and cross-couplings up to 1 deg move the norm of the summed raw increments by up to
+#: 1.5 % of it, and biases up to 1000 deg/h over a turn of up to 10 s by up to 2.8 deg.
+COMMANDED_TOL_DEG = 3.0
+COMMANDED_TOL_FRACTION = 0.02
+
+
+def commanded_mismatch(seq: Sequence, commanded: tuple[tuple[int, float], ...]) -> str | None:
+    """None when the rotations found are the ``commanded`` ones (body axis 0-2, signed angle
+    [deg] each, in order): as many, each about the same dominant axis and of the same net angle
+    within the tolerance above; else the first difference, in words (the net angle is a norm:
+    the sign is not checked)."""
+    if len(commanded) != len(seq.rotations):
+        return (f"the record holds {len(seq.rotations)} rotations between "
+                f"{len(seq.static)} static positions; {len(commanded)} were commanded")
+    for k, ((axis, angle), found_axis, found_deg) in enumerate(
+            zip(commanded, seq.axis, seq.angle_deg, strict=True), start=1):
+        tol = COMMANDED_TOL_DEG + COMMANDED_TOL_FRACTION * abs(angle)
+        if axis != found_axis or abs(abs(angle) - found_deg) > tol:
+            return (f"rotation {k} turned {found_deg:.1f} deg about {'XYZ'[found_axis]}; "
+                    f"commanded {'XYZ'[axis]}{angle:+g} (within {tol:.1f} deg)")
+    return None
+
+
 def is_multiposition(seq: Sequence) -> bool:
     """At least :data:`MIN_TURNS` rotations of :data:`MIN_TURN_DEG` or more."""
     return seq.turns >= MIN_TURNS

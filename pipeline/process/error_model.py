@@ -34,11 +34,11 @@ from pipeline.archive.metadata.error_model import (
 from pipeline.archive.writer import ArchiveWriter
 from pipeline.core.errors import PipelineError
 from pipeline.core.fileio import atomic_output, nearest_dir
-from pipeline.core.session import Session, procedure_kind
+from pipeline.core.session import Session, parse_rotations, procedure_kind
 from pipeline.core.site import Site
 from pipeline.core.vocabulary import ERROR_MODEL_RECORD, Procedure
 from pipeline.nav.multiposition import ErrorModel, calibrate_error_model, verify_error_model
-from pipeline.nav.sequence_detect import Sequence
+from pipeline.nav.sequence_detect import Sequence, commanded_mismatch
 from pipeline.process.passes import ArchiveRecord, SpanRecord, plan_span
 from pipeline.process.passport import (
     blank_passport,
@@ -120,6 +120,19 @@ def multiposition_site(session: Session, archive: Path) -> Site:
                 heading_ref_deg=session.heading_ref_deg)
 
 
+def _check_commanded(commanded: str, seq: Sequence, archive: Path, notes: list[str]) -> None:
+    """The rotations found are the session's ``commanded_rotations`` (a note says so).
+
+    Raises:
+        PipelineError: naming the archive, the key and the first rotation that differs.
+    """
+    where = f"{archive}: session commanded_rotations"
+    mismatch = commanded_mismatch(seq, parse_rotations(commanded, where))
+    if mismatch is not None:
+        raise PipelineError(f"{where}: {mismatch}", field="commanded_rotations")
+    notes.append(f"the {len(seq.rotations)} rotations found are the session's commanded ones")
+
+
 def _increments(raw: ArchiveRecord, opts: ProcessOptions, notes: list[str]
                 ) -> tuple[np.ndarray, np.ndarray, float, int]:
     """The span's (N, 3) increments [rad], [m/s] in memory, its period [s] and first sample
@@ -154,7 +167,13 @@ def process_error_model(archive: Path, output: Path, opts: ProcessOptions,
     with _calibration_failure(archive):
         dth, dv, period_s, first = _increments(raw, opts, notes)
         model = calibrate_error_model(dth, dv, period_s, site, sequence=sequence)
-    rec = ErrorModelRecord.of_model(model, first * period_s)
+    # the session's commanded rotations are of the whole record: checked against the sequence
+    # found in it, not against one a caller gives
+    commanded = session.commanded_rotations if sequence is None else None
+    if commanded:
+        _check_commanded(commanded, model.sequence, archive, notes)
+    rec = dataclasses.replace(ErrorModelRecord.of_model(model, first * period_s),
+                              commanded_rotations=commanded or "")
     extra: dict[str, str] = {}
     if opts.verify is not None:
         with _calibration_failure(opts.verify):

@@ -73,8 +73,13 @@ def simulate_to_file(cfg: SimConfig, out: Path, fmt: str | None = None,
     truth["injected_faults"] = report
     with atomic_output(truth_path) as tmp:
         tmp.write_text(json.dumps(truth, indent=2) + "\n", encoding="utf-8")
+    session = simulated_session(cfg)
+    rotations = [seg for seg in truth.get("sequence", []) if seg["kind"] == "rotation"]
+    if rotations:  # the turntable's commanded sequence, which the fit checks
+        session.commanded_rotations = ", ".join(f"{seg['axis']}{seg['angle_deg']:+g}"
+                                                for seg in rotations)
     with atomic_output(session_path) as tmp:
-        tmp.write_text(dumps_session(simulated_session(cfg), comment=(
+        tmp.write_text(dumps_session(session, comment=(
             f"The session of the simulated record {out.name} (pipeline simulate).\n"
             "pipeline ingest reads it from beside the dump; --session and the options win.")),
             encoding="utf-8")

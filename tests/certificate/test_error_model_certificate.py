@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from html import unescape
 from html.parser import HTMLParser
 
 import numpy as np
@@ -123,6 +124,10 @@ def test_certificate_holds_every_coefficient_as_the_record_does(unit):
         else:
             assert float(row[4]) == pytest.approx(sigma, abs=5e-5), key
     assert "A_xy = A_xz = A_yz = 0" in html
+    # the simulator's commanded rotations, which the rotations found matched
+    assert record.commanded_rotations.startswith("X+90, X+90")
+    assert (f"They are the session's commanded rotations ({record.commanded_rotations})"
+            in unescape(html))
     # the noise the 1 sigma counts, per axis, as the record states it (4 significant digits)
     for n, (sensor, _) in enumerate(NOISE_TERMS):
         row = by_key[noise_keys()[3 * n].replace("_x_", "_<i>_")]

@@ -19,6 +19,7 @@ from pipeline.archive.metadata.error_model import (
     noise_keys,
 )
 from pipeline.archive.reader import ArchiveReader
+from pipeline.core.errors import PipelineError
 from pipeline.core.session import Session, procedure_kind
 from pipeline.core.vocabulary import ERROR_MODEL_RECORD, GYRO_BIAS_RECORD_PREFIX
 from pipeline.nav.multiposition import to_accel_gauge
@@ -82,6 +83,13 @@ def test_multiposition_record_runs_with_only_the_site_and_writes_error_model(tmp
         assert levels[f"noise_accel_vrw_{axis}_mpsph"] == pytest.approx(0.03, rel=0.05)
     assert all(np.isfinite(v) and v >= 0.0 for v in model.noise_levels)
     assert all(float(record[k]) == levels[k] for k in noise_keys())
+    # the simulator's session gave the turntable's commanded rotations; the rotations found
+    # are those (each axis, the angle within tolerance), and the record says which
+    commanded = [s for s in json.loads(dump.with_name("unit.bin.truth.json").read_text())[
+        "sequence"] if s["kind"] == "rotation"]
+    assert record["commanded_rotations"] == ", ".join(
+        f"{s['axis']}{s['angle_deg']:+g}" for s in commanded)
+    assert any("are the session's commanded ones" in n for n in result.processed.notes)
     # the passport (blank before) now holds the model: the gyro scale factors
     from pipeline.process.passport import load_passport
 
@@ -113,6 +121,21 @@ def test_session_procedure_kind_and_test_procedure_id():
     assert procedure_kind("auto", Session(procedure="multiposition")) == "multiposition"
     assert procedure_kind("static", Session(procedure="multiposition")) == "static"
     assert procedure_kind(None, Session()) == "auto"
+
+
+def test_a_rotation_other_than_commanded_stops_the_run_naming_it(tmp_path):
+    """The session commands Y+90 where the record's third rotation is about X: the run stops
+    with one line naming the key, the rotation and both angles, and leaves no output."""
+    dump = _simulate(tmp_path, procedure="multiposition", duration_s=300.0, seed=5)
+    session = dump.with_name("unit.bin.session.toml")
+    text = session.read_text()
+    assert 'commanded_rotations = "X+90, X+90, X+90,' in text
+    session.write_text(text.replace('"X+90, X+90, X+90,', '"X+90, X+90, Y+90,'))
+    with pytest.raises(PipelineError) as err:
+        run(dump, tmp_path / "out", RunOptions())
+    assert "session commanded_rotations: rotation 3 turned" in str(err.value)
+    assert "about X; commanded Y+90" in str(err.value)
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 
 def test_static_record_keeps_todays_path(tmp_path):

@@ -22,6 +22,8 @@ Y forward, Z up; row i = sensor axis, column j = input axis):
 - ``gauge``: how the common rotation of both triads against the case is fixed;
 - ``static_intervals`` and ``rotations``: the sequence found, "start_s..end_s" record seconds
   separated by ";" (rotations also "@angle_deg about axis"), ``positions`` their count;
+- ``commanded_rotations``: the session's commanded rotations ("X+90, Y-180"), which the
+  rotations found matched (written only when the session gave them);
 - ``chi2_per_dof`` and ``passes``: the fit's whitened residual and Gauss-Newton passes;
 - ``residual_before`` and ``residual_after``: each static position's mean residual in body
   axes against its fitted attitude, raw and with the model's compensation: positions separated
@@ -120,6 +122,7 @@ class ErrorModelRecord:
             :func:`nuisance_keys` order (empty for a record written before them).
         noise_levels: (18,) the noise the 1 sigma counts, in :func:`noise_keys` order and
             units (empty for a record written before them).
+        commanded_rotations: the session's commanded rotations they matched ("" if none).
     """
 
     values: tuple[float, ...]
@@ -138,6 +141,7 @@ class ErrorModelRecord:
     nuisance_sigmas: tuple[float, ...] = ()
     nuisance_observable: tuple[bool, ...] = ()
     noise_levels: tuple[float, ...] = ()
+    commanded_rotations: str = ""
 
     @classmethod
     def of_model(cls, model: ErrorModel, time_offset_s: float = 0.0) -> ErrorModelRecord:
@@ -181,6 +185,8 @@ class ErrorModelRecord:
         out["rotations"] = ";".join(
             f"{n(a)}..{n(b)}@{n(d)} about {x}" for (a, b), d, x in
             zip(self.rotations_s, self.rotation_deg, self.rotation_axis, strict=True))
+        if self.commanded_rotations:
+            out["commanded_rotations"] = self.commanded_rotations
         out["chi2_per_dof"] = number_text(self.chi2_per_dof)
         out["passes"] = str(self.passes)
         for key, rows in (("residual_before", self.residual_before),
@@ -211,7 +217,8 @@ class ErrorModelRecord:
                    _residuals(f, "residual_after", len(static)), *nuisance,
                    noise_levels=(tuple(f.number(k) if record.get(k) != "" else float("nan")
                                        for k in noise_keys())
-                                 if noise_keys()[0] in record else ()))
+                                 if noise_keys()[0] in record else ()),
+                   commanded_rotations=record.get("commanded_rotations", ""))
 
     def _keys(self) -> tuple[str, ...]:
         """The value keys this record holds: the 24, and the nuisance terms if it has them."""

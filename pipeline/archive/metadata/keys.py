@@ -48,7 +48,8 @@ def _error_model_keys() -> tuple[str, ...]:
                               (True,) * coefficients, "", (), (), (), (), 0.0, 0,
                               nuisance_values=(0.0,) * 3, nuisance_sigmas=(0.0,) * 3,
                               nuisance_observable=(True,) * 3,
-                              noise_levels=(0.0,) * len(noise_keys()))
+                              noise_levels=(0.0,) * len(noise_keys()),
+                              commanded_rotations="X+90")
     return (*record.to_record(), *verification_keys("", (0.0, 0.0, 0.0, 0.0)))
 
 
