@@ -27,7 +27,7 @@ from pipeline.core.errors import PipelineError
 from pipeline.core.fileio import check_output_path, is_mcap, is_rosbag2_folder, sha256_file
 from pipeline.core.session import Session, default_session_path, load_session_file
 from pipeline.core.sidecar import note_misnamed_session_files
-from pipeline.core.vocabulary import METHODS, PROCESSED_SUFFIX, TRUTH_SUFFIX
+from pipeline.core.vocabulary import METHODS, PROCESSED_SUFFIX, SESSION_SUFFIX, TRUTH_SUFFIX
 from pipeline.fleet.table import combine, read_fleet, rows_to_frame, write_fleet
 from pipeline.ingest.arrays import source_sha256
 from pipeline.ingest.rosbag import SourceOptions
@@ -75,7 +75,7 @@ def find_inputs(spec: str, format_spec: Path | None = None) -> list[Path]:
 
 def _is_input(path: Path) -> bool:
     name = path.name
-    if name.endswith((PROCESSED_SUFFIX, TRUTH_SUFFIX, ".session.toml")):
+    if name.endswith((PROCESSED_SUFFIX, TRUTH_SUFFIX, SESSION_SUFFIX)):
         return False
     return path.suffix.lower() in INPUT_SUFFIXES
 

@@ -46,7 +46,10 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.core.errors import PipelineError
-from pipeline.core.vocabulary import SESSION_SOURCE_RECORD  # noqa: F401 - the record name
+from pipeline.core.vocabulary import (
+    SESSION_SOURCE_RECORD,  # noqa: F401 - the record name
+    SESSION_SUFFIX,
+)
 
 
 @dataclass
@@ -221,7 +224,7 @@ def parse_rotations(text: str, where: str) -> tuple[tuple[int, float], ...]:
 def default_session_path(dump: Path) -> Path:
     """DUMP.session.toml beside the dump (``u.bin`` -> ``u.bin.session.toml``)."""
     dump = Path(dump)
-    return dump.with_name(dump.name + ".session.toml")
+    return dump.with_name(dump.name + SESSION_SUFFIX)
 
 
 def dumps_session(session: Session, comment: str = "") -> str:

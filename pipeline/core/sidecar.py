@@ -12,9 +12,10 @@ from pathlib import Path
 
 from pipeline.core.notes import note
 from pipeline.core.session import default_session_path
+from pipeline.core.vocabulary import SESSION_SUFFIX
 
 #: Suffixes after the dump's stem that look like its session file but are not read.
-NEAR_MISS_SUFFIXES = (".session.toml", ".toml")
+NEAR_MISS_SUFFIXES = (SESSION_SUFFIX, ".toml")
 
 
 def misnamed_session_files(dump: Path) -> list[Path]:

@@ -205,6 +205,8 @@ REPORT_ATTACHMENT = "report.html"
 TRUTH_SUFFIX = ".truth.json"
 #: A processed archive: the stem of its raw archive + this.
 PROCESSED_SUFFIX = ".processed.mcap"
+#: An operator's session file beside its dump: DUMP + this (x.bin -> x.bin.session.toml).
+SESSION_SUFFIX = ".session.toml"
 
 
 def truth_path_for(dump_path: Path) -> Path:
