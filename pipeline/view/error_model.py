@@ -33,6 +33,7 @@ import rerun.blueprint as rrb
 from pipeline.archive.metadata.error_model import ErrorModelRecord
 from pipeline.core import palette
 from pipeline.core.palette import rgb
+from pipeline.core.session import Session
 from pipeline.core.units import NS_PER_S, S_PER_NS
 from pipeline.core.vocabulary import (
     ERROR_MODEL_RECORD,
@@ -47,7 +48,6 @@ from pipeline.view.archive import ArchiveChannels
 from pipeline.view.attitude_track import AttitudeIntegrator, AttitudeTrack
 from pipeline.view.blueprint import series_view
 from pipeline.view.data import AXES, ViewData
-from pipeline.view.envelope import ImuEnvelope
 from pipeline.view.load import load_archive_view
 from pipeline.view.recording import new_recording, recording_name
 from pipeline.view.text import log_ingest_log
@@ -173,17 +173,12 @@ class SequenceView:
     attitude: AttitudeTrack
 
 
-def _session_number(session: dict[str, str], key: str) -> float | None:
-    """A finite number of the ``session`` record, else None (the view goes on without it)."""
-    try:
-        value = float(session[key])
-    except (KeyError, ValueError):
-        return None
-    return value if np.isfinite(value) else None
+def _finite(value: float | None) -> float | None:
+    """``value`` when it is a finite number, else None (the view goes on without it)."""
+    return value if value is not None and np.isfinite(value) else None
 
 
-def load_sequence_view(src: ArchiveChannels, raw_rate_hz: float,
-                       imu_envelope: ImuEnvelope | None = None) -> SequenceView:
+def load_sequence_view(src: ArchiveChannels, raw_rate_hz: float) -> SequenceView:
     """The :class:`SequenceView` of the open multi-position archive ``src``: its metadata
     read once, ``/imu/data`` read once for the raw rates and the attitude.
 
@@ -192,11 +187,11 @@ def load_sequence_view(src: ArchiveChannels, raw_rate_hz: float,
     """
     meta = src.metadata()
     model = ErrorModelRecord.from_record(meta.get(ERROR_MODEL_RECORD, {}), str(src.path))
-    session = meta.get(SESSION_RECORD, {})
-    integrator = AttitudeIntegrator(model, _session_number(session, "latitude_deg"),
-                                    _session_number(session, "heading_ref_deg"))
-    data = load_archive_view(src, raw_rate_hz=raw_rate_hz, imu_envelope=imu_envelope,
-                             imu_sink=integrator)
+    session = Session.readable(meta.get(SESSION_RECORD, {}))
+    integrator = AttitudeIntegrator(model, _finite(session.latitude_deg),
+                                    _finite(session.heading_ref_deg))
+    # the integrator reads /imu/data as it streams by, so no envelope made before is used
+    data = load_archive_view(src, raw_rate_hz=raw_rate_hz, imu_sink=integrator)
     return SequenceView(data, model, integrator.result())
 
 

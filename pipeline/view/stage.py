@@ -97,7 +97,7 @@ def _recording_writer(archive: Path, raw_rate_hz: float, magnify: float | None,
         if ERROR_MODEL_RECORD in src.metadata():
             from pipeline.view.error_model import load_sequence_view, write_sequence_rrd
 
-            sequence = load_sequence_view(src, raw_rate_hz, imu_envelope)
+            sequence = load_sequence_view(src, raw_rate_hz)
             return lambda path: write_sequence_rrd(sequence, path)
         data = load_archive_view(src, raw_rate_hz=raw_rate_hz, imu_envelope=imu_envelope)
     shown = auto_magnify(data) if magnify is None else magnify
