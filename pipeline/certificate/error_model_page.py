@@ -18,9 +18,7 @@ from pathlib import Path
 from pipeline.archive.metadata.error_model import (
     NOISE_TERMS,
     ErrorModelRecord,
-    coefficient_keys,
     noise_keys,
-    nuisance_keys,
     verification_from_record,
 )
 from pipeline.archive.reader import ArchiveReader
@@ -172,7 +170,7 @@ def _value_cells(m: ErrorModelRecord, key: str) -> list[Cell]:
 def model_section(m: ErrorModelRecord) -> Section:
     """The 24 coefficients with their 1 sigma and whether the sequence observes them."""
     rows = []
-    for key in coefficient_keys() + (nuisance_keys() if m.nuisance_values else ()):
+    for key in m.keys():
         prefix, label, unit = next(g for g in _GROUPS if key.startswith(g[0]))
         index = key[len(prefix):].split("_")[0].upper()
         rows.append([Cell(f"{label} {index}"), Cell(key), Cell(unit), *_value_cells(m, key)])

@@ -191,8 +191,9 @@ def error_model_terms(record: dict[str, str], archive: str = "archive"
     if model is None:
         return {}
     out: dict[str, float | None] = {}
+    held = model.keys()  # a record written before the quadratic term's keys has none of it
     for key in (*coefficient_keys(), *nuisance_keys()):
-        value, sigma, observable = model.value(key)
+        value, sigma, observable = model.value(key) if key in held else (0.0, 0.0, False)
         out[key] = value if observable else None
         out[f"{key}_sigma"] = sigma if observable else None
     return out

@@ -28,7 +28,6 @@ import numpy as np
 from pipeline.archive.metadata.error_model import (
     ErrorModelRecord,
     coefficient_keys,
-    nuisance_keys,
     verification_keys,
 )
 from pipeline.archive.writer import ArchiveWriter
@@ -90,7 +89,7 @@ class ErrorModelResult:
                  f"rotations; gauge: {r.gauge}",
                  f"  fit: {r.passes} Gauss-Newton passes, chi2/dof {r.chi2_per_dof:.2f}", "",
                  f"{'coefficient':24s} {'value':>14s} {'1 sigma':>12s}"]
-        for key in coefficient_keys() + (nuisance_keys() if r.nuisance_values else ()):
+        for key in r.keys():
             v, s, o = r.value(key)
             lines.append(f"{key:24s} {v:+14.4f} {s:12.4f}" if o else
                          f"{key:24s} {'not observable':>14s}")

@@ -169,7 +169,7 @@ class ErrorModelRecord:
     def to_record(self) -> dict[str, str]:
         """The record's string map, keys in the documented order."""
         out: dict[str, str] = {}
-        for key, v, s, o in zip(self._keys(), self.values + self.nuisance_values,
+        for key, v, s, o in zip(self.keys(), self.values + self.nuisance_values,
                                 self.sigmas + self.nuisance_sigmas,
                                 self.observable + self.nuisance_observable, strict=True):
             out[key] = number_text(v) if o else ""
@@ -220,7 +220,7 @@ class ErrorModelRecord:
                                  if noise_keys()[0] in record else ()),
                    commanded_rotations=record.get("commanded_rotations", ""))
 
-    def _keys(self) -> tuple[str, ...]:
+    def keys(self) -> tuple[str, ...]:
         """The value keys this record holds: the 24, and the nuisance terms if it has them."""
         return coefficient_keys() + (nuisance_keys() if self.nuisance_values else ())
 
@@ -249,7 +249,7 @@ class ErrorModelRecord:
         Raises:
             ValueError: ``key`` is not one the record holds.
         """
-        i = self._keys().index(key)
+        i = self.keys().index(key)
         return ((self.values + self.nuisance_values)[i], (self.sigmas + self.nuisance_sigmas)[i],
                 (self.observable + self.nuisance_observable)[i])
 
