@@ -46,17 +46,16 @@ class TermBounds:
     accel_rrw_mps2_sqrts: np.ndarray
 
 
-def _unit_allan(taus_s: np.ndarray, tau_min_s: float, tau_max_s: float
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """(T,) the Allan variance of the flicker of B = 1 and of the random walk of K = 1 at each
-    tau: half the mean square difference of two adjacent tau-windows' means."""
-    flicker, walk = np.zeros(len(taus_s)), np.zeros(len(taus_s))
+def _flicker_allan(taus_s: np.ndarray, tau_min_s: float, tau_max_s: float) -> np.ndarray:
+    """(T,) the Allan variance of the flicker of B = 1 at each tau: half the mean square
+    difference of two adjacent tau-windows' means (the random walk's is tau / 3 in closed
+    form)."""
+    flicker = np.zeros(len(taus_s))
     for i, tau in enumerate(taus_s):
-        f, w = window_mean_shapes(np.array([tau, 2.0 * tau]), np.array([2.0 * tau, 3.0 * tau]),
+        f, _ = window_mean_shapes(np.array([tau, 2.0 * tau]), np.array([2.0 * tau, 3.0 * tau]),
                                   tau_min_s, tau_max_s)
         flicker[i] = 0.5 * (f[0, 0] + f[1, 1] - 2.0 * f[0, 1])
-        walk[i] = 0.5 * (w[0, 0] + w[1, 1] - 2.0 * w[0, 1])
-    return flicker, walk
+    return flicker
 
 
 def position_bounds(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float,
@@ -84,7 +83,8 @@ def position_bounds(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float,
     allan = comb.allan
     edf = np.minimum.reduce(list(comb.edf_by_alpha.values()))
     upper = allan.avar * (edf / chi2_ppf(1.0 - BOUND_LEVEL, edf))[:, None]  # (T, 6)
-    flicker, walk = _unit_allan(allan.taus_s, tau_min_s, tau_max_s)
+    flicker = _flicker_allan(allan.taus_s, tau_min_s, tau_max_s)
+    walk = allan.taus_s / 3.0  # the random walk of K = 1: AVAR = tau / 3
 
     def bound(shape: np.ndarray) -> np.ndarray:
         ok = shape > 0.0

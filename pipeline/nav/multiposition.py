@@ -486,6 +486,16 @@ def _to_record_units(x: np.ndarray) -> np.ndarray:
     return x * scale
 
 
+def _normalised_svd(jac: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(column norms, U, s, V^T, kept singular values) of the column-normalised Jacobian:
+    singular values under 1e-10 of the largest count as zero."""
+    norm = np.linalg.norm(jac, axis=0)
+    norm = np.where(norm > 0.0, norm, 1.0)
+    u, s, vt = np.linalg.svd(jac / norm, full_matrices=False)
+    return norm, u, s, vt, s > s[0] * 1e-10
+
+
 def _solve(jac: np.ndarray, r: np.ndarray, damping: float = 0.0
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The least-squares step -J^+ r, its covariance (J^T J)^+ and which parameters touch the
@@ -493,10 +503,7 @@ def _solve(jac: np.ndarray, r: np.ndarray, damping: float = 0.0
     values under 1e-10 of the largest count as zero). ``damping`` > 0: the Levenberg-Marquardt
     step instead, each singular value's 1/s replaced by s / (s^2 + damping s_max^2) (the
     covariance stays the undamped one)."""
-    norm = np.linalg.norm(jac, axis=0)
-    norm = np.where(norm > 0.0, norm, 1.0)
-    u, s, vt = np.linalg.svd(jac / norm, full_matrices=False)
-    keep = s > s[0] * 1e-10
+    norm, u, s, vt, keep = _normalised_svd(jac)
     gain = s[keep] / (s[keep] ** 2 + damping * s[0] ** 2)
     step = -(vt[keep].T @ ((u[:, keep].T @ r) * gain)) / norm
     cov = ((vt[keep].T / s[keep] ** 2) @ vt[keep]) / np.outer(norm, norm)
@@ -516,13 +523,14 @@ def _moved(theta: np.ndarray, c0: np.ndarray, free: np.ndarray, step: np.ndarray
 
 
 def _fit(prob: _Problem, c0: np.ndarray, free: np.ndarray
-         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float, np.ndarray, np.ndarray]:
+         ) -> tuple[np.ndarray, np.ndarray, int, float, np.ndarray, np.ndarray]:
     """Gauss-Newton over the ``free`` parameters, each step kept only if it lowers the whitened
-    sum of squares, else damped (Levenberg-Marquardt) until it does: (theta, covariance of the
-    free ones, the attitudes, passes, chi2 per degree of freedom at the returned state, the
-    last Jacobian (R, F) and residual (R,)). An undamped step that lowers the sum is taken as
-    before, so a well-posed record takes the same steps; a hand-turned one (large errors, fast
-    turns) no longer oscillates away (benchmarks/README.md, imucal's session)."""
+    sum of squares, else damped (Levenberg-Marquardt) until it does: (theta, the attitudes,
+    passes, chi2 per degree of freedom at the returned state, the last Jacobian (R, F) and
+    residual (R,); the covariance is the caller's, :func:`_sandwich`). An undamped step that
+    lowers the sum is taken as before, so a well-posed record takes the same steps; a
+    hand-turned one (large errors, fast turns) no longer oscillates away (benchmarks/README.md,
+    imucal's session)."""
     theta = np.zeros(len(free))
     residual_only = np.zeros(len(free), bool)
     r, jac = _jacobian(prob, theta, c0, free)
@@ -544,9 +552,8 @@ def _fit(prob: _Problem, c0: np.ndarray, free: np.ndarray
         r, jac = _jacobian(prob, theta, c0, free)
         if np.all(np.abs(step) <= STEP_SIGMAS * np.sqrt(np.diag(cov))):
             break
-    _, cov, _ = _solve(jac, r)
     chi2 = cost / max(len(r) - int(free.sum()), 1)
-    return theta, cov, c0, passes, chi2, jac, r
+    return theta, c0, passes, chi2, jac, r
 
 
 def _unobservable(jac: np.ndarray, free: np.ndarray) -> np.ndarray:
@@ -624,19 +631,22 @@ def calibrate_error_model(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: 
     _, jac = _jacobian(prob, np.zeros(len(free)), c_init, free)
     bad = _unobservable(jac, free)
     free[:_N_MODEL] &= ~bad
-    theta, cov, c_fit, passes, chi2, jac, r = _fit(prob, c_init, free)
-    shapes = _coloured_shapes(prob, jac, free)
-    if coloured is None:  # the record's own, no larger than its still positions allow
-        bounds = position_bounds(dth, dv, period_s, [(p.first, p.end) for p in prob.positions],
-                                 FLICKER_TAU_MIN_S, _flicker_tau_max_s(prob))
-        coloured = _estimated_terms(jac, r, shapes).capped(bounds)
-    terms = coloured
-    cov, scatter = _sandwich(jac, r, np.eye(len(r)) + terms.covariance(shapes))
+    theta, c_fit, passes, chi2, jac, r = _fit(prob, c_init, free)
+    cov_v = np.eye(len(r))
+    if coloured is None or coloured.any():  # no shapes for white noise alone: V = I
+        shapes = _coloured_shapes(prob, jac, free)
+        if coloured is None:  # the record's own, no larger than its still positions allow
+            bounds = position_bounds(dth, dv, period_s,
+                                     [(p.first, p.end) for p in prob.positions],
+                                     FLICKER_TAU_MIN_S, _flicker_tau_max_s(prob))
+            coloured = _estimated_terms(jac, r, shapes).capped(bounds)
+        cov_v = cov_v + coloured.covariance(shapes)
+    cov, scatter = _sandwich(jac, r, cov_v)
     sigma = np.zeros(len(free))
     # the residuals, not the noise terms, set the 1 sigma when they scatter more than the
     # terms explain (what they do not model)
     sigma[free] = np.sqrt(np.maximum(np.diag(cov), 0.0) * max(1.0, scatter))
-    return _model(prob, seq, theta, sigma, free, c_fit, passes, chi2, arw, vrw, terms)
+    return _model(prob, seq, theta, sigma, free, c_fit, passes, chi2, arw, vrw, coloured)
 
 
 def _sandwich(jac: np.ndarray, r: np.ndarray, cov_v: np.ndarray) -> tuple[np.ndarray, float]:
@@ -646,10 +656,7 @@ def _sandwich(jac: np.ndarray, r: np.ndarray, cov_v: np.ndarray) -> tuple[np.nda
     with M = I - J J^+ (V = I: chi2 per dof). The estimate stays the white fit's: weighting
     by V (generalised least squares) moved the estimates of hand-turned records, whose
     residuals are mostly model error, by more than their 1 sigma (imucal's session)."""
-    norm = np.linalg.norm(jac, axis=0)
-    norm = np.where(norm > 0.0, norm, 1.0)
-    u, s, vt = np.linalg.svd(jac / norm, full_matrices=False)
-    keep = s > s[0] * 1e-10
+    norm, u, s, vt, keep = _normalised_svd(jac)
     pinv = (vt[keep].T / s[keep]) @ u[:, keep].T / norm[:, None]  # (F, R)
     left = np.eye(len(r)) - u[:, keep] @ u[:, keep].T
     explained = float(np.sum(left * cov_v))  # tr(M V), M symmetric
@@ -778,7 +785,8 @@ def verify_error_model(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: flo
     (its attitudes), then each position's residual with no compensation and with ``model``'s
     (what is not observable in ``model`` left at zero). Arguments as
     :func:`calibrate_error_model`."""
-    own = calibrate_error_model(dtheta_rad, dv_mps, period_s, site)
+    # only its sequence and attitudes are used: no noise terms for a 1 sigma nobody reads
+    own = calibrate_error_model(dtheta_rad, dv_mps, period_s, site, coloured=ColouredTerms())
     prob, _, _ = _problem(np.asarray(dtheta_rad, float), np.asarray(dv_mps, float), period_s,
                           site, own.sequence)
     theta = model.theta(len(prob.positions))
