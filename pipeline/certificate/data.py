@@ -106,12 +106,6 @@ def _float(meta: dict[str, str], key: str) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def _rate_hz(session: dict[str, str]) -> float | None:
-    """The session record's sample rate [Hz] when it is a finite number."""
-    rate = Session.readable(session).rate_hz
-    return rate if rate is not None and math.isfinite(rate) else None
-
-
 # --- sections -----------------------------------------------------------------------------
 
 
@@ -304,7 +298,7 @@ def load_certificate_data(archive: Path, *, target_sigma_dph: float | None = Non
     # (today it holds exactly the IEEE 952 keys): read those keys from both, noise first.
     thermal = ProcessingView.of({**meta[PROCESSING_RECORD], **meta.get(NOISE_RECORD, {})},
                                 archive_path)
-    samples, first_ns, period_s = _imu_timing(reader, _rate_hz(session))
+    samples, first_ns, period_s = _imu_timing(reader, _float(session, "rate_hz"))
     t0_ns = first_ns - int(round(period_s * 1e9))
     series = Series()
     temperature = _temperature(reader, t0_ns, series)
@@ -338,7 +332,7 @@ def record_facts(reader: ArchiveReader, archive_name: str | None = None
     meta = reader.metadata()
     session = meta.get(SESSION_RECORD, {})
     processing = ProcessingView.of({}, str(reader.path))
-    samples, first_ns, period_s = _imu_timing(reader, _rate_hz(session))
+    samples, first_ns, period_s = _imu_timing(reader, _float(session, "rate_hz"))
     temperature = _temperature(reader, first_ns - int(round(period_s * 1e9)), Series())
     ingest = meta.get(INGEST_RECORD, {})
     ident = _identification(session, processing, ingest, archive_name or reader.path.name)

@@ -34,8 +34,8 @@ import numpy as np
 from pipeline.core.errors import PipelineError
 from pipeline.nav.allan import DEFAULT_OVERLAP, AllanAccumulator, AllanVariance, octave_max_m
 from pipeline.nav.allan_cov import N_RANDOM
-from pipeline.nav.noise import NoiseAnalysis
-from pipeline.nav.noise_terms import covariance_basis, edf_table, fit_axis
+from pipeline.nav.noise import NoiseAnalysis, analysis_with_tables
+from pipeline.nav.noise_terms import covariance_basis, edf_table
 
 #: Columns of a noise analysis: gyro X, Y, Z, accelerometer X, Y, Z.
 N_COLUMNS = 6
@@ -119,14 +119,8 @@ def analysis_of_spans(parts: Sequence[AllanVariance]) -> NoiseAnalysis:
     """The IEEE 952 terms of the six columns (gyro X, Y, Z, accelerometer X, Y, Z) fitted to
     the spans' Allan variances combined (:func:`combine_allan`)."""
     comb = combine_allan(parts)
-    a = comb.allan
-    if a.avar.shape[1] != N_COLUMNS:
-        raise PipelineError(f"noise analysis: {a.avar.shape[1]} columns: expected 6 "
-                            "(gyro X, Y, Z, accelerometer X, Y, Z)")
-    fits = [fit_axis(a.taus_s, a.m, a.stride, a.avar[:, j], comb.longest_samples,
-                     comb.edf_by_alpha, comb.cov_by_term) for j in range(N_COLUMNS)]
-    return NoiseAnalysis(allan=a, gyro=(fits[0], fits[1], fits[2]),
-                         accel=(fits[3], fits[4], fits[5]), max_tau_s=float(a.taus_s[-1]))
+    return analysis_with_tables(comb.allan, comb.longest_samples, comb.edf_by_alpha,
+                                comb.cov_by_term)
 
 
 class SpansAccumulator:

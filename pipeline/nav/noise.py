@@ -158,12 +158,24 @@ class NoiseAnalysis:
 
 def analysis_from_allan(allan: AllanVariance) -> NoiseAnalysis:
     """Fit the terms of all six columns of ``allan`` (gyro X, Y, Z, accel X, Y, Z)."""
+    return analysis_with_tables(
+        allan, allan.n_samples, edf_table(allan.m, allan.stride, allan.n_samples),
+        covariance_basis(allan.taus_s, allan.m, allan.stride, allan.n_samples))
+
+
+def analysis_with_tables(allan: AllanVariance, n_samples: int, edf: dict[int, np.ndarray],
+                         cov: np.ndarray) -> NoiseAnalysis:
+    """Fit the six columns of ``allan`` with its EDF and covariance tables given (those of one
+    record, or of several spans combined: :mod:`pipeline.nav.allan_spans`); ``n_samples`` the
+    record length the correlated terms' covariance takes.
+
+    Raises:
+        PipelineError: ``allan`` does not hold six columns.
+    """
     if allan.avar.shape[1] != 6:
         raise PipelineError(f"noise analysis: {allan.avar.shape[1]} columns: expected 6 "
                             "(gyro X, Y, Z, accelerometer X, Y, Z)")
-    edf = edf_table(allan.m, allan.stride, allan.n_samples)
-    cov = covariance_basis(allan.taus_s, allan.m, allan.stride, allan.n_samples)
-    fits = [fit_axis(allan.taus_s, allan.m, allan.stride, allan.avar[:, j], allan.n_samples,
+    fits = [fit_axis(allan.taus_s, allan.m, allan.stride, allan.avar[:, j], n_samples,
                      edf, cov) for j in range(6)]
     max_tau = float(allan.taus_s[-1]) if len(allan.taus_s) else 0.0
     return NoiseAnalysis(allan=allan, gyro=(fits[0], fits[1], fits[2]),
