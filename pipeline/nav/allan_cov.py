@@ -285,10 +285,8 @@ def cov_basis_markov(m: np.ndarray, stride: np.ndarray, count: np.ndarray, perio
                 phi = _phi_markov(int(m[a]), int(stride[a]), int(count[a]), int(m[b]),
                                   int(stride[b]), int(count[b]), tn_angle, tn_rate)
                 v = 2.0 * phi * kk / (4.0 * taus[a] ** 2 * taus[b] ** 2 * count[a] * count[b])
-                v[:N_RANDOM, :N_RANDOM] = base[a, b]
             else:
                 v = np.zeros((N_MARKOV_BASIS, N_MARKOV_BASIS))
-                v[:N_RANDOM, :N_RANDOM] = base[a, b]
                 sa_ = math.sqrt(rho_angle[a] * rho_angle[b])
                 sr_ = math.sqrt(rho_rate[a] * rho_rate[b]) * k2_per_var
                 v[4, 4] = sa_ * sa_ * base[a, b, 0, 0]
@@ -300,5 +298,5 @@ def cov_basis_markov(m: np.ndarray, stride: np.ndarray, count: np.ndarray, perio
                 v[4, 5] = v[5, 4] = sa_ * sr_ * base[a, b, 0, 3]
             out[a, b] = v
             out[b, a] = v.T
-    out[:, :, :N_RANDOM, :N_RANDOM] = base
+    out[:, :, :N_RANDOM, :N_RANDOM] = base  # the random terms' block, of every tau pair
     return out
