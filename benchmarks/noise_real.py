@@ -75,11 +75,12 @@ def axis_results(analysis: NoiseAnalysis) -> list[AxisResult]:
             ax = analysis.axes(sensor)[i]
             adev, lo, hi = analysis.adev_band(sensor, i)
             model = np.sqrt(np.maximum(ax.model_avar(taus), 0.0))
-            ratio = model[sel] / adev[sel]
-            ok = (np.abs(ratio - 1.0) <= TOLERANCE) | ((model[sel] >= lo[sel])
-                                                       & (model[sel] <= hi[sel]))
+            here = sel & np.isfinite(adev)  # an axis analysed attitude by attitude ends sooner
+            ratio = model[here] / adev[here]
+            ok = (np.abs(ratio - 1.0) <= TOLERANCE) | ((model[here] >= lo[here])
+                                                       & (model[here] <= hi[here]))
             worst = float(ratio[np.argmax(np.abs(np.log(ratio)))]) if ratio.size else 1.0
-            out.append(AxisResult(sensor, axis, worst, bool(ok.all()), int(sel.sum()),
+            out.append(AxisResult(sensor, axis, worst, bool(ok.all()), int(here.sum()),
                                   ax.fit.terms, ax.fit.tau_min_s))
     return out
 

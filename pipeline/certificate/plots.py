@@ -159,7 +159,7 @@ def allan_figure_of(terms: list[NoiseTerm], s: Series) -> bytes | None:
                 if resolved:
                     ax.loglog(taus, line, color=color, linewidth=0.8, linestyle="--")
         # the measured curves set the scale; term lines beyond it are clipped
-        ax.set_ylim(float(np.min(bands[1][bands[1] > 0])) / 2.0, float(np.max(bands[2])) * 2.0)
+        ax.set_ylim(float(np.min(bands[1][bands[1] > 0])) / 2.0, float(np.nanmax(bands[2])) * 2.0)
         ax.set_xlabel("averaging time tau [s]")
         ax.set_ylabel(f"Allan deviation [{unit}]")
         ax.set_title(f"{'gyros' if sensor == 'gyro' else 'accelerometers'}")

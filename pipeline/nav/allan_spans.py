@@ -27,7 +27,7 @@ intervals), never too small.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -35,7 +35,7 @@ from pipeline.core.errors import PipelineError
 from pipeline.nav.allan import DEFAULT_OVERLAP, AllanAccumulator, AllanVariance, octave_max_m
 from pipeline.nav.allan_cov import N_RANDOM
 from pipeline.nav.noise import NoiseAnalysis, analysis_with_tables
-from pipeline.nav.noise_terms import covariance_basis, edf_table
+from pipeline.nav.noise_terms import AxisNoise, covariance_basis, edf_table, fit_axis
 
 #: Columns of a noise analysis: gyro X, Y, Z, accelerometer X, Y, Z.
 N_COLUMNS = 6
@@ -140,3 +140,47 @@ class SpansAccumulator:
     def result(self) -> NoiseAnalysis:
         """The analysis of the spans fed so far, combined."""
         return analysis_of_spans([acc.result() for acc in self._accs])
+
+
+def analysis_of_columns(tables: Sequence[CombinedAllan], column_table: Sequence[int]
+                        ) -> NoiseAnalysis:
+    """The six columns each fitted on a combination of its own: column j (gyro X, Y, Z,
+    accelerometer X, Y, Z) on ``tables[column_table[j]]``, whose taus are the first of the
+    longest table's (the same octaves). A column whose table reaches fewer taus holds NaN
+    beyond them (its Allan variance, interval and EDF): its fit's ``tau_max_s`` says where it
+    ends. ``count`` and ``n_samples`` are the longest table's.
+
+    Raises:
+        PipelineError: not six columns, or tables of different periods or octaves.
+    """
+    if len(column_table) != N_COLUMNS:
+        raise PipelineError(f"noise analysis: {len(column_table)} columns: expected 6")
+    longest = max(tables, key=lambda t: len(t.allan.taus_s))
+    _check([t.allan for t in tables], longest.allan)
+    n_tau = len(longest.allan.taus_s)
+    avar = np.full((n_tau, N_COLUMNS), np.nan)
+    fits = []
+    for j, k in enumerate(column_table):
+        a = tables[k].allan
+        t = len(a.taus_s)
+        avar[:t, j] = a.avar[:, j]
+        fits.append(_padded(fit_axis(a.taus_s, a.m, a.stride, a.avar[:, j],
+                                     tables[k].longest_samples, tables[k].edf_by_alpha,
+                                     tables[k].cov_by_term), n_tau))
+    allan = replace(longest.allan, avar=avar)
+    max_tau = float(allan.taus_s[-1]) if n_tau else 0.0
+    return NoiseAnalysis(allan=allan, gyro=(fits[0], fits[1], fits[2]),
+                         accel=(fits[3], fits[4], fits[5]), max_tau_s=max_tau)
+
+
+def _padded(ax: AxisNoise, n_tau: int) -> AxisNoise:
+    """``ax`` with its per-tau arrays padded to ``n_tau`` taus (NaN; dominant -1)."""
+    extra = n_tau - len(ax.edf)
+    if extra <= 0:
+        return ax
+    nan = np.full(extra, np.nan)
+    return replace(ax, edf=np.concatenate([ax.edf, nan]),
+                   avar_lo=np.concatenate([ax.avar_lo, nan]),
+                   avar_hi=np.concatenate([ax.avar_hi, nan]),
+                   dominant=np.concatenate([ax.dominant, np.full(extra, -1, np.int64)]))
+

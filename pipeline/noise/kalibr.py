@@ -78,9 +78,10 @@ def _upper95(ax: AxisNoise, term: str, avar: np.ndarray, taus_s: np.ndarray) -> 
     t = ax.term(term)
     if t.resolved and t.nu > 0:
         return float(np.sqrt(t.nu * t.value**2 / float(chi2_ppf(TAIL_95, t.nu))))
-    edf = np.maximum(np.asarray(ax.edf, float), 1e-3)
-    hi = edf * avar / chi2_ppf(TAIL_95, edf)
-    g = design(taus_s)[:, TERMS.index(term)]
+    here = np.isfinite(avar)  # an axis analysed attitude by attitude ends sooner
+    edf = np.maximum(np.asarray(ax.edf, float)[here], 1e-3)
+    hi = edf * avar[here] / chi2_ppf(TAIL_95, edf)
+    g = design(taus_s[here])[:, TERMS.index(term)]
     return max(float(t.value), float(np.sqrt(np.min(hi / g))) if len(g) else 0.0)
 
 

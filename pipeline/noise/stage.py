@@ -33,7 +33,13 @@ from pipeline.core.errors import PipelineError
 from pipeline.core.runlength import runs
 from pipeline.core.units import MPS2_PER_UG, S_PER_NS, samples_in
 from pipeline.core.vocabulary import IMU_DATA_TOPIC, SOURCE_RECORD
-from pipeline.nav.allan_spans import SpansAccumulator
+from pipeline.nav.allan import AllanAccumulator, AllanVariance, octave_max_m
+from pipeline.nav.allan_spans import (
+    N_COLUMNS,
+    SpansAccumulator,
+    analysis_of_columns,
+    combine_allan,
+)
 from pipeline.nav.motion import MotionReport, detect_motion_sums
 from pipeline.nav.noise import NoiseAccumulator, NoiseAnalysis
 from pipeline.nav.pose_motion import attitude_steps, pose_motion_sums
@@ -102,6 +108,21 @@ class StillSpan:
     rotation_blocks: int = 0
     attitudes: tuple[int, int, int] = (1, 1, 1)
     attitude_step_ug: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    attitude: np.ndarray | None = None
+
+    def split_axes(self) -> tuple[int, ...]:
+        """The accelerometer axes (0, 1, 2) analysed attitude by attitude: those whose still
+        runs stand in more than one attitude, the longest of which holds at least
+        :data:`MIN_SPAN_BLOCKS` blocks (a record of one pose; :func:`analyse_span`)."""
+        if self.attitude is None or self.spans:
+            return ()
+        out = []
+        for j in range(3):
+            labels = self.attitude[:, j]
+            if self.attitudes[j] > 1 and np.bincount(labels[labels >= 0]).max() >= \
+                    MIN_SPAN_BLOCKS:
+                out.append(j)
+        return tuple(out)
 
     @property
     def used_samples(self) -> int:
@@ -148,10 +169,17 @@ class StillSpan:
             return ""
         each = ", ".join(f"{'XYZ'[i]} {self.attitudes[i]} ({self.attitude_step_ug[i]:.0f} ug)"
                          for i in moved)
+        split = self.split_axes()
+        alone = ", ".join("XYZ"[i] for i in split)
+        joined = ", ".join("XYZ"[i] for i in moved if i not in split)
+        how = (f"; {alone}: each attitude's still seconds analysed alone, combined per tau (so "
+               "its Allan variance holds the sensor's noise, not the steps, and ends at the "
+               "longest attitude's taus)" if split else "")
+        how += (f"; {joined}: no attitude of {MIN_SPAN_BLOCKS} s, joined across them (its Allan "
+                "variance holds the steps as well as the sensor's noise)" if joined else "")
         return (f". The accelerometer's still runs stand in more than one attitude, per axis "
                 f"the attitudes and the largest step of the mean specific force between two: "
-                f"{each}; joined across them, that axis's Allan variance holds the steps as "
-                "well as the sensor's noise")
+                f"{each}{how}")
 
     def spans_used(self) -> str:
         """The page's "still spans used": which seconds went into the fit, and how."""
@@ -305,7 +333,8 @@ def find_still_span(source: NoiseInput) -> StillSpan:
                      broken_blocks=int(np.count_nonzero(broken)),
                      filled_samples=filler.filled_samples, filled_gaps=filler.filled_gaps,
                      attitudes=steps.attitudes,
-                     attitude_step_ug=(float(step_ug[0]), float(step_ug[1]), float(step_ug[2])))
+                     attitude_step_ug=(float(step_ug[0]), float(step_ug[1]), float(step_ug[2])),
+                     attitude=None if steps.attitudes == (1, 1, 1) else steps.pose)
 
 
 def _pose_spans(name: str, sums: tuple[np.ndarray, np.ndarray], seq: Sequence,
@@ -356,6 +385,8 @@ def analyse_span(source: NoiseInput, span: StillSpan) -> NoiseAnalysis:
                              np.asarray(chunk.dv_mps[part], float))
             at += n
         return spans.result()
+    if span.split_axes():
+        return _analyse_attitudes(source, span)
     acc = NoiseAccumulator(span.period_s, span.used_samples)
     at = 0
     k = len(span.used)
@@ -371,6 +402,52 @@ def analyse_span(source: NoiseInput, span: StillSpan) -> NoiseAnalysis:
                        np.asarray(chunk.dv_mps, float)[keep])
         at += n
     return acc.result()
+
+
+def _analyse_attitudes(source: NoiseInput, span: StillSpan) -> NoiseAnalysis:
+    """Pass 2 of a record of one pose whose accelerometer axes :meth:`StillSpan.split_axes`
+    stand in several attitudes: the gyros and the other axes on the still seconds joined, each
+    such axis on its attitudes, each attitude's still seconds joined and analysed alone, the
+    attitudes combined per tau (:func:`pipeline.nav.allan_spans.analysis_of_columns`): its
+    Allan variance then holds the sensor's noise, not the steps between attitudes."""
+    assert span.attitude is not None
+    split = span.split_axes()
+    labels = [np.where(span.used, 0, -1)] + [span.attitude[:, j] for j in split]
+    groups = [_LabelledAllan(span, lab) for lab in labels]
+    at = 0
+    for chunk in _Filler().chunks(source):
+        for g in groups:
+            g.update(at, np.asarray(chunk.dtheta_rad, float), np.asarray(chunk.dv_mps, float))
+        at += len(chunk.dtheta_rad)
+    tables = [combine_allan(g.results()) for g in groups]
+    column = [0, 0, 0] + [1 + split.index(j) if j in split else 0 for j in range(3)]
+    return analysis_of_columns(tables, column)
+
+
+class _LabelledAllan:
+    """One Allan accumulator per label of the 1-s blocks (labels (K,) int, -1: not used), fed
+    each label's samples in record order (its blocks joined)."""
+
+    def __init__(self, span: StillSpan, labels: np.ndarray) -> None:
+        self._labels = np.asarray(labels, np.int64)
+        self._per = span.per_block
+        counts = np.bincount(self._labels[self._labels >= 0])
+        self._accs = [AllanAccumulator(N_COLUMNS, span.period_s, octave_max_m(int(c) * self._per))
+                      for c in counts]
+
+    def update(self, at: int, dtheta_rad: np.ndarray, dv_mps: np.ndarray) -> None:
+        """Add the samples ``at .. at + n`` of the record (n, 3) [rad], [m/s]."""
+        block = (at + np.arange(len(dtheta_rad))) // self._per
+        label = np.full(len(block), -1, np.int64)
+        inside = block < len(self._labels)
+        label[inside] = self._labels[block[inside]]
+        for k in np.unique(label[label >= 0]):
+            keep = label == k
+            self._accs[int(k)].update(dtheta_rad[keep], dv_mps[keep])
+
+    def results(self) -> list[AllanVariance]:
+        """The Allan variance of each label's samples."""
+        return [acc.result() for acc in self._accs]
 
 
 def check_noise(name: str, analysis: NoiseAnalysis) -> None:

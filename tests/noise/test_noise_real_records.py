@@ -7,8 +7,10 @@ whose test this is."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from benchmarks.noise_real import TAU_MIN_S, TOLERANCE, axis_results, records
@@ -17,7 +19,7 @@ from pipeline.certificate.noise_page import noise_document
 from pipeline.core.errors import PipelineError
 from pipeline.core.units import MPS2_PER_UG
 from pipeline.htmldoc.html import render_html
-from pipeline.noise.stage import NoiseResult, analyse_input
+from pipeline.noise.stage import NoiseInput, NoiseResult, analyse_input, analyse_span
 
 #: Records the noise stage refuses, and the words of the reason: the PX4 log is 6.5 s long and
 #: the Ferraris session's poses hold 3-5 still seconds each (at least 10 in one piece give the
@@ -27,14 +29,24 @@ REFUSED = {"px4-sample": "expected at least 10", "imucal-ferraris": "expected at
            "one pose", "psins-sysclbt": "no noise to analyse"}
 #: (record, sensor, axis) where the fit does not yet follow the measured deviation within
 #: 25 % (benchmarks/README.md gives the ratios): held to the worst ratio measured instead.
-NOT_YET = {("psins-lasergyro", "accel", "y"): 1.40, ("psins-insgpseo", "accel", "y"): 5.5,
+NOT_YET = {("psins-insgpseo", "accel", "y"): 5.0,
            ("imu_tk-xsens", "gyro", "x"): 1.55, ("imu_tk-xsens", "accel", "z"): 5.5}
+#: Taus from 1 s each record's axes hold at the least: the lasergyro's 1390 still seconds give
+#: 10 (its accelerometer X and Y, analysed attitude by attitude, 8: their longest attitudes
+#: hold 435 and 409 s), the insgpseo's 62 give 5 (its accelerometer X 4: 39 s in its longest
+#: attitude), the Xsens unit's longest pose, 49 s, gives 5.
+MIN_TAUS = {"psins-lasergyro": 8, "psins-insgpseo": 4, "imu_tk-xsens": 5}
 
 
 @pytest.fixture(scope="module")
-def results(tmp_path_factory) -> dict[str, NoiseResult | str]:
+def sources(tmp_path_factory) -> dict[str, NoiseInput]:
+    return dict(records(tmp_path_factory.mktemp("real")))
+
+
+@pytest.fixture(scope="module")
+def results(sources) -> dict[str, NoiseResult | str]:
     out: dict[str, NoiseResult | str] = {}
-    for name, source in records(tmp_path_factory.mktemp("real")):
+    for name, source in sources.items():
         try:
             out[name] = analyse_input(source)
         except PipelineError as exc:
@@ -45,13 +57,11 @@ def results(tmp_path_factory) -> dict[str, NoiseResult | str]:
 @pytest.mark.parametrize("name", ["psins-lasergyro", "psins-insgpseo", "imu_tk-xsens"])
 def test_the_fit_follows_the_measured_deviation(results, name: str) -> None:
     # Issue 29's test: within 25 % of the measured deviation, or inside its 68 % band where
-    # that band is wider, at every tau from 1 s to the longest supported, every axis (the
-    # lasergyro's 1390 still seconds give 10 such taus, the insgpseo's 62 give 5, the Xsens
-    # unit's longest pose, 49 s, gives 5).
+    # that band is wider, at every tau from 1 s to the longest supported, every axis
     result = results[name]
     assert isinstance(result, NoiseResult), result
     for r in axis_results(result.analysis):
-        assert r.n_taus >= 5, r
+        assert r.n_taus >= MIN_TAUS[name], r
         worst = NOT_YET.get((name, r.sensor, r.axis))
         if worst is None:
             assert r.passes, (name, r, TAU_MIN_S, TOLERANCE)
@@ -84,23 +94,18 @@ def test_the_hand_turned_record_is_analysed_pose_by_pose(results) -> None:
     assert span.motion.rate_threshold_dph > 100.0
 
 
-def test_a_correlated_term_where_the_five_cannot_follow_and_its_keys(results) -> None:
-    # The lasergyro's accelerometer X: the five terms pass their test only from 1.28 s, and
-    # there a first-order Markov rate (T ~ 30 s) lowers the chi-square by more than its 99 %
-    # share; the noise record names it and carries its sigma and T, and reads back. No gyro
-    # takes a correlated term (the five terms, with a line on some, describe them).
+def test_the_steps_between_attitudes_are_no_correlated_term(results) -> None:
+    # Joined across its 17 attitudes, the lasergyro's accelerometer X took a first-order
+    # Markov rate (T ~ 30 s): the steps between attitudes, which a correlated term fits as well
+    # as anything. Analysed attitude by attitude, no axis of the record needs one: its five
+    # terms, with the vibration line where it has one, describe every axis.
     result = results["psins-lasergyro"]
     assert isinstance(result, NoiseResult)
-    ax = result.analysis.accel[0]
-    assert "markov" in ax.fit.terms and ax.fit.ok, ax.fit
-    (m,) = [t for t in ax.markov if t.name == "markov"]
-    assert 5.0 < m.corr_s < 200.0 and m.sigma.value > 0
+    for sensor in ("gyro", "accel"):
+        for ax in result.analysis.axes(sensor):
+            assert ax.fit.ok and not any(t.name != "sine" for t in ax.markov), ax.fit
     back = noise_values_from_record(noise_record(result.analysis))
-    assert back["accel_markov_sigma_x_ug"] == pytest.approx(m.sigma.value / MPS2_PER_UG)
-    assert back["accel_markov_tau_s_x"] == m.corr_s
-    assert "markov" in str(back["accel_fit_terms_x"])
-    assert not any(t.name != "sine" for i in range(3) for t in result.analysis.gyro[i].markov)
-    assert not any(k.startswith(("gyro_markov", "gyro_angle_markov")) for k in back)
+    assert not any("markov" in k for k in back)
 
 
 def test_the_command_reads_a_dump_its_format_file_describes(tmp_path) -> None:
@@ -162,3 +167,28 @@ def test_the_still_runs_of_one_pose_that_change_attitude_are_named(results) -> N
     assert laser.span.attitudes[2] == 1
     assert all(2000.0 < s < 5000.0 for s in laser.span.attitude_step_ug[:2])
     assert "stand in more than one attitude" in laser.span.spans_used()
+
+
+def test_an_axis_that_changes_attitude_is_analysed_attitude_by_attitude(sources, results
+                                                                         ) -> None:
+    # The lasergyro's accelerometer X and Y stand in 17 and 11 attitudes (bumps tilt it by up
+    # to 0.2 deg): each attitude's still seconds alone, combined per tau. The gyros and the
+    # accelerometer Z are the joined analysis bit for bit; X and Y end at their longest
+    # attitude's taus (NaN beyond) and, rid of the 3-4 mg steps, their Allan deviation over
+    # 10-160 s is below the joined one's (which holds the steps: at 41 s, 1.2-1.3x for X, over
+    # 10x for Y against their intervals' few percent), and their fits pass issue 29's test.
+    laser = results["psins-lasergyro"]
+    assert isinstance(laser, NoiseResult)
+    assert laser.span.split_axes() == (0, 1)
+    joined_span = replace(laser.span, attitude=None)
+    assert joined_span.split_axes() == ()
+    split, joined = laser.analysis, analyse_span(sources["psins-lasergyro"], joined_span)
+    for col in (0, 1, 2, 5):
+        np.testing.assert_array_equal(split.allan.avar[:, col], joined.allan.avar[:, col])
+    taus = split.allan.taus_s
+    for col in (3, 4):
+        adev = np.sqrt(split.allan.avar[:, col])
+        assert np.isnan(adev[-1]) and np.isfinite(adev[taus <= 163.84]).all()
+        long = (taus >= 10.0) & (taus <= 163.84)
+        assert np.all(adev[long] < np.sqrt(joined.allan.avar[long, col])), col
+    assert all(r.passes for r in axis_results(split) if r.sensor == "accel")
