@@ -16,6 +16,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -83,6 +84,10 @@ def inputs(tmp_path_factory) -> Path:
     return d
 
 
+#: The cases, one [[case]] table each (name, argv, expect and, where it is not 2, code).
+MISTAKES = Path(__file__).with_name("mistakes.toml")
+
+
 @dataclass(frozen=True)
 class Case:
     name: str
@@ -91,121 +96,18 @@ class Case:
     code: int = 2
 
 
-CASES = [
-    # --- the issue's table ------------------------------------------------------------------
-    Case("ingest an MCAP archive", ("ingest", "{i}/u.mcap", "-o", "{o}/b.mcap"),
-         ("u.mcap is an MCAP archive, not a unit dump (use pipeline process)",)),
-    Case("run a directory", ("run", "{i}/dir", "-o", "{o}/out"),
-         ("dir is a directory; to run every dump in it use pipeline batch",)),
-    Case("run into an existing file", ("run", "{i}/u.bin", "-o", "{i}/notes.txt"),
-         ("-o", "notes.txt: is a file; expected a directory")),
-    Case("ingest -o a directory --overwrite",
-         ("ingest", "{i}/u.bin", "-o", "{i}/dir", "--overwrite"),
-         ("-o", "/dir: is a directory",)),
-    Case("web port out of range",
-         ("view", "{i}/u.processed.mcap", "--serve", "--web-port", "80000"),
-         ("--web-port 80000: ",)),
-    Case("ingest to a .bin name", ("ingest", "{i}/u.bin", "-o", "{o}/a.bin"),
-         ("-o", "a.bin: expected a file name ending in .mcap")),
-    Case("process to a .bin name", ("process", "{i}/u.mcap", "-o", "{o}/a.bin"),
-         ("-o", "a.bin: expected a file name ending in .mcap")),
-    Case("passport method typo", ("run", "{i}/u.bin", "-o", "{o}/out", "--passport-method",
-                                  "best"), ("'--passport-method'", "'best'", "traditional")),
-    Case("a run that fails at process leaves nothing",
-         ("run", "{i}/nosession.bin", "-o", "{o}/out", *SHORT), ("--latitude-deg",)),
-    Case("gains 1,2", ("process", "{i}/u.mcap", "--gains", "1,2"),
-         ("'--gains'", "K1,K2,K3", "1/s, 1/m, 1/s")),
-    Case("latitude 200", ("ingest", "{i}/u.bin", "-o", "{o}/a.mcap", "--latitude-deg", "200"),
-         ("'--latitude-deg'", "[-90, 90] deg")),
-    Case("unknown short option", ("inspect", "{i}/u.mcap", "-x"), ("-x",)),
-    # --- NaN and other numbers the parser refuses --------------------------------------------
-    Case("latitude nan", ("ingest", "{i}/u.bin", "-o", "{o}/a.mcap", "--latitude-deg", "nan"),
-         ("'--latitude-deg'", "finite")),
-    Case("heading inf", ("process", "{i}/u.mcap", "--heading-deg", "inf"), ("'--heading-deg'",)),
-    Case("align nan", ("process", "{i}/u.mcap", "--align-s", "nan"), ("'--align-s'",)),
-    Case("control nan", ("run", "{i}/u.bin", "-o", "{o}/out", "--control-s", "nan"),
-         ("'--control-s'",)),
-    Case("gains with a nan", ("process", "{i}/u.mcap", "--gains", "nan,1,1"), ("'--gains'",)),
-    Case("loop negative", ("process", "{i}/u.mcap", "--loop", "0.2,1,-5"),
-         ("'--loop'", "OMEGA0,ZETA,TAU")),
-    Case("raw rate zero", ("view", "{i}/u.processed.mcap", "--raw-rate", "0"), ("'--raw-rate'",)),
-    Case("magnify nan", ("view", "{i}/u.processed.mcap", "--magnify", "nan"), ("'--magnify'",)),
-    Case("simulate duration nan", ("simulate", "{o}/s.bin", "--duration-s", "nan"),
-         ("'--duration-s'",)),
-    Case("simulate gyro bias of two", ("simulate", "{o}/s.bin", "--gyro-bias-dph", "1,2"),
-         ("'--gyro-bias-dph'", "X,Y,Z", "deg/h")),
-    Case("jobs zero", ("batch", "{i}", "-o", "{o}/fleet", "--jobs", "0"), ("--jobs 0: ",)),
-    Case("grpc port zero", ("run", "{i}/u.bin", "-o", "{o}/out", "--grpc-port", "0"),
-         ("--grpc-port 0: ",)),
-    Case("gaps typo", ("process", "{i}/u.mcap", "--gaps", "fil"), ("'--gaps'", "'fil'")),
-    Case("format typo", ("simulate", "{o}/s.bin", "--format", "txt"), ("'--format'",)),
-    Case("preset typo", ("simulate", "{o}/s.bin", "--preset", "fast"), ("'--preset'",)),
-    Case("sep typo", ("simulate", "{o}/s.csv", "--sep", "|"), ("'--sep'",)),
-    # --- wrong kinds of files -----------------------------------------------------------------
-    Case("session file is a directory", ("ingest", "{i}/u.bin", "-o", "{o}/a.mcap",
-                                         "--session", "{i}/dir"), ("'--session'", "directory")),
-    Case("session file missing", ("run", "{i}/u.bin", "-o", "{o}/out", "--session",
-                                  "{i}/none.toml"), ("'--session'", "none.toml")),
-    Case("session file not TOML", ("ingest", "{i}/u.bin", "-o", "{o}/a.mcap", "--session",
-                                   "{i}/bad.toml"), ("bad.toml", "not valid TOML")),
-    Case("session latitude nan", ("ingest", "{i}/u.bin", "-o", "{o}/a.mcap", "--session",
-                                  "{i}/nan.toml"), ("nan.toml", "latitude_deg")),
-    Case("truth is a directory", ("ingest", "{i}/u.bin", "-o", "{o}/a.mcap", "--truth",
-                                  "{i}/dir"), ("'--truth'",)),
-    Case("passport not TOML", ("run", "{i}/u.bin", "-o", "{o}/out", "--passport",
-                               "{i}/passport.bad.toml"), ("passport.bad.toml",)),
-    Case("verify a dump", ("process", "{i}/u.mcap", "-o", "{o}/p.mcap", "--verify",
-                           "{i}/u.bin"), ("--verify", "u.bin is not an MCAP archive")),
-    Case("empty dump", ("ingest", "{i}/empty.bin", "-o", "{o}/a.mcap"), ("empty.bin",
-                                                                           "empty file")),
-    Case("text export with only its header", ("ingest", "{i}/header-only.csv", "-o",
-                                              "{o}/a.mcap"), ("header-only.csv", "no data")),
-    Case("dump ends inside the first frame", ("run", "{i}/first-frame.bin", "-o", "{o}/out"),
-         ("first-frame.bin", "no valid frame in 30 bytes")),
-    Case("a text file that is no dump", ("ingest", "{i}/notes.txt", "-o", "{o}/a.mcap"),
-         ("notes.txt", "not a known dump")),
-    Case("ingest a directory", ("ingest", "{i}/dir", "-o", "{o}/a.mcap"),
-         ("dir is a directory",)),
-    Case("ingest a missing dump", ("ingest", "{i}/none.bin", "-o", "{o}/a.mcap"),
-         ("none.bin: no such file",)),
-    Case("process a dump", ("process", "{i}/u.bin", "-o", "{o}/p.mcap"),
-         ("u.bin is not an MCAP archive", "pipeline ingest")),
-    Case("process a directory", ("process", "{i}/dir"), ("dir is a directory",)),
-    Case("inspect a dump", ("inspect", "{i}/u.bin"), ("u.bin is not an MCAP archive",)),
-    Case("view a dump", ("view", "{i}/u.bin", "--save", "{o}/v.rrd"),
-         ("u.bin is not an MCAP archive",)),
-    Case("view to a .png name", ("view", "{i}/u.processed.mcap", "--save", "{o}/v.png"),
-         (".rrd",)),
-    Case("simulate to an .mcap name", ("simulate", "{o}/s.mcap"), ("s.mcap", ".bin")),
-    Case("passport-out not .toml", ("process", "{i}/u.mcap", "-o", "{o}/p.mcap",
-                                    "--passport-out", "{o}/p.txt"), ("--passport-out",
-                                                                     ".toml")),
-    Case("batch of a directory without dumps", ("batch", "{i}/dir", "-o", "{o}/fleet"),
-         ("dir: no dumps or archives found",)),
-    Case("batch into a file", ("batch", "{i}", "-o", "{i}/notes.txt"),
-         ("notes.txt is a file",)),
-    Case("report of a raw archive", ("report", "{i}/u.mcap", "-o", "{o}/r.html"),
-         ("u.mcap", "not a processed archive")),
-    Case("report of a dump", ("report", "{i}/u.bin", "-o", "{o}/r.html"),
-         ("u.bin is not an MCAP archive",)),
-    Case("report to a .mcap name", ("report", "{i}/u.processed.mcap", "-o", "{o}/r.mcap"),
-         ("-o", "r.mcap: expected a file name ending in .html")),
-    Case("report pdf to a .txt name", ("report", "{i}/u.processed.mcap", "-o", "{o}/r.html",
-                                       "--pdf", "{o}/r.txt"), ("--pdf", ".pdf")),
-    Case("report target sigma nan", ("report", "{i}/u.processed.mcap", "-o", "{o}/r.html",
-                                     "--target-sigma-dph", "nan"), ("'--target-sigma-dph'",)),
-    Case("report spec missing", ("report", "{i}/u.processed.mcap", "-o", "{o}/r.html",
-                                 "--spec", "{i}/none.toml"), ("'--spec'",)),
-    # --- outputs that cannot be written ------------------------------------------------------
-    Case("output below a file", ("ingest", "{i}/u.bin", "-o", "{i}/notes.txt/a.mcap"),
-         ("notes.txt is a file, not a directory",)),
-    Case("simulate below a file", ("simulate", "{i}/notes.txt/s.bin"),
-         ("notes.txt is a file, not a directory",)),
-    Case("run outputs exist", ("run", "{i}/u.mcap", "-o", "{i}", *SHORT),
-         ("u.processed.mcap: exists; pass --overwrite",)),
-    Case("ingest onto its input", ("ingest", "{i}/u.bin", "-o", "{i}/u.mcap"),
-         ("u.mcap: exists; pass --overwrite",)),
-]
+def load_cases(path: Path) -> list[Case]:
+    """The [[case]] tables of ``path`` in file order; "{short}" in an argv becomes SHORT."""
+    with path.open("rb") as fh:
+        tables = tomllib.load(fh)["case"]
+    cases = []
+    for table in tables:
+        argv = [a for arg in table.pop("argv") for a in (SHORT if arg == "{short}" else [arg])]
+        cases.append(Case(argv=tuple(argv), expect=tuple(table.pop("expect")), **table))
+    return cases
+
+
+CASES = load_cases(MISTAKES)
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
