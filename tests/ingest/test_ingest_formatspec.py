@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import re
+import tomllib
 import zlib
 from pathlib import Path
 
@@ -242,27 +243,21 @@ def test_ingest_records_the_format_file_and_attaches_it(tmp_path: Path,
 
 # --- bad format files ------------------------------------------------------------------------
 
-BAD = [
-    ("sync = \"7E A5\"", "sync = \"7G\"", "[binary] sync: expected hex bytes"),
-    ("endian = \"big\"", "endian = \"middle\"", "[binary] endian: expected little or big"),
-    ("kind = \"crc16-ccitt\"", "kind = \"crc8\"", "[binary] checksum.kind: expected one of crc32"),
-    ("span = [0, 38]", "span = [0, 39]", "[binary] checksum.span: expected bytes that do not "
-     "hold the checksum"),
-    ("type = \"u16\"", "type = \"i16\"", "[binary] counter.type: expected an unsigned integer"),
-    ("offset = [20, 24, 28]", "offset = [20, 24, 38]", "[binary] gyro.offset: expected a i32 "
-     "field inside the 40-byte frame"),
-    ("unit = \"deg/s\"", "unit = \"rpm\"", "[binary] gyro.unit: expected one of rad/s"),
-    ("unit = \"g\"", "unit = \"deg\"", "[binary] accel.unit: expected one of m/s^2"),
-    ("frame = \"flu\"", "frame = \"ned\"", "[binary] frame: 'ned'"),
-    ("frame_bytes = 40", "frame_bytes = \"40\"", "[binary] frame_bytes: expected an integer"),
-    ("frame_bytes = 40", "frame_bytes = 40\nsample_rate = 5", "[binary] sample_rate: expected "
-     "no such key"),
-    ("counter = { offset = 2, type = \"u16\" }", "", "[binary] counter: expected a value"),
-    ("time = { offset = 32, type = \"u32\", scale = 10, unit = \"us\" }", "",
-     None),  # no time and no rate_hz
-    ("[binary]", "[binary]\n[extra]", "extra: expected only a [binary] or a [text] table"),
-    ("[binary]", "[binary", "not TOML"),
-]
+#: The bad format files, one [[bad]] table each (old, new and, but for one, message).
+BAD_FORMAT_FILES = Path(__file__).with_name("bad_format_files.toml")
+
+
+def load_bad_edits(path: Path) -> list[tuple[str, str, str | None]]:
+    """The [[bad]] tables of ``path`` in file order as (old, new, message or None)."""
+
+    def edit(old: str, new: str, message: str | None = None) -> tuple[str, str, str | None]:
+        return old, new, message
+
+    with path.open("rb") as fh:
+        return [edit(**table) for table in tomllib.load(fh)["bad"]]
+
+
+BAD = load_bad_edits(BAD_FORMAT_FILES)
 
 
 @pytest.mark.parametrize(("old", "new", "message"), BAD)
