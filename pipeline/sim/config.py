@@ -35,6 +35,13 @@ MULTIPOSITION_FIELDS = ("procedure", "turn_rate_dps", "turn_accel_dps2")
 _NONNEG: dict[str, Any] = {"lo": 0.0}
 _TEMPERATURE: dict[str, Any] = {"lo": -299.0, "hi": 299.0}
 
+
+def _noise_term(default: float, help: str, unit: str) -> Any:
+    """A field of an IEEE 952 noise term of the sensors: 0 or more, 0 = off (its option is
+    listed with the sensor errors)."""
+    return documented(default, help, unit, panel=SENSOR, **_NONNEG)
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """Everything that defines a simulated stationary record. Units are in the field names.
@@ -93,29 +100,24 @@ class SimConfig:
     accel_misalign_rad: Mat3 = documented(
         _ZERO33, "Accelerometer misalignment XY,XZ,YX,YZ,ZX,ZY (rad, default 0).", "rad",
         panel=SENSOR, names=_OFF_DIAGONAL)
-    arw_dpsh: float = documented(0.01, "Gyro angle random walk (deg/sqrt(h), default 0.01).",
-                                 "deg/sqrt(h)", panel=SENSOR, **_NONNEG)
-    vrw_mpsh: float = documented(
-        0.03, "Accelerometer velocity random walk (m/s/sqrt(h), default 0.03).", "m/s/sqrt(h)",
-        panel=SENSOR, **_NONNEG)
-    gyro_bias_rw_dph_per_sqrt_h: float = documented(
+    arw_dpsh: float = _noise_term(0.01, "Gyro angle random walk (deg/sqrt(h), default 0.01).",
+                                  "deg/sqrt(h)")
+    vrw_mpsh: float = _noise_term(
+        0.03, "Accelerometer velocity random walk (m/s/sqrt(h), default 0.03).", "m/s/sqrt(h)")
+    gyro_bias_rw_dph_per_sqrt_h: float = _noise_term(
         0.0, "Gyro bias random walk: the IEEE 952 rate random walk K (deg/h/sqrt(h), "
-        "default 0).", "deg/h/sqrt(h)", panel=SENSOR, **_NONNEG)
-    accel_bias_rw_ug_per_sqrt_h: float = documented(
-        0.0, "Accelerometer bias random walk (micro-g/sqrt(h), default 0).", "micro-g/sqrt(h)",
-        panel=SENSOR, **_NONNEG)
-    gyro_quantization_urad: float = documented(
+        "default 0).", "deg/h/sqrt(h)")
+    accel_bias_rw_ug_per_sqrt_h: float = _noise_term(
+        0.0, "Accelerometer bias random walk (micro-g/sqrt(h), default 0).", "micro-g/sqrt(h)")
+    gyro_quantization_urad: float = _noise_term(
         0.0, "Gyro quantization Q, IEEE 952 (urad; a dithered counter of step sqrt(6) Q; "
-        "default 0).", "urad", panel=SENSOR, **_NONNEG)
-    accel_quantization_mps: float = documented(
-        0.0, "Accelerometer quantization Q (m/s; step sqrt(6) Q; default 0).", "m/s",
-        panel=SENSOR, **_NONNEG)
-    gyro_bias_instability_dph: float = documented(
-        0.0, "Gyro bias instability B, flicker (deg/h; min ADEV 0.664 B; default 0).", "deg/h",
-        panel=SENSOR, **_NONNEG)
-    accel_bias_instability_ug: float = documented(
-        0.0, "Accelerometer bias instability B (micro-g, default 0).", "micro-g",
-        panel=SENSOR, **_NONNEG)
+        "default 0).", "urad")
+    accel_quantization_mps: float = _noise_term(
+        0.0, "Accelerometer quantization Q (m/s; step sqrt(6) Q; default 0).", "m/s")
+    gyro_bias_instability_dph: float = _noise_term(
+        0.0, "Gyro bias instability B, flicker (deg/h; min ADEV 0.664 B; default 0).", "deg/h")
+    accel_bias_instability_ug: float = _noise_term(
+        0.0, "Accelerometer bias instability B (micro-g, default 0).", "micro-g")
     flicker_tau_min_s: float = documented(
         1.0, "Shortest correlation time of the flicker's Gauss-Markov sum (s, default 1).", "s",
         panel=SENSOR, **_POSITIVE)
