@@ -27,6 +27,10 @@ class Mode(StrEnum):
     CONTROLLED = "controlled"
 
 
+#: Modes in batch order of the navigator's result (free = 0, controlled = 1).
+MODES: tuple[Mode, ...] = tuple(Mode)
+
+
 class Method(StrEnum):
     """Gyro-bias estimator."""
 
@@ -35,8 +39,6 @@ class Method(StrEnum):
     DIRECT = "direct"
 
 
-#: Modes in batch order of the navigator's result (free = 0, controlled = 1).
-MODES: tuple[Mode, ...] = tuple(Mode)
 #: Methods in the order tables list them.
 METHODS: tuple[Method, ...] = tuple(Method)
 #: ``--passport-method`` value that picks the estimate with the smallest mean 1 sigma.
