@@ -49,6 +49,7 @@ from pipeline.core.errors import PipelineError
 from pipeline.core.vocabulary import (
     SESSION_SOURCE_RECORD,  # noqa: F401 - the record name
     SESSION_SUFFIX,
+    sidecar_path,
 )
 
 
@@ -223,8 +224,7 @@ def parse_rotations(text: str, where: str) -> tuple[tuple[int, float], ...]:
 
 def default_session_path(dump: Path) -> Path:
     """DUMP.session.toml beside the dump (``u.bin`` -> ``u.bin.session.toml``)."""
-    dump = Path(dump)
-    return dump.with_name(dump.name + SESSION_SUFFIX)
+    return sidecar_path(dump, SESSION_SUFFIX)
 
 
 def dumps_session(session: Session, comment: str = "") -> str:

@@ -211,10 +211,17 @@ PROCESSED_SUFFIX = ".processed.mcap"
 SESSION_SUFFIX = ".session.toml"
 
 
+def sidecar_path(dump_path: Path, suffix: str) -> Path:
+    """The file beside a dump named the dump's name + ``suffix`` (:data:`TRUTH_SUFFIX`,
+    :data:`SESSION_SUFFIX`: x.bin -> x.bin.truth.json, x.bin.session.toml)."""
+    dump_path = Path(dump_path)
+    return dump_path.with_name(dump_path.name + suffix)
+
+
 def truth_path_for(dump_path: Path) -> Path:
     """DUMP.truth.json beside the dump (x.bin -> x.bin.truth.json)."""
-    dump_path = Path(dump_path)
-    return dump_path.with_name(dump_path.name + TRUTH_SUFFIX)
+    return sidecar_path(dump_path, TRUTH_SUFFIX)
+
 
 # --- body axes ---------------------------------------------------------------------------------
 
