@@ -112,17 +112,27 @@ class StillSpan:
 
     def split_axes(self) -> tuple[int, ...]:
         """The accelerometer axes (0, 1, 2) analysed attitude by attitude: those whose still
-        runs stand in more than one attitude, the longest of which holds at least
-        :data:`MIN_SPAN_BLOCKS` blocks (a record of one pose; :func:`analyse_span`)."""
+        runs stand in more than one attitude, one of at least :data:`MIN_SPAN_BLOCKS` blocks
+        (a record of one pose; :func:`analyse_span`)."""
         if self.attitude is None or self.spans:
             return ()
-        out = []
-        for j in range(3):
-            labels = self.attitude[:, j]
-            if self.attitudes[j] > 1 and np.bincount(labels[labels >= 0]).max() >= \
-                    MIN_SPAN_BLOCKS:
-                out.append(j)
-        return tuple(out)
+        return tuple(j for j in range(3) if self.attitudes[j] > 1
+                     and np.any(self.attitude_labels(j) >= 0))
+
+    def attitude_labels(self, axis: int) -> np.ndarray:
+        """(K,) per block, the attitude of accelerometer ``axis`` its analysis takes it in
+        (0, 1, ... in record order), -1 for a block it leaves out: not still, or in an
+        attitude of fewer than :data:`MIN_SPAN_BLOCKS` blocks. Such an attitude is a pause
+        between two disturbances (the insgpseo vehicle's 6-s stop, engine running, 3-4 times
+        its parked noise at 0.16 s; the laser gyro's 1-s runs between bumps): too short for
+        the analysis to accept as a record of its own, it would set only the short taus of
+        the combination, and it holds a state of the unit the long attitudes do not."""
+        assert self.attitude is not None
+        labels = self.attitude[:, axis].copy()
+        counts = np.bincount(labels[labels >= 0])
+        labels[(labels >= 0) & (counts[np.maximum(labels, 0)] < MIN_SPAN_BLOCKS)] = -1
+        _, labels[labels >= 0] = np.unique(labels[labels >= 0], return_inverse=True)
+        return labels
 
     @property
     def used_samples(self) -> int:
@@ -172,9 +182,13 @@ class StillSpan:
         split = self.split_axes()
         alone = ", ".join("XYZ"[i] for i in split)
         joined = ", ".join("XYZ"[i] for i in moved if i not in split)
+        short = ", ".join(
+            f"{'XYZ'[j]} {np.count_nonzero(self.used & (self.attitude_labels(j) < 0)):.0f} s"
+            for j in split) if split else ""
         how = (f"; {alone}: each attitude's still seconds analysed alone, combined per tau (so "
-               "its Allan variance holds the sensor's noise, not the steps, and ends at the "
-               "longest attitude's taus)" if split else "")
+               "the axis's Allan variance holds the sensor's noise, not the steps, and ends at "
+               f"its longest attitude's taus; the still seconds of attitudes under "
+               f"{MIN_SPAN_BLOCKS} s left out: {short})" if split else "")
         how += (f"; {joined}: no attitude of {MIN_SPAN_BLOCKS} s, joined across them (its Allan "
                 "variance holds the steps as well as the sensor's noise)" if joined else "")
         return (f". The accelerometer's still runs stand in more than one attitude, per axis "
@@ -410,9 +424,8 @@ def _analyse_attitudes(source: NoiseInput, span: StillSpan) -> NoiseAnalysis:
     such axis on its attitudes, each attitude's still seconds joined and analysed alone, the
     attitudes combined per tau (:func:`pipeline.nav.allan_spans.analysis_of_columns`): its
     Allan variance then holds the sensor's noise, not the steps between attitudes."""
-    assert span.attitude is not None
     split = span.split_axes()
-    labels = [np.where(span.used, 0, -1)] + [span.attitude[:, j] for j in split]
+    labels = [np.where(span.used, 0, -1)] + [span.attitude_labels(j) for j in split]
     groups = [_LabelledAllan(span, lab) for lab in labels]
     at = 0
     for chunk in _Filler().chunks(source):

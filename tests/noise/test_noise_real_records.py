@@ -29,8 +29,7 @@ REFUSED = {"px4-sample": "expected at least 10", "imucal-ferraris": "expected at
            "one pose", "psins-sysclbt": "no noise to analyse"}
 #: (record, sensor, axis) where the fit does not yet follow the measured deviation within
 #: 25 % (benchmarks/README.md gives the ratios): held to the worst ratio measured instead.
-NOT_YET = {("psins-insgpseo", "accel", "y"): 5.0,
-           ("imu_tk-xsens", "gyro", "x"): 1.55, ("imu_tk-xsens", "accel", "z"): 5.5}
+NOT_YET = {("imu_tk-xsens", "gyro", "x"): 1.55, ("imu_tk-xsens", "accel", "z"): 5.5}
 #: Taus from 1 s each record's axes hold at the least: the lasergyro's 1390 still seconds give
 #: 10 (its accelerometer X and Y, analysed attitude by attitude, 8: their longest attitudes
 #: hold 435 and 409 s), the insgpseo's 62 give 5 (its accelerometer X 4: 39 s in its longest
@@ -161,6 +160,11 @@ def test_the_still_runs_of_one_pose_that_change_attitude_are_named(results) -> N
     assert 4000.0 < ins.span.attitude_step_ug[1] < 4600.0
     line = ins.span.summary()
     assert "X 3 (" in line and "Y 2 (4263 ug)" in line and "Z 1" not in line
+    # X and Y are analysed attitude by attitude, the 6-s stop (engine running) left out of both
+    assert ins.span.split_axes() == (0, 1)
+    assert "attitudes under 10 s left out: X 6 s, Y 6 s" in line
+    assert [int(np.count_nonzero(ins.span.attitude_labels(j) >= 0)) for j in (0, 1)] == [
+        int(np.count_nonzero(ins.span.used)) - 6] * 2
     laser = results["psins-lasergyro"]
     assert isinstance(laser, NoiseResult)
     assert laser.span.attitudes[0] > 5 and laser.span.attitudes[1] > 5
