@@ -184,3 +184,42 @@ def _padded(ax: AxisNoise, n_tau: int) -> AxisNoise:
                    avar_hi=np.concatenate([ax.avar_hi, nan]),
                    dominant=np.concatenate([ax.dominant, np.full(extra, -1, np.int64)]))
 
+
+
+class LabelledAllan:
+    """One Allan accumulator per label of the blocks of a record (labels (K,) int per block of
+    ``per_block`` samples, -1: left out), each fed its label's samples in record order (its
+    blocks joined): the attitudes of one axis (:func:`pipeline.nav.pose_motion.
+    attitude_labels`)."""
+
+    def __init__(self, period_s: float, per_block: int, labels: np.ndarray) -> None:
+        self._labels = np.asarray(labels, np.int64)
+        self._per = int(per_block)
+        counts = np.bincount(self._labels[self._labels >= 0])
+        self._accs = [AllanAccumulator(N_COLUMNS, period_s, octave_max_m(int(c) * self._per))
+                      for c in counts]
+
+    def update(self, at: int, dtheta_rad: np.ndarray, dv_mps: np.ndarray) -> None:
+        """Add the samples ``at .. at + n`` of the record (n, 3) [rad], [m/s]."""
+        block = (at + np.arange(len(dtheta_rad))) // self._per
+        label = np.full(len(block), -1, np.int64)
+        inside = block < len(self._labels)
+        label[inside] = self._labels[block[inside]]
+        for k in np.unique(label[label >= 0]):
+            keep = label == k
+            self._accs[int(k)].update(dtheta_rad[keep], dv_mps[keep])
+
+    def combined(self) -> CombinedAllan:
+        """The labels' Allan variances combined per tau (:func:`combine_allan`)."""
+        return combine_allan([acc.result() for acc in self._accs])
+
+
+def analysis_by_attitude(joined: AllanVariance, attitudes: dict[int, LabelledAllan]
+                         ) -> NoiseAnalysis:
+    """The six columns of ``joined`` (a record's still seconds joined), but accelerometer axis
+    j (0, 1, 2) of ``attitudes`` from its attitudes, each alone, combined per tau
+    (:func:`analysis_of_columns`)."""
+    tables = [combine_allan([joined])] + [attitudes[j].combined() for j in sorted(attitudes)]
+    order = sorted(attitudes)
+    column = [0, 0, 0] + [1 + order.index(j) if j in attitudes else 0 for j in range(3)]
+    return analysis_of_columns(tables, column)

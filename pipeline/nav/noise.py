@@ -199,6 +199,10 @@ class NoiseAccumulator:
         """The analysis of everything fed so far."""
         return analysis_from_allan(self._acc.result())
 
+    def allan(self) -> AllanVariance:
+        """The Allan variance of everything fed so far (what :meth:`result` fits)."""
+        return self._acc.result()
+
 
 @timing.timed("noise")
 def analyse_noise(dtheta_rad: np.ndarray, dv_mps: np.ndarray, period_s: float,

@@ -40,6 +40,10 @@ from pipeline.nav.sequence_detect import Sequence
 
 #: Fewest static blocks the joined test needs (that of :func:`detect_motion_sums`).
 MIN_TEST_BLOCKS = 3
+#: Fewest blocks an attitude of an axis analysed attitude by attitude must hold to be analysed
+#: (:func:`attitude_labels`): the 10 still seconds the noise analysis takes at the least, whose
+#: taus to 5 s separate white noise from the slower terms.
+MIN_ATTITUDE_BLOCKS = 10
 
 
 @dataclass(frozen=True)
@@ -163,3 +167,25 @@ def attitude_steps(dv_sums_mps: np.ndarray, still: np.ndarray, *, period_s: floa
             count += k
             pose[a:b, j] = current
     return AttitudeSteps(pose, step, noise)
+
+
+def attitude_labels(steps: AttitudeSteps, axis: int,
+                    min_blocks: int = MIN_ATTITUDE_BLOCKS) -> np.ndarray:
+    """(K,) per block, the attitude accelerometer ``axis`` is analysed in (0, 1, ... in record
+    order), -1 for a block left out: not still, or in an attitude of fewer than ``min_blocks``
+    blocks. Such an attitude is a pause between two disturbances (a vehicle's stop with its
+    engine running, 3-4 times its parked noise; a unit's 1-s rest between two bumps): too short
+    to be analysed as a record of its own, it would set only the short taus of the
+    combination, and it holds a state of the unit the long attitudes do not."""
+    labels = steps.pose[:, axis].copy()
+    counts = np.bincount(labels[labels >= 0])
+    labels[(labels >= 0) & (counts[np.maximum(labels, 0)] < min_blocks)] = -1
+    _, labels[labels >= 0] = np.unique(labels[labels >= 0], return_inverse=True)
+    return labels
+
+
+def split_axes(steps: AttitudeSteps, min_blocks: int = MIN_ATTITUDE_BLOCKS) -> tuple[int, ...]:
+    """The accelerometer axes (0, 1, 2) to analyse attitude by attitude: those that stand in
+    more than one attitude, one of at least ``min_blocks`` blocks (:func:`attitude_labels`)."""
+    return tuple(j for j in range(3) if steps.attitudes[j] > 1
+                 and np.any(attitude_labels(steps, j, min_blocks) >= 0))

@@ -33,16 +33,17 @@ from pipeline.core.errors import PipelineError
 from pipeline.core.runlength import runs
 from pipeline.core.units import MPS2_PER_UG, S_PER_NS, samples_in
 from pipeline.core.vocabulary import IMU_DATA_TOPIC, SOURCE_RECORD
-from pipeline.nav.allan import AllanAccumulator, AllanVariance, octave_max_m
-from pipeline.nav.allan_spans import (
-    N_COLUMNS,
-    SpansAccumulator,
-    analysis_of_columns,
-    combine_allan,
-)
+from pipeline.nav.allan_spans import LabelledAllan, SpansAccumulator, analysis_by_attitude
 from pipeline.nav.motion import MotionReport, detect_motion_sums
 from pipeline.nav.noise import NoiseAccumulator, NoiseAnalysis
-from pipeline.nav.pose_motion import attitude_steps, pose_motion_sums
+from pipeline.nav.pose_motion import (
+    MIN_ATTITUDE_BLOCKS,
+    AttitudeSteps,
+    attitude_labels,
+    attitude_steps,
+    pose_motion_sums,
+    split_axes,
+)
 from pipeline.nav.sequence_detect import Sequence, detect_sequence_sums
 
 #: Block of the motion detection [s] (the process stage's).
@@ -108,31 +109,18 @@ class StillSpan:
     rotation_blocks: int = 0
     attitudes: tuple[int, int, int] = (1, 1, 1)
     attitude_step_ug: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    attitude: np.ndarray | None = None
+    steps: AttitudeSteps | None = None
 
     def split_axes(self) -> tuple[int, ...]:
-        """The accelerometer axes (0, 1, 2) analysed attitude by attitude: those whose still
-        runs stand in more than one attitude, one of at least :data:`MIN_SPAN_BLOCKS` blocks
-        (a record of one pose; :func:`analyse_span`)."""
-        if self.attitude is None or self.spans:
-            return ()
-        return tuple(j for j in range(3) if self.attitudes[j] > 1
-                     and np.any(self.attitude_labels(j) >= 0))
+        """The accelerometer axes (0, 1, 2) analysed attitude by attitude (a record of one
+        pose; :func:`pipeline.nav.pose_motion.split_axes`)."""
+        return () if self.steps is None or self.spans else split_axes(self.steps)
 
     def attitude_labels(self, axis: int) -> np.ndarray:
-        """(K,) per block, the attitude of accelerometer ``axis`` its analysis takes it in
-        (0, 1, ... in record order), -1 for a block it leaves out: not still, or in an
-        attitude of fewer than :data:`MIN_SPAN_BLOCKS` blocks. Such an attitude is a pause
-        between two disturbances (the insgpseo vehicle's 6-s stop, engine running, 3-4 times
-        its parked noise at 0.16 s; the laser gyro's 1-s runs between bumps): too short for
-        the analysis to accept as a record of its own, it would set only the short taus of
-        the combination, and it holds a state of the unit the long attitudes do not."""
-        assert self.attitude is not None
-        labels = self.attitude[:, axis].copy()
-        counts = np.bincount(labels[labels >= 0])
-        labels[(labels >= 0) & (counts[np.maximum(labels, 0)] < MIN_SPAN_BLOCKS)] = -1
-        _, labels[labels >= 0] = np.unique(labels[labels >= 0], return_inverse=True)
-        return labels
+        """(K,) per block, the attitude accelerometer ``axis`` is analysed in, -1 for a block
+        left out (:func:`pipeline.nav.pose_motion.attitude_labels`)."""
+        assert self.steps is not None
+        return attitude_labels(self.steps, axis)
 
     @property
     def used_samples(self) -> int:
@@ -188,9 +176,9 @@ class StillSpan:
         how = (f"; {alone}: each attitude's still seconds analysed alone, combined per tau (so "
                "the axis's Allan variance holds the sensor's noise, not the steps, and ends at "
                f"its longest attitude's taus; the still seconds of attitudes under "
-               f"{MIN_SPAN_BLOCKS} s left out: {short})" if split else "")
-        how += (f"; {joined}: no attitude of {MIN_SPAN_BLOCKS} s, joined across them (its Allan "
-                "variance holds the steps as well as the sensor's noise)" if joined else "")
+               f"{MIN_ATTITUDE_BLOCKS} s left out: {short})" if split else "")
+        how += (f"; {joined}: no attitude of {MIN_ATTITUDE_BLOCKS} s, joined across them (its "
+                "Allan variance holds the steps as well as the sensor's noise)" if joined else "")
         return (f". The accelerometer's still runs stand in more than one attitude, per axis "
                 f"the attitudes and the largest step of the mean specific force between two: "
                 f"{each}{how}")
@@ -348,7 +336,7 @@ def find_still_span(source: NoiseInput) -> StillSpan:
                      filled_samples=filler.filled_samples, filled_gaps=filler.filled_gaps,
                      attitudes=steps.attitudes,
                      attitude_step_ug=(float(step_ug[0]), float(step_ug[1]), float(step_ug[2])),
-                     attitude=None if steps.attitudes == (1, 1, 1) else steps.pose)
+                     steps=None if steps.attitudes == (1, 1, 1) else steps)
 
 
 def _pose_spans(name: str, sums: tuple[np.ndarray, np.ndarray], seq: Sequence,
@@ -422,45 +410,18 @@ def _analyse_attitudes(source: NoiseInput, span: StillSpan) -> NoiseAnalysis:
     """Pass 2 of a record of one pose whose accelerometer axes :meth:`StillSpan.split_axes`
     stand in several attitudes: the gyros and the other axes on the still seconds joined, each
     such axis on its attitudes, each attitude's still seconds joined and analysed alone, the
-    attitudes combined per tau (:func:`pipeline.nav.allan_spans.analysis_of_columns`): its
+    attitudes combined per tau (:func:`pipeline.nav.allan_spans.analysis_by_attitude`): its
     Allan variance then holds the sensor's noise, not the steps between attitudes."""
-    split = span.split_axes()
-    labels = [np.where(span.used, 0, -1)] + [span.attitude_labels(j) for j in split]
-    groups = [_LabelledAllan(span, lab) for lab in labels]
+    joined = LabelledAllan(span.period_s, span.per_block, np.where(span.used, 0, -1))
+    attitudes = {j: LabelledAllan(span.period_s, span.per_block, span.attitude_labels(j))
+                 for j in span.split_axes()}
     at = 0
     for chunk in _Filler().chunks(source):
-        for g in groups:
-            g.update(at, np.asarray(chunk.dtheta_rad, float), np.asarray(chunk.dv_mps, float))
-        at += len(chunk.dtheta_rad)
-    tables = [combine_allan(g.results()) for g in groups]
-    column = [0, 0, 0] + [1 + split.index(j) if j in split else 0 for j in range(3)]
-    return analysis_of_columns(tables, column)
-
-
-class _LabelledAllan:
-    """One Allan accumulator per label of the 1-s blocks (labels (K,) int, -1: not used), fed
-    each label's samples in record order (its blocks joined)."""
-
-    def __init__(self, span: StillSpan, labels: np.ndarray) -> None:
-        self._labels = np.asarray(labels, np.int64)
-        self._per = span.per_block
-        counts = np.bincount(self._labels[self._labels >= 0])
-        self._accs = [AllanAccumulator(N_COLUMNS, span.period_s, octave_max_m(int(c) * self._per))
-                      for c in counts]
-
-    def update(self, at: int, dtheta_rad: np.ndarray, dv_mps: np.ndarray) -> None:
-        """Add the samples ``at .. at + n`` of the record (n, 3) [rad], [m/s]."""
-        block = (at + np.arange(len(dtheta_rad))) // self._per
-        label = np.full(len(block), -1, np.int64)
-        inside = block < len(self._labels)
-        label[inside] = self._labels[block[inside]]
-        for k in np.unique(label[label >= 0]):
-            keep = label == k
-            self._accs[int(k)].update(dtheta_rad[keep], dv_mps[keep])
-
-    def results(self) -> list[AllanVariance]:
-        """The Allan variance of each label's samples."""
-        return [acc.result() for acc in self._accs]
+        dtheta, dv = np.asarray(chunk.dtheta_rad, float), np.asarray(chunk.dv_mps, float)
+        for g in (joined, *attitudes.values()):
+            g.update(at, dtheta, dv)
+        at += len(dtheta)
+    return analysis_by_attitude(joined.combined().allan, attitudes)
 
 
 def check_noise(name: str, analysis: NoiseAnalysis) -> None:

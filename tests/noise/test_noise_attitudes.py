@@ -79,14 +79,14 @@ def test_its_allan_deviation_is_the_sensors_not_the_steps(bumped) -> None:
     half = np.where(adev[held] > truth[held], adev[held] - lo[held], hi[held] - adev[held])
     assert np.all(np.abs(adev[held] - truth[held]) <= 3.0 * half)
     assert an.accel[1].white.value == pytest.approx(VRW_MPSS, rel=0.03)
-    joined = analyse_span(source, replace(result.span, attitude=None))
+    joined = analyse_span(source, replace(result.span, steps=None))
     at = int(np.argmin(np.abs(taus - 40.96)))
     assert np.sqrt(joined.allan.avar[at, 4]) > 10.0 * truth[at]
 
 
 def test_the_other_axes_are_the_joined_analysis_bit_for_bit(bumped) -> None:
     source, result = bumped
-    joined = analyse_span(source, replace(result.span, attitude=None))
+    joined = analyse_span(source, replace(result.span, steps=None))
     for col in (0, 1, 2, 3, 5):
         np.testing.assert_array_equal(result.analysis.allan.avar[:, col],
                                       joined.allan.avar[:, col])

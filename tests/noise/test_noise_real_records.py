@@ -184,7 +184,7 @@ def test_an_axis_that_changes_attitude_is_analysed_attitude_by_attitude(sources,
     laser = results["psins-lasergyro"]
     assert isinstance(laser, NoiseResult)
     assert laser.span.split_axes() == (0, 1)
-    joined_span = replace(laser.span, attitude=None)
+    joined_span = replace(laser.span, steps=None)
     assert joined_span.split_axes() == ()
     split, joined = laser.analysis, analyse_span(sources["psins-lasergyro"], joined_span)
     for col in (0, 1, 2, 5):
