@@ -112,14 +112,18 @@ def test_earth_rate_latitude_and_gravity_come_back(processed) -> None:
 
 
 def test_vibrating_accelerometers_get_a_safe_noise_level(processed) -> None:
-    # The parked vehicle's horizontal vibration leaves no white part in the X and Y
-    # accelerometers' Allan deviation; their VRW must not come out as 0 (which would drop the
-    # accelerometer term from the controlled sigma) but as its upper bound, and be said.
+    # The unit's bumps tilt it (3 mg steps on X and Y between its quiet runs): those axes are
+    # analysed attitude by attitude, which is said. X's white part is then resolved; Y's
+    # horizontal vibration still leaves none in its Allan deviation, and its VRW must not come
+    # out as 0 (which would drop the accelerometer term from the controlled sigma) but as its
+    # upper bound, and be said. (Joined across the steps, both were bounds, at 0.14 m/s/sqrt(h).)
     proc, meta = processed
-    p = meta["processing"]
-    assert "accelerometer X, Y: no white noise found" in proc.stdout
-    for axis in "xy":
-        assert float(p[f"check.vrw_{axis}_mpsh"]) > 0.03
+    p, noise = meta["processing"], meta["noise"]
+    assert "stand in more than one attitude: X " in proc.stdout
+    assert "accelerometer Y: no white noise found" in proc.stdout
+    assert noise["accel_vrw_x_mpsph_resolved"] == "true"
+    assert noise["accel_vrw_y_mpsph_resolved"] == "false"
+    assert float(p["check.vrw_y_mpsh"]) > 0.03
 
 
 def test_the_white_noise_of_the_sigmas_is_the_certificates_n(processed) -> None:
@@ -153,10 +157,17 @@ def test_the_fit_leaves_out_the_dither_and_follows_the_gyro_deviation(processed)
             assert noise[f"{sensor}_fit_ok_{axis}"] == "true", (sensor, axis)
             assert float(noise[f"{sensor}_fit_chi2_dof_{axis}"]) > 0.0
             assert float(noise[f"{sensor}_fit_tau_min_s_{axis}"]) >= 0.16  # the rise left out
-            assert float(noise[f"{sensor}_fit_tau_max_s_{axis}"]) == taus[-1]
+            # to the longest tau, or an axis analysed attitude by attitude to its own (its
+            # measured series null beyond: accelerometers X and Y, 164 s of 328 s)
+            unit = "dph" if sensor == "gyro" else "ug"
+            held = taus[np.isfinite(np.array(json.loads(allan[f"{sensor}_adev_{axis}_{unit}"]),
+                                             dtype=float))]
+            assert float(noise[f"{sensor}_fit_tau_max_s_{axis}"]) == held[-1]
+            assert held[-1] == (163.84 if (sensor, axis) in (("accel", "x"), ("accel", "y"))
+                                else taus[-1])
     for key in ("gyro_{}_x_dph", "gyro_{}_y_dph", "accel_{}_x_ug", "accel_{}_y_ug"):
-        adev, lo, hi, model = (np.array(json.loads(allan[key.format(k)]))
+        adev, lo, hi, model = (np.array(json.loads(allan[key.format(k)]), dtype=float)
                                for k in ("adev", "adev_lo", "adev_hi", "model_adev"))
-        sel = taus >= 1.0
+        sel = (taus >= 1.0) & np.isfinite(adev)
         ok = (np.abs(model / adev - 1.0) <= 0.25) | ((model >= lo) & (model <= hi))
         assert ok[sel].all(), (key, taus[sel][~ok[sel]], (model / adev)[sel])

@@ -12,7 +12,7 @@ import dataclasses
 import math
 import warnings
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -23,6 +23,7 @@ from pipeline.core.site import Site
 from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG, S_PER_H, samples_in
 from pipeline.core.vocabulary import Method
 from pipeline.nav.alignment import gyrocompass, heading_rad, level
+from pipeline.nav.allan_spans import LabelledAllan, analysis_by_attitude
 from pipeline.nav.autogains import choose_gains
 from pipeline.nav.blocks import ImuBlocks, WindowBlocks, as_blocks, collect, quiet_range, rechunk
 from pipeline.nav.coloured import SigmaBudget, attitude_floors, sigma_budget
@@ -48,6 +49,7 @@ from pipeline.nav.noise import (
     analyse_noise,
     noise_levels_of,
 )
+from pipeline.nav.pose_motion import AttitudeSteps, attitude_labels, split_axes
 from pipeline.nav.settings import CalibrationSettings
 from pipeline.nav.strapdown import (
     NavConfig,
@@ -218,9 +220,11 @@ def _noise_update(acc: NoiseAccumulator, dth: np.ndarray, dv: np.ndarray) -> Non
 
 
 @timing.timed("noise")
-def _noise_result(acc: NoiseAccumulator) -> tuple[NoiseAnalysis, NoiseLevels]:
-    """The IEEE 952 terms and the white levels of the same Allan accumulation."""
-    terms = acc.result()
+def _noise_result(acc: NoiseAccumulator, attitudes: dict[int, LabelledAllan] | None = None
+                  ) -> tuple[NoiseAnalysis, NoiseLevels]:
+    """The IEEE 952 terms and the white levels of the same Allan accumulation (the axes of
+    ``attitudes`` from theirs, :func:`pipeline.nav.allan_spans.analysis_by_attitude`)."""
+    terms = analysis_by_attitude(acc.allan(), attitudes) if attitudes else acc.result()
     return terms, noise_levels_of(terms)
 
 
@@ -314,6 +318,7 @@ class _Plan:
     n_quiet: int
     keep: int | None
     nav_sink: NavSink | None
+    attitudes: AttitudeSteps | None = None
 
     @property
     def nav_start_s(self) -> float:
@@ -439,6 +444,7 @@ def _first_pass(plan: _Plan, c_ref: np.ndarray, h_ref: float) -> _FirstPass:
     if n_quiet < 3:
         analyse_noise(np.zeros((n_quiet, 3)), np.zeros((n_quiet, 3)), period_s)  # its error
     acc = NoiseAccumulator(period_s, n_quiet)
+    attitudes = _attitude_accumulators(plan)
     w_sum, f_sum = np.zeros(3), np.zeros(3)
 
     def quiet_blocks_of_pass() -> Iterator[tuple[np.ndarray, np.ndarray]]:
@@ -450,6 +456,8 @@ def _first_pass(plan: _Plan, c_ref: np.ndarray, h_ref: float) -> _FirstPass:
             if trad_first is not None:
                 trad_first.update(at, dth, dv)
             q = quiet_range(plan.flags, plan.per_q, at, at + len(dth))
+            for by_attitude in attitudes.values():
+                by_attitude.update(at, dth, dv)
             yield (dth, dv) if q is None or q.all() else (dth[q], dv[q])
             at += len(dth)
 
@@ -457,8 +465,16 @@ def _first_pass(plan: _Plan, c_ref: np.ndarray, h_ref: float) -> _FirstPass:
         _noise_update(acc, dth_q, dv_q)
         w_sum += dth_q.sum(axis=0)
         f_sum += dv_q.sum(axis=0)
-    terms, noise = _noise_result(acc)
+    terms, noise = _noise_result(acc, attitudes)
     return _FirstPass(direct_sums, nav, trad_first, terms, noise, w_sum, f_sum)
+
+
+def _attitude_accumulators(plan: _Plan) -> dict[int, LabelledAllan]:
+    """Per accelerometer axis analysed attitude by attitude, its accumulator of attitudes."""
+    if plan.attitudes is None:
+        return {}
+    return {j: LabelledAllan(plan.period_s, plan.per_q, attitude_labels(plan.attitudes, j))
+            for j in split_axes(plan.attitudes)}
 
 
 def _noise_warnings(noise: NoiseLevels) -> list[str]:
@@ -644,7 +660,8 @@ def calibrate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, 
               site: Site, settings: CalibrationSettings | None = None,
               other_record: tuple[np.ndarray, np.ndarray] | ImuBlocks | None = None,
               quiet_blocks: np.ndarray | None = None,
-              nav_sink: NavSink | None = None) -> Calibration:
+              nav_sink: NavSink | None = None,
+              attitudes: AttitudeSteps | None = None) -> Calibration:
     """Calibrate the gyro biases of a stationary record (module docstring for units).
 
     site: where the unit stood (its heading None: gyrocompass); settings: spans, loop and
@@ -655,6 +672,10 @@ def calibrate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, 
     samples enter the levelling, the noise levels, the traditional fit's residuals and the
     Earth-rate check (None: all samples are quiet). The direct and controlled averages keep
     every sample of their window (see :func:`pipeline.nav.estimators.direct_estimate`).
+    attitudes: the attitudes the quiet blocks' accelerometer axes stand in
+    (:func:`pipeline.nav.pose_motion.attitude_steps` over the same blocks): an axis that stands
+    in several is analysed attitude by attitude in the noise terms
+    (:func:`pipeline.nav.allan_spans.analysis_by_attitude`; None: every axis joined).
 
     The record: (dtheta_rad, dv_mps) (N, 3) arrays, or ``dtheta_rad`` an
     :class:`pipeline.nav.blocks.ImuBlocks` (``dv_mps`` None; ``other_record`` may be one too):
@@ -678,8 +699,9 @@ def calibrate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, 
     record, every output kept) it grows by 48 B an output (42 MB at 24 h and 100 Hz, against
     263 MB). None: ``nav`` holds them all.
     """
-    plan = _plan(as_blocks(dtheta_rad, dv_mps, period_s), period_s, site,
-                 settings or CalibrationSettings(), quiet_blocks, nav_sink)
+    plan = replace(_plan(as_blocks(dtheta_rad, dv_mps, period_s), period_s, site,
+                         settings or CalibrationSettings(), quiet_blocks, nav_sink),
+                   attitudes=attitudes)
     warn: list[str] = []
     c_ref, h_ref = _level_record(plan, warn)
     first = _first_pass(plan, c_ref, h_ref)

@@ -44,7 +44,7 @@ from pipeline.core.errors import CalibrationError, PipelineError
 from pipeline.core.fileio import atomic_output, check_archive_input, check_output_path, nearest_dir
 from pipeline.core.session import OPTION_OF_FIELD, SESSION_SOURCE_RECORD, Session
 from pipeline.core.site import Site
-from pipeline.core.units import samples_in
+from pipeline.core.units import MPS2_PER_UG, samples_in
 from pipeline.core.vocabulary import (
     ALLAN_RECORD,
     CONTROL_RATE_TOPIC,
@@ -75,6 +75,12 @@ from pipeline.nav.calibration import Calibration, NavBlock, calibrate
 from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.gains import DEFAULT_GAINS, LoopGains, gains_from_loop
 from pipeline.nav.motion import MotionReport
+from pipeline.nav.pose_motion import (
+    MIN_ATTITUDE_BLOCKS,
+    AttitudeSteps,
+    attitude_steps,
+    split_axes,
+)
 from pipeline.nav.sequence_detect import Sequence, detect_sequence_sums, is_multiposition
 from pipeline.nav.settings import ACCEL_BIAS_SIGMA_UG, CalibrationSettings
 from pipeline.nav.strapdown import quaternions
@@ -296,6 +302,7 @@ class _Plan:
     verify_record: SpanRecord | None
     notes: list[str]
     sensitivity: MotionSensitivity
+    attitudes: AttitudeSteps | None = None
 
 
 def process(
@@ -419,7 +426,7 @@ def _plan(archive: Path, output: Path, opts: ProcessOptions, say: Callable[[str]
             f"control {opts.control_s or 0:g} s need {needed_s:g} s (--align-s, --control-s)"
         )
     say("detecting motion")
-    motion, sensitivity = _motion(archive, raw, span_plan, record, opts, notes)
+    motion, sensitivity, sums = _motion(archive, raw, span_plan, record, opts, notes)
     start_block = quietest_start(motion, opts.align_s, opts.control_s)
     start_sample = 0
     if start_block > 0:
@@ -435,16 +442,36 @@ def _plan(archive: Path, output: Path, opts: ProcessOptions, say: Callable[[str]
             verify_plan, vspan = plan_span(verify_raw, opts.gaps, opts.max_fill_s)
         verify_record = SpanRecord(verify_raw, verify_plan)
         notes += [f"verification record {opts.verify.name}: {n}" for n in vspan.notes]
+    quiet = motion.quiet[start_block:] if start_block > 0 else motion.quiet
     return _Plan(archive, output, inputs, passport_before, raw, span_plan, record, session, site,
-                 sources, span, motion, start_block, start_sample,
-                 motion.quiet[start_block:] if start_block > 0 else motion.quiet,
-                 verify_record, notes, sensitivity)
+                 sources, span, motion, start_block, start_sample, quiet, verify_record, notes,
+                 sensitivity, _attitudes(sums[1][start_block:], quiet, motion.block_s,
+                                         record.period_s, notes))
+
+
+def _attitudes(dv_sums_mps: np.ndarray, quiet: np.ndarray, block_s: float, period_s: float,
+               notes: list[str]) -> AttitudeSteps | None:
+    """The attitudes of the quiet blocks' accelerometer axes from the calibration's start
+    (:func:`pipeline.nav.pose_motion.attitude_steps`), when an axis is to be analysed attitude
+    by attitude (with a note), else None."""
+    steps = attitude_steps(dv_sums_mps, quiet, period_s=period_s, block_s=block_s)
+    split = split_axes(steps)
+    if not split:
+        return None
+    each = ", ".join(f"{'XYZ'[j]} {steps.attitudes[j]} (steps up to "
+                     f"{steps.step_mps2[j] / MPS2_PER_UG:.0f} ug)" for j in split)
+    notes.append(f"the accelerometer's quiet seconds stand in more than one attitude: {each}; "
+                 "the noise terms of those axes are analysed attitude by attitude (attitudes "
+                 f"of {MIN_ATTITUDE_BLOCKS} s or more, combined per tau), not across the steps")
+    return steps
 
 
 def _motion(archive: Path, raw: ArchiveRecord, span_plan: SpanPlan, record: SpanRecord,
-            opts: ProcessOptions, notes: list[str]) -> tuple[MotionReport, MotionSensitivity]:
-    """The span's motion report and the test's sensitivity; CalibrationError when the unit
-    moved (without ``allow_motion``), else notes on what moved."""
+            opts: ProcessOptions, notes: list[str]
+            ) -> tuple[MotionReport, MotionSensitivity, tuple[np.ndarray, np.ndarray]]:
+    """The span's motion report, the test's sensitivity and the 1-s sums it was made of;
+    CalibrationError when the unit moved (without ``allow_motion``), else notes on what
+    moved."""
     sums = _second_sums(raw, span_plan, record)
     motion, moved = assess_motion_sums(*sums, period_s=record.period_s,
                                        n_samples=record.n_samples)
@@ -461,7 +488,7 @@ def _motion(archive: Path, raw: ArchiveRecord, span_plan: SpanPlan, record: Span
             "quiet ones (levelling, noise levels, the traditional fit); the direct and controlled "
             "means keep their whole window, as a motion that comes back integrates to nothing"
         )
-    return motion, motion_sensitivity(motion, *sums)
+    return motion, motion_sensitivity(motion, *sums), sums
 
 
 def multiposition_sequence(sums: tuple[np.ndarray, np.ndarray], period_s: float,
@@ -522,7 +549,8 @@ def _calibrate(w: ArchiveWriter, plan: _Plan, opts: ProcessOptions) -> Calibrati
                                        accel_bias_sigma_ug=accel_bias_sigma_ug(plan.session))
         cal = calibrate(WindowBlocks(record, plan.start_sample), None, period_s=period_s,
                         site=site, settings=settings, other_record=plan.verify_record,
-                        quiet_blocks=plan.quiet_blocks, nav_sink=nav_writer)
+                        quiet_blocks=plan.quiet_blocks, nav_sink=nav_writer,
+                        attitudes=plan.attitudes)
     nav_writer.close()
     plan.notes.extend(cal.warnings)
     # Estimate windows in record seconds of the archive (0 at the start of its first sample),

@@ -5,6 +5,7 @@ so the certificate draws them without reading ``/imu/data`` again (:func:`allan_
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -108,13 +109,16 @@ def allan_record(analysis: NoiseAnalysis) -> dict[str, str]:
     ``gyro_model_adev_{axis}_dph`` (the fitted model), ``gyro_edf_{axis}`` (equivalent degrees
     of freedom), and the same for ``accel_..._ug`` [micro-g]; ``{sensor}_bias_instability_tau_
     {axis}_s``: tau of the fitted minimum [s]. Floats are written as ``repr`` (JSON keeps every
-    digit, so the values read back equal the analysis).
+    digit, so the values read back equal the analysis). An axis analysed attitude by attitude
+    ends at its longest attitude's taus: its measured series (adev, its band, edf) hold
+    ``null`` at the longer taus, its model does not.
     """
     c = allan_curves(analysis)
     a = analysis.allan
 
-    def arr(x: np.ndarray) -> str:
-        return json.dumps([float(v) for v in np.asarray(x, float)])
+    def arr(x: np.ndarray) -> str:  # null: a tau beyond the axis's own (NaN in the analysis)
+        return json.dumps([float(v) if math.isfinite(v) else None
+                           for v in np.asarray(x, float)])
 
     out = dict(zip(SCALAR_KEYS, (
         arr(c.taus_s), json.dumps([int(v) for v in a.m]), json.dumps([int(v) for v in a.stride]),
@@ -141,16 +145,20 @@ def allan_curves_from_record(record: Mapping[str, str], archive: str = "archive"
     """
     f = RecordFields(record, ALLAN_RECORD, archive)
 
-    def floats(key: str, n: int | None) -> np.ndarray:
+    def floats(key: str, n: int | None, ends_sooner: bool = False) -> np.ndarray:
         text = f.text(key)
         try:
-            values = np.asarray(json.loads(text), dtype=float)
+            values = np.asarray([math.nan if v is None and ends_sooner else v
+                                 for v in json.loads(text)], dtype=float)
         except (ValueError, TypeError):
             raise ArchiveError(f"{f.where(key)}: expected a JSON array of numbers") from None
-        if values.ndim != 1 or (n is not None and len(values) != n) or not np.isfinite(
-                values).all():
+        held = np.isfinite(values) if values.ndim == 1 else np.zeros(0, bool)
+        tail = ends_sooner and held.any() and not held[int(np.argmin(held)):].any()
+        if values.ndim != 1 or (n is not None and len(values) != n) or not (held.all()
+                                                                             or tail):
             raise ArchiveError(f"{f.where(key)}: expected {n if n is not None else 'some'} "
-                               "finite numbers, one per tau")
+                               "finite numbers, one per tau (the measured series: then null "
+                               "at the longest taus only)")
         return values
 
     number = f.number
@@ -158,7 +166,8 @@ def allan_curves_from_record(record: Mapping[str, str], archive: str = "archive"
     n = len(taus)
     band, model, tau_b, edf = {}, {}, {}, {}
     for sensor, unit, _scale in ALLAN_UNITS:
-        series = {name: np.stack([floats(_key(sensor, name, a, unit if has_unit else ""), n)
+        series = {name: np.stack([floats(_key(sensor, name, a, unit if has_unit else ""), n,
+                                         name != "model_adev")
                                   for a in AXIS_KEYS], axis=-1).reshape(n, 3)
                   for name, _field, _row, has_unit in _ALLAN_SERIES}
         band[sensor] = np.stack([series["adev"], series["adev_lo"], series["adev_hi"]], axis=0)
