@@ -233,3 +233,37 @@ def test_channel_envelope_streams_a_long_channel_and_keeps_its_spike(tmp_path) -
                               window_ns=(int(stamp[500]), int(stamp[599])))
     np.testing.assert_array_equal(yw, vec[500:600])
     np.testing.assert_allclose(tw, (stamp[500:600] - t0_ns) * 1e-9, rtol=1e-15)
+
+
+def test_an_axis_that_ends_sooner_round_trips_with_null_and_only_at_the_end() -> None:
+    # An axis analysed attitude by attitude (docs/method.md section 5b) holds NaN beyond its
+    # longest attitude's taus: the record writes null there (JSON has no NaN) and reads it back
+    # as NaN, the other values to the digit; a null anywhere but at the longest taus of a
+    # measured series, or in the model, is a damaged record.
+    from dataclasses import replace
+
+    from pipeline.archive.metadata import allan_record
+    from pipeline.core.errors import ArchiveError
+
+    rng = np.random.default_rng(3)
+    an = analyse_noise(1e-6 * rng.standard_normal((20_000, 3)),
+                       1e-4 * rng.standard_normal((20_000, 3)), 0.01)
+    avar = an.allan.avar.copy()
+    avar[-2:, 4] = np.nan
+    ax = an.accel[1]
+    ends = replace(ax, avar_lo=np.where(np.isnan(avar[:, 4]), np.nan, ax.avar_lo),
+                   avar_hi=np.where(np.isnan(avar[:, 4]), np.nan, ax.avar_hi),
+                   edf=np.where(np.isnan(avar[:, 4]), np.nan, ax.edf))
+    sooner = replace(an, allan=replace(an.allan, avar=avar),
+                     accel=(an.accel[0], ends, an.accel[2]))
+    rec = allan_record(sooner)
+    assert json.loads(rec["accel_adev_y_ug"])[-2:] == [None, None]
+    back = allan_curves_from_record(rec)
+    want = allan_curves(sooner)
+    np.testing.assert_array_equal(back.band["accel"], want.band["accel"])  # NaN == NaN here
+    np.testing.assert_array_equal(back.model["accel"], want.model["accel"])
+    for key, values in (("accel_adev_y_ug", [None, *json.loads(rec["accel_adev_y_ug"])[1:]]),
+                        ("accel_model_adev_y_ug",
+                         [*json.loads(rec["accel_model_adev_y_ug"])[:-1], None])):
+        with pytest.raises(ArchiveError, match=key):
+            allan_curves_from_record({**rec, key: json.dumps(values)})
