@@ -15,10 +15,12 @@ against its medians; its disturbed seconds are found pose by pose
 (:mod:`pipeline.nav.pose_motion`), and pass 2 feeds each still span (the quiet, unbroken
 seconds of one pose in a row) to its own Allan accumulator, the spans combined per tau by their
 counts of terms (:mod:`pipeline.nav.allan_spans`; docs/method.md section 5b). A record of one
-pose is analysed as before, bit for bit; where its accelerometer's still runs stand in more
-than one attitude (:func:`pipeline.nav.pose_motion.attitude_steps`: a vehicle that settles or
-stops, a unit bumped on its stand) the summary and the page say so, with the largest step per
-axis, since the joined Allan variance of that axis holds those steps.
+pose is analysed as before, bit for bit, but where its accelerometer's still runs stand in
+more than one attitude (:func:`pipeline.nav.pose_motion.attitude_steps`: a vehicle that settles
+or stops, a unit bumped on its stand): that axis is analysed attitude by attitude
+(:func:`pipeline.nav.allan_spans.analysis_by_attitude`), since joined across the steps its
+Allan variance would hold them; the summary and the page say so, with the largest step per
+axis.
 """
 
 from __future__ import annotations
@@ -92,9 +94,8 @@ class StillSpan:
     ``filled_gaps`` short gaps filled; ``spans`` the block ranges [first, end) analysed each
     alone, their Allan variances combined (:mod:`pipeline.nav.allan_spans`), in a record of
     ``poses`` static positions whose ``rotation_blocks`` are left out; no spans: a record of
-    one pose, its still seconds joined, whose accelerometer X, Y, Z still runs stand in
-    ``attitudes`` attitudes each, ``attitude_step_ug`` the largest step between two of them
-    [ug] (:func:`pipeline.nav.pose_motion.attitude_steps`)."""
+    one pose, its still seconds joined, and ``steps`` the attitudes its accelerometer X, Y, Z
+    still runs stand in (:func:`pipeline.nav.pose_motion.attitude_steps`; None: one each)."""
 
     used: np.ndarray
     per_block: int
@@ -107,9 +108,20 @@ class StillSpan:
     spans: tuple[tuple[int, int], ...] = ()
     poses: int = 1
     rotation_blocks: int = 0
-    attitudes: tuple[int, int, int] = (1, 1, 1)
-    attitude_step_ug: tuple[float, float, float] = (0.0, 0.0, 0.0)
     steps: AttitudeSteps | None = None
+
+    @property
+    def attitudes(self) -> tuple[int, int, int]:
+        """Attitudes the accelerometer X, Y, Z still runs stand in (1: one)."""
+        return (1, 1, 1) if self.steps is None else self.steps.attitudes
+
+    @property
+    def attitude_step_ug(self) -> tuple[float, float, float]:
+        """Per accelerometer axis the largest step between two attitudes [ug] (0: one)."""
+        if self.steps is None:
+            return (0.0, 0.0, 0.0)
+        step = self.steps.step_mps2 / MPS2_PER_UG
+        return (float(step[0]), float(step[1]), float(step[2]))
 
     def split_axes(self) -> tuple[int, ...]:
         """The accelerometer axes (0, 1, 2) analysed attitude by attitude (a record of one
@@ -329,13 +341,10 @@ def find_still_span(source: NoiseInput) -> StillSpan:
             f"({int(np.count_nonzero(~motion.quiet))} disturbed, "
             f"{int(np.count_nonzero(broken))} gap-broken seconds)")
     steps = attitude_steps(dv, used, period_s=acc.period_s, block_s=acc.per_block * acc.period_s)
-    step_ug = steps.step_mps2 / MPS2_PER_UG
     return StillSpan(used=used, per_block=acc.per_block, n_samples=acc.n,
                      period_s=acc.period_s, motion=motion,
                      broken_blocks=int(np.count_nonzero(broken)),
                      filled_samples=filler.filled_samples, filled_gaps=filler.filled_gaps,
-                     attitudes=steps.attitudes,
-                     attitude_step_ug=(float(step_ug[0]), float(step_ug[1]), float(step_ug[2])),
                      steps=None if steps.attitudes == (1, 1, 1) else steps)
 
 
