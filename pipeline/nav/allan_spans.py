@@ -185,7 +185,6 @@ def _padded(ax: AxisNoise, n_tau: int) -> AxisNoise:
                    dominant=np.concatenate([ax.dominant, np.full(extra, -1, np.int64)]))
 
 
-
 class LabelledAllan:
     """One Allan accumulator per label of the blocks of a record (labels (K,) int per block of
     ``per_block`` samples, -1: left out), each fed its label's samples in record order (its
