@@ -111,19 +111,21 @@ def test_earth_rate_latitude_and_gravity_come_back(processed) -> None:
     assert "Earth rate" in proc.stdout and "latitude" in proc.stdout
 
 
-def test_vibrating_accelerometers_get_a_safe_noise_level(processed) -> None:
-    # The unit's bumps tilt it (3 mg steps on X and Y between its quiet runs): those axes are
-    # analysed attitude by attitude, which is said. X's white part is then resolved; Y's
-    # horizontal vibration still leaves none in its Allan deviation, and its VRW must not come
-    # out as 0 (which would drop the accelerometer term from the controlled sigma) but as its
-    # upper bound, and be said. (Joined across the steps, both were bounds, at 0.14 m/s/sqrt(h).)
+def test_the_accelerometers_white_noise_is_resolved_attitude_by_attitude(processed) -> None:
+    # The unit's bumps tilt it (3-4 mg steps on X and Y between its quiet runs): those axes are
+    # analysed attitude by attitude, over the quiet seconds of the whole span, which the notes
+    # say. Every accelerometer's white noise is then resolved (0.061, 0.045, 0.035 m/s/sqrt(h)).
+    # Joined across the steps and over the calibration's 931 s alone, X and Y left no white
+    # part, only upper bounds of 0.14 and 0.13 (the bounded path itself:
+    # tests/nav/test_noise.py, an accelerometer of quantization alone).
     proc, meta = processed
     p, noise = meta["processing"], meta["noise"]
-    assert "stand in more than one attitude: X " in proc.stdout
-    assert "accelerometer Y: no white noise found" in proc.stdout
-    assert noise["accel_vrw_x_mpsph_resolved"] == "true"
-    assert noise["accel_vrw_y_mpsph_resolved"] == "false"
-    assert float(p["check.vrw_y_mpsh"]) > 0.03
+    assert "stand in more than one attitude: X 17" in proc.stdout
+    assert "the noise terms take the quiet seconds of the whole span" in proc.stdout
+    assert "no white noise found" not in proc.stdout
+    for axis in "xyz":
+        assert noise[f"accel_vrw_{axis}_mpsph_resolved"] == "true", axis
+        assert 0.02 < float(p[f"check.vrw_{axis}_mpsh"]) < 0.1, axis
 
 
 def test_the_white_noise_of_the_sigmas_is_the_certificates_n(processed) -> None:
@@ -158,7 +160,7 @@ def test_the_fit_leaves_out_the_dither_and_follows_the_gyro_deviation(processed)
             assert float(noise[f"{sensor}_fit_chi2_dof_{axis}"]) > 0.0
             assert float(noise[f"{sensor}_fit_tau_min_s_{axis}"]) >= 0.16  # the rise left out
             # to the longest tau, or an axis analysed attitude by attitude to its own (its
-            # measured series null beyond: accelerometers X and Y, 164 s of 328 s)
+            # measured series null beyond: accelerometers X and Y, 164 s of 655 s)
             unit = "dph" if sensor == "gyro" else "ug"
             held = taus[np.isfinite(np.array(json.loads(allan[f"{sensor}_adev_{axis}_{unit}"]),
                                              dtype=float))]

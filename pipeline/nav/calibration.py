@@ -9,6 +9,7 @@ the first sample) unless named ``_nav_``.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import warnings
 from collections.abc import Callable, Iterator
@@ -229,6 +230,35 @@ def _noise_result(acc: NoiseAccumulator, attitudes: dict[int, LabelledAllan] | N
 
 
 @dataclass(frozen=True)
+class NoisePrefix:
+    """The record's samples before the calibration's window (``blocks``) and their quiet flags
+    per block of the calibration's ``block_s`` (``quiet_blocks``): quiet seconds the noise
+    terms take too (the unit's noise is not the window's alone: the more still seconds, the
+    longer the taus and the closer the terms, and the record's seconds are then the ones
+    ``pipeline noise`` analyses)."""
+
+    blocks: ImuBlocks
+    quiet_blocks: np.ndarray
+
+    def quiet_samples(self, per_block: int) -> int:
+        """Quiet samples of the prefix."""
+        return _quiet_count(np.asarray(self.quiet_blocks, bool), per_block,
+                            self.blocks.n_samples)
+
+    def quiet(self, per_block: int, attitudes: dict[int, LabelledAllan]
+              ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """Its quiet samples in order (every sample also to ``attitudes``, record sample 0 its
+        first)."""
+        at = 0
+        for dth, dv in self.blocks.blocks():
+            for by_attitude in attitudes.values():
+                by_attitude.update(at, dth, dv)
+            q = quiet_range(self.quiet_blocks, per_block, at, at + len(dth))
+            yield (dth, dv) if q is None or q.all() else (dth[q], dv[q])
+            at += len(dth)
+
+
+@dataclass(frozen=True)
 class NavBlock:
     """Consecutive 10 Hz outputs of both navigator modes, as :func:`calibrate` produces them.
 
@@ -319,6 +349,7 @@ class _Plan:
     keep: int | None
     nav_sink: NavSink | None
     attitudes: AttitudeSteps | None = None
+    noise_prefix: NoisePrefix | None = None
 
     @property
     def nav_start_s(self) -> float:
@@ -443,8 +474,11 @@ def _first_pass(plan: _Plan, c_ref: np.ndarray, h_ref: float) -> _FirstPass:
     n_quiet = plan.n_quiet
     if n_quiet < 3:
         analyse_noise(np.zeros((n_quiet, 3)), np.zeros((n_quiet, 3)), period_s)  # its error
-    acc = NoiseAccumulator(period_s, n_quiet)
+    prefix = plan.noise_prefix
+    acc = NoiseAccumulator(period_s, n_quiet + (prefix.quiet_samples(plan.per_q) if prefix
+                                                else 0))
     attitudes = _attitude_accumulators(plan)
+    offset = prefix.blocks.n_samples if prefix is not None else 0
     w_sum, f_sum = np.zeros(3), np.zeros(3)
 
     def quiet_blocks_of_pass() -> Iterator[tuple[np.ndarray, np.ndarray]]:
@@ -457,14 +491,23 @@ def _first_pass(plan: _Plan, c_ref: np.ndarray, h_ref: float) -> _FirstPass:
                 trad_first.update(at, dth, dv)
             q = quiet_range(plan.flags, plan.per_q, at, at + len(dth))
             for by_attitude in attitudes.values():
-                by_attitude.update(at, dth, dv)
-            yield (dth, dv) if q is None or q.all() else (dth[q], dv[q])
+                by_attitude.update(offset + at, dth, dv)
+            quiet = (dth, dv) if q is None or q.all() else (dth[q], dv[q])
+            if prefix is not None:  # the window's sums apart from the noise's chunks
+                w_sum[:] += quiet[0].sum(axis=0)
+                f_sum[:] += quiet[1].sum(axis=0)
+            yield quiet
             at += len(dth)
 
-    for dth_q, dv_q in rechunk(quiet_blocks_of_pass(), NOISE_CHUNK):
-        _noise_update(acc, dth_q, dv_q)
-        w_sum += dth_q.sum(axis=0)
-        f_sum += dv_q.sum(axis=0)
+    if prefix is None:
+        for dth_q, dv_q in rechunk(quiet_blocks_of_pass(), NOISE_CHUNK):
+            _noise_update(acc, dth_q, dv_q)
+            w_sum += dth_q.sum(axis=0)
+            f_sum += dv_q.sum(axis=0)
+    else:
+        for dth_q, dv_q in rechunk(itertools.chain(prefix.quiet(plan.per_q, attitudes),
+                                                   quiet_blocks_of_pass()), NOISE_CHUNK):
+            _noise_update(acc, dth_q, dv_q)
     terms, noise = _noise_result(acc, attitudes)
     return _FirstPass(direct_sums, nav, trad_first, terms, noise, w_sum, f_sum)
 
@@ -661,7 +704,8 @@ def calibrate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, 
               other_record: tuple[np.ndarray, np.ndarray] | ImuBlocks | None = None,
               quiet_blocks: np.ndarray | None = None,
               nav_sink: NavSink | None = None,
-              attitudes: AttitudeSteps | None = None) -> Calibration:
+              attitudes: AttitudeSteps | None = None,
+              noise_prefix: NoisePrefix | None = None) -> Calibration:
     """Calibrate the gyro biases of a stationary record (module docstring for units).
 
     site: where the unit stood (its heading None: gyrocompass); settings: spans, loop and
@@ -673,9 +717,11 @@ def calibrate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, 
     Earth-rate check (None: all samples are quiet). The direct and controlled averages keep
     every sample of their window (see :func:`pipeline.nav.estimators.direct_estimate`).
     attitudes: the attitudes the quiet blocks' accelerometer axes stand in
-    (:func:`pipeline.nav.pose_motion.attitude_steps` over the same blocks): an axis that stands
-    in several is analysed attitude by attitude in the noise terms
-    (:func:`pipeline.nav.allan_spans.analysis_by_attitude`; None: every axis joined).
+    (:func:`pipeline.nav.pose_motion.attitude_steps` over the blocks of ``noise_prefix`` and
+    the record's): an axis that stands in several is analysed attitude by attitude in the noise
+    terms (:func:`pipeline.nav.allan_spans.analysis_by_attitude`; None: every axis joined).
+    noise_prefix: samples before the record whose quiet seconds the noise terms take too
+    (:class:`NoisePrefix`; None: the record's alone).
 
     The record: (dtheta_rad, dv_mps) (N, 3) arrays, or ``dtheta_rad`` an
     :class:`pipeline.nav.blocks.ImuBlocks` (``dv_mps`` None; ``other_record`` may be one too):
@@ -701,7 +747,7 @@ def calibrate(dtheta_rad: np.ndarray | ImuBlocks, dv_mps: np.ndarray | None, *, 
     """
     plan = replace(_plan(as_blocks(dtheta_rad, dv_mps, period_s), period_s, site,
                          settings or CalibrationSettings(), quiet_blocks, nav_sink),
-                   attitudes=attitudes)
+                   attitudes=attitudes, noise_prefix=noise_prefix)
     warn: list[str] = []
     c_ref, h_ref = _level_record(plan, warn)
     first = _first_pass(plan, c_ref, h_ref)

@@ -71,7 +71,7 @@ from pipeline.core.vocabulary import (
     velocity_topic,
 )
 from pipeline.nav.blocks import WindowBlocks
-from pipeline.nav.calibration import Calibration, NavBlock, calibrate
+from pipeline.nav.calibration import Calibration, NavBlock, NoisePrefix, calibrate
 from pipeline.nav.estimators import BiasEstimate
 from pipeline.nav.gains import DEFAULT_GAINS, LoopGains, gains_from_loop
 from pipeline.nav.motion import MotionReport
@@ -445,13 +445,25 @@ def _plan(archive: Path, output: Path, opts: ProcessOptions, say: Callable[[str]
     quiet = motion.quiet[start_block:] if start_block > 0 else motion.quiet
     return _Plan(archive, output, inputs, passport_before, raw, span_plan, record, session, site,
                  sources, span, motion, start_block, start_sample, quiet, verify_record, notes,
-                 sensitivity, _attitudes(sums[1][start_block:], quiet, motion.block_s,
+                 sensitivity, _attitudes(sums[1], motion.quiet, motion.block_s,
                                          record.period_s, notes))
+
+
+def _noise_prefix(plan: _Plan) -> NoisePrefix | None:
+    """The span's seconds before the calibration's start, whose quiet ones the noise terms take
+    too (with a note), or None when the calibration starts at the span's start."""
+    if plan.start_block == 0:
+        return None
+    quiet = plan.motion.quiet[:plan.start_block]
+    plan.notes.append(
+        f"the noise terms take the quiet seconds of the whole span ({int(quiet.sum())} before "
+        "the calibration's start with those after it), as pipeline noise does")
+    return NoisePrefix(WindowBlocks(plan.record, 0, plan.start_sample), quiet)
 
 
 def _attitudes(dv_sums_mps: np.ndarray, quiet: np.ndarray, block_s: float, period_s: float,
                notes: list[str]) -> AttitudeSteps | None:
-    """The attitudes of the quiet blocks' accelerometer axes from the calibration's start
+    """The attitudes of the span's quiet blocks' accelerometer axes
     (:func:`pipeline.nav.pose_motion.attitude_steps`), when an axis is to be analysed attitude
     by attitude (with a note), else None."""
     steps = attitude_steps(dv_sums_mps, quiet, period_s=period_s, block_s=block_s)
@@ -550,7 +562,7 @@ def _calibrate(w: ArchiveWriter, plan: _Plan, opts: ProcessOptions) -> Calibrati
         cal = calibrate(WindowBlocks(record, plan.start_sample), None, period_s=period_s,
                         site=site, settings=settings, other_record=plan.verify_record,
                         quiet_blocks=plan.quiet_blocks, nav_sink=nav_writer,
-                        attitudes=plan.attitudes)
+                        attitudes=plan.attitudes, noise_prefix=_noise_prefix(plan))
     nav_writer.close()
     plan.notes.extend(cal.warnings)
     # Estimate windows in record seconds of the archive (0 at the start of its first sample),

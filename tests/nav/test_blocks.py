@@ -133,3 +133,39 @@ def test_calibration_parts_equal_their_whole_array_forms(record) -> None:
     whole = noise_levels(rec.dtheta_rad[keep], rec.dv_mps[keep], rec.period_s)
     np.testing.assert_allclose(cal.noise.arw_radpss, whole.arw_radpss, rtol=1e-3)
     np.testing.assert_allclose(cal.noise.vrw_mpss, whole.vrw_mpss, rtol=1e-3)
+
+
+def test_a_noise_prefix_adds_its_quiet_seconds_to_the_noise_terms_alone(record) -> None:
+    # The calibration of the record's last 200 s with its first 100 s as a noise prefix (a
+    # disturbed second in it): the noise terms are those of every quiet sample of the 300 s in
+    # record order (to the float reassociation of the chunking, 1e-12), while the levelling,
+    # the direct estimate and the Earth-rate sums are the window's alone (those of a
+    # calibration without it; the sigmas take the white levels of the longer analysis).
+    from pipeline.nav.calibration import NoisePrefix
+    from pipeline.nav.noise import analyse_noise
+
+    rec, _ = record
+    start = 10_000
+    quiet = np.ones(int(CFG.duration_s), bool)
+    quiet[50] = False  # in the prefix: samples 5,000..5,100
+    win = ArrayBlocks(rec.dtheta_rad[start:], rec.dv_mps[start:], rec.period_s, 977)
+    settings = CalibrationSettings(gains=DEFAULT_GAINS)
+    site = Site(45.0, heading_ref_deg=CFG.heading_deg)
+    prefix = NoisePrefix(ArrayBlocks(rec.dtheta_rad[:start], rec.dv_mps[:start], rec.period_s,
+                                     333), quiet[:100])
+    with_prefix = calibrate(win, None, period_s=rec.period_s, site=site, settings=settings,
+                            quiet_blocks=quiet[100:], noise_prefix=prefix)
+    alone = calibrate(win, None, period_s=rec.period_s, site=site, settings=settings,
+                      quiet_blocks=quiet[100:])
+    keep = np.repeat(quiet, 100)
+    want = analyse_noise(rec.dtheta_rad[keep], rec.dv_mps[keep], rec.period_s)
+    got = with_prefix.noise_terms
+    assert got is not None and got.allan.n_samples == int(keep.sum()) == 29_900
+    np.testing.assert_allclose(got.allan.avar, want.allan.avar, rtol=1e-12)
+    assert alone.noise_terms is not None and alone.noise_terms.allan.n_samples == 20_000
+    assert np.array_equal(with_prefix.c_ref, alone.c_ref)
+    # the window's quiet sums, cumulated per block rather than per noise chunk: 1e-15 apart
+    assert with_prefix.earth_rate_dph == pytest.approx(alone.earth_rate_dph, rel=1e-12)
+    direct_w, direct_a = with_prefix.estimates["direct"], alone.estimates["direct"]
+    assert direct_w is not None and direct_a is not None
+    assert np.array_equal(direct_w.bias_dph, direct_a.bias_dph)

@@ -63,3 +63,26 @@ def test_the_levels_are_the_ieee_952_white_terms() -> None:
     assert not nl.arw_bounded.any() and not nl.vrw_bounded.any()
     assert list(nl.arw_radpss) == [ax.white.value for ax in an.gyro]
     assert list(nl.vrw_mpss) == [ax.white.value for ax in an.accel]
+
+
+def test_an_accelerometer_with_no_white_noise_gets_its_bound_and_says_so() -> None:
+    # Quantization alone (the simulator's dithered counter, Q = 30 um/s) and no white noise:
+    # the fit finds Q (seeds 3-5: within 0.3 %; 1 % here) and no white part, and the white
+    # level the sigmas use is its upper bound, flagged and said: above 0 (a 0 would drop the
+    # accelerometer term from the controlled sigma), and by its definition N^2 / tau under the
+    # measured AVAR's upper band at every tau (every other term only adds to it).
+    from pipeline.nav.calibration import _noise_warnings
+
+    rec, _ = simulate_record(SimConfig(duration_s=600.0, seed=3, vrw_mpsh=0.0,
+                                       accel_quantization_mps=3e-5))
+    an = analyse_noise(rec.dtheta_rad, rec.dv_mps, rec.period_s)
+    nl = noise_levels_of(an)
+    assert nl.vrw_bounded.all() and not nl.arw_bounded.any()
+    taus = an.allan.taus_s
+    for i, ax in enumerate(an.accel):
+        assert ax.quantization.resolved
+        assert ax.quantization.value == pytest.approx(3e-5, rel=0.01)
+        assert nl.vrw_mpss[i] > 0
+        assert np.all(nl.vrw_mpss[i] ** 2 / taus <= ax.avar_hi * (1 + 1e-12))
+    (line,) = _noise_warnings(nl)
+    assert line.startswith("accelerometer X, Y, Z: no white noise found")
