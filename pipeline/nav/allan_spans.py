@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pipeline.core.errors import PipelineError
-from pipeline.nav.allan import DEFAULT_OVERLAP, AllanAccumulator, AllanVariance, octave_max_m
+from pipeline.nav.allan import AllanAccumulator, AllanVariance, octave_max_m
 from pipeline.nav.allan_cov import N_RANDOM
 from pipeline.nav.noise import NoiseAnalysis, analysis_with_tables
 from pipeline.nav.noise_terms import AxisNoise, covariance_basis, edf_table, fit_axis
@@ -123,25 +123,6 @@ def analysis_of_spans(parts: Sequence[AllanVariance]) -> NoiseAnalysis:
                                 comb.cov_by_term)
 
 
-class SpansAccumulator:
-    """Chunk-by-chunk noise analysis of several still spans: one Allan accumulator per span
-    (its length known in advance, ``span_samples``), fed (dtheta_rad, dv_mps) chunks (n, 3)
-    of span ``i`` in its record order; :meth:`result` combines them."""
-
-    def __init__(self, period_s: float, span_samples: Sequence[int],
-                 overlap: int | None = DEFAULT_OVERLAP) -> None:
-        self._accs = [AllanAccumulator(N_COLUMNS, period_s, octave_max_m(n), overlap)
-                      for n in span_samples]
-
-    def update(self, span: int, dtheta_rad: np.ndarray, dv_mps: np.ndarray) -> None:
-        """Add the next increments (n, 3) [rad], [m/s] of span ``span``."""
-        self._accs[span].update(dtheta_rad, dv_mps)
-
-    def result(self) -> NoiseAnalysis:
-        """The analysis of the spans fed so far, combined."""
-        return analysis_of_spans([acc.result() for acc in self._accs])
-
-
 def analysis_of_columns(tables: Sequence[CombinedAllan], column_table: Sequence[int]
                         ) -> NoiseAnalysis:
     """The six columns each fitted on a combination of its own: column j (gyro X, Y, Z,
@@ -186,10 +167,10 @@ def _padded(ax: AxisNoise, n_tau: int) -> AxisNoise:
 
 
 class LabelledAllan:
-    """One Allan accumulator per label of the blocks of a record (labels (K,) int per block of
-    ``per_block`` samples, -1: left out), each fed its label's samples in record order (its
-    blocks joined): the attitudes of one axis (:func:`pipeline.nav.pose_motion.
-    attitude_labels`)."""
+    """Chunk-by-chunk Allan variances of parts of a record: one accumulator per label of its
+    blocks (labels (K,) int per block of ``per_block`` samples, -1: left out), each fed its
+    label's samples in record order (its blocks joined): a record's still spans, each alone,
+    or the attitudes of one axis (:func:`pipeline.nav.pose_motion.attitude_labels`)."""
 
     def __init__(self, period_s: float, per_block: int, labels: np.ndarray) -> None:
         self._labels = np.asarray(labels, np.int64)
@@ -211,6 +192,11 @@ class LabelledAllan:
     def combined(self) -> CombinedAllan:
         """The labels' Allan variances combined per tau (:func:`combine_allan`)."""
         return combine_allan([acc.result() for acc in self._accs])
+
+    def result(self) -> NoiseAnalysis:
+        """The six columns' IEEE 952 terms fitted to the combination (one label: its own
+        record's analysis, bit for bit; :func:`analysis_of_spans`)."""
+        return analysis_of_spans([acc.result() for acc in self._accs])
 
 
 def analysis_by_attitude(joined: AllanVariance, attitudes: dict[int, LabelledAllan]

@@ -35,9 +35,9 @@ from pipeline.core.errors import PipelineError
 from pipeline.core.runlength import runs
 from pipeline.core.units import MPS2_PER_UG, S_PER_NS, samples_in
 from pipeline.core.vocabulary import IMU_DATA_TOPIC, SOURCE_RECORD
-from pipeline.nav.allan_spans import LabelledAllan, SpansAccumulator, analysis_by_attitude
+from pipeline.nav.allan_spans import LabelledAllan, analysis_by_attitude
 from pipeline.nav.motion import MotionReport, detect_motion_sums
-from pipeline.nav.noise import NoiseAccumulator, NoiseAnalysis
+from pipeline.nav.noise import NoiseAnalysis
 from pipeline.nav.pose_motion import (
     MIN_ATTITUDE_BLOCKS,
     AttitudeSteps,
@@ -372,65 +372,36 @@ def _pose_spans(name: str, sums: tuple[np.ndarray, np.ndarray], seq: Sequence,
                      filled_samples=filler.filled_samples, filled_gaps=filler.filled_gaps)
 
 
-def _span_slices(span: StillSpan, at: int, n: int) -> Iterator[tuple[int, slice]]:
-    """(index into ``span.spans``, slice of the chunk) of the samples ``at .. at + n`` of the
-    record that lie in a span analysed alone, in order."""
-    per = span.per_block
-    for i, (f, e) in enumerate(span.spans):
-        lo, hi = max(f * per, at), min(e * per, at + n)
-        if lo < hi:
-            yield i, slice(lo - at, hi - at)
-
-
 def analyse_span(source: NoiseInput, span: StillSpan) -> NoiseAnalysis:
-    """Pass 2: the noise analysis of the still seconds of ``source``, joined (the samples
-    past the last whole second are left out), or of each of its spans alone, combined."""
-    if span.spans:
-        spans = SpansAccumulator(span.period_s, [(e - f) * span.per_block
-                                                 for f, e in span.spans])
-        at = 0
-        for chunk in _Filler().chunks(source):
-            n = len(chunk.dtheta_rad)
-            for i, part in _span_slices(span, at, n):
-                spans.update(i, np.asarray(chunk.dtheta_rad[part], float),
-                             np.asarray(chunk.dv_mps[part], float))
-            at += n
-        return spans.result()
-    if span.split_axes():
-        return _analyse_attitudes(source, span)
-    acc = NoiseAccumulator(span.period_s, span.used_samples)
-    at = 0
-    k = len(span.used)
-    for chunk in _Filler().chunks(source):
-        n = len(chunk.dtheta_rad)
-        block = (at + np.arange(n)) // span.per_block
-        keep = block < k
-        keep[keep] = span.used[block[keep]]
-        if keep.all():
-            acc.update(np.asarray(chunk.dtheta_rad, float), np.asarray(chunk.dv_mps, float))
-        elif keep.any():
-            acc.update(np.asarray(chunk.dtheta_rad, float)[keep],
-                       np.asarray(chunk.dv_mps, float)[keep])
-        at += n
-    return acc.result()
-
-
-def _analyse_attitudes(source: NoiseInput, span: StillSpan) -> NoiseAnalysis:
-    """Pass 2 of a record of one pose whose accelerometer axes :meth:`StillSpan.split_axes`
-    stand in several attitudes: the gyros and the other axes on the still seconds joined, each
-    such axis on its attitudes, each attitude's still seconds joined and analysed alone, the
-    attitudes combined per tau (:func:`pipeline.nav.allan_spans.analysis_by_attitude`): its
-    Allan variance then holds the sensor's noise, not the steps between attitudes."""
-    joined = LabelledAllan(span.period_s, span.per_block, np.where(span.used, 0, -1))
+    """Pass 2: the noise analysis of the still seconds of ``source``: joined (the samples past
+    the last whole second are left out), or each of its spans alone, combined; and an
+    accelerometer axis that stands in several attitudes (:meth:`StillSpan.split_axes`) on its
+    attitudes, each attitude's still seconds joined and analysed alone, the attitudes
+    combined per tau (:func:`pipeline.nav.allan_spans.analysis_by_attitude`): its Allan
+    variance then holds the sensor's noise, not the steps between attitudes."""
+    seconds = LabelledAllan(span.period_s, span.per_block, _span_labels(span))
     attitudes = {j: LabelledAllan(span.period_s, span.per_block, span.attitude_labels(j))
                  for j in span.split_axes()}
     at = 0
     for chunk in _Filler().chunks(source):
         dtheta, dv = np.asarray(chunk.dtheta_rad, float), np.asarray(chunk.dv_mps, float)
-        for g in (joined, *attitudes.values()):
+        for g in (seconds, *attitudes.values()):
             g.update(at, dtheta, dv)
         at += len(dtheta)
-    return analysis_by_attitude(joined.combined().allan, attitudes)
+    if attitudes:
+        return analysis_by_attitude(seconds.combined().allan, attitudes)
+    return seconds.result()
+
+
+def _span_labels(span: StillSpan) -> np.ndarray:
+    """(K,) per 1-s block the span it lies in (each analysed alone), or 0 for every still
+    second of a record of one pose (joined); -1 for a block left out."""
+    if not span.spans:
+        return np.where(span.used, 0, -1)
+    labels = np.full(len(span.used), -1, np.int64)
+    for i, (f, e) in enumerate(span.spans):
+        labels[f:e] = i
+    return labels
 
 
 def check_noise(name: str, analysis: NoiseAnalysis) -> None:

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from pipeline.nav.allan import allan_variance
-from pipeline.nav.allan_spans import SpansAccumulator, analysis_of_spans, combine_allan
+from pipeline.nav.allan_spans import LabelledAllan, analysis_of_spans, combine_allan
 from pipeline.nav.noise import analysis_from_allan
 
 PERIOD_S = 0.01
@@ -95,12 +95,12 @@ def test_a_step_between_poses_does_not_enter_the_combination() -> None:
     # span and combined, the white noise alone, N within 3 of its 68 % half-widths of the
     # truth and nothing else resolved on the gyros
     rng = np.random.default_rng(4)
-    acc = SpansAccumulator(PERIOD_S, [3000] * 12)
+    acc = LabelledAllan(PERIOD_S, 3000, np.arange(12))  # a label per pose of 3000 samples
     joined_dth, joined_dv = [], []
     for i in range(12):
         dth, dv = _white(rng, 3000)
         dth = dth + rng.uniform(-1e-4, 1e-4, 3) * PERIOD_S
-        acc.update(i, dth, dv)
+        acc.update(3000 * i, dth, dv)
         joined_dth.append(dth)
         joined_dv.append(dv)
     combined = acc.result()
