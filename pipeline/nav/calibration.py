@@ -9,7 +9,6 @@ the first sample) unless named ``_nav_``.
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import math
 import warnings
 from collections.abc import Callable, Iterator
@@ -492,22 +491,16 @@ def _first_pass(plan: _Plan, c_ref: np.ndarray, h_ref: float) -> _FirstPass:
             q = quiet_range(plan.flags, plan.per_q, at, at + len(dth))
             for by_attitude in attitudes.values():
                 by_attitude.update(offset + at, dth, dv)
-            quiet = (dth, dv) if q is None or q.all() else (dth[q], dv[q])
-            if prefix is not None:  # the window's sums apart from the noise's chunks
-                w_sum[:] += quiet[0].sum(axis=0)
-                f_sum[:] += quiet[1].sum(axis=0)
-            yield quiet
+            yield (dth, dv) if q is None or q.all() else (dth[q], dv[q])
             at += len(dth)
 
-    if prefix is None:
-        for dth_q, dv_q in rechunk(quiet_blocks_of_pass(), NOISE_CHUNK):
+    if prefix is not None:  # its quiet seconds first, in record order
+        for dth_q, dv_q in rechunk(prefix.quiet(plan.per_q, attitudes), NOISE_CHUNK):
             _noise_update(acc, dth_q, dv_q)
-            w_sum += dth_q.sum(axis=0)
-            f_sum += dv_q.sum(axis=0)
-    else:
-        for dth_q, dv_q in rechunk(itertools.chain(prefix.quiet(plan.per_q, attitudes),
-                                                   quiet_blocks_of_pass()), NOISE_CHUNK):
-            _noise_update(acc, dth_q, dv_q)
+    for dth_q, dv_q in rechunk(quiet_blocks_of_pass(), NOISE_CHUNK):
+        _noise_update(acc, dth_q, dv_q)
+        w_sum += dth_q.sum(axis=0)
+        f_sum += dv_q.sum(axis=0)
     terms, noise = _noise_result(acc, attitudes)
     return _FirstPass(direct_sums, nav, trad_first, terms, noise, w_sum, f_sum)
 

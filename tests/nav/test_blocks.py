@@ -164,8 +164,7 @@ def test_a_noise_prefix_adds_its_quiet_seconds_to_the_noise_terms_alone(record) 
     np.testing.assert_allclose(got.allan.avar, want.allan.avar, rtol=1e-12)
     assert alone.noise_terms is not None and alone.noise_terms.allan.n_samples == 20_000
     assert np.array_equal(with_prefix.c_ref, alone.c_ref)
-    # the window's quiet sums, cumulated per block rather than per noise chunk: 1e-15 apart
-    assert with_prefix.earth_rate_dph == pytest.approx(alone.earth_rate_dph, rel=1e-12)
+    assert with_prefix.earth_rate_dph == alone.earth_rate_dph
     direct_w, direct_a = with_prefix.estimates["direct"], alone.estimates["direct"]
     assert direct_w is not None and direct_a is not None
     assert np.array_equal(direct_w.bias_dph, direct_a.bias_dph)
