@@ -303,6 +303,7 @@ class _Plan:
     notes: list[str]
     sensitivity: MotionSensitivity
     attitudes: AttitudeSteps | None = None
+    noise_prefix: NoisePrefix | None = None
 
 
 def process(
@@ -443,22 +444,24 @@ def _plan(archive: Path, output: Path, opts: ProcessOptions, say: Callable[[str]
         verify_record = SpanRecord(verify_raw, verify_plan)
         notes += [f"verification record {opts.verify.name}: {n}" for n in vspan.notes]
     quiet = motion.quiet[start_block:] if start_block > 0 else motion.quiet
+    attitudes = _attitudes(sums[1], motion.quiet, motion.block_s, record.period_s, notes)
     return _Plan(archive, output, inputs, passport_before, raw, span_plan, record, session, site,
                  sources, span, motion, start_block, start_sample, quiet, verify_record, notes,
-                 sensitivity, _attitudes(sums[1], motion.quiet, motion.block_s,
-                                         record.period_s, notes))
+                 sensitivity, attitudes, _noise_prefix(record, motion, start_block,
+                                                       start_sample, notes))
 
 
-def _noise_prefix(plan: _Plan) -> NoisePrefix | None:
+def _noise_prefix(record: SpanRecord, motion: MotionReport, start_block: int, start_sample: int,
+                  notes: list[str]) -> NoisePrefix | None:
     """The span's seconds before the calibration's start, whose quiet ones the noise terms take
     too (with a note), or None when the calibration starts at the span's start."""
-    if plan.start_block == 0:
+    if start_block == 0:
         return None
-    quiet = plan.motion.quiet[:plan.start_block]
-    plan.notes.append(
+    quiet = motion.quiet[:start_block]
+    notes.append(
         f"the noise terms take the quiet seconds of the whole span ({int(quiet.sum())} before "
         "the calibration's start with those after it), as pipeline noise does")
-    return NoisePrefix(WindowBlocks(plan.record, 0, plan.start_sample), quiet)
+    return NoisePrefix(WindowBlocks(record, 0, start_sample), quiet)
 
 
 def _attitudes(dv_sums_mps: np.ndarray, quiet: np.ndarray, block_s: float, period_s: float,
@@ -562,7 +565,7 @@ def _calibrate(w: ArchiveWriter, plan: _Plan, opts: ProcessOptions) -> Calibrati
         cal = calibrate(WindowBlocks(record, plan.start_sample), None, period_s=period_s,
                         site=site, settings=settings, other_record=plan.verify_record,
                         quiet_blocks=plan.quiet_blocks, nav_sink=nav_writer,
-                        attitudes=plan.attitudes, noise_prefix=_noise_prefix(plan))
+                        attitudes=plan.attitudes, noise_prefix=plan.noise_prefix)
     nav_writer.close()
     plan.notes.extend(cal.warnings)
     # Estimate windows in record seconds of the archive (0 at the start of its first sample),
