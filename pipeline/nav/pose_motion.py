@@ -23,12 +23,13 @@ projection, not the sensor's noise), the gyros do not (the Earth-rate projection
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
 from pipeline.core.runlength import runs
-from pipeline.core.units import samples_in
+from pipeline.core.units import MPS2_PER_UG, samples_in
 from pipeline.nav.motion import (
     FALSE_ALARM_PER_BLOCK,
     MotionReport,
@@ -126,6 +127,12 @@ class AttitudeSteps:
         """Attitudes per accelerometer axis (1: its still seconds are of one attitude)."""
         n = self.pose.max(axis=0, initial=-1) + 1
         return (int(n[0]), int(n[1]), int(n[2]))
+
+    def describe(self, axes: Iterable[int]) -> str:
+        """``X 17 (3731 ug), Y 11 (2992 ug)``: per accelerometer axis of ``axes`` its attitudes
+        and the largest step between two of them [ug]."""
+        return ", ".join(f"{'XYZ'[j]} {self.attitudes[j]} "
+                         f"({self.step_mps2[j] / MPS2_PER_UG:.0f} ug)" for j in axes)
 
 
 def attitude_steps(dv_sums_mps: np.ndarray, still: np.ndarray, *, period_s: float,

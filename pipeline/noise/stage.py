@@ -177,8 +177,8 @@ class StillSpan:
         moved = [i for i in range(3) if self.attitudes[i] > 1]
         if not moved:
             return ""
-        each = ", ".join(f"{'XYZ'[i]} {self.attitudes[i]} ({self.attitude_step_ug[i]:.0f} ug)"
-                         for i in moved)
+        assert self.steps is not None
+        each = self.steps.describe(moved)
         split = self.split_axes()
         alone = ", ".join("XYZ"[i] for i in split)
         joined = ", ".join("XYZ"[i] for i in moved if i not in split)

@@ -44,7 +44,7 @@ from pipeline.core.errors import CalibrationError, PipelineError
 from pipeline.core.fileio import atomic_output, check_archive_input, check_output_path, nearest_dir
 from pipeline.core.session import OPTION_OF_FIELD, SESSION_SOURCE_RECORD, Session
 from pipeline.core.site import Site
-from pipeline.core.units import MPS2_PER_UG, samples_in
+from pipeline.core.units import samples_in
 from pipeline.core.vocabulary import (
     ALLAN_RECORD,
     CONTROL_RATE_TOPIC,
@@ -473,10 +473,9 @@ def _attitudes(dv_sums_mps: np.ndarray, quiet: np.ndarray, block_s: float, perio
     split = split_axes(steps)
     if not split:
         return None
-    each = ", ".join(f"{'XYZ'[j]} {steps.attitudes[j]} (steps up to "
-                     f"{steps.step_mps2[j] / MPS2_PER_UG:.0f} ug)" for j in split)
-    notes.append(f"the accelerometer's quiet seconds stand in more than one attitude: {each}; "
-                 "the noise terms of those axes are analysed attitude by attitude (attitudes "
+    notes.append(f"the accelerometer's quiet seconds stand in more than one attitude: "
+                 f"{steps.describe(split)} (per axis the attitudes and the largest step between "
+                 "two); the noise terms of those axes are analysed attitude by attitude (attitudes "
                  f"of {MIN_ATTITUDE_BLOCKS} s or more, combined per tau), not across the steps")
     return steps
 
