@@ -17,7 +17,7 @@ from benchmarks.noise_real import TAU_MIN_S, TOLERANCE, axis_results, records
 from pipeline.archive.metadata import noise_record, noise_values_from_record
 from pipeline.certificate.noise_page import noise_document
 from pipeline.core.errors import PipelineError
-from pipeline.core.units import MPS2_PER_UG
+from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG
 from pipeline.htmldoc.html import render_html
 from pipeline.noise.stage import NoiseInput, NoiseResult, analyse_input, analyse_span
 
@@ -196,3 +196,24 @@ def test_an_axis_that_changes_attitude_is_analysed_attitude_by_attitude(sources,
         long = (taus >= 10.0) & (taus <= 163.84)
         assert np.all(adev[long] < np.sqrt(joined.allan.avar[long, col])), col
     assert all(r.passes for r in axis_results(split) if r.sensor == "accel")
+
+
+def test_a_correlated_term_of_a_real_record_and_its_keys(results) -> None:
+    # The Xsens unit's gyro Z: its five terms fail their test from the first tau, and a
+    # first-order Markov rate with a line (a filter's bump at the shortest taus) lets the fit
+    # pass from 0.01 s; the Markov term is not resolved (it dominates no tau), so the record
+    # carries its upper bound and T, flagged, and reads back. No other axis of the record
+    # takes one.
+    result = results["imu_tk-xsens"]
+    assert isinstance(result, NoiseResult)
+    ax = result.analysis.gyro[2]
+    assert "markov" in ax.fit.terms and ax.fit.ok, ax.fit
+    (m,) = [t for t in ax.markov if t.name == "markov"]
+    assert m.corr_s > 0 and m.sigma.value > 0 and not m.sigma.resolved
+    back = noise_values_from_record(noise_record(result.analysis))
+    assert back["gyro_markov_sigma_z_dph"] == pytest.approx(m.sigma.value * DPH_PER_RADPS)
+    assert back["gyro_markov_sigma_z_dph_resolved"] is False
+    assert back["gyro_markov_tau_s_z"] == m.corr_s
+    assert "markov" in str(back["gyro_fit_terms_z"])
+    assert not any(k.startswith(("gyro_markov", "gyro_angle_markov")) and "_z_" not in k
+                   and not k.endswith("_z") for k in back)
