@@ -215,5 +215,6 @@ def test_a_correlated_term_of_a_real_record_and_its_keys(results) -> None:
     assert back["gyro_markov_sigma_z_dph_resolved"] is False
     assert back["gyro_markov_tau_s_z"] == m.corr_s
     assert "markov" in str(back["gyro_fit_terms_z"])
-    assert not any(k.startswith(("gyro_markov", "gyro_angle_markov")) and "_z_" not in k
-                   and not k.endswith("_z") for k in back)
+    assert {k for k in back if "markov" in k} == {
+        "gyro_markov_sigma_z_dph", "gyro_markov_sigma_z_dph_lo", "gyro_markov_sigma_z_dph_hi",
+        "gyro_markov_sigma_z_dph_resolved", "gyro_markov_tau_s_z"}
