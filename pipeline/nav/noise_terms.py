@@ -375,10 +375,11 @@ def goodness(a: np.ndarray, y: np.ndarray, c: np.ndarray, lin: _Linear) -> tuple
 
     The residuals are r = (I - H) y with H = a_active G the fit's hat matrix, so their
     covariance is (I - H) Cov(y) (I - H)^T, of rank T - J (J fitted coefficients); the
-    statistic r^T pinv(Cov r) r is chi-square with T - J degrees of freedom for Gaussian
-    estimates (the Allan variances are chi-square themselves, so this is an approximation
-    where their EDF is small, the longest taus). Computed relative to the model, so that
-    taus many decades apart weigh alike in the pseudo-inverse. dof 0: (0, 0)."""
+    statistic r^T pinv(Cov r) r (over the positive eigenvalues of Cov r) is chi-square with
+    T - J degrees of freedom for Gaussian estimates (the Allan variances are chi-square
+    themselves, so this is an approximation where their EDF is small, the longest taus).
+    Computed relative to the model, so that taus many decades apart weigh alike in the
+    pseudo-inverse. dof 0: (0, 0)."""
     dof = len(y) - lin.active.size
     model = a @ c
     if dof < 1 or not np.all(model > 0):
@@ -387,8 +388,13 @@ def goodness(a: np.ndarray, y: np.ndarray, c: np.ndarray, lin: _Linear) -> tuple
     proj = np.eye(len(y)) - a[:, lin.active] @ lin.g
     cov_r = (proj @ lin.cov_y @ proj.T) * np.outer(rel, rel)
     r = (y - model) * rel
-    stat = float(r @ np.linalg.pinv(cov_r, rcond=1e-10, hermitian=True) @ r)
-    return max(stat, 0.0), dof
+    # the covariance model is positive semi-definite up to rounding: an eigenvalue below the
+    # cut (negative ones included, which a pseudo-inverse by |eigenvalue| would keep and
+    # invert, making the statistic negative) is a direction of no variance, left out
+    w, v = np.linalg.eigh(cov_r)
+    keep = w > 1e-10 * w.max()
+    proj_r = v[:, keep].T @ r
+    return float(np.sum(proj_r**2 / w[keep])), dof
 
 
 @dataclass(frozen=True)

@@ -147,3 +147,18 @@ def test_a_dither_line_is_fitted_as_a_sinusoid_and_n_still_found(seed: int) -> N
         an.gyro[0].markov[-1].sigma.value * DPH_PER_RADPS, rel=1e-15)
     assert "sine" in str(back["gyro_fit_terms_x"])
     assert not any(k.startswith("accel_sine") for k in back)  # no line on the accelerometers
+
+
+def test_the_chi_square_of_a_rounding_indefinite_covariance() -> None:
+    # Two estimates whose covariance says they are one ([[1, 1], [1, 1]]), rounded to an
+    # eigenvalue of -5e-10: a residual (1, 0) has the component 1/sqrt(2) along the estimates'
+    # common direction (variance 2), chi-square 1/4; the other direction holds no variance
+    # and is left out. Inverted as a variance of -5e-10 it made the statistic -1e9, clipped
+    # to 0: a model 2x off at every tau of a real record (the insgpseo's gyro X, with a Markov
+    # rate from its first tau) passed its test that way.
+    from pipeline.nav.noise_terms import _Linear, goodness
+
+    lin = _Linear(active=np.array([], dtype=np.int64), g=np.zeros((0, 2)),
+                  cov_y=np.array([[1.0, 1.0], [1.0, 1.0 - 1e-9]]))
+    chi2, dof = goodness(np.ones((2, 1)), np.array([2.0, 1.0]), np.array([1.0]), lin)
+    assert dof == 2 and chi2 == pytest.approx(0.25, rel=1e-6)
