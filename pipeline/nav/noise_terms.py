@@ -21,9 +21,10 @@ noisy data, in the weights (no downward bias).
 
 IEEE 952 Annex C's further terms (:mod:`pipeline.nav.markov_terms`) join where the chi-square
 asks for them: the correlated ones (a bounded angle, a first-order Markov rate) over the taus
-chosen (:func:`_with_markov`), and a sinusoid (a vibration line, deterministic: no variance of
-its own in the estimates' covariance) from the shortest start at which it makes the fit pass
-(:func:`_with_sine`), which brings back taus the five terms had to leave out.
+chosen, or a Markov rate from the earlier start it needs (:func:`_with_markov`), and a
+sinusoid (a vibration line, deterministic: no variance of its own in the estimates'
+covariance) from the shortest start at which it makes the fit pass (:func:`_with_sine`),
+which brings back taus the five terms had to leave out.
 
 68 % interval of a coefficient: its estimate is a weighted sum of the per-tau Allan variances,
 c = G y, so Cov(c) = G Cov(y) G^T with Cov(y) the exact covariance of the octave estimates for
@@ -581,13 +582,61 @@ def _golden(cost_of: Callable[[float], float], centre: float,
 
 def _with_markov(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
                  rec: _Taus) -> _Choice:
-    """The five-term fit ``base`` (:func:`_choose_taus`), or, over its taus, a fit with IEEE
-    952 Annex C's correlated terms where they pay (:func:`_markov_over`). A fit of the five
+    """The five-term fit ``base`` (:func:`_choose_taus`), or one with a Markov rate from an
+    earlier start where that pays (:func:`_markov_earlier`), or else, over its taus, a fit with
+    IEEE 952 Annex C's correlated terms where they pay (:func:`_markov_over`). A fit of the five
     terms that passes its test from the first tau is a record they describe: no correlated
     term is tried (the search over T would find chance improvements)."""
     if base.ok and base.first == 0:
         return base
-    return _markov_over(base, y, edf_by_alpha, rec)
+    early = _markov_earlier(base, y, edf_by_alpha, rec)
+    return early if early is not None else _markov_over(base, y, edf_by_alpha, rec)
+
+
+def _markov_earlier(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
+                    rec: _Taus) -> _Choice | None:
+    """A fit with a Markov rate from a start before that of the five-term fit ``base``: the
+    shortest at which it passes the chi-square test, its rate is resolved (nu >=
+    :data:`RESOLVED_NU`) and it lowers the chi-square of the five terms from the same start
+    by more than the :data:`DROP_LEVEL` quantile of chi-square with
+    :data:`MARKOV_PARAMETERS` degrees of freedom, that level holding for the search over every
+    correlation time of :func:`_markov_grid` and start tried as a whole (Bonferroni). None
+    when no start does (or ``base`` starts at the first tau).
+
+    Why: a Markov rate of correlation time T is a rate random walk below T and white noise
+    above it, a hump the five terms cannot follow; they pass only from taus well beyond T,
+    where the rate's share looks like white noise, and the white noise fitted there is the
+    rate's (30-46 times the true N on a simulated white + Markov record, T 20 s), over taus
+    where the term itself has nothing left to fit. From the start it needs, it is resolved and
+    N with it. Only the rate: a bounded angle from earlier starts took over the lasergyro's
+    white noise (its accelerometer Y's model 2.1 times the measured deviation), and a
+    correlation time below the second tau, the unit's own filtering of its samples (a
+    first-order low pass of white noise is a Markov rate), is left out by the five terms'
+    start instead, so that its share at the long taus stays in N, which the 1 sigma uses."""
+    if base.first < 1:
+        return None
+    grid = _markov_grid(rec.taus_s, 0)
+    level = 1.0 - (1.0 - DROP_LEVEL) / (len(grid) * base.first)
+    bound = float(chi2_ppf(level, MARKOV_PARAMETERS))
+    rate = len(TERMS) + EXTRA_TERMS.index(MARKOV_TERMS[1])
+    for first in range(base.first):
+        rows = slice(first, None)
+        plain = _fit_from(base.model, y, edf_by_alpha, rec.basis_of(base.model)[rows, rows],
+                          first)
+        if plain is None or plain.dof < 1 or np.any(plain.model.a[rows] @ plain.c <= 0):
+            continue
+        times = _best_times(plain, y, edf_by_alpha, rec, (MARKOV_TERMS[1],))
+        if times is None or times[0][1] < rec.taus_s[min(1, len(rec.taus_s) - 1)]:
+            continue
+        try:
+            fit = _fit_from(_markov_model(rec.taus_s, times), y, edf_by_alpha,
+                            rec.markov_basis(times)[rows, rows], first)
+        except PipelineError:  # the solver did not converge on these columns: not taken
+            continue
+        if (fit is not None and fit.ok and fit.c[rate] > 0 and plain.chi2 - fit.chi2 > bound
+                and _nu(fit, rate) >= RESOLVED_NU):
+            return fit
+    return None
 
 
 def _markov_over(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],

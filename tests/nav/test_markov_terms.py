@@ -10,6 +10,7 @@ from scipy.signal import lfilter
 
 from pipeline.nav.allan import AllanAccumulator, octave_max_m
 from pipeline.nav.markov_terms import SERIES_BELOW, markov_column
+from pipeline.nav.noise import analyse_noise
 from pipeline.nav.noise_terms import covariance_basis, covariance_basis_markov, design
 
 PERIOD_S = 0.01
@@ -108,3 +109,35 @@ def test_the_covariance_with_a_markov_term_against_a_monte_carlo(term: str) -> N
     # the five-term part of the basis is the record's own
     np.testing.assert_array_equal(basis[:, :, :4, :4], base)
     assert design(r.taus_s).shape[1] == 5
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_markov_rate_the_five_terms_cannot_follow_is_fitted_and_n_with_it(seed: int) -> None:
+    # White noise N = 1e-4 rad/sqrt(s) and a Markov rate of sigma 1e-3 rad/s, T = 20 s, 1 h at
+    # 100 Hz. The rate is a random walk below T and white noise of 2 sigma^2 T = (63 N)^2
+    # above: the five terms pass only from tens of seconds, and alone they gave N 20-46 times
+    # the truth (the rate's share). Fitted from the start it needs, the rate is found on every
+    # axis: T within a factor 2 (an estimate from ~180 correlation times, scattering 13-30 s
+    # over 18 axes), sigma within 35 % (its variance's own sampling error over 180 correlation
+    # times is ~10 %, ~5 % in sigma, and T's error moves it too: 0.82-1.23 over those axes),
+    # and N is the white noise, not the rate's: resolved, within 4 of its standard errors
+    # (the 68 % interval's half-width), or an upper bound that does not exclude it, never
+    # above 2.5 N (the fit of a later start, where the rate's rise hides N).
+    n_s, true_n, sigma, corr_s = 3600.0, 1e-4, 1e-3, 20.0
+    rng = np.random.default_rng(seed)
+    n = int(n_s / PERIOD_S)
+    dtheta = np.column_stack([
+        true_n * np.sqrt(PERIOD_S) * rng.standard_normal(n)
+        + _markov_angle(rng, n - 1, sigma, corr_s) * PERIOD_S for _ in range(3)])
+    dv = 1e-3 * np.sqrt(PERIOD_S) * rng.standard_normal((n, 3))
+    an = analyse_noise(dtheta, dv, PERIOD_S)
+    for ax in an.gyro:
+        (rate,) = [t for t in ax.markov if t.name == "markov"]
+        assert 0.5 * corr_s <= rate.corr_s <= 2.0 * corr_s, rate
+        assert abs(rate.sigma.value / sigma - 1.0) <= 0.35 and rate.sigma.resolved, rate
+        white = ax.white
+        assert white.value <= 2.5 * true_n, (white, ax.fit)
+        if white.resolved:
+            assert abs(white.value - true_n) <= 4.0 * 0.5 * (white.hi - white.lo), white
+        else:
+            assert white.hi >= true_n, white
