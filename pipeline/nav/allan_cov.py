@@ -33,8 +33,11 @@ come in through :func:`cov_basis_markov` with two more kernels for correlation t
   the double second difference, and so does the loss of digits of the first form for Tn >> t).
 
 Their second differences' cross-covariance is not confined to the windows' overlap: it falls as
-e^{-lag/Tn} beyond it, summed to ``MARKOV_TAIL`` Tn. Pairs more than ``BAND`` octaves apart take
-them as the power laws they follow there (:func:`cov_basis_markov`). The number of position pairs
+e^{-lag/Tn} beyond it, summed to ``MARKOV_TAIL`` Tn. Pairs more than ``BAND`` octaves apart sum
+the rate random walk and Markov block over every h-th lag (:func:`_phi_far`: a Markov rate is
+a random walk over the octaves below its T, whose estimates stay correlated that far apart),
+or, where that would take too many lags, take the terms as the power laws they follow there
+(:func:`cov_basis_markov`). The number of position pairs
 at each lag is counted exactly (the record's ends included), so the diagonal equals
 Greenhall's EDF where his continuous-time model matches the sampled angle
 (``tests/nav/test_allan_cov.py``: the EDF 2 AVAR^2 / Var within 0.5 % for m >= 64; below it
@@ -73,6 +76,8 @@ N_MARKOV_BASIS = 6
 #: Correlation times beyond the windows' overlap summed for the Markov terms: e^{-24} of the
 #: product left out.
 MARKOV_TAIL = 12.0
+#: Lags at most summed for a pair of taus more than ``BAND`` octaves apart (:func:`_phi_far`).
+FAR_LAGS = 1 << 16
 
 
 @numba.njit(cache=True)
@@ -228,6 +233,26 @@ def _phi_markov(ma: int, sa: int, na: int, mb: int, sb: int, nb: int, tn_angle: 
     return out
 
 
+def _phi_far(ma: int, sa: int, na: int, mb: int, sb: int, nb: int, tn_angle: float,
+             tn_rate: float) -> np.ndarray | None:
+    """Phi[j, k] of :func:`_phi_markov` for the rate random walk and the Markov terms of a pair
+    of taus more than ``BAND`` octaves apart, summed over every h-th lag of the windows and the
+    tails, h = 1/256 of the longer window or 1/16 of the shorter correlation time if less
+    (their cross-covariances are smooth on those scales there); None when that takes more
+    than ``FAR_LAGS`` lags (a correlation time of a few samples against a long window, where
+    the terms follow their power laws and :func:`cov_basis_markov` takes them so)."""
+    reach = int(MARKOV_TAIL * max(tn_angle, tn_rate)) + 1
+    lo = max(-(2 * mb + reach), -sa * (na - 1))
+    hi = min(2 * ma + reach, sb * (nb - 1))
+    step = sa * max(1, int(min(mb / 256.0, min(tn_angle, tn_rate) / 16.0)) // sa)
+    if (hi - lo) // step > FAR_LAGS:
+        return None
+    out = np.zeros((N_MARKOV_BASIS, N_MARKOV_BASIS))
+    _add_lags(out, lo, hi, step, sa, na, sb, nb, ma, mb, np.array([3, 4, 5]), tn_angle,
+              tn_rate)
+    return out
+
+
 def cov_basis(m: np.ndarray, stride: np.ndarray, count: np.ndarray, period_s: float,
               g_one_sample: np.ndarray) -> np.ndarray:
     """(T, T, 4, 4) B with Cov(AVAR_a, AVAR_b) = sum_jk c_j c_k B[a, b, j, k] (module
@@ -257,7 +282,9 @@ def cov_basis_markov(m: np.ndarray, stride: np.ndarray, count: np.ndarray, perio
     docstring); g_one_sample (6,): the model's columns at tau = T in that order; ``base``: the
     record's :func:`cov_basis`, whose 4 x 4 part this keeps.
 
-    Pairs more than ``BAND`` octaves apart take the Markov terms as the power laws they
+    Pairs more than ``BAND`` octaves apart: the block of the rate random walk and the Markov
+    terms from :func:`_phi_far` where it sums them; their cross terms with quantization (and
+    the block where :func:`_phi_far` does not sum it) from the power laws the Markov terms
     follow there (their near-pair cross-covariances are exact): the bounded angle as white
     angle (quantization of Q^2 = s^2) in the share rho(tau) = AVAR_angle / (3 s^2 / tau^2)
     of its Allan variance, the Markov rate as a rate random walk of K^2 = 2 sigma^2 / T in
@@ -281,10 +308,13 @@ def cov_basis_markov(m: np.ndarray, stride: np.ndarray, count: np.ndarray, perio
                          / (2.0 * np.maximum(x_r, 1e-2))) * 3.0 / np.maximum(x_r, 1e-2) ** 2)
     for a in range(n_tau):
         for b in range(a, n_tau):
+            scale = kk / (2.0 * taus[a] ** 2 * taus[b] ** 2 * count[a] * count[b])
+            far = None if b - a <= BAND else _phi_far(int(m[a]), int(stride[a]),
+                                                     int(count[a]), int(m[b]), int(stride[b]),
+                                                     int(count[b]), tn_angle, tn_rate)
             if b - a <= BAND:
-                phi = _phi_markov(int(m[a]), int(stride[a]), int(count[a]), int(m[b]),
-                                  int(stride[b]), int(count[b]), tn_angle, tn_rate)
-                v = 2.0 * phi * kk / (4.0 * taus[a] ** 2 * taus[b] ** 2 * count[a] * count[b])
+                v = _phi_markov(int(m[a]), int(stride[a]), int(count[a]), int(m[b]),
+                                int(stride[b]), int(count[b]), tn_angle, tn_rate) * scale
             else:
                 v = np.zeros((N_MARKOV_BASIS, N_MARKOV_BASIS))
                 sa_ = math.sqrt(rho_angle[a] * rho_angle[b])
@@ -296,6 +326,8 @@ def cov_basis_markov(m: np.ndarray, stride: np.ndarray, count: np.ndarray, perio
                 v[3, 5] = v[5, 3] = sr_ * base[a, b, 3, 3]
                 v[0, 5] = v[5, 0] = sr_ * base[a, b, 0, 3]
                 v[4, 5] = v[5, 4] = sa_ * sr_ * base[a, b, 0, 3]
+                if far is not None:
+                    v[3:, 3:] = far[3:, 3:] * scale[3:, 3:]
             out[a, b] = v
             out[b, a] = v.T
     out[:, :, :N_RANDOM, :N_RANDOM] = base  # the random terms' block, of every tau pair

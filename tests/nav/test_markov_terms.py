@@ -141,3 +141,38 @@ def test_a_markov_rate_the_five_terms_cannot_follow_is_fitted_and_n_with_it(seed
             assert abs(white.value - true_n) <= 4.0 * 0.5 * (white.hi - white.lo), white
         else:
             assert white.hi >= true_n, white
+
+
+def test_the_chi_square_of_white_noise_and_a_markov_rate_is_calibrated() -> None:
+    # 40 records of white noise (1e-4 rad/sqrt(s)) and a Markov rate (1e-3 rad/s, T 20 s),
+    # 1 h at 100 Hz: the chi-square of the true model against the octave estimates, with the
+    # covariance the fit uses, has the median of chi-square on 18 degrees of freedom (17.3;
+    # the median of 40 draws scatters by ~1.2, and the longest taus' few EDF skew it up, so
+    # 13-23). The rate is a random walk over the 11 octaves below T, whose estimates stay
+    # correlated beyond 6 octaves apart: taken there as a rate random walk in the share of
+    # the Markov rate's Allan variance, the pairs' covariance made the median 54 (the true
+    # model failing its test in most records), now summed over their lags as near pairs are.
+    from pipeline.nav.noise_terms import _markov_model
+
+    rng = np.random.default_rng(3)
+    n, reps, n_white, sigma, corr_s = 360_000, 40, 1e-4, 1e-3, 20.0
+    ys = []
+    for _ in range(reps):
+        inc = (n_white * np.sqrt(PERIOD_S) * rng.standard_normal(n)
+               + _markov_angle(rng, n - 1, sigma, corr_s) * PERIOD_S)
+        acc = AllanAccumulator(1, PERIOD_S, octave_max_m(n))
+        acc.update(inc[:, None])
+        ys.append(acc.result().avar[:, 0])
+    r = acc.result()
+    base = covariance_basis(r.taus_s, r.m, r.stride, n)
+    basis = covariance_basis_markov(r.taus_s, r.m, r.stride, n, (("markov", corr_s),), base)
+    model = _markov_model(r.taus_s, (("markov", corr_s),))
+    c = np.zeros(model.a.shape[1])
+    c[1], c[6] = n_white**2, sigma**2
+    truth = model.a @ c
+    cr = c[model.random]
+    rel = np.einsum("abjk,j,k->ab", basis, cr, cr) / np.outer(truth, truth)
+    w, v = np.linalg.eigh(rel)
+    chi2 = [float(np.sum((v.T @ (y / truth - 1.0)) ** 2 / w)) for y in ys]
+    assert len(truth) == 18 and w.min() > 0
+    assert 13.0 <= float(np.median(chi2)) <= 23.0, np.median(chi2)
