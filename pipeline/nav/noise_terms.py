@@ -85,6 +85,10 @@ MARKOV_GRID_PER_OCTAVE = 2
 #: Golden-section steps refining each correlation time within half a grid step (0.62^12 of
 #: it: below 0.1 % of T).
 REFINE_STEPS = 12
+#: Relative step of the correlation times and periods in the model's derivative in their log
+#: (:func:`_time_columns`): the columns are smooth in log T, and 1e-4 leaves the difference's
+#: rounding below 1e-10 of it.
+TIME_STEP = 1e-4
 #: Parameters each Markov term adds to a fit (its variance and its correlation time): the
 #: degrees of freedom of the chi-square drop that must pay for it (:func:`_with_markov`).
 MARKOV_PARAMETERS = 2
@@ -283,21 +287,23 @@ def covariance_basis_markov(taus_s: np.ndarray, m: np.ndarray, stride: np.ndarra
 
 @dataclass(frozen=True)
 class _Model:
-    """The columns of a fit at every tau of the record: the design ``a`` (T, J), the noise
-    exponent of each column at each tau ``alpha`` (T, J) (for the EDF), the indices of the
-    random terms' coefficients in the covariance basis's order, and the extra terms
+    """The columns of a fit at every tau ``taus_s`` [s] of the record: the design ``a`` (T, J),
+    the noise exponent of each column at each tau ``alpha`` (T, J) (for the EDF), the indices
+    of the random terms' coefficients in the covariance basis's order, and the extra terms
     ((name, correlation time or period [s])) of columns 5, 6 and 7 (a zero column for one not
     taken)."""
 
     a: np.ndarray
     alpha: np.ndarray
     random: np.ndarray
+    taus_s: np.ndarray
     markov: tuple[tuple[str, float], ...] = ()
 
 
 def _five_term_model(taus_s: np.ndarray) -> _Model:
     alpha = np.array([ALPHA[t] for t in TERMS])
-    return _Model(design(taus_s), np.tile(alpha, (len(taus_s), 1)), np.arange(N_RANDOM))
+    return _Model(design(taus_s), np.tile(alpha, (len(taus_s), 1)), np.arange(N_RANDOM),
+                  np.asarray(taus_s, float))
 
 
 def _markov_model(taus_s: np.ndarray, markov: tuple[tuple[str, float], ...]) -> _Model:
@@ -315,7 +321,7 @@ def _markov_model(taus_s: np.ndarray, markov: tuple[tuple[str, float], ...]) -> 
             cols.append(np.zeros((len(taus_s), 1)))
             alphas.append(np.zeros((len(taus_s), 1), dtype=np.int64))
     random = MARKOV_RANDOM if set(corr) & set(MARKOV_TERMS) else np.arange(N_RANDOM)
-    return _Model(np.hstack(cols), np.hstack(alphas), random, markov)
+    return _Model(np.hstack(cols), np.hstack(alphas), random, base.taus_s, markov)
 
 
 def _fit_weighted(a: np.ndarray, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
@@ -349,26 +355,50 @@ def _edf_of(a: np.ndarray, c: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
 @dataclass(frozen=True)
 class _Linear:
     """The fit as a linear map of its taus' Allan variances y: c_active = G y; cov_y: the
-    covariance of y for the fitted model (:mod:`pipeline.nav.allan_cov`)."""
+    covariance of y for the fitted model (:mod:`pipeline.nav.allan_cov`); ``g_free`` the map
+    to c_active with the correlation times and periods fitted free as well (linearised about
+    the fit: their uncertainty in the coefficients' variances; G when there are none)."""
 
     active: np.ndarray
     g: np.ndarray
     cov_y: np.ndarray
+    g_free: np.ndarray
+
+
+def _weighted_pinv(design: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(K, T) the weighted least-squares map of the columns ``design`` (T, K), weights w."""
+    aw = design * w[:, None]
+    scale = np.linalg.norm(aw, axis=0)
+    scale[scale == 0] = 1.0
+    return np.linalg.pinv(aw / scale) / scale[:, None] * w[None, :]
 
 
 def _linear(a: np.ndarray, c: np.ndarray, edf: np.ndarray, cov_by_term: np.ndarray,
-            random: np.ndarray) -> _Linear:
+            random: np.ndarray, times: np.ndarray | None = None) -> _Linear:
     """:class:`_Linear` of coefficients ``c`` fitted to the design rows ``a`` (T, J) with EDFs
     ``edf`` (T,) (the last pass's weights) and the covariance basis of those taus, whose terms
-    are the coefficients ``random`` of ``c``."""
+    are the coefficients ``random`` of ``c``; ``times`` (T, E): the model's derivatives in the
+    log of each correlation time or period fitted (:func:`_time_columns`; none: None)."""
     w = 1.0 / ((a @ c) * np.sqrt(2.0 / edf))
     active = np.flatnonzero(c > 0)
-    aw = a[:, active] * w[:, None]
-    scale = np.linalg.norm(aw, axis=0)
-    scale[scale == 0] = 1.0
-    g = np.linalg.pinv(aw / scale) / scale[:, None] * w[None, :]  # (J, T)
+    g = _weighted_pinv(a[:, active], w)
+    g_free = g if times is None else _weighted_pinv(np.hstack([a[:, active], times]), w)[
+        :active.size]
     cr = c[random]
-    return _Linear(active, g, np.einsum("abjk,j,k->ab", cov_by_term, cr, cr))
+    return _Linear(active, g, np.einsum("abjk,j,k->ab", cov_by_term, cr, cr), g_free)
+
+
+def _time_columns(model: _Model, c: np.ndarray, taus_s: np.ndarray) -> np.ndarray | None:
+    """(T, E) the derivative of the model in log T of each extra term taken (its correlation
+    time or period T; central difference, relative step 1e-4), or None when none is taken."""
+    cols = []
+    for name, corr_s in model.markov:
+        coef = c[len(TERMS) + EXTRA_TERMS.index(name)]
+        if coef > 0:
+            up = markov_column(name, taus_s, corr_s * math.exp(TIME_STEP))
+            down = markov_column(name, taus_s, corr_s * math.exp(-TIME_STEP))
+            cols.append(coef * (up - down) / (2.0 * TIME_STEP))
+    return np.column_stack(cols) if cols else None
 
 
 def goodness(a: np.ndarray, y: np.ndarray, c: np.ndarray, lin: _Linear) -> tuple[float, int]:
@@ -419,17 +449,19 @@ class _Choice:
 def _fit_from(model: _Model, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
               cov_rows: np.ndarray, first: int) -> _Choice | None:
     """The fit of ``model`` to the taus from ``first`` on (``cov_rows``: the covariance basis
-    of those taus), or None when every coefficient comes out 0. Each Markov term taken counts
-    one more fitted parameter (its correlation time) in the degrees of freedom."""
+    of those taus), or None when every coefficient comes out 0. Each extra term taken counts
+    one more fitted parameter (its correlation time or period) in the degrees of freedom and
+    in the coefficients' covariance (:func:`_time_columns`)."""
     rows = slice(first, None)
     c = _fit_weighted(model.a, y, edf_by_alpha, rows, model.alpha)
     if not np.any(c > 0):
         return None
     edf = _edf_of(model.a[rows], c, edf_by_alpha, model.alpha[rows], rows)
-    lin = _linear(model.a[rows], c, edf, cov_rows, model.random)
+    times = _time_columns(model, c, model.taus_s[rows])
+    lin = _linear(model.a[rows], c, edf, cov_rows, model.random, times)
     chi2, dof = goodness(model.a[rows], y[rows], c, lin)
-    times = int(np.count_nonzero(c[len(TERMS):] > 0))
-    return _Choice(first, c, lin, chi2, max(dof - times, 0), model)
+    n_times = 0 if times is None else times.shape[1]
+    return _Choice(first, c, lin, chi2, max(dof - n_times, 0), model)
 
 
 def _choose_taus(model: _Model, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
@@ -525,18 +557,21 @@ def _markov_cost(a5: np.ndarray, y: np.ndarray, w: np.ndarray, taus_s: np.ndarra
 
 
 def _best_times(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
-                rec: _Taus, names: tuple[str, ...]) -> tuple[tuple[str, float], ...] | None:
+                rec: _Taus, names: tuple[str, ...], weighted_by: _Choice | None = None
+                ) -> tuple[tuple[str, float], ...] | None:
     """The correlation times of the Markov terms ``names`` whose fit, weighted as the
-    five-term fit ``base`` was, leaves the least weighted square misfit at its taus: the best
-    point of :func:`_markov_grid`, then each time refined within half a grid step by a golden
-    section search on log T (:data:`REFINE_STEPS`); None when no grid point gives every term a
-    share of the fit."""
+    five-term fit ``base`` was (or the fit ``weighted_by``, from the same start), leaves the
+    least weighted square misfit at its taus: the best point of :func:`_markov_grid`, then
+    each time refined within half a grid step by a golden section search on log T
+    (:data:`REFINE_STEPS`); None when no grid point gives every term a share of the fit."""
     rows = slice(base.first, None)
     taus = rec.taus_s[rows]
     grid = _markov_grid(rec.taus_s, base.first)
-    base_model = base.model.a[rows] @ base.c
-    edf = _edf_of(base.model.a[rows], base.c, edf_by_alpha, base.model.alpha[rows], rows)
-    w = 1.0 / (base_model * np.sqrt(2.0 / edf))
+    weights = base if weighted_by is None else weighted_by
+    fitted = weights.model.a[rows] @ weights.c
+    edf = _edf_of(weights.model.a[rows], weights.c, edf_by_alpha, weights.model.alpha[rows],
+                  rows)
+    w = 1.0 / (fitted * np.sqrt(2.0 / edf))
     kept = np.flatnonzero(np.any(base.model.a[rows] != 0.0, axis=0))
     a5, yr = base.model.a[rows][:, kept], y[rows]
     best, best_cost = None, math.inf
@@ -625,14 +660,19 @@ def _markov_earlier(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.nda
                           first)
         if plain is None or plain.dof < 1 or np.any(plain.model.a[rows] @ plain.c <= 0):
             continue
-        times = _best_times(plain, y, edf_by_alpha, rec, (MARKOV_TERMS[1],))
-        if times is None or times[0][1] < rec.taus_s[min(1, len(rec.taus_s) - 1)]:
-            continue
-        try:
-            fit = _fit_from(_markov_model(rec.taus_s, times), y, edf_by_alpha,
-                            rec.markov_basis(times)[rows, rows], first)
-        except PipelineError:  # the solver did not converge on these columns: not taken
-            continue
+        fit = None
+        for _ in range(2):  # T found with the five terms' weights, then with its own fit's
+            times = _best_times(plain, y, edf_by_alpha, rec, (MARKOV_TERMS[1],), fit)
+            if times is None or times[0][1] < rec.taus_s[min(1, len(rec.taus_s) - 1)]:
+                break
+            try:
+                again = _fit_from(_markov_model(rec.taus_s, times), y, edf_by_alpha,
+                                  rec.markov_basis(times)[rows, rows], first)
+            except PipelineError:  # the solver did not converge on these columns: not taken
+                break
+            if again is None or again.c[rate] <= 0:
+                break
+            fit = again
         if (fit is not None and fit.ok and fit.c[rate] > 0 and plain.chi2 - fit.chi2 > bound
                 and _nu(fit, rate) >= RESOLVED_NU):
             return fit
@@ -784,7 +824,7 @@ def _variance(j: int, choice: _Choice) -> float:
     hit = np.flatnonzero(choice.lin.active == j)
     if choice.c[j] <= 0 or not hit.size:
         return 0.0
-    g = choice.lin.g[hit[0]]
+    g = choice.lin.g_free[hit[0]]
     var = max(float(g @ choice.lin.cov_y @ g), 1e-300 * choice.c[j] ** 2)
     if not choice.ok and choice.dof >= 1:
         var *= max(1.0, choice.chi2 / choice.dof)

@@ -117,12 +117,11 @@ def test_a_markov_rate_the_five_terms_cannot_follow_is_fitted_and_n_with_it(seed
     # 100 Hz. The rate is a random walk below T and white noise of 2 sigma^2 T = (63 N)^2
     # above: the five terms pass only from tens of seconds, and alone they gave N 20-46 times
     # the truth (the rate's share). Fitted from the start it needs, the rate is found on every
-    # axis: T within a factor 2 (an estimate from ~180 correlation times, scattering 13-30 s
-    # over 18 axes), sigma within 35 % (its variance's own sampling error over 180 correlation
-    # times is ~10 %, ~5 % in sigma, and T's error moves it too: 0.82-1.23 over those axes),
-    # and N is the white noise, not the rate's: resolved, within 4 of its standard errors
-    # (the 68 % interval's half-width), or an upper bound that does not exclude it, never
-    # above 2.5 N (the fit of a later start, where the rate's rise hides N).
+    # axis: T within a factor 2 (an estimate from ~180 correlation times: 15.6-28.4 s over 24
+    # axes), sigma within 25 % (it follows sqrt(T), the rate random walk 2 sigma^2 / T below T
+    # being what the estimates fix best: 0.87-1.17 over those axes), and N is the white noise,
+    # not the rate's: resolved, within 4 of its standard errors (the 68 % interval's
+    # half-width).
     n_s, true_n, sigma, corr_s = 3600.0, 1e-4, 1e-3, 20.0
     rng = np.random.default_rng(seed)
     n = int(n_s / PERIOD_S)
@@ -134,13 +133,10 @@ def test_a_markov_rate_the_five_terms_cannot_follow_is_fitted_and_n_with_it(seed
     for ax in an.gyro:
         (rate,) = [t for t in ax.markov if t.name == "markov"]
         assert 0.5 * corr_s <= rate.corr_s <= 2.0 * corr_s, rate
-        assert abs(rate.sigma.value / sigma - 1.0) <= 0.35 and rate.sigma.resolved, rate
+        assert abs(rate.sigma.value / sigma - 1.0) <= 0.25 and rate.sigma.resolved, rate
         white = ax.white
-        assert white.value <= 2.5 * true_n, (white, ax.fit)
-        if white.resolved:
-            assert abs(white.value - true_n) <= 4.0 * 0.5 * (white.hi - white.lo), white
-        else:
-            assert white.hi >= true_n, white
+        assert white.resolved, (white, ax.fit)
+        assert abs(white.value - true_n) <= 4.0 * 0.5 * (white.hi - white.lo), white
 
 
 def test_the_chi_square_of_white_noise_and_a_markov_rate_is_calibrated() -> None:

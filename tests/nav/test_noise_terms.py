@@ -159,6 +159,6 @@ def test_the_chi_square_of_a_rounding_indefinite_covariance() -> None:
     from pipeline.nav.noise_terms import _Linear, goodness
 
     lin = _Linear(active=np.array([], dtype=np.int64), g=np.zeros((0, 2)),
-                  cov_y=np.array([[1.0, 1.0], [1.0, 1.0 - 1e-9]]))
+                  cov_y=np.array([[1.0, 1.0], [1.0, 1.0 - 1e-9]]), g_free=np.zeros((0, 2)))
     chi2, dof = goodness(np.ones((2, 1)), np.array([2.0, 1.0]), np.array([1.0]), lin)
     assert dof == 2 and chi2 == pytest.approx(0.25, rel=1e-6)
