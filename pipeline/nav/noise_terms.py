@@ -29,7 +29,8 @@ which brings back taus the five terms had to leave out.
 68 % interval of a coefficient: its estimate is a weighted sum of the per-tau Allan variances,
 c = G y, so Cov(c) = G Cov(y) G^T with Cov(y) the exact covariance of the octave estimates for
 the fitted model (:mod:`pipeline.nav.allan_cov`: they share samples, so neighbouring octaves
-are correlated, 0.4 to 0.9 by term); its own distribution is taken as a scaled chi-square with
+are correlated, 0.4 to 0.9 by term; G linearised with the fitted correlation times and
+periods free as well, :func:`_linear`); its own distribution is taken as a scaled chi-square with
 the Satterthwaite degrees of freedom nu = 2 c^2 / var(c), and the interval is
 nu c / chi2_{0.841}(nu) .. nu c / chi2_{0.159}(nu), square-rooted for the term;
 ``benchmarks/noise.py`` measures the coverage this gives by Monte Carlo.
@@ -85,9 +86,8 @@ MARKOV_GRID_PER_OCTAVE = 2
 #: Golden-section steps refining each correlation time within half a grid step (0.62^12 of
 #: it: below 0.1 % of T).
 REFINE_STEPS = 12
-#: Relative step of the correlation times and periods in the model's derivative in their log
-#: (:func:`_time_columns`): the columns are smooth in log T, and 1e-4 leaves the difference's
-#: rounding below 1e-10 of it.
+#: Step in log T of the model's central-difference derivative in a correlation time or period
+#: T (:func:`_time_columns`): its truncation error ~1e-8 and its rounding ~1e-12 of it.
 TIME_STEP = 1e-4
 #: Parameters each Markov term adds to a fit (its variance and its correlation time): the
 #: degrees of freedom of the chi-square drop that must pay for it (:func:`_with_markov`).
@@ -390,7 +390,8 @@ def _linear(a: np.ndarray, c: np.ndarray, edf: np.ndarray, cov_by_term: np.ndarr
 
 def _time_columns(model: _Model, c: np.ndarray, taus_s: np.ndarray) -> np.ndarray | None:
     """(T, E) the derivative of the model in log T of each extra term taken (its correlation
-    time or period T; central difference, relative step 1e-4), or None when none is taken."""
+    time or period T; central difference of step :data:`TIME_STEP`), or None when none is
+    taken."""
     cols = []
     for name, corr_s in model.markov:
         coef = c[len(TERMS) + EXTRA_TERMS.index(name)]
@@ -641,7 +642,7 @@ def _markov_earlier(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.nda
     Why: a Markov rate of correlation time T is a rate random walk below T and white noise
     above it, a hump the five terms cannot follow; they pass only from taus well beyond T,
     where the rate's share looks like white noise, and the white noise fitted there is the
-    rate's (30-46 times the true N on a simulated white + Markov record, T 20 s), over taus
+    rate's (20-41 times the true N on a simulated white + Markov record, T 20 s), over taus
     where the term itself has nothing left to fit. From the start it needs, it is resolved and
     N with it. Only the rate: a bounded angle from earlier starts took over the lasergyro's
     white noise (its accelerometer Y's model 2.1 times the measured deviation), and a

@@ -115,7 +115,7 @@ def test_the_covariance_with_a_markov_term_against_a_monte_carlo(term: str) -> N
 def test_a_markov_rate_the_five_terms_cannot_follow_is_fitted_and_n_with_it(seed: int) -> None:
     # White noise N = 1e-4 rad/sqrt(s) and a Markov rate of sigma 1e-3 rad/s, T = 20 s, 1 h at
     # 100 Hz. The rate is a random walk below T and white noise of 2 sigma^2 T = (63 N)^2
-    # above: the five terms pass only from tens of seconds, and alone they gave N 20-46 times
+    # above: the five terms pass only from tens of seconds, and alone they gave N 20-41 times
     # the truth (the rate's share). Fitted from the start it needs, the rate is found on every
     # axis: T within a factor 2 (an estimate from ~180 correlation times: 15.6-28.4 s over 24
     # axes), sigma within 25 % (it follows sqrt(T), the rate random walk 2 sigma^2 / T below T
