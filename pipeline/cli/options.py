@@ -21,7 +21,7 @@ from typing import Annotated, Any, TypeVar
 import typer
 
 from pipeline.core.errors import PipelineError
-from pipeline.core.fields import field_doc
+from pipeline.core.fields import FieldDoc, field_doc
 from pipeline.core.vocabulary import DumpForm, GapPolicy, KalibrBound, PassportMethod, Procedure
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -35,18 +35,12 @@ REQUIRED: Any = inspect.Parameter.empty
 # --- numbers: finite, in range, and lists of them -----------------------------------------
 
 
-def _fmt(value: float) -> str:
-    return f"{value:g}"
-
-
 def finite(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
            hi_open: bool = False, unit: str = "") -> Callable[[str], float]:
     """A typer parser: a finite number (not NaN or inf) within [lo, hi] (open ends with
     ``lo_open``/``hi_open``); the parser's error names the option as typed."""
-    left = "(" if lo_open or lo is None else "["
-    right = ")" if hi_open or hi is None else "]"
-    where = f"{left}{_fmt(lo) if lo is not None else '-inf'}, " \
-            f"{_fmt(hi) if hi is not None else 'inf'}{right}{' ' + unit if unit else ''}"
+    bounds = FieldDoc(help="", unit=unit, lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open)
+    where = bounds.range_text()
 
     def parse(text: str | float) -> float:
         try:
@@ -55,9 +49,7 @@ def finite(lo: float | None = None, hi: float | None = None, *, lo_open: bool = 
             raise typer.BadParameter(f"{text!r} is not a number") from None
         if not math.isfinite(value):
             raise typer.BadParameter(f"{text!r}: expected a finite number in {where}")
-        below = lo is not None and (value <= lo if lo_open else value < lo)
-        above = hi is not None and (value >= hi if hi_open else value > hi)
-        if below or above:
+        if not bounds.admits(value):
             raise typer.BadParameter(f"{text} is outside {where}")
         return value
 

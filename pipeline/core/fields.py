@@ -8,6 +8,7 @@ these in each field's ``metadata``, so its command-line options are built from t
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -37,6 +38,22 @@ class FieldDoc:
     hi_open: bool = False
     names: str = ""
     flag: str = ""
+
+    def range_text(self) -> str:
+        """The accepted range as the user reads it: "(0, inf) Hz", "[-90, 90] deg"."""
+        left = "(" if self.lo_open or self.lo is None else "["
+        right = ")" if self.hi_open or self.hi is None else "]"
+        lo = "-inf" if self.lo is None else f"{self.lo:g}"
+        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        return f"{left}{lo}, {hi}{right}{' ' + self.unit if self.unit else ''}"
+
+    def admits(self, value: float) -> bool:
+        """Whether ``value`` is a finite number within the bounds."""
+        if not math.isfinite(value):
+            return False
+        below = self.lo is not None and (value <= self.lo if self.lo_open else value < self.lo)
+        above = self.hi is not None and (value >= self.hi if self.hi_open else value > self.hi)
+        return not (below or above)
 
 
 def documented(default: Any, help: str, unit: str = "", **bounds: Any) -> Any:

@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from pipeline.core.errors import PipelineError
-from pipeline.core.fields import documented
+from pipeline.core.fields import documented, field_doc
 from pipeline.core.vocabulary import Procedure, SimPreset
 
 Vec3 = tuple[float, float, float]
@@ -33,6 +32,7 @@ _POSITIVE: dict[str, Any] = {"lo": 0.0, "lo_open": True}
 #: The fields of a multiposition record only (left out of a static record's truth).
 MULTIPOSITION_FIELDS = ("procedure", "turn_rate_dps", "turn_accel_dps2")
 _NONNEG: dict[str, Any] = {"lo": 0.0}
+#: Temperatures [deg C] the dump's i16 field of 0.01 deg C holds (+-327.67), rounded in.
 _TEMPERATURE: dict[str, Any] = {"lo": -299.0, "hi": 299.0}
 
 
@@ -173,42 +173,25 @@ class SimConfig:
         return int(round(self.duration_s * self.rate_hz))
 
     def validate(self) -> None:
-        """Raise PipelineError naming the field for values the simulator cannot use."""
+        """Raise PipelineError naming the field for values the simulator cannot use: a number
+        outside its field's documented range (the one the command line enforces, written once
+        beside the field), a record of no sample, an unknown procedure, a vector or matrix of
+        the wrong shape."""
         import numpy as np  # here: the CLI reads the fields without numpy
 
         def bad(name: str, expected: str) -> PipelineError:
             return PipelineError(f"simulate: {name}={getattr(self, name)!r}: expected {expected}")
 
-        if not (self.rate_hz > 0 and math.isfinite(self.rate_hz)):
-            raise bad("rate_hz", "a positive number of samples per second")
-        if not (self.duration_s > 0 and math.isfinite(self.duration_s)) or self.n_samples < 1:
-            raise bad("duration_s", "a positive duration holding at least one sample")
-        if not -90.0 <= self.latitude_deg <= 90.0:
-            raise bad("latitude_deg", "a latitude in [-90, 90] deg")
-        if not -90.0 < self.pitch_deg < 90.0:
-            raise bad("pitch_deg", "a pitch in (-90, 90) deg")
-        for name in ("arw_dpsh", "vrw_mpsh", "gyro_bias_rw_dph_per_sqrt_h",
-                     "accel_bias_rw_ug_per_sqrt_h", "temp_noise_c", "gyro_quantization_urad",
-                     "accel_quantization_mps", "gyro_bias_instability_dph",
-                     "accel_bias_instability_ug", "flicker_tau_max_s"):
-            if not getattr(self, name) >= 0:
-                raise bad(name, "a non-negative noise density")
+        for f in dataclasses.fields(self):
+            doc = field_doc(f)
+            value = getattr(self, f.name)
+            if (doc is not None and isinstance(value, int | float) and not isinstance(value, bool)
+                    and not doc.admits(value)):
+                raise bad(f.name, f"a finite number in {doc.range_text()}")
+        if self.n_samples < 1:
+            raise bad("duration_s", "a duration holding at least one sample")
         if self.procedure not in (Procedure.STATIC, Procedure.MULTIPOSITION):
             raise bad("procedure", "static or multiposition")
-        for name in ("turn_rate_dps", "turn_accel_dps2"):
-            if not (getattr(self, name) > 0 and math.isfinite(getattr(self, name))):
-                raise bad(name, "a positive finite rate")
-        if not 0 <= self.sequence_start < 2**32:
-            raise bad("sequence_start", "an unsigned 32-bit counter value in [0, 2^32)")
-        if not self.time_start_s >= 0:
-            raise bad("time_start_s", "a non-negative unit time in seconds")
-        if not (self.flicker_tau_min_s > 0 and math.isfinite(self.flicker_tau_min_s)):
-            raise bad("flicker_tau_min_s", "a positive correlation time in seconds")
-        for name in ("gyro_rate_ramp_dphph", "accel_rate_ramp_ugph"):
-            if not math.isfinite(getattr(self, name)):
-                raise bad(name, "a finite rate ramp")
-        if self.temp_tau_s <= 0:
-            raise bad("temp_tau_s", "a positive warm-up time constant in seconds")
         for name in ("gyro_bias_dph", "accel_bias_ug", "gyro_scale_ppm", "accel_scale_ppm",
                      "gyro_temp_coeff_dph_per_c"):
             if np.shape(getattr(self, name)) != (3,):
@@ -217,10 +200,6 @@ class SimConfig:
             m = np.asarray(getattr(self, name), dtype=float)
             if m.shape != (3, 3) or np.any(np.diag(m) != 0.0):
                 raise bad(name, "a 3x3 matrix with zero diagonal")
-        for name in ("temp_start_c", "temp_end_c", "temp_noise_c"):
-            value = getattr(self, name)
-            if not abs(value) < 300:
-                raise bad(name, "a temperature in deg C within the i16 range of the dump")
 
     def to_dict(self) -> dict:
         """JSON-able dict of every field (tuples as lists); a static record's leaves out the

@@ -206,6 +206,24 @@ def test_bad_config_names_the_field():
         simulate_record(SimConfig(sequence_start=2**32))
 
 
+@pytest.mark.parametrize(("field", "value", "expected"), [
+    # the range each field documents (and the command line enforces), spelled out here as a
+    # user reads it: open ends excluded, the unit named
+    ("rate_hz", 0.0, "rate_hz=0.0: expected a finite number in (0, inf) Hz"),
+    ("pitch_deg", 90.0, "pitch_deg=90.0: expected a finite number in (-90, 90) deg"),
+    ("arw_dpsh", -0.01, "arw_dpsh=-0.01: expected a finite number in [0, inf) deg/sqrt(h)"),
+    ("temp_start_c", 300.0, "temp_start_c=300.0: expected a finite number in [-299, 299] deg C"),
+    ("gyro_rate_ramp_dphph", math.inf,
+     "gyro_rate_ramp_dphph=inf: expected a finite number in (-inf, inf) deg/h per h"),
+    ("longitude_deg", 400.0, "longitude_deg=400.0: expected a finite number in [-180, 360] deg"),
+    ("duration_s", 0.001, "duration_s=0.001: expected a duration holding at least one sample"),
+])
+def test_a_number_outside_its_documented_range_is_refused(field, value, expected):
+    with pytest.raises(PipelineError) as err:
+        dataclasses.replace(SimConfig(), **{field: value}).validate()
+    assert str(err.value) == f"simulate: {expected}"
+
+
 # --- binary form --------------------------------------------------------------------------------
 
 
