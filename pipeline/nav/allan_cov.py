@@ -59,7 +59,7 @@ import math
 import numba
 import numpy as np
 
-from pipeline.nav.markov_terms import decay_shape
+from pipeline.nav.markov_terms import markov_column
 
 #: Random terms (the first four of :data:`pipeline.nav.noise_terms.TERMS`).
 N_RANDOM = 4
@@ -299,13 +299,10 @@ def cov_basis_markov(m: np.ndarray, stride: np.ndarray, count: np.ndarray, perio
     kk = np.outer(kappa, kappa)
     taus = np.asarray(m, float) * period_s
     out = np.zeros((n_tau, n_tau, N_MARKOV_BASIS, N_MARKOV_BASIS))
-    x_a = taus / float(tau_angle_s)
-    rho_angle = decay_shape(x_a) / 3.0
+    # each term's share of the power law it follows at long and short taus respectively
+    rho_angle = markov_column("angle_markov", taus, tau_angle_s) * taus**2 / 3.0
     k2_per_var = 2.0 / float(tau_rate_s)
-    x_r = taus / float(tau_rate_s)
-    rho_rate = np.where(x_r < 1e-2, 1.0 - 0.75 * x_r,
-                        (1.0 - decay_shape(x_r)
-                         / (2.0 * np.maximum(x_r, 1e-2))) * 3.0 / np.maximum(x_r, 1e-2) ** 2)
+    rho_rate = markov_column("markov", taus, tau_rate_s) / (k2_per_var * taus / 3.0)
     for a in range(n_tau):
         for b in range(a, n_tau):
             scale = kk / (2.0 * taus[a] ** 2 * taus[b] ** 2 * count[a] * count[b])
