@@ -728,10 +728,14 @@ def _with_sine(choice: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarra
     chi-square test and the sinusoid pays: it lowers the chi-square of the same terms without
     it, from the same start, by more than the :data:`DROP_LEVEL` quantile of chi-square with
     :data:`MARKOV_PARAMETERS` degrees of freedom (its amplitude and its period), that level
-    holding for the search over every period and start tried as a whole (Bonferroni's bound),
-    and its amplitude is resolved (nu >= :data:`RESOLVED_NU`). A line the fit cannot tell
-    from zero, or that beats the chi-square only as the best of many tries, is a chance
-    improvement of the search, not a line.
+    holding for the search over every period and start tried as a whole (Bonferroni's bound,
+    each octave of periods one trial: the :data:`SINE_GRID_PER_OCTAVE` periods of an octave
+    resolve one line's zeros, not independent chances; counted per period, the bound refused
+    the Xsens unit's accelerometer Z line, four cycles of 12.2 s plain in its 1-s means, and
+    per octave five-term records take a chance line on 0.6 % of their axes,
+    ``benchmarks/false_terms.py``), and its amplitude is resolved (nu >=
+    :data:`RESOLVED_NU`). A line the fit cannot tell from zero, or that beats the chi-square
+    only as the best of many tries, is a chance improvement of the search, not a line.
 
     Starts up to the choice's own are tried (all of them when the choice fails its test): a
     line the five terms lack makes them fail at every start that holds it, so the choice
@@ -749,10 +753,12 @@ def _with_sine(choice: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarra
         if plain is None or plain.dof < 1:
             continue
         # the drop the best of the periods tried at each of the starts must beat: DROP_LEVEL
-        # for the search as a whole (Bonferroni), which alone finds a chance improvement; a
-        # fit whose whole chi-square is below it cannot pay, and is not searched
+        # for the search as a whole (Bonferroni over the octaves of periods and the starts),
+        # which alone finds a chance improvement; a fit whose whole chi-square is below it
+        # cannot pay, and is not searched
         periods = _sine_periods(rec.taus_s[first:])
-        level = 1.0 - (1.0 - DROP_LEVEL) / (len(periods) * (last + 1))
+        trials = math.ceil(len(periods) / SINE_GRID_PER_OCTAVE) * (last + 1)
+        level = 1.0 - (1.0 - DROP_LEVEL) / trials
         bound = float(chi2_ppf(level, MARKOV_PARAMETERS))
         if plain.chi2 <= bound:
             continue

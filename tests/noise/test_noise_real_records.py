@@ -29,7 +29,7 @@ REFUSED = {"px4-sample": "expected at least 10", "imucal-ferraris": "expected at
            "one pose", "psins-sysclbt": "no noise to analyse"}
 #: (record, sensor, axis) where the fit does not yet follow the measured deviation within
 #: 25 % (benchmarks/README.md gives the ratios): held to the worst ratio measured instead.
-NOT_YET = {("imu_tk-xsens", "gyro", "x"): 1.55, ("imu_tk-xsens", "accel", "z"): 5.5}
+NOT_YET = {("imu_tk-xsens", "gyro", "x"): 1.55, ("imu_tk-xsens", "accel", "z"): 3.6}
 #: Taus from 1 s each record's axes hold at the least: the lasergyro's 1390 still seconds give
 #: 10 (its accelerometer X and Y, analysed attitude by attitude, 8: their longest attitudes
 #: hold 435 and 409 s), the insgpseo's 62 give 5 (its accelerometer X 4: 39 s in its longest
