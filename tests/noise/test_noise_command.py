@@ -1,8 +1,9 @@
 """``pipeline noise``: Kalibr's imu.yaml against the simulator's truth, the page, the mistakes.
 
 One simulated record (1200 s at 100 Hz, white noise and a bias random walk large enough to be
-resolved within the record: with seed 8 every axis's K is; with seed 7 two gyro axes stay upper
-bounds at this length and the walk makes the motion detection call 47 seconds disturbed)
+resolved within the record: with seed 8 every axis's K is but the gyro Z's, an upper bound 1.02
+times the truth; with seed 7 two gyro axes stay upper bounds at this length and the walk makes
+the motion detection call 47 seconds disturbed)
 serves every case. The truth is converted to
 Kalibr's continuous-time SI units here, by hand:
 
