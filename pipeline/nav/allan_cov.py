@@ -253,6 +253,24 @@ def _phi_far(ma: int, sa: int, na: int, mb: int, sb: int, nb: int, tn_angle: flo
     return out
 
 
+def _far_shares(base_ab: np.ndarray, share_angle: float, share_rate: float) -> np.ndarray:
+    """(6, 6) B of a pair of taus more than ``BAND`` octaves apart with the Markov terms taken
+    as the power laws they follow there (:func:`cov_basis_markov`): the bounded angle as white
+    angle in ``share_angle`` (the root of the product of the pair's shares), the Markov rate
+    as a rate random walk in ``share_rate`` (times K^2 per unit variance); ``base_ab`` (4, 4):
+    the pair's block of the record's :func:`cov_basis`."""
+    v = np.zeros((N_MARKOV_BASIS, N_MARKOV_BASIS))
+    sa, sr = share_angle, share_rate
+    v[4, 4] = sa * sa * base_ab[0, 0]
+    v[0, 4] = v[4, 0] = sa * base_ab[0, 0]
+    v[3, 4] = v[4, 3] = sa * base_ab[0, 3]
+    v[5, 5] = sr * sr * base_ab[3, 3]
+    v[3, 5] = v[5, 3] = sr * base_ab[3, 3]
+    v[0, 5] = v[5, 0] = sr * base_ab[0, 3]
+    v[4, 5] = v[5, 4] = sa * sr * base_ab[0, 3]
+    return v
+
+
 def cov_basis(m: np.ndarray, stride: np.ndarray, count: np.ndarray, period_s: float,
               g_one_sample: np.ndarray) -> np.ndarray:
     """(T, T, 4, 4) B with Cov(AVAR_a, AVAR_b) = sum_jk c_j c_k B[a, b, j, k] (module
@@ -306,23 +324,14 @@ def cov_basis_markov(m: np.ndarray, stride: np.ndarray, count: np.ndarray, perio
     for a in range(n_tau):
         for b in range(a, n_tau):
             scale = kk / (2.0 * taus[a] ** 2 * taus[b] ** 2 * count[a] * count[b])
-            far = None if b - a <= BAND else _phi_far(int(m[a]), int(stride[a]),
-                                                     int(count[a]), int(m[b]), int(stride[b]),
-                                                     int(count[b]), tn_angle, tn_rate)
+            pair = (int(m[a]), int(stride[a]), int(count[a]), int(m[b]), int(stride[b]),
+                    int(count[b]), tn_angle, tn_rate)
             if b - a <= BAND:
-                v = _phi_markov(int(m[a]), int(stride[a]), int(count[a]), int(m[b]),
-                                int(stride[b]), int(count[b]), tn_angle, tn_rate) * scale
+                v = _phi_markov(*pair) * scale
             else:
-                v = np.zeros((N_MARKOV_BASIS, N_MARKOV_BASIS))
-                sa_ = math.sqrt(rho_angle[a] * rho_angle[b])
-                sr_ = math.sqrt(rho_rate[a] * rho_rate[b]) * k2_per_var
-                v[4, 4] = sa_ * sa_ * base[a, b, 0, 0]
-                v[0, 4] = v[4, 0] = sa_ * base[a, b, 0, 0]
-                v[3, 4] = v[4, 3] = sa_ * base[a, b, 0, 3]
-                v[5, 5] = sr_ * sr_ * base[a, b, 3, 3]
-                v[3, 5] = v[5, 3] = sr_ * base[a, b, 3, 3]
-                v[0, 5] = v[5, 0] = sr_ * base[a, b, 0, 3]
-                v[4, 5] = v[5, 4] = sa_ * sr_ * base[a, b, 0, 3]
+                v = _far_shares(base[a, b], math.sqrt(rho_angle[a] * rho_angle[b]),
+                                math.sqrt(rho_rate[a] * rho_rate[b]) * k2_per_var)
+                far = _phi_far(*pair)
                 if far is not None:
                     v[3:, 3:] = far[3:, 3:] * scale[3:, 3:]
             out[a, b] = v
