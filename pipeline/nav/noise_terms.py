@@ -661,23 +661,34 @@ def _markov_earlier(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.nda
                           first)
         if plain is None or plain.dof < 1 or np.any(plain.model.a[rows] @ plain.c <= 0):
             continue
-        fit = None
-        for _ in range(2):  # T found with the five terms' weights, then with its own fit's
-            times = _best_times(plain, y, edf_by_alpha, rec, (MARKOV_TERMS[1],), fit)
-            if times is None or times[0][1] < rec.taus_s[min(1, len(rec.taus_s) - 1)]:
-                break
-            try:
-                again = _fit_from(_markov_model(rec.taus_s, times), y, edf_by_alpha,
-                                  rec.markov_basis(times)[rows, rows], first)
-            except PipelineError:  # the solver did not converge on these columns: not taken
-                break
-            if again is None or again.c[rate] <= 0:
-                break
-            fit = again
-        if (fit is not None and fit.ok and fit.c[rate] > 0 and plain.chi2 - fit.chi2 > bound
+        fit = _rate_fit(plain, y, edf_by_alpha, rec)
+        if (fit is not None and fit.ok and plain.chi2 - fit.chi2 > bound
                 and _nu(fit, rate) >= RESOLVED_NU):
             return fit
     return None
+
+
+def _rate_fit(plain: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
+              rec: _Taus) -> _Choice | None:
+    """The five terms of ``plain`` and a Markov rate over its taus, T found with the five
+    terms' weights, then again with that fit's own; None when T falls below the second tau
+    (:func:`_markov_earlier`), the rate takes no share or the solver fails."""
+    rows = slice(plain.first, None)
+    rate = len(TERMS) + EXTRA_TERMS.index(MARKOV_TERMS[1])
+    fit = None
+    for _ in range(2):
+        times = _best_times(plain, y, edf_by_alpha, rec, (MARKOV_TERMS[1],), fit)
+        if times is None or times[0][1] < rec.taus_s[min(1, len(rec.taus_s) - 1)]:
+            break
+        try:
+            again = _fit_from(_markov_model(rec.taus_s, times), y, edf_by_alpha,
+                              rec.markov_basis(times)[rows, rows], plain.first)
+        except PipelineError:  # the solver did not converge on these columns: not taken
+            break
+        if again is None or again.c[rate] <= 0:
+            break
+        fit = again
+    return fit
 
 
 def _markov_over(base: _Choice, y: np.ndarray, edf_by_alpha: dict[int, np.ndarray],
