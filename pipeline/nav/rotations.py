@@ -140,6 +140,28 @@ def rotvec_from_quat(q: np.ndarray) -> np.ndarray:
     return v * scale
 
 
+def quat_from_rotvec(phi: np.ndarray) -> np.ndarray:
+    """Rotation vectors (..., 3) [rad] -> scalar-first unit quaternions (..., 4) of the same
+    rotation as :func:`dcm_from_rotvec` (exp([phi x])), elementwise; the half-angle sinc by
+    its series below |phi| = 1e-6 rad."""
+    phi = np.asarray(phi, dtype=float)
+    th2 = np.sum(phi * phi, axis=-1, keepdims=True)
+    th = np.sqrt(th2)
+    small = th2 < 1e-12
+    half_sinc = np.where(small, 0.5 - th2 / 48.0, np.sin(0.5 * th) / np.where(small, 1.0, th))
+    return np.concatenate([np.cos(0.5 * th), phi * half_sinc], axis=-1)
+
+
+def quat_product(q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Hamilton products q p (..., 4) of scalar-first quaternions: the rotation C(q) C(p)."""
+    w1, x1, y1, z1 = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
+    w2, x2, y2, z2 = np.moveaxis(np.asarray(p, dtype=float), -1, 0)
+    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=-1)
+
+
 def attitude_error(c_hat: np.ndarray, c_ref: np.ndarray) -> np.ndarray:
     """Phi (..., 3) [rad] with C_hat = (I - [Phi x]) C_ref, exact (via the rotation vector).
 

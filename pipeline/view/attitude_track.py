@@ -42,7 +42,13 @@ from pipeline.core.errors import PipelineError
 from pipeline.core.units import NS_PER_S
 from pipeline.nav.alignment import gyrocompass, level
 from pipeline.nav.earth import earth_rate_enu
-from pipeline.nav.rotations import dcm_from_quat, dcm_from_rotvec, quat_from_dcm
+from pipeline.nav.rotations import (
+    dcm_from_quat,
+    dcm_from_rotvec,
+    quat_from_dcm,
+    quat_from_rotvec,
+    quat_product,
+)
 from pipeline.view.decimate import RAW_POINTS_MAX
 from pipeline.view.load import ImuPlan
 from pipeline.view.timeseries import raw_block
@@ -66,26 +72,6 @@ class AttitudeTrack:
         return len(self.time_ns)
 
 
-def _quat_of_rotvec(phi: np.ndarray) -> np.ndarray:
-    """(..., 3) rotation vectors [rad] -> (..., 4) scalar-first unit quaternions of
-    exp([phi x]) (:func:`pipeline.nav.rotations.dcm_from_rotvec`'s rotation), elementwise."""
-    th2 = np.sum(phi * phi, axis=-1, keepdims=True)
-    th = np.sqrt(th2)
-    small = th2 < 1e-12
-    half_sinc = np.where(small, 0.5 - th2 / 48.0, np.sin(0.5 * th) / np.where(small, 1.0, th))
-    return np.concatenate([np.cos(0.5 * th), phi * half_sinc], axis=-1)
-
-
-def _quat_product(q: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """(..., 4) Hamilton products q p of scalar-first quaternions: the rotation C(q) C(p)."""
-    w1, x1, y1, z1 = np.moveaxis(q, -1, 0)
-    w2, x2, y2, z2 = np.moveaxis(p, -1, 0)
-    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=-1)
-
-
 def _block_products(q: np.ndarray) -> np.ndarray:
     """(G, D, 4) -> (G, 4): q[:, 0] q[:, 1] ... q[:, D - 1], a pairwise tree."""
     while q.shape[1] > 1:
@@ -93,7 +79,7 @@ def _block_products(q: np.ndarray) -> np.ndarray:
             unit = np.zeros((len(q), 1, 4))
             unit[..., 0] = 1.0
             q = np.concatenate([q, unit], axis=1)
-        q = _quat_product(q[:, 0::2], q[:, 1::2])
+        q = quat_product(q[:, 0::2], q[:, 1::2])
     return q[:, 0]
 
 
@@ -102,7 +88,7 @@ def _prefix_products(q: np.ndarray) -> np.ndarray:
     out = np.array(q, dtype=float)
     shift = 1
     while shift < len(out):
-        out[shift:] = _quat_product(out[:-shift], out[shift:])
+        out[shift:] = quat_product(out[:-shift], out[shift:])
         shift *= 2
     return out
 
@@ -155,7 +141,7 @@ class AttitudeIntegrator:
         a = self.compensation.rates(rate) * self.plan.period_s
         before = np.vstack([self._a_prev[None], a[:-1]])
         self._a_prev = a[-1].copy()
-        q = _quat_of_rotvec(a + np.cross(before, a) / 12.0)
+        q = quat_from_rotvec(a + np.cross(before, a) / 12.0)
         q = np.concatenate([self._pending_q, q])
         t = np.concatenate([self._pending_t, t])
         whole = len(q) // self.block * self.block
@@ -163,7 +149,7 @@ class AttitudeIntegrator:
         if whole == 0:
             return
         groups = _block_products(q[:whole].reshape(-1, self.block, 4))
-        body = _quat_product(self._carry, _prefix_products(groups))
+        body = quat_product(self._carry, _prefix_products(groups))
         body /= np.linalg.norm(body, axis=1, keepdims=True)
         self._carry = body[-1]
         self._times.append(t[self.block - 1:whole:self.block])

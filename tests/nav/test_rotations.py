@@ -15,6 +15,8 @@ from pipeline.nav.rotations import (
     dcm_from_rotvec,
     euler_from_dcm,
     quat_from_dcm,
+    quat_from_rotvec,
+    quat_product,
     rotvec_from_dcm,
     rotvec_from_quat,
     skew,
@@ -106,3 +108,16 @@ def test_attitude_error_convention():
     np.testing.assert_allclose(err, [0.0, 0.0, dh], atol=1e-15)
     # Leading axes broadcast: (B, M) attitudes against one reference.
     assert attitude_error(np.broadcast_to(c_hat[0], (2, 4, 3, 3)), c[0]).shape == (2, 4, 3)
+
+
+def test_quaternion_of_a_rotation_vector_and_products_are_the_dcms() -> None:
+    # exp([phi x]) as a quaternion is dcm_from_rotvec's rotation (angles up to pi, and 1e-9 rad
+    # where the sinc's series is taken), and the Hamilton product q p is C(q) C(p), against
+    # the DCM functions to rounding
+    phi = np.concatenate([RNG.normal(size=(50, 3)), 1e-9 * RNG.normal(size=(5, 3))])
+    q = quat_from_rotvec(phi)
+    np.testing.assert_allclose(np.linalg.norm(q, axis=-1), 1.0, atol=1e-15)
+    np.testing.assert_allclose(dcm_from_quat(q), dcm_from_rotvec(phi), atol=1e-13)
+    p = quat_from_rotvec(RNG.normal(size=(55, 3)))
+    np.testing.assert_allclose(dcm_from_quat(quat_product(q, p)),
+                               dcm_from_quat(q) @ dcm_from_quat(p), atol=1e-13)
