@@ -199,12 +199,13 @@ class LabelledAllan:
         return analysis_of_spans([acc.result() for acc in self._accs])
 
 
-def analysis_by_attitude(joined: AllanVariance, attitudes: dict[int, LabelledAllan]
+def analysis_by_attitude(joined: CombinedAllan, attitudes: dict[int, LabelledAllan]
                          ) -> NoiseAnalysis:
-    """The six columns of ``joined`` (a record's still seconds joined), but accelerometer axis
-    j (0, 1, 2) of ``attitudes`` from its attitudes, each alone, combined per tau
+    """The six columns of ``joined`` (a record's still seconds joined, with its tables:
+    :func:`combine_allan` of its one Allan variance), but accelerometer axis j (0, 1, 2) of
+    ``attitudes`` from its attitudes, each alone, combined per tau
     (:func:`analysis_of_columns`)."""
-    tables = [combine_allan([joined])] + [attitudes[j].combined() for j in sorted(attitudes)]
     order = sorted(attitudes)
+    tables = [joined] + [attitudes[j].combined() for j in order]
     column = [0, 0, 0] + [1 + order.index(j) if j in attitudes else 0 for j in range(3)]
     return analysis_of_columns(tables, column)

@@ -23,7 +23,7 @@ from pipeline.core.site import Site
 from pipeline.core.units import DPH_PER_RADPS, MPS2_PER_UG, S_PER_H, samples_in
 from pipeline.core.vocabulary import Method
 from pipeline.nav.alignment import gyrocompass, heading_rad, level
-from pipeline.nav.allan_spans import LabelledAllan, analysis_by_attitude
+from pipeline.nav.allan_spans import LabelledAllan, analysis_by_attitude, combine_allan
 from pipeline.nav.autogains import choose_gains
 from pipeline.nav.blocks import ImuBlocks, WindowBlocks, as_blocks, collect, quiet_range, rechunk
 from pipeline.nav.coloured import SigmaBudget, attitude_floors, sigma_budget
@@ -224,7 +224,8 @@ def _noise_result(acc: NoiseAccumulator, attitudes: dict[int, LabelledAllan] | N
                   ) -> tuple[NoiseAnalysis, NoiseLevels]:
     """The IEEE 952 terms and the white levels of the same Allan accumulation (the axes of
     ``attitudes`` from theirs, :func:`pipeline.nav.allan_spans.analysis_by_attitude`)."""
-    terms = analysis_by_attitude(acc.allan(), attitudes) if attitudes else acc.result()
+    terms = (analysis_by_attitude(combine_allan([acc.allan()]), attitudes) if attitudes
+             else acc.result())
     return terms, noise_levels_of(terms)
 
 

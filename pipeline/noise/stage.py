@@ -389,7 +389,7 @@ def analyse_span(source: NoiseInput, span: StillSpan) -> NoiseAnalysis:
             g.update(at, dtheta, dv)
         at += len(dtheta)
     if attitudes:
-        return analysis_by_attitude(seconds.combined().allan, attitudes)
+        return analysis_by_attitude(seconds.combined(), attitudes)
     return seconds.result()
 
 
